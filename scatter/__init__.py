@@ -1,0 +1,26 @@
+"""scatter: 2D acoustic scattering by circular cylinders.
+
+Conventions (SI units throughout): time dependence ``exp(-i w t)``, outgoing waves ``H_n^(1)``,
+``k = w / c0``; a unit line source solves ``(Lap + k^2) P = -delta(x - xs)``, i.e.
+``P_inc = (i/4) H_0^(1)(k |x - xs|)``; scattered = total - incident of the same source.
+"""
+
+from .cylinders import KINDS, Cylinders
+from .gradients import energy_and_gradient, tscs_and_gradient
+from .medium import Medium
+from .solution import Solution
+from .solvers import SOLVERS, solve
+from .sources import LineSource, PlaneWave
+
+__all__ = [
+    "Medium",
+    "Cylinders",
+    "KINDS",
+    "LineSource",
+    "PlaneWave",
+    "solve",
+    "SOLVERS",
+    "Solution",
+    "energy_and_gradient",
+    "tscs_and_gradient",
+]

@@ -1,0 +1,125 @@
+"""Cylindrical wave functions, their gradients and Graf translation (on scipy.special).
+
+Conventions (stated once for the package): time dependence ``exp(-i w t)``, outgoing waves are
+``H_n^(1)``. For a vector ``v = |v| (cos phi, sin phi)`` in the plane we write
+
+    h_n(v) = H_n^(1)(k |v|) exp(i n phi)        (outgoing cylindrical wave)
+    j_n(v) = J_n(k |v|) exp(i n phi)            (regular cylindrical wave)
+
+Identities used throughout (DLMF 10.6.1-10.6.2 written in Cartesian form; Martin, *Multiple
+Scattering*, 2006, section 2.5):
+
+    (d/dx + i d/dy) Z_n(kr) e^{in theta} = -k Z_{n+1}(kr) e^{i(n+1) theta}
+    (d/dx - i d/dy) Z_n(kr) e^{in theta} =  k Z_{n-1}(kr) e^{i(n-1) theta}
+
+so that the gradient of an expansion ``u = sum_n c_n z_n`` is again an expansion in the same waves,
+``du/dx = sum_q z_q (k/2)(c_{q+1} - c_{q-1})`` and ``du/dy = sum_q z_q (ik/2)(c_{q+1} + c_{q-1})``
+(:func:`gradient_coefficients`). Graf's addition theorem (DLMF 10.23.7) in this notation reads
+
+    h_m(X + Y) = sum_n h_{m-n}(X) j_n(Y),    |Y| < |X|.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import special
+
+__all__ = [
+    "hankel_orders",
+    "outgoing_waves",
+    "regular_waves",
+    "gradient_coefficients",
+    "polar",
+]
+
+
+def polar(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Return ``(|v|, arg v)`` of planar vectors ``v`` of shape (..., 2)."""
+    v = np.asarray(v, dtype=float)
+    return np.hypot(v[..., 0], v[..., 1]), np.arctan2(v[..., 1], v[..., 0])
+
+
+def hankel_orders(z: np.ndarray, nmax: int) -> np.ndarray:
+    """Hankel functions ``H_n^(1)(z)`` for ``n = 0..nmax`` by upward recurrence.
+
+    ``H_{n+1}(z) = (2n/z) H_n(z) - H_{n-1}(z)`` (DLMF 10.6.1) started from Cephes ``J_0, J_1, Y_0,
+    Y_1``. Upward recurrence is stable for ``H^(1)`` because ``Y_n`` dominates it for ``n > z``; the
+    relative error of the complex value stays at a few ulps times ``n``.
+
+    Args:
+        z: real positive arguments, any shape (...).
+        nmax: highest order, >= 0.
+
+    Returns:
+        complex128 array of shape (..., nmax + 1); the last axis is the order.
+    """
+    z = np.asarray(z, dtype=float)
+    out = np.empty(z.shape + (nmax + 1,), dtype=np.complex128)
+    out[..., 0] = special.j0(z) + 1j * special.y0(z)
+    if nmax >= 1:
+        out[..., 1] = special.j1(z) + 1j * special.y1(z)
+    for n in range(1, nmax):
+        out[..., n + 1] = (2.0 * n / z) * out[..., n] - out[..., n - 1]
+    return out
+
+
+def _signed_orders(radial: np.ndarray, phi: np.ndarray, nmax: int) -> np.ndarray:
+    """Assemble ``Z_q e^{i q phi}`` for ``q = -nmax..nmax`` from ``Z_0..Z_nmax`` (Z_{-q} = (-1)^q Z_q)."""
+    q = np.arange(-nmax, nmax + 1)
+    sign = np.where(q < 0, (-1.0) ** np.abs(q), 1.0)
+    z = radial[..., np.abs(q)] * sign
+    return z * np.exp(1j * phi[..., None] * q)
+
+
+def outgoing_waves(v: np.ndarray, k: float, nmax: int) -> np.ndarray:
+    """Outgoing waves ``h_q(v) = H_q^(1)(k|v|) e^{i q arg v}`` for ``q = -nmax..nmax``.
+
+    Args:
+        v: vectors of shape (..., 2) in metres, none of zero length.
+        k: wavenumber in rad/m.
+        nmax: highest order.
+
+    Returns:
+        complex128 array of shape (..., 2 nmax + 1); index ``q + nmax`` holds order ``q``.
+    """
+    r, phi = polar(v)
+    return _signed_orders(hankel_orders(k * r, nmax), phi, nmax)
+
+
+def regular_waves(v: np.ndarray, k: float, nmax: int) -> np.ndarray:
+    """Regular waves ``j_q(v) = J_q(k|v|) e^{i q arg v}`` for ``q = -nmax..nmax`` (any ``v``).
+
+    ``J_q`` comes from ``scipy.special.jv`` (AMOS), accurate for ``q > k|v|`` where a recurrence
+    would not be.
+
+    Args:
+        v: vectors of shape (..., 2) in metres.
+        k: wavenumber in rad/m.
+        nmax: highest order.
+
+    Returns:
+        complex128 array of shape (..., 2 nmax + 1).
+    """
+    r, phi = polar(v)
+    radial = special.jv(np.arange(nmax + 1), (k * r)[..., None])
+    return _signed_orders(radial.astype(np.complex128), phi, nmax)
+
+
+def gradient_coefficients(c: np.ndarray, k: float) -> tuple[np.ndarray, np.ndarray]:
+    """Coefficients of ``d/dx`` and ``d/dy`` of the expansion ``sum_n c_n z_n``.
+
+    For either kind of wave ``z_n`` (outgoing or regular) the gradient is ``sum_q z_q g_q`` with
+    ``gx_q = (k/2)(c_{q+1} - c_{q-1})`` and ``gy_q = (ik/2)(c_{q+1} + c_{q-1})`` (module docstring).
+
+    Args:
+        c: coefficients of shape (..., 2N + 1), orders ``-N..N`` on the last axis.
+        k: wavenumber in rad/m.
+
+    Returns:
+        ``(gx, gy)``, each of shape (..., 2N + 3) for orders ``-(N+1)..N+1``.
+    """
+    c = np.asarray(c)
+    pad = [(0, 0)] * (c.ndim - 1)
+    up = np.pad(c, pad + [(0, 2)])  # up[q + N + 1] = c_{q+1}
+    down = np.pad(c, pad + [(2, 0)])  # down[q + N + 1] = c_{q-1}
+    return 0.5 * k * (up - down), 0.5j * k * (up + down)

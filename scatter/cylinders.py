@@ -1,0 +1,166 @@
+"""Circular cylinders (the scatterers): kinds, materials, geometry checks."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Sequence, Union
+
+import numpy as np
+
+from ._checks import finite_array, frozen
+
+__all__ = ["Cylinders", "KINDS"]
+
+#: The boundary conditions a cylinder can impose.
+#: ``penetrable``: a fluid interior (sound speed, density), continuity of pressure and normal velocity;
+#: ``rigid``: zero normal velocity (Neumann); ``soft``: zero pressure (Dirichlet).
+KINDS = ("penetrable", "rigid", "soft")
+
+#: Relative tolerance under which a point on a cylinder's surface counts as outside it.
+SURFACE_TOL = 1e-12
+
+
+def _per_cylinder(name: str, value, m: int, unit: str) -> np.ndarray:
+    arr = finite_array(name, value, f"(a scalar or {m} values in {unit})")
+    if arr.ndim == 0:
+        arr = np.full(m, float(arr))
+    if arr.shape != (m,):
+        raise ValueError(f"{name} must be a scalar or have shape ({m},) in {unit}; got shape {arr.shape}")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Cylinders:
+    """A set of M non-overlapping circular cylinders in a fluid.
+
+    Args:
+        centers: (M, 2) centre coordinates in m.
+        radii: (M,) radii in m, positive.
+        kind: one of :data:`KINDS`, or a sequence of M of them.
+        sound_speed: interior sound speed of penetrable cylinders in m/s, scalar or (M,)
+            (ignored, stored as NaN, for rigid and soft ones).
+        density: interior density of penetrable cylinders in kg/m^3, scalar or (M,).
+
+    Raises:
+        ValueError: for shapes that do not match, non-finite values, non-positive radii, an unknown
+            kind, a penetrable cylinder without its material, or cylinders that overlap or touch.
+    """
+
+    centers: np.ndarray
+    radii: np.ndarray
+    kind: Union[str, Sequence[str]] = "penetrable"
+    sound_speed: Union[float, np.ndarray, None] = None
+    density: Union[float, np.ndarray, None] = None
+
+    def __post_init__(self) -> None:
+        centers = finite_array("centers", self.centers, "of shape (M, 2) in m")
+        if centers.ndim == 1 and centers.shape == (2,):
+            centers = centers[None, :]
+        if centers.ndim != 2 or centers.shape[1] != 2 or centers.shape[0] == 0:
+            raise ValueError(f"centers must have shape (M, 2) with M >= 1, in m; got shape {centers.shape}")
+        m = centers.shape[0]
+        radii = _per_cylinder("radii", self.radii, m, "m")
+        if (radii <= 0).any():
+            bad = np.flatnonzero(radii <= 0)
+            raise ValueError(f"cylinder radii must be positive; cylinders {bad.tolist()} have radii {radii[bad]} m")
+
+        kinds = (self.kind,) * m if isinstance(self.kind, str) else tuple(self.kind)
+        if len(kinds) != m:
+            raise ValueError(f"kind must be one string or {m} of them (one per cylinder); got {len(kinds)}")
+        unknown = sorted({k for k in kinds if k not in KINDS}, key=str)
+        if unknown:
+            raise ValueError(f"unknown cylinder kind {unknown}; valid kinds are {list(KINDS)}")
+
+        pen = np.array([k == "penetrable" for k in kinds])
+        speeds = np.full(m, np.nan)
+        dens = np.full(m, np.nan)
+        if pen.any():
+            if self.sound_speed is None or self.density is None:
+                raise ValueError(
+                    "penetrable cylinders need their interior sound_speed (m/s) and density (kg/m^3); "
+                    f"cylinders {np.flatnonzero(pen).tolist()} are penetrable. Pass e.g. sound_speed=1032.0, "
+                    "density=1000.0 (the scenario material; scatter.scenarios.WORLD.cylinders(...) builds them)"
+                )
+            c1 = _per_cylinder("sound_speed", self.sound_speed, m, "m/s")
+            r1 = _per_cylinder("density", self.density, m, "kg/m^3")
+            for name, arr, unit in (("sound_speed", c1, "m/s"), ("density", r1, "kg/m^3")):
+                bad = np.flatnonzero(pen & (arr <= 0))
+                if bad.size:
+                    raise ValueError(
+                        f"interior {name} of penetrable cylinders must be positive; cylinders {bad.tolist()} "
+                        f"have {arr[bad]} {unit}"
+                    )
+            speeds[pen], dens[pen] = c1[pen], r1[pen]
+
+        _check_no_overlap(centers, radii)
+        object.__setattr__(self, "centers", frozen(centers))
+        object.__setattr__(self, "radii", frozen(radii))
+        object.__setattr__(self, "kind", kinds)
+        object.__setattr__(self, "sound_speed", frozen(speeds))
+        object.__setattr__(self, "density", frozen(dens))
+
+    def __len__(self) -> int:
+        return self.centers.shape[0]
+
+    def __repr__(self) -> str:
+        return (
+            f"Cylinders(centers={self.centers.tolist()}, radii={self.radii.tolist()}, kind={list(self.kind)}, "
+            f"sound_speed={self.sound_speed.tolist()}, density={self.density.tolist()})"
+        )
+
+    @property
+    def penetrable(self) -> np.ndarray:
+        """(M,) bool mask of penetrable cylinders."""
+        return np.array([k == "penetrable" for k in self.kind])
+
+    def with_centers(self, centers) -> "Cylinders":
+        """The same cylinders moved to ``centers`` (M, 2) m (validated again)."""
+        return replace(self, centers=centers, sound_speed=self._material(self.sound_speed),
+                       density=self._material(self.density))
+
+    def with_radii(self, radii) -> "Cylinders":
+        """The same cylinders with ``radii`` (M,) m (validated again)."""
+        return replace(self, radii=radii, sound_speed=self._material(self.sound_speed),
+                       density=self._material(self.density))
+
+    def _material(self, arr: np.ndarray):
+        return None if not self.penetrable.any() else np.where(self.penetrable, arr, 1.0)
+
+    def containing(self, points: np.ndarray) -> np.ndarray:
+        """Index of the cylinder strictly containing each point of (P, 2), or -1 (surface counts as outside)."""
+        d = np.linalg.norm(points[:, None, :] - self.centers[None, :, :], axis=-1)
+        inside = d < self.radii * (1.0 - SURFACE_TOL)
+        idx = np.where(inside.any(axis=1), inside.argmax(axis=1), -1)
+        return idx
+
+    def require_outside(self, points: np.ndarray, what: str) -> None:
+        """Raise ``ValueError`` if any of ``points`` (P, 2) lies strictly inside a cylinder."""
+        idx = self.containing(points)
+        bad = np.flatnonzero(idx >= 0)
+        if bad.size:
+            i = bad[0]
+            raise ValueError(
+                f"{what} must lie outside every cylinder; {bad.size} point(s) are inside, e.g. point {i} at "
+                f"{points[i].tolist()} m is inside cylinder {idx[i]} (centre {self.centers[idx[i]].tolist()} m, "
+                f"radius {self.radii[idx[i]]} m)"
+            )
+
+
+def _check_no_overlap(centers: np.ndarray, radii: np.ndarray) -> None:
+    m = len(radii)
+    if m < 2:
+        return
+    i, j = np.triu_indices(m, 1)
+    dist = np.linalg.norm(centers[i] - centers[j], axis=1)
+    gap = dist - radii[i] - radii[j]
+    bad = np.flatnonzero(gap <= 0)
+    if bad.size:
+        shown = ", ".join(
+            f"{i[b]} and {j[b]} (centre distance {dist[b]:.6g} m <= r{i[b]} + r{j[b]} = {radii[i[b]] + radii[j[b]]:.6g} m)"
+            for b in bad[:5]
+        )
+        more = f" and {bad.size - 5} more pairs" if bad.size > 5 else ""
+        raise ValueError(
+            f"cylinders must not overlap or touch: {shown}{more}. Move them apart or shrink them so that "
+            "|c_i - c_j| > r_i + r_j"
+        )

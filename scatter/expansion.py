@@ -1,0 +1,58 @@
+"""Evaluation of multipole expansions about many centres at many points, in memory-bounded chunks.
+
+``u(x_p) = sum_j sum_n c_{jn} h_n(x_p - c_j)`` and its adjoint ``g_{jn} = sum_p conj(h_n(x_p - c_j)) v_p``
+(the map whose transpose-conjugate is the evaluation), both vectorized over points, centres and
+orders; the Python loop runs over chunks of points only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .bessel import outgoing_waves
+
+__all__ = ["outgoing_field", "outgoing_adjoint"]
+
+_CHUNK_ENTRIES = 1 << 21  # complex entries of the wave table per chunk (~32 MB)
+
+
+def _chunks(p: int, m: int, width: int):
+    step = max(1, _CHUNK_ENTRIES // max(1, m * width))
+    for start in range(0, p, step):
+        yield slice(start, min(p, start + step))
+
+
+def outgoing_field(points: np.ndarray, centers: np.ndarray, coeffs: np.ndarray, k: float,
+                   per_cylinder: bool = False) -> np.ndarray:
+    """Evaluate ``sum_n c_{jn} h_n(x_p - c_j)``.
+
+    Args:
+        points: (P, 2) m, none at a centre.
+        centers: (M, 2) m.
+        coeffs: (M, 2N + 1) complex, orders ``-N..N``.
+        k: wavenumber, rad/m.
+        per_cylinder: return each cylinder's contribution separately.
+
+    Returns:
+        complex (P,), or (P, M) if ``per_cylinder``.
+    """
+    m, width = coeffs.shape
+    nmax = (width - 1) // 2
+    out = np.zeros((len(points), m) if per_cylinder else len(points), dtype=complex)
+    for sl in _chunks(len(points), m, width):
+        waves = outgoing_waves(points[sl, None, :] - centers[None, :, :], k, nmax)  # (p, M, width)
+        contrib = np.einsum("pjn,jn->pj", waves, coeffs)
+        out[sl] = contrib if per_cylinder else contrib.sum(axis=1)
+    return out
+
+
+def outgoing_adjoint(points: np.ndarray, centers: np.ndarray, values: np.ndarray, k: float,
+                     nmax: int) -> np.ndarray:
+    """``g_{jn} = sum_p conj(h_n(x_p - c_j)) v_p``, complex (M, 2 nmax + 1), for values ``v`` (P,)."""
+    m = len(centers)
+    width = 2 * nmax + 1
+    out = np.zeros((m, width), dtype=complex)
+    for sl in _chunks(len(points), m, width):
+        waves = outgoing_waves(points[sl, None, :] - centers[None, :, :], k, nmax)
+        out += np.einsum("pjn,p->jn", waves.conj(), values[sl])
+    return out

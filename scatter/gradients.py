@@ -1,0 +1,124 @@
+"""Analytic gradients of scattered energy and cross-section by the adjoint method.
+
+For an objective ``J(b, p)`` of the scattered coefficients ``b`` (and explicitly of the parameters
+``p``: centres, radii), with ``(I - T S) b = T a``, differentiating the Foldy-Lax equations gives
+
+    db = (I - T S)^-1 [ dT e + T (da + dS b) ],        e = a + S b.
+
+With ``dJ = 2 Re[g^H db] + dJ_explicit`` and the adjoint ``lam`` solving ``(I - T S)^H lam = g``
+(one more triangular solve with the stored LU, no refactorization):
+
+    dJ/dp = 2 Re[ lam^H (dT/dp e + T (da/dp + dS/dp b)) ] + dJ_explicit/dp.
+
+Per parameter kind (``mu_{jn} = conj(lam_{jn}) T_{jn}``):
+
+- radius ``a_j``: ``2 Re sum_n conj(lam_{jn}) dT_{jn}/da_j e_{jn}`` (``dT/da`` from Bessel identities,
+  :mod:`scatter.tmatrix`);
+- centre ``c_j``, incident term: ``2 Re sum_n mu_{jn} grad_c a_{jn}``;
+- centre ``c_j``, translation term: with ``C_{jl,q} = sum_n mu_{jn} b_{l,n+q}`` and
+  ``G_{jl} = sum_q C_{jl,q} grad h_q(c_j - c_l)``: ``2 Re sum_{l != j} (G_{jl} - G_{lj})``;
+  ``grad h_q = ((k/2)(h_{q-1} - h_{q+1}), (ik/2)(h_{q-1} + h_{q+1}))`` (:mod:`scatter.bessel`).
+
+Reference for the adjoint formulation of multiple scattering: Amirkulova & Norris, *J. Acoust.
+Soc. Am.* 140 (2016) and Amirkulova et al. (2020), cited by the paper.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._checks import finite_array, points_array
+from .bessel import gradient_coefficients
+from .expansion import outgoing_adjoint, outgoing_field
+from .farfield import far_field_operator
+from .multiple import ScatteringSystem
+from .solvers import solve
+from .truncation import DEFAULT_TOL
+
+__all__ = ["energy_and_gradient", "tscs_and_gradient"]
+
+
+def _parameter_gradients(system: ScatteringSystem, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``2 Re[lam^H d(rhs)/dp]`` for all centres (M, 2) and radii (M,)."""
+    tm, k, nmax = system.tm, system.k, system.nmax
+    d_radii = 2.0 * np.real(np.sum(lam.conj() * tm.dt_da * system.exciting, axis=1))
+
+    mu = lam.conj() * tm.t  # (M, width)
+    da = system.source.coefficient_gradients(system.cylinders.centers, k, nmax)  # (M, width, 2)
+    d_centers = 2.0 * np.real(np.einsum("jn,jnd->jd", mu, da))
+
+    m = len(system.cylinders)
+    if m > 1:
+        width = 2 * nmax + 1
+        b2 = np.pad(system.scattered, ((0, 0), (2 * nmax, 2 * nmax)))
+        # shifted[l, n_i, q_i] = b_{l, n + q}, n_i = n + nmax, q_i = q + 2 nmax
+        shifted = np.lib.stride_tricks.sliding_window_view(b2, 4 * nmax + 1, axis=1)[:, :width, :]
+        corr = np.einsum("jn,lnq->jlq", mu, shifted)  # C_{jl,q}
+        h = system.translation_waves  # orders -(2nmax+1)..2nmax+1
+        lo, hi = h[:, :, :-2], h[:, :, 2:]  # h_{q-1}, h_{q+1} for q = -2nmax..2nmax
+        gx = 0.5 * k * np.einsum("jlq,jlq->jl", corr, lo - hi)
+        gy = 0.5j * k * np.einsum("jlq,jlq->jl", corr, lo + hi)
+        g = np.stack([gx, gy], axis=-1)  # (j, l, 2); zero on the diagonal
+        d_centers += 2.0 * np.real(g.sum(axis=1) - g.sum(axis=0))
+    return d_centers, d_radii
+
+
+def energy_and_gradient(cylinders, source, frequency, medium, points, weights=None, order=None,
+                        order_tol: float = DEFAULT_TOL):
+    """Weighted scattered energy ``J = sum_p w_p |u_sc(x_p)|^2`` and its analytic gradient.
+
+    With quadrature weights ``w_p = dA / 2`` this is the time-mean scattered energy
+    ``(1/2) integral |P_sc|^2 dA`` over a region (SCENARIOS.md), the objective of GBO.
+
+    Args:
+        cylinders, source, frequency, medium, order: as :func:`scatter.solve`.
+        points: (P, 2) m, on or outside every cylinder.
+        weights: (P,) real weights (default ones), in m^2 for an area quadrature.
+
+    Returns:
+        ``(J, dJ_dcenters (M, 2), dJ_dradii (M,))`` in units of ``|P|^2 w`` and per metre.
+    """
+    pts = points_array(points)
+    w = np.ones(len(pts)) if weights is None else finite_array("weights", weights, "of shape (P,)")
+    if w.shape != (len(pts),):
+        raise ValueError(f"weights must have shape ({len(pts)},) to match points; got {w.shape}")
+    sol = solve(cylinders, source, frequency, medium, order=order, order_tol=order_tol)
+    system: ScatteringSystem = sol._system
+    centers, k, nmax = cylinders.centers, system.k, system.nmax
+    cylinders.require_outside(pts, "energy quadrature points")
+    u = outgoing_field(pts, centers, system.scattered, k)
+    value = float(np.sum(w * np.abs(u) ** 2))
+
+    wu = w * u
+    g_ext = outgoing_adjoint(pts, centers, wu, k, nmax + 1)  # orders -(nmax+1)..nmax+1
+    g = np.where(system.active, g_ext[:, 1:-1], 0.0)
+    lam = system.adjoint(g)
+    d_centers, d_radii = _parameter_gradients(system, lam)
+    # explicit dependence of h_n(x_p - c_j) on c_j: d/dc_j = -grad_x
+    gx, gy = gradient_coefficients(system.scattered, k)
+    d_centers[:, 0] -= 2.0 * np.real(np.sum(gx * g_ext.conj(), axis=1))
+    d_centers[:, 1] -= 2.0 * np.real(np.sum(gy * g_ext.conj(), axis=1))
+    return value, d_centers, d_radii
+
+
+def tscs_and_gradient(cylinders, source, frequency, medium, order=None, order_tol: float = DEFAULT_TOL):
+    """Total scattering cross-section ``sigma = (4/k) b^H R b`` (m) and its analytic gradient.
+
+    Returns:
+        ``(sigma, d_dcenters (M, 2), d_dradii (M,))`` in m and m/m.
+    """
+    sol = solve(cylinders, source, frequency, medium, order=order, order_tol=order_tol)
+    system: ScatteringSystem = sol._system
+    k = system.k
+    angles, e, _ = far_field_operator(cylinders.centers, k, system.nmax)
+    f = np.einsum("tjn,jn->t", e, system.scattered)
+    scale = 4.0 / (k * len(f))
+    sigma = float(scale * np.sum(np.abs(f) ** 2))
+    g = np.where(system.active, scale * np.einsum("tjn,t->jn", e.conj(), f), 0.0)
+    lam = system.adjoint(g)
+    d_centers, d_radii = _parameter_gradients(system, lam)
+    # explicit: dE/dc_j = -i k xhat E
+    xhat = np.stack([np.cos(angles), np.sin(angles)], axis=-1)
+    fj = np.einsum("tjn,jn->tj", e, system.scattered)  # each cylinder's share of f
+    d_centers += 2.0 * scale * np.real(np.einsum("t,tj,td->jd", f.conj(), -1j * k * fj, xhat))
+    return sigma, d_centers, d_radii

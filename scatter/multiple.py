@@ -1,0 +1,122 @@
+"""The multiple-scattering system: assemble, balance, factorize, solve.
+
+The field scattered by cylinder ``j`` is ``u_j = sum_n b_{jn} h_n(x - c_j)``; the field exciting it
+is the incident field plus every other cylinder's, re-expanded about ``c_j`` by Graf's theorem:
+
+    e_j = a_j + sum_{l != j} S_{jl} b_l,    (S_{jl})_{nm} = h_{m-n}(c_j - c_l),
+    b_j = T_j e_j                            (Martin 2006, eq. 4.53; Foldy-Lax equations).
+
+So ``(I - T S) b = T a``. The coefficients of high orders scale like ``J_n(ka)/H_n(ka)`` and would
+make this system badly scaled; we solve for the surface amplitudes ``x = D b`` with
+``D = diag |H_n(k a_j)|`` instead, ``(I - D T S D^-1) x = D T a``, whose entries stay bounded as the
+order grows. The LU factorization is kept for the adjoint solves of :mod:`scatter.gradients`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from .bessel import outgoing_waves
+from .cylinders import Cylinders
+from .medium import Medium
+from .tmatrix import CylinderTMatrix, t_matrix
+
+__all__ = ["ScatteringSystem", "assemble_and_solve"]
+
+
+@dataclass
+class ScatteringSystem:
+    """A solved multiple-scattering problem (internal; the public face is :class:`scatter.Solution`).
+
+    Padded arrays are (M, 2 nmax + 1) over orders ``-nmax..nmax`` with zeros outside each cylinder's
+    own order; compact vectors hold the U active unknowns in the order of ``flat``.
+    """
+
+    cylinders: Cylinders
+    source: object
+    medium: Medium
+    frequency: float
+    k: float
+    orders: np.ndarray  # (M,) int
+    tm: CylinderTMatrix
+    active: np.ndarray  # (M, 2 nmax + 1) bool
+    flat: np.ndarray  # (U,) indices of active entries in the padded ravel
+    translation_waves: np.ndarray  # (M, M, 4 nmax + 3): h_q(c_j - c_l), q = -(2nmax+1)..2nmax+1, 0 on j = l
+    lu: tuple
+    incident: np.ndarray  # a, padded
+    scattered: np.ndarray  # b, padded
+    exciting: np.ndarray  # e = a + S b, padded
+
+    @property
+    def nmax(self) -> int:
+        return int(self.orders.max())
+
+    def padded(self, compact: np.ndarray) -> np.ndarray:
+        out = np.zeros(self.active.shape, dtype=complex)
+        out.ravel()[self.flat] = compact
+        return out
+
+    def adjoint(self, g: np.ndarray) -> np.ndarray:
+        """Solve ``(I - T S)^H lam = g`` for padded ``g``; returns padded ``lam`` (reuses the LU)."""
+        scale = self.tm.hankel_scale.ravel()[self.flat]
+        lam_bal = sla.lu_solve(self.lu, g.ravel()[self.flat] / scale, trans=2, check_finite=False)
+        return self.padded(scale * lam_bal)
+
+
+def _translation_waves(centers: np.ndarray, k: float, qmax: int) -> np.ndarray:
+    """``h_q(c_j - c_l)`` for all ordered pairs, orders ``-qmax..qmax``; zero on the diagonal."""
+    m = len(centers)
+    diff = centers[:, None, :] - centers[None, :, :]
+    diff[np.arange(m), np.arange(m)] = (1.0, 0.0)  # placeholder, zeroed below
+    h = outgoing_waves(diff, k, qmax)
+    h[np.arange(m), np.arange(m)] = 0.0
+    return h
+
+
+def assemble_and_solve(cylinders: Cylinders, source, medium: Medium, frequency: float, k: float,
+                       orders: np.ndarray) -> ScatteringSystem:
+    """Assemble the balanced system for ``orders`` (M,), factorize it and solve for the coefficients."""
+    m = len(cylinders)
+    nmax = int(orders.max())
+    width = 2 * nmax + 1
+    tm = t_matrix(cylinders, medium, k, orders)
+    nn = np.arange(-nmax, nmax + 1)
+    active = np.abs(nn)[None, :] <= orders[:, None]
+    flat = np.flatnonzero(active.ravel())
+
+    hq = _translation_waves(cylinders.centers, k, 2 * nmax + 1)
+    # S[j, n, l, m] = h_{m-n}(c_j - c_l); index of order q in hq is q + 2 nmax + 1.
+    qidx = nn[None, :] - nn[:, None] + 2 * nmax + 1  # [n, m]
+    s4 = hq[:, :, qidx]  # (j, l, n, m)
+    kmat = np.ascontiguousarray(s4.transpose(0, 2, 1, 3)).reshape(m * width, m * width)
+    del s4
+    if flat.size != kmat.shape[0]:
+        kmat = kmat[np.ix_(flat, flat)]
+    scale = tm.hankel_scale.ravel()[flat]
+    dt = (tm.hankel_scale * tm.t).ravel()[flat]
+    kmat /= scale[None, :]  # K = S D^-1
+    if not np.isfinite(kmat).all() or not np.isfinite(dt).all():
+        raise ValueError(
+            f"the multipole orders {orders.tolist()} overflow double precision for these radii and "
+            "distances; use a lower order"
+        )
+    amat = -dt[:, None] * kmat
+    amat[np.diag_indices_from(amat)] += 1.0
+    lu = sla.lu_factor(amat, overwrite_a=True, check_finite=False)
+
+    a = source.coefficients(cylinders.centers, k, nmax)
+    a_c = a.ravel()[flat]
+    x = sla.lu_solve(lu, dt * a_c, check_finite=False)
+    e_c = a_c + kmat @ x
+
+    system = ScatteringSystem(
+        cylinders=cylinders, source=source, medium=medium, frequency=frequency, k=k, orders=orders,
+        tm=tm, active=active, flat=flat, translation_waves=hq, lu=lu,
+        incident=np.where(active, a, 0.0), scattered=None, exciting=None,
+    )
+    system.scattered = system.padded(x / scale)
+    system.exciting = system.padded(e_c)
+    return system

@@ -1,0 +1,216 @@
+"""The world of ``shared/SCENARIOS.md`` as importable objects: one table for tests and studies.
+
+Every number of the benchmark world lives here and nowhere else: the medium, the 1 kHz source and
+its Gaussian time-domain form, the domain Omega, the focus quadrant, the robot's limits and the
+configurations R, P1, P2, P4, F2 with their seeded initial layouts.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import special
+
+from .cylinders import Cylinders
+from .medium import Medium
+from .sources import LineSource
+
+__all__ = ["World", "WORLD", "Configuration", "CONFIGURATIONS", "get_configuration"]
+
+
+@dataclass(frozen=True)
+class World:
+    """The physical world shared by every solver, model and study (SCENARIOS.md, "The world")."""
+
+    medium: Medium = field(default_factory=lambda: Medium(1531.0, 1000.0))
+    frequency: float = 1000.0  # Hz
+    cylinder_sound_speed: float = 1032.0  # m/s, penetrable default
+    cylinder_density: float = 1000.0  # kg/m^3
+    half_width: float = 15.0  # Omega = [-15, 15]^2 m
+    source_position: tuple = (-10.0, 0.0)  # m
+    source_width: float = 0.3  # sigma of the unit-mass Gaussian, m
+    ramp_periods: int = 4  # raised-cosine ramp of the time-domain source
+    action_interval: float = 1e-3  # s, one robot action
+    episode_actions: int = 200
+    steady_window: tuple = (0.10, 0.20)  # s, steady-state averaging window
+    max_step: float = 0.25  # m per coordinate (or radius) per action
+    min_gap: float = 0.1  # m, |c_i - c_j| >= r_i + r_j + min_gap
+    source_clearance: float = 1.0  # m, |c_i - xs| >= r_i + source_clearance
+
+    @property
+    def wavenumber(self) -> float:
+        """``k0 = 2 pi f / c0`` in rad/m."""
+        return self.medium.wavenumber(self.frequency)
+
+    @property
+    def wavelength(self) -> float:
+        return self.medium.sound_speed / self.frequency
+
+    @property
+    def omega(self) -> float:
+        return 2.0 * math.pi * self.frequency
+
+    @property
+    def gaussian_factor(self) -> float:
+        """``exp(-(k0 sigma)^2 / 2)``: the Gaussian's 2D Fourier transform at ``k0``."""
+        return math.exp(-0.5 * (self.wavenumber * self.source_width) ** 2)
+
+    @property
+    def source_amplitude(self) -> float:
+        """``A`` of ``q = A g(x) ramp(t) cos(w t)``, chosen so that ``|P_inc(0, 0)| = 1``."""
+        r = math.hypot(*self.source_position)
+        return 1.0 / (self.gaussian_factor * 0.25 * abs(special.hankel1(0, self.wavenumber * r)))
+
+    @property
+    def line_strength(self) -> float:
+        """Frequency-domain strength ``S = A exp(-(k0 sigma)^2/2)`` of the equivalent line source."""
+        return self.source_amplitude * self.gaussian_factor
+
+    def line_source(self) -> LineSource:
+        """The frequency-domain source ``S (i/4) H_0^(1)(k0 |x - xs|)``."""
+        return LineSource(np.array(self.source_position), amplitude=self.line_strength)
+
+    def cylinders(self, centers, radii, kind="penetrable") -> Cylinders:
+        """Cylinders of this world's default material."""
+        return Cylinders(centers, radii, kind, sound_speed=self.cylinder_sound_speed, density=self.cylinder_density)
+
+    def in_focus(self, points: np.ndarray) -> np.ndarray:
+        """Mask (P,) of points in the focus quadrant ``Q = {x > 0, y > 0}`` within Omega."""
+        p = np.asarray(points)
+        return (p[:, 0] > 0) & (p[:, 1] > 0) & (np.abs(p) <= self.half_width).all(axis=1)
+
+
+WORLD = World()
+
+
+def _hex_ring(center, radius, start_deg):
+    ang = np.deg2rad(start_deg + 60.0 * np.arange(6))
+    return np.asarray(center) + radius * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+
+
+@dataclass(frozen=True)
+class Configuration:
+    """A robot configuration: which cylinders exist, which parameters the robot actuates.
+
+    The robot state ``d`` is the vector of actuated parameters: the radii of the actuated
+    cylinders (``actuates="radii"``), their centres flattened as ``x0, y0, x1, y1, ...``
+    (``"centers"``), or centres then radii (``"centers+radii"``).
+    """
+
+    name: str
+    description: str
+    actuates: str  # "radii" | "centers" | "centers+radii"
+    n_actuated: int
+    center_bounds: tuple = (-8.0, 8.0)
+    radius_bounds: tuple = (0.2, 1.0)
+    default_radius: float = 1.0
+    fixed_centers: tuple = ()  # positions of the actuated cylinders when centres are not actuated
+    static_centers: tuple = ()  # cylinders that never move nor resize
+    static_radii: tuple = ()
+    world: World = WORLD
+
+    @property
+    def state_size(self) -> int:
+        return {"radii": 1, "centers": 2, "centers+radii": 3}[self.actuates] * self.n_actuated
+
+    def state_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper bounds (state_size,) of the robot state."""
+        m = self.n_actuated
+        c_lo, c_hi = self.center_bounds
+        r_lo, r_hi = self.radius_bounds
+        parts_lo, parts_hi = [], []
+        if "centers" in self.actuates:
+            parts_lo.append(np.full(2 * m, c_lo))
+            parts_hi.append(np.full(2 * m, c_hi))
+        if "radii" in self.actuates:
+            parts_lo.append(np.full(m, r_lo))
+            parts_hi.append(np.full(m, r_hi))
+        return np.concatenate(parts_lo), np.concatenate(parts_hi)
+
+    def split_state(self, state) -> tuple[np.ndarray, np.ndarray]:
+        """Centres (m, 2) and radii (m,) of the actuated cylinders for a robot state."""
+        d = np.asarray(state, dtype=float)
+        if d.shape != (self.state_size,):
+            raise ValueError(f"configuration {self.name} has a robot state of shape ({self.state_size},); got {d.shape}")
+        m = self.n_actuated
+        if self.actuates == "radii":
+            return np.array(self.fixed_centers, dtype=float), d
+        centers = d[: 2 * m].reshape(m, 2)
+        radii = d[2 * m:] if self.actuates == "centers+radii" else np.full(m, self.default_radius)
+        return centers, radii
+
+    def cylinders(self, state) -> Cylinders:
+        """All cylinders (static ones first) for a robot state; raises if they overlap."""
+        centers, radii = self.split_state(state)
+        if self.static_centers:
+            centers = np.concatenate([np.array(self.static_centers, dtype=float), centers])
+            radii = np.concatenate([np.array(self.static_radii, dtype=float), radii])
+        return self.world.cylinders(centers, radii)
+
+    def violations(self, state) -> list[str]:
+        """Human-readable list of the feasibility conditions (SCENARIOS.md, "The robot") a state breaks."""
+        w = self.world
+        d = np.asarray(state, dtype=float)
+        lo, hi = self.state_bounds()
+        out = []
+        if d.shape != lo.shape or not np.isfinite(d).all():
+            return [f"state must be {lo.shape} finite values; got shape {d.shape}"]
+        bad = np.flatnonzero((d < lo - 1e-12) | (d > hi + 1e-12))
+        out += [f"state[{i}] = {d[i]:.4g} outside [{lo[i]:.4g}, {hi[i]:.4g}]" for i in bad]
+        centers, radii = self.split_state(d)
+        if self.static_centers:
+            centers = np.concatenate([np.array(self.static_centers, dtype=float), centers])
+            radii = np.concatenate([np.array(self.static_radii, dtype=float), radii])
+        i, j = np.triu_indices(len(radii), 1)
+        gap = np.linalg.norm(centers[i] - centers[j], axis=1) - radii[i] - radii[j]
+        out += [f"cylinders {a} and {b}: gap {g:.4g} m < {w.min_gap} m" for a, b, g in zip(i, j, gap) if g < w.min_gap - 1e-12]
+        clear = np.linalg.norm(centers - np.array(w.source_position), axis=1) - radii
+        out += [f"cylinder {a}: {c:.4g} m from the source < {w.source_clearance} m"
+                for a, c in enumerate(clear) if c < w.source_clearance - 1e-12]
+        return out
+
+    def is_feasible(self, state) -> bool:
+        return not self.violations(state)
+
+    def initial_state(self, seed: int, max_tries: int = 100000) -> np.ndarray:
+        """Initial robot state of run ``seed``: uniform in the bounds, infeasible draws rejected."""
+        rng = np.random.default_rng(seed)
+        lo, hi = self.state_bounds()
+        for _ in range(max_tries):
+            d = rng.uniform(lo, hi)
+            if self.is_feasible(d):
+                return d
+        raise RuntimeError(f"no feasible initial layout for {self.name} in {max_tries} draws")
+
+
+_RING_CENTER = (5.0, 0.0)
+CONFIGURATIONS = {
+    c.name: c
+    for c in (
+        Configuration(
+            name="R",
+            description="ring: fixed core r = 2 at (5, 0) and 18 ring cylinders with actuated radii",
+            actuates="radii",
+            n_actuated=18,
+            fixed_centers=tuple(map(tuple, np.concatenate([
+                _hex_ring(_RING_CENTER, 3.5, 0.0), _hex_ring(_RING_CENTER, 4.75, 30.0), _hex_ring(_RING_CENTER, 6.0, 0.0)]))),
+            static_centers=(_RING_CENTER,),
+            static_radii=(2.0,),
+        ),
+        Configuration(name="P1", description="one cylinder r = 1, centre actuated", actuates="centers", n_actuated=1),
+        Configuration(name="P2", description="two cylinders r = 1, centres actuated", actuates="centers", n_actuated=2),
+        Configuration(name="P4", description="four cylinders r = 1, centres actuated", actuates="centers", n_actuated=4),
+        Configuration(name="F2", description="two cylinders, centres and radii actuated", actuates="centers+radii",
+                      n_actuated=2),
+    )
+}
+
+
+def get_configuration(name: str) -> Configuration:
+    """The configuration called ``name``; the error lists the valid names."""
+    try:
+        return CONFIGURATIONS[name]
+    except KeyError:
+        raise ValueError(f"unknown configuration {name!r}; valid configurations are {sorted(CONFIGURATIONS)}") from None

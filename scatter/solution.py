@@ -1,0 +1,168 @@
+"""The result of a frequency-domain solve: fields, velocities, far field and cross-section."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._checks import points_array
+from .bessel import gradient_coefficients, regular_waves
+from .expansion import outgoing_field
+from .farfield import far_field_operator
+from .multiple import ScatteringSystem
+
+__all__ = ["Solution"]
+
+
+class Solution:
+    """Multiple-scattering solution of one layout under one incident field (T-matrix method).
+
+    Fields are complex amplitudes ``P(x)`` of ``p(x, t) = Re[P(x) e^{-i w t}]`` in the units of the
+    source amplitude (Pa for a unit-amplitude plane wave).
+
+    Attributes:
+        cylinders, source, medium, frequency: the problem solved.
+        wavenumber: background ``k`` in rad/m.
+        orders: (M,) truncation order of each cylinder.
+        coefficients: (M, 2 nmax + 1) complex ``b_{jn}`` of ``u_sc = sum_{jn} b_{jn} H_n(k r_j) e^{i n theta_j}``,
+            orders ``-nmax..nmax`` on the last axis, zero beyond each cylinder's own order.
+        exciting_coefficients: (M, 2 nmax + 1) complex ``e_{jn}``, the field exciting cylinder ``j``
+            (incident plus all other cylinders') as ``sum_n e_{jn} J_n(k r_j) e^{i n theta_j}``.
+    """
+
+    method = "tmatrix"
+
+    def __init__(self, system: ScatteringSystem):
+        self._system = system
+        self.cylinders = system.cylinders
+        self.source = system.source
+        self.medium = system.medium
+        self.frequency = system.frequency
+        self.wavenumber = system.k
+        self.orders = system.orders.copy()
+        self.coefficients = system.scattered.copy()
+        self.exciting_coefficients = system.exciting.copy()
+        for arr in (self.orders, self.coefficients, self.exciting_coefficients):
+            arr.setflags(write=False)
+
+    def __repr__(self) -> str:
+        return (f"Solution(method='tmatrix', M={len(self.cylinders)}, frequency={self.frequency} Hz, "
+                f"orders={self.orders.tolist()})")
+
+    # -- fields ---------------------------------------------------------------------------------
+    def scattered(self, points) -> np.ndarray:
+        """Scattered pressure (P,) at points (P, 2) m in the fluid (on or outside every cylinder)."""
+        pts = points_array(points)
+        self.cylinders.require_outside(pts, "points where the scattered field is evaluated")
+        return outgoing_field(pts, self.cylinders.centers, self.coefficients, self.wavenumber)
+
+    def incident(self, points) -> np.ndarray:
+        """Incident pressure (P,) at points (P, 2) m (anywhere but on a line source)."""
+        return self.source.field(points_array(points), self.wavenumber)
+
+    def total(self, points) -> np.ndarray:
+        """Total pressure (P,): incident plus scattered in the fluid, the interior field inside a
+        penetrable cylinder, and 0 inside rigid and soft ones (no acoustic field there)."""
+        pts = points_array(points)
+        inside = self.cylinders.containing(pts)
+        out = np.zeros(len(pts), dtype=complex)
+        fluid = inside < 0
+        if fluid.any():
+            q = pts[fluid]
+            out[fluid] = self.source.field(q, self.wavenumber) + outgoing_field(
+                q, self.cylinders.centers, self.coefficients, self.wavenumber)
+        for j in np.unique(inside[inside >= 0]):
+            if self.cylinders.kind[j] == "penetrable":
+                sel = inside == j
+                out[sel] = self._interior(j, pts[sel], gradient=False)
+        return out
+
+    def pressure_gradient(self, points, field: str = "total") -> np.ndarray:
+        """``grad P`` (P, 2) in Pa/m of the ``"total"``, ``"scattered"`` or ``"incident"`` field.
+
+        Inside a penetrable cylinder the total field's gradient is the interior one; the scattered
+        and incident gradients are defined in the fluid only (the incident one everywhere).
+        """
+        valid = ("total", "scattered", "incident")
+        if field not in valid:
+            raise ValueError(f"unknown field {field!r}; valid fields are {list(valid)}")
+        pts = points_array(points)
+        if field == "incident":
+            return self.source.gradient(pts, self.wavenumber)
+        inside = self.cylinders.containing(pts)
+        if field == "scattered":
+            self.cylinders.require_outside(pts, "points where the scattered field is evaluated")
+        out = np.zeros((len(pts), 2), dtype=complex)
+        fluid = inside < 0
+        if fluid.any():
+            q = pts[fluid]
+            gx, gy = gradient_coefficients(self.coefficients, self.wavenumber)
+            c = self.cylinders.centers
+            out[fluid, 0] = outgoing_field(q, c, gx, self.wavenumber)
+            out[fluid, 1] = outgoing_field(q, c, gy, self.wavenumber)
+            if field == "total":
+                out[fluid] += self.source.gradient(q, self.wavenumber)
+        for j in np.unique(inside[inside >= 0]):
+            if self.cylinders.kind[j] == "penetrable":
+                sel = inside == j
+                out[sel] = self._interior(j, pts[sel], gradient=True)
+        return out
+
+    def velocity(self, points) -> np.ndarray:
+        """Total particle velocity ``v = grad P / (i w rho)`` (P, 2) in m/s (Euler's equation),
+        with the interior density inside penetrable cylinders."""
+        pts = points_array(points)
+        rho = np.full(len(pts), self.medium.density)
+        inside = self.cylinders.containing(pts)
+        interior_rho = self.cylinders.density[inside[inside >= 0]]
+        rho[inside >= 0] = np.where(np.isnan(interior_rho), self.medium.density, interior_rho)
+        omega = 2.0 * np.pi * self.frequency
+        return self.pressure_gradient(pts) / (1j * omega * rho)[:, None]
+
+    def interior(self, index: int, points) -> np.ndarray:
+        """Pressure (P,) of penetrable cylinder ``index``'s interior expansion at points (P, 2) m
+        (valid for ``|x - c_j| <= a_j``, the surface included: for checking boundary conditions)."""
+        return self._interior(index, self._interior_points(index, points), gradient=False)
+
+    def interior_gradient(self, index: int, points) -> np.ndarray:
+        """``grad P`` (P, 2) of the interior expansion of penetrable cylinder ``index`` (as :meth:`interior`)."""
+        return self._interior(index, self._interior_points(index, points), gradient=True)
+
+    def _interior_points(self, index: int, points) -> np.ndarray:
+        if self.cylinders.kind[index] != "penetrable":
+            raise ValueError(f"cylinder {index} is {self.cylinders.kind[index]}: only penetrable cylinders "
+                             "have an interior field")
+        pts = points_array(points)
+        r = np.linalg.norm(pts - self.cylinders.centers[index], axis=1)
+        if (r > self.cylinders.radii[index] * (1 + 1e-12)).any():
+            raise ValueError(f"the interior expansion of cylinder {index} is valid only within its radius "
+                             f"{self.cylinders.radii[index]} m")
+        return pts
+
+    def _interior(self, j: int, pts: np.ndarray, gradient: bool) -> np.ndarray:
+        tm = self._system.tm
+        k1 = tm.interior_k[j]
+        coeff = tm.interior[j] * self.exciting_coefficients[j]
+        rel = pts - self.cylinders.centers[j]
+        if not gradient:
+            return regular_waves(rel, k1, self._system.nmax) @ coeff
+        gx, gy = gradient_coefficients(coeff, k1)
+        waves = regular_waves(rel, k1, self._system.nmax + 1)
+        return np.stack([waves @ gx, waves @ gy], axis=-1)
+
+    # -- far field ------------------------------------------------------------------------------
+    def far_field(self, angles) -> np.ndarray:
+        """Far-field pattern ``f(theta)`` (Q,) at angles (Q,) rad, with
+        ``u_sc ~ sqrt(2/(pi k r)) e^{i(kr - pi/4)} f(theta)`` about the centroid of the centres."""
+        ang = np.atleast_1d(np.asarray(angles, dtype=float))
+        _, e, _ = far_field_operator(self.cylinders.centers, self.wavenumber, self._system.nmax, ang)
+        return np.einsum("tjn,jn->t", e, self.coefficients)
+
+    def tscs(self) -> float:
+        """Total scattering cross-section in m: ``(4/k) b^H R b = (2/(pi k)) int |f|^2 dtheta``.
+
+        The scattered power divided by the intensity of a unit-amplitude plane wave; for a unit
+        plane wave it is the classical cross-section (valid for any incident field).
+        """
+        _, e, _ = far_field_operator(self.cylinders.centers, self.wavenumber, self._system.nmax)
+        f = np.einsum("tjn,jn->t", e, self.coefficients)
+        return float(4.0 / (self.wavenumber * len(f)) * np.sum(np.abs(f) ** 2))

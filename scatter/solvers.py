@@ -1,0 +1,78 @@
+"""The front door: ``solve(cylinders, source, frequency, medium, order=None, method="tmatrix")``."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._checks import positive_scalar
+from .cylinders import Cylinders
+from .medium import Medium
+from .multiple import assemble_and_solve
+from .solution import Solution
+from .sources import LineSource, PlaneWave
+from .truncation import DEFAULT_TOL, _check_tol, default_orders
+
+__all__ = ["solve", "SOLVERS", "resolve_orders"]
+
+
+def _check_problem(cylinders, source, medium) -> None:
+    if not isinstance(cylinders, Cylinders):
+        raise ValueError(f"cylinders must be a scatter.Cylinders; got {type(cylinders).__name__}")
+    if not isinstance(source, (LineSource, PlaneWave)):
+        raise ValueError(f"source must be a scatter.LineSource or scatter.PlaneWave; got {type(source).__name__}")
+    if not isinstance(medium, Medium):
+        raise ValueError(f"medium must be a scatter.Medium; got {type(medium).__name__}")
+    source.check_outside(cylinders)
+
+
+def resolve_orders(cylinders: Cylinders, source, k: float, order, order_tol: float = DEFAULT_TOL) -> np.ndarray:
+    """Per-cylinder orders (M,) from ``order``: ``None`` (automatic, see :mod:`scatter.truncation`),
+    one int for all cylinders, or M ints."""
+    m = len(cylinders)
+    if order is None:
+        return default_orders(cylinders, source, k, _check_tol(order_tol))
+    arr = np.asarray(order)
+    if arr.dtype.kind not in "iu" and not (arr.dtype.kind == "f" and np.all(arr == np.round(arr))):
+        raise ValueError(f"order must be None, a non-negative integer or {m} of them; got {order!r}")
+    arr = np.broadcast_to(arr.astype(int), (m,)) if arr.ndim == 0 else arr.astype(int)
+    if arr.shape != (m,) or (arr < 0).any():
+        raise ValueError(f"order must be None, a non-negative integer or {m} of them; got {order!r}")
+    return np.array(arr)
+
+
+def _solve_tmatrix(cylinders, source, frequency, medium, order=None, order_tol=DEFAULT_TOL) -> Solution:
+    k = medium.wavenumber(frequency)
+    orders = resolve_orders(cylinders, source, k, order, order_tol)
+    return Solution(assemble_and_solve(cylinders, source, medium, frequency, k, orders))
+
+
+#: Frequency-domain solvers by name.
+SOLVERS = {"tmatrix": _solve_tmatrix}
+
+
+def solve(cylinders: Cylinders, source, frequency: float, medium: Medium, order=None, *,
+          method: str = "tmatrix", **options) -> Solution:
+    """Solve the time-harmonic scattering of ``source`` by ``cylinders`` in ``medium``.
+
+    ``(Lap + k^2) P = -A delta(x - xs)`` in the fluid (or a plane wave incident), with the boundary
+    condition of each cylinder's kind, outgoing (Sommerfeld) radiation at infinity; ``k = 2 pi f / c0``.
+
+    Args:
+        cylinders: the scatterers.
+        source: :class:`LineSource` or :class:`PlaneWave`.
+        frequency: in Hz, positive.
+        medium: the background fluid.
+        order: multipole truncation: ``None`` chooses it per cylinder from its size and its
+            neighbours (:func:`scatter.truncation.default_orders`, relative accuracy ``order_tol``),
+            an int for all, or a sequence of M ints.
+        method: a key of :data:`SOLVERS`.
+        **options: passed to the method (``order_tol`` for ``"tmatrix"``).
+
+    Returns:
+        :class:`Solution`.
+    """
+    if method not in SOLVERS:
+        raise ValueError(f"unknown method {method!r}; valid methods are {sorted(SOLVERS)}")
+    positive_scalar("frequency", frequency, "Hz")
+    _check_problem(cylinders, source, medium)
+    return SOLVERS[method](cylinders, source, float(frequency), medium, order=order, **options)

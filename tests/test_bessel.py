@@ -1,0 +1,62 @@
+"""Cylindrical waves: recurrence against AMOS, Graf's addition theorem, gradient identities."""
+
+import numpy as np
+import pytest
+from scipy import special
+
+from scatter.bessel import gradient_coefficients, hankel_orders, outgoing_waves, regular_waves
+
+K = 4.104
+
+
+def test_hankel_recurrence_matches_amos():
+    z = np.array([0.3, 1.2, 4.1, 20.0, 123.0])
+    n = np.arange(31)
+    ref = special.hankel1(n[None, :], z[:, None])
+    got = hankel_orders(z, 30)
+    # relative to |H_n|: the recurrence carries Y_n's relative accuracy
+    assert np.max(np.abs(got - ref) / np.abs(ref)) < 1e-12
+
+
+@pytest.mark.parametrize("X,Y", [((3.0, 1.2), (0.4, -0.7)), ((-2.0, 0.5), (0.9, 1.1)), ((0.0, 2.2), (-1.5, 0.3))])
+def test_graf_addition_theorem_against_direct_evaluation(X, Y):
+    """h_m(X + Y) = sum_n h_{m-n}(X) j_n(Y) for |Y| < |X| (DLMF 10.23.7)."""
+    X, Y = np.array(X), np.array(Y)
+    n_terms, mmax = 160, 6  # |Y|/|X| up to 0.7: the tail falls like 0.7^n
+    direct = outgoing_waves(X + Y, K, mmax)
+    hX = outgoing_waves(X, K, n_terms + mmax)
+    jY = regular_waves(Y, K, n_terms)
+    n = np.arange(-n_terms, n_terms + 1)
+    for m in range(-mmax, mmax + 1):
+        terms = hX[m - n + n_terms + mmax] * jY[n + n_terms]
+        # the series cancels: its round-off is a few ulps of its largest terms
+        assert abs(terms.sum() - direct[m + mmax]) < 1e-14 * np.abs(terms).sum()
+
+
+def test_jacobi_anger_regular_translation():
+    """j_m(X + Y) = sum_n j_{m-n}(X) j_n(Y) for all X, Y (regular waves translate without limit)."""
+    X, Y = np.array([2.0, -3.0]), np.array([4.0, 1.0])
+    n_terms, mmax = 80, 4
+    direct = regular_waves(X + Y, K, mmax)
+    jX = regular_waves(X, K, n_terms + mmax)
+    jY = regular_waves(Y, K, n_terms)
+    n = np.arange(-n_terms, n_terms + 1)
+    for m in range(-mmax, mmax + 1):
+        series = np.sum(jX[m - n + n_terms + mmax] * jY[n + n_terms])
+        assert abs(series - direct[m + mmax]) < 1e-12
+
+
+@pytest.mark.parametrize("waves", [outgoing_waves, regular_waves])
+def test_gradient_coefficients_against_finite_differences(waves):
+    rng = np.random.default_rng(1)
+    c = rng.normal(size=9) + 1j * rng.normal(size=9)
+    x = np.array([1.3, -0.8])
+    gx, gy = gradient_coefficients(c, K)
+
+    def u(p, coeffs, n):
+        return np.sum(waves(p, K, n) * coeffs)
+
+    h = 1e-6
+    fd = [(u(x + e, c, 4) - u(x - e, c, 4)) / (2 * h) for e in (np.array([h, 0]), np.array([0, h]))]
+    assert abs(u(x, gx, 5) - fd[0]) < 1e-7 * abs(fd[0])
+    assert abs(u(x, gy, 5) - fd[1]) < 1e-7 * abs(fd[1])

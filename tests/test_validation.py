@@ -1,0 +1,89 @@
+"""Bad input is refused with a ValueError that says, in physics words, what is wrong."""
+
+import numpy as np
+import pytest
+
+import scatter
+from helpers import layout
+from scatter.scenarios import WORLD
+
+
+def test_overlapping_and_touching_cylinders_are_named():
+    with pytest.raises(ValueError, match=r"overlap or touch: 0 and 1"):
+        layout([[0, 0], [1.5, 0]], [1.0, 1.0])
+    with pytest.raises(ValueError, match=r"1 and 2"):
+        layout([[0, 0], [5, 0], [7, 0]], [1.0, 1.0, 1.0])  # exactly touching
+
+
+@pytest.mark.parametrize("radii", [[1.0, 0.0], [1.0, -0.5]])
+def test_non_positive_radii(radii):
+    with pytest.raises(ValueError, match=r"radii must be positive; cylinders \[1\]"):
+        layout([[0, 0], [5, 0]], radii)
+
+
+def test_non_finite_values():
+    with pytest.raises(ValueError, match="centers must be finite"):
+        layout([[0, np.nan], [5, 0]], [1.0, 1.0])
+    with pytest.raises(ValueError, match="frequency must be finite"):
+        scatter.solve(layout([[0, 0]], [1.0]), scatter.PlaneWave(), np.inf, WORLD.medium)
+    with pytest.raises(ValueError, match="amplitude must be finite"):
+        scatter.LineSource([0, 0], amplitude=np.nan)
+    with pytest.raises(ValueError, match="position must be finite"):
+        scatter.LineSource([np.inf, 0])
+
+
+def test_non_positive_speeds_and_densities():
+    with pytest.raises(ValueError, match="sound_speed must be positive"):
+        scatter.Medium(0.0, 1000.0)
+    with pytest.raises(ValueError, match="density must be positive"):
+        scatter.Medium(1500.0, -1.0)
+    with pytest.raises(ValueError, match=r"interior sound_speed .* cylinders \[0\]"):
+        scatter.Cylinders([[0, 0]], [1.0], "penetrable", sound_speed=-3.0, density=1000.0)
+
+
+def test_unknown_kind_lists_the_valid_ones():
+    with pytest.raises(ValueError, match=r"unknown cylinder kind \['elastic'\]; valid kinds are \['penetrable', 'rigid', 'soft'\]"):
+        scatter.Cylinders([[0, 0]], [1.0], "elastic")
+
+
+def test_penetrable_needs_its_material():
+    with pytest.raises(ValueError, match="need their interior sound_speed"):
+        scatter.Cylinders([[0, 0]], [1.0], "penetrable")
+
+
+def test_line_source_inside_a_cylinder():
+    cyl = layout([[0, 0], [4, 0]], [1.0, 1.0])
+    with pytest.raises(ValueError, match="lies inside or on cylinder 1"):
+        scatter.solve(cyl, scatter.LineSource([4.2, 0.1]), 1000.0, WORLD.medium)
+
+
+def test_scattered_field_inside_a_cylinder_is_refused():
+    cyl = layout([[0, 0], [4, 0]], [1.0, 1.0])
+    sol = scatter.solve(cyl, scatter.PlaneWave(), 1000.0, WORLD.medium)
+    with pytest.raises(ValueError, match="inside cylinder 1"):
+        sol.scattered(np.array([[10.0, 0.0], [4.5, 0.0]]))
+    sol.scattered(np.array([[5.0, 0.0]]))  # on the surface is fine
+    with pytest.raises(ValueError, match="inside cylinder 0"):
+        scatter.energy_and_gradient(cyl, scatter.PlaneWave(), 1000.0, WORLD.medium, np.array([[0.1, 0.1]]))
+
+
+@pytest.mark.parametrize("f", [0.0, -10.0])
+def test_frequency_must_be_positive(f):
+    with pytest.raises(ValueError, match="frequency must be positive"):
+        scatter.solve(layout([[0, 0]], [1.0]), scatter.PlaneWave(), f, WORLD.medium)
+
+
+def test_other_bad_arguments():
+    cyl = layout([[0, 0], [4, 0]], [1.0, 1.0])
+    with pytest.raises(ValueError, match=r"unknown method 'bem'; valid methods are \['tmatrix'"):
+        scatter.solve(cyl, scatter.PlaneWave(), 1000.0, WORLD.medium, method="bem")
+    with pytest.raises(ValueError, match="order must be None, a non-negative integer or 2"):
+        scatter.solve(cyl, scatter.PlaneWave(), 1000.0, WORLD.medium, order=[3, 4, 5])
+    with pytest.raises(ValueError, match="order must be"):
+        scatter.solve(cyl, scatter.PlaneWave(), 1000.0, WORLD.medium, order=2.5)
+    with pytest.raises(ValueError, match="weights must have shape"):
+        scatter.energy_and_gradient(cyl, scatter.PlaneWave(), 1000.0, WORLD.medium, np.array([[9.0, 0]]), [1.0, 2.0])
+    with pytest.raises(ValueError, match=r"points must have shape \(P, 2\)"):
+        scatter.solve(cyl, scatter.PlaneWave(), 1000.0, WORLD.medium).total(np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="source must be a scatter.LineSource or scatter.PlaneWave"):
+        scatter.solve(cyl, (0.0, 1.0), 1000.0, WORLD.medium)
