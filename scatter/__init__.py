@@ -6,7 +6,7 @@ Conventions (SI units throughout): time dependence ``exp(-i w t)``, outgoing wav
 """
 
 from .cylinders import KINDS, Cylinders
-from .gradients import energy_and_gradient, tscs_and_gradient
+from .gradients import energy_and_gradient, energy_gradient, tscs_and_gradient, tscs_gradient
 from .medium import Medium
 from .solution import Solution
 from .solvers import SOLVERS, solve
@@ -23,4 +23,6 @@ __all__ = [
     "Solution",
     "energy_and_gradient",
     "tscs_and_gradient",
+    "energy_gradient",
+    "tscs_gradient",
 ]

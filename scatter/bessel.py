@@ -65,10 +65,15 @@ def hankel_orders(z: np.ndarray, nmax: int) -> np.ndarray:
 
 def _signed_orders(radial: np.ndarray, phi: np.ndarray, nmax: int) -> np.ndarray:
     """Assemble ``Z_q e^{i q phi}`` for ``q = -nmax..nmax`` from ``Z_0..Z_nmax`` (Z_{-q} = (-1)^q Z_q)."""
-    q = np.arange(-nmax, nmax + 1)
-    sign = np.where(q < 0, (-1.0) ** np.abs(q), 1.0)
-    z = radial[..., np.abs(q)] * sign
-    return z * np.exp(1j * phi[..., None] * q)
+    out = np.empty(radial.shape[:-1] + (2 * nmax + 1,), dtype=np.complex128)
+    w = np.exp(1j * phi)
+    power = np.ones_like(w)
+    out[..., nmax] = radial[..., 0]
+    for q in range(1, nmax + 1):  # powers of e^{i phi} by repeated products: one exp per point
+        power = power * w
+        out[..., nmax + q] = radial[..., q] * power
+        out[..., nmax - q] = ((-1) ** q) * radial[..., q] * power.conj()
+    return out
 
 
 def outgoing_waves(v: np.ndarray, k: float, nmax: int) -> np.ndarray:

@@ -32,10 +32,11 @@ from .bessel import gradient_coefficients
 from .expansion import outgoing_adjoint, outgoing_field
 from .farfield import far_field_operator
 from .multiple import ScatteringSystem
+from .solution import Solution
 from .solvers import solve
 from .truncation import DEFAULT_TOL
 
-__all__ = ["energy_and_gradient", "tscs_and_gradient"]
+__all__ = ["energy_and_gradient", "tscs_and_gradient", "energy_gradient", "tscs_gradient"]
 
 
 def _parameter_gradients(system: ScatteringSystem, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -63,6 +64,52 @@ def _parameter_gradients(system: ScatteringSystem, lam: np.ndarray) -> tuple[np.
     return d_centers, d_radii
 
 
+def _weights(points, weights) -> tuple[np.ndarray, np.ndarray]:
+    pts = points_array(points)
+    w = np.ones(len(pts)) if weights is None else finite_array("weights", weights, "of shape (P,)")
+    if w.shape != (len(pts),):
+        raise ValueError(f"weights must have shape ({len(pts)},) to match points; got {w.shape}")
+    return pts, w
+
+
+def energy_gradient(solution: Solution, points, weights=None):
+    """``(J, dJ_dcenters (M, 2), dJ_dradii (M,))`` of ``J = sum_p w_p |u_sc(x_p)|^2`` for a solved
+    layout, reusing its factorization (one adjoint solve). See :func:`energy_and_gradient`."""
+    pts, w = _weights(points, weights)
+    system: ScatteringSystem = solution._system
+    centers, k, nmax = system.cylinders.centers, system.k, system.nmax
+    system.cylinders.require_outside(pts, "energy quadrature points")
+    u = outgoing_field(pts, centers, system.scattered, k)
+    value = float(np.sum(w * np.abs(u) ** 2))
+
+    g_ext = outgoing_adjoint(pts, centers, w * u, k, nmax + 1)  # orders -(nmax+1)..nmax+1
+    lam = system.adjoint(np.where(system.active, g_ext[:, 1:-1], 0.0))
+    d_centers, d_radii = _parameter_gradients(system, lam)
+    # explicit dependence of h_n(x_p - c_j) on c_j: d/dc_j = -grad_x
+    gx, gy = gradient_coefficients(system.scattered, k)
+    d_centers[:, 0] -= 2.0 * np.real(np.sum(gx * g_ext.conj(), axis=1))
+    d_centers[:, 1] -= 2.0 * np.real(np.sum(gy * g_ext.conj(), axis=1))
+    return value, d_centers, d_radii
+
+
+def tscs_gradient(solution: Solution):
+    """``(sigma, d_dcenters (M, 2), d_dradii (M,))`` for a solved layout, reusing its factorization.
+    See :func:`tscs_and_gradient`."""
+    system: ScatteringSystem = solution._system
+    k = system.k
+    angles, e, _ = far_field_operator(system.cylinders.centers, k, system.nmax)
+    fj = np.einsum("tjn,jn->tj", e, system.scattered)  # each cylinder's share of f(theta_t)
+    f = fj.sum(axis=1)
+    scale = 4.0 / (k * len(f))
+    sigma = float(scale * np.sum(np.abs(f) ** 2))
+    lam = system.adjoint(np.where(system.active, scale * np.einsum("tjn,t->jn", e.conj(), f), 0.0))
+    d_centers, d_radii = _parameter_gradients(system, lam)
+    # explicit: dE/dc_j = -i k xhat E
+    xhat = np.stack([np.cos(angles), np.sin(angles)], axis=-1)
+    d_centers += 2.0 * scale * np.real(np.einsum("t,tj,td->jd", f.conj(), -1j * k * fj, xhat))
+    return sigma, d_centers, d_radii
+
+
 def energy_and_gradient(cylinders, source, frequency, medium, points, weights=None, order=None,
                         order_tol: float = DEFAULT_TOL):
     """Weighted scattered energy ``J = sum_p w_p |u_sc(x_p)|^2`` and its analytic gradient.
@@ -78,27 +125,8 @@ def energy_and_gradient(cylinders, source, frequency, medium, points, weights=No
     Returns:
         ``(J, dJ_dcenters (M, 2), dJ_dradii (M,))`` in units of ``|P|^2 w`` and per metre.
     """
-    pts = points_array(points)
-    w = np.ones(len(pts)) if weights is None else finite_array("weights", weights, "of shape (P,)")
-    if w.shape != (len(pts),):
-        raise ValueError(f"weights must have shape ({len(pts)},) to match points; got {w.shape}")
-    sol = solve(cylinders, source, frequency, medium, order=order, order_tol=order_tol)
-    system: ScatteringSystem = sol._system
-    centers, k, nmax = cylinders.centers, system.k, system.nmax
-    cylinders.require_outside(pts, "energy quadrature points")
-    u = outgoing_field(pts, centers, system.scattered, k)
-    value = float(np.sum(w * np.abs(u) ** 2))
-
-    wu = w * u
-    g_ext = outgoing_adjoint(pts, centers, wu, k, nmax + 1)  # orders -(nmax+1)..nmax+1
-    g = np.where(system.active, g_ext[:, 1:-1], 0.0)
-    lam = system.adjoint(g)
-    d_centers, d_radii = _parameter_gradients(system, lam)
-    # explicit dependence of h_n(x_p - c_j) on c_j: d/dc_j = -grad_x
-    gx, gy = gradient_coefficients(system.scattered, k)
-    d_centers[:, 0] -= 2.0 * np.real(np.sum(gx * g_ext.conj(), axis=1))
-    d_centers[:, 1] -= 2.0 * np.real(np.sum(gy * g_ext.conj(), axis=1))
-    return value, d_centers, d_radii
+    pts, w = _weights(points, weights)
+    return energy_gradient(solve(cylinders, source, frequency, medium, order=order, order_tol=order_tol), pts, w)
 
 
 def tscs_and_gradient(cylinders, source, frequency, medium, order=None, order_tol: float = DEFAULT_TOL):
@@ -107,18 +135,4 @@ def tscs_and_gradient(cylinders, source, frequency, medium, order=None, order_to
     Returns:
         ``(sigma, d_dcenters (M, 2), d_dradii (M,))`` in m and m/m.
     """
-    sol = solve(cylinders, source, frequency, medium, order=order, order_tol=order_tol)
-    system: ScatteringSystem = sol._system
-    k = system.k
-    angles, e, _ = far_field_operator(cylinders.centers, k, system.nmax)
-    f = np.einsum("tjn,jn->t", e, system.scattered)
-    scale = 4.0 / (k * len(f))
-    sigma = float(scale * np.sum(np.abs(f) ** 2))
-    g = np.where(system.active, scale * np.einsum("tjn,t->jn", e.conj(), f), 0.0)
-    lam = system.adjoint(g)
-    d_centers, d_radii = _parameter_gradients(system, lam)
-    # explicit: dE/dc_j = -i k xhat E
-    xhat = np.stack([np.cos(angles), np.sin(angles)], axis=-1)
-    fj = np.einsum("tjn,jn->tj", e, system.scattered)  # each cylinder's share of f
-    d_centers += 2.0 * scale * np.real(np.einsum("t,tj,td->jd", f.conj(), -1j * k * fj, xhat))
-    return sigma, d_centers, d_radii
+    return tscs_gradient(solve(cylinders, source, frequency, medium, order=order, order_tol=order_tol))

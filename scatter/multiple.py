@@ -14,7 +14,8 @@ order grows. The LU factorization is kept for the adjoint solves of :mod:`scatte
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg as sla
@@ -49,6 +50,7 @@ class ScatteringSystem:
     incident: np.ndarray  # a, padded
     scattered: np.ndarray  # b, padded
     exciting: np.ndarray  # e = a + S b, padded
+    timings: dict = field(default_factory=dict)  # wall seconds of "assembly" and "solve"
 
     @property
     def nmax(self) -> int:
@@ -67,18 +69,24 @@ class ScatteringSystem:
 
 
 def _translation_waves(centers: np.ndarray, k: float, qmax: int) -> np.ndarray:
-    """``h_q(c_j - c_l)`` for all ordered pairs, orders ``-qmax..qmax``; zero on the diagonal."""
+    """``h_q(c_j - c_l)`` for all ordered pairs, orders ``-qmax..qmax``; zero on the diagonal.
+
+    Only pairs ``j < l`` are evaluated: ``h_q(-v) = (-1)^q h_q(v)`` gives the others.
+    """
     m = len(centers)
-    diff = centers[:, None, :] - centers[None, :, :]
-    diff[np.arange(m), np.arange(m)] = (1.0, 0.0)  # placeholder, zeroed below
-    h = outgoing_waves(diff, k, qmax)
-    h[np.arange(m), np.arange(m)] = 0.0
+    h = np.zeros((m, m, 2 * qmax + 1), dtype=complex)
+    if m > 1:
+        i, j = np.triu_indices(m, 1)
+        upper = outgoing_waves(centers[i] - centers[j], k, qmax)
+        h[i, j] = upper
+        h[j, i] = upper * (-1.0) ** np.abs(np.arange(-qmax, qmax + 1))
     return h
 
 
 def assemble_and_solve(cylinders: Cylinders, source, medium: Medium, frequency: float, k: float,
                        orders: np.ndarray) -> ScatteringSystem:
     """Assemble the balanced system for ``orders`` (M,), factorize it and solve for the coefficients."""
+    start = time.perf_counter()
     m = len(cylinders)
     nmax = int(orders.max())
     width = 2 * nmax + 1
@@ -105,10 +113,11 @@ def assemble_and_solve(cylinders: Cylinders, source, medium: Medium, frequency: 
         )
     amat = -dt[:, None] * kmat
     amat[np.diag_indices_from(amat)] += 1.0
-    lu = sla.lu_factor(amat, overwrite_a=True, check_finite=False)
-
     a = source.coefficients(cylinders.centers, k, nmax)
     a_c = a.ravel()[flat]
+    assembled = time.perf_counter()
+    lu = sla.lu_factor(amat, overwrite_a=True, check_finite=False)
+
     x = sla.lu_solve(lu, dt * a_c, check_finite=False)
     e_c = a_c + kmat @ x
 
@@ -119,4 +128,5 @@ def assemble_and_solve(cylinders: Cylinders, source, medium: Medium, frequency: 
     )
     system.scattered = system.padded(x / scale)
     system.exciting = system.padded(e_c)
+    system.timings = {"assembly": assembled - start, "solve": time.perf_counter() - assembled}
     return system

@@ -27,6 +27,7 @@ class Solution:
             orders ``-nmax..nmax`` on the last axis, zero beyond each cylinder's own order.
         exciting_coefficients: (M, 2 nmax + 1) complex ``e_{jn}``, the field exciting cylinder ``j``
             (incident plus all other cylinders') as ``sum_n e_{jn} J_n(k r_j) e^{i n theta_j}``.
+        timings: wall seconds spent in ``"assembly"`` and ``"solve"``.
     """
 
     method = "tmatrix"
@@ -41,6 +42,7 @@ class Solution:
         self.orders = system.orders.copy()
         self.coefficients = system.scattered.copy()
         self.exciting_coefficients = system.exciting.copy()
+        self.timings = dict(system.timings)  # wall seconds of "assembly" and "solve" (LU + substitution)
         for arr in (self.orders, self.coefficients, self.exciting_coefficients):
             arr.setflags(write=False)
 

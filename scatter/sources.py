@@ -63,20 +63,20 @@ class LineSource:
             )
 
     def field(self, points: np.ndarray, k: float) -> np.ndarray:
-        """``P_inc`` at points (P, 2) m; complex (P,). The source point itself is a singularity."""
+        """``P_inc`` at points (P, 2) m; complex (P,). At the source itself (a logarithmic
+        singularity) the value is NaN, so that field maps through it stay plottable."""
         r = np.linalg.norm(points - self.position, axis=1)
-        if (r == 0).any():
-            raise ValueError(f"the line source field is singular at the source {self.position.tolist()} m")
-        return self.amplitude * 0.25j * special.hankel1(0, k * r)
+        with np.errstate(invalid="ignore"):
+            out = self.amplitude * 0.25j * special.hankel1(0, k * r)
+        return np.where(r == 0, np.nan + 0j, out)
 
     def gradient(self, points: np.ndarray, k: float) -> np.ndarray:
-        """``grad P_inc`` at points (P, 2) m; complex (P, 2) in Pa/m for unit amplitude conventions."""
+        """``grad P_inc`` at points (P, 2) m; complex (P, 2), NaN at the source itself."""
         v = points - self.position
         r = np.linalg.norm(v, axis=1)
-        if (r == 0).any():
-            raise ValueError(f"the line source field is singular at the source {self.position.tolist()} m")
-        radial = self.amplitude * 0.25j * (-k) * special.hankel1(1, k * r)
-        return radial[:, None] * v / r[:, None]
+        safe = np.where(r == 0, 1.0, r)
+        radial = self.amplitude * 0.25j * (-k) * special.hankel1(1, k * safe)
+        return np.where((r == 0)[:, None], np.nan + 0j, radial[:, None] * v / safe[:, None])
 
     def coefficients(self, centers: np.ndarray, k: float, nmax: int) -> np.ndarray:
         """Regular-wave coefficients about each centre: ``a_n = A (i/4) h_{-n}(c - xs)`` (Graf, DLMF 10.23.7).

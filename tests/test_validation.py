@@ -87,3 +87,10 @@ def test_other_bad_arguments():
         scatter.solve(cyl, scatter.PlaneWave(), 1000.0, WORLD.medium).total(np.zeros((3, 3)))
     with pytest.raises(ValueError, match="source must be a scatter.LineSource or scatter.PlaneWave"):
         scatter.solve(cyl, (0.0, 1.0), 1000.0, WORLD.medium)
+
+
+def test_field_at_the_line_source_is_nan_not_an_error():
+    src = scatter.LineSource([1.0, 2.0])
+    p = src.field(np.array([[1.0, 2.0], [2.0, 2.0]]), 4.0)
+    assert np.isnan(p[0]) and np.isfinite(p[1])
+    assert np.isnan(src.gradient(np.array([[1.0, 2.0]]), 4.0)).all()

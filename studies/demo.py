@@ -1,0 +1,104 @@
+"""A small scatter demonstration: the scenario's P4 layout lit by the 1 kHz source.
+
+Prints a table of what the T-matrix solution says about each cylinder (truncation order, its share
+of the far field, the gradient of the scattered energy with respect to its centre and radius) and
+writes a figure of the total and scattered pressure with the steepest-descent directions for
+suppression drawn on the cylinders.
+
+    python -m studies demo --out results/demo [--smoke] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import time
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+import scatter  # noqa: E402
+from scatter.scenarios import WORLD, get_configuration  # noqa: E402
+
+from .report import prepare_output, save_table, study_parser  # noqa: E402
+
+
+def fluid_grid(cylinders: scatter.Cylinders, spacing: float):
+    """Midpoint grid of Omega with the cylinder interiors removed: points (P, 2), weights dA (P,)."""
+    h = WORLD.half_width
+    n = int(np.ceil(2 * h / spacing))
+    x = -h + (np.arange(n) + 0.5) * (2 * h / n)
+    pts = np.stack(np.meshgrid(x, x), axis=-1).reshape(-1, 2)
+    keep = cylinders.containing(pts) < 0
+    return pts[keep], np.full(keep.sum(), (2 * h / n) ** 2)
+
+
+def main(argv=None) -> pd.DataFrame:
+    args = study_parser(__doc__).parse_args(argv)
+    spacing = {"smoke": WORLD.wavelength / 3, "quick": WORLD.wavelength / 12, "full": WORLD.wavelength / 20}[args.preset]
+    pixels = {"smoke": 60, "quick": 240, "full": 400}[args.preset]
+    cfg = get_configuration("P4")
+    state = cfg.initial_state(args.seed)
+    out = prepare_output(args.out, dict(study="demo", preset=args.preset, seed=args.seed, configuration=cfg.name,
+                                        state=state.tolist(), quadrature_spacing_m=spacing), args.resume)
+    cyl = cfg.cylinders(state)
+    src = WORLD.line_source()
+
+    t0 = time.perf_counter()
+    sol = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium)
+    t_solve = time.perf_counter() - t0
+    pts, area = fluid_grid(cyl, spacing)
+    t0 = time.perf_counter()
+    energy, d_centers, d_radii = scatter.energy_gradient(sol, pts, 0.5 * area)  # (1/2) int |P_sc|^2 dA
+    t_grad = time.perf_counter() - t0
+    focus = WORLD.in_focus(pts)
+    e_focus = 0.5 * float(np.sum(area[focus] * np.abs(sol.scattered(pts[focus])) ** 2))
+
+    rows = [dict(cylinder=j, x_m=c[0], y_m=c[1], radius_m=a, order=int(n),
+                 dE_dx=d_centers[j, 0], dE_dy=d_centers[j, 1], dE_dr=d_radii[j])
+            for j, (c, a, n) in enumerate(zip(cyl.centers, cyl.radii, sol.orders))]
+    table = pd.DataFrame(rows)
+    summary = pd.DataFrame([
+        dict(quantity="E_sc = (1/2) int_fluid |P_sc|^2 dA", value=energy, unit="Pa^2 m^2"),
+        dict(quantity="E_focus (quadrant x>0, y>0)", value=e_focus, unit="Pa^2 m^2"),
+        dict(quantity="TSCS", value=sol.tscs(), unit="m"),
+        dict(quantity="quadrature points", value=len(pts), unit=""),
+        dict(quantity="solve time", value=t_solve, unit="s"),
+        dict(quantity="energy + gradient time", value=t_grad, unit="s"),
+    ])
+    print(f"P4 layout of seed {args.seed}, line source at {WORLD.source_position} m, f = {WORLD.frequency:g} Hz\n")
+    print(save_table(table, out, "cylinders"))
+    print()
+    print(save_table(summary, out, "summary"))
+
+    x = np.linspace(-WORLD.half_width, WORLD.half_width, pixels)
+    grid = np.stack(np.meshgrid(x, x), axis=-1).reshape(-1, 2)
+    total = sol.total(grid).reshape(pixels, pixels)
+    inside = cyl.containing(grid) >= 0
+    sc = np.full(len(grid), np.nan, dtype=complex)
+    sc[~inside] = sol.scattered(grid[~inside])
+    sc = sc.reshape(pixels, pixels)
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 5), constrained_layout=True)
+    ext = [x[0], x[-1], x[0], x[-1]]
+    im0 = axes[0].imshow(total.real, origin="lower", extent=ext, cmap="RdBu_r", vmin=-2, vmax=2)
+    axes[0].set_title("Re P_total (Pa)")
+    fig.colorbar(im0, ax=axes[0], shrink=0.8)
+    im1 = axes[1].imshow(np.abs(sc), origin="lower", extent=ext, cmap="magma")
+    axes[1].set_title("|P_sc| (Pa), arrows: -dE_sc/dc")
+    fig.colorbar(im1, ax=axes[1], shrink=0.8)
+    for ax in axes:
+        for c, a in zip(cyl.centers, cyl.radii):
+            ax.add_patch(plt.Circle(c, a, fill=False, color="k", lw=1.2))
+        ax.plot(*WORLD.source_position, "k*", ms=10)
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+    descent = -d_centers / np.max(np.linalg.norm(d_centers, axis=1))
+    axes[1].quiver(cyl.centers[:, 0], cyl.centers[:, 1], descent[:, 0], descent[:, 1], color="cyan",
+                   angles="xy", scale_units="xy", scale=0.5)
+    fig.savefig(out / "fields.png", dpi=110)
+    plt.close(fig)
+    print(f"\nwrote {out / 'fields.png'}, {out / 'cylinders.csv'}, {out / 'summary.csv'}")
+    return table

@@ -1,0 +1,27 @@
+"""Each study's wiring, at its --smoke size."""
+
+import json
+
+import pandas as pd
+import pytest
+
+from studies import __main__ as cli
+from studies import demo
+
+
+def test_demo_smoke(tmp_path):
+    out = tmp_path / "demo"
+    table = demo.main(["--smoke", "--out", str(out)])
+    assert len(table) == 4 and (out / "fields.png").stat().st_size > 0
+    assert json.loads((out / "config.json").read_text())["preset"] == "smoke"
+    summary = pd.read_csv(out / "summary.csv")
+    energy = summary.set_index("quantity").loc["E_sc = (1/2) int_fluid |P_sc|^2 dA", "value"]
+    assert energy > 0
+    with pytest.raises(ValueError, match="already holds results"):
+        demo.main(["--smoke", "--out", str(out)])
+    demo.main(["--smoke", "--out", str(out), "--resume"])
+
+
+def test_unknown_study_is_refused(capsys):
+    assert cli.main(["nonesuch", "--out", "x"]) == 2
+    assert "valid studies are ['demo']" in capsys.readouterr().err
