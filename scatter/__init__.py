@@ -6,7 +6,8 @@ Conventions (SI units throughout): time dependence ``exp(-i w t)``, outgoing wav
 """
 
 from .cylinders import KINDS, Cylinders
-from .gradients import energy_and_gradient, energy_gradient, tscs_and_gradient, tscs_gradient
+from .gradients import (energy_and_gradient, energy_gradient, moving_boundary_terms, tscs_and_gradient,
+                        tscs_gradient)
 from .medium import Medium
 from .solution import Solution
 from .solvers import SOLVERS, solve
@@ -25,4 +26,5 @@ __all__ = [
     "tscs_and_gradient",
     "energy_gradient",
     "tscs_gradient",
+    "moving_boundary_terms",
 ]

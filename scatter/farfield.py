@@ -29,7 +29,7 @@ __all__ = ["far_field_operator"]
 def _angles_needed(k: float, radius: float, nmax: int) -> int:
     kr = k * radius
     bandwidth = math.ceil(kr + 10.0 * kr ** (1.0 / 3.0) + 10.0) + nmax
-    return 4 * bandwidth + 4
+    return 2 * bandwidth + 2  # |f|^2 has degree 2 bandwidth: the trapezoidal rule is exact above it
 
 
 def far_field_operator(centers: np.ndarray, k: float, nmax: int, angles: np.ndarray | None = None):

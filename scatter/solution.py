@@ -55,7 +55,7 @@ class Solution:
         """Scattered pressure (P,) at points (P, 2) m in the fluid (on or outside every cylinder)."""
         pts = points_array(points)
         self.cylinders.require_outside(pts, "points where the scattered field is evaluated")
-        return outgoing_field(pts, self.cylinders.centers, self.coefficients, self.wavenumber)
+        return outgoing_field(pts, self.cylinders.centers, self.coefficients, self.wavenumber, orders=self.orders)
 
     def incident(self, points) -> np.ndarray:
         """Incident pressure (P,) at points (P, 2) m (anywhere but on a line source)."""
@@ -71,7 +71,7 @@ class Solution:
         if fluid.any():
             q = pts[fluid]
             out[fluid] = self.source.field(q, self.wavenumber) + outgoing_field(
-                q, self.cylinders.centers, self.coefficients, self.wavenumber)
+                q, self.cylinders.centers, self.coefficients, self.wavenumber, orders=self.orders)
         for j in np.unique(inside[inside >= 0]):
             if self.cylinders.kind[j] == "penetrable":
                 sel = inside == j
@@ -99,8 +99,8 @@ class Solution:
             q = pts[fluid]
             gx, gy = gradient_coefficients(self.coefficients, self.wavenumber)
             c = self.cylinders.centers
-            out[fluid, 0] = outgoing_field(q, c, gx, self.wavenumber)
-            out[fluid, 1] = outgoing_field(q, c, gy, self.wavenumber)
+            out[fluid, 0] = outgoing_field(q, c, gx, self.wavenumber, orders=self.orders + 1)
+            out[fluid, 1] = outgoing_field(q, c, gy, self.wavenumber, orders=self.orders + 1)
             if field == "total":
                 out[fluid] += self.source.gradient(q, self.wavenumber)
         for j in np.unique(inside[inside >= 0]):

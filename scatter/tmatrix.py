@@ -49,6 +49,13 @@ def _second(z, zp, n, x):
 
 
 def t_matrix(cylinders: Cylinders, medium: Medium, k: float, orders: np.ndarray) -> CylinderTMatrix:
+    # The padded orders of a small cylinder may overflow H_n (they are masked out below; the active
+    # ones are checked for finiteness by the assembly).
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        return _t_matrix(cylinders, medium, k, orders)
+
+
+def _t_matrix(cylinders: Cylinders, medium: Medium, k: float, orders: np.ndarray) -> CylinderTMatrix:
     """T coefficients, radius derivatives and interior coefficients of every cylinder.
 
     Args:

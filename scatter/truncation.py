@@ -32,8 +32,11 @@ __all__ = ["default_orders", "size_order", "DEFAULT_TOL", "MAX_ORDER"]
 
 #: Relative surface amplitude of the first neglected order.
 DEFAULT_TOL = 1e-10
-#: Cap on the automatic order; beyond it a warning suggests passing ``order`` explicitly.
+#: Cap on the automatic order (Hankel functions of twice this order still fit in doubles at the
+#: scenario's distances).
 MAX_ORDER = 80
+#: Warn at the cap only if the (conservative) estimate there exceeds ``tol`` by this factor.
+WARN_FACTOR = 1e4
 
 
 def size_order(ka: np.ndarray) -> np.ndarray:
@@ -93,13 +96,16 @@ def default_orders(cylinders: Cylinders, source, k: float, tol: float = DEFAULT_
         ok = np.flatnonzero(np.logical_and.accumulate(tail[::-1])[::-1][1:])
         ok = ok[ok >= n_size[j]]
         if ok.size == 0:
-            warnings.warn(
-                f"cylinder {j} would need more than {MAX_ORDER} orders for a relative accuracy {tol:g} "
-                f"(its nearest singularity is {rho[j]:.4g} m from its centre, radius {a[j]:.4g} m); using "
-                f"{MAX_ORDER}. Pass order= explicitly to go further.",
-                RuntimeWarning,
-                stacklevel=3,
-            )
+            # the estimate is conservative (it assumes the strongest images between neighbours):
+            # warn only when even it stays far from converged at the cap
+            if est[j, MAX_ORDER + 1] > WARN_FACTOR * tol * ref:
+                warnings.warn(
+                    f"cylinder {j} would need more than {MAX_ORDER} orders for a relative accuracy {tol:g} "
+                    f"(its nearest singularity is {rho[j]:.4g} m from its centre, radius {a[j]:.4g} m); using "
+                    f"{MAX_ORDER}. Pass order= explicitly to go further.",
+                    RuntimeWarning,
+                    stacklevel=3,
+                )
             orders[j] = MAX_ORDER
         else:
             orders[j] = int(ok[0])

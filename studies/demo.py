@@ -1,7 +1,8 @@
 """A small scatter demonstration: the scenario's P4 layout lit by the 1 kHz source.
 
-Prints a table of what the T-matrix solution says about each cylinder (truncation order, its share
-of the far field, the gradient of the scattered energy with respect to its centre and radius) and
+Prints a table of what the T-matrix solution says about each cylinder (truncation order, the
+gradient of the scattered energy over the fluid part of Omega with respect to its centre and
+radius, moving-boundary terms included) and
 writes a figure of the total and scattered pressure with the steepest-descent directions for
 suppression drawn on the cylinders.
 
@@ -52,6 +53,9 @@ def main(argv=None) -> pd.DataFrame:
     pts, area = fluid_grid(cyl, spacing)
     t0 = time.perf_counter()
     energy, d_centers, d_radii = scatter.energy_gradient(sol, pts, 0.5 * area)  # (1/2) int |P_sc|^2 dA
+    # the fluid region's boundary moves with the cylinders (Reynolds' transport theorem)
+    b_centers, b_radii = scatter.moving_boundary_terms(sol, density=0.5)
+    d_centers, d_radii = d_centers + b_centers, d_radii + b_radii
     t_grad = time.perf_counter() - t0
     focus = WORLD.in_focus(pts)
     e_focus = 0.5 * float(np.sum(area[focus] * np.abs(sol.scattered(pts[focus])) ** 2))

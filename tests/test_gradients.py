@@ -94,3 +94,58 @@ def test_single_cylinder_gradient_has_no_translation_term(water, frequency):
 
     _, dc, dr = scatter.energy_and_gradient(cyl, src, frequency, water, pts, order=ORDER)
     _check((dc, dr), _fd(energy, cyl))
+
+
+def _annulus_quadrature(c, a, center, outer, n_r=48, n_t=192):
+    """Fluid region {|x - center| < outer} minus the disc (c, a): Gauss-Legendre in the radius from
+    the cylinder's surface to the outer circle along each ray from c, trapezoid in angle. The
+    points move with the cylinder, so the quadrature is smooth in (c, a)."""
+    xg, wg = np.polynomial.legendre.leggauss(n_r)
+    th = 2 * np.pi * np.arange(n_t) / n_t
+    e = np.stack([np.cos(th), np.sin(th)], axis=1)
+    rel = c - center
+    # distance from c to the outer circle along e: |rel + s e| = outer
+    b = e @ rel
+    s_out = -b + np.sqrt(b**2 - (rel @ rel - outer**2))
+    rho = a + (s_out[:, None] - a) * (xg[None, :] + 1) / 2  # (t, r)
+    w = (s_out[:, None] - a) / 2 * wg[None, :] * rho * (2 * np.pi / n_t)
+    pts = c + rho[..., None] * e[:, None, :]
+    return pts.reshape(-1, 2), w.ravel()
+
+
+def test_fluid_region_energy_gradient_with_moving_boundary_terms(water, frequency):
+    """d/dp (1/2) int_fluid |P_sc|^2 dA = fixed-point gradient + Reynolds boundary terms, against
+    central differences of the region integral itself (a quadrature that moves with the cylinder)."""
+    from scatter.scenarios import WORLD
+    src = WORLD.line_source()
+    center, outer = np.zeros(2), 5.0
+
+    def region_energy(c, a):
+        pts, w = _annulus_quadrature(c, a, center, outer)
+        cyl = layout([c], [a], "rigid")
+        return 0.5 * np.sum(w * np.abs(scatter.solve(cyl, src, frequency, water, order=ORDER).scattered(pts)) ** 2)
+
+    c, a = np.array([0.3, -0.2]), 0.8
+    cyl = layout([c], [a], "rigid")
+    pts, w = _annulus_quadrature(c, a, center, outer)
+    sol = scatter.solve(cyl, src, frequency, water, order=ORDER)
+    _, dc, dr = scatter.energy_gradient(sol, pts, 0.5 * w)
+    bc, br = scatter.moving_boundary_terms(sol, density=0.5)
+    h = 1e-5
+    fd_r = (region_energy(c, a + h) - region_energy(c, a - h)) / (2 * h)
+    fd_c = [(region_energy(c + e, a) - region_energy(c - e, a)) / (2 * h) for e in (np.array([h, 0]), np.array([0, h]))]
+    assert dr[0] + br[0] == pytest.approx(fd_r, rel=1e-6)
+    np.testing.assert_allclose(dc[0] + bc[0], fd_c, rtol=1e-6, atol=1e-6 * abs(fd_r))
+    assert abs(br[0]) > 0.05 * abs(fd_r)  # the boundary term matters
+
+
+def test_uneven_high_orders_stay_finite(water, frequency):
+    """A tiny cylinder beside a large one at high order: padded orders must not overflow into NaN."""
+    cyl = layout([[0.0, 0.0], [2.11, 0.0]], [2.0, 0.01], "rigid")
+    src = scatter.PlaneWave()
+    sol = scatter.solve(cyl, src, frequency, water, order=[110, 8])
+    pts = np.array([[2.12, 0.0], [2.11, 0.01], [5.0, 5.0]])
+    assert np.isfinite(sol.scattered(pts)).all()
+    assert np.isfinite(sol.pressure_gradient(pts, "scattered")).all()
+    value, dc, dr = scatter.energy_gradient(sol, pts)
+    assert np.isfinite(value) and np.isfinite(dc).all() and np.isfinite(dr).all()

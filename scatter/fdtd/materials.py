@@ -1,0 +1,264 @@
+"""Material coefficients of the grid with cylinders, built from continuous sub-cell fractions.
+
+With ``K = rho c^2`` and ``b = 1 / rho``, the scheme updates ``p_t = -K div v`` at cell centres and
+``v_t = -b grad p`` on faces. Near a cylinder every coefficient comes from exact area and length
+fractions (:mod:`scatter.fdtd.geometry`), so moving cylinders change them continuously.
+
+- penetrable: the cell stiffness is the harmonic mean of ``K`` weighted by volume fraction (the cell's
+  compressibility is the mean compressibility), the face density the arithmetic mean of ``rho``
+  over the face's dual cell (Farjadpour et al., Opt. Lett. 31, 2006: sub-pixel smoothing).
+- rigid: a finite-volume cut cell. Faces carry the flux velocity ``alpha v`` with ``alpha`` the open
+  fraction (aperture) of the face, so ``b = alpha / rho``; a cell with non-rigid volume fraction
+  ``nu`` has ``K / nu``. For stability ``nu`` is raised to the largest aperture of its faces (the
+  coefficients then never exceed the fluid's; cf. Dey & Mittra, IEEE MGWL 7, 1997).
+- soft: pressure nodes inside are held at zero; a face from a fluid node to a node inside sees the
+  boundary at the fraction ``theta`` of the way (ghost fluid), so ``b / max(theta, 1/2)``.
+
+Next to rigid and soft cylinders the 4th-order stencil blends into 2nd order with a weight
+``w = clip((d - 1.5 dx) / dx, 0, 1)`` of the distance ``d`` to the surface, also continuous.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from .geometry import crossing_fraction, rect_fraction, segment_fraction
+
+__all__ = ["KIND_CODES", "CylinderArrays", "fill_box", "energy_correction"]
+
+KIND_CODES = {"penetrable": 0, "rigid": 1, "soft": 2}
+BOX_MARGIN_CELLS = 4  # beyond the radius: the order-blending ramp reaches 2.5 cells
+THETA_MIN = 0.5
+TINY = 1e-12
+
+
+class CylinderArrays:
+    """Flat float64/int arrays of a :class:`scatter.Cylinders` for the kernels."""
+
+    def __init__(self, cylinders, medium):
+        self.cx = np.ascontiguousarray(cylinders.centers[:, 0], dtype=np.float64)
+        self.cy = np.ascontiguousarray(cylinders.centers[:, 1], dtype=np.float64)
+        self.r = np.ascontiguousarray(cylinders.radii, dtype=np.float64)
+        self.kind = np.array([KIND_CODES[k] for k in cylinders.kind], dtype=np.int64)
+        pen = self.kind == 0
+        rho = np.where(pen, np.nan_to_num(cylinders.density, nan=medium.density), medium.density)
+        c = np.where(pen, np.nan_to_num(cylinders.sound_speed, nan=medium.sound_speed), medium.sound_speed)
+        self.rho = rho.astype(np.float64)
+        self.stiffness = (rho * c**2).astype(np.float64)
+
+    def moved(self, centers, radii):
+        out = object.__new__(CylinderArrays)
+        out.__dict__.update(self.__dict__)
+        out.cx = np.ascontiguousarray(centers[:, 0], dtype=np.float64)
+        out.cy = np.ascontiguousarray(centers[:, 1], dtype=np.float64)
+        out.r = np.ascontiguousarray(radii, dtype=np.float64)
+        return out
+
+
+@nb.njit(cache=True, inline="always")
+def _blend(d, dx):
+    return min(max((d - 1.5 * dx) / dx, 0.0), 1.0)
+
+
+@nb.njit(cache=True)
+def _cell(x, y, dx, cx, cy, r, kind, kint, k0):
+    """(stiffness before scaling, fluid fraction, soft-inside flag, order weight) of one cell."""
+    h = 0.5 * dx
+    nu_f = 1.0
+    comp = 0.0
+    nonrigid = 0.0
+    soft_in = False
+    w = 1.0
+    open_max = 0.0
+    has_rigid = False
+    for m in range(r.size):
+        reach = r[m] + (BOX_MARGIN_CELLS + 1) * dx
+        if abs(x - cx[m]) > reach or abs(y - cy[m]) > reach:
+            continue
+        f = rect_fraction(x - h, x + h, y - h, y + h, cx[m], cy[m], r[m])
+        dist = math.hypot(x - cx[m], y - cy[m])
+        nu_f -= f
+        if kind[m] == 0:
+            comp += f / kint[m]
+            nonrigid += f
+        else:
+            w = min(w, _blend(dist - r[m], dx))
+            if kind[m] == 2:
+                comp += f / k0
+                nonrigid += f
+                if dist < r[m]:
+                    soft_in = True
+            else:
+                has_rigid = True
+    nu_f = max(nu_f, 0.0)
+    comp += nu_f / k0
+    nonrigid += nu_f
+    if soft_in or nonrigid <= TINY:
+        return 0.0, nu_f, soft_in, w
+    nu_eff = nonrigid
+    if has_rigid:
+        for face in range(4):
+            if face < 2:
+                u, v, along_x = x + (face - 0.5) * dx, y, True
+            else:
+                u, v, along_x = x, y + (face - 2.5) * dx, False
+            open_ = 1.0
+            for m in range(r.size):
+                if kind[m] != 1:
+                    continue
+                if along_x:
+                    open_ -= segment_fraction(u, v - h, v + h, cx[m], cy[m], r[m])
+                else:
+                    open_ -= segment_fraction(v, u - h, u + h, cy[m], cx[m], r[m])
+            open_max = max(open_max, open_)
+        nu_eff = max(nonrigid, open_max)
+    return (nonrigid / comp) / nu_eff, nu_f, soft_in, w
+
+
+@nb.njit(cache=True)
+def _face(xa, ya, xb, yb, dx, along_x, cx, cy, r, kind, rho, rho0):
+    """(buoyancy before scaling, open aperture, order weight, both-ends-soft) of the face between
+    pressure nodes A and B (a distance dx apart along x or y)."""
+    h = 0.5 * dx
+    xf, yf = 0.5 * (xa + xb), 0.5 * (ya + yb)
+    beta_f = 1.0
+    mass = 0.0
+    vol = 1.0
+    open_ = 1.0
+    w = 1.0
+    theta = 1.0
+    both_soft = False
+    for m in range(r.size):
+        reach = r[m] + (BOX_MARGIN_CELLS + 1) * dx
+        if abs(xf - cx[m]) > reach or abs(yf - cy[m]) > reach:
+            continue
+        beta = rect_fraction(xf - h, xf + h, yf - h, yf + h, cx[m], cy[m], r[m])
+        beta_f -= beta
+        if kind[m] == 0:
+            mass += beta * rho[m]
+            continue
+        w = min(w, _blend(math.hypot(xf - cx[m], yf - cy[m]) - r[m], dx))
+        if kind[m] == 1:
+            if along_x:
+                open_ -= segment_fraction(xf, yf - h, yf + h, cx[m], cy[m], r[m])
+            else:
+                open_ -= segment_fraction(yf, xf - h, xf + h, cy[m], cx[m], r[m])
+            vol -= beta
+        else:
+            mass += beta * rho0
+            ina = math.hypot(xa - cx[m], ya - cy[m]) < r[m]
+            inb = math.hypot(xb - cx[m], yb - cy[m]) < r[m]
+            if ina and inb:
+                both_soft = True
+            elif inb:
+                theta = min(theta, crossing_fraction(xa, ya, xb, yb, cx[m], cy[m], r[m]))
+            elif ina:
+                theta = min(theta, crossing_fraction(xb, yb, xa, ya, cx[m], cy[m], r[m]))
+    mass += max(beta_f, 0.0) * rho0
+    open_ = max(open_, 0.0)
+    if both_soft or vol <= TINY or open_ <= TINY:
+        return 0.0, open_, w, both_soft
+    return open_ / (mass / vol) / max(theta, THETA_MIN), open_, w, both_soft
+
+
+@nb.njit(cache=True)
+def fill_box(j0, j1, i0, i1, origin, dx, n, cx, cy, r, kind, kint, rho, k0, rho0, scale_k, scale_b,
+             kp, bx, by, phi, wp, wx, wy, openx, openy, p, vx, vy, adjust):
+    """Rebuild the coefficients of cells rows j0..j1-1, cols i0..i1-1 and of their faces.
+
+    ``scale_k`` and ``scale_b`` fold ``dt/dx`` (and the dispersion correction) into the stored
+    coefficients. With ``adjust`` the state follows the geometry: flux velocities are rescaled
+    by the change of their aperture, pressure is zeroed at nodes swallowed by a soft cylinder and
+    re-seeded from open neighbours at nodes uncovered by a rigid one.
+    """
+    j0, i0 = max(j0, 0), max(i0, 0)
+    j1, i1 = min(j1, n), min(i1, n)
+    for j in range(j0, j1):
+        y = origin + (j + 0.5) * dx
+        for i in range(i0, i1):
+            x = origin + (i + 0.5) * dx
+            k, f, soft_in, w = _cell(x, y, dx, cx, cy, r, kind, kint, k0)
+            new = scale_k * k
+            if adjust:
+                if soft_in:
+                    p[j, i] = 0.0
+                elif kp[j, i] == 0.0 and new > 0.0:
+                    acc, cnt = 0.0, 0
+                    for dj, di in ((0, 1), (0, -1), (1, 0), (-1, 0)):
+                        jj, ii = j + dj, i + di
+                        if 0 <= jj < n and 0 <= ii < n and kp[jj, ii] > 0.0:
+                            acc += p[jj, ii]
+                            cnt += 1
+                    p[j, i] = acc / cnt if cnt else 0.0
+            kp[j, i] = new
+            phi[j, i] = f
+            wp[j, i] = w
+    for j in range(j0, j1):
+        y = origin + (j + 0.5) * dx
+        for i in range(i0, min(i1 + 1, n + 1)):
+            if i == 0 or i == n:
+                bx[j, i] = 0.0
+                continue
+            xa = origin + (i - 0.5) * dx
+            b, op, w, both = _face(xa, y, xa + dx, y, dx, True, cx, cy, r, kind, rho, rho0)
+            if adjust:
+                old = openx[j, i]
+                if both or op <= TINY:
+                    vx[j, i] = 0.0
+                elif old > TINY and op != old:
+                    vx[j, i] *= op / old
+            bx[j, i] = scale_b * b
+            wx[j, i] = w
+            openx[j, i] = op
+    for j in range(j0, min(j1 + 1, n + 1)):
+        for i in range(i0, i1):
+            if j == 0 or j == n:
+                by[j, i] = 0.0
+                continue
+            x = origin + (i + 0.5) * dx
+            ya = origin + (j - 0.5) * dx
+            b, op, w, both = _face(x, ya, x, ya + dx, dx, False, cx, cy, r, kind, rho, rho0)
+            if adjust:
+                old = openy[j, i]
+                if both or op <= TINY:
+                    vy[j, i] = 0.0
+                elif old > TINY and op != old:
+                    vy[j, i] *= op / old
+            by[j, i] = scale_b * b
+            wy[j, i] = w
+            openy[j, i] = op
+
+
+@nb.njit(cache=True)
+def energy_correction(boxes, npml, n_omega, phi, p, pinc):
+    """Corrections (sc, focus, inc) to full-cell sums over Omega: ``-sum (1 - phi) (...)^2`` over
+    the cells of the cylinders' boxes (rows j0, j1, cols i0, i1 per box; a cell counts once)."""
+    sc = 0.0
+    fo = 0.0
+    inc = 0.0
+    half = n_omega // 2
+    for b in range(boxes.shape[0]):
+        j0, j1 = max(boxes[b, 0], npml), min(boxes[b, 1], npml + n_omega)
+        i0, i1 = max(boxes[b, 2], npml), min(boxes[b, 3], npml + n_omega)
+        for j in range(j0, j1):
+            for i in range(i0, i1):
+                seen = False
+                for e in range(b):
+                    if boxes[e, 0] <= j < boxes[e, 1] and boxes[e, 2] <= i < boxes[e, 3]:
+                        seen = True
+                        break
+                if seen:
+                    continue
+                miss = 1.0 - phi[j, i]
+                if miss <= 0.0:
+                    continue
+                q = pinc[j - npml, i - npml]
+                d = p[j, i] - q
+                sc += miss * d * d
+                inc += miss * q * q
+                if j - npml >= half and i - npml >= half:
+                    fo += miss * d * d
+    return sc, fo, inc

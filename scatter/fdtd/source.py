@@ -1,0 +1,113 @@
+"""The scenario's time-domain source: a Gaussian line source with a raised-cosine ramp.
+
+``q(x, t) = A g(x) ramp(t) cos(w t)`` drives ``p_tt = c0^2 Lap p + c0^2 q`` (SCENARIOS.md), with
+``g`` the unit-mass Gaussian of width ``sigma`` and ``ramp`` rising as ``(1 - cos(pi t / T_r)) / 2`` over
+``T_r`` = an integer number of periods. In first-order form the pressure equation receives
+``c0^2 A g(x) Q(t)`` with ``Q(t) = int_0^t ramp(s) cos(w s) ds``; for an integer number of periods
+``Q(T_r) = 0``, so ``Q = sin(w t) / w`` afterwards and no static pressure builds up.
+
+Its frequency-domain twin is the line source of strength ``A exp(-(k0 sigma)^2 / 2)`` (the
+Gaussian's 2D Fourier transform at ``k0``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["GaussianSource"]
+
+#: The Gaussian is sampled out to this many widths (exp(-18) ~ 1.5e-8 of its peak).
+SUPPORT_WIDTHS = 6.0
+#: A cylinder must keep this many widths clear of the source centre.
+CLEARANCE_WIDTHS = 3.0
+
+
+@dataclass(frozen=True)
+class GaussianSource:
+    """Gaussian source at ``position`` (2,) m, width ``sigma`` m, amplitude ``A``, ramped over
+    ``ramp_periods`` periods of ``frequency`` Hz."""
+
+    position: tuple
+    sigma: float
+    amplitude: float
+    frequency: float
+    ramp_periods: int = 4
+
+    def __post_init__(self):
+        pos = tuple(float(v) for v in self.position)
+        if len(pos) != 2 or not all(math.isfinite(v) for v in pos):
+            raise ValueError(f"source position must be two finite coordinates in m; got {self.position!r}")
+        object.__setattr__(self, "position", pos)
+        for name in ("sigma", "frequency"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"source {name} must be positive and finite; got {v!r}")
+        if not math.isfinite(self.amplitude):
+            raise ValueError(f"source amplitude must be finite; got {self.amplitude!r}")
+        if int(self.ramp_periods) != self.ramp_periods or self.ramp_periods < 1:
+            raise ValueError(f"ramp_periods must be a positive integer (so that Q(T_r) = 0); got {self.ramp_periods!r}")
+
+    @classmethod
+    def from_line_source(cls, line_source, sigma: float, wavenumber: float, frequency: float, ramp_periods: int = 4):
+        """The Gaussian whose frequency-domain twin is ``line_source`` (amplitude divided by the
+        Gaussian's Fourier factor at ``wavenumber``)."""
+        amp = complex(line_source.amplitude)
+        if amp.imag != 0:
+            raise ValueError("the time-domain source takes a real amplitude (a phase is a time shift); "
+                             f"got {amp}")
+        factor = math.exp(-0.5 * (wavenumber * sigma) ** 2)
+        return cls(tuple(line_source.position), sigma, amp.real / factor, frequency, ramp_periods)
+
+    @property
+    def omega(self) -> float:
+        return 2.0 * math.pi * self.frequency
+
+    @property
+    def ramp_time(self) -> float:
+        return self.ramp_periods / self.frequency
+
+    def fourier_factor(self, wavenumber: float) -> float:
+        return math.exp(-0.5 * (wavenumber * self.sigma) ** 2)
+
+    def line_strength(self, wavenumber: float) -> float:
+        """Strength ``A exp(-(k sigma)^2 / 2)`` of the equivalent line source."""
+        return self.amplitude * self.fourier_factor(wavenumber)
+
+    def ramp(self, t):
+        t = np.asarray(t, dtype=float)
+        tr = self.ramp_time
+        return np.where(t <= 0, 0.0, np.where(t >= tr, 1.0, 0.5 * (1.0 - np.cos(np.pi * t / tr))))
+
+    def time_integral(self, t):
+        """``Q(t) = int_0^t ramp(s) cos(w s) ds`` in closed form (s)."""
+        t = np.asarray(t, dtype=float)
+        w, tr = self.omega, self.ramp_time
+        a = math.pi / tr
+        during = np.sin(w * t) / (2 * w) - 0.25 * (np.sin((w - a) * t) / (w - a) + np.sin((w + a) * t) / (w + a))
+        return np.where(t <= 0, 0.0, np.where(t >= tr, np.sin(w * t) / w, during))
+
+    @property
+    def support_radius(self) -> float:
+        return SUPPORT_WIDTHS * self.sigma
+
+    @property
+    def clearance(self) -> float:
+        """Distance from the source centre that cylinder surfaces must keep."""
+        return CLEARANCE_WIDTHS * self.sigma
+
+    def patch(self, grid):
+        """The sampled Gaussian on the grid: ``(j0, i0, g)`` with ``g`` (ny, nx) in 1/m^2 covering
+        rows ``j0..j0+ny`` and columns ``i0..i0+nx``, renormalized to unit discrete mass."""
+        x = grid.centers
+        i0 = max(0, grid.index_of(self.position[0] - self.support_radius))
+        i1 = min(grid.n, grid.index_of(self.position[0] + self.support_radius) + 1)
+        j0 = max(0, grid.index_of(self.position[1] - self.support_radius))
+        j1 = min(grid.n, grid.index_of(self.position[1] + self.support_radius) + 1)
+        gx = np.exp(-0.5 * ((x[i0:i1] - self.position[0]) / self.sigma) ** 2)
+        gy = np.exp(-0.5 * ((x[j0:j1] - self.position[1]) / self.sigma) ** 2)
+        g = np.outer(gy, gx)
+        g /= g.sum() * grid.dx**2
+        return j0, i0, g
