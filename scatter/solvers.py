@@ -46,8 +46,16 @@ def _solve_tmatrix(cylinders, source, frequency, medium, order=None, order_tol=D
     return Solution(assemble_and_solve(cylinders, source, medium, frequency, k, orders))
 
 
-#: Frequency-domain solvers by name.
-SOLVERS = {"tmatrix": _solve_tmatrix}
+def _solve_fdtd(cylinders, source, frequency, medium, order=None, **options):
+    from .fdtd.steady import solve_fdtd  # compiled kernels load on first use only
+
+    return solve_fdtd(cylinders, source, frequency, medium, order=order, **options)
+
+
+#: Frequency-domain solvers by name: the T-matrix (default, exact to truncation) and the
+#: time-domain FDTD run to steady state (``points_per_wavelength=20`` and the options of
+#: :func:`scatter.fdtd.steady.solve_fdtd`).
+SOLVERS = {"tmatrix": _solve_tmatrix, "fdtd": _solve_fdtd}
 
 
 def solve(cylinders: Cylinders, source, frequency: float, medium: Medium, order=None, *,

@@ -9,8 +9,10 @@ fractions (:mod:`scatter.fdtd.geometry`), so moving cylinders change them contin
   over the face's dual cell (Farjadpour et al., Opt. Lett. 31, 2006: sub-pixel smoothing).
 - rigid: a finite-volume cut cell. Faces carry the flux velocity ``alpha v`` with ``alpha`` the open
   fraction (aperture) of the face, so ``b = alpha / rho``; a cell with non-rigid volume fraction
-  ``nu`` has ``K / nu``. For stability ``nu`` is raised to the largest aperture of its faces (the
-  coefficients then never exceed the fluid's; cf. Dey & Mittra, IEEE MGWL 7, 1997).
+  ``nu`` has ``K / nu``. The second-order operator ``(c^2/dx^2) nu_i^-1 sum_f alpha_f (p_f - p_i)`` has
+  row sums ``2 sum_f alpha_f / nu_i``, so leapfrog stays stable (``C^2 lambda_max < 4`` at Courant
+  number C) if ``nu`` is raised to ``C^2 sum_f alpha_f / 1.9`` in the rare sliver cells below it
+  (cf. Dey & Mittra, IEEE MGWL 7, 1997, who shrink the time step instead).
 - soft: pressure nodes inside are held at zero; a face from a fluid node to a node inside sees the
   boundary at the fraction ``theta`` of the way (ghost fluid), so ``b / max(theta, 1/2)``.
 
@@ -64,7 +66,7 @@ def _blend(d, dx):
 
 
 @nb.njit(cache=True)
-def _cell(x, y, dx, cx, cy, r, kind, kint, k0):
+def _cell(x, y, dx, cx, cy, r, kind, kint, k0, sliver):
     """(stiffness before scaling, fluid fraction, soft-inside flag, order weight) of one cell."""
     h = 0.5 * dx
     nu_f = 1.0
@@ -72,7 +74,6 @@ def _cell(x, y, dx, cx, cy, r, kind, kint, k0):
     nonrigid = 0.0
     soft_in = False
     w = 1.0
-    open_max = 0.0
     has_rigid = False
     for m in range(r.size):
         reach = r[m] + (BOX_MARGIN_CELLS + 1) * dx
@@ -100,6 +101,7 @@ def _cell(x, y, dx, cx, cy, r, kind, kint, k0):
         return 0.0, nu_f, soft_in, w
     nu_eff = nonrigid
     if has_rigid:
+        open_sum = 0.0
         for face in range(4):
             if face < 2:
                 u, v, along_x = x + (face - 0.5) * dx, y, True
@@ -113,8 +115,8 @@ def _cell(x, y, dx, cx, cy, r, kind, kint, k0):
                     open_ -= segment_fraction(u, v - h, v + h, cx[m], cy[m], r[m])
                 else:
                     open_ -= segment_fraction(v, u - h, u + h, cy[m], cx[m], r[m])
-            open_max = max(open_max, open_)
-        nu_eff = max(nonrigid, open_max)
+            open_sum += max(open_, 0.0)
+        nu_eff = max(nonrigid, sliver * open_sum)
     return (nonrigid / comp) / nu_eff, nu_f, soft_in, w
 
 
@@ -165,12 +167,12 @@ def _face(xa, ya, xb, yb, dx, along_x, cx, cy, r, kind, rho, rho0):
 
 
 @nb.njit(cache=True)
-def fill_box(j0, j1, i0, i1, origin, dx, n, cx, cy, r, kind, kint, rho, k0, rho0, scale_k, scale_b,
+def fill_box(j0, j1, i0, i1, origin, dx, n, cx, cy, r, kind, kint, rho, k0, rho0, scale_k, scale_b, sliver,
              kp, bx, by, phi, wp, wx, wy, openx, openy, p, vx, vy, adjust):
     """Rebuild the coefficients of cells rows j0..j1-1, cols i0..i1-1 and of their faces.
 
     ``scale_k`` and ``scale_b`` fold ``dt/dx`` (and the dispersion correction) into the stored
-    coefficients. With ``adjust`` the state follows the geometry: flux velocities are rescaled
+    coefficients; ``sliver = C^2 / 1.9`` sets the smallest cut-cell volume. With ``adjust`` the state follows the geometry: flux velocities are rescaled
     by the change of their aperture, pressure is zeroed at nodes swallowed by a soft cylinder and
     re-seeded from open neighbours at nodes uncovered by a rigid one.
     """
@@ -180,7 +182,7 @@ def fill_box(j0, j1, i0, i1, origin, dx, n, cx, cy, r, kind, kint, rho, k0, rho0
         y = origin + (j + 0.5) * dx
         for i in range(i0, i1):
             x = origin + (i + 0.5) * dx
-            k, f, soft_in, w = _cell(x, y, dx, cx, cy, r, kind, kint, k0)
+            k, f, soft_in, w = _cell(x, y, dx, cx, cy, r, kind, kint, k0, sliver)
             new = scale_k * k
             if adjust:
                 if soft_in:

@@ -90,7 +90,8 @@ class Simulation:
         self._zero_frame = np.zeros((no, no), f32)
         self.incident = incident
         if incident is not None:
-            incident.check_compatible(grid, source)
+            incident.check_compatible(grid, source, dispersion_correction=dispersion_correction,
+                                      pml_reflection=pml_reflection)
         self._dft = None
 
         if source is not None:
@@ -168,7 +169,7 @@ class Simulation:
         g = self.grid
         fill_box(box[0], box[1], box[2], box[3], g.origin, g.dx, g.n, arrays.cx, arrays.cy, arrays.r, arrays.kind,
                  arrays.stiffness, arrays.rho, self.k0, self.medium.density, self._scale_k, self._scale_b,
-                 self.kp, self.bx, self.by, self.phi, self.wp, self.wx, self.wy, self.openx, self.openy,
+                 g.courant**2 / 1.9, self.kp, self.bx, self.by, self.phi, self.wp, self.wx, self.wy, self.openx, self.openy,
                  self.p, self.vx, self.vy, adjust)
 
     def move_to(self, centers, radii=None) -> None:

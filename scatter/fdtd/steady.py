@@ -1,0 +1,158 @@
+"""Frequency-domain answers from the time-domain solver: run to steady state, take the amplitude.
+
+``solve_fdtd`` is what ``scatter.solve(..., method="fdtd")`` runs. The line source becomes the
+scenario's Gaussian source with its Fourier factor divided out, so the returned fields are in the
+same convention as the T-matrix solution: a designer can solve a layout twice and compare.
+
+The steady amplitude is a single-bin DFT ``P = (2/N) sum_n p(t_n) e^{i w t_n}`` over whole periods,
+accumulated in float64, in windows of ``window_periods`` periods after the incident field's
+transient; the run stops when the scattered amplitude of consecutive windows agrees to ``tol``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.interpolate import RegularGridInterpolator
+
+from .._checks import points_array
+from ..cylinders import Cylinders
+from ..sources import LineSource
+from .grid import Grid
+from .incident import IncidentField
+from .simulation import Simulation
+from .source import GaussianSource
+
+__all__ = ["solve_fdtd", "FDTDSolution"]
+
+DEFAULTS = dict(half_width=15.0, source_width=0.3)
+
+
+class FDTDSolution:
+    """Steady-state complex amplitudes from the FDTD solver, on Omega's cell centres.
+
+    Attributes:
+        grid: the :class:`~scatter.fdtd.grid.Grid`.
+        x: (n_omega,) cell-centre coordinates of Omega along either axis, m.
+        total_field, incident_field, scattered_field: complex (n_omega, n_omega) amplitudes, rows = y.
+        fluid_fraction: (n_omega, n_omega) fluid area fraction of each cell.
+        windows: relative change of the scattered amplitude between consecutive DFT windows.
+        steps: time steps of the total run.
+    """
+
+    method = "fdtd"
+
+    def __init__(self, cylinders, source, frequency, medium, grid, total, incident, fluid_fraction, windows, steps):
+        self.cylinders, self.source, self.frequency, self.medium = cylinders, source, frequency, medium
+        self.wavenumber = medium.wavenumber(frequency)
+        self.grid = grid
+        self.x = grid.omega_centers
+        self.total_field, self.incident_field = total, incident
+        self.scattered_field = total - incident
+        self.fluid_fraction = fluid_fraction
+        self.windows, self.steps = windows, steps
+        self._interp = {}
+
+    def __repr__(self):
+        return (f"FDTDSolution(M={len(self.cylinders)}, frequency={self.frequency} Hz, dx={self.grid.dx:.4g} m, "
+                f"{self.steps} steps, last window change {self.windows[-1]:.2e})")
+
+    def _sample(self, name: str, points) -> np.ndarray:
+        pts = points_array(points)
+        h = self.grid.half_width
+        lo, hi = self.x[0], self.x[-1]
+        bad = np.flatnonzero((pts < lo).any(axis=1) | (pts > hi).any(axis=1))
+        if bad.size:
+            raise ValueError(f"FDTD fields are known over Omega's cell centres, [{lo:.4g}, {hi:.4g}]^2 m "
+                             f"(Omega = [-{h}, {h}]^2); point {bad[0]} at {pts[bad[0]].tolist()} m is outside")
+        if name not in self._interp:
+            field = getattr(self, f"{name}_field")
+            self._interp[name] = (RegularGridInterpolator((self.x, self.x), field.real.T, method="cubic"),
+                                  RegularGridInterpolator((self.x, self.x), field.imag.T, method="cubic"))
+        re, im = self._interp[name]
+        return re(pts) + 1j * im(pts)
+
+    def total(self, points) -> np.ndarray:
+        """Total pressure amplitude (P,) at points (P, 2) m in Omega (cubic interpolation)."""
+        return self._sample("total", points)
+
+    def incident(self, points) -> np.ndarray:
+        """Incident pressure amplitude (P,) at points (P, 2) m in Omega."""
+        return self._sample("incident", points)
+
+    def scattered(self, points) -> np.ndarray:
+        """Scattered pressure amplitude (P,) at points (P, 2) m in the fluid part of Omega."""
+        pts = points_array(points)
+        self.cylinders.require_outside(pts, "points where the scattered field is evaluated")
+        return self._sample("scattered", pts)
+
+    def energy(self, region=None) -> float:
+        """``(1/2) integral |P_sc|^2 dA`` over the fluid part of Omega (cell quadrature with fluid
+        fractions), or of ``region`` given as a mask function of points, in Pa^2 m^2."""
+        w = self.fluid_fraction * self.grid.dx**2
+        if region is not None:
+            xx, yy = np.meshgrid(self.x, self.x)
+            w = w * region(np.stack([xx.ravel(), yy.ravel()], axis=1)).reshape(w.shape)
+        return float(0.5 * np.sum(w * np.abs(self.scattered_field) ** 2))
+
+
+def solve_fdtd(cylinders: Cylinders, source, frequency: float, medium, order=None, *,
+               points_per_wavelength: float = 20.0, courant: float = 0.5, pml_cells: int = 20,
+               half_width: float = DEFAULTS["half_width"], source_width: float = DEFAULTS["source_width"],
+               tol: float = 2e-4, window_periods: int = 4, max_time: float = 0.4, cache: bool = True,
+               incident: IncidentField | None = None, progress: bool = False) -> FDTDSolution:
+    """Run the FDTD solver to steady state for ``cylinders`` lit by a line ``source``.
+
+    Args:
+        cylinders, source, frequency, medium: as :func:`scatter.solve` (``source`` a LineSource).
+        order: must be None (a T-matrix option).
+        points_per_wavelength, courant, pml_cells: grid options (:meth:`Grid.for_domain`).
+        half_width: Omega = [-half_width, half_width]^2 m (default the scenario's 15 m).
+        source_width: width sigma of the Gaussian that realizes the line source, m.
+        tol: relative change of the scattered amplitude between windows that ends the run.
+        window_periods: periods per DFT window.
+        max_time: give up (RuntimeError) past this simulated time, s.
+        cache: reuse the incident field from the disk cache (computed once per grid and source).
+        incident: a precomputed incident field (overrides ``cache``).
+        progress: tqdm bars.
+    """
+    if order is not None:
+        raise ValueError("order is a T-matrix option; method='fdtd' is set by points_per_wavelength")
+    if not isinstance(source, LineSource):
+        raise ValueError(
+            "method='fdtd' needs a LineSource: a plane wave would need a total-field/scattered-field boundary, "
+            "which this solver does not implement; use method='tmatrix' for plane waves"
+        )
+    speeds = np.where(cylinders.penetrable, cylinders.sound_speed, 0.0)
+    c_max = max(medium.sound_speed, float(np.nanmax(speeds)))
+    grid = Grid.for_domain(half_width, frequency, medium.sound_speed, points_per_wavelength=points_per_wavelength,
+                           courant=courant, pml_cells=pml_cells, c_max=c_max)
+    k = medium.wavenumber(frequency)
+    gsrc = GaussianSource.from_line_source(source, source_width, k, frequency)
+    if incident is None:
+        incident = (IncidentField.cached(grid, medium, gsrc, progress=progress) if cache
+                    else IncidentField.compute(grid, medium, gsrc, progress=progress))
+    sim = Simulation(grid, medium, gsrc, cylinders, incident=incident)
+    period = grid.steps_per_period
+    # wait for the incident transient, then for the scattered wave to cross Omega's diagonal
+    settle = incident.n_transient + grid.steps(math.sqrt(8) * half_width / medium.sound_speed)
+    settle = period * math.ceil(settle / period)
+    sim.run(settle)
+    windows, previous = [], None
+    max_steps = grid.steps(max_time)
+    while True:
+        sim.start_dft()
+        sim.run(window_periods * period)
+        total = sim.dft_amplitude()
+        scattered = total - incident.amplitude
+        if previous is not None:
+            windows.append(float(np.linalg.norm(scattered - previous) / max(np.linalg.norm(scattered), 1e-300)))
+            if windows[-1] < tol:
+                break
+        previous = scattered
+        if sim.step_index >= max_steps:
+            raise RuntimeError(f"no steady state to {tol:g} within {max_time} s (window changes {windows})")
+    o = grid.omega
+    return FDTDSolution(cylinders, source, frequency, medium, grid, total, incident.amplitude,
+                        sim.phi[o, o].astype(np.float64), windows, sim.step_index)
