@@ -8,7 +8,8 @@ next to rigid and soft cylinders and at the outer wall. Coefficients arrive pre-
 
 Velocity:  ``v = a v - f b D p``       (``a, f`` the PML factors of the face's row or column)
 Pressure:  ``p -= k (Dx vx + Dy vy)``  in Omega, split ``px, py`` with their own factors in the PML.
-The pressure sweep also accumulates, row by row in float64, the energies of Omega's cells
+The pressure sweep also accumulates, row by row (float32 within a row, float64 across rows), the
+energies of Omega's cells
 ``sum (p - p_inc)^2``, the same over the focus quadrant, and ``sum p_inc^2``.
 """
 
@@ -61,66 +62,95 @@ else:  # pragma: no cover - other architectures keep IEEE denormals
         pass
 
 
+# Every inner loop below reads and writes through row views that share the loop index; shifted
+# loads from the array being written would look like a loop-carried dependence to LLVM and stop
+# vectorization (measured: 9x slower).
+
+
 def _make_velocity(blend: bool):
     @nb.njit(parallel=True, fastmath=True, cache=True)
     def kernel(p, vx, vy, bx, by, wx, wy, ax, fx, ay, fy):
         n = p.shape[0]
+        m = n - 3
+        a_in, f_in = ax[2:n - 1], fx[2:n - 1]
         for j in prange(n):
             flush_denormals()
-            row = p[j]
-            for i in range(2, n - 1):
-                d1 = row[i] - row[i - 1]
-                d3 = row[i + 1] - row[i - 2]
+            p0, pm1, pp1, pm2 = p[j, 2:n - 1], p[j, 1:n - 2], p[j, 3:n], p[j, 0:n - 3]
+            v, b, w = vx[j, 2:n - 1], bx[j, 2:n - 1], wx[j, 2:n - 1]
+            for i in range(m):
+                d1 = p0[i] - pm1[i]
+                d3 = pp1[i] - pm2[i]
                 if blend:
-                    d = d1 + wx[j, i] * (EIGHTH * d1 - F24 * d3)
+                    d = d1 + w[i] * (EIGHTH * d1 - F24 * d3)
                 else:
                     d = C1 * d1 + C3 * d3
-                vx[j, i] = ax[i] * vx[j, i] - fx[i] * bx[j, i] * d
+                v[i] = a_in[i] * v[i] - f_in[i] * b[i] * d
             for i in (1, n - 1):
-                vx[j, i] = ax[i] * vx[j, i] - fx[i] * bx[j, i] * (row[i] - row[i - 1])
+                vx[j, i] = ax[i] * vx[j, i] - fx[i] * bx[j, i] * (p[j, i] - p[j, i - 1])
         for j in prange(1, n):
             flush_denormals()
             a, f = ay[j], fy[j]
+            p0, pm1, v, b, w = p[j], p[j - 1], vy[j], by[j], wy[j]
             if 2 <= j <= n - 2:
+                pp1, pm2 = p[j + 1], p[j - 2]
                 for i in range(n):
-                    d1 = p[j, i] - p[j - 1, i]
-                    d3 = p[j + 1, i] - p[j - 2, i]
+                    d1 = p0[i] - pm1[i]
+                    d3 = pp1[i] - pm2[i]
                     if blend:
-                        d = d1 + wy[j, i] * (EIGHTH * d1 - F24 * d3)
+                        d = d1 + w[i] * (EIGHTH * d1 - F24 * d3)
                     else:
                         d = C1 * d1 + C3 * d3
-                    vy[j, i] = a * vy[j, i] - f * by[j, i] * d
+                    v[i] = a * v[i] - f * b[i] * d
             else:
                 for i in range(n):
-                    vy[j, i] = a * vy[j, i] - f * by[j, i] * (p[j, i] - p[j - 1, i])
+                    v[i] = a * v[i] - f * b[i] * (p0[i] - pm1[i])
 
     return kernel
 
 
 def _make_pressure(blend: bool):
     @nb.njit(inline="always", fastmath=True)
-    def diff(f_m1, f_0, f_1, f_2, w, fourth):
-        """Staggered difference at a node from values at -3/2, -1/2, +1/2, +3/2 half-cells."""
-        d1 = f_1 - f_0
-        if not fourth:
-            return d1
-        d3 = f_2 - f_m1
-        if blend:
-            return d1 + w * (EIGHTH * d1 - F24 * d3)
-        return C1 * d1 + C3 * d3
-
-    @nb.njit(inline="always", fastmath=True)
-    def split(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, i, n, row4):
-        col4 = 1 <= i <= n - 2
-        w = wp[j, i] if blend else np.float32(1.0)
-        ddx = diff(vx[j, i - 1] if col4 else np.float32(0.0), vx[j, i], vx[j, i + 1],
-                   vx[j, i + 2] if col4 else np.float32(0.0), w, col4)
-        ddy = diff(vy[j - 1, i] if row4 else np.float32(0.0), vy[j, i], vy[j + 1, i],
-                   vy[j + 2, i] if row4 else np.float32(0.0), w, row4)
+    def split_edge(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, i, n, row4):
+        """One PML cell at the outer wall column (2nd order across x)."""
+        ddx = vx[j, i + 1] - vx[j, i]
+        d1 = vy[j + 1, i] - vy[j, i]
+        if row4:
+            d3 = vy[j + 2, i] - vy[j - 1, i]
+            ddy = d1 + wp[j, i] * (EIGHTH * d1 - F24 * d3) if blend else C1 * d1 + C3 * d3
+        else:
+            ddy = d1
         k = kp[j, i]
         px[j, i] = apx[i] * px[j, i] - fpx[i] * k * ddx
         py[j, i] = a_y * py[j, i] - f_y * k * ddy
         p[j, i] = px[j, i] + py[j, i]
+
+    @nb.njit(inline="always", fastmath=True)
+    def split_range(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, i0, i1, n, row4):
+        """PML cells i0 <= i < i1 of row j (1 <= i0, i1 <= n - 1): 4th order across x."""
+        m = i1 - i0
+        x1, x0, x2, xm = vx[j, i0 + 1:i1 + 1], vx[j, i0:i1], vx[j, i0 + 2:i1 + 2], vx[j, i0 - 1:i1 - 1]
+        y1, y0 = vy[j + 1, i0:i1], vy[j, i0:i1]
+        y2 = vy[j + 2, i0:i1] if row4 else y1
+        ym = vy[j - 1, i0:i1] if row4 else y0
+        k, w = kp[j, i0:i1], wp[j, i0:i1]
+        qx, qy, pr = px[j, i0:i1], py[j, i0:i1], p[j, i0:i1]
+        a_x, f_x = apx[i0:i1], fpx[i0:i1]
+        for i in range(m):
+            d1 = x1[i] - x0[i]
+            d3 = x2[i] - xm[i]
+            e1 = y1[i] - y0[i]
+            e3 = y2[i] - ym[i]
+            if blend:
+                ddx = d1 + w[i] * (EIGHTH * d1 - F24 * d3)
+                ddy = e1 + w[i] * (EIGHTH * e1 - F24 * e3) if row4 else e1
+            else:
+                ddx = C1 * d1 + C3 * d3
+                ddy = C1 * e1 + C3 * e3 if row4 else e1
+            a = a_x[i] * qx[i] - f_x[i] * k[i] * ddx
+            b = a_y * qy[i] - f_y * k[i] * ddy
+            qx[i] = a
+            qy[i] = b
+            pr[i] = a + b
 
     @nb.njit(parallel=True, fastmath=True, cache=True)
     def kernel(p, px, py, vx, vy, kp, wp, apx, fpx, apy, fpy, npml, pinc, e_sc, e_focus, e_inc):
@@ -131,39 +161,39 @@ def _make_pressure(blend: bool):
             flush_denormals()
             a_y, f_y = apy[j], fpy[j]
             row4 = 1 <= j <= n - 2
+            split_edge(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, 0, n, row4)
+            split_edge(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, n - 1, n, row4)
             if not (lo <= j < hi):
-                for i in range(n):
-                    split(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, i, n, row4)
+                split_range(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, 1, n - 1, n, row4)
                 e_sc[j] = 0.0
                 e_focus[j] = 0.0
                 e_inc[j] = 0.0
                 continue
-            for i in range(lo):
-                split(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, i, n, row4)
-            for i in range(hi, n):
-                split(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, i, n, row4)
-            s_sc = 0.0
-            s_fo = 0.0
-            s_in = 0.0
-            jo = j - lo
-            pr, kr, v0, v1, vm, vp = p[j], kp[j], vy[j], vy[j + 1], vy[j - 1], vy[j + 2]
-            xr = vx[j]
-            for i in range(lo, hi):
-                d1 = xr[i + 1] - xr[i] + v1[i] - v0[i]
-                d3 = xr[i + 2] - xr[i - 1] + vp[i] - vm[i]
+            split_range(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, 1, lo, n, row4)
+            split_range(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, hi, n - 1, n, row4)
+            m = hi - lo
+            x1, x0, x2, xm = vx[j, lo + 1:hi + 1], vx[j, lo:hi], vx[j, lo + 2:hi + 2], vx[j, lo - 1:hi - 1]
+            y1, y0, y2, ym = vy[j + 1, lo:hi], vy[j, lo:hi], vy[j + 2, lo:hi], vy[j - 1, lo:hi]
+            pr, k, w, q = p[j, lo:hi], kp[j, lo:hi], wp[j, lo:hi], pinc[j - lo]
+            s_sc = np.float32(0.0)
+            s_in = np.float32(0.0)
+            for i in range(m):
+                d1 = x1[i] - x0[i] + y1[i] - y0[i]
+                d3 = x2[i] - xm[i] + y2[i] - ym[i]
                 if blend:
-                    div = d1 + wp[j, i] * (EIGHTH * d1 - F24 * d3)
+                    div = d1 + w[i] * (EIGHTH * d1 - F24 * d3)
                 else:
                     div = C1 * d1 + C3 * d3
-                val = pr[i] - kr[i] * div
+                val = pr[i] - k[i] * div
                 pr[i] = val
-                q = pinc[jo, i - lo]
-                d = np.float64(val - q)
+                d = val - q[i]
                 s_sc += d * d
-                s_in += np.float64(q) * np.float64(q)
+                s_in += q[i] * q[i]
+            s_fo = np.float32(0.0)
             if j >= half:
-                for i in range(half, hi):
-                    d = np.float64(pr[i] - pinc[jo, i - lo])
+                c = half - lo
+                for i in range(c, m):
+                    d = pr[i] - q[i]
                     s_fo += d * d
             e_sc[j] = s_sc
             e_focus[j] = s_fo
