@@ -22,44 +22,47 @@ __all__ = ["quadrant_area", "rect_fraction", "segment_fraction", "crossing_fract
 
 @nb.njit(cache=True, inline="always")
 def _g(t, r):
-    t = min(max(t, -r), r)
-    return 0.5 * (t * math.sqrt(max(r * r - t * t, 0.0)) + r * r * math.asin(t / r))
-
-
-@nb.njit(cache=True, inline="always")
-def _int_s(a, b, r):
-    """int_a^b s(t) dt for a <= b (0 otherwise)."""
-    if b <= a:
-        return 0.0
-    return _g(b, r) - _g(a, r)
+    """G(t) = int_0^t sqrt(r^2 - u^2) du for |t| <= r (odd in t; G(r) = pi r^2 / 4)."""
+    return 0.5 * (t * math.sqrt(max(r * r - t * t, 0.0)) + r * r * math.asin(max(min(t / r, 1.0), -1.0)))
 
 
 @nb.njit(cache=True)
 def quadrant_area(x, y, r):
-    """Area of the disc of radius r at the origin with X <= x and Y <= y."""
+    """Area of the disc of radius r at the origin with X <= x and Y <= y (two asin at most)."""
     if x <= -r or y <= -r:
         return 0.0
+    q = 0.25 * math.pi * r * r
     xe = min(x, r)
-    ts = math.sqrt(max(r * r - y * y, 0.0)) if y < r else 0.0
-    if y >= 0.0:
-        # chord 2 s outside [-ts, ts], y + s inside it
-        area = 2.0 * _int_s(-r, min(xe, -ts), r)
-        lo, hi = -ts, min(xe, ts)
-        if hi > lo:
-            area += y * (hi - lo) + _int_s(lo, hi, r)
-        if xe > ts:
-            area += 2.0 * _int_s(ts, xe, r)
-        return area
-    lo, hi = -ts, min(xe, ts)
-    if hi <= lo:
+    gx = _g(xe, r)
+    if y >= r:
+        return 2.0 * (gx + q)
+    ts = math.sqrt(r * r - y * y)  # the line Y = y cuts the circle at X = +-ts
+    gts = 0.5 * (ts * abs(y) + r * r * math.asin(ts / r))
+    if y >= 0.0:  # chord 2 s(t) for |t| > ts, y + s(t) for |t| <= ts
+        if xe <= -ts:
+            return 2.0 * (gx + q)
+        left = 2.0 * (q - gts)
+        if xe <= ts:
+            return left + y * (xe + ts) + gx + gts
+        return left + 2.0 * y * ts + 2.0 * gx
+    if xe <= -ts:  # y < 0: chord y + s(t) for |t| < ts only
         return 0.0
-    return y * (hi - lo) + _int_s(lo, hi, r)
+    hi, ghi = (xe, gx) if xe < ts else (ts, gts)
+    return y * (hi + ts) + ghi + gts
 
 
 @nb.njit(cache=True)
 def rect_fraction(x0, x1, y0, y1, cx, cy, r):
     """Fraction of the rectangle [x0, x1] x [y0, y1] covered by the disc (cx, cy, r)."""
     if x1 <= cx - r or x0 >= cx + r or y1 <= cy - r or y0 >= cy + r:
+        return 0.0
+    fx = max(abs(x0 - cx), abs(x1 - cx))
+    fy = max(abs(y0 - cy), abs(y1 - cy))
+    if fx * fx + fy * fy <= r * r:  # farthest corner inside: covered
+        return 1.0
+    nx = min(max(cx, x0), x1) - cx
+    ny = min(max(cy, y0), y1) - cy
+    if nx * nx + ny * ny >= r * r:  # nearest point outside: untouched
         return 0.0
     a = (quadrant_area(x1 - cx, y1 - cy, r) - quadrant_area(x0 - cx, y1 - cy, r)
          - quadrant_area(x1 - cx, y0 - cy, r) + quadrant_area(x0 - cx, y0 - cy, r))

@@ -118,9 +118,7 @@ class IncidentField:
         bar = _progress(progress, max_steps, "incident field")
         n_transient = None
         while sim.step_index < max_steps:
-            for _ in range(period):
-                sim.step()
-                frames.append(sim.pressure())
+            frames.extend(sim.run(period, record_frames=True).frames)
             bar.update(period)
             n = len(frames)
             if n - 1 < ramp_steps + 2 * period:

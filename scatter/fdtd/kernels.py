@@ -67,153 +67,154 @@ else:  # pragma: no cover - other architectures keep IEEE denormals
 # vectorization (measured: 9x slower).
 
 
-def _make_velocity(blend: bool):
-    @nb.njit(parallel=True, fastmath=True, cache=True)
-    def kernel(p, vx, vy, bx, by, wx, wy, ax, fx, ay, fy):
-        n = p.shape[0]
-        m = n - 3
-        a_in, f_in = ax[2:n - 1], fx[2:n - 1]
-        for j in prange(n):
-            flush_denormals()
-            p0, pm1, pp1, pm2 = p[j, 2:n - 1], p[j, 1:n - 2], p[j, 3:n], p[j, 0:n - 3]
-            v, b, w = vx[j, 2:n - 1], bx[j, 2:n - 1], wx[j, 2:n - 1]
-            for i in range(m):
+@nb.njit(parallel=True, fastmath=True, cache=True)
+def _velocity(p, vx, vy, bx, by, wx, wy, ax, fx, ay, fy, blend):
+    n = p.shape[0]
+    m = n - 3
+    a_in, f_in = ax[2:n - 1], fx[2:n - 1]
+    for j in prange(n):
+        flush_denormals()
+        p0, pm1, pp1, pm2 = p[j, 2:n - 1], p[j, 1:n - 2], p[j, 3:n], p[j, 0:n - 3]
+        v, b, w = vx[j, 2:n - 1], bx[j, 2:n - 1], wx[j, 2:n - 1]
+        for i in range(m):
+            d1 = p0[i] - pm1[i]
+            d3 = pp1[i] - pm2[i]
+            if blend:
+                d = d1 + w[i] * (EIGHTH * d1 - F24 * d3)
+            else:
+                d = C1 * d1 + C3 * d3
+            v[i] = a_in[i] * v[i] - f_in[i] * b[i] * d
+        for i in (1, n - 1):
+            vx[j, i] = ax[i] * vx[j, i] - fx[i] * bx[j, i] * (p[j, i] - p[j, i - 1])
+    for j in prange(1, n):
+        flush_denormals()
+        a, f = ay[j], fy[j]
+        p0, pm1, v, b, w = p[j], p[j - 1], vy[j], by[j], wy[j]
+        if 2 <= j <= n - 2:
+            pp1, pm2 = p[j + 1], p[j - 2]
+            for i in range(n):
                 d1 = p0[i] - pm1[i]
                 d3 = pp1[i] - pm2[i]
                 if blend:
                     d = d1 + w[i] * (EIGHTH * d1 - F24 * d3)
                 else:
                     d = C1 * d1 + C3 * d3
-                v[i] = a_in[i] * v[i] - f_in[i] * b[i] * d
-            for i in (1, n - 1):
-                vx[j, i] = ax[i] * vx[j, i] - fx[i] * bx[j, i] * (p[j, i] - p[j, i - 1])
-        for j in prange(1, n):
-            flush_denormals()
-            a, f = ay[j], fy[j]
-            p0, pm1, v, b, w = p[j], p[j - 1], vy[j], by[j], wy[j]
-            if 2 <= j <= n - 2:
-                pp1, pm2 = p[j + 1], p[j - 2]
-                for i in range(n):
-                    d1 = p0[i] - pm1[i]
-                    d3 = pp1[i] - pm2[i]
-                    if blend:
-                        d = d1 + w[i] * (EIGHTH * d1 - F24 * d3)
-                    else:
-                        d = C1 * d1 + C3 * d3
-                    v[i] = a * v[i] - f * b[i] * d
-            else:
-                for i in range(n):
-                    v[i] = a * v[i] - f * b[i] * (p0[i] - pm1[i])
-
-    return kernel
-
-
-def _make_pressure(blend: bool):
-    @nb.njit(inline="always", fastmath=True)
-    def split_edge(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, i, n, row4):
-        """One PML cell at the outer wall column (2nd order across x)."""
-        ddx = vx[j, i + 1] - vx[j, i]
-        d1 = vy[j + 1, i] - vy[j, i]
-        if row4:
-            d3 = vy[j + 2, i] - vy[j - 1, i]
-            ddy = d1 + wp[j, i] * (EIGHTH * d1 - F24 * d3) if blend else C1 * d1 + C3 * d3
+                v[i] = a * v[i] - f * b[i] * d
         else:
-            ddy = d1
-        k = kp[j, i]
-        px[j, i] = apx[i] * px[j, i] - fpx[i] * k * ddx
-        py[j, i] = a_y * py[j, i] - f_y * k * ddy
-        p[j, i] = px[j, i] + py[j, i]
+            for i in range(n):
+                v[i] = a * v[i] - f * b[i] * (p0[i] - pm1[i])
 
-    @nb.njit(inline="always", fastmath=True)
-    def split_range(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, i0, i1, n, row4):
-        """PML cells i0 <= i < i1 of row j (1 <= i0, i1 <= n - 1): 4th order across x."""
-        m = i1 - i0
-        x1, x0, x2, xm = vx[j, i0 + 1:i1 + 1], vx[j, i0:i1], vx[j, i0 + 2:i1 + 2], vx[j, i0 - 1:i1 - 1]
-        y1, y0 = vy[j + 1, i0:i1], vy[j, i0:i1]
-        y2 = vy[j + 2, i0:i1] if row4 else y1
-        ym = vy[j - 1, i0:i1] if row4 else y0
-        k, w = kp[j, i0:i1], wp[j, i0:i1]
-        qx, qy, pr = px[j, i0:i1], py[j, i0:i1], p[j, i0:i1]
-        a_x, f_x = apx[i0:i1], fpx[i0:i1]
+
+@nb.njit(inline="always", fastmath=True)
+def _split_edge(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, i, n, row4, blend):
+    """One PML cell at the outer wall column (2nd order across x)."""
+    ddx = vx[j, i + 1] - vx[j, i]
+    d1 = vy[j + 1, i] - vy[j, i]
+    if row4:
+        d3 = vy[j + 2, i] - vy[j - 1, i]
+        ddy = d1 + wp[j, i] * (EIGHTH * d1 - F24 * d3) if blend else C1 * d1 + C3 * d3
+    else:
+        ddy = d1
+    k = kp[j, i]
+    px[j, i] = apx[i] * px[j, i] - fpx[i] * k * ddx
+    py[j, i] = a_y * py[j, i] - f_y * k * ddy
+    p[j, i] = px[j, i] + py[j, i]
+
+@nb.njit(inline="always", fastmath=True)
+def _split_range(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, i0, i1, n, row4, blend):
+    """PML cells i0 <= i < i1 of row j (1 <= i0, i1 <= n - 1): 4th order across x."""
+    m = i1 - i0
+    x1, x0, x2, xm = vx[j, i0 + 1:i1 + 1], vx[j, i0:i1], vx[j, i0 + 2:i1 + 2], vx[j, i0 - 1:i1 - 1]
+    y1, y0 = vy[j + 1, i0:i1], vy[j, i0:i1]
+    y2 = vy[j + 2, i0:i1] if row4 else y1
+    ym = vy[j - 1, i0:i1] if row4 else y0
+    k, w = kp[j, i0:i1], wp[j, i0:i1]
+    qx, qy, pr = px[j, i0:i1], py[j, i0:i1], p[j, i0:i1]
+    a_x, f_x = apx[i0:i1], fpx[i0:i1]
+    for i in range(m):
+        d1 = x1[i] - x0[i]
+        d3 = x2[i] - xm[i]
+        e1 = y1[i] - y0[i]
+        e3 = y2[i] - ym[i]
+        if blend:
+            ddx = d1 + w[i] * (EIGHTH * d1 - F24 * d3)
+            ddy = e1 + w[i] * (EIGHTH * e1 - F24 * e3) if row4 else e1
+        else:
+            ddx = C1 * d1 + C3 * d3
+            ddy = C1 * e1 + C3 * e3 if row4 else e1
+        a = a_x[i] * qx[i] - f_x[i] * k[i] * ddx
+        b = a_y * qy[i] - f_y * k[i] * ddy
+        qx[i] = a
+        qy[i] = b
+        pr[i] = a + b
+
+@nb.njit(parallel=True, fastmath=True, cache=True)
+def _pressure(p, px, py, vx, vy, kp, wp, apx, fpx, apy, fpy, npml, pinc, e_sc, e_focus, e_inc, blend):
+    n = p.shape[0]
+    lo, hi = npml, n - npml
+    half = lo + (hi - lo) // 2
+    for j in prange(n):
+        flush_denormals()
+        a_y, f_y = apy[j], fpy[j]
+        row4 = 1 <= j <= n - 2
+        _split_edge(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, 0, n, row4, blend)
+        _split_edge(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, n - 1, n, row4, blend)
+        if not (lo <= j < hi):
+            _split_range(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, 1, n - 1, n, row4, blend)
+            e_sc[j] = 0.0
+            e_focus[j] = 0.0
+            e_inc[j] = 0.0
+            continue
+        _split_range(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, 1, lo, n, row4, blend)
+        _split_range(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, hi, n - 1, n, row4, blend)
+        m = hi - lo
+        x1, x0, x2, xm = vx[j, lo + 1:hi + 1], vx[j, lo:hi], vx[j, lo + 2:hi + 2], vx[j, lo - 1:hi - 1]
+        y1, y0, y2, ym = vy[j + 1, lo:hi], vy[j, lo:hi], vy[j + 2, lo:hi], vy[j - 1, lo:hi]
+        pr, k, w, q = p[j, lo:hi], kp[j, lo:hi], wp[j, lo:hi], pinc[j - lo]
+        s_sc = np.float32(0.0)
+        s_in = np.float32(0.0)
         for i in range(m):
-            d1 = x1[i] - x0[i]
-            d3 = x2[i] - xm[i]
-            e1 = y1[i] - y0[i]
-            e3 = y2[i] - ym[i]
+            d1 = x1[i] - x0[i] + y1[i] - y0[i]
+            d3 = x2[i] - xm[i] + y2[i] - ym[i]
             if blend:
-                ddx = d1 + w[i] * (EIGHTH * d1 - F24 * d3)
-                ddy = e1 + w[i] * (EIGHTH * e1 - F24 * e3) if row4 else e1
+                div = d1 + w[i] * (EIGHTH * d1 - F24 * d3)
             else:
-                ddx = C1 * d1 + C3 * d3
-                ddy = C1 * e1 + C3 * e3 if row4 else e1
-            a = a_x[i] * qx[i] - f_x[i] * k[i] * ddx
-            b = a_y * qy[i] - f_y * k[i] * ddy
-            qx[i] = a
-            qy[i] = b
-            pr[i] = a + b
-
-    @nb.njit(parallel=True, fastmath=True, cache=True)
-    def kernel(p, px, py, vx, vy, kp, wp, apx, fpx, apy, fpy, npml, pinc, e_sc, e_focus, e_inc):
-        n = p.shape[0]
-        lo, hi = npml, n - npml
-        half = lo + (hi - lo) // 2
-        for j in prange(n):
-            flush_denormals()
-            a_y, f_y = apy[j], fpy[j]
-            row4 = 1 <= j <= n - 2
-            split_edge(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, 0, n, row4)
-            split_edge(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, n - 1, n, row4)
-            if not (lo <= j < hi):
-                split_range(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, 1, n - 1, n, row4)
-                e_sc[j] = 0.0
-                e_focus[j] = 0.0
-                e_inc[j] = 0.0
-                continue
-            split_range(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, 1, lo, n, row4)
-            split_range(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, hi, n - 1, n, row4)
-            m = hi - lo
-            x1, x0, x2, xm = vx[j, lo + 1:hi + 1], vx[j, lo:hi], vx[j, lo + 2:hi + 2], vx[j, lo - 1:hi - 1]
-            y1, y0, y2, ym = vy[j + 1, lo:hi], vy[j, lo:hi], vy[j + 2, lo:hi], vy[j - 1, lo:hi]
-            pr, k, w, q = p[j, lo:hi], kp[j, lo:hi], wp[j, lo:hi], pinc[j - lo]
-            s_sc = np.float32(0.0)
-            s_in = np.float32(0.0)
-            for i in range(m):
-                d1 = x1[i] - x0[i] + y1[i] - y0[i]
-                d3 = x2[i] - xm[i] + y2[i] - ym[i]
-                if blend:
-                    div = d1 + w[i] * (EIGHTH * d1 - F24 * d3)
-                else:
-                    div = C1 * d1 + C3 * d3
-                val = pr[i] - k[i] * div
-                pr[i] = val
-                d = val - q[i]
-                s_sc += d * d
-                s_in += q[i] * q[i]
-            s_fo = np.float32(0.0)
-            if j >= half:
-                c = half - lo
-                for i in range(c, m):
-                    d = pr[i] - q[i]
-                    s_fo += d * d
-            e_sc[j] = s_sc
-            e_focus[j] = s_fo
-            e_inc[j] = s_in
-
-    return kernel
-
-
-_VELOCITY = {False: _make_velocity(False), True: _make_velocity(True)}
-_PRESSURE = {False: _make_pressure(False), True: _make_pressure(True)}
+                div = C1 * d1 + C3 * d3
+            val = pr[i] - k[i] * div
+            pr[i] = val
+            d = val - q[i]
+            s_sc += d * d
+            s_in += q[i] * q[i]
+        s_fo = np.float32(0.0)
+        if j >= half:
+            c = half - lo
+            for i in range(c, m):
+                d = pr[i] - q[i]
+                s_fo += d * d
+        e_sc[j] = s_sc
+        e_focus[j] = s_fo
+        e_inc[j] = s_in
 
 
 def velocity_kernel(blend: bool):
-    """The velocity update, with (``blend=True``) or without per-face order weights."""
-    return _VELOCITY[bool(blend)]
+    """The velocity update ``f(p, vx, vy, bx, by, wx, wy, ax, fx, ay, fy)``, with (``blend``) or without
+    the per-face order weights (the flag is loop-invariant: LLVM unswitches it)."""
+    flag = bool(blend)
+
+    def kernel(*args):
+        _velocity(*args, flag)
+
+    return kernel
 
 
 def pressure_kernel(blend: bool):
     """The pressure update with fused energy sums, with or without per-cell order weights."""
-    return _PRESSURE[bool(blend)]
+    flag = bool(blend)
+
+    def kernel(*args):
+        _pressure(*args, flag)
+
+    return kernel
 
 
 @nb.njit(cache=True)

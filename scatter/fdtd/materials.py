@@ -27,9 +27,11 @@ import math
 import numba as nb
 import numpy as np
 
+from numba import prange
+
 from .geometry import crossing_fraction, rect_fraction, segment_fraction
 
-__all__ = ["KIND_CODES", "CylinderArrays", "fill_box", "energy_correction"]
+__all__ = ["KIND_CODES", "CylinderArrays", "fill_box", "fill_band", "energy_correction"]
 
 KIND_CODES = {"penetrable": 0, "rigid": 1, "soft": 2}
 BOX_MARGIN_CELLS = 4  # beyond the radius: the order-blending ramp reaches 2.5 cells
@@ -41,9 +43,10 @@ class CylinderArrays:
     """Flat float64/int arrays of a :class:`scatter.Cylinders` for the kernels."""
 
     def __init__(self, cylinders, medium):
-        self.cx = np.ascontiguousarray(cylinders.centers[:, 0], dtype=np.float64)
-        self.cy = np.ascontiguousarray(cylinders.centers[:, 1], dtype=np.float64)
-        self.r = np.ascontiguousarray(cylinders.radii, dtype=np.float64)
+        # writable copies: the compiled time loop moves them in place
+        self.cx = np.array(cylinders.centers[:, 0], dtype=np.float64)
+        self.cy = np.array(cylinders.centers[:, 1], dtype=np.float64)
+        self.r = np.array(cylinders.radii, dtype=np.float64)
         self.kind = np.array([KIND_CODES[k] for k in cylinders.kind], dtype=np.int64)
         pen = self.kind == 0
         rho = np.where(pen, np.nan_to_num(cylinders.density, nan=medium.density), medium.density)
@@ -51,12 +54,15 @@ class CylinderArrays:
         self.rho = rho.astype(np.float64)
         self.stiffness = (rho * c**2).astype(np.float64)
 
+    def as_tuple(self):
+        return (self.cx, self.cy, self.r, self.kind, self.stiffness, self.rho)
+
     def moved(self, centers, radii):
         out = object.__new__(CylinderArrays)
         out.__dict__.update(self.__dict__)
-        out.cx = np.ascontiguousarray(centers[:, 0], dtype=np.float64)
-        out.cy = np.ascontiguousarray(centers[:, 1], dtype=np.float64)
-        out.r = np.ascontiguousarray(radii, dtype=np.float64)
+        out.cx = np.array(centers[:, 0], dtype=np.float64)
+        out.cy = np.array(centers[:, 1], dtype=np.float64)
+        out.r = np.array(radii, dtype=np.float64)
         return out
 
 
@@ -65,7 +71,7 @@ def _blend(d, dx):
     return min(max((d - 1.5 * dx) / dx, 0.0), 1.0)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _cell(x, y, dx, cx, cy, r, kind, kint, k0, sliver):
     """(stiffness before scaling, fluid fraction, soft-inside flag, order weight) of one cell."""
     h = 0.5 * dx
@@ -120,7 +126,7 @@ def _cell(x, y, dx, cx, cy, r, kind, kint, k0, sliver):
     return (nonrigid / comp) / nu_eff, nu_f, soft_in, w
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _face(xa, ya, xb, yb, dx, along_x, cx, cy, r, kind, rho, rho0):
     """(buoyancy before scaling, open aperture, order weight, both-ends-soft) of the face between
     pressure nodes A and B (a distance dx apart along x or y)."""
@@ -166,72 +172,130 @@ def _face(xa, ya, xb, yb, dx, along_x, cx, cy, r, kind, rho, rho0):
     return open_ / (mass / vol) / max(theta, THETA_MIN), open_, w, both_soft
 
 
+@nb.njit(cache=True, inline="always")
+def _update_cell(j, i, cyl, mats, state, consts, adjust):
+    origin, dx, n, k0, rho0, scale_k, scale_b, sliver = consts
+    cx, cy, r, kind, kint, rho = cyl
+    kp, bx, by, phi, wp, wx, wy, openx, openy = mats
+    p = state[0]
+    x, y = origin + (i + 0.5) * dx, origin + (j + 0.5) * dx
+    k, f, soft_in, w = _cell(x, y, dx, cx, cy, r, kind, kint, k0, sliver)
+    new = scale_k * k
+    if adjust:
+        if soft_in:
+            p[j, i] = 0.0
+        elif kp[j, i] == 0.0 and new > 0.0:  # uncovered by a rigid cylinder: seed from open neighbours
+            acc, cnt = 0.0, 0
+            for dj, di in ((0, 1), (0, -1), (1, 0), (-1, 0)):
+                jj, ii = j + dj, i + di
+                if 0 <= jj < n and 0 <= ii < n and kp[jj, ii] > 0.0:
+                    acc += p[jj, ii]
+                    cnt += 1
+            p[j, i] = acc / cnt if cnt else 0.0
+    kp[j, i] = new
+    phi[j, i] = f
+    wp[j, i] = w
+
+
+@nb.njit(cache=True, inline="always")
+def _update_face(j, i, along_x, cyl, mats, state, consts, adjust):
+    """x face (along_x: between cells (j, i-1) and (j, i)) or y face (between (j-1, i) and (j, i))."""
+    origin, dx, n, k0, rho0, scale_k, scale_b, sliver = consts
+    cx, cy, r, kind, kint, rho = cyl
+    kp, bx, by, phi, wp, wx, wy, openx, openy = mats
+    b_arr, w_arr, o_arr, v = (bx, wx, openx, state[1]) if along_x else (by, wy, openy, state[2])
+    if (i if along_x else j) in (0, n):
+        b_arr[j, i] = 0.0  # the outer wall
+        return
+    if along_x:
+        xa, ya, xb, yb = origin + (i - 0.5) * dx, origin + (j + 0.5) * dx, origin + (i + 0.5) * dx, origin + (j + 0.5) * dx
+    else:
+        xa, ya, xb, yb = origin + (i + 0.5) * dx, origin + (j - 0.5) * dx, origin + (i + 0.5) * dx, origin + (j + 0.5) * dx
+    b, op, w, both = _face(xa, ya, xb, yb, dx, along_x, cx, cy, r, kind, rho, rho0)
+    if adjust:
+        old = o_arr[j, i]
+        if both or op <= TINY:
+            v[j, i] = 0.0
+        elif old > TINY and op != old:
+            v[j, i] *= op / old  # the flux velocity follows its aperture
+    b_arr[j, i] = scale_b * b
+    w_arr[j, i] = w
+    o_arr[j, i] = op
+
+
 @nb.njit(cache=True)
-def fill_box(j0, j1, i0, i1, origin, dx, n, cx, cy, r, kind, kint, rho, k0, rho0, scale_k, scale_b, sliver,
-             kp, bx, by, phi, wp, wx, wy, openx, openy, p, vx, vy, adjust):
+def fill_box(j0, j1, i0, i1, cyl, mats, state, consts, adjust):
     """Rebuild the coefficients of cells rows j0..j1-1, cols i0..i1-1 and of their faces.
 
-    ``scale_k`` and ``scale_b`` fold ``dt/dx`` (and the dispersion correction) into the stored
-    coefficients; ``sliver = C^2 / 1.9`` sets the smallest cut-cell volume. With ``adjust`` the state follows the geometry: flux velocities are rescaled
-    by the change of their aperture, pressure is zeroed at nodes swallowed by a soft cylinder and
-    re-seeded from open neighbours at nodes uncovered by a rigid one.
+    ``cyl = (cx, cy, r, kind, stiffness, density)`` of every cylinder; ``mats = (kp, bx, by, phi, wp,
+    wx, wy, openx, openy)``; ``state = (p, vx, vy)``; ``consts = (origin, dx, n, K0, rho0, scale_k,
+    scale_b, sliver)`` where ``scale_k`` and ``scale_b`` fold ``dt/dx`` (and the dispersion correction)
+    into the stored coefficients and ``sliver = C^2 / 1.9`` sets the smallest cut-cell volume. With
+    ``adjust`` the state follows the geometry: flux velocities are rescaled by the change of their
+    aperture, pressure is zeroed at nodes swallowed by a soft cylinder and re-seeded from open
+    neighbours at nodes uncovered by a rigid one.
     """
+    n = consts[2]
     j0, i0 = max(j0, 0), max(i0, 0)
     j1, i1 = min(j1, n), min(i1, n)
     for j in range(j0, j1):
-        y = origin + (j + 0.5) * dx
         for i in range(i0, i1):
-            x = origin + (i + 0.5) * dx
-            k, f, soft_in, w = _cell(x, y, dx, cx, cy, r, kind, kint, k0, sliver)
-            new = scale_k * k
-            if adjust:
-                if soft_in:
-                    p[j, i] = 0.0
-                elif kp[j, i] == 0.0 and new > 0.0:
-                    acc, cnt = 0.0, 0
-                    for dj, di in ((0, 1), (0, -1), (1, 0), (-1, 0)):
-                        jj, ii = j + dj, i + di
-                        if 0 <= jj < n and 0 <= ii < n and kp[jj, ii] > 0.0:
-                            acc += p[jj, ii]
-                            cnt += 1
-                    p[j, i] = acc / cnt if cnt else 0.0
-            kp[j, i] = new
-            phi[j, i] = f
-            wp[j, i] = w
-    for j in range(j0, j1):
-        y = origin + (j + 0.5) * dx
-        for i in range(i0, min(i1 + 1, n + 1)):
-            if i == 0 or i == n:
-                bx[j, i] = 0.0
-                continue
-            xa = origin + (i - 0.5) * dx
-            b, op, w, both = _face(xa, y, xa + dx, y, dx, True, cx, cy, r, kind, rho, rho0)
-            if adjust:
-                old = openx[j, i]
-                if both or op <= TINY:
-                    vx[j, i] = 0.0
-                elif old > TINY and op != old:
-                    vx[j, i] *= op / old
-            bx[j, i] = scale_b * b
-            wx[j, i] = w
-            openx[j, i] = op
+            _update_cell(j, i, cyl, mats, state, consts, adjust)
+        for i in range(i0, i1 + 1):
+            _update_face(j, i, True, cyl, mats, state, consts, adjust)
     for j in range(j0, min(j1 + 1, n + 1)):
         for i in range(i0, i1):
-            if j == 0 or j == n:
-                by[j, i] = 0.0
+            _update_face(j, i, False, cyl, mats, state, consts, adjust)
+
+
+@nb.njit(cache=True, inline="always")
+def _span(u, cu, r, delta):
+    """The two intervals of a line at offset u from a circle's centre (cu along the line) within
+    ``delta`` of the circle: returns (a0, a1, b0, b1), the second empty (b1 < b0) if they merge."""
+    outer2 = (r + delta) ** 2 - u * u
+    if outer2 <= 0.0:
+        return 1.0, 0.0, 1.0, 0.0
+    outer = math.sqrt(outer2)
+    inner2 = (r - delta) ** 2 - u * u if r > delta else -1.0
+    if inner2 <= 0.0:
+        return cu - outer, cu + outer, 1.0, 0.0
+    inner = math.sqrt(inner2)
+    return cu - outer, cu - inner, cu + inner, cu + outer
+
+
+@nb.njit(cache=True, parallel=True)
+def fill_band(circle, delta, faces, cyl, mats, state, consts):
+    """Rebuild (with state adjustment) only the cells and faces within ``delta`` of the circle
+    ``(cx, cy, r)``: after a small move of a cylinder, pass its new outline and ``delta`` enlarged by
+    the move, so that the band covers the old outline too. Elements farther away lie wholly inside
+    or outside both discs and keep their coefficients. ``faces=False`` skips the faces, which a
+    penetrable cylinder of the background's density leaves unchanged (b = 1/rho0 throughout).
+    Rows run in parallel (each element belongs to one row)."""
+    origin, dx, n = consts[0], consts[1], consts[2]
+    ccx, ccy, cr = circle[0], circle[1], circle[2]
+    jlo = max(int(math.floor((ccy - cr - delta - origin) / dx)) - 1, 0)
+    jhi = min(int(math.ceil((ccy + cr + delta - origin) / dx)) + 1, n)
+    rows = jhi - jlo
+    count = 3 * rows + 1 if faces else rows
+    for t in prange(count):
+        kind_ = t // rows if t < 3 * rows else 2
+        j = jlo + (t % rows if t < 3 * rows else rows)  # the y faces have one more row
+        shift_x = 0.0 if kind_ == 1 else 0.5  # element x = origin + (i + shift_x) dx
+        shift_y = 0.0 if kind_ == 2 else 0.5
+        if kind_ != 2 and t >= 3 * rows:
+            continue
+        y = origin + (j + shift_y) * dx
+        a0, a1, b0, b1 = _span(y - ccy, ccx, cr, delta)
+        for lo_, hi_ in ((a0, a1), (b0, b1)):
+            if hi_ < lo_:
                 continue
-            x = origin + (i + 0.5) * dx
-            ya = origin + (j - 0.5) * dx
-            b, op, w, both = _face(x, ya, x, ya + dx, dx, False, cx, cy, r, kind, rho, rho0)
-            if adjust:
-                old = openy[j, i]
-                if both or op <= TINY:
-                    vy[j, i] = 0.0
-                elif old > TINY and op != old:
-                    vy[j, i] *= op / old
-            by[j, i] = scale_b * b
-            wy[j, i] = w
-            openy[j, i] = op
+            i0 = max(int(math.floor((lo_ - origin) / dx - shift_x)), 0)
+            i1 = min(int(math.ceil((hi_ - origin) / dx - shift_x)) + 1, n + 1 if kind_ == 1 else n)
+            for i in range(i0, i1):
+                if kind_ == 0:
+                    _update_cell(j, i, cyl, mats, state, consts, True)
+                else:
+                    _update_face(j, i, kind_ == 1, cyl, mats, state, consts, True)
 
 
 @nb.njit(cache=True)

@@ -18,13 +18,16 @@ import numpy as np
 
 from ..cylinders import Cylinders
 from ..medium import Medium
+from .driver import advance
 from .grid import Grid
-from .kernels import accumulate_dft, add_source, pressure_kernel, velocity_kernel
-from .materials import BOX_MARGIN_CELLS, CylinderArrays, energy_correction, fill_box
+from .materials import BOX_MARGIN_CELLS, CylinderArrays, fill_band, fill_box
 from .pml import DEFAULT_REFLECTION, pml_factors
 from .source import GaussianSource
 
 __all__ = ["Simulation", "Energies"]
+
+#: Moves up to this many cells rebuild only the band around the old and new outlines.
+BAND_MOVE = 0.5
 
 
 class Energies:
@@ -84,6 +87,10 @@ class Simulation:
         self.openx = np.ones((n, n + 1), f32)
         self.openy = np.ones((n + 1, n), f32)
         self.apc, self.fpc, self.apf, self.fpf = pml_factors(grid, medium.sound_speed, pml_reflection)
+        self._mats = (self.kp, self.bx, self.by, self.phi, self.wp, self.wx, self.wy, self.openx, self.openy)
+        self._state = (self.p, self.vx, self.vy)
+        self._consts = (float(grid.origin), float(grid.dx), int(grid.n), float(self.k0), float(medium.density),
+                        float(self._scale_k), float(self._scale_b), float(grid.courant**2 / 1.9))
 
         no = grid.n_omega
         self._rows = [np.zeros(n) for _ in range(3)]
@@ -109,9 +116,22 @@ class Simulation:
             self.cylinders = cylinders
             for box in self._boxes(self._arrays):
                 self._fill(box, self._arrays, adjust=False)
-        self._velocity = velocity_kernel(self._blend)
-        self._pressure = pressure_kernel(self._blend)
         self.last_energies = (0.0, 0.0, 0.0)
+        f32 = np.float32
+        self._no_frames = np.zeros((1, no, no), f32)
+        self._no_dft = np.zeros((1, 1))
+        self._no_cylinders = (np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, np.int64), np.zeros(0), np.zeros(0))
+        self._still = (np.zeros((0, 2)), np.zeros(0), np.zeros((0, 2)), np.zeros(0), 0.0, np.zeros(0),
+                       np.zeros(0, dtype=np.bool_), False)
+        if source is not None:
+            j0, i0, patch = self._patch
+            self._source_args = (True, j0, i0, patch, float(self._source_gain), source.omega, source.ramp_time)
+        else:
+            self._source_args = (False, 0, 0, np.zeros((1, 1)), 0.0, 1.0, 1.0)
+        if incident is not None:
+            self._incident_args = (incident.frames, incident.n_transient, incident.period, True)
+        else:
+            self._incident_args = (self._no_frames, 1, 1, False)
 
     # -- validation -----------------------------------------------------------------------------
     def _check_source(self, source: GaussianSource) -> None:
@@ -156,21 +176,18 @@ class Simulation:
             )
 
     # -- geometry -------------------------------------------------------------------------------
-    def _boxes(self, arrays: CylinderArrays) -> list[tuple[int, int, int, int]]:
+    def _box(self, arrays: CylinderArrays, m: int) -> tuple[int, int, int, int]:
+        """Rows and columns (j0, j1, i0, i1) of the cells cylinder m can influence."""
         g = self.grid
-        boxes = []
-        for cx, cy, r in zip(arrays.cx, arrays.cy, arrays.r):
-            reach = r + BOX_MARGIN_CELLS * g.dx
-            boxes.append((g.index_of(cy - reach) - 1, g.index_of(cy + reach) + 2,
-                          g.index_of(cx - reach) - 1, g.index_of(cx + reach) + 2))
-        return boxes
+        reach = arrays.r[m] + BOX_MARGIN_CELLS * g.dx
+        return (g.index_of(arrays.cy[m] - reach) - 1, g.index_of(arrays.cy[m] + reach) + 2,
+                g.index_of(arrays.cx[m] - reach) - 1, g.index_of(arrays.cx[m] + reach) + 2)
+
+    def _boxes(self, arrays: CylinderArrays) -> list[tuple[int, int, int, int]]:
+        return [self._box(arrays, m) for m in range(len(arrays.r))]
 
     def _fill(self, box, arrays: CylinderArrays, adjust: bool) -> None:
-        g = self.grid
-        fill_box(box[0], box[1], box[2], box[3], g.origin, g.dx, g.n, arrays.cx, arrays.cy, arrays.r, arrays.kind,
-                 arrays.stiffness, arrays.rho, self.k0, self.medium.density, self._scale_k, self._scale_b,
-                 g.courant**2 / 1.9, self.kp, self.bx, self.by, self.phi, self.wp, self.wx, self.wy, self.openx, self.openy,
-                 self.p, self.vx, self.vy, adjust)
+        fill_box(box[0], box[1], box[2], box[3], arrays.as_tuple(), self._mats, self._state, self._consts, adjust)
 
     def move_to(self, centers, radii=None) -> None:
         """Move (and resize) the cylinders; coefficients are rebuilt in a band around the old and new
@@ -181,11 +198,20 @@ class Simulation:
         new = self.cylinders.with_centers(centers) if radii is self.cylinders.radii else \
             self.cylinders.with_centers(centers).with_radii(radii)
         self._check_cylinders(new)
-        arrays = self._arrays.moved(new.centers, new.radii)
-        for old_box, new_box in zip(self._boxes(self._arrays), self._boxes(arrays)):
-            box = (min(old_box[0], new_box[0]), max(old_box[1], new_box[1]),
-                   min(old_box[2], new_box[2]), max(old_box[3], new_box[3]))
-            self._fill(box, arrays, adjust=True)
+        old = self._arrays
+        arrays = old.moved(new.centers, new.radii)
+        jump = np.maximum(np.hypot(arrays.cx - old.cx, arrays.cy - old.cy), np.abs(arrays.r - old.r))
+        dx = self.grid.dx
+        for m in np.flatnonzero(jump > 0):
+            if jump[m] <= BAND_MOVE * dx:
+                # elements that can change lie within reach of the old or the new outline: a cell
+                # (half-diagonal 0.71 dx) cut by it, or, near rigid and soft ones, the 2.5 dx blend
+                reach = dx * (0.75 if arrays.kind[m] == 0 else 2.6)
+                circle = np.array([arrays.cx[m], arrays.cy[m], arrays.r[m]])
+                fill_band(circle, reach + jump[m], True, arrays.as_tuple(), self._mats, self._state, self._consts)
+            else:
+                (a0, a1, a2, a3), (b0, b1, b2, b3) = self._box(old, m), self._box(arrays, m)
+                self._fill((min(a0, b0), max(a1, b1), min(a2, b2), max(a3, b3)), arrays, adjust=True)
         self._arrays, self.cylinders = arrays, new
 
     # -- stepping -------------------------------------------------------------------------------
@@ -196,53 +222,76 @@ class Simulation:
 
     def step(self) -> tuple[float, float, float]:
         """Advance one step; return ``(E_sc, E_focus, E_inc)`` at the new time (Pa^2 m^2)."""
-        g = self.grid
-        self._velocity(self.p, self.vx, self.vy, self.bx, self.by, self.wx, self.wy,
-                       self.apf, self.fpf, self.apf, self.fpf)
-        if self.source is not None:
-            q = float(self.source.time_integral((self.step_index + 0.5) * g.dt))
-            if q != 0.0:
-                j0, i0, patch = self._patch
-                add_source(self.p, j0, i0, patch, self._source_gain * q)
-        self.step_index += 1
-        frame = self.incident.frame(self.step_index) if self.incident is not None else self._zero_frame
-        e_sc, e_fo, e_in = self._rows
-        self._pressure(self.p, self.px, self.py, self.vx, self.vy, self.kp, self.wp,
-                       self.apc, self.fpc, self.apc, self.fpc, g.n_pml, frame, e_sc, e_fo, e_in)
-        sc, fo, inc = e_sc.sum(), e_fo.sum(), e_in.sum()
-        if self._arrays is not None:
-            boxes = np.array(self._boxes(self._arrays), dtype=np.int64)
-            dsc, dfo, dinc = energy_correction(boxes, g.n_pml, g.n_omega, self.phi, self.p, frame)
-            sc, fo, inc = sc - dsc, fo - dfo, inc - dinc
-        area = g.dx * g.dx
-        self.last_energies = (sc * area, fo * area, inc * area)
-        if self._dft is not None:
-            wt = 2 * math.pi * g.frequency * self.time
-            accumulate_dft(self.p, self._dft[0], self._dft[1], math.cos(wt), math.sin(wt))
-            self._dft[2] += 1
-        return self.last_energies
+        e = self.run(1)
+        return float(e.scattered[0]), float(e.focus[0]), float(e.incident[0])
 
-    def run(self, steps: int, trajectory=None, on_step=None) -> Energies:
-        """Advance ``steps`` steps and return the energy signals of each.
+    def run(self, steps: int, velocities=None, radius_rates=None, record_frames: bool = False) -> Energies:
+        """Advance ``steps`` steps, the cylinders moving at constant ``velocities`` (M, 2) m/s and
+        ``radius_rates`` (M,) m/s (the robot's ``d' = a`` over an action), and return the energies of
+        every step (and, with ``record_frames``, Omega's pressure after each as ``.frames``).
 
-        Args:
-            steps: number of steps.
-            trajectory: optional ``f(t) -> (centers (M, 2), radii (M,))`` giving the cylinders at time
-                ``t``; applied before each step (the robot's continuous motion).
-            on_step: optional callback ``f(simulation)`` after each step.
+        The path is checked before it is taken (overlap, the PML, the source, at its end and at
+        eight points along it); the material band of each moving cylinder is rebuilt every step.
         """
+        steps = int(steps)
+        if steps < 0:
+            raise ValueError(f"steps must be non-negative; got {steps}")
+        moving = velocities is not None or radius_rates is not None
+        if moving:
+            motion, final = self._plan_motion(steps, velocities, radius_rates)
+        else:
+            motion, final = self._still, None
+        g = self.grid
+        no = g.n_omega
         out = np.empty((steps, 4))
-        for s in range(steps):
-            if trajectory is not None:
-                centers, radii = trajectory(self.time)
-                self.move_to(centers, radii)
-            e = self.step()
-            out[s] = (self.time, *e)
-            if on_step is not None:
-                on_step(self)
-        if not np.isfinite(out).all():
+        frames = (np.empty((steps, no, no), np.float32), True) if record_frames else (self._no_frames, False)
+        dft = (self._dft[0], self._dft[1], True) if self._dft is not None else (self._no_dft, self._no_dft, False)
+        cyl = self._arrays.as_tuple() if self._arrays is not None else self._no_cylinders
+        advance(steps, self.step_index, g.dt, self._state, (self.px, self.py), self._mats,
+                (self.apc, self.fpc, self.apf, self.fpf), g.n_pml, self._source_args, self._incident_args,
+                motion, cyl, self._consts, self._blend, tuple(self._rows), out, dft, frames)
+        self.step_index += steps
+        if self._dft is not None:
+            self._dft[2] += steps
+        if final is not None:
+            self.cylinders = final
+        if steps and not np.isfinite(out[:, 1:]).all():
             raise FloatingPointError(f"the simulation produced non-finite energies by t = {self.time:.4g} s")
-        return Energies(out[:, 0], out[:, 1], out[:, 2], out[:, 3])
+        if steps:
+            self.last_energies = tuple(out[-1, 1:])
+        energies = Energies(out[:, 0], out[:, 1], out[:, 2], out[:, 3])
+        if record_frames:
+            energies.frames = frames[0]
+        return energies
+
+    def _plan_motion(self, steps, velocities, radius_rates):
+        if self.cylinders is None:
+            raise ValueError("this simulation has no cylinders to move")
+        m = len(self.cylinders)
+        u = np.zeros((m, 2)) if velocities is None else np.array(velocities, dtype=float)
+        rdot = np.zeros(m) if radius_rates is None else np.array(radius_rates, dtype=float)
+        if u.shape != (m, 2) or rdot.shape != (m,) or not (np.isfinite(u).all() and np.isfinite(rdot).all()):
+            raise ValueError(f"velocities must be finite (M, 2) = ({m}, 2) m/s and radius_rates finite ({m},) m/s; "
+                             f"got shapes {u.shape} and {rdot.shape}")
+        c0, r0 = self.cylinders.centers.copy(), self.cylinders.radii.copy()
+        duration = steps * self.grid.dt
+        final = None
+        for frac in np.linspace(0.125, 1.0, 8):
+            tau = frac * duration
+            try:
+                cyl = self.cylinders.with_centers(c0 + u * tau).with_radii(r0 + rdot * tau)
+            except ValueError as exc:
+                raise ValueError(f"the commanded motion breaks the layout {tau:.4g} s into it: {exc}") from None
+            self._check_cylinders(cyl)
+            final = cyl
+        reach = self.grid.dx * np.where(self._arrays.kind == 0, 0.75, 2.6)
+        return (c0, r0, u, rdot, self.time, reach, self._face_updates(), True), final
+
+    def _face_updates(self) -> np.ndarray:
+        """(M,) whether moving each cylinder changes face coefficients (all but penetrable cylinders
+        of the background's density)."""
+        a = self._arrays
+        return ~((a.kind == 0) & (a.rho == self.medium.density))
 
     # -- outputs --------------------------------------------------------------------------------
     def pressure(self) -> np.ndarray:

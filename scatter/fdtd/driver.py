@@ -1,0 +1,117 @@
+"""The compiled time loop: many leapfrog steps per call, with the robot's linear motion.
+
+One call advances ``n`` steps: per step it moves the cylinders along ``c(t) = c0 + u (t - t0)``,
+``r(t) = r0 + rdot (t - t0)`` and rebuilds the material band around each moving outline, updates the
+velocities, injects the source, updates the pressure with its fused energy sums, subtracts the
+energies of cylinder-covered cell parts, and records ``(t, E_sc, E_focus, E_inc)``; optionally it
+accumulates the steady-state DFT and stores Omega's pressure frames. Python is left once per call
+(once per robot action), not once per step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from .kernels import _pressure, _velocity, accumulate_dft, add_source
+from .materials import BOX_MARGIN_CELLS, energy_correction, fill_band
+
+__all__ = ["advance", "ramp_integral"]
+
+
+@nb.njit(cache=True)
+def ramp_integral(t, w, tr):
+    """``Q(t) = int_0^t ramp(s) cos(w s) ds`` for the raised-cosine ramp of duration ``tr``
+    (an integer number of periods, so ``Q = sin(w t) / w`` after it)."""
+    if t <= 0.0:
+        return 0.0
+    if t >= tr:
+        return math.sin(w * t) / w
+    a = math.pi / tr
+    return math.sin(w * t) / (2 * w) - 0.25 * (math.sin((w - a) * t) / (w - a) + math.sin((w + a) * t) / (w + a))
+
+
+@nb.njit(cache=True)
+def _boxes(cx, cy, r, origin, dx):
+    m = r.size
+    out = np.empty((m, 4), dtype=np.int64)
+    for k in range(m):
+        reach = r[k] + BOX_MARGIN_CELLS * dx
+        out[k, 0] = int(math.floor((cy[k] - reach - origin) / dx)) - 1
+        out[k, 1] = int(math.floor((cy[k] + reach - origin) / dx)) + 2
+        out[k, 2] = int(math.floor((cx[k] - reach - origin) / dx)) - 1
+        out[k, 3] = int(math.floor((cx[k] + reach - origin) / dx)) + 2
+    return out
+
+
+@nb.njit(cache=True)
+def advance(n, step0, dt, state, split, mats, pml, npml, source, incident, motion, cyl, consts, blend, rows,
+            out, dft, frames):
+    """Advance ``n`` steps from step ``step0`` (see the module docstring).
+
+    Args:
+        state: ``(p, vx, vy)``; split: ``(px, py)``; mats: the coefficient arrays of
+            :func:`materials.fill_box`; pml: ``(a_centres, f_centres, a_faces, f_faces)``.
+        source: ``(active, j0, i0, patch, gain, omega, ramp_time)``.
+        incident: ``(frames (F, no, no), n_transient, period, active)``.
+        motion: ``(c0 (M, 2), r0 (M,), u (M, 2), rdot (M,), t0, reach (M,), faces (M,) bool, active)``.
+        cyl: ``(cx, cy, r, kind, stiffness, density)``, updated in place by the motion.
+        consts: as :func:`materials.fill_box`; rows: three (n,) float64 scratch arrays.
+        out: (n, 4) float64 receiving ``(t, E_sc, E_focus, E_inc)`` after each step.
+        dft: ``(re, im, active)`` float64 (N, N) accumulators.
+        frames: ``(array (n, no, no) float32, active)`` receiving Omega's pressure after each step.
+    """
+    p, vx, vy = state
+    px, py = split
+    kp, bx, by, phi, wp, wx, wy = mats[0], mats[1], mats[2], mats[3], mats[4], mats[5], mats[6]
+    apc, fpc, apf, fpf = pml
+    s_on, j0, i0, patch, gain, omega, tr = source
+    inc_frames, n_tr, period, inc_on = incident
+    c0, r0, u, rdot, t0, reach, faces, moving = motion
+    cx, cy, r = cyl[0], cyl[1], cyl[2]
+    origin, dx = consts[0], consts[1]
+    area = dx * dx
+    no = inc_frames.shape[1]
+    zero = np.zeros((no, no), dtype=np.float32)
+    e_sc, e_fo, e_in = rows
+    circle = np.empty(3)
+    for s in range(n):
+        step = step0 + s
+        t = step * dt
+        if moving:
+            for m in range(r.size):
+                nx = c0[m, 0] + u[m, 0] * (t - t0)
+                ny = c0[m, 1] + u[m, 1] * (t - t0)
+                nr = r0[m] + rdot[m] * (t - t0)
+                jump = max(math.hypot(nx - cx[m], ny - cy[m]), abs(nr - r[m]))
+                if jump == 0.0:
+                    continue
+                cx[m], cy[m], r[m] = nx, ny, nr
+                circle[0], circle[1], circle[2] = nx, ny, nr
+                fill_band(circle, reach[m] + jump, faces[m], cyl, mats, state, consts)
+        _velocity(p, vx, vy, bx, by, wx, wy, apf, fpf, apf, fpf, blend)
+        if s_on:
+            q = ramp_integral((step + 0.5) * dt, omega, tr)
+            if q != 0.0:
+                add_source(p, j0, i0, patch, gain * q)
+        nxt = step + 1
+        if inc_on:
+            frame = inc_frames[nxt if nxt < n_tr else n_tr + (nxt - n_tr) % period]
+        else:
+            frame = zero
+        _pressure(p, px, py, vx, vy, kp, wp, apc, fpc, apc, fpc, npml, frame, e_sc, e_fo, e_in, blend)
+        sc, fo, inc = e_sc.sum(), e_fo.sum(), e_in.sum()
+        if r.size:
+            dsc, dfo, dinc = energy_correction(_boxes(cx, cy, r, origin, dx), npml, no, phi, p, frame)
+            sc, fo, inc = sc - dsc, fo - dfo, inc - dinc
+        out[s, 0] = nxt * dt
+        out[s, 1] = sc * area
+        out[s, 2] = fo * area
+        out[s, 3] = inc * area
+        if dft[2]:
+            wt = omega * nxt * dt
+            accumulate_dft(p, dft[0], dft[1], math.cos(wt), math.sin(wt))
+        if frames[1]:
+            frames[0][s] = p[npml:npml + no, npml:npml + no]
