@@ -77,10 +77,11 @@ def advance(n, step0, dt, state, split, mats, pml, npml, source, incident, motio
     zero = np.zeros((no, no), dtype=np.float32)
     e_sc, e_fo, e_in = rows
     circle = np.empty(3)
-    for s in range(n):
+    for s in range(n + 1):
         step = step0 + s
-        t = step * dt
         if moving:
+            # the cylinders sit at mid-step during a step, at the run's end after the last one
+            t = (step + 0.5) * dt if s < n else step * dt
             for m in range(r.size):
                 nx = c0[m, 0] + u[m, 0] * (t - t0)
                 ny = c0[m, 1] + u[m, 1] * (t - t0)
@@ -91,6 +92,8 @@ def advance(n, step0, dt, state, split, mats, pml, npml, source, incident, motio
                 cx[m], cy[m], r[m] = nx, ny, nr
                 circle[0], circle[1], circle[2] = nx, ny, nr
                 fill_band(circle, reach[m] + jump, faces[m], cyl, mats, state, consts)
+        if s == n:
+            break
         _velocity(p, vx, vy, bx, by, wx, wy, apf, fpf, apf, fpf, blend)
         if s_on:
             q = ramp_integral((step + 0.5) * dt, omega, tr)

@@ -263,6 +263,29 @@ def _span(u, cu, r, delta):
     return cu - outer, cu - inner, cu + inner, cu + outer
 
 
+@nb.njit(cache=True)
+def _band_row(kind_, j, ccx, ccy, cr, delta, cyl, mats, state, consts):
+    """Rebuild the elements of one row (cells: kind 0, x faces: 1, y faces: 2) within ``delta`` of
+    the circle."""
+    origin, dx, n = consts[0], consts[1], consts[2]
+    shift_x = 0.0 if kind_ == 1 else 0.5  # element x = origin + (i + shift_x) dx
+    shift_y = 0.0 if kind_ == 2 else 0.5
+    y = origin + (j + shift_y) * dx
+    a0, a1, b0, b1 = _span(y - ccy, ccx, cr, delta)
+    top = n + 1 if kind_ == 1 else n
+    for part in range(2):
+        lo_, hi_ = (a0, a1) if part == 0 else (b0, b1)
+        if hi_ < lo_:
+            continue
+        i0 = max(int(math.floor((lo_ - origin) / dx - shift_x)), 0)
+        i1 = min(int(math.ceil((hi_ - origin) / dx - shift_x)) + 1, top)
+        for i in range(i0, i1):
+            if kind_ == 0:
+                _update_cell(j, i, cyl, mats, state, consts, True)
+            else:
+                _update_face(j, i, kind_ == 1, cyl, mats, state, consts, True)
+
+
 @nb.njit(cache=True, parallel=True)
 def fill_band(circle, delta, faces, cyl, mats, state, consts):
     """Rebuild (with state adjustment) only the cells and faces within ``delta`` of the circle
@@ -276,26 +299,12 @@ def fill_band(circle, delta, faces, cyl, mats, state, consts):
     jlo = max(int(math.floor((ccy - cr - delta - origin) / dx)) - 1, 0)
     jhi = min(int(math.ceil((ccy + cr + delta - origin) / dx)) + 1, n)
     rows = jhi - jlo
-    count = 3 * rows + 1 if faces else rows
-    for t in prange(count):
-        kind_ = t // rows if t < 3 * rows else 2
-        j = jlo + (t % rows if t < 3 * rows else rows)  # the y faces have one more row
-        shift_x = 0.0 if kind_ == 1 else 0.5  # element x = origin + (i + shift_x) dx
-        shift_y = 0.0 if kind_ == 2 else 0.5
-        if kind_ != 2 and t >= 3 * rows:
-            continue
-        y = origin + (j + shift_y) * dx
-        a0, a1, b0, b1 = _span(y - ccy, ccx, cr, delta)
-        for lo_, hi_ in ((a0, a1), (b0, b1)):
-            if hi_ < lo_:
-                continue
-            i0 = max(int(math.floor((lo_ - origin) / dx - shift_x)), 0)
-            i1 = min(int(math.ceil((hi_ - origin) / dx - shift_x)) + 1, n + 1 if kind_ == 1 else n)
-            for i in range(i0, i1):
-                if kind_ == 0:
-                    _update_cell(j, i, cyl, mats, state, consts, True)
-                else:
-                    _update_face(j, i, kind_ == 1, cyl, mats, state, consts, True)
+    kinds = 3 if faces else 1
+    for t in prange(kinds * (rows + 1)):
+        kind_ = t // (rows + 1)
+        j = jlo + t % (rows + 1)  # the extra row is the y faces' last one
+        if j < jhi or (kind_ == 2 and j <= n):
+            _band_row(kind_, j, ccx, ccy, cr, delta, cyl, mats, state, consts)
 
 
 @nb.njit(cache=True)
