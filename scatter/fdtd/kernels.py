@@ -21,7 +21,7 @@ import numba as nb
 import numpy as np
 from numba import prange
 
-__all__ = ["velocity_kernel", "pressure_kernel", "add_source", "accumulate_dft", "flush_denormals"]
+__all__ = ["add_source", "accumulate_dft", "flush_denormals", "restore_denormals"]
 
 C1 = np.float32(9.0 / 8.0)
 C3 = np.float32(-1.0 / 24.0)
@@ -33,32 +33,56 @@ if platform.machine().lower() in ("x86_64", "amd64", "i686", "x86"):
     from numba.core import cgutils, types
     from numba.extending import intrinsic
 
+    def _csr_fn(builder, name):
+        fnty = ir.FunctionType(ir.VoidType(), [ir.IntType(8).as_pointer()])
+        return cgutils.get_or_insert_function(builder.module, fnty, name)
+
     @intrinsic
-    def _ftz(typingctx):
-        """Set FTZ and DAZ in this thread's MXCSR (denormal floats cost ~100 cycles each)."""
+    def _ftz_on(typingctx):
+        """Set FTZ and DAZ in this thread's MXCSR; return the previous MXCSR."""
 
         def codegen(context, builder, signature, args):
             i32 = ir.IntType(32)
             slot = cgutils.alloca_once(builder, i32)
-            i8p = ir.IntType(8).as_pointer()
-            fnty = ir.FunctionType(ir.VoidType(), [i8p])
-            st = cgutils.get_or_insert_function(builder.module, fnty, "llvm.x86.sse.stmxcsr")
-            ld = cgutils.get_or_insert_function(builder.module, fnty, "llvm.x86.sse.ldmxcsr")
-            ptr = builder.bitcast(slot, i8p)
-            builder.call(st, [ptr])
-            builder.store(builder.or_(builder.load(slot), ir.Constant(i32, 0x8040)), slot)
-            builder.call(ld, [ptr])
+            ptr = builder.bitcast(slot, ir.IntType(8).as_pointer())
+            builder.call(_csr_fn(builder, "llvm.x86.sse.stmxcsr"), [ptr])
+            old = builder.load(slot)
+            builder.store(builder.or_(old, ir.Constant(i32, 0x8040)), slot)
+            builder.call(_csr_fn(builder, "llvm.x86.sse.ldmxcsr"), [ptr])
+            return old
+
+        return types.int32(), codegen
+
+    @intrinsic
+    def _csr_restore(typingctx, value):
+        """Write ``value`` back to this thread's MXCSR."""
+
+        def codegen(context, builder, signature, args):
+            slot = cgutils.alloca_once(builder, ir.IntType(32))
+            builder.store(args[0], slot)
+            builder.call(_csr_fn(builder, "llvm.x86.sse.ldmxcsr"), [builder.bitcast(slot, ir.IntType(8).as_pointer())])
             return context.get_dummy_value()
 
-        return types.void(), codegen
+        return types.void(types.int32), codegen
 
-    @nb.njit(cache=True)
+    @nb.njit(cache=True, inline="always")
     def flush_denormals():
-        _ftz()
+        """Flush denormals to zero in this thread (they cost ~100 cycles per operation on many
+        x86 cores); returns the state to hand back to :func:`restore_denormals`, so the calling
+        thread (the Python main thread takes part in ``prange``) keeps IEEE semantics afterwards."""
+        return _ftz_on()
+
+    @nb.njit(cache=True, inline="always")
+    def restore_denormals(state):
+        _csr_restore(state)
 else:  # pragma: no cover - other architectures keep IEEE denormals
 
-    @nb.njit(cache=True)
+    @nb.njit(cache=True, inline="always")
     def flush_denormals():
+        return np.int32(0)
+
+    @nb.njit(cache=True, inline="always")
+    def restore_denormals(state):
         pass
 
 
@@ -73,7 +97,7 @@ def _velocity(p, vx, vy, bx, by, wx, wy, ax, fx, ay, fy, blend):
     m = n - 3
     a_in, f_in = ax[2:n - 1], fx[2:n - 1]
     for j in prange(n):
-        flush_denormals()
+        csr = flush_denormals()
         p0, pm1, pp1, pm2 = p[j, 2:n - 1], p[j, 1:n - 2], p[j, 3:n], p[j, 0:n - 3]
         v, b, w = vx[j, 2:n - 1], bx[j, 2:n - 1], wx[j, 2:n - 1]
         for i in range(m):
@@ -86,8 +110,9 @@ def _velocity(p, vx, vy, bx, by, wx, wy, ax, fx, ay, fy, blend):
             v[i] = a_in[i] * v[i] - f_in[i] * b[i] * d
         for i in (1, n - 1):
             vx[j, i] = ax[i] * vx[j, i] - fx[i] * bx[j, i] * (p[j, i] - p[j, i - 1])
+        restore_denormals(csr)
     for j in prange(1, n):
-        flush_denormals()
+        csr = flush_denormals()
         a, f = ay[j], fy[j]
         p0, pm1, v, b, w = p[j], p[j - 1], vy[j], by[j], wy[j]
         if 2 <= j <= n - 2:
@@ -103,6 +128,7 @@ def _velocity(p, vx, vy, bx, by, wx, wy, ax, fx, ay, fy, blend):
         else:
             for i in range(n):
                 v[i] = a * v[i] - f * b[i] * (p0[i] - pm1[i])
+        restore_denormals(csr)
 
 
 @nb.njit(inline="always", fastmath=True)
@@ -154,7 +180,7 @@ def _pressure(p, px, py, vx, vy, kp, wp, apx, fpx, apy, fpy, npml, pinc, e_sc, e
     lo, hi = npml, n - npml
     half = lo + (hi - lo) // 2
     for j in prange(n):
-        flush_denormals()
+        csr = flush_denormals()
         a_y, f_y = apy[j], fpy[j]
         row4 = 1 <= j <= n - 2
         _split_edge(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, 0, n, row4, blend)
@@ -164,6 +190,7 @@ def _pressure(p, px, py, vx, vy, kp, wp, apx, fpx, apy, fpy, npml, pinc, e_sc, e
             e_sc[j] = 0.0
             e_focus[j] = 0.0
             e_inc[j] = 0.0
+            restore_denormals(csr)
             continue
         _split_range(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, 1, lo, n, row4, blend)
         _split_range(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, hi, n - 1, n, row4, blend)
@@ -194,27 +221,7 @@ def _pressure(p, px, py, vx, vy, kp, wp, apx, fpx, apy, fpy, npml, pinc, e_sc, e
         e_sc[j] = s_sc
         e_focus[j] = s_fo
         e_inc[j] = s_in
-
-
-def velocity_kernel(blend: bool):
-    """The velocity update ``f(p, vx, vy, bx, by, wx, wy, ax, fx, ay, fy)``, with (``blend``) or without
-    the per-face order weights (the flag is loop-invariant: LLVM unswitches it)."""
-    flag = bool(blend)
-
-    def kernel(*args):
-        _velocity(*args, flag)
-
-    return kernel
-
-
-def pressure_kernel(blend: bool):
-    """The pressure update with fused energy sums, with or without per-cell order weights."""
-    flag = bool(blend)
-
-    def kernel(*args):
-        _pressure(*args, flag)
-
-    return kernel
+        restore_denormals(csr)
 
 
 @nb.njit(cache=True)
