@@ -9,6 +9,7 @@ from .cylinders import KINDS, Cylinders
 from .gradients import (energy_and_gradient, energy_gradient, moving_boundary_terms, tscs_and_gradient,
                         tscs_gradient)
 from .medium import Medium
+from .quadrature import fluid_energy, fluid_quadrature
 from .solution import Solution
 from .solvers import SOLVERS, solve
 from .sources import LineSource, PlaneWave
@@ -27,4 +28,6 @@ __all__ = [
     "energy_gradient",
     "tscs_gradient",
     "moving_boundary_terms",
+    "fluid_quadrature",
+    "fluid_energy",
 ]

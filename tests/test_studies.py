@@ -24,4 +24,15 @@ def test_demo_smoke(tmp_path):
 
 def test_unknown_study_is_refused(capsys):
     assert cli.main(["nonesuch", "--out", "x"]) == 2
-    assert "valid studies are ['demo']" in capsys.readouterr().err
+    assert "valid studies are ['crossval', 'demo']" in capsys.readouterr().err
+
+
+def test_crossval_smoke(tmp_path):
+    from studies import crossval
+
+    table = crossval.main(["--smoke", "--out", str(tmp_path / "cv")])
+    assert set(["config", "task", "method", "seed", "metric"]) <= set(table.columns)
+    fields = table[table.quantity == "scattered field rel. L2"]
+    assert len(fields) == 1 and 0 < fields.metric.iloc[0] < 0.1  # 10 points per wavelength: a few per cent
+    assert (tmp_path / "cv" / "fields.png").stat().st_size > 0
+    assert (tmp_path / "cv" / "convergence.csv").exists()

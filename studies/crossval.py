@@ -1,0 +1,167 @@
+"""Cross-validation of the FDTD solver against the T-matrix solution (issue 3).
+
+For each layout: the steady-state scattered field over the fluid cells of Omega (relative L2 error
+against the T-matrix, with its limit), the time-mean scattered energy over 0.10-0.20 s against
+``(1/2) int |P_sc|^2 dA``, the free field against ``S (i/4) H0``, and the error against resolution
+with its slope. Writes ``crossval.csv`` / ``.md`` (tidy: config, task, method, seed, metric, ...),
+``convergence.csv`` and ``fields.png`` (T-matrix, FDTD and error maps side by side).
+
+    python -m studies crossval --quick --out results/crossval
+"""
+
+from __future__ import annotations
+
+import time
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+from scipy import special  # noqa: E402
+
+import scatter  # noqa: E402
+from scatter.fdtd import GaussianSource, Grid, Simulation  # noqa: E402
+from scatter.fdtd.incident import IncidentField  # noqa: E402
+from scatter.scenarios import WORLD  # noqa: E402
+
+from .report import prepare_output, save_table, study_parser  # noqa: E402
+
+
+def _layouts():
+    return {
+        "one penetrable": (WORLD.cylinders([[0.0, 0.0]], [1.0]), 0.01),
+        "one rigid": (scatter.Cylinders([[0.0, 0.0]], [1.0], "rigid"), 0.03),
+        "two penetrable": (WORLD.cylinders([[0.5, 1.2], [2.8, -1.9]], [1.0, 0.7]), 0.03),
+        "four rigid": (scatter.Cylinders([[0.5, 1.2], [2.8, -1.9], [-3.0, -2.5], [4.0, 3.5]], [1.0, 0.7, 0.5, 0.8],
+                                         "rigid"), 0.03),
+    }
+
+
+PRESETS = {
+    # layouts, domain half width, source, resolutions of the convergence study, its domain
+    "smoke": dict(cases=["one penetrable"], half_width=6.0, source=(-3.0, 0.0), ppw=10.0,
+                  convergence=[8.0, 10.0], convergence_half_width=5.0, energy=False),
+    "quick": dict(cases=list(_layouts()), half_width=15.0, source=WORLD.source_position, ppw=20.0,
+                  convergence=[10.0, 14.0, 20.0, 28.0], convergence_half_width=6.0, energy=True),
+    "full": dict(cases=list(_layouts()), half_width=15.0, source=WORLD.source_position, ppw=20.0,
+                 convergence=[10.0, 14.0, 20.0, 28.0, 40.0], convergence_half_width=15.0, energy=True),
+}
+
+
+def _line_source(position):
+    return scatter.LineSource(np.array(position, dtype=float), amplitude=WORLD.line_strength)
+
+
+def _incident(ppw, half_width, position):
+    grid = Grid.for_domain(half_width, WORLD.frequency, WORLD.medium.sound_speed, points_per_wavelength=ppw)
+    src = GaussianSource(tuple(position), WORLD.source_width, WORLD.source_amplitude, WORLD.frequency)
+    return grid, src, IncidentField.cached(grid, WORLD.medium, src, progress=True)
+
+
+def _field_error(fd, tm):
+    xx, yy = np.meshgrid(fd.x, fd.x)
+    pts = np.stack([xx.ravel(), yy.ravel()], axis=1)
+    fluid = fd.fluid_fraction.ravel() >= 1.0
+    ref = np.full(pts.shape[0], np.nan, dtype=complex)
+    ref[fluid] = tm.scattered(pts[fluid])
+    err = np.linalg.norm(fd.scattered_field.ravel()[fluid] - ref[fluid]) / np.linalg.norm(ref[fluid])
+    return float(err), ref.reshape(fd.scattered_field.shape)
+
+
+def main(argv=None) -> pd.DataFrame:
+    args = study_parser(__doc__).parse_args(argv)
+    cfg = PRESETS[args.preset]
+    out = prepare_output(args.out, dict(study="crossval", preset=args.preset, seed=args.seed, **cfg), args.resume)
+    layouts = _layouts()
+    rows = []
+    maps = {}
+    grid, gsrc, inc = _incident(cfg["ppw"], cfg["half_width"], cfg["source"])
+    src = _line_source(cfg["source"])
+
+    x = grid.omega_centers
+    xx, yy = np.meshgrid(x, x)
+    r = np.hypot(xx - cfg["source"][0], yy - cfg["source"][1])
+    free = WORLD.line_strength * 0.25j * special.hankel1(0, WORLD.wavenumber * r)
+    ann = (r > 2.0) & (r < 0.8 * cfg["half_width"] + abs(cfg["source"][0]) / 2)
+    free_err = float(np.linalg.norm((inc.amplitude - free)[ann]) / np.linalg.norm(free[ann]))
+    rows.append(dict(config="free field", task="crossval", method="fdtd", seed=args.seed, metric=free_err,
+                     quantity="incident field rel. L2 (annulus)", limit=0.005, ppw=grid.points_per_wavelength))
+
+    for name in cfg["cases"]:
+        cyl, limit = layouts[name]
+        t0 = time.perf_counter()
+        fd = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium, method="fdtd", points_per_wavelength=cfg["ppw"],
+                           half_width=cfg["half_width"], incident=inc)
+        wall = time.perf_counter() - t0
+        tm = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium)
+        err, ref = _field_error(fd, tm)
+        maps[name] = (fd, ref, cyl)
+        rows.append(dict(config=name, task="crossval", method="fdtd", seed=args.seed, metric=err,
+                         quantity="scattered field rel. L2", limit=limit, ppw=grid.points_per_wavelength,
+                         wall_s=wall, steps=fd.steps))
+        print(f"{name}: scattered-field error {err:.4f} (limit {limit}) in {wall:.1f} s")
+
+    if cfg["energy"]:
+        cyl, _ = layouts["two penetrable"]
+        sim = Simulation(grid, WORLD.medium, gsrc, cyl, incident=inc)
+        e = sim.run(grid.steps(WORLD.steady_window[1]))
+        window = (e.times >= WORLD.steady_window[0]) & (e.times <= WORLD.steady_window[1])
+        tm = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium)
+        ref = scatter.fluid_energy(tm, cfg["half_width"], WORLD.wavelength / 30)
+        mean = float(e.scattered[window].mean())
+        rows.append(dict(config="two penetrable", task="crossval", method="fdtd", seed=args.seed,
+                         metric=abs(mean / ref - 1), quantity="E_sc time mean vs (1/2) int |P_sc|^2", limit=0.02,
+                         ppw=grid.points_per_wavelength, fdtd=mean, tmatrix=ref))
+        print(f"E_sc mean over {WORLD.steady_window} s: FDTD {mean:.4f}, T-matrix {ref:.4f}")
+
+    conv = []
+    cyl = WORLD.cylinders([[0.3, 0.2]], [1.0])
+    position = (-0.6 * cfg["convergence_half_width"], 0.0)
+    csrc = _line_source(position)
+    tm = scatter.solve(cyl, csrc, WORLD.frequency, WORLD.medium)
+    for ppw in cfg["convergence"]:
+        g2, _, inc2 = _incident(ppw, cfg["convergence_half_width"], position)
+        fd = scatter.solve(cyl, csrc, WORLD.frequency, WORLD.medium, method="fdtd", points_per_wavelength=ppw,
+                           half_width=cfg["convergence_half_width"], incident=inc2)
+        conv.append(dict(ppw=g2.points_per_wavelength, dx_m=g2.dx, error=_field_error(fd, tm)[0]))
+    conv = pd.DataFrame(conv)
+    slope = float(-np.polyfit(np.log(conv.ppw), np.log(conv.error), 1)[0]) if len(conv) > 1 else float("nan")
+    rows.append(dict(config="one penetrable", task="convergence", method="fdtd", seed=args.seed, metric=slope,
+                     quantity="error slope vs points per wavelength", limit=None, ppw=None))
+
+    table = pd.DataFrame(rows)
+    print(save_table(table, out, "crossval"))
+    print(save_table(conv, out, "convergence"))
+    _figure(maps, conv, slope, out / "fields.png")
+    print(f"\nwrote {out / 'fields.png'}")
+    return table
+
+
+def _figure(maps, conv, slope, path):
+    names = list(maps)
+    fig, axes = plt.subplots(len(names), 3, figsize=(13, 4 * len(names)), squeeze=False, constrained_layout=True)
+    for row, name in zip(axes, names):
+        fd, ref, cyl = maps[name]
+        ext = [fd.x[0], fd.x[-1], fd.x[0], fd.x[-1]]
+        vmax = np.nanmax(np.abs(ref))
+        for ax, data, title in ((row[0], ref.real, f"{name}: T-matrix Re P_sc"),
+                                (row[1], np.where(np.isnan(ref), np.nan, fd.scattered_field.real), "FDTD Re P_sc"),
+                                (row[2], np.abs(fd.scattered_field - ref) / vmax, "|FDTD - T-matrix| / max|P_sc|")):
+            im = ax.imshow(data, origin="lower", extent=ext, cmap="RdBu_r" if "Re" in title else "magma",
+                           vmin=-vmax if "Re" in title else 0, vmax=vmax if "Re" in title else None)
+            ax.set_title(title)
+            for c, a in zip(cyl.centers, cyl.radii):
+                ax.add_patch(plt.Circle(c, a, fill=False, color="k", lw=0.8))
+            fig.colorbar(im, ax=ax, shrink=0.8)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(5, 4))
+    ax.loglog(conv.ppw, conv.error, "o-")
+    ax.set_xlabel("points per wavelength")
+    ax.set_ylabel("scattered-field relative L2 error")
+    ax.set_title(f"FDTD vs T-matrix, slope {slope:.2f}")
+    ax.grid(True, which="both", alpha=0.3)
+    fig.savefig(path.with_name("convergence.png"), dpi=100, bbox_inches="tight")
+    plt.close(fig)
