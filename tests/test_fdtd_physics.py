@@ -126,3 +126,17 @@ def test_after_moving_the_steady_state_is_that_of_the_final_layout(kind):
         amplitudes.append(sim.dft_amplitude() - inc.amplitude)
     a, b = amplitudes
     assert np.linalg.norm(a - b) < 1e-4 * np.linalg.norm(b)
+
+
+def test_sensor_image_is_the_pixel_average_of_the_field():
+    sim = simulation(layout([[0.0, 0.0]], [1.0]))
+    sim.run(grid().steps(0.012))
+    p = sim.pressure().astype(np.float64)
+    image = sim.sensor_image((64, 64))
+    assert image.shape == (64, 64)
+    assert image.mean() == pytest.approx(p.mean(), rel=1e-5, abs=1e-7)  # a box filter preserves the mean
+    coarse = sim.sensor_image((28, 14))  # 392 = 28 * 14: the pixels are whole blocks of cells
+    np.testing.assert_allclose(coarse, p.reshape(28, 14, 14, 28).mean(axis=(1, 3)), rtol=1e-5, atol=1e-6)
+    assert sim.sensor_image((16, 16), field="scattered").shape == (16, 16)
+    with pytest.raises(ValueError, match="valid fields"):
+        sim.sensor_image(field="velocity")

@@ -91,6 +91,15 @@ else:  # pragma: no cover - other architectures keep IEEE denormals
 # vectorization (measured: 9x slower).
 
 
+@nb.njit(inline="always", fastmath=True)
+def _stencil(d1, d3, w, blend):
+    """4th-order staggered difference from the one- and three-half-cell differences, blended to
+    2nd order by the weight w when ``blend``."""
+    if blend:
+        return d1 + w * (EIGHTH * d1 - F24 * d3)
+    return C1 * d1 + C3 * d3
+
+
 @nb.njit(parallel=True, fastmath=True, cache=True)
 def _velocity(p, vx, vy, bx, by, wx, wy, ax, fx, ay, fy, blend):
     n = p.shape[0]
@@ -101,13 +110,7 @@ def _velocity(p, vx, vy, bx, by, wx, wy, ax, fx, ay, fy, blend):
         p0, pm1, pp1, pm2 = p[j, 2:n - 1], p[j, 1:n - 2], p[j, 3:n], p[j, 0:n - 3]
         v, b, w = vx[j, 2:n - 1], bx[j, 2:n - 1], wx[j, 2:n - 1]
         for i in range(m):
-            d1 = p0[i] - pm1[i]
-            d3 = pp1[i] - pm2[i]
-            if blend:
-                d = d1 + w[i] * (EIGHTH * d1 - F24 * d3)
-            else:
-                d = C1 * d1 + C3 * d3
-            v[i] = a_in[i] * v[i] - f_in[i] * b[i] * d
+            v[i] = a_in[i] * v[i] - f_in[i] * b[i] * _stencil(p0[i] - pm1[i], pp1[i] - pm2[i], w[i], blend)
         for i in (1, n - 1):
             vx[j, i] = ax[i] * vx[j, i] - fx[i] * bx[j, i] * (p[j, i] - p[j, i - 1])
         restore_denormals(csr)
@@ -118,13 +121,7 @@ def _velocity(p, vx, vy, bx, by, wx, wy, ax, fx, ay, fy, blend):
         if 2 <= j <= n - 2:
             pp1, pm2 = p[j + 1], p[j - 2]
             for i in range(n):
-                d1 = p0[i] - pm1[i]
-                d3 = pp1[i] - pm2[i]
-                if blend:
-                    d = d1 + w[i] * (EIGHTH * d1 - F24 * d3)
-                else:
-                    d = C1 * d1 + C3 * d3
-                v[i] = a * v[i] - f * b[i] * d
+                v[i] = a * v[i] - f * b[i] * _stencil(p0[i] - pm1[i], pp1[i] - pm2[i], w[i], blend)
         else:
             for i in range(n):
                 v[i] = a * v[i] - f * b[i] * (p0[i] - pm1[i])
@@ -138,13 +135,14 @@ def _split_edge(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, i, n, row4, bl
     d1 = vy[j + 1, i] - vy[j, i]
     if row4:
         d3 = vy[j + 2, i] - vy[j - 1, i]
-        ddy = d1 + wp[j, i] * (EIGHTH * d1 - F24 * d3) if blend else C1 * d1 + C3 * d3
+        ddy = _stencil(d1, d3, wp[j, i], blend)
     else:
         ddy = d1
     k = kp[j, i]
     px[j, i] = apx[i] * px[j, i] - fpx[i] * k * ddx
     py[j, i] = a_y * py[j, i] - f_y * k * ddy
     p[j, i] = px[j, i] + py[j, i]
+
 
 @nb.njit(inline="always", fastmath=True)
 def _split_range(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, i0, i1, n, row4, blend):
@@ -158,21 +156,15 @@ def _split_range(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, i0, i1, n, ro
     qx, qy, pr = px[j, i0:i1], py[j, i0:i1], p[j, i0:i1]
     a_x, f_x = apx[i0:i1], fpx[i0:i1]
     for i in range(m):
-        d1 = x1[i] - x0[i]
-        d3 = x2[i] - xm[i]
+        ddx = _stencil(x1[i] - x0[i], x2[i] - xm[i], w[i], blend)
         e1 = y1[i] - y0[i]
-        e3 = y2[i] - ym[i]
-        if blend:
-            ddx = d1 + w[i] * (EIGHTH * d1 - F24 * d3)
-            ddy = e1 + w[i] * (EIGHTH * e1 - F24 * e3) if row4 else e1
-        else:
-            ddx = C1 * d1 + C3 * d3
-            ddy = C1 * e1 + C3 * e3 if row4 else e1
+        ddy = _stencil(e1, y2[i] - ym[i], w[i], blend) if row4 else e1
         a = a_x[i] * qx[i] - f_x[i] * k[i] * ddx
         b = a_y * qy[i] - f_y * k[i] * ddy
         qx[i] = a
         qy[i] = b
         pr[i] = a + b
+
 
 @nb.njit(parallel=True, fastmath=True, cache=True)
 def _pressure(p, px, py, vx, vy, kp, wp, apx, fpx, apy, fpy, npml, pinc, e_sc, e_focus, e_inc, blend):
@@ -201,12 +193,7 @@ def _pressure(p, px, py, vx, vy, kp, wp, apx, fpx, apy, fpy, npml, pinc, e_sc, e
         s_sc = np.float32(0.0)
         s_in = np.float32(0.0)
         for i in range(m):
-            d1 = x1[i] - x0[i] + y1[i] - y0[i]
-            d3 = x2[i] - xm[i] + y2[i] - ym[i]
-            if blend:
-                div = d1 + w[i] * (EIGHTH * d1 - F24 * d3)
-            else:
-                div = C1 * d1 + C3 * d3
+            div = _stencil(x1[i] - x0[i] + y1[i] - y0[i], x2[i] - xm[i] + y2[i] - ym[i], w[i], blend)
             val = pr[i] - k[i] * div
             pr[i] = val
             d = val - q[i]

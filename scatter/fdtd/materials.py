@@ -67,6 +67,13 @@ class CylinderArrays:
 
 
 @nb.njit(cache=True, inline="always")
+def _out_of_reach(x, y, cx, cy, r, dx):
+    """Whether the point lies beyond a cylinder's box (where it changes no coefficient)."""
+    reach = r + (BOX_MARGIN_CELLS + 1) * dx
+    return abs(x - cx) > reach or abs(y - cy) > reach
+
+
+@nb.njit(cache=True, inline="always")
 def _blend(d, dx):
     return min(max((d - 1.5 * dx) / dx, 0.0), 1.0)
 
@@ -82,8 +89,7 @@ def _cell(x, y, dx, cx, cy, r, kind, kint, k0, sliver):
     w = 1.0
     has_rigid = False
     for m in range(r.size):
-        reach = r[m] + (BOX_MARGIN_CELLS + 1) * dx
-        if abs(x - cx[m]) > reach or abs(y - cy[m]) > reach:
+        if _out_of_reach(x, y, cx[m], cy[m], r[m], dx):
             continue
         f = rect_fraction(x - h, x + h, y - h, y + h, cx[m], cy[m], r[m])
         dist = math.hypot(x - cx[m], y - cy[m])
@@ -140,8 +146,7 @@ def _face(xa, ya, xb, yb, dx, along_x, cx, cy, r, kind, rho, rho0):
     theta = 1.0
     both_soft = False
     for m in range(r.size):
-        reach = r[m] + (BOX_MARGIN_CELLS + 1) * dx
-        if abs(xf - cx[m]) > reach or abs(yf - cy[m]) > reach:
+        if _out_of_reach(xf, yf, cx[m], cy[m], r[m], dx):
             continue
         beta = rect_fraction(xf - h, xf + h, yf - h, yf + h, cx[m], cy[m], r[m])
         beta_f -= beta

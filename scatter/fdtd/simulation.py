@@ -30,6 +30,24 @@ __all__ = ["Simulation", "Energies"]
 BAND_MOVE = 0.5
 
 
+def _box_weights(n: int, m: int) -> np.ndarray:
+    """(m, n) matrix averaging n unit cells into m equal bins by overlap length (rows sum to 1)."""
+    edges = np.linspace(0.0, n, m + 1)
+    lo, hi = edges[:-1, None], edges[1:, None]
+    cells = np.arange(n)[None, :]
+    overlap = np.clip(np.minimum(hi, cells + 1) - np.maximum(lo, cells), 0.0, None)
+    return overlap / overlap.sum(axis=1, keepdims=True)
+
+
+class _Layout:
+    """Centres and radii of a layout along a path, with the kinds and materials of ``base``, for the
+    checks of :meth:`Simulation._check_cylinders` (no Cylinders validation)."""
+
+    def __init__(self, centers, radii, base):
+        self.centers, self.radii = centers, radii
+        self.penetrable, self.sound_speed = base.penetrable, base.sound_speed
+
+
 class Energies:
     """Energy signals of the steps advanced, in Pa^2 m^2: ``scattered`` E_sc, ``focus`` E_focus
     (quadrant x > 0, y > 0), ``incident`` (the incident field over the fluid region), at ``times`` s."""
@@ -275,15 +293,25 @@ class Simulation:
                              f"got shapes {u.shape} and {rdot.shape}")
         c0, r0 = self.cylinders.centers.copy(), self.cylinders.radii.copy()
         duration = steps * self.grid.dt
-        final = None
-        for frac in np.linspace(0.125, 1.0, 8):
-            tau = frac * duration
-            try:
-                cyl = self.cylinders.with_centers(c0 + u * tau).with_radii(r0 + rdot * tau)
-            except ValueError as exc:
-                raise ValueError(f"the commanded motion breaks the layout {tau:.4g} s into it: {exc}") from None
-            self._check_cylinders(cyl)
-            final = cyl
+        # the path at eight points at once (pairwise overlap, positive radii), then the end
+        # layout in full (Cylinders' own checks, the PML, the source)
+        tau = duration * np.linspace(0.125, 1.0, 8)[:, None]
+        centers = c0[None] + u[None] * tau[..., None]  # (8, M, 2)
+        radii = r0[None] + rdot[None] * tau  # (8, M)
+        i, j = np.triu_indices(m, 1)
+        gaps = np.linalg.norm(centers[:, i] - centers[:, j], axis=-1) - radii[:, i] - radii[:, j]
+        bad = np.argwhere(gaps <= 0) if gaps.size else np.zeros((0, 2), int)
+        if bad.size or (radii <= 0).any():
+            when = tau[bad[0, 0], 0] if bad.size else tau[np.argwhere(radii <= 0)[0, 0], 0]
+            what = (f"cylinders {i[bad[0, 1]]} and {j[bad[0, 1]]} overlap" if bad.size else "a radius reaches zero")
+            raise ValueError(f"the commanded motion breaks the layout {when:.4g} s into it: {what}")
+        for k in range(7):
+            self._check_cylinders(_Layout(centers[k], radii[k], self.cylinders))
+        try:
+            final = self.cylinders.with_centers(centers[-1]).with_radii(radii[-1])
+        except ValueError as exc:
+            raise ValueError(f"the commanded motion breaks the layout at its end: {exc}") from None
+        self._check_cylinders(final)
         reach = self.grid.dx * np.where(self._arrays.kind == 0, 0.75, 2.6)
         return (c0, r0, u, rdot, self.time, reach, self._face_updates(), True), final
 
@@ -304,6 +332,20 @@ class Simulation:
         if self.incident is None:
             raise ValueError("the scattered field needs the incident field: pass incident= to the Simulation")
         return self.pressure() - self.incident.frame(self.step_index)
+
+    def sensor_image(self, shape=(64, 64), field: str = "total") -> np.ndarray:
+        """What a sensor array over Omega sees: the ``"total"`` (or ``"scattered"``) pressure averaged
+        over each pixel of a ``shape`` = (rows, cols) image of Omega (an exact box filter: pixel
+        ``(a, b)`` is the area mean over its square; rows run along y). float32 (rows, cols)."""
+        field_values = self.pressure() if field == "total" else self.scattered_pressure() if field == "scattered" \
+            else None
+        if field_values is None:
+            raise ValueError(f"unknown field {field!r}; valid fields are ['scattered', 'total']")
+        rows, cols = (int(v) for v in shape)
+        if rows < 1 or cols < 1 or rows > self.grid.n_omega or cols > self.grid.n_omega:
+            raise ValueError(f"image shape must lie between 1 and {self.grid.n_omega} pixels per side; got {shape}")
+        ay, ax = _box_weights(self.grid.n_omega, rows), _box_weights(self.grid.n_omega, cols)
+        return (ay @ field_values.astype(np.float64) @ ax.T).astype(np.float32)
 
     def start_dft(self) -> None:
         """Start (or restart) the single-bin DFT of the pressure at the drive frequency."""
