@@ -36,6 +36,7 @@ def _layouts():
         "two penetrable": (WORLD.cylinders([[0.5, 1.2], [2.8, -1.9]], [1.0, 0.7]), 0.03),
         "four rigid": (scatter.Cylinders([[0.5, 1.2], [2.8, -1.9], [-3.0, -2.5], [4.0, 3.5]], [1.0, 0.7, 0.5, 0.8],
                                          "rigid"), 0.03),
+        "one soft": (scatter.Cylinders([[0.0, 0.0]], [1.0], "soft"), 0.02),
     }
 
 

@@ -14,6 +14,7 @@ LAYOUTS = {
     "two penetrable": (lambda: layout([[0.5, 1.2], [2.8, -1.9]], [1.0, 0.7]), 0.03),
     "four rigid": (lambda: scatter.Cylinders([[0.5, 1.2], [2.8, -1.9], [-3.0, -2.5], [4.0, 3.5]],
                                              [1.0, 0.7, 0.5, 0.8], "rigid"), 0.03),
+    "soft": (lambda: scatter.Cylinders([[0.0, 0.0]], [1.0], "soft"), 0.02),
 }
 
 
@@ -33,6 +34,21 @@ def test_steady_scattered_field_matches_the_tmatrix(name):
     fd = fdtd_solve(cyl)
     tm = scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium)
     assert _compare(fd, tm) < tol
+
+
+@pytest.mark.parametrize("kind", ["penetrable", "rigid", "soft"])
+def test_cut_cells_carry_the_right_field(kind):
+    """The cells a surface cuts (centre in the fluid) are where sub-cell treatments show: < 3 %."""
+    cyl = layout([[0.0, 0.0]], [1.0], kind)
+    fd = fdtd_solve(cyl)
+    tm = scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium)
+    xx, yy = np.meshgrid(fd.x, fd.x)
+    pts = np.stack([xx.ravel(), yy.ravel()], axis=1)
+    frac = fd.fluid_fraction.ravel()
+    cut = (frac > 0) & (frac < 1) & (cyl.containing(pts) < 0)
+    ref = tm.scattered(pts[cut])
+    assert cut.sum() > 40
+    assert np.linalg.norm(fd.scattered_field.ravel()[cut] - ref) < 0.03 * np.linalg.norm(ref)
 
 
 def test_time_mean_scattered_energy_matches_the_tmatrix():
@@ -77,6 +93,12 @@ def test_fdtd_solution_interpolates_and_checks_points():
     tm = scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium)
     pts = np.array([[3.3, 2.1], [-5.7, 6.2], [8.0, -4.4]])
     assert np.linalg.norm(fd.scattered(pts) - tm.scattered(pts)) < 0.02 * np.linalg.norm(tm.scattered(pts))
+    # next to a rigid surface the interpolation must not reach into the body's values
+    rigid = scatter.Cylinders([[0.0, 0.0]], [1.0], "rigid")
+    fd, tm = fdtd_solve(rigid), scatter.solve(rigid, WORLD.line_source(), WORLD.frequency, WORLD.medium)
+    th = np.linspace(0, 2 * np.pi, 90, endpoint=False)
+    near = 1.1 * np.stack([np.cos(th), np.sin(th)], axis=1)
+    assert np.linalg.norm(fd.scattered(near) - tm.scattered(near)) < 0.03 * np.linalg.norm(tm.scattered(near))
     with pytest.raises(ValueError, match="inside cylinder 0"):
         fd.scattered(np.array([[0.2, 0.1]]))
     with pytest.raises(ValueError, match="outside"):

@@ -55,8 +55,26 @@ def test_band_rebuild_after_a_move_equals_a_fresh_build(kind):
     moving.run(steps, velocities=velocity, radius_rates=rates)
     t = steps * g.dt
     fresh = Simulation(g, WORLD.medium, source(), layout(c0 + velocity * t, radii + rates * t, kind, rho1=1300.0))
-    for name in ("kp", "bx", "by", "phi", "wp", "wx", "wy", "openx", "openy"):
+    for name in ("kp", "bx", "by", "phi", "wx", "wy", "openx", "openy"):
         np.testing.assert_allclose(getattr(moving, name), getattr(fresh, name), rtol=2e-6, atol=1e-12, err_msg=name)
+
+
+@pytest.mark.parametrize("kind", ["penetrable", "rigid", "soft"])
+def test_move_to_with_centre_and_radius_together_equals_a_fresh_build(kind):
+    """A jump of half a cell in the centre and in the radius at once (the band must cover the sum)."""
+    rng = np.random.default_rng(3)
+    g = grid()
+    for _ in range(6):
+        c0 = rng.uniform(-3, 3, (2, 2)) + np.array([[0.0, 0.0], [4.0, 0.0]])
+        radii = rng.uniform(0.5, 1.0, 2)
+        sim = Simulation(g, WORLD.medium, source(), layout(c0, radii, kind, rho1=1300.0))
+        shift = rng.normal(size=(2, 2))
+        shift *= 0.5 * g.dx / np.linalg.norm(shift, axis=1, keepdims=True)
+        new_c, new_r = c0 + shift, radii + 0.5 * g.dx * np.array([1.0, -1.0])
+        sim.move_to(new_c, new_r)
+        fresh = Simulation(g, WORLD.medium, source(), layout(new_c, new_r, kind, rho1=1300.0))
+        for name in ("kp", "bx", "by", "phi", "wx", "wy", "openx", "openy"):
+            np.testing.assert_allclose(getattr(sim, name), getattr(fresh, name), rtol=2e-6, atol=1e-12, err_msg=name)
 
 
 def test_static_materials_of_matched_cylinder_are_the_background():

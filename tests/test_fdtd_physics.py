@@ -39,6 +39,46 @@ def test_free_field_matches_the_line_source():
     assert abs(inc.amplitude[len(x) // 2, len(x) // 2]) == pytest.approx(1.0, abs=5e-3)
 
 
+def test_dispersion_correction_makes_the_amplitude_independent_of_the_time_step():
+    """Same cells, Courant 0.5 and 0.3: with the stiffness scaled by (w~/w)^2 and the source by
+    w~/w the steady amplitude does not depend on dt (without the source scaling they differ by
+    ~7e-4, without any correction by ~9e-3)."""
+    amplitudes = []
+    for courant in (0.5, 0.3):
+        g = Grid.for_domain(6.0, WORLD.frequency, WORLD.medium.sound_speed, courant=courant)
+        src = GaussianSource((-3.0, 0.0), WORLD.source_width, 1.0, WORLD.frequency)
+        sim = Simulation(g, WORLD.medium, src)
+        sim.run(g.steps(0.03) + g.steps_per_period - g.steps(0.03) % g.steps_per_period)
+        sim.start_dft()
+        sim.run(4 * g.steps_per_period)
+        amplitudes.append(sim.dft_amplitude())
+        x = g.omega_centers
+    xx, yy = np.meshgrid(x, x)
+    ring = (np.hypot(xx + 3.0, yy) > 1.5) & (np.hypot(xx + 3.0, yy) < 5.0)
+    a, b = (amp[ring] for amp in amplitudes)
+    assert np.linalg.norm(a - b) < 5e-5 * np.linalg.norm(b)
+
+
+@pytest.mark.parametrize("kind", ["rigid", "soft"])
+def test_closed_box_conserves_energy_with_cylinders(kind):
+    """No PML, no source, random initial pressure: the blended 4th/2nd-order operator with cut
+    cells or ghost-fluid faces is self-adjoint, so the field neither grows nor decays (a growing
+    mode would show within 20,000 steps)."""
+    g = Grid.for_domain(3.0, WORLD.frequency, WORLD.medium.sound_speed, points_per_wavelength=12)
+    cyl = scatter.Cylinders([[0.35, -0.2], [-1.1, 0.9]], [0.6, 0.35], kind)
+    sim = Simulation(g, WORLD.medium, None, cyl, pml_reflection=1 - 1e-12)
+    rng = np.random.default_rng(0)
+    sim.p[:] = np.where(sim.kp > 0, rng.normal(size=sim.p.shape), 0.0).astype(np.float32)
+    sim.px[:] = 0.5 * sim.p
+    sim.py[:] = 0.5 * sim.p
+    levels = []
+    for _ in range(40):
+        sim.run(500)
+        levels.append(float(np.sum(np.square(sim.p, dtype=np.float64))))
+    early, late = np.mean(levels[4:12]), np.mean(levels[-8:])
+    assert 0.5 * early < late < 1.5 * early
+
+
 def test_incident_field_becomes_periodic_and_is_stored_once():
     inc = incident()
     g = grid()
@@ -56,7 +96,7 @@ def test_pml_reflection_against_a_larger_domain():
                frequency=small.frequency, steps_per_period=small.steps_per_period, c_max=small.c_max)
     src = GaussianSource((-3.0, 0.0), WORLD.source_width, 1.0, WORLD.frequency)
     a, b = Simulation(small, WORLD.medium, src), Simulation(big, WORLD.medium, src)
-    steps = small.steps(24.0 / WORLD.medium.sound_speed)  # reflections of the big PML cannot return yet
+    steps = small.steps(24.0 / WORLD.medium.sound_speed)  # 15.7 ms, 20 reflection lengths of the small PML
     q = small.n_omega // 2
     worst = peak = 0.0
     for _ in range(steps // 20):

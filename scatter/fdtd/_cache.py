@@ -15,8 +15,13 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 
 
+def source_digest() -> str:
+    """sha256 of every source file of this package (what compiled code and cached fields depend on)."""
+    return hashlib.sha256(b"".join(p.read_bytes() for p in sorted(HERE.glob("*.py")))).hexdigest()
+
+
 def refresh() -> None:
-    digest = hashlib.sha256(b"".join(p.read_bytes() for p in sorted(HERE.glob("*.py")))).hexdigest()
+    digest = source_digest()
     cache = HERE / "__pycache__"
     stamp = cache / "numba-sources.sha256"
     try:

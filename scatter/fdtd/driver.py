@@ -56,7 +56,8 @@ def advance(n, step0, dt, state, split, mats, pml, npml, source, incident, motio
             :func:`materials.fill_box`; pml: ``(a_centres, f_centres, a_faces, f_faces)``.
         source: ``(active, j0, i0, patch, gain, omega, ramp_time)``.
         incident: ``(frames (F, no, no), n_transient, period, active)``.
-        motion: ``(c0 (M, 2), r0 (M,), u (M, 2), rdot (M,), t0, reach (M,), faces (M,) bool, active)``.
+        motion: ``(c0 (M, 2), r0 (M,), u (M, 2), rdot (M,), t0, reach (M,), faces (M,) bool, parallel band
+            rebuilds, active)``.
         cyl: ``(cx, cy, r, kind, stiffness, density)``, updated in place by the motion.
         consts: as :func:`materials.fill_box`; rows: three (n,) float64 scratch arrays.
         out: (n, 4) float64 receiving ``(t, E_sc, E_focus, E_inc)`` after each step.
@@ -65,11 +66,11 @@ def advance(n, step0, dt, state, split, mats, pml, npml, source, incident, motio
     """
     p, vx, vy = state
     px, py = split
-    kp, bx, by, phi, wp, wx, wy = mats[0], mats[1], mats[2], mats[3], mats[4], mats[5], mats[6]
+    kp, bx, by, phi, wx, wy = mats[0], mats[1], mats[2], mats[3], mats[4], mats[5]
     apc, fpc, apf, fpf = pml
     s_on, j0, i0, patch, gain, omega, tr = source
     inc_frames, n_tr, period, inc_on = incident
-    c0, r0, u, rdot, t0, reach, faces, moving = motion
+    c0, r0, u, rdot, t0, reach, faces, parallel, moving = motion
     cx, cy, r = cyl[0], cyl[1], cyl[2]
     origin, dx = consts[0], consts[1]
     area = dx * dx
@@ -86,12 +87,12 @@ def advance(n, step0, dt, state, split, mats, pml, npml, source, incident, motio
                 nx = c0[m, 0] + u[m, 0] * (t - t0)
                 ny = c0[m, 1] + u[m, 1] * (t - t0)
                 nr = r0[m] + rdot[m] * (t - t0)
-                jump = max(math.hypot(nx - cx[m], ny - cy[m]), abs(nr - r[m]))
+                jump = math.hypot(nx - cx[m], ny - cy[m]) + abs(nr - r[m])  # bounds any outline shift
                 if jump == 0.0:
                     continue
                 cx[m], cy[m], r[m] = nx, ny, nr
                 circle[0], circle[1], circle[2] = nx, ny, nr
-                fill_band(circle, reach[m] + jump, faces[m], cyl, mats, state, consts)
+                fill_band(circle, reach[m] + jump, faces[m], parallel, cyl, mats, state, consts)
         if s == n:
             break
         _velocity(p, vx, vy, bx, by, wx, wy, apf, fpf, apf, fpf, blend)
@@ -104,7 +105,7 @@ def advance(n, step0, dt, state, split, mats, pml, npml, source, incident, motio
             frame = inc_frames[nxt if nxt < n_tr else n_tr + (nxt - n_tr) % period]
         else:
             frame = zero
-        _pressure(p, px, py, vx, vy, kp, wp, apc, fpc, apc, fpc, npml, frame, e_sc, e_fo, e_in, blend)
+        _pressure(p, px, py, vx, vy, kp, wx, wy, apc, fpc, apc, fpc, npml, frame, e_sc, e_fo, e_in, blend)
         sc, fo, inc = e_sc.sum(), e_fo.sum(), e_in.sum()
         if r.size:
             dsc, dfo, dinc = energy_correction(_boxes(cx, cy, r, origin, dx), npml, no, phi, p, frame)

@@ -83,15 +83,20 @@ class IncidentField:
                  pml_reflection: float | None = None) -> dict:
         from .pml import DEFAULT_REFLECTION
 
+        from ._cache import source_digest
+
         simulation_options = dict(dispersion_correction=dispersion_correction,
                                   pml_reflection=DEFAULT_REFLECTION if pml_reflection is None else pml_reflection)
-        return dict(version=CACHE_VERSION, grid=dataclasses.asdict(grid),
+        return dict(version=CACHE_VERSION, code=source_digest(), grid=dataclasses.asdict(grid),
                     medium=dict(sound_speed=medium.sound_speed, density=medium.density),
                     source=dataclasses.asdict(source), options=simulation_options)
 
-    def check_compatible(self, grid: Grid, source: GaussianSource | None, **simulation_options) -> None:
-        """Raise ``ValueError`` if this field was computed on another grid, for another source or with
-        other simulation options."""
+    def check_compatible(self, grid: Grid, source: GaussianSource | None, medium=None, **simulation_options) -> None:
+        """Raise ``ValueError`` if this field was computed on another grid, in another medium, for
+        another source or with other simulation options."""
+        if medium is not None and self.key["medium"] != dict(sound_speed=medium.sound_speed, density=medium.density):
+            raise ValueError(f"the incident field was computed in the medium {self.key['medium']}; this simulation "
+                             f"uses {medium}")
         if self.key["options"] != simulation_options:
             raise ValueError(f"the incident field was computed with options {self.key['options']}; this simulation "
                              f"uses {simulation_options}")
@@ -126,7 +131,7 @@ class IncidentField:
             cur = np.stack(frames[n - period:])
             prev = np.stack(frames[n - 2 * period:n - period])
             if np.max(np.abs(cur - prev)) <= tol * np.max(np.abs(cur)):
-                n_transient = n - 2 * period
+                n_transient = n - period  # the later of the two periods is the one stored
                 break
         bar.close()
         if n_transient is None:
@@ -141,7 +146,8 @@ class IncidentField:
     def cached(cls, grid: Grid, medium, source: GaussianSource, *, folder: Path | None = None, progress: bool = False,
                **options) -> "IncidentField":
         """Load the field for this grid and source from the cache, computing and storing it if absent."""
-        key = cls.make_key(grid, medium, source, **{k: v for k, v in options.items() if k not in ("tol", "max_time")})
+        simulation_options = {k: v for k, v in options.items() if k not in ("tol", "max_time")}
+        key = dict(cls.make_key(grid, medium, source, **simulation_options), tol=options.get("tol", DEFAULT_TOL))
         digest = hashlib.sha256(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()[:20]
         folder = Path(folder) if folder is not None else cache_dir()
         data, meta = folder / f"{digest}.npy", folder / f"{digest}.json"

@@ -1,10 +1,11 @@
 """Compiled stencil kernels (Numba, ``prange`` over rows, float32 state, denormals flushed).
 
 Staggered 4th-order differences ``D f = (9/8)(f_{+1/2} - f_{-1/2}) - (1/24)(f_{+3/2} - f_{-3/2})``
-(Levander 1988), written as ``D = d1 + w (d1/8 - d3/24)`` with ``d1, d3`` the differences over one
-and three half-cells and ``w`` the 4th-order weight: 1 in open fluid, blending to 0 (2nd order)
-next to rigid and soft cylinders and at the outer wall. Coefficients arrive pre-multiplied by
-``dt / dx``.
+(Levander 1988). Next to rigid and soft cylinders they blend into 2nd order with a weight ``w`` per
+face (1 in open fluid, 0 at the surface): the gradient on a face is ``G p = d1 + w (d1/8 - d3/24)``
+and the divergence in a cell ``D v = d1 v + d1(w v)/8 - d3(w v)/24``, so that ``D = -G^T`` and the
+scheme conserves energy exactly as without blending. The outer wall uses 2nd order.
+Coefficients arrive pre-multiplied by ``dt / dx``.
 
 Velocity:  ``v = a v - f b D p``       (``a, f`` the PML factors of the face's row or column)
 Pressure:  ``p -= k (Dx vx + Dy vy)``  in Omega, split ``px, py`` with their own factors in the PML.
@@ -129,15 +130,12 @@ def _velocity(p, vx, vy, bx, by, wx, wy, ax, fx, ay, fy, blend):
 
 
 @nb.njit(inline="always", fastmath=True)
-def _split_edge(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, i, n, row4, blend):
-    """One PML cell at the outer wall column (2nd order across x)."""
+def _split_edge(p, px, py, vx, vy, kp, apx, fpx, a_y, f_y, j, i, row4):
+    """One PML cell at the outer wall column (2nd order across x). Cylinders never reach the PML,
+    so the stencils here need no order blending."""
     ddx = vx[j, i + 1] - vx[j, i]
     d1 = vy[j + 1, i] - vy[j, i]
-    if row4:
-        d3 = vy[j + 2, i] - vy[j - 1, i]
-        ddy = _stencil(d1, d3, wp[j, i], blend)
-    else:
-        ddy = d1
+    ddy = C1 * d1 + C3 * (vy[j + 2, i] - vy[j - 1, i]) if row4 else d1
     k = kp[j, i]
     px[j, i] = apx[i] * px[j, i] - fpx[i] * k * ddx
     py[j, i] = a_y * py[j, i] - f_y * k * ddy
@@ -145,20 +143,20 @@ def _split_edge(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, i, n, row4, bl
 
 
 @nb.njit(inline="always", fastmath=True)
-def _split_range(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, i0, i1, n, row4, blend):
+def _split_range(p, px, py, vx, vy, kp, apx, fpx, a_y, f_y, j, i0, i1, row4):
     """PML cells i0 <= i < i1 of row j (1 <= i0, i1 <= n - 1): 4th order across x."""
     m = i1 - i0
     x1, x0, x2, xm = vx[j, i0 + 1:i1 + 1], vx[j, i0:i1], vx[j, i0 + 2:i1 + 2], vx[j, i0 - 1:i1 - 1]
     y1, y0 = vy[j + 1, i0:i1], vy[j, i0:i1]
     y2 = vy[j + 2, i0:i1] if row4 else y1
     ym = vy[j - 1, i0:i1] if row4 else y0
-    k, w = kp[j, i0:i1], wp[j, i0:i1]
+    k = kp[j, i0:i1]
     qx, qy, pr = px[j, i0:i1], py[j, i0:i1], p[j, i0:i1]
     a_x, f_x = apx[i0:i1], fpx[i0:i1]
     for i in range(m):
-        ddx = _stencil(x1[i] - x0[i], x2[i] - xm[i], w[i], blend)
+        ddx = C1 * (x1[i] - x0[i]) + C3 * (x2[i] - xm[i])
         e1 = y1[i] - y0[i]
-        ddy = _stencil(e1, y2[i] - ym[i], w[i], blend) if row4 else e1
+        ddy = C1 * e1 + C3 * (y2[i] - ym[i]) if row4 else e1
         a = a_x[i] * qx[i] - f_x[i] * k[i] * ddx
         b = a_y * qy[i] - f_y * k[i] * ddy
         qx[i] = a
@@ -167,7 +165,10 @@ def _split_range(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, i0, i1, n, ro
 
 
 @nb.njit(parallel=True, fastmath=True, cache=True)
-def _pressure(p, px, py, vx, vy, kp, wp, apx, fpx, apy, fpy, npml, pinc, e_sc, e_focus, e_inc, blend):
+def _pressure(p, px, py, vx, vy, kp, wx, wy, apx, fpx, apy, fpy, npml, pinc, e_sc, e_focus, e_inc, blend):
+    """Pressure update. With ``blend`` the divergence weights each face's velocity by that face's
+    4th-order weight, ``D v = d1 v + d1(w v)/8 - d3(w v)/24``, the exact negative transpose of the
+    blended gradient: the semi-discrete operator stays self-adjoint (real frequencies, no growth)."""
     n = p.shape[0]
     lo, hi = npml, n - npml
     half = lo + (hi - lo) // 2
@@ -175,25 +176,33 @@ def _pressure(p, px, py, vx, vy, kp, wp, apx, fpx, apy, fpy, npml, pinc, e_sc, e
         csr = flush_denormals()
         a_y, f_y = apy[j], fpy[j]
         row4 = 1 <= j <= n - 2
-        _split_edge(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, 0, n, row4, blend)
-        _split_edge(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, n - 1, n, row4, blend)
+        _split_edge(p, px, py, vx, vy, kp, apx, fpx, a_y, f_y, j, 0, row4)
+        _split_edge(p, px, py, vx, vy, kp, apx, fpx, a_y, f_y, j, n - 1, row4)
         if not (lo <= j < hi):
-            _split_range(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, 1, n - 1, n, row4, blend)
+            _split_range(p, px, py, vx, vy, kp, apx, fpx, a_y, f_y, j, 1, n - 1, row4)
             e_sc[j] = 0.0
             e_focus[j] = 0.0
             e_inc[j] = 0.0
             restore_denormals(csr)
             continue
-        _split_range(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, 1, lo, n, row4, blend)
-        _split_range(p, px, py, vx, vy, kp, wp, apx, fpx, a_y, f_y, j, hi, n - 1, n, row4, blend)
+        _split_range(p, px, py, vx, vy, kp, apx, fpx, a_y, f_y, j, 1, lo, row4)
+        _split_range(p, px, py, vx, vy, kp, apx, fpx, a_y, f_y, j, hi, n - 1, row4)
         m = hi - lo
         x1, x0, x2, xm = vx[j, lo + 1:hi + 1], vx[j, lo:hi], vx[j, lo + 2:hi + 2], vx[j, lo - 1:hi - 1]
         y1, y0, y2, ym = vy[j + 1, lo:hi], vy[j, lo:hi], vy[j + 2, lo:hi], vy[j - 1, lo:hi]
-        pr, k, w, q = p[j, lo:hi], kp[j, lo:hi], wp[j, lo:hi], pinc[j - lo]
+        wx1, wx0, wx2, wxm = wx[j, lo + 1:hi + 1], wx[j, lo:hi], wx[j, lo + 2:hi + 2], wx[j, lo - 1:hi - 1]
+        wy1, wy0, wy2, wym = wy[j + 1, lo:hi], wy[j, lo:hi], wy[j + 2, lo:hi], wy[j - 1, lo:hi]
+        pr, k, q = p[j, lo:hi], kp[j, lo:hi], pinc[j - lo]
         s_sc = np.float32(0.0)
         s_in = np.float32(0.0)
         for i in range(m):
-            div = _stencil(x1[i] - x0[i] + y1[i] - y0[i], x2[i] - xm[i] + y2[i] - ym[i], w[i], blend)
+            d1 = x1[i] - x0[i] + y1[i] - y0[i]
+            if blend:
+                e1 = wx1[i] * x1[i] - wx0[i] * x0[i] + wy1[i] * y1[i] - wy0[i] * y0[i]
+                e3 = wx2[i] * x2[i] - wxm[i] * xm[i] + wy2[i] * y2[i] - wym[i] * ym[i]
+                div = d1 + EIGHTH * e1 - F24 * e3
+            else:
+                div = C1 * d1 + C3 * (x2[i] - xm[i] + y2[i] - ym[i])
             val = pr[i] - k[i] * div
             pr[i] = val
             d = val - q[i]

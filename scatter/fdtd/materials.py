@@ -14,7 +14,8 @@ fractions (:mod:`scatter.fdtd.geometry`), so moving cylinders change them contin
   number C) if ``nu`` is raised to ``C^2 sum_f alpha_f / 1.9`` in the rare sliver cells below it
   (cf. Dey & Mittra, IEEE MGWL 7, 1997, who shrink the time step instead).
 - soft: pressure nodes inside are held at zero; a face from a fluid node to a node inside sees the
-  boundary at the fraction ``theta`` of the way (ghost fluid), so ``b / max(theta, 1/2)``.
+  boundary at the fraction ``theta`` of the way (ghost fluid), so ``b / max(theta, theta_min)`` with
+  the stability bound of :func:`soft_theta_min`.
 
 Next to rigid and soft cylinders the 4th-order stencil blends into 2nd order with a weight
 ``w = clip((d - 1.5 dx) / dx, 0, 1)`` of the distance ``d`` to the surface, also continuous.
@@ -31,12 +32,23 @@ from numba import prange
 
 from .geometry import crossing_fraction, rect_fraction, segment_fraction
 
-__all__ = ["KIND_CODES", "CylinderArrays", "fill_box", "fill_band", "energy_correction"]
+__all__ = ["KIND_CODES", "CylinderArrays", "fill_box", "fill_band", "energy_correction", "soft_theta_min"]
 
 KIND_CODES = {"penetrable": 0, "rigid": 1, "soft": 2}
 BOX_MARGIN_CELLS = 4  # beyond the radius: the order-blending ramp reaches 2.5 cells
-THETA_MIN = 0.5
 TINY = 1e-12
+
+
+def soft_theta_min(courant: float) -> float:
+    """Smallest ghost-fluid distance fraction of a soft surface that keeps leapfrog stable.
+
+    A fluid node with ``s`` of its four faces cut by the soft surface at fraction ``theta`` has the
+    row sum ``2 (4 - s) + s / theta`` in the operator (units ``c^2 / dx^2``); Gershgorin and
+    ``C^2 lambda_max < 4`` with a 5 % margin, at the worst realistic ``s = 3``, give
+    ``theta >= 3 C^2 / (3.8 - 2 C^2)`` (0.215 at the default Courant number 0.488).
+    """
+    c2 = courant * courant
+    return 3.0 * c2 / (3.8 - 2.0 * c2)
 
 
 class CylinderArrays:
@@ -80,13 +92,14 @@ def _blend(d, dx):
 
 @nb.njit(cache=True, inline="always")
 def _cell(x, y, dx, cx, cy, r, kind, kint, k0, sliver):
-    """(stiffness before scaling, fluid fraction, soft-inside flag, order weight) of one cell."""
+    """(stiffness before scaling, fluid fraction, inside a soft cylinder, within a cell of a soft
+    surface) of one cell."""
     h = 0.5 * dx
     nu_f = 1.0
     comp = 0.0
     nonrigid = 0.0
     soft_in = False
-    w = 1.0
+    soft_near = False
     has_rigid = False
     for m in range(r.size):
         if _out_of_reach(x, y, cx[m], cy[m], r[m], dx):
@@ -97,20 +110,18 @@ def _cell(x, y, dx, cx, cy, r, kind, kint, k0, sliver):
         if kind[m] == 0:
             comp += f / kint[m]
             nonrigid += f
+        elif kind[m] == 2:
+            comp += f / k0
+            nonrigid += f
+            soft_in = soft_in or dist < r[m]
+            soft_near = soft_near or dist < r[m] + dx
         else:
-            w = min(w, _blend(dist - r[m], dx))
-            if kind[m] == 2:
-                comp += f / k0
-                nonrigid += f
-                if dist < r[m]:
-                    soft_in = True
-            else:
-                has_rigid = True
+            has_rigid = True
     nu_f = max(nu_f, 0.0)
     comp += nu_f / k0
     nonrigid += nu_f
     if soft_in or nonrigid <= TINY:
-        return 0.0, nu_f, soft_in, w
+        return 0.0, nu_f, soft_in, soft_near
     nu_eff = nonrigid
     if has_rigid:
         open_sum = 0.0
@@ -129,11 +140,11 @@ def _cell(x, y, dx, cx, cy, r, kind, kint, k0, sliver):
                     open_ -= segment_fraction(v, u - h, u + h, cy[m], cx[m], r[m])
             open_sum += max(open_, 0.0)
         nu_eff = max(nonrigid, sliver * open_sum)
-    return (nonrigid / comp) / nu_eff, nu_f, soft_in, w
+    return (nonrigid / comp) / nu_eff, nu_f, soft_in, soft_near
 
 
 @nb.njit(cache=True, inline="always")
-def _face(xa, ya, xb, yb, dx, along_x, cx, cy, r, kind, rho, rho0):
+def _face(xa, ya, xb, yb, dx, along_x, cx, cy, r, kind, rho, rho0, theta_min):
     """(buoyancy before scaling, open aperture, order weight, both-ends-soft) of the face between
     pressure nodes A and B (a distance dx apart along x or y)."""
     h = 0.5 * dx
@@ -174,20 +185,20 @@ def _face(xa, ya, xb, yb, dx, along_x, cx, cy, r, kind, rho, rho0):
     open_ = max(open_, 0.0)
     if both_soft or vol <= TINY or open_ <= TINY:
         return 0.0, open_, w, both_soft
-    return open_ / (mass / vol) / max(theta, THETA_MIN), open_, w, both_soft
+    return open_ / (mass / vol) / max(theta, theta_min), open_, w, both_soft
 
 
 @nb.njit(cache=True, inline="always")
 def _update_cell(j, i, cyl, mats, state, consts, adjust):
-    origin, dx, n, k0, rho0, scale_k, scale_b, sliver = consts
+    origin, dx, n, k0, rho0, scale_k, scale_b, sliver, theta_min = consts
     cx, cy, r, kind, kint, rho = cyl
-    kp, bx, by, phi, wp, wx, wy, openx, openy = mats
+    kp, bx, by, phi, wx, wy, openx, openy = mats
     p = state[0]
     x, y = origin + (i + 0.5) * dx, origin + (j + 0.5) * dx
-    k, f, soft_in, w = _cell(x, y, dx, cx, cy, r, kind, kint, k0, sliver)
+    k, f, soft_in, soft_near = _cell(x, y, dx, cx, cy, r, kind, kint, k0, sliver)
     new = scale_k * k
     if adjust:
-        if soft_in:
+        if soft_in or (soft_near and kp[j, i] == 0.0):  # inside, or just released at, a p = 0 surface
             p[j, i] = 0.0
         elif kp[j, i] == 0.0 and new > 0.0:  # uncovered by a rigid cylinder: seed from open neighbours
             acc, cnt = 0.0, 0
@@ -199,15 +210,14 @@ def _update_cell(j, i, cyl, mats, state, consts, adjust):
             p[j, i] = acc / cnt if cnt else 0.0
     kp[j, i] = new
     phi[j, i] = f
-    wp[j, i] = w
 
 
 @nb.njit(cache=True, inline="always")
 def _update_face(j, i, along_x, cyl, mats, state, consts, adjust):
     """x face (along_x: between cells (j, i-1) and (j, i)) or y face (between (j-1, i) and (j, i))."""
-    origin, dx, n, k0, rho0, scale_k, scale_b, sliver = consts
+    origin, dx, n, k0, rho0, scale_k, scale_b, sliver, theta_min = consts
     cx, cy, r, kind, kint, rho = cyl
-    kp, bx, by, phi, wp, wx, wy, openx, openy = mats
+    kp, bx, by, phi, wx, wy, openx, openy = mats
     b_arr, w_arr, o_arr, v = (bx, wx, openx, state[1]) if along_x else (by, wy, openy, state[2])
     if (i if along_x else j) in (0, n):
         b_arr[j, i] = 0.0  # the outer wall
@@ -216,7 +226,7 @@ def _update_face(j, i, along_x, cyl, mats, state, consts, adjust):
         xa, ya, xb, yb = origin + (i - 0.5) * dx, origin + (j + 0.5) * dx, origin + (i + 0.5) * dx, origin + (j + 0.5) * dx
     else:
         xa, ya, xb, yb = origin + (i + 0.5) * dx, origin + (j - 0.5) * dx, origin + (i + 0.5) * dx, origin + (j + 0.5) * dx
-    b, op, w, both = _face(xa, ya, xb, yb, dx, along_x, cx, cy, r, kind, rho, rho0)
+    b, op, w, both = _face(xa, ya, xb, yb, dx, along_x, cx, cy, r, kind, rho, rho0, theta_min)
     if adjust:
         old = o_arr[j, i]
         if both or op <= TINY:
@@ -232,13 +242,14 @@ def _update_face(j, i, along_x, cyl, mats, state, consts, adjust):
 def fill_box(j0, j1, i0, i1, cyl, mats, state, consts, adjust):
     """Rebuild the coefficients of cells rows j0..j1-1, cols i0..i1-1 and of their faces.
 
-    ``cyl = (cx, cy, r, kind, stiffness, density)`` of every cylinder; ``mats = (kp, bx, by, phi, wp,
-    wx, wy, openx, openy)``; ``state = (p, vx, vy)``; ``consts = (origin, dx, n, K0, rho0, scale_k,
-    scale_b, sliver)`` where ``scale_k`` and ``scale_b`` fold ``dt/dx`` (and the dispersion correction)
-    into the stored coefficients and ``sliver = C^2 / 1.9`` sets the smallest cut-cell volume. With
+    ``cyl = (cx, cy, r, kind, stiffness, density)`` of every cylinder; ``mats = (kp, bx, by, phi, wx,
+    wy, openx, openy)``; ``state = (p, vx, vy)``; ``consts = (origin, dx, n, K0, rho0, scale_k,
+    scale_b, sliver, theta_min)`` where ``scale_k`` and ``scale_b`` fold ``dt/dx`` (and the dispersion
+    correction) into the stored coefficients, ``sliver = C^2 / 1.9`` sets the smallest cut-cell volume
+    and ``theta_min`` the closest a soft surface may sit to a pressure node (stability). With
     ``adjust`` the state follows the geometry: flux velocities are rescaled by the change of their
-    aperture, pressure is zeroed at nodes swallowed by a soft cylinder and re-seeded from open
-    neighbours at nodes uncovered by a rigid one.
+    aperture, pressure is zeroed at nodes swallowed or released by a soft cylinder and re-seeded
+    from open neighbours at nodes uncovered by a rigid one.
     """
     n = consts[2]
     j0, i0 = max(j0, 0), max(i0, 0)
@@ -292,24 +303,34 @@ def _band_row(kind_, j, ccx, ccy, cr, delta, cyl, mats, state, consts):
 
 
 @nb.njit(cache=True, parallel=True)
-def fill_band(circle, delta, faces, cyl, mats, state, consts):
+def fill_band(circle, delta, faces, parallel, cyl, mats, state, consts):
     """Rebuild (with state adjustment) only the cells and faces within ``delta`` of the circle
     ``(cx, cy, r)``: after a small move of a cylinder, pass its new outline and ``delta`` enlarged by
     the move, so that the band covers the old outline too. Elements farther away lie wholly inside
     or outside both discs and keep their coefficients. ``faces=False`` skips the faces, which a
     penetrable cylinder of the background's density leaves unchanged (b = 1/rho0 throughout).
-    Rows run in parallel (each element belongs to one row)."""
+    With ``parallel`` rows run in parallel (each element belongs to one row); pass False when a
+    rigid cylinder may uncover nodes, whose re-seeding reads the neighbouring rows."""
     origin, dx, n = consts[0], consts[1], consts[2]
     ccx, ccy, cr = circle[0], circle[1], circle[2]
     jlo = max(int(math.floor((ccy - cr - delta - origin) / dx)) - 1, 0)
     jhi = min(int(math.ceil((ccy + cr + delta - origin) / dx)) + 1, n)
     rows = jhi - jlo
-    kinds = 3 if faces else 1
-    for t in prange(kinds * (rows + 1)):
-        kind_ = t // (rows + 1)
-        j = jlo + t % (rows + 1)  # the extra row is the y faces' last one
-        if j < jhi or (kind_ == 2 and j <= n):
-            _band_row(kind_, j, ccx, ccy, cr, delta, cyl, mats, state, consts)
+    count = (3 if faces else 1) * (rows + 1)
+    if parallel:
+        for t in prange(count):
+            _band_item(t, rows, jlo, jhi, n, ccx, ccy, cr, delta, cyl, mats, state, consts)
+    else:
+        for t in range(count):
+            _band_item(t, rows, jlo, jhi, n, ccx, ccy, cr, delta, cyl, mats, state, consts)
+
+
+@nb.njit(cache=True, inline="always")
+def _band_item(t, rows, jlo, jhi, n, ccx, ccy, cr, delta, cyl, mats, state, consts):
+    kind_ = t // (rows + 1)
+    j = jlo + t % (rows + 1)  # the extra row is the y faces' last one
+    if j < jhi or (kind_ == 2 and j <= n):
+        _band_row(kind_, j, ccx, ccy, cr, delta, cyl, mats, state, consts)
 
 
 @nb.njit(cache=True)

@@ -20,7 +20,7 @@ from ..cylinders import Cylinders
 from ..medium import Medium
 from .driver import advance
 from .grid import Grid
-from .materials import BOX_MARGIN_CELLS, CylinderArrays, fill_band, fill_box
+from .materials import BOX_MARGIN_CELLS, CylinderArrays, fill_band, fill_box, soft_theta_min
 from .pml import DEFAULT_REFLECTION, pml_factors
 from .source import GaussianSource
 
@@ -67,7 +67,8 @@ class Simulation:
         medium: the background fluid.
         source: the Gaussian source, or ``None`` for an undriven run.
         cylinders: initial cylinders or ``None``; their kinds are fixed for the run, their centres
-            and radii may change with :meth:`move_to`.
+            and radii move continuously with :meth:`run` (``velocities``, ``radius_rates``) or jump
+            with :meth:`move_to`.
         incident: an :class:`~scatter.fdtd.incident.IncidentField` of the same grid and source;
             scattered energies are ``sum phi (p - p_inc)^2 dA``. Without it they are those of ``p``.
         dispersion_correction: scale stiffness (and source) for the drive frequency.
@@ -99,23 +100,22 @@ class Simulation:
         self.bx[:, [0, n]] = 0.0
         self.by[[0, n], :] = 0.0
         self.phi = np.ones((n, n), f32)
-        self.wp = np.ones((n, n), f32)
         self.wx = np.ones((n, n + 1), f32)
         self.wy = np.ones((n + 1, n), f32)
         self.openx = np.ones((n, n + 1), f32)
         self.openy = np.ones((n + 1, n), f32)
         self.apc, self.fpc, self.apf, self.fpf = pml_factors(grid, medium.sound_speed, pml_reflection)
-        self._mats = (self.kp, self.bx, self.by, self.phi, self.wp, self.wx, self.wy, self.openx, self.openy)
+        self._mats = (self.kp, self.bx, self.by, self.phi, self.wx, self.wy, self.openx, self.openy)
         self._state = (self.p, self.vx, self.vy)
         self._consts = (float(grid.origin), float(grid.dx), int(grid.n), float(self.k0), float(medium.density),
-                        float(self._scale_k), float(self._scale_b), float(grid.courant**2 / 1.9))
+                        float(self._scale_k), float(self._scale_b), float(grid.courant**2 / 1.9),
+                        float(soft_theta_min(grid.courant)))
 
         no = grid.n_omega
         self._rows = [np.zeros(n) for _ in range(3)]
-        self._zero_frame = np.zeros((no, no), f32)
         self.incident = incident
         if incident is not None:
-            incident.check_compatible(grid, source, dispersion_correction=dispersion_correction,
+            incident.check_compatible(grid, source, medium, dispersion_correction=dispersion_correction,
                                       pml_reflection=pml_reflection)
         self._dft = None
 
@@ -135,12 +135,11 @@ class Simulation:
             for box in self._boxes(self._arrays):
                 self._fill(box, self._arrays, adjust=False)
         self.last_energies = (0.0, 0.0, 0.0)
-        f32 = np.float32
         self._no_frames = np.zeros((1, no, no), f32)
         self._no_dft = np.zeros((1, 1))
         self._no_cylinders = (np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, np.int64), np.zeros(0), np.zeros(0))
         self._still = (np.zeros((0, 2)), np.zeros(0), np.zeros((0, 2)), np.zeros(0), 0.0, np.zeros(0),
-                       np.zeros(0, dtype=np.bool_), False)
+                       np.zeros(0, dtype=np.bool_), True, False)
         if source is not None:
             j0, i0, patch = self._patch
             self._source_args = (True, j0, i0, patch, float(self._source_gain), source.omega, source.ramp_time)
@@ -218,7 +217,7 @@ class Simulation:
         self._check_cylinders(new)
         old = self._arrays
         arrays = old.moved(new.centers, new.radii)
-        jump = np.maximum(np.hypot(arrays.cx - old.cx, arrays.cy - old.cy), np.abs(arrays.r - old.r))
+        jump = np.hypot(arrays.cx - old.cx, arrays.cy - old.cy) + np.abs(arrays.r - old.r)  # outline shift bound
         dx = self.grid.dx
         for m in np.flatnonzero(jump > 0):
             if jump[m] <= BAND_MOVE * dx:
@@ -226,7 +225,8 @@ class Simulation:
                 # (half-diagonal 0.71 dx) cut by it, or, near rigid and soft ones, the 2.5 dx blend
                 reach = dx * (0.75 if arrays.kind[m] == 0 else 2.6)
                 circle = np.array([arrays.cx[m], arrays.cy[m], arrays.r[m]])
-                fill_band(circle, reach + jump[m], True, arrays.as_tuple(), self._mats, self._state, self._consts)
+                fill_band(circle, reach + jump[m], True, arrays.kind[m] != 1, arrays.as_tuple(), self._mats, self._state,
+                          self._consts)
             else:
                 (a0, a1, a2, a3), (b0, b1, b2, b3) = self._box(old, m), self._box(arrays, m)
                 self._fill((min(a0, b0), max(a1, b1), min(a2, b2), max(a3, b3)), arrays, adjust=True)
@@ -313,7 +313,8 @@ class Simulation:
             raise ValueError(f"the commanded motion breaks the layout at its end: {exc}") from None
         self._check_cylinders(final)
         reach = self.grid.dx * np.where(self._arrays.kind == 0, 0.75, 2.6)
-        return (c0, r0, u, rdot, self.time, reach, self._face_updates(), True), final
+        parallel = not (self._arrays.kind == 1).any()  # rigid re-seeding reads neighbouring rows
+        return (c0, r0, u, rdot, self.time, reach, self._face_updates(), parallel, True), final
 
     def _face_updates(self) -> np.ndarray:
         """(M,) whether moving each cylinder changes face coefficients (all but penetrable cylinders

@@ -68,6 +68,8 @@ class FDTDSolution:
                              f"(Omega = [-{h}, {h}]^2); point {bad[0]} at {pts[bad[0]].tolist()} m is outside")
         if name not in self._interp:
             field = getattr(self, f"{name}_field")
+            if name != "incident":
+                field = _extend_into_bodies(field, self.x, self.cylinders)
             self._interp[name] = (RegularGridInterpolator((self.x, self.x), field.real.T, method="cubic"),
                                   RegularGridInterpolator((self.x, self.x), field.imag.T, method="cubic"))
         re, im = self._interp[name]
@@ -95,6 +97,28 @@ class FDTDSolution:
             xx, yy = np.meshgrid(self.x, self.x)
             w = w * region(np.stack([xx.ravel(), yy.ravel()], axis=1)).reshape(w.shape)
         return float(0.5 * np.sum(w * np.abs(self.scattered_field) ** 2))
+
+
+def _extend_into_bodies(field: np.ndarray, x: np.ndarray, cylinders: Cylinders, sweeps: int = 60) -> np.ndarray:
+    """The field with its nodes inside rigid and soft cylinders replaced by a harmonic extension of
+    the surrounding fluid values (Jacobi sweeps), so that interpolation near a surface does not
+    reach into the body's meaningless values (0 total, -P_inc scattered). Penetrable interiors carry
+    the physical interior field and are kept."""
+    out = field.copy()
+    xx, yy = np.meshgrid(x, x)
+    dx = x[1] - x[0]
+    for c, a, kind in zip(cylinders.centers, cylinders.radii, cylinders.kind):
+        if kind == "penetrable":
+            continue
+        i0, i1 = np.searchsorted(x, [c[0] - a - 2 * dx, c[0] + a + 2 * dx])
+        j0, j1 = np.searchsorted(x, [c[1] - a - 2 * dx, c[1] + a + 2 * dx])
+        i0, j0, i1, j1 = max(i0, 1), max(j0, 1), min(i1, len(x) - 1), min(j1, len(x) - 1)
+        inside = np.hypot(xx[j0:j1, i0:i1] - c[0], yy[j0:j1, i0:i1] - c[1]) < a
+        block = out[j0 - 1:j1 + 1, i0 - 1:i1 + 1]  # a view: sweeps write through to out
+        for _ in range(sweeps):
+            mean = 0.25 * (block[:-2, 1:-1] + block[2:, 1:-1] + block[1:-1, :-2] + block[1:-1, 2:])
+            block[1:-1, 1:-1][inside] = mean[inside]
+    return out
 
 
 def solve_fdtd(cylinders: Cylinders, source, frequency: float, medium, order=None, *,
