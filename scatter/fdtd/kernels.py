@@ -93,12 +93,10 @@ else:  # pragma: no cover - other architectures keep IEEE denormals
 
 
 @nb.njit(inline="always", fastmath=True)
-def _stencil(d1, d3, w, blend):
+def _blended(d1, d3, w):
     """4th-order staggered difference from the one- and three-half-cell differences, blended to
-    2nd order by the weight w when ``blend``."""
-    if blend:
-        return d1 + w * (EIGHTH * d1 - F24 * d3)
-    return C1 * d1 + C3 * d3
+    2nd order by the weight w (w = 1 gives 9/8 d1 - 1/24 d3)."""
+    return d1 + w * (EIGHTH * d1 - F24 * d3)
 
 
 @nb.njit(parallel=True, fastmath=True, cache=True)
@@ -110,8 +108,12 @@ def _velocity(p, vx, vy, bx, by, wx, wy, ax, fx, ay, fy, blend):
         csr = flush_denormals()
         p0, pm1, pp1, pm2 = p[j, 2:n - 1], p[j, 1:n - 2], p[j, 3:n], p[j, 0:n - 3]
         v, b, w = vx[j, 2:n - 1], bx[j, 2:n - 1], wx[j, 2:n - 1]
-        for i in range(m):
-            v[i] = a_in[i] * v[i] - f_in[i] * b[i] * _stencil(p0[i] - pm1[i], pp1[i] - pm2[i], w[i], blend)
+        if blend:  # two loops, not a branch in one (see _pressure)
+            for i in range(m):
+                v[i] = a_in[i] * v[i] - f_in[i] * b[i] * _blended(p0[i] - pm1[i], pp1[i] - pm2[i], w[i])
+        else:
+            for i in range(m):
+                v[i] = a_in[i] * v[i] - f_in[i] * b[i] * (C1 * (p0[i] - pm1[i]) + C3 * (pp1[i] - pm2[i]))
         for i in (1, n - 1):
             vx[j, i] = ax[i] * vx[j, i] - fx[i] * bx[j, i] * (p[j, i] - p[j, i - 1])
         restore_denormals(csr)
@@ -121,8 +123,12 @@ def _velocity(p, vx, vy, bx, by, wx, wy, ax, fx, ay, fy, blend):
         p0, pm1, v, b, w = p[j], p[j - 1], vy[j], by[j], wy[j]
         if 2 <= j <= n - 2:
             pp1, pm2 = p[j + 1], p[j - 2]
-            for i in range(n):
-                v[i] = a * v[i] - f * b[i] * _stencil(p0[i] - pm1[i], pp1[i] - pm2[i], w[i], blend)
+            if blend:
+                for i in range(n):
+                    v[i] = a * v[i] - f * b[i] * _blended(p0[i] - pm1[i], pp1[i] - pm2[i], w[i])
+            else:
+                for i in range(n):
+                    v[i] = a * v[i] - f * b[i] * (C1 * (p0[i] - pm1[i]) + C3 * (pp1[i] - pm2[i]))
         else:
             for i in range(n):
                 v[i] = a * v[i] - f * b[i] * (p0[i] - pm1[i])
@@ -195,19 +201,24 @@ def _pressure(p, px, py, vx, vy, kp, wx, wy, apx, fpx, apy, fpy, npml, pinc, e_s
         pr, k, q = p[j, lo:hi], kp[j, lo:hi], pinc[j - lo]
         s_sc = np.float32(0.0)
         s_in = np.float32(0.0)
-        for i in range(m):
-            d1 = x1[i] - x0[i] + y1[i] - y0[i]
-            if blend:
+        # two loops rather than a branch inside one: LLVM would not unswitch it (measured 5x slower)
+        if blend:
+            for i in range(m):
+                d1 = x1[i] - x0[i] + y1[i] - y0[i]
                 e1 = wx1[i] * x1[i] - wx0[i] * x0[i] + wy1[i] * y1[i] - wy0[i] * y0[i]
                 e3 = wx2[i] * x2[i] - wxm[i] * xm[i] + wy2[i] * y2[i] - wym[i] * ym[i]
-                div = d1 + EIGHTH * e1 - F24 * e3
-            else:
-                div = C1 * d1 + C3 * (x2[i] - xm[i] + y2[i] - ym[i])
-            val = pr[i] - k[i] * div
-            pr[i] = val
-            d = val - q[i]
-            s_sc += d * d
-            s_in += q[i] * q[i]
+                val = pr[i] - k[i] * (d1 + EIGHTH * e1 - F24 * e3)
+                pr[i] = val
+                d = val - q[i]
+                s_sc += d * d
+                s_in += q[i] * q[i]
+        else:
+            for i in range(m):
+                val = pr[i] - k[i] * (C1 * (x1[i] - x0[i] + y1[i] - y0[i]) + C3 * (x2[i] - xm[i] + y2[i] - ym[i]))
+                pr[i] = val
+                d = val - q[i]
+                s_sc += d * d
+                s_in += q[i] * q[i]
         s_fo = np.float32(0.0)
         if j >= half:
             c = half - lo
