@@ -26,19 +26,9 @@ from scatter.scenarios import WORLD, get_configuration  # noqa: E402
 from .report import prepare_output, save_table, study_parser  # noqa: E402
 
 
-def fluid_grid(cylinders: scatter.Cylinders, spacing: float):
-    """Midpoint grid of Omega with the cylinder interiors removed: points (P, 2), weights dA (P,)."""
-    h = WORLD.half_width
-    n = int(np.ceil(2 * h / spacing))
-    x = -h + (np.arange(n) + 0.5) * (2 * h / n)
-    pts = np.stack(np.meshgrid(x, x), axis=-1).reshape(-1, 2)
-    keep = cylinders.containing(pts) < 0
-    return pts[keep], np.full(keep.sum(), (2 * h / n) ** 2)
-
-
 def main(argv=None) -> pd.DataFrame:
     args = study_parser(__doc__).parse_args(argv)
-    spacing = {"smoke": WORLD.wavelength / 3, "quick": WORLD.wavelength / 12, "full": WORLD.wavelength / 20}[args.preset]
+    spacing = {"smoke": WORLD.wavelength / 4, "quick": WORLD.wavelength / 16, "full": WORLD.wavelength / 30}[args.preset]
     pixels = {"smoke": 60, "quick": 240, "full": 400}[args.preset]
     cfg = get_configuration("P4")
     state = cfg.initial_state(args.seed)
@@ -50,15 +40,14 @@ def main(argv=None) -> pd.DataFrame:
     t0 = time.perf_counter()
     sol = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium)
     t_solve = time.perf_counter() - t0
-    pts, area = fluid_grid(cyl, spacing)
+    pts, area = scatter.fluid_quadrature(cyl, WORLD.half_width, spacing)
     t0 = time.perf_counter()
     energy, d_centers, d_radii = scatter.energy_gradient(sol, pts, 0.5 * area)  # (1/2) int |P_sc|^2 dA
     # the fluid region's boundary moves with the cylinders (Reynolds' transport theorem)
     b_centers, b_radii = scatter.moving_boundary_terms(sol, density=0.5)
     d_centers, d_radii = d_centers + b_centers, d_radii + b_radii
     t_grad = time.perf_counter() - t0
-    focus = WORLD.in_focus(pts)
-    e_focus = 0.5 * float(np.sum(area[focus] * np.abs(sol.scattered(pts[focus])) ** 2))
+    e_focus = scatter.fluid_energy(sol, WORLD.half_width, spacing, region=WORLD.in_focus)
 
     rows = [dict(cylinder=j, x_m=c[0], y_m=c[1], radius_m=a, order=int(n),
                  dE_dx=d_centers[j, 0], dE_dy=d_centers[j, 1], dE_dr=d_radii[j])

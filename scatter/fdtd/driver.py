@@ -17,24 +17,15 @@ import numpy as np
 
 from .kernels import _pressure, _velocity, accumulate_dft, add_source
 from .materials import BOX_MARGIN_CELLS, energy_correction, fill_band
+from .source import ramp_integral
 
-__all__ = ["advance", "ramp_integral"]
-
-
-@nb.njit(cache=True)
-def ramp_integral(t, w, tr):
-    """``Q(t) = int_0^t ramp(s) cos(w s) ds`` for the raised-cosine ramp of duration ``tr``
-    (an integer number of periods, so ``Q = sin(w t) / w`` after it)."""
-    if t <= 0.0:
-        return 0.0
-    if t >= tr:
-        return math.sin(w * t) / w
-    a = math.pi / tr
-    return math.sin(w * t) / (2 * w) - 0.25 * (math.sin((w - a) * t) / (w - a) + math.sin((w + a) * t) / (w + a))
+__all__ = ["advance", "cylinder_boxes"]
 
 
 @nb.njit(cache=True)
-def _boxes(cx, cy, r, origin, dx):
+def cylinder_boxes(cx, cy, r, origin, dx):
+    """Rows and columns ``(j0, j1, i0, i1)`` (M, 4) of the cells each cylinder can influence: its
+    radius plus the order-blending reach, and a cell of slack on each side."""
     m = r.size
     out = np.empty((m, 4), dtype=np.int64)
     for k in range(m):
@@ -108,7 +99,7 @@ def advance(n, step0, dt, state, split, mats, pml, npml, source, incident, motio
         _pressure(p, px, py, vx, vy, kp, wx, wy, apc, fpc, apc, fpc, npml, frame, e_sc, e_fo, e_in, blend)
         sc, fo, inc = e_sc.sum(), e_fo.sum(), e_in.sum()
         if r.size:
-            dsc, dfo, dinc = energy_correction(_boxes(cx, cy, r, origin, dx), npml, no, phi, p, frame)
+            dsc, dfo, dinc = energy_correction(cylinder_boxes(cx, cy, r, origin, dx), npml, no, phi, p, frame)
             sc, fo, inc = sc - dsc, fo - dfo, inc - dinc
         out[s, 0] = nxt * dt
         out[s, 1] = sc * area

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..cylinders import Cylinders
 from ..medium import Medium
-from .driver import advance
+from .driver import advance, cylinder_boxes
 from .grid import Grid
 from .materials import BOX_MARGIN_CELLS, CylinderArrays, fill_band, fill_box, soft_theta_min
 from .pml import DEFAULT_REFLECTION, pml_factors
@@ -193,15 +193,9 @@ class Simulation:
             )
 
     # -- geometry -------------------------------------------------------------------------------
-    def _box(self, arrays: CylinderArrays, m: int) -> tuple[int, int, int, int]:
-        """Rows and columns (j0, j1, i0, i1) of the cells cylinder m can influence."""
-        g = self.grid
-        reach = arrays.r[m] + BOX_MARGIN_CELLS * g.dx
-        return (g.index_of(arrays.cy[m] - reach) - 1, g.index_of(arrays.cy[m] + reach) + 2,
-                g.index_of(arrays.cx[m] - reach) - 1, g.index_of(arrays.cx[m] + reach) + 2)
-
-    def _boxes(self, arrays: CylinderArrays) -> list[tuple[int, int, int, int]]:
-        return [self._box(arrays, m) for m in range(len(arrays.r))]
+    def _boxes(self, arrays: CylinderArrays) -> np.ndarray:
+        """(M, 4) rows and columns (j0, j1, i0, i1) of the cells each cylinder can influence."""
+        return cylinder_boxes(arrays.cx, arrays.cy, arrays.r, self.grid.origin, self.grid.dx)
 
     def _fill(self, box, arrays: CylinderArrays, adjust: bool) -> None:
         fill_box(box[0], box[1], box[2], box[3], arrays.as_tuple(), self._mats, self._state, self._consts, adjust)
@@ -228,7 +222,7 @@ class Simulation:
                 fill_band(circle, reach + jump[m], True, arrays.kind[m] != 1, arrays.as_tuple(), self._mats, self._state,
                           self._consts)
             else:
-                (a0, a1, a2, a3), (b0, b1, b2, b3) = self._box(old, m), self._box(arrays, m)
+                (a0, a1, a2, a3), (b0, b1, b2, b3) = self._boxes(old)[m], self._boxes(arrays)[m]
                 self._fill((min(a0, b0), max(a1, b1), min(a2, b2), max(a3, b3)), arrays, adjust=True)
         self._arrays, self.cylinders = arrays, new
 

@@ -15,14 +15,27 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
-__all__ = ["GaussianSource"]
+__all__ = ["GaussianSource", "ramp_integral"]
 
 #: The Gaussian is sampled out to this many widths (exp(-18) ~ 1.5e-8 of its peak).
 SUPPORT_WIDTHS = 6.0
 #: A cylinder must keep this many widths clear of the source centre.
 CLEARANCE_WIDTHS = 3.0
+
+
+@nb.njit(cache=True)
+def ramp_integral(t, w, tr):
+    """``Q(t) = int_0^t ramp(s) cos(w s) ds`` for the raised-cosine ramp of duration ``tr``
+    (an integer number of periods, so ``Q = sin(w t) / w`` after it)."""
+    if t <= 0.0:
+        return 0.0
+    if t >= tr:
+        return math.sin(w * t) / w
+    a = math.pi / tr
+    return math.sin(w * t) / (2 * w) - 0.25 * (math.sin((w - a) * t) / (w - a) + math.sin((w + a) * t) / (w + a))
 
 
 @dataclass(frozen=True)
@@ -82,12 +95,10 @@ class GaussianSource:
         return np.where(t <= 0, 0.0, np.where(t >= tr, 1.0, 0.5 * (1.0 - np.cos(np.pi * t / tr))))
 
     def time_integral(self, t):
-        """``Q(t) = int_0^t ramp(s) cos(w s) ds`` in closed form (s)."""
+        """``Q(t) = int_0^t ramp(s) cos(w s) ds`` in closed form (s), for scalars or arrays of t."""
         t = np.asarray(t, dtype=float)
-        w, tr = self.omega, self.ramp_time
-        a = math.pi / tr
-        during = np.sin(w * t) / (2 * w) - 0.25 * (np.sin((w - a) * t) / (w - a) + np.sin((w + a) * t) / (w + a))
-        return np.where(t <= 0, 0.0, np.where(t >= tr, np.sin(w * t) / w, during))
+        out = np.array([ramp_integral(float(v), self.omega, self.ramp_time) for v in t.ravel()])
+        return out.reshape(t.shape)
 
     @property
     def support_radius(self) -> float:

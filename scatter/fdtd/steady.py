@@ -18,6 +18,7 @@ from scipy.interpolate import RegularGridInterpolator
 
 from .._checks import points_array
 from ..cylinders import Cylinders
+from ..scenarios import WORLD
 from ..sources import LineSource
 from .grid import Grid
 from .incident import IncidentField
@@ -26,7 +27,6 @@ from .source import GaussianSource
 
 __all__ = ["solve_fdtd", "FDTDSolution"]
 
-DEFAULTS = dict(half_width=15.0, source_width=0.3)
 
 
 class FDTDSolution:
@@ -123,7 +123,7 @@ def _extend_into_bodies(field: np.ndarray, x: np.ndarray, cylinders: Cylinders, 
 
 def solve_fdtd(cylinders: Cylinders, source, frequency: float, medium, order=None, *,
                points_per_wavelength: float = 20.0, courant: float = 0.5, pml_cells: int = 20,
-               half_width: float = DEFAULTS["half_width"], source_width: float = DEFAULTS["source_width"],
+               half_width: float = WORLD.half_width, source_width: float = WORLD.source_width,
                tol: float = 2e-4, window_periods: int = 4, max_time: float = 0.4, cache: bool = True,
                incident: IncidentField | None = None, progress: bool = False) -> FDTDSolution:
     """Run the FDTD solver to steady state for ``cylinders`` lit by a line ``source``.
