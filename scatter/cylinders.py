@@ -113,15 +113,20 @@ class Cylinders:
         """(M,) bool mask of penetrable cylinders."""
         return np.array([k == "penetrable" for k in self.kind])
 
+    def moved(self, centers=None, radii=None) -> "Cylinders":
+        """The same cylinders (kinds, materials) at ``centers`` (M, 2) m and with ``radii`` (M,) m,
+        either defaulting to the current ones; validated again, once."""
+        return replace(self, centers=self.centers if centers is None else centers,
+                       radii=self.radii if radii is None else radii,
+                       sound_speed=self._material(self.sound_speed), density=self._material(self.density))
+
     def with_centers(self, centers) -> "Cylinders":
         """The same cylinders moved to ``centers`` (M, 2) m (validated again)."""
-        return replace(self, centers=centers, sound_speed=self._material(self.sound_speed),
-                       density=self._material(self.density))
+        return self.moved(centers=centers)
 
     def with_radii(self, radii) -> "Cylinders":
         """The same cylinders with ``radii`` (M,) m (validated again)."""
-        return replace(self, radii=radii, sound_speed=self._material(self.sound_speed),
-                       density=self._material(self.density))
+        return self.moved(radii=radii)
 
     def _material(self, arr: np.ndarray):
         return None if not self.penetrable.any() else np.where(self.penetrable, arr, 1.0)

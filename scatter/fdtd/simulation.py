@@ -205,24 +205,20 @@ class Simulation:
         positions of each, and the state follows the geometry (see :func:`materials.fill_box`)."""
         if self.cylinders is None:
             raise ValueError("this simulation has no cylinders to move")
-        radii = self.cylinders.radii if radii is None else radii
-        new = self.cylinders.with_centers(centers) if radii is self.cylinders.radii else \
-            self.cylinders.with_centers(centers).with_radii(radii)
+        new = self.cylinders.moved(centers, radii)
         self._check_cylinders(new)
         old = self._arrays
         arrays = old.moved(new.centers, new.radii)
         jump = np.hypot(arrays.cx - old.cx, arrays.cy - old.cy) + np.abs(arrays.r - old.r)  # outline shift bound
-        dx = self.grid.dx
+        reach = self._band_reach()
+        old_boxes, new_boxes = self._boxes(old), self._boxes(arrays)
         for m in np.flatnonzero(jump > 0):
-            if jump[m] <= BAND_MOVE * dx:
-                # elements that can change lie within reach of the old or the new outline: a cell
-                # (half-diagonal 0.71 dx) cut by it, or, near rigid and soft ones, the 2.5 dx blend
-                reach = dx * (0.75 if arrays.kind[m] == 0 else 2.6)
+            if jump[m] <= BAND_MOVE * self.grid.dx:
                 circle = np.array([arrays.cx[m], arrays.cy[m], arrays.r[m]])
-                fill_band(circle, reach + jump[m], True, arrays.kind[m] != 1, arrays.as_tuple(), self._mats, self._state,
-                          self._consts)
+                fill_band(circle, reach[m] + jump[m], True, arrays.kind[m] != 1, arrays.as_tuple(), self._mats,
+                          self._state, self._consts)
             else:
-                (a0, a1, a2, a3), (b0, b1, b2, b3) = self._boxes(old)[m], self._boxes(arrays)[m]
+                (a0, a1, a2, a3), (b0, b1, b2, b3) = old_boxes[m], new_boxes[m]
                 self._fill((min(a0, b0), max(a1, b1), min(a2, b2), max(a3, b3)), arrays, adjust=True)
         self._arrays, self.cylinders = arrays, new
 
@@ -302,13 +298,19 @@ class Simulation:
         for k in range(7):
             self._check_cylinders(_Layout(centers[k], radii[k], self.cylinders))
         try:
-            final = self.cylinders.with_centers(centers[-1]).with_radii(radii[-1])
+            final = self.cylinders.moved(centers[-1], radii[-1])
         except ValueError as exc:
             raise ValueError(f"the commanded motion breaks the layout at its end: {exc}") from None
         self._check_cylinders(final)
-        reach = self.grid.dx * np.where(self._arrays.kind == 0, 0.75, 2.6)
+        reach = self._band_reach()
         parallel = not (self._arrays.kind == 1).any()  # rigid re-seeding reads neighbouring rows
         return (c0, r0, u, rdot, self.time, reach, self._face_updates(), parallel, True), final
+
+    def _band_reach(self) -> np.ndarray:
+        """(M,) half-width in m, beyond the outline's own shift, of the band a small move can change:
+        a cell cut by the outline (half-diagonal 0.71 dx), or near rigid and soft ones the 2.5 dx
+        order blend."""
+        return self.grid.dx * np.where(self._arrays.kind == 0, 0.75, 2.6)
 
     def _face_updates(self) -> np.ndarray:
         """(M,) whether moving each cylinder changes face coefficients (all but penetrable cylinders
