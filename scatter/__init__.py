@@ -6,10 +6,12 @@ Conventions (SI units throughout): time dependence ``exp(-i w t)``, outgoing wav
 """
 
 from .cylinders import KINDS, Cylinders
+from .energy import region_energy
 from .gradients import (energy_and_gradient, energy_gradient, moving_boundary_terms, tscs_and_gradient,
                         tscs_gradient)
 from .medium import Medium
 from .quadrature import fluid_energy, fluid_quadrature
+from .region import Rectangle
 from .solution import Solution
 from .solvers import SOLVERS, solve
 from .sources import LineSource, PlaneWave
@@ -30,4 +32,6 @@ __all__ = [
     "moving_boundary_terms",
     "fluid_quadrature",
     "fluid_energy",
+    "Rectangle",
+    "region_energy",
 ]

@@ -84,13 +84,22 @@ def energy_gradient(solution: Solution, points, weights=None):
     value = float(np.sum(w * np.abs(u) ** 2))
 
     g_ext = outgoing_adjoint(pts, centers, w * u, k, nmax + 1, orders=orders + 1)  # orders -(nmax+1)..nmax+1
+    d_centers, d_radii = gradient_from_projections(system, g_ext)
+    return value, d_centers, d_radii
+
+
+def gradient_from_projections(system: ScatteringSystem, g_ext: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Gradient ``(d_centers (M, 2), d_radii (M,))`` of a real objective ``J`` of the scattered field
+    ``u``, given its projections ``g_{jn} = dJ/d conj(b_{jn})`` onto the outgoing waves of orders
+    ``-(nmax+1)..nmax+1`` (M, 2 nmax + 3): e.g. ``sum_p w_p u(x_p) conj(h_n(x_p - c_j))`` for
+    ``J = sum_p w_p |u(x_p)|^2``. One adjoint solve, plus the explicit dependence of ``h_n(x - c_j)``
+    on ``c_j`` (``d/dc_j = -grad_x``, expanded by :func:`scatter.bessel.gradient_coefficients`)."""
     lam = system.adjoint(np.where(system.active, g_ext[:, 1:-1], 0.0))
     d_centers, d_radii = _parameter_gradients(system, lam)
-    # explicit dependence of h_n(x_p - c_j) on c_j: d/dc_j = -grad_x
-    gx, gy = gradient_coefficients(system.scattered, k)
+    gx, gy = gradient_coefficients(system.scattered, system.k)
     d_centers[:, 0] -= 2.0 * np.real(np.sum(gx * g_ext.conj(), axis=1))
     d_centers[:, 1] -= 2.0 * np.real(np.sum(gy * g_ext.conj(), axis=1))
-    return value, d_centers, d_radii
+    return d_centers, d_radii
 
 
 def tscs_gradient(solution: Solution):

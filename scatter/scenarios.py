@@ -15,6 +15,7 @@ from scipy import special
 
 from .cylinders import Cylinders
 from .medium import Medium
+from .region import Rectangle
 from .sources import LineSource
 
 __all__ = ["World", "WORLD", "Configuration", "CONFIGURATIONS", "get_configuration"]
@@ -75,6 +76,16 @@ class World:
     def cylinders(self, centers, radii, kind="penetrable") -> Cylinders:
         """Cylinders of this world's default material."""
         return Cylinders(centers, radii, kind, sound_speed=self.cylinder_sound_speed, density=self.cylinder_density)
+
+    @property
+    def omega_region(self) -> Rectangle:
+        """The physical domain ``Omega = [-h, h]^2``."""
+        return Rectangle.square(self.half_width)
+
+    @property
+    def focus_region(self) -> Rectangle:
+        """The focus quadrant ``Q = {x > 0, y > 0}`` within Omega."""
+        return Rectangle(0.0, self.half_width, 0.0, self.half_width)
 
     def in_focus(self, points: np.ndarray) -> np.ndarray:
         """Mask (P,) of points in the focus quadrant ``Q = {x > 0, y > 0}`` within Omega."""

@@ -1,0 +1,115 @@
+"""Compiled loops of :mod:`scatter.energy`: multipole fields and projections at boundary nodes.
+
+Per node and cylinder the Hankel functions ``H_0..H_{N+2}`` come from the upward recurrence
+(DLMF 10.6.1) started from ``H_0, H_1`` computed outside (scipy), and ``e^{i n theta}`` from
+repeated products, so no table of size nodes x cylinders x orders is ever stored.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+_MAX_ORDER = 128
+
+
+@njit(cache=True, inline="always")
+def _hankels(h0, h1, z, top, buf):
+    buf[0] = h0
+    buf[1] = h1
+    for m in range(1, top):
+        buf[m + 1] = (2.0 * m / z) * buf[m] - buf[m - 1]
+
+
+@njit(cache=True, inline="always")
+def _signed(buf, n):
+    if n >= 0:
+        return buf[n]
+    return buf[-n] if (-n) % 2 == 0 else -buf[-n]
+
+
+@njit(cache=True)
+def boundary_fields(points, normals, centers, h01, coeffs, orders, k):
+    """``u, d_n u, u_k, d_n u_k`` (Q,) complex at nodes ``points`` (Q, 2) with normals (Q, 2) for
+    ``u = sum_{jn} coeffs[j, n + N] h_n(x - c_j)``; ``h01`` (M, Q, 2) holds ``H_0, H_1`` of ``k r``."""
+    q_n, m_n = points.shape[0], centers.shape[0]
+    nmax = (coeffs.shape[1] - 1) // 2
+    u = np.zeros(q_n, np.complex128)
+    du = np.zeros(q_n, np.complex128)
+    uk = np.zeros(q_n, np.complex128)
+    duk = np.zeros(q_n, np.complex128)
+    buf = np.empty(_MAX_ORDER + 3, np.complex128)
+    for j in range(m_n):
+        nj = orders[j]
+        for q in range(q_n):
+            dx = points[q, 0] - centers[j, 0]
+            dy = points[q, 1] - centers[j, 1]
+            r = np.hypot(dx, dy)
+            z = k * r
+            _hankels(h01[j, q, 0], h01[j, q, 1], z, nj + 1, buf)
+            cr, sr = dx / r, dy / r
+            nr = normals[q, 0] * cr + normals[q, 1] * sr
+            nt = normals[q, 1] * cr - normals[q, 0] * sr
+            e1 = complex(cr, sr)
+            acc0 = 0j
+            acc1 = 0j
+            acc2 = 0j
+            acc3 = 0j
+            e = complex(1.0, 0.0)
+            for n in range(0, nj + 1):
+                # orders +n and -n share |n| and conjugate phases
+                for s in (1, -1):
+                    if n == 0 and s == -1:
+                        continue
+                    nn = s * n
+                    c = coeffs[j, nn + nmax]
+                    if c == 0:
+                        continue
+                    ph = e if s == 1 else e.conjugate()
+                    h = _signed(buf, nn)
+                    hd = 0.5 * (_signed(buf, nn - 1) - _signed(buf, nn + 1))
+                    acc0 += c * h * ph
+                    acc1 += c * (nr * k * hd + nt * (1j * nn / r) * h) * ph
+                    acc2 += c * r * hd * ph
+                    acc3 += c * (nr * (-(z - nn * nn / z)) * h + nt * (1j * nn) * hd) * ph
+                e = e * e1
+            u[q] += acc0
+            du[q] += acc1
+            uk[q] += acc2
+            duk[q] += acc3
+    return u, du, uk, duk
+
+
+@njit(cache=True)
+def boundary_projections(points, normals, centers, h01, orders, nmax, k, a, b):
+    """``g[j, n + nmax] = sum_q conj(h_n) a_q - conj(d_n h_n) b_q`` about each centre for
+    ``|n| <= orders[j]``, complex (M, 2 nmax + 1)."""
+    q_n, m_n = points.shape[0], centers.shape[0]
+    g = np.zeros((m_n, 2 * nmax + 1), np.complex128)
+    buf = np.empty(_MAX_ORDER + 3, np.complex128)
+    for j in range(m_n):
+        nj = orders[j]
+        for q in range(q_n):
+            dx = points[q, 0] - centers[j, 0]
+            dy = points[q, 1] - centers[j, 1]
+            r = np.hypot(dx, dy)
+            z = k * r
+            _hankels(h01[j, q, 0], h01[j, q, 1], z, nj + 1, buf)
+            cr, sr = dx / r, dy / r
+            nr = normals[q, 0] * cr + normals[q, 1] * sr
+            nt = normals[q, 1] * cr - normals[q, 0] * sr
+            e1 = complex(cr, sr)
+            e = complex(1.0, 0.0)
+            for n in range(0, nj + 1):
+                for s in (1, -1):
+                    if n == 0 and s == -1:
+                        continue
+                    nn = s * n
+                    ph = e if s == 1 else e.conjugate()
+                    h = _signed(buf, nn)
+                    hd = 0.5 * (_signed(buf, nn - 1) - _signed(buf, nn + 1))
+                    phi = h * ph
+                    dphi = (nr * k * hd + nt * (1j * nn / r) * h) * ph
+                    g[j, nn + nmax] += phi.conjugate() * a[q] - dphi.conjugate() * b[q]
+                e = e * e1
+    return g

@@ -1,0 +1,85 @@
+"""Time-mean scattered energy over the fluid part of a rectangle, and its exact layout gradient, by
+Green's identity on the region's boundary.
+
+For Helmholtz solutions ``(Lap + k^2) u = 0 = (Lap + k^2) v`` in ``D`` (real ``k``), the function
+``u_k = du/dk`` taken with the multipole coefficients fixed solves ``(Lap + k^2) u_k = -2 k u``, so
+Green's second identity gives
+
+    integral_D u conj(v) dA = -(1 / 2k) oint_dD [ conj(v) d_n u_k - u_k d_n conj(v) ] ds.
+
+For the scattered field ``u = sum_{jn} b_{jn} h_n(x - c_j)`` (exactly a Helmholtz solution in the
+fluid) this is exact up to the boundary quadrature of :mod:`scatter.region`, with
+``d/dk [H_n(kr) e^{in theta}] = r H_n'(kr) e^{in theta}``, whose gradient is
+``e_r [-(kr - n^2/(kr)) H_n] + e_theta [i n H_n']`` times ``e^{in theta}`` (Bessel's equation,
+DLMF 10.2.1). Thousands of boundary nodes replace the ~10^5 area nodes of
+:func:`scatter.fluid_quadrature`, to ~1e-10 relative accuracy.
+
+The gradient of ``J = (1/2) integral_D |u|^2 dA`` with respect to centres and radii needs the
+projections ``g_{jn} = (1/2) integral_D u conj(h_n(x - c_j)) dA`` (same identity, ``v = h_n``; they
+feed the adjoint solve of :mod:`scatter.gradients`) and, because ``dD`` moves with the cylinders,
+the moving-boundary terms of Reynolds' transport theorem on the arcs of ``dD``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from scipy import special
+
+from ._energy_kernels import _MAX_ORDER, boundary_fields, boundary_projections
+from .gradients import gradient_from_projections
+from .region import BoundaryQuadrature, Rectangle, fluid_boundary
+from .solution import Solution
+
+__all__ = ["region_energy"]
+
+
+def _h01(points, centers, k):
+    """``H_0, H_1`` of ``k |x_q - c_j|``, complex (M, Q, 2)."""
+    z = k * np.linalg.norm(points[None] - centers[:, None], axis=-1)
+    return np.stack([special.j0(z) + 1j * special.y0(z), special.j1(z) + 1j * special.y1(z)], axis=-1)
+
+
+def region_energy(solution: Solution, region: Rectangle, gradient: bool = False, *, refine: float = 1.0,
+                  boundary: BoundaryQuadrature | None = None):
+    """``J = (1/2) integral |P_sc|^2 dA`` over the fluid part of ``region`` (Pa^2 m^2), optionally
+    with its exact derivative with respect to the layout.
+
+    This is the steady-state time mean of ``E_sc`` (``region`` = Omega) or ``E_focus`` (``region`` =
+    the focus quadrant) of SCENARIOS.md. The derivative includes the motion of the fluid region's
+    boundary with the cylinders, so it is the derivative of the region integral itself.
+
+    Args:
+        solution: a T-matrix solution (:func:`scatter.solve`).
+        region: the rectangle; the cylinders may lie inside, outside or across it.
+        gradient: also return ``dJ/dcenters`` (M, 2) and ``dJ/dradii`` (M,), in Pa^2 m.
+        refine: multiplies the boundary node counts (convergence checks).
+        boundary: a precomputed :func:`scatter.region.fluid_boundary` of this layout (advanced).
+
+    Returns:
+        ``J``, or ``(J, d_centers, d_radii)``.
+    """
+    system = solution._system
+    k, orders = system.k, system.orders
+    nmax = system.nmax
+    cyl = system.cylinders
+    bq = boundary if boundary is not None else fluid_boundary(region, cyl, k, refine=refine)
+    if int(orders.max()) + 2 > _MAX_ORDER:
+        raise ValueError(f"multipole orders up to {int(orders.max())} exceed the {_MAX_ORDER - 2} this energy supports")
+    h01 = _h01(bq.points, cyl.centers, k)
+    u, du, uk, duk = boundary_fields(bq.points, bq.normals, cyl.centers, h01, system.scattered, orders, k)
+    w = bq.weights
+    scale = -1.0 / (2.0 * k)
+    value = float(np.real(0.5 * scale * np.sum(w * (u.conj() * duk - uk * du.conj()))))
+    if not gradient:
+        return value
+    g_ext = boundary_projections(bq.points, bq.normals, cyl.centers, h01, orders + 1, nmax + 1, k,
+                                 0.5 * scale * w * duk, 0.5 * scale * w * uk)
+    d_centers, d_radii = gradient_from_projections(system, g_ext)
+    # moving boundary: -(1/2) oint_{arc_j} |u|^2 (e_r, 1) ds, e_r = -normal on the arcs
+    density = 0.5 * w * np.abs(u) ** 2
+    for j in range(len(cyl)):
+        on = bq.owner == j
+        d_centers[j] += density[on] @ bq.normals[on]
+        d_radii[j] -= density[on].sum()
+    return value, d_centers, d_radii
