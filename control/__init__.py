@@ -1,0 +1,30 @@
+"""control: the wave-robot environment, the tasks, policies, and layout optimization (GBO).
+
+``make_env(config, task)`` is a gymnasium environment over the FDTD solver; ``optimize_layout``
+optimizes a static layout on the T-matrix solution with analytic gradients.
+"""
+
+from .env import WaveEnv, make_env
+from .evaluation import Rollout, evaluate
+from .feasibility import ActionProjector
+from .gbo import GBOResult, optimize_layout, optimize_layouts
+from .policies import RandomPolicy, StaticPolicy
+from .robot import Robot
+from .tasks import TASKS, Task, get_task
+
+__all__ = [
+    "make_env",
+    "WaveEnv",
+    "TASKS",
+    "Task",
+    "get_task",
+    "Robot",
+    "ActionProjector",
+    "RandomPolicy",
+    "StaticPolicy",
+    "evaluate",
+    "Rollout",
+    "optimize_layout",
+    "optimize_layouts",
+    "GBOResult",
+]

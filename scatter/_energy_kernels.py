@@ -21,17 +21,14 @@ def _hankels(h0, h1, z, top, buf):
         buf[m + 1] = (2.0 * m / z) * buf[m] - buf[m - 1]
 
 
-@njit(cache=True, inline="always")
-def _signed(buf, n):
-    if n >= 0:
-        return buf[n]
-    return buf[-n] if (-n) % 2 == 0 else -buf[-n]
-
-
 @njit(cache=True)
 def boundary_fields(points, normals, centers, h01, coeffs, orders, k):
     """``u, d_n u, u_k, d_n u_k`` (Q,) complex at nodes ``points`` (Q, 2) with normals (Q, 2) for
-    ``u = sum_{jn} coeffs[j, n + N] h_n(x - c_j)``; ``h01`` (M, Q, 2) holds ``H_0, H_1`` of ``k r``."""
+    ``u = sum_{jn} coeffs[j, n + N] h_n(x - c_j)``; ``h01`` (M, Q, 2) holds ``H_0, H_1`` of ``k r``.
+
+    Orders ``+n`` and ``-n`` share ``|H_n|`` (``H_{-n} = (-1)^n H_n``, likewise ``H'``) and conjugate
+    phases, so each pair is one iteration.
+    """
     q_n, m_n = points.shape[0], centers.shape[0]
     nmax = (coeffs.shape[1] - 1) // 2
     u = np.zeros(q_n, np.complex128)
@@ -56,23 +53,19 @@ def boundary_fields(points, normals, centers, h01, coeffs, orders, k):
             acc2 = 0j
             acc3 = 0j
             e = complex(1.0, 0.0)
+            sgn = 1.0
             for n in range(0, nj + 1):
-                # orders +n and -n share |n| and conjugate phases
-                for s in (1, -1):
-                    if n == 0 and s == -1:
-                        continue
-                    nn = s * n
-                    c = coeffs[j, nn + nmax]
-                    if c == 0:
-                        continue
-                    ph = e if s == 1 else e.conjugate()
-                    h = _signed(buf, nn)
-                    hd = 0.5 * (_signed(buf, nn - 1) - _signed(buf, nn + 1))
-                    acc0 += c * h * ph
-                    acc1 += c * (nr * k * hd + nt * (1j * nn / r) * h) * ph
-                    acc2 += c * r * hd * ph
-                    acc3 += c * (nr * (-(z - nn * nn / z)) * h + nt * (1j * nn) * hd) * ph
+                h = buf[n]
+                hd = 0.5 * (buf[n - 1] - buf[n + 1]) if n > 0 else -buf[1]
+                ap = coeffs[j, n + nmax] * e
+                am = sgn * coeffs[j, nmax - n] * e.conjugate() if n > 0 else 0j
+                sm, df = ap + am, ap - am
+                acc0 += h * sm
+                acc1 += (nr * k) * hd * sm + (nt * n / r) * 1j * h * df
+                acc2 += r * hd * sm
+                acc3 += (-nr * (z - n * n / z)) * h * sm + (nt * n) * 1j * hd * df
                 e = e * e1
+                sgn = -sgn
             u[q] += acc0
             du[q] += acc1
             uk[q] += acc2
@@ -93,23 +86,23 @@ def boundary_projections(points, normals, centers, h01, orders, nmax, k, a, b):
             dx = points[q, 0] - centers[j, 0]
             dy = points[q, 1] - centers[j, 1]
             r = np.hypot(dx, dy)
-            z = k * r
-            _hankels(h01[j, q, 0], h01[j, q, 1], z, nj + 1, buf)
+            _hankels(h01[j, q, 0], h01[j, q, 1], k * r, nj + 1, buf)
             cr, sr = dx / r, dy / r
             nr = normals[q, 0] * cr + normals[q, 1] * sr
             nt = normals[q, 1] * cr - normals[q, 0] * sr
             e1 = complex(cr, sr)
             e = complex(1.0, 0.0)
+            sgn = 1.0
+            aq, bq = a[q], b[q]
             for n in range(0, nj + 1):
-                for s in (1, -1):
-                    if n == 0 and s == -1:
-                        continue
-                    nn = s * n
-                    ph = e if s == 1 else e.conjugate()
-                    h = _signed(buf, nn)
-                    hd = 0.5 * (_signed(buf, nn - 1) - _signed(buf, nn + 1))
-                    phi = h * ph
-                    dphi = (nr * k * hd + nt * (1j * nn / r) * h) * ph
-                    g[j, nn + nmax] += phi.conjugate() * a[q] - dphi.conjugate() * b[q]
+                h = buf[n]
+                hd = 0.5 * (buf[n - 1] - buf[n + 1]) if n > 0 else -buf[1]
+                ha = h.conjugate() * aq
+                radial = ((nr * k) * hd).conjugate() * bq
+                angular = ((nt * n / r) * 1j * h).conjugate() * bq
+                g[j, nmax + n] += e.conjugate() * (ha - radial - angular)
+                if n > 0:
+                    g[j, nmax - n] += sgn * e * (ha - radial + angular)
                 e = e * e1
+                sgn = -sgn
     return g

@@ -12,9 +12,11 @@ steady amplitude is that of the continuous equation.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
+from scipy import sparse
 
 from ..cylinders import Cylinders
 from ..medium import Medium
@@ -30,13 +32,16 @@ __all__ = ["Simulation", "Energies"]
 BAND_MOVE = 0.5
 
 
-def _box_weights(n: int, m: int) -> np.ndarray:
-    """(m, n) matrix averaging n unit cells into m equal bins by overlap length (rows sum to 1)."""
+@functools.lru_cache(maxsize=16)
+def _box_weights(n: int, m: int):
+    """(m, n) sparse matrix averaging n unit cells into m equal bins by overlap length (rows sum to
+    1). Sparse on purpose: a dense BLAS product would wake BLAS threads that then spin against the
+    FDTD kernels' threads between steps (3x slower stepping on 2 cores)."""
     edges = np.linspace(0.0, n, m + 1)
     lo, hi = edges[:-1, None], edges[1:, None]
     cells = np.arange(n)[None, :]
     overlap = np.clip(np.minimum(hi, cells + 1) - np.maximum(lo, cells), 0.0, None)
-    return overlap / overlap.sum(axis=1, keepdims=True)
+    return sparse.csr_matrix(overlap / overlap.sum(axis=1, keepdims=True))
 
 
 class _Layout:
@@ -342,7 +347,7 @@ class Simulation:
         if rows < 1 or cols < 1 or rows > self.grid.n_omega or cols > self.grid.n_omega:
             raise ValueError(f"image shape must lie between 1 and {self.grid.n_omega} pixels per side; got {shape}")
         ay, ax = _box_weights(self.grid.n_omega, rows), _box_weights(self.grid.n_omega, cols)
-        return (ay @ field_values.astype(np.float64) @ ax.T).astype(np.float32)
+        return np.asarray((ax @ (ay @ field_values.astype(np.float64)).T).T, dtype=np.float32)
 
     def start_dft(self) -> None:
         """Start (or restart) the single-bin DFT of the pressure at the drive frequency."""

@@ -1,0 +1,173 @@
+"""GBO: gradient-based optimization of a static layout on the T-matrix solution (the ground truth).
+
+The objective is the steady-state metric of the task: the time-mean scattered energy
+``J(d) = (1/2) integral |P_sc|^2 dA`` over the fluid part of Omega (suppress, minimized) or of the
+focus quadrant (focus, maximized), evaluated by Green's identity on the region's boundary with its
+exact gradient (:func:`scatter.region_energy`: converged to ~1e-13 on refinement, 1e-8 against
+finite differences), pulled back to the robot state. Constraints are the box bounds of the state and
+the pair gaps and source clearance of SCENARIOS.md with their analytic Jacobians
+(:class:`control.robot.Robot`).
+
+Solver: scipy's SLSQP. The problems are small (2-18 parameters, <= 190 smooth inequality rows),
+each evaluation is cheap (one LU and one adjoint solve), and SLSQP's quasi-Newton SQP handles the
+nonlinear gap constraints directly with active-set steps, which a sequential convex program would
+re-linearize every iteration at more cost. The landscape is multimodal (interference), so the study
+multi-starts from the 12 seeded layouts. Constraints are tightened by 1e-7 m so the returned layout
+is strictly feasible; the best feasible iterate is kept should the last one not be.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import minimize
+
+import scatter
+
+from .robot import Robot
+from .tasks import get_task
+
+__all__ = ["GBOResult", "LayoutObjective", "optimize_layout", "optimize_layouts"]
+
+_MARGIN = 1e-7
+
+
+class LayoutObjective:
+    """``J(d)`` of a task and its gradient with respect to the robot state, memoized per state."""
+
+    def __init__(self, robot: Robot, task):
+        self.robot, self.task = robot, get_task(task)
+        self.world = robot.world
+        self.evaluations = 0
+        self._last = (None, None)
+
+    def solve(self, d):
+        return scatter.solve(self.robot.cylinders(d), self.world.line_source(), self.world.frequency,
+                             self.world.medium)
+
+    def value_and_gradient(self, d) -> tuple[float, np.ndarray]:
+        d = np.asarray(d, float)
+        if self._last[0] is not None and np.array_equal(self._last[0], d):
+            return self._last[1]
+        value, dc, dr = scatter.region_energy(self.solve(d), self.task.region, gradient=True)
+        self.evaluations += 1
+        out = (value, self.robot.pull_back(dc, dr))
+        self._last = (d.copy(), out)
+        return out
+
+    def value(self, d) -> float:
+        return float(scatter.region_energy(self.solve(d), self.task.region))
+
+
+@dataclass
+class GBOResult:
+    """One GBO run.
+
+    Attributes:
+        config, task, seed: what was optimized, from which seeded start.
+        initial_state, state: robot states (n,) before and after.
+        cylinders: the optimal layout (:class:`scatter.Cylinders`).
+        metric, initial_metric: the T-matrix steady-state metric (Pa^2 m^2) at the optimum and the start.
+        tscs: total scattering cross-section of the optimum, m.
+        record: per iteration ``iteration, metric, violation`` (largest constraint violation, m).
+        success, message, evaluations, wall_s: the optimizer's report.
+    """
+
+    config: str
+    task: str
+    seed: int
+    initial_state: np.ndarray
+    state: np.ndarray
+    cylinders: object
+    metric: float
+    initial_metric: float
+    tscs: float
+    record: pd.DataFrame
+    success: bool
+    message: str
+    evaluations: int
+    wall_s: float
+    extra: dict = field(default_factory=dict)
+
+    def row(self) -> dict:
+        """The tidy record (``method = "gbo"``)."""
+        return {"config": self.config, "task": self.task, "method": "gbo", "seed": self.seed, "metric": self.metric,
+                "initial_metric": self.initial_metric, "tscs": self.tscs, "evaluations": self.evaluations,
+                "iterations": len(self.record) - 1, "success": self.success, "wall_s": self.wall_s,
+                "state": " ".join(f"{v:.6g}" for v in self.state)}
+
+
+def optimize_layout(config, task, initial=None, seed: int = 0, *, max_iter: int = 200, ftol: float = 1e-9
+                    ) -> GBOResult:
+    """Optimize the static layout of ``config`` for ``task`` from ``initial`` (a robot state) or
+    from the seeded initial layout of run ``seed``.
+
+    Returns:
+        a :class:`GBOResult` with the optimal layout, its T-matrix metric and the optimizer's record.
+    """
+    start = time.perf_counter()
+    robot = Robot(config)
+    task = get_task(task)
+    cfg = robot.config
+    if initial is None:
+        d0 = cfg.initial_state(int(seed))
+    else:
+        d0 = np.array(initial, dtype=float)
+        bad = cfg.violations(d0)
+        if bad:
+            raise ValueError(f"the initial layout is infeasible for {cfg.name}: " + "; ".join(bad))
+    objective = LayoutObjective(robot, task)
+    j0, _ = objective.value_and_gradient(d0)
+    scale = max(abs(j0), 1e-12)
+
+    def fun(d):
+        return task.objective(objective.value_and_gradient(d)[0]) / scale
+
+    def jac(d):
+        return task.objective(objective.value_and_gradient(d)[1]) / scale
+
+    constraints = {"type": "ineq", "fun": lambda d: robot.constraints(d)[0] - _MARGIN,
+                   "jac": lambda d: robot.constraints(d)[1]}
+    rows = [(0, j0, _violation(robot, d0))]
+    best = (j0, d0.copy()) if robot.is_feasible(d0) else (None, None)
+
+    def callback(d):
+        value = objective.value_and_gradient(d)[0]
+        rows.append((len(rows), value, _violation(robot, d)))
+        nonlocal best
+        if robot.is_feasible(d) and (best[0] is None or task.objective(value) < task.objective(best[0])):
+            best = (value, np.array(d, float))
+
+    res = minimize(fun, d0, jac=jac, method="SLSQP", bounds=list(zip(robot.lower, robot.upper)),
+                   constraints=[constraints], callback=callback, options={"maxiter": max_iter, "ftol": ftol})
+    d = np.clip(res.x, robot.lower, robot.upper)
+    value = objective.value_and_gradient(d)[0]
+    if not robot.is_feasible(d) or task.objective(value) > task.objective(best[0]):
+        value, d = best
+    sol = objective.solve(d)
+    return GBOResult(
+        config=cfg.name, task=task.name, seed=int(seed), initial_state=d0, state=d, cylinders=robot.cylinders(d),
+        metric=float(value), initial_metric=float(j0), tscs=float(sol.tscs()),
+        record=pd.DataFrame(rows, columns=["iteration", "metric", "violation"]), success=bool(res.success),
+        message=str(res.message), evaluations=objective.evaluations, wall_s=time.perf_counter() - start,
+    )
+
+
+def _violation(robot: Robot, d) -> float:
+    d = np.asarray(d, float)
+    box = max(0.0, float(np.max(robot.lower - d)), float(np.max(d - robot.upper)))
+    return max(box, float(max(0.0, -robot.constraints(d)[0].min())))
+
+
+def optimize_layouts(config, task, seeds=range(12), n_jobs: int = 1, **options) -> list[GBOResult]:
+    """Multi-start GBO: one :func:`optimize_layout` per seeded start (in parallel with joblib when
+    ``n_jobs`` > 1)."""
+    seeds = [int(s) for s in seeds]
+    if n_jobs == 1:
+        return [optimize_layout(config, task, seed=s, **options) for s in seeds]
+    from joblib import Parallel, delayed
+
+    return Parallel(n_jobs=n_jobs)(delayed(optimize_layout)(config, task, seed=s, **options) for s in seeds)

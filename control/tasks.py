@@ -1,0 +1,94 @@
+"""The two tasks of SCENARIOS.md, in a registry: which signal each controls, its reward, its
+steady-state metric, its MPC cost and the region of its layout objective.
+
+- ``suppress``: minimize ``E_sc`` (the scattered energy over the fluid part of Omega);
+- ``focus``: maximize ``E_focus`` (the same over the focus quadrant ``Q = {x > 0, y > 0}``).
+
+Signals are in Pa^2 m^2 (the incident amplitude is 1 Pa at the origin).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from scatter.region import Rectangle
+from scatter.scenarios import WORLD
+
+__all__ = ["Task", "TASKS", "get_task"]
+
+
+@dataclass(frozen=True)
+class Task:
+    """A control task.
+
+    Attributes:
+        name: registry key.
+        signal: the energy it controls, ``"scattered"`` (E_sc) or ``"focus"`` (E_focus).
+        sense: ``-1`` to minimize the signal, ``+1`` to maximize it.
+        description: one line for reports.
+    """
+
+    name: str
+    signal: str
+    sense: int
+    description: str
+
+    @property
+    def region(self) -> Rectangle:
+        """The rectangle whose fluid part the signal integrates over."""
+        return WORLD.omega_region if self.signal == "scattered" else WORLD.focus_region
+
+    def reward(self, signal) -> float:
+        """Reward of one action interval: ``sense`` times the interval mean of the signal (Pa^2 m^2)."""
+        return float(self.sense * np.mean(signal))
+
+    def metric(self, times, signal, window=WORLD.steady_window) -> float:
+        """Steady-state metric of a run: the mean of the signal over ``window`` = (t0, t1) s
+        (SCENARIOS.md: 0.10-0.20 s), in Pa^2 m^2."""
+        t, s = np.asarray(times), np.asarray(signal)
+        sel = (t >= window[0] - 1e-12) & (t <= window[1] + 1e-12)
+        if not sel.any():
+            raise ValueError(f"no samples in the steady window {window} s; the run covers "
+                             f"[{t.min() if t.size else None}, {t.max() if t.size else None}] s")
+        return float(np.mean(s[sel]))
+
+    def objective(self, value: float) -> float:
+        """The quantity an optimizer minimizes: ``-sense * value``."""
+        return -self.sense * value
+
+    def mpc_cost(self, predicted, actions, beta: float, dt: float, interval: float):
+        """Paper Eq. 12 on a predicted signal: ``integral (T - sigma*)^2 dt + beta sum ||a||^2 Delta``
+        for ``suppress`` (sigma* = 0), ``-integral T dt + beta sum ||a||^2 Delta`` for ``focus``.
+
+        Works on numpy arrays and torch tensors alike.
+
+        Args:
+            predicted: (..., T) predicted signal samples, ``dt`` s apart (Pa^2 m^2).
+            actions: (..., H, n) action sequence (m/s), each held ``interval`` s.
+            beta: action penalty in the signal's units per (m/s)^2.
+        """
+        penalty = beta * (actions ** 2).sum(-1).sum(-1) * interval
+        if self.sense < 0:
+            return (predicted ** 2).sum(-1) * dt + penalty
+        return -predicted.sum(-1) * dt + penalty
+
+
+TASKS = {
+    t.name: t
+    for t in (
+        Task("suppress", "scattered", -1, "minimize the scattered energy E_sc over the fluid part of Omega"),
+        Task("focus", "focus", +1, "maximize the scattered energy E_focus in the quadrant x > 0, y > 0"),
+    )
+}
+
+
+def get_task(name) -> Task:
+    """The task called ``name`` (or ``name`` itself if it is a Task); the error lists the valid names."""
+    if isinstance(name, Task):
+        return name
+    try:
+        return TASKS[name]
+    except (KeyError, TypeError):
+        raise ValueError(f"unknown task {name!r}; valid tasks are {sorted(TASKS)}") from None
