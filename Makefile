@@ -28,6 +28,7 @@ test-slow: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_tmatrix.py
 	$(BIN)/python benchmarks/bench_fdtd.py
+	$(BIN)/python benchmarks/bench_control.py
 
 clean:
 	rm -rf $(VENV) results .pytest_cache

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 from scipy.optimize import minimize
+from threadpoolctl import threadpool_limits
 
 import scatter
 
@@ -43,18 +44,41 @@ class LayoutObjective:
         self.world = robot.world
         self.evaluations = 0
         self._last = (None, None)
+        self._anchor = None
 
     def solve(self, d):
         return scatter.solve(self.robot.cylinders(d), self.world.line_source(), self.world.frequency,
                              self.world.medium)
 
+    def _solvable(self, d) -> bool:
+        """In the box and every gap at least half the minimum: the T-matrix is well defined there."""
+        rb = self.robot
+        return bool((d >= rb.lower).all() and (d <= rb.upper).all()
+                    and (rb.constraints(d)[0] >= -0.5 * self.world.min_gap).all())
+
     def value_and_gradient(self, d) -> tuple[float, np.ndarray]:
+        """``J(d)`` and ``dJ/dd``. Outside the solvable set (an SQP line search may probe there)
+        ``J`` is extended continuously from the last solvable point ``p`` on the segment towards
+        ``d``, penalized against the task: ``J(p) - sense * rho |d - p|^2`` with
+        ``rho = 10 |J(p)|`` per m^2, so the optimizer is pushed back without ever overlapping cylinders."""
         d = np.asarray(d, float)
         if self._last[0] is not None and np.array_equal(self._last[0], d):
             return self._last[1]
-        value, dc, dr = scatter.region_energy(self.solve(d), self.task.region, gradient=True)
-        self.evaluations += 1
-        out = (value, self.robot.pull_back(dc, dr))
+        if self._solvable(d) or self._anchor is None:
+            value, dc, dr = scatter.region_energy(self.solve(d), self.task.region, gradient=True)
+            self.evaluations += 1
+            out = (value, self.robot.pull_back(dc, dr))
+            self._anchor = d.copy()
+        else:
+            lo, hi = 0.0, 1.0
+            for _ in range(40):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if self._solvable(self._anchor + mid * (d - self._anchor)) else (lo, mid)
+            p = self._anchor + lo * (d - self._anchor)
+            value, grad = LayoutObjective.value_and_gradient(self, p)
+            rho = 10.0 * abs(value)
+            gap = d - p
+            out = (value - self.task.sense * rho * float(gap @ gap), grad - self.task.sense * 2.0 * rho * gap)
         self._last = (d.copy(), out)
         return out
 
@@ -97,7 +121,7 @@ class GBOResult:
         return {"config": self.config, "task": self.task, "method": "gbo", "seed": self.seed, "metric": self.metric,
                 "initial_metric": self.initial_metric, "tscs": self.tscs, "evaluations": self.evaluations,
                 "iterations": len(self.record) - 1, "success": self.success, "wall_s": self.wall_s,
-                "state": " ".join(f"{v:.6g}" for v in self.state)}
+                "state": " ".join(repr(float(v)) for v in self.state)}
 
 
 def optimize_layout(config, task, initial=None, seed: int = 0, *, max_iter: int = 200, ftol: float = 1e-9
@@ -141,8 +165,9 @@ def optimize_layout(config, task, initial=None, seed: int = 0, *, max_iter: int 
         if robot.is_feasible(d) and (best[0] is None or task.objective(value) < task.objective(best[0])):
             best = (value, np.array(d, float))
 
-    res = minimize(fun, d0, jac=jac, method="SLSQP", bounds=list(zip(robot.lower, robot.upper)),
-                   constraints=[constraints], callback=callback, options={"maxiter": max_iter, "ftol": ftol})
+    with threadpool_limits(1):  # small dense systems: BLAS threads only contend (2.3x slower on 2 cores)
+        res = minimize(fun, d0, jac=jac, method="SLSQP", bounds=list(zip(robot.lower, robot.upper)),
+                       constraints=[constraints], callback=callback, options={"maxiter": max_iter, "ftol": ftol})
     d = np.clip(res.x, robot.lower, robot.upper)
     value = objective.value_and_gradient(d)[0]
     if not robot.is_feasible(d) or task.objective(value) > task.objective(best[0]):

@@ -24,7 +24,7 @@ def test_demo_smoke(tmp_path):
 
 def test_unknown_study_is_refused(capsys):
     assert cli.main(["nonesuch", "--out", "x"]) == 2
-    assert "valid studies are ['crossval', 'demo']" in capsys.readouterr().err
+    assert "valid studies are ['crossval', 'demo', 'gbo']" in capsys.readouterr().err
 
 
 def test_crossval_smoke(tmp_path):
@@ -36,3 +36,23 @@ def test_crossval_smoke(tmp_path):
     assert len(fields) == 1 and 0 < fields.metric.iloc[0] < 0.1  # 10 points per wavelength: a few per cent
     assert (tmp_path / "cv" / "fields.png").stat().st_size > 0
     assert (tmp_path / "cv" / "convergence.csv").exists()
+
+
+def test_gbo_smoke(tmp_path):
+    """Wiring of the GBO study at its smoke size (P1, 2 starts, 5 random layouts, FDTD at 8 ppw),
+    and its resume: an interrupted run keeps its finished cells."""
+    from studies import gbo
+
+    out = tmp_path / "gbo"
+    summary = gbo.main(["--smoke", "--out", str(out), "--jobs", "1"])
+    assert list(summary.task) == ["suppress", "focus"] and summary.gbo_beats_random.all()
+    # even at 8 points per wavelength the FDTD agrees with the T-matrix within 5 %
+    assert (summary.agreement_pct < 5.0).all()
+    runs = pd.read_csv(out / "gbo.csv")
+    assert {"config", "task", "method", "seed", "metric"} <= set(runs.columns)
+    assert set(runs.method) == {"gbo", "random_layout"}
+    for name in ("layouts.png", "metrics.png", "convergence.png", "summary.md"):
+        assert (out / name).stat().st_size > 0
+    (out / "parts" / "P1_focus.csv").unlink()  # as if interrupted during the second cell
+    again = gbo.main(["--smoke", "--out", str(out), "--resume", "--jobs", "1"])
+    assert again.gbo_best.tolist() == pytest.approx(summary.gbo_best.tolist(), rel=1e-9)

@@ -1,0 +1,205 @@
+"""GBO ground truth (issue 4): optimal static layouts on the T-matrix solution, checked in the FDTD.
+
+For each configuration and task: multi-start GBO from the 12 seeded layouts, 100 random feasible
+static layouts as the baseline (T-matrix metric), the optimum held static for 0.2 s in the
+time-domain environment (steady-state metric over 0.10-0.20 s beside the T-matrix prediction), the
+TSCS of the optimum and the wall time per optimization.
+
+Writes ``gbo.csv`` / ``.md`` (tidy: config, task, method in {gbo, random_layout}, seed, metric =
+T-matrix steady-state metric, plus metric_fdtd, agreement_pct, tscs, wall_s, ...), ``summary.csv`` /
+``.md``, and the figures ``layouts.png`` (each best optimum over its field), ``metrics.png`` (random
+layouts against GBO starts) and ``convergence.png`` (optimizer records).
+
+    python -m studies gbo --quick --out results/gbo
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+import control  # noqa: E402
+from control.gbo import LayoutObjective  # noqa: E402
+from control.robot import Robot  # noqa: E402
+from scatter.scenarios import WORLD  # noqa: E402
+
+from .report import prepare_output, save_table, study_parser  # noqa: E402
+
+PRESETS = {
+    # configurations, GBO starts, random layouts, which optima go to the FDTD, its resolution
+    "smoke": dict(configs=["P1"], starts=2, random_layouts=5, fdtd="best", ppw=8.0),
+    "quick": dict(configs=["P1", "P2", "P4", "F2"], starts=12, random_layouts=100, fdtd="best", ppw=20.0),
+    "full": dict(configs=["P1", "P2", "P4", "F2", "R"], starts=12, random_layouts=100, fdtd="all", ppw=20.0),
+}
+TASK_NAMES = ("suppress", "focus")
+RANDOM_SEED_OFFSET = 1000  # random baseline layouts use seeds 1000.. (the GBO starts use 0..11)
+
+
+def _cell(config: str, task: str, cfg: dict, jobs: int, seed: int) -> tuple[pd.DataFrame, list]:
+    t = control.get_task(task)
+    robot = Robot(config)
+    start = time.perf_counter()
+    results = control.optimize_layouts(config, task, seeds=range(seed, seed + cfg["starts"]), n_jobs=jobs)
+    batch = time.perf_counter() - start
+    rows = [dict(r.row(), multistart_wall_s=batch) for r in results]
+    objective = LayoutObjective(robot, task)
+    for i in range(cfg["random_layouts"]):
+        s = RANDOM_SEED_OFFSET + seed + i
+        rows.append({"config": config, "task": task, "method": "random_layout", "seed": s,
+                     "metric": objective.value(robot.config.initial_state(s))})
+    df = pd.DataFrame(rows)
+    gbo = df[df.method == "gbo"]
+    best = gbo.index[np.argmin([t.objective(v) for v in gbo.metric])]
+    check = list(gbo.index) if cfg["fdtd"] == "all" else [best]
+    env = control.make_env(config, task, points_per_wavelength=cfg["ppw"])
+    for idx in check:
+        state = np.array([float(v) for v in df.at[idx, "state"].split()])
+        ro = control.evaluate(env, control.StaticPolicy(env.action_space), run=int(df.at[idx, "seed"]),
+                              initial_state=state, method="gbo")
+        df.loc[idx, "metric_fdtd"] = ro.row["metric"]
+        df.loc[idx, "agreement_pct"] = 100.0 * abs(ro.row["metric"] - df.at[idx, "metric"]) / abs(df.at[idx, "metric"])
+        df.loc[idx, "fdtd_wall_s"] = ro.row["wall_s"]
+    df["best"] = df.index == best
+    return df, results
+
+
+def _summary(df: pd.DataFrame) -> pd.DataFrame:
+    rows = []
+    for (config, task), g in df.groupby(["config", "task"], sort=False):
+        t = control.get_task(task)
+        gbo, rnd = g[g.method == "gbo"], g[g.method == "random_layout"]
+        pick = (lambda s: s.min()) if t.sense < 0 else (lambda s: s.max())
+        best = gbo[gbo.best].iloc[0]
+        rows.append({
+            "config": config, "task": task, "random_mean": rnd.metric.mean(), "random_best": pick(rnd.metric),
+            "gbo_best": best.metric, "gbo_mean": gbo.metric.mean(), "gbo_std": gbo.metric.std(ddof=0),
+            "gbo_beats_random": bool(t.objective(best.metric) < t.objective(pick(rnd.metric))),
+            "fdtd_best": best.get("metric_fdtd", np.nan), "agreement_pct": gbo["agreement_pct"].max(),
+            "tscs_best": best.tscs, "wall_s_per_start": gbo.wall_s.mean(),
+            "wall_s_multistart": gbo.multistart_wall_s.iloc[0], "starts": len(gbo),
+        })
+    return pd.DataFrame(rows)
+
+
+def _layouts_figure(df: pd.DataFrame, out: Path) -> None:
+    import scatter
+
+    best = df[(df.method == "gbo") & df.best]
+    n = len(best)
+    cols = min(4, n)
+    rows_ = int(np.ceil(n / cols))
+    fig, axes = plt.subplots(rows_, cols, figsize=(3.4 * cols, 3.2 * rows_), squeeze=False)
+    x = np.linspace(-WORLD.half_width, WORLD.half_width, 161)
+    xx, yy = np.meshgrid(x, x)
+    pts = np.stack([xx.ravel(), yy.ravel()], axis=1)
+    for ax, (_, r) in zip(axes.ravel(), best.iterrows()):
+        robot = Robot(r.config)
+        cyl = robot.cylinders(np.array([float(v) for v in r.state.split()]))
+        sol = scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium)
+        field = np.full(len(pts), np.nan)
+        fluid = cyl.containing(pts) < 0
+        field[fluid] = np.abs(sol.scattered(pts[fluid]))
+        im = ax.pcolormesh(x, x, field.reshape(xx.shape), shading="auto", cmap="magma", vmin=0)
+        for c, a in zip(cyl.centers, cyl.radii):
+            ax.add_patch(plt.Circle(c, a, fill=False, color="c", lw=1))
+        ax.plot(*WORLD.source_position, "w*", ms=8)
+        if r.task == "focus":
+            ax.add_patch(plt.Rectangle((0, 0), WORLD.half_width, WORLD.half_width, fill=False, ls="--", color="w"))
+        ax.set_title(f"{r.config} {r.task}: {r.metric:.3g} Pa$^2$m$^2$", fontsize=9)
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+        fig.colorbar(im, ax=ax, fraction=0.046, label="|P_sc| (Pa)")
+    for ax in axes.ravel()[n:]:
+        ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(out / "layouts.png", dpi=110)
+    plt.close(fig)
+
+
+def _metrics_figure(df: pd.DataFrame, out: Path) -> None:
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    for ax, task in zip(axes, TASK_NAMES):
+        g = df[df.task == task]
+        configs = list(dict.fromkeys(g.config))
+        for i, c in enumerate(configs):
+            rnd = g[(g.config == c) & (g.method == "random_layout")].metric
+            gbo = g[(g.config == c) & (g.method == "gbo")].metric
+            ax.scatter(np.full(len(rnd), i - 0.15) + 0.05 * np.random.default_rng(0).standard_normal(len(rnd)),
+                       rnd, s=6, c="0.6", label="random layouts" if i == 0 else None)
+            ax.scatter(np.full(len(gbo), i + 0.15), gbo, s=14, c="C3", marker="D", label="GBO starts" if i == 0 else None)
+        ax.set_xticks(range(len(configs)), configs)
+        ax.set_yscale("log")
+        ax.set_ylabel("steady-state metric (Pa$^2$ m$^2$)")
+        ax.set_title(f"{task}: {'lower' if task == 'suppress' else 'higher'} is better")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "metrics.png", dpi=110)
+    plt.close(fig)
+
+
+def _convergence_figure(records: dict, out: Path) -> None:
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.4))
+    for ax, task in zip(axes, TASK_NAMES):
+        for (config, t), rec in records.items():
+            if t == task:
+                ax.plot(rec.iteration, rec.metric, label=config)
+        ax.set_xlabel("SLSQP iteration")
+        ax.set_ylabel("T-matrix metric (Pa$^2$ m$^2$)")
+        ax.set_title(f"{task}: best start")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "convergence.png", dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> pd.DataFrame:
+    ap = study_parser(__doc__)
+    ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="parallel GBO starts (joblib)")
+    ap.add_argument("--configs", nargs="+", default=None, help="override the preset's configurations")
+    args = ap.parse_args(argv)
+    cfg = dict(PRESETS[args.preset])
+    if args.configs:
+        cfg["configs"] = args.configs
+    out = prepare_output(args.out, dict(study="gbo", preset=args.preset, seed=args.seed, jobs=args.jobs, **cfg),
+                         args.resume)
+    parts = out / "parts"
+    parts.mkdir(exist_ok=True)
+    frames, records = [], {}
+    for config in cfg["configs"]:
+        for task in TASK_NAMES:
+            path = parts / f"{config}_{task}.csv"
+            if path.exists():  # finished in an earlier (interrupted) run
+                df = pd.read_csv(path)
+            else:
+                df, results = _cell(config, task, cfg, args.jobs, args.seed)
+                best = int(np.flatnonzero(df[df.method == "gbo"].best)[0])
+                results[best].record.to_csv(parts / f"{config}_{task}_record.csv", index=False)
+                df.to_csv(path.with_suffix(".tmp"), index=False)
+                os.replace(path.with_suffix(".tmp"), path)
+            frames.append(df)
+            rec = parts / f"{config}_{task}_record.csv"
+            if rec.exists():
+                records[(config, task)] = pd.read_csv(rec)
+            print(f"{config} {task}: done", flush=True)
+    df = pd.concat(frames, ignore_index=True)
+    save_table(df.drop(columns=["best"]), out, "gbo")
+    summary = _summary(df)
+    md = save_table(summary, out, "summary")
+    _layouts_figure(df, out)
+    _metrics_figure(df, out)
+    _convergence_figure(records, out)
+    print(md)
+    return summary
+
+
+if __name__ == "__main__":
+    main()
