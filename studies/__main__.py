@@ -6,7 +6,7 @@ import importlib
 import sys
 
 #: Study name -> module under ``studies`` whose ``main(argv)`` runs it.
-STUDIES = {"demo": "demo", "crossval": "crossval", "gbo": "gbo"}
+STUDIES = {"demo": "demo", "crossval": "crossval", "gbo": "gbo", "prediction": "prediction"}
 
 
 def main(argv=None) -> int:

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
-import sys
 import time
-from importlib import metadata
 from pathlib import Path
 
 import pandas as pd
+
+from scatter.provenance import versions
 
 PRESETS = ("smoke", "quick", "full")
 
@@ -31,17 +30,6 @@ def study_parser(description: str, default_preset: str = "quick") -> argparse.Ar
     ap.add_argument("--out", type=Path, required=True, help="output folder")
     ap.add_argument("--resume", action="store_true", help="continue in a folder that already holds results")
     return ap
-
-
-def versions() -> dict:
-    """Versions of Python and the packages that produced a result."""
-    out = {"python": sys.version.split()[0], "platform": platform.platform()}
-    for pkg in ("wavecontrol", "numpy", "scipy", "pandas", "matplotlib", "torch"):
-        try:
-            out[pkg] = metadata.version(pkg)
-        except metadata.PackageNotFoundError:
-            out[pkg] = None
-    return out
 
 
 def prepare_output(out: Path, config: dict, resume: bool = False) -> Path:

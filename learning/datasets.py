@@ -1,0 +1,228 @@
+"""FDTD episodes in HDF5: resumable, parallel generation (joblib or Dask) and a windowed torch Dataset.
+
+Layout of a dataset folder:
+
+- ``episodes/ep-00012.h5``: one finished episode each, written to a temporary name and renamed
+  (atomic), so an interrupted run loses at most the episodes in flight;
+- ``shard-003.h5``: worker 3's episodes gathered once all of them exist (written to a temporary
+  name and renamed: a finished shard is never half-written), one group ``episode_00012`` per
+  episode with datasets chunked per episode and compressed (gzip); the scenario, configuration,
+  seed, grid and versions are attributes of the file and of the folder's ``dataset.json``.
+
+Per episode (A actions, K FDTD steps per action, F frames of S x S pixels, n state components):
+``images`` (A + 1, F, S, S) float32, the observation before each action and the last one;
+``states`` (A + 1, n); ``actions`` (A, n) executed actions (m/s); ``projected`` (A,) bool;
+``times``, ``E_sc``, ``E_focus``, ``E_inc`` (A, K): every FDTD step's time (s) and energies (Pa^2 m^2).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+__all__ = ["generate_dataset", "dataset_files", "read_episode", "DATASET_VERSION"]
+
+DATASET_VERSION = 1
+FIELDS = ("images", "states", "actions", "projected", "times", "E_sc", "E_focus", "E_inc")
+
+
+def _episode_seed(seed: int, episode: int) -> int:
+    """Seed of the initial layout (and policy) of an episode: distinct per dataset seed."""
+    return int(seed) * 1_000_003 + int(episode)
+
+
+def _make_env(spec):
+    from control import make_env
+
+    return make_env(spec["config"], "suppress", image_size=spec["image_size"], frames=spec["frames"],
+                    points_per_wavelength=spec["points_per_wavelength"], episode_actions=spec["actions"])
+
+
+def _run_episode(env, spec, episode):
+    from control import RandomPolicy
+
+    run = _episode_seed(spec["seed"], episode)
+    policy = RandomPolicy(env.action_space, seed=spec["seed"])
+    policy.reset(episode)
+    obs, _ = env.reset(seed=run)
+    out = {k: [] for k in FIELDS}
+    out["images"].append(obs["image"])
+    out["states"].append(obs["state"])
+    for _ in range(spec["actions"]):
+        obs, _, _, _, info = env.step(policy.act(obs))
+        out["images"].append(obs["image"])
+        out["states"].append(obs["state"])
+        out["actions"].append(info["action"])
+        out["projected"].append(info["projected"])
+        for k in ("times", "E_sc", "E_focus", "E_inc"):
+            out[k].append(info[k])
+    return {k: np.asarray(v) for k, v in out.items()}, run
+
+
+def _write_group(group, data, run):
+    for k, v in data.items():
+        group.create_dataset(k, data=v, chunks=v.shape if v.ndim else None, compression="gzip", compression_opts=4,
+                             shuffle=True)
+    group.attrs["run_seed"] = run
+
+
+def _episode_path(folder: Path, episode: int) -> Path:
+    return folder / "episodes" / f"ep-{episode:05d}.h5"
+
+
+def _worker(spec: dict, folder: str, worker: int, episodes: list[int], progress: bool = False) -> str:
+    """Generate the missing episodes of one worker and gather them into its shard."""
+    folder = Path(folder)
+    shard = folder / f"shard-{worker:03d}.h5"
+    if shard.exists():
+        return str(shard)
+    env = None
+    bar = _bar(progress and worker == 0, len(episodes), f"{spec['config']} episodes (worker 0)")
+    for e in episodes:
+        path = _episode_path(folder, e)
+        if not path.exists():
+            env = env or _make_env(spec)
+            data, run = _run_episode(env, spec, e)
+            tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
+            with h5py.File(tmp, "w") as f:
+                _write_group(f.create_group(f"episode_{e:05d}"), data, run)
+            os.replace(tmp, path)
+        bar.update(1)
+    bar.close()
+    tmp = shard.with_name(shard.name + f".{os.getpid()}.tmp")
+    with h5py.File(tmp, "w") as out:
+        for k, v in spec.items():
+            out.attrs[k] = json.dumps(v) if isinstance(v, (dict, list)) else v
+        out.attrs["episodes"] = np.asarray(episodes, dtype=np.int64)
+        for e in episodes:
+            with h5py.File(_episode_path(folder, e), "r") as src:
+                src.copy(src[f"episode_{e:05d}"], out, name=f"episode_{e:05d}")
+    os.replace(tmp, shard)
+    for e in episodes:
+        _episode_path(folder, e).unlink(missing_ok=True)
+    return str(shard)
+
+
+def _spec(config, episodes, seed, image_size, frames, points_per_wavelength, actions, workers):
+    from scatter.scenarios import get_configuration
+
+    cfg = get_configuration(config)
+    env = _make_env(dict(config=config, image_size=image_size, frames=frames,
+                         points_per_wavelength=points_per_wavelength, actions=actions))  # warms the incident cache
+    from scatter.provenance import versions
+
+    return dict(
+        dataset_version=DATASET_VERSION, config=cfg.name, episodes=int(episodes), seed=int(seed),
+        image_size=int(image_size), frames=int(frames), points_per_wavelength=float(points_per_wavelength),
+        actions=int(env.episode_actions), steps_per_action=int(env.steps_per_action), dt=float(env.grid.dt),
+        frame_steps=int(env.frame_steps), state_size=int(cfg.state_size), workers=int(workers),
+        policy="random", world=repr(cfg.world), versions=versions(),
+    )
+
+
+def generate_dataset(config: str, out, episodes: int, *, seed: int = 0, image_size: int = 64, frames: int = 3,
+                     points_per_wavelength: float = 20.0, actions: int | None = None, workers: int = 2,
+                     scheduler: str | None = None, progress: bool = True) -> list[Path]:
+    """Generate (or resume) a dataset of random-policy episodes of ``config`` in folder ``out``.
+
+    Args:
+        config: configuration name.
+        out: dataset folder (created; an existing one must hold the same specification).
+        episodes: number of episodes; episode e starts from the layout of seed ``seed * 1000003 + e``.
+        image_size, frames, points_per_wavelength, actions: environment options (actions default 200).
+        workers: shards (and parallel processes); each process runs the FDTD on one thread.
+        scheduler: address of a Dask distributed scheduler (default ``$WAVECONTROL_SCHEDULER``);
+            without one, joblib runs the workers locally.
+
+    Returns:
+        the shard paths.
+    """
+    out = Path(out)
+    (out / "episodes").mkdir(parents=True, exist_ok=True)
+    spec = _spec(config, episodes, seed, image_size, frames, points_per_wavelength, actions, workers)
+    meta = out / "dataset.json"
+    if meta.exists():
+        old = json.loads(meta.read_text())
+        diff = [k for k in spec if k not in ("versions",) and old.get(k) != spec[k]]
+        if diff:
+            raise ValueError(f"{meta} describes another dataset: {', '.join(f'{k}: {old.get(k)!r} here, {spec[k]!r} asked' for k in diff)}; "
+                             "choose another folder or the same options")
+    else:
+        meta.write_text(json.dumps(spec, indent=2))
+    plan = {w: list(range(w, episodes, workers)) for w in range(workers)}
+    scheduler = scheduler or os.environ.get("WAVECONTROL_SCHEDULER")
+    start = time.perf_counter()
+    if scheduler:
+        from dask.distributed import Client
+
+        with Client(scheduler) as client:
+            futures = [client.submit(_worker, spec, str(out), w, eps, pure=False) for w, eps in plan.items()]
+            shards = client.gather(futures)
+    elif workers == 1:
+        shards = [_worker(spec, str(out), 0, plan[0], progress)]
+    else:
+        from joblib import Parallel, delayed
+
+        saved = os.environ.get("NUMBA_NUM_THREADS")
+        os.environ["NUMBA_NUM_THREADS"] = "1"  # two Numba thread pools on 2 cores slow each other badly
+        try:
+            shards = Parallel(n_jobs=workers)(delayed(_worker)(spec, str(out), w, eps, progress)
+                                              for w, eps in plan.items())
+        finally:
+            if saved is None:
+                os.environ.pop("NUMBA_NUM_THREADS", None)
+            else:
+                os.environ["NUMBA_NUM_THREADS"] = saved
+    spec_done = json.loads(meta.read_text())
+    spec_done["generation_wall_s"] = spec_done.get("generation_wall_s", 0.0) + time.perf_counter() - start
+    meta.write_text(json.dumps(spec_done, indent=2))
+    return [Path(s) for s in shards]
+
+
+def dataset_files(folder) -> list[Path]:
+    """The shards of a dataset folder, checked against its ``dataset.json`` (a clear error names a
+    missing or mismatched file)."""
+    folder = Path(folder)
+    meta = folder / "dataset.json"
+    if not meta.exists():
+        raise FileNotFoundError(f"{meta} not found: {folder} is not a dataset folder (generate one with "
+                                "learning.generate_dataset or `python -m learning.generate`)")
+    spec = json.loads(meta.read_text())
+    shards = [folder / f"shard-{w:03d}.h5" for w in range(spec["workers"])]
+    missing = [str(s) for s in shards if not s.exists()]
+    if missing:
+        raise FileNotFoundError(f"dataset {folder} is incomplete: missing {', '.join(missing)} (resume the generation)")
+    for s in shards:
+        with h5py.File(s, "r") as f:
+            for k in ("config", "image_size", "frames", "steps_per_action", "dataset_version", "seed"):
+                if f.attrs[k] != spec[k]:
+                    raise ValueError(f"{s} does not match {meta}: {k} = {f.attrs[k]!r} there, {spec[k]!r} here")
+    return shards
+
+
+def read_episode(path, episode: int) -> dict:
+    """All arrays of one episode of a shard."""
+    with h5py.File(path, "r") as f:
+        g = f[f"episode_{episode:05d}"]
+        return {k: g[k][()] for k in FIELDS}
+
+
+class _NoBar:
+    def update(self, n):
+        pass
+
+    def close(self):
+        pass
+
+
+def _bar(enabled, total, desc):
+    if not enabled:
+        return _NoBar()
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc=desc, unit="episode")

@@ -1,0 +1,125 @@
+"""The latent 1D damped wave equation of the AEM and its numerical integration (torch, autograd).
+
+On the latent domain ``Gamma = [0, 1]`` (N interior nodes, ``z = 0`` at both ends), in time
+measured in source periods (``tau = f t``), each channel (the total and the incident field) obeys
+
+    z_tt = d_x( c^2(x, tau) d_x z ) - sigma(x) z_t + s(x) q(tau),
+    q(tau) = ramp(tau) cos(2 pi tau),
+
+with ``c`` the latent wave speed (set by the robot encoder for the total field, a learned constant
+profile for the incident field), ``sigma >= 0`` the learned damping (the trainable PML), ``s`` the
+latent source shape and ``q`` the source's known time function (SCENARIOS.md: raised-cosine ramp
+over the first periods). Leapfrog in time with the damping taken semi-implicitly (centred), which
+is stable for ``c dt / dx <= 1`` and any ``sigma >= 0``:
+
+    v^{n+1/2} = [(1 - sigma dt/2) v^{n-1/2} + dt (L(c^n) z^n + s q^n)] / (1 + sigma dt/2),
+    z^{n+1}   = z^n + dt v^{n+1/2},
+
+``L(c) z = (c^2_{i+1/2} (z_{i+1} - z_i) - c^2_{i-1/2} (z_i - z_{i-1})) / dx^2``. The readout (the
+operator T of the paper) is the latent scattered energy ``sum_x w(x) (z_tot - z_inc)^2 dx`` with
+learned weights ``w >= 0``, one per signal (E_sc, E_focus): the same definition as the physical
+signals (scattered = total - incident), evaluated at every step.
+
+No network runs inside the time loop; gradients come from autograd through the loop (tested
+against finite differences in the tests).
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+__all__ = ["sine_basis", "face_basis", "source_drive", "integrate_latent_wave", "max_stable_speed", "resampling_matrix"]
+
+
+def sine_basis(n_nodes: int, n_modes: int, dtype=torch.float32) -> torch.Tensor:
+    """(n_modes, n_nodes) sine modes ``sin(m pi x)`` at the interior nodes ``x_i = i / (N + 1)``."""
+    x = torch.arange(1, n_nodes + 1, dtype=torch.float64) / (n_nodes + 1)
+    m = torch.arange(1, n_modes + 1, dtype=torch.float64)
+    return torch.sin(math.pi * m[:, None] * x[None]).to(dtype)
+
+
+def face_basis(n_nodes: int, n_modes: int, dtype=torch.float32) -> torch.Tensor:
+    """(n_modes, n_nodes + 1) cosine modes ``cos((m - 1) pi x)`` at the faces ``x = (i + 1/2) / (N + 1)``
+    (a smooth basis for coefficients that need not vanish at the ends, like the wave speed)."""
+    x = (torch.arange(0, n_nodes + 1, dtype=torch.float64) + 0.5) / (n_nodes + 1)
+    m = torch.arange(0, n_modes, dtype=torch.float64)
+    return torch.cos(math.pi * m[:, None] * x[None]).to(dtype)
+
+
+def max_stable_speed(n_nodes: int, steps_per_period: float, safety: float = 0.9) -> float:
+    """Largest latent speed (domain lengths per period) with ``c dt / dx <= safety``."""
+    return safety * (1.0 / (n_nodes + 1)) * steps_per_period
+
+
+def source_drive(tau: torch.Tensor, ramp_periods: float) -> torch.Tensor:
+    """``q(tau) = ramp(tau) cos(2 pi tau)`` with the raised-cosine ramp over ``ramp_periods``."""
+    ramp = torch.where(tau < ramp_periods, 0.5 * (1 - torch.cos(math.pi * tau.clamp(min=0) / ramp_periods)),
+                       torch.ones_like(tau))
+    return torch.where(tau > 0, ramp, torch.zeros_like(tau)) * torch.cos(2 * math.pi * tau)
+
+
+def resampling_matrix(n_actions: int, latent_steps: int, output_steps: int, dtype=torch.float32) -> torch.Tensor:
+    """(n_actions L + 1, n_actions K) linear interpolation from the latent samples at
+    ``tau = i / L`` (i = 0..hL) to the output steps at ``tau = (j + 1) / K`` (per action)."""
+    src = torch.arange(n_actions * latent_steps + 1, dtype=torch.float64) / latent_steps
+    dst = torch.arange(1, n_actions * output_steps + 1, dtype=torch.float64) / output_steps
+    pos = (dst * latent_steps).clamp(max=n_actions * latent_steps - 1e-9)
+    lo = pos.floor().long()
+    frac = pos - lo
+    w = torch.zeros(len(src), len(dst), dtype=torch.float64)
+    w[lo, torch.arange(len(dst))] = 1 - frac
+    w[lo + 1, torch.arange(len(dst))] = frac
+    return w.to(dtype)
+
+
+def integrate_latent_wave(z0, v0, c2_faces, sigma, source, weights, tau0, steps_per_action: int, n_actions: int,
+                          ramp_periods: float, periods_per_action: float = 1.0):
+    """Integrate the latent equation over ``n_actions`` actions and read out the signals.
+
+    Args:
+        z0, v0: (B, C, N) initial displacement and velocity (channel 0 total, 1 incident; with a
+            single channel the readout is that channel's own ``sum w z^2 dx``).
+        c2_faces: (B, C, n_actions + 1, N + 1) squared speeds at the faces at each action boundary;
+            linearly interpolated in time within an action (the robot moves linearly, d' = a).
+        sigma: (B, C, N) damping >= 0; source: (B, C, N) source shape.
+        weights: (S, N) readout weights >= 0, one row per output signal.
+        tau0: (B,) start time of the window in periods.
+        steps_per_action: latent time steps per action (the latent ``dt`` is independent of the FDTD's).
+
+    Returns:
+        (B, S, n_actions * steps_per_action + 1) signals at ``tau0 + i dt`` (the first from the initial
+        condition), and the final (z, v).
+    """
+    n = z0.shape[-1]
+    dx = 1.0 / (n + 1)
+    steps = n_actions * steps_per_action
+    dt = periods_per_action / steps_per_action
+    z, v = z0, v0
+    damp_m = 1 - 0.5 * dt * sigma
+    damp_p = 1 / (1 + 0.5 * dt * sigma)
+    # everything that does not depend on the state, for all steps at once
+    frac = (torch.arange(steps_per_action, dtype=z0.dtype, device=z0.device) / steps_per_action)
+    c_lo, c_hi = c2_faces[:, :, :-1, None], c2_faces[:, :, 1:, None]  # (B, C, h, 1, N + 1)
+    c2_all = (c_lo + frac[:, None] * (c_hi - c_lo)).flatten(2, 3) / (dx * dx)  # (B, C, steps, N + 1)
+    tau = tau0[:, None] + dt * torch.arange(steps, dtype=z0.dtype, device=z0.device)
+    forcing = (dt * damp_p)[:, :, None] * source[:, :, None] * source_drive(tau, ramp_periods)[:, None, :, None]
+    damp_m = damp_m * damp_p
+    step_v = dt * damp_p
+    zero = torch.zeros_like(z[..., :1])
+    two = z.shape[1] > 1
+    w_t = weights.T * dx
+
+    def readout(z):
+        scattered = z[:, 0] - z[:, 1] if two else z[:, 0]
+        return (scattered * scattered) @ w_t  # (B, S)
+
+    out = [readout(z)]
+    for i in range(steps):
+        grad = torch.diff(torch.cat([zero, z, zero], dim=-1), dim=-1)  # (B, C, N + 1)
+        lap = torch.diff(c2_all[:, :, i] * grad, dim=-1)
+        v = damp_m * v + step_v * lap + forcing[:, :, i]
+        z = z + dt * v
+        out.append(readout(z))
+    return torch.stack(out, dim=-1), (z, v)

@@ -1,0 +1,108 @@
+"""What AEM and NODE share: presets, normalization, the prediction interface, the registry.
+
+A model maps (sensor frames before the first action, robot states at the action boundaries,
+actions, start time) to the normalized signals ``E_sc / E_ref`` and ``E_focus / E_ref`` at every
+FDTD step of the horizon (``E_ref``: the dataset's steady mean of ``E_sc``). ``predict`` is the
+protocol MPC plans over: physical units in and out.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+from .latent import resampling_matrix
+from .windows import Normalization
+
+__all__ = ["LatentModel", "PRESETS", "MODELS", "build_model", "parameter_count"]
+
+#: Model sizes. ``cpu``: small enough to train in minutes on 2 cores; ``paper``: the paper's scale
+#: (128 x 128 images, 1024 latent elements, about 2.7 M parameters for the AEM).
+PRESETS = {
+    "cpu": dict(nodes=64, modes=24, channels=(16, 32, 64), hidden=192, robot_hidden=128, latent_steps=8),
+    "paper": dict(nodes=1024, modes=256, channels=(32, 64, 128, 128, 128), hidden=512, robot_hidden=512,
+                  latent_steps=16),
+}
+
+
+def parameter_count(model: nn.Module) -> int:
+    return sum(p.numel() for p in model.parameters())
+
+
+class LatentModel(nn.Module):
+    """Base: holds the dataset facts and normalization, converts inputs, exposes ``predict``."""
+
+    name = "latent"
+
+    def __init__(self, spec: dict, norm: Normalization, preset: str):
+        super().__init__()
+        if preset not in PRESETS:
+            raise ValueError(f"unknown preset {preset!r}; valid presets are {sorted(PRESETS)}")
+        self.spec = {k: spec[k] for k in ("config", "frames", "image_size", "steps_per_action", "state_size", "dt")}
+        self.norm, self.preset = norm, preset
+        self.size = dict(PRESETS[preset])
+        self.register_buffer("state_lo", torch.tensor(norm.state_lo, dtype=torch.float32))
+        self.register_buffer("state_hi", torch.tensor(norm.state_hi, dtype=torch.float32))
+        self.steps_per_action = int(spec["steps_per_action"])  # FDTD steps: the outputs' sampling
+        self.latent_steps = int(self.size["latent_steps"])  # latent steps per action
+        self._resample = {}
+        self.periods_per_action = float(spec["steps_per_action"] * spec["dt"] * _frequency())
+        self.ramp_periods = float(_ramp_periods())
+
+    def normalized_state(self, states: torch.Tensor) -> torch.Tensor:
+        return 2 * (states - self.state_lo) / (self.state_hi - self.state_lo) - 1
+
+    def to_output_steps(self, latent_signals: torch.Tensor, n_actions: int) -> torch.Tensor:
+        """(B, S, h L + 1) latent samples -> (B, S, h K) at the FDTD steps (linear interpolation)."""
+        key = (n_actions, latent_signals.dtype, latent_signals.device)
+        if key not in self._resample:
+            self._resample[key] = resampling_matrix(n_actions, self.latent_steps, self.steps_per_action,
+                                                    latent_signals.dtype).to(latent_signals.device)
+        return latent_signals @ self._resample[key]
+
+    def forward(self, images, states, actions, t0):
+        """(B, F, S, S) Pa, (B, h+1, n) m, (B, h, n) m/s, (B,) s -> (B, 2, h K) normalized signals."""
+        raise NotImplementedError
+
+    @torch.no_grad()
+    def predict(self, observation, robot_state, actions, t0: float = 0.0) -> np.ndarray:
+        """MPC protocol: ``observation`` {"image": (F, S, S)} or the frames, ``robot_state`` (n,),
+        ``actions`` (H, n) or (B, H, n) m/s -> signals (B, 2, H K) in Pa^2 m^2 (E_sc, E_focus).
+
+        The states along each candidate follow ``d' = a`` from ``robot_state``.
+        """
+        image = observation["image"] if isinstance(observation, dict) else observation
+        p = next(self.parameters())
+        acts = torch.as_tensor(np.asarray(actions), dtype=p.dtype, device=p.device)
+        if acts.ndim == 2:
+            acts = acts[None]
+        b = acts.shape[0]
+        interval = self.periods_per_action / _frequency()
+        d0 = torch.as_tensor(np.asarray(robot_state), dtype=p.dtype, device=p.device)
+        states = torch.cat([d0.expand(b, 1, -1), d0 + interval * torch.cumsum(acts, dim=1)], dim=1)
+        img = torch.as_tensor(np.asarray(image), dtype=p.dtype, device=p.device).expand(b, -1, -1, -1)
+        t = torch.full((b,), float(t0), dtype=p.dtype, device=p.device)
+        return (self(img, states, acts, t) * self.norm.energy).cpu().numpy()
+
+
+def _frequency():
+    from scatter.scenarios import WORLD
+
+    return WORLD.frequency
+
+
+def _ramp_periods():
+    from scatter.scenarios import WORLD
+
+    return WORLD.ramp_periods
+
+
+def build_model(name: str, spec: dict, norm: Normalization, preset: str = "cpu") -> LatentModel:
+    """A model from the registry ``MODELS`` (the error lists the valid names)."""
+    if name not in MODELS:
+        raise ValueError(f"unknown model {name!r}; valid models are {sorted(MODELS)}")
+    return MODELS[name](spec, norm, preset)
+
+
+MODELS: dict = {}

@@ -1,0 +1,83 @@
+"""NODE: the neural-ODE baseline with the AEM's encoders and outputs, and an MLP as its dynamics.
+
+``dz/dtau = f_theta(z, r(tau), q(tau), ramp(tau))`` for a latent vector ``z`` (D,), where ``r`` are
+the robot encoder's features of the state (interpolated linearly within an action, d' = a) and
+``q`` the source's time function; integrated by the explicit midpoint rule at the FDTD's steps;
+readout ``softplus(W z + b)`` per signal. The hidden width of ``f_theta`` is chosen so that the
+parameter count is within 10 % of the AEM of the same preset (Chen et al. 2018, neural ODEs).
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from .encoders import RobotEncoder, WaveEncoder
+from .latent import source_drive
+from .model import MODELS, LatentModel, PRESETS, parameter_count
+
+__all__ = ["NODE"]
+
+
+class NODE(LatentModel):
+    name = "node"
+
+    def __init__(self, spec, norm, preset="cpu", width: int | None = None):
+        super().__init__(spec, norm, preset)
+        m = self.size["modes"]
+        self.latent = 2 * m
+        self.wave = WaveEncoder(spec["frames"], self.size["channels"], self.size["hidden"], {"z0": self.latent})
+        self.robot = RobotEncoder(spec["state_size"], self.size["robot_hidden"], m)
+        width = width or _matching_width(spec, norm, preset)
+        self.width = width
+        self.dynamics = nn.Sequential(nn.Linear(self.latent + m + 2, width), nn.Tanh(), nn.Linear(width, width),
+                                      nn.Tanh(), nn.Linear(width, self.latent))
+        self.readout = nn.Linear(self.latent, 2)
+        with torch.no_grad():
+            self.dynamics[-1].weight.mul_(0.1)
+
+    def _f(self, z, r, tau):
+        q = source_drive(tau, self.ramp_periods)
+        ramp = (tau / self.ramp_periods).clamp(0, 1)
+        return self.dynamics(torch.cat([z, r, q[:, None], ramp[:, None]], dim=-1)) * (2 * math.pi)
+
+    def forward(self, images, states, actions, t0):
+        b, h = actions.shape[0], actions.shape[1]
+        z = self.wave(images / self.norm.image)["z0"]
+        r_all = self.robot(self.normalized_state(states))  # (B, h + 1, m)
+        tau0 = t0 * (self.periods_per_action / (self.steps_per_action * self.spec["dt"]))
+        k = self.latent_steps
+        dt = self.periods_per_action / k
+        out = [F.softplus(self.readout(z))]
+        for a in range(h):
+            r0, r1 = r_all[:, a], r_all[:, a + 1]
+            for j in range(k):
+                tau = tau0 + (a * k + j) * dt
+                r = r0 + (j / k) * (r1 - r0)
+                rm = r0 + ((j + 0.5) / k) * (r1 - r0)
+                half = z + 0.5 * dt * self._f(z, r, tau)
+                z = z + dt * self._f(half, rm, tau + 0.5 * dt)
+                out.append(F.softplus(self.readout(z)))
+        return self.to_output_steps(torch.stack(out, dim=-1), h)
+
+
+def _matching_width(spec, norm, preset) -> int:
+    """Hidden width whose parameter count is closest to the AEM's of the same preset."""
+    from .aem import AEM
+
+    target = parameter_count(AEM(spec, norm, preset))
+    probe = NODE(spec, norm, preset, width=1)
+    base = parameter_count(probe)  # everything but the width-dependent part (~ w^2 + w (L + m + 2 + 1 + L + 1))
+    m = PRESETS[preset]["modes"]
+    lat = 2 * m
+    # params(w) = base - params(1) + [(lat+m+2) w + w + w^2 + w + w lat + lat] - [same at w = 1]
+    def extra(w):
+        return (lat + m + 2) * w + w + w * w + w + w * lat + lat
+    best = min(range(1, 4096), key=lambda w: abs(base - extra(1) + extra(w) - target))
+    return best
+
+
+MODELS["node"] = NODE

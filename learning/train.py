@@ -1,0 +1,242 @@
+"""Training of AEM / NODE on windows of a dataset, with checkpoints, resume and a loss curve.
+
+    python -m learning.train --data results/data/R --model aem --out results/models/R-aem [--quick]
+        [--preset cpu|paper] [--horizon 20] [--epochs N] [--batch B] [--lr LR] [--seed S]
+        [--resume] [--device cpu|cuda]
+
+Loss: mean squared error of the normalized signals ``E_sc / E_ref`` and ``E_focus / E_ref`` over
+every FDTD step of the window (no consistency terms: the AEM's latent is not free, it is the
+solution of the latent wave equation, and NODE gets the same loss). Validation episodes are held
+out whole. ``last.pt`` is written (atomically) after every epoch and ``best.pt`` on a new best
+validation loss; a non-finite loss stops training with a message and leaves both untouched.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Subset
+
+from scatter.provenance import versions
+
+from . import aem, node  # noqa: F401  (registers the models)
+from .model import MODELS, LatentModel, build_model, parameter_count
+from .windows import Normalization, WindowDataset
+
+__all__ = ["train", "load_model", "TrainConfig", "split_episodes"]
+
+QUICK = dict(epochs=6, steps_per_epoch=60, batch=16)
+FULL = dict(epochs=40, steps_per_epoch=400, batch=32)
+
+
+class TrainConfig(dict):
+    """Options of a training run (a dict written to ``config.json``)."""
+
+
+def split_episodes(episodes, val_fraction: float, seed: int):
+    rng = np.random.default_rng(seed)
+    eps = np.array(sorted(episodes))
+    rng.shuffle(eps)
+    n_val = max(1, int(round(val_fraction * len(eps)))) if len(eps) > 1 else 0
+    return sorted(eps[n_val:].tolist()), sorted(eps[:n_val].tolist())
+
+
+def _loss(model: LatentModel, batch, device, norm: Normalization):
+    pred = model(batch["images"].to(device), batch["states"].to(device), batch["actions"].to(device),
+                 batch["t0"].to(device))
+    target = torch.stack([batch["E_sc"], batch["E_focus"]], dim=1).to(device) / norm.energy
+    return torch.mean((pred - target) ** 2)
+
+
+def _save(path: Path, payload: dict) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(payload, tmp)
+    os.replace(tmp, path)
+
+
+def load_model(checkpoint, config: str | None = None, device: str = "cpu") -> LatentModel:
+    """The model of a checkpoint; ``config`` (a configuration name) must match its dataset's."""
+    ck = torch.load(checkpoint, map_location=device, weights_only=False)
+    if config is not None and ck["spec"]["config"] != config:
+        raise ValueError(f"{checkpoint} was trained on configuration {ck['spec']['config']}, not {config}")
+    model = build_model(ck["model"], ck["spec"], Normalization.from_dict(ck["norm"]), ck["preset"]).to(device)
+    model.load_state_dict(ck["state"])
+    model.eval()
+    return model
+
+
+def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 20, epochs: int = 6,
+          steps_per_epoch: int = 60, batch: int = 16, lr: float = 3e-3, val_fraction: float = 0.2, seed: int = 0,
+          resume: bool = False, device: str = "cpu", progress: bool = True, threads: int | None = None):
+    """Train ``model`` on the dataset folder ``data``; checkpoints and figures go to ``out``.
+
+    Returns:
+        ``(model, history)`` with history a list of per-epoch dicts (train / validation loss, time).
+    """
+    if model not in MODELS:
+        raise ValueError(f"unknown model {model!r}; valid models are {sorted(MODELS)}")
+    if device == "cuda" and not torch.cuda.is_available():
+        raise ValueError("--device cuda asked but no CUDA device is available; use --device cpu")
+    if threads:
+        torch.set_num_threads(threads)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    full = WindowDataset(data, horizon=horizon)
+    train_eps, val_eps = split_episodes(full.episodes(), val_fraction, seed)
+    train_set = WindowDataset(data, horizon=horizon, episodes=train_eps)
+    val_set = WindowDataset(data, horizon=horizon, episodes=val_eps, stride=max(1, horizon // 2)) if val_eps else None
+    config = TrainConfig(data=str(data), model=model, preset=preset, horizon=horizon, epochs=epochs,
+                         steps_per_epoch=steps_per_epoch, batch=batch, lr=lr, val_fraction=val_fraction, seed=seed,
+                         device=device, train_episodes=train_eps, val_episodes=val_eps)
+    last = out / "last.pt"
+    torch.manual_seed(seed)
+    if resume and last.exists():
+        ck = torch.load(last, map_location=device, weights_only=False)
+        if ck["spec"]["config"] != full.spec["config"] or ck["model"] != model:
+            raise ValueError(f"{last} holds a {ck['model']} model of configuration {ck['spec']['config']}; this run "
+                             f"trains {model} on {full.spec['config']}: choose another --out")
+        norm = Normalization.from_dict(ck["norm"])
+        net = build_model(model, full.spec, norm, preset).to(device)
+        net.load_state_dict(ck["state"])
+        opt = torch.optim.Adam(net.parameters(), lr=lr)
+        opt.load_state_dict(ck["optimizer"])
+        history, start_epoch = ck["history"], ck["epoch"] + 1
+        torch.set_rng_state(ck["rng"])
+    else:
+        if (out / "config.json").exists() and last.exists() and not resume:
+            raise ValueError(f"{out} already holds a training run; pass --resume or choose another --out")
+        norm = train_set.normalization()
+        net = build_model(model, full.spec, norm, preset).to(device)
+        opt = torch.optim.Adam(net.parameters(), lr=lr)
+        history, start_epoch = [], 0
+    config["parameters"] = parameter_count(net)
+    (out / "config.json").write_text(json.dumps(config, indent=2))
+    (out / "versions.json").write_text(json.dumps(versions(), indent=2))
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(1, epochs * steps_per_epoch), eta_min=lr / 20)
+    if resume and last.exists() and "scheduler" in ck:
+        sched.load_state_dict(ck["scheduler"])
+    best = min((h["val"] for h in history if h.get("val") is not None), default=math.inf)
+    gen = torch.Generator().manual_seed(seed)
+    for epoch in range(start_epoch, epochs):
+        t0 = time.perf_counter()
+        net.train()
+        picks = torch.randint(len(train_set), (steps_per_epoch * batch,), generator=gen).tolist()
+        loader = DataLoader(Subset(train_set, picks), batch_size=batch, shuffle=False)
+        losses = []
+        bar = _bar(progress, steps_per_epoch, f"{model} epoch {epoch + 1}/{epochs}")
+        for b in loader:
+            loss = _loss(net, b, device, norm)
+            if not torch.isfinite(loss):
+                bar.close()
+                raise FloatingPointError(f"non-finite training loss at epoch {epoch + 1}; stopped. The last good "
+                                         f"checkpoint is {last if last.exists() else 'none (first epoch)'}; lower --lr")
+            opt.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
+            opt.step()
+            sched.step()
+            losses.append(float(loss.detach()))
+            bar.update(1)
+            bar.set_postfix(loss=f"{losses[-1]:.4g}")
+        bar.close()
+        val = evaluate_loss(net, val_set, device, norm, batch) if val_set is not None else None
+        history.append({"epoch": epoch + 1, "train": float(np.mean(losses)), "val": val,
+                        "seconds": time.perf_counter() - t0, "windows_per_s": len(picks) / (time.perf_counter() - t0)})
+        payload = {"model": model, "preset": preset, "spec": full.spec, "norm": norm.as_dict(), "state": net.state_dict(),
+                   "optimizer": opt.state_dict(), "scheduler": sched.state_dict(), "epoch": epoch, "history": history, "config": dict(config),
+                   "rng": torch.get_rng_state()}
+        _save(last, payload)
+        if val is not None and val < best:
+            best = val
+            _save(out / "best.pt", payload)
+        _loss_figure(history, out / "loss.png", model)
+    if not (out / "best.pt").exists() and last.exists():
+        _save(out / "best.pt", torch.load(last, weights_only=False))
+    net.eval()
+    return net, history
+
+
+@torch.no_grad()
+def evaluate_loss(net, dataset, device, norm, batch) -> float:
+    net.eval()
+    losses, counts = [], []
+    for b in DataLoader(dataset, batch_size=batch):
+        losses.append(float(_loss(net, b, device, norm)) * len(b["t0"]))
+        counts.append(len(b["t0"]))
+    net.train()
+    return sum(losses) / max(1, sum(counts))
+
+
+def _loss_figure(history, path: Path, model: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ep = [h["epoch"] for h in history]
+    fig, ax = plt.subplots(figsize=(5, 3.2))
+    ax.semilogy(ep, [h["train"] for h in history], "o-", label="train")
+    if any(h["val"] is not None for h in history):
+        ax.semilogy(ep, [h["val"] for h in history], "s-", label="validation")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("MSE of normalized signals")
+    ax.set_title(model)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+class _NoBar:
+    def update(self, n):
+        pass
+
+    def set_postfix(self, **kw):
+        pass
+
+    def close(self):
+        pass
+
+
+def _bar(enabled, total, desc):
+    if not enabled:
+        return _NoBar()
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc=desc, unit="batch", leave=False)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", required=True, type=Path)
+    ap.add_argument("--model", default="aem", help=f"one of {sorted(MODELS)}")
+    ap.add_argument("--out", required=True, type=Path)
+    ap.add_argument("--preset", default="cpu")
+    ap.add_argument("--quick", action="store_const", dest="size", const="quick")
+    ap.add_argument("--full", action="store_const", dest="size", const="full")
+    ap.add_argument("--horizon", type=int, default=20)
+    ap.add_argument("--epochs", type=int)
+    ap.add_argument("--steps-per-epoch", type=int)
+    ap.add_argument("--batch", type=int)
+    ap.add_argument("--lr", type=float, default=3e-3)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--resume", action="store_true")
+    ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    args = ap.parse_args(argv)
+    size = FULL if args.size == "full" else QUICK
+    opts = {k: getattr(args, k) if getattr(args, k) is not None else size[k] for k in ("epochs", "steps_per_epoch",
+                                                                                         "batch")}
+    _, history = train(args.data, args.out, args.model, preset=args.preset, horizon=args.horizon, lr=args.lr,
+                       seed=args.seed, resume=args.resume, device=args.device, **opts)
+    print(json.dumps(history[-1]))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,119 @@
+"""A torch ``Dataset`` of windows of ``h`` consecutive actions from HDF5 episodes.
+
+Files open lazily, once per process (a DataLoader worker forked after construction reopens them),
+so the dataset can be shared by forked workers. A window starting at action ``i`` holds the
+observation before action ``i`` (the model's input), the robot states ``d_i .. d_{i+h}``, the
+actions ``a_i .. a_{i+h-1}`` and the targets of the ``h K`` FDTD steps that follow.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import h5py
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from .datasets import dataset_files
+
+__all__ = ["WindowDataset", "Normalization"]
+
+
+class Normalization:
+    """Scales that bring images and energies to O(1): fixed per dataset (from its training part)
+    and stored in checkpoints so that a model sees the same units everywhere."""
+
+    def __init__(self, image: float, energy: float, state_lo, state_hi, rate: float):
+        self.image, self.energy, self.rate = float(image), float(energy), float(rate)
+        self.state_lo, self.state_hi = np.asarray(state_lo, float), np.asarray(state_hi, float)
+
+    def as_dict(self) -> dict:
+        return {"image": self.image, "energy": self.energy, "state_lo": self.state_lo.tolist(),
+                "state_hi": self.state_hi.tolist(), "rate": self.rate}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Normalization":
+        return cls(d["image"], d["energy"], d["state_lo"], d["state_hi"], d["rate"])
+
+
+class WindowDataset(Dataset):
+    """Windows of ``horizon`` actions over the episodes of a dataset folder.
+
+    Args:
+        folder: dataset folder (``dataset.json`` and shards).
+        horizon: actions per window (the training horizon; default 20).
+        episodes: optional list of episode indices to use (train / validation splits).
+        stride: spacing of window starts, actions.
+
+    Items are dicts of float32 tensors: ``images`` (F, S, S), ``state`` (n,), ``states`` (h+1, n),
+    ``actions`` (h, n), ``E_sc``, ``E_focus``, ``E_inc`` (h K,), ``t0`` () the window's start time (s).
+    """
+
+    def __init__(self, folder, horizon: int = 20, episodes=None, stride: int = 1):
+        self.folder = Path(folder)
+        self.files = dataset_files(self.folder)
+        self.spec = json.loads((self.folder / "dataset.json").read_text())
+        self.horizon = int(horizon)
+        actions = self.spec["actions"]
+        if not 1 <= self.horizon <= actions:
+            raise ValueError(f"horizon must lie in [1, {actions}] actions for {self.folder}; got {horizon}")
+        self.index = []  # (file, episode, start)
+        wanted = None if episodes is None else set(int(e) for e in episodes)
+        for fi, path in enumerate(self.files):
+            with h5py.File(path, "r") as f:
+                for e in f.attrs["episodes"]:
+                    if wanted is None or int(e) in wanted:
+                        self.index += [(fi, int(e), s) for s in range(0, actions - self.horizon + 1, stride)]
+        self._handles, self._pid = {}, None
+
+    def __len__(self):
+        return len(self.index)
+
+    def _file(self, fi):
+        if self._pid != os.getpid():  # after a fork: fresh handles
+            self._handles, self._pid = {}, os.getpid()
+        if fi not in self._handles:
+            self._handles[fi] = h5py.File(self.files[fi], "r")
+        return self._handles[fi]
+
+    def episodes(self) -> list[int]:
+        return sorted({e for _, e, _ in self.index})
+
+    def __getitem__(self, i):
+        fi, e, s = self.index[i]
+        g = self._file(fi)[f"episode_{e:05d}"]
+        h = self.horizon
+        out = {
+            "images": g["images"][s],
+            "state": g["states"][s],
+            "states": g["states"][s:s + h + 1],
+            "actions": g["actions"][s:s + h],
+            "E_sc": g["E_sc"][s:s + h].ravel(),
+            "E_focus": g["E_focus"][s:s + h].ravel(),
+            "E_inc": g["E_inc"][s:s + h].ravel(),
+            "t0": np.float64(g["times"][s, 0] - self.spec["dt"]),
+        }
+        return {k: torch.as_tensor(np.asarray(v, dtype=np.float32)) for k, v in out.items()}
+
+    def normalization(self) -> Normalization:
+        """Scales from this dataset's episodes: the RMS image value and the mean ``E_sc`` over the
+        second half of each episode (near steady state)."""
+        sq, count, energy = 0.0, 0, []
+        for fi, path in enumerate(self.files):
+            f = self._file(fi)
+            for e in sorted({e for f_, e, _ in self.index if f_ == fi}):
+                g = f[f"episode_{e:05d}"]
+                img = g["images"][()]
+                sq += float(np.sum(img.astype(np.float64) ** 2))
+                count += img.size
+                es = g["E_sc"][()]
+                energy.append(float(es[len(es) // 2:].mean()))
+        from scatter.scenarios import get_configuration
+
+        cfg = get_configuration(self.spec["config"])
+        lo, hi = cfg.state_bounds()
+        rate = cfg.world.max_step / cfg.world.action_interval
+        return Normalization(np.sqrt(sq / max(1, count)), max(np.mean(energy), 1e-12), lo, hi, rate)

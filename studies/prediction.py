@@ -1,0 +1,154 @@
+"""Long-horizon prediction (issue 5; paper Fig. 3): AEM with its learned PML, without it, and NODE.
+
+Generates (or resumes) random-policy datasets of configuration R, trains the three models on
+20-action windows, then rolls each out for the whole 200-action episode (0.2 s) from held-out
+initial states (a dataset of another seed, starting at t = 0 from its first observation) and
+measures the relative L2 error of the predicted ``E_sc`` against the FDTD truth over every step.
+
+Writes ``prediction.csv`` / ``.md`` (tidy: config, task = predict, method in {aem, aem_nopml, node},
+seed = held-out episode, metric = relative L2 error of E_sc), ``summary.csv`` / ``.md``,
+``prediction.png`` (truth and the three predictions over 0.2 s, like the paper's Fig. 3, and the
+error against the horizon) and each model's checkpoint, loss curve and configuration under
+``models/``.
+
+    python -m studies prediction --quick --out results/prediction
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+import torch  # noqa: E402
+
+from learning.datasets import dataset_files, generate_dataset, read_episode  # noqa: E402
+from learning.train import load_model, train  # noqa: E402
+
+from .report import prepare_output, save_table, study_parser  # noqa: E402
+
+METHODS = ("aem", "aem_nopml", "node")
+PRESETS = {
+    "smoke": dict(config="R", train_episodes=3, test_episodes=1, actions=24, image_size=16, ppw=8.0, horizon=4,
+                  epochs=1, steps_per_epoch=2, batch=4, model_preset="cpu", lr=3e-3),
+    "quick": dict(config="R", train_episodes=48, test_episodes=8, actions=200, image_size=32, ppw=12.0, horizon=20,
+                  epochs=10, steps_per_epoch=100, batch=16, model_preset="cpu", lr=3e-3),
+    "full": dict(config="R", train_episodes=400, test_episodes=24, actions=200, image_size=128, ppw=20.0, horizon=20,
+                 epochs=40, steps_per_epoch=400, batch=32, model_preset="paper", lr=1e-3),
+}
+
+
+def rollout(model, episode: dict) -> np.ndarray:
+    """Predicted (2, A K) signals (E_sc, E_focus in Pa^2 m^2) of a whole episode from its first
+    observation and its robot trajectory, starting at t = 0."""
+    p = next(model.parameters())
+    with torch.no_grad():
+        img = torch.as_tensor(episode["images"][:1], dtype=p.dtype, device=p.device)
+        states = torch.as_tensor(episode["states"][None], dtype=p.dtype, device=p.device)
+        actions = torch.as_tensor(episode["actions"][None], dtype=p.dtype, device=p.device)
+        out = model(img, states, actions, torch.zeros(1, dtype=p.dtype, device=p.device))
+    return out[0].cpu().numpy() * model.norm.energy
+
+
+def relative_l2(pred, truth) -> float:
+    return float(np.linalg.norm(pred - truth) / np.linalg.norm(truth))
+
+
+def _figure(curves: dict, times, truth, errors: pd.DataFrame, out) -> None:
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.6), gridspec_kw={"width_ratios": [2, 1]})
+    ax = axes[0]
+    ax.plot(times, truth, color="k", lw=1.2, label="FDTD (truth)")
+    styles = {"aem": ("C0", "AEM (PML)"), "aem_nopml": ("C1", "AEM (no PML)"), "node": ("C2", "NODE")}
+    for name, pred in curves.items():
+        ax.plot(times, pred, color=styles[name][0], lw=0.9, label=styles[name][1])
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("E_sc (Pa$^2$ m$^2$)")
+    ax.set_ylim(0, 2.5 * np.max(truth))
+    ax.set_title("held-out episode, 200 actions")
+    ax.legend(fontsize=8, loc="upper left")
+    ax = axes[1]
+    for name in curves:
+        g = errors[errors.method == name]
+        ax.errorbar([styles[name][1]], [g.metric.mean()], yerr=[g.metric.std(ddof=0)], fmt="o", color=styles[name][0])
+    ax.axhline(0.15, ls="--", color="0.5", lw=0.8)
+    ax.set_ylabel("relative L2 error of E_sc")
+    ax.set_yscale("log")
+    ax.set_title("mean +- std over held-out episodes")
+    fig.tight_layout()
+    fig.savefig(out / "prediction.png", dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> pd.DataFrame:
+    ap = study_parser(__doc__)
+    ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="dataset generation processes")
+    ap.add_argument("--scheduler", default=None, help="Dask scheduler address for the dataset generation")
+    args = ap.parse_args(argv)
+    cfg = dict(PRESETS[args.preset])
+    out = prepare_output(args.out, dict(study="prediction", preset=args.preset, seed=args.seed, device=args.device,
+                                        **cfg), args.resume)
+    timings = {}
+    data = {}
+    for part, n, seed in (("train", cfg["train_episodes"], args.seed), ("test", cfg["test_episodes"], args.seed + 1)):
+        t = time.perf_counter()
+        generate_dataset(cfg["config"], out / "data" / part, n, seed=seed, image_size=cfg["image_size"],
+                         points_per_wavelength=cfg["ppw"], actions=cfg["actions"], workers=args.workers,
+                         scheduler=args.scheduler, progress=True)
+        timings[f"dataset {part} (s)"] = time.perf_counter() - t
+        data[part] = out / "data" / part
+    models = {}
+    for name in METHODS:
+        folder = out / "models" / name
+        t = time.perf_counter()
+        done = (folder / "last.pt").exists() and torch.load(folder / "last.pt", weights_only=False)["epoch"] + 1 >= cfg["epochs"]
+        if not done:
+            train(data["train"], folder, name, preset=cfg["model_preset"], horizon=cfg["horizon"], epochs=cfg["epochs"],
+                  steps_per_epoch=cfg["steps_per_epoch"], batch=cfg["batch"], lr=cfg["lr"], seed=args.seed,
+                  resume=(folder / "last.pt").exists(), device=args.device)
+        timings[f"training {name} (s)"] = time.perf_counter() - t
+        models[name] = load_model(folder / "best.pt", config=cfg["config"], device=args.device)
+    rows, curves = [], {}
+    shards = dataset_files(data["test"])
+    first = None
+    for shard in shards:
+        import h5py
+
+        with h5py.File(shard, "r") as f:
+            episodes = [int(e) for e in f.attrs["episodes"]]
+        for e in episodes:
+            ep = read_episode(shard, e)
+            truth = ep["E_sc"].ravel()
+            for name, model in models.items():
+                pred = rollout(model, ep)
+                rows.append({"config": cfg["config"], "task": "predict", "method": name, "seed": e,
+                             "metric": relative_l2(pred[0], truth),
+                             "error_first_20_actions": relative_l2(pred[0][: 20 * ep["E_sc"].shape[1]],
+                                                                   truth[: 20 * ep["E_sc"].shape[1]]),
+                             "focus_error": relative_l2(pred[1], ep["E_focus"].ravel())})
+                if first is None or first == e:
+                    first = e
+                    curves[name] = pred[0]
+            if first == e:
+                times, truth_curve = ep["times"].ravel(), truth
+    df = pd.DataFrame(rows)
+    save_table(df, out, "prediction")
+    summary = df.groupby("method", sort=False).agg(mean=("metric", "mean"), std=("metric", lambda s: s.std(ddof=0)),
+                                                    first_20_actions=("error_first_20_actions", "mean"),
+                                                    focus=("focus_error", "mean"), episodes=("metric", "size"))
+    summary = summary.reset_index()
+    md = save_table(summary, out, "summary")
+    pd.DataFrame([timings]).T.reset_index().rename(columns={"index": "stage", 0: "seconds"}).to_csv(
+        out / "timings.csv", index=False)
+    _figure(curves, times, truth_curve, df, out)
+    print(md)
+    return df
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,209 @@
+"""learning: the latent integrator (conservation, dispersion, gradients), the models, the HDF5
+datasets (resume, checks, lazy windows) and training (checkpoints, resume, bad input)."""
+
+import json
+import math
+
+import h5py
+import numpy as np
+import pytest
+import torch
+
+from learning import latent
+from learning.aem import AEM
+from learning.datasets import dataset_files, generate_dataset, read_episode
+from learning.model import build_model, parameter_count
+from learning.train import load_model, train
+from learning.windows import Normalization, WindowDataset
+
+
+# -- the latent wave equation -----------------------------------------------------------------------
+def _run(z0, v0, c2, sigma, source, steps, n_actions=1, weights=None, dtype=torch.float64):
+    b, c, n = z0.shape
+    w = torch.ones(1, n, dtype=dtype) if weights is None else weights
+    c2f = c2[:, :, None, :].expand(b, c, n_actions + 1, n + 1) if c2.ndim == 3 else c2
+    return latent.integrate_latent_wave(z0, v0, c2f, sigma, source, w, torch.zeros(b, dtype=dtype), steps,
+                                        n_actions, 4.0)
+
+
+def test_standing_mode_oscillates_at_its_discrete_frequency():
+    """Mode sin(m pi x) with constant c: z(t) = cos(w t) with the leapfrog dispersion relation
+    sin(w dt / 2) = (c dt / dx) sin(m pi dx / 2)."""
+    n, steps, m = 63, 40, 3
+    dx, dt = 1.0 / (n + 1), 1.0 / 40
+    c = 0.5 * dx / dt
+    x = torch.arange(1, n + 1, dtype=torch.float64) * dx
+    z0 = torch.sin(m * math.pi * x)[None, None]
+    w = 2 / dt * math.asin(c * dt / dx * math.sin(m * math.pi * dx / 2))
+    # at rest at t = 0: v^{-1/2} = -v^{+1/2} = -(dt/2) L z0, L z0 = lam z0 for a mode
+    lam = -(4 / dx**2) * math.sin(m * math.pi * dx / 2) ** 2 * c**2
+    v0 = -0.5 * dt * lam * z0
+    zero = torch.zeros_like(z0)
+    _, (z, _) = _run(z0, v0, torch.full((1, 1, n + 1), c * c, dtype=torch.float64), zero, zero, steps, n_actions=25)
+    t = 25 * steps * dt
+    amp = float((z * z0).sum() / (z0 * z0).sum())
+    assert amp == pytest.approx(math.cos(w * t), abs=2e-3)
+
+
+def test_energy_conserved_without_damping_and_decays_with_it():
+    n, steps = 64, 200
+    dx, dt = 1.0 / (n + 1), 1.0 / steps
+    x = torch.arange(1, n + 1, dtype=torch.float64) * dx
+    z0 = torch.exp(-((x - 0.4) / 0.05) ** 2)[None, None]
+    c2 = (torch.linspace(0.2, 0.5, n + 1, dtype=torch.float64) * 0.9 * dx / dt) ** 2
+    c2 = c2[None, None]
+    zero = torch.zeros_like(z0)
+
+    def energy(z, v):
+        g = torch.diff(torch.cat([torch.zeros(1, 1, 1, dtype=z.dtype), z, torch.zeros(1, 1, 1, dtype=z.dtype)], -1), dim=-1)
+        return float(0.5 * (v * v).sum() * dx + 0.5 * (c2 * g * g).sum() / dx)
+
+    e0 = energy(z0, zero)
+    _, (z, v) = _run(z0, zero, c2, zero, zero, steps, n_actions=20)
+    assert energy(z, v) == pytest.approx(e0, rel=2e-2)  # staggered v: O(dt) offset, no drift
+    _, (z, v) = _run(z0, zero, c2, torch.full_like(z0, 2.0), zero, steps, n_actions=20)
+    assert energy(z, v) < 0.01 * e0
+
+
+def test_gradients_match_finite_differences():
+    torch.manual_seed(0)
+    n, k, h = 16, 12, 3
+    dx, dt = 1.0 / (n + 1), 1.0 / k
+    cmax = 0.8 * dx / dt
+    z0 = 0.1 * torch.randn(2, 2, n, dtype=torch.float64)
+    v0 = 0.1 * torch.randn(2, 2, n, dtype=torch.float64)
+    c2 = (cmax * (0.5 + 0.4 * torch.rand(2, 2, h + 1, n + 1, dtype=torch.float64))) ** 2
+    sigma = torch.rand(2, 2, n, dtype=torch.float64)
+    source = torch.randn(2, 2, n, dtype=torch.float64)
+    w = torch.rand(2, n, dtype=torch.float64)
+    inputs = [z0, v0, c2, sigma, source]
+    for t in inputs:
+        t.requires_grad_(True)
+
+    def f(*args):
+        return latent.integrate_latent_wave(*args, w, torch.zeros(2, dtype=torch.float64), k, h, 2.0)[0].sum()
+
+    assert torch.autograd.gradcheck(f, inputs, eps=1e-6, atol=1e-6, rtol=1e-5)
+
+
+# -- models ---------------------------------------------------------------------------------------
+SPEC = dict(config="R", frames=3, image_size=32, steps_per_action=8, state_size=18, dt=1e-3 / 8)
+NORM = Normalization(0.3, 100.0, np.full(18, 0.2), np.full(18, 1.0), 250.0)
+
+
+def test_parameter_counts():
+    paper = {name: parameter_count(build_model(name, dict(SPEC, image_size=128), NORM, "paper"))
+             for name in ("aem", "node")}
+    assert paper["aem"] == pytest.approx(2.7e6, rel=0.1)  # the paper's scale
+    assert paper["node"] == pytest.approx(paper["aem"], rel=0.1)
+    cpu = {name: parameter_count(build_model(name, SPEC, NORM, "cpu")) for name in ("aem", "node")}
+    assert cpu["node"] == pytest.approx(cpu["aem"], rel=0.1)
+    with pytest.raises(ValueError, match="valid models"):
+        build_model("lstm", SPEC, NORM)
+
+
+def test_models_predict_nonnegative_signals_and_aem_scatters_only_through_the_robot():
+    torch.manual_seed(0)
+    imgs = torch.randn(3, 3, 32, 32)
+    states = 0.2 + 0.8 * torch.rand(3, 3, 18)
+    actions = torch.zeros(3, 2, 18)
+    t0 = torch.tensor([0.0, 0.01, 0.05])
+    for name in ("aem", "aem_nopml", "node"):
+        out = build_model(name, SPEC, NORM)(imgs, states, actions, t0)
+        assert out.shape == (3, 2, 16) and torch.isfinite(out).all() and (out >= 0).all()
+    m = AEM(SPEC, NORM)
+    with torch.no_grad():
+        for p in m.robot.net[-1].parameters():
+            p.zero_()  # no perturbation of the speed by the robot
+        m.wave.heads["ic"].weight.zero_()
+        m.wave.heads["ic"].bias.zero_()  # equal (zero) initial total and incident fields
+    assert float(m(imgs, states, actions, t0).abs().max()) < 1e-12
+
+
+def test_predict_protocol_in_physical_units():
+    m = AEM(SPEC, NORM)
+    out = m.predict({"image": np.zeros((3, 32, 32))}, np.full(18, 0.5), np.zeros((5, 4, 18)))
+    assert out.shape == (5, 2, 4 * 8)
+
+
+# -- datasets and training ------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("data") / "P1"
+    generate_dataset("P1", folder, episodes=3, image_size=16, points_per_wavelength=8, actions=6, workers=2,
+                     progress=False)
+    return folder
+
+
+def test_dataset_layout_and_attributes(tiny):
+    shards = dataset_files(tiny)
+    assert len(shards) == 2 and not list((tiny / "episodes").iterdir())
+    with h5py.File(shards[0], "r") as f:
+        assert f.attrs["config"] == "P1" and list(f.attrs["episodes"]) == [0, 2]
+        g = f["episode_00000"]
+        assert g["images"].shape == (7, 3, 16, 16) and g["E_sc"].shape == (6, 17)
+        assert g["images"].compression == "gzip" and g["images"].chunks == g["images"].shape
+    ep = read_episode(shards[0], 0)
+    d = ep["states"]
+    assert np.allclose(d[1:], d[:-1] + 1e-3 * ep["actions"])  # d' = a over each 1 ms interval
+
+
+def test_dataset_resume_regenerates_only_what_is_missing(tiny):
+    before = read_episode(tiny / "shard-001.h5", 1)
+    (tiny / "shard-001.h5").unlink()  # as if interrupted before worker 1 finished
+    generate_dataset("P1", tiny, episodes=3, image_size=16, points_per_wavelength=8, actions=6, workers=2,
+                     progress=False)
+    after = read_episode(tiny / "shard-001.h5", 1)
+    assert all(np.array_equal(before[k], after[k]) for k in before)  # seeded: the same episode again
+    with pytest.raises(ValueError, match="describes another dataset"):
+        generate_dataset("P1", tiny, episodes=3, image_size=32, points_per_wavelength=8, actions=6, workers=2,
+                         progress=False)
+
+
+def test_dataset_checks_name_the_file(tiny, tmp_path):
+    with pytest.raises(FileNotFoundError, match="not a dataset folder"):
+        dataset_files(tmp_path)
+    meta = json.loads((tiny / "dataset.json").read_text())
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "dataset.json").write_text(json.dumps(dict(meta, image_size=64)))
+    for s in ("shard-000.h5", "shard-001.h5"):
+        (bad / s).symlink_to(tiny / s)
+    with pytest.raises(ValueError, match="shard-000.h5 does not match"):
+        dataset_files(bad)
+    (bad / "shard-001.h5").unlink()
+    with pytest.raises(FileNotFoundError, match="missing .*shard-001.h5"):
+        dataset_files(bad)
+
+
+def test_windows_match_the_episodes_and_survive_forked_workers(tiny):
+    ds = WindowDataset(tiny, horizon=4)
+    assert len(ds) == 3 * 3
+    item = ds[1]
+    ep = read_episode(tiny / "shard-000.h5", 0)
+    assert torch.allclose(item["E_sc"], torch.as_tensor(ep["E_sc"][1:5].ravel(), dtype=torch.float32))
+    assert item["images"].shape == (3, 16, 16) and item["states"].shape == (5, 2)
+    assert float(item["t0"]) == pytest.approx(1e-3, rel=1e-6)
+    loader = torch.utils.data.DataLoader(ds, batch_size=3, num_workers=2, multiprocessing_context="fork")
+    assert sum(len(b["t0"]) for b in loader) == len(ds)
+
+
+def test_training_checkpoints_resume_and_refuse_mismatches(tiny, tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    _, hist = train(tiny, out, "aem", horizon=3, epochs=1, steps_per_epoch=2, batch=2, progress=False)
+    assert (out / "last.pt").exists() and (out / "best.pt").exists() and (out / "loss.png").exists()
+    _, hist = train(tiny, out, "aem", horizon=3, epochs=2, steps_per_epoch=2, batch=2, resume=True, progress=False)
+    assert [h["epoch"] for h in hist] == [1, 2]
+    with pytest.raises(ValueError, match="already holds"):
+        train(tiny, out, "aem", horizon=3, epochs=1, steps_per_epoch=2, batch=2, progress=False)
+    with pytest.raises(ValueError, match="configuration P1, not P2"):
+        load_model(out / "last.pt", config="P2")
+    with pytest.raises(ValueError, match="holds a aem model"):
+        train(tiny, out, "node", horizon=3, epochs=3, steps_per_epoch=2, batch=2, resume=True, progress=False)
+    saved = (out / "last.pt").read_bytes()
+    import learning.train as tr
+
+    monkeypatch.setattr(tr, "_loss", lambda *a: torch.tensor(float("nan"), requires_grad=True))
+    with pytest.raises(FloatingPointError, match="non-finite"):
+        train(tiny, out, "aem", horizon=3, epochs=3, steps_per_epoch=2, batch=2, resume=True, progress=False)
+    assert (out / "last.pt").read_bytes() == saved  # the last good checkpoint is kept
