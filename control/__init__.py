@@ -8,6 +8,7 @@ from .env import WaveEnv, make_env
 from .evaluation import Rollout, evaluate
 from .feasibility import ActionProjector
 from .gbo import GBOResult, optimize_layout, optimize_layouts
+from .mpc import GradientMPC, RandomShootingMPC
 from .policies import RandomPolicy, StaticPolicy
 from .robot import Robot
 from .tasks import TASKS, Task, get_task
@@ -27,4 +28,6 @@ __all__ = [
     "optimize_layout",
     "optimize_layouts",
     "GBOResult",
+    "RandomShootingMPC",
+    "GradientMPC",
 ]

@@ -163,7 +163,7 @@ class WaveEnv(gym.Env):
         signal = e_sc if self.task.signal == "scattered" else e_focus
         reward = self.task.reward(signal)
         truncated = self.actions_taken >= self.episode_actions
-        info = {"times": times, "E_sc": e_sc, "E_focus": e_focus, "E_inc": e_inc, "projected": projected,
+        info = {"time": float(self.sim.time), "times": times, "E_sc": e_sc, "E_focus": e_focus, "E_inc": e_inc, "projected": projected,
                 "action": executed, "commanded": a.copy(), "state_before": before, "state": self.state.copy()}
         return self._observation(), reward, False, truncated, info
 

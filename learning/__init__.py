@@ -1,0 +1,34 @@
+"""learning: FDTD datasets, the AEM latent wave model, the NODE baseline and their training.
+
+``generate_dataset`` writes random-policy episodes to HDF5 (resumable, joblib or Dask);
+``WindowDataset`` serves windows of h actions; ``build_model("aem" | "aem_nopml" | "node", ...)``;
+``train`` / ``load_model``. Every model offers ``predict(observation, state, actions, t0)``, the
+protocol :mod:`control.mpc` plans over.
+"""
+
+from .aem import AEM, AEMNoPML
+from .datasets import dataset_files, generate_dataset, read_episode
+from .latent import integrate_latent_wave
+from .model import MODELS, PRESETS, LatentModel, build_model, parameter_count
+from .node import NODE
+from .train import load_model, train
+from .windows import Normalization, WindowDataset
+
+__all__ = [
+    "generate_dataset",
+    "dataset_files",
+    "read_episode",
+    "WindowDataset",
+    "Normalization",
+    "AEM",
+    "AEMNoPML",
+    "NODE",
+    "MODELS",
+    "PRESETS",
+    "LatentModel",
+    "build_model",
+    "parameter_count",
+    "integrate_latent_wave",
+    "train",
+    "load_model",
+]

@@ -30,7 +30,7 @@ import math
 
 import torch
 
-__all__ = ["sine_basis", "face_basis", "source_drive", "integrate_latent_wave", "max_stable_speed", "resampling_matrix"]
+__all__ = ["sine_basis", "face_basis", "cosine_basis", "pml_profile", "source_drive", "integrate_latent_wave", "max_stable_speed", "resampling_matrix"]
 
 
 def sine_basis(n_nodes: int, n_modes: int, dtype=torch.float32) -> torch.Tensor:
@@ -46,6 +46,23 @@ def face_basis(n_nodes: int, n_modes: int, dtype=torch.float32) -> torch.Tensor:
     x = (torch.arange(0, n_nodes + 1, dtype=torch.float64) + 0.5) / (n_nodes + 1)
     m = torch.arange(0, n_modes, dtype=torch.float64)
     return torch.cos(math.pi * m[:, None] * x[None]).to(dtype)
+
+
+def cosine_basis(n_nodes: int, n_modes: int, dtype=torch.float32) -> torch.Tensor:
+    """(n_modes, n_nodes) cosine modes ``cos((m - 1) pi x)`` at the interior nodes (nonzero at the ends)."""
+    x = torch.arange(1, n_nodes + 1, dtype=torch.float64) / (n_nodes + 1)
+    m = torch.arange(0, n_modes, dtype=torch.float64)
+    return torch.cos(math.pi * m[:, None] * x[None]).to(dtype)
+
+
+def pml_profile(n_nodes: int, fraction: float, speed: float, reflection: float, dtype=torch.float32) -> torch.Tensor:
+    """(n_nodes,) cubic damping layers over ``fraction`` of Gamma at each end (per period):
+    ``sigma = sigma_max (depth / L)^3`` with ``sigma_max = 4 c ln(1/R) / (2 L)``, the graded-PML design
+    rule (Berenger 1994; Johnson, *Notes on PML*) for normal incidence at speed ``c``."""
+    x = torch.arange(1, n_nodes + 1, dtype=torch.float64) / (n_nodes + 1)
+    depth = torch.clamp(torch.maximum(fraction - x, x - (1 - fraction)), min=0) / fraction
+    sigma_max = 4 * speed * math.log(1 / reflection) / (2 * fraction)
+    return (sigma_max * depth**3).to(dtype)
 
 
 def max_stable_speed(n_nodes: int, steps_per_period: float, safety: float = 0.9) -> float:

@@ -20,8 +20,8 @@ __all__ = ["LatentModel", "PRESETS", "MODELS", "build_model", "parameter_count"]
 #: Model sizes. ``cpu``: small enough to train in minutes on 2 cores; ``paper``: the paper's scale
 #: (128 x 128 images, 1024 latent elements, about 2.7 M parameters for the AEM).
 PRESETS = {
-    "cpu": dict(nodes=64, modes=24, channels=(16, 32, 64), hidden=192, robot_hidden=128, latent_steps=8),
-    "paper": dict(nodes=1024, modes=256, channels=(32, 64, 128, 128, 128), hidden=512, robot_hidden=512,
+    "cpu": dict(nodes=32, modes=16, channels=(16, 32, 64), hidden=192, robot_hidden=128, latent_steps=8),
+    "paper": dict(nodes=1024, modes=256, channels=(32, 64, 128, 128, 128), hidden=600, robot_hidden=512,
                   latent_steps=16),
 }
 
@@ -61,29 +61,41 @@ class LatentModel(nn.Module):
                                                     latent_signals.dtype).to(latent_signals.device)
         return latent_signals @ self._resample[key]
 
-    def forward(self, images, states, actions, t0):
-        """(B, F, S, S) Pa, (B, h+1, n) m, (B, h, n) m/s, (B,) s -> (B, 2, h K) normalized signals."""
+    def forward(self, images, states, actions, t0, cold=None):
+        """(B, F, S, S) Pa, (B, h+1, n) m, (B, h, n) m/s, (B,) s -> (B, 2, h K) normalized signals.
+
+        ``cold`` (B,) bool starts those samples from the latent state at rest instead of the
+        encoded one: exact at t = 0 (no field yet), and the training's cold-start term."""
         raise NotImplementedError
 
-    @torch.no_grad()
-    def predict(self, observation, robot_state, actions, t0: float = 0.0) -> np.ndarray:
-        """MPC protocol: ``observation`` {"image": (F, S, S)} or the frames, ``robot_state`` (n,),
-        ``actions`` (H, n) or (B, H, n) m/s -> signals (B, 2, H K) in Pa^2 m^2 (E_sc, E_focus).
+    @property
+    def reference_energy(self) -> float:
+        """``E_ref`` (Pa^2 m^2): the unit of the normalized signals (MPC costs use it)."""
+        return self.norm.energy
 
-        The states along each candidate follow ``d' = a`` from ``robot_state``.
-        """
+    def predict_torch(self, observation, robot_state, actions, t0: float = 0.0) -> torch.Tensor:
+        """Differentiable :meth:`predict`: ``actions`` a torch tensor (B, H, n) m/s -> (B, 2, H K) Pa^2 m^2."""
         image = observation["image"] if isinstance(observation, dict) else observation
         p = next(self.parameters())
-        acts = torch.as_tensor(np.asarray(actions), dtype=p.dtype, device=p.device)
-        if acts.ndim == 2:
-            acts = acts[None]
+        acts = actions.to(dtype=p.dtype, device=p.device)
         b = acts.shape[0]
         interval = self.periods_per_action / _frequency()
         d0 = torch.as_tensor(np.asarray(robot_state), dtype=p.dtype, device=p.device)
         states = torch.cat([d0.expand(b, 1, -1), d0 + interval * torch.cumsum(acts, dim=1)], dim=1)
         img = torch.as_tensor(np.asarray(image), dtype=p.dtype, device=p.device).expand(b, -1, -1, -1)
         t = torch.full((b,), float(t0), dtype=p.dtype, device=p.device)
-        return (self(img, states, acts, t) * self.norm.energy).cpu().numpy()
+        cold = torch.full((b,), float(t0) <= 0.0, device=p.device)  # before the source: no field
+        return self(img, states, acts, t, cold) * self.norm.energy
+
+    @torch.no_grad()
+    def predict(self, observation, robot_state, actions, t0: float = 0.0) -> np.ndarray:
+        """MPC protocol: ``observation`` {"image": (F, S, S)} or the frames, ``robot_state`` (n,),
+        ``actions`` (H, n) or (B, H, n) m/s, ``t0`` the current time (s) -> signals (B, 2, H K) in
+        Pa^2 m^2 (E_sc, E_focus) at the FDTD steps. The states follow ``d' = a`` from ``robot_state``."""
+        acts = torch.as_tensor(np.asarray(actions, dtype=np.float32))
+        if acts.ndim == 2:
+            acts = acts[None]
+        return self.predict_torch(observation, robot_state, acts, t0).cpu().numpy()
 
 
 def _frequency():

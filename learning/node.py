@@ -44,9 +44,12 @@ class NODE(LatentModel):
         ramp = (tau / self.ramp_periods).clamp(0, 1)
         return self.dynamics(torch.cat([z, r, q[:, None], ramp[:, None]], dim=-1)) * (2 * math.pi)
 
-    def forward(self, images, states, actions, t0):
+    def forward(self, images, states, actions, t0, cold=None):
         b, h = actions.shape[0], actions.shape[1]
         z = self.wave(images / self.norm.image)["z0"]
+        cold = (t0 <= 0) if cold is None else cold  # at t = 0 there is no field yet: start at rest
+        if cold.any():  # a cold start: the latent state at rest
+            z = z * (~cold).to(z.dtype)[:, None]
         r_all = self.robot(self.normalized_state(states))  # (B, h + 1, m)
         tau0 = t0 * (self.periods_per_action / (self.steps_per_action * self.spec["dt"]))
         k = self.latent_steps

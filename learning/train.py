@@ -48,11 +48,25 @@ def split_episodes(episodes, val_fraction: float, seed: int):
     return sorted(eps[n_val:].tolist()), sorted(eps[:n_val].tolist())
 
 
-def _loss(model: LatentModel, batch, device, norm: Normalization):
-    pred = model(batch["images"].to(device), batch["states"].to(device), batch["actions"].to(device),
-                 batch["t0"].to(device))
+def _loss(model: LatentModel, batch, device, norm: Normalization, cold_fraction: float = 0.0, burn_in: int = 0,
+          generator=None):
+    """MSE of the normalized signals; a share ``cold_fraction`` of the windows starts from the latent
+    state at rest (and at t = 0 always: there is no field yet) and is scored after ``burn_in``
+    actions only, so the source-driven response to the robot, not the encoded state, must carry them."""
+    t0 = batch["t0"].to(device)
+    b = len(t0)
+    cold = t0 <= 0.0
+    if cold_fraction > 0:
+        cold = cold | (torch.rand(b, generator=generator) < cold_fraction).to(device)
+    pred = model(batch["images"].to(device), batch["states"].to(device), batch["actions"].to(device), t0, cold)
     target = torch.stack([batch["E_sc"], batch["E_focus"]], dim=1).to(device) / norm.energy
-    return torch.mean((pred - target) ** 2)
+    err = (pred - target) ** 2
+    steps = err.shape[-1]
+    k = steps // batch["actions"].shape[1]
+    mask = torch.ones(b, steps, device=device)
+    warm_up = cold & (t0 > 0.0)  # a cold start mid-episode is wrong until the latent field settles
+    mask[warm_up, : burn_in * k] = 0.0
+    return (err * mask[:, None]).sum() / (2 * mask.sum())
 
 
 def _save(path: Path, payload: dict) -> None:
@@ -74,8 +88,14 @@ def load_model(checkpoint, config: str | None = None, device: str = "cpu") -> La
 
 def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 20, epochs: int = 6,
           steps_per_epoch: int = 60, batch: int = 16, lr: float = 3e-3, val_fraction: float = 0.2, seed: int = 0,
-          resume: bool = False, device: str = "cpu", progress: bool = True, threads: int | None = None):
+          resume: bool = False, device: str = "cpu", progress: bool = True, threads: int | None = None,
+          early_fraction: float = 0.1, cold_fraction: float = 0.5, burn_in: int = 6):
     """Train ``model`` on the dataset folder ``data``; checkpoints and figures go to ``out``.
+
+    Windows are drawn uniformly, except a share ``early_fraction`` drawn among those that start at
+    t = 0 (the source switching on, the situation of a rollout from an episode's start); a share
+    ``cold_fraction`` is predicted from the latent state at rest and scored after ``burn_in``
+    actions (see :func:`_loss`).
 
     Returns:
         ``(model, history)`` with history a list of per-epoch dicts (train / validation loss, time).
@@ -94,6 +114,7 @@ def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 
     val_set = WindowDataset(data, horizon=horizon, episodes=val_eps, stride=max(1, horizon // 2)) if val_eps else None
     config = TrainConfig(data=str(data), model=model, preset=preset, horizon=horizon, epochs=epochs,
                          steps_per_epoch=steps_per_epoch, batch=batch, lr=lr, val_fraction=val_fraction, seed=seed,
+                         early_fraction=early_fraction, cold_fraction=cold_fraction, burn_in=burn_in,
                          device=device, train_episodes=train_eps, val_episodes=val_eps)
     last = out / "last.pt"
     torch.manual_seed(seed)
@@ -124,15 +145,20 @@ def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 
         sched.load_state_dict(ck["scheduler"])
     best = min((h["val"] for h in history if h.get("val") is not None), default=math.inf)
     gen = torch.Generator().manual_seed(seed)
+    starts = torch.tensor([i for i, (_, _, s) in enumerate(train_set.index) if s == 0], dtype=torch.long)
     for epoch in range(start_epoch, epochs):
         t0 = time.perf_counter()
         net.train()
-        picks = torch.randint(len(train_set), (steps_per_epoch * batch,), generator=gen).tolist()
+        picks = torch.randint(len(train_set), (steps_per_epoch * batch,), generator=gen)
+        if early_fraction > 0 and starts.numel():  # windows from t = 0 (the source switching on)
+            early = torch.rand(len(picks), generator=gen) < early_fraction
+            picks[early] = starts[torch.randint(len(starts), (int(early.sum()),), generator=gen)]
+        picks = picks.tolist()
         loader = DataLoader(Subset(train_set, picks), batch_size=batch, shuffle=False)
         losses = []
         bar = _bar(progress, steps_per_epoch, f"{model} epoch {epoch + 1}/{epochs}")
         for b in loader:
-            loss = _loss(net, b, device, norm)
+            loss = _loss(net, b, device, norm, cold_fraction, burn_in, gen)
             if not torch.isfinite(loss):
                 bar.close()
                 raise FloatingPointError(f"non-finite training loss at epoch {epoch + 1}; stopped. The last good "

@@ -160,6 +160,17 @@ def test_dataset_resume_regenerates_only_what_is_missing(tiny):
                          progress=False)
 
 
+def test_dask_scheduler_runs_the_same_code(tiny, tmp_path):
+    """With a scheduler address the workers run on a Dask cluster (here an in-process one) and
+    produce the same episodes as joblib did."""
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as c:
+        generate_dataset("P1", tmp_path / "dask", episodes=3, image_size=16, points_per_wavelength=8, actions=6,
+                         workers=2, scheduler=c.scheduler_address, progress=False)
+    a, b = read_episode(tmp_path / "dask" / "shard-000.h5", 2), read_episode(tiny / "shard-000.h5", 2)
+    assert all(np.array_equal(a[k], b[k]) for k in a)
+
+
 def test_dataset_checks_name_the_file(tiny, tmp_path):
     with pytest.raises(FileNotFoundError, match="not a dataset folder"):
         dataset_files(tmp_path)
@@ -201,7 +212,9 @@ def test_training_checkpoints_resume_and_refuse_mismatches(tiny, tmp_path, monke
     with pytest.raises(ValueError, match="holds a aem model"):
         train(tiny, out, "node", horizon=3, epochs=3, steps_per_epoch=2, batch=2, resume=True, progress=False)
     saved = (out / "last.pt").read_bytes()
-    import learning.train as tr
+    import importlib
+
+    tr = importlib.import_module("learning.train")  # the module (learning.train is also the function)
 
     monkeypatch.setattr(tr, "_loss", lambda *a: torch.tensor(float("nan"), requires_grad=True))
     with pytest.raises(FloatingPointError, match="non-finite"):

@@ -1,0 +1,124 @@
+"""Model predictive control over any model that predicts the task signals.
+
+Model protocol (``control`` never imports ``learning``): ``model.predict(observation, robot_state,
+actions (B, H, n) m/s, t0 s) -> (B, 2, H K)`` numpy signals ``E_sc, E_focus`` in Pa^2 m^2 at each of
+the K FDTD steps per action; for the gradient planner also ``model.predict_torch(...)`` returning a
+differentiable torch tensor; optionally ``model.reference_energy`` (Pa^2 m^2) to normalize costs.
+
+Cost of a candidate sequence (paper Eq. 12, :meth:`control.Task.mpc_cost`) on normalized units,
+signals over ``E_ref`` and actions over the largest rate ``a_max`` (250 m/s), time in actions:
+
+    suppress:  sum_k (E_sc,k / E_ref)^2 / K  +  beta sum_tau ||a_tau / a_max||^2 / n
+    focus:    -sum_k (E_focus,k / E_ref) / K +  beta sum_tau ||a_tau / a_max||^2 / n
+
+so ``beta`` is the cost of holding every component at full speed for one action, against one
+action's worth of normalized energy: the default 0.05 makes needless full-speed motion cost about
+5 % of a typical action's energy term, enough to break ties towards stillness without stopping
+the search. Receding horizon: the first action of the best sequence is executed, the rest shifted
+to warm-start the next plan. Candidates are kept within the state bounds (the environment's
+projection enforces gaps and source clearance on the executed action).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .robot import Robot
+from .tasks import get_task
+
+__all__ = ["RandomShootingMPC", "GradientMPC"]
+
+
+class _MPCBase:
+    def __init__(self, model, task, robot, horizon: int = 5, beta: float = 0.05, seed: int = 0, name: str = "mpc"):
+        self.model, self.task = model, get_task(task)
+        self.robot = robot if isinstance(robot, Robot) else Robot(robot)
+        self.horizon, self.beta, self.seed, self.name = int(horizon), float(beta), int(seed), name
+        self.reference = float(getattr(model, "reference_energy", 1.0))
+        self.signal = 0 if self.task.signal == "scattered" else 1
+        self.plan = None
+        self.rng = np.random.default_rng(self.seed)
+
+    def reset(self, run: int = 0):
+        self.plan = None
+        self.rng = np.random.default_rng([self.seed, int(run)])
+
+    def _clip_to_bounds(self, d0, actions):
+        """Clip (B, H, n) actions so that every state along each sequence stays within the bounds."""
+        rb = self.robot
+        out = np.clip(actions, -rb.max_rate, rb.max_rate)
+        d = np.broadcast_to(d0, out[:, 0].shape).copy()
+        for t in range(out.shape[1]):
+            nxt = np.clip(d + out[:, t] * rb.interval, rb.lower, rb.upper)
+            out[:, t] = (nxt - d) / rb.interval
+            d = nxt
+        return out
+
+    def _costs(self, signals, actions):
+        pred = signals[:, self.signal] / self.reference
+        k = pred.shape[-1] / actions.shape[1]
+        return self.task.mpc_cost(pred, actions / self.robot.max_rate / np.sqrt(actions.shape[-1]), self.beta,
+                                  1.0 / k, 1.0)
+
+    def _warm(self):
+        n = self.robot.size
+        if self.plan is None:
+            return np.zeros((self.horizon, n))
+        return np.concatenate([self.plan[1:], self.plan[-1:]], axis=0)
+
+
+class RandomShootingMPC(_MPCBase):
+    """Random shooting (paper Sec. III-C): ``candidates`` sequences uniform in the action box plus
+    the warm start and standing still; the cheapest predicted sequence wins."""
+
+    def __init__(self, model, task, robot, horizon: int = 5, candidates: int = 256, beta: float = 0.05, seed: int = 0,
+                 name: str = "mpc"):
+        super().__init__(model, task, robot, horizon, beta, seed, name)
+        self.candidates = int(candidates)
+
+    def act(self, observation, info=None) -> np.ndarray:
+        rb = self.robot
+        d0 = np.asarray(observation["state"], float)
+        t0 = float((info or {}).get("time", 0.0))
+        cand = self.rng.uniform(-rb.max_rate, rb.max_rate, (self.candidates, self.horizon, rb.size))
+        cand[0] = self._warm()
+        cand[1] = 0.0
+        cand = self._clip_to_bounds(d0, cand)
+        costs = self._costs(self.model.predict(observation, d0, cand, t0=t0), cand)
+        best = int(np.argmin(costs))
+        self.plan = cand[best]
+        self.last_cost = float(costs[best])
+        return self.plan[0].copy()
+
+
+class GradientMPC(_MPCBase):
+    """Gradient planner: Adam on the action sequence through the differentiable model, projected
+    onto the action box and the state bounds after every step, warm-started from the shifted plan."""
+
+    def __init__(self, model, task, robot, horizon: int = 5, iterations: int = 20, lr: float = 0.1,
+                 beta: float = 0.05, seed: int = 0, name: str = "mpc_grad"):
+        super().__init__(model, task, robot, horizon, beta, seed, name)
+        self.iterations, self.lr = int(iterations), float(lr)
+
+    def act(self, observation, info=None) -> np.ndarray:
+        import torch
+
+        rb = self.robot
+        d0 = np.asarray(observation["state"], float)
+        t0 = float((info or {}).get("time", 0.0))
+        x = torch.tensor(self._warm() / rb.max_rate, dtype=torch.float32, requires_grad=True)  # normalized
+        opt = torch.optim.Adam([x], lr=self.lr)
+        for _ in range(self.iterations):
+            acts = x * rb.max_rate
+            signals = self.model.predict_torch(observation, d0, acts[None], t0=t0)
+            pred = signals[:, self.signal] / self.reference
+            k = pred.shape[-1] / self.horizon
+            cost = self.task.mpc_cost(pred, (acts / rb.max_rate / np.sqrt(rb.size))[None], self.beta, 1.0 / k, 1.0)
+            opt.zero_grad()
+            cost.sum().backward()
+            opt.step()
+            with torch.no_grad():
+                clipped = self._clip_to_bounds(d0, (x.detach().numpy() * rb.max_rate)[None])[0]
+                x.copy_(torch.as_tensor(clipped / rb.max_rate, dtype=torch.float32))
+        self.plan = x.detach().numpy() * rb.max_rate
+        return self.plan[0].copy()

@@ -1,0 +1,38 @@
+"""``python -m learning.generate --config R --out DIR [--quick | --full] [--episodes N] [--seed S]
+[--workers W] [--scheduler ADDRESS] [--image-size S] [--ppw P]``: random-policy FDTD episodes to
+HDF5 (resumable: run the same command again after an interruption)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+from .datasets import generate_dataset
+
+SIZES = {"quick": dict(episodes=48, image_size=32, ppw=12.0), "full": dict(episodes=400, image_size=128, ppw=20.0)}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--config", required=True)
+    ap.add_argument("--out", required=True, type=Path)
+    ap.add_argument("--quick", action="store_const", dest="size", const="quick")
+    ap.add_argument("--full", action="store_const", dest="size", const="full")
+    ap.add_argument("--episodes", type=int)
+    ap.add_argument("--image-size", type=int)
+    ap.add_argument("--ppw", type=float)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    ap.add_argument("--scheduler", default=None, help="Dask scheduler address (or $WAVECONTROL_SCHEDULER)")
+    args = ap.parse_args(argv)
+    size = SIZES[args.size or "quick"]
+    shards = generate_dataset(args.config, args.out, args.episodes or size["episodes"], seed=args.seed,
+                              image_size=args.image_size or size["image_size"],
+                              points_per_wavelength=args.ppw or size["ppw"], workers=args.workers,
+                              scheduler=args.scheduler)
+    print("\n".join(str(s) for s in shards))
+
+
+if __name__ == "__main__":
+    main()
