@@ -8,6 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from scatter.progress import progress_bar
+
 __all__ = ["Rollout", "evaluate"]
 
 
@@ -53,7 +55,7 @@ def evaluate(env, policy, run: int, *, method: str | None = None, initial_state=
     parts, states, acts = [], [obs["state"].copy()], []
     planning, projected = 0.0, 0
     start = time.perf_counter()
-    bar = _bar(progress, n_actions, f"{env.config.name} {env.task.name} run {run}")
+    bar = progress_bar(progress, n_actions, f"{env.config.name} {env.task.name} run {run}", "action", leave=False)
     for i in range(n_actions):
         t0 = time.perf_counter()
         action = policy.act(obs, info)
@@ -81,19 +83,3 @@ def evaluate(env, policy, run: int, *, method: str | None = None, initial_state=
         "plan_s_per_action": planning / max(1, len(acts)),
     }
     return Rollout(row, series, np.array(states), np.array(acts))
-
-
-class _NoBar:
-    def update(self, n):
-        pass
-
-    def close(self):
-        pass
-
-
-def _bar(enabled, total, desc):
-    if not enabled:
-        return _NoBar()
-    from tqdm.auto import tqdm
-
-    return tqdm(total=total, desc=desc, unit="action", leave=False)

@@ -25,6 +25,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from scatter.progress import progress_bar
+
 __all__ = ["generate_dataset", "dataset_files", "read_episode", "DATASET_VERSION"]
 
 DATASET_VERSION = 1
@@ -82,7 +84,7 @@ def _worker(spec: dict, folder: str, worker: int, episodes: list[int], progress:
     if shard.exists():
         return str(shard)
     env = None
-    bar = _bar(progress and worker == 0, len(episodes), f"{spec['config']} episodes (worker 0)")
+    bar = progress_bar(progress and worker == 0, len(episodes), f"{spec['config']} episodes (worker 0)", "episode")
     for e in episodes:
         path = _episode_path(folder, e)
         if not path.exists():
@@ -210,19 +212,3 @@ def read_episode(path, episode: int) -> dict:
     with h5py.File(path, "r") as f:
         g = f[f"episode_{episode:05d}"]
         return {k: g[k][()] for k in FIELDS}
-
-
-class _NoBar:
-    def update(self, n):
-        pass
-
-    def close(self):
-        pass
-
-
-def _bar(enabled, total, desc):
-    if not enabled:
-        return _NoBar()
-    from tqdm.auto import tqdm
-
-    return tqdm(total=total, desc=desc, unit="episode")

@@ -47,19 +47,36 @@ class LatentModel(nn.Module):
         self.steps_per_action = int(spec["steps_per_action"])  # FDTD steps: the outputs' sampling
         self.latent_steps = int(self.size["latent_steps"])  # latent steps per action
         self._resample = {}
+        self.log_scale = nn.Parameter(torch.zeros(2))  # output scale per signal (set by calibrate)
         self.periods_per_action = float(spec["steps_per_action"] * spec["dt"] * _frequency())
         self.ramp_periods = float(_ramp_periods())
 
     def normalized_state(self, states: torch.Tensor) -> torch.Tensor:
         return 2 * (states - self.state_lo) / (self.state_hi - self.state_lo) - 1
 
+    @torch.no_grad()
+    def calibrate(self, batch, burn_in: int) -> None:
+        """Data-dependent initialization of the output scale: match the mean of the cold-start
+        prediction after ``burn_in`` actions to the batch's mean normalized signals (the latent
+        energy's scale is otherwise arbitrary, and a badly scaled start trains slowly)."""
+        p = next(self.parameters())
+        b = len(batch["t0"])
+        cold = torch.ones(b, dtype=torch.bool, device=p.device)
+        pred = self(batch["images"].to(p.device), batch["states"].to(p.device), batch["actions"].to(p.device),
+                    batch["t0"].to(p.device), cold)
+        k = pred.shape[-1] // batch["actions"].shape[1]
+        target = torch.stack([batch["E_sc"], batch["E_focus"]], dim=1).to(p.device) / self.norm.energy
+        ratio = target[..., burn_in * k:].mean(dim=(0, 2)) / pred[..., burn_in * k:].mean(dim=(0, 2)).clamp(min=1e-30)
+        self.log_scale += torch.log(ratio.clamp(min=1e-30))
+
     def to_output_steps(self, latent_signals: torch.Tensor, n_actions: int) -> torch.Tensor:
-        """(B, S, h L + 1) latent samples -> (B, S, h K) at the FDTD steps (linear interpolation)."""
+        """(B, S, h L + 1) latent samples -> (B, S, h K) at the FDTD steps (linear interpolation),
+        times the output scale."""
         key = (n_actions, latent_signals.dtype, latent_signals.device)
         if key not in self._resample:
             self._resample[key] = resampling_matrix(n_actions, self.latent_steps, self.steps_per_action,
                                                     latent_signals.dtype).to(latent_signals.device)
-        return latent_signals @ self._resample[key]
+        return torch.exp(self.log_scale)[:, None] * (latent_signals @ self._resample[key])
 
     def forward(self, images, states, actions, t0, cold=None):
         """(B, F, S, S) Pa, (B, h+1, n) m, (B, h, n) m/s, (B,) s -> (B, 2, h K) normalized signals.

@@ -24,6 +24,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Subset
 
+from scatter.progress import progress_bar
 from scatter.provenance import versions
 
 from . import aem, node  # noqa: F401  (registers the models)
@@ -135,6 +136,8 @@ def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 
             raise ValueError(f"{out} already holds a training run; pass --resume or choose another --out")
         norm = train_set.normalization()
         net = build_model(model, full.spec, norm, preset).to(device)
+        calib = Subset(train_set, torch.randint(len(train_set), (64,), generator=torch.Generator().manual_seed(seed)).tolist())
+        net.calibrate(next(iter(DataLoader(calib, batch_size=64))), min(burn_in, horizon - 1))
         opt = torch.optim.Adam(net.parameters(), lr=lr)
         history, start_epoch = [], 0
     config["parameters"] = parameter_count(net)
@@ -156,7 +159,7 @@ def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 
         picks = picks.tolist()
         loader = DataLoader(Subset(train_set, picks), batch_size=batch, shuffle=False)
         losses = []
-        bar = _bar(progress, steps_per_epoch, f"{model} epoch {epoch + 1}/{epochs}")
+        bar = progress_bar(progress, steps_per_epoch, f"{model} epoch {epoch + 1}/{epochs}", "batch", leave=False)
         for b in loader:
             loss = _loss(net, b, device, norm, cold_fraction, burn_in, gen)
             if not torch.isfinite(loss):
@@ -218,25 +221,6 @@ def _loss_figure(history, path: Path, model: str) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
-
-
-class _NoBar:
-    def update(self, n):
-        pass
-
-    def set_postfix(self, **kw):
-        pass
-
-    def close(self):
-        pass
-
-
-def _bar(enabled, total, desc):
-    if not enabled:
-        return _NoBar()
-    from tqdm.auto import tqdm
-
-    return tqdm(total=total, desc=desc, unit="batch", leave=False)
 
 
 def main(argv=None):

@@ -36,8 +36,8 @@ METHODS = ("aem", "aem_nopml", "node")
 PRESETS = {
     "smoke": dict(config="R", train_episodes=3, test_episodes=1, actions=24, image_size=16, ppw=8.0, horizon=4,
                   epochs=1, steps_per_epoch=2, batch=4, model_preset="cpu", lr=3e-3),
-    "quick": dict(config="R", train_episodes=48, test_episodes=8, actions=200, image_size=32, ppw=12.0, horizon=20,
-                  epochs=10, steps_per_epoch=100, batch=16, model_preset="cpu", lr=3e-3),
+    "quick": dict(config="R", train_episodes=96, test_episodes=8, actions=200, image_size=32, ppw=12.0, horizon=20,
+                  epochs=12, steps_per_epoch=100, batch=16, model_preset="cpu", lr=3e-3),
     "full": dict(config="R", train_episodes=400, test_episodes=24, actions=200, image_size=128, ppw=20.0, horizon=20,
                  epochs=40, steps_per_epoch=400, batch=32, model_preset="paper", lr=1e-3),
 }

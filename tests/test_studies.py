@@ -24,7 +24,7 @@ def test_demo_smoke(tmp_path):
 
 def test_unknown_study_is_refused(capsys):
     assert cli.main(["nonesuch", "--out", "x"]) == 2
-    assert "valid studies are ['crossval', 'demo', 'gbo']" in capsys.readouterr().err
+    assert "valid studies are ['crossval', 'demo', 'gbo', 'prediction']" in capsys.readouterr().err
 
 
 def test_crossval_smoke(tmp_path):
@@ -56,3 +56,17 @@ def test_gbo_smoke(tmp_path):
     (out / "parts" / "P1_focus.csv").unlink()  # as if interrupted during the second cell
     again = gbo.main(["--smoke", "--out", str(out), "--resume", "--jobs", "1"])
     assert again.gbo_best.tolist() == pytest.approx(summary.gbo_best.tolist(), rel=1e-9)
+
+
+def test_prediction_smoke(tmp_path):
+    """Wiring of the prediction study (datasets, three models, rollouts, table, figure) at its
+    smoke size; the numbers of a 2-batch training mean nothing, their shape does."""
+    from studies import prediction
+
+    out = tmp_path / "pred"
+    table = prediction.main(["--smoke", "--out", str(out), "--workers", "1"])
+    assert {"config", "task", "method", "seed", "metric"} <= set(table.columns)
+    assert set(table.method) == {"aem", "aem_nopml", "node"} and (table.task == "predict").all()
+    assert (table.metric > 0).all() and table.metric.notna().all()
+    for name in ("prediction.png", "summary.md", "timings.csv", "models/aem/best.pt", "models/node/loss.png"):
+        assert (out / name).stat().st_size > 0
