@@ -193,7 +193,7 @@ def dataset_files(folder) -> list[Path]:
     meta = folder / "dataset.json"
     if not meta.exists():
         raise FileNotFoundError(f"{meta} not found: {folder} is not a dataset folder (generate one with "
-                                "learning.generate_dataset or `python -m learning.generate`)")
+                                "learning.generate_dataset or `python -m learning generate`)")
     spec = json.loads(meta.read_text())
     shards = [folder / f"shard-{w:03d}.h5" for w in range(spec["workers"])]
     missing = [str(s) for s in shards if not s.exists()]

@@ -1,4 +1,4 @@
-"""``python -m learning.generate --config R --out DIR [--quick | --full] [--episodes N] [--seed S]
+"""``python -m learning generate --config R --out DIR [--quick | --full] [--episodes N] [--seed S]
 [--workers W] [--scheduler ADDRESS] [--image-size S] [--ppw P]``: random-policy FDTD episodes to
 HDF5 (resumable: run the same command again after an interruption)."""
 

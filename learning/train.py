@@ -1,6 +1,6 @@
 """Training of AEM / NODE on windows of a dataset, with checkpoints, resume and a loss curve.
 
-    python -m learning.train --data results/data/R --model aem --out results/models/R-aem [--quick]
+    python -m learning train --data results/data/R --model aem --out results/models/R-aem [--quick]
         [--preset cpu|paper] [--horizon 20] [--epochs N] [--batch B] [--lr LR] [--seed S]
         [--resume] [--device cpu|cuda]
 

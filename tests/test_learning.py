@@ -220,3 +220,10 @@ def test_training_checkpoints_resume_and_refuse_mismatches(tiny, tmp_path, monke
     with pytest.raises(FloatingPointError, match="non-finite"):
         train(tiny, out, "aem", horizon=3, epochs=3, steps_per_epoch=2, batch=2, resume=True, progress=False)
     assert (out / "last.pt").read_bytes() == saved  # the last good checkpoint is kept
+
+
+def test_command_line_lists_valid_commands(capsys):
+    from learning.__main__ import main
+
+    assert main(["fit"]) == 2
+    assert "valid commands are ['generate', 'train']" in capsys.readouterr().err

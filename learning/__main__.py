@@ -1,0 +1,27 @@
+"""``python -m learning generate ...`` (datasets) and ``python -m learning train ...`` (models)."""
+
+from __future__ import annotations
+
+import sys
+
+COMMANDS = ("generate", "train")
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help"):
+        print(__doc__.strip())
+        return 0
+    if argv[0] not in COMMANDS:
+        print(f"unknown command {argv[0]!r}; valid commands are {list(COMMANDS)}", file=sys.stderr)
+        return 2
+    if argv[0] == "generate":
+        from .generate import main as run
+    else:
+        from .train import main as run
+    run(argv[1:])
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
