@@ -1,7 +1,8 @@
-"""What machine a benchmark ran on (printed with its figures)."""
+"""What machine a benchmark ran on (printed with its figures), and the timing rule they share."""
 
 import os
 import platform
+import time
 
 
 def describe() -> str:
@@ -19,3 +20,13 @@ def describe() -> str:
     except AttributeError:
         cores = os.cpu_count()
     return f"{cpu}, {cores} cores usable, Python {platform.python_version()}, {platform.system()} {platform.machine()}"
+
+
+def best_time(fun, repeat: int) -> float:
+    """Fastest wall time (s) of ``repeat`` calls of ``fun()``: the least disturbed by other load."""
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fun()
+        times.append(time.perf_counter() - t)
+    return min(times)

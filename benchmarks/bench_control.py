@@ -18,18 +18,10 @@ import pandas as pd
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import control  # noqa: E402
 import scatter  # noqa: E402
+from _machine import best_time as best  # noqa: E402
 from _machine import describe  # noqa: E402
 from control.robot import Robot  # noqa: E402
 from scatter.scenarios import WORLD  # noqa: E402
-
-
-def best(fun, repeat):
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fun()
-        times.append(time.perf_counter() - t)
-    return min(times)
 
 
 def region_energy_rows(repeat):

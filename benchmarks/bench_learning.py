@@ -17,6 +17,7 @@ import pandas as pd
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _machine import best_time as best  # noqa: E402
 from _machine import describe  # noqa: E402
 from learning import aem, node  # noqa: E402,F401
 from learning.model import build_model, parameter_count  # noqa: E402
@@ -25,15 +26,6 @@ from learning.windows import Normalization  # noqa: E402
 K = 25  # FDTD steps per action at 12 points per wavelength (the quick preset's data)
 SPEC = dict(config="R", frames=3, image_size=32, steps_per_action=K, state_size=18, dt=1e-3 / K)
 NORM = Normalization(0.36, 120.0, np.full(18, 0.2), np.full(18, 1.0), 250.0)
-
-
-def best(fun, repeat):
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fun()
-        times.append(time.perf_counter() - t)
-    return min(times)
 
 
 def model_rows(repeat, batch=16, horizon=20):

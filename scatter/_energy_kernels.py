@@ -21,6 +21,19 @@ def _hankels(h0, h1, z, top, buf):
         buf[m + 1] = (2.0 * m / z) * buf[m] - buf[m - 1]
 
 
+@njit(cache=True, inline="always")
+def _node(points, normals, centers, h01, j, q, k, top, buf):
+    """Polar geometry of node q about centre j, with ``buf`` = H_0..H_top of ``k r``: returns
+    ``r, k r, n . e_r, n . e_theta, e^{i theta}``."""
+    dx = points[q, 0] - centers[j, 0]
+    dy = points[q, 1] - centers[j, 1]
+    r = np.hypot(dx, dy)
+    z = k * r
+    _hankels(h01[j, q, 0], h01[j, q, 1], z, top, buf)
+    cr, sr = dx / r, dy / r
+    return r, z, normals[q, 0] * cr + normals[q, 1] * sr, normals[q, 1] * cr - normals[q, 0] * sr, complex(cr, sr)
+
+
 @njit(cache=True)
 def boundary_fields(points, normals, centers, h01, coeffs, orders, k):
     """``u, d_n u, u_k, d_n u_k`` (Q,) complex at nodes ``points`` (Q, 2) with normals (Q, 2) for
@@ -39,15 +52,7 @@ def boundary_fields(points, normals, centers, h01, coeffs, orders, k):
     for j in range(m_n):
         nj = orders[j]
         for q in range(q_n):
-            dx = points[q, 0] - centers[j, 0]
-            dy = points[q, 1] - centers[j, 1]
-            r = np.hypot(dx, dy)
-            z = k * r
-            _hankels(h01[j, q, 0], h01[j, q, 1], z, nj + 1, buf)
-            cr, sr = dx / r, dy / r
-            nr = normals[q, 0] * cr + normals[q, 1] * sr
-            nt = normals[q, 1] * cr - normals[q, 0] * sr
-            e1 = complex(cr, sr)
+            r, z, nr, nt, e1 = _node(points, normals, centers, h01, j, q, k, nj + 1, buf)
             acc0 = 0j
             acc1 = 0j
             acc2 = 0j
@@ -83,14 +88,7 @@ def boundary_projections(points, normals, centers, h01, orders, nmax, k, a, b):
     for j in range(m_n):
         nj = orders[j]
         for q in range(q_n):
-            dx = points[q, 0] - centers[j, 0]
-            dy = points[q, 1] - centers[j, 1]
-            r = np.hypot(dx, dy)
-            _hankels(h01[j, q, 0], h01[j, q, 1], k * r, nj + 1, buf)
-            cr, sr = dx / r, dy / r
-            nr = normals[q, 0] * cr + normals[q, 1] * sr
-            nt = normals[q, 1] * cr - normals[q, 0] * sr
-            e1 = complex(cr, sr)
+            r, _, nr, nt, e1 = _node(points, normals, centers, h01, j, q, k, nj + 1, buf)
             e = complex(1.0, 0.0)
             sgn = 1.0
             aq, bq = a[q], b[q]

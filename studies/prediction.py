@@ -131,11 +131,10 @@ def main(argv=None) -> pd.DataFrame:
                              "error_first_20_actions": relative_l2(pred[0][: 20 * ep["E_sc"].shape[1]],
                                                                    truth[: 20 * ep["E_sc"].shape[1]]),
                              "focus_error": relative_l2(pred[1], ep["E_focus"].ravel())})
-                if first is None or first == e:
-                    first = e
-                    curves[name] = pred[0]
-            if first == e:
-                times, truth_curve = ep["times"].ravel(), truth
+                if first is None:
+                    curves[name] = pred[0]  # the figure shows the first held-out episode
+            if first is None:
+                first, times, truth_curve = e, ep["times"].ravel(), truth
     df = pd.DataFrame(rows)
     save_table(df, out, "prediction")
     summary = df.groupby("method", sort=False).agg(mean=("metric", "mean"), std=("metric", lambda s: s.std(ddof=0)),
