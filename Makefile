@@ -1,11 +1,11 @@
-# Two commands on a fresh machine:   make demo   (main job)   and   make test   (tests).
+# Two commands on a fresh machine:   make table   (main job: the quick comparison table)   and   make test   (tests).
 # Each creates .venv and installs everything it needs from nothing.
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install demo test test-slow bench clean
+.PHONY: install table demo test test-slow bench clean
 
 install: $(STAMP)
 
@@ -15,6 +15,9 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install torch==2.13.0
 	$(BIN)/pip install -e '.[test]'
 	touch $(STAMP)
+
+table: $(STAMP)
+	$(BIN)/python -m studies table1 --quick --out results/table1 --resume
 
 demo: $(STAMP)
 	$(BIN)/python -m studies demo --out results/demo

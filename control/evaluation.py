@@ -19,7 +19,7 @@ class Rollout:
 
     Attributes:
         row: the tidy record ``config, task, method, seed, metric`` (the steady-state mean of the
-            task's signal over 0.10-0.20 s, Pa^2 m^2) plus ``E_sc``, ``E_focus`` steady means, the
+            task's signal over ``window``, by default 0.10-0.20 s, Pa^2 m^2) plus ``E_sc``, ``E_focus`` steady means, the
             number of projected actions, the wall time and the planning time per action.
         series: per FDTD step ``time`` (s), ``E_sc``, ``E_focus``, ``E_inc`` (Pa^2 m^2), ``action``
             (index of the action interval).
@@ -36,7 +36,7 @@ class Rollout:
 
 
 def evaluate(env, policy, run: int, *, method: str | None = None, initial_state=None, actions: int | None = None,
-             progress: bool = False, frame_callback=None) -> Rollout:
+             progress: bool = False, frame_callback=None, window=None) -> Rollout:
     """Run ``policy`` in ``env`` for ``actions`` actions (default the episode's 200) from run
     ``run``'s seeded initial layout (or ``initial_state``) and measure the steady-state metric.
 
@@ -46,6 +46,7 @@ def evaluate(env, policy, run: int, *, method: str | None = None, initial_state=
         run: run index; the initial layout of run i uses seed i (SCENARIOS.md).
         method: name in the tidy row (default ``policy.name``).
         frame_callback: called as ``frame_callback(env, step)`` after each action (animations).
+        window: (t0, t1) s of the steady-state metric (default the world's 0.10-0.20 s).
     """
     n_actions = env.episode_actions if actions is None else int(actions)
     options = {"run": int(run)} if initial_state is None else {"state": initial_state}
@@ -74,11 +75,13 @@ def evaluate(env, policy, run: int, *, method: str | None = None, initial_state=
     bar.close()
     series = pd.concat(parts, ignore_index=True)
     task = env.task
+    window = env.world.steady_window if window is None else tuple(window)
     signal = series["E_sc"] if task.signal == "scattered" else series["E_focus"]
     row = {
         "config": env.config.name, "task": task.name, "method": method or getattr(policy, "name", "policy"),
-        "seed": int(run), "metric": task.metric(series["time"], signal),
-        "E_sc": task.metric(series["time"], series["E_sc"]), "E_focus": task.metric(series["time"], series["E_focus"]),
+        "seed": int(run), "metric": task.metric(series["time"], signal, window),
+        "E_sc": task.metric(series["time"], series["E_sc"], window),
+        "E_focus": task.metric(series["time"], series["E_focus"], window),
         "projected": projected, "actions": len(acts), "wall_s": time.perf_counter() - start,
         "plan_s_per_action": planning / max(1, len(acts)),
     }

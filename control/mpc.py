@@ -17,6 +17,11 @@ action's worth of normalized energy: the default 0.05 makes needless full-speed 
 the search. Receding horizon: the first action of the best sequence is executed, the rest shifted
 to warm-start the next plan. Candidates are kept within the state bounds (the environment's
 projection enforces gaps and source clearance on the executed action).
+
+``tail`` (default 0): the prediction, and the energy term, run ``tail`` actions past the horizon
+with the robot at rest at the sequence's last state, a terminal cost: the scattered field takes
+about one domain crossing (30 m / 1531 m/s = 20 ms = 20 actions) to settle after a move, so a
+few-action horizon alone sees little of a move's effect.
 """
 
 from __future__ import annotations
@@ -30,7 +35,15 @@ __all__ = ["RandomShootingMPC", "GradientMPC"]
 
 
 class _MPCBase:
-    def __init__(self, model, task, robot, horizon: int = 5, beta: float = 0.05, seed: int = 0, name: str = "mpc"):
+    def __init__(self, model, task, robot, horizon: int = 5, beta: float = 0.05, seed: int = 0, name: str = "mpc",
+                 tail: int = 0):
+        if int(horizon) < 1:
+            raise ValueError(f"the MPC horizon must be at least 1 action; got {horizon}")
+        if int(tail) < 0:
+            raise ValueError(f"the MPC tail must be >= 0 actions; got {tail}")
+        if not (np.isfinite(beta) and beta >= 0):
+            raise ValueError(f"the action penalty beta must be finite and >= 0; got {beta}")
+        self.tail = int(tail)
         self.model, self.task = model, get_task(task)
         self.robot = robot if isinstance(robot, Robot) else Robot(robot)
         self.horizon, self.beta, self.seed, self.name = int(horizon), float(beta), int(seed), name
@@ -54,9 +67,24 @@ class _MPCBase:
             d = nxt
         return out
 
+    def _extended(self, actions):
+        """The actions followed by ``tail`` actions at rest (numpy or torch)."""
+        if not self.tail:
+            return actions
+        shape = actions.shape[:-2] + (self.tail, actions.shape[-1])
+        try:
+            import torch
+
+            if isinstance(actions, torch.Tensor):
+                return torch.cat([actions, actions.new_zeros(shape)], dim=-2)
+        except ImportError:  # pragma: no cover
+            pass
+        return np.concatenate([actions, np.zeros(shape)], axis=-2)
+
     def _costs(self, signals, actions):
+        """Cost of (B, H, n) ``actions`` given the predicted (B, 2, (H + tail) K) signals."""
         pred = signals[:, self.signal] / self.reference
-        k = pred.shape[-1] / actions.shape[1]
+        k = pred.shape[-1] / (actions.shape[-2] + self.tail)
         return self.task.mpc_cost(pred, actions / self.robot.max_rate / np.sqrt(actions.shape[-1]), self.beta,
                                   1.0 / k, 1.0)
 
@@ -68,12 +96,16 @@ class _MPCBase:
 
 
 class RandomShootingMPC(_MPCBase):
-    """Random shooting (paper Sec. III-C): ``candidates`` sequences uniform in the action box plus
-    the warm start and standing still; the cheapest predicted sequence wins."""
+    """Random shooting (paper Sec. III-C): ``candidates`` sequences, two of them the warm start
+    (the shifted previous plan) and standing still, the rest uniform in the action box; the cheapest
+    predicted sequence wins."""
 
     def __init__(self, model, task, robot, horizon: int = 5, candidates: int = 256, beta: float = 0.05, seed: int = 0,
-                 name: str = "mpc"):
-        super().__init__(model, task, robot, horizon, beta, seed, name)
+                 name: str = "mpc", tail: int = 0):
+        super().__init__(model, task, robot, horizon, beta, seed, name, tail)
+        if int(candidates) < 2:
+            raise ValueError(f"random shooting needs at least 2 candidates (the warm start and standing still); "
+                             f"got {candidates}")
         self.candidates = int(candidates)
 
     def act(self, observation, info=None) -> np.ndarray:
@@ -84,7 +116,7 @@ class RandomShootingMPC(_MPCBase):
         cand[0] = self._warm()
         cand[1] = 0.0
         cand = self._clip_to_bounds(d0, cand)
-        costs = self._costs(self.model.predict(observation, d0, cand, t0=t0), cand)
+        costs = self._costs(self.model.predict(observation, d0, self._extended(cand), t0=t0), cand)
         best = int(np.argmin(costs))
         self.plan = cand[best]
         self.last_cost = float(costs[best])
@@ -96,8 +128,10 @@ class GradientMPC(_MPCBase):
     onto the action box and the state bounds after every step, warm-started from the shifted plan."""
 
     def __init__(self, model, task, robot, horizon: int = 5, iterations: int = 20, lr: float = 0.1,
-                 beta: float = 0.05, seed: int = 0, name: str = "mpc_grad"):
-        super().__init__(model, task, robot, horizon, beta, seed, name)
+                 beta: float = 0.05, seed: int = 0, name: str = "mpc_grad", tail: int = 0):
+        super().__init__(model, task, robot, horizon, beta, seed, name, tail)
+        if int(iterations) < 1 or not lr > 0:
+            raise ValueError(f"the gradient planner needs iterations >= 1 and lr > 0; got {iterations}, {lr}")
         self.iterations, self.lr = int(iterations), float(lr)
 
     def act(self, observation, info=None) -> np.ndarray:
@@ -110,10 +144,8 @@ class GradientMPC(_MPCBase):
         opt = torch.optim.Adam([x], lr=self.lr)
         for _ in range(self.iterations):
             acts = x * rb.max_rate
-            signals = self.model.predict_torch(observation, d0, acts[None], t0=t0)
-            pred = signals[:, self.signal] / self.reference
-            k = pred.shape[-1] / self.horizon
-            cost = self.task.mpc_cost(pred, (acts / rb.max_rate / np.sqrt(rb.size))[None], self.beta, 1.0 / k, 1.0)
+            signals = self.model.predict_torch(observation, d0, self._extended(acts[None]), t0=t0)
+            cost = self._costs(signals, acts[None])
             opt.zero_grad()
             cost.sum().backward()
             opt.step()

@@ -16,6 +16,13 @@
   scattering comes only from the robot, as in the physics. The speed is evaluated at the states of
   the action boundaries (d' = a) and interpolated linearly in time; it is bounded by the latent
   CFL limit, so integration is always stable.
+- A learned source delay ``tau_d >= 0`` (periods): the latent source is ``q(tau - tau_d)``. In the
+  physics nothing is scattered until the incident wave reaches the cylinders (about 5 ms from
+  (-10, 0) to the nearest cylinders of R's ring, 6.5 ms to the centre of Omega), a travel time that
+  a 1D latent domain of learned speed does not otherwise have to reproduce; without it the
+  predicted switch-on led the truth by about 8 actions. One delay per model: for P and F layouts,
+  whose cylinders lie anywhere from ~1 to ~18 m from the source, it is a typical value, and the
+  encoded state carries the rest.
 - Dynamics: :func:`learning.latent.integrate_latent_wave` (no network inside the loop).
 - Readout: ``E = sum_x w(x) (z_tot - z_inc)^2 dx`` with ``w = softplus(.) >= 0`` per signal (sine
   basis: zero in the layers, as the physical energies exclude the PML).
@@ -27,6 +34,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -44,6 +52,25 @@ DAMPING_FLOOR = 0.5  # per period, everywhere: the latent field forgets its init
 #                      the robot, not the encoded state, must set the energy: a model that only
 #                      propagated its initial condition would fit windows and fail long rollouts
 DAMPING_INIT = 0.05  # learned damping above the floor at initialization, per period
+DELAY_SAMPLES = 64  # seeded layouts over which the earliest arrival (the delay's initial value) is taken
+NO_DELAY = -30.0  # the delay's raw value in checkpoints written before it existed (softplus ~ 1e-13)
+
+
+def earliest_arrival(config: str) -> float:
+    """The initial source delay, in periods: the incident wave's earliest arrival at a cylinder,
+    ``min (|c_j - x_s| - r_j) / c0``, over the configuration's first ``DELAY_SAMPLES`` seeded
+    layouts (at least half a period). R's centres are fixed: 8 m, 5.3 periods; the P and F layouts
+    can come within ~1-2 m of the source, so their delay starts small and is learned."""
+    from scatter.scenarios import get_configuration
+
+    cfg = get_configuration(config)
+    world = cfg.world
+    xs = np.asarray(world.source_position, float)
+    gap = math.inf
+    for seed in range(DELAY_SAMPLES):
+        cyl = cfg.cylinders(cfg.initial_state(seed))
+        gap = min(gap, float(np.min(np.linalg.norm(cyl.centers - xs, axis=1) - cyl.radii)))
+    return max(0.5, gap / world.medium.sound_speed * world.frequency)
 
 
 class AEM(LatentModel):
@@ -62,6 +89,7 @@ class AEM(LatentModel):
         self.background = nn.Parameter(torch.zeros(m))  # incident (background) speed, face basis
         self.readout = nn.Parameter(torch.zeros(2, m))
         self.readout_bias = nn.Parameter(torch.full((2,), -2.0))
+        self.source_delay = nn.Parameter(torch.tensor(math.log(math.expm1(earliest_arrival(spec["config"])))))
         self.c_max = max_stable_speed(n, self.latent_steps / self.periods_per_action)
         # the PML: a cubic absorbing layer at both ends of Gamma, graded like the FDTD's, with a learned
         # gain, plus a learned profile everywhere (both >= 0); initially DAMPING_INIT per period inside
@@ -73,6 +101,11 @@ class AEM(LatentModel):
         with torch.no_grad():
             self.wave.heads["ic"].weight.mul_(0.01)
             self.wave.heads["ic"].bias.zero_()
+
+    @property
+    def delay(self) -> torch.Tensor:
+        """The source delay ``tau_d`` in periods (>= 0)."""
+        return F.softplus(self.source_delay)
 
     def _speed2(self, logits):
         c = self.c_max * (0.2 + 0.8 * torch.sigmoid(logits))
@@ -97,7 +130,7 @@ class AEM(LatentModel):
         delta = self.robot(self.normalized_state(states)) @ self.faces  # (B, h + 1, N + 1)
         c2 = torch.stack([self._speed2(bg + delta), self._speed2(bg).expand_as(delta)], dim=1)
         weights = F.softplus(self.readout @ self.basis + self.readout_bias[:, None])
-        tau0 = t0 * (self.periods_per_action / (self.steps_per_action * self.spec["dt"]))
+        tau0 = t0 * (self.periods_per_action / (self.steps_per_action * self.spec["dt"])) - self.delay
         signals, _ = integrate_latent_wave(z0, v0, c2, sigma, source, weights, tau0, self.latent_steps, h,
                                            self.ramp_periods, self.periods_per_action)
         return self.to_output_steps(signals, h)

@@ -82,7 +82,12 @@ def load_model(checkpoint, config: str | None = None, device: str = "cpu") -> La
     if config is not None and ck["spec"]["config"] != config:
         raise ValueError(f"{checkpoint} was trained on configuration {ck['spec']['config']}, not {config}")
     model = build_model(ck["model"], ck["spec"], Normalization.from_dict(ck["norm"]), ck["preset"]).to(device)
-    model.load_state_dict(ck["state"])
+    state = dict(ck["state"])
+    if "source_delay" in model.state_dict() and "source_delay" not in state:  # written before the AEM's delay
+        from .aem import NO_DELAY
+
+        state["source_delay"] = torch.tensor(NO_DELAY)
+    model.load_state_dict(state)
     model.eval()
     return model
 
@@ -126,6 +131,10 @@ def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 
                              f"trains {model} on {full.spec['config']}: choose another --out")
         norm = Normalization.from_dict(ck["norm"])
         net = build_model(model, full.spec, norm, preset).to(device)
+        missing = sorted(set(net.state_dict()) - set(ck["state"]))
+        if missing:
+            raise ValueError(f"{last} was written by an older {model} without {', '.join(missing)}; it can be "
+                             "loaded for prediction (load_model) but not resumed: train into another --out")
         net.load_state_dict(ck["state"])
         opt = torch.optim.Adam(net.parameters(), lr=lr)
         opt.load_state_dict(ck["optimizer"])

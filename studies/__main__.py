@@ -6,7 +6,7 @@ import importlib
 import sys
 
 #: Study name -> module under ``studies`` whose ``main(argv)`` runs it.
-STUDIES = {"demo": "demo", "crossval": "crossval", "gbo": "gbo", "prediction": "prediction"}
+STUDIES = {"demo": "demo", "crossval": "crossval", "gbo": "gbo", "prediction": "prediction", "table1": "table1"}
 
 
 def main(argv=None) -> int:

@@ -227,3 +227,21 @@ def test_command_line_lists_valid_commands(capsys):
 
     assert main(["fit"]) == 2
     assert "valid commands are ['generate', 'train']" in capsys.readouterr().err
+
+
+def test_a_checkpoint_from_before_the_source_delay_loads_without_delay(tmp_path):
+    """AEM checkpoints written before the learned source delay load with a zero delay."""
+    import torch
+
+    from learning.train import load_model
+    from learning.windows import Normalization
+    from learning.model import build_model
+
+    spec = dict(config="P1", frames=3, image_size=16, steps_per_action=25, state_size=2, dt=4e-5)
+    norm = Normalization(image=1.0, energy=1.0, state_lo=np.full(2, -8.0), state_hi=np.full(2, 8.0), rate=250.0)
+    net = build_model("aem", spec, norm)
+    state = {k: v for k, v in net.state_dict().items() if k != "source_delay"}
+    torch.save({"model": "aem", "preset": "cpu", "spec": spec, "norm": norm.as_dict(), "state": state},
+               tmp_path / "old.pt")
+    old = load_model(tmp_path / "old.pt", config="P1")
+    assert float(old.delay) < 1e-6 and float(net.delay) > 1.0

@@ -63,3 +63,62 @@ def test_focus_maximizes_and_candidates_stay_in_bounds():
     assert (states <= robot.upper + 1e-12).all() and (states >= robot.lower - 1e-12).all()
     a = mpc.act({"state": np.array([0.0, 0.0]), "image": None}, {})
     assert a @ (TARGET / np.linalg.norm(TARGET)) < 0  # away from the target: more "energy"
+
+
+class DelayedModel(QuadraticModel):
+    """The energy answers the state ``delay`` actions late: |d(t - delay) - target|^2."""
+
+    delay = 3
+
+    def _signals(self, d0, acts, lib):
+        acts = lib.cat([acts.new_zeros(acts.shape[0], self.delay, acts.shape[2]), acts], 1)[:, : acts.shape[1]] \
+            if lib is torch else np.concatenate([np.zeros((acts.shape[0], self.delay, acts.shape[2])), acts], 1)[:, : acts.shape[1]]
+        return super()._signals(d0, acts, lib)
+
+
+@pytest.mark.parametrize("planner", ["shooting", "gradient"])
+def test_tail_lets_a_short_horizon_see_a_delayed_effect(planner):
+    """With the response 3 actions late, a 2-action horizon sees no effect of its actions and the
+    action penalty keeps the robot still; a 4-action tail at rest exposes the effect."""
+    robot = Robot("P1")
+    obs = {"state": np.zeros(2), "image": np.zeros((3, 8, 8))}
+    direction = TARGET / np.linalg.norm(TARGET)
+    moves = {}
+    for tail in (0, 4):
+        if planner == "shooting":
+            mpc = control.RandomShootingMPC(DelayedModel(), "suppress", robot, horizon=2, candidates=512, beta=1e-3,
+                                            tail=tail)
+        else:
+            mpc = control.GradientMPC(DelayedModel(), "suppress", robot, horizon=2, iterations=60, lr=0.2, beta=1e-3,
+                                      tail=tail)
+        mpc.reset(0)
+        moves[tail] = mpc.act(obs, {"time": 0.0})
+    assert np.linalg.norm(moves[0]) < 1e-6 * robot.max_rate
+    assert moves[4] @ direction > 0.5 * robot.max_rate
+
+
+def test_planner_options_are_validated():
+    robot = Robot("P1")
+    for kwargs, words in ((dict(horizon=0), "horizon"), (dict(tail=-1), "tail"), (dict(candidates=1), "candidates"),
+                          (dict(beta=-1.0), "beta")):
+        with pytest.raises(ValueError, match=words):
+            control.RandomShootingMPC(QuadraticModel(), "suppress", robot, **kwargs)
+    for kwargs in (dict(iterations=0), dict(lr=0.0)):
+        with pytest.raises(ValueError, match="iterations"):
+            control.GradientMPC(QuadraticModel(), "suppress", robot, **kwargs)
+
+
+def test_tail_cost_by_hand():
+    """The cost of a sequence with a tail: the energy term over horizon + tail actions (time in
+    actions), the penalty over the horizon only, both normalized as documented."""
+    robot = Robot("P1")
+    model = QuadraticModel()
+    mpc = control.RandomShootingMPC(model, "suppress", robot, horizon=2, candidates=2, beta=0.3, tail=3)
+    d0 = np.array([1.0, 1.0])
+    acts = np.array([[[250.0, 0.0], [0.0, -125.0]]])
+    signals = model.predict(None, d0, mpc._extended(acts))
+    assert signals.shape == (1, 2, 5 * model.K)
+    states = d0 + np.cumsum(mpc._extended(acts)[0], 0) * robot.interval
+    energy = (((states - TARGET) ** 2).sum(-1) ** 2).sum()  # K samples of 1/K action each
+    penalty = 0.3 * ((acts[0] / 250.0) ** 2).sum() / 2
+    assert mpc._costs(signals, acts)[0] == pytest.approx(energy + penalty, rel=1e-12)

@@ -24,7 +24,7 @@ def test_demo_smoke(tmp_path):
 
 def test_unknown_study_is_refused(capsys):
     assert cli.main(["nonesuch", "--out", "x"]) == 2
-    assert "valid studies are ['crossval', 'demo', 'gbo', 'prediction']" in capsys.readouterr().err
+    assert "valid studies are ['crossval', 'demo', 'gbo', 'prediction', 'table1']" in capsys.readouterr().err
 
 
 def test_crossval_smoke(tmp_path):

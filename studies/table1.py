@@ -1,0 +1,311 @@
+"""The comparison table (issue 6; paper Table I): random, NODE-MPC, AEM-MPC and GBO.
+
+Protocol (SCENARIOS.md): for each configuration and task, runs i = 0, 1, ... of 200 actions from
+the seeded initial layouts, the source fixed at (-10, 0), for each method:
+
+- ``random``: actions uniform in the box (the environment projects them onto the feasible set);
+- ``node`` / ``aem``: receding-horizon random-shooting MPC (:class:`control.RandomShootingMPC`)
+  over the trained NODE / AEM model of the configuration (paper Eq. 12; 256 candidates, 5 actions,
+  and a terminal tail of actions at rest, see :mod:`control.mpc`);
+- ``gbo``: the T-matrix optimum from the same initial layout (:func:`control.optimize_layout`),
+  held static in the time-domain simulation.
+
+The metric of a run is the steady-state mean of the task's signal over 0.10-0.20 s (the second
+half of the run), measured in the FDTD for every method. Outputs: ``table1.csv`` (tidy, one row
+per run: config, task, method, seed, metric, ...), ``summary.csv`` (mean, std, ratios to random and
+to GBO per cell), ``table1.md`` / ``table1.tex`` (the paper's layout, mean +- std), ``goals.md``
+(the issue's goals, met or missed, with the numbers), ``fig4.png`` (F2: mean +- 0.5 std of the
+focused and suppressed energy over time, GBO dashed), ``timeseries.png`` (every configuration),
+``control.gif`` (an AEM-MPC run beside a random one) and ``runs/`` (one file per run: resumable).
+
+    python -m studies table1 --quick --out results/table1      # shipped models, < 20 min on 2 cores
+    python -m studies table1 --full --out results/table1-full [--scheduler ADDRESS]   # hours
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from functools import lru_cache
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from .models import SHIPPED, file_sha256, load_models, train_models  # noqa: E402
+from .report import prepare_output, study_parser  # noqa: E402
+from .table1_report import animation, goals, latex_table, paper_table, summarize, timeseries_figure  # noqa: E402
+
+METHODS = ("random", "node", "aem", "gbo")
+CONFIGS = ("P1", "P2", "P4", "F2")
+TASK_NAMES = ("focus", "suppress")
+LEARNED = ("node", "aem")
+
+PRESETS = {
+    "smoke": dict(configs=["P1"], seeds=1, actions=12, ppw=8.0, image_size=16, models=None, animate="P1",
+                  data=dict(episodes=2, actions=12), mpc=dict(horizon=2, tail=2, candidates=16, beta=0.05),
+                  training=dict(preset="cpu", horizon=4, epochs=1, steps_per_epoch=2, batch=4, lr=3e-3)),
+    "quick": dict(configs=list(CONFIGS), seeds=3, actions=200, ppw=12.0, image_size=32, models=SHIPPED / "quick",
+                  animate="F2", data=dict(episodes=64, actions=200),
+                  mpc=dict(horizon=5, tail=15, candidates=256, beta=0.05),
+                  training=dict(preset="cpu", horizon=20, epochs=10, steps_per_epoch=100, batch=16, lr=3e-3)),
+    "full": dict(configs=list(CONFIGS), seeds=12, actions=200, ppw=20.0, image_size=128, models=None, animate="F2",
+                 data=dict(episodes=400, actions=200), mpc=dict(horizon=5, tail=15, candidates=256, beta=0.05),
+                 training=dict(preset="paper", horizon=20, epochs=40, steps_per_epoch=400, batch=32, lr=1e-3)),
+}
+FRAME_EVERY = 4  # actions between animation frames
+
+
+def _checked(names, valid, what):
+    names = list(names)
+    bad = [n for n in names if n not in valid]
+    if bad:
+        raise ValueError(f"unknown {what} {bad}; valid {what}s are {list(valid)}")
+    return names
+
+
+# -- one run (in a worker process) ------------------------------------------------------------------
+@lru_cache(maxsize=4)
+def _model(path: str, device: str, sha256: str, config: str):
+    from learning.train import load_model
+
+    from .models import file_sha256
+
+    if file_sha256(path) != sha256:  # a worker (maybe on another machine) checks what it loads
+        raise ValueError(f"{path} does not have the SHA-256 of its manifest entry ({sha256[:12]}...)")
+    return load_model(path, config=config, device=device)
+
+
+@lru_cache(maxsize=2)
+def _env(config: str, task: str, ppw: float, image_size: int, actions: int):
+    import control
+
+    return control.make_env(config, task, points_per_wavelength=ppw, image_size=image_size, episode_actions=actions)
+
+
+def run_one(job: dict) -> dict:
+    """One run of the protocol: ``job`` = config, task, method, seed, ppw, image_size, actions,
+    mpc options, model path (learned methods), device, frames (capture the field for the animation).
+    Returns the tidy row, the per-action series and, if asked, the frames."""
+    import torch
+
+    import control
+
+    torch.set_num_threads(1)
+    env = _env(job["config"], job["task"], job["ppw"], job["image_size"], job["actions"])
+    window = (0.5 * job["actions"] * env.interval, job["actions"] * env.interval)
+    method, seed = job["method"], int(job["seed"])
+    extra, initial = {}, None
+    if method == "random":
+        policy = control.RandomPolicy(env.action_space, seed=0)
+    elif method in LEARNED:
+        model = _model(job["model"], job["device"], job["model_sha256"], job["config"])
+        policy = control.RandomShootingMPC(model, job["task"], env.robot, seed=0, name=method, **job["mpc"])
+    elif method == "gbo":
+        res = control.optimize_layout(job["config"], job["task"], seed=seed)
+        policy, initial = control.StaticPolicy(env.action_space), res.state
+        extra = {"metric_tmatrix": res.metric, "gbo_wall_s": res.wall_s, "gbo_success": bool(res.success),
+                 "gbo_start": " ".join(f"{v:.6g}" for v in res.initial_state)}
+    else:
+        raise ValueError(f"unknown method {method!r}; valid methods are {list(METHODS)}")
+    frames = []
+
+    def grab(e, step):
+        if (step + 1) % FRAME_EVERY == 0:
+            frames.append((e.sim.scattered_pressure()[::2, ::2].astype(np.float16), e.cylinders.centers.copy(),
+                           e.cylinders.radii.copy()))
+
+    start = time.perf_counter()
+    ro = control.evaluate(env, policy, seed, method=method, initial_state=initial, window=window,
+                          frame_callback=grab if job.get("frames") else None)
+    row = dict(ro.row, **extra, run_wall_s=time.perf_counter() - start, model_sha256=job.get("model_sha256"))
+    if method == "gbo":
+        row["plan_s_per_action"] = extra["gbo_wall_s"] / ro.row["actions"]  # optimization, spread per action
+    per_action = ro.series.groupby("action").agg(time=("time", "max"), E_sc=("E_sc", "mean"),
+                                                 E_focus=("E_focus", "mean")).reset_index()
+    out = {"row": row, "series": per_action.to_dict(orient="list"), "states": ro.states.tolist()}
+    if frames:
+        out["frames"] = frames
+    return out
+
+
+def _run_path(out: Path, job: dict) -> Path:
+    return out / "runs" / f"{job['config']}_{job['task']}_{job['method']}_{int(job['seed']):02d}.json"
+
+
+def _save_run(out: Path, job: dict, result: dict) -> None:
+    path = _run_path(out, job)
+    if "frames" in result:
+        f = result.pop("frames")
+        np.savez_compressed(path.with_suffix(".frames.npz"), field=np.stack([a for a, _, _ in f]),
+                            centers=np.stack([c for _, c, _ in f]), radii=np.stack([r for _, _, r in f]))
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(result, default=float))
+    os.replace(tmp, path)
+
+
+def _finished(out: Path, job: dict) -> bool:
+    """A run is reused on resume only if its file exists, was made with the same model file, and
+    has its animation frames where they were asked for."""
+    path = _run_path(out, job)
+    if not path.exists():
+        return False
+    if json.loads(path.read_text())["row"].get("model_sha256") != job.get("model_sha256"):
+        return False
+    return not job.get("frames") or path.with_suffix(".frames.npz").exists()
+
+
+def _execute(out: Path, jobs: list, workers: int, scheduler: str | None) -> None:
+    todo = [j for j in jobs if not _finished(out, j)]
+    if not todo:
+        return
+    from scatter.progress import progress_bar
+
+    bar = progress_bar(True, len(todo), "table runs", "run")
+    scheduler = scheduler or os.environ.get("WAVECONTROL_SCHEDULER")
+    if scheduler:
+        from dask.distributed import Client, as_completed
+
+        with Client(scheduler) as client:
+            futures = {client.submit(run_one, j, pure=False): j for j in todo}
+            for fut in as_completed(futures):
+                _save_run(out, futures[fut], fut.result())
+                bar.update(1)
+    elif workers <= 1:
+        for j in todo:
+            _save_run(out, j, run_one(j))
+            bar.update(1)
+    else:
+        from joblib import Parallel, delayed
+
+        saved = os.environ.get("NUMBA_NUM_THREADS")
+        os.environ["NUMBA_NUM_THREADS"] = "1"  # one FDTD thread per process: two pools on 2 cores fight
+        try:
+            results = Parallel(n_jobs=workers, return_as="generator_unordered")(
+                delayed(lambda j: (j, run_one(j)))(j) for j in todo)
+            for j, r in results:
+                _save_run(out, j, r)
+                bar.update(1)
+        finally:
+            if saved is None:
+                os.environ.pop("NUMBA_NUM_THREADS", None)
+            else:
+                os.environ["NUMBA_NUM_THREADS"] = saved
+    bar.close()
+
+
+def _cost(job):  # longest first, for the balance of the parallel workers
+    return ({"aem": 3, "node": 3, "gbo": 2, "random": 1}[job["method"]], {"P4": 3, "F2": 2, "P2": 2}.get(job["config"], 1))
+
+
+def main(argv=None) -> pd.DataFrame:
+    import torch
+
+    ap = study_parser(__doc__)
+    ap.add_argument("--configs", nargs="+", default=None, help=f"subset of {list(CONFIGS)}")
+    ap.add_argument("--tasks", nargs="+", default=None, help=f"subset of {list(TASK_NAMES)}")
+    ap.add_argument("--methods", nargs="+", default=None, help=f"subset of {list(METHODS)}")
+    ap.add_argument("--seeds", type=int, default=None, help="runs per cell (seeds 0..N-1; the protocol has 12)")
+    ap.add_argument("--models", type=Path, default=None, help="models folder (MANIFEST.json); default the preset's")
+    ap.add_argument("--retrain", action="store_true", help="generate datasets and train the models in --out")
+    ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="parallel runs (joblib)")
+    ap.add_argument("--scheduler", default=None, help="Dask scheduler address (or $WAVECONTROL_SCHEDULER)")
+    ap.add_argument("--device", default="cpu", help="device of the learned models (cpu or cuda)")
+    args = ap.parse_args(argv)
+    cfg = dict(PRESETS[args.preset])
+    configs = _checked(args.configs or cfg["configs"], CONFIGS + ("R",), "configuration")
+    tasks = _checked(args.tasks or TASK_NAMES, TASK_NAMES, "task")
+    methods = _checked(args.methods or METHODS, METHODS, "method")
+    seeds = int(cfg["seeds"] if args.seeds is None else args.seeds)
+    if seeds < 1:
+        raise ValueError(f"--seeds must be at least 1; got {seeds}")
+    if args.device == "cuda" and not torch.cuda.is_available():
+        raise ValueError("--device cuda asked but no CUDA device is available; use --device cpu")
+    settings = dict(ppw=cfg["ppw"], image_size=cfg["image_size"], actions=cfg["actions"], mpc=cfg["mpc"],
+                    models=str(args.models or cfg["models"]), retrain=args.retrain, seed=args.seed, device=args.device)
+    previous = Path(args.out) / "config.json"
+    if args.resume and previous.exists():
+        old = json.loads(previous.read_text())
+        same = lambda a, b: json.dumps(a, default=str, sort_keys=True) == json.dumps(b, default=str, sort_keys=True)  # noqa: E731
+        differ = [f"{k}: {old.get(k)!r} there, {v!r} now" for k, v in settings.items() if not same(old.get(k), v)]
+        if differ:
+            raise ValueError(f"{args.out} holds runs made with other settings ({'; '.join(differ)}); resume with the "
+                             "same preset and options or choose another --out")
+    out = prepare_output(args.out, dict(study="table1", preset=args.preset, seed=args.seed, configs=configs, tasks=tasks,
+                                        methods=methods, seeds=seeds, models=str(args.models or cfg["models"]),
+                                        retrain=args.retrain, device=args.device,
+                                        **{k: v for k, v in cfg.items() if k not in ("models", "configs", "seeds")}),
+                         args.resume)
+    (out / "runs").mkdir(exist_ok=True)
+    timings = {}
+    learned = [m for m in methods if m in LEARNED]
+    paths, shas = {}, {}
+    if learned:
+        import control
+
+        dt = control.make_env(configs[0], "suppress", points_per_wavelength=cfg["ppw"],
+                              image_size=cfg["image_size"]).grid.dt
+        folder = args.models or cfg["models"]
+        t = time.perf_counter()
+        if args.retrain or folder is None:
+            folder = train_models(out, configs, learned, data=dict(cfg["data"], image_size=cfg["image_size"],
+                                                                  points_per_wavelength=cfg["ppw"]),
+                                  training=cfg["training"], seed=args.seed, workers=max(1, args.workers),
+                                  scheduler=args.scheduler, device=args.device)
+        timings["models (s)"] = time.perf_counter() - t
+        paths = load_models(folder, configs, learned, image_size=cfg["image_size"], dt=dt, device=args.device)
+        shas = {k: file_sha256(v) for k, v in paths.items()}
+    jobs = []
+    for config in configs:
+        for task in tasks:
+            for method in methods:
+                for seed in range(seeds):
+                    job = dict(config=config, task=task, method=method, seed=seed, ppw=cfg["ppw"],
+                               image_size=cfg["image_size"], actions=cfg["actions"], mpc=cfg["mpc"],
+                               device=args.device, model=str(paths[(config, method)]) if method in LEARNED else None,
+                               model_sha256=shas[(config, method)] if method in LEARNED else None)
+                    job["frames"] = (config == cfg["animate"] and task == "focus" and seed == 0
+                                     and method in ("aem", "random"))
+                    jobs.append(job)
+    jobs.sort(key=_cost, reverse=True)
+    t = time.perf_counter()
+    _execute(out, jobs, args.workers, args.scheduler)
+    timings["runs (s)"] = time.perf_counter() - t
+    results = [json.loads(_run_path(out, j).read_text()) for j in jobs]
+    df = pd.DataFrame([r["row"] for r in results]).sort_values(["config", "task", "method", "seed"])
+    df.to_csv(out / "table1.csv", index=False)
+    summary = summarize(df)
+    summary.to_csv(out / "summary.csv", index=False)
+    md = paper_table(summary)
+    (out / "table1.md").write_text(md + "\n")
+    (out / "table1.tex").write_text(latex_table(summary))
+    goal_md = goals(summary)
+    (out / "goals.md").write_text(goal_md + "\n")
+    series = []
+    for j, r in zip(jobs, results):
+        s = pd.DataFrame(r["series"])
+        s["config"], s["task"], s["method"], s["seed"] = j["config"], j["task"], j["method"], j["seed"]
+        series.append(s)
+    series = pd.concat(series, ignore_index=True)
+    fig_config = "F2" if "F2" in configs else configs[0]
+    timeseries_figure(series, out / "fig4.png", [fig_config])
+    timeseries_figure(series, out / "timeseries.png", configs)
+    anim = [j for j in jobs if j["frames"]]
+    if len(anim) == 2:
+        animation({j["method"]: _run_path(out, j).with_suffix(".frames.npz") for j in anim}, out / "control.gif",
+                  title=f"{cfg['animate']} focus, run 0", every=FRAME_EVERY)
+    timings.update({f"plan s/action {m}": float(df[df.method == m].plan_s_per_action.mean()) for m in methods})
+    pd.Series(timings).rename("value").to_csv(out / "timings.csv")
+    print(md)
+    print()
+    print(goal_md)
+    return df
+
+
+if __name__ == "__main__":
+    main()
