@@ -37,6 +37,17 @@ def file_sha256(path) -> str:
     return h.hexdigest()
 
 
+def _commit() -> str | None:
+    """The git commit of the code, if it runs from a checkout."""
+    import subprocess
+
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True, text=True,
+                              check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return None
+
+
 def _commands(config: str, name: str, data: dict, training: dict) -> list[str]:
     gen = (f"python -m learning generate --config {config} --out data/{config} --episodes {data['episodes']} "
            f"--seed {data['seed']} --image-size {data['image_size']} --ppw {data['points_per_wavelength']:g} "
@@ -48,17 +59,18 @@ def _commands(config: str, name: str, data: dict, training: dict) -> list[str]:
     return [gen, fit]
 
 
-def export_models(runs: dict, dest) -> Path:
+def export_models(runs: dict, dest, notes: str | None = None) -> Path:
     """Write slim checkpoints and ``MANIFEST.json`` to ``dest``.
 
     Args:
         runs: ``{(config, model): (training folder, dataset folder)}``; the training folder holds
             ``best.pt`` and ``config.json`` (:func:`learning.train`), the dataset folder ``dataset.json``.
         dest: the models folder to write.
+        notes: free text kept in the manifest (how the code differed, if it did).
     """
     dest = Path(dest)
     manifest = {"format": 1, "written_by": "studies.models.export_models", "versions": versions(),
-                "models": {}}
+                "commit": _commit(), "notes": notes, "models": {}}
     for (config, name), (folder, data) in sorted(runs.items()):
         ck = torch.load(Path(folder) / "best.pt", map_location="cpu", weights_only=False)
         slim = {k: ck[k] for k in ("model", "preset", "spec", "norm", "state", "epoch", "history", "config")}

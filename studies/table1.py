@@ -245,11 +245,12 @@ def main(argv=None) -> pd.DataFrame:
     timings = {}
     learned = [m for m in methods if m in LEARNED]
     paths, shas = {}, {}
-    if learned:
-        import control
+    import control
 
-        dt = control.make_env(configs[0], "suppress", points_per_wavelength=cfg["ppw"],
-                              image_size=cfg["image_size"]).grid.dt
+    # the grid's step (models are checked against it); this also fills the incident-field cache once,
+    # before the workers start
+    dt = control.make_env(configs[0], "suppress", points_per_wavelength=cfg["ppw"], image_size=cfg["image_size"]).grid.dt
+    if learned:
         folder = args.models or cfg["models"]
         t = time.perf_counter()
         if args.retrain or folder is None:
