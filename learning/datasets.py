@@ -170,16 +170,11 @@ def generate_dataset(config: str, out, episodes: int, *, seed: int = 0, image_si
     else:
         from joblib import Parallel, delayed
 
-        saved = os.environ.get("NUMBA_NUM_THREADS")
-        os.environ["NUMBA_NUM_THREADS"] = "1"  # two Numba thread pools on 2 cores slow each other badly
-        try:
+        from scatter.threads import numba_threads_for_workers
+
+        with numba_threads_for_workers(1):
             shards = Parallel(n_jobs=workers)(delayed(_worker)(spec, str(out), w, eps, progress)
                                               for w, eps in plan.items())
-        finally:
-            if saved is None:
-                os.environ.pop("NUMBA_NUM_THREADS", None)
-            else:
-                os.environ["NUMBA_NUM_THREADS"] = saved
     spec_done = json.loads(meta.read_text())
     spec_done["generation_wall_s"] = spec_done.get("generation_wall_s", 0.0) + time.perf_counter() - start
     meta.write_text(json.dumps(spec_done, indent=2))

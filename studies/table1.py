@@ -183,19 +183,14 @@ def _execute(out: Path, jobs: list, workers: int, scheduler: str | None) -> None
     else:
         from joblib import Parallel, delayed
 
-        saved = os.environ.get("NUMBA_NUM_THREADS")
-        os.environ["NUMBA_NUM_THREADS"] = "1"  # one FDTD thread per process: two pools on 2 cores fight
-        try:
+        from scatter.threads import numba_threads_for_workers
+
+        with numba_threads_for_workers(1):
             results = Parallel(n_jobs=workers, return_as="generator_unordered")(
                 delayed(lambda j: (j, run_one(j)))(j) for j in todo)
             for j, r in results:
                 _save_run(out, j, r)
                 bar.update(1)
-        finally:
-            if saved is None:
-                os.environ.pop("NUMBA_NUM_THREADS", None)
-            else:
-                os.environ["NUMBA_NUM_THREADS"] = saved
     bar.close()
 
 
