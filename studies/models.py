@@ -105,8 +105,9 @@ def check_model(model, config: str, image_size: int, dt: float, source: str) -> 
 
 
 def load_models(folder, configs, names, *, image_size: int, dt: float, device: str = "cpu") -> dict:
-    """``{(config, name): model}`` from a models folder, each checked against its manifest entry
-    (SHA-256) and against the study's environment (:func:`check_model`)."""
+    """``{(config, name): (path, sha256)}`` of the checkpoints of a models folder, each checked
+    against its manifest entry (SHA-256) and, loaded, against the study's environment
+    (:func:`check_model`)."""
     folder = Path(folder)
     manifest_path = folder / "MANIFEST.json"
     if not manifest_path.exists():
@@ -122,11 +123,11 @@ def load_models(folder, configs, names, *, image_size: int, dt: float, device: s
             path = folder / manifest[key]["file"]
             if not path.exists():
                 raise FileNotFoundError(f"{path} is listed in {manifest_path} but missing")
-            if file_sha256(path) != manifest[key]["sha256"]:
+            sha = file_sha256(path)
+            if sha != manifest[key]["sha256"]:
                 raise ValueError(f"{path} does not match its SHA-256 in {manifest_path}: the file was changed")
-            model = load_model(path, config=config, device=device)
-            check_model(model, config, image_size, dt, str(path))
-            models[(config, name)] = path
+            check_model(load_model(path, device=device), config, image_size, dt, str(path))
+            models[(config, name)] = (path, sha)
     return models
 
 

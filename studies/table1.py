@@ -37,7 +37,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from .models import SHIPPED, file_sha256, load_models, train_models  # noqa: E402
+from .models import SHIPPED, load_models, train_models  # noqa: E402
 from .report import prepare_output, study_parser  # noqa: E402
 from .table1_report import animation, goals, latex_table, paper_table, summarize, timeseries_figure  # noqa: E402
 
@@ -231,15 +231,13 @@ def main(argv=None) -> pd.DataFrame:
         if differ:
             raise ValueError(f"{args.out} holds runs made with other settings ({'; '.join(differ)}); resume with the "
                              "same preset and options or choose another --out")
-    out = prepare_output(args.out, dict(study="table1", preset=args.preset, seed=args.seed, configs=configs, tasks=tasks,
-                                        methods=methods, seeds=seeds, models=str(args.models or cfg["models"]),
-                                        retrain=args.retrain, device=args.device,
-                                        **{k: v for k, v in cfg.items() if k not in ("models", "configs", "seeds")}),
-                         args.resume)
+    out = prepare_output(args.out, dict(study="table1", preset=args.preset, configs=configs, tasks=tasks,
+                                        methods=methods, seeds=seeds, **settings,
+                                        **{k: cfg[k] for k in ("animate", "data", "training")}), args.resume)
     (out / "runs").mkdir(exist_ok=True)
     timings = {}
     learned = [m for m in methods if m in LEARNED]
-    paths, shas = {}, {}
+    checkpoints = {}  # (config, method) -> (path, sha256)
     import control
 
     # the grid's step (models are checked against it); this also fills the incident-field cache once,
@@ -254,8 +252,7 @@ def main(argv=None) -> pd.DataFrame:
                                   training=cfg["training"], seed=args.seed, workers=max(1, args.workers),
                                   scheduler=args.scheduler, device=args.device)
         timings["models (s)"] = time.perf_counter() - t
-        paths = load_models(folder, configs, learned, image_size=cfg["image_size"], dt=dt, device=args.device)
-        shas = {k: file_sha256(v) for k, v in paths.items()}
+        checkpoints = load_models(folder, configs, learned, image_size=cfg["image_size"], dt=dt, device=args.device)
     jobs = []
     for config in configs:
         for task in tasks:
@@ -263,8 +260,10 @@ def main(argv=None) -> pd.DataFrame:
                 for seed in range(seeds):
                     job = dict(config=config, task=task, method=method, seed=seed, ppw=cfg["ppw"],
                                image_size=cfg["image_size"], actions=cfg["actions"], mpc=cfg["mpc"],
-                               device=args.device, model=str(paths[(config, method)]) if method in LEARNED else None,
-                               model_sha256=shas[(config, method)] if method in LEARNED else None)
+                               device=args.device, model=None, model_sha256=None)
+                    if method in LEARNED:
+                        path, job["model_sha256"] = checkpoints[(config, method)]
+                        job["model"] = str(path)
                     job["frames"] = (config == cfg["animate"] and task == "focus" and seed == 0
                                      and method in ("aem", "random"))
                     jobs.append(job)
