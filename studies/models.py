@@ -149,13 +149,10 @@ def train_models(out, configs, names, *, data: dict, training: dict, seed: int =
                          workers=workers, scheduler=scheduler, progress=progress)
         for name in names:
             run = out / "training" / config / name
-            done = ((run / "last.pt").exists()
-                    and torch.load(run / "last.pt", map_location="cpu", weights_only=False)["epoch"] + 1 >= training["epochs"])
-            if not done:
-                train(folder, run, name, preset=training["preset"], horizon=training["horizon"],
-                      epochs=training["epochs"], steps_per_epoch=training["steps_per_epoch"], batch=training["batch"],
-                      lr=training["lr"], seed=seed, resume=(run / "last.pt").exists(), device=device,
-                      progress=progress)
+            # resume=True: a finished run is loaded and left as it is, an interrupted one continues
+            train(folder, run, name, preset=training["preset"], horizon=training["horizon"], epochs=training["epochs"],
+                  steps_per_epoch=training["steps_per_epoch"], batch=training["batch"], lr=training["lr"], seed=seed,
+                  resume=True, device=device, progress=progress)
             runs[(config, name)] = (run, folder)
     dest = out / "models"
     if dest.exists():

@@ -106,11 +106,10 @@ def main(argv=None) -> pd.DataFrame:
     for name in METHODS:
         folder = out / "models" / name
         t = time.perf_counter()
-        done = (folder / "last.pt").exists() and torch.load(folder / "last.pt", weights_only=False)["epoch"] + 1 >= cfg["epochs"]
-        if not done:
-            train(data["train"], folder, name, preset=cfg["model_preset"], horizon=cfg["horizon"], epochs=cfg["epochs"],
-                  steps_per_epoch=cfg["steps_per_epoch"], batch=cfg["batch"], lr=cfg["lr"], seed=args.seed,
-                  resume=(folder / "last.pt").exists(), device=args.device)
+        # resume=True: a finished run is loaded and left as it is, an interrupted one continues
+        train(data["train"], folder, name, preset=cfg["model_preset"], horizon=cfg["horizon"], epochs=cfg["epochs"],
+              steps_per_epoch=cfg["steps_per_epoch"], batch=cfg["batch"], lr=cfg["lr"], seed=args.seed,
+              resume=True, device=args.device)
         timings[f"training {name} (s)"] = time.perf_counter() - t
         models[name] = load_model(folder / "best.pt", config=cfg["config"], device=args.device)
     rows, curves = [], {}
