@@ -7,6 +7,7 @@ optimizes a static layout on the T-matrix solution with analytic gradients.
 from .env import WaveEnv, make_env
 from .evaluation import Rollout, evaluate
 from .feasibility import ActionProjector
+from .goal import GoalSearch
 from .gbo import GBOResult, optimize_layout, optimize_layouts
 from .mpc import GradientMPC, RandomShootingMPC
 from .policies import RandomPolicy, StaticPolicy
@@ -30,4 +31,5 @@ __all__ = [
     "GBOResult",
     "RandomShootingMPC",
     "GradientMPC",
+    "GoalSearch",
 ]

@@ -22,12 +22,18 @@ projection enforces gaps and source clearance on the executed action).
 with the robot at rest at the sequence's last state, a terminal cost: the scattered field takes
 about one domain crossing (30 m / 1531 m/s = 20 ms = 20 actions) to settle after a move, so a
 few-action horizon alone sees little of a move's effect.
+
+``goals`` (default None): a :class:`control.GoalSearch` (or its keyword arguments as a dict) for
+long-range moves: the model's steady response at sampled layouts picks a goal the robot travels
+to before the planner refines (see :mod:`control.goal`); it needs ``model.predict(..., cold=True)``
+and a batch of robot states.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from .goal import GoalSearch
 from .robot import Robot
 from .tasks import get_task
 
@@ -36,7 +42,7 @@ __all__ = ["RandomShootingMPC", "GradientMPC"]
 
 class _MPCBase:
     def __init__(self, model, task, robot, horizon: int = 5, beta: float = 0.05, seed: int = 0, name: str = "mpc",
-                 tail: int = 0):
+                 tail: int = 0, goals=None):
         if int(horizon) < 1:
             raise ValueError(f"the MPC horizon must be at least 1 action; got {horizon}")
         if int(tail) < 0:
@@ -51,10 +57,22 @@ class _MPCBase:
         self.signal = 0 if self.task.signal == "scattered" else 1
         self.plan = None
         self.rng = np.random.default_rng(self.seed)
+        self.goals = GoalSearch(**goals) if isinstance(goals, dict) else goals
 
     def reset(self, run: int = 0):
         self.plan = None
         self.rng = np.random.default_rng([self.seed, int(run)])
+        if self.goals is not None:
+            self.goals.reset()
+
+    def _goal_action(self, observation, d0, t0):
+        """The goal search's transit action, or None (the planner acts)."""
+        if self.goals is None:
+            return None
+        a = self.goals.action(self, observation, d0, t0)
+        if a is not None:
+            self.plan = None  # the warm start no longer fits where the robot is going
+        return a
 
     def _clip_to_bounds(self, d0, actions):
         """Clip (B, H, n) actions so that every state along each sequence stays within the bounds."""
@@ -101,8 +119,8 @@ class RandomShootingMPC(_MPCBase):
     predicted sequence wins."""
 
     def __init__(self, model, task, robot, horizon: int = 5, candidates: int = 256, beta: float = 0.05, seed: int = 0,
-                 name: str = "mpc", tail: int = 0):
-        super().__init__(model, task, robot, horizon, beta, seed, name, tail)
+                 name: str = "mpc", tail: int = 0, goals=None):
+        super().__init__(model, task, robot, horizon, beta, seed, name, tail, goals)
         if int(candidates) < 2:
             raise ValueError(f"random shooting needs at least 2 candidates (the warm start and standing still); "
                              f"got {candidates}")
@@ -112,6 +130,9 @@ class RandomShootingMPC(_MPCBase):
         rb = self.robot
         d0 = np.asarray(observation["state"], float)
         t0 = float((info or {}).get("time", 0.0))
+        transit = self._goal_action(observation, d0, t0)
+        if transit is not None:
+            return transit
         cand = self.rng.uniform(-rb.max_rate, rb.max_rate, (self.candidates, self.horizon, rb.size))
         cand[0] = self._warm()
         cand[1] = 0.0
@@ -128,8 +149,8 @@ class GradientMPC(_MPCBase):
     onto the action box and the state bounds after every step, warm-started from the shifted plan."""
 
     def __init__(self, model, task, robot, horizon: int = 5, iterations: int = 20, lr: float = 0.1,
-                 beta: float = 0.05, seed: int = 0, name: str = "mpc_grad", tail: int = 0):
-        super().__init__(model, task, robot, horizon, beta, seed, name, tail)
+                 beta: float = 0.05, seed: int = 0, name: str = "mpc_grad", tail: int = 0, goals=None):
+        super().__init__(model, task, robot, horizon, beta, seed, name, tail, goals)
         if int(iterations) < 1 or not lr > 0:
             raise ValueError(f"the gradient planner needs iterations >= 1 and lr > 0; got {iterations}, {lr}")
         self.iterations, self.lr = int(iterations), float(lr)
@@ -140,6 +161,9 @@ class GradientMPC(_MPCBase):
         rb = self.robot
         d0 = np.asarray(observation["state"], float)
         t0 = float((info or {}).get("time", 0.0))
+        transit = self._goal_action(observation, d0, t0)
+        if transit is not None:
+            return transit
         x = torch.tensor(self._warm() / rb.max_rate, dtype=torch.float32, requires_grad=True)  # normalized
         opt = torch.optim.Adam([x], lr=self.lr)
         for _ in range(self.iterations):

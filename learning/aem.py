@@ -39,9 +39,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .encoders import RobotEncoder, WaveEncoder
+from .encoders import WaveEncoder, build_robot_encoder
 from .latent import cosine_basis, face_basis, integrate_latent_wave, max_stable_speed, pml_profile, sine_basis
-from .model import MODELS, LatentModel
+from .model import DEFAULT_ROBOT_ENCODER, MODELS, LatentModel
 
 __all__ = ["AEM", "AEMNoPML"]
 
@@ -77,15 +77,15 @@ class AEM(LatentModel):
     name = "aem"
     damping = True
 
-    def __init__(self, spec, norm, preset="cpu"):
-        super().__init__(spec, norm, preset)
+    def __init__(self, spec, norm, preset="cpu", robot_encoder=DEFAULT_ROBOT_ENCODER):
+        super().__init__(spec, norm, preset, robot_encoder)
         n, m = self.size["nodes"], self.size["modes"]
         self.register_buffer("basis", sine_basis(n, m))
         self.register_buffer("faces", face_basis(n, m))
         self.register_buffer("node_cosines", cosine_basis(n, m))
         self.wave = WaveEncoder(spec["frames"], self.size["channels"], self.size["hidden"], {"ic": 4 * m})
         self.source = nn.Parameter(0.1 * torch.randn(m, generator=torch.Generator().manual_seed(0)))
-        self.robot = RobotEncoder(spec["state_size"], self.size["robot_hidden"], m)
+        self.robot = build_robot_encoder(robot_encoder, spec, self.size["robot_hidden"], m)
         self.background = nn.Parameter(torch.zeros(m))  # incident (background) speed, face basis
         self.readout = nn.Parameter(torch.zeros(2, m))
         self.readout_bias = nn.Parameter(torch.full((2,), -2.0))

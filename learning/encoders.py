@@ -3,7 +3,14 @@
 - :class:`WaveEncoder`: frames (F, S, S) plus two coordinate channels (x, y in [-1, 1]) through
   stride-2 convolutions, adaptive pooling to 4 x 4 and a hidden layer, to named heads.
 - :class:`RobotEncoder`: the normalized robot state to a vector (latent wave-speed coefficients
-  for the AEM, control features for NODE).
+  for the AEM, control features for NODE), an MLP of the whole state.
+- :class:`CylinderSetEncoder`: the same map, built to be invariant under a relabelling of the
+  cylinders (Zaheer et al. 2017, *Deep Sets*): each actuated cylinder's (x, y, r) goes through a
+  shared MLP, the mean over cylinders through a second one. Identical cylinders scatter the same
+  field whatever their labels, so the model need not learn that symmetry from data (P4's state has
+  4! labellings of every layout).
+
+``ROBOT_ENCODERS`` names both; :func:`build_robot_encoder` picks one (the error lists the names).
 """
 
 from __future__ import annotations
@@ -11,7 +18,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-__all__ = ["WaveEncoder", "RobotEncoder", "coordinate_channels"]
+__all__ = ["WaveEncoder", "RobotEncoder", "CylinderSetEncoder", "ROBOT_ENCODERS", "build_robot_encoder",
+           "coordinate_channels"]
 
 
 def coordinate_channels(images: torch.Tensor) -> torch.Tensor:
@@ -51,3 +59,50 @@ class RobotEncoder(nn.Module):
 
     def forward(self, state: torch.Tensor) -> torch.Tensor:
         return self.net(state)
+
+
+class CylinderSetEncoder(nn.Module):
+    """Deep Sets over the actuated cylinders: (..., n) normalized state -> (..., out).
+
+    ``rho( mean_j phi(x_j, y_j, r_j) )`` with ``phi``, ``rho`` MLPs. The state's layout is that of
+    :class:`scatter.scenarios.Configuration` (centres ``x0, y0, x1, y1, ...`` then radii, each
+    normalized to [-1, 1] by its bounds); a coordinate the robot does not actuate enters as the
+    constant of the configuration (R's fixed centres, divided by the half-width of Omega; a fixed
+    radius as 0, the middle of its range).
+    """
+
+    def __init__(self, config: str, hidden: int, out: int):
+        super().__init__()
+        from scatter.scenarios import get_configuration
+
+        cfg = get_configuration(config)
+        self.m, self.actuates = cfg.n_actuated, cfg.actuates
+        fixed = (torch.tensor(cfg.fixed_centers, dtype=torch.float32) / cfg.world.half_width
+                 if cfg.actuates == "radii" else torch.zeros(0))
+        self.register_buffer("fixed_centers", fixed)
+        self.phi = nn.Sequential(nn.Linear(3, hidden), nn.GELU(), nn.Linear(hidden, hidden), nn.GELU())
+        self.rho = nn.Sequential(nn.Linear(hidden, hidden), nn.GELU(), nn.Linear(hidden, out))
+
+    def cylinder_features(self, state: torch.Tensor) -> torch.Tensor:
+        """(..., n) normalized state -> (..., m, 3) per-cylinder (x, y, r)."""
+        lead, m = state.shape[:-1], self.m
+        if self.actuates == "radii":
+            return torch.cat([self.fixed_centers.expand(*lead, m, 2), state[..., None]], dim=-1)
+        centers = state[..., : 2 * m].reshape(*lead, m, 2)
+        radii = state[..., 2 * m:, None] if self.actuates == "centers+radii" else torch.zeros_like(centers[..., :1])
+        return torch.cat([centers, radii], dim=-1)
+
+    def forward(self, state: torch.Tensor) -> torch.Tensor:
+        return self.rho(self.phi(self.cylinder_features(state)).mean(dim=-2))
+
+
+ROBOT_ENCODERS = {"mlp": "an MLP of the whole state", "cylinders": "Deep Sets over the cylinders (label-invariant)"}
+
+
+def build_robot_encoder(kind: str, spec: dict, hidden: int, out: int) -> nn.Module:
+    """The robot encoder named ``kind`` (one of ``ROBOT_ENCODERS``) for a dataset ``spec``."""
+    if kind == "mlp":
+        return RobotEncoder(spec["state_size"], hidden, out)
+    if kind == "cylinders":
+        return CylinderSetEncoder(spec["config"], hidden, out)
+    raise ValueError(f"unknown robot encoder {kind!r}; valid robot encoders are {sorted(ROBOT_ENCODERS)}")

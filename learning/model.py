@@ -12,6 +12,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from .encoders import ROBOT_ENCODERS
 from .latent import resampling_matrix
 from .windows import Normalization
 
@@ -26,6 +27,11 @@ PRESETS = {
 }
 
 
+#: The robot encoder of new models (``learning.encoders.ROBOT_ENCODERS``); checkpoints written before
+#: the choice existed load with ``"mlp"``.
+DEFAULT_ROBOT_ENCODER = "cylinders"
+
+
 def parameter_count(model: nn.Module) -> int:
     return sum(p.numel() for p in model.parameters())
 
@@ -35,10 +41,13 @@ class LatentModel(nn.Module):
 
     name = "latent"
 
-    def __init__(self, spec: dict, norm: Normalization, preset: str):
+    def __init__(self, spec: dict, norm: Normalization, preset: str, robot_encoder: str = DEFAULT_ROBOT_ENCODER):
         super().__init__()
         if preset not in PRESETS:
             raise ValueError(f"unknown preset {preset!r}; valid presets are {sorted(PRESETS)}")
+        if robot_encoder not in ROBOT_ENCODERS:
+            raise ValueError(f"unknown robot encoder {robot_encoder!r}; valid robot encoders are {sorted(ROBOT_ENCODERS)}")
+        self.robot_encoder = robot_encoder
         self.spec = {k: spec[k] for k in ("config", "frames", "image_size", "steps_per_action", "state_size", "dt")}
         self.norm, self.preset = norm, preset
         self.size = dict(PRESETS[preset])
@@ -90,7 +99,7 @@ class LatentModel(nn.Module):
         """``E_ref`` (Pa^2 m^2): the unit of the normalized signals (MPC costs use it)."""
         return self.norm.energy
 
-    def predict_torch(self, observation, robot_state, actions, t0: float = 0.0) -> torch.Tensor:
+    def predict_torch(self, observation, robot_state, actions, t0: float = 0.0, cold: bool = False) -> torch.Tensor:
         """Differentiable :meth:`predict`: ``actions`` a torch tensor (B, H, n) m/s -> (B, 2, H K) Pa^2 m^2."""
         image = observation["image"] if isinstance(observation, dict) else observation
         p = next(self.parameters())
@@ -98,21 +107,24 @@ class LatentModel(nn.Module):
         b = acts.shape[0]
         interval = self.periods_per_action / _frequency()
         d0 = torch.as_tensor(np.asarray(robot_state), dtype=p.dtype, device=p.device)
-        states = torch.cat([d0.expand(b, 1, -1), d0 + interval * torch.cumsum(acts, dim=1)], dim=1)
+        d0 = d0.expand(b, -1)[:, None] if d0.ndim == 1 else d0[:, None]  # (B, 1, n)
+        states = torch.cat([d0, d0 + interval * torch.cumsum(acts, dim=1)], dim=1)
         img = torch.as_tensor(np.asarray(image), dtype=p.dtype, device=p.device).expand(b, -1, -1, -1)
         t = torch.full((b,), float(t0), dtype=p.dtype, device=p.device)
-        cold = torch.full((b,), float(t0) <= 0.0, device=p.device)  # before the source: no field
+        cold = torch.full((b,), bool(cold) or float(t0) <= 0.0, device=p.device)  # before the source: no field
         return self(img, states, acts, t, cold) * self.norm.energy
 
     @torch.no_grad()
-    def predict(self, observation, robot_state, actions, t0: float = 0.0) -> np.ndarray:
-        """MPC protocol: ``observation`` {"image": (F, S, S)} or the frames, ``robot_state`` (n,),
-        ``actions`` (H, n) or (B, H, n) m/s, ``t0`` the current time (s) -> signals (B, 2, H K) in
-        Pa^2 m^2 (E_sc, E_focus) at the FDTD steps. The states follow ``d' = a`` from ``robot_state``."""
+    def predict(self, observation, robot_state, actions, t0: float = 0.0, cold: bool = False) -> np.ndarray:
+        """MPC protocol: ``observation`` {"image": (F, S, S)} or the frames, ``robot_state`` (n,) or one
+        per sequence (B, n), ``actions`` (H, n) or (B, H, n) m/s, ``t0`` the current time (s) -> signals
+        (B, 2, H K) in Pa^2 m^2 (E_sc, E_focus) at the FDTD steps. The states follow ``d' = a`` from
+        ``robot_state``. ``cold``: start from the latent state at rest instead of the encoded
+        observation (the response of a layout on its own, as the goal search asks; always so at t <= 0)."""
         acts = torch.as_tensor(np.asarray(actions, dtype=np.float32))
         if acts.ndim == 2:
             acts = acts[None]
-        return self.predict_torch(observation, robot_state, acts, t0).cpu().numpy()
+        return self.predict_torch(observation, robot_state, acts, t0, cold).cpu().numpy()
 
 
 def _frequency():
@@ -127,11 +139,13 @@ def _ramp_periods():
     return WORLD.ramp_periods
 
 
-def build_model(name: str, spec: dict, norm: Normalization, preset: str = "cpu") -> LatentModel:
-    """A model from the registry ``MODELS`` (the error lists the valid names)."""
+def build_model(name: str, spec: dict, norm: Normalization, preset: str = "cpu",
+                robot_encoder: str = DEFAULT_ROBOT_ENCODER) -> LatentModel:
+    """A model from the registry ``MODELS`` (the error lists the valid names) with the robot encoder
+    ``robot_encoder`` (one of ``learning.encoders.ROBOT_ENCODERS``)."""
     if name not in MODELS:
         raise ValueError(f"unknown model {name!r}; valid models are {sorted(MODELS)}")
-    return MODELS[name](spec, norm, preset)
+    return MODELS[name](spec, norm, preset, robot_encoder=robot_encoder)
 
 
 MODELS: dict = {}

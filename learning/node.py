@@ -15,9 +15,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .encoders import RobotEncoder, WaveEncoder
+from .encoders import WaveEncoder, build_robot_encoder
 from .latent import source_drive
-from .model import MODELS, LatentModel, PRESETS, parameter_count
+from .model import DEFAULT_ROBOT_ENCODER, MODELS, LatentModel, PRESETS, parameter_count
 
 __all__ = ["NODE"]
 
@@ -25,13 +25,13 @@ __all__ = ["NODE"]
 class NODE(LatentModel):
     name = "node"
 
-    def __init__(self, spec, norm, preset="cpu", width: int | None = None):
-        super().__init__(spec, norm, preset)
+    def __init__(self, spec, norm, preset="cpu", width: int | None = None, robot_encoder=DEFAULT_ROBOT_ENCODER):
+        super().__init__(spec, norm, preset, robot_encoder)
         m = self.size["modes"]
         self.latent = 2 * m
         self.wave = WaveEncoder(spec["frames"], self.size["channels"], self.size["hidden"], {"z0": self.latent})
-        self.robot = RobotEncoder(spec["state_size"], self.size["robot_hidden"], m)
-        width = width or _matching_width(spec, norm, preset)
+        self.robot = build_robot_encoder(robot_encoder, spec, self.size["robot_hidden"], m)
+        width = width or _matching_width(spec, norm, preset, robot_encoder)
         self.width = width
         self.dynamics = nn.Sequential(nn.Linear(self.latent + m + 2, width), nn.Tanh(), nn.Linear(width, width),
                                       nn.Tanh(), nn.Linear(width, self.latent))
@@ -67,12 +67,12 @@ class NODE(LatentModel):
         return self.to_output_steps(torch.stack(out, dim=-1), h)
 
 
-def _matching_width(spec, norm, preset) -> int:
-    """Hidden width whose parameter count is closest to the AEM's of the same preset."""
+def _matching_width(spec, norm, preset, robot_encoder) -> int:
+    """Hidden width whose parameter count is closest to the AEM's of the same preset and encoders."""
     from .aem import AEM
 
-    target = parameter_count(AEM(spec, norm, preset))
-    probe = NODE(spec, norm, preset, width=1)
+    target = parameter_count(AEM(spec, norm, preset, robot_encoder=robot_encoder))
+    probe = NODE(spec, norm, preset, width=1, robot_encoder=robot_encoder)
     base = parameter_count(probe)  # everything but the width-dependent part (~ w^2 + w (L + m + 2 + 1 + L + 1))
     m = PRESETS[preset]["modes"]
     lat = 2 * m

@@ -28,7 +28,8 @@ from scatter.progress import progress_bar
 from scatter.provenance import versions
 
 from . import aem, node  # noqa: F401  (registers the models)
-from .model import MODELS, LatentModel, build_model, parameter_count
+from .encoders import ROBOT_ENCODERS
+from .model import DEFAULT_ROBOT_ENCODER, MODELS, LatentModel, build_model, parameter_count
 from .windows import Normalization, WindowDataset
 
 __all__ = ["train", "load_model", "TrainConfig", "split_episodes"]
@@ -76,12 +77,18 @@ def _save(path: Path, payload: dict) -> None:
     os.replace(tmp, path)
 
 
+def checkpoint_robot_encoder(ck: dict) -> str:
+    """The robot encoder of a loaded checkpoint (``"mlp"`` for those written before the choice existed)."""
+    return ck.get("options", {}).get("robot_encoder", "mlp")
+
+
 def load_model(checkpoint, config: str | None = None, device: str = "cpu") -> LatentModel:
     """The model of a checkpoint; ``config`` (a configuration name) must match its dataset's."""
     ck = torch.load(checkpoint, map_location=device, weights_only=False)
     if config is not None and ck["spec"]["config"] != config:
         raise ValueError(f"{checkpoint} was trained on configuration {ck['spec']['config']}, not {config}")
-    model = build_model(ck["model"], ck["spec"], Normalization.from_dict(ck["norm"]), ck["preset"]).to(device)
+    model = build_model(ck["model"], ck["spec"], Normalization.from_dict(ck["norm"]), ck["preset"],
+                        checkpoint_robot_encoder(ck)).to(device)
     state = dict(ck["state"])
     if "source_delay" in model.state_dict() and "source_delay" not in state:  # written before the AEM's delay
         from .aem import NO_DELAY
@@ -95,13 +102,14 @@ def load_model(checkpoint, config: str | None = None, device: str = "cpu") -> La
 def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 20, epochs: int = 6,
           steps_per_epoch: int = 60, batch: int = 16, lr: float = 3e-3, val_fraction: float = 0.2, seed: int = 0,
           resume: bool = False, device: str = "cpu", progress: bool = True, threads: int | None = None,
-          early_fraction: float = 0.1, cold_fraction: float = 0.5, burn_in: int = 6):
+          early_fraction: float = 0.1, cold_fraction: float = 0.5, burn_in: int = 6,
+          robot_encoder: str = DEFAULT_ROBOT_ENCODER):
     """Train ``model`` on the dataset folder ``data``; checkpoints and figures go to ``out``.
 
     Windows are drawn uniformly, except a share ``early_fraction`` drawn among those that start at
     t = 0 (the source switching on, the situation of a rollout from an episode's start); a share
     ``cold_fraction`` is predicted from the latent state at rest and scored after ``burn_in``
-    actions (see :func:`_loss`).
+    actions (see :func:`_loss`). ``robot_encoder``: one of ``learning.encoders.ROBOT_ENCODERS``.
 
     Returns:
         ``(model, history)`` with history a list of per-epoch dicts (train / validation loss, time).
@@ -121,7 +129,7 @@ def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 
     config = TrainConfig(data=str(data), model=model, preset=preset, horizon=horizon, epochs=epochs,
                          steps_per_epoch=steps_per_epoch, batch=batch, lr=lr, val_fraction=val_fraction, seed=seed,
                          early_fraction=early_fraction, cold_fraction=cold_fraction, burn_in=burn_in,
-                         device=device, train_episodes=train_eps, val_episodes=val_eps)
+                         robot_encoder=robot_encoder, device=device, train_episodes=train_eps, val_episodes=val_eps)
     last = out / "last.pt"
     torch.manual_seed(seed)
     if resume and last.exists():
@@ -129,8 +137,11 @@ def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 
         if ck["spec"]["config"] != full.spec["config"] or ck["model"] != model:
             raise ValueError(f"{last} holds a {ck['model']} model of configuration {ck['spec']['config']}; this run "
                              f"trains {model} on {full.spec['config']}: choose another --out")
+        if checkpoint_robot_encoder(ck) != robot_encoder:
+            raise ValueError(f"{last} holds a model with the {checkpoint_robot_encoder(ck)!r} robot encoder; this run "
+                             f"asks for {robot_encoder!r}: pass that encoder or choose another --out")
         norm = Normalization.from_dict(ck["norm"])
-        net = build_model(model, full.spec, norm, preset).to(device)
+        net = build_model(model, full.spec, norm, preset, robot_encoder).to(device)
         missing = sorted(set(net.state_dict()) - set(ck["state"]))
         if missing:
             raise ValueError(f"{last} was written by an older {model} without {', '.join(missing)}; it can be "
@@ -144,7 +155,7 @@ def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 
         if (out / "config.json").exists() and last.exists() and not resume:
             raise ValueError(f"{out} already holds a training run; pass --resume or choose another --out")
         norm = train_set.normalization()
-        net = build_model(model, full.spec, norm, preset).to(device)
+        net = build_model(model, full.spec, norm, preset, robot_encoder).to(device)
         calib = Subset(train_set, torch.randint(len(train_set), (64,), generator=torch.Generator().manual_seed(seed)).tolist())
         net.calibrate(next(iter(DataLoader(calib, batch_size=64))), min(burn_in, horizon - 1))
         opt = torch.optim.Adam(net.parameters(), lr=lr)
@@ -187,7 +198,7 @@ def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 
         val = evaluate_loss(net, val_set, device, norm, batch) if val_set is not None else None
         history.append({"epoch": epoch + 1, "train": float(np.mean(losses)), "val": val,
                         "seconds": time.perf_counter() - t0, "windows_per_s": len(picks) / (time.perf_counter() - t0)})
-        payload = {"model": model, "preset": preset, "spec": full.spec, "norm": norm.as_dict(), "state": net.state_dict(),
+        payload = {"model": model, "preset": preset, "options": {"robot_encoder": robot_encoder}, "spec": full.spec, "norm": norm.as_dict(), "state": net.state_dict(),
                    "optimizer": opt.state_dict(), "scheduler": sched.state_dict(), "epoch": epoch, "history": history, "config": dict(config),
                    "rng": torch.get_rng_state()}
         _save(last, payload)
@@ -238,6 +249,7 @@ def main(argv=None):
     ap.add_argument("--model", default="aem", help=f"one of {sorted(MODELS)}")
     ap.add_argument("--out", required=True, type=Path)
     ap.add_argument("--preset", default="cpu")
+    ap.add_argument("--robot-encoder", default=DEFAULT_ROBOT_ENCODER, help=f"one of {sorted(ROBOT_ENCODERS)}")
     ap.add_argument("--quick", action="store_const", dest="size", const="quick")
     ap.add_argument("--full", action="store_const", dest="size", const="full")
     ap.add_argument("--horizon", type=int, default=20)
@@ -253,7 +265,7 @@ def main(argv=None):
     opts = {k: getattr(args, k) if getattr(args, k) is not None else size[k] for k in ("epochs", "steps_per_epoch",
                                                                                          "batch")}
     _, history = train(args.data, args.out, args.model, preset=args.preset, horizon=args.horizon, lr=args.lr,
-                       seed=args.seed, resume=args.resume, device=args.device, **opts)
+                       seed=args.seed, resume=args.resume, device=args.device, robot_encoder=args.robot_encoder, **opts)
     print(json.dumps(history[-1]))
 
 

@@ -19,7 +19,7 @@ from pathlib import Path
 import torch
 
 from learning.datasets import generate_dataset
-from learning.train import load_model, train
+from learning.train import checkpoint_robot_encoder, load_model, train
 from scatter.provenance import versions
 
 __all__ = ["SHIPPED", "train_models", "export_models", "load_models", "check_model", "file_sha256"]
@@ -55,7 +55,7 @@ def _commands(config: str, name: str, data: dict, training: dict) -> list[str]:
     fit = (f"python -m learning train --data data/{config} --model {name} --out models/{config}/{name} "
            f"--preset {training['preset']} --horizon {training['horizon']} --epochs {training['epochs']} "
            f"--steps-per-epoch {training['steps_per_epoch']} --batch {training['batch']} --lr {training['lr']:g} "
-           f"--seed {training['seed']}")
+           f"--seed {training['seed']} --robot-encoder {training.get('robot_encoder', 'mlp')}")
     return [gen, fit]
 
 
@@ -74,6 +74,7 @@ def export_models(runs: dict, dest, notes: str | None = None) -> Path:
     for (config, name), (folder, data) in sorted(runs.items()):
         ck = torch.load(Path(folder) / "best.pt", map_location="cpu", weights_only=False)
         slim = {k: ck[k] for k in ("model", "preset", "spec", "norm", "state", "epoch", "history", "config")}
+        slim["options"] = {"robot_encoder": checkpoint_robot_encoder(ck)}
         path = dest / config / f"{name}.pt"
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(path.name + ".tmp")

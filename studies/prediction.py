@@ -35,12 +35,15 @@ from .report import prepare_output, save_table, study_parser  # noqa: E402
 METHODS = ("aem", "aem_nopml", "node")
 PRESETS = {
     "smoke": dict(config="R", train_episodes=3, test_episodes=1, actions=24, image_size=16, ppw=8.0, horizon=4,
-                  epochs=1, steps_per_epoch=2, batch=4, model_preset="cpu", lr=3e-3),
+                  epochs=1, steps_per_epoch=2, batch=4, model_preset="cpu", lr=3e-3, robot_encoder="mlp"),
     "quick": dict(config="R", train_episodes=96, test_episodes=8, actions=200, image_size=32, ppw=12.0, horizon=20,
-                  epochs=12, steps_per_epoch=100, batch=16, model_preset="cpu", lr=3e-3),
+                  epochs=12, steps_per_epoch=100, batch=16, model_preset="cpu", lr=3e-3, robot_encoder="mlp"),
     "full": dict(config="R", train_episodes=400, test_episodes=24, actions=200, image_size=128, ppw=20.0, horizon=20,
-                 epochs=40, steps_per_epoch=400, batch=32, model_preset="paper", lr=1e-3),
+                 epochs=40, steps_per_epoch=400, batch=32, model_preset="paper", lr=1e-3, robot_encoder="mlp"),
 }
+# R's cylinders stay where they are and only their radii change: the robot encoder is the MLP of the
+# 18 radii (the README's Fig. 3 numbers were measured with it); the table's P and F models, whose
+# identical cylinders move, use the label-blind set encoder (learning.encoders).
 
 
 def rollout(model, episode: dict) -> np.ndarray:
@@ -109,7 +112,7 @@ def main(argv=None) -> pd.DataFrame:
         # resume=True: a finished run is loaded and left as it is, an interrupted one continues
         train(data["train"], folder, name, preset=cfg["model_preset"], horizon=cfg["horizon"], epochs=cfg["epochs"],
               steps_per_epoch=cfg["steps_per_epoch"], batch=cfg["batch"], lr=cfg["lr"], seed=args.seed,
-              resume=True, device=args.device)
+              resume=True, device=args.device, robot_encoder=cfg["robot_encoder"])
         timings[f"training {name} (s)"] = time.perf_counter() - t
         models[name] = load_model(folder / "best.pt", config=cfg["config"], device=args.device)
     rows, curves = [], {}

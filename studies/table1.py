@@ -6,7 +6,9 @@ the seeded initial layouts, the source fixed at (-10, 0), for each method:
 - ``random``: actions uniform in the box (the environment projects them onto the feasible set);
 - ``node`` / ``aem``: receding-horizon random-shooting MPC (:class:`control.RandomShootingMPC`)
   over the trained NODE / AEM model of the configuration (paper Eq. 12; 256 candidates, 5 actions,
-  and a terminal tail of actions at rest, see :mod:`control.mpc`);
+  and a terminal tail of actions at rest, see :mod:`control.mpc`), with the goal search of
+  :mod:`control.goal` (every 10 actions, the model's steady response at 256 sampled layouts picks
+  a goal to travel to; the same for both models);
 - ``gbo``: the T-matrix optimum from the same initial layout (:func:`control.optimize_layout`),
   held static in the time-domain simulation.
 
@@ -46,16 +48,20 @@ CONFIGS = ("P1", "P2", "P4", "F2")
 TASK_NAMES = ("focus", "suppress")
 LEARNED = ("node", "aem")
 
+GOALS = dict(samples=256, every=10, settle=20, score_from=10)  # the MPC's goal search (control.goal)
 PRESETS = {
     "smoke": dict(configs=["P1"], seeds=1, actions=12, ppw=8.0, image_size=16, models=None, animate="P1",
-                  data=dict(episodes=2, actions=12), mpc=dict(horizon=2, tail=2, candidates=16, beta=0.05),
+                  data=dict(episodes=2, actions=12),
+                  mpc=dict(horizon=2, tail=2, candidates=16, beta=0.05, goals=dict(samples=8, every=5, settle=4,
+                                                                                  score_from=2)),
                   training=dict(preset="cpu", horizon=4, epochs=1, steps_per_epoch=2, batch=4, lr=3e-3)),
     "quick": dict(configs=list(CONFIGS), seeds=3, actions=200, ppw=12.0, image_size=32, models=SHIPPED / "quick",
                   animate="F2", data=dict(episodes=64, actions=200),
-                  mpc=dict(horizon=5, tail=15, candidates=256, beta=0.05),
+                  mpc=dict(horizon=5, tail=15, candidates=256, beta=0.05, goals=GOALS),
                   training=dict(preset="cpu", horizon=20, epochs=10, steps_per_epoch=100, batch=16, lr=3e-3)),
     "full": dict(configs=list(CONFIGS), seeds=12, actions=200, ppw=20.0, image_size=128, models=None, animate="F2",
-                 data=dict(episodes=400, actions=200), mpc=dict(horizon=5, tail=15, candidates=256, beta=0.05),
+                 data=dict(episodes=400, actions=200),
+                 mpc=dict(horizon=5, tail=15, candidates=256, beta=0.05, goals=GOALS),
                  training=dict(preset="paper", horizon=20, epochs=40, steps_per_epoch=400, batch=32, lr=1e-3)),
 }
 FRAME_EVERY = 4  # actions between animation frames
@@ -211,8 +217,11 @@ def main(argv=None) -> pd.DataFrame:
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="parallel runs (joblib)")
     ap.add_argument("--scheduler", default=None, help="Dask scheduler address (or $WAVECONTROL_SCHEDULER)")
     ap.add_argument("--device", default="cpu", help="device of the learned models (cpu or cuda)")
+    ap.add_argument("--no-goals", action="store_true", help="MPC without the goal search (the paper's planner)")
     args = ap.parse_args(argv)
     cfg = dict(PRESETS[args.preset])
+    if args.no_goals:
+        cfg["mpc"] = {k: v for k, v in cfg["mpc"].items() if k != "goals"}
     configs = _checked(args.configs or cfg["configs"], CONFIGS + ("R",), "configuration")
     tasks = _checked(args.tasks or TASK_NAMES, TASK_NAMES, "task")
     methods = _checked(args.methods or METHODS, METHODS, "method")

@@ -113,7 +113,7 @@ def test_models_predict_nonnegative_signals_and_aem_scatters_only_through_the_ro
         assert out.shape == (3, 2, 16) and torch.isfinite(out).all() and (out >= 0).all()
     m = AEM(SPEC, NORM)
     with torch.no_grad():
-        for p in m.robot.net[-1].parameters():
+        for p in m.robot.rho[-1].parameters():
             p.zero_()  # no perturbation of the speed by the robot
         m.wave.heads["ic"].weight.zero_()
         m.wave.heads["ic"].bias.zero_()  # equal (zero) initial total and incident fields
@@ -239,9 +239,77 @@ def test_a_checkpoint_from_before_the_source_delay_loads_without_delay(tmp_path)
 
     spec = dict(config="P1", frames=3, image_size=16, steps_per_action=25, state_size=2, dt=4e-5)
     norm = Normalization(image=1.0, energy=1.0, state_lo=np.full(2, -8.0), state_hi=np.full(2, 8.0), rate=250.0)
-    net = build_model("aem", spec, norm)
+    net = build_model("aem", spec, norm, robot_encoder="mlp")  # the robot encoder of those days
     state = {k: v for k, v in net.state_dict().items() if k != "source_delay"}
     torch.save({"model": "aem", "preset": "cpu", "spec": spec, "norm": norm.as_dict(), "state": state},
                tmp_path / "old.pt")
     old = load_model(tmp_path / "old.pt", config="P1")
     assert float(old.delay) < 1e-6 and float(net.delay) > 1.0
+
+
+# -- the robot encoders ---------------------------------------------------------------------------
+def _relabel(config, d, perm):
+    """The state of the same layout with the cylinders listed in the order ``perm``."""
+    from scatter.scenarios import get_configuration
+
+    cfg = get_configuration(config)
+    c, r = cfg.split_state(d)
+    return np.concatenate([c[perm].ravel(), r[perm]]) if cfg.actuates == "centers+radii" else c[perm].ravel()
+
+
+@pytest.mark.parametrize("config", ["P2", "P4", "F2"])
+def test_cylinder_set_encoder_is_blind_to_labels_only(config):
+    """The same layout listed in another order gives the same code; moving one cylinder does not."""
+    from learning.encoders import build_robot_encoder
+    from scatter.scenarios import get_configuration
+
+    cfg = get_configuration(config)
+    spec = dict(config=config, state_size=cfg.state_size)
+    torch.manual_seed(0)
+    enc = build_robot_encoder("cylinders", spec, 32, 8)
+    d = cfg.initial_state(3)
+    perm = np.roll(np.arange(cfg.n_actuated), 1)
+    lo, hi = cfg.state_bounds()
+    norm = lambda s: torch.tensor(2 * (s - lo) / (hi - lo) - 1, dtype=torch.float32)  # noqa: E731
+    same = enc(norm(_relabel(config, d, perm)))
+    assert torch.allclose(enc(norm(d)), same, atol=1e-6)
+    moved = d.copy()
+    moved[0] += 0.5
+    assert float((enc(norm(moved)) - enc(norm(d))).abs().max()) > 1e-4
+    swapped_x = d.copy()  # x of cylinder 0 with x of cylinder 1: another layout
+    swapped_x[[0, 2]] = swapped_x[[2, 0]]
+    assert float((enc(norm(swapped_x)) - enc(norm(d))).abs().max()) > 1e-4
+    with pytest.raises(ValueError, match=r"valid robot encoders are \['cylinders', 'mlp'\]"):
+        build_robot_encoder("gnn", spec, 32, 8)
+
+
+def test_batched_states_and_cold_starts_in_predict():
+    """``predict`` with one robot state per sequence equals the predictions one by one; a cold start
+    does not look at the observation."""
+    torch.manual_seed(0)
+    spec = dict(config="P2", frames=3, image_size=16, steps_per_action=4, state_size=4, dt=2.5e-4)
+    norm = Normalization(1.0, 1.0, np.full(4, -8.0), np.full(4, 8.0), 250.0)
+    for name in ("aem", "node"):
+        m = build_model(name, spec, norm)
+        states = np.array([[-4.0, 1.0, 3.0, -2.0], [5.0, 5.0, -5.0, 5.0]])
+        acts = np.zeros((2, 3, 4))
+        img = np.random.default_rng(0).normal(size=(3, 16, 16))
+        both = m.predict(img, states, acts, t0=0.05)
+        for i in range(2):
+            np.testing.assert_allclose(both[i], m.predict(img, states[i], acts[i], t0=0.05)[0], rtol=1e-5, atol=1e-7)
+        cold = m.predict(img, states, acts, t0=0.05, cold=True)
+        np.testing.assert_allclose(cold, m.predict(0 * img, states, acts, t0=0.05, cold=True), rtol=1e-6)
+        assert np.abs(cold - both).max() > 0  # the warm start used the image
+
+
+def test_a_checkpoint_without_robot_encoder_option_is_an_mlp_and_resume_checks_it(tiny, tmp_path):
+    from learning.train import checkpoint_robot_encoder
+
+    assert checkpoint_robot_encoder({}) == "mlp"
+    out = tmp_path / "run"
+    train(tiny, out, "aem", horizon=3, epochs=1, steps_per_epoch=1, batch=2, progress=False, robot_encoder="mlp")
+    assert checkpoint_robot_encoder(torch.load(out / "last.pt", weights_only=False)) == "mlp"
+    assert load_model(out / "best.pt").robot_encoder == "mlp"
+    with pytest.raises(ValueError, match="'mlp' robot encoder; this run asks for 'cylinders'"):
+        train(tiny, out, "aem", horizon=3, epochs=2, steps_per_epoch=1, batch=2, progress=False, resume=True,
+              robot_encoder="cylinders")

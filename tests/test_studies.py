@@ -70,3 +70,17 @@ def test_prediction_smoke(tmp_path):
     assert (table.metric > 0).all() and table.metric.notna().all()
     for name in ("prediction.png", "summary.md", "timings.csv", "models/aem/best.pt", "models/node/loss.png"):
         assert (out / name).stat().st_size > 0
+
+
+def test_landscape_smoke(tmp_path):
+    """The steady-landscape study on the shipped P1 models: one row per task and model, the true
+    values positive, correlations within [-1, 1], and the true value at the predicted best among
+    the sampled ones."""
+    from studies import landscape
+
+    df = landscape.main(["--smoke", "--out", str(tmp_path / "land")])
+    assert len(df) == 4 and set(df.model) == {"aem", "node"} and set(df.task) == {"suppress", "focus"}
+    assert (df.true_median > 0).all() and df.spearman.dropna().between(-1, 1).all()
+    sup = df[df.task == "suppress"]
+    assert (sup.true_at_predicted_best >= sup.true_best - 1e-9).all()
+    assert (tmp_path / "land" / "landscape.png").stat().st_size > 0

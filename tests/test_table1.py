@@ -122,6 +122,11 @@ def test_shipped_checkpoints_match_their_manifest():
         assert abs(n - a) <= 0.1 * a
         assert manifest[f"{config}/aem"]["dataset"]["episodes"] == cfg["data"]["episodes"]
     assert len(paths) == 2 * len(cfg["configs"])
+    from learning.model import DEFAULT_ROBOT_ENCODER
+    from learning.train import load_model
+
+    for path, _ in paths.values():  # trained with today's default encoder (the README's numbers are theirs)
+        assert load_model(path).robot_encoder == DEFAULT_ROBOT_ENCODER
 
 
 def test_resume_with_other_settings_is_refused(smoke):

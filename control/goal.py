@@ -1,0 +1,138 @@
+"""Goal search: long-range planning on a model's steady response, for the MPC planners.
+
+A receding horizon of a few actions sees only what the robot can reach in them (0.25 m per action
+and coordinate): in a multimodal landscape it settles in the nearest valley. Every ``every`` actions
+the search asks the model instead for the **steady** value of the task signal at ``samples``
+feasible layouts drawn uniformly in the bounds (plus the current one):
+
+    J(g) = mean over actions [score_from, settle) of the predicted signal / E_ref,
+
+predicted from the latent state at rest (``cold``: no dependence on the current observation) with
+the robot held at ``g`` (a share ``local`` of the samples Gaussian about the current layout, the
+rest uniform: successive searches refine as well as explore), at a time past the switch-on (``max(t, t_steady)``, with ``t_steady`` the
+start of the world's steady window), the situation the models are trained on (cold windows
+scored after a burn-in). If the best layout beats the current one by more than ``margin``
+(relative), it becomes the goal and the robot travels straight to it at full speed, the
+environment projecting each step onto the feasible set; the planner takes over again on arrival
+(``tolerance``), or when the transit stalls against a constraint (no progress for ``stall``
+actions). Identical cylinders are interchangeable, so a goal's cylinders are relabelled to the
+nearest assignment of the current ones before the transit (the same layout, the shortest trip).
+
+It is the learned model used as a surrogate of the layout optimization that GBO does on the
+T-matrix solution; the MPC planners refine around the goal. It is only as good as the model's
+steady response far from the data it was trained near: a model that cannot predict 20 actions at
+rest (NODE on R, Fig. 3) picks poor goals.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from .robot import Robot
+
+__all__ = ["GoalSearch"]
+
+
+class GoalSearch:
+    """State of the goal search of one planner (see the module docstring)."""
+
+    def __init__(self, samples: int = 256, every: int = 10, settle: int = 20, score_from: int = 10,
+                 margin: float = 0.05, tolerance: float = 0.05, stall: int = 3, local: float = 0.5,
+                 spread: float = 0.125):
+        if int(samples) < 1:
+            raise ValueError(f"the goal search needs at least 1 sampled layout; got {samples}")
+        if int(every) < 1:
+            raise ValueError(f"the goal search runs every >= 1 actions; got {every}")
+        if not 0 <= int(score_from) < int(settle):
+            raise ValueError(f"the goal score averages actions [score_from, settle); need 0 <= score_from < settle, "
+                             f"got {score_from}, {settle}")
+        if not (margin >= 0 and tolerance > 0 and int(stall) >= 1):
+            raise ValueError(f"need margin >= 0, tolerance > 0 m, stall >= 1 action; got {margin}, {tolerance}, {stall}")
+        if not (0 <= local <= 1 and spread > 0):
+            raise ValueError(f"need 0 <= local <= 1 (the share of samples near the current layout) and spread > 0; "
+                             f"got {local}, {spread}")
+        self.local, self.spread = float(local), float(spread)
+        self.samples, self.every, self.settle, self.score_from = int(samples), int(every), int(settle), int(score_from)
+        self.margin, self.tolerance, self.stall = float(margin), float(tolerance), int(stall)
+        self.reset()
+
+    def reset(self):
+        self.goal = None
+        self.since_search = None  # actions since the last search (None: never searched)
+        self.best_distance, self.stalled = np.inf, 0
+        self.searches, self.goals_taken = 0, 0
+
+    # -- the search ------------------------------------------------------------------------------
+    def layouts(self, robot: Robot, rng, n: int, near=None) -> np.ndarray:
+        """(n', n_state) feasible layouts (rejection; n' <= n if draws run out): uniform in the bounds,
+        or with ``near`` a state, Gaussian about it with ``spread`` times the bounds' width per
+        coordinate, clipped to the bounds."""
+        out, tries = [], 0
+        width = robot.upper - robot.lower
+        while len(out) < n and tries < 50 * n:
+            if near is None:
+                draws = rng.uniform(robot.lower, robot.upper, (n, robot.size))
+            else:
+                draws = np.clip(near + self.spread * width * rng.standard_normal((n, robot.size)), robot.lower,
+                                robot.upper)
+            tries += n
+            out += [d for d in draws if robot.is_feasible(d)]
+        return np.array(out[:n]).reshape(-1, robot.size)
+
+    def steady_values(self, model, observation, states, t0: float, signal: int, reference: float,
+                      robot: Robot) -> np.ndarray:
+        """(B,) predicted steady signal / E_ref at rest at each of ``states`` (B, n)."""
+        t_eval = max(float(t0), float(robot.world.steady_window[0]))
+        rest = np.zeros((len(states), self.settle, robot.size))
+        pred = np.asarray(model.predict(observation, states, rest, t0=t_eval, cold=True))[:, signal] / reference
+        k = pred.shape[-1] // self.settle
+        return pred[:, self.score_from * k:].mean(axis=-1)
+
+    def relabel(self, robot: Robot, d0, goal) -> np.ndarray:
+        """``goal`` with its cylinders reassigned to the current ones by least squared travel."""
+        cfg = robot.config
+        if cfg.actuates == "radii" or cfg.n_actuated < 2 or cfg.n_actuated > 6:
+            return goal
+        c_now, r_now = cfg.split_state(d0)
+        c_goal, r_goal = cfg.split_state(goal)
+        feats_now = np.column_stack([c_now, r_now])
+        feats_goal = np.column_stack([c_goal, r_goal])
+        best = min(itertools.permutations(range(cfg.n_actuated)),
+                   key=lambda p: float(((feats_goal[list(p)] - feats_now) ** 2).sum()))
+        c, r = c_goal[list(best)], r_goal[list(best)]
+        return np.concatenate([c.ravel(), r]) if cfg.actuates == "centers+radii" else c.ravel()
+
+    # -- one action ------------------------------------------------------------------------------
+    def action(self, planner, observation, d0, t0: float):
+        """The transit action towards the goal (n,) m/s, or None when the planner should act."""
+        rb = planner.robot
+        if self.goal is not None:
+            distance = float(np.max(np.abs(self.goal - d0)))
+            if distance <= self.tolerance:
+                self.goal = None  # arrived: the planner refines from here
+            else:
+                self.stalled = 0 if distance < self.best_distance - 1e-3 else self.stalled + 1
+                self.best_distance = min(self.best_distance, distance)
+                if self.stalled >= self.stall:
+                    self.goal = None  # blocked by a constraint: give the planner back the robot
+                else:
+                    return np.clip((self.goal - d0) / rb.interval, -rb.max_rate, rb.max_rate)
+        if self.since_search is not None and self.since_search < self.every:
+            self.since_search += 1
+            return None
+        self.since_search = 1
+        self.searches += 1
+        n_local = int(round(self.local * self.samples))
+        cand = np.vstack([d0[None], self.layouts(rb, planner.rng, self.samples - n_local),
+                          self.layouts(rb, planner.rng, n_local, near=d0)])
+        values = self.steady_values(planner.model, observation, cand, t0, planner.signal, planner.reference, rb)
+        values = planner.task.objective(values)  # lower is better
+        best = int(np.argmin(values))
+        if best == 0 or values[best] > values[0] - self.margin * abs(values[0]):
+            return None
+        self.goal = self.relabel(rb, d0, cand[best])
+        self.goals_taken += 1
+        self.best_distance, self.stalled = float(np.max(np.abs(self.goal - d0))), 0
+        return np.clip((self.goal - d0) / rb.interval, -rb.max_rate, rb.max_rate)

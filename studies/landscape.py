@@ -1,0 +1,110 @@
+"""How well each learned model knows the steady landscape that MPC's goal search plans on.
+
+For each configuration, task and model: ``layouts`` feasible layouts drawn uniformly (seeded), the
+model's predicted steady signal at rest (:meth:`control.GoalSearch.steady_values`: a cold start
+past the switch-on, averaged over actions 10-20) against the T-matrix steady value of the same
+layout (the GBO objective, ``(1/2) integral |P_sc|^2 dA`` over the task's region). Reported:
+Spearman's rank correlation (what the goal search needs: the right order), Pearson's
+correlation, the median relative error, and the true value at the model's best predicted layout
+against the true best and median of the sample. Outputs: ``landscape.csv`` (one row per
+config, task, model), ``landscape.md`` and ``landscape.png`` (predicted vs true).
+
+    python -m studies landscape --quick --out results/landscape        # shipped models, ~2 min
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+from scipy.stats import pearsonr, spearmanr  # noqa: E402
+
+from .models import SHIPPED, load_models  # noqa: E402
+from .report import prepare_output, save_table, study_parser  # noqa: E402
+
+PRESETS = {"smoke": dict(configs=["P1"], layouts=6, models=SHIPPED / "quick", image_size=32, ppw=12.0),
+           "quick": dict(configs=["P1", "P2", "P4", "F2"], layouts=100, models=SHIPPED / "quick", image_size=32,
+                         ppw=12.0),
+           "full": dict(configs=["P1", "P2", "P4", "F2"], layouts=400, models=SHIPPED / "quick", image_size=32,
+                        ppw=12.0)}
+
+
+def landscape_rows(model, config: str, task: str, layouts: np.ndarray, truth: np.ndarray) -> tuple[dict, np.ndarray]:
+    """The row of one model and task, and its predicted values (Pa^2 m^2) at ``layouts``."""
+    import control
+
+    robot = control.Robot(config)
+    t = control.get_task(task)
+    img = np.zeros((model.spec["frames"], model.spec["image_size"], model.spec["image_size"]), np.float32)
+    pred = control.GoalSearch().steady_values(model, {"image": img}, layouts, 0.0, 0 if t.signal == "scattered" else 1,
+                                              1.0, robot)
+    pick = int(np.argmin(t.objective(pred)))
+    flat = np.ptp(pred) == 0
+    row = dict(config=config, task=task, model=model.name, layouts=len(layouts),
+               spearman=np.nan if flat else float(spearmanr(pred, truth).statistic),
+               pearson=np.nan if flat else float(pearsonr(pred, truth).statistic),
+               median_relative_error=float(np.median(np.abs(pred - truth) / np.abs(truth))),
+               true_at_predicted_best=float(truth[pick]), true_best=float(truth[np.argmin(t.objective(truth))]),
+               true_median=float(np.median(truth)))
+    return row, pred
+
+
+def main(argv=None) -> pd.DataFrame:
+    import control
+    from control.gbo import LayoutObjective
+    from learning.train import load_model
+
+    ap = study_parser(__doc__)
+    ap.add_argument("--models", type=Path, default=None, help="models folder (MANIFEST.json); default the shipped one")
+    args = ap.parse_args(argv)
+    cfg = PRESETS[args.preset]
+    out = prepare_output(args.out, dict(study="landscape", preset=args.preset, seed=args.seed,
+                                        **dict(cfg, models=str(args.models or cfg["models"]))), args.resume)
+    dt = control.make_env(cfg["configs"][0], "suppress", points_per_wavelength=cfg["ppw"],
+                          image_size=cfg["image_size"]).grid.dt
+    paths = load_models(args.models or cfg["models"], cfg["configs"], ["node", "aem"], image_size=cfg["image_size"],
+                        dt=dt)
+    rows, points = [], []
+    start = time.perf_counter()
+    for config in cfg["configs"]:
+        robot = control.Robot(config)
+        layouts = control.GoalSearch().layouts(robot, np.random.default_rng([args.seed, 17]), cfg["layouts"])
+        for task in ("suppress", "focus"):
+            objective = LayoutObjective(robot, task)
+            truth = np.array([objective.value(d) for d in layouts])
+            for name in ("node", "aem"):
+                row, pred = landscape_rows(load_model(paths[(config, name)][0], config), config, task, layouts, truth)
+                rows.append(row)
+                points.append((config, task, name, truth, pred))
+    df = pd.DataFrame(rows)
+    md = save_table(df, out, "landscape", floatfmt=".3g")
+    _figure(points, cfg["configs"], out / "landscape.png")
+    pd.Series({"wall (s)": time.perf_counter() - start}).rename("value").to_csv(out / "timings.csv")
+    print(md)
+    return df
+
+
+def _figure(points, configs, path: Path) -> None:
+    fig, axes = plt.subplots(2, len(configs), figsize=(3.2 * len(configs), 6.2), squeeze=False)
+    for config, task, name, truth, pred in points:
+        ax = axes[("suppress", "focus").index(task), configs.index(config)]
+        ax.loglog(truth, pred, "o" if name == "aem" else "x", ms=3, alpha=0.7, label=name.upper())
+        lim = [min(truth.min(), pred[pred > 0].min(initial=truth.min())), max(truth.max(), pred.max())]
+        ax.plot(lim, lim, "k:", lw=0.8)
+        ax.set_title(f"{config} {task}", fontsize=9)
+        ax.set_xlabel("T-matrix steady value (Pa$^2$ m$^2$)", fontsize=8)
+        ax.set_ylabel("model's steady prediction", fontsize=8)
+    axes[0, 0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,122 @@
+"""The MPC's goal search on a model with a known two-valley landscape (the protocol, not the learned models)."""
+
+import numpy as np
+import pytest
+import torch
+
+import control
+from control.robot import Robot
+
+NEAR = np.array([-4.0, 0.0])  # a shallow valley next to the start
+FAR = np.array([6.0, 6.0])  # the deep one, 10 m away: beyond any horizon of a few 0.25 m actions
+
+
+def landscape(d):
+    """(..., 2) -> steady E_sc: two quadratic valleys, 1 at NEAR and 0.1 at FAR, capped at 3."""
+    near = 1.0 + ((d - NEAR) ** 2).sum(-1)
+    far = 0.1 + 0.2 * ((d - FAR) ** 2).sum(-1)
+    return np.minimum(np.minimum(near, far), 3.0)
+
+
+class ValleyModel:
+    """Predicts E_sc = E_focus = landscape(d(t)) along each sequence; batched robot states allowed."""
+
+    reference_energy = 1.0
+    K = 2
+
+    def __init__(self):
+        self.cold_calls = 0
+
+    def predict_torch(self, observation, robot_state, actions, t0=0.0, cold=False):
+        d0 = torch.as_tensor(np.asarray(robot_state, float))
+        d = d0 + torch.cumsum(actions.double(), 1) * 1e-3
+        near = 1.0 + ((d - torch.as_tensor(NEAR)) ** 2).sum(-1)
+        far = 0.1 + 0.2 * ((d - torch.as_tensor(FAR)) ** 2).sum(-1)
+        sig = torch.clamp(torch.minimum(near, far), max=3.0).repeat_interleave(self.K, dim=1)
+        return torch.stack([sig, sig], 1)
+
+    def predict(self, observation, robot_state, actions, t0=0.0, cold=False):
+        a = np.asarray(actions, float)
+        a = a if a.ndim == 3 else a[None]
+        d0 = np.asarray(robot_state, float)
+        d0 = d0[:, None] if d0.ndim == 2 else d0[None, None]
+        self.cold_calls += bool(cold)
+        sig = np.repeat(landscape(d0 + np.cumsum(a, 1) * 1e-3), self.K, axis=1)
+        return np.stack([sig, sig], 1)
+
+
+def _drive(mpc, d, actions=80):
+    robot = mpc.robot
+    mpc.reset(0)
+    for i in range(actions):
+        a = mpc.act({"state": d, "image": None}, {"time": 1e-3 * i})
+        assert np.all(np.abs(a) <= robot.max_rate + 1e-9)
+        d = np.clip(d + a * robot.interval, robot.lower, robot.upper)
+    return d
+
+
+def test_the_goal_search_leaves_the_nearest_valley():
+    robot = Robot("P1")
+    start = NEAR + np.array([0.5, 0.5])
+    local = control.RandomShootingMPC(ValleyModel(), "suppress", robot, horizon=3, candidates=128, beta=1e-4)
+    assert np.linalg.norm(_drive(local, start) - NEAR) < 0.5  # myopic: the shallow valley
+    model = ValleyModel()
+    mpc = control.RandomShootingMPC(model, "suppress", robot, horizon=3, candidates=128, beta=1e-4,
+                                    goals=dict(samples=512, every=10, settle=4, score_from=2))
+    end = _drive(mpc, start)
+    assert np.linalg.norm(end - FAR) < 0.5  # 10 m off: ~40 actions of transit, then refinement
+    assert mpc.goals.goals_taken >= 1 and model.cold_calls == mpc.goals.searches
+
+
+@pytest.mark.parametrize("planner", ["shooting", "gradient"])
+def test_focus_goals_maximize_and_a_good_start_takes_no_goal(planner):
+    robot = Robot("P1")
+    goals = control.GoalSearch(samples=256, settle=4, score_from=2)
+    make = control.RandomShootingMPC if planner == "shooting" else control.GradientMPC
+    mpc = make(ValleyModel(), "focus", robot, horizon=2, goals=goals)
+    mpc.reset(0)
+    a = mpc.act({"state": FAR.copy(), "image": None}, {"time": 0.0})  # focus: the valleys are the worst places
+    assert mpc.goals.goal is not None and landscape(mpc.goals.goal) > landscape(FAR) + 1.0
+    assert a @ (mpc.goals.goal - FAR) > 0
+    suppress = make(ValleyModel(), "suppress", robot, horizon=2, goals=control.GoalSearch(samples=256, settle=4,
+                                                                                         score_from=2))
+    suppress.reset(0)
+    suppress.act({"state": FAR.copy(), "image": None}, {"time": 0.0})  # already at the best layout
+    assert suppress.goals.goal is None and suppress.goals.searches == 1
+
+
+def test_goals_are_relabelled_to_the_nearest_cylinders_and_sampled_feasible():
+    robot = Robot("F2")  # centres x0, y0, x1, y1, then radii r0, r1
+    gs = control.GoalSearch()
+    d0 = np.array([-5.0, 0.0, 5.0, 0.0, 0.3, 0.9])
+    goal = np.array([4.0, 1.0, -4.0, 1.0, 0.8, 0.4])  # cylinder 0 of the goal is near cylinder 1 now
+    np.testing.assert_allclose(gs.relabel(robot, d0, goal), [-4.0, 1.0, 4.0, 1.0, 0.4, 0.8])
+    layouts = gs.layouts(robot, np.random.default_rng(0), 64)
+    assert layouts.shape == (64, 6) and all(robot.is_feasible(d) for d in layouts)
+    near = gs.layouts(robot, np.random.default_rng(0), 64, near=d0)  # refinement: about the current layout
+    assert all(robot.is_feasible(d) for d in near)
+    assert np.abs(near - d0).mean() < 0.5 * np.abs(layouts - d0).mean()
+    ring = Robot("R")  # fixed centres: nothing to relabel
+    d = ring.config.initial_state(0)
+    np.testing.assert_array_equal(gs.relabel(ring, d, d[::-1]), d[::-1])
+
+
+def test_a_blocked_transit_hands_the_robot_back():
+    robot = Robot("P1")
+    mpc = control.RandomShootingMPC(ValleyModel(), "suppress", robot, horizon=2, candidates=16,
+                                    goals=dict(samples=256, settle=4, score_from=2, stall=2, every=1000))
+    mpc.reset(0)
+    d = NEAR.copy()
+    mpc.act({"state": d, "image": None}, {"time": 0.0})
+    assert mpc.goals.goal is not None
+    for i in range(3):  # the robot does not move (an obstacle the environment projects against)
+        mpc.act({"state": d, "image": None}, {"time": 1e-3 * (i + 1)})
+    assert mpc.goals.goal is None
+
+
+@pytest.mark.parametrize("bad, match", [(dict(samples=0), "at least 1 sampled"), (dict(every=0), "every >= 1"),
+                                        (dict(settle=5, score_from=5), "score_from < settle"),
+                                        (dict(tolerance=0.0), "tolerance > 0")])
+def test_goal_search_options_are_checked(bad, match):
+    with pytest.raises(ValueError, match=match):
+        control.GoalSearch(**bad)
