@@ -12,11 +12,15 @@ the robot held at ``g`` (a share ``local`` of the samples Gaussian about the cur
 rest uniform: successive searches refine as well as explore), at a time past the switch-on (``max(t, t_steady)``, with ``t_steady`` the
 start of the world's steady window), the situation the models are trained on (cold windows
 scored after a burn-in). If the best layout beats the current one by more than ``margin``
-(relative), it becomes the goal and the robot travels straight to it at full speed, the
-environment projecting each step onto the feasible set; the planner takes over again on arrival
-(``tolerance``), or when the transit stalls against a constraint (no progress for ``stall``
-actions). Identical cylinders are interchangeable, so a goal's cylinders are relabelled to the
-nearest assignment of the current ones before the transit (the same layout, the shortest trip).
+(relative), it becomes the goal and the robot travels to it with every coordinate at full speed
+(0.25 m per action, so the path bends where a coordinate arrives first; the arrival time is that
+of the straight line), the environment projecting each step onto the feasible set; the planner
+takes over again on arrival (every coordinate within ``tolerance``, metres or metres of radius),
+or when the transit stalls against a constraint (no progress for ``stall`` actions; a later
+search may pick the same goal again). The ``every`` actions between searches count the planner's
+actions, not the transit's. Identical cylinders are interchangeable, so a goal's cylinders are
+relabelled to the nearest assignment of the current ones before the transit (the same layout,
+the shortest trip; for up to 6 actuated cylinders, by enumeration).
 
 It is the learned model used as a surrogate of the layout optimization that GBO does on the
 T-matrix solution; the MPC planners refine around the goal. It is only as good as the model's
@@ -129,8 +133,9 @@ class GoalSearch:
                           self.layouts(rb, planner.rng, n_local, near=d0)])
         values = self.steady_values(planner.model, observation, cand, t0, planner.signal, planner.reference, rb)
         values = planner.task.objective(values)  # lower is better
+        values = np.where(np.isfinite(values), values, np.inf)  # a non-finite prediction is never a goal
         best = int(np.argmin(values))
-        if best == 0 or values[best] > values[0] - self.margin * abs(values[0]):
+        if best == 0 or not np.isfinite(values[0]) or values[best] > values[0] - self.margin * abs(values[0]):
             return None
         self.goal = self.relabel(rb, d0, cand[best])
         self.goals_taken += 1

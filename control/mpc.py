@@ -57,7 +57,9 @@ class _MPCBase:
         self.signal = 0 if self.task.signal == "scattered" else 1
         self.plan = None
         self.rng = np.random.default_rng(self.seed)
-        self.goals = GoalSearch(**goals) if isinstance(goals, dict) else goals
+        if goals is not None and not isinstance(goals, (dict, GoalSearch)):
+            raise ValueError(f"goals must be None, a control.GoalSearch or a dict of its options; got {goals!r}")
+        self.goals = GoalSearch(**goals) if isinstance(goals, dict) else goals  # one search per planner
 
     def reset(self, run: int = 0):
         self.plan = None

@@ -66,16 +66,19 @@ class CylinderSetEncoder(nn.Module):
 
     ``rho( mean_j phi(x_j, y_j, r_j) )`` with ``phi``, ``rho`` MLPs. The state's layout is that of
     :class:`scatter.scenarios.Configuration` (centres ``x0, y0, x1, y1, ...`` then radii, each
-    normalized to [-1, 1] by its bounds); a coordinate the robot does not actuate enters as the
-    constant of the configuration (R's fixed centres, divided by the half-width of Omega; a fixed
-    radius as 0, the middle of its range).
+    normalized to [-1, 1] by its bounds); a coordinate the robot does not actuate enters as a
+    constant (R's fixed centres, divided by the half-width of Omega; the P configurations' common
+    radius as 0: a constant feature, whatever its value, only shifts ``phi``'s first bias).
     """
 
-    def __init__(self, config: str, hidden: int, out: int):
+    def __init__(self, config: str, hidden: int, out: int, state_size: int | None = None):
         super().__init__()
         from scatter.scenarios import get_configuration
 
         cfg = get_configuration(config)
+        if state_size is not None and int(state_size) != cfg.state_size:
+            raise ValueError(f"configuration {config} has a robot state of {cfg.state_size} values; the dataset "
+                             f"says {state_size}")
         self.m, self.actuates = cfg.n_actuated, cfg.actuates
         fixed = (torch.tensor(cfg.fixed_centers, dtype=torch.float32) / cfg.world.half_width
                  if cfg.actuates == "radii" else torch.zeros(0))
@@ -104,5 +107,5 @@ def build_robot_encoder(kind: str, spec: dict, hidden: int, out: int) -> nn.Modu
     if kind == "mlp":
         return RobotEncoder(spec["state_size"], hidden, out)
     if kind == "cylinders":
-        return CylinderSetEncoder(spec["config"], hidden, out)
+        return CylinderSetEncoder(spec["config"], hidden, out, spec.get("state_size"))
     raise ValueError(f"unknown robot encoder {kind!r}; valid robot encoders are {sorted(ROBOT_ENCODERS)}")

@@ -100,13 +100,17 @@ class LatentModel(nn.Module):
         return self.norm.energy
 
     def predict_torch(self, observation, robot_state, actions, t0: float = 0.0, cold: bool = False) -> torch.Tensor:
-        """Differentiable :meth:`predict`: ``actions`` a torch tensor (B, H, n) m/s -> (B, 2, H K) Pa^2 m^2."""
+        """Differentiable :meth:`predict`: ``actions`` a torch tensor (B, H, n) m/s, ``robot_state`` (n,)
+        or (B, n) m, ``cold`` as in :meth:`predict` -> (B, 2, H K) Pa^2 m^2."""
         image = observation["image"] if isinstance(observation, dict) else observation
         p = next(self.parameters())
         acts = actions.to(dtype=p.dtype, device=p.device)
         b = acts.shape[0]
         interval = self.periods_per_action / _frequency()
         d0 = torch.as_tensor(np.asarray(robot_state), dtype=p.dtype, device=p.device)
+        if d0.ndim == 2 and d0.shape[0] != b:
+            raise ValueError(f"{d0.shape[0]} robot states for {b} action sequences: pass one state (n,) or one per "
+                             "sequence (B, n)")
         d0 = d0.expand(b, -1)[:, None] if d0.ndim == 1 else d0[:, None]  # (B, 1, n)
         states = torch.cat([d0, d0 + interval * torch.cumsum(acts, dim=1)], dim=1)
         img = torch.as_tensor(np.asarray(image), dtype=p.dtype, device=p.device).expand(b, -1, -1, -1)

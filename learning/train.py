@@ -139,7 +139,8 @@ def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 
                              f"trains {model} on {full.spec['config']}: choose another --out")
         if checkpoint_robot_encoder(ck) != robot_encoder:
             raise ValueError(f"{last} holds a model with the {checkpoint_robot_encoder(ck)!r} robot encoder; this run "
-                             f"asks for {robot_encoder!r}: pass that encoder or choose another --out")
+                             f"asks for {robot_encoder!r}: train into another folder (--out), or ask for that "
+                             "encoder (learning train --robot-encoder; a study's training preset)")
         norm = Normalization.from_dict(ck["norm"])
         net = build_model(model, full.spec, norm, preset, robot_encoder).to(device)
         missing = sorted(set(net.state_dict()) - set(ck["state"]))

@@ -70,6 +70,7 @@ def main(argv=None) -> pd.DataFrame:
                           image_size=cfg["image_size"]).grid.dt
     paths = load_models(args.models or cfg["models"], cfg["configs"], ["node", "aem"], image_size=cfg["image_size"],
                         dt=dt)
+    models = {key: load_model(path, key[0]) for key, (path, _) in paths.items()}
     rows, points = [], []
     start = time.perf_counter()
     for config in cfg["configs"]:
@@ -79,7 +80,7 @@ def main(argv=None) -> pd.DataFrame:
             objective = LayoutObjective(robot, task)
             truth = np.array([objective.value(d) for d in layouts])
             for name in ("node", "aem"):
-                row, pred = landscape_rows(load_model(paths[(config, name)][0], config), config, task, layouts, truth)
+                row, pred = landscape_rows(models[(config, name)], config, task, layouts, truth)
                 rows.append(row)
                 points.append((config, task, name, truth, pred))
     df = pd.DataFrame(rows)

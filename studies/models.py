@@ -19,6 +19,7 @@ from pathlib import Path
 import torch
 
 from learning.datasets import generate_dataset
+from learning.model import DEFAULT_ROBOT_ENCODER
 from learning.train import checkpoint_robot_encoder, load_model, train
 from scatter.provenance import versions
 
@@ -139,7 +140,8 @@ def train_models(out, configs, names, *, data: dict, training: dict, seed: int =
 
     Args:
         data: ``episodes, actions, image_size, points_per_wavelength`` of the datasets.
-        training: ``preset, horizon, epochs, steps_per_epoch, batch, lr`` of :func:`learning.train`.
+        training: ``preset, horizon, epochs, steps_per_epoch, batch, lr`` (and ``robot_encoder``) of
+            :func:`learning.train`.
     """
     out = Path(out)
     runs = {}
@@ -153,7 +155,8 @@ def train_models(out, configs, names, *, data: dict, training: dict, seed: int =
             # resume=True: a finished run is loaded and left as it is, an interrupted one continues
             train(folder, run, name, preset=training["preset"], horizon=training["horizon"], epochs=training["epochs"],
                   steps_per_epoch=training["steps_per_epoch"], batch=training["batch"], lr=training["lr"], seed=seed,
-                  resume=True, device=device, progress=progress)
+                  resume=True, device=device, progress=progress,
+                  robot_encoder=training.get("robot_encoder", DEFAULT_ROBOT_ENCODER))
             runs[(config, name)] = (run, folder)
     dest = out / "models"
     if dest.exists():

@@ -19,13 +19,17 @@ def landscape(d):
 
 
 class ValleyModel:
-    """Predicts E_sc = E_focus = landscape(d(t)) along each sequence; batched robot states allowed."""
+    """Predicts E_sc = E_focus = landscape(d(t)) along each sequence; batched robot states allowed.
+    A cold start begins with a transient that ranks the layouts the other way round for
+    ``transient`` actions, and before the switch-on (t0 < 0.1 s) the whole prediction is that
+    transient: a goal search that scored the transient, or asked too early, would pick the worst."""
 
     reference_energy = 1.0
     K = 2
+    transient = 2  # actions; the tests' goal searches score from action 2 (score_from=2)
 
     def __init__(self):
-        self.cold_calls = 0
+        self.cold_calls, self.cold_times = 0, []
 
     def predict_torch(self, observation, robot_state, actions, t0=0.0, cold=False):
         d0 = torch.as_tensor(np.asarray(robot_state, float))
@@ -40,8 +44,12 @@ class ValleyModel:
         a = a if a.ndim == 3 else a[None]
         d0 = np.asarray(robot_state, float)
         d0 = d0[:, None] if d0.ndim == 2 else d0[None, None]
-        self.cold_calls += bool(cold)
         sig = np.repeat(landscape(d0 + np.cumsum(a, 1) * 1e-3), self.K, axis=1)
+        if cold:
+            self.cold_calls += 1
+            self.cold_times.append(t0)
+            early = slice(None) if t0 < 0.1 else slice(0, self.transient * self.K)
+            sig[:, early] = 4.0 - sig[:, early]
         return np.stack([sig, sig], 1)
 
 
@@ -66,6 +74,7 @@ def test_the_goal_search_leaves_the_nearest_valley():
     end = _drive(mpc, start)
     assert np.linalg.norm(end - FAR) < 0.5  # 10 m off: ~40 actions of transit, then refinement
     assert mpc.goals.goals_taken >= 1 and model.cold_calls == mpc.goals.searches
+    assert min(model.cold_times) >= 0.1  # asked past the switch-on, although the run starts at t = 0
 
 
 @pytest.mark.parametrize("planner", ["shooting", "gradient"])
@@ -96,6 +105,13 @@ def test_goals_are_relabelled_to_the_nearest_cylinders_and_sampled_feasible():
     near = gs.layouts(robot, np.random.default_rng(0), 64, near=d0)  # refinement: about the current layout
     assert all(robot.is_feasible(d) for d in near)
     assert np.abs(near - d0).mean() < 0.5 * np.abs(layouts - d0).mean()
+    p2 = Robot("P2")
+    np.testing.assert_allclose(gs.relabel(p2, np.array([-5.0, 0.0, 5.0, 0.0]), np.array([4.0, 1.0, -4.0, 1.0])),
+                               [-4.0, 1.0, 4.0, 1.0])
+    p4 = Robot("P4")  # a 4-cycle (its own inverse it is not): each goal cylinder lies next to another one
+    d0 = np.array([-6.0, -6.0, 6.0, -6.0, 6.0, 6.0, -6.0, 6.0])
+    goal = np.array([6.2, -6.0, 6.2, 6.0, -6.2, 6.0, -6.2, -6.0])
+    np.testing.assert_allclose(gs.relabel(p4, d0, goal), [-6.2, -6.0, 6.2, -6.0, 6.2, 6.0, -6.2, 6.0])
     ring = Robot("R")  # fixed centres: nothing to relabel
     d = ring.config.initial_state(0)
     np.testing.assert_array_equal(gs.relabel(ring, d, d[::-1]), d[::-1])
@@ -112,6 +128,23 @@ def test_a_blocked_transit_hands_the_robot_back():
     for i in range(3):  # the robot does not move (an obstacle the environment projects against)
         mpc.act({"state": d, "image": None}, {"time": 1e-3 * (i + 1)})
     assert mpc.goals.goal is None
+
+
+def test_a_non_finite_prediction_is_never_a_goal():
+    class NaNModel(ValleyModel):
+        def predict(self, observation, robot_state, actions, t0=0.0, cold=False):
+            out = super().predict(observation, robot_state, actions, t0, cold)
+            if cold:
+                out[1:] = np.nan  # every sampled layout but the current one
+            return out
+
+    mpc = control.RandomShootingMPC(NaNModel(), "suppress", Robot("P1"), horizon=2, candidates=8,
+                                    goals=dict(samples=16, settle=4, score_from=2))
+    mpc.reset(0)
+    mpc.act({"state": NEAR + 1.0, "image": None}, {"time": 0.0})
+    assert mpc.goals.searches == 1 and mpc.goals.goal is None
+    with pytest.raises(ValueError, match="goals must be None"):
+        control.RandomShootingMPC(ValleyModel(), "suppress", Robot("P1"), goals=True)
 
 
 @pytest.mark.parametrize("bad, match", [(dict(samples=0), "at least 1 sampled"), (dict(every=0), "every >= 1"),

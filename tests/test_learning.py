@@ -300,6 +300,8 @@ def test_batched_states_and_cold_starts_in_predict():
         cold = m.predict(img, states, acts, t0=0.05, cold=True)
         np.testing.assert_allclose(cold, m.predict(0 * img, states, acts, t0=0.05, cold=True), rtol=1e-6)
         assert np.abs(cold - both).max() > 0  # the warm start used the image
+        with pytest.raises(ValueError, match="2 robot states for 3 action sequences"):
+            m.predict(img, states, np.zeros((3, 3, 4)), t0=0.05)
 
 
 def test_a_checkpoint_without_robot_encoder_option_is_an_mlp_and_resume_checks_it(tiny, tmp_path):

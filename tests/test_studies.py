@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -24,7 +25,7 @@ def test_demo_smoke(tmp_path):
 
 def test_unknown_study_is_refused(capsys):
     assert cli.main(["nonesuch", "--out", "x"]) == 2
-    assert "valid studies are ['crossval', 'demo', 'gbo', 'prediction', 'table1']" in capsys.readouterr().err
+    assert "valid studies are ['crossval', 'demo', 'gbo', 'landscape', 'prediction', 'table1']" in capsys.readouterr().err
 
 
 def test_crossval_smoke(tmp_path):
@@ -81,6 +82,39 @@ def test_landscape_smoke(tmp_path):
     df = landscape.main(["--smoke", "--out", str(tmp_path / "land")])
     assert len(df) == 4 and set(df.model) == {"aem", "node"} and set(df.task) == {"suppress", "focus"}
     assert (df.true_median > 0).all() and df.spearman.dropna().between(-1, 1).all()
-    sup = df[df.task == "suppress"]
-    assert (sup.true_at_predicted_best >= sup.true_best - 1e-9).all()
     assert (tmp_path / "land" / "landscape.png").stat().st_size > 0
+
+
+class _Oracle:
+    """A stand-in model whose steady prediction at rest is ``scale * truth(d)`` (+ ``shift``)."""
+
+    name = "oracle"
+    spec = {"frames": 1, "image_size": 4}
+
+    def __init__(self, truth, scale=1.0, shift=0.0):
+        self.truth, self.scale, self.shift = truth, scale, shift
+
+    def predict(self, observation, robot_state, actions, t0=0.0, cold=False):
+        v = self.scale * self.truth(np.asarray(robot_state)) + self.shift  # (B,)
+        sig = np.repeat(v[:, None], 2 * np.shape(actions)[1], axis=1)
+        return np.stack([sig, sig], 1)
+
+
+@pytest.mark.parametrize("task", ["suppress", "focus"])
+def test_landscape_rows_score_the_task_direction(task):
+    """An exact model scores rank correlation 1, no error, and its best pick is the true best, in
+    each task's sense; a reversed one picks the worst."""
+    import control
+    from studies.landscape import landscape_rows
+
+    truth = lambda d: 1.0 + (d**2).sum(-1)  # noqa: E731
+    layouts = control.GoalSearch().layouts(control.Robot("P1"), np.random.default_rng(0), 40)
+    values = truth(layouts)
+    row, pred = landscape_rows(_Oracle(truth), "P1", task, layouts, values)
+    np.testing.assert_allclose(pred, values)
+    assert row["spearman"] == pytest.approx(1.0) and row["median_relative_error"] == pytest.approx(0.0, abs=1e-12)
+    best = values.min() if task == "suppress" else values.max()
+    assert row["true_best"] == best and row["true_at_predicted_best"] == best
+    row, _ = landscape_rows(_Oracle(truth, -1.0, 500.0), "P1", task, layouts, values)
+    assert row["spearman"] == pytest.approx(-1.0)
+    assert row["true_at_predicted_best"] == (values.max() if task == "suppress" else values.min())
