@@ -122,7 +122,7 @@ class GoalSearch:
                 if self.stalled >= self.stall:
                     self.goal = None  # blocked by a constraint: give the planner back the robot
                 else:
-                    return np.clip((self.goal - d0) / rb.interval, -rb.max_rate, rb.max_rate)
+                    return self._toward_goal(rb, d0)
         if self.since_search is not None and self.since_search < self.every:
             self.since_search += 1
             return None
@@ -140,4 +140,8 @@ class GoalSearch:
         self.goal = self.relabel(rb, d0, cand[best])
         self.goals_taken += 1
         self.best_distance, self.stalled = float(np.max(np.abs(self.goal - d0))), 0
+        return self._toward_goal(rb, d0)
+
+    def _toward_goal(self, rb: Robot, d0) -> np.ndarray:
+        """The transit action: every coordinate at full speed towards the goal, none past it."""
         return np.clip((self.goal - d0) / rb.interval, -rb.max_rate, rb.max_rate)

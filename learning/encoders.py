@@ -19,7 +19,7 @@ import torch
 from torch import nn
 
 __all__ = ["WaveEncoder", "RobotEncoder", "CylinderSetEncoder", "ROBOT_ENCODERS", "build_robot_encoder",
-           "coordinate_channels"]
+           "check_robot_encoder", "coordinate_channels"]
 
 
 def coordinate_channels(images: torch.Tensor) -> torch.Tensor:
@@ -99,13 +99,20 @@ class CylinderSetEncoder(nn.Module):
         return self.rho(self.phi(self.cylinder_features(state)).mean(dim=-2))
 
 
-ROBOT_ENCODERS = {"mlp": "an MLP of the whole state", "cylinders": "Deep Sets over the cylinders (label-invariant)"}
+#: name -> constructor ``(spec, hidden, out) -> nn.Module`` for a dataset ``spec``.
+ROBOT_ENCODERS = {
+    "mlp": lambda spec, hidden, out: RobotEncoder(spec["state_size"], hidden, out),
+    "cylinders": lambda spec, hidden, out: CylinderSetEncoder(spec["config"], hidden, out, spec.get("state_size")),
+}
+
+
+def check_robot_encoder(kind: str) -> str:
+    """``kind`` if it names a robot encoder of ``ROBOT_ENCODERS``; otherwise a ValueError listing them."""
+    if kind not in ROBOT_ENCODERS:
+        raise ValueError(f"unknown robot encoder {kind!r}; valid robot encoders are {sorted(ROBOT_ENCODERS)}")
+    return kind
 
 
 def build_robot_encoder(kind: str, spec: dict, hidden: int, out: int) -> nn.Module:
     """The robot encoder named ``kind`` (one of ``ROBOT_ENCODERS``) for a dataset ``spec``."""
-    if kind == "mlp":
-        return RobotEncoder(spec["state_size"], hidden, out)
-    if kind == "cylinders":
-        return CylinderSetEncoder(spec["config"], hidden, out, spec.get("state_size"))
-    raise ValueError(f"unknown robot encoder {kind!r}; valid robot encoders are {sorted(ROBOT_ENCODERS)}")
+    return ROBOT_ENCODERS[check_robot_encoder(kind)](spec, hidden, out)

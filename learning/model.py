@@ -12,7 +12,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from .encoders import ROBOT_ENCODERS
+from .encoders import check_robot_encoder
 from .latent import resampling_matrix
 from .windows import Normalization
 
@@ -45,9 +45,7 @@ class LatentModel(nn.Module):
         super().__init__()
         if preset not in PRESETS:
             raise ValueError(f"unknown preset {preset!r}; valid presets are {sorted(PRESETS)}")
-        if robot_encoder not in ROBOT_ENCODERS:
-            raise ValueError(f"unknown robot encoder {robot_encoder!r}; valid robot encoders are {sorted(ROBOT_ENCODERS)}")
-        self.robot_encoder = robot_encoder
+        self.robot_encoder = check_robot_encoder(robot_encoder)
         self.spec = {k: spec[k] for k in ("config", "frames", "image_size", "steps_per_action", "state_size", "dt")}
         self.norm, self.preset = norm, preset
         self.size = dict(PRESETS[preset])

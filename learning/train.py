@@ -78,8 +78,9 @@ def _save(path: Path, payload: dict) -> None:
 
 
 def checkpoint_robot_encoder(ck: dict) -> str:
-    """The robot encoder of a loaded checkpoint (``"mlp"`` for those written before the choice existed)."""
-    return ck.get("options", {}).get("robot_encoder", "mlp")
+    """The robot encoder of a loaded checkpoint, from its training configuration (``"mlp"`` for
+    those written before the choice existed)."""
+    return ck.get("config", {}).get("robot_encoder", "mlp")
 
 
 def load_model(checkpoint, config: str | None = None, device: str = "cpu") -> LatentModel:
@@ -199,7 +200,7 @@ def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 
         val = evaluate_loss(net, val_set, device, norm, batch) if val_set is not None else None
         history.append({"epoch": epoch + 1, "train": float(np.mean(losses)), "val": val,
                         "seconds": time.perf_counter() - t0, "windows_per_s": len(picks) / (time.perf_counter() - t0)})
-        payload = {"model": model, "preset": preset, "options": {"robot_encoder": robot_encoder}, "spec": full.spec, "norm": norm.as_dict(), "state": net.state_dict(),
+        payload = {"model": model, "preset": preset, "spec": full.spec, "norm": norm.as_dict(), "state": net.state_dict(),
                    "optimizer": opt.state_dict(), "scheduler": sched.state_dict(), "epoch": epoch, "history": history, "config": dict(config),
                    "rng": torch.get_rng_state()}
         _save(last, payload)

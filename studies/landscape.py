@@ -28,11 +28,10 @@ from scipy.stats import pearsonr, spearmanr  # noqa: E402
 from .models import SHIPPED, load_models  # noqa: E402
 from .report import prepare_output, save_table, study_parser  # noqa: E402
 
-PRESETS = {"smoke": dict(configs=["P1"], layouts=6, models=SHIPPED / "quick", image_size=32, ppw=12.0),
-           "quick": dict(configs=["P1", "P2", "P4", "F2"], layouts=100, models=SHIPPED / "quick", image_size=32,
-                         ppw=12.0),
-           "full": dict(configs=["P1", "P2", "P4", "F2"], layouts=400, models=SHIPPED / "quick", image_size=32,
-                        ppw=12.0)}
+_MODELS = dict(models=SHIPPED / "quick", image_size=32, ppw=12.0)  # the shipped models and their grid
+PRESETS = {"smoke": dict(configs=["P1"], layouts=6, **_MODELS),
+           "quick": dict(configs=["P1", "P2", "P4", "F2"], layouts=100, **_MODELS),
+           "full": dict(configs=["P1", "P2", "P4", "F2"], layouts=400, **_MODELS)}
 
 
 def landscape_rows(model, config: str, task: str, layouts: np.ndarray, truth: np.ndarray) -> tuple[dict, np.ndarray]:

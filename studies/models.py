@@ -20,7 +20,7 @@ import torch
 
 from learning.datasets import generate_dataset
 from learning.model import DEFAULT_ROBOT_ENCODER
-from learning.train import checkpoint_robot_encoder, load_model, train
+from learning.train import load_model, train
 from scatter.provenance import versions
 
 __all__ = ["SHIPPED", "train_models", "export_models", "load_models", "check_model", "file_sha256"]
@@ -75,7 +75,6 @@ def export_models(runs: dict, dest, notes: str | None = None) -> Path:
     for (config, name), (folder, data) in sorted(runs.items()):
         ck = torch.load(Path(folder) / "best.pt", map_location="cpu", weights_only=False)
         slim = {k: ck[k] for k in ("model", "preset", "spec", "norm", "state", "epoch", "history", "config")}
-        slim["options"] = {"robot_encoder": checkpoint_robot_encoder(ck)}
         path = dest / config / f"{name}.pt"
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(path.name + ".tmp")
