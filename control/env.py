@@ -111,8 +111,9 @@ class WaveEnv(gym.Env):
         """Start an episode at t = 0 (the source switches on).
 
         The initial layout is ``options["state"]`` if given (an infeasible one is an error), else
-        the configuration's seeded layout of run ``options.get("run", seed)``: run i of a study
-        uses ``reset(seed=i)``. With neither, the env's generator draws the run number.
+        layout ``options.get("run", seed)`` of the layout stream ``options.get("stream", "test")``
+        (:meth:`scatter.scenarios.Configuration.initial_state`): run i of an evaluation uses
+        ``reset(seed=i)``, the i-th test layout. With neither, the env's generator draws the run number.
         """
         super().reset(seed=seed)
         options = dict(options or {})
@@ -125,7 +126,7 @@ class WaveEnv(gym.Env):
             run = options.get("run", seed)
             if run is None:
                 run = int(self.np_random.integers(0, 2**31 - 1))
-            d = self.config.initial_state(int(run))
+            d = self.config.initial_state(int(run), options.get("stream", "test"))
         self.state = d
         self.sim = Simulation(self.grid, self.world.medium, self.source, self.robot.cylinders(d),
                               incident=self.incident)

@@ -36,20 +36,21 @@ class Rollout:
 
 
 def evaluate(env, policy, run: int, *, method: str | None = None, initial_state=None, actions: int | None = None,
-             progress: bool = False, frame_callback=None, window=None) -> Rollout:
-    """Run ``policy`` in ``env`` for ``actions`` actions (default the episode's 200) from run
-    ``run``'s seeded initial layout (or ``initial_state``) and measure the steady-state metric.
+             progress: bool = False, frame_callback=None, window=None, stream: str = "test") -> Rollout:
+    """Run ``policy`` in ``env`` for ``actions`` actions (default the episode's 200) from layout
+    ``run`` of the layout ``stream`` (or ``initial_state``) and measure the steady-state metric.
 
     Args:
         env: a :class:`control.WaveEnv`.
         policy: an object with ``act(obs, info)`` (and optionally ``reset(run)``).
-        run: run index; the initial layout of run i uses seed i (SCENARIOS.md).
+        run: run index; run i starts from the i-th layout of ``stream`` (SCENARIOS.md: the test
+            stream for every reported evaluation; ``validation`` for tuning).
         method: name in the tidy row (default ``policy.name``).
         frame_callback: called as ``frame_callback(env, step)`` after each action (animations).
         window: (t0, t1) s of the steady-state metric (default the world's 0.10-0.20 s).
     """
     n_actions = env.episode_actions if actions is None else int(actions)
-    options = {"run": int(run)} if initial_state is None else {"state": initial_state}
+    options = {"run": int(run), "stream": stream} if initial_state is None else {"state": initial_state}
     obs, info = env.reset(seed=int(run), options=options)
     if hasattr(policy, "reset"):
         policy.reset(int(run))

@@ -124,10 +124,10 @@ class GBOResult:
                 "state": " ".join(repr(float(v)) for v in self.state)}
 
 
-def optimize_layout(config, task, initial=None, seed: int = 0, *, max_iter: int = 200, ftol: float = 1e-9
-                    ) -> GBOResult:
+def optimize_layout(config, task, initial=None, seed: int = 0, *, max_iter: int = 200, ftol: float = 1e-9,
+                    stream: str = "test") -> GBOResult:
     """Optimize the static layout of ``config`` for ``task`` from ``initial`` (a robot state) or
-    from the seeded initial layout of run ``seed``.
+    from layout ``seed`` of the layout ``stream``.
 
     Returns:
         a :class:`GBOResult` with the optimal layout, its T-matrix metric and the optimizer's record.
@@ -137,7 +137,7 @@ def optimize_layout(config, task, initial=None, seed: int = 0, *, max_iter: int 
     task = get_task(task)
     cfg = robot.config
     if initial is None:
-        d0 = cfg.initial_state(int(seed))
+        d0 = cfg.initial_state(int(seed), stream)
     else:
         d0 = np.array(initial, dtype=float)
         bad = cfg.violations(d0)
@@ -188,8 +188,8 @@ def _violation(robot: Robot, d) -> float:
 
 
 def optimize_layouts(config, task, seeds=range(12), n_jobs: int = 1, **options) -> list[GBOResult]:
-    """Multi-start GBO: one :func:`optimize_layout` per seeded start (in parallel with joblib when
-    ``n_jobs`` > 1)."""
+    """Multi-start GBO: one :func:`optimize_layout` per seeded start (layouts ``seeds`` of the stream
+    ``options.get("stream", "test")``; in parallel with joblib when ``n_jobs`` > 1)."""
     seeds = [int(s) for s in seeds]
     if n_jobs == 1:
         return [optimize_layout(config, task, seed=s, **options) for s in seeds]

@@ -33,6 +33,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from scatter.scenarios import check_stream, stream_rng
+
 from .goal import GoalSearch
 from .robot import Robot
 from .tasks import get_task
@@ -42,7 +44,7 @@ __all__ = ["RandomShootingMPC", "GradientMPC"]
 
 class _MPCBase:
     def __init__(self, model, task, robot, horizon: int = 5, beta: float = 0.05, seed: int = 0, name: str = "mpc",
-                 tail: int = 0, goals=None):
+                 tail: int = 0, goals=None, stream: str = "test"):
         if int(horizon) < 1:
             raise ValueError(f"the MPC horizon must be at least 1 action; got {horizon}")
         if int(tail) < 0:
@@ -56,14 +58,15 @@ class _MPCBase:
         self.reference = float(getattr(model, "reference_energy", 1.0))
         self.signal = 0 if self.task.signal == "scattered" else 1
         self.plan = None
-        self.rng = np.random.default_rng(self.seed)
+        self.stream = check_stream(stream)
+        self.rng = stream_rng("planner", self.stream, self.seed, 0)
         if goals is not None and not isinstance(goals, (dict, GoalSearch)):
             raise ValueError(f"goals must be None, a control.GoalSearch or a dict of its options; got {goals!r}")
         self.goals = GoalSearch(**goals) if isinstance(goals, dict) else goals  # one search per planner
 
     def reset(self, run: int = 0):
         self.plan = None
-        self.rng = np.random.default_rng([self.seed, int(run)])
+        self.rng = stream_rng("planner", self.stream, self.seed, int(run))
         if self.goals is not None:
             self.goals.reset()
 
@@ -121,8 +124,8 @@ class RandomShootingMPC(_MPCBase):
     predicted sequence wins."""
 
     def __init__(self, model, task, robot, horizon: int = 5, candidates: int = 256, beta: float = 0.05, seed: int = 0,
-                 name: str = "mpc", tail: int = 0, goals=None):
-        super().__init__(model, task, robot, horizon, beta, seed, name, tail, goals)
+                 name: str = "mpc", tail: int = 0, goals=None, stream: str = "test"):
+        super().__init__(model, task, robot, horizon, beta, seed, name, tail, goals, stream)
         if int(candidates) < 2:
             raise ValueError(f"random shooting needs at least 2 candidates (the warm start and standing still); "
                              f"got {candidates}")
@@ -151,8 +154,9 @@ class GradientMPC(_MPCBase):
     onto the action box and the state bounds after every step, warm-started from the shifted plan."""
 
     def __init__(self, model, task, robot, horizon: int = 5, iterations: int = 20, lr: float = 0.1,
-                 beta: float = 0.05, seed: int = 0, name: str = "mpc_grad", tail: int = 0, goals=None):
-        super().__init__(model, task, robot, horizon, beta, seed, name, tail, goals)
+                 beta: float = 0.05, seed: int = 0, name: str = "mpc_grad", tail: int = 0, goals=None,
+                 stream: str = "test"):
+        super().__init__(model, task, robot, horizon, beta, seed, name, tail, goals, stream)
         if int(iterations) < 1 or not lr > 0:
             raise ValueError(f"the gradient planner needs iterations >= 1 and lr > 0; got {iterations}, {lr}")
         self.iterations, self.lr = int(iterations), float(lr)

@@ -26,14 +26,14 @@ class Robot:
         self.size = cfg.state_size
         self.lower, self.upper = cfg.state_bounds()
         zero = np.zeros(self.size)
-        c0, r0 = self._raw(zero)
+        c0, r0 = cfg.layout(zero)
         self.n_cylinders = len(r0)
         jc = np.zeros((2 * self.n_cylinders, self.size))
         jr = np.zeros((self.n_cylinders, self.size))
         for i in range(self.size):
             e = np.zeros(self.size)
             e[i] = 1.0
-            c, r = self._raw(e)
+            c, r = cfg.layout(e)
             jc[:, i], jr[:, i] = (c - c0).ravel(), r - r0
         self.c0, self.r0, self.jc, self.jr = c0, r0, jc, jr
         n_static = len(cfg.static_radii)
@@ -44,13 +44,6 @@ class Robot:
         self.max_step = self.world.max_step
         self.interval = self.world.action_interval
         self.max_rate = self.max_step / self.interval  # m/s per state component
-
-    def _raw(self, d):
-        centers, radii = self.config.split_state(d)
-        if self.config.static_centers:
-            centers = np.concatenate([np.array(self.config.static_centers, float), centers])
-            radii = np.concatenate([np.array(self.config.static_radii, float), radii])
-        return np.asarray(centers, float), np.asarray(radii, float)
 
     # -- layout --------------------------------------------------------------------------------
     def centers_radii(self, d) -> tuple[np.ndarray, np.ndarray]:
@@ -90,10 +83,6 @@ class Robot:
         jac_src = np.einsum("kd,kdn->kn", ns, jc[m]) - self.jr[m]
         return np.concatenate([g_pair, g_src]), np.concatenate([jac_pair, jac_src])
 
-    def is_feasible(self, d, tol: float = 1e-12) -> bool:
-        d = np.asarray(d, float)
-        if d.shape != (self.size,) or not np.isfinite(d).all():
-            return False
-        if (d < self.lower - tol).any() or (d > self.upper + tol).any():
-            return False
-        return bool((self.constraints(d)[0] >= -tol).all())
+    def is_feasible(self, d) -> bool:
+        """The configuration's feasibility test (:meth:`scatter.scenarios.Configuration.is_feasible`)."""
+        return self.config.is_feasible(d)

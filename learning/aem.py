@@ -52,15 +52,16 @@ DAMPING_FLOOR = 0.5  # per period, everywhere: the latent field forgets its init
 #                      the robot, not the encoded state, must set the energy: a model that only
 #                      propagated its initial condition would fit windows and fail long rollouts
 DAMPING_INIT = 0.05  # learned damping above the floor at initialization, per period
-DELAY_SAMPLES = 64  # seeded layouts over which the earliest arrival (the delay's initial value) is taken
+DELAY_SAMPLES = 64  # training-stream layouts over which the earliest arrival (the delay's initial value) is taken
 NO_DELAY = -30.0  # the delay's raw value in checkpoints written before it existed (softplus ~ 1e-13)
 
 
 def earliest_arrival(config: str) -> float:
     """The initial source delay, in periods: the incident wave's earliest arrival at a cylinder,
-    ``min (|c_j - x_s| - r_j) / c0``, over the configuration's first ``DELAY_SAMPLES`` seeded
-    layouts (at least half a period). R's centres are fixed: 8 m, 5.3 periods; the P and F layouts
-    can come within ~1-2 m of the source, so their delay starts small and is learned."""
+    ``min (|c_j - x_s| - r_j) / c0``, over the configuration's first ``DELAY_SAMPLES`` layouts of
+    the training stream (at least half a period; never the test stream's). R's centres are fixed:
+    8 m, 5.3 periods; the P and F layouts can come within ~1-2 m of the source, so their delay
+    starts small and is learned."""
     from scatter.scenarios import get_configuration
 
     cfg = get_configuration(config)
@@ -68,7 +69,7 @@ def earliest_arrival(config: str) -> float:
     xs = np.asarray(world.source_position, float)
     gap = math.inf
     for seed in range(DELAY_SAMPLES):
-        cyl = cfg.cylinders(cfg.initial_state(seed))
+        cyl = cfg.cylinders(cfg.initial_state(seed, "train"))
         gap = min(gap, float(np.min(np.linalg.norm(cyl.centers - xs, axis=1) - cyl.radii)))
     return max(0.5, gap / world.medium.sound_speed * world.frequency)
 

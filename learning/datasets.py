@@ -29,13 +29,8 @@ from scatter.progress import progress_bar
 
 __all__ = ["generate_dataset", "dataset_files", "read_episode", "DATASET_VERSION"]
 
-DATASET_VERSION = 1
+DATASET_VERSION = 2  # 2: layouts and random actions from a named stream (``stream`` of the specification)
 FIELDS = ("images", "states", "actions", "projected", "times", "E_sc", "E_focus", "E_inc")
-
-
-def _episode_seed(seed: int, episode: int) -> int:
-    """Seed of the initial layout (and policy) of an episode: distinct per dataset seed."""
-    return int(seed) * 1_000_003 + int(episode)
 
 
 def _make_env(spec):
@@ -48,10 +43,12 @@ def _make_env(spec):
 def _run_episode(env, spec, episode):
     from control import RandomPolicy
 
-    run = _episode_seed(spec["seed"], episode)
-    policy = RandomPolicy(env.action_space, seed=spec["seed"])
+    # episode e of a dataset of seed s: layout e of the family s of its stream, random actions of the
+    # same family of the policy stream (never the test stream's, which evaluations draw from)
+    state = env.config.initial_state(episode, spec["stream"], seed=spec["seed"])
+    policy = RandomPolicy(env.action_space, seed=spec["seed"], stream=spec["stream"])
     policy.reset(episode)
-    obs, _ = env.reset(seed=run)
+    obs, _ = env.reset(options={"state": state})
     out = {k: [] for k in FIELDS}
     out["images"].append(obs["image"])
     out["states"].append(obs["state"])
@@ -63,14 +60,14 @@ def _run_episode(env, spec, episode):
         out["projected"].append(info["projected"])
         for k in ("times", "E_sc", "E_focus", "E_inc"):
             out[k].append(info[k])
-    return {k: np.asarray(v) for k, v in out.items()}, run
+    return {k: np.asarray(v) for k, v in out.items()}
 
 
-def _write_group(group, data, run):
+def _write_group(group, data, episode):
     for k, v in data.items():
         group.create_dataset(k, data=v, chunks=v.shape if v.ndim else None, compression="gzip", compression_opts=4,
                              shuffle=True)
-    group.attrs["run_seed"] = run
+    group.attrs["episode"] = episode
 
 
 def _episode_path(folder: Path, episode: int) -> Path:
@@ -89,10 +86,10 @@ def _worker(spec: dict, folder: str, worker: int, episodes: list[int], progress:
         path = _episode_path(folder, e)
         if not path.exists():
             env = env or _make_env(spec)
-            data, run = _run_episode(env, spec, e)
+            data = _run_episode(env, spec, e)
             tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
             with h5py.File(tmp, "w") as f:
-                _write_group(f.create_group(f"episode_{e:05d}"), data, run)
+                _write_group(f.create_group(f"episode_{e:05d}"), data, e)
             os.replace(tmp, path)
         bar.update(1)
     bar.close()
@@ -110,10 +107,11 @@ def _worker(spec: dict, folder: str, worker: int, episodes: list[int], progress:
     return str(shard)
 
 
-def _spec(config, episodes, seed, image_size, frames, points_per_wavelength, actions, workers):
-    from scatter.scenarios import get_configuration
+def _spec(config, episodes, seed, image_size, frames, points_per_wavelength, actions, workers, stream):
+    from scatter.scenarios import check_stream, get_configuration
 
     cfg = get_configuration(config)
+    check_stream(stream)
     env = _make_env(dict(config=config, image_size=image_size, frames=frames,
                          points_per_wavelength=points_per_wavelength, actions=actions))  # warms the incident cache
     from scatter.provenance import versions
@@ -123,30 +121,34 @@ def _spec(config, episodes, seed, image_size, frames, points_per_wavelength, act
         image_size=int(image_size), frames=int(frames), points_per_wavelength=float(points_per_wavelength),
         actions=int(env.episode_actions), steps_per_action=int(env.steps_per_action), dt=float(env.grid.dt),
         frame_steps=int(env.frame_steps), state_size=int(cfg.state_size), workers=int(workers),
-        policy="random", world=repr(cfg.world), versions=versions(),
+        policy="random", stream=stream, world=repr(cfg.world), versions=versions(),
     )
 
 
 def generate_dataset(config: str, out, episodes: int, *, seed: int = 0, image_size: int = 64, frames: int = 3,
                      points_per_wavelength: float = 20.0, actions: int | None = None, workers: int = 2,
-                     scheduler: str | None = None, progress: bool = True) -> list[Path]:
+                     scheduler: str | None = None, progress: bool = True, stream: str = "train") -> list[Path]:
     """Generate (or resume) a dataset of random-policy episodes of ``config`` in folder ``out``.
 
     Args:
         config: configuration name.
         out: dataset folder (created; an existing one must hold the same specification).
-        episodes: number of episodes; episode e starts from the layout of seed ``seed * 1000003 + e``.
+        episodes: number of episodes; episode e starts from layout e of family ``seed`` of the layout
+            ``stream`` and draws its random actions from the same family of the policy stream.
         image_size, frames, points_per_wavelength, actions: environment options (actions default 200).
         workers: shards (and parallel processes); each process runs the FDTD on one thread.
         scheduler: address of a Dask distributed scheduler (default ``$WAVECONTROL_SCHEDULER``);
             without one, joblib runs the workers locally.
+        stream: the named stream of layouts and actions (:data:`scatter.scenarios.STREAMS`):
+            ``train`` (default) or ``validation`` for training data; ``test`` only for held-out
+            episodes that evaluate a model (a model trained on them is refused by the studies).
 
     Returns:
         the shard paths.
     """
     out = Path(out)
     (out / "episodes").mkdir(parents=True, exist_ok=True)
-    spec = _spec(config, episodes, seed, image_size, frames, points_per_wavelength, actions, workers)
+    spec = _spec(config, episodes, seed, image_size, frames, points_per_wavelength, actions, workers, stream)
     meta = out / "dataset.json"
     if meta.exists():
         old = json.loads(meta.read_text())
@@ -196,7 +198,7 @@ def dataset_files(folder) -> list[Path]:
         raise FileNotFoundError(f"dataset {folder} is incomplete: missing {', '.join(missing)} (resume the generation)")
     for s in shards:
         with h5py.File(s, "r") as f:
-            for k in ("config", "image_size", "frames", "steps_per_action", "dataset_version", "seed"):
+            for k in ("config", "image_size", "frames", "steps_per_action", "dataset_version", "seed", "stream"):
                 if f.attrs[k] != spec[k]:
                     raise ValueError(f"{s} does not match {meta}: {k} = {f.attrs[k]!r} there, {spec[k]!r} here")
     return shards

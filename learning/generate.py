@@ -1,6 +1,8 @@
 """``python -m learning generate --config R --out DIR [--quick | --full] [--episodes N] [--seed S]
-[--workers W] [--scheduler ADDRESS] [--image-size S] [--ppw P]``: random-policy FDTD episodes to
-HDF5 (resumable: run the same command again after an interruption)."""
+[--workers W] [--scheduler ADDRESS] [--image-size S] [--ppw P] [--stream train|validation|test]``:
+random-policy FDTD episodes to HDF5 (resumable: run the same command again after an interruption).
+Layouts and actions come from the named stream (default ``train``; ``test`` only for episodes that
+evaluate a model)."""
 
 from __future__ import annotations
 
@@ -22,7 +24,8 @@ def main(argv=None):
     ap.add_argument("--episodes", type=int)
     ap.add_argument("--image-size", type=int)
     ap.add_argument("--ppw", type=float)
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=0, help="family of the stream's layouts and actions")
+    ap.add_argument("--stream", default="train", help="layout and action stream: train, validation or test")
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     ap.add_argument("--scheduler", default=None, help="Dask scheduler address (or $WAVECONTROL_SCHEDULER)")
     args = ap.parse_args(argv)
@@ -30,7 +33,7 @@ def main(argv=None):
     shards = generate_dataset(args.config, args.out, args.episodes or size["episodes"], seed=args.seed,
                               image_size=args.image_size or size["image_size"],
                               points_per_wavelength=args.ppw or size["ppw"], workers=args.workers,
-                              scheduler=args.scheduler)
+                              scheduler=args.scheduler, stream=args.stream)
     print("\n".join(str(s) for s in shards))
 
 

@@ -47,6 +47,8 @@ class LatentModel(nn.Module):
             raise ValueError(f"unknown preset {preset!r}; valid presets are {sorted(PRESETS)}")
         self.robot_encoder = check_robot_encoder(robot_encoder)
         self.spec = {k: spec[k] for k in ("config", "frames", "image_size", "steps_per_action", "state_size", "dt")}
+        # where the training data came from (older datasets record no stream)
+        self.spec.update({k: spec[k] for k in ("dataset_version", "stream", "seed", "episodes") if k in spec})
         self.norm, self.preset = norm, preset
         self.size = dict(PRESETS[preset])
         self.register_buffer("state_lo", torch.tensor(norm.state_lo, dtype=torch.float32))

@@ -68,7 +68,21 @@ def _loss(model: LatentModel, batch, device, norm: Normalization, cold_fraction:
     mask = torch.ones(b, steps, device=device)
     warm_up = cold & (t0 > 0.0)  # a cold start mid-episode is wrong until the latent field settles
     mask[warm_up, : burn_in * k] = 0.0
-    return (err * mask[:, None]).sum() / (2 * mask.sum())
+    # a batch of mid-episode cold starts only would have no scored step: 0/0 is not a loss
+    return (err * mask[:, None]).sum() / (2 * mask.sum()).clamp(min=1.0)
+
+
+def _cause(net: LatentModel, batch) -> str:
+    """Why a loss is not finite, in the user's terms: the data, the parameters or the prediction."""
+    bad = [k for k in ("images", "states", "actions", "E_sc", "E_focus") if not torch.isfinite(batch[k]).all()]
+    if bad:
+        return f"the batch's {', '.join(bad)} hold non-finite values (regenerate the dataset)"
+    params = [n for n, p in net.named_parameters() if not torch.isfinite(p).all()]
+    if params:
+        return (f"the parameters {', '.join(params[:4])} became non-finite in the last optimizer step (lower --lr, "
+                "or raise the gradient clipping)")
+    return ("the prediction overflowed with finite parameters and data: the latent state grew without bound within "
+            "the window (lower --lr or --horizon)")
 
 
 def _save(path: Path, payload: dict) -> None:
@@ -97,6 +111,8 @@ def load_model(checkpoint, config: str | None = None, device: str = "cpu") -> La
         state["source_delay"] = torch.tensor(NO_DELAY)
     model.load_state_dict(state)
     model.eval()
+    # the initial layouts of the model's dataset (None in checkpoints written before they were kept)
+    model.dataset_layouts = None if ck.get("layouts") is None else np.asarray(ck["layouts"], dtype=float)
     return model
 
 
@@ -110,7 +126,8 @@ def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 
     Windows are drawn uniformly, except a share ``early_fraction`` drawn among those that start at
     t = 0 (the source switching on, the situation of a rollout from an episode's start); a share
     ``cold_fraction`` is predicted from the latent state at rest and scored after ``burn_in``
-    actions (see :func:`_loss`). ``robot_encoder``: one of ``learning.encoders.ROBOT_ENCODERS``.
+    actions (see :func:`_loss`; at most ``horizon - 1``, so that every window keeps a scored action).
+    ``robot_encoder``: one of ``learning.encoders.ROBOT_ENCODERS``.
 
     Returns:
         ``(model, history)`` with history a list of per-epoch dicts (train / validation loss, time).
@@ -123,8 +140,12 @@ def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 
         torch.set_num_threads(threads)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    if int(burn_in) < 0:
+        raise ValueError(f"burn_in must be >= 0 actions; got {burn_in}")
+    scored_from = min(int(burn_in), int(horizon) - 1)  # a cold window keeps at least one scored action
     full = WindowDataset(data, horizon=horizon)
     train_eps, val_eps = split_episodes(full.episodes(), val_fraction, seed)
+    layouts = full.initial_layouts().tolist()  # what the model saw: the held-out checks compare against it
     train_set = WindowDataset(data, horizon=horizon, episodes=train_eps)
     val_set = WindowDataset(data, horizon=horizon, episodes=val_eps, stride=max(1, horizon // 2)) if val_eps else None
     config = TrainConfig(data=str(data), model=model, preset=preset, horizon=horizon, epochs=epochs,
@@ -159,7 +180,7 @@ def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 
         norm = train_set.normalization()
         net = build_model(model, full.spec, norm, preset, robot_encoder).to(device)
         calib = Subset(train_set, torch.randint(len(train_set), (64,), generator=torch.Generator().manual_seed(seed)).tolist())
-        net.calibrate(next(iter(DataLoader(calib, batch_size=64))), min(burn_in, horizon - 1))
+        net.calibrate(next(iter(DataLoader(calib, batch_size=64))), scored_from)
         opt = torch.optim.Adam(net.parameters(), lr=lr)
         history, start_epoch = [], 0
     config["parameters"] = parameter_count(net)
@@ -183,11 +204,11 @@ def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 
         losses = []
         bar = progress_bar(progress, steps_per_epoch, f"{model} epoch {epoch + 1}/{epochs}", "batch", leave=False)
         for b in loader:
-            loss = _loss(net, b, device, norm, cold_fraction, burn_in, gen)
+            loss = _loss(net, b, device, norm, cold_fraction, scored_from, gen)
             if not torch.isfinite(loss):
                 bar.close()
-                raise FloatingPointError(f"non-finite training loss at epoch {epoch + 1}; stopped. The last good "
-                                         f"checkpoint is {last if last.exists() else 'none (first epoch)'}; lower --lr")
+                raise FloatingPointError(f"non-finite training loss at epoch {epoch + 1}: {_cause(net, b)}; stopped. "
+                                         f"The last good checkpoint is {last if last.exists() else 'none (first epoch)'}")
             opt.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
@@ -200,7 +221,8 @@ def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 
         val = evaluate_loss(net, val_set, device, norm, batch) if val_set is not None else None
         history.append({"epoch": epoch + 1, "train": float(np.mean(losses)), "val": val,
                         "seconds": time.perf_counter() - t0, "windows_per_s": len(picks) / (time.perf_counter() - t0)})
-        payload = {"model": model, "preset": preset, "spec": full.spec, "norm": norm.as_dict(), "state": net.state_dict(),
+        payload = {"model": model, "preset": preset, "spec": full.spec, "layouts": layouts, "norm": norm.as_dict(),
+                   "state": net.state_dict(),
                    "optimizer": opt.state_dict(), "scheduler": sched.state_dict(), "epoch": epoch, "history": history, "config": dict(config),
                    "rng": torch.get_rng_state()}
         _save(last, payload)

@@ -1,7 +1,10 @@
 """A torch ``Dataset`` of windows of ``h`` consecutive actions from HDF5 episodes.
 
 Files open lazily, once per process (a DataLoader worker forked after construction reopens them),
-so the dataset can be shared by forked workers. A window starting at action ``i`` holds the
+so the dataset can be shared by forked workers. Each episode is decompressed once per process and
+kept in memory up to ``cache_bytes`` (default 2 GiB; a quick dataset of 64 episodes at 32 x 32
+pixels holds ~160 MB): the shards are chunked per episode, so reading a window from the file
+decompresses its whole episode, which made reading, not the models, the cost of training. A window starting at action ``i`` holds the
 observation before action ``i`` (the model's input), the robot states ``d_i .. d_{i+h}``, the
 actions ``a_i .. a_{i+h-1}`` and the targets of the ``h K`` FDTD steps that follow.
 """
@@ -52,7 +55,7 @@ class WindowDataset(Dataset):
     ``actions`` (h, n), ``E_sc``, ``E_focus``, ``E_inc`` (h K,), ``t0`` () the window's start time (s).
     """
 
-    def __init__(self, folder, horizon: int = 20, episodes=None, stride: int = 1):
+    def __init__(self, folder, horizon: int = 20, episodes=None, stride: int = 1, cache_bytes: int = 2 << 30):
         self.folder = Path(folder)
         self.files = dataset_files(self.folder)
         self.spec = json.loads((self.folder / "dataset.json").read_text())
@@ -68,6 +71,7 @@ class WindowDataset(Dataset):
                     if wanted is None or int(e) in wanted:
                         self.index += [(fi, int(e), s) for s in range(0, actions - self.horizon + 1, stride)]
         self._handles, self._pid = {}, None
+        self.cache_bytes, self._cache, self._cached = int(cache_bytes), {}, 0
 
     def __len__(self):
         return len(self.index)
@@ -75,6 +79,7 @@ class WindowDataset(Dataset):
     def _file(self, fi):
         if self._pid != os.getpid():  # after a fork: fresh handles
             self._handles, self._pid = {}, os.getpid()
+            self._cache, self._cached = {}, 0
         if fi not in self._handles:
             self._handles[fi] = h5py.File(self.files[fi], "r")
         return self._handles[fi]
@@ -82,9 +87,32 @@ class WindowDataset(Dataset):
     def episodes(self) -> list[int]:
         return sorted({e for _, e, _ in self.index})
 
+    def _episode(self, fi: int, e: int):
+        """The arrays of episode ``e`` of file ``fi``: decompressed once and cached while the cache
+        has room, otherwise the HDF5 group itself (read per window)."""
+        key = (fi, e)
+        g = self._file(fi)[f"episode_{e:05d}"]
+        if key in self._cache:
+            return self._cache[key]
+        size = sum(g[k].size * g[k].dtype.itemsize for k in g)
+        if self._cached + size > self.cache_bytes:
+            return g
+        arrays = {k: g[k][()] for k in g}
+        self._cache[key], self._cached = arrays, self._cached + size
+        return arrays
+
+    def initial_layouts(self) -> np.ndarray:
+        """(E, n) the initial robot state of every episode of this dataset (its layouts drawn from
+        the dataset's layout stream), whatever the ``episodes`` selection."""
+        out = []
+        for path in self.files:
+            with h5py.File(path, "r") as f:
+                out += [f[f"episode_{int(e):05d}"]["states"][0] for e in f.attrs["episodes"]]
+        return np.array(out, dtype=float)
+
     def __getitem__(self, i):
         fi, e, s = self.index[i]
-        g = self._file(fi)[f"episode_{e:05d}"]
+        g = self._episode(fi, e)
         h = self.horizon
         out = {
             "images": g["images"][s],

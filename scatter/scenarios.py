@@ -7,6 +7,8 @@ configurations R, P1, P2, P4, F2 with their seeded initial layouts.
 
 from __future__ import annotations
 
+import functools
+import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -18,7 +20,42 @@ from .medium import Medium
 from .region import Rectangle
 from .sources import LineSource
 
-__all__ = ["World", "WORLD", "Configuration", "CONFIGURATIONS", "get_configuration"]
+__all__ = ["World", "WORLD", "Configuration", "CONFIGURATIONS", "get_configuration", "STREAMS", "stream_rng"]
+
+#: Named streams of random draws (SCENARIOS.md, "Configurations"): datasets draw their initial
+#: layouts and random actions from ``train`` (and ``validation``, for tuning); every reported
+#: evaluation from ``test``.
+STREAMS = ("train", "validation", "test")
+#: What a stream's draws are for; each (purpose, stream) pair is its own family of generators.
+PURPOSES = ("layout", "policy", "planner")
+#: Tolerance (m) of every feasibility condition: bounds, pair gaps, source clearance.
+FEASIBILITY_TOL = 1e-12
+_STREAM_ROOT = 20261216  # fixed entropy word that tags the project's streams (any constant would do)
+
+
+def check_stream(stream: str) -> str:
+    """``stream`` if it names a stream; otherwise a ValueError listing the valid names."""
+    if stream not in STREAMS:
+        raise ValueError(f"unknown stream {stream!r}; valid streams are {list(STREAMS)}")
+    return stream
+
+
+def stream_rng(purpose: str, stream: str, *index: int) -> np.random.Generator:
+    """The generator of draw ``index`` (non-negative integers, e.g. a seed and a run) of ``purpose``
+    in the named ``stream``.
+
+    Each (purpose, stream, index) seeds NumPy's ``SeedSequence`` with its own entropy words
+    ``[root, purpose, stream, *index]``; distinct words give independent streams (O'Neill, PCG, 2014;
+    NumPy's SeedSequence hashes the whole word list), so no layout or action of one stream is
+    drawn again in another.
+    """
+    if purpose not in PURPOSES:
+        raise ValueError(f"unknown draw purpose {purpose!r}; valid purposes are {list(PURPOSES)}")
+    check_stream(stream)
+    words = [int(i) for i in index]
+    if any(w < 0 for w in words):
+        raise ValueError(f"stream indices must be non-negative integers; got {list(index)}")
+    return np.random.default_rng([_STREAM_ROOT, PURPOSES.index(purpose) + 1, STREAMS.index(stream) + 1, *words])
 
 
 @dataclass(frozen=True)
@@ -128,6 +165,11 @@ class Configuration:
 
     def state_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Lower and upper bounds (state_size,) of the robot state."""
+        lo, hi = self._bounds
+        return lo.copy(), hi.copy()
+
+    @functools.cached_property
+    def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
         m = self.n_actuated
         c_lo, c_hi = self.center_bounds
         r_lo, r_hi = self.radius_bounds
@@ -152,42 +194,104 @@ class Configuration:
         radii = d[2 * m:] if self.actuates == "centers+radii" else np.full(m, self.default_radius)
         return centers, radii
 
-    def cylinders(self, state) -> Cylinders:
-        """All cylinders (static ones first) for a robot state; raises if they overlap."""
+    def layout(self, state) -> tuple[np.ndarray, np.ndarray]:
+        """Centres (M, 2) and radii (M,) of all cylinders for a robot state, static ones first."""
         centers, radii = self.split_state(state)
         if self.static_centers:
             centers = np.concatenate([np.array(self.static_centers, dtype=float), centers])
             radii = np.concatenate([np.array(self.static_radii, dtype=float), radii])
-        return self.world.cylinders(centers, radii)
+        return np.asarray(centers, dtype=float), np.asarray(radii, dtype=float)
 
-    def violations(self, state) -> list[str]:
-        """Human-readable list of the feasibility conditions (SCENARIOS.md, "The robot") a state breaks."""
+    def cylinders(self, state) -> Cylinders:
+        """All cylinders (static ones first) for a robot state; raises if they overlap."""
+        return self.world.cylinders(*self.layout(state))
+
+    def margins(self, state) -> dict:
+        """The feasibility conditions of SCENARIOS.md ("The robot") as margins, feasible when every
+        entry is >= -FEASIBILITY_TOL (m): ``lower`` = d - lo and ``upper`` = hi - d (n,), ``gap``
+        (P,) = |c_i - c_j| - r_i - r_j - min_gap over ``pairs`` (P, 2) of cylinder indices,
+        ``source`` (M,) = |c_i - x_s| - r_i - source_clearance. ``state`` must be finite, of the
+        state's shape."""
         w = self.world
         d = np.asarray(state, dtype=float)
-        lo, hi = self.state_bounds()
-        out = []
+        lo, hi = self._bounds
         if d.shape != lo.shape or not np.isfinite(d).all():
-            return [f"state must be {lo.shape} finite values; got shape {d.shape}"]
-        bad = np.flatnonzero((d < lo - 1e-12) | (d > hi + 1e-12))
-        out += [f"state[{i}] = {d[i]:.4g} outside [{lo[i]:.4g}, {hi[i]:.4g}]" for i in bad]
-        centers, radii = self.split_state(d)
-        if self.static_centers:
-            centers = np.concatenate([np.array(self.static_centers, dtype=float), centers])
-            radii = np.concatenate([np.array(self.static_radii, dtype=float), radii])
-        i, j = np.triu_indices(len(radii), 1)
-        gap = np.linalg.norm(centers[i] - centers[j], axis=1) - radii[i] - radii[j]
-        out += [f"cylinders {a} and {b}: gap {g:.4g} m < {w.min_gap} m" for a, b, g in zip(i, j, gap) if g < w.min_gap - 1e-12]
-        clear = np.linalg.norm(centers - np.array(w.source_position), axis=1) - radii
-        out += [f"cylinder {a}: {c:.4g} m from the source < {w.source_clearance} m"
-                for a, c in enumerate(clear) if c < w.source_clearance - 1e-12]
+            raise ValueError(f"configuration {self.name} has a robot state of {lo.shape[0]} finite values; "
+                             f"got shape {d.shape}" + ("" if d.shape != lo.shape else f" with values {d.tolist()}"))
+        centers, radii = self.layout(d)
+        pairs = self._pairs
+        i, j = pairs[:, 0], pairs[:, 1]
+        diff = centers[i] - centers[j]
+        gap = np.sqrt((diff * diff).sum(axis=1)) - radii[i] - radii[j] - w.min_gap
+        rel = centers - np.asarray(w.source_position)
+        source = np.sqrt((rel * rel).sum(axis=1)) - radii - w.source_clearance
+        return {"lower": d - lo, "upper": hi - d, "gap": gap, "pairs": pairs, "source": source}
+
+    @functools.cached_property
+    def _pairs(self) -> np.ndarray:
+        """(P, 2) indices of every pair of cylinders (static ones first)."""
+        return np.column_stack(np.triu_indices(self.n_actuated + len(self.static_radii), 1))
+
+    def violations(self, state) -> list[str]:
+        """Human-readable list of the feasibility conditions (SCENARIOS.md, "The robot") a state
+        breaks: the conditions of :meth:`margins`, formatted."""
+        w = self.world
+        try:
+            m = self.margins(state)
+        except ValueError as err:
+            return [str(err)]
+        d = np.asarray(state, dtype=float)
+        lo, hi = self.state_bounds()
+        tol = FEASIBILITY_TOL
+        out = [f"state[{i}] = {d[i]:.4g} outside [{lo[i]:.4g}, {hi[i]:.4g}]"
+               for i in np.flatnonzero((m["lower"] < -tol) | (m["upper"] < -tol))]
+        out += [f"cylinders {a} and {b}: gap {g + w.min_gap:.4g} m < {w.min_gap} m"
+                for (a, b), g in zip(m["pairs"], m["gap"]) if g < -tol]
+        out += [f"cylinder {a}: {c + w.source_clearance:.4g} m from the source < {w.source_clearance} m"
+                for a, c in enumerate(m["source"]) if c < -tol]
         return out
 
     def is_feasible(self, state) -> bool:
-        return not self.violations(state)
+        """Whether a state satisfies every condition of :meth:`margins` (within FEASIBILITY_TOL)."""
+        d = np.asarray(state, dtype=float)
+        if d.shape != (self.state_size,) or not np.isfinite(d).all():
+            return False
+        m = self.margins(d)
+        return min(m["lower"].min(), m["upper"].min(), m["gap"].min(initial=np.inf),
+                   m["source"].min()) >= -FEASIBILITY_TOL
 
-    def initial_state(self, seed: int, max_tries: int = 100000) -> np.ndarray:
-        """Initial robot state of run ``seed``: uniform in the bounds, infeasible draws rejected."""
-        rng = np.random.default_rng(seed)
+    def relabelings(self, states) -> np.ndarray:
+        """(B * m!, n) every state of ``states`` (B, n) with its identical actuated cylinders in every
+        order: relabelled cylinders are the same layout. Configurations that actuate radii at fixed
+        centres have one labelling."""
+        d = np.atleast_2d(np.asarray(states, dtype=float))
+        m = self.n_actuated
+        if self.actuates == "radii" or m < 2:
+            return d.copy()
+        out = []
+        for perm in itertools.permutations(range(m)):
+            p = np.array(perm)
+            parts = [d[:, : 2 * m].reshape(-1, m, 2)[:, p].reshape(len(d), -1)]
+            if self.actuates == "centers+radii":
+                parts.append(d[:, 2 * m:][:, p])
+            out.append(np.concatenate(parts, axis=1))
+        return np.concatenate(out)
+
+    def closest_distance(self, states, others) -> np.ndarray:
+        """(B,) distance (largest state-component difference, m) from each of ``states`` (B, n) to
+        the nearest layout of ``others`` (B', n), relabelled cylinders counted as the same layout."""
+        from scipy.spatial import cKDTree
+
+        a = np.atleast_2d(np.asarray(states, dtype=float))
+        if len(np.atleast_2d(others)) == 0 or np.size(others) == 0:
+            return np.full(len(a), np.inf)
+        return cKDTree(self.relabelings(others)).query(a, p=np.inf)[0]
+
+    def initial_state(self, run: int, stream: str = "test", seed: int = 0, max_tries: int = 100000) -> np.ndarray:
+        """Initial robot state of run ``run`` of the named layout ``stream`` (``train``,
+        ``validation`` or ``test``; a dataset of seed ``seed`` draws its own family of the
+        training stream): uniform in the bounds, infeasible draws rejected."""
+        rng = stream_rng("layout", stream, seed, run)
         lo, hi = self.state_bounds()
         for _ in range(max_tries):
             d = rng.uniform(lo, hi)

@@ -1,13 +1,15 @@
 """How well each learned model knows the steady landscape that MPC's goal search plans on.
 
-For each configuration, task and model: ``layouts`` feasible layouts drawn uniformly (seeded), the
+For each configuration, task, model and training seed: the first ``layouts`` layouts of the test
+stream (uniform and feasible, never drawn by a dataset; ``--stream validation`` for tuning), the
 model's predicted steady signal at rest (:meth:`control.GoalSearch.steady_values`: a cold start
 past the switch-on, averaged over actions 10-20) against the T-matrix steady value of the same
 layout (the GBO objective, ``(1/2) integral |P_sc|^2 dA`` over the task's region). Reported:
 Spearman's rank correlation (what the goal search needs: the right order), Pearson's
 correlation, the median relative error, and the true value at the model's best predicted layout
 against the true best and median of the sample. Outputs: ``landscape.csv`` (one row per
-config, task, model), ``landscape.md`` and ``landscape.png`` (predicted vs true).
+config, task, model, training seed), ``summary.csv`` / ``summary.md`` (mean and std over the
+training seeds) and ``landscape.png`` (predicted vs true, the first training seed).
 
     python -m studies landscape --quick --out results/landscape        # shipped models, ~2 min
 """
@@ -58,32 +60,42 @@ def main(argv=None) -> pd.DataFrame:
     import control
     from control.gbo import LayoutObjective
     from learning.train import load_model
+    from scatter.scenarios import check_stream, get_configuration
 
     ap = study_parser(__doc__)
     ap.add_argument("--models", type=Path, default=None, help="models folder (MANIFEST.json); default the shipped one")
+    ap.add_argument("--stream", default="test", help="layout stream: test (reported) or validation (tuning)")
     args = ap.parse_args(argv)
     cfg = PRESETS[args.preset]
-    out = prepare_output(args.out, dict(study="landscape", preset=args.preset, seed=args.seed,
+    stream = check_stream(args.stream)
+    out = prepare_output(args.out, dict(study="landscape", preset=args.preset, seed=args.seed, stream=stream,
                                         **dict(cfg, models=str(args.models or cfg["models"]))), args.resume)
     dt = control.make_env(cfg["configs"][0], "suppress", points_per_wavelength=cfg["ppw"],
                           image_size=cfg["image_size"]).grid.dt
+    layouts = {c: np.array([get_configuration(c).initial_state(args.seed + i, stream) for i in range(cfg["layouts"])])
+               for c in cfg["configs"]}
     paths = load_models(args.models or cfg["models"], cfg["configs"], ["node", "aem"], image_size=cfg["image_size"],
-                        dt=dt)
-    models = {key: load_model(path, key[0]) for key, (path, _) in paths.items()}
+                        dt=dt, layouts=layouts, stream=stream)
     rows, points = [], []
     start = time.perf_counter()
     for config in cfg["configs"]:
         robot = control.Robot(config)
-        layouts = control.GoalSearch().layouts(robot, np.random.default_rng([args.seed, 17]), cfg["layouts"])
         for task in ("suppress", "focus"):
             objective = LayoutObjective(robot, task)
-            truth = np.array([objective.value(d) for d in layouts])
+            truth = np.array([objective.value(d) for d in layouts[config]])
             for name in ("node", "aem"):
-                row, pred = landscape_rows(models[(config, name)], config, task, layouts, truth)
-                rows.append(row)
-                points.append((config, task, name, truth, pred))
+                for k, path, _ in paths[(config, name)]:
+                    row, pred = landscape_rows(load_model(path, config), config, task, layouts[config], truth)
+                    rows.append(dict(row, training_seed=k))
+                    if k == paths[(config, name)][0][0]:
+                        points.append((config, task, name, truth, pred))
     df = pd.DataFrame(rows)
-    md = save_table(df, out, "landscape", floatfmt=".3g")
+    df.to_csv(out / "landscape.csv", index=False)
+    metrics = ["spearman", "pearson", "median_relative_error", "true_at_predicted_best"]
+    summary = df.groupby(["config", "task", "model"], sort=False).agg(
+        training_seeds=("training_seed", "size"), **{f"{m}_mean": (m, "mean") for m in metrics},
+        **{f"{m}_std": (m, "std") for m in metrics}, true_best=("true_best", "first")).reset_index()
+    md = save_table(summary, out, "summary", floatfmt=".3g")
     _figure(points, cfg["configs"], out / "landscape.png")
     pd.Series({"wall (s)": time.perf_counter() - start}).rename("value").to_csv(out / "timings.csv")
     print(md)

@@ -1,10 +1,17 @@
 """Trained models for the studies: shipped checkpoints with a manifest, or trained on the spot.
 
-A models folder holds ``<config>/<model>.pt`` (a slim checkpoint: weights, dataset facts,
-normalization, training configuration and history; no optimizer state) and ``MANIFEST.json``,
-which says for each checkpoint how it was produced: the dataset's specification
-(``dataset.json``), the training configuration, the best validation loss, the file's SHA-256 and
-the commands that reproduce it. ``studies/checkpoints/quick`` ships with the project and serves
+A models folder holds ``<config>/<model>-seed<k>.pt``, one per training seed ``k`` (a slim
+checkpoint: weights, dataset facts and initial layouts, normalization, training configuration and
+history; no optimizer state) and ``MANIFEST.json``, which says for each checkpoint how it was
+produced: the dataset's specification (``dataset.json``), the training configuration, the best
+validation loss, the file's SHA-256 and the commands that reproduce it. Training seed ``k`` trains
+on its own dataset, drawn from family ``k`` of the training stream, from its own initialization:
+the models of one configuration are independent.
+
+Before a study uses a model it checks that the model's dataset is held out from the evaluation
+(:func:`check_held_out`): a dataset drawn from the evaluation's stream, or any of its initial
+layouts within 1e-9 m of an evaluation layout (identical cylinders relabelled counting as the
+same layout), is refused with the file named. ``studies/checkpoints/quick`` ships with the project and serves
 ``python -m studies table1 --quick``; ``--retrain`` (or ``--full``) trains new ones in the output
 folder with the same functions (:func:`train_models`).
 """
@@ -16,17 +23,26 @@ import json
 import shutil
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from learning.datasets import generate_dataset
 from learning.model import DEFAULT_ROBOT_ENCODER
 from learning.train import load_model, train
-from scatter.provenance import versions
+from scatter.provenance import commit, versions
 
-__all__ = ["SHIPPED", "train_models", "export_models", "load_models", "check_model", "file_sha256"]
+__all__ = ["SHIPPED", "train_models", "export_models", "load_models", "check_model", "check_held_out", "file_sha256",
+           "model_key", "OVERLAP_TOL"]
 
 #: Checkpoints that ship with the project, one folder per study preset.
 SHIPPED = Path(__file__).parent / "checkpoints"
+#: Distance (m, largest state component) below which two layouts count as the same.
+OVERLAP_TOL = 1e-9
+
+
+def model_key(config: str, name: str, training_seed: int) -> str:
+    """The manifest key (and file stem) of one trained model: ``P2/aem/seed1``."""
+    return f"{config}/{name}/seed{int(training_seed)}"
 
 
 def file_sha256(path) -> str:
@@ -38,22 +54,12 @@ def file_sha256(path) -> str:
     return h.hexdigest()
 
 
-def _commit() -> str | None:
-    """The git commit of the code, if it runs from a checkout."""
-    import subprocess
-
-    try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True, text=True,
-                              check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return None
-
-
 def _commands(config: str, name: str, data: dict, training: dict) -> list[str]:
-    gen = (f"python -m learning generate --config {config} --out data/{config} --episodes {data['episodes']} "
-           f"--seed {data['seed']} --image-size {data['image_size']} --ppw {data['points_per_wavelength']:g} "
-           f"--workers {data['workers']}")
-    fit = (f"python -m learning train --data data/{config} --model {name} --out models/{config}/{name} "
+    folder = f"data/{config}/seed{data['seed']}"
+    gen = (f"python -m learning generate --config {config} --out {folder} --episodes {data['episodes']} "
+           f"--seed {data['seed']} --stream {data['stream']} --image-size {data['image_size']} "
+           f"--ppw {data['points_per_wavelength']:g} --workers {data['workers']}")
+    fit = (f"python -m learning train --data {folder} --model {name} --out models/{config}/{name}/seed{training['seed']} "
            f"--preset {training['preset']} --horizon {training['horizon']} --epochs {training['epochs']} "
            f"--steps-per-epoch {training['steps_per_epoch']} --batch {training['batch']} --lr {training['lr']:g} "
            f"--seed {training['seed']} --robot-encoder {training.get('robot_encoder', 'mlp')}")
@@ -64,18 +70,20 @@ def export_models(runs: dict, dest, notes: str | None = None) -> Path:
     """Write slim checkpoints and ``MANIFEST.json`` to ``dest``.
 
     Args:
-        runs: ``{(config, model): (training folder, dataset folder)}``; the training folder holds
-            ``best.pt`` and ``config.json`` (:func:`learning.train`), the dataset folder ``dataset.json``.
+        runs: ``{(config, model, training seed): (training folder, dataset folder)}``; the training
+            folder holds ``best.pt`` and ``config.json`` (:func:`learning.train`), the dataset
+            folder ``dataset.json``.
         dest: the models folder to write.
         notes: free text kept in the manifest (how the code differed, if it did).
     """
     dest = Path(dest)
     manifest = {"format": 1, "written_by": "studies.models.export_models", "versions": versions(),
-                "commit": _commit(), "notes": notes, "models": {}}
-    for (config, name), (folder, data) in sorted(runs.items()):
+                "commit": commit()[0], "notes": notes, "models": {}}
+    for (config, name, tseed), (folder, data) in sorted(runs.items()):
         ck = torch.load(Path(folder) / "best.pt", map_location="cpu", weights_only=False)
-        slim = {k: ck[k] for k in ("model", "preset", "spec", "norm", "state", "epoch", "history", "config")}
-        path = dest / config / f"{name}.pt"
+        slim = {k: ck[k] for k in ("model", "preset", "spec", "layouts", "norm", "state", "epoch", "history", "config")}
+        key = model_key(config, name, tseed)
+        path = dest / config / f"{name}-seed{int(tseed)}.pt"
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(path.name + ".tmp")
         torch.save(slim, tmp)
@@ -85,8 +93,9 @@ def export_models(runs: dict, dest, notes: str | None = None) -> Path:
         for k in ("train_episodes", "val_episodes"):
             training.pop(k, None)
         vals = [h["val"] for h in ck["history"] if h.get("val") is not None]
-        manifest["models"][f"{config}/{name}"] = {
-            "file": f"{config}/{name}.pt", "sha256": file_sha256(path), "config": config, "model": name,
+        manifest["models"][key] = {
+            "file": str(path.relative_to(dest)), "sha256": file_sha256(path), "config": config, "model": name,
+            "training_seed": int(tseed),
             "parameters": training.get("parameters"), "best_validation_mse": min(vals) if vals else None,
             "epochs_trained": len(ck["history"]), "dataset": {k: v for k, v in spec.items() if k != "versions"},
             "training": training, "commands": _commands(config, name, spec, training),
@@ -105,10 +114,48 @@ def check_model(model, config: str, image_size: int, dt: float, source: str) -> 
                          f"this study runs {image_size} px at {dt} s: retrain (--retrain) or pass matching --models")
 
 
-def load_models(folder, configs, names, *, image_size: int, dt: float, device: str = "cpu") -> dict:
-    """``{(config, name): (path, sha256)}`` of the checkpoints of a models folder, each checked
-    against its manifest entry (SHA-256) and, loaded, against the study's environment
-    (:func:`check_model`)."""
+def check_held_out(model, layouts, stream: str, source: str) -> None:
+    """Refuse a model whose dataset is not held out from an evaluation.
+
+    Args:
+        model: a loaded model (its ``spec`` names the dataset's layout stream, its
+            ``dataset_layouts`` (E, n) are the initial layouts it was trained on).
+        layouts: (R, n) the evaluation's initial layouts.
+        stream: the evaluation's layout stream.
+        source: the file, named in the error.
+    """
+    spec = model.spec
+    if "stream" not in spec or getattr(model, "dataset_layouts", None) is None:
+        raise ValueError(f"{source} was trained on a dataset written before layouts came from named streams "
+                         f"(dataset version {spec.get('dataset_version')}): nothing shows its layouts are held out "
+                         "from the evaluation; retrain it (--retrain) on a training-stream dataset")
+    if spec["stream"] == stream:
+        raise ValueError(f"{source} was trained on episodes of the {stream!r} stream, which this evaluation draws its "
+                         "layouts from; retrain it on a training-stream dataset (--stream train)")
+    from scatter.scenarios import get_configuration
+
+    cfg = get_configuration(spec["config"])
+    dist = cfg.closest_distance(np.asarray(layouts, float), model.dataset_layouts)
+    close = np.flatnonzero(dist <= OVERLAP_TOL)
+    if close.size:
+        raise ValueError(f"{source} was trained on the initial layouts of evaluation runs {close.tolist()} (within "
+                         f"{OVERLAP_TOL:g} m, cylinders relabelled); retrain it on layouts held out from the evaluation")
+
+
+def load_models(folder, configs, names, *, image_size: int, dt: float, device: str = "cpu", training_seeds: int = 1,
+                layouts: dict | None = None, stream: str = "test") -> dict:
+    """The checkpoints of a models folder, each checked against its manifest entry (SHA-256) and,
+    loaded, against the study's environment (:func:`check_model`) and its evaluation layouts
+    (:func:`check_held_out`).
+
+    Args:
+        training_seeds: the fewest training seeds each (configuration, model) must have.
+        layouts: ``{config: (R, n) evaluation layouts}``; None skips the overlap check.
+        stream: the evaluation's layout stream.
+
+    Returns:
+        ``{(config, name): [(training seed, path, sha256), ...]}``, sorted by training seed.
+    """
     folder = Path(folder)
     manifest_path = folder / "MANIFEST.json"
     if not manifest_path.exists():
@@ -117,46 +164,73 @@ def load_models(folder, configs, names, *, image_size: int, dt: float, device: s
     models = {}
     for config in configs:
         for name in names:
-            key = f"{config}/{name}"
-            if key not in manifest:
-                raise FileNotFoundError(f"{manifest_path} has no {key} model (it lists {sorted(manifest)}); "
-                                        "train one with --retrain")
-            path = folder / manifest[key]["file"]
-            if not path.exists():
-                raise FileNotFoundError(f"{path} is listed in {manifest_path} but missing")
-            sha = file_sha256(path)
-            if sha != manifest[key]["sha256"]:
-                raise ValueError(f"{path} does not match its SHA-256 in {manifest_path}: the file was changed")
-            check_model(load_model(path, device=device), config, image_size, dt, str(path))
-            models[(config, name)] = (path, sha)
+            entries = sorted(((int(e["training_seed"]), e) for e in manifest.values()
+                              if e.get("config") == config and e.get("model") == name and "training_seed" in e),
+                             key=lambda ke: ke[0])
+            if len(entries) < training_seeds:
+                have = [k for k, _ in entries]
+                raise FileNotFoundError(
+                    f"{manifest_path} has {len(entries)} training seed(s) of {config}/{name} ({have}); this study needs "
+                    f"at least {training_seeds} (it lists {sorted(manifest)}): train them with --retrain")
+            found = []
+            for k, entry in entries:
+                path = folder / entry["file"]
+                if not path.exists():
+                    raise FileNotFoundError(f"{path} is listed in {manifest_path} but missing")
+                sha = file_sha256(path)
+                if sha != entry["sha256"]:
+                    raise ValueError(f"{path} does not match its SHA-256 in {manifest_path}: the file was changed")
+                model = load_model(path, device=device)
+                check_model(model, config, image_size, dt, str(path))
+                if layouts is not None:
+                    check_held_out(model, layouts[config], stream, str(path))
+                found.append((k, path, sha))
+            models[(config, name)] = found
     return models
 
 
-def train_models(out, configs, names, *, data: dict, training: dict, seed: int = 0, workers: int = 2,
+def _train_one(folder, run, name, training: dict, seed: int, device: str, progress: bool, threads: int | None):
+    # resume=True: a finished run is loaded and left as it is, an interrupted one continues
+    train(folder, run, name, preset=training["preset"], horizon=training["horizon"], epochs=training["epochs"],
+          steps_per_epoch=training["steps_per_epoch"], batch=training["batch"], lr=training["lr"], seed=int(seed),
+          resume=True, device=device, progress=progress, threads=threads,
+          robot_encoder=training.get("robot_encoder", DEFAULT_ROBOT_ENCODER))
+    return str(run)
+
+
+def train_models(out, configs, names, *, data: dict, training: dict, seeds=(0,), workers: int = 2,
                  scheduler: str | None = None, device: str = "cpu", progress: bool = True) -> Path:
-    """Generate (or resume) each configuration's random-policy dataset under ``out/data`` and train
-    (or resume) each model under ``out/training``; export them to ``out/models`` (returned).
+    """For each configuration and training seed ``k``, generate (or resume) a random-policy dataset
+    of family ``k`` of the training stream under ``out/data/<config>/seed<k>`` and train (or
+    resume) each model on it with seed ``k`` under ``out/training/<config>/<model>/seed<k>``;
+    export them to ``out/models`` (returned).
 
     Args:
         data: ``episodes, actions, image_size, points_per_wavelength`` of the datasets.
         training: ``preset, horizon, epochs, steps_per_epoch, batch, lr`` (and ``robot_encoder``) of
             :func:`learning.train`.
+        seeds: the training seeds.
+        workers: dataset workers, and models trained at a time on the CPU (one thread each).
     """
     out = Path(out)
     runs = {}
     for config in configs:
-        folder = out / "data" / config
-        generate_dataset(config, folder, data["episodes"], seed=seed, image_size=data["image_size"],
-                         points_per_wavelength=data["points_per_wavelength"], actions=data.get("actions"),
-                         workers=workers, scheduler=scheduler, progress=progress)
-        for name in names:
-            run = out / "training" / config / name
-            # resume=True: a finished run is loaded and left as it is, an interrupted one continues
-            train(folder, run, name, preset=training["preset"], horizon=training["horizon"], epochs=training["epochs"],
-                  steps_per_epoch=training["steps_per_epoch"], batch=training["batch"], lr=training["lr"], seed=seed,
-                  resume=True, device=device, progress=progress,
-                  robot_encoder=training.get("robot_encoder", DEFAULT_ROBOT_ENCODER))
-            runs[(config, name)] = (run, folder)
+        for k in seeds:
+            folder = out / "data" / config / f"seed{int(k)}"
+            generate_dataset(config, folder, data["episodes"], seed=int(k), image_size=data["image_size"],
+                             points_per_wavelength=data["points_per_wavelength"], actions=data.get("actions"),
+                             workers=workers, scheduler=scheduler, progress=progress, stream="train")
+            for name in names:
+                runs[(config, name, int(k))] = (out / "training" / config / name / f"seed{int(k)}", folder)
+    jobs = sorted(runs.items(), key=lambda kv: kv[0][1] != "node")  # NODE trains slowest: first
+    if workers > 1 and device == "cpu" and len(jobs) > 1:
+        from joblib import Parallel, delayed
+
+        Parallel(n_jobs=workers)(delayed(_train_one)(folder, run, name, training, k, device, False, 1)
+                                 for (config, name, k), (run, folder) in jobs)
+    else:
+        for (config, name, k), (run, folder) in jobs:
+            _train_one(folder, run, name, training, k, device, progress, None)
     dest = out / "models"
     if dest.exists():
         shutil.rmtree(dest)

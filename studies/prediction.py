@@ -2,7 +2,8 @@
 
 Generates (or resumes) random-policy datasets of configuration R, trains the three models on
 20-action windows, then rolls each out for the whole 200-action episode (0.2 s) from held-out
-initial states (a dataset of another seed, starting at t = 0 from its first observation) and
+initial states (episodes of the test stream, which no training dataset draws from, starting at
+t = 0 from their first observation) and
 measures the relative L2 error of the predicted ``E_sc`` against the FDTD truth over every step.
 
 Writes ``prediction.csv`` / ``.md`` (tidy: config, task = predict, method in {aem, aem_nopml, node},
@@ -98,11 +99,11 @@ def main(argv=None) -> pd.DataFrame:
                                         **cfg), args.resume)
     timings = {}
     data = {}
-    for part, n, seed in (("train", cfg["train_episodes"], args.seed), ("test", cfg["test_episodes"], args.seed + 1)):
+    for part, n in (("train", cfg["train_episodes"]), ("test", cfg["test_episodes"])):
         t = time.perf_counter()
-        generate_dataset(cfg["config"], out / "data" / part, n, seed=seed, image_size=cfg["image_size"],
+        generate_dataset(cfg["config"], out / "data" / part, n, seed=args.seed, image_size=cfg["image_size"],
                          points_per_wavelength=cfg["ppw"], actions=cfg["actions"], workers=args.workers,
-                         scheduler=args.scheduler, progress=True)
+                         scheduler=args.scheduler, progress=True, stream=part)
         timings[f"dataset {part} (s)"] = time.perf_counter() - t
         data[part] = out / "data" / part
     models = {}

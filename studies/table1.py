@@ -1,26 +1,34 @@
-"""The comparison table (issue 6; paper Table I): random, NODE-MPC, AEM-MPC and GBO.
+"""The comparison table (paper Table I): random, NODE-MPC, AEM-MPC and GBO, on held-out layouts.
 
 Protocol (SCENARIOS.md): for each configuration and task, runs i = 0, 1, ... of 200 actions from
-the seeded initial layouts, the source fixed at (-10, 0), for each method:
+the i-th layout of the test stream (which no dataset draws from), the source fixed at (-10, 0),
+for each method:
 
-- ``random``: actions uniform in the box (the environment projects them onto the feasible set);
+- ``random``: actions uniform in the box from the test stream's policy draws (never a dataset
+  episode's), projected onto the feasible set by the environment;
 - ``node`` / ``aem``: receding-horizon random-shooting MPC (:class:`control.RandomShootingMPC`)
-  over the trained NODE / AEM model of the configuration (paper Eq. 12; 256 candidates, 5 actions,
-  and a terminal tail of actions at rest, see :mod:`control.mpc`), with the goal search of
-  :mod:`control.goal` (every 10 actions, the model's steady response at 256 sampled layouts picks
-  a goal to travel to; the same for both models);
-- ``gbo``: the T-matrix optimum from the same initial layout (:func:`control.optimize_layout`),
-  held static in the time-domain simulation.
+  over **every** trained NODE / AEM model of the configuration (one per training seed; paper
+  Eq. 12; 256 candidates, 5 actions, and a terminal tail of actions at rest, see
+  :mod:`control.mpc`), with the goal search of :mod:`control.goal` (every 10 actions, the model's
+  steady response at 256 sampled layouts picks a goal to travel to; the same for both models);
+- ``gbo``: the T-matrix optimum from the same initial layout (:func:`control.optimize_layout`, one
+  start), held static in the time-domain simulation;
+- ``optimum``: the best of ``optimum_starts`` GBO starts (test layouts 0, 1, ...), once per cell,
+  held static the same way: the reference a controller cannot beat by much.
 
+A model whose dataset overlaps the evaluation's layouts is refused (:func:`studies.models.check_held_out`).
 The metric of a run is the steady-state mean of the task's signal over 0.10-0.20 s (the second
 half of the run), measured in the FDTD for every method. Outputs: ``table1.csv`` (tidy, one row
-per run: config, task, method, seed, metric, ...), ``summary.csv`` (mean, std, ratios to random and
-to GBO per cell), ``table1.md`` / ``table1.tex`` (the paper's layout, mean +- std), ``goals.md``
-(the issue's goals, met or missed, with the numbers), ``fig4.png`` (F2: mean +- 0.5 std of the
-focused and suppressed energy over time, GBO dashed), ``timeseries.png`` (every configuration),
-``control.gif`` (an AEM-MPC run beside a random one) and ``runs/`` (one file per run: resumable).
+per run: config, task, method, training_seed, seed, metric, ...), ``summary.csv`` (mean, std,
+spread over training seeds, ratios to random, GBO and the optimum per cell), ``comparison.csv``
+(AEM-MPC against NODE-MPC, paired, with a 95 % interval over layouts and training seeds), ``goals.csv`` / ``goals.md``,
+``results.md`` (the results page, with commit and date; ``results.json`` its provenance),
+``table1.md`` / ``table1.tex``, ``fig4.png`` (F2: mean +- 0.5 std of the focused and suppressed
+energy over time), ``timeseries.png`` (every configuration), ``control.gif`` (an AEM-MPC run beside
+a random one) and ``runs/`` (one file per run: resumable).
 
     python -m studies table1 --quick --out results/table1      # shipped models, < 20 min on 2 cores
+    python -m studies table1 --quick --seeds 12 --out results/table1_12   # the protocol's 12 runs
     python -m studies table1 --full --out results/table1-full [--scheduler ADDRESS]   # hours
 """
 
@@ -28,6 +36,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import time
 from functools import lru_cache
 from pathlib import Path
@@ -41,27 +50,31 @@ import pandas as pd  # noqa: E402
 
 from .models import SHIPPED, load_models, train_models  # noqa: E402
 from .report import prepare_output, study_parser  # noqa: E402
-from .table1_report import animation, goals, latex_table, paper_table, summarize, timeseries_figure  # noqa: E402
+from .table1_report import (animation, compare, goal_table, goals, latex_table, paper_table,  # noqa: E402
+                            results_page, summarize, timeseries_figure)
 
-METHODS = ("random", "node", "aem", "gbo")
+METHODS = ("random", "node", "aem", "gbo", "optimum")
 CONFIGS = ("P1", "P2", "P4", "F2")
 TASK_NAMES = ("focus", "suppress")
 LEARNED = ("node", "aem")
 
 GOALS = dict(samples=256, every=10, settle=20, score_from=10)  # the MPC's goal search (control.goal)
 PRESETS = {
-    "smoke": dict(configs=["P1"], seeds=1, actions=12, ppw=8.0, image_size=16, models=None, animate="P1",
+    "smoke": dict(configs=["P1"], seeds=1, training_seeds=2, optimum_starts=2, actions=12, ppw=8.0, image_size=16,
+                  models=None, animate="P1",
                   data=dict(episodes=2, actions=12),
                   mpc=dict(horizon=2, tail=2, candidates=16, beta=0.05, goals=dict(samples=8, every=5, settle=4,
                                                                                   score_from=2)),
                   training=dict(preset="cpu", horizon=4, epochs=1, steps_per_epoch=2, batch=4, lr=3e-3,
                                 robot_encoder="cylinders")),
-    "quick": dict(configs=list(CONFIGS), seeds=3, actions=200, ppw=12.0, image_size=32, models=SHIPPED / "quick",
+    "quick": dict(configs=list(CONFIGS), seeds=2, training_seeds=3, optimum_starts=12, actions=200, ppw=12.0,
+                  image_size=32, models=SHIPPED / "quick",
                   animate="F2", data=dict(episodes=64, actions=200),
                   mpc=dict(horizon=5, tail=15, candidates=256, beta=0.05, goals=GOALS),
                   training=dict(preset="cpu", horizon=20, epochs=10, steps_per_epoch=100, batch=16, lr=3e-3,
                                 robot_encoder="cylinders")),
-    "full": dict(configs=list(CONFIGS), seeds=12, actions=200, ppw=20.0, image_size=128, models=None, animate="F2",
+    "full": dict(configs=list(CONFIGS), seeds=12, training_seeds=3, optimum_starts=12, actions=200, ppw=20.0,
+                 image_size=128, models=None, animate="F2",
                  data=dict(episodes=400, actions=200),
                  mpc=dict(horizon=5, tail=15, candidates=256, beta=0.05, goals=GOALS),
                  training=dict(preset="paper", horizon=20, epochs=40, steps_per_epoch=400, batch=32, lr=1e-3,
@@ -98,8 +111,9 @@ def _env(config: str, task: str, ppw: float, image_size: int, actions: int):
 
 
 def run_one(job: dict) -> dict:
-    """One run of the protocol: ``job`` = config, task, method, seed, ppw, image_size, actions,
-    mpc options, model path (learned methods), device, frames (capture the field for the animation).
+    """One run of the protocol: ``job`` = config, task, method, seed (the run: layout ``seed`` of the
+    layout ``stream``), ppw, image_size, actions, mpc options, model path and training seed (learned
+    methods), starts (the optimum), device, frames (capture the field for the animation).
     Returns the tidy row, the per-action series and, if asked, the frames."""
     import torch
 
@@ -108,18 +122,28 @@ def run_one(job: dict) -> dict:
     torch.set_num_threads(1)
     env = _env(job["config"], job["task"], job["ppw"], job["image_size"], job["actions"])
     window = (0.5 * job["actions"] * env.interval, job["actions"] * env.interval)
-    method, seed = job["method"], int(job["seed"])
+    method, seed, stream = job["method"], int(job["seed"]), job["stream"]
     extra, initial = {}, None
     if method == "random":
-        policy = control.RandomPolicy(env.action_space, seed=0)
+        policy = control.RandomPolicy(env.action_space, seed=0, stream=stream)
     elif method in LEARNED:
         model = _model(job["model"], job["device"], job["model_sha256"], job["config"])
-        policy = control.RandomShootingMPC(model, job["task"], env.robot, seed=0, name=method, **job["mpc"])
+        policy = control.RandomShootingMPC(model, job["task"], env.robot, seed=0, name=method, stream=stream,
+                                           **job["mpc"])
     elif method == "gbo":
-        res = control.optimize_layout(job["config"], job["task"], seed=seed)
+        res = control.optimize_layout(job["config"], job["task"], seed=seed, stream=stream)
         policy, initial = control.StaticPolicy(env.action_space), res.state
         extra = {"metric_tmatrix": res.metric, "gbo_wall_s": res.wall_s, "gbo_success": bool(res.success),
                  "gbo_start": " ".join(f"{v:.6g}" for v in res.initial_state)}
+    elif method == "optimum":
+        t = time.perf_counter()
+        starts = control.optimize_layouts(job["config"], job["task"], seeds=range(job["starts"]), stream=stream)
+        task = control.get_task(job["task"])
+        res = min(starts, key=lambda r: task.objective(r.metric))
+        policy, initial = control.StaticPolicy(env.action_space), res.state
+        extra = {"metric_tmatrix": res.metric, "gbo_wall_s": time.perf_counter() - t, "starts": len(starts),
+                 "best_start": res.seed, "gbo_start": " ".join(f"{v:.6g}" for v in res.initial_state),
+                 "state": " ".join(repr(float(v)) for v in res.state)}
     else:
         raise ValueError(f"unknown method {method!r}; valid methods are {list(METHODS)}")
     frames = []
@@ -131,9 +155,10 @@ def run_one(job: dict) -> dict:
 
     start = time.perf_counter()
     ro = control.evaluate(env, policy, seed, method=method, initial_state=initial, window=window,
-                          frame_callback=grab if job.get("frames") else None)
-    row = dict(ro.row, **extra, run_wall_s=time.perf_counter() - start, model_sha256=job.get("model_sha256"))
-    if method == "gbo":
+                          frame_callback=grab if job.get("frames") else None, stream=stream)
+    row = dict(ro.row, **extra, run_wall_s=time.perf_counter() - start, model_sha256=job.get("model_sha256"),
+               training_seed=job.get("training_seed"))
+    if method in ("gbo", "optimum"):
         row["plan_s_per_action"] = extra["gbo_wall_s"] / ro.row["actions"]  # optimization, spread per action
     per_action = ro.series.groupby("action").agg(time=("time", "max"), E_sc=("E_sc", "mean"),
                                                  E_focus=("E_focus", "mean")).reset_index()
@@ -144,7 +169,8 @@ def run_one(job: dict) -> dict:
 
 
 def _run_path(out: Path, job: dict) -> Path:
-    return out / "runs" / f"{job['config']}_{job['task']}_{job['method']}_{int(job['seed']):02d}.json"
+    trained = "" if job.get("training_seed") is None else f"_t{int(job['training_seed'])}"
+    return out / "runs" / f"{job['config']}_{job['task']}_{job['method']}{trained}_{int(job['seed']):02d}.json"
 
 
 def _save_run(out: Path, job: dict, result: dict) -> None:
@@ -204,17 +230,26 @@ def _execute(out: Path, jobs: list, workers: int, scheduler: str | None) -> None
 
 
 def _cost(job):  # longest first, for the balance of the parallel workers
-    return ({"aem": 3, "node": 3, "gbo": 2, "random": 1}[job["method"]], {"P4": 3, "F2": 2, "P2": 2}.get(job["config"], 1))
+    return ({"aem": 3, "node": 3, "optimum": 3, "gbo": 2, "random": 1}[job["method"]],
+            {"P4": 3, "F2": 2, "P2": 2}.get(job["config"], 1))
 
 
 def main(argv=None) -> pd.DataFrame:
     import torch
 
+    from scatter.provenance import commit, machine
+    from scatter.scenarios import STREAMS, check_stream, get_configuration
+
+    started = time.perf_counter()
     ap = study_parser(__doc__)
     ap.add_argument("--configs", nargs="+", default=None, help=f"subset of {list(CONFIGS)}")
     ap.add_argument("--tasks", nargs="+", default=None, help=f"subset of {list(TASK_NAMES)}")
     ap.add_argument("--methods", nargs="+", default=None, help=f"subset of {list(METHODS)}")
-    ap.add_argument("--seeds", type=int, default=None, help="runs per cell (seeds 0..N-1; the protocol has 12)")
+    ap.add_argument("--seeds", type=int, default=None, help="runs per cell (test layouts 0..N-1; the protocol has 12)")
+    ap.add_argument("--training-seeds", type=int, default=None,
+                    help="trained models per configuration and learned method (at least 3 in the protocol)")
+    ap.add_argument("--stream", default="test", help=f"layout stream of the runs, one of {list(STREAMS)} (test: "
+                    "every reported table; validation: for tuning settings)")
     ap.add_argument("--models", type=Path, default=None, help="models folder (MANIFEST.json); default the preset's")
     ap.add_argument("--retrain", action="store_true", help="generate datasets and train the models in --out")
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="parallel runs (joblib)")
@@ -228,13 +263,18 @@ def main(argv=None) -> pd.DataFrame:
     configs = _checked(args.configs or cfg["configs"], CONFIGS + ("R",), "configuration")
     tasks = _checked(args.tasks or TASK_NAMES, TASK_NAMES, "task")
     methods = _checked(args.methods or METHODS, METHODS, "method")
+    stream = check_stream(args.stream)
     seeds = int(cfg["seeds"] if args.seeds is None else args.seeds)
     if seeds < 1:
         raise ValueError(f"--seeds must be at least 1; got {seeds}")
+    training_seeds = int(cfg["training_seeds"] if args.training_seeds is None else args.training_seeds)
+    if training_seeds < 1:
+        raise ValueError(f"--training-seeds must be at least 1; got {training_seeds}")
     if args.device == "cuda" and not torch.cuda.is_available():
         raise ValueError("--device cuda asked but no CUDA device is available; use --device cpu")
     settings = dict(ppw=cfg["ppw"], image_size=cfg["image_size"], actions=cfg["actions"], mpc=cfg["mpc"],
-                    models=str(args.models or cfg["models"]), retrain=args.retrain, seed=args.seed, device=args.device)
+                    models=str(args.models or cfg["models"]), retrain=args.retrain, seed=args.seed, device=args.device,
+                    stream=stream, training_seeds=training_seeds, optimum_starts=cfg["optimum_starts"])
     previous = Path(args.out) / "config.json"
     if args.resume and previous.exists():
         old = json.loads(previous.read_text())
@@ -249,49 +289,59 @@ def main(argv=None) -> pd.DataFrame:
     (out / "runs").mkdir(exist_ok=True)
     timings = {}
     learned = [m for m in methods if m in LEARNED]
-    checkpoints = {}  # (config, method) -> (path, sha256)
+    checkpoints = {}  # (config, method) -> [(training seed, path, sha256), ...]
     import control
 
     # the grid's step (models are checked against it); this also fills the incident-field cache once,
     # before the workers start
     dt = control.make_env(configs[0], "suppress", points_per_wavelength=cfg["ppw"], image_size=cfg["image_size"]).grid.dt
+    layouts = {c: np.array([get_configuration(c).initial_state(i, stream) for i in range(seeds)]) for c in configs}
     if learned:
         folder = args.models or cfg["models"]
         t = time.perf_counter()
         if args.retrain or folder is None:
             folder = train_models(out, configs, learned, data=dict(cfg["data"], image_size=cfg["image_size"],
                                                                   points_per_wavelength=cfg["ppw"]),
-                                  training=cfg["training"], seed=args.seed, workers=max(1, args.workers),
-                                  scheduler=args.scheduler, device=args.device)
+                                  training=cfg["training"], seeds=range(args.seed, args.seed + training_seeds),
+                                  workers=max(1, args.workers), scheduler=args.scheduler, device=args.device)
         timings["models (s)"] = time.perf_counter() - t
-        checkpoints = load_models(folder, configs, learned, image_size=cfg["image_size"], dt=dt, device=args.device)
+        checkpoints = load_models(folder, configs, learned, image_size=cfg["image_size"], dt=dt, device=args.device,
+                                  training_seeds=training_seeds, layouts=layouts, stream=stream)
     jobs = []
+    base = dict(ppw=cfg["ppw"], image_size=cfg["image_size"], actions=cfg["actions"], mpc=cfg["mpc"],
+                device=args.device, stream=stream, model=None, model_sha256=None, training_seed=None, frames=False)
     for config in configs:
         for task in tasks:
             for method in methods:
-                for seed in range(seeds):
-                    job = dict(config=config, task=task, method=method, seed=seed, ppw=cfg["ppw"],
-                               image_size=cfg["image_size"], actions=cfg["actions"], mpc=cfg["mpc"],
-                               device=args.device, model=None, model_sha256=None)
-                    if method in LEARNED:
-                        path, job["model_sha256"] = checkpoints[(config, method)]
-                        job["model"] = str(path)
-                    job["frames"] = (config == cfg["animate"] and task == "focus" and seed == 0
-                                     and method in ("aem", "random"))
-                    jobs.append(job)
+                if method == "optimum":
+                    jobs.append(dict(base, config=config, task=task, method=method, seed=0, starts=cfg["optimum_starts"]))
+                    continue
+                # learned methods: every trained model of the configuration (the first training_seeds of them)
+                models = checkpoints[(config, method)][:training_seeds] if method in LEARNED else [(None, None, None)]
+                for k, path, sha in models:
+                    for seed in range(seeds):
+                        job = dict(base, config=config, task=task, method=method, seed=seed, training_seed=k,
+                                   model=None if path is None else str(path), model_sha256=sha)
+                        job["frames"] = (config == cfg["animate"] and task == "focus" and seed == 0
+                                         and method in ("aem", "random") and k in (None, models[0][0]))
+                        jobs.append(job)
     jobs.sort(key=_cost, reverse=True)
     t = time.perf_counter()
     _execute(out, jobs, args.workers, args.scheduler)
     timings["runs (s)"] = time.perf_counter() - t
     results = [json.loads(_run_path(out, j).read_text()) for j in jobs]
-    df = pd.DataFrame([r["row"] for r in results]).sort_values(["config", "task", "method", "seed"])
+    df = pd.DataFrame([r["row"] for r in results])
+    df["training_seed"] = df["training_seed"].astype("Int64")
+    df = df.sort_values(["config", "task", "method", "training_seed", "seed"], na_position="first")
     df.to_csv(out / "table1.csv", index=False)
     summary = summarize(df)
     summary.to_csv(out / "summary.csv", index=False)
+    compare(df).to_csv(out / "comparison.csv", index=False)
+    goal_table(df).to_csv(out / "goals.csv", index=False)
     md = paper_table(summary)
     (out / "table1.md").write_text(md + "\n")
     (out / "table1.tex").write_text(latex_table(summary))
-    goal_md = goals(summary)
+    goal_md = goals(df) if "aem" in methods else ""
     (out / "goals.md").write_text(goal_md + "\n")
     series = []
     for j, r in zip(jobs, results):
@@ -308,6 +358,14 @@ def main(argv=None) -> pd.DataFrame:
                   title=f"{cfg['animate']} focus, run 0", every=FRAME_EVERY)
     timings.update({f"plan s/action {m}": float(df[df.method == m].plan_s_per_action.mean()) for m in methods})
     pd.Series(timings).rename("value").to_csv(out / "timings.csv")
+    head, dirty = commit()
+    meta = dict(commit=head, dirty=dirty, date=time.strftime("%Y-%m-%d"), preset=args.preset, stream=stream,
+                runs=seeds, training_seeds=training_seeds if learned else 0, optimum_starts=cfg["optimum_starts"],
+                command="python -m studies table1 " + " ".join(sys.argv[1:] if argv is None else argv),
+                machine=machine(),
+                wall_s=time.perf_counter() - started)
+    (out / "results.json").write_text(json.dumps(meta, indent=2))
+    (out / "results.md").write_text(results_page(df, meta))
     print(md)
     print()
     print(goal_md)

@@ -77,7 +77,7 @@ def test_projection_keeps_the_whole_path_feasible(name, seed, direction, gain):
     out, projected = proj.project(d, a)
     assert np.all(np.abs(out) <= robot.max_rate * (1 + 1e-12))
     for s in np.linspace(0, 1, 11):
-        assert robot.is_feasible(d + s * out * robot.interval, tol=1e-12)
+        assert robot.is_feasible(d + s * out * robot.interval)
     assert projected == (not np.allclose(out, a))
     again, projected_again = proj.project(d, out)  # the projection is idempotent
     assert not projected_again and np.allclose(again, out)

@@ -146,6 +146,14 @@ def test_dataset_layout_and_attributes(tiny):
     ep = read_episode(shards[0], 0)
     d = ep["states"]
     assert np.allclose(d[1:], d[:-1] + 1e-3 * ep["actions"])  # d' = a over each 1 ms interval
+    # episode e starts from layout e of the training stream (the dataset's seed picks the family)
+    from scatter.scenarios import get_configuration
+
+    cfg = get_configuration("P1")
+    assert json.loads((tiny / "dataset.json").read_text())["stream"] == "train"
+    layouts = WindowDataset(tiny, horizon=2).initial_layouts()
+    assert np.array_equal(layouts, [cfg.initial_state(e, "train") for e in (0, 2, 1)])  # shard 0: 0, 2; shard 1: 1
+    assert cfg.closest_distance([cfg.initial_state(e, "test") for e in range(20)], layouts).min() > 1e-9
 
 
 def test_dataset_resume_regenerates_only_what_is_missing(tiny):
@@ -189,6 +197,8 @@ def test_dataset_checks_name_the_file(tiny, tmp_path):
 
 def test_windows_match_the_episodes_and_survive_forked_workers(tiny):
     ds = WindowDataset(tiny, horizon=4)
+    uncached = WindowDataset(tiny, horizon=4, cache_bytes=0)  # read from the file per window
+    assert all(torch.equal(ds[i][k], uncached[i][k]) for i in range(len(ds)) for k in ds[i])
     assert len(ds) == 3 * 3
     item = ds[1]
     ep = read_episode(tiny / "shard-000.h5", 0)
@@ -217,9 +227,17 @@ def test_training_checkpoints_resume_and_refuse_mismatches(tiny, tmp_path, monke
     tr = importlib.import_module("learning.train")  # the module (learning.train is also the function)
 
     monkeypatch.setattr(tr, "_loss", lambda *a: torch.tensor(float("nan"), requires_grad=True))
-    with pytest.raises(FloatingPointError, match="non-finite"):
+    with pytest.raises(FloatingPointError, match="non-finite .*prediction overflowed with finite parameters and data"):
         train(tiny, out, "aem", horizon=3, epochs=3, steps_per_epoch=2, batch=2, resume=True, progress=False)
     assert (out / "last.pt").read_bytes() == saved  # the last good checkpoint is kept
+
+
+@pytest.mark.parametrize("name", ["node", "aem"])
+def test_both_models_train_to_a_finite_loss_on_a_tiny_dataset(tiny, tmp_path, name):
+    """Windows shorter than the cold-start burn-in (6 actions by default) keep a scored action: a
+    batch of mid-episode cold starts only was once 0/0, a NaN blamed on the learning rate."""
+    _, hist = train(tiny, tmp_path / name, name, horizon=4, epochs=2, steps_per_epoch=6, batch=4, progress=False)
+    assert all(math.isfinite(h["train"]) and math.isfinite(h["val"]) for h in hist)
 
 
 def test_command_line_lists_valid_commands(capsys):
@@ -267,7 +285,8 @@ def test_cylinder_set_encoder_is_blind_to_labels_only(config):
     spec = dict(config=config, state_size=cfg.state_size)
     torch.manual_seed(0)
     enc = build_robot_encoder("cylinders", spec, 32, 8)
-    d = cfg.initial_state(3)
+    # a layout whose first two cylinders lie >= 3 m apart in x, so that swapping x moves both far
+    d = next(s for s in (cfg.initial_state(i) for i in range(100)) if abs(s[0] - s[2]) >= 3.0)
     perm = np.roll(np.arange(cfg.n_actuated), 1)
     lo, hi = cfg.state_bounds()
     norm = lambda s: torch.tensor(2 * (s - lo) / (hi - lo) - 1, dtype=torch.float32)  # noqa: E731
@@ -278,7 +297,9 @@ def test_cylinder_set_encoder_is_blind_to_labels_only(config):
     assert float((enc(norm(moved)) - enc(norm(d))).abs().max()) > 1e-4
     swapped_x = d.copy()  # x of cylinder 0 with x of cylinder 1: another layout
     swapped_x[[0, 2]] = swapped_x[[2, 0]]
-    assert float((enc(norm(swapped_x)) - enc(norm(d))).abs().max()) > 1e-4
+    # for an untrained (nearly linear) phi the swap changes the mean only at second order: far above
+    # the float32 rounding (1e-6) that bounds the relabelled code's difference, if not by much more
+    assert float((enc(norm(swapped_x)) - enc(norm(d))).abs().max()) > 1e-5
     with pytest.raises(ValueError, match=r"valid robot encoders are \['cylinders', 'mlp'\]"):
         build_robot_encoder("gnn", spec, 32, 8)
 

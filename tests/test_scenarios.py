@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy import integrate, special
 
-from scatter.scenarios import CONFIGURATIONS, WORLD, get_configuration
+from scatter.scenarios import CONFIGURATIONS, STREAMS, WORLD, get_configuration, stream_rng
 
 
 def test_incident_amplitude_at_the_origin_is_one():
@@ -28,11 +28,85 @@ def test_gaussian_fourier_factor():
 @pytest.mark.parametrize("name", sorted(CONFIGURATIONS))
 def test_seeded_initial_layouts_are_feasible_and_reproducible(name):
     cfg = get_configuration(name)
-    for seed in range(12):
-        d = cfg.initial_state(seed)
-        assert cfg.is_feasible(d)
-        np.testing.assert_array_equal(d, cfg.initial_state(seed))
-        cfg.cylinders(d)  # no overlap
+    for stream in STREAMS:
+        for seed in range(12):
+            d = cfg.initial_state(seed, stream)
+            assert cfg.is_feasible(d)
+            np.testing.assert_array_equal(d, cfg.initial_state(seed, stream))
+            cfg.cylinders(d)  # no overlap
+    np.testing.assert_array_equal(cfg.initial_state(3), cfg.initial_state(3, "test"))  # evaluations: the test stream
+
+
+TRAINING_LAYOUTS = 10_000
+
+
+@pytest.fixture(scope="module")
+def training_layouts():
+    """The first 10,000 layouts of the training stream (dataset seed 0, episodes 0..9999) and the
+    first of families 1 and 2 (the other training seeds), per configuration."""
+    out = {}
+    for name, cfg in CONFIGURATIONS.items():
+        first = [cfg.initial_state(e, "train", seed=0) for e in range(TRAINING_LAYOUTS)]
+        others = [cfg.initial_state(e, "train", seed=s) for s in (1, 2) for e in range(100)]
+        out[name] = np.array(first + others)
+    return out
+
+
+@pytest.mark.parametrize("name", sorted(CONFIGURATIONS))
+def test_test_layouts_are_held_out_from_the_training_stream(name, training_layouts):
+    """No test or validation layout equals, or lies within 1e-9 m of, any of the first 10,000
+    training layouts (identical cylinders relabelled counting as the same layout)."""
+    cfg = get_configuration(name)
+    train = training_layouts[name]
+    test = np.array([cfg.initial_state(i, "test") for i in range(100)])
+    validation = np.array([cfg.initial_state(i, "validation") for i in range(100)])
+    assert cfg.closest_distance(test, train).min() > 1e-9
+    assert cfg.closest_distance(validation, train).min() > 1e-9
+    assert cfg.closest_distance(test, validation).min() > 1e-9
+    # the check itself: a training layout, or the same layout with its cylinders relabelled, is found
+    assert cfg.closest_distance(train[[17]], train)[0] == 0.0
+    if cfg.actuates != "radii" and cfg.n_actuated > 1:
+        swapped = cfg.relabelings(train[[17]])[-1]
+        assert not np.array_equal(swapped, train[17]) and cfg.closest_distance(swapped[None], train)[0] == 0.0
+
+
+def test_evaluation_action_streams_differ_from_every_dataset_episode():
+    """A random policy of an evaluation (test stream) never replays the actions of a dataset
+    episode (training stream): the first actions of runs 0..99 against those of the first 10,000
+    episodes of the dataset seeds 0-2."""
+    from gymnasium import spaces
+
+    from control import RandomPolicy
+
+    space = spaces.Box(-250.0, 250.0, shape=(4,))
+    test = RandomPolicy(space, seed=0, stream="test")
+    first = []
+    for run in range(100):
+        test.reset(run)
+        first.append(test.act())
+    train = []
+    for s in range(3):
+        policy = RandomPolicy(space, seed=s, stream="train")
+        for e in range(TRAINING_LAYOUTS if s == 0 else 200):
+            policy.reset(e)
+            train.append(policy.act())
+    from scipy.spatial import cKDTree
+
+    assert cKDTree(np.array(train)).query(np.array(first), p=np.inf)[0].min() > 1e-9
+    # planners (MPC candidates) draw from their own purpose, apart from the policies
+    a = stream_rng("planner", "test", 0, 5).uniform(size=8)
+    b = stream_rng("policy", "test", 0, 5).uniform(size=8)
+    assert not np.allclose(a, b)
+
+
+def test_unknown_streams_and_purposes_are_refused():
+    cfg = get_configuration("P2")
+    with pytest.raises(ValueError, match=r"valid streams are \['train', 'validation', 'test'\]"):
+        cfg.initial_state(0, "holdout")
+    with pytest.raises(ValueError, match="valid purposes are"):
+        stream_rng("noise", "test", 0)
+    with pytest.raises(ValueError, match="non-negative"):
+        stream_rng("layout", "test", -1)
 
 
 def test_ring_geometry():
