@@ -10,6 +10,7 @@ import scatter
 from fdtd_helpers import grid, incident, simulation, source
 from helpers import layout
 from scatter.fdtd import GaussianSource, Grid, Simulation
+from scatter.fdtd.incident import IncidentField
 from scatter.fdtd.source import ramp_integral
 from scatter.scenarios import WORLD
 
@@ -105,6 +106,21 @@ def test_pml_reflection_against_a_larger_domain():
         worst = max(worst, float(np.max(np.abs(pa - pb))))
         peak = max(peak, float(np.max(np.abs(pb[:, 3 * q // 2:]))))  # incident amplitude away from the source
     assert worst < 1e-3 * peak
+
+
+def test_energies_are_never_negative_before_and_after_the_wave_arrives():
+    """``E_sc``, ``E_focus`` and the incident energy integrate squares over the fluid cells: never
+    negative, also while the field is ~0 before the wave reaches the cylinders (where the cut-cell
+    corrections once left -2e-40) and inside a penetrable cylinder in the focus quadrant."""
+    g = Grid.for_domain(6.0, WORLD.frequency, WORLD.medium.sound_speed, points_per_wavelength=8)
+    src = GaussianSource((-4.0, 0.0), 0.3, 1.0, WORLD.frequency)
+    cyl = scatter.Cylinders([[3.0, 2.0], [1.0, -3.0]], [1.0, 0.6], ["penetrable", "rigid"], sound_speed=1032.0,
+                            density=1000.0)
+    sim = Simulation(g, WORLD.medium, src, cyl, incident=IncidentField.compute(g, WORLD.medium, src))
+    e = sim.run(g.steps(8e-3), velocities=[[50.0, 0.0], [0.0, 50.0]])
+    for signal in (e.scattered, e.focus, e.incident):
+        assert (signal >= 0).all()
+    assert e.scattered[-1] > 0 and e.focus[-1] > 0  # the wave has arrived by 8 ms
 
 
 def test_long_run_with_a_cylinder_moving_back_and_forth_stays_bounded():

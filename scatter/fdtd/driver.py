@@ -100,7 +100,9 @@ def advance(n, step0, dt, state, split, mats, pml, npml, source, incident, motio
         sc, fo, inc = e_sc.sum(), e_fo.sum(), e_in.sum()
         if r.size:
             dsc, dfo, dinc = energy_correction(cylinder_boxes(cx, cy, r, origin, dx), npml, no, phi, p, frame)
-            sc, fo, inc = sc - dsc, fo - dfo, inc - dinc
+            # integrals of squares: a negative difference (float32 sums less float64 corrections
+            # while the field is ~0, before the wave arrives) is rounding, not energy
+            sc, fo, inc = max(sc - dsc, 0.0), max(fo - dfo, 0.0), max(inc - dinc, 0.0)
         out[s, 0] = nxt * dt
         out[s, 1] = sc * area
         out[s, 2] = fo * area
