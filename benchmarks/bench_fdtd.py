@@ -74,7 +74,7 @@ def episode(seed: int = 0) -> tuple[float, int]:
     for _ in range(WORLD.episode_actions):
         a = rng.uniform(-WORLD.max_step, WORLD.max_step, state.shape)
         if not cfg.is_feasible(state + a):
-            a = np.zeros_like(a)  # a stand-in for the environment's projection (control issue)
+            a = np.zeros_like(a)  # a stand-in for the environment's action projection
         sim.run(steps, velocities=(a / duration).reshape(-1, 2))
         state = state + a
     return time.perf_counter() - t, sim.step_index

@@ -1,4 +1,4 @@
-"""T-matrix speed: the 100-cylinder lattice of the issue, and a scaling table.
+"""T-matrix speed: the 100-cylinder lattice (M = 100, order 7), and a scaling table.
 
 Run: ``make bench`` (or ``python benchmarks/bench_tmatrix.py [--repeat N]``). Every figure is the
 best of N repeats measured in this run; ratios are taken between figures of this run only.

@@ -1,4 +1,4 @@
-"""The wave-robot environment: a gymnasium ``Env`` over the FDTD solver (SCENARIOS.md, "The robot").
+"""The wave-robot environment: a gymnasium ``Env`` over the FDTD solver (docs/scenarios.md, "The robot").
 
 Each step holds the action ``a`` (m/s, the robot's ``d' = a``) for one action interval (1 ms = one
 period at 1 kHz, 41 FDTD steps on the default grid) while the cylinders move through the time-domain
@@ -34,7 +34,7 @@ __all__ = ["WaveEnv", "make_env"]
 
 
 def world_source(world) -> GaussianSource:
-    """The time-domain Gaussian source of a world (SCENARIOS.md, "The source")."""
+    """The time-domain Gaussian source of a world (docs/scenarios.md, "The source")."""
     return GaussianSource.from_line_source(world.line_source(), world.source_width, world.wavenumber,
                                            world.frequency, world.ramp_periods)
 

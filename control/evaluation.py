@@ -43,7 +43,7 @@ def evaluate(env, policy, run: int, *, method: str | None = None, initial_state=
     Args:
         env: a :class:`control.WaveEnv`.
         policy: an object with ``act(obs, info)`` (and optionally ``reset(run)``).
-        run: run index; run i starts from the i-th layout of ``stream`` (SCENARIOS.md: the test
+        run: run index; run i starts from the i-th layout of ``stream`` (docs/scenarios.md: the test
             stream for every reported evaluation; ``validation`` for tuning).
         method: name in the tidy row (default ``policy.name``).
         frame_callback: called as ``frame_callback(env, step)`` after each action (animations).

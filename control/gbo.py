@@ -5,7 +5,7 @@ The objective is the steady-state metric of the task: the time-mean scattered en
 focus quadrant (focus, maximized), evaluated by Green's identity on the region's boundary with its
 exact gradient (:func:`scatter.region_energy`: converged to ~1e-13 on refinement, 1e-8 against
 finite differences), pulled back to the robot state. Constraints are the box bounds of the state and
-the pair gaps and source clearance of SCENARIOS.md with their analytic Jacobians
+the pair gaps and source clearance of docs/scenarios.md with their analytic Jacobians
 (:class:`control.robot.Robot`).
 
 Solver: scipy's SLSQP. The problems are small (2-18 parameters, <= 190 smooth inequality rows),

@@ -1,4 +1,4 @@
-"""The robot of SCENARIOS.md: its state ``d``, the layout it sets, and the feasibility constraints.
+"""The robot of docs/scenarios.md: its state ``d``, the layout it sets, and the feasibility constraints.
 
 The layout is affine in the state: all centres ``C = C0 + Jc d`` (M, 2) and radii ``R = R0 + Jr d``
 (M,), static cylinders included, so velocities of the cylinders are ``Jc a``, ``Jr a`` for ``d' = a``

@@ -1,4 +1,4 @@
-"""The two tasks of SCENARIOS.md, in a registry: which signal each controls, its reward, its
+"""The two tasks of docs/scenarios.md, in a registry: which signal each controls, its reward, its
 steady-state metric, its MPC cost and the region of its layout objective.
 
 - ``suppress``: minimize ``E_sc`` (the scattered energy over the fluid part of Omega);
@@ -46,7 +46,7 @@ class Task:
 
     def metric(self, times, signal, window=WORLD.steady_window) -> float:
         """Steady-state metric of a run: the mean of the signal over ``window`` = (t0, t1) s
-        (SCENARIOS.md: 0.10-0.20 s), in Pa^2 m^2."""
+        (docs/scenarios.md: 0.10-0.20 s), in Pa^2 m^2."""
         t, s = np.asarray(times), np.asarray(signal)
         sel = (t >= window[0] - 1e-12) & (t <= window[1] + 1e-12)
         if not sel.any():

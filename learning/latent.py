@@ -8,7 +8,7 @@ measured in source periods (``tau = f t``), each channel (the total and the inci
 
 with ``c`` the latent wave speed (set by the robot encoder for the total field, a learned constant
 profile for the incident field), ``sigma >= 0`` the learned damping (the trainable PML), ``s`` the
-latent source shape and ``q`` the source's known time function (SCENARIOS.md: raised-cosine ramp
+latent source shape and ``q`` the source's known time function (docs/scenarios.md: raised-cosine ramp
 over the first periods). Leapfrog in time with the damping taken semi-implicitly (centred), which
 is stable for ``c dt / dx <= 1`` and any ``sigma >= 0``:
 

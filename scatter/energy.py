@@ -46,7 +46,7 @@ def region_energy(solution: Solution, region: Rectangle, gradient: bool = False,
     with its exact derivative with respect to the layout.
 
     This is the steady-state time mean of ``E_sc`` (``region`` = Omega) or ``E_focus`` (``region`` =
-    the focus quadrant) of SCENARIOS.md. The derivative includes the motion of the fluid region's
+    the focus quadrant) of docs/scenarios.md. The derivative includes the motion of the fluid region's
     boundary with the cylinders, so it is the derivative of the region integral itself.
 
     Args:

@@ -1,4 +1,4 @@
-"""Quadrature of the fluid part of the square domain Omega: the energy integrals of SCENARIOS.md.
+"""Quadrature of the fluid part of the square domain Omega: the energy integrals of docs/scenarios.md.
 
 ``integral_{Omega minus discs} f dA`` for a field ``f`` smooth in the fluid (``|P_sc|^2``): each
 cylinder gets a collar ``a_j < rho < a_j + collar`` with a polar rule (Gauss-Legendre in the radius,

@@ -1,6 +1,6 @@
 """Rectangular regions of the plane and a quadrature of the boundary of their fluid part.
 
-The energies of SCENARIOS.md integrate over ``D = R minus the discs``, with ``R`` the domain Omega
+The energies of docs/scenarios.md integrate over ``D = R minus the discs``, with ``R`` the domain Omega
 or the focus quadrant Q. Green's identity turns those area integrals into integrals over ``dD``
 (:mod:`scatter.energy`), which this module discretizes: the sides of ``R`` outside every disc and
 the arcs of every circle inside ``R``, each piece split at the crossings of circles and sides and

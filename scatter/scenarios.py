@@ -1,4 +1,4 @@
-"""The world of ``shared/SCENARIOS.md`` as importable objects: one table for tests and studies.
+"""The world of ``docs/scenarios.md`` as importable objects: one table for tests and studies.
 
 Every number of the benchmark world lives here and nowhere else: the medium, the 1 kHz source and
 its Gaussian time-domain form, the domain Omega, the focus quadrant, the robot's limits and the
@@ -22,7 +22,7 @@ from .sources import LineSource
 
 __all__ = ["World", "WORLD", "Configuration", "CONFIGURATIONS", "get_configuration", "STREAMS", "stream_rng"]
 
-#: Named streams of random draws (SCENARIOS.md, "Configurations"): datasets draw their initial
+#: Named streams of random draws (docs/scenarios.md, "Configurations"): datasets draw their initial
 #: layouts and random actions from ``train`` (and ``validation``, for tuning); every reported
 #: evaluation from ``test``.
 STREAMS = ("train", "validation", "test")
@@ -60,7 +60,7 @@ def stream_rng(purpose: str, stream: str, *index: int) -> np.random.Generator:
 
 @dataclass(frozen=True)
 class World:
-    """The physical world shared by every solver, model and study (SCENARIOS.md, "The world")."""
+    """The physical world shared by every solver, model and study (docs/scenarios.md, "The world")."""
 
     medium: Medium = field(default_factory=lambda: Medium(1531.0, 1000.0))
     frequency: float = 1000.0  # Hz
@@ -207,7 +207,7 @@ class Configuration:
         return self.world.cylinders(*self.layout(state))
 
     def margins(self, state) -> dict:
-        """The feasibility conditions of SCENARIOS.md ("The robot") as margins, feasible when every
+        """The feasibility conditions of docs/scenarios.md ("The robot") as margins, feasible when every
         entry is >= -FEASIBILITY_TOL (m): ``lower`` = d - lo and ``upper`` = hi - d (n,), ``gap``
         (P,) = |c_i - c_j| - r_i - r_j - min_gap over ``pairs`` (P, 2) of cylinder indices,
         ``source`` (M,) = |c_i - x_s| - r_i - source_clearance. ``state`` must be finite, of the
@@ -233,7 +233,7 @@ class Configuration:
         return np.column_stack(np.triu_indices(self.n_actuated + len(self.static_radii), 1))
 
     def violations(self, state) -> list[str]:
-        """Human-readable list of the feasibility conditions (SCENARIOS.md, "The robot") a state
+        """Human-readable list of the feasibility conditions (docs/scenarios.md, "The robot") a state
         breaks: the conditions of :meth:`margins`, formatted."""
         w = self.world
         try:

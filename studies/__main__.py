@@ -1,4 +1,6 @@
-"""``python -m studies NAME [--smoke | --quick | --full] --out DIR [--seed S] [--resume]``."""
+"""``python -m studies NAME [--smoke | --quick | --full] --out DIR [--seed S] [--resume]``;
+``python -m studies publish RESULTS_DIR DEST_DIR``: copy a study's results page, with the files it is
+rendered from and its figures, into the docs (after checking that the page renders from them)."""
 
 from __future__ import annotations
 
@@ -17,10 +19,33 @@ def main(argv=None) -> int:
         print(f"studies: {', '.join(sorted(STUDIES))}")
         return 0
     name, rest = argv[0], argv[1:]
+    if name == "publish":
+        return _publish(rest)
     if name not in STUDIES:
         print(f"unknown study {name!r}; valid studies are {sorted(STUDIES)}", file=sys.stderr)
         return 2
     importlib.import_module(f"studies.{STUDIES[name]}").main(rest)
+    return 0
+
+
+def _publish(argv) -> int:
+    import argparse
+    import json
+    from pathlib import Path
+
+    from .report import publish
+
+    ap = argparse.ArgumentParser(prog="python -m studies publish", description="copy a results page into the docs")
+    ap.add_argument("results", type=Path, help="a study's output folder (with results.md and results.json)")
+    ap.add_argument("dest", type=Path, help="the docs folder to write, e.g. docs/results/table1")
+    args = ap.parse_args(argv)
+    meta_path = args.results / "results.json"
+    if not meta_path.exists():
+        print(f"{meta_path} not found: {args.results} holds no study results page", file=sys.stderr)
+        return 2
+    study = json.loads(meta_path.read_text())["study"]
+    files = importlib.import_module(f"studies.{STUDIES[study]}").RESULT_FILES
+    print(publish(args.results, args.dest, files))
     return 0
 
 

@@ -1,4 +1,4 @@
-"""Cross-validation of the FDTD solver against the T-matrix solution (issue 3).
+"""Cross-validation of the FDTD solver against the T-matrix solution.
 
 For each layout: the steady-state scattered field over the fluid cells of Omega (relative L2 error
 against the T-matrix, with its limit), the time-mean scattered energy over 0.10-0.20 s against
@@ -12,6 +12,7 @@ with its slope. Writes ``crossval.csv`` / ``.md`` (tidy: config, task, method, s
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import matplotlib
 
@@ -26,7 +27,7 @@ from scatter.fdtd import GaussianSource, Grid, Simulation  # noqa: E402
 from scatter.fdtd.incident import IncidentField  # noqa: E402
 from scatter.scenarios import WORLD  # noqa: E402
 
-from .report import prepare_output, save_table, study_parser  # noqa: E402
+from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
 
 
 def _layouts():
@@ -72,6 +73,7 @@ def _field_error(fd, tm):
 
 
 def main(argv=None) -> pd.DataFrame:
+    started = time.perf_counter()
     args = study_parser(__doc__).parse_args(argv)
     cfg = PRESETS[args.preset]
     out = prepare_output(args.out, dict(study="crossval", preset=args.preset, seed=args.seed, **cfg), args.resume)
@@ -136,8 +138,40 @@ def main(argv=None) -> pd.DataFrame:
     print(save_table(table, out, "crossval"))
     print(save_table(conv, out, "convergence"))
     _figure(maps, conv, slope, out / "fields.png")
+    write_results(out, provenance("crossval", args.preset, argv, started, ppw=float(grid.points_per_wavelength),
+                                  dx=float(grid.dx), half_width=cfg["half_width"], source=list(cfg["source"])))
     print(f"\nwrote {out / 'fields.png'}")
     return table
+
+
+#: The files the results page is rendered from, and its figures.
+RESULT_FILES = ("crossval.csv", "convergence.csv", "fields.png", "convergence.png")
+
+
+def render(folder) -> str:
+    """The results page of a cross-validation folder, from its CSVs and ``results.json``."""
+    import json
+
+    from .report import provenance_line
+
+    folder = Path(folder)
+    meta = json.loads((folder / "results.json").read_text())
+    t = pd.read_csv(folder / "crossval.csv")
+    conv = pd.read_csv(folder / "convergence.csv")
+    rows = [f"| {r.config} | {r.quantity} | {100 * r.metric:.3g} % | {100 * r.limit:g} % | "
+            f"{'yes' if r.metric <= r.limit else '**no**'} |" for r in t[t.task == "crossval"].itertuples()]
+    slope = t[t.task == "convergence"].metric
+    conv_text = ", ".join(f"{100 * r.error:.2g} % at {r.ppw:.0f}" for r in conv.itertuples())
+    return "\n".join([
+        f"# Cross-validation: FDTD against the T-matrix ({meta['preset']} preset)", "",
+        provenance_line(meta) + f" FDTD grid: {meta['ppw']:.1f} points per wavelength (dx = {100 * meta['dx']:.2f} cm), "
+        f"Omega = [-{meta['half_width']:g}, {meta['half_width']:g}]^2 m, source at ({meta['source'][0]:g}, "
+        f"{meta['source'][1]:g}) m; relative L2 errors of the scattered field over the fluid cells of Omega; "
+        "computed from `crossval.csv` and `convergence.csv` by `studies.crossval.render`.", "",
+        "| case | quantity | FDTD vs T-matrix | limit | within |", "| --- | --- | --- | --- | --- |", *rows, "",
+        f"Convergence (one penetrable cylinder, reduced domain): {conv_text} points per wavelength"
+        + (f", slope {float(slope.iloc[0]):.2f}." if len(slope) else "."), "",
+        "![fields](fields.png)", "", "![convergence](convergence.png)", ""])
 
 
 def _figure(maps, conv, slope, path):

@@ -1,7 +1,7 @@
-"""GBO ground truth (issue 4): optimal static layouts on the T-matrix solution, checked in the FDTD.
+"""GBO ground truth: optimal static layouts on the T-matrix solution, checked in the FDTD.
 
-For each configuration and task: multi-start GBO from the 12 seeded layouts, 100 random feasible
-static layouts as the baseline (T-matrix metric), the optimum held static for 0.2 s in the
+For each configuration and task: multi-start GBO from the first 12 layouts of the test stream, 100
+random feasible static layouts (test-stream layouts 1000, ...) as the baseline (T-matrix metric), the optimum held static for 0.2 s in the
 time-domain environment (steady-state metric over 0.10-0.20 s beside the T-matrix prediction), the
 TSCS of the optimum and the wall time per optimization.
 
@@ -31,7 +31,7 @@ from control.gbo import LayoutObjective  # noqa: E402
 from control.robot import Robot  # noqa: E402
 from scatter.scenarios import WORLD  # noqa: E402
 
-from .report import prepare_output, save_table, study_parser  # noqa: E402
+from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
 
 PRESETS = {
     # configurations, GBO starts, random layouts, which optima go to the FDTD, its resolution
@@ -40,7 +40,7 @@ PRESETS = {
     "full": dict(configs=["P1", "P2", "P4", "F2", "R"], starts=12, random_layouts=100, fdtd="all", ppw=20.0),
 }
 TASK_NAMES = ("suppress", "focus")
-RANDOM_SEED_OFFSET = 1000  # random baseline layouts use seeds 1000.. (the GBO starts use 0..11)
+RANDOM_SEED_OFFSET = 1000  # random baseline layouts are test layouts 1000.. (the GBO starts use 0..11)
 
 
 def _cell(config: str, task: str, cfg: dict, jobs: int, seed: int) -> tuple[pd.DataFrame, list]:
@@ -162,6 +162,7 @@ def _convergence_figure(records: dict, out: Path) -> None:
 
 
 def main(argv=None) -> pd.DataFrame:
+    started = time.perf_counter()
     ap = study_parser(__doc__)
     ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="parallel GBO starts (joblib)")
     ap.add_argument("--configs", nargs="+", default=None, help="override the preset's configurations")
@@ -191,14 +192,45 @@ def main(argv=None) -> pd.DataFrame:
                 records[(config, task)] = pd.read_csv(rec)
             print(f"{config} {task}: done", flush=True)
     df = pd.concat(frames, ignore_index=True)
+    df.to_csv(out / "runs.csv", index=False)
     save_table(df.drop(columns=["best"]), out, "gbo")
     summary = _summary(df)
     md = save_table(summary, out, "summary")
     _layouts_figure(df, out)
     _metrics_figure(df, out)
     _convergence_figure(records, out)
+    write_results(out, provenance("gbo", args.preset, argv, started, starts=cfg["starts"],
+                                  random_layouts=cfg["random_layouts"], ppw=cfg["ppw"], fdtd=cfg["fdtd"]))
     print(md)
     return summary
+
+
+#: The files the results page is rendered from, and its figures.
+RESULT_FILES = ("runs.csv", "layouts.png", "metrics.png")
+
+
+def render(folder) -> str:
+    """The results page of a GBO folder, from ``runs.csv`` and ``results.json``."""
+    import json
+
+    from .report import provenance_line
+
+    folder = Path(folder)
+    meta = json.loads((folder / "results.json").read_text())
+    s = _summary(pd.read_csv(folder / "runs.csv"))
+    rows = [f"| {r.config} | {r.task} | {r.random_mean:.3g} / {r.random_best:.3g} | {r.gbo_best:.3g} | "
+            f"{r.gbo_mean:.3g} ± {r.gbo_std:.2g} | {r.fdtd_best:.3g} | {r.agreement_pct:.2f} % | {r.tscs_best:.3g} | "
+            f"{r.wall_s_per_start:.2f} | {'yes' if r.gbo_beats_random else '**no**'} |" for r in s.itertuples()]
+    return "\n".join([
+        f"# GBO: the T-matrix optimum, checked in the FDTD ({meta['preset']} preset)", "",
+        provenance_line(meta) + f" {meta['starts']} GBO starts per cell from test-stream layouts 0, 1, ...; "
+        f"{meta['random_layouts']} random feasible static layouts (test-stream layouts 1000, ...) as the baseline; "
+        f"the best optimum held static for 0.2 s in the FDTD at {meta['ppw']:g} points per wavelength "
+        f"({'every start' if meta['fdtd'] == 'all' else 'the best start'}). Steady-state metrics in Pa² m² (the "
+        "incident amplitude is 1 Pa at the origin); computed from `runs.csv` by `studies.gbo.render`.", "",
+        "| config | task | random layouts: mean / best | GBO best | GBO mean ± std | FDTD, best held 0.2 s | "
+        "FDTD vs T-matrix (worst checked) | TSCS of best (m) | s per start | GBO beats the best random layout |",
+        "|" + " --- |" * 10, *rows, "", "![layouts](layouts.png)", "", "![metrics](metrics.png)", ""])
 
 
 if __name__ == "__main__":

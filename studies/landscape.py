@@ -5,7 +5,9 @@ stream (uniform and feasible, never drawn by a dataset; ``--stream validation`` 
 model's predicted steady signal at rest (:meth:`control.GoalSearch.steady_values`: a cold start
 past the switch-on, averaged over actions 10-20) against the T-matrix steady value of the same
 layout (the GBO objective, ``(1/2) integral |P_sc|^2 dA`` over the task's region). Reported:
-Spearman's rank correlation (what the goal search needs: the right order), Pearson's
+Spearman's rank correlation (what the goal search needs: the right order), the same among the
+best quarter of the layouts (where the goal search chooses), the slope of log(predicted) against
+log(true) (1 for a model that keeps the landscape's contrast; below 1, squeezed), Pearson's
 correlation, the median relative error, and the true value at the model's best predicted layout
 against the true best and median of the sample. Outputs: ``landscape.csv`` (one row per
 config, task, model, training seed), ``summary.csv`` / ``summary.md`` (mean and std over the
@@ -16,6 +18,7 @@ training seeds) and ``landscape.png`` (predicted vs true, the first training see
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 
@@ -28,7 +31,7 @@ import pandas as pd  # noqa: E402
 from scipy.stats import pearsonr, spearmanr  # noqa: E402
 
 from .models import SHIPPED, load_models  # noqa: E402
-from .report import prepare_output, save_table, study_parser  # noqa: E402
+from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
 
 _MODELS = dict(models=SHIPPED / "quick", image_size=32, ppw=12.0)  # the shipped models and their grid
 PRESETS = {"smoke": dict(configs=["P1"], layouts=6, **_MODELS),
@@ -47,8 +50,14 @@ def landscape_rows(model, config: str, task: str, layouts: np.ndarray, truth: np
                                               1.0, robot)
     pick = int(np.argmin(t.objective(pred)))
     flat = np.ptp(pred) == 0
+    best = np.argsort(t.objective(truth))[: max(3, len(truth) // 4)]  # the best quarter of the true values
+    positive = (pred > 0) & (truth > 0)
     row = dict(config=config, task=task, model=model.name, layouts=len(layouts),
                spearman=np.nan if flat else float(spearmanr(pred, truth).statistic),
+               spearman_best_quarter=np.nan if np.ptp(pred[best]) == 0 else float(spearmanr(pred[best], truth[best])
+                                                                                  .statistic),
+               log_slope=float(np.polyfit(np.log(truth[positive]), np.log(pred[positive]), 1)[0])
+               if positive.sum() > 2 else np.nan,
                pearson=np.nan if flat else float(pearsonr(pred, truth).statistic),
                median_relative_error=float(np.median(np.abs(pred - truth) / np.abs(truth))),
                true_at_predicted_best=float(truth[pick]), true_best=float(truth[np.argmin(t.objective(truth))]),
@@ -62,6 +71,7 @@ def main(argv=None) -> pd.DataFrame:
     from learning.train import load_model
     from scatter.scenarios import check_stream, get_configuration
 
+    started = time.perf_counter()
     ap = study_parser(__doc__)
     ap.add_argument("--models", type=Path, default=None, help="models folder (MANIFEST.json); default the shipped one")
     ap.add_argument("--stream", default="test", help="layout stream: test (reported) or validation (tuning)")
@@ -91,15 +101,45 @@ def main(argv=None) -> pd.DataFrame:
                         points.append((config, task, name, truth, pred))
     df = pd.DataFrame(rows)
     df.to_csv(out / "landscape.csv", index=False)
-    metrics = ["spearman", "pearson", "median_relative_error", "true_at_predicted_best"]
-    summary = df.groupby(["config", "task", "model"], sort=False).agg(
-        training_seeds=("training_seed", "size"), **{f"{m}_mean": (m, "mean") for m in metrics},
-        **{f"{m}_std": (m, "std") for m in metrics}, true_best=("true_best", "first")).reset_index()
-    md = save_table(summary, out, "summary", floatfmt=".3g")
+    md = save_table(summarize(df), out, "summary", floatfmt=".3g")
     _figure(points, cfg["configs"], out / "landscape.png")
     pd.Series({"wall (s)": time.perf_counter() - start}).rename("value").to_csv(out / "timings.csv")
+    write_results(out, provenance("landscape", args.preset, argv, started, stream=stream, layouts=cfg["layouts"]))
     print(md)
     return df
+
+
+METRICS = ("spearman", "spearman_best_quarter", "log_slope", "median_relative_error", "true_at_predicted_best")
+#: The files the results page is rendered from, and its figure.
+RESULT_FILES = ("landscape.csv", "landscape.png")
+
+
+def summarize(df: pd.DataFrame) -> pd.DataFrame:
+    """Mean and sample std over the training seeds of each metric, per config, task and model."""
+    return df.groupby(["config", "task", "model"], sort=False).agg(
+        training_seeds=("training_seed", "size"), **{f"{m}_mean": (m, "mean") for m in METRICS},
+        **{f"{m}_std": (m, "std") for m in METRICS}, true_best=("true_best", "first")).reset_index()
+
+
+def render(folder) -> str:
+    """The results page of a landscape folder, from ``landscape.csv`` and ``results.json``."""
+    from .report import provenance_line
+
+    folder = Path(folder)
+    meta = json.loads((folder / "results.json").read_text())
+    s = summarize(pd.read_csv(folder / "landscape.csv"))
+    fmt = lambda r, m: f"{r[m + '_mean']:.2f} ± {r[m + '_std']:.2f}"  # noqa: E731
+    rows = [f"| {r.task} | {r.config} | {r.model.upper()} | {r.training_seeds} | {fmt(r, 'spearman')} | "
+            f"{fmt(r, 'spearman_best_quarter')} | {fmt(r, 'log_slope')} | {fmt(r, 'median_relative_error')} | "
+            f"{r.true_at_predicted_best_mean:.3g} | {r.true_best:.3g} |" for r in s.itertuples()]
+    return "\n".join([
+        f"# Steady landscape of the learned models ({meta['preset']} preset)", "",
+        provenance_line(meta) + f" Layouts: the first {meta['layouts']} of the `{meta['stream']}` stream; each "
+        "model's steady prediction at rest (what the goal search plans on) against the T-matrix value. Mean ± sample "
+        "std over the training seeds; computed from `landscape.csv` by `studies.landscape.render`.", "",
+        "| task | config | model | seeds | Spearman | Spearman, best quarter | log-log slope | median rel. error | "
+        "true value at the pick (Pa² m²) | true best of the sample |",
+        "|" + " --- |" * 10, *rows, "", "![landscape](landscape.png)", ""])
 
 
 def _figure(points, configs, path: Path) -> None:

@@ -1,4 +1,4 @@
-"""Long-horizon prediction (issue 5; paper Fig. 3): AEM with its learned PML, without it, and NODE.
+"""Long-horizon prediction (paper Fig. 3): AEM with its learned PML, without it, and NODE.
 
 Generates (or resumes) random-policy datasets of configuration R, trains the three models on
 20-action windows, then rolls each out for the whole 200-action episode (0.2 s) from held-out
@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import os
 import time
+from pathlib import Path
 
 import matplotlib
 
@@ -31,7 +32,7 @@ import torch  # noqa: E402
 from learning.datasets import dataset_files, generate_dataset, read_episode  # noqa: E402
 from learning.train import load_model, train  # noqa: E402
 
-from .report import prepare_output, save_table, study_parser  # noqa: E402
+from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
 
 METHODS = ("aem", "aem_nopml", "node")
 PRESETS = {
@@ -89,6 +90,7 @@ def _figure(curves: dict, times, truth, errors: pd.DataFrame, out) -> None:
 
 
 def main(argv=None) -> pd.DataFrame:
+    started = time.perf_counter()
     ap = study_parser(__doc__)
     ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="dataset generation processes")
@@ -148,8 +150,42 @@ def main(argv=None) -> pd.DataFrame:
     pd.DataFrame([timings]).T.reset_index().rename(columns={"index": "stage", 0: "seconds"}).to_csv(
         out / "timings.csv", index=False)
     _figure(curves, times, truth_curve, df, out)
+    write_results(out, provenance("prediction", args.preset, argv, started, config=cfg["config"],
+                                  train_episodes=cfg["train_episodes"], test_episodes=cfg["test_episodes"],
+                                  epochs=cfg["epochs"], timings=timings))
     print(md)
     return df
+
+
+#: The files the results page is rendered from, and its figure.
+RESULT_FILES = ("prediction.csv", "prediction.png")
+
+
+def render(folder) -> str:
+    """The results page of a prediction folder, from ``prediction.csv`` and ``results.json``."""
+    import json
+
+    from .report import provenance_line
+
+    folder = Path(folder)
+    meta = json.loads((folder / "results.json").read_text())
+    df = pd.read_csv(folder / "prediction.csv")
+    labels = {"aem": "AEM (learned PML)", "aem_nopml": "AEM (no PML)", "node": "NODE"}
+    rows = []
+    for name, g in df.groupby("method", sort=False):
+        rows.append(f"| {labels.get(name, name)} | {100 * g.metric.mean():.1f} % ± {100 * g.metric.std(ddof=0):.1f} % | "
+                    f"{100 * g.error_first_20_actions.mean():.0f} % | {100 * g.focus_error.mean():.1f} % | {len(g)} |")
+    t = meta.get("timings", {})
+    cost = ", ".join(f"{k} {v / 60:.1f} min" for k, v in t.items())
+    return "\n".join([
+        f"# Long-horizon prediction ({meta['preset']} preset; paper Fig. 3)", "",
+        provenance_line(meta) + f" Configuration {meta['config']}: {meta['train_episodes']} random-policy training "
+        f"episodes (training stream), models trained on 20-action windows for {meta['epochs']} epochs, then rolled out "
+        f"open loop over the whole 200-action episode from t = 0 on {meta['test_episodes']} episodes of the test "
+        "stream; computed from `prediction.csv` by `studies.prediction.render`.", "",
+        "| model | rel. L2 error of E_sc over 200 actions (mean ± std) | over the first 20 actions | E_focus, 200 "
+        "actions | held-out episodes |", "| --- | --- | --- | --- | --- |", *rows, "",
+        f"Cost: {cost}.", "", "![prediction](prediction.png)", ""])
 
 
 if __name__ == "__main__":

@@ -1,9 +1,13 @@
-"""Study plumbing: output folders, configuration and versions beside results, tidy tables."""
+"""Study plumbing: output folders, configuration and versions beside results, tidy tables, and
+results pages (markdown rendered from a study's own output files, with their provenance)."""
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
+import shutil
+import sys
 import time
 from pathlib import Path
 
@@ -13,7 +17,7 @@ from scatter.provenance import versions
 
 PRESETS = ("smoke", "quick", "full")
 
-#: The columns every study table carries (issue 4): one row per (config, task, method, seed).
+#: The columns every study table carries: one row per (config, task, method, seed).
 TIDY_COLUMNS = ("config", "task", "method", "seed", "metric")
 
 
@@ -51,3 +55,59 @@ def save_table(df: pd.DataFrame, out: Path, name: str, floatfmt: str = ".4g") ->
     md = df.to_markdown(index=False, floatfmt=floatfmt)
     (Path(out) / f"{name}.md").write_text(md + "\n")
     return md
+
+
+def provenance(study: str, preset: str, argv, started: float, **extra) -> dict:
+    """What a results page says of its run: the study, preset and command, the code's commit (and
+    whether tracked files differed from it), the date, the machine and the wall time."""
+    from scatter.provenance import commit, machine
+
+    head, dirty = commit()
+    args = list(sys.argv[1:] if argv is None else argv)
+    return dict(study=study, preset=preset, command=f"python -m studies {study} " + " ".join(args), commit=head,
+                dirty=dirty, date=time.strftime("%Y-%m-%d"), machine=machine(), wall_s=time.perf_counter() - started,
+                **extra)
+
+
+def provenance_line(meta: dict) -> str:
+    """The first paragraph of a results page."""
+    dirty = " (with uncommitted changes)" if meta.get("dirty") else ""
+    return (f"Written by `{meta.get('command')}` at commit `{meta.get('commit')}`{dirty} on {meta.get('date')} "
+            f"({meta.get('machine')}; {meta.get('wall_s', 0) / 60:.1f} min).")
+
+
+def write_results(out: Path, meta: dict) -> str:
+    """Write ``results.json`` (the provenance) and ``results.md``, the page the study's
+    ``render(folder)`` makes of the files in ``out``; return the page."""
+    out = Path(out)
+    (out / "results.json").write_text(json.dumps(meta, indent=2, default=str))
+    page = render(out)
+    (out / "results.md").write_text(page)
+    return page
+
+
+def render(folder: Path) -> str:
+    """The results page of a results folder, from its files alone (the study named in its
+    ``results.json`` renders it)."""
+    folder = Path(folder)
+    meta_path = folder / "results.json"
+    if not meta_path.exists():
+        raise FileNotFoundError(f"{meta_path} not found: {folder} holds no study results page")
+    meta = json.loads(meta_path.read_text())
+    from .__main__ import STUDIES
+
+    if meta.get("study") not in STUDIES:
+        raise ValueError(f"{meta_path} names study {meta.get('study')!r}; valid studies are {sorted(STUDIES)}")
+    return importlib.import_module(f"studies.{STUDIES[meta['study']]}").render(folder)
+
+
+def publish(folder: Path, dest: Path, files: tuple[str, ...]) -> Path:
+    """Copy a results folder's page, its provenance and the ``files`` it is rendered from (and
+    its figures) to ``dest`` (the docs), checking first that the page renders from them."""
+    folder, dest = Path(folder), Path(dest)
+    if render(folder) != (folder / "results.md").read_text():
+        raise ValueError(f"{folder / 'results.md'} is not what its files render to: rerun the study")
+    dest.mkdir(parents=True, exist_ok=True)
+    for name in ("results.md", "results.json", *files):
+        shutil.copy2(folder / name, dest / name)
+    return dest

@@ -1,6 +1,6 @@
 """The comparison table (paper Table I): random, NODE-MPC, AEM-MPC and GBO, on held-out layouts.
 
-Protocol (SCENARIOS.md): for each configuration and task, runs i = 0, 1, ... of 200 actions from
+Protocol (docs/scenarios.md): for each configuration and task, runs i = 0, 1, ... of 200 actions from
 the i-th layout of the test stream (which no dataset draws from), the source fixed at (-10, 0),
 for each method:
 
@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 import time
 from functools import lru_cache
 from pathlib import Path
@@ -49,7 +48,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from .models import SHIPPED, load_models, train_models  # noqa: E402
-from .report import prepare_output, study_parser  # noqa: E402
+from .report import prepare_output, provenance, study_parser, write_results  # noqa: E402
 from .table1_report import (animation, compare, goal_table, goals, latex_table, paper_table,  # noqa: E402
                             results_page, summarize, timeseries_figure)
 
@@ -81,6 +80,14 @@ PRESETS = {
                                robot_encoder="cylinders")),
 }
 FRAME_EVERY = 4  # actions between animation frames
+#: The files the results page is rendered from, and its figures (what ``studies publish`` copies).
+RESULT_FILES = ("table1.csv", "fig4.png", "timeseries.png")
+
+
+def render(folder) -> str:
+    """The results page of a table's output folder, from ``table1.csv`` and ``results.json``."""
+    folder = Path(folder)
+    return results_page(pd.read_csv(folder / "table1.csv"), json.loads((folder / "results.json").read_text()))
 
 
 def _checked(names, valid, what):
@@ -237,7 +244,6 @@ def _cost(job):  # longest first, for the balance of the parallel workers
 def main(argv=None) -> pd.DataFrame:
     import torch
 
-    from scatter.provenance import commit, machine
     from scatter.scenarios import STREAMS, check_stream, get_configuration
 
     started = time.perf_counter()
@@ -358,14 +364,9 @@ def main(argv=None) -> pd.DataFrame:
                   title=f"{cfg['animate']} focus, run 0", every=FRAME_EVERY)
     timings.update({f"plan s/action {m}": float(df[df.method == m].plan_s_per_action.mean()) for m in methods})
     pd.Series(timings).rename("value").to_csv(out / "timings.csv")
-    head, dirty = commit()
-    meta = dict(commit=head, dirty=dirty, date=time.strftime("%Y-%m-%d"), preset=args.preset, stream=stream,
-                runs=seeds, training_seeds=training_seeds if learned else 0, optimum_starts=cfg["optimum_starts"],
-                command="python -m studies table1 " + " ".join(sys.argv[1:] if argv is None else argv),
-                machine=machine(),
-                wall_s=time.perf_counter() - started)
-    (out / "results.json").write_text(json.dumps(meta, indent=2))
-    (out / "results.md").write_text(results_page(df, meta))
+    write_results(out, provenance("table1", args.preset, argv, started, stream=stream, runs=seeds,
+                                  training_seeds=training_seeds if learned else 0,
+                                  optimum_starts=cfg["optimum_starts"]))
     print(md)
     print()
     print(goal_md)

@@ -232,11 +232,11 @@ def results_page(df: pd.DataFrame, meta: dict) -> str:
         meta: ``results.json``: commit, date, command, preset, stream, runs, training seeds, GBO
             starts, machine, wall time.
     """
+    from .report import provenance_line
+
     summary = summarize(df)
-    dirty = " (with uncommitted changes)" if meta.get("dirty") else ""
     lines = [f"# Comparison table ({meta.get('preset')} preset)", "",
-             f"Written by `{meta.get('command')}` at commit `{meta.get('commit')}`{dirty} on {meta.get('date')}"
-             f" ({meta.get('machine')}; {meta.get('wall_s', 0) / 60:.0f} min). Layouts: runs 0-{meta.get('runs') - 1} "
+             provenance_line(meta) + f" Layouts: runs 0-{meta.get('runs') - 1} "
              f"of the `{meta.get('stream')}` stream, which no training dataset draws from; "
              f"{meta.get('training_seeds')} independently trained models per configuration and learned method; the "
              f"GBO optimum is the best of {meta.get('optimum_starts')} starts. Every number below is computed from "

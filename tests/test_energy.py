@@ -48,7 +48,7 @@ def test_quadrants_add_up_to_omega():
 
 
 def test_converged_on_refinement():
-    """Doubling every node count changes the energy by < 1e-10 (the issue asks < 1 %)."""
+    """Doubling every node count changes the energy by < 1e-10 (the goal: < 1 %)."""
     sol = _solve(ACROSS)
     for region in (OMEGA, FOCUS):
         a, b = (scatter.region_energy(sol, region, refine=f) for f in (1.0, 2.0))

@@ -21,7 +21,7 @@ def test_energy_converges_on_refinement():
     cyl = layout([[0.31, -0.27], [3.7, 2.2]], [1.0, 0.6])
     sol = scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium)
     values = [fluid_energy(sol, 15.0, WORLD.wavelength / n) for n in (8, 16, 24)]
-    assert abs(values[1] - values[2]) < 1e-3 * values[2]  # the issue asks < 1%
+    assert abs(values[1] - values[2]) < 1e-3 * values[2]  # the goal: < 1 %
     assert abs(values[0] - values[2]) > abs(values[1] - values[2])  # and it is converging
     quadrant = fluid_energy(sol, 15.0, WORLD.wavelength / 16, region=WORLD.in_focus)
     assert 0 < quadrant < values[1]

@@ -1,4 +1,4 @@
-"""The shared world of SCENARIOS.md."""
+"""The shared world of docs/scenarios.md."""
 
 import numpy as np
 import pytest

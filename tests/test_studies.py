@@ -8,6 +8,7 @@ import pytest
 
 from studies import __main__ as cli
 from studies import demo
+from studies.report import render
 
 
 def test_demo_smoke(tmp_path):
@@ -37,6 +38,8 @@ def test_crossval_smoke(tmp_path):
     assert len(fields) == 1 and 0 < fields.metric.iloc[0] < 0.1  # 10 points per wavelength: a few per cent
     assert (tmp_path / "cv" / "fields.png").stat().st_size > 0
     assert (tmp_path / "cv" / "convergence.csv").exists()
+    assert render(tmp_path / "cv") == (tmp_path / "cv" / "results.md").read_text()
+    assert "| one penetrable | scattered field rel. L2 |" in render(tmp_path / "cv")
 
 
 def test_gbo_smoke(tmp_path):
@@ -54,6 +57,7 @@ def test_gbo_smoke(tmp_path):
     assert set(runs.method) == {"gbo", "random_layout"}
     for name in ("layouts.png", "metrics.png", "convergence.png", "summary.md"):
         assert (out / name).stat().st_size > 0
+    assert render(out) == (out / "results.md").read_text() and "| P1 | focus |" in render(out)
     (out / "parts" / "P1_focus.csv").unlink()  # as if interrupted during the second cell
     again = gbo.main(["--smoke", "--out", str(out), "--resume", "--jobs", "1"])
     assert again.gbo_best.tolist() == pytest.approx(summary.gbo_best.tolist(), rel=1e-9)
@@ -71,6 +75,10 @@ def test_prediction_smoke(tmp_path):
     assert (table.metric > 0).all() and table.metric.notna().all()
     for name in ("prediction.png", "summary.md", "timings.csv", "models/aem/best.pt", "models/node/loss.png"):
         assert (out / name).stat().st_size > 0
+    assert render(out) == (out / "results.md").read_text() and "| AEM (no PML) |" in render(out)
+    # the held-out episodes come from the test stream, the training ones from the training stream
+    assert json.loads((out / "data" / "test" / "dataset.json").read_text())["stream"] == "test"
+    assert json.loads((out / "data" / "train" / "dataset.json").read_text())["stream"] == "train"
 
 
 def test_landscape_smoke(tmp_path):
@@ -80,9 +88,30 @@ def test_landscape_smoke(tmp_path):
     from studies import landscape
 
     df = landscape.main(["--smoke", "--out", str(tmp_path / "land")])
-    assert len(df) == 4 and set(df.model) == {"aem", "node"} and set(df.task) == {"suppress", "focus"}
+    seeds = len(df.training_seed.unique())
+    assert seeds >= 3  # every shipped training seed
+    assert len(df) == 4 * seeds and set(df.model) == {"aem", "node"} and set(df.task) == {"suppress", "focus"}
     assert (df.true_median > 0).all() and df.spearman.dropna().between(-1, 1).all()
     assert (tmp_path / "land" / "landscape.png").stat().st_size > 0
+    assert render(tmp_path / "land") == (tmp_path / "land" / "results.md").read_text()
+
+
+def test_published_results_pages_render_from_their_files():
+    """Every results page in the docs is what its study renders from the files beside it: no
+    number in them is typed by hand or left behind by a rerun."""
+    from pathlib import Path
+
+    pages = sorted((Path(__file__).parents[1] / "docs" / "results").glob("*/results.md"))
+    assert pages, "docs/results holds no results pages"
+    for page in pages:
+        assert render(page.parent) == page.read_text(), f"{page} differs from what its files render to"
+
+
+def test_publish_refuses_a_folder_without_results(tmp_path, capsys):
+    from studies.__main__ import main
+
+    assert main(["publish", str(tmp_path), str(tmp_path / "dest")]) == 2
+    assert "holds no study results page" in capsys.readouterr().err
 
 
 class _Oracle:

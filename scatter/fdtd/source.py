@@ -1,6 +1,6 @@
 """The scenario's time-domain source: a Gaussian line source with a raised-cosine ramp.
 
-``q(x, t) = A g(x) ramp(t) cos(w t)`` drives ``p_tt = c0^2 Lap p + c0^2 q`` (SCENARIOS.md), with
+``q(x, t) = A g(x) ramp(t) cos(w t)`` drives ``p_tt = c0^2 Lap p + c0^2 q`` (docs/scenarios.md), with
 ``g`` the unit-mass Gaussian of width ``sigma`` and ``ramp`` rising as ``(1 - cos(pi t / T_r)) / 2`` over
 ``T_r`` = an integer number of periods. In first-order form the pressure equation receives
 ``c0^2 A g(x) Q(t)`` with ``Q(t) = int_0^t ramp(s) cos(w s) ds``; for an integer number of periods
