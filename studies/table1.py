@@ -66,7 +66,7 @@ PRESETS = {
                                                                                   score_from=2)),
                   training=dict(preset="cpu", horizon=4, epochs=1, steps_per_epoch=2, batch=4, lr=3e-3,
                                 robot_encoder="cylinders")),
-    "quick": dict(configs=list(CONFIGS), seeds=2, training_seeds=3, optimum_starts=12, actions=200, ppw=12.0,
+    "quick": dict(configs=list(CONFIGS), seeds=1, training_seeds=3, optimum_starts=12, actions=200, ppw=12.0,
                   image_size=32, models=SHIPPED / "quick",
                   animate="F2", data=dict(episodes=64, actions=200),
                   mpc=dict(horizon=5, tail=15, candidates=256, beta=0.05, goals=GOALS),

@@ -85,15 +85,17 @@ def _ratio(df: pd.DataFrame, config: str, task: str, method: str, ref: str):
             pair = (a[runs].to_numpy(), b[runs].to_numpy().mean(axis=0)) if runs and not a.empty else None
     if pair is None:
         return None, "no runs"
-    if (pair[0].mean(axis=1) <= 0).any() or (np.asarray(pair[1]) <= 0).any():
+    ref = np.asarray(pair[1])
+    if (pair[0].mean(axis=1) <= 0).any() or (ref.mean(axis=-1) if ref.ndim == 2 else ref.mean()).min() <= 0:
         return None, "undefined"
     return ratio_interval(*pair), ""
 
 
 def compare(df: pd.DataFrame) -> pd.DataFrame:
-    """AEM-MPC against NODE-MPC per cell: the ratio of means with its paired 95 % interval
-    (same layouts, same training-seed index; :func:`studies.intervals.ratio_interval`), classed ``better`` / ``worse`` /
-    ``indistinguishable`` for the AEM (suppress: a ratio below 1 is better; focus: above 1)."""
+    """AEM-MPC against NODE-MPC per cell: the ratio of means with its paired 95 % interval (same
+    layouts, same training-seed index; :func:`studies.intervals.ratio_interval`), classed
+    ``better`` / ``worse`` / ``indistinguishable`` for the AEM (suppress: a ratio below 1 is better;
+    focus: above 1)."""
     rows = []
     for (config, task), _ in df.groupby(["config", "task"], sort=False):
         iv, _ = _ratio(df, config, task, "aem", "node")
