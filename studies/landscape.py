@@ -128,7 +128,7 @@ def render(folder) -> str:
     folder = Path(folder)
     meta = json.loads((folder / "results.json").read_text())
     s = summarize(pd.read_csv(folder / "landscape.csv"))
-    fmt = lambda r, m: f"{r[m + '_mean']:.2f} ± {r[m + '_std']:.2f}"  # noqa: E731
+    fmt = lambda r, m: f"{getattr(r, m + '_mean'):.2f} ± {getattr(r, m + '_std'):.2f}"  # noqa: E731
     rows = [f"| {r.task} | {r.config} | {r.model.upper()} | {r.training_seeds} | {fmt(r, 'spearman')} | "
             f"{fmt(r, 'spearman_best_quarter')} | {fmt(r, 'log_slope')} | {fmt(r, 'median_relative_error')} | "
             f"{r.true_at_predicted_best_mean:.3g} | {r.true_best:.3g} |" for r in s.itertuples()]

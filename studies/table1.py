@@ -366,7 +366,8 @@ def main(argv=None) -> pd.DataFrame:
     pd.Series(timings).rename("value").to_csv(out / "timings.csv")
     write_results(out, provenance("table1", args.preset, argv, started, stream=stream, runs=seeds,
                                   training_seeds=training_seeds if learned else 0,
-                                  optimum_starts=cfg["optimum_starts"]))
+                                  optimum_starts=cfg["optimum_starts"], run_s=float(df.run_wall_s.sum()),
+                                  workers=args.workers))
     print(md)
     print()
     print(goal_md)

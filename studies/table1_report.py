@@ -225,6 +225,18 @@ def latex_table(summary: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
+def _run_time(meta: dict) -> str:
+    # a resumed table's wall time counts only its own invocation: the runs' total says what the whole costs
+    if "run_s" not in meta:
+        return ""
+    return (f" The runs took {meta['run_s'] / 60:.0f} min of one worker in all ({meta['workers']} workers: about "
+            f"{meta['run_s'] / 60 / max(1, meta['workers']):.0f} min of wall time without resuming).")
+
+
+def _runs(n: int) -> str:
+    return "run 0" if n == 1 else f"runs 0-{n - 1}"
+
+
 def results_page(df: pd.DataFrame, meta: dict) -> str:
     """The comparison's results page (markdown), a function of the tidy runs and the run's
     provenance only: the docs include it verbatim, so no number in them is typed by hand.
@@ -238,7 +250,7 @@ def results_page(df: pd.DataFrame, meta: dict) -> str:
 
     summary = summarize(df)
     lines = [f"# Comparison table ({meta.get('preset')} preset)", "",
-             provenance_line(meta) + f" Layouts: runs 0-{meta.get('runs') - 1} "
+             provenance_line(meta) + _run_time(meta) + f" Layouts: {_runs(meta.get('runs'))} "
              f"of the `{meta.get('stream')}` stream, which no training dataset draws from; "
              f"{meta.get('training_seeds')} independently trained models per configuration and learned method; the "
              f"GBO optimum is the best of {meta.get('optimum_starts')} starts. Every number below is computed from "
