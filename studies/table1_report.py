@@ -85,8 +85,8 @@ def _ratio(df: pd.DataFrame, config: str, task: str, method: str, ref: str):
             pair = (a[runs].to_numpy(), b[runs].to_numpy().mean(axis=0)) if runs and not a.empty else None
     if pair is None:
         return None, "no runs"
-    ref = np.asarray(pair[1])
-    if (pair[0].mean(axis=1) <= 0).any() or (ref.mean(axis=-1) if ref.ndim == 2 else ref.mean()).min() <= 0:
+    # positive means: per training seed where paired, otherwise over the runs (or the optimum's value)
+    if (pair[0].mean(axis=1) <= 0).any() or (np.atleast_2d(pair[1]).mean(axis=-1) <= 0).any():
         return None, "undefined"
     return ratio_interval(*pair), ""
 
