@@ -10,7 +10,7 @@ from .feasibility import ActionProjector
 from .goal import GoalSearch
 from .gbo import GBOResult, optimize_layout, optimize_layouts
 from .mpc import GradientMPC, RandomShootingMPC
-from .policies import RandomPolicy, StaticPolicy
+from .policies import RandomPolicy, StaticPolicy, TravelHoldPolicy
 from .robot import Robot
 from .tasks import TASKS, Task, get_task
 
@@ -24,6 +24,7 @@ __all__ = [
     "ActionProjector",
     "RandomPolicy",
     "StaticPolicy",
+    "TravelHoldPolicy",
     "evaluate",
     "Rollout",
     "optimize_layout",

@@ -1,7 +1,10 @@
 """Policies: anything with ``act(observation, info) -> action`` (and optionally ``reset(run)``).
 
 - :class:`RandomPolicy`: uniform in the action box (the paper's random baseline);
-- :class:`StaticPolicy`: zero velocity, holding a layout (GBO's optimum held static).
+- :class:`StaticPolicy`: zero velocity, holding a layout (GBO's optimum held static);
+- :class:`TravelHoldPolicy`: random-walk stretches alternating with trips to a random feasible
+  layout that is then held (training data that shows the models what the goal search asks: the
+  steady response of a layout held still).
 """
 
 from __future__ import annotations
@@ -10,7 +13,7 @@ import numpy as np
 
 from scatter.scenarios import check_stream, stream_rng
 
-__all__ = ["RandomPolicy", "StaticPolicy"]
+__all__ = ["RandomPolicy", "StaticPolicy", "TravelHoldPolicy"]
 
 
 class RandomPolicy:
@@ -47,3 +50,63 @@ class StaticPolicy:
 
     def act(self, observation=None, info=None) -> np.ndarray:
         return np.zeros(self.size)
+
+
+class TravelHoldPolicy:
+    """Random walk, travel, hold, repeated: reproducible per run like :class:`RandomPolicy`.
+
+    Each cycle walks ``walk`` actions uniformly in the action box, then draws a feasible layout
+    uniformly in the state bounds (rejection on :meth:`control.Robot.is_feasible`), travels to it
+    with every coordinate at full speed (the environment projects each step onto the feasible set;
+    a trip that makes no progress for 3 actions ends where it is) and holds still for a number of
+    actions drawn uniformly in ``hold`` (inclusive): at least one latent domain crossing (about 20
+    actions), so the data holds steady responses. Draws come from the policy stream
+    ``(stream, seed, run, 1)``, never a :class:`RandomPolicy`'s ``(stream, seed, run)``.
+    """
+
+    name = "travel_hold"
+
+    def __init__(self, config, seed: int = 0, stream: str = "test", walk: int = 10, hold=(20, 40)):
+        from .robot import Robot
+
+        if int(walk) < 0 or len(hold) != 2 or not 1 <= int(hold[0]) <= int(hold[1]):
+            raise ValueError(f"need walk >= 0 actions and hold = (lo, hi) with 1 <= lo <= hi actions; got {walk}, "
+                             f"{hold}")
+        self.robot = config if isinstance(config, Robot) else Robot(config)
+        self.seed, self.stream = int(seed), check_stream(stream)
+        self.walk, self.hold = int(walk), (int(hold[0]), int(hold[1]))
+        self.reset(0)
+
+    def reset(self, run: int = 0):
+        self.rng = stream_rng("policy", self.stream, self.seed, int(run), 1)
+        self._phase, self._left, self._goal, self._best, self._stalled = "walk", self.walk, None, np.inf, 0
+
+    def _feasible_layout(self) -> np.ndarray:
+        rb = self.robot
+        for _ in range(10000):
+            d = self.rng.uniform(rb.lower, rb.upper)
+            if rb.is_feasible(d):
+                return d
+        raise RuntimeError(f"no feasible layout of {rb.config.name} in 10000 uniform draws within its bounds")
+
+    def act(self, observation, info=None) -> np.ndarray:
+        rb = self.robot
+        d = np.asarray(observation["state"], float)
+        if self._phase == "walk" and self._left <= 0:
+            self._phase, self._goal, self._best, self._stalled = "travel", self._feasible_layout(), np.inf, 0
+        if self._phase == "travel":
+            distance = float(np.max(np.abs(self._goal - d)))
+            self._stalled = 0 if distance < self._best - 1e-3 else self._stalled + 1
+            self._best = min(self._best, distance)
+            if distance <= 1e-9 or self._stalled >= 3:
+                self._phase, self._left = "hold", int(self.rng.integers(self.hold[0], self.hold[1] + 1))
+            else:
+                return np.clip((self._goal - d) / rb.interval, -rb.max_rate, rb.max_rate)
+        if self._phase == "hold":
+            if self._left > 0:
+                self._left -= 1
+                return np.zeros(rb.size)
+            self._phase, self._left = "walk", self.walk
+            return self.act(observation, info)  # walk == 0: straight to the next trip
+        self._left -= 1
+        return self.rng.uniform(-rb.max_rate, rb.max_rate, rb.size)

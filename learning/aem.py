@@ -24,8 +24,23 @@
   whose cylinders lie anywhere from ~1 to ~18 m from the source, it is a typical value, and the
   encoded state carries the rest.
 - Dynamics: :func:`learning.latent.integrate_latent_wave` (no network inside the loop).
-- Readout: ``E = sum_x w(x) (z_tot - z_inc)^2 dx`` with ``w = softplus(.) >= 0`` per signal (sine
-  basis: zero in the layers, as the physical energies exclude the PML).
+- Readout: ``E = sum_x w(x) (z_tot - z_inc)^2 dx`` with ``w = softplus(.) >= 0`` per signal, zero
+  in the absorbing layers (as the physical energies exclude the FDTD's PML).
+
+Architectures (``ARCHITECTURES``; a checkpoint records its own, those written before the record
+are architecture 1 and load as they were trained):
+
+- 1: 32 latent nodes, a damping floor of 0.5 per period everywhere (the field's energy e-folds in
+  one period at the floor: ``exp(-sigma t)``), readout weights nonzero in the layers, speeds down to
+  0.2 of the CFL limit (below the lattice's propagation cut-off), the encoded initial condition in
+  latent units.
+- 2 (new models): 64 latent nodes (about 10 per latent wavelength at 0.75 of the CFL limit), no
+  floor (the learned layers and the learned interior damping carry all the dissipation, the layers
+  designed for a reflection of 1e-2 with the rule of :func:`learning.latent.pml_profile`), readout
+  masked to the interior, speeds kept above 1.1 times the cut-off of
+  :func:`learning.latent.propagation_cutoff`, and the initial condition in output units (divided
+  by the square root of the output scale, so that an O(1) encoder output is an O(1) normalized
+  energy whatever the calibration).
 
 ``aem_nopml`` is the ablation with ``sigma = 0``. Paper: Shah et al., Sec. III (AEM), Fig. 2.
 """
@@ -40,17 +55,19 @@ import torch.nn.functional as F
 from torch import nn
 
 from .encoders import WaveEncoder, build_robot_encoder
-from .latent import cosine_basis, face_basis, integrate_latent_wave, max_stable_speed, pml_profile, sine_basis
-from .model import DEFAULT_ROBOT_ENCODER, MODELS, LatentModel
+from .latent import (cosine_basis, face_basis, integrate_latent_wave, interior_mask, max_stable_speed,
+                     pml_profile, propagation_cutoff, sine_basis)
+from .model import DEFAULT_ROBOT_ENCODER, LATEST_ARCHITECTURE, MODELS, LatentModel
 
-__all__ = ["AEM", "AEMNoPML"]
+__all__ = ["AEM", "AEMNoPML", "ARCHITECTURES"]
 
 PML_FRACTION = 0.15  # of Gamma at each end
-PML_REFLECTION = 1e-3  # design reflection of the latent layer at its initial gain
-DAMPING_FLOOR = 0.5  # per period, everywhere: the latent field forgets its initial condition within
-#                      a few periods (energy e-folds in 5), so in a 20-action window the source and
-#                      the robot, not the encoded state, must set the energy: a model that only
-#                      propagated its initial condition would fit windows and fail long rollouts
+PML_DESIGN_SPEED = 0.75  # of the CFL limit: the middle of the speeds architecture 2 allows
+#: What differs between the AEM's architectures (module docstring).
+ARCHITECTURES = {
+    1: dict(nodes=32, reflection=1e-3, floor=0.5, masked_readout=False, speed_floor=None, ic_in_output_units=False),
+    2: dict(nodes=64, reflection=1e-2, floor=0.0, masked_readout=True, speed_floor=1.1, ic_in_output_units=True),
+}
 DAMPING_INIT = 0.05  # learned damping above the floor at initialization, per period
 DELAY_SAMPLES = 64  # training-stream layouts over which the earliest arrival (the delay's initial value) is taken
 NO_DELAY = -30.0  # the delay's raw value in checkpoints written before it existed (softplus ~ 1e-13)
@@ -78,8 +95,14 @@ class AEM(LatentModel):
     name = "aem"
     damping = True
 
-    def __init__(self, spec, norm, preset="cpu", robot_encoder=DEFAULT_ROBOT_ENCODER):
-        super().__init__(spec, norm, preset, robot_encoder)
+    def __init__(self, spec, norm, preset="cpu", robot_encoder=DEFAULT_ROBOT_ENCODER,
+                 architecture: int = LATEST_ARCHITECTURE):
+        if architecture not in ARCHITECTURES:
+            raise ValueError(f"unknown AEM architecture {architecture!r}; valid architectures are {sorted(ARCHITECTURES)}")
+        super().__init__(spec, norm, preset, robot_encoder, architecture)
+        arch = self.arch = ARCHITECTURES[architecture]
+        if preset == "cpu":
+            self.size["nodes"] = arch["nodes"]
         n, m = self.size["nodes"], self.size["modes"]
         self.register_buffer("basis", sine_basis(n, m))
         self.register_buffer("faces", face_basis(n, m))
@@ -91,16 +114,23 @@ class AEM(LatentModel):
         self.readout = nn.Parameter(torch.zeros(2, m))
         self.readout_bias = nn.Parameter(torch.full((2,), -2.0))
         self.source_delay = nn.Parameter(torch.tensor(math.log(math.expm1(earliest_arrival(spec["config"])))))
-        self.c_max = max_stable_speed(n, self.latent_steps / self.periods_per_action)
+        steps_per_period = self.latent_steps / self.periods_per_action
+        self.c_max = max_stable_speed(n, steps_per_period)
+        # the slowest encoded speed, as a share of c_max (architecture 1: 0.2, below the cut-off)
+        self.c_min = (0.2 if arch["speed_floor"] is None
+                      else arch["speed_floor"] * propagation_cutoff(n, steps_per_period) / self.c_max)
+        self.register_buffer("readout_mask", interior_mask(n, PML_FRACTION) if arch["masked_readout"]
+                             else torch.ones(n), persistent=False)
         # the PML: a cubic absorbing layer at both ends of Gamma, graded like the FDTD's, with a learned
         # gain, plus a learned profile everywhere (both >= 0); initially DAMPING_INIT per period inside
         if self.damping:
-            self.register_buffer("pml_profile", pml_profile(n, PML_FRACTION, 0.6 * self.c_max, PML_REFLECTION))
+            self.register_buffer("pml_profile", pml_profile(n, PML_FRACTION, (0.6 if architecture == 1 else PML_DESIGN_SPEED) * self.c_max,
+                                                            arch["reflection"]))
             self.pml_gain = nn.Parameter(torch.tensor(math.log(math.expm1(1.0))))
             self.damping_bias = nn.Parameter(torch.tensor(math.log(math.expm1(DAMPING_INIT))))
             self.damping_profile = nn.Parameter(torch.zeros(m))
         with torch.no_grad():
-            self.wave.heads["ic"].weight.mul_(0.01)
+            self.wave.heads["ic"].weight.mul_(0.01 if architecture == 1 else 0.1)
             self.wave.heads["ic"].bias.zero_()
 
     @property
@@ -109,28 +139,34 @@ class AEM(LatentModel):
         return F.softplus(self.source_delay)
 
     def _speed2(self, logits):
-        c = self.c_max * (0.2 + 0.8 * torch.sigmoid(logits))
+        c = self.c_max * (self.c_min + (1 - self.c_min) * torch.sigmoid(logits))
         return c * c
 
     def forward(self, images, states, actions, t0, cold=None):
         b, h = actions.shape[0], actions.shape[1]
-        enc = self.wave(images / self.norm.image)
-        ic = (enc["ic"].view(b, 4, -1) @ self.basis).view(b, 2, 2, -1)  # (B, [z, v], [tot, inc], N)
         cold = (t0 <= 0) if cold is None else cold  # at t = 0 there is no field yet: start at rest
-        if cold.any():  # a cold start: the latent field at rest (exact at t = 0, before the source)
-            ic = ic * (~cold).to(ic.dtype)[:, None, None, None]
+        n = self.basis.shape[-1]
+        if bool(cold.all()):  # every sample starts at rest: the encoder's output would be multiplied by 0
+            ic = self.basis.new_zeros(b, 2, 2, n)
+        else:
+            enc = self.wave(images / self.norm.image)["ic"]  # (B or 1, 4 m): one image serves every sample
+            ic = (enc.view(-1, 4, enc.shape[-1] // 4) @ self.basis).view(-1, 2, 2, n).expand(b, -1, -1, -1)
+            if self.arch["ic_in_output_units"]:  # energies scale as z^2 exp(log_scale)
+                ic = ic * torch.exp(-0.5 * self.log_scale.mean())
+            if cold.any():  # a cold start: the latent field at rest (exact at t = 0, before the source)
+                ic = ic * (~cold).to(ic.dtype)[:, None, None, None]
         z0, v0 = ic[:, 0], ic[:, 1]
         source = (self.source @ self.basis).expand(b, 2, -1)
         if self.damping:
             sigma = (F.softplus(self.pml_gain) * self.pml_profile
-                     + DAMPING_FLOOR + F.softplus(self.damping_profile @ self.node_cosines + self.damping_bias))
+                     + self.arch["floor"] + F.softplus(self.damping_profile @ self.node_cosines + self.damping_bias))
         else:
             sigma = torch.zeros_like(z0[0, 0])
         sigma = sigma.expand(b, 2, -1)
         bg = self.background @ self.faces  # (N + 1,)
         delta = self.robot(self.normalized_state(states)) @ self.faces  # (B, h + 1, N + 1)
         c2 = torch.stack([self._speed2(bg + delta), self._speed2(bg).expand_as(delta)], dim=1)
-        weights = F.softplus(self.readout @ self.basis + self.readout_bias[:, None])
+        weights = F.softplus(self.readout @ self.basis + self.readout_bias[:, None]) * self.readout_mask
         tau0 = t0 * (self.periods_per_action / (self.steps_per_action * self.spec["dt"])) - self.delay
         signals, _ = integrate_latent_wave(z0, v0, c2, sigma, source, weights, tau0, self.latent_steps, h,
                                            self.ramp_periods, self.periods_per_action)

@@ -27,7 +27,7 @@ import numpy as np
 
 from scatter.progress import progress_bar
 
-__all__ = ["generate_dataset", "dataset_files", "read_episode", "DATASET_VERSION"]
+__all__ = ["generate_dataset", "dataset_files", "read_episode", "DATASET_VERSION", "POLICIES", "check_policy"]
 
 DATASET_VERSION = 2  # 2: layouts and random actions from a named stream (``stream`` of the specification)
 FIELDS = ("images", "states", "actions", "projected", "times", "E_sc", "E_focus", "E_inc")
@@ -40,13 +40,33 @@ def _make_env(spec):
                     points_per_wavelength=spec["points_per_wavelength"], episode_actions=spec["actions"])
 
 
-def _run_episode(env, spec, episode):
-    from control import RandomPolicy
+#: The data policies (``policy`` of a dataset's specification): ``random`` uniform actions
+#: (:class:`control.RandomPolicy`), ``travel_hold`` random walks alternating with trips to random
+#: feasible layouts that are then held (:class:`control.TravelHoldPolicy`).
+POLICIES = ("random", "travel_hold")
 
-    # episode e of a dataset of seed s: layout e of the family s of its stream, random actions of the
+
+def check_policy(policy: str) -> str:
+    """``policy`` if it names a data policy of ``POLICIES``; otherwise a ValueError listing them."""
+    if policy not in POLICIES:
+        raise ValueError(f"unknown data policy {policy!r}; valid policies are {list(POLICIES)}")
+    return policy
+
+
+def _policy(env, spec):
+    from control import RandomPolicy, TravelHoldPolicy
+
+    name = spec.get("policy", "random")
+    if name == "random":
+        return RandomPolicy(env.action_space, seed=spec["seed"], stream=spec["stream"])
+    return TravelHoldPolicy(env.config, seed=spec["seed"], stream=spec["stream"])
+
+
+def _run_episode(env, spec, episode):
+    # episode e of a dataset of seed s: layout e of the family s of its stream, actions of the
     # same family of the policy stream (never the test stream's, which evaluations draw from)
     state = env.config.initial_state(episode, spec["stream"], seed=spec["seed"])
-    policy = RandomPolicy(env.action_space, seed=spec["seed"], stream=spec["stream"])
+    policy = _policy(env, spec)
     policy.reset(episode)
     obs, _ = env.reset(options={"state": state})
     out = {k: [] for k in FIELDS}
@@ -107,11 +127,12 @@ def _worker(spec: dict, folder: str, worker: int, episodes: list[int], progress:
     return str(shard)
 
 
-def _spec(config, episodes, seed, image_size, frames, points_per_wavelength, actions, workers, stream):
+def _spec(config, episodes, seed, image_size, frames, points_per_wavelength, actions, workers, stream, policy):
     from scatter.scenarios import check_stream, get_configuration
 
     cfg = get_configuration(config)
     check_stream(stream)
+    check_policy(policy)
     env = _make_env(dict(config=config, image_size=image_size, frames=frames,
                          points_per_wavelength=points_per_wavelength, actions=actions))  # warms the incident cache
     from scatter.provenance import versions
@@ -121,14 +142,15 @@ def _spec(config, episodes, seed, image_size, frames, points_per_wavelength, act
         image_size=int(image_size), frames=int(frames), points_per_wavelength=float(points_per_wavelength),
         actions=int(env.episode_actions), steps_per_action=int(env.steps_per_action), dt=float(env.grid.dt),
         frame_steps=int(env.frame_steps), state_size=int(cfg.state_size), workers=int(workers),
-        policy="random", stream=stream, world=repr(cfg.world), versions=versions(),
+        policy=policy, stream=stream, world=repr(cfg.world), versions=versions(),
     )
 
 
 def generate_dataset(config: str, out, episodes: int, *, seed: int = 0, image_size: int = 64, frames: int = 3,
                      points_per_wavelength: float = 20.0, actions: int | None = None, workers: int = 2,
-                     scheduler: str | None = None, progress: bool = True, stream: str = "train") -> list[Path]:
-    """Generate (or resume) a dataset of random-policy episodes of ``config`` in folder ``out``.
+                     scheduler: str | None = None, progress: bool = True, stream: str = "train",
+                     policy: str = "random") -> list[Path]:
+    """Generate (or resume) a dataset of episodes of ``config`` in folder ``out``.
 
     Args:
         config: configuration name.
@@ -142,13 +164,14 @@ def generate_dataset(config: str, out, episodes: int, *, seed: int = 0, image_si
         stream: the named stream of layouts and actions (:data:`scatter.scenarios.STREAMS`):
             ``train`` (default) or ``validation`` for training data; ``test`` only for held-out
             episodes that evaluate a model (a model trained on them is refused by the studies).
+        policy: the data policy, one of ``POLICIES``.
 
     Returns:
         the shard paths.
     """
     out = Path(out)
     (out / "episodes").mkdir(parents=True, exist_ok=True)
-    spec = _spec(config, episodes, seed, image_size, frames, points_per_wavelength, actions, workers, stream)
+    spec = _spec(config, episodes, seed, image_size, frames, points_per_wavelength, actions, workers, stream, policy)
     meta = out / "dataset.json"
     if meta.exists():
         old = json.loads(meta.read_text())

@@ -1,6 +1,6 @@
 """``python -m learning generate --config R --out DIR [--quick | --full] [--episodes N] [--seed S]
-[--workers W] [--scheduler ADDRESS] [--image-size S] [--ppw P] [--stream train|validation|test]``:
-random-policy FDTD episodes to HDF5 (resumable: run the same command again after an interruption).
+[--workers W] [--scheduler ADDRESS] [--image-size S] [--ppw P] [--stream train|validation|test]
+[--policy travel_hold|random]``: FDTD episodes to HDF5 (resumable: run the same command again after an interruption).
 Layouts and actions come from the named stream (default ``train``; ``test`` only for episodes that
 evaluate a model)."""
 
@@ -12,7 +12,7 @@ from pathlib import Path
 
 from .datasets import generate_dataset
 
-SIZES = {"quick": dict(episodes=48, image_size=32, ppw=12.0), "full": dict(episodes=400, image_size=128, ppw=20.0)}
+SIZES = {"quick": dict(episodes=48, image_size=64, ppw=12.0), "full": dict(episodes=400, image_size=128, ppw=20.0)}
 
 
 def main(argv=None):
@@ -26,6 +26,7 @@ def main(argv=None):
     ap.add_argument("--ppw", type=float)
     ap.add_argument("--seed", type=int, default=0, help="family of the stream's layouts and actions")
     ap.add_argument("--stream", default="train", help="layout and action stream: train, validation or test")
+    ap.add_argument("--policy", default="travel_hold", help="data policy: travel_hold or random")
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     ap.add_argument("--scheduler", default=None, help="Dask scheduler address (or $WAVECONTROL_SCHEDULER)")
     args = ap.parse_args(argv)
@@ -33,7 +34,7 @@ def main(argv=None):
     shards = generate_dataset(args.config, args.out, args.episodes or size["episodes"], seed=args.seed,
                               image_size=args.image_size or size["image_size"],
                               points_per_wavelength=args.ppw or size["ppw"], workers=args.workers,
-                              scheduler=args.scheduler, stream=args.stream)
+                              scheduler=args.scheduler, stream=args.stream, policy=args.policy)
     print("\n".join(str(s) for s in shards))
 
 

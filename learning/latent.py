@@ -30,7 +30,7 @@ import math
 
 import torch
 
-__all__ = ["sine_basis", "face_basis", "cosine_basis", "pml_profile", "source_drive", "integrate_latent_wave", "max_stable_speed", "resampling_matrix"]
+__all__ = ["sine_basis", "face_basis", "cosine_basis", "pml_profile", "interior_mask", "propagation_cutoff", "source_drive", "integrate_latent_wave", "max_stable_speed", "resampling_matrix"]
 
 
 def sine_basis(n_nodes: int, n_modes: int, dtype=torch.float32) -> torch.Tensor:
@@ -56,13 +56,40 @@ def cosine_basis(n_nodes: int, n_modes: int, dtype=torch.float32) -> torch.Tenso
 
 
 def pml_profile(n_nodes: int, fraction: float, speed: float, reflection: float, dtype=torch.float32) -> torch.Tensor:
-    """(n_nodes,) cubic damping layers over ``fraction`` of Gamma at each end (per period):
-    ``sigma = sigma_max (depth / L)^3`` with ``sigma_max = 4 c ln(1/R) / (2 L)``, the graded-PML design
-    rule (Berenger 1994; Johnson, *Notes on PML*) for normal incidence at speed ``c``."""
+    """(n_nodes,) cubic damping layers over ``fraction`` of Gamma at each end (per period).
+
+    For ``z_tt + sigma z_t = c^2 z_xx`` a wave's amplitude decays as ``exp(-int sigma / (2 c) dx)``
+    (the damped wave equation's WKB limit for ``sigma << omega``), so a layer of thickness ``L``
+    backed by the wall ``z = 0`` returns ``R = exp(-int_0^L sigma dx / c)`` of the amplitude after the
+    round trip. With ``sigma = sigma_max (depth / L)^3`` the integral is ``sigma_max L / 4``:
+
+        sigma_max = 4 c ln(1/R) / L,
+
+    the graded-layer design rule (Berenger 1994; Johnson, *Notes on Perfectly Matched Layers*, 2010,
+    Sec. 7) written for this equation, whose damping term carries no factor 2 (a first-order PML
+    ``u_t + sigma u = ...`` decays as ``sigma / c``). The reflection at speeds other than ``speed``
+    is ``R ** (speed / c)``; the lattice adds its own (tested in the tests against this design)."""
     x = torch.arange(1, n_nodes + 1, dtype=torch.float64) / (n_nodes + 1)
     depth = torch.clamp(torch.maximum(fraction - x, x - (1 - fraction)), min=0) / fraction
-    sigma_max = 4 * speed * math.log(1 / reflection) / (2 * fraction)
+    sigma_max = 4 * speed * math.log(1 / reflection) / fraction
     return (sigma_max * depth**3).to(dtype)
+
+
+def interior_mask(n_nodes: int, fraction: float, dtype=torch.float32) -> torch.Tensor:
+    """(n_nodes,) 1 at the nodes outside the absorbing layers of :func:`pml_profile`, 0 inside."""
+    x = torch.arange(1, n_nodes + 1, dtype=torch.float64) / (n_nodes + 1)
+    return ((x >= fraction) & (x <= 1 - fraction)).to(dtype)
+
+
+def propagation_cutoff(n_nodes: int, steps_per_period: float) -> float:
+    """Slowest latent speed (domain lengths per period) at which the source frequency propagates.
+
+    The leapfrog lattice's dispersion relation ``sin(omega dt / 2) = (c dt / dx) sin(k dx / 2)``
+    (Taflove & Hagness, *Computational Electrodynamics*, Sec. 2.6) has a real wavenumber only for
+    ``c >= (dx / dt) sin(omega dt / 2)``; at ``omega = 2 pi`` per period and ``dt = 1 / steps``
+    slower media are evanescent barriers of the lattice, not of the physics."""
+    dx, dt = 1.0 / (n_nodes + 1), 1.0 / steps_per_period
+    return dx / dt * math.sin(math.pi * dt)
 
 
 def max_stable_speed(n_nodes: int, steps_per_period: float, safety: float = 0.9) -> float:

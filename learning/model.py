@@ -16,7 +16,11 @@ from .encoders import check_robot_encoder
 from .latent import resampling_matrix
 from .windows import Normalization
 
-__all__ = ["LatentModel", "PRESETS", "MODELS", "build_model", "parameter_count"]
+__all__ = ["LatentModel", "PRESETS", "MODELS", "build_model", "parameter_count", "LATEST_ARCHITECTURE"]
+
+#: The architecture of new models (:data:`learning.aem.ARCHITECTURES`); a checkpoint records its own,
+#: those written before the record are architecture 1.
+LATEST_ARCHITECTURE = 2
 
 #: Model sizes. ``cpu``: small enough to train in minutes on 2 cores; ``paper``: the paper's scale
 #: (128 x 128 images, 1024 latent elements, about 2.7 M parameters for the AEM).
@@ -41,8 +45,10 @@ class LatentModel(nn.Module):
 
     name = "latent"
 
-    def __init__(self, spec: dict, norm: Normalization, preset: str, robot_encoder: str = DEFAULT_ROBOT_ENCODER):
+    def __init__(self, spec: dict, norm: Normalization, preset: str, robot_encoder: str = DEFAULT_ROBOT_ENCODER,
+                 architecture: int = LATEST_ARCHITECTURE):
         super().__init__()
+        self.architecture = int(architecture)
         if preset not in PRESETS:
             raise ValueError(f"unknown preset {preset!r}; valid presets are {sorted(PRESETS)}")
         self.robot_encoder = check_robot_encoder(robot_encoder)
@@ -113,7 +119,8 @@ class LatentModel(nn.Module):
                              "sequence (B, n)")
         d0 = d0.expand(b, -1)[:, None] if d0.ndim == 1 else d0[:, None]  # (B, 1, n)
         states = torch.cat([d0, d0 + interval * torch.cumsum(acts, dim=1)], dim=1)
-        img = torch.as_tensor(np.asarray(image), dtype=p.dtype, device=p.device).expand(b, -1, -1, -1)
+        img = torch.as_tensor(np.asarray(image), dtype=p.dtype, device=p.device)
+        img = img[None] if img.ndim == 3 else img  # one observation: encoded once for all B sequences
         t = torch.full((b,), float(t0), dtype=p.dtype, device=p.device)
         cold = torch.full((b,), bool(cold) or float(t0) <= 0.0, device=p.device)  # before the source: no field
         return self(img, states, acts, t, cold) * self.norm.energy
@@ -144,12 +151,12 @@ def _ramp_periods():
 
 
 def build_model(name: str, spec: dict, norm: Normalization, preset: str = "cpu",
-                robot_encoder: str = DEFAULT_ROBOT_ENCODER) -> LatentModel:
+                robot_encoder: str = DEFAULT_ROBOT_ENCODER, architecture: int = LATEST_ARCHITECTURE) -> LatentModel:
     """A model from the registry ``MODELS`` (the error lists the valid names) with the robot encoder
-    ``robot_encoder`` (one of ``learning.encoders.ROBOT_ENCODERS``)."""
+    ``robot_encoder`` (one of ``learning.encoders.ROBOT_ENCODERS``) and ``architecture``."""
     if name not in MODELS:
         raise ValueError(f"unknown model {name!r}; valid models are {sorted(MODELS)}")
-    return MODELS[name](spec, norm, preset, robot_encoder=robot_encoder)
+    return MODELS[name](spec, norm, preset, robot_encoder=robot_encoder, architecture=architecture)
 
 
 MODELS: dict = {}

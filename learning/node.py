@@ -17,7 +17,7 @@ from torch import nn
 
 from .encoders import WaveEncoder, build_robot_encoder
 from .latent import source_drive
-from .model import DEFAULT_ROBOT_ENCODER, MODELS, LatentModel, PRESETS, parameter_count
+from .model import DEFAULT_ROBOT_ENCODER, LATEST_ARCHITECTURE, MODELS, LatentModel, PRESETS, parameter_count
 
 __all__ = ["NODE"]
 
@@ -25,8 +25,9 @@ __all__ = ["NODE"]
 class NODE(LatentModel):
     name = "node"
 
-    def __init__(self, spec, norm, preset="cpu", width: int | None = None, robot_encoder=DEFAULT_ROBOT_ENCODER):
-        super().__init__(spec, norm, preset, robot_encoder)
+    def __init__(self, spec, norm, preset="cpu", width: int | None = None, robot_encoder=DEFAULT_ROBOT_ENCODER,
+                 architecture: int = LATEST_ARCHITECTURE):
+        super().__init__(spec, norm, preset, robot_encoder, architecture)
         m = self.size["modes"]
         self.latent = 2 * m
         self.wave = WaveEncoder(spec["frames"], self.size["channels"], self.size["hidden"], {"z0": self.latent})
@@ -46,10 +47,13 @@ class NODE(LatentModel):
 
     def forward(self, images, states, actions, t0, cold=None):
         b, h = actions.shape[0], actions.shape[1]
-        z = self.wave(images / self.norm.image)["z0"]
         cold = (t0 <= 0) if cold is None else cold  # at t = 0 there is no field yet: start at rest
-        if cold.any():  # a cold start: the latent state at rest
-            z = z * (~cold).to(z.dtype)[:, None]
+        if bool(cold.all()):  # every sample starts at rest: no need to encode the observation
+            z = self.readout.weight.new_zeros(b, self.latent)
+        else:
+            z = self.wave(images / self.norm.image)["z0"].expand(b, -1)  # one image may serve every sample
+            if cold.any():  # a cold start: the latent state at rest
+                z = z * (~cold).to(z.dtype)[:, None]
         r_all = self.robot(self.normalized_state(states))  # (B, h + 1, m)
         tau0 = t0 * (self.periods_per_action / (self.steps_per_action * self.spec["dt"]))
         k = self.latent_steps
@@ -67,11 +71,25 @@ class NODE(LatentModel):
         return self.to_output_steps(torch.stack(out, dim=-1), h)
 
 
+    @torch.no_grad()
+    def calibrate(self, batch, burn_in: int) -> None:
+        """Data-dependent initialization of the output scale through the readout's biases: set
+        ``softplus(b_s) = `` the batch's mean normalized signal ``s`` (the latent state at rest
+        reads ``softplus(b)``), and keep ``log_scale`` at 0. Scaling the output instead multiplied
+        by up to exp(4.5) an initial readout that sat in softplus's flat tail, and two of three
+        training seeds stayed at the targets' variance."""
+        target = torch.stack([batch["E_sc"], batch["E_focus"]], dim=1) / self.norm.energy
+        k = target.shape[-1] // batch["actions"].shape[1]
+        mean = target[..., burn_in * k:].mean(dim=(0, 2)).clamp(min=1e-6).to(self.readout.bias)
+        self.readout.bias.copy_(mean + torch.log(-torch.expm1(-mean)))  # softplus^-1
+        self.log_scale.zero_()
+
+
 def _matching_width(spec, norm, preset, robot_encoder) -> int:
     """Hidden width whose parameter count is closest to the AEM's of the same preset and encoders."""
     from .aem import AEM
 
-    target = parameter_count(AEM(spec, norm, preset, robot_encoder=robot_encoder))
+    target = parameter_count(AEM(spec, norm, preset, robot_encoder=robot_encoder))  # the same in every architecture
     probe = NODE(spec, norm, preset, width=1, robot_encoder=robot_encoder)
     base = parameter_count(probe)  # everything but the width-dependent part (~ w^2 + w (L + m + 2 + 1 + L + 1))
     m = PRESETS[preset]["modes"]

@@ -103,7 +103,7 @@ def load_model(checkpoint, config: str | None = None, device: str = "cpu") -> La
     if config is not None and ck["spec"]["config"] != config:
         raise ValueError(f"{checkpoint} was trained on configuration {ck['spec']['config']}, not {config}")
     model = build_model(ck["model"], ck["spec"], Normalization.from_dict(ck["norm"]), ck["preset"],
-                        checkpoint_robot_encoder(ck)).to(device)
+                        checkpoint_robot_encoder(ck), ck.get("architecture", 1)).to(device)
     state = dict(ck["state"])
     if "source_delay" in model.state_dict() and "source_delay" not in state:  # written before the AEM's delay
         from .aem import NO_DELAY
@@ -164,7 +164,7 @@ def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 
                              f"asks for {robot_encoder!r}: train into another folder (--out), or ask for that "
                              "encoder (learning train --robot-encoder; a study's training preset)")
         norm = Normalization.from_dict(ck["norm"])
-        net = build_model(model, full.spec, norm, preset, robot_encoder).to(device)
+        net = build_model(model, full.spec, norm, preset, robot_encoder, ck.get("architecture", 1)).to(device)
         missing = sorted(set(net.state_dict()) - set(ck["state"]))
         if missing:
             raise ValueError(f"{last} was written by an older {model} without {', '.join(missing)}; it can be "
@@ -221,7 +221,7 @@ def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 
         val = evaluate_loss(net, val_set, device, norm, batch) if val_set is not None else None
         history.append({"epoch": epoch + 1, "train": float(np.mean(losses)), "val": val,
                         "seconds": time.perf_counter() - t0, "windows_per_s": len(picks) / (time.perf_counter() - t0)})
-        payload = {"model": model, "preset": preset, "spec": full.spec, "layouts": layouts, "norm": norm.as_dict(),
+        payload = {"model": model, "architecture": net.architecture, "preset": preset, "spec": full.spec, "layouts": layouts, "norm": norm.as_dict(),
                    "state": net.state_dict(),
                    "optimizer": opt.state_dict(), "scheduler": sched.state_dict(), "epoch": epoch, "history": history, "config": dict(config),
                    "rng": torch.get_rng_state()}

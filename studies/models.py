@@ -58,7 +58,7 @@ def _commands(config: str, name: str, data: dict, training: dict) -> list[str]:
     folder = f"data/{config}/seed{data['seed']}"
     gen = (f"python -m learning generate --config {config} --out {folder} --episodes {data['episodes']} "
            f"--seed {data['seed']} --stream {data['stream']} --image-size {data['image_size']} "
-           f"--ppw {data['points_per_wavelength']:g} --workers {data['workers']}")
+           f"--ppw {data['points_per_wavelength']:g} --workers {data['workers']} --policy {data.get('policy', 'random')}")
     fit = (f"python -m learning train --data {folder} --model {name} --out models/{config}/{name}/seed{training['seed']} "
            f"--preset {training['preset']} --horizon {training['horizon']} --epochs {training['epochs']} "
            f"--steps-per-epoch {training['steps_per_epoch']} --batch {training['batch']} --lr {training['lr']:g} "
@@ -82,6 +82,7 @@ def export_models(runs: dict, dest, notes: str | None = None) -> Path:
     for (config, name, tseed), (folder, data) in sorted(runs.items()):
         ck = torch.load(Path(folder) / "best.pt", map_location="cpu", weights_only=False)
         slim = {k: ck[k] for k in ("model", "preset", "spec", "layouts", "norm", "state", "epoch", "history", "config")}
+        slim["architecture"] = ck.get("architecture", 1)
         key = model_key(config, name, tseed)
         path = dest / config / f"{name}-seed{int(tseed)}.pt"
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -200,13 +201,14 @@ def _train_one(folder, run, name, training: dict, seed: int, device: str, progre
 
 def train_models(out, configs, names, *, data: dict, training: dict, seeds=(0,), workers: int = 2,
                  scheduler: str | None = None, device: str = "cpu", progress: bool = True) -> Path:
-    """For each configuration and training seed ``k``, generate (or resume) a random-policy dataset
+    """For each configuration and training seed ``k``, generate (or resume) a dataset (policy ``data["policy"]``)
     of family ``k`` of the training stream under ``out/data/<config>/seed<k>`` and train (or
     resume) each model on it with seed ``k`` under ``out/training/<config>/<model>/seed<k>``;
     export them to ``out/models`` (returned).
 
     Args:
-        data: ``episodes, actions, image_size, points_per_wavelength`` of the datasets.
+        data: ``episodes, actions, image_size, points_per_wavelength`` (and ``policy``, default
+            ``random``) of the datasets.
         training: ``preset, horizon, epochs, steps_per_epoch, batch, lr`` (and ``robot_encoder``) of
             :func:`learning.train`.
         seeds: the training seeds.
@@ -219,7 +221,8 @@ def train_models(out, configs, names, *, data: dict, training: dict, seeds=(0,),
             folder = out / "data" / config / f"seed{int(k)}"
             generate_dataset(config, folder, data["episodes"], seed=int(k), image_size=data["image_size"],
                              points_per_wavelength=data["points_per_wavelength"], actions=data.get("actions"),
-                             workers=workers, scheduler=scheduler, progress=progress, stream="train")
+                             workers=workers, scheduler=scheduler, progress=progress, stream="train",
+                             policy=data.get("policy", "random"))
             for name in names:
                 runs[(config, name, int(k))] = (out / "training" / config / name / f"seed{int(k)}", folder)
     jobs = sorted(runs.items(), key=lambda kv: kv[0][1] != "node")  # NODE trains slowest: first

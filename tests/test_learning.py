@@ -257,7 +257,7 @@ def test_a_checkpoint_from_before_the_source_delay_loads_without_delay(tmp_path)
 
     spec = dict(config="P1", frames=3, image_size=16, steps_per_action=25, state_size=2, dt=4e-5)
     norm = Normalization(image=1.0, energy=1.0, state_lo=np.full(2, -8.0), state_hi=np.full(2, 8.0), rate=250.0)
-    net = build_model("aem", spec, norm, robot_encoder="mlp")  # the robot encoder of those days
+    net = build_model("aem", spec, norm, robot_encoder="mlp", architecture=1)  # the encoder and AEM of those days
     state = {k: v for k, v in net.state_dict().items() if k != "source_delay"}
     torch.save({"model": "aem", "preset": "cpu", "spec": spec, "norm": norm.as_dict(), "state": state},
                tmp_path / "old.pt")
