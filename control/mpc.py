@@ -15,8 +15,11 @@ so ``beta`` is the cost of holding every component at full speed for one action,
 action's worth of normalized energy: the default 0.05 makes needless full-speed motion cost about
 5 % of a typical action's energy term, enough to break ties towards stillness without stopping
 the search. Receding horizon: the first action of the best sequence is executed, the rest shifted
-to warm-start the next plan. Candidates are kept within the state bounds (the environment's
-projection enforces gaps and source clearance on the executed action).
+to warm-start the next plan. Candidates are kept within the state bounds, and a candidate whose
+states along the sequence break a pair gap or the source clearance is scored as infeasible (an
+infinite cost): the models were never shown such layouts (the data holds projected, feasible
+states), so their predictions there are guesses the planner must not act on. Standing still is
+always a candidate and feasible wherever the robot is.
 
 ``tail`` (default 0): the prediction, and the energy term, run ``tail`` actions past the horizon
 with the robot at rest at the sequence's last state, a terminal cost: the scattered field takes
@@ -90,6 +93,11 @@ class _MPCBase:
             d = nxt
         return out
 
+    def feasible(self, d0, actions) -> np.ndarray:
+        """(B,) whether every state along each of the (B, H, n) sequences from ``d0`` is feasible."""
+        states = d0 + self.robot.interval * np.cumsum(actions, axis=1)
+        return self.robot.feasible_many(states).all(axis=1)
+
     def _extended(self, actions):
         """The actions followed by ``tail`` actions at rest (numpy or torch)."""
         if not self.tail:
@@ -143,6 +151,8 @@ class RandomShootingMPC(_MPCBase):
         cand[1] = 0.0
         cand = self._clip_to_bounds(d0, cand)
         costs = self._costs(self.model.predict(observation, d0, self._extended(cand), t0=t0), cand)
+        costs = np.where(self.feasible(d0, cand), costs, np.inf)
+        costs[1] = costs[1] if np.isfinite(costs[1]) else np.finfo(float).max  # standing still: the fallback
         best = int(np.argmin(costs))
         self.plan = cand[best]
         self.last_cost = float(costs[best])
@@ -183,4 +193,8 @@ class GradientMPC(_MPCBase):
                 clipped = self._clip_to_bounds(d0, (x.detach().numpy() * rb.max_rate)[None])[0]
                 x.copy_(torch.as_tensor(clipped / rb.max_rate, dtype=torch.float32))
         self.plan = x.detach().numpy() * rb.max_rate
+        # the box projection keeps the bounds, not the gaps: the plan stops before its first infeasible state
+        ok = self.robot.feasible_many(d0 + rb.interval * np.cumsum(self.plan, axis=0))
+        if not ok.all():
+            self.plan[int(np.argmin(ok)):] = 0.0
         return self.plan[0].copy()

@@ -86,3 +86,7 @@ class Robot:
     def is_feasible(self, d) -> bool:
         """The configuration's feasibility test (:meth:`scatter.scenarios.Configuration.is_feasible`)."""
         return self.config.is_feasible(d)
+
+    def feasible_many(self, states) -> np.ndarray:
+        """(...,) bool for states (..., n): :meth:`scatter.scenarios.Configuration.feasible_many`."""
+        return self.config.feasible_many(states)

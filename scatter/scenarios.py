@@ -219,13 +219,47 @@ class Configuration:
             raise ValueError(f"configuration {self.name} has a robot state of {lo.shape[0]} finite values; "
                              f"got shape {d.shape}" + ("" if d.shape != lo.shape else f" with values {d.tolist()}"))
         centers, radii = self.layout(d)
-        pairs = self._pairs
-        i, j = pairs[:, 0], pairs[:, 1]
-        diff = centers[i] - centers[j]
-        gap = np.sqrt((diff * diff).sum(axis=1)) - radii[i] - radii[j] - w.min_gap
+        gap, source = self._gap_margins(centers, radii)
+        return {"lower": d - lo, "upper": hi - d, "gap": gap, "pairs": self._pairs, "source": source}
+
+    def _gap_margins(self, centers, radii):
+        """Pair-gap (..., P) and source-clearance (..., M) margins of centres (..., M, 2), radii (..., M)."""
+        w = self.world
+        i, j = self._pairs[:, 0], self._pairs[:, 1]
+        diff = centers[..., i, :] - centers[..., j, :]
+        gap = np.sqrt((diff * diff).sum(axis=-1)) - radii[..., i] - radii[..., j] - w.min_gap
         rel = centers - np.asarray(w.source_position)
-        source = np.sqrt((rel * rel).sum(axis=1)) - radii - w.source_clearance
-        return {"lower": d - lo, "upper": hi - d, "gap": gap, "pairs": pairs, "source": source}
+        source = np.sqrt((rel * rel).sum(axis=-1)) - radii - w.source_clearance
+        return gap, source
+
+    def feasible_many(self, states) -> np.ndarray:
+        """(...,) bool: :meth:`is_feasible` of every state of ``states`` (..., n), vectorized (the same
+        margins, the same tolerance)."""
+        d = np.asarray(states, dtype=float)
+        if d.shape[-1:] != (self.state_size,):
+            raise ValueError(f"configuration {self.name} has a robot state of {self.state_size} values; got states "
+                             f"of shape {d.shape}")
+        lead, m = d.shape[:-1], self.n_actuated
+        if self.actuates == "radii":
+            centers = np.broadcast_to(np.array(self.fixed_centers, dtype=float), lead + (m, 2))
+            radii = d
+        else:
+            centers = d[..., : 2 * m].reshape(lead + (m, 2))
+            radii = d[..., 2 * m:] if self.actuates == "centers+radii" else np.full(lead + (m,), self.default_radius)
+        if self.static_centers:
+            k = len(self.static_radii)
+            centers = np.concatenate([np.broadcast_to(np.array(self.static_centers, dtype=float), lead + (k, 2)),
+                                      centers], axis=-2)
+            radii = np.concatenate([np.broadcast_to(np.array(self.static_radii, dtype=float), lead + (k,)), radii],
+                                   axis=-1)
+        gap, source = self._gap_margins(centers, radii)
+        lo, hi = self._bounds
+        tol = FEASIBILITY_TOL
+        ok = np.isfinite(d).all(axis=-1) & ((d - lo).min(axis=-1) >= -tol) & ((hi - d).min(axis=-1) >= -tol)
+        ok &= source.min(axis=-1) >= -tol
+        if gap.shape[-1]:
+            ok &= gap.min(axis=-1) >= -tol
+        return ok
 
     @functools.cached_property
     def _pairs(self) -> np.ndarray:

@@ -122,3 +122,62 @@ def test_tail_cost_by_hand():
     energy = (((states - TARGET) ** 2).sum(-1) ** 2).sum()  # K samples of 1/K action each
     penalty = 0.3 * ((acts[0] / 250.0) ** 2).sum() / 2
     assert mpc._costs(signals, acts)[0] == pytest.approx(energy + penalty, rel=1e-12)
+
+
+class CollisionModel:
+    """P2: predicts an energy that falls as the two cylinders approach, lowest where they overlap,
+    a layout no dataset holds: a planner that believed it would drive them into each other."""
+
+    reference_energy = 1.0
+    K = 2
+
+    def _signals(self, d0, acts, lib):
+        states = lib.cumsum(acts, 1) * 1e-3 + (lib.as_tensor(d0, dtype=acts.dtype) if lib is torch else d0)
+        gap = ((states[..., 0:2] - states[..., 2:4]) ** 2).sum(-1)
+        sig = gap.repeat_interleave(self.K, dim=1) if lib is torch else np.repeat(gap, self.K, axis=1)
+        return lib.stack([sig, sig], 1)
+
+    def predict(self, observation, robot_state, actions, t0=0.0):
+        a = np.asarray(actions, float)
+        return self._signals(np.asarray(robot_state, float), a if a.ndim == 3 else a[None], np)
+
+    def predict_torch(self, observation, robot_state, actions, t0=0.0):
+        return self._signals(np.asarray(robot_state, float), actions.double(), torch)
+
+
+@pytest.mark.parametrize("planner", ["shooting", "gradient"])
+def test_planners_never_plan_through_overlapping_or_too_close_layouts(planner):
+    """Every state of every plan the planners choose satisfies the pair gap and the source
+    clearance (docs/scenarios.md), even when the model rewards breaking them."""
+    robot = Robot("P2")
+    model = CollisionModel()
+    if planner == "shooting":
+        mpc = control.RandomShootingMPC(model, "suppress", robot, horizon=4, candidates=128, beta=0.0)
+    else:
+        mpc = control.GradientMPC(model, "suppress", robot, horizon=4, iterations=20, lr=0.3, beta=0.0)
+    mpc.reset(0)
+    d = np.array([0.0, 0.0, 2.6, 0.0])  # radius 1 m each: the gap condition needs 2.1 m between centres
+    assert robot.is_feasible(d)
+    closest = np.inf
+    for _ in range(40):
+        a = mpc.act({"state": d, "image": np.zeros((3, 8, 8))}, {"time": 0.0})
+        plan_states = d + robot.interval * np.cumsum(mpc.plan, axis=0)
+        assert robot.feasible_many(plan_states).all()
+        d = d + a * robot.interval
+        assert robot.is_feasible(d), robot.config.violations(d)
+        closest = min(closest, float(np.linalg.norm(d[:2] - d[2:])))
+    # the planner did chase the reward as far as the constraints allow
+    assert closest < 2.3
+
+
+def test_vectorized_feasibility_is_the_configurations_test():
+    """feasible_many is is_feasible, state by state, in every configuration."""
+    from scatter.scenarios import CONFIGURATIONS, get_configuration
+
+    rng = np.random.default_rng(3)
+    for name in CONFIGURATIONS:
+        cfg = get_configuration(name)
+        lo, hi = cfg.state_bounds()
+        d = rng.uniform(lo - 0.5, hi + 0.5, (400, cfg.state_size))
+        assert np.array_equal(cfg.feasible_many(d), [cfg.is_feasible(x) for x in d])
+        assert np.array_equal(cfg.feasible_many(d.reshape(20, 20, -1)).ravel(), cfg.feasible_many(d))

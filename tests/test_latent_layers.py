@@ -1,0 +1,178 @@
+"""The AEM's latent domain as a wave-physics object: its absorbing layers reflect what they are
+designed to, its readout ignores them, its speeds propagate the source frequency, its encoded
+state starts at the output's scale; and the sensor images resolve the wave."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from learning import latent
+from learning.aem import AEM, ARCHITECTURES, PML_DESIGN_SPEED, PML_FRACTION
+from learning.model import LATEST_ARCHITECTURE, build_model
+from learning.windows import Normalization
+
+SPEC = dict(config="P1", frames=3, image_size=16, steps_per_action=25, state_size=2, dt=4e-5)
+NORM = Normalization(image=1.0, energy=1.0, state_lo=np.full(2, -8.0), state_hi=np.full(2, 8.0), rate=250.0)
+
+
+def _history(z, v, c2, sigma, steps, dt):
+    """Displacements (steps, N) of the latent leapfrog, one step at a time (the model's integrator)."""
+    b, ch, n = z.shape
+    c2f = c2.expand(b, ch, 2, n + 1)
+    zero = torch.zeros(b, ch, n, dtype=z.dtype)
+    w = torch.zeros(1, n, dtype=z.dtype)
+    out = []
+    for _ in range(steps):
+        _, (z, v) = latent.integrate_latent_wave(z, v, c2f, sigma, zero, w, torch.zeros(b, dtype=z.dtype), 1, 1,
+                                                 4.0, dt)
+        out.append(z[0, 0].clone())
+    return torch.stack(out)
+
+
+def _reflection(n, steps_per_period, sigma, speed):
+    """Amplitude reflected into the interior by the right-hand layer of ``sigma`` (backed by the wall
+    z = 0) for a right-going wave packet at the source frequency and latent ``speed`` (domain lengths
+    per period): the difference from the same packet on a five times longer lattice (same spacing,
+    same left layer, no right layer within reach), over the packet's incident amplitude."""
+    dt = 1.0 / steps_per_period
+    dx = 1.0 / (n + 1)
+    big = 5 * n + 4
+    x = torch.arange(1, big + 1, dtype=torch.float64) * dx
+    k = 2 * math.pi / speed
+    z0 = torch.exp(-(((x - 0.4) / 0.12) ** 2)) * torch.cos(k * (x - 0.4))
+    dz = torch.gradient(z0, spacing=dx)[0]
+    v0 = -speed * dz  # right-going: z(x - c t)
+    steps = int(1.4 / speed / dt)
+    small = _history(z0[:n].view(1, 1, n), v0[:n].view(1, 1, n),
+                     torch.full((1, 1, 1, n + 1), speed**2, dtype=torch.float64), sigma.view(1, 1, n), steps, dt)
+    ref_sigma = torch.zeros(big, dtype=torch.float64)
+    ref_sigma[: n // 2] = sigma[: n // 2]
+    # the longer lattice is integrated on [0, 1] with spacing 1/(big + 1): the same lattice if the
+    # speed is scaled by the ratio of spacings (the operator is c^2 / dx^2)
+    scale = (1.0 / (big + 1)) / dx
+    long = _history(z0.view(1, 1, big), v0.view(1, 1, big),
+                    torch.full((1, 1, 1, big + 1), (speed * scale) ** 2, dtype=torch.float64),
+                    ref_sigma.view(1, 1, big), steps, dt)[:, :n]
+    interior = slice(int(PML_FRACTION * (n + 1)), int((1 - PML_FRACTION) * (n + 1)))
+    return float((small - long)[:, interior].abs().max() / long[:, interior].abs().max())
+
+
+def test_the_latent_layer_reflects_what_it_is_designed_to():
+    """Architecture 2's layer (64 nodes, 8 steps per period, cubic grading over 15 % of Gamma,
+    design reflection 1e-2 at 0.75 of the CFL limit) returns its design amplitude within a factor of
+    2, and ``R ** (c_design / c)`` at 0.9 of the limit within the same factor. The rule of architecture 1,
+    written for a first-order PML, designed 1e-3 on 32 nodes and returns over 10x that."""
+    arch = ARCHITECTURES[2]
+    n, steps = arch["nodes"], 8
+    c_max = latent.max_stable_speed(n, steps)
+    design = PML_DESIGN_SPEED * c_max
+    sigma = latent.pml_profile(n, PML_FRACTION, design, arch["reflection"], torch.float64)
+    for share in (0.75, 0.9):
+        expected = arch["reflection"] ** (PML_DESIGN_SPEED / share)
+        measured = _reflection(n, steps, sigma, share * c_max)
+        assert expected / 2 <= measured <= 2 * expected, (share, measured, expected)
+    # slower waves see a thicker layer in wavelengths: below the WKB value (1.3e-3 against 3.2e-3 at 0.6)
+    assert _reflection(n, steps, sigma, 0.6 * c_max) <= arch["reflection"] ** (PML_DESIGN_SPEED / 0.6)
+    # the old rule: sigma_max = 4 c ln(1/R) / (2 L), half the damping, on 32 nodes
+    old = 0.5 * latent.pml_profile(32, PML_FRACTION, 0.6 * latent.max_stable_speed(32, steps), 1e-3, torch.float64)
+    assert _reflection(32, steps, old, 0.6 * latent.max_stable_speed(32, steps)) > 10 * 1e-3
+
+
+def _aem(architecture=LATEST_ARCHITECTURE):
+    torch.manual_seed(0)
+    return build_model("aem", SPEC, NORM, robot_encoder="mlp", architecture=architecture)
+
+
+def test_readout_weights_vanish_in_the_layers_and_speeds_stay_above_the_cutoff():
+    """The physical energies exclude the PML, so the latent readout must; and no encoded speed may
+    fall below the lattice's propagation cut-off at the source frequency (a barrier of the grid)."""
+    net = _aem()
+    n = net.size["nodes"]
+    layer = latent.interior_mask(n, PML_FRACTION) == 0
+    assert layer.sum() >= 2 * int(PML_FRACTION * n) - 1
+    with torch.no_grad():
+        net.readout.normal_(0, 3.0)
+        w = torch.nn.functional.softplus(net.readout @ net.basis + net.readout_bias[:, None]) * net.readout_mask
+    assert float(w[:, layer].abs().max()) == 0.0 and float(w[:, ~layer].min()) > 0
+    steps_per_period = net.latent_steps / net.periods_per_action
+    cutoff = latent.propagation_cutoff(n, steps_per_period)
+    assert math.isclose(cutoff / net.c_max, math.sin(math.pi / 8) / 0.9, rel_tol=1e-9)  # 0.425 at 8 steps
+    extremes = torch.tensor([-1e3, 0.0, 1e3])
+    speeds = net._speed2(extremes).sqrt()
+    assert float(speeds.min()) >= 1.1 * cutoff * (1 - 1e-6) and float(speeds.max()) <= net.c_max * (1 + 1e-6)
+
+
+def test_architecture_1_is_kept_for_its_checkpoints():
+    """Checkpoints written before architectures were recorded load as they were trained."""
+    old = _aem(1)
+    assert old.size["nodes"] == 32 and old.c_min == 0.2 and float(old.readout_mask.min()) == 1.0
+
+
+def _warm_batch(b=8, h=6):
+    g = torch.Generator().manual_seed(1)
+    k = SPEC["steps_per_action"]
+    return dict(images=torch.randn(b, 3, 16, 16, generator=g), states=torch.rand(b, h + 1, 2, generator=g) * 4 - 2,
+                actions=torch.zeros(b, h, 2), t0=torch.full((b,), 0.03),
+                E_sc=torch.rand(b, h * k, generator=g) + 0.5, E_focus=torch.rand(b, h * k, generator=g) * 0.2 + 0.1)
+
+
+def test_the_encoded_state_starts_at_the_output_scale_and_adam_does_not_blow_it_up():
+    """After calibration (log_scale ~ 13 on the shipped data, a factor 4e5) the encoded initial
+    condition entered in latent units and Adam's first steps took the warm-window MSE from 0.21 to
+    382. In output units, an O(1) encoder output is an O(1) normalized energy whatever the scale,
+    and five Adam steps at the default rate keep a warm window's loss within 10x of its start."""
+    from learning.train import _loss
+
+    batch = _warm_batch()
+    net = _aem()
+    net.calibrate(batch, burn_in=2)  # as training does: the scale of the source-driven response
+    assert float(net.log_scale.detach().min()) > 3  # the latent energies are far from the output's unit
+    opt = torch.optim.Adam(net.parameters(), lr=3e-3)
+    losses = []
+    for _ in range(6):
+        loss = _loss(net, batch, "cpu", NORM)
+        losses.append(float(loss))
+        opt.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
+        opt.step()
+    assert losses[0] < 10 and max(losses) < 10 * losses[0], losses
+
+
+def test_node_calibration_sets_its_readout_to_the_data_mean():
+    """NODE's state at rest reads softplus(b): calibration puts b where that equals the batch's mean
+    signals (scaling the output instead left two of three training seeds at the targets' variance)."""
+    torch.manual_seed(0)
+    net = build_model("node", SPEC, NORM, robot_encoder="mlp")
+    batch = _warm_batch()
+    net.calibrate(batch, burn_in=2)
+    k = SPEC["steps_per_action"]
+    want = torch.stack([batch["E_sc"][:, 2 * k:].mean(), batch["E_focus"][:, 2 * k:].mean()])
+    got = torch.nn.functional.softplus(net.readout.bias.detach())
+    assert torch.allclose(got, want, rtol=1e-5) and float(net.log_scale.abs().max()) == 0.0
+
+
+def test_one_observation_is_encoded_once_for_every_candidate():
+    """Broadcasting one encoded observation over B sequences gives the prediction of B copies."""
+    for name in ("aem", "node"):
+        torch.manual_seed(0)
+        net = build_model(name, SPEC, NORM, robot_encoder="mlp")
+        b = _warm_batch(b=4)
+        one = net(b["images"][:1], b["states"], b["actions"], b["t0"])
+        many = net(b["images"][:1].expand(4, -1, -1, -1), b["states"], b["actions"], b["t0"])
+        assert torch.allclose(one, many, rtol=1e-4, atol=0.0)
+
+
+@pytest.mark.parametrize("preset", ["quick", "full"])
+def test_sensor_images_resolve_the_wave(preset):
+    """Pixels per wavelength over Omega (30 m at 1.531 m): at least 3 in the quick preset and 4 in the
+    full one, for the datasets and the table (below 2 the encoder cannot see the wave)."""
+    from learning.generate import SIZES
+    from scatter.scenarios import WORLD
+
+    wavelength = WORLD.medium.sound_speed / WORLD.frequency
+    need = 3 if preset == "quick" else 4
+    size = SIZES[preset]["image_size"]
+    assert size * wavelength / (2 * WORLD.half_width) >= need, (preset, size)
