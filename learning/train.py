@@ -6,7 +6,9 @@
 
 Loss: mean squared error of the normalized signals ``E_sc / E_ref`` and ``E_focus / E_ref`` over
 every FDTD step of the window (no consistency terms: the AEM's latent is not free, it is the
-solution of the latent wave equation, and NODE gets the same loss). Validation episodes are held
+solution of the latent wave equation, and NODE gets the same loss), plus ``--log-weight`` times
+the mean squared error of ``log(mean + 1e-3)`` of each window's mean signals (a relative error;
+validation scores the MSE alone, so validation losses stay comparable across settings). Validation episodes are held
 out whole. ``last.pt`` is written (atomically) after every epoch and ``best.pt`` on a new best
 validation loss; a non-finite loss stops training with a message and leaves both untouched.
 """
@@ -35,6 +37,7 @@ from .windows import Normalization, WindowDataset
 __all__ = ["train", "load_model", "TrainConfig", "split_episodes"]
 
 QUICK = dict(epochs=6, steps_per_epoch=60, batch=16)
+LOG_FLOOR = 1e-3  # E / E_ref added inside the log-energy term: far below the optima's 0.03
 FULL = dict(epochs=40, steps_per_epoch=400, batch=32)
 
 
@@ -51,7 +54,7 @@ def split_episodes(episodes, val_fraction: float, seed: int):
 
 
 def _loss(model: LatentModel, batch, device, norm: Normalization, cold_fraction: float = 0.0, burn_in: int = 0,
-          generator=None):
+          generator=None, log_weight: float = 0.0):
     """MSE of the normalized signals; a share ``cold_fraction`` of the windows starts from the latent
     state at rest (and at t = 0 always: there is no field yet) and is scored after ``burn_in``
     actions only, so the source-driven response to the robot, not the encoded state, must carry them."""
@@ -69,7 +72,17 @@ def _loss(model: LatentModel, batch, device, norm: Normalization, cold_fraction:
     warm_up = cold & (t0 > 0.0)  # a cold start mid-episode is wrong until the latent field settles
     mask[warm_up, : burn_in * k] = 0.0
     # a batch of mid-episode cold starts only would have no scored step: 0/0 is not a loss
-    return (err * mask[:, None]).sum() / (2 * mask.sum()).clamp(min=1.0)
+    mse = (err * mask[:, None]).sum() / (2 * mask.sum()).clamp(min=1.0)
+    if not log_weight:
+        return mse
+    # relative error of each window's mean signal: an absolute MSE on E / E_ref barely weighs the
+    # errors at the optima (0.03-0.3 E_ref), where the goal search and the planner decide
+    scored = mask.sum(dim=1).clamp(min=1.0)[:, None]  # (B, 1)
+    mean_pred = (pred * mask[:, None]).sum(dim=-1) / scored
+    mean_true = (target * mask[:, None]).sum(dim=-1) / scored
+    keep = (mask.sum(dim=1) > 0)[:, None].expand_as(mean_true)
+    rel = (torch.log(mean_pred + LOG_FLOOR) - torch.log(mean_true + LOG_FLOOR))[keep]
+    return mse + log_weight * (rel * rel).mean() if rel.numel() else mse
 
 
 def _cause(net: LatentModel, batch) -> str:
@@ -120,14 +133,15 @@ def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 
           steps_per_epoch: int = 60, batch: int = 16, lr: float = 3e-3, val_fraction: float = 0.2, seed: int = 0,
           resume: bool = False, device: str = "cpu", progress: bool = True, threads: int | None = None,
           early_fraction: float = 0.1, cold_fraction: float = 0.5, burn_in: int = 6,
-          robot_encoder: str = DEFAULT_ROBOT_ENCODER):
+          robot_encoder: str = DEFAULT_ROBOT_ENCODER, log_weight: float = 0.0):
     """Train ``model`` on the dataset folder ``data``; checkpoints and figures go to ``out``.
 
     Windows are drawn uniformly, except a share ``early_fraction`` drawn among those that start at
     t = 0 (the source switching on, the situation of a rollout from an episode's start); a share
     ``cold_fraction`` is predicted from the latent state at rest and scored after ``burn_in``
     actions (see :func:`_loss`; at most ``horizon - 1``, so that every window keeps a scored action).
-    ``robot_encoder``: one of ``learning.encoders.ROBOT_ENCODERS``.
+    ``robot_encoder``: one of ``learning.encoders.ROBOT_ENCODERS``. ``log_weight`` >= 0: the weight of
+    the log-energy term of the loss (see the module docstring; 0 for the MSE alone).
 
     Returns:
         ``(model, history)`` with history a list of per-epoch dicts (train / validation loss, time).
@@ -140,6 +154,8 @@ def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 
         torch.set_num_threads(threads)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    if not (math.isfinite(log_weight) and log_weight >= 0):
+        raise ValueError(f"log_weight must be finite and >= 0 (0: the MSE alone); got {log_weight}")
     if int(burn_in) < 0:
         raise ValueError(f"burn_in must be >= 0 actions; got {burn_in}")
     scored_from = min(int(burn_in), int(horizon) - 1)  # a cold window keeps at least one scored action
@@ -151,7 +167,7 @@ def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 
     config = TrainConfig(data=str(data), model=model, preset=preset, horizon=horizon, epochs=epochs,
                          steps_per_epoch=steps_per_epoch, batch=batch, lr=lr, val_fraction=val_fraction, seed=seed,
                          early_fraction=early_fraction, cold_fraction=cold_fraction, burn_in=burn_in,
-                         robot_encoder=robot_encoder, device=device, train_episodes=train_eps, val_episodes=val_eps)
+                         robot_encoder=robot_encoder, log_weight=log_weight, device=device, train_episodes=train_eps, val_episodes=val_eps)
     last = out / "last.pt"
     torch.manual_seed(seed)
     if resume and last.exists():
@@ -204,7 +220,7 @@ def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 
         losses = []
         bar = progress_bar(progress, steps_per_epoch, f"{model} epoch {epoch + 1}/{epochs}", "batch", leave=False)
         for b in loader:
-            loss = _loss(net, b, device, norm, cold_fraction, scored_from, gen)
+            loss = _loss(net, b, device, norm, cold_fraction, scored_from, gen, log_weight)
             if not torch.isfinite(loss):
                 bar.close()
                 raise FloatingPointError(f"non-finite training loss at epoch {epoch + 1}: {_cause(net, b)}; stopped. "
@@ -281,6 +297,7 @@ def main(argv=None):
     ap.add_argument("--steps-per-epoch", type=int)
     ap.add_argument("--batch", type=int)
     ap.add_argument("--lr", type=float, default=3e-3)
+    ap.add_argument("--log-weight", type=float, default=0.0, help="weight of the log-energy term (0: MSE alone)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--resume", action="store_true")
     ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
@@ -289,7 +306,8 @@ def main(argv=None):
     opts = {k: getattr(args, k) if getattr(args, k) is not None else size[k] for k in ("epochs", "steps_per_epoch",
                                                                                          "batch")}
     _, history = train(args.data, args.out, args.model, preset=args.preset, horizon=args.horizon, lr=args.lr,
-                       seed=args.seed, resume=args.resume, device=args.device, robot_encoder=args.robot_encoder, **opts)
+                       seed=args.seed, resume=args.resume, device=args.device, robot_encoder=args.robot_encoder,
+                       log_weight=args.log_weight, **opts)
     print(json.dumps(history[-1]))
 
 

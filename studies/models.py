@@ -62,7 +62,8 @@ def _commands(config: str, name: str, data: dict, training: dict) -> list[str]:
     fit = (f"python -m learning train --data {folder} --model {name} --out models/{config}/{name}/seed{training['seed']} "
            f"--preset {training['preset']} --horizon {training['horizon']} --epochs {training['epochs']} "
            f"--steps-per-epoch {training['steps_per_epoch']} --batch {training['batch']} --lr {training['lr']:g} "
-           f"--seed {training['seed']} --robot-encoder {training.get('robot_encoder', 'mlp')}")
+           f"--seed {training['seed']} --robot-encoder {training.get('robot_encoder', 'mlp')} "
+           f"--log-weight {training.get('log_weight', 0.0):g}")
     return [gen, fit]
 
 
@@ -195,7 +196,7 @@ def _train_one(folder, run, name, training: dict, seed: int, device: str, progre
     train(folder, run, name, preset=training["preset"], horizon=training["horizon"], epochs=training["epochs"],
           steps_per_epoch=training["steps_per_epoch"], batch=training["batch"], lr=training["lr"], seed=int(seed),
           resume=True, device=device, progress=progress, threads=threads,
-          robot_encoder=training.get("robot_encoder", DEFAULT_ROBOT_ENCODER))
+          robot_encoder=training.get("robot_encoder", DEFAULT_ROBOT_ENCODER), log_weight=training.get("log_weight", 0.0))
     return str(run)
 
 

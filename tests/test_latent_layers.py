@@ -176,3 +176,24 @@ def test_sensor_images_resolve_the_wave(preset):
     need = 3 if preset == "quick" else 4
     size = SIZES[preset]["image_size"]
     assert size * wavelength / (2 * WORLD.half_width) >= need, (preset, size)
+
+
+def test_the_log_energy_term_weighs_relative_errors():
+    """A prediction twice the truth costs (log 2)^2 in the log term whatever the energy's size, while
+    the MSE of the same error at 0.05 E_ref is 400 times smaller than at 1 E_ref."""
+    from learning.train import LOG_FLOOR, _loss
+
+    class Twice(torch.nn.Module):
+        def forward(self, images, states, actions, t0, cold=None):
+            return 2 * self.target
+
+    batch = _warm_batch()
+    for level in (1.0, 0.05):
+        b = dict(batch, E_sc=torch.full_like(batch["E_sc"], level), E_focus=torch.full_like(batch["E_focus"], level))
+        m = Twice()
+        m.target = torch.stack([b["E_sc"], b["E_focus"]], dim=1)
+        mse = float(_loss(m, b, "cpu", NORM))
+        both = float(_loss(m, b, "cpu", NORM, log_weight=1.0))
+        assert math.isclose(mse, level**2, rel_tol=1e-6)
+        expected = math.log((2 * level + LOG_FLOOR) / (level + LOG_FLOOR)) ** 2
+        assert math.isclose(both - mse, expected, rel_tol=1e-5)
