@@ -5,7 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install table demo test test-slow bench clean
+.PHONY: install table demo test lint test-slow bench clean
 
 install: $(STAMP)
 
@@ -22,8 +22,13 @@ table: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/python -m studies demo --out results/demo
 
-test: $(STAMP)
+# lint and format (ruff, configured in pyproject.toml), then the tests
+test: lint
 	$(BIN)/python -m pytest -q
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow

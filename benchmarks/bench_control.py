@@ -16,10 +16,11 @@ import numpy as np
 import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import control  # noqa: E402
-import scatter  # noqa: E402
 from _machine import best_time as best  # noqa: E402
 from _machine import describe  # noqa: E402
+
+import control  # noqa: E402
+import scatter  # noqa: E402
 from control.robot import Robot  # noqa: E402
 from scatter.scenarios import WORLD  # noqa: E402
 
@@ -34,8 +35,9 @@ def region_energy_rows(repeat):
     t_green = best(lambda: scatter.region_energy(sol, WORLD.omega_region), repeat)
     t_green_g = best(lambda: scatter.region_energy(sol, WORLD.omega_region, gradient=True), repeat)
     t_area = best(lambda: scatter.fluid_energy(sol, WORLD.half_width, WORLD.wavelength / 16), max(1, repeat // 2))
-    t_area_g = best(lambda: (scatter.energy_gradient(sol, pts, 0.5 * w), scatter.moving_boundary_terms(sol)),
-                    max(1, repeat // 2))
+    t_area_g = best(
+        lambda: (scatter.energy_gradient(sol, pts, 0.5 * w), scatter.moving_boundary_terms(sol)), max(1, repeat // 2)
+    )
     return [
         ("P4 T-matrix solve (s)", t_solve),
         ("E_sc by Green's identity on dD (s)", t_green),

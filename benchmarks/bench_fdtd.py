@@ -24,6 +24,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _machine import describe  # noqa: E402
+
 from scatter.fdtd import GaussianSource, Grid, Simulation  # noqa: E402
 from scatter.fdtd.incident import IncidentField  # noqa: E402
 from scatter.scenarios import WORLD, get_configuration  # noqa: E402
@@ -46,8 +47,16 @@ def copy_bandwidth(repeat: int = 5) -> float:
 def throughput(n: int, steps: int, repeat: int = 3) -> float:
     """Cell-updates per second of a homogeneous n x n grid (20-cell PML), best of ``repeat``."""
     base = Grid.from_world(WORLD)
-    grid = Grid(dx=base.dx, dt=base.dt, n_omega=n - 40, n_pml=20, half_width=(n - 40) * base.dx / 2,
-                frequency=base.frequency, steps_per_period=base.steps_per_period, c_max=base.c_max)
+    grid = Grid(
+        dx=base.dx,
+        dt=base.dt,
+        n_omega=n - 40,
+        n_pml=20,
+        half_width=(n - 40) * base.dx / 2,
+        frequency=base.frequency,
+        steps_per_period=base.steps_per_period,
+        c_max=base.c_max,
+    )
     src = GaussianSource((0.0, 0.0), 0.3, 1.0, WORLD.frequency)
     sim = Simulation(grid, WORLD.medium, src)
     sim.run(5)
@@ -87,8 +96,10 @@ def main(argv=None):
     print(f"machine: {describe()}")
     bw = copy_bandwidth()
     bound = bw / BYTES_PER_CELL
-    print(f"copy bandwidth: {bw / 1e9:.1f} GB/s  ->  bandwidth bound {bound / 1e6:.0f} M cell-updates/s "
-          f"({BYTES_PER_CELL} B per cell-update)\n")
+    print(
+        f"copy bandwidth: {bw / 1e9:.1f} GB/s  ->  bandwidth bound {bound / 1e6:.0f} M cell-updates/s "
+        f"({BYTES_PER_CELL} B per cell-update)\n"
+    )
     print(f"{'grid':>10} {'M cell-updates/s':>18} {'fraction of bound':>18}")
     for n in (256, 512, 1024, 2048):  # 2048^2 (~150 MB of state) no longer fits in the caches
         steps = {256: 400, 512: 400, 1024: 100, 2048: 30}[n] // (4 if args.quick else 1)
@@ -96,8 +107,10 @@ def main(argv=None):
         print(f"{n:>5}^2     {rate / 1e6:>14.0f}     {rate / bound:>14.2f}")
     if not args.quick:
         wall, steps = episode()
-        print(f"\nP2 episode, 0.2 s ({steps} steps, {WORLD.episode_actions} actions, moving cylinders, energies every "
-              f"step): {wall:.2f} s wall (goal < 5 s)")
+        print(
+            f"\nP2 episode, 0.2 s ({steps} steps, {WORLD.episode_actions} actions, moving cylinders, energies every "
+            f"step): {wall:.2f} s wall (goal < 5 s)"
+        )
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _machine import best_time as best  # noqa: E402
 from _machine import describe  # noqa: E402
+
 from learning import aem, node  # noqa: E402,F401
 from learning.model import build_model, parameter_count  # noqa: E402
 from learning.windows import Normalization  # noqa: E402
@@ -48,14 +49,22 @@ def model_rows(repeat, batch=16, horizon=20):
 
         step()
         t = best(step, repeat)
-        rows.append((f"{name} ({parameter_count(model)} parameters): training windows/s (batch {batch}, h = {horizon})",
-                     batch / t))
+        rows.append(
+            (
+                f"{name} ({parameter_count(model)} parameters): training windows/s (batch {batch}, h = {horizon})",
+                batch / t,
+            )
+        )
         d0 = np.full(18, 0.6)
         cand = np.random.default_rng(0).uniform(-50, 50, (256, 5, 18))
         model.eval()
         model.predict({"image": imgs[0].numpy()}, d0, cand, t0=0.1)
-        rows.append((f"{name}: predict 256 candidates x 5 actions (s)",
-                     best(lambda: model.predict({"image": imgs[0].numpy()}, d0, cand, t0=0.1), repeat)))
+        rows.append(
+            (
+                f"{name}: predict 256 candidates x 5 actions (s)",
+                best(lambda: model.predict({"image": imgs[0].numpy()}, d0, cand, t0=0.1), repeat),
+            )
+        )
     return rows
 
 
@@ -65,11 +74,20 @@ def data_rows():
     rows = []
     for ppw in (12.0, 20.0):
         with tempfile.TemporaryDirectory() as tmp:
-            generate_dataset("R", Path(tmp) / "warm", 1, image_size=32, points_per_wavelength=ppw, actions=1,
-                             workers=1, progress=False)  # incident field cached, kernels compiled
+            generate_dataset(
+                "R",
+                Path(tmp) / "warm",
+                1,
+                image_size=32,
+                points_per_wavelength=ppw,
+                actions=1,
+                workers=1,
+                progress=False,
+            )  # incident field cached, kernels compiled
             t = time.perf_counter()
-            generate_dataset("R", Path(tmp) / "d", 4, image_size=32, points_per_wavelength=ppw, workers=2,
-                             progress=False)
+            generate_dataset(
+                "R", Path(tmp) / "d", 4, image_size=32, points_per_wavelength=ppw, workers=2, progress=False
+            )
             wall = time.perf_counter() - t
         rows.append((f"dataset R at {ppw:g} points per wavelength: s per episode (200 actions), 2 workers", wall / 4))
     return rows

@@ -15,8 +15,9 @@ import numpy as np
 import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import scatter  # noqa: E402
 from _machine import describe  # noqa: E402
+
+import scatter  # noqa: E402
 
 MEDIUM = scatter.Medium(1531.0, 1000.0)
 FREQ = 1000.0
@@ -61,8 +62,16 @@ def main(argv=None):
         reps = args.repeat if m < 256 else max(1, args.repeat // 2)
         t_total, sol = best(lambda: scatter.solve(cyl, src, FREQ, MEDIUM, order=7), reps)
         t_g, _ = best(lambda: scatter.tscs_gradient(sol), reps)
-        rows.append(dict(M=m, unknowns=int(np.sum(2 * sol.orders + 1)), assembly_s=sol.timings["assembly"],
-                         solve_s=sol.timings["solve"], gradient_s=t_g, total_solve_s=t_total))
+        rows.append(
+            dict(
+                M=m,
+                unknowns=int(np.sum(2 * sol.orders + 1)),
+                assembly_s=sol.timings["assembly"],
+                solve_s=sol.timings["solve"],
+                gradient_s=t_g,
+                total_solve_s=t_total,
+            )
+        )
     table = pd.DataFrame(rows)
     print("\nScaling (rigid lattice, spacing 1 m, order 7); gradient = TSCS + adjoint + all 3M derivatives")
     print(table.to_string(index=False, float_format=lambda v: f"{v:.4f}"))

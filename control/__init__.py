@@ -7,8 +7,8 @@ optimizes a static layout on the T-matrix solution with analytic gradients.
 from .env import WaveEnv, make_env
 from .evaluation import Rollout, evaluate
 from .feasibility import ActionProjector
-from .goal import GoalSearch
 from .gbo import GBOResult, optimize_layout, optimize_layouts
+from .goal import GoalSearch
 from .mpc import GradientMPC, RandomShootingMPC
 from .policies import RandomPolicy, StaticPolicy, TravelHoldPolicy
 from .robot import Robot

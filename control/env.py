@@ -19,8 +19,8 @@ after, and ``projected`` (whether the action was replaced by the closest feasibl
 
 from __future__ import annotations
 
-import numpy as np
 import gymnasium as gym
+import numpy as np
 from gymnasium import spaces
 
 from scatter.fdtd import GaussianSource, Grid, Simulation
@@ -35,8 +35,9 @@ __all__ = ["WaveEnv", "make_env"]
 
 def world_source(world) -> GaussianSource:
     """The time-domain Gaussian source of a world (docs/scenarios.md, "The source")."""
-    return GaussianSource.from_line_source(world.line_source(), world.source_width, world.wavenumber,
-                                           world.frequency, world.ramp_periods)
+    return GaussianSource.from_line_source(
+        world.line_source(), world.source_width, world.wavenumber, world.frequency, world.ramp_periods
+    )
 
 
 _INCIDENT = {}
@@ -47,8 +48,11 @@ def _incident(grid, world, source, cache):
     key = (grid, source, bool(cache))
     if key not in _INCIDENT:
         _INCIDENT.clear()  # one grid at a time: the frames are large
-        _INCIDENT[key] = (IncidentField.cached(grid, world.medium, source, progress=True) if cache
-                          else IncidentField.compute(grid, world.medium, source))
+        _INCIDENT[key] = (
+            IncidentField.cached(grid, world.medium, source, progress=True)
+            if cache
+            else IncidentField.compute(grid, world.medium, source)
+        )
     return _INCIDENT[key]
 
 
@@ -69,9 +73,20 @@ class WaveEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
-    def __init__(self, config="P2", task="suppress", *, image_size: int = 64, frames: int = 3,
-                 frame_spacing: float = 1e-4, points_per_wavelength: float = 20.0, episode_actions: int | None = None,
-                 incident_cache: bool = True, render_mode=None, projector_solver: str = "OSQP"):
+    def __init__(
+        self,
+        config="P2",
+        task="suppress",
+        *,
+        image_size: int = 64,
+        frames: int = 3,
+        frame_spacing: float = 1e-4,
+        points_per_wavelength: float = 20.0,
+        episode_actions: int | None = None,
+        incident_cache: bool = True,
+        render_mode=None,
+        projector_solver: str = "OSQP",
+    ):
         self.robot = Robot(config)
         self.config = self.robot.config
         self.task = get_task(task)
@@ -86,8 +101,10 @@ class WaveEnv(gym.Env):
         self.steps_per_action = self.grid.steps(world.action_interval)
         self.frame_steps = max(1, int(round(frame_spacing / self.grid.dt)))
         if self.n_frames < 1 or (self.n_frames - 1) * self.frame_steps > self.steps_per_action:
-            raise ValueError(f"{frames} frames {frame_spacing} s apart do not fit in one action interval of "
-                             f"{world.action_interval} s")
+            raise ValueError(
+                f"{frames} frames {frame_spacing} s apart do not fit in one action interval of "
+                f"{world.action_interval} s"
+            )
         self.interval = self.steps_per_action * self.grid.dt
         self.episode_actions = int(world.episode_actions if episode_actions is None else episode_actions)
         self.source = world_source(world)
@@ -96,11 +113,14 @@ class WaveEnv(gym.Env):
 
         n = self.robot.size
         self.action_space = spaces.Box(-self.robot.max_rate, self.robot.max_rate, shape=(n,), dtype=np.float64)
-        self.observation_space = spaces.Dict({
-            "image": spaces.Box(-np.inf, np.inf, shape=(self.n_frames, self.image_size, self.image_size),
-                                dtype=np.float32),
-            "state": spaces.Box(self.robot.lower, self.robot.upper, dtype=np.float64),
-        })
+        self.observation_space = spaces.Dict(
+            {
+                "image": spaces.Box(
+                    -np.inf, np.inf, shape=(self.n_frames, self.image_size, self.image_size), dtype=np.float32
+                ),
+                "state": spaces.Box(self.robot.lower, self.robot.upper, dtype=np.float64),
+            }
+        )
         self.sim = None
         self.state = None
         self.actions_taken = 0
@@ -128,8 +148,9 @@ class WaveEnv(gym.Env):
                 run = int(self.np_random.integers(0, 2**31 - 1))
             d = self.config.initial_state(int(run), options.get("stream", "test"))
         self.state = d
-        self.sim = Simulation(self.grid, self.world.medium, self.source, self.robot.cylinders(d),
-                              incident=self.incident)
+        self.sim = Simulation(
+            self.grid, self.world.medium, self.source, self.robot.cylinders(d), incident=self.incident
+        )
         self.actions_taken = 0
         blank = self.sim.sensor_image((self.image_size, self.image_size))
         self._images = np.repeat(blank[None], self.n_frames, axis=0)
@@ -142,8 +163,10 @@ class WaveEnv(gym.Env):
             raise RuntimeError(f"the episode ended after {self.episode_actions} actions; call reset() to start another")
         a = np.asarray(action, dtype=float)
         if a.shape != (self.robot.size,):
-            raise ValueError(f"action must have shape ({self.robot.size},) (m/s per state component of "
-                             f"{self.config.name}); got {a.shape}")
+            raise ValueError(
+                f"action must have shape ({self.robot.size},) (m/s per state component of "
+                f"{self.config.name}); got {a.shape}"
+            )
         if not np.isfinite(a).all():
             raise ValueError(f"action must be finite m/s; got {a.tolist()}")
         executed, projected = self.projector.project(self.state, a)
@@ -164,8 +187,18 @@ class WaveEnv(gym.Env):
         signal = e_sc if self.task.signal == "scattered" else e_focus
         reward = self.task.reward(signal)
         truncated = self.actions_taken >= self.episode_actions
-        info = {"time": float(self.sim.time), "times": times, "E_sc": e_sc, "E_focus": e_focus, "E_inc": e_inc, "projected": projected,
-                "action": executed, "commanded": a.copy(), "state_before": before, "state": self.state.copy()}
+        info = {
+            "time": float(self.sim.time),
+            "times": times,
+            "E_sc": e_sc,
+            "E_focus": e_focus,
+            "E_inc": e_inc,
+            "projected": projected,
+            "action": executed,
+            "commanded": a.copy(),
+            "state_before": before,
+            "state": self.state.copy(),
+        }
         return self._observation(), reward, False, truncated, info
 
     def render(self):

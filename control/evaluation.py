@@ -35,8 +35,19 @@ class Rollout:
         return pd.DataFrame([self.row])
 
 
-def evaluate(env, policy, run: int, *, method: str | None = None, initial_state=None, actions: int | None = None,
-             progress: bool = False, frame_callback=None, window=None, stream: str = "test") -> Rollout:
+def evaluate(
+    env,
+    policy,
+    run: int,
+    *,
+    method: str | None = None,
+    initial_state=None,
+    actions: int | None = None,
+    progress: bool = False,
+    frame_callback=None,
+    window=None,
+    stream: str = "test",
+) -> Rollout:
     """Run ``policy`` in ``env`` for ``actions`` actions (default the episode's 200) from layout
     ``run`` of the layout ``stream`` (or ``initial_state``) and measure the steady-state metric.
 
@@ -63,8 +74,17 @@ def evaluate(env, policy, run: int, *, method: str | None = None, initial_state=
         action = policy.act(obs, info)
         planning += time.perf_counter() - t0
         obs, reward, terminated, truncated, info = env.step(action)
-        parts.append(pd.DataFrame({"time": info["times"], "E_sc": info["E_sc"], "E_focus": info["E_focus"],
-                                   "E_inc": info["E_inc"], "action": i}))
+        parts.append(
+            pd.DataFrame(
+                {
+                    "time": info["times"],
+                    "E_sc": info["E_sc"],
+                    "E_focus": info["E_focus"],
+                    "E_inc": info["E_inc"],
+                    "action": i,
+                }
+            )
+        )
         states.append(obs["state"].copy())
         acts.append(info["action"])
         projected += bool(info["projected"])
@@ -79,11 +99,16 @@ def evaluate(env, policy, run: int, *, method: str | None = None, initial_state=
     window = env.world.steady_window if window is None else tuple(window)
     signal = series["E_sc"] if task.signal == "scattered" else series["E_focus"]
     row = {
-        "config": env.config.name, "task": task.name, "method": method or getattr(policy, "name", "policy"),
-        "seed": int(run), "metric": task.metric(series["time"], signal, window),
+        "config": env.config.name,
+        "task": task.name,
+        "method": method or getattr(policy, "name", "policy"),
+        "seed": int(run),
+        "metric": task.metric(series["time"], signal, window),
         "E_sc": task.metric(series["time"], series["E_sc"], window),
         "E_focus": task.metric(series["time"], series["E_focus"], window),
-        "projected": projected, "actions": len(acts), "wall_s": time.perf_counter() - start,
+        "projected": projected,
+        "actions": len(acts),
+        "wall_s": time.perf_counter() - start,
         "plan_s_per_action": planning / max(1, len(acts)),
     }
     return Rollout(row, series, np.array(states), np.array(acts))

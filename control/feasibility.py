@@ -71,8 +71,11 @@ class ActionProjector:
             return a.copy(), False
         self._target.value, self._lo.value, self._hi.value = target, lo, hi
         self._g.value, self._jac.value = g - 1e-9, jac
-        kwargs = dict(warm_start=True, polishing=True, eps_abs=1e-9, eps_rel=1e-9, max_iter=50000) \
-            if self.solver == "OSQP" else {}
+        kwargs = (
+            dict(warm_start=True, polishing=True, eps_abs=1e-9, eps_rel=1e-9, max_iter=50000)
+            if self.solver == "OSQP"
+            else {}
+        )
         try:
             with warnings.catch_warnings():  # accuracy is checked below, against the rows themselves
                 warnings.simplefilter("ignore")

@@ -47,14 +47,16 @@ class LayoutObjective:
         self._anchor = None
 
     def solve(self, d):
-        return scatter.solve(self.robot.cylinders(d), self.world.line_source(), self.world.frequency,
-                             self.world.medium)
+        return scatter.solve(self.robot.cylinders(d), self.world.line_source(), self.world.frequency, self.world.medium)
 
     def _solvable(self, d) -> bool:
         """In the box and every gap at least half the minimum: the T-matrix is well defined there."""
         rb = self.robot
-        return bool((d >= rb.lower).all() and (d <= rb.upper).all()
-                    and (rb.constraints(d)[0] >= -0.5 * self.world.min_gap).all())
+        return bool(
+            (d >= rb.lower).all()
+            and (d <= rb.upper).all()
+            and (rb.constraints(d)[0] >= -0.5 * self.world.min_gap).all()
+        )
 
     def value_and_gradient(self, d) -> tuple[float, np.ndarray]:
         """``J(d)`` and ``dJ/dd``. Outside the solvable set (an SQP line search may probe there)
@@ -118,14 +120,25 @@ class GBOResult:
 
     def row(self) -> dict:
         """The tidy record (``method = "gbo"``)."""
-        return {"config": self.config, "task": self.task, "method": "gbo", "seed": self.seed, "metric": self.metric,
-                "initial_metric": self.initial_metric, "tscs": self.tscs, "evaluations": self.evaluations,
-                "iterations": len(self.record) - 1, "success": self.success, "wall_s": self.wall_s,
-                "state": " ".join(repr(float(v)) for v in self.state)}
+        return {
+            "config": self.config,
+            "task": self.task,
+            "method": "gbo",
+            "seed": self.seed,
+            "metric": self.metric,
+            "initial_metric": self.initial_metric,
+            "tscs": self.tscs,
+            "evaluations": self.evaluations,
+            "iterations": len(self.record) - 1,
+            "success": self.success,
+            "wall_s": self.wall_s,
+            "state": " ".join(repr(float(v)) for v in self.state),
+        }
 
 
-def optimize_layout(config, task, initial=None, seed: int = 0, *, max_iter: int = 200, ftol: float = 1e-9,
-                    stream: str = "test") -> GBOResult:
+def optimize_layout(
+    config, task, initial=None, seed: int = 0, *, max_iter: int = 200, ftol: float = 1e-9, stream: str = "test"
+) -> GBOResult:
     """Optimize the static layout of ``config`` for ``task`` from ``initial`` (a robot state) or
     from layout ``seed`` of the layout ``stream``.
 
@@ -153,8 +166,11 @@ def optimize_layout(config, task, initial=None, seed: int = 0, *, max_iter: int 
     def jac(d):
         return task.objective(objective.value_and_gradient(d)[1]) / scale
 
-    constraints = {"type": "ineq", "fun": lambda d: robot.constraints(d)[0] - _MARGIN,
-                   "jac": lambda d: robot.constraints(d)[1]}
+    constraints = {
+        "type": "ineq",
+        "fun": lambda d: robot.constraints(d)[0] - _MARGIN,
+        "jac": lambda d: robot.constraints(d)[1],
+    }
     rows = [(0, j0, _violation(robot, d0))]
     best = (j0, d0.copy()) if robot.is_feasible(d0) else (None, None)
 
@@ -166,18 +182,36 @@ def optimize_layout(config, task, initial=None, seed: int = 0, *, max_iter: int 
             best = (value, np.array(d, float))
 
     with threadpool_limits(1):  # small dense systems: BLAS threads only contend (2.3x slower on 2 cores)
-        res = minimize(fun, d0, jac=jac, method="SLSQP", bounds=list(zip(robot.lower, robot.upper)),
-                       constraints=[constraints], callback=callback, options={"maxiter": max_iter, "ftol": ftol})
+        res = minimize(
+            fun,
+            d0,
+            jac=jac,
+            method="SLSQP",
+            bounds=list(zip(robot.lower, robot.upper)),
+            constraints=[constraints],
+            callback=callback,
+            options={"maxiter": max_iter, "ftol": ftol},
+        )
     d = np.clip(res.x, robot.lower, robot.upper)
     value = objective.value_and_gradient(d)[0]
     if not robot.is_feasible(d) or task.objective(value) > task.objective(best[0]):
         value, d = best
     sol = objective.solve(d)
     return GBOResult(
-        config=cfg.name, task=task.name, seed=int(seed), initial_state=d0, state=d, cylinders=robot.cylinders(d),
-        metric=float(value), initial_metric=float(j0), tscs=float(sol.tscs()),
-        record=pd.DataFrame(rows, columns=["iteration", "metric", "violation"]), success=bool(res.success),
-        message=str(res.message), evaluations=objective.evaluations, wall_s=time.perf_counter() - start,
+        config=cfg.name,
+        task=task.name,
+        seed=int(seed),
+        initial_state=d0,
+        state=d,
+        cylinders=robot.cylinders(d),
+        metric=float(value),
+        initial_metric=float(j0),
+        tscs=float(sol.tscs()),
+        record=pd.DataFrame(rows, columns=["iteration", "metric", "violation"]),
+        success=bool(res.success),
+        message=str(res.message),
+        evaluations=objective.evaluations,
+        wall_s=time.perf_counter() - start,
     )
 
 

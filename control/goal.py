@@ -42,21 +42,36 @@ __all__ = ["GoalSearch"]
 class GoalSearch:
     """State of the goal search of one planner (see the module docstring)."""
 
-    def __init__(self, samples: int = 256, every: int = 10, settle: int = 20, score_from: int = 10,
-                 margin: float = 0.05, tolerance: float = 0.05, stall: int = 3, local: float = 0.5,
-                 spread: float = 0.125):
+    def __init__(
+        self,
+        samples: int = 256,
+        every: int = 10,
+        settle: int = 20,
+        score_from: int = 10,
+        margin: float = 0.05,
+        tolerance: float = 0.05,
+        stall: int = 3,
+        local: float = 0.5,
+        spread: float = 0.125,
+    ):
         if int(samples) < 1:
             raise ValueError(f"the goal search needs at least 1 sampled layout; got {samples}")
         if int(every) < 1:
             raise ValueError(f"the goal search runs every >= 1 actions; got {every}")
         if not 0 <= int(score_from) < int(settle):
-            raise ValueError(f"the goal score averages actions [score_from, settle); need 0 <= score_from < settle, "
-                             f"got {score_from}, {settle}")
+            raise ValueError(
+                f"the goal score averages actions [score_from, settle); need 0 <= score_from < settle, "
+                f"got {score_from}, {settle}"
+            )
         if not (margin >= 0 and tolerance > 0 and int(stall) >= 1):
-            raise ValueError(f"need margin >= 0, tolerance > 0 m, stall >= 1 action; got {margin}, {tolerance}, {stall}")
+            raise ValueError(
+                f"need margin >= 0, tolerance > 0 m, stall >= 1 action; got {margin}, {tolerance}, {stall}"
+            )
         if not (0 <= local <= 1 and spread > 0):
-            raise ValueError(f"need 0 <= local <= 1 (the share of samples near the current layout) and spread > 0; "
-                             f"got {local}, {spread}")
+            raise ValueError(
+                f"need 0 <= local <= 1 (the share of samples near the current layout) and spread > 0; "
+                f"got {local}, {spread}"
+            )
         self.local, self.spread = float(local), float(spread)
         self.samples, self.every, self.settle, self.score_from = int(samples), int(every), int(settle), int(score_from)
         self.margin, self.tolerance, self.stall = float(margin), float(tolerance), int(stall)
@@ -79,20 +94,22 @@ class GoalSearch:
             if near is None:
                 draws = rng.uniform(robot.lower, robot.upper, (n, robot.size))
             else:
-                draws = np.clip(near + self.spread * width * rng.standard_normal((n, robot.size)), robot.lower,
-                                robot.upper)
+                draws = np.clip(
+                    near + self.spread * width * rng.standard_normal((n, robot.size)), robot.lower, robot.upper
+                )
             tries += n
             out += [d for d in draws if robot.is_feasible(d)]
         return np.array(out[:n]).reshape(-1, robot.size)
 
-    def steady_values(self, model, observation, states, t0: float, signal: int, reference: float,
-                      robot: Robot) -> np.ndarray:
+    def steady_values(
+        self, model, observation, states, t0: float, signal: int, reference: float, robot: Robot
+    ) -> np.ndarray:
         """(B,) predicted steady signal / E_ref at rest at each of ``states`` (B, n)."""
         t_eval = max(float(t0), float(robot.world.steady_window[0]))
         rest = np.zeros((len(states), self.settle, robot.size))
         pred = np.asarray(model.predict(observation, states, rest, t0=t_eval, cold=True))[:, signal] / reference
         k = pred.shape[-1] // self.settle
-        return pred[:, self.score_from * k:].mean(axis=-1)
+        return pred[:, self.score_from * k :].mean(axis=-1)
 
     def relabel(self, robot: Robot, d0, goal) -> np.ndarray:
         """``goal`` with its cylinders reassigned to the current ones by least squared travel."""
@@ -103,8 +120,10 @@ class GoalSearch:
         c_goal, r_goal = cfg.split_state(goal)
         feats_now = np.column_stack([c_now, r_now])
         feats_goal = np.column_stack([c_goal, r_goal])
-        best = min(itertools.permutations(range(cfg.n_actuated)),
-                   key=lambda p: float(((feats_goal[list(p)] - feats_now) ** 2).sum()))
+        best = min(
+            itertools.permutations(range(cfg.n_actuated)),
+            key=lambda p: float(((feats_goal[list(p)] - feats_now) ** 2).sum()),
+        )
         c, r = c_goal[list(best)], r_goal[list(best)]
         return np.concatenate([c.ravel(), r]) if cfg.actuates == "centers+radii" else c.ravel()
 
@@ -129,8 +148,13 @@ class GoalSearch:
         self.since_search = 1
         self.searches += 1
         n_local = int(round(self.local * self.samples))
-        cand = np.vstack([d0[None], self.layouts(rb, planner.rng, self.samples - n_local),
-                          self.layouts(rb, planner.rng, n_local, near=d0)])
+        cand = np.vstack(
+            [
+                d0[None],
+                self.layouts(rb, planner.rng, self.samples - n_local),
+                self.layouts(rb, planner.rng, n_local, near=d0),
+            ]
+        )
         values = self.steady_values(planner.model, observation, cand, t0, planner.signal, planner.reference, rb)
         values = planner.task.objective(values)  # lower is better
         values = np.where(np.isfinite(values), values, np.inf)  # a non-finite prediction is never a goal

@@ -46,8 +46,19 @@ __all__ = ["RandomShootingMPC", "GradientMPC"]
 
 
 class _MPCBase:
-    def __init__(self, model, task, robot, horizon: int = 5, beta: float = 0.05, seed: int = 0, name: str = "mpc",
-                 tail: int = 0, goals=None, stream: str = "test"):
+    def __init__(
+        self,
+        model,
+        task,
+        robot,
+        horizon: int = 5,
+        beta: float = 0.05,
+        seed: int = 0,
+        name: str = "mpc",
+        tail: int = 0,
+        goals=None,
+        stream: str = "test",
+    ):
         if int(horizon) < 1:
             raise ValueError(f"the MPC horizon must be at least 1 action; got {horizon}")
         if int(tail) < 0:
@@ -116,8 +127,9 @@ class _MPCBase:
         """Cost of (B, H, n) ``actions`` given the predicted (B, 2, (H + tail) K) signals."""
         pred = signals[:, self.signal] / self.reference
         k = pred.shape[-1] / (actions.shape[-2] + self.tail)
-        return self.task.mpc_cost(pred, actions / self.robot.max_rate / np.sqrt(actions.shape[-1]), self.beta,
-                                  1.0 / k, 1.0)
+        return self.task.mpc_cost(
+            pred, actions / self.robot.max_rate / np.sqrt(actions.shape[-1]), self.beta, 1.0 / k, 1.0
+        )
 
     def _warm(self):
         n = self.robot.size
@@ -131,12 +143,25 @@ class RandomShootingMPC(_MPCBase):
     (the shifted previous plan) and standing still, the rest uniform in the action box; the cheapest
     predicted sequence wins."""
 
-    def __init__(self, model, task, robot, horizon: int = 5, candidates: int = 256, beta: float = 0.05, seed: int = 0,
-                 name: str = "mpc", tail: int = 0, goals=None, stream: str = "test"):
+    def __init__(
+        self,
+        model,
+        task,
+        robot,
+        horizon: int = 5,
+        candidates: int = 256,
+        beta: float = 0.05,
+        seed: int = 0,
+        name: str = "mpc",
+        tail: int = 0,
+        goals=None,
+        stream: str = "test",
+    ):
         super().__init__(model, task, robot, horizon, beta, seed, name, tail, goals, stream)
         if int(candidates) < 2:
-            raise ValueError(f"random shooting needs at least 2 candidates (the warm start and standing still); "
-                             f"got {candidates}")
+            raise ValueError(
+                f"random shooting needs at least 2 candidates (the warm start and standing still); got {candidates}"
+            )
         self.candidates = int(candidates)
 
     def act(self, observation, info=None) -> np.ndarray:
@@ -163,9 +188,21 @@ class GradientMPC(_MPCBase):
     """Gradient planner: Adam on the action sequence through the differentiable model, projected
     onto the action box and the state bounds after every step, warm-started from the shifted plan."""
 
-    def __init__(self, model, task, robot, horizon: int = 5, iterations: int = 20, lr: float = 0.1,
-                 beta: float = 0.05, seed: int = 0, name: str = "mpc_grad", tail: int = 0, goals=None,
-                 stream: str = "test"):
+    def __init__(
+        self,
+        model,
+        task,
+        robot,
+        horizon: int = 5,
+        iterations: int = 20,
+        lr: float = 0.1,
+        beta: float = 0.05,
+        seed: int = 0,
+        name: str = "mpc_grad",
+        tail: int = 0,
+        goals=None,
+        stream: str = "test",
+    ):
         super().__init__(model, task, robot, horizon, beta, seed, name, tail, goals, stream)
         if int(iterations) < 1 or not lr > 0:
             raise ValueError(f"the gradient planner needs iterations >= 1 and lr > 0; got {iterations}, {lr}")
@@ -196,5 +233,5 @@ class GradientMPC(_MPCBase):
         # the box projection keeps the bounds, not the gaps: the plan stops before its first infeasible state
         ok = self.robot.feasible_many(d0 + rb.interval * np.cumsum(self.plan, axis=0))
         if not ok.all():
-            self.plan[int(np.argmin(ok)):] = 0.0
+            self.plan[int(np.argmin(ok)) :] = 0.0
         return self.plan[0].copy()

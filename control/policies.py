@@ -70,8 +70,9 @@ class TravelHoldPolicy:
         from .robot import Robot
 
         if int(walk) < 0 or len(hold) != 2 or not 1 <= int(hold[0]) <= int(hold[1]):
-            raise ValueError(f"need walk >= 0 actions and hold = (lo, hi) with 1 <= lo <= hi actions; got {walk}, "
-                             f"{hold}")
+            raise ValueError(
+                f"need walk >= 0 actions and hold = (lo, hi) with 1 <= lo <= hi actions; got {walk}, {hold}"
+            )
         self.robot = config if isinstance(config, Robot) else Robot(config)
         self.seed, self.stream = int(seed), check_stream(stream)
         self.walk, self.hold = int(walk), (int(hold[0]), int(hold[1]))

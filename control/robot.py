@@ -74,7 +74,7 @@ class Robot:
         n = diff / np.maximum(dist, 1e-300)[:, None]
         g_pair = dist - r[i] - r[j] - w.min_gap
         jc = self.jc.reshape(self.n_cylinders, 2, self.size)
-        jac_pair = (np.einsum("kd,kdn->kn", n, jc[i] - jc[j]) - self.jr[i] - self.jr[j])
+        jac_pair = np.einsum("kd,kdn->kn", n, jc[i] - jc[j]) - self.jr[i] - self.jr[j]
         m = self._movers
         rel = c[m] - np.array(w.source_position)
         sd = np.linalg.norm(rel, axis=1)

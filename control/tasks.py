@@ -50,8 +50,10 @@ class Task:
         t, s = np.asarray(times), np.asarray(signal)
         sel = (t >= window[0] - 1e-12) & (t <= window[1] + 1e-12)
         if not sel.any():
-            raise ValueError(f"no samples in the steady window {window} s; the run covers "
-                             f"[{t.min() if t.size else None}, {t.max() if t.size else None}] s")
+            raise ValueError(
+                f"no samples in the steady window {window} s; the run covers "
+                f"[{t.min() if t.size else None}, {t.max() if t.size else None}] s"
+            )
         return float(np.mean(s[sel]))
 
     def objective(self, value: float) -> float:
@@ -69,9 +71,9 @@ class Task:
             actions: (..., H, n) action sequence (m/s), each held ``interval`` s.
             beta: action penalty in the signal's units per (m/s)^2.
         """
-        penalty = beta * (actions ** 2).sum(-1).sum(-1) * interval
+        penalty = beta * (actions**2).sum(-1).sum(-1) * interval
         if self.sense < 0:
-            return (predicted ** 2).sum(-1) * dt + penalty
+            return (predicted**2).sum(-1) * dt + penalty
         return -predicted.sum(-1) * dt + penalty
 
 

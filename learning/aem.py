@@ -55,8 +55,16 @@ import torch.nn.functional as F
 from torch import nn
 
 from .encoders import WaveEncoder, build_robot_encoder
-from .latent import (cosine_basis, face_basis, integrate_latent_wave, interior_mask, max_stable_speed,
-                     pml_profile, propagation_cutoff, sine_basis)
+from .latent import (
+    cosine_basis,
+    face_basis,
+    integrate_latent_wave,
+    interior_mask,
+    max_stable_speed,
+    pml_profile,
+    propagation_cutoff,
+    sine_basis,
+)
 from .model import DEFAULT_ROBOT_ENCODER, LATEST_ARCHITECTURE, MODELS, LatentModel
 
 __all__ = ["AEM", "AEMNoPML", "ARCHITECTURES"]
@@ -95,10 +103,13 @@ class AEM(LatentModel):
     name = "aem"
     damping = True
 
-    def __init__(self, spec, norm, preset="cpu", robot_encoder=DEFAULT_ROBOT_ENCODER,
-                 architecture: int = LATEST_ARCHITECTURE):
+    def __init__(
+        self, spec, norm, preset="cpu", robot_encoder=DEFAULT_ROBOT_ENCODER, architecture: int = LATEST_ARCHITECTURE
+    ):
         if architecture not in ARCHITECTURES:
-            raise ValueError(f"unknown AEM architecture {architecture!r}; valid architectures are {sorted(ARCHITECTURES)}")
+            raise ValueError(
+                f"unknown AEM architecture {architecture!r}; valid architectures are {sorted(ARCHITECTURES)}"
+            )
         super().__init__(spec, norm, preset, robot_encoder, architecture)
         arch = self.arch = ARCHITECTURES[architecture]
         if preset == "cpu":
@@ -117,15 +128,25 @@ class AEM(LatentModel):
         steps_per_period = self.latent_steps / self.periods_per_action
         self.c_max = max_stable_speed(n, steps_per_period)
         # the slowest encoded speed, as a share of c_max (architecture 1: 0.2, below the cut-off)
-        self.c_min = (0.2 if arch["speed_floor"] is None
-                      else arch["speed_floor"] * propagation_cutoff(n, steps_per_period) / self.c_max)
-        self.register_buffer("readout_mask", interior_mask(n, PML_FRACTION) if arch["masked_readout"]
-                             else torch.ones(n), persistent=False)
+        self.c_min = (
+            0.2
+            if arch["speed_floor"] is None
+            else arch["speed_floor"] * propagation_cutoff(n, steps_per_period) / self.c_max
+        )
+        self.register_buffer(
+            "readout_mask",
+            interior_mask(n, PML_FRACTION) if arch["masked_readout"] else torch.ones(n),
+            persistent=False,
+        )
         # the PML: a cubic absorbing layer at both ends of Gamma, graded like the FDTD's, with a learned
         # gain, plus a learned profile everywhere (both >= 0); initially DAMPING_INIT per period inside
         if self.damping:
-            self.register_buffer("pml_profile", pml_profile(n, PML_FRACTION, (0.6 if architecture == 1 else PML_DESIGN_SPEED) * self.c_max,
-                                                            arch["reflection"]))
+            self.register_buffer(
+                "pml_profile",
+                pml_profile(
+                    n, PML_FRACTION, (0.6 if architecture == 1 else PML_DESIGN_SPEED) * self.c_max, arch["reflection"]
+                ),
+            )
             self.pml_gain = nn.Parameter(torch.tensor(math.log(math.expm1(1.0))))
             self.damping_bias = nn.Parameter(torch.tensor(math.log(math.expm1(DAMPING_INIT))))
             self.damping_profile = nn.Parameter(torch.zeros(m))
@@ -158,8 +179,11 @@ class AEM(LatentModel):
         z0, v0 = ic[:, 0], ic[:, 1]
         source = (self.source @ self.basis).expand(b, 2, -1)
         if self.damping:
-            sigma = (F.softplus(self.pml_gain) * self.pml_profile
-                     + self.arch["floor"] + F.softplus(self.damping_profile @ self.node_cosines + self.damping_bias))
+            sigma = (
+                F.softplus(self.pml_gain) * self.pml_profile
+                + self.arch["floor"]
+                + F.softplus(self.damping_profile @ self.node_cosines + self.damping_bias)
+            )
         else:
             sigma = torch.zeros_like(z0[0, 0])
         sigma = sigma.expand(b, 2, -1)
@@ -168,8 +192,9 @@ class AEM(LatentModel):
         c2 = torch.stack([self._speed2(bg + delta), self._speed2(bg).expand_as(delta)], dim=1)
         weights = F.softplus(self.readout @ self.basis + self.readout_bias[:, None]) * self.readout_mask
         tau0 = t0 * (self.periods_per_action / (self.steps_per_action * self.spec["dt"])) - self.delay
-        signals, _ = integrate_latent_wave(z0, v0, c2, sigma, source, weights, tau0, self.latent_steps, h,
-                                           self.ramp_periods, self.periods_per_action)
+        signals, _ = integrate_latent_wave(
+            z0, v0, c2, sigma, source, weights, tau0, self.latent_steps, h, self.ramp_periods, self.periods_per_action
+        )
         return self.to_output_steps(signals, h)
 
 

@@ -36,8 +36,14 @@ FIELDS = ("images", "states", "actions", "projected", "times", "E_sc", "E_focus"
 def _make_env(spec):
     from control import make_env
 
-    return make_env(spec["config"], "suppress", image_size=spec["image_size"], frames=spec["frames"],
-                    points_per_wavelength=spec["points_per_wavelength"], episode_actions=spec["actions"])
+    return make_env(
+        spec["config"],
+        "suppress",
+        image_size=spec["image_size"],
+        frames=spec["frames"],
+        points_per_wavelength=spec["points_per_wavelength"],
+        episode_actions=spec["actions"],
+    )
 
 
 #: The data policies (``policy`` of a dataset's specification): ``random`` uniform actions
@@ -85,8 +91,9 @@ def _run_episode(env, spec, episode):
 
 def _write_group(group, data, episode):
     for k, v in data.items():
-        group.create_dataset(k, data=v, chunks=v.shape if v.ndim else None, compression="gzip", compression_opts=4,
-                             shuffle=True)
+        group.create_dataset(
+            k, data=v, chunks=v.shape if v.ndim else None, compression="gzip", compression_opts=4, shuffle=True
+        )
     group.attrs["episode"] = episode
 
 
@@ -133,23 +140,54 @@ def _spec(config, episodes, seed, image_size, frames, points_per_wavelength, act
     cfg = get_configuration(config)
     check_stream(stream)
     check_policy(policy)
-    env = _make_env(dict(config=config, image_size=image_size, frames=frames,
-                         points_per_wavelength=points_per_wavelength, actions=actions))  # warms the incident cache
+    env = _make_env(
+        dict(
+            config=config,
+            image_size=image_size,
+            frames=frames,
+            points_per_wavelength=points_per_wavelength,
+            actions=actions,
+        )
+    )  # warms the incident cache
     from scatter.provenance import versions
 
     return dict(
-        dataset_version=DATASET_VERSION, config=cfg.name, episodes=int(episodes), seed=int(seed),
-        image_size=int(image_size), frames=int(frames), points_per_wavelength=float(points_per_wavelength),
-        actions=int(env.episode_actions), steps_per_action=int(env.steps_per_action), dt=float(env.grid.dt),
-        frame_steps=int(env.frame_steps), state_size=int(cfg.state_size), workers=int(workers),
-        policy=policy, stream=stream, world=repr(cfg.world), versions=versions(),
+        dataset_version=DATASET_VERSION,
+        config=cfg.name,
+        episodes=int(episodes),
+        seed=int(seed),
+        image_size=int(image_size),
+        frames=int(frames),
+        points_per_wavelength=float(points_per_wavelength),
+        actions=int(env.episode_actions),
+        steps_per_action=int(env.steps_per_action),
+        dt=float(env.grid.dt),
+        frame_steps=int(env.frame_steps),
+        state_size=int(cfg.state_size),
+        workers=int(workers),
+        policy=policy,
+        stream=stream,
+        world=repr(cfg.world),
+        versions=versions(),
     )
 
 
-def generate_dataset(config: str, out, episodes: int, *, seed: int = 0, image_size: int = 64, frames: int = 3,
-                     points_per_wavelength: float = 20.0, actions: int | None = None, workers: int = 2,
-                     scheduler: str | None = None, progress: bool = True, stream: str = "train",
-                     policy: str = "random") -> list[Path]:
+def generate_dataset(
+    config: str,
+    out,
+    episodes: int,
+    *,
+    seed: int = 0,
+    image_size: int = 64,
+    frames: int = 3,
+    points_per_wavelength: float = 20.0,
+    actions: int | None = None,
+    workers: int = 2,
+    scheduler: str | None = None,
+    progress: bool = True,
+    stream: str = "train",
+    policy: str = "random",
+) -> list[Path]:
     """Generate (or resume) a dataset of episodes of ``config`` in folder ``out``.
 
     Args:
@@ -177,8 +215,10 @@ def generate_dataset(config: str, out, episodes: int, *, seed: int = 0, image_si
         old = json.loads(meta.read_text())
         diff = [k for k in spec if k not in ("versions",) and old.get(k) != spec[k]]
         if diff:
-            raise ValueError(f"{meta} describes another dataset: {', '.join(f'{k}: {old.get(k)!r} here, {spec[k]!r} asked' for k in diff)}; "
-                             "choose another folder or the same options")
+            raise ValueError(
+                f"{meta} describes another dataset: {', '.join(f'{k}: {old.get(k)!r} here, {spec[k]!r} asked' for k in diff)}; "
+                "choose another folder or the same options"
+            )
     else:
         meta.write_text(json.dumps(spec, indent=2))
     plan = {w: list(range(w, episodes, workers)) for w in range(workers)}
@@ -198,8 +238,9 @@ def generate_dataset(config: str, out, episodes: int, *, seed: int = 0, image_si
         from scatter.threads import numba_threads_for_workers
 
         with numba_threads_for_workers(1):
-            shards = Parallel(n_jobs=workers)(delayed(_worker)(spec, str(out), w, eps, progress)
-                                              for w, eps in plan.items())
+            shards = Parallel(n_jobs=workers)(
+                delayed(_worker)(spec, str(out), w, eps, progress) for w, eps in plan.items()
+            )
     spec_done = json.loads(meta.read_text())
     spec_done["generation_wall_s"] = spec_done.get("generation_wall_s", 0.0) + time.perf_counter() - start
     meta.write_text(json.dumps(spec_done, indent=2))
@@ -212,8 +253,10 @@ def dataset_files(folder) -> list[Path]:
     folder = Path(folder)
     meta = folder / "dataset.json"
     if not meta.exists():
-        raise FileNotFoundError(f"{meta} not found: {folder} is not a dataset folder (generate one with "
-                                "learning.generate_dataset or `python -m learning generate`)")
+        raise FileNotFoundError(
+            f"{meta} not found: {folder} is not a dataset folder (generate one with "
+            "learning.generate_dataset or `python -m learning generate`)"
+        )
     spec = json.loads(meta.read_text())
     shards = [folder / f"shard-{w:03d}.h5" for w in range(spec["workers"])]
     missing = [str(s) for s in shards if not s.exists()]

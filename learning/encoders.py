@@ -18,8 +18,15 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-__all__ = ["WaveEncoder", "RobotEncoder", "CylinderSetEncoder", "ROBOT_ENCODERS", "build_robot_encoder",
-           "check_robot_encoder", "coordinate_channels"]
+__all__ = [
+    "WaveEncoder",
+    "RobotEncoder",
+    "CylinderSetEncoder",
+    "ROBOT_ENCODERS",
+    "build_robot_encoder",
+    "check_robot_encoder",
+    "coordinate_channels",
+]
 
 
 def coordinate_channels(images: torch.Tensor) -> torch.Tensor:
@@ -54,8 +61,9 @@ class RobotEncoder(nn.Module):
 
     def __init__(self, state_size: int, hidden: int, out: int):
         super().__init__()
-        self.net = nn.Sequential(nn.Linear(state_size, hidden), nn.GELU(), nn.Linear(hidden, hidden), nn.GELU(),
-                                 nn.Linear(hidden, out))
+        self.net = nn.Sequential(
+            nn.Linear(state_size, hidden), nn.GELU(), nn.Linear(hidden, hidden), nn.GELU(), nn.Linear(hidden, out)
+        )
 
     def forward(self, state: torch.Tensor) -> torch.Tensor:
         return self.net(state)
@@ -77,11 +85,15 @@ class CylinderSetEncoder(nn.Module):
 
         cfg = get_configuration(config)
         if state_size is not None and int(state_size) != cfg.state_size:
-            raise ValueError(f"configuration {config} has a robot state of {cfg.state_size} values; the dataset "
-                             f"says {state_size}")
+            raise ValueError(
+                f"configuration {config} has a robot state of {cfg.state_size} values; the dataset says {state_size}"
+            )
         self.m, self.actuates = cfg.n_actuated, cfg.actuates
-        fixed = (torch.tensor(cfg.fixed_centers, dtype=torch.float32) / cfg.world.half_width
-                 if cfg.actuates == "radii" else torch.zeros(0))
+        fixed = (
+            torch.tensor(cfg.fixed_centers, dtype=torch.float32) / cfg.world.half_width
+            if cfg.actuates == "radii"
+            else torch.zeros(0)
+        )
         self.register_buffer("fixed_centers", fixed)
         self.phi = nn.Sequential(nn.Linear(3, hidden), nn.GELU(), nn.Linear(hidden, hidden), nn.GELU())
         self.rho = nn.Sequential(nn.Linear(hidden, hidden), nn.GELU(), nn.Linear(hidden, out))
@@ -92,7 +104,7 @@ class CylinderSetEncoder(nn.Module):
         if self.actuates == "radii":
             return torch.cat([self.fixed_centers.expand(*lead, m, 2), state[..., None]], dim=-1)
         centers = state[..., : 2 * m].reshape(*lead, m, 2)
-        radii = state[..., 2 * m:, None] if self.actuates == "centers+radii" else torch.zeros_like(centers[..., :1])
+        radii = state[..., 2 * m :, None] if self.actuates == "centers+radii" else torch.zeros_like(centers[..., :1])
         return torch.cat([centers, radii], dim=-1)
 
     def forward(self, state: torch.Tensor) -> torch.Tensor:

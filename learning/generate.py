@@ -31,10 +31,18 @@ def main(argv=None):
     ap.add_argument("--scheduler", default=None, help="Dask scheduler address (or $WAVECONTROL_SCHEDULER)")
     args = ap.parse_args(argv)
     size = SIZES[args.size or "quick"]
-    shards = generate_dataset(args.config, args.out, args.episodes or size["episodes"], seed=args.seed,
-                              image_size=args.image_size or size["image_size"],
-                              points_per_wavelength=args.ppw or size["ppw"], workers=args.workers,
-                              scheduler=args.scheduler, stream=args.stream, policy=args.policy)
+    shards = generate_dataset(
+        args.config,
+        args.out,
+        args.episodes or size["episodes"],
+        seed=args.seed,
+        image_size=args.image_size or size["image_size"],
+        points_per_wavelength=args.ppw or size["ppw"],
+        workers=args.workers,
+        scheduler=args.scheduler,
+        stream=args.stream,
+        policy=args.policy,
+    )
     print("\n".join(str(s) for s in shards))
 
 

@@ -30,7 +30,18 @@ import math
 
 import torch
 
-__all__ = ["sine_basis", "face_basis", "cosine_basis", "pml_profile", "interior_mask", "propagation_cutoff", "source_drive", "integrate_latent_wave", "max_stable_speed", "resampling_matrix"]
+__all__ = [
+    "sine_basis",
+    "face_basis",
+    "cosine_basis",
+    "pml_profile",
+    "interior_mask",
+    "propagation_cutoff",
+    "source_drive",
+    "integrate_latent_wave",
+    "max_stable_speed",
+    "resampling_matrix",
+]
 
 
 def sine_basis(n_nodes: int, n_modes: int, dtype=torch.float32) -> torch.Tensor:
@@ -99,8 +110,9 @@ def max_stable_speed(n_nodes: int, steps_per_period: float, safety: float = 0.9)
 
 def source_drive(tau: torch.Tensor, ramp_periods: float) -> torch.Tensor:
     """``q(tau) = ramp(tau) cos(2 pi tau)`` with the raised-cosine ramp over ``ramp_periods``."""
-    ramp = torch.where(tau < ramp_periods, 0.5 * (1 - torch.cos(math.pi * tau.clamp(min=0) / ramp_periods)),
-                       torch.ones_like(tau))
+    ramp = torch.where(
+        tau < ramp_periods, 0.5 * (1 - torch.cos(math.pi * tau.clamp(min=0) / ramp_periods)), torch.ones_like(tau)
+    )
     return torch.where(tau > 0, ramp, torch.zeros_like(tau)) * torch.cos(2 * math.pi * tau)
 
 
@@ -118,8 +130,19 @@ def resampling_matrix(n_actions: int, latent_steps: int, output_steps: int, dtyp
     return w.to(dtype)
 
 
-def integrate_latent_wave(z0, v0, c2_faces, sigma, source, weights, tau0, steps_per_action: int, n_actions: int,
-                          ramp_periods: float, periods_per_action: float = 1.0):
+def integrate_latent_wave(
+    z0,
+    v0,
+    c2_faces,
+    sigma,
+    source,
+    weights,
+    tau0,
+    steps_per_action: int,
+    n_actions: int,
+    ramp_periods: float,
+    periods_per_action: float = 1.0,
+):
     """Integrate the latent equation over ``n_actions`` actions and read out the signals.
 
     Args:
@@ -144,7 +167,7 @@ def integrate_latent_wave(z0, v0, c2_faces, sigma, source, weights, tau0, steps_
     damp_m = 1 - 0.5 * dt * sigma
     damp_p = 1 / (1 + 0.5 * dt * sigma)
     # everything that does not depend on the state, for all steps at once
-    frac = (torch.arange(steps_per_action, dtype=z0.dtype, device=z0.device) / steps_per_action)
+    frac = torch.arange(steps_per_action, dtype=z0.dtype, device=z0.device) / steps_per_action
     c_lo, c_hi = c2_faces[:, :, :-1, None], c2_faces[:, :, 1:, None]  # (B, C, h, 1, N + 1)
     c2_all = (c_lo + frac[:, None] * (c_hi - c_lo)).flatten(2, 3) / (dx * dx)  # (B, C, steps, N + 1)
     tau = tau0[:, None] + dt * torch.arange(steps, dtype=z0.dtype, device=z0.device)

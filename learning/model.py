@@ -26,8 +26,9 @@ LATEST_ARCHITECTURE = 2
 #: (128 x 128 images, 1024 latent elements, about 2.7 M parameters for the AEM).
 PRESETS = {
     "cpu": dict(nodes=32, modes=16, channels=(16, 32, 64), hidden=192, robot_hidden=128, latent_steps=8),
-    "paper": dict(nodes=1024, modes=256, channels=(32, 64, 128, 128, 128), hidden=600, robot_hidden=512,
-                  latent_steps=16),
+    "paper": dict(
+        nodes=1024, modes=256, channels=(32, 64, 128, 128, 128), hidden=600, robot_hidden=512, latent_steps=16
+    ),
 }
 
 
@@ -45,8 +46,14 @@ class LatentModel(nn.Module):
 
     name = "latent"
 
-    def __init__(self, spec: dict, norm: Normalization, preset: str, robot_encoder: str = DEFAULT_ROBOT_ENCODER,
-                 architecture: int = LATEST_ARCHITECTURE):
+    def __init__(
+        self,
+        spec: dict,
+        norm: Normalization,
+        preset: str,
+        robot_encoder: str = DEFAULT_ROBOT_ENCODER,
+        architecture: int = LATEST_ARCHITECTURE,
+    ):
         super().__init__()
         self.architecture = int(architecture)
         if preset not in PRESETS:
@@ -77,11 +84,16 @@ class LatentModel(nn.Module):
         p = next(self.parameters())
         b = len(batch["t0"])
         cold = torch.ones(b, dtype=torch.bool, device=p.device)
-        pred = self(batch["images"].to(p.device), batch["states"].to(p.device), batch["actions"].to(p.device),
-                    batch["t0"].to(p.device), cold)
+        pred = self(
+            batch["images"].to(p.device),
+            batch["states"].to(p.device),
+            batch["actions"].to(p.device),
+            batch["t0"].to(p.device),
+            cold,
+        )
         k = pred.shape[-1] // batch["actions"].shape[1]
         target = torch.stack([batch["E_sc"], batch["E_focus"]], dim=1).to(p.device) / self.norm.energy
-        ratio = target[..., burn_in * k:].mean(dim=(0, 2)) / pred[..., burn_in * k:].mean(dim=(0, 2)).clamp(min=1e-30)
+        ratio = target[..., burn_in * k :].mean(dim=(0, 2)) / pred[..., burn_in * k :].mean(dim=(0, 2)).clamp(min=1e-30)
         self.log_scale += torch.log(ratio.clamp(min=1e-30))
 
     def to_output_steps(self, latent_signals: torch.Tensor, n_actions: int) -> torch.Tensor:
@@ -89,8 +101,9 @@ class LatentModel(nn.Module):
         times the output scale."""
         key = (n_actions, latent_signals.dtype, latent_signals.device)
         if key not in self._resample:
-            self._resample[key] = resampling_matrix(n_actions, self.latent_steps, self.steps_per_action,
-                                                    latent_signals.dtype).to(latent_signals.device)
+            self._resample[key] = resampling_matrix(
+                n_actions, self.latent_steps, self.steps_per_action, latent_signals.dtype
+            ).to(latent_signals.device)
         return torch.exp(self.log_scale)[:, None] * (latent_signals @ self._resample[key])
 
     def forward(self, images, states, actions, t0, cold=None):
@@ -115,8 +128,9 @@ class LatentModel(nn.Module):
         interval = self.periods_per_action / _frequency()
         d0 = torch.as_tensor(np.asarray(robot_state), dtype=p.dtype, device=p.device)
         if d0.ndim == 2 and d0.shape[0] != b:
-            raise ValueError(f"{d0.shape[0]} robot states for {b} action sequences: pass one state (n,) or one per "
-                             "sequence (B, n)")
+            raise ValueError(
+                f"{d0.shape[0]} robot states for {b} action sequences: pass one state (n,) or one per sequence (B, n)"
+            )
         d0 = d0.expand(b, -1)[:, None] if d0.ndim == 1 else d0[:, None]  # (B, 1, n)
         states = torch.cat([d0, d0 + interval * torch.cumsum(acts, dim=1)], dim=1)
         img = torch.as_tensor(np.asarray(image), dtype=p.dtype, device=p.device)
@@ -150,8 +164,14 @@ def _ramp_periods():
     return WORLD.ramp_periods
 
 
-def build_model(name: str, spec: dict, norm: Normalization, preset: str = "cpu",
-                robot_encoder: str = DEFAULT_ROBOT_ENCODER, architecture: int = LATEST_ARCHITECTURE) -> LatentModel:
+def build_model(
+    name: str,
+    spec: dict,
+    norm: Normalization,
+    preset: str = "cpu",
+    robot_encoder: str = DEFAULT_ROBOT_ENCODER,
+    architecture: int = LATEST_ARCHITECTURE,
+) -> LatentModel:
     """A model from the registry ``MODELS`` (the error lists the valid names) with the robot encoder
     ``robot_encoder`` (one of ``learning.encoders.ROBOT_ENCODERS``) and ``architecture``."""
     if name not in MODELS:

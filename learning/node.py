@@ -17,7 +17,7 @@ from torch import nn
 
 from .encoders import WaveEncoder, build_robot_encoder
 from .latent import source_drive
-from .model import DEFAULT_ROBOT_ENCODER, LATEST_ARCHITECTURE, MODELS, LatentModel, PRESETS, parameter_count
+from .model import DEFAULT_ROBOT_ENCODER, LATEST_ARCHITECTURE, MODELS, PRESETS, LatentModel, parameter_count
 
 __all__ = ["NODE"]
 
@@ -25,8 +25,15 @@ __all__ = ["NODE"]
 class NODE(LatentModel):
     name = "node"
 
-    def __init__(self, spec, norm, preset="cpu", width: int | None = None, robot_encoder=DEFAULT_ROBOT_ENCODER,
-                 architecture: int = LATEST_ARCHITECTURE):
+    def __init__(
+        self,
+        spec,
+        norm,
+        preset="cpu",
+        width: int | None = None,
+        robot_encoder=DEFAULT_ROBOT_ENCODER,
+        architecture: int = LATEST_ARCHITECTURE,
+    ):
         super().__init__(spec, norm, preset, robot_encoder, architecture)
         m = self.size["modes"]
         self.latent = 2 * m
@@ -34,8 +41,13 @@ class NODE(LatentModel):
         self.robot = build_robot_encoder(robot_encoder, spec, self.size["robot_hidden"], m)
         width = width or _matching_width(spec, norm, preset, robot_encoder)
         self.width = width
-        self.dynamics = nn.Sequential(nn.Linear(self.latent + m + 2, width), nn.Tanh(), nn.Linear(width, width),
-                                      nn.Tanh(), nn.Linear(width, self.latent))
+        self.dynamics = nn.Sequential(
+            nn.Linear(self.latent + m + 2, width),
+            nn.Tanh(),
+            nn.Linear(width, width),
+            nn.Tanh(),
+            nn.Linear(width, self.latent),
+        )
         self.readout = nn.Linear(self.latent, 2)
         with torch.no_grad():
             self.dynamics[-1].weight.mul_(0.1)
@@ -70,7 +82,6 @@ class NODE(LatentModel):
                 out.append(F.softplus(self.readout(z)))
         return self.to_output_steps(torch.stack(out, dim=-1), h)
 
-
     @torch.no_grad()
     def calibrate(self, batch, burn_in: int) -> None:
         """Data-dependent initialization of the output scale through the readout's biases: set
@@ -80,7 +91,7 @@ class NODE(LatentModel):
         training seeds stayed at the targets' variance."""
         target = torch.stack([batch["E_sc"], batch["E_focus"]], dim=1) / self.norm.energy
         k = target.shape[-1] // batch["actions"].shape[1]
-        mean = target[..., burn_in * k:].mean(dim=(0, 2)).clamp(min=1e-6).to(self.readout.bias)
+        mean = target[..., burn_in * k :].mean(dim=(0, 2)).clamp(min=1e-6).to(self.readout.bias)
         self.readout.bias.copy_(mean + torch.log(-torch.expm1(-mean)))  # softplus^-1
         self.log_scale.zero_()
 
@@ -94,9 +105,11 @@ def _matching_width(spec, norm, preset, robot_encoder) -> int:
     base = parameter_count(probe)  # everything but the width-dependent part (~ w^2 + w (L + m + 2 + 1 + L + 1))
     m = PRESETS[preset]["modes"]
     lat = 2 * m
+
     # params(w) = base - params(1) + [(lat+m+2) w + w + w^2 + w + w lat + lat] - [same at w = 1]
     def extra(w):
         return (lat + m + 2) * w + w + w * w + w + w * lat + lat
+
     best = min(range(1, 4096), key=lambda w: abs(base - extra(1) + extra(w) - target))
     return best
 

@@ -53,8 +53,16 @@ def split_episodes(episodes, val_fraction: float, seed: int):
     return sorted(eps[n_val:].tolist()), sorted(eps[:n_val].tolist())
 
 
-def _loss(model: LatentModel, batch, device, norm: Normalization, cold_fraction: float = 0.0, burn_in: int = 0,
-          generator=None, log_weight: float = 0.0):
+def _loss(
+    model: LatentModel,
+    batch,
+    device,
+    norm: Normalization,
+    cold_fraction: float = 0.0,
+    burn_in: int = 0,
+    generator=None,
+    log_weight: float = 0.0,
+):
     """MSE of the normalized signals; a share ``cold_fraction`` of the windows starts from the latent
     state at rest (and at t = 0 always: there is no field yet) and is scored after ``burn_in``
     actions only, so the source-driven response to the robot, not the encoded state, must carry them."""
@@ -92,10 +100,14 @@ def _cause(net: LatentModel, batch) -> str:
         return f"the batch's {', '.join(bad)} hold non-finite values (regenerate the dataset)"
     params = [n for n, p in net.named_parameters() if not torch.isfinite(p).all()]
     if params:
-        return (f"the parameters {', '.join(params[:4])} became non-finite in the last optimizer step (lower --lr, "
-                "or raise the gradient clipping)")
-    return ("the prediction overflowed with finite parameters and data: the latent state grew without bound within "
-            "the window (lower --lr or --horizon)")
+        return (
+            f"the parameters {', '.join(params[:4])} became non-finite in the last optimizer step (lower --lr, "
+            "or raise the gradient clipping)"
+        )
+    return (
+        "the prediction overflowed with finite parameters and data: the latent state grew without bound within "
+        "the window (lower --lr or --horizon)"
+    )
 
 
 def _save(path: Path, payload: dict) -> None:
@@ -115,8 +127,14 @@ def load_model(checkpoint, config: str | None = None, device: str = "cpu") -> La
     ck = torch.load(checkpoint, map_location=device, weights_only=False)
     if config is not None and ck["spec"]["config"] != config:
         raise ValueError(f"{checkpoint} was trained on configuration {ck['spec']['config']}, not {config}")
-    model = build_model(ck["model"], ck["spec"], Normalization.from_dict(ck["norm"]), ck["preset"],
-                        checkpoint_robot_encoder(ck), ck.get("architecture", 1)).to(device)
+    model = build_model(
+        ck["model"],
+        ck["spec"],
+        Normalization.from_dict(ck["norm"]),
+        ck["preset"],
+        checkpoint_robot_encoder(ck),
+        ck.get("architecture", 1),
+    ).to(device)
     state = dict(ck["state"])
     if "source_delay" in model.state_dict() and "source_delay" not in state:  # written before the AEM's delay
         from .aem import NO_DELAY
@@ -129,11 +147,29 @@ def load_model(checkpoint, config: str | None = None, device: str = "cpu") -> La
     return model
 
 
-def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 20, epochs: int = 6,
-          steps_per_epoch: int = 60, batch: int = 16, lr: float = 3e-3, val_fraction: float = 0.2, seed: int = 0,
-          resume: bool = False, device: str = "cpu", progress: bool = True, threads: int | None = None,
-          early_fraction: float = 0.1, cold_fraction: float = 0.5, burn_in: int = 6,
-          robot_encoder: str = DEFAULT_ROBOT_ENCODER, log_weight: float = 0.0):
+def train(
+    data,
+    out,
+    model: str = "aem",
+    *,
+    preset: str = "cpu",
+    horizon: int = 20,
+    epochs: int = 6,
+    steps_per_epoch: int = 60,
+    batch: int = 16,
+    lr: float = 3e-3,
+    val_fraction: float = 0.2,
+    seed: int = 0,
+    resume: bool = False,
+    device: str = "cpu",
+    progress: bool = True,
+    threads: int | None = None,
+    early_fraction: float = 0.1,
+    cold_fraction: float = 0.5,
+    burn_in: int = 6,
+    robot_encoder: str = DEFAULT_ROBOT_ENCODER,
+    log_weight: float = 0.0,
+):
     """Train ``model`` on the dataset folder ``data``; checkpoints and figures go to ``out``.
 
     Windows are drawn uniformly, except a share ``early_fraction`` drawn among those that start at
@@ -164,27 +200,49 @@ def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 
     layouts = full.initial_layouts().tolist()  # what the model saw: the held-out checks compare against it
     train_set = WindowDataset(data, horizon=horizon, episodes=train_eps)
     val_set = WindowDataset(data, horizon=horizon, episodes=val_eps, stride=max(1, horizon // 2)) if val_eps else None
-    config = TrainConfig(data=str(data), model=model, preset=preset, horizon=horizon, epochs=epochs,
-                         steps_per_epoch=steps_per_epoch, batch=batch, lr=lr, val_fraction=val_fraction, seed=seed,
-                         early_fraction=early_fraction, cold_fraction=cold_fraction, burn_in=burn_in,
-                         robot_encoder=robot_encoder, log_weight=log_weight, device=device, train_episodes=train_eps, val_episodes=val_eps)
+    config = TrainConfig(
+        data=str(data),
+        model=model,
+        preset=preset,
+        horizon=horizon,
+        epochs=epochs,
+        steps_per_epoch=steps_per_epoch,
+        batch=batch,
+        lr=lr,
+        val_fraction=val_fraction,
+        seed=seed,
+        early_fraction=early_fraction,
+        cold_fraction=cold_fraction,
+        burn_in=burn_in,
+        robot_encoder=robot_encoder,
+        log_weight=log_weight,
+        device=device,
+        train_episodes=train_eps,
+        val_episodes=val_eps,
+    )
     last = out / "last.pt"
     torch.manual_seed(seed)
     if resume and last.exists():
         ck = torch.load(last, map_location=device, weights_only=False)
         if ck["spec"]["config"] != full.spec["config"] or ck["model"] != model:
-            raise ValueError(f"{last} holds a {ck['model']} model of configuration {ck['spec']['config']}; this run "
-                             f"trains {model} on {full.spec['config']}: choose another --out")
+            raise ValueError(
+                f"{last} holds a {ck['model']} model of configuration {ck['spec']['config']}; this run "
+                f"trains {model} on {full.spec['config']}: choose another --out"
+            )
         if checkpoint_robot_encoder(ck) != robot_encoder:
-            raise ValueError(f"{last} holds a model with the {checkpoint_robot_encoder(ck)!r} robot encoder; this run "
-                             f"asks for {robot_encoder!r}: train into another folder (--out), or ask for that "
-                             "encoder (learning train --robot-encoder; a study's training preset)")
+            raise ValueError(
+                f"{last} holds a model with the {checkpoint_robot_encoder(ck)!r} robot encoder; this run "
+                f"asks for {robot_encoder!r}: train into another folder (--out), or ask for that "
+                "encoder (learning train --robot-encoder; a study's training preset)"
+            )
         norm = Normalization.from_dict(ck["norm"])
         net = build_model(model, full.spec, norm, preset, robot_encoder, ck.get("architecture", 1)).to(device)
         missing = sorted(set(net.state_dict()) - set(ck["state"]))
         if missing:
-            raise ValueError(f"{last} was written by an older {model} without {', '.join(missing)}; it can be "
-                             "loaded for prediction (load_model) but not resumed: train into another --out")
+            raise ValueError(
+                f"{last} was written by an older {model} without {', '.join(missing)}; it can be "
+                "loaded for prediction (load_model) but not resumed: train into another --out"
+            )
         net.load_state_dict(ck["state"])
         opt = torch.optim.Adam(net.parameters(), lr=lr)
         opt.load_state_dict(ck["optimizer"])
@@ -195,7 +253,9 @@ def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 
             raise ValueError(f"{out} already holds a training run; pass --resume or choose another --out")
         norm = train_set.normalization()
         net = build_model(model, full.spec, norm, preset, robot_encoder).to(device)
-        calib = Subset(train_set, torch.randint(len(train_set), (64,), generator=torch.Generator().manual_seed(seed)).tolist())
+        calib = Subset(
+            train_set, torch.randint(len(train_set), (64,), generator=torch.Generator().manual_seed(seed)).tolist()
+        )
         net.calibrate(next(iter(DataLoader(calib, batch_size=64))), scored_from)
         opt = torch.optim.Adam(net.parameters(), lr=lr)
         history, start_epoch = [], 0
@@ -223,8 +283,10 @@ def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 
             loss = _loss(net, b, device, norm, cold_fraction, scored_from, gen, log_weight)
             if not torch.isfinite(loss):
                 bar.close()
-                raise FloatingPointError(f"non-finite training loss at epoch {epoch + 1}: {_cause(net, b)}; stopped. "
-                                         f"The last good checkpoint is {last if last.exists() else 'none (first epoch)'}")
+                raise FloatingPointError(
+                    f"non-finite training loss at epoch {epoch + 1}: {_cause(net, b)}; stopped. "
+                    f"The last good checkpoint is {last if last.exists() else 'none (first epoch)'}"
+                )
             opt.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
@@ -235,12 +297,30 @@ def train(data, out, model: str = "aem", *, preset: str = "cpu", horizon: int = 
             bar.set_postfix(loss=f"{losses[-1]:.4g}")
         bar.close()
         val = evaluate_loss(net, val_set, device, norm, batch) if val_set is not None else None
-        history.append({"epoch": epoch + 1, "train": float(np.mean(losses)), "val": val,
-                        "seconds": time.perf_counter() - t0, "windows_per_s": len(picks) / (time.perf_counter() - t0)})
-        payload = {"model": model, "architecture": net.architecture, "preset": preset, "spec": full.spec, "layouts": layouts, "norm": norm.as_dict(),
-                   "state": net.state_dict(),
-                   "optimizer": opt.state_dict(), "scheduler": sched.state_dict(), "epoch": epoch, "history": history, "config": dict(config),
-                   "rng": torch.get_rng_state()}
+        history.append(
+            {
+                "epoch": epoch + 1,
+                "train": float(np.mean(losses)),
+                "val": val,
+                "seconds": time.perf_counter() - t0,
+                "windows_per_s": len(picks) / (time.perf_counter() - t0),
+            }
+        )
+        payload = {
+            "model": model,
+            "architecture": net.architecture,
+            "preset": preset,
+            "spec": full.spec,
+            "layouts": layouts,
+            "norm": norm.as_dict(),
+            "state": net.state_dict(),
+            "optimizer": opt.state_dict(),
+            "scheduler": sched.state_dict(),
+            "epoch": epoch,
+            "history": history,
+            "config": dict(config),
+            "rng": torch.get_rng_state(),
+        }
         _save(last, payload)
         if val is not None and val < best:
             best = val
@@ -303,11 +383,23 @@ def main(argv=None):
     ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     args = ap.parse_args(argv)
     size = FULL if args.size == "full" else QUICK
-    opts = {k: getattr(args, k) if getattr(args, k) is not None else size[k] for k in ("epochs", "steps_per_epoch",
-                                                                                         "batch")}
-    _, history = train(args.data, args.out, args.model, preset=args.preset, horizon=args.horizon, lr=args.lr,
-                       seed=args.seed, resume=args.resume, device=args.device, robot_encoder=args.robot_encoder,
-                       log_weight=args.log_weight, **opts)
+    opts = {
+        k: getattr(args, k) if getattr(args, k) is not None else size[k] for k in ("epochs", "steps_per_epoch", "batch")
+    }
+    _, history = train(
+        args.data,
+        args.out,
+        args.model,
+        preset=args.preset,
+        horizon=args.horizon,
+        lr=args.lr,
+        seed=args.seed,
+        resume=args.resume,
+        device=args.device,
+        robot_encoder=args.robot_encoder,
+        log_weight=args.log_weight,
+        **opts,
+    )
     print(json.dumps(history[-1]))
 
 

@@ -34,8 +34,13 @@ class Normalization:
         self.state_lo, self.state_hi = np.asarray(state_lo, float), np.asarray(state_hi, float)
 
     def as_dict(self) -> dict:
-        return {"image": self.image, "energy": self.energy, "state_lo": self.state_lo.tolist(),
-                "state_hi": self.state_hi.tolist(), "rate": self.rate}
+        return {
+            "image": self.image,
+            "energy": self.energy,
+            "state_lo": self.state_lo.tolist(),
+            "state_hi": self.state_hi.tolist(),
+            "rate": self.rate,
+        }
 
     @classmethod
     def from_dict(cls, d: dict) -> "Normalization":
@@ -117,11 +122,11 @@ class WindowDataset(Dataset):
         out = {
             "images": g["images"][s],
             "state": g["states"][s],
-            "states": g["states"][s:s + h + 1],
-            "actions": g["actions"][s:s + h],
-            "E_sc": g["E_sc"][s:s + h].ravel(),
-            "E_focus": g["E_focus"][s:s + h].ravel(),
-            "E_inc": g["E_inc"][s:s + h].ravel(),
+            "states": g["states"][s : s + h + 1],
+            "actions": g["actions"][s : s + h],
+            "E_sc": g["E_sc"][s : s + h].ravel(),
+            "E_focus": g["E_focus"][s : s + h].ravel(),
+            "E_inc": g["E_inc"][s : s + h].ravel(),
             "t0": np.float64(g["times"][s, 0] - self.spec["dt"]),
         }
         return {k: torch.as_tensor(np.asarray(v, dtype=np.float32)) for k, v in out.items()}
@@ -138,7 +143,7 @@ class WindowDataset(Dataset):
                 sq += float(np.sum(img.astype(np.float64) ** 2))
                 count += img.size
                 es = g["E_sc"][()]
-                energy.append(float(es[len(es) // 2:].mean()))
+                energy.append(float(es[len(es) // 2 :].mean()))
         from scatter.scenarios import get_configuration
 
         cfg = get_configuration(self.spec["config"])

@@ -7,8 +7,7 @@ Conventions (SI units throughout): time dependence ``exp(-i w t)``, outgoing wav
 
 from .cylinders import KINDS, Cylinders
 from .energy import region_energy
-from .gradients import (energy_and_gradient, energy_gradient, moving_boundary_terms, tscs_and_gradient,
-                        tscs_gradient)
+from .gradients import energy_and_gradient, energy_gradient, moving_boundary_terms, tscs_and_gradient, tscs_gradient
 from .medium import Medium
 from .quadrature import fluid_energy, fluid_quadrature
 from .region import Rectangle

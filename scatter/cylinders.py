@@ -116,9 +116,13 @@ class Cylinders:
     def moved(self, centers=None, radii=None) -> "Cylinders":
         """The same cylinders (kinds, materials) at ``centers`` (M, 2) m and with ``radii`` (M,) m,
         either defaulting to the current ones; validated again, once."""
-        return replace(self, centers=self.centers if centers is None else centers,
-                       radii=self.radii if radii is None else radii,
-                       sound_speed=self._material(self.sound_speed), density=self._material(self.density))
+        return replace(
+            self,
+            centers=self.centers if centers is None else centers,
+            radii=self.radii if radii is None else radii,
+            sound_speed=self._material(self.sound_speed),
+            density=self._material(self.density),
+        )
 
     def with_centers(self, centers) -> "Cylinders":
         """The same cylinders moved to ``centers`` (M, 2) m (validated again)."""

@@ -23,7 +23,6 @@ the moving-boundary terms of Reynolds' transport theorem on the arcs of ``dD``.
 from __future__ import annotations
 
 import numpy as np
-
 from scipy import special
 
 from ._energy_kernels import _MAX_ORDER, boundary_fields, boundary_projections
@@ -40,8 +39,14 @@ def _h01(points, centers, k):
     return np.stack([special.j0(z) + 1j * special.y0(z), special.j1(z) + 1j * special.y1(z)], axis=-1)
 
 
-def region_energy(solution: Solution, region: Rectangle, gradient: bool = False, *, refine: float = 1.0,
-                  boundary: BoundaryQuadrature | None = None):
+def region_energy(
+    solution: Solution,
+    region: Rectangle,
+    gradient: bool = False,
+    *,
+    refine: float = 1.0,
+    boundary: BoundaryQuadrature | None = None,
+):
     """``J = (1/2) integral |P_sc|^2 dA`` over the fluid part of ``region`` (Pa^2 m^2), optionally
     with its exact derivative with respect to the layout.
 
@@ -73,8 +78,9 @@ def region_energy(solution: Solution, region: Rectangle, gradient: bool = False,
     value = float(np.real(0.5 * scale * np.sum(w * (u.conj() * duk - uk * du.conj()))))
     if not gradient:
         return value
-    g_ext = boundary_projections(bq.points, bq.normals, cyl.centers, h01, orders + 1, nmax + 1, k,
-                                 0.5 * scale * w * duk, 0.5 * scale * w * uk)
+    g_ext = boundary_projections(
+        bq.points, bq.normals, cyl.centers, h01, orders + 1, nmax + 1, k, 0.5 * scale * w * duk, 0.5 * scale * w * uk
+    )
     d_centers, d_radii = gradient_from_projections(system, g_ext)
     # moving boundary: -(1/2) oint_{arc_j} |u|^2 (e_r, 1) ds, e_r = -normal on the arcs
     density = 0.5 * w * np.abs(u) ** 2

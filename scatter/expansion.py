@@ -39,8 +39,9 @@ def _waves(points, centers, k, nmax, active):
     return waves
 
 
-def outgoing_field(points: np.ndarray, centers: np.ndarray, coeffs: np.ndarray, k: float,
-                   per_cylinder: bool = False, orders=None) -> np.ndarray:
+def outgoing_field(
+    points: np.ndarray, centers: np.ndarray, coeffs: np.ndarray, k: float, per_cylinder: bool = False, orders=None
+) -> np.ndarray:
     """Evaluate ``sum_n c_{jn} h_n(x_p - c_j)``.
 
     Args:
@@ -65,8 +66,9 @@ def outgoing_field(points: np.ndarray, centers: np.ndarray, coeffs: np.ndarray, 
     return out
 
 
-def outgoing_adjoint(points: np.ndarray, centers: np.ndarray, values: np.ndarray, k: float,
-                     nmax: int, orders=None) -> np.ndarray:
+def outgoing_adjoint(
+    points: np.ndarray, centers: np.ndarray, values: np.ndarray, k: float, nmax: int, orders=None
+) -> np.ndarray:
     """``g_{jn} = sum_p conj(h_n(x_p - c_j)) v_p``, complex (M, 2 nmax + 1), for values ``v`` (P,);
     zero beyond each cylinder's ``orders`` (M,) if given."""
     m = len(centers)

@@ -155,8 +155,9 @@ def moving_boundary_terms(solution: Solution, density: float = 0.5, region=None,
     return d_centers, d_radii
 
 
-def energy_and_gradient(cylinders, source, frequency, medium, points, weights=None, order=None,
-                        order_tol: float = DEFAULT_TOL):
+def energy_and_gradient(
+    cylinders, source, frequency, medium, points, weights=None, order=None, order_tol: float = DEFAULT_TOL
+):
     """Weighted scattered energy ``J = sum_p w_p |u_sc(x_p)|^2`` and its analytic gradient, the points
     ``x_p`` held fixed.
 

@@ -83,8 +83,9 @@ def _translation_waves(centers: np.ndarray, k: float, qmax: int) -> np.ndarray:
     return h
 
 
-def assemble_and_solve(cylinders: Cylinders, source, medium: Medium, frequency: float, k: float,
-                       orders: np.ndarray) -> ScatteringSystem:
+def assemble_and_solve(
+    cylinders: Cylinders, source, medium: Medium, frequency: float, k: float, orders: np.ndarray
+) -> ScatteringSystem:
     """Assemble the balanced system for ``orders`` (M,), factorize it and solve for the coefficients."""
     start = time.perf_counter()
     m = len(cylinders)
@@ -122,9 +123,20 @@ def assemble_and_solve(cylinders: Cylinders, source, medium: Medium, frequency: 
     e_c = a_c + kmat @ x
 
     system = ScatteringSystem(
-        cylinders=cylinders, source=source, medium=medium, frequency=frequency, k=k, orders=orders,
-        tm=tm, active=active, flat=flat, translation_waves=hq, lu=lu,
-        incident=np.where(active, a, 0.0), scattered=None, exciting=None,
+        cylinders=cylinders,
+        source=source,
+        medium=medium,
+        frequency=frequency,
+        k=k,
+        orders=orders,
+        tm=tm,
+        active=active,
+        flat=flat,
+        translation_waves=hq,
+        lu=lu,
+        incident=np.where(active, a, 0.0),
+        scattered=None,
+        exciting=None,
     )
     system.scattered = system.padded(x / scale)
     system.exciting = system.padded(e_c)

@@ -18,8 +18,16 @@ from .cylinders import Cylinders
 __all__ = ["fluid_quadrature", "fluid_energy"]
 
 
-def fluid_quadrature(cylinders: Cylinders, half_width: float, spacing: float, *, collar: float = 0.3,
-                     n_radial: int = 16, n_angular: int = 256, region=None):
+def fluid_quadrature(
+    cylinders: Cylinders,
+    half_width: float,
+    spacing: float,
+    *,
+    collar: float = 0.3,
+    n_radial: int = 16,
+    n_angular: int = 256,
+    region=None,
+):
     """Points (P, 2) m and weights (P,) m^2 for integrals over the fluid part of ``[-h, h]^2``.
 
     Args:
@@ -36,8 +44,9 @@ def fluid_quadrature(cylinders: Cylinders, half_width: float, spacing: float, *,
     c, a = cylinders.centers, cylinders.radii
     edge = half_width - np.max(np.abs(c) + a[:, None], axis=1)
     if np.any(edge <= 0):
-        raise ValueError(f"cylinders {np.flatnonzero(edge <= 0).tolist()} reach outside Omega = [-{half_width}, "
-                         f"{half_width}]^2 m")
+        raise ValueError(
+            f"cylinders {np.flatnonzero(edge <= 0).tolist()} reach outside Omega = [-{half_width}, {half_width}]^2 m"
+        )
     gaps = np.linalg.norm(c[:, None] - c[None], axis=-1) - a[:, None] - a[None, :] + np.eye(len(a)) * 1e9
     thick = np.minimum(collar, 0.45 * np.minimum(gaps.min(axis=1), edge))
     outer = a + thick
@@ -48,8 +57,9 @@ def fluid_quadrature(cylinders: Cylinders, half_width: float, spacing: float, *,
     covered = np.zeros(len(pts))  # the collar discs are disjoint: their fractions add
     for cj, rj in zip(c, outer):
         for i in np.flatnonzero(np.max(np.abs(pts - cj), axis=1) < rj + h):
-            covered[i] += rect_fraction(pts[i, 0] - h / 2, pts[i, 0] + h / 2, pts[i, 1] - h / 2, pts[i, 1] + h / 2,
-                                        cj[0], cj[1], rj)
+            covered[i] += rect_fraction(
+                pts[i, 0] - h / 2, pts[i, 0] + h / 2, pts[i, 1] - h / 2, pts[i, 1] + h / 2, cj[0], cj[1], rj
+            )
     weight = h * h * np.clip(1.0 - covered, 0.0, 1.0)
     keep = weight > 1e-15 * h * h
     pts, weight = pts[keep], weight[keep]

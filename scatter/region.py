@@ -34,8 +34,9 @@ class Rectangle:
     def __post_init__(self):
         v = finite_array("rectangle bounds", [self.x_min, self.x_max, self.y_min, self.y_max], "(4 values in m)")
         if not (v[0] < v[1] and v[2] < v[3]):
-            raise ValueError(f"a rectangle needs x_min < x_max and y_min < y_max; got x in [{v[0]}, {v[1]}], "
-                             f"y in [{v[2]}, {v[3]}] m")
+            raise ValueError(
+                f"a rectangle needs x_min < x_max and y_min < y_max; got x in [{v[0]}, {v[1]}], y in [{v[2]}, {v[3]}] m"
+            )
         for name, val in zip(("x_min", "x_max", "y_min", "y_max"), v):
             object.__setattr__(self, name, float(val))
 
@@ -54,8 +55,12 @@ class Rectangle:
     def sides(self):
         """The four sides as (start (2,), end (2,), outward normal (2,)), counter-clockwise."""
         a, b, c, d = self.x_min, self.x_max, self.y_min, self.y_max
-        return [((a, c), (b, c), (0.0, -1.0)), ((b, c), (b, d), (1.0, 0.0)),
-                ((b, d), (a, d), (0.0, 1.0)), ((a, d), (a, c), (-1.0, 0.0))]
+        return [
+            ((a, c), (b, c), (0.0, -1.0)),
+            ((b, c), (b, d), (1.0, 0.0)),
+            ((b, d), (a, d), (0.0, 1.0)),
+            ((a, d), (a, c), (-1.0, 0.0)),
+        ]
 
 
 @dataclass(frozen=True)
@@ -82,8 +87,9 @@ def _gauss_panels(lo: float, hi: float, panel: float, nodes: int) -> tuple[np.nd
     return (mid[:, None] + half[:, None] * x[None]).ravel(), (half[:, None] * w[None]).ravel()
 
 
-def fluid_boundary(rect: Rectangle, cylinders: Cylinders, wavenumber: float, *, refine: float = 1.0,
-                   nodes: int = 16) -> BoundaryQuadrature:
+def fluid_boundary(
+    rect: Rectangle, cylinders: Cylinders, wavenumber: float, *, refine: float = 1.0, nodes: int = 16
+) -> BoundaryQuadrature:
     """Quadrature of the boundary of ``D = rect minus the discs of cylinders``.
 
     Sides are split where circles cross them and the parts inside a disc dropped; each circle is
@@ -166,5 +172,6 @@ def fluid_boundary(rect: Rectangle, cylinders: Cylinders, wavenumber: float, *, 
 
     if not pts:
         raise ValueError(f"the fluid part of {rect} is empty: the cylinders cover it")
-    return BoundaryQuadrature(np.concatenate(pts), np.concatenate(nrm).astype(float), np.concatenate(wts),
-                              np.concatenate(own))
+    return BoundaryQuadrature(
+        np.concatenate(pts), np.concatenate(nrm).astype(float), np.concatenate(wts), np.concatenate(own)
+    )

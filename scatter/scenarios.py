@@ -186,12 +186,14 @@ class Configuration:
         """Centres (m, 2) and radii (m,) of the actuated cylinders for a robot state."""
         d = np.asarray(state, dtype=float)
         if d.shape != (self.state_size,):
-            raise ValueError(f"configuration {self.name} has a robot state of shape ({self.state_size},); got {d.shape}")
+            raise ValueError(
+                f"configuration {self.name} has a robot state of shape ({self.state_size},); got {d.shape}"
+            )
         m = self.n_actuated
         if self.actuates == "radii":
             return np.array(self.fixed_centers, dtype=float), d
         centers = d[: 2 * m].reshape(m, 2)
-        radii = d[2 * m:] if self.actuates == "centers+radii" else np.full(m, self.default_radius)
+        radii = d[2 * m :] if self.actuates == "centers+radii" else np.full(m, self.default_radius)
         return centers, radii
 
     def layout(self, state) -> tuple[np.ndarray, np.ndarray]:
@@ -212,12 +214,13 @@ class Configuration:
         (P,) = |c_i - c_j| - r_i - r_j - min_gap over ``pairs`` (P, 2) of cylinder indices,
         ``source`` (M,) = |c_i - x_s| - r_i - source_clearance. ``state`` must be finite, of the
         state's shape."""
-        w = self.world
         d = np.asarray(state, dtype=float)
         lo, hi = self._bounds
         if d.shape != lo.shape or not np.isfinite(d).all():
-            raise ValueError(f"configuration {self.name} has a robot state of {lo.shape[0]} finite values; "
-                             f"got shape {d.shape}" + ("" if d.shape != lo.shape else f" with values {d.tolist()}"))
+            raise ValueError(
+                f"configuration {self.name} has a robot state of {lo.shape[0]} finite values; "
+                f"got shape {d.shape}" + ("" if d.shape != lo.shape else f" with values {d.tolist()}")
+            )
         centers, radii = self.layout(d)
         gap, source = self._gap_margins(centers, radii)
         return {"lower": d - lo, "upper": hi - d, "gap": gap, "pairs": self._pairs, "source": source}
@@ -237,21 +240,25 @@ class Configuration:
         margins, the same tolerance)."""
         d = np.asarray(states, dtype=float)
         if d.shape[-1:] != (self.state_size,):
-            raise ValueError(f"configuration {self.name} has a robot state of {self.state_size} values; got states "
-                             f"of shape {d.shape}")
+            raise ValueError(
+                f"configuration {self.name} has a robot state of {self.state_size} values; got states "
+                f"of shape {d.shape}"
+            )
         lead, m = d.shape[:-1], self.n_actuated
         if self.actuates == "radii":
             centers = np.broadcast_to(np.array(self.fixed_centers, dtype=float), lead + (m, 2))
             radii = d
         else:
             centers = d[..., : 2 * m].reshape(lead + (m, 2))
-            radii = d[..., 2 * m:] if self.actuates == "centers+radii" else np.full(lead + (m,), self.default_radius)
+            radii = d[..., 2 * m :] if self.actuates == "centers+radii" else np.full(lead + (m,), self.default_radius)
         if self.static_centers:
             k = len(self.static_radii)
-            centers = np.concatenate([np.broadcast_to(np.array(self.static_centers, dtype=float), lead + (k, 2)),
-                                      centers], axis=-2)
-            radii = np.concatenate([np.broadcast_to(np.array(self.static_radii, dtype=float), lead + (k,)), radii],
-                                   axis=-1)
+            centers = np.concatenate(
+                [np.broadcast_to(np.array(self.static_centers, dtype=float), lead + (k, 2)), centers], axis=-2
+            )
+            radii = np.concatenate(
+                [np.broadcast_to(np.array(self.static_radii, dtype=float), lead + (k,)), radii], axis=-1
+            )
         gap, source = self._gap_margins(centers, radii)
         lo, hi = self._bounds
         tol = FEASIBILITY_TOL
@@ -277,12 +284,20 @@ class Configuration:
         d = np.asarray(state, dtype=float)
         lo, hi = self.state_bounds()
         tol = FEASIBILITY_TOL
-        out = [f"state[{i}] = {d[i]:.4g} outside [{lo[i]:.4g}, {hi[i]:.4g}]"
-               for i in np.flatnonzero((m["lower"] < -tol) | (m["upper"] < -tol))]
-        out += [f"cylinders {a} and {b}: gap {g + w.min_gap:.4g} m < {w.min_gap} m"
-                for (a, b), g in zip(m["pairs"], m["gap"]) if g < -tol]
-        out += [f"cylinder {a}: {c + w.source_clearance:.4g} m from the source < {w.source_clearance} m"
-                for a, c in enumerate(m["source"]) if c < -tol]
+        out = [
+            f"state[{i}] = {d[i]:.4g} outside [{lo[i]:.4g}, {hi[i]:.4g}]"
+            for i in np.flatnonzero((m["lower"] < -tol) | (m["upper"] < -tol))
+        ]
+        out += [
+            f"cylinders {a} and {b}: gap {g + w.min_gap:.4g} m < {w.min_gap} m"
+            for (a, b), g in zip(m["pairs"], m["gap"])
+            if g < -tol
+        ]
+        out += [
+            f"cylinder {a}: {c + w.source_clearance:.4g} m from the source < {w.source_clearance} m"
+            for a, c in enumerate(m["source"])
+            if c < -tol
+        ]
         return out
 
     def is_feasible(self, state) -> bool:
@@ -291,8 +306,9 @@ class Configuration:
         if d.shape != (self.state_size,) or not np.isfinite(d).all():
             return False
         m = self.margins(d)
-        return min(m["lower"].min(), m["upper"].min(), m["gap"].min(initial=np.inf),
-                   m["source"].min()) >= -FEASIBILITY_TOL
+        return (
+            min(m["lower"].min(), m["upper"].min(), m["gap"].min(initial=np.inf), m["source"].min()) >= -FEASIBILITY_TOL
+        )
 
     def relabelings(self, states) -> np.ndarray:
         """(B * m!, n) every state of ``states`` (B, n) with its identical actuated cylinders in every
@@ -307,7 +323,7 @@ class Configuration:
             p = np.array(perm)
             parts = [d[:, : 2 * m].reshape(-1, m, 2)[:, p].reshape(len(d), -1)]
             if self.actuates == "centers+radii":
-                parts.append(d[:, 2 * m:][:, p])
+                parts.append(d[:, 2 * m :][:, p])
             out.append(np.concatenate(parts, axis=1))
         return np.concatenate(out)
 
@@ -343,16 +359,29 @@ CONFIGURATIONS = {
             description="ring: fixed core r = 2 at (5, 0) and 18 ring cylinders with actuated radii",
             actuates="radii",
             n_actuated=18,
-            fixed_centers=tuple(map(tuple, np.concatenate([
-                _hex_ring(_RING_CENTER, 3.5, 0.0), _hex_ring(_RING_CENTER, 4.75, 30.0), _hex_ring(_RING_CENTER, 6.0, 0.0)]))),
+            fixed_centers=tuple(
+                map(
+                    tuple,
+                    np.concatenate(
+                        [
+                            _hex_ring(_RING_CENTER, 3.5, 0.0),
+                            _hex_ring(_RING_CENTER, 4.75, 30.0),
+                            _hex_ring(_RING_CENTER, 6.0, 0.0),
+                        ]
+                    ),
+                )
+            ),
             static_centers=(_RING_CENTER,),
             static_radii=(2.0,),
         ),
         Configuration(name="P1", description="one cylinder r = 1, centre actuated", actuates="centers", n_actuated=1),
         Configuration(name="P2", description="two cylinders r = 1, centres actuated", actuates="centers", n_actuated=2),
-        Configuration(name="P4", description="four cylinders r = 1, centres actuated", actuates="centers", n_actuated=4),
-        Configuration(name="F2", description="two cylinders, centres and radii actuated", actuates="centers+radii",
-                      n_actuated=2),
+        Configuration(
+            name="P4", description="four cylinders r = 1, centres actuated", actuates="centers", n_actuated=4
+        ),
+        Configuration(
+            name="F2", description="two cylinders, centres and radii actuated", actuates="centers+radii", n_actuated=2
+        ),
     )
 }
 

@@ -47,8 +47,10 @@ class Solution:
             arr.setflags(write=False)
 
     def __repr__(self) -> str:
-        return (f"Solution(method='tmatrix', M={len(self.cylinders)}, frequency={self.frequency} Hz, "
-                f"orders={self.orders.tolist()})")
+        return (
+            f"Solution(method='tmatrix', M={len(self.cylinders)}, frequency={self.frequency} Hz, "
+            f"orders={self.orders.tolist()})"
+        )
 
     # -- fields ---------------------------------------------------------------------------------
     def scattered(self, points) -> np.ndarray:
@@ -71,7 +73,8 @@ class Solution:
         if fluid.any():
             q = pts[fluid]
             out[fluid] = self.source.field(q, self.wavenumber) + outgoing_field(
-                q, self.cylinders.centers, self.coefficients, self.wavenumber, orders=self.orders)
+                q, self.cylinders.centers, self.coefficients, self.wavenumber, orders=self.orders
+            )
         for j in np.unique(inside[inside >= 0]):
             if self.cylinders.kind[j] == "penetrable":
                 sel = inside == j
@@ -131,13 +134,16 @@ class Solution:
 
     def _interior_points(self, index: int, points) -> np.ndarray:
         if self.cylinders.kind[index] != "penetrable":
-            raise ValueError(f"cylinder {index} is {self.cylinders.kind[index]}: only penetrable cylinders "
-                             "have an interior field")
+            raise ValueError(
+                f"cylinder {index} is {self.cylinders.kind[index]}: only penetrable cylinders have an interior field"
+            )
         pts = points_array(points)
         r = np.linalg.norm(pts - self.cylinders.centers[index], axis=1)
         if (r > self.cylinders.radii[index] * (1 + 1e-12)).any():
-            raise ValueError(f"the interior expansion of cylinder {index} is valid only within its radius "
-                             f"{self.cylinders.radii[index]} m")
+            raise ValueError(
+                f"the interior expansion of cylinder {index} is valid only within its radius "
+                f"{self.cylinders.radii[index]} m"
+            )
         return pts
 
     def _interior(self, j: int, pts: np.ndarray, gradient: bool) -> np.ndarray:

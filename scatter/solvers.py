@@ -58,8 +58,9 @@ def _solve_fdtd(cylinders, source, frequency, medium, order=None, **options):
 SOLVERS = {"tmatrix": _solve_tmatrix, "fdtd": _solve_fdtd}
 
 
-def solve(cylinders: Cylinders, source, frequency: float, medium: Medium, order=None, *,
-          method: str = "tmatrix", **options) -> Solution:
+def solve(
+    cylinders: Cylinders, source, frequency: float, medium: Medium, order=None, *, method: str = "tmatrix", **options
+) -> Solution:
     """Solve the time-harmonic scattering of ``source`` by ``cylinders`` in ``medium``.
 
     ``(Lap + k^2) P = -A delta(x - xs)`` in the fluid (or a plane wave incident), with the boundary

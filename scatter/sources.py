@@ -135,10 +135,9 @@ class PlaneWave:
         """Jacobi-Anger (DLMF 10.12.3): ``a_n = A exp(i k d.c) i^n exp(-i n angle)``; complex (M, 2 nmax + 1)."""
         n = np.arange(-nmax, nmax + 1)
         phase = self.amplitude * np.exp(1j * k * (centers @ self.direction))
-        return phase[:, None] * (1j ** n * np.exp(-1j * n * self.angle))[None, :]
+        return phase[:, None] * (1j**n * np.exp(-1j * n * self.angle))[None, :]
 
     def coefficient_gradients(self, centers: np.ndarray, k: float, nmax: int) -> np.ndarray:
         """Derivatives of :meth:`coefficients` with respect to the centre, complex (M, 2 nmax + 1, 2)."""
         a = self.coefficients(centers, k, nmax)
         return a[..., None] * (1j * k * self.direction)
-

@@ -8,8 +8,14 @@ import importlib
 import sys
 
 #: Study name -> module under ``studies`` whose ``main(argv)`` runs it.
-STUDIES = {"demo": "demo", "crossval": "crossval", "gbo": "gbo", "prediction": "prediction", "table1": "table1",
-           "landscape": "landscape"}
+STUDIES = {
+    "demo": "demo",
+    "crossval": "crossval",
+    "gbo": "gbo",
+    "prediction": "prediction",
+    "table1": "table1",
+    "landscape": "landscape",
+}
 
 
 def main(argv=None) -> int:

@@ -35,20 +35,43 @@ def _layouts():
         "one penetrable": (WORLD.cylinders([[0.0, 0.0]], [1.0]), 0.01),
         "one rigid": (scatter.Cylinders([[0.0, 0.0]], [1.0], "rigid"), 0.03),
         "two penetrable": (WORLD.cylinders([[0.5, 1.2], [2.8, -1.9]], [1.0, 0.7]), 0.03),
-        "four rigid": (scatter.Cylinders([[0.5, 1.2], [2.8, -1.9], [-3.0, -2.5], [4.0, 3.5]], [1.0, 0.7, 0.5, 0.8],
-                                         "rigid"), 0.03),
+        "four rigid": (
+            scatter.Cylinders([[0.5, 1.2], [2.8, -1.9], [-3.0, -2.5], [4.0, 3.5]], [1.0, 0.7, 0.5, 0.8], "rigid"),
+            0.03,
+        ),
         "one soft": (scatter.Cylinders([[0.0, 0.0]], [1.0], "soft"), 0.02),
     }
 
 
 PRESETS = {
     # layouts, domain half width, source, resolutions of the convergence study, its domain
-    "smoke": dict(cases=["one penetrable"], half_width=6.0, source=(-3.0, 0.0), ppw=10.0,
-                  convergence=[8.0, 10.0], convergence_half_width=5.0, energy=False),
-    "quick": dict(cases=list(_layouts()), half_width=15.0, source=WORLD.source_position, ppw=20.0,
-                  convergence=[10.0, 14.0, 20.0, 28.0], convergence_half_width=6.0, energy=True),
-    "full": dict(cases=list(_layouts()), half_width=15.0, source=WORLD.source_position, ppw=20.0,
-                 convergence=[10.0, 14.0, 20.0, 28.0, 40.0], convergence_half_width=15.0, energy=True),
+    "smoke": dict(
+        cases=["one penetrable"],
+        half_width=6.0,
+        source=(-3.0, 0.0),
+        ppw=10.0,
+        convergence=[8.0, 10.0],
+        convergence_half_width=5.0,
+        energy=False,
+    ),
+    "quick": dict(
+        cases=list(_layouts()),
+        half_width=15.0,
+        source=WORLD.source_position,
+        ppw=20.0,
+        convergence=[10.0, 14.0, 20.0, 28.0],
+        convergence_half_width=6.0,
+        energy=True,
+    ),
+    "full": dict(
+        cases=list(_layouts()),
+        half_width=15.0,
+        source=WORLD.source_position,
+        ppw=20.0,
+        convergence=[10.0, 14.0, 20.0, 28.0, 40.0],
+        convergence_half_width=15.0,
+        energy=True,
+    ),
 }
 
 
@@ -89,21 +112,50 @@ def main(argv=None) -> pd.DataFrame:
     free = WORLD.line_strength * 0.25j * special.hankel1(0, WORLD.wavenumber * r)
     ann = (r > 2.0) & (r < 0.8 * cfg["half_width"] + abs(cfg["source"][0]) / 2)
     free_err = float(np.linalg.norm((inc.amplitude - free)[ann]) / np.linalg.norm(free[ann]))
-    rows.append(dict(config="free field", task="crossval", method="fdtd", seed=args.seed, metric=free_err,
-                     quantity="incident field rel. L2 (annulus)", limit=0.005, ppw=grid.points_per_wavelength))
+    rows.append(
+        dict(
+            config="free field",
+            task="crossval",
+            method="fdtd",
+            seed=args.seed,
+            metric=free_err,
+            quantity="incident field rel. L2 (annulus)",
+            limit=0.005,
+            ppw=grid.points_per_wavelength,
+        )
+    )
 
     for name in cfg["cases"]:
         cyl, limit = layouts[name]
         t0 = time.perf_counter()
-        fd = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium, method="fdtd", points_per_wavelength=cfg["ppw"],
-                           half_width=cfg["half_width"], incident=inc)
+        fd = scatter.solve(
+            cyl,
+            src,
+            WORLD.frequency,
+            WORLD.medium,
+            method="fdtd",
+            points_per_wavelength=cfg["ppw"],
+            half_width=cfg["half_width"],
+            incident=inc,
+        )
         wall = time.perf_counter() - t0
         tm = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium)
         err, ref = _field_error(fd, tm)
         maps[name] = (fd, ref, cyl)
-        rows.append(dict(config=name, task="crossval", method="fdtd", seed=args.seed, metric=err,
-                         quantity="scattered field rel. L2", limit=limit, ppw=grid.points_per_wavelength,
-                         wall_s=wall, steps=fd.steps))
+        rows.append(
+            dict(
+                config=name,
+                task="crossval",
+                method="fdtd",
+                seed=args.seed,
+                metric=err,
+                quantity="scattered field rel. L2",
+                limit=limit,
+                ppw=grid.points_per_wavelength,
+                wall_s=wall,
+                steps=fd.steps,
+            )
+        )
         print(f"{name}: scattered-field error {err:.4f} (limit {limit}) in {wall:.1f} s")
 
     if cfg["energy"]:
@@ -114,9 +166,20 @@ def main(argv=None) -> pd.DataFrame:
         tm = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium)
         ref = scatter.fluid_energy(tm, cfg["half_width"], WORLD.wavelength / 30)
         mean = float(e.scattered[window].mean())
-        rows.append(dict(config="two penetrable", task="crossval", method="fdtd", seed=args.seed,
-                         metric=abs(mean / ref - 1), quantity="E_sc time mean vs (1/2) int |P_sc|^2", limit=0.02,
-                         ppw=grid.points_per_wavelength, fdtd=mean, tmatrix=ref))
+        rows.append(
+            dict(
+                config="two penetrable",
+                task="crossval",
+                method="fdtd",
+                seed=args.seed,
+                metric=abs(mean / ref - 1),
+                quantity="E_sc time mean vs (1/2) int |P_sc|^2",
+                limit=0.02,
+                ppw=grid.points_per_wavelength,
+                fdtd=mean,
+                tmatrix=ref,
+            )
+        )
         print(f"E_sc mean over {WORLD.steady_window} s: FDTD {mean:.4f}, T-matrix {ref:.4f}")
 
     conv = []
@@ -126,20 +189,49 @@ def main(argv=None) -> pd.DataFrame:
     tm = scatter.solve(cyl, csrc, WORLD.frequency, WORLD.medium)
     for ppw in cfg["convergence"]:
         g2, _, inc2 = _incident(ppw, cfg["convergence_half_width"], position)
-        fd = scatter.solve(cyl, csrc, WORLD.frequency, WORLD.medium, method="fdtd", points_per_wavelength=ppw,
-                           half_width=cfg["convergence_half_width"], incident=inc2)
+        fd = scatter.solve(
+            cyl,
+            csrc,
+            WORLD.frequency,
+            WORLD.medium,
+            method="fdtd",
+            points_per_wavelength=ppw,
+            half_width=cfg["convergence_half_width"],
+            incident=inc2,
+        )
         conv.append(dict(ppw=g2.points_per_wavelength, dx_m=g2.dx, error=_field_error(fd, tm)[0]))
     conv = pd.DataFrame(conv)
     slope = float(-np.polyfit(np.log(conv.ppw), np.log(conv.error), 1)[0]) if len(conv) > 1 else float("nan")
-    rows.append(dict(config="one penetrable", task="convergence", method="fdtd", seed=args.seed, metric=slope,
-                     quantity="error slope vs points per wavelength", limit=None, ppw=None))
+    rows.append(
+        dict(
+            config="one penetrable",
+            task="convergence",
+            method="fdtd",
+            seed=args.seed,
+            metric=slope,
+            quantity="error slope vs points per wavelength",
+            limit=None,
+            ppw=None,
+        )
+    )
 
     table = pd.DataFrame(rows)
     print(save_table(table, out, "crossval"))
     print(save_table(conv, out, "convergence"))
     _figure(maps, conv, slope, out / "fields.png")
-    write_results(out, provenance("crossval", args.preset, argv, started, ppw=float(grid.points_per_wavelength),
-                                  dx=float(grid.dx), half_width=cfg["half_width"], source=list(cfg["source"])))
+    write_results(
+        out,
+        provenance(
+            "crossval",
+            args.preset,
+            argv,
+            started,
+            ppw=float(grid.points_per_wavelength),
+            dx=float(grid.dx),
+            half_width=cfg["half_width"],
+            source=list(cfg["source"]),
+        ),
+    )
     print(f"\nwrote {out / 'fields.png'}")
     return table
 
@@ -158,20 +250,36 @@ def render(folder) -> str:
     meta = json.loads((folder / "results.json").read_text())
     t = pd.read_csv(folder / "crossval.csv")
     conv = pd.read_csv(folder / "convergence.csv")
-    rows = [f"| {r.config} | {r.quantity} | {100 * r.metric:.3g} % | {100 * r.limit:g} % | "
-            f"{'yes' if r.metric <= r.limit else '**no**'} |" for r in t[t.task == "crossval"].itertuples()]
+    rows = [
+        f"| {r.config} | {r.quantity} | {100 * r.metric:.3g} % | {100 * r.limit:g} % | "
+        f"{'yes' if r.metric <= r.limit else '**no**'} |"
+        for r in t[t.task == "crossval"].itertuples()
+    ]
     slope = t[t.task == "convergence"].metric
     conv_text = ", ".join(f"{100 * r.error:.2g} % at {r.ppw:.0f}" for r in conv.itertuples())
-    return "\n".join([
-        f"# Cross-validation: FDTD against the T-matrix ({meta['preset']} preset)", "",
-        provenance_line(meta) + f" FDTD grid: {meta['ppw']:.1f} points per wavelength (dx = {100 * meta['dx']:.2f} cm), "
-        f"Omega = [-{meta['half_width']:g}, {meta['half_width']:g}]^2 m, source at ({meta['source'][0]:g}, "
-        f"{meta['source'][1]:g}) m; relative L2 errors of the scattered field over the fluid cells of Omega; "
-        "computed from `crossval.csv` and `convergence.csv` by `studies.crossval.render`.", "",
-        "| case | quantity | FDTD vs T-matrix | limit | within |", "| --- | --- | --- | --- | --- |", *rows, "",
-        f"Convergence (one penetrable cylinder, reduced domain): {conv_text} points per wavelength"
-        + (f", slope {float(slope.iloc[0]):.2f}." if len(slope) else "."), "",
-        "![fields](fields.png)", "", "![convergence](convergence.png)", ""])
+    return "\n".join(
+        [
+            f"# Cross-validation: FDTD against the T-matrix ({meta['preset']} preset)",
+            "",
+            provenance_line(meta)
+            + f" FDTD grid: {meta['ppw']:.1f} points per wavelength (dx = {100 * meta['dx']:.2f} cm), "
+            f"Omega = [-{meta['half_width']:g}, {meta['half_width']:g}]^2 m, source at ({meta['source'][0]:g}, "
+            f"{meta['source'][1]:g}) m; relative L2 errors of the scattered field over the fluid cells of Omega; "
+            "computed from `crossval.csv` and `convergence.csv` by `studies.crossval.render`.",
+            "",
+            "| case | quantity | FDTD vs T-matrix | limit | within |",
+            "| --- | --- | --- | --- | --- |",
+            *rows,
+            "",
+            f"Convergence (one penetrable cylinder, reduced domain): {conv_text} points per wavelength"
+            + (f", slope {float(slope.iloc[0]):.2f}." if len(slope) else "."),
+            "",
+            "![fields](fields.png)",
+            "",
+            "![convergence](convergence.png)",
+            "",
+        ]
+    )
 
 
 def _figure(maps, conv, slope, path):
@@ -181,11 +289,19 @@ def _figure(maps, conv, slope, path):
         fd, ref, cyl = maps[name]
         ext = [fd.x[0], fd.x[-1], fd.x[0], fd.x[-1]]
         vmax = np.nanmax(np.abs(ref))
-        for ax, data, title in ((row[0], ref.real, f"{name}: T-matrix Re P_sc"),
-                                (row[1], np.where(np.isnan(ref), np.nan, fd.scattered_field.real), "FDTD Re P_sc"),
-                                (row[2], np.abs(fd.scattered_field - ref) / vmax, "|FDTD - T-matrix| / max|P_sc|")):
-            im = ax.imshow(data, origin="lower", extent=ext, cmap="RdBu_r" if "Re" in title else "magma",
-                           vmin=-vmax if "Re" in title else 0, vmax=vmax if "Re" in title else None)
+        for ax, data, title in (
+            (row[0], ref.real, f"{name}: T-matrix Re P_sc"),
+            (row[1], np.where(np.isnan(ref), np.nan, fd.scattered_field.real), "FDTD Re P_sc"),
+            (row[2], np.abs(fd.scattered_field - ref) / vmax, "|FDTD - T-matrix| / max|P_sc|"),
+        ):
+            im = ax.imshow(
+                data,
+                origin="lower",
+                extent=ext,
+                cmap="RdBu_r" if "Re" in title else "magma",
+                vmin=-vmax if "Re" in title else 0,
+                vmax=vmax if "Re" in title else None,
+            )
             ax.set_title(title)
             for c, a in zip(cyl.centers, cyl.radii):
                 ax.add_patch(plt.Circle(c, a, fill=False, color="k", lw=0.8))

@@ -28,12 +28,24 @@ from .report import prepare_output, save_table, study_parser  # noqa: E402
 
 def main(argv=None) -> pd.DataFrame:
     args = study_parser(__doc__).parse_args(argv)
-    spacing = {"smoke": WORLD.wavelength / 4, "quick": WORLD.wavelength / 16, "full": WORLD.wavelength / 30}[args.preset]
+    spacing = {"smoke": WORLD.wavelength / 4, "quick": WORLD.wavelength / 16, "full": WORLD.wavelength / 30}[
+        args.preset
+    ]
     pixels = {"smoke": 60, "quick": 240, "full": 400}[args.preset]
     cfg = get_configuration("P4")
     state = cfg.initial_state(args.seed)
-    out = prepare_output(args.out, dict(study="demo", preset=args.preset, seed=args.seed, configuration=cfg.name,
-                                        state=state.tolist(), quadrature_spacing_m=spacing), args.resume)
+    out = prepare_output(
+        args.out,
+        dict(
+            study="demo",
+            preset=args.preset,
+            seed=args.seed,
+            configuration=cfg.name,
+            state=state.tolist(),
+            quadrature_spacing_m=spacing,
+        ),
+        args.resume,
+    )
     cyl = cfg.cylinders(state)
     src = WORLD.line_source()
 
@@ -49,18 +61,30 @@ def main(argv=None) -> pd.DataFrame:
     t_grad = time.perf_counter() - t0
     e_focus = scatter.fluid_energy(sol, WORLD.half_width, spacing, region=WORLD.in_focus)
 
-    rows = [dict(cylinder=j, x_m=c[0], y_m=c[1], radius_m=a, order=int(n),
-                 dE_dx=d_centers[j, 0], dE_dy=d_centers[j, 1], dE_dr=d_radii[j])
-            for j, (c, a, n) in enumerate(zip(cyl.centers, cyl.radii, sol.orders))]
+    rows = [
+        dict(
+            cylinder=j,
+            x_m=c[0],
+            y_m=c[1],
+            radius_m=a,
+            order=int(n),
+            dE_dx=d_centers[j, 0],
+            dE_dy=d_centers[j, 1],
+            dE_dr=d_radii[j],
+        )
+        for j, (c, a, n) in enumerate(zip(cyl.centers, cyl.radii, sol.orders))
+    ]
     table = pd.DataFrame(rows)
-    summary = pd.DataFrame([
-        dict(quantity="E_sc = (1/2) int_fluid |P_sc|^2 dA", value=energy, unit="Pa^2 m^2"),
-        dict(quantity="E_focus (quadrant x>0, y>0)", value=e_focus, unit="Pa^2 m^2"),
-        dict(quantity="TSCS", value=sol.tscs(), unit="m"),
-        dict(quantity="quadrature points", value=len(pts), unit=""),
-        dict(quantity="solve time", value=t_solve, unit="s"),
-        dict(quantity="energy + gradient time", value=t_grad, unit="s"),
-    ])
+    summary = pd.DataFrame(
+        [
+            dict(quantity="E_sc = (1/2) int_fluid |P_sc|^2 dA", value=energy, unit="Pa^2 m^2"),
+            dict(quantity="E_focus (quadrant x>0, y>0)", value=e_focus, unit="Pa^2 m^2"),
+            dict(quantity="TSCS", value=sol.tscs(), unit="m"),
+            dict(quantity="quadrature points", value=len(pts), unit=""),
+            dict(quantity="solve time", value=t_solve, unit="s"),
+            dict(quantity="energy + gradient time", value=t_grad, unit="s"),
+        ]
+    )
     print(f"P4 layout of seed {args.seed}, line source at {WORLD.source_position} m, f = {WORLD.frequency:g} Hz\n")
     print(save_table(table, out, "cylinders"))
     print()
@@ -89,8 +113,16 @@ def main(argv=None) -> pd.DataFrame:
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
     descent = -d_centers / np.max(np.linalg.norm(d_centers, axis=1))
-    axes[1].quiver(cyl.centers[:, 0], cyl.centers[:, 1], descent[:, 0], descent[:, 1], color="cyan",
-                   angles="xy", scale_units="xy", scale=0.5)
+    axes[1].quiver(
+        cyl.centers[:, 0],
+        cyl.centers[:, 1],
+        descent[:, 0],
+        descent[:, 1],
+        color="cyan",
+        angles="xy",
+        scale_units="xy",
+        scale=0.5,
+    )
     fig.savefig(out / "fields.png", dpi=110)
     plt.close(fig)
     print(f"\nwrote {out / 'fields.png'}, {out / 'cylinders.csv'}, {out / 'summary.csv'}")

@@ -53,8 +53,15 @@ def _cell(config: str, task: str, cfg: dict, jobs: int, seed: int) -> tuple[pd.D
     objective = LayoutObjective(robot, task)
     for i in range(cfg["random_layouts"]):
         s = RANDOM_SEED_OFFSET + seed + i
-        rows.append({"config": config, "task": task, "method": "random_layout", "seed": s,
-                     "metric": objective.value(robot.config.initial_state(s))})
+        rows.append(
+            {
+                "config": config,
+                "task": task,
+                "method": "random_layout",
+                "seed": s,
+                "metric": objective.value(robot.config.initial_state(s)),
+            }
+        )
     df = pd.DataFrame(rows)
     gbo = df[df.method == "gbo"]
     best = gbo.index[np.argmin([t.objective(v) for v in gbo.metric])]
@@ -62,8 +69,9 @@ def _cell(config: str, task: str, cfg: dict, jobs: int, seed: int) -> tuple[pd.D
     env = control.make_env(config, task, points_per_wavelength=cfg["ppw"])
     for idx in check:
         state = np.array([float(v) for v in df.at[idx, "state"].split()])
-        ro = control.evaluate(env, control.StaticPolicy(env.action_space), run=int(df.at[idx, "seed"]),
-                              initial_state=state, method="gbo")
+        ro = control.evaluate(
+            env, control.StaticPolicy(env.action_space), run=int(df.at[idx, "seed"]), initial_state=state, method="gbo"
+        )
         df.loc[idx, "metric_fdtd"] = ro.row["metric"]
         df.loc[idx, "agreement_pct"] = 100.0 * abs(ro.row["metric"] - df.at[idx, "metric"]) / abs(df.at[idx, "metric"])
         df.loc[idx, "fdtd_wall_s"] = ro.row["wall_s"]
@@ -78,14 +86,24 @@ def _summary(df: pd.DataFrame) -> pd.DataFrame:
         gbo, rnd = g[g.method == "gbo"], g[g.method == "random_layout"]
         pick = (lambda s: s.min()) if t.sense < 0 else (lambda s: s.max())
         best = gbo[gbo.best].iloc[0]
-        rows.append({
-            "config": config, "task": task, "random_mean": rnd.metric.mean(), "random_best": pick(rnd.metric),
-            "gbo_best": best.metric, "gbo_mean": gbo.metric.mean(), "gbo_std": gbo.metric.std(ddof=0),
-            "gbo_beats_random": bool(t.objective(best.metric) < t.objective(pick(rnd.metric))),
-            "fdtd_best": best.get("metric_fdtd", np.nan), "agreement_pct": gbo["agreement_pct"].max(),
-            "tscs_best": best.tscs, "wall_s_per_start": gbo.wall_s.mean(),
-            "wall_s_multistart": gbo.multistart_wall_s.iloc[0], "starts": len(gbo),
-        })
+        rows.append(
+            {
+                "config": config,
+                "task": task,
+                "random_mean": rnd.metric.mean(),
+                "random_best": pick(rnd.metric),
+                "gbo_best": best.metric,
+                "gbo_mean": gbo.metric.mean(),
+                "gbo_std": gbo.metric.std(ddof=0),
+                "gbo_beats_random": bool(t.objective(best.metric) < t.objective(pick(rnd.metric))),
+                "fdtd_best": best.get("metric_fdtd", np.nan),
+                "agreement_pct": gbo["agreement_pct"].max(),
+                "tscs_best": best.tscs,
+                "wall_s_per_start": gbo.wall_s.mean(),
+                "wall_s_multistart": gbo.multistart_wall_s.iloc[0],
+                "starts": len(gbo),
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -133,9 +151,16 @@ def _metrics_figure(df: pd.DataFrame, out: Path) -> None:
         for i, c in enumerate(configs):
             rnd = g[(g.config == c) & (g.method == "random_layout")].metric
             gbo = g[(g.config == c) & (g.method == "gbo")].metric
-            ax.scatter(np.full(len(rnd), i - 0.15) + 0.05 * np.random.default_rng(0).standard_normal(len(rnd)),
-                       rnd, s=6, c="0.6", label="random layouts" if i == 0 else None)
-            ax.scatter(np.full(len(gbo), i + 0.15), gbo, s=14, c="C3", marker="D", label="GBO starts" if i == 0 else None)
+            ax.scatter(
+                np.full(len(rnd), i - 0.15) + 0.05 * np.random.default_rng(0).standard_normal(len(rnd)),
+                rnd,
+                s=6,
+                c="0.6",
+                label="random layouts" if i == 0 else None,
+            )
+            ax.scatter(
+                np.full(len(gbo), i + 0.15), gbo, s=14, c="C3", marker="D", label="GBO starts" if i == 0 else None
+            )
         ax.set_xticks(range(len(configs)), configs)
         ax.set_yscale("log")
         ax.set_ylabel("steady-state metric (Pa$^2$ m$^2$)")
@@ -170,8 +195,9 @@ def main(argv=None) -> pd.DataFrame:
     cfg = dict(PRESETS[args.preset])
     if args.configs:
         cfg["configs"] = args.configs
-    out = prepare_output(args.out, dict(study="gbo", preset=args.preset, seed=args.seed, jobs=args.jobs, **cfg),
-                         args.resume)
+    out = prepare_output(
+        args.out, dict(study="gbo", preset=args.preset, seed=args.seed, jobs=args.jobs, **cfg), args.resume
+    )
     parts = out / "parts"
     parts.mkdir(exist_ok=True)
     frames, records = [], {}
@@ -199,8 +225,19 @@ def main(argv=None) -> pd.DataFrame:
     _layouts_figure(df, out)
     _metrics_figure(df, out)
     _convergence_figure(records, out)
-    write_results(out, provenance("gbo", args.preset, argv, started, starts=cfg["starts"],
-                                  random_layouts=cfg["random_layouts"], ppw=cfg["ppw"], fdtd=cfg["fdtd"]))
+    write_results(
+        out,
+        provenance(
+            "gbo",
+            args.preset,
+            argv,
+            started,
+            starts=cfg["starts"],
+            random_layouts=cfg["random_layouts"],
+            ppw=cfg["ppw"],
+            fdtd=cfg["fdtd"],
+        ),
+    )
     print(md)
     return summary
 
@@ -218,20 +255,39 @@ def render(folder) -> str:
     folder = Path(folder)
     meta = json.loads((folder / "results.json").read_text())
     s = _summary(pd.read_csv(folder / "runs.csv"))
-    rows = [f"| {r.config} | {r.task} | {r.random_mean:.3g} / {r.random_best:.3g} | {r.gbo_best:.3g} | "
-            f"{r.gbo_mean:.3g} ± {r.gbo_std:.2g} | {r.fdtd_best:.3g} | {r.agreement_pct:.2f} % | {r.tscs_best:.3g} | "
-            f"{r.wall_s_per_start:.2f} | {'yes' if r.gbo_beats_random else '**no**'} |" for r in s.itertuples()]
-    return "\n".join([
-        f"# GBO: the T-matrix optimum, checked in the FDTD ({meta['preset']} preset)", "",
-        provenance_line(meta) + f" {meta['starts']} GBO starts per cell from test-stream layouts 0, 1, ...; "
-        f"{meta['random_layouts']} random feasible static layouts (test-stream layouts 1000, ...) as the baseline; "
-        f"the best optimum held static for 0.2 s in the FDTD at {meta['ppw']:g} points per wavelength "
-        f"({'every start' if meta['fdtd'] == 'all' else 'the best start'}). Steady-state metrics in Pa² m² (the "
-        "incident amplitude is 1 Pa at the origin); computed from `runs.csv` by `studies.gbo.render`.", "",
-        "| config | task | random layouts: mean / best | GBO best | GBO mean ± std | FDTD, best held 0.2 s | "
-        "FDTD vs T-matrix (worst checked) | TSCS of best (m) | s per start | GBO beats the best random layout |",
-        "|" + " --- |" * 10, *rows, "", "![layouts](layouts.png)", "", "![metrics](metrics.png)", ""])
+    rows = [
+        f"| {r.config} | {r.task} | {r.random_mean:.3g} / {r.random_best:.3g} | {r.gbo_best:.3g} | "
+        f"{r.gbo_mean:.3g} ± {r.gbo_std:.2g} | {r.fdtd_best:.3g} | {r.agreement_pct:.2f} % | {r.tscs_best:.3g} | "
+        f"{r.wall_s_per_start:.2f} | {'yes' if r.gbo_beats_random else '**no**'} |"
+        for r in s.itertuples()
+    ]
+    return "\n".join(
+        [
+            f"# GBO: the T-matrix optimum, checked in the FDTD ({meta['preset']} preset)",
+            "",
+            provenance_line(meta) + f" {meta['starts']} GBO starts per cell from test-stream layouts 0, 1, ...; "
+            f"{meta['random_layouts']} random feasible static layouts (test-stream layouts 1000, ...) as the baseline; "
+            f"the best optimum held static for 0.2 s in the FDTD at {meta['ppw']:g} points per wavelength "
+            f"({'every start' if meta['fdtd'] == 'all' else 'the best start'}). Steady-state metrics in Pa² m² (the "
+            "incident amplitude is 1 Pa at the origin); computed from `runs.csv` by `studies.gbo.render`.",
+            "",
+            "| config | task | random layouts: mean / best | GBO best | GBO mean ± std | FDTD, best held 0.2 s | "
+            "FDTD vs T-matrix (worst checked) | TSCS of best (m) | s per start | GBO beats the best random layout |",
+            "|" + " --- |" * 10,
+            *rows,
+            "",
+            "![layouts](layouts.png)",
+            "",
+            "![metrics](metrics.png)",
+            "",
+        ]
+    )
 
 
 if __name__ == "__main__":
-    main()
+    # run as ``python -m studies.gbo``: hand over to the package's front door, which imports this
+    # module under its own name (joblib's workers find their functions in ``studies.gbo``, never
+    # in ``__main__``), so both commands do the same
+    from studies.__main__ import main as studies_main
+
+    raise SystemExit(studies_main(["gbo", *__import__("sys").argv[1:]]))

@@ -60,9 +60,10 @@ def _grid(x, name: str) -> np.ndarray:
     if a.ndim == 1:
         a = a[None]
     if a.ndim != 2 or a.size == 0 or not np.isfinite(a).all():
-        raise ValueError(f"{name} must be a non-empty (training seeds, runs) or (runs,) array of finite values; got "
-                         f"shape {np.shape(x)}" + ("" if a.size == 0 else f" with {int((~np.isfinite(a)).sum())} "
-                                                   "non-finite values"))
+        raise ValueError(
+            f"{name} must be a non-empty (training seeds, runs) or (runs,) array of finite values; got "
+            f"shape {np.shape(x)}" + ("" if a.size == 0 else f" with {int((~np.isfinite(a)).sum())} non-finite values")
+        )
     return a
 
 
@@ -91,8 +92,9 @@ def ratio_interval(a, b, *, resamples: int = 10_000, level: float = 0.95, seed: 
     else:
         ref = np.asarray(b, dtype=float)
         if ref.shape not in ((s, r), (r,)) or not np.isfinite(ref).all():
-            raise ValueError(f"the reference must be finite, of shape {(s, r)} (paired) or {(r,)} (per run); got "
-                             f"{ref.shape}")
+            raise ValueError(
+                f"the reference must be finite, of shape {(s, r)} (paired) or {(r,)} (per run); got {ref.shape}"
+            )
         ref = np.broadcast_to(ref, (s, r))
     if (a.mean(axis=1) <= 0).any() or (ref.mean(axis=1) <= 0).any():
         raise ValueError("a ratio of means needs positive means (energies); got a mean <= 0")

@@ -34,9 +34,11 @@ from .models import SHIPPED, load_models  # noqa: E402
 from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
 
 _MODELS = dict(models=SHIPPED / "quick", image_size=32, ppw=12.0)  # the shipped models and their grid
-PRESETS = {"smoke": dict(configs=["P1"], layouts=6, **_MODELS),
-           "quick": dict(configs=["P1", "P2", "P4", "F2"], layouts=100, **_MODELS),
-           "full": dict(configs=["P1", "P2", "P4", "F2"], layouts=400, **_MODELS)}
+PRESETS = {
+    "smoke": dict(configs=["P1"], layouts=6, **_MODELS),
+    "quick": dict(configs=["P1", "P2", "P4", "F2"], layouts=100, **_MODELS),
+    "full": dict(configs=["P1", "P2", "P4", "F2"], layouts=400, **_MODELS),
+}
 
 
 def landscape_rows(model, config: str, task: str, layouts: np.ndarray, truth: np.ndarray) -> tuple[dict, np.ndarray]:
@@ -46,22 +48,31 @@ def landscape_rows(model, config: str, task: str, layouts: np.ndarray, truth: np
     robot = control.Robot(config)
     t = control.get_task(task)
     img = np.zeros((model.spec["frames"], model.spec["image_size"], model.spec["image_size"]), np.float32)
-    pred = control.GoalSearch().steady_values(model, {"image": img}, layouts, 0.0, 0 if t.signal == "scattered" else 1,
-                                              1.0, robot)
+    pred = control.GoalSearch().steady_values(
+        model, {"image": img}, layouts, 0.0, 0 if t.signal == "scattered" else 1, 1.0, robot
+    )
     pick = int(np.argmin(t.objective(pred)))
     flat = np.ptp(pred) == 0
     best = np.argsort(t.objective(truth))[: max(3, len(truth) // 4)]  # the best quarter of the true values
     positive = (pred > 0) & (truth > 0)
-    row = dict(config=config, task=task, model=model.name, layouts=len(layouts),
-               spearman=np.nan if flat else float(spearmanr(pred, truth).statistic),
-               spearman_best_quarter=np.nan if np.ptp(pred[best]) == 0 else float(spearmanr(pred[best], truth[best])
-                                                                                  .statistic),
-               log_slope=float(np.polyfit(np.log(truth[positive]), np.log(pred[positive]), 1)[0])
-               if positive.sum() > 2 else np.nan,
-               pearson=np.nan if flat else float(pearsonr(pred, truth).statistic),
-               median_relative_error=float(np.median(np.abs(pred - truth) / np.abs(truth))),
-               true_at_predicted_best=float(truth[pick]), true_best=float(truth[np.argmin(t.objective(truth))]),
-               true_median=float(np.median(truth)))
+    row = dict(
+        config=config,
+        task=task,
+        model=model.name,
+        layouts=len(layouts),
+        spearman=np.nan if flat else float(spearmanr(pred, truth).statistic),
+        spearman_best_quarter=np.nan
+        if np.ptp(pred[best]) == 0
+        else float(spearmanr(pred[best], truth[best]).statistic),
+        log_slope=float(np.polyfit(np.log(truth[positive]), np.log(pred[positive]), 1)[0])
+        if positive.sum() > 2
+        else np.nan,
+        pearson=np.nan if flat else float(pearsonr(pred, truth).statistic),
+        median_relative_error=float(np.median(np.abs(pred - truth) / np.abs(truth))),
+        true_at_predicted_best=float(truth[pick]),
+        true_best=float(truth[np.argmin(t.objective(truth))]),
+        true_median=float(np.median(truth)),
+    )
     return row, pred
 
 
@@ -78,14 +89,33 @@ def main(argv=None) -> pd.DataFrame:
     args = ap.parse_args(argv)
     cfg = PRESETS[args.preset]
     stream = check_stream(args.stream)
-    out = prepare_output(args.out, dict(study="landscape", preset=args.preset, seed=args.seed, stream=stream,
-                                        **dict(cfg, models=str(args.models or cfg["models"]))), args.resume)
-    dt = control.make_env(cfg["configs"][0], "suppress", points_per_wavelength=cfg["ppw"],
-                          image_size=cfg["image_size"]).grid.dt
-    layouts = {c: np.array([get_configuration(c).initial_state(args.seed + i, stream) for i in range(cfg["layouts"])])
-               for c in cfg["configs"]}
-    paths = load_models(args.models or cfg["models"], cfg["configs"], ["node", "aem"], image_size=cfg["image_size"],
-                        dt=dt, layouts=layouts, stream=stream)
+    out = prepare_output(
+        args.out,
+        dict(
+            study="landscape",
+            preset=args.preset,
+            seed=args.seed,
+            stream=stream,
+            **dict(cfg, models=str(args.models or cfg["models"])),
+        ),
+        args.resume,
+    )
+    dt = control.make_env(
+        cfg["configs"][0], "suppress", points_per_wavelength=cfg["ppw"], image_size=cfg["image_size"]
+    ).grid.dt
+    layouts = {
+        c: np.array([get_configuration(c).initial_state(args.seed + i, stream) for i in range(cfg["layouts"])])
+        for c in cfg["configs"]
+    }
+    paths = load_models(
+        args.models or cfg["models"],
+        cfg["configs"],
+        ["node", "aem"],
+        image_size=cfg["image_size"],
+        dt=dt,
+        layouts=layouts,
+        stream=stream,
+    )
     rows, points = [], []
     start = time.perf_counter()
     for config in cfg["configs"]:
@@ -116,9 +146,16 @@ RESULT_FILES = ("landscape.csv", "landscape.png")
 
 def summarize(df: pd.DataFrame) -> pd.DataFrame:
     """Mean and sample std over the training seeds of each metric, per config, task and model."""
-    return df.groupby(["config", "task", "model"], sort=False).agg(
-        training_seeds=("training_seed", "size"), **{f"{m}_mean": (m, "mean") for m in METRICS},
-        **{f"{m}_std": (m, "std") for m in METRICS}, true_best=("true_best", "first")).reset_index()
+    return (
+        df.groupby(["config", "task", "model"], sort=False)
+        .agg(
+            training_seeds=("training_seed", "size"),
+            **{f"{m}_mean": (m, "mean") for m in METRICS},
+            **{f"{m}_std": (m, "std") for m in METRICS},
+            true_best=("true_best", "first"),
+        )
+        .reset_index()
+    )
 
 
 def render(folder) -> str:
@@ -129,17 +166,29 @@ def render(folder) -> str:
     meta = json.loads((folder / "results.json").read_text())
     s = summarize(pd.read_csv(folder / "landscape.csv"))
     fmt = lambda r, m: f"{getattr(r, m + '_mean'):.2f} ± {getattr(r, m + '_std'):.2f}"  # noqa: E731
-    rows = [f"| {r.task} | {r.config} | {r.model.upper()} | {r.training_seeds} | {fmt(r, 'spearman')} | "
-            f"{fmt(r, 'spearman_best_quarter')} | {fmt(r, 'log_slope')} | {fmt(r, 'median_relative_error')} | "
-            f"{r.true_at_predicted_best_mean:.3g} | {r.true_best:.3g} |" for r in s.itertuples()]
-    return "\n".join([
-        f"# Steady landscape of the learned models ({meta['preset']} preset)", "",
-        provenance_line(meta) + f" Layouts: the first {meta['layouts']} of the `{meta['stream']}` stream; each "
-        "model's steady prediction at rest (what the goal search plans on) against the T-matrix value. Mean ± sample "
-        "std over the training seeds; computed from `landscape.csv` by `studies.landscape.render`.", "",
-        "| task | config | model | seeds | Spearman | Spearman, best quarter | log-log slope | median rel. error | "
-        "true value at the pick (Pa² m²) | true best of the sample |",
-        "|" + " --- |" * 10, *rows, "", "![landscape](landscape.png)", ""])
+    rows = [
+        f"| {r.task} | {r.config} | {r.model.upper()} | {r.training_seeds} | {fmt(r, 'spearman')} | "
+        f"{fmt(r, 'spearman_best_quarter')} | {fmt(r, 'log_slope')} | {fmt(r, 'median_relative_error')} | "
+        f"{r.true_at_predicted_best_mean:.3g} | {r.true_best:.3g} |"
+        for r in s.itertuples()
+    ]
+    return "\n".join(
+        [
+            f"# Steady landscape of the learned models ({meta['preset']} preset)",
+            "",
+            provenance_line(meta) + f" Layouts: the first {meta['layouts']} of the `{meta['stream']}` stream; each "
+            "model's steady prediction at rest (what the goal search plans on) against the T-matrix value. Mean ± sample "
+            "std over the training seeds; computed from `landscape.csv` by `studies.landscape.render`.",
+            "",
+            "| task | config | model | seeds | Spearman | Spearman, best quarter | log-log slope | median rel. error | "
+            "true value at the pick (Pa² m²) | true best of the sample |",
+            "|" + " --- |" * 10,
+            *rows,
+            "",
+            "![landscape](landscape.png)",
+            "",
+        ]
+    )
 
 
 def _figure(points, configs, path: Path) -> None:
@@ -159,4 +208,9 @@ def _figure(points, configs, path: Path) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    # run as ``python -m studies.landscape``: hand over to the package's front door, which imports this
+    # module under its own name (joblib's workers find their functions in ``studies.landscape``, never
+    # in ``__main__``), so both commands do the same
+    from studies.__main__ import main as studies_main
+
+    raise SystemExit(studies_main(["landscape", *__import__("sys").argv[1:]]))

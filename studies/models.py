@@ -31,8 +31,17 @@ from learning.model import DEFAULT_ROBOT_ENCODER
 from learning.train import load_model, train
 from scatter.provenance import commit, versions
 
-__all__ = ["SHIPPED", "train_models", "export_models", "load_models", "check_model", "check_held_out", "file_sha256",
-           "model_key", "OVERLAP_TOL"]
+__all__ = [
+    "SHIPPED",
+    "train_models",
+    "export_models",
+    "load_models",
+    "check_model",
+    "check_held_out",
+    "file_sha256",
+    "model_key",
+    "OVERLAP_TOL",
+]
 
 #: Checkpoints that ship with the project, one folder per study preset.
 SHIPPED = Path(__file__).parent / "checkpoints"
@@ -56,14 +65,18 @@ def file_sha256(path) -> str:
 
 def _commands(config: str, name: str, data: dict, training: dict) -> list[str]:
     folder = f"data/{config}/seed{data['seed']}"
-    gen = (f"python -m learning generate --config {config} --out {folder} --episodes {data['episodes']} "
-           f"--seed {data['seed']} --stream {data['stream']} --image-size {data['image_size']} "
-           f"--ppw {data['points_per_wavelength']:g} --workers {data['workers']} --policy {data.get('policy', 'random')}")
-    fit = (f"python -m learning train --data {folder} --model {name} --out models/{config}/{name}/seed{training['seed']} "
-           f"--preset {training['preset']} --horizon {training['horizon']} --epochs {training['epochs']} "
-           f"--steps-per-epoch {training['steps_per_epoch']} --batch {training['batch']} --lr {training['lr']:g} "
-           f"--seed {training['seed']} --robot-encoder {training.get('robot_encoder', 'mlp')} "
-           f"--log-weight {training.get('log_weight', 0.0):g}")
+    gen = (
+        f"python -m learning generate --config {config} --out {folder} --episodes {data['episodes']} "
+        f"--seed {data['seed']} --stream {data['stream']} --image-size {data['image_size']} "
+        f"--ppw {data['points_per_wavelength']:g} --workers {data['workers']} --policy {data.get('policy', 'random')}"
+    )
+    fit = (
+        f"python -m learning train --data {folder} --model {name} --out models/{config}/{name}/seed{training['seed']} "
+        f"--preset {training['preset']} --horizon {training['horizon']} --epochs {training['epochs']} "
+        f"--steps-per-epoch {training['steps_per_epoch']} --batch {training['batch']} --lr {training['lr']:g} "
+        f"--seed {training['seed']} --robot-encoder {training.get('robot_encoder', 'mlp')} "
+        f"--log-weight {training.get('log_weight', 0.0):g}"
+    )
     return [gen, fit]
 
 
@@ -78,8 +91,14 @@ def export_models(runs: dict, dest, notes: str | None = None) -> Path:
         notes: free text kept in the manifest (how the code differed, if it did).
     """
     dest = Path(dest)
-    manifest = {"format": 1, "written_by": "studies.models.export_models", "versions": versions(),
-                "commit": commit()[0], "notes": notes, "models": {}}
+    manifest = {
+        "format": 1,
+        "written_by": "studies.models.export_models",
+        "versions": versions(),
+        "commit": commit()[0],
+        "notes": notes,
+        "models": {},
+    }
     for (config, name, tseed), (folder, data) in sorted(runs.items()):
         ck = torch.load(Path(folder) / "best.pt", map_location="cpu", weights_only=False)
         slim = {k: ck[k] for k in ("model", "preset", "spec", "layouts", "norm", "state", "epoch", "history", "config")}
@@ -96,11 +115,17 @@ def export_models(runs: dict, dest, notes: str | None = None) -> Path:
             training.pop(k, None)
         vals = [h["val"] for h in ck["history"] if h.get("val") is not None]
         manifest["models"][key] = {
-            "file": str(path.relative_to(dest)), "sha256": file_sha256(path), "config": config, "model": name,
+            "file": str(path.relative_to(dest)),
+            "sha256": file_sha256(path),
+            "config": config,
+            "model": name,
             "training_seed": int(tseed),
-            "parameters": training.get("parameters"), "best_validation_mse": min(vals) if vals else None,
-            "epochs_trained": len(ck["history"]), "dataset": {k: v for k, v in spec.items() if k != "versions"},
-            "training": training, "commands": _commands(config, name, spec, training),
+            "parameters": training.get("parameters"),
+            "best_validation_mse": min(vals) if vals else None,
+            "epochs_trained": len(ck["history"]),
+            "dataset": {k: v for k, v in spec.items() if k != "versions"},
+            "training": training,
+            "commands": _commands(config, name, spec, training),
         }
     (dest / "MANIFEST.json").write_text(json.dumps(manifest, indent=2, default=str))
     return dest
@@ -112,8 +137,10 @@ def check_model(model, config: str, image_size: int, dt: float, source: str) -> 
     if spec["config"] != config:
         raise ValueError(f"{source} was trained on configuration {spec['config']}, not {config}")
     if int(spec["image_size"]) != int(image_size) or abs(float(spec["dt"]) - float(dt)) > 1e-12 * max(dt, 1.0):
-        raise ValueError(f"{source} was trained on {spec['image_size']} px images with an FDTD step of {spec['dt']} s; "
-                         f"this study runs {image_size} px at {dt} s: retrain (--retrain) or pass matching --models")
+        raise ValueError(
+            f"{source} was trained on {spec['image_size']} px images with an FDTD step of {spec['dt']} s; "
+            f"this study runs {image_size} px at {dt} s: retrain (--retrain) or pass matching --models"
+        )
 
 
 def check_held_out(model, layouts, stream: str, source: str) -> None:
@@ -128,24 +155,40 @@ def check_held_out(model, layouts, stream: str, source: str) -> None:
     """
     spec = model.spec
     if "stream" not in spec or getattr(model, "dataset_layouts", None) is None:
-        raise ValueError(f"{source} was trained on a dataset written before layouts came from named streams "
-                         f"(dataset version {spec.get('dataset_version')}): nothing shows its layouts are held out "
-                         "from the evaluation; retrain it (--retrain) on a training-stream dataset")
+        raise ValueError(
+            f"{source} was trained on a dataset written before layouts came from named streams "
+            f"(dataset version {spec.get('dataset_version')}): nothing shows its layouts are held out "
+            "from the evaluation; retrain it (--retrain) on a training-stream dataset"
+        )
     if spec["stream"] == stream:
-        raise ValueError(f"{source} was trained on episodes of the {stream!r} stream, which this evaluation draws its "
-                         "layouts from; retrain it on a training-stream dataset (--stream train)")
+        raise ValueError(
+            f"{source} was trained on episodes of the {stream!r} stream, which this evaluation draws its "
+            "layouts from; retrain it on a training-stream dataset (--stream train)"
+        )
     from scatter.scenarios import get_configuration
 
     cfg = get_configuration(spec["config"])
     dist = cfg.closest_distance(np.asarray(layouts, float), model.dataset_layouts)
     close = np.flatnonzero(dist <= OVERLAP_TOL)
     if close.size:
-        raise ValueError(f"{source} was trained on the initial layouts of evaluation runs {close.tolist()} (within "
-                         f"{OVERLAP_TOL:g} m, cylinders relabelled); retrain it on layouts held out from the evaluation")
+        raise ValueError(
+            f"{source} was trained on the initial layouts of evaluation runs {close.tolist()} (within "
+            f"{OVERLAP_TOL:g} m, cylinders relabelled); retrain it on layouts held out from the evaluation"
+        )
 
 
-def load_models(folder, configs, names, *, image_size: int, dt: float, device: str = "cpu", training_seeds: int = 1,
-                layouts: dict | None = None, stream: str = "test") -> dict:
+def load_models(
+    folder,
+    configs,
+    names,
+    *,
+    image_size: int,
+    dt: float,
+    device: str = "cpu",
+    training_seeds: int = 1,
+    layouts: dict | None = None,
+    stream: str = "test",
+) -> dict:
     """The checkpoints of a models folder, each checked against its manifest entry (SHA-256) and,
     loaded, against the study's environment (:func:`check_model`) and its evaluation layouts
     (:func:`check_held_out`).
@@ -166,14 +209,20 @@ def load_models(folder, configs, names, *, image_size: int, dt: float, device: s
     models = {}
     for config in configs:
         for name in names:
-            entries = sorted(((int(e["training_seed"]), e) for e in manifest.values()
-                              if e.get("config") == config and e.get("model") == name and "training_seed" in e),
-                             key=lambda ke: ke[0])
+            entries = sorted(
+                (
+                    (int(e["training_seed"]), e)
+                    for e in manifest.values()
+                    if e.get("config") == config and e.get("model") == name and "training_seed" in e
+                ),
+                key=lambda ke: ke[0],
+            )
             if len(entries) < training_seeds:
                 have = [k for k, _ in entries]
                 raise FileNotFoundError(
                     f"{manifest_path} has {len(entries)} training seed(s) of {config}/{name} ({have}); this study needs "
-                    f"at least {training_seeds} (it lists {sorted(manifest)}): train them with --retrain")
+                    f"at least {training_seeds} (it lists {sorted(manifest)}): train them with --retrain"
+                )
             found = []
             for k, entry in entries:
                 path = folder / entry["file"]
@@ -193,15 +242,40 @@ def load_models(folder, configs, names, *, image_size: int, dt: float, device: s
 
 def _train_one(folder, run, name, training: dict, seed: int, device: str, progress: bool, threads: int | None):
     # resume=True: a finished run is loaded and left as it is, an interrupted one continues
-    train(folder, run, name, preset=training["preset"], horizon=training["horizon"], epochs=training["epochs"],
-          steps_per_epoch=training["steps_per_epoch"], batch=training["batch"], lr=training["lr"], seed=int(seed),
-          resume=True, device=device, progress=progress, threads=threads,
-          robot_encoder=training.get("robot_encoder", DEFAULT_ROBOT_ENCODER), log_weight=training.get("log_weight", 0.0))
+    train(
+        folder,
+        run,
+        name,
+        preset=training["preset"],
+        horizon=training["horizon"],
+        epochs=training["epochs"],
+        steps_per_epoch=training["steps_per_epoch"],
+        batch=training["batch"],
+        lr=training["lr"],
+        seed=int(seed),
+        resume=True,
+        device=device,
+        progress=progress,
+        threads=threads,
+        robot_encoder=training.get("robot_encoder", DEFAULT_ROBOT_ENCODER),
+        log_weight=training.get("log_weight", 0.0),
+    )
     return str(run)
 
 
-def train_models(out, configs, names, *, data: dict, training: dict, seeds=(0,), workers: int = 2,
-                 scheduler: str | None = None, device: str = "cpu", progress: bool = True) -> Path:
+def train_models(
+    out,
+    configs,
+    names,
+    *,
+    data: dict,
+    training: dict,
+    seeds=(0,),
+    workers: int = 2,
+    scheduler: str | None = None,
+    device: str = "cpu",
+    progress: bool = True,
+) -> Path:
     """For each configuration and training seed ``k``, generate (or resume) a dataset (policy ``data["policy"]``)
     of family ``k`` of the training stream under ``out/data/<config>/seed<k>`` and train (or
     resume) each model on it with seed ``k`` under ``out/training/<config>/<model>/seed<k>``;
@@ -220,18 +294,30 @@ def train_models(out, configs, names, *, data: dict, training: dict, seeds=(0,),
     for config in configs:
         for k in seeds:
             folder = out / "data" / config / f"seed{int(k)}"
-            generate_dataset(config, folder, data["episodes"], seed=int(k), image_size=data["image_size"],
-                             points_per_wavelength=data["points_per_wavelength"], actions=data.get("actions"),
-                             workers=workers, scheduler=scheduler, progress=progress, stream="train",
-                             policy=data.get("policy", "random"))
+            generate_dataset(
+                config,
+                folder,
+                data["episodes"],
+                seed=int(k),
+                image_size=data["image_size"],
+                points_per_wavelength=data["points_per_wavelength"],
+                actions=data.get("actions"),
+                workers=workers,
+                scheduler=scheduler,
+                progress=progress,
+                stream="train",
+                policy=data.get("policy", "random"),
+            )
             for name in names:
                 runs[(config, name, int(k))] = (out / "training" / config / name / f"seed{int(k)}", folder)
     jobs = sorted(runs.items(), key=lambda kv: kv[0][1] != "node")  # NODE trains slowest: first
     if workers > 1 and device == "cpu" and len(jobs) > 1:
         from joblib import Parallel, delayed
 
-        Parallel(n_jobs=workers)(delayed(_train_one)(folder, run, name, training, k, device, False, 1)
-                                 for (config, name, k), (run, folder) in jobs)
+        Parallel(n_jobs=workers)(
+            delayed(_train_one)(folder, run, name, training, k, device, False, 1)
+            for (config, name, k), (run, folder) in jobs
+        )
     else:
         for (config, name, k), (run, folder) in jobs:
             _train_one(folder, run, name, training, k, device, progress, None)

@@ -36,12 +36,51 @@ from .report import prepare_output, provenance, save_table, study_parser, write_
 
 METHODS = ("aem", "aem_nopml", "node")
 PRESETS = {
-    "smoke": dict(config="R", train_episodes=3, test_episodes=1, actions=24, image_size=16, ppw=8.0, horizon=4,
-                  epochs=1, steps_per_epoch=2, batch=4, model_preset="cpu", lr=3e-3, robot_encoder="mlp"),
-    "quick": dict(config="R", train_episodes=96, test_episodes=8, actions=200, image_size=32, ppw=12.0, horizon=20,
-                  epochs=12, steps_per_epoch=100, batch=16, model_preset="cpu", lr=3e-3, robot_encoder="mlp"),
-    "full": dict(config="R", train_episodes=400, test_episodes=24, actions=200, image_size=128, ppw=20.0, horizon=20,
-                 epochs=40, steps_per_epoch=400, batch=32, model_preset="paper", lr=1e-3, robot_encoder="mlp"),
+    "smoke": dict(
+        config="R",
+        train_episodes=3,
+        test_episodes=1,
+        actions=24,
+        image_size=16,
+        ppw=8.0,
+        horizon=4,
+        epochs=1,
+        steps_per_epoch=2,
+        batch=4,
+        model_preset="cpu",
+        lr=3e-3,
+        robot_encoder="mlp",
+    ),
+    "quick": dict(
+        config="R",
+        train_episodes=96,
+        test_episodes=8,
+        actions=200,
+        image_size=32,
+        ppw=12.0,
+        horizon=20,
+        epochs=12,
+        steps_per_epoch=100,
+        batch=16,
+        model_preset="cpu",
+        lr=3e-3,
+        robot_encoder="mlp",
+    ),
+    "full": dict(
+        config="R",
+        train_episodes=400,
+        test_episodes=24,
+        actions=200,
+        image_size=128,
+        ppw=20.0,
+        horizon=20,
+        epochs=40,
+        steps_per_epoch=400,
+        batch=32,
+        model_preset="paper",
+        lr=1e-3,
+        robot_encoder="mlp",
+    ),
 }
 # R's cylinders stay where they are and only their radii change: the robot encoder is the MLP of the
 # 18 radii (the README's Fig. 3 numbers were measured with it); the table's P and F models, whose
@@ -97,15 +136,26 @@ def main(argv=None) -> pd.DataFrame:
     ap.add_argument("--scheduler", default=None, help="Dask scheduler address for the dataset generation")
     args = ap.parse_args(argv)
     cfg = dict(PRESETS[args.preset])
-    out = prepare_output(args.out, dict(study="prediction", preset=args.preset, seed=args.seed, device=args.device,
-                                        **cfg), args.resume)
+    out = prepare_output(
+        args.out, dict(study="prediction", preset=args.preset, seed=args.seed, device=args.device, **cfg), args.resume
+    )
     timings = {}
     data = {}
     for part, n in (("train", cfg["train_episodes"]), ("test", cfg["test_episodes"])):
         t = time.perf_counter()
-        generate_dataset(cfg["config"], out / "data" / part, n, seed=args.seed, image_size=cfg["image_size"],
-                         points_per_wavelength=cfg["ppw"], actions=cfg["actions"], workers=args.workers,
-                         scheduler=args.scheduler, progress=True, stream=part)
+        generate_dataset(
+            cfg["config"],
+            out / "data" / part,
+            n,
+            seed=args.seed,
+            image_size=cfg["image_size"],
+            points_per_wavelength=cfg["ppw"],
+            actions=cfg["actions"],
+            workers=args.workers,
+            scheduler=args.scheduler,
+            progress=True,
+            stream=part,
+        )
         timings[f"dataset {part} (s)"] = time.perf_counter() - t
         data[part] = out / "data" / part
     models = {}
@@ -113,9 +163,21 @@ def main(argv=None) -> pd.DataFrame:
         folder = out / "models" / name
         t = time.perf_counter()
         # resume=True: a finished run is loaded and left as it is, an interrupted one continues
-        train(data["train"], folder, name, preset=cfg["model_preset"], horizon=cfg["horizon"], epochs=cfg["epochs"],
-              steps_per_epoch=cfg["steps_per_epoch"], batch=cfg["batch"], lr=cfg["lr"], seed=args.seed,
-              resume=True, device=args.device, robot_encoder=cfg["robot_encoder"])
+        train(
+            data["train"],
+            folder,
+            name,
+            preset=cfg["model_preset"],
+            horizon=cfg["horizon"],
+            epochs=cfg["epochs"],
+            steps_per_epoch=cfg["steps_per_epoch"],
+            batch=cfg["batch"],
+            lr=cfg["lr"],
+            seed=args.seed,
+            resume=True,
+            device=args.device,
+            robot_encoder=cfg["robot_encoder"],
+        )
         timings[f"training {name} (s)"] = time.perf_counter() - t
         models[name] = load_model(folder / "best.pt", config=cfg["config"], device=args.device)
     rows, curves = [], {}
@@ -131,28 +193,52 @@ def main(argv=None) -> pd.DataFrame:
             truth = ep["E_sc"].ravel()
             for name, model in models.items():
                 pred = rollout(model, ep)
-                rows.append({"config": cfg["config"], "task": "predict", "method": name, "seed": e,
-                             "metric": relative_l2(pred[0], truth),
-                             "error_first_20_actions": relative_l2(pred[0][: 20 * ep["E_sc"].shape[1]],
-                                                                   truth[: 20 * ep["E_sc"].shape[1]]),
-                             "focus_error": relative_l2(pred[1], ep["E_focus"].ravel())})
+                rows.append(
+                    {
+                        "config": cfg["config"],
+                        "task": "predict",
+                        "method": name,
+                        "seed": e,
+                        "metric": relative_l2(pred[0], truth),
+                        "error_first_20_actions": relative_l2(
+                            pred[0][: 20 * ep["E_sc"].shape[1]], truth[: 20 * ep["E_sc"].shape[1]]
+                        ),
+                        "focus_error": relative_l2(pred[1], ep["E_focus"].ravel()),
+                    }
+                )
                 if first is None:
                     curves[name] = pred[0]  # the figure shows the first held-out episode
             if first is None:
                 first, times, truth_curve = e, ep["times"].ravel(), truth
     df = pd.DataFrame(rows)
     save_table(df, out, "prediction")
-    summary = df.groupby("method", sort=False).agg(mean=("metric", "mean"), std=("metric", lambda s: s.std(ddof=0)),
-                                                    first_20_actions=("error_first_20_actions", "mean"),
-                                                    focus=("focus_error", "mean"), episodes=("metric", "size"))
+    summary = df.groupby("method", sort=False).agg(
+        mean=("metric", "mean"),
+        std=("metric", lambda s: s.std(ddof=0)),
+        first_20_actions=("error_first_20_actions", "mean"),
+        focus=("focus_error", "mean"),
+        episodes=("metric", "size"),
+    )
     summary = summary.reset_index()
     md = save_table(summary, out, "summary")
     pd.DataFrame([timings]).T.reset_index().rename(columns={"index": "stage", 0: "seconds"}).to_csv(
-        out / "timings.csv", index=False)
+        out / "timings.csv", index=False
+    )
     _figure(curves, times, truth_curve, df, out)
-    write_results(out, provenance("prediction", args.preset, argv, started, config=cfg["config"],
-                                  train_episodes=cfg["train_episodes"], test_episodes=cfg["test_episodes"],
-                                  epochs=cfg["epochs"], timings=timings))
+    write_results(
+        out,
+        provenance(
+            "prediction",
+            args.preset,
+            argv,
+            started,
+            config=cfg["config"],
+            train_episodes=cfg["train_episodes"],
+            test_episodes=cfg["test_episodes"],
+            epochs=cfg["epochs"],
+            timings=timings,
+        ),
+    )
     print(md)
     return df
 
@@ -173,20 +259,38 @@ def render(folder) -> str:
     labels = {"aem": "AEM (learned PML)", "aem_nopml": "AEM (no PML)", "node": "NODE"}
     rows = []
     for name, g in df.groupby("method", sort=False):
-        rows.append(f"| {labels.get(name, name)} | {100 * g.metric.mean():.1f} % ± {100 * g.metric.std(ddof=0):.1f} % | "
-                    f"{100 * g.error_first_20_actions.mean():.0f} % | {100 * g.focus_error.mean():.1f} % | {len(g)} |")
+        rows.append(
+            f"| {labels.get(name, name)} | {100 * g.metric.mean():.1f} % ± {100 * g.metric.std(ddof=0):.1f} % | "
+            f"{100 * g.error_first_20_actions.mean():.0f} % | {100 * g.focus_error.mean():.1f} % | {len(g)} |"
+        )
     t = meta.get("timings", {})
     cost = ", ".join(f"{k} {v / 60:.1f} min" for k, v in t.items())
-    return "\n".join([
-        f"# Long-horizon prediction ({meta['preset']} preset; paper Fig. 3)", "",
-        provenance_line(meta) + f" Configuration {meta['config']}: {meta['train_episodes']} random-policy training "
-        f"episodes (training stream), models trained on 20-action windows for {meta['epochs']} epochs, then rolled out "
-        f"open loop over the whole 200-action episode from t = 0 on {meta['test_episodes']} episodes of the test "
-        "stream; computed from `prediction.csv` by `studies.prediction.render`.", "",
-        "| model | rel. L2 error of E_sc over 200 actions (mean ± std) | over the first 20 actions | E_focus, 200 "
-        "actions | held-out episodes |", "| --- | --- | --- | --- | --- |", *rows, "",
-        f"Cost: {cost}.", "", "![prediction](prediction.png)", ""])
+    return "\n".join(
+        [
+            f"# Long-horizon prediction ({meta['preset']} preset; paper Fig. 3)",
+            "",
+            provenance_line(meta) + f" Configuration {meta['config']}: {meta['train_episodes']} random-policy training "
+            f"episodes (training stream), models trained on 20-action windows for {meta['epochs']} epochs, then rolled out "
+            f"open loop over the whole 200-action episode from t = 0 on {meta['test_episodes']} episodes of the test "
+            "stream; computed from `prediction.csv` by `studies.prediction.render`.",
+            "",
+            "| model | rel. L2 error of E_sc over 200 actions (mean ± std) | over the first 20 actions | E_focus, 200 "
+            "actions | held-out episodes |",
+            "| --- | --- | --- | --- | --- |",
+            *rows,
+            "",
+            f"Cost: {cost}.",
+            "",
+            "![prediction](prediction.png)",
+            "",
+        ]
+    )
 
 
 if __name__ == "__main__":
-    main()
+    # run as ``python -m studies.prediction``: hand over to the package's front door, which imports this
+    # module under its own name (joblib's workers find their functions in ``studies.prediction``, never
+    # in ``__main__``), so both commands do the same
+    from studies.__main__ import main as studies_main
+
+    raise SystemExit(studies_main(["prediction", *__import__("sys").argv[1:]]))

@@ -26,9 +26,17 @@ def study_parser(description: str, default_preset: str = "quick") -> argparse.Ar
     ap = argparse.ArgumentParser(description=description)
     group = ap.add_mutually_exclusive_group()
     for p in PRESETS:
-        group.add_argument(f"--{p}", dest="preset", action="store_const", const=p,
-                           help={"smoke": "tiny size that checks the wiring in seconds",
-                                 "quick": "small real run", "full": "the paper's size"}[p])
+        group.add_argument(
+            f"--{p}",
+            dest="preset",
+            action="store_const",
+            const=p,
+            help={
+                "smoke": "tiny size that checks the wiring in seconds",
+                "quick": "small real run",
+                "full": "the paper's size",
+            }[p],
+        )
     ap.set_defaults(preset=default_preset)
     ap.add_argument("--seed", type=int, default=0, help="random seed")
     ap.add_argument("--out", type=Path, required=True, help="output folder")
@@ -38,15 +46,26 @@ def study_parser(description: str, default_preset: str = "quick") -> argparse.Ar
 
 def prepare_output(out: Path, config: dict, resume: bool = False) -> Path:
     """Create ``out``, refusing one that already holds results unless ``resume``; write
-    ``config.json`` and ``versions.json`` there."""
+    ``config.json`` and ``versions.json`` there. A folder in which a run stopped before writing any
+    result (only those two files, and empty folders) holds nothing to lose: a plain rerun takes it."""
     out = Path(out)
-    if (out / "config.json").exists() and not resume:
-        raise ValueError(f"{out} already holds results (config.json); pass --resume or choose another --out")
+    if not resume and _holds_results(out):
+        raise ValueError(f"{out} already holds results ({_holds_results(out)}); pass --resume or choose another --out")
     out.mkdir(parents=True, exist_ok=True)
     stamped = dict(config, started=time.strftime("%Y-%m-%dT%H:%M:%S"))
     (out / "config.json").write_text(json.dumps(stamped, indent=2, default=str))
     (out / "versions.json").write_text(json.dumps(versions(), indent=2))
     return out
+
+
+def _holds_results(out: Path) -> str | None:
+    """The first file under ``out`` that a run wrote beyond its ``config.json`` and ``versions.json``."""
+    if not (Path(out) / "config.json").exists():
+        return None
+    for path in sorted(Path(out).rglob("*")):
+        if path.is_file() and path.relative_to(out).as_posix() not in ("config.json", "versions.json"):
+            return path.relative_to(out).as_posix()
+    return None
 
 
 def save_table(df: pd.DataFrame, out: Path, name: str, floatfmt: str = ".4g") -> str:
@@ -64,16 +83,26 @@ def provenance(study: str, preset: str, argv, started: float, **extra) -> dict:
 
     head, dirty = commit()
     args = list(sys.argv[1:] if argv is None else argv)
-    return dict(study=study, preset=preset, command=f"python -m studies {study} " + " ".join(args), commit=head,
-                dirty=dirty, date=time.strftime("%Y-%m-%d"), machine=machine(), wall_s=time.perf_counter() - started,
-                **extra)
+    return dict(
+        study=study,
+        preset=preset,
+        command=f"python -m studies {study} " + " ".join(args),
+        commit=head,
+        dirty=dirty,
+        date=time.strftime("%Y-%m-%d"),
+        machine=machine(),
+        wall_s=time.perf_counter() - started,
+        **extra,
+    )
 
 
 def provenance_line(meta: dict) -> str:
     """The first paragraph of a results page."""
     dirty = " (with uncommitted changes)" if meta.get("dirty") else ""
-    return (f"Written by `{meta.get('command')}` at commit `{meta.get('commit')}`{dirty} on {meta.get('date')} "
-            f"({meta.get('machine')}; {meta.get('wall_s', 0) / 60:.1f} min).")
+    return (
+        f"Written by `{meta.get('command')}` at commit `{meta.get('commit')}`{dirty} on {meta.get('date')} "
+        f"({meta.get('machine')}; {meta.get('wall_s', 0) / 60:.1f} min)."
+    )
 
 
 def write_results(out: Path, meta: dict) -> str:

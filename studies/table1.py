@@ -43,14 +43,22 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from .models import SHIPPED, load_models, train_models  # noqa: E402
 from .report import prepare_output, provenance, study_parser, write_results  # noqa: E402
-from .table1_report import (animation, compare, goal_table, goals, latex_table, paper_table,  # noqa: E402
-                            results_page, summarize, timeseries_figure)
+from .table1_report import (  # noqa: E402
+    animation,
+    compare,
+    goal_table,
+    goals,
+    latex_table,
+    paper_table,
+    results_page,
+    summarize,
+    timeseries_figure,
+)
 
 METHODS = ("random", "node", "aem", "gbo", "optimum")
 CONFIGS = ("P1", "P2", "P4", "F2")
@@ -59,25 +67,54 @@ LEARNED = ("node", "aem")
 
 GOALS = dict(samples=256, every=10, settle=20, score_from=10)  # the MPC's goal search (control.goal)
 PRESETS = {
-    "smoke": dict(configs=["P1"], seeds=1, training_seeds=2, optimum_starts=2, actions=12, ppw=8.0, image_size=16,
-                  models=None, animate="P1",
-                  data=dict(episodes=2, actions=12),
-                  mpc=dict(horizon=2, tail=2, candidates=16, beta=0.05, goals=dict(samples=8, every=5, settle=4,
-                                                                                  score_from=2)),
-                  training=dict(preset="cpu", horizon=4, epochs=1, steps_per_epoch=2, batch=4, lr=3e-3,
-                                robot_encoder="cylinders")),
-    "quick": dict(configs=list(CONFIGS), seeds=1, training_seeds=3, optimum_starts=12, actions=200, ppw=12.0,
-                  image_size=32, models=SHIPPED / "quick",
-                  animate="F2", data=dict(episodes=64, actions=200),
-                  mpc=dict(horizon=5, tail=15, candidates=256, beta=0.05, goals=GOALS),
-                  training=dict(preset="cpu", horizon=20, epochs=10, steps_per_epoch=100, batch=16, lr=3e-3,
-                                robot_encoder="cylinders")),
-    "full": dict(configs=list(CONFIGS), seeds=12, training_seeds=3, optimum_starts=12, actions=200, ppw=20.0,
-                 image_size=128, models=None, animate="F2",
-                 data=dict(episodes=400, actions=200),
-                 mpc=dict(horizon=5, tail=15, candidates=256, beta=0.05, goals=GOALS),
-                 training=dict(preset="paper", horizon=20, epochs=40, steps_per_epoch=400, batch=32, lr=1e-3,
-                               robot_encoder="cylinders")),
+    "smoke": dict(
+        configs=["P1"],
+        seeds=1,
+        training_seeds=2,
+        optimum_starts=2,
+        actions=12,
+        ppw=8.0,
+        image_size=16,
+        models=None,
+        animate="P1",
+        data=dict(episodes=2, actions=12),
+        mpc=dict(horizon=2, tail=2, candidates=16, beta=0.05, goals=dict(samples=8, every=5, settle=4, score_from=2)),
+        training=dict(
+            preset="cpu", horizon=4, epochs=1, steps_per_epoch=2, batch=4, lr=3e-3, robot_encoder="cylinders"
+        ),
+    ),
+    "quick": dict(
+        configs=list(CONFIGS),
+        seeds=1,
+        training_seeds=3,
+        optimum_starts=12,
+        actions=200,
+        ppw=12.0,
+        image_size=32,
+        models=SHIPPED / "quick",
+        animate="F2",
+        data=dict(episodes=64, actions=200),
+        mpc=dict(horizon=5, tail=15, candidates=256, beta=0.05, goals=GOALS),
+        training=dict(
+            preset="cpu", horizon=20, epochs=10, steps_per_epoch=100, batch=16, lr=3e-3, robot_encoder="cylinders"
+        ),
+    ),
+    "full": dict(
+        configs=list(CONFIGS),
+        seeds=12,
+        training_seeds=3,
+        optimum_starts=12,
+        actions=200,
+        ppw=20.0,
+        image_size=128,
+        models=None,
+        animate="F2",
+        data=dict(episodes=400, actions=200),
+        mpc=dict(horizon=5, tail=15, candidates=256, beta=0.05, goals=GOALS),
+        training=dict(
+            preset="paper", horizon=20, epochs=40, steps_per_epoch=400, batch=32, lr=1e-3, robot_encoder="cylinders"
+        ),
+    ),
 }
 FRAME_EVERY = 4  # actions between animation frames
 #: The files the results page is rendered from, and its figures (what ``studies publish`` copies).
@@ -135,40 +172,71 @@ def run_one(job: dict) -> dict:
         policy = control.RandomPolicy(env.action_space, seed=0, stream=stream)
     elif method in LEARNED:
         model = _model(job["model"], job["device"], job["model_sha256"], job["config"])
-        policy = control.RandomShootingMPC(model, job["task"], env.robot, seed=0, name=method, stream=stream,
-                                           **job["mpc"])
+        policy = control.RandomShootingMPC(
+            model, job["task"], env.robot, seed=0, name=method, stream=stream, **job["mpc"]
+        )
     elif method == "gbo":
         res = control.optimize_layout(job["config"], job["task"], seed=seed, stream=stream)
         policy, initial = control.StaticPolicy(env.action_space), res.state
-        extra = {"metric_tmatrix": res.metric, "gbo_wall_s": res.wall_s, "gbo_success": bool(res.success),
-                 "gbo_start": " ".join(f"{v:.6g}" for v in res.initial_state)}
+        extra = {
+            "metric_tmatrix": res.metric,
+            "gbo_wall_s": res.wall_s,
+            "gbo_success": bool(res.success),
+            "gbo_start": " ".join(f"{v:.6g}" for v in res.initial_state),
+        }
     elif method == "optimum":
         t = time.perf_counter()
         starts = control.optimize_layouts(job["config"], job["task"], seeds=range(job["starts"]), stream=stream)
         task = control.get_task(job["task"])
         res = min(starts, key=lambda r: task.objective(r.metric))
         policy, initial = control.StaticPolicy(env.action_space), res.state
-        extra = {"metric_tmatrix": res.metric, "gbo_wall_s": time.perf_counter() - t, "starts": len(starts),
-                 "best_start": res.seed, "gbo_start": " ".join(f"{v:.6g}" for v in res.initial_state),
-                 "state": " ".join(repr(float(v)) for v in res.state)}
+        extra = {
+            "metric_tmatrix": res.metric,
+            "gbo_wall_s": time.perf_counter() - t,
+            "starts": len(starts),
+            "best_start": res.seed,
+            "gbo_start": " ".join(f"{v:.6g}" for v in res.initial_state),
+            "state": " ".join(repr(float(v)) for v in res.state),
+        }
     else:
         raise ValueError(f"unknown method {method!r}; valid methods are {list(METHODS)}")
     frames = []
 
     def grab(e, step):
         if (step + 1) % FRAME_EVERY == 0:
-            frames.append((e.sim.scattered_pressure()[::2, ::2].astype(np.float16), e.cylinders.centers.copy(),
-                           e.cylinders.radii.copy()))
+            frames.append(
+                (
+                    e.sim.scattered_pressure()[::2, ::2].astype(np.float16),
+                    e.cylinders.centers.copy(),
+                    e.cylinders.radii.copy(),
+                )
+            )
 
     start = time.perf_counter()
-    ro = control.evaluate(env, policy, seed, method=method, initial_state=initial, window=window,
-                          frame_callback=grab if job.get("frames") else None, stream=stream)
-    row = dict(ro.row, **extra, run_wall_s=time.perf_counter() - start, model_sha256=job.get("model_sha256"),
-               training_seed=job.get("training_seed"))
+    ro = control.evaluate(
+        env,
+        policy,
+        seed,
+        method=method,
+        initial_state=initial,
+        window=window,
+        frame_callback=grab if job.get("frames") else None,
+        stream=stream,
+    )
+    row = dict(
+        ro.row,
+        **extra,
+        run_wall_s=time.perf_counter() - start,
+        model_sha256=job.get("model_sha256"),
+        training_seed=job.get("training_seed"),
+    )
     if method in ("gbo", "optimum"):
         row["plan_s_per_action"] = extra["gbo_wall_s"] / ro.row["actions"]  # optimization, spread per action
-    per_action = ro.series.groupby("action").agg(time=("time", "max"), E_sc=("E_sc", "mean"),
-                                                 E_focus=("E_focus", "mean")).reset_index()
+    per_action = (
+        ro.series.groupby("action")
+        .agg(time=("time", "max"), E_sc=("E_sc", "mean"), E_focus=("E_focus", "mean"))
+        .reset_index()
+    )
     out = {"row": row, "series": per_action.to_dict(orient="list"), "states": ro.states.tolist()}
     if frames:
         out["frames"] = frames
@@ -184,8 +252,12 @@ def _save_run(out: Path, job: dict, result: dict) -> None:
     path = _run_path(out, job)
     if "frames" in result:
         f = result.pop("frames")
-        np.savez_compressed(path.with_suffix(".frames.npz"), field=np.stack([a for a, _, _ in f]),
-                            centers=np.stack([c for _, c, _ in f]), radii=np.stack([r for _, _, r in f]))
+        np.savez_compressed(
+            path.with_suffix(".frames.npz"),
+            field=np.stack([a for a, _, _ in f]),
+            centers=np.stack([c for _, c, _ in f]),
+            radii=np.stack([r for _, _, r in f]),
+        )
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(result, default=float))
     os.replace(tmp, path)
@@ -229,7 +301,8 @@ def _execute(out: Path, jobs: list, workers: int, scheduler: str | None) -> None
 
         with numba_threads_for_workers(1):
             results = Parallel(n_jobs=workers, return_as="generator_unordered")(
-                delayed(lambda j: (j, run_one(j)))(j) for j in todo)
+                delayed(lambda j: (j, run_one(j)))(j) for j in todo
+            )
             for j, r in results:
                 _save_run(out, j, r)
                 bar.update(1)
@@ -237,8 +310,10 @@ def _execute(out: Path, jobs: list, workers: int, scheduler: str | None) -> None
 
 
 def _cost(job):  # longest first, for the balance of the parallel workers
-    return ({"aem": 3, "node": 3, "optimum": 3, "gbo": 2, "random": 1}[job["method"]],
-            {"P4": 3, "F2": 2, "P2": 2}.get(job["config"], 1))
+    return (
+        {"aem": 3, "node": 3, "optimum": 3, "gbo": 2, "random": 1}[job["method"]],
+        {"P4": 3, "F2": 2, "P2": 2}.get(job["config"], 1),
+    )
 
 
 def main(argv=None) -> pd.DataFrame:
@@ -252,10 +327,18 @@ def main(argv=None) -> pd.DataFrame:
     ap.add_argument("--tasks", nargs="+", default=None, help=f"subset of {list(TASK_NAMES)}")
     ap.add_argument("--methods", nargs="+", default=None, help=f"subset of {list(METHODS)}")
     ap.add_argument("--seeds", type=int, default=None, help="runs per cell (test layouts 0..N-1; the protocol has 12)")
-    ap.add_argument("--training-seeds", type=int, default=None,
-                    help="trained models per configuration and learned method (at least 3 in the protocol)")
-    ap.add_argument("--stream", default="test", help=f"layout stream of the runs, one of {list(STREAMS)} (test: "
-                    "every reported table; validation: for tuning settings)")
+    ap.add_argument(
+        "--training-seeds",
+        type=int,
+        default=None,
+        help="trained models per configuration and learned method (at least 3 in the protocol)",
+    )
+    ap.add_argument(
+        "--stream",
+        default="test",
+        help=f"layout stream of the runs, one of {list(STREAMS)} (test: "
+        "every reported table; validation: for tuning settings)",
+    )
     ap.add_argument("--models", type=Path, default=None, help="models folder (MANIFEST.json); default the preset's")
     ap.add_argument("--retrain", action="store_true", help="generate datasets and train the models in --out")
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="parallel runs (joblib)")
@@ -278,20 +361,43 @@ def main(argv=None) -> pd.DataFrame:
         raise ValueError(f"--training-seeds must be at least 1; got {training_seeds}")
     if args.device == "cuda" and not torch.cuda.is_available():
         raise ValueError("--device cuda asked but no CUDA device is available; use --device cpu")
-    settings = dict(ppw=cfg["ppw"], image_size=cfg["image_size"], actions=cfg["actions"], mpc=cfg["mpc"],
-                    models=str(args.models or cfg["models"]), retrain=args.retrain, seed=args.seed, device=args.device,
-                    stream=stream, training_seeds=training_seeds, optimum_starts=cfg["optimum_starts"])
+    settings = dict(
+        ppw=cfg["ppw"],
+        image_size=cfg["image_size"],
+        actions=cfg["actions"],
+        mpc=cfg["mpc"],
+        models=str(args.models or cfg["models"]),
+        retrain=args.retrain,
+        seed=args.seed,
+        device=args.device,
+        stream=stream,
+        training_seeds=training_seeds,
+        optimum_starts=cfg["optimum_starts"],
+    )
     previous = Path(args.out) / "config.json"
     if args.resume and previous.exists():
         old = json.loads(previous.read_text())
         same = lambda a, b: json.dumps(a, default=str, sort_keys=True) == json.dumps(b, default=str, sort_keys=True)  # noqa: E731
         differ = [f"{k}: {old.get(k)!r} there, {v!r} now" for k, v in settings.items() if not same(old.get(k), v)]
         if differ:
-            raise ValueError(f"{args.out} holds runs made with other settings ({'; '.join(differ)}); resume with the "
-                             "same preset and options or choose another --out")
-    out = prepare_output(args.out, dict(study="table1", preset=args.preset, configs=configs, tasks=tasks,
-                                        methods=methods, seeds=seeds, **settings,
-                                        **{k: cfg[k] for k in ("animate", "data", "training")}), args.resume)
+            raise ValueError(
+                f"{args.out} holds runs made with other settings ({'; '.join(differ)}); resume with the "
+                "same preset and options or choose another --out"
+            )
+    out = prepare_output(
+        args.out,
+        dict(
+            study="table1",
+            preset=args.preset,
+            configs=configs,
+            tasks=tasks,
+            methods=methods,
+            seeds=seeds,
+            **settings,
+            **{k: cfg[k] for k in ("animate", "data", "training")},
+        ),
+        args.resume,
+    )
     (out / "runs").mkdir(exist_ok=True)
     timings = {}
     learned = [m for m in methods if m in LEARNED]
@@ -300,36 +406,79 @@ def main(argv=None) -> pd.DataFrame:
 
     # the grid's step (models are checked against it); this also fills the incident-field cache once,
     # before the workers start
-    dt = control.make_env(configs[0], "suppress", points_per_wavelength=cfg["ppw"], image_size=cfg["image_size"]).grid.dt
+    dt = control.make_env(
+        configs[0], "suppress", points_per_wavelength=cfg["ppw"], image_size=cfg["image_size"]
+    ).grid.dt
     layouts = {c: np.array([get_configuration(c).initial_state(i, stream) for i in range(seeds)]) for c in configs}
     if learned:
         folder = args.models or cfg["models"]
         t = time.perf_counter()
         if args.retrain or folder is None:
-            folder = train_models(out, configs, learned, data=dict(cfg["data"], image_size=cfg["image_size"],
-                                                                  points_per_wavelength=cfg["ppw"]),
-                                  training=cfg["training"], seeds=range(args.seed, args.seed + training_seeds),
-                                  workers=max(1, args.workers), scheduler=args.scheduler, device=args.device)
+            folder = train_models(
+                out,
+                configs,
+                learned,
+                data=dict(cfg["data"], image_size=cfg["image_size"], points_per_wavelength=cfg["ppw"]),
+                training=cfg["training"],
+                seeds=range(args.seed, args.seed + training_seeds),
+                workers=max(1, args.workers),
+                scheduler=args.scheduler,
+                device=args.device,
+            )
         timings["models (s)"] = time.perf_counter() - t
-        checkpoints = load_models(folder, configs, learned, image_size=cfg["image_size"], dt=dt, device=args.device,
-                                  training_seeds=training_seeds, layouts=layouts, stream=stream)
+        checkpoints = load_models(
+            folder,
+            configs,
+            learned,
+            image_size=cfg["image_size"],
+            dt=dt,
+            device=args.device,
+            training_seeds=training_seeds,
+            layouts=layouts,
+            stream=stream,
+        )
     jobs = []
-    base = dict(ppw=cfg["ppw"], image_size=cfg["image_size"], actions=cfg["actions"], mpc=cfg["mpc"],
-                device=args.device, stream=stream, model=None, model_sha256=None, training_seed=None, frames=False)
+    base = dict(
+        ppw=cfg["ppw"],
+        image_size=cfg["image_size"],
+        actions=cfg["actions"],
+        mpc=cfg["mpc"],
+        device=args.device,
+        stream=stream,
+        model=None,
+        model_sha256=None,
+        training_seed=None,
+        frames=False,
+    )
     for config in configs:
         for task in tasks:
             for method in methods:
                 if method == "optimum":
-                    jobs.append(dict(base, config=config, task=task, method=method, seed=0, starts=cfg["optimum_starts"]))
+                    jobs.append(
+                        dict(base, config=config, task=task, method=method, seed=0, starts=cfg["optimum_starts"])
+                    )
                     continue
                 # learned methods: every trained model of the configuration (the first training_seeds of them)
                 models = checkpoints[(config, method)][:training_seeds] if method in LEARNED else [(None, None, None)]
                 for k, path, sha in models:
                     for seed in range(seeds):
-                        job = dict(base, config=config, task=task, method=method, seed=seed, training_seed=k,
-                                   model=None if path is None else str(path), model_sha256=sha)
-                        job["frames"] = (config == cfg["animate"] and task == "focus" and seed == 0
-                                         and method in ("aem", "random") and k in (None, models[0][0]))
+                        job = dict(
+                            base,
+                            config=config,
+                            task=task,
+                            method=method,
+                            seed=seed,
+                            training_seed=k,
+                            model=None if path is None else str(path),
+                            model_sha256=sha,
+                        )
+                        job["frames"] = (
+                            config == cfg["animate"]
+                            and task == "focus"
+                            and seed == 0
+                            and method in ("aem", "random")
+                            and k in (None, models[0][0])
+                        )
                         jobs.append(job)
     jobs.sort(key=_cost, reverse=True)
     t = time.perf_counter()
@@ -360,14 +509,29 @@ def main(argv=None) -> pd.DataFrame:
     timeseries_figure(series, out / "timeseries.png", configs)
     anim = [j for j in jobs if j["frames"]]
     if len(anim) == 2:
-        animation({j["method"]: _run_path(out, j).with_suffix(".frames.npz") for j in anim}, out / "control.gif",
-                  title=f"{cfg['animate']} focus, run 0", every=FRAME_EVERY)
+        animation(
+            {j["method"]: _run_path(out, j).with_suffix(".frames.npz") for j in anim},
+            out / "control.gif",
+            title=f"{cfg['animate']} focus, run 0",
+            every=FRAME_EVERY,
+        )
     timings.update({f"plan s/action {m}": float(df[df.method == m].plan_s_per_action.mean()) for m in methods})
     pd.Series(timings).rename("value").to_csv(out / "timings.csv")
-    write_results(out, provenance("table1", args.preset, argv, started, stream=stream, runs=seeds,
-                                  training_seeds=training_seeds if learned else 0,
-                                  optimum_starts=cfg["optimum_starts"], run_s=float(df.run_wall_s.sum()),
-                                  workers=args.workers))
+    write_results(
+        out,
+        provenance(
+            "table1",
+            args.preset,
+            argv,
+            started,
+            stream=stream,
+            runs=seeds,
+            training_seeds=training_seeds if learned else 0,
+            optimum_starts=cfg["optimum_starts"],
+            run_s=float(df.run_wall_s.sum()),
+            workers=args.workers,
+        ),
+    )
     print(md)
     print()
     print(goal_md)
@@ -375,4 +539,9 @@ def main(argv=None) -> pd.DataFrame:
 
 
 if __name__ == "__main__":
-    main()
+    # run as ``python -m studies.table1``: hand over to the package's front door, which imports this
+    # module under its own name (joblib's workers find their functions in ``studies.table1``, never
+    # in ``__main__``), so both commands do the same
+    from studies.__main__ import main as studies_main
+
+    raise SystemExit(studies_main(["table1", *__import__("sys").argv[1:]]))

@@ -11,8 +11,19 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-__all__ = ["summarize", "compare", "goal_table", "paper_table", "seed_table", "compare_table", "latex_table", "goals",
-           "results_page", "timeseries_figure", "animation"]
+__all__ = [
+    "summarize",
+    "compare",
+    "goal_table",
+    "paper_table",
+    "seed_table",
+    "compare_table",
+    "latex_table",
+    "goals",
+    "results_page",
+    "timeseries_figure",
+    "animation",
+]
 
 from .intervals import classify, ratio_interval
 
@@ -28,8 +39,9 @@ LEARNED = ("node", "aem")
 def _order(summary: pd.DataFrame) -> pd.DataFrame:
     order = {m: i for i, m in enumerate(LABELS)}
     order.update({c: i for i, c in enumerate(CONFIG_ORDER)})
-    return summary.sort_values(["task", "config", "method"], key=lambda c: c if c.name == "task" else c.map(order),
-                               ignore_index=True)
+    return summary.sort_values(
+        ["task", "config", "method"], key=lambda c: c if c.name == "task" else c.map(order), ignore_index=True
+    )
 
 
 def _training_seed(df: pd.DataFrame) -> pd.Series:
@@ -49,11 +61,20 @@ def summarize(df: pd.DataFrame) -> pd.DataFrame:
     for (config, task, method), g in df.groupby(["config", "task", "method"], sort=False):
         per_seed = g.groupby("training_seed").metric.mean()
         learned = (per_seed.index >= 0).all()
-        rows.append(dict(config=config, task=task, method=method, mean=g.metric.mean(), std=g.metric.std(ddof=0),
-                         runs=g.seed.nunique(), training_seeds=len(per_seed) if learned else 0,
-                         seed_min=per_seed.min() if learned else np.nan,
-                         seed_max=per_seed.max() if learned else np.nan,
-                         seed_std=per_seed.std(ddof=1) if learned and len(per_seed) > 1 else np.nan))
+        rows.append(
+            dict(
+                config=config,
+                task=task,
+                method=method,
+                mean=g.metric.mean(),
+                std=g.metric.std(ddof=0),
+                runs=g.seed.nunique(),
+                training_seeds=len(per_seed) if learned else 0,
+                seed_min=per_seed.min() if learned else np.nan,
+                seed_max=per_seed.max() if learned else np.nan,
+                seed_std=per_seed.std(ddof=1) if learned and len(per_seed) > 1 else np.nan,
+            )
+        )
     s = pd.DataFrame(rows)
     for ref in ("random", "gbo", "optimum"):
         base = s[s.method == ref].set_index(["config", "task"])["mean"]
@@ -64,8 +85,9 @@ def summarize(df: pd.DataFrame) -> pd.DataFrame:
 def _grid(df: pd.DataFrame, config: str, task: str, method: str) -> pd.DataFrame:
     """(training seeds, runs) metrics of one cell and method (one row for methods without seeds)."""
     g = df[(df.config == config) & (df.task == task) & (df.method == method)]
-    return g.assign(training_seed=_training_seed(g)).pivot_table(index="training_seed", columns="seed",
-                                                                  values="metric", aggfunc="mean")
+    return g.assign(training_seed=_training_seed(g)).pivot_table(
+        index="training_seed", columns="seed", values="metric", aggfunc="mean"
+    )
 
 
 def _ratio(df: pd.DataFrame, config: str, task: str, method: str, ref: str):
@@ -103,8 +125,18 @@ def compare(df: pd.DataFrame) -> pd.DataFrame:
             continue
         want = "<" if task == "suppress" else ">"
         verdict = {"met": "better", "missed": "worse"}.get(classify(iv, 1.0, want), "indistinguishable")
-        rows.append(dict(config=config, task=task, ratio=iv.ratio, low=iv.low, high=iv.high, training_seeds=iv.seeds,
-                         runs=iv.runs, verdict=verdict))
+        rows.append(
+            dict(
+                config=config,
+                task=task,
+                ratio=iv.ratio,
+                low=iv.low,
+                high=iv.high,
+                training_seeds=iv.seeds,
+                runs=iv.runs,
+                verdict=verdict,
+            )
+        )
     out = pd.DataFrame(rows, columns=["config", "task", "ratio", "low", "high", "training_seeds", "runs", "verdict"])
     return _order(out.assign(method="aem")).drop(columns="method")
 
@@ -135,8 +167,16 @@ def goal_table(df: pd.DataFrame) -> pd.DataFrame:
             if t != task:
                 continue
             iv, why = _ratio(df, config, task, method, ref)
-            row = dict(config=config, task=task, goal=label, reference=ref, ratio=np.nan, low=np.nan, high=np.nan,
-                       result=why if iv is None else ("" if want is None else classify(iv, threshold, want)))
+            row = dict(
+                config=config,
+                task=task,
+                goal=label,
+                reference=ref,
+                ratio=np.nan,
+                low=np.nan,
+                high=np.nan,
+                result=why if iv is None else ("" if want is None else classify(iv, threshold, want)),
+            )
             if iv is not None:
                 row.update(ratio=iv.ratio, low=iv.low, high=iv.high)
             rows.append(row)
@@ -159,22 +199,32 @@ def _markdown(head: list[str], rows: list[list[str]]) -> list[str]:
 
 def paper_table(summary: pd.DataFrame) -> str:
     """Markdown: one row per (task, config), mean +- std (Pa^2 m^2) per method, then the ratios."""
-    methods, rows = _cells(summary, lambda r, m: f"{r['mean']:.3g}" if m == "optimum"
-                           else f"{r['mean']:.3g} ± {r['std']:.2g}")
+    methods, rows = _cells(
+        summary, lambda r, m: f"{r['mean']:.3g}" if m == "optimum" else f"{r['mean']:.3g} ± {r['std']:.2g}"
+    )
     head = ["task", "config"] + [LABELS[m] for m in methods]
     lines = _markdown(head, [[t, c] + v for t, c, v in rows])
     refs = [r for r in ("random", "gbo", "optimum") if r in methods]
     _, ratio_rows = _cells(summary, lambda r, m: " / ".join(f"{r[f'to_{x}']:.2f}" for x in refs))
-    lines += ["", "Ratio of each method's mean to " + " / ".join({"random": "random's", "gbo": "the single-start GBO's",
-                                                                  "optimum": "the GBO optimum's"}[x] for x in refs)
-              + " (suppress: lower is better; focus: higher is better):", ""]
+    lines += [
+        "",
+        "Ratio of each method's mean to "
+        + " / ".join(
+            {"random": "random's", "gbo": "the single-start GBO's", "optimum": "the GBO optimum's"}[x] for x in refs
+        )
+        + " (suppress: lower is better; focus: higher is better):",
+        "",
+    ]
     lines += _markdown(head, [[t, c] + v for t, c, v in ratio_rows])
     runs = sorted(set(summary.runs))
     seeds = sorted(set(summary.training_seeds[summary.training_seeds > 0]))
-    lines += ["", f"Steady-state metric (mean over the second half of the run) in Pa² m²: mean ± population std over "
-              f"{', '.join(map(str, runs))} runs (test layouts) per cell"
-              + (f", times {', '.join(map(str, seeds))} training seeds for the learned methods" if seeds else "")
-              + "; the GBO optimum is the best of its starts, one value per cell."]
+    lines += [
+        "",
+        f"Steady-state metric (mean over the second half of the run) in Pa² m²: mean ± population std over "
+        f"{', '.join(map(str, runs))} runs (test layouts) per cell"
+        + (f", times {', '.join(map(str, seeds))} training seeds for the learned methods" if seeds else "")
+        + "; the GBO optimum is the best of its starts, one value per cell.",
+    ]
     return "\n".join(lines)
 
 
@@ -187,17 +237,31 @@ def seed_table(summary: pd.DataFrame) -> str:
     rows = []
     for (task, config), g in learned.groupby(["task", "config"], sort=False):
         g = g.set_index("method")
-        rows.append([task, config] + [f"{g.at[m, 'seed_min']:.3g} - {g.at[m, 'seed_max']:.3g} "
-                                      f"(std {g.at[m, 'seed_std']:.2g})" if m in g.index else "n/a" for m in methods])
+        rows.append(
+            [task, config]
+            + [
+                f"{g.at[m, 'seed_min']:.3g} - {g.at[m, 'seed_max']:.3g} (std {g.at[m, 'seed_std']:.2g})"
+                if m in g.index
+                else "n/a"
+                for m in methods
+            ]
+        )
     return "\n".join(_markdown(["task", "config"] + [f"{LABELS[m]}: seed means" for m in methods], rows))
 
 
 def compare_table(comparison: pd.DataFrame) -> str:
     """Markdown of :func:`compare`."""
-    rows = [[r.task, r.config, f"{r.ratio:.2f} [{r.low:.2f}, {r.high:.2f}]", f"{r.training_seeds} x {r.runs}",
-             f"**{r.verdict}**" if r.verdict != "indistinguishable" else r.verdict] for r in comparison.itertuples()]
-    return "\n".join(_markdown(["task", "config", "AEM / NODE, 95 % interval", "pairs (seeds x runs)", "AEM is"],
-                                rows))
+    rows = [
+        [
+            r.task,
+            r.config,
+            f"{r.ratio:.2f} [{r.low:.2f}, {r.high:.2f}]",
+            f"{r.training_seeds} x {r.runs}",
+            f"**{r.verdict}**" if r.verdict != "indistinguishable" else r.verdict,
+        ]
+        for r in comparison.itertuples()
+    ]
+    return "\n".join(_markdown(["task", "config", "AEM / NODE, 95 % interval", "pairs (seeds x runs)", "AEM is"], rows))
 
 
 def goals(df: pd.DataFrame) -> str:
@@ -206,7 +270,8 @@ def goals(df: pd.DataFrame) -> str:
     rows = []
     for r in table.itertuples():
         numbers = {"no runs": f"(no runs of {r.reference})", "undefined": "(a mean <= 0)"}.get(
-            r.result, f"{r.ratio:.2f}x [{r.low:.2f}, {r.high:.2f}]")
+            r.result, f"{r.ratio:.2f}x [{r.low:.2f}, {r.high:.2f}]"
+        )
         mark = {"met": "met", "missed": "**missed**"}.get(r.result, r.result)
         rows.append([r.task, r.config, r.goal, numbers, mark])
     return "\n".join(_markdown(["task", "config", "goal", "ratio of means [95 % interval]", "result"], rows))
@@ -214,14 +279,28 @@ def goals(df: pd.DataFrame) -> str:
 
 def latex_table(summary: pd.DataFrame) -> str:
     """The main table as a LaTeX ``tabular`` (booktabs)."""
-    methods, rows = _cells(summary, lambda r, m: f"${r['mean']:.3g}$" if m == "optimum" else
-                           f"${r['mean']:.3g} \\pm {r['std']:.2g}$ ({r['to_random']:.2f}, {r['to_gbo']:.2f})")
-    lines = [r"\begin{tabular}{ll" + "c" * len(methods) + "}", r"\toprule",
-             "task & config & " + " & ".join(LABELS[m] for m in methods) + r" \\", r"\midrule"]
+    methods, rows = _cells(
+        summary,
+        lambda r, m: (
+            f"${r['mean']:.3g}$"
+            if m == "optimum"
+            else f"${r['mean']:.3g} \\pm {r['std']:.2g}$ ({r['to_random']:.2f}, {r['to_gbo']:.2f})"
+        ),
+    )
+    lines = [
+        r"\begin{tabular}{ll" + "c" * len(methods) + "}",
+        r"\toprule",
+        "task & config & " + " & ".join(LABELS[m] for m in methods) + r" \\",
+        r"\midrule",
+    ]
     lines += [f"{t} & {c} & " + " & ".join(v) + r" \\" for t, c, v in rows]
-    lines += [r"\bottomrule", r"\end{tabular}",
-              "% mean $\\pm$ std of the steady-state metric (Pa$^2$ m$^2$); in brackets the ratio to random, to the "
-              "single-start GBO", ""]
+    lines += [
+        r"\bottomrule",
+        r"\end{tabular}",
+        "% mean $\\pm$ std of the steady-state metric (Pa$^2$ m$^2$); in brackets the ratio to random, to the "
+        "single-start GBO",
+        "",
+    ]
     return "\n".join(lines)
 
 
@@ -229,8 +308,10 @@ def _run_time(meta: dict) -> str:
     # a resumed table's wall time counts only its own invocation: the runs' total says what the whole costs
     if "run_s" not in meta:
         return ""
-    return (f" The runs took {meta['run_s'] / 60:.0f} min of one worker in all ({meta['workers']} workers: about "
-            f"{meta['run_s'] / 60 / max(1, meta['workers']):.0f} min of wall time without resuming).")
+    return (
+        f" The runs took {meta['run_s'] / 60:.0f} min of one worker in all ({meta['workers']} workers: about "
+        f"{meta['run_s'] / 60 / max(1, meta['workers']):.0f} min of wall time without resuming)."
+    )
 
 
 def _runs(n: int) -> str:
@@ -249,28 +330,53 @@ def results_page(df: pd.DataFrame, meta: dict) -> str:
     from .report import provenance_line
 
     summary = summarize(df)
-    lines = [f"# Comparison table ({meta.get('preset')} preset)", "",
-             provenance_line(meta) + _run_time(meta) + f" Layouts: {_runs(meta.get('runs'))} "
-             f"of the `{meta.get('stream')}` stream, which no training dataset draws from; "
-             f"{meta.get('training_seeds')} independently trained models per configuration and learned method; the "
-             f"GBO optimum is the best of {meta.get('optimum_starts')} starts. Every number below is computed from "
-             "`table1.csv` by `studies.table1_report.results_page`.", "",
-             "## Steady-state metric", "", paper_table(summary), ""]
+    lines = [
+        f"# Comparison table ({meta.get('preset')} preset)",
+        "",
+        provenance_line(meta) + _run_time(meta) + f" Layouts: {_runs(meta.get('runs'))} "
+        f"of the `{meta.get('stream')}` stream, which no training dataset draws from; "
+        f"{meta.get('training_seeds')} independently trained models per configuration and learned method; the "
+        f"GBO optimum is the best of {meta.get('optimum_starts')} starts. Every number below is computed from "
+        "`table1.csv` by `studies.table1_report.results_page`.",
+        "",
+        "## Steady-state metric",
+        "",
+        paper_table(summary),
+        "",
+    ]
     seeds = seed_table(summary)
     if seeds:
-        lines += ["## Spread over training seeds", "",
-                  "Each learned method's mean over the runs, per training seed: the lowest and highest, and their "
-                  "sample std (Pa² m²).", "", seeds, ""]
+        lines += [
+            "## Spread over training seeds",
+            "",
+            "Each learned method's mean over the runs, per training seed: the lowest and highest, and their "
+            "sample std (Pa² m²).",
+            "",
+            seeds,
+            "",
+        ]
     comparison = compare(df)
     if not comparison.empty:
-        lines += ["## AEM-MPC against NODE-MPC, paired", "",
-                  "Ratio of the means over the pairs (same test layout, same training-seed index), with its 95 % "
-                  "interval: a bootstrap over the layouts and Student's t over the training seeds "
-                  "(`studies/intervals.py`); *better* or *worse* when the whole interval lies on one side of 1.", "",
-                  compare_table(comparison), ""]
+        lines += [
+            "## AEM-MPC against NODE-MPC, paired",
+            "",
+            "Ratio of the means over the pairs (same test layout, same training-seed index), with its 95 % "
+            "interval: a bootstrap over the layouts and Student's t over the training seeds "
+            "(`studies/intervals.py`); *better* or *worse* when the whole interval lies on one side of 1.",
+            "",
+            compare_table(comparison),
+            "",
+        ]
     if "aem" in set(df.method):
-        lines += ["## Goals", "", "*met* / *missed*: the whole 95 % interval of the ratio lies on the goal's side / the "
-                  "other side; otherwise *not distinguishable*.", "", goals(df), ""]
+        lines += [
+            "## Goals",
+            "",
+            "*met* / *missed*: the whole 95 % interval of the ratio lies on the goal's side / the "
+            "other side; otherwise *not distinguishable*.",
+            "",
+            goals(df),
+            "",
+        ]
     return "\n".join(lines)
 
 
@@ -295,8 +401,14 @@ def timeseries_figure(series: pd.DataFrame, path: Path, configs) -> None:
                 t = stats.index.to_numpy()
                 ls = {"gbo": "--", "optimum": ":"}.get(method, "-")
                 ax.plot(t, stats["mean"], ls, color=COLORS[method], lw=1.2, label=LABELS[method])
-                ax.fill_between(t, stats["mean"] - 0.5 * stats["std"], stats["mean"] + 0.5 * stats["std"],
-                                color=COLORS[method], alpha=0.15, lw=0)
+                ax.fill_between(
+                    t,
+                    stats["mean"] - 0.5 * stats["std"],
+                    stats["mean"] + 0.5 * stats["std"],
+                    color=COLORS[method],
+                    alpha=0.15,
+                    lw=0,
+                )
             ax.set_title(f"{config} {task}", fontsize=10)
             ax.set_xlabel("t (s)")
             ax.set_ylabel(("E_focus" if task == "focus" else "E_sc") + " (Pa$^2$ m$^2$)")
@@ -321,13 +433,21 @@ def animation(frames: dict, path: Path, title: str = "", fps: int = 6, every: in
     images, circles = [], []
     scale = max(float(np.percentile(np.abs(data[m]["field"].astype(np.float32)), 99.5)) for m in methods) or 1.0
     for ax, m in zip(axes[0], methods):
-        im = ax.imshow(data[m]["field"][0].astype(np.float32), origin="lower", extent=(-h, h, -h, h), cmap="RdBu_r",
-                       vmin=-scale, vmax=scale)
+        im = ax.imshow(
+            data[m]["field"][0].astype(np.float32),
+            origin="lower",
+            extent=(-h, h, -h, h),
+            cmap="RdBu_r",
+            vmin=-scale,
+            vmax=scale,
+        )
         ax.add_patch(plt.Rectangle((0, 0), h, h, fill=False, ls="--", color="k", lw=0.8))
         ax.plot(*WORLD.source_position, "k*", ms=8)
         ax.set_xticks([])
         ax.set_yticks([])
-        cs = [plt.Circle(c, r, fill=False, color="k", lw=1.2) for c, r in zip(data[m]["centers"][0], data[m]["radii"][0])]
+        cs = [
+            plt.Circle(c, r, fill=False, color="k", lw=1.2) for c, r in zip(data[m]["centers"][0], data[m]["radii"][0])
+        ]
         for c in cs:
             ax.add_patch(c)
         images.append(im)

@@ -6,7 +6,10 @@ from hypothesis import HealthCheck, settings
 from scatter.scenarios import WORLD
 
 settings.register_profile(
-    "wavecontrol", derandomize=True, deadline=None, max_examples=20,
+    "wavecontrol",
+    derandomize=True,
+    deadline=None,
+    max_examples=20,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
 )
 settings.load_profile("wavecontrol")
@@ -20,4 +23,3 @@ def water():
 @pytest.fixture
 def frequency():
     return WORLD.frequency
-

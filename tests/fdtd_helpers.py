@@ -12,8 +12,9 @@ from scatter.scenarios import WORLD
 
 @functools.lru_cache(maxsize=None)
 def grid(points_per_wavelength=20.0, half_width=15.0):
-    return Grid.for_domain(half_width, WORLD.frequency, WORLD.medium.sound_speed,
-                           points_per_wavelength=points_per_wavelength)
+    return Grid.for_domain(
+        half_width, WORLD.frequency, WORLD.medium.sound_speed, points_per_wavelength=points_per_wavelength
+    )
 
 
 def source(position=WORLD.source_position, sigma=WORLD.source_width):
@@ -25,8 +26,9 @@ def incident(points_per_wavelength=20.0, half_width=15.0, position=WORLD.source_
     return IncidentField.compute(grid(points_per_wavelength, half_width), WORLD.medium, source(position))
 
 
-def simulation(cylinders=None, points_per_wavelength=20.0, half_width=15.0, position=WORLD.source_position,
-               with_incident=True):
+def simulation(
+    cylinders=None, points_per_wavelength=20.0, half_width=15.0, position=WORLD.source_position, with_incident=True
+):
     inc = incident(points_per_wavelength, half_width, position) if with_incident else None
     return Simulation(grid(points_per_wavelength, half_width), WORLD.medium, source(position), cylinders, incident=inc)
 
@@ -34,10 +36,16 @@ def simulation(cylinders=None, points_per_wavelength=20.0, half_width=15.0, posi
 def fdtd_solve(cylinders, points_per_wavelength=20.0, half_width=15.0, position=WORLD.source_position):
     """scatter.solve(method='fdtd') on the shared incident field (in memory, no disk cache)."""
     src = scatter.LineSource(np.array(position), amplitude=WORLD.line_strength)
-    return scatter.solve(cylinders, src, WORLD.frequency, WORLD.medium, method="fdtd",
-                         points_per_wavelength=points_per_wavelength, half_width=half_width,
-                         incident=incident(points_per_wavelength, half_width, tuple(position)))
-
+    return scatter.solve(
+        cylinders,
+        src,
+        WORLD.frequency,
+        WORLD.medium,
+        method="fdtd",
+        points_per_wavelength=points_per_wavelength,
+        half_width=half_width,
+        incident=incident(points_per_wavelength, half_width, tuple(position)),
+    )
 
 
 def tmatrix_fluid_energy(solution, half_width=15.0):

@@ -15,9 +15,13 @@ def surface_points(cylinders: scatter.Cylinders, j: int, n: int = 64):
 
 def layout(centers, radii, kind="penetrable", c1=None, rho1=None):
     """Cylinders with the scenario material unless told otherwise."""
-    return scatter.Cylinders(centers, radii, kind,
-                             sound_speed=WORLD.cylinder_sound_speed if c1 is None else c1,
-                             density=WORLD.cylinder_density if rho1 is None else rho1)
+    return scatter.Cylinders(
+        centers,
+        radii,
+        kind,
+        sound_speed=WORLD.cylinder_sound_speed if c1 is None else c1,
+        density=WORLD.cylinder_density if rho1 is None else rho1,
+    )
 
 
 def rel(a, b):

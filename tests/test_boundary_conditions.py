@@ -2,11 +2,11 @@
 for random asymmetric layouts of mixed kinds under both sources (hypothesis)."""
 
 import numpy as np
+from helpers import layout, surface_points
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import scatter
-from helpers import layout, surface_points
 from scatter.scenarios import WORLD
 
 KINDS = st.sampled_from(list(scatter.KINDS))
@@ -57,8 +57,10 @@ def _residuals(sol: scatter.Solution):
 @settings(max_examples=50)
 @given(cylinders=layouts(), source=sources())
 def test_boundary_conditions_hold_on_every_surface(cylinders, source):
-    assume(not isinstance(source, scatter.LineSource)
-           or np.all(np.linalg.norm(cylinders.centers - source.position, axis=1) > cylinders.radii + 1.0))
+    assume(
+        not isinstance(source, scatter.LineSource)
+        or np.all(np.linalg.norm(cylinders.centers - source.position, axis=1) > cylinders.radii + 1.0)
+    )
     sol = scatter.solve(cylinders, source, WORLD.frequency, WORLD.medium)
     assert np.all(_residuals(sol) < 1e-8)
 

@@ -47,8 +47,10 @@ def test_constraint_jacobian_matches_finite_differences(name):
     d = robot.config.initial_state(4)
     g, jac = robot.constraints(d)
     h = 1e-6
-    fd = np.stack([(robot.constraints(d + h * e)[0] - robot.constraints(d - h * e)[0]) / (2 * h)
-                   for e in np.eye(robot.size)], axis=1)
+    fd = np.stack(
+        [(robot.constraints(d + h * e)[0] - robot.constraints(d - h * e)[0]) / (2 * h) for e in np.eye(robot.size)],
+        axis=1,
+    )
     assert np.allclose(jac, fd, atol=1e-7)
     assert (g >= 0).all() and robot.is_feasible(d)
 
@@ -65,8 +67,12 @@ def test_layout_is_affine_in_the_state():
 
 # -- feasibility ----------------------------------------------------------------------------------
 @settings(max_examples=30, deadline=None)
-@given(name=st.sampled_from(["P2", "P4", "F2", "R"]), seed=st.integers(0, 50),
-       direction=st.lists(st.floats(-1, 1), min_size=18, max_size=18), gain=st.floats(0.5, 20.0))
+@given(
+    name=st.sampled_from(["P2", "P4", "F2", "R"]),
+    seed=st.integers(0, 50),
+    direction=st.lists(st.floats(-1, 1), min_size=18, max_size=18),
+    gain=st.floats(0.5, 20.0),
+)
 def test_projection_keeps_the_whole_path_feasible(name, seed, direction, gain):
     """Commanded actions far outside the box, towards neighbours and the source: the executed
     action keeps every point of the straight path feasible and moves at most max_step."""

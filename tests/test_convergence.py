@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
+from helpers import layout, rel
 
 import scatter
-from helpers import layout, rel
 from scatter.scenarios import WORLD, get_configuration
 
 
@@ -24,7 +24,9 @@ def test_raising_the_order_beyond_the_default_changes_little(name, seed, water, 
     pts = _grid(cyl)
     # include points right on each surface, where convergence is slowest
     th = np.linspace(0, 2 * np.pi, 16, endpoint=False)
-    surf = (cyl.centers[:, None, :] + cyl.radii[:, None, None] * np.stack([np.cos(th), np.sin(th)], -1)[None]).reshape(-1, 2)
+    surf = (cyl.centers[:, None, :] + cyl.radii[:, None, None] * np.stack([np.cos(th), np.sin(th)], -1)[None]).reshape(
+        -1, 2
+    )
     for p in (pts, surf):
         assert rel(base.scattered(p), more.scattered(p)) < 1e-8
     assert abs(base.tscs() - more.tscs()) < 1e-8 * more.tscs()
@@ -48,6 +50,7 @@ def test_nearly_touching_cylinders_are_stable_up_to_order_40(kind, water, freque
 
 def test_default_order_grows_as_cylinders_approach(water):
     from scatter.truncation import default_orders, size_order
+
     k = water.wavenumber(WORLD.frequency)
     far = layout([[0.0, 0.0], [6.0, 0.0]], [1.0, 1.0])
     near = layout([[0.0, 0.0], [2.1, 0.0]], [1.0, 1.0])

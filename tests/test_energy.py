@@ -3,11 +3,11 @@ convergence on refinement, and the exact layout gradient against finite differen
 
 import numpy as np
 import pytest
+from helpers import layout
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import scatter
-from helpers import layout
 from scatter.region import Rectangle, fluid_boundary
 from scatter.scenarios import WORLD
 
@@ -71,6 +71,7 @@ def _fd(cyl, region, what, j, d, h=1e-6):
         else:
             r[j] += delta
         return scatter.region_energy(_solve(cyl.moved(c, r)), region)
+
     return (value(h) - value(-h)) / (2 * h)
 
 

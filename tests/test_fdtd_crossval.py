@@ -2,18 +2,20 @@
 
 import numpy as np
 import pytest
+from fdtd_helpers import fdtd_solve, grid, simulation, tmatrix_fluid_energy
+from helpers import layout
 
 import scatter
-from fdtd_helpers import fdtd_solve, grid, incident, simulation, tmatrix_fluid_energy
-from helpers import layout
 from scatter.scenarios import WORLD
 
 LAYOUTS = {
     "penetrable": (lambda: layout([[0.0, 0.0]], [1.0]), 0.01),
     "rigid": (lambda: scatter.Cylinders([[0.0, 0.0]], [1.0], "rigid"), 0.03),
     "two penetrable": (lambda: layout([[0.5, 1.2], [2.8, -1.9]], [1.0, 0.7]), 0.03),
-    "four rigid": (lambda: scatter.Cylinders([[0.5, 1.2], [2.8, -1.9], [-3.0, -2.5], [4.0, 3.5]],
-                                             [1.0, 0.7, 0.5, 0.8], "rigid"), 0.03),
+    "four rigid": (
+        lambda: scatter.Cylinders([[0.5, 1.2], [2.8, -1.9], [-3.0, -2.5], [4.0, 3.5]], [1.0, 0.7, 0.5, 0.8], "rigid"),
+        0.03,
+    ),
     "soft": (lambda: scatter.Cylinders([[0.0, 0.0]], [1.0], "soft"), 0.02),
 }
 

@@ -5,10 +5,10 @@ import math
 
 import numpy as np
 import pytest
-
-import scatter
 from fdtd_helpers import grid, simulation, source
 from helpers import layout
+
+import scatter
 from scatter.fdtd import Simulation
 from scatter.scenarios import WORLD
 
@@ -29,6 +29,7 @@ def test_rigid_apertures_block_the_disc():
     """The closed parts of a row's x faces integrate (midpoint rule in x) to the area of the disc
     within the row's strip; the cells' covered fractions sum to it exactly."""
     from scatter.fdtd.geometry import rect_fraction
+
     cyl = scatter.Cylinders([[0.31, -0.27]], [1.0], "rigid")
     sim = simulation(cyl, with_incident=False)
     g = grid()

@@ -1,14 +1,12 @@
 """Time-domain physics: the source contract, the free field, the PML, long-run stability and motion."""
 
-import math
-
 import numpy as np
 import pytest
+from fdtd_helpers import grid, incident, simulation, source
+from helpers import layout
 from scipy import integrate, special
 
 import scatter
-from fdtd_helpers import grid, incident, simulation, source
-from helpers import layout
 from scatter.fdtd import GaussianSource, Grid, Simulation
 from scatter.fdtd.incident import IncidentField
 from scatter.fdtd.source import ramp_integral
@@ -84,16 +82,25 @@ def test_incident_field_becomes_periodic_and_is_stored_once():
     g = grid()
     assert inc.n_transient < g.steps(0.05)  # the switch-on transient leaves Omega within 50 ms
     assert len(inc.frames) == inc.n_transient + g.steps_per_period
-    np.testing.assert_array_equal(inc.frame(inc.n_transient + 5 * g.steps_per_period + 3),
-                                  inc.frame(inc.n_transient + 3))
+    np.testing.assert_array_equal(
+        inc.frame(inc.n_transient + 5 * g.steps_per_period + 3), inc.frame(inc.n_transient + 3)
+    )
 
 
 def test_pml_reflection_against_a_larger_domain():
     """The same source on Omega = [-6, 6]^2 and [-12, 12]^2 (identical dx, dt): over Omega the small
     run differs from the reference only by what its PML reflects, < 1e-3 of the incident amplitude."""
     small = Grid.for_domain(6.0, WORLD.frequency, WORLD.medium.sound_speed)
-    big = Grid(dx=small.dx, dt=small.dt, n_omega=2 * small.n_omega, n_pml=small.n_pml, half_width=12.0,
-               frequency=small.frequency, steps_per_period=small.steps_per_period, c_max=small.c_max)
+    big = Grid(
+        dx=small.dx,
+        dt=small.dt,
+        n_omega=2 * small.n_omega,
+        n_pml=small.n_pml,
+        half_width=12.0,
+        frequency=small.frequency,
+        steps_per_period=small.steps_per_period,
+        c_max=small.c_max,
+    )
     src = GaussianSource((-3.0, 0.0), WORLD.source_width, 1.0, WORLD.frequency)
     a, b = Simulation(small, WORLD.medium, src), Simulation(big, WORLD.medium, src)
     steps = small.steps(24.0 / WORLD.medium.sound_speed)  # 15.7 ms, 20 reflection lengths of the small PML
@@ -102,9 +109,9 @@ def test_pml_reflection_against_a_larger_domain():
     for _ in range(steps // 20):
         a.run(20)
         b.run(20)
-        pa, pb = a.pressure(), b.pressure()[q:3 * q, q:3 * q]
+        pa, pb = a.pressure(), b.pressure()[q : 3 * q, q : 3 * q]
         worst = max(worst, float(np.max(np.abs(pa - pb))))
-        peak = max(peak, float(np.max(np.abs(pb[:, 3 * q // 2:]))))  # incident amplitude away from the source
+        peak = max(peak, float(np.max(np.abs(pb[:, 3 * q // 2 :]))))  # incident amplitude away from the source
     assert worst < 1e-3 * peak
 
 
@@ -114,8 +121,9 @@ def test_energies_are_never_negative_before_and_after_the_wave_arrives():
     corrections once left -2e-40) and inside a penetrable cylinder in the focus quadrant."""
     g = Grid.for_domain(6.0, WORLD.frequency, WORLD.medium.sound_speed, points_per_wavelength=8)
     src = GaussianSource((-4.0, 0.0), 0.3, 1.0, WORLD.frequency)
-    cyl = scatter.Cylinders([[3.0, 2.0], [1.0, -3.0]], [1.0, 0.6], ["penetrable", "rigid"], sound_speed=1032.0,
-                            density=1000.0)
+    cyl = scatter.Cylinders(
+        [[3.0, 2.0], [1.0, -3.0]], [1.0, 0.6], ["penetrable", "rigid"], sound_speed=1032.0, density=1000.0
+    )
     sim = Simulation(g, WORLD.medium, src, cyl, incident=IncidentField.compute(g, WORLD.medium, src))
     e = sim.run(g.steps(8e-3), velocities=[[50.0, 0.0], [0.0, 50.0]])
     for signal in (e.scattered, e.focus, e.incident):
@@ -134,10 +142,10 @@ def test_long_run_with_a_cylinder_moving_back_and_forth_stays_bounded():
     levels = []
     for k in range(10_000 // spa):
         u = np.array([[250.0 if (k // 2) % 2 == 0 else -250.0, 0.0]])  # 0.25 m per action, back and forth
-        e = sim.run(spa, velocities=u)
+        sim.run(spa, velocities=u)
         levels.append(float(np.mean(np.square(sim.p, dtype=np.float64))))
     assert np.isfinite(levels).all()
-    settled = np.array(levels[len(levels) // 4:])
+    settled = np.array(levels[len(levels) // 4 :])
     assert settled.max() < 3.0 * settled.mean()
 
 
@@ -153,7 +161,7 @@ def test_hundred_thousand_steps_with_a_moving_cylinder():
         sim.run(spa, velocities=u)
         levels.append(float(np.mean(np.square(sim.p, dtype=np.float64))))
     assert sim.step_index >= 100_000
-    settled = np.array(levels[len(levels) // 10:])
+    settled = np.array(levels[len(levels) // 10 :])
     assert np.isfinite(settled).all() and settled.max() < 3.0 * settled.mean()
 
 

@@ -2,10 +2,9 @@
 
 import numpy as np
 import pytest
-
-import scatter
 from fdtd_helpers import grid, source
 from helpers import layout
+
 from scatter.fdtd import GaussianSource, Grid, Simulation
 from scatter.scenarios import WORLD
 
@@ -13,8 +12,16 @@ from scatter.scenarios import WORLD
 def test_time_step_above_the_stability_limit():
     g = grid()
     with pytest.raises(ValueError, match=r"above the stability limit 0\.606.*largest stable step is dt ="):
-        Grid(dx=g.dx, dt=g.dt * 1.3, n_omega=g.n_omega, n_pml=g.n_pml, half_width=g.half_width,
-             frequency=g.frequency, steps_per_period=g.steps_per_period, c_max=g.c_max)
+        Grid(
+            dx=g.dx,
+            dt=g.dt * 1.3,
+            n_omega=g.n_omega,
+            n_pml=g.n_pml,
+            half_width=g.half_width,
+            frequency=g.frequency,
+            steps_per_period=g.steps_per_period,
+            c_max=g.c_max,
+        )
     with pytest.raises(ValueError, match="Courant number 0.7 must lie in"):
         Grid.from_world(WORLD, courant=0.7)
 

@@ -69,8 +69,15 @@ def test_the_goal_search_leaves_the_nearest_valley():
     local = control.RandomShootingMPC(ValleyModel(), "suppress", robot, horizon=3, candidates=128, beta=1e-4)
     assert np.linalg.norm(_drive(local, start) - NEAR) < 0.5  # myopic: the shallow valley
     model = ValleyModel()
-    mpc = control.RandomShootingMPC(model, "suppress", robot, horizon=3, candidates=128, beta=1e-4,
-                                    goals=dict(samples=512, every=10, settle=4, score_from=2))
+    mpc = control.RandomShootingMPC(
+        model,
+        "suppress",
+        robot,
+        horizon=3,
+        candidates=128,
+        beta=1e-4,
+        goals=dict(samples=512, every=10, settle=4, score_from=2),
+    )
     end = _drive(mpc, start)
     assert np.linalg.norm(end - FAR) < 0.5  # 10 m off: ~40 actions of transit, then refinement
     assert mpc.goals.goals_taken >= 1 and model.cold_calls == mpc.goals.searches
@@ -87,8 +94,9 @@ def test_focus_goals_maximize_and_a_good_start_takes_no_goal(planner):
     a = mpc.act({"state": FAR.copy(), "image": None}, {"time": 0.0})  # focus: the valleys are the worst places
     assert mpc.goals.goal is not None and landscape(mpc.goals.goal) > landscape(FAR) + 1.0
     assert a @ (mpc.goals.goal - FAR) > 0
-    suppress = make(ValleyModel(), "suppress", robot, horizon=2, goals=control.GoalSearch(samples=256, settle=4,
-                                                                                         score_from=2))
+    suppress = make(
+        ValleyModel(), "suppress", robot, horizon=2, goals=control.GoalSearch(samples=256, settle=4, score_from=2)
+    )
     suppress.reset(0)
     suppress.act({"state": FAR.copy(), "image": None}, {"time": 0.0})  # already at the best layout
     assert suppress.goals.goal is None and suppress.goals.searches == 1
@@ -106,8 +114,9 @@ def test_goals_are_relabelled_to_the_nearest_cylinders_and_sampled_feasible():
     assert all(robot.is_feasible(d) for d in near)
     assert np.abs(near - d0).mean() < 0.5 * np.abs(layouts - d0).mean()
     p2 = Robot("P2")
-    np.testing.assert_allclose(gs.relabel(p2, np.array([-5.0, 0.0, 5.0, 0.0]), np.array([4.0, 1.0, -4.0, 1.0])),
-                               [-4.0, 1.0, 4.0, 1.0])
+    np.testing.assert_allclose(
+        gs.relabel(p2, np.array([-5.0, 0.0, 5.0, 0.0]), np.array([4.0, 1.0, -4.0, 1.0])), [-4.0, 1.0, 4.0, 1.0]
+    )
     p4 = Robot("P4")  # a 4-cycle (its own inverse it is not): each goal cylinder lies next to another one
     d0 = np.array([-6.0, -6.0, 6.0, -6.0, 6.0, 6.0, -6.0, 6.0])
     goal = np.array([6.2, -6.0, 6.2, 6.0, -6.2, 6.0, -6.2, -6.0])
@@ -119,8 +128,14 @@ def test_goals_are_relabelled_to_the_nearest_cylinders_and_sampled_feasible():
 
 def test_a_blocked_transit_hands_the_robot_back():
     robot = Robot("P1")
-    mpc = control.RandomShootingMPC(ValleyModel(), "suppress", robot, horizon=2, candidates=16,
-                                    goals=dict(samples=256, settle=4, score_from=2, stall=2, every=1000))
+    mpc = control.RandomShootingMPC(
+        ValleyModel(),
+        "suppress",
+        robot,
+        horizon=2,
+        candidates=16,
+        goals=dict(samples=256, settle=4, score_from=2, stall=2, every=1000),
+    )
     mpc.reset(0)
     d = NEAR.copy()
     mpc.act({"state": d, "image": None}, {"time": 0.0})
@@ -138,8 +153,9 @@ def test_a_non_finite_prediction_is_never_a_goal():
                 out[1:] = np.nan  # every sampled layout but the current one
             return out
 
-    mpc = control.RandomShootingMPC(NaNModel(), "suppress", Robot("P1"), horizon=2, candidates=8,
-                                    goals=dict(samples=16, settle=4, score_from=2))
+    mpc = control.RandomShootingMPC(
+        NaNModel(), "suppress", Robot("P1"), horizon=2, candidates=8, goals=dict(samples=16, settle=4, score_from=2)
+    )
     mpc.reset(0)
     mpc.act({"state": NEAR + 1.0, "image": None}, {"time": 0.0})
     assert mpc.goals.searches == 1 and mpc.goals.goal is None
@@ -147,9 +163,15 @@ def test_a_non_finite_prediction_is_never_a_goal():
         control.RandomShootingMPC(ValleyModel(), "suppress", Robot("P1"), goals=True)
 
 
-@pytest.mark.parametrize("bad, match", [(dict(samples=0), "at least 1 sampled"), (dict(every=0), "every >= 1"),
-                                        (dict(settle=5, score_from=5), "score_from < settle"),
-                                        (dict(tolerance=0.0), "tolerance > 0")])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        (dict(samples=0), "at least 1 sampled"),
+        (dict(every=0), "every >= 1"),
+        (dict(settle=5, score_from=5), "score_from < settle"),
+        (dict(tolerance=0.0), "tolerance > 0"),
+    ],
+)
 def test_goal_search_options_are_checked(bad, match):
     with pytest.raises(ValueError, match=match):
         control.GoalSearch(**bad)

@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
+from helpers import layout
 
 import scatter
-from helpers import layout
 
 ORDER = 14  # fixed, so that the objective is a smooth function of the parameters
 H = 1e-5  # m; truncation error ~ H^2 k^3 ~ 1e-8 relative, round-off ~ 1e-16 / H
@@ -117,6 +117,7 @@ def test_fluid_region_energy_gradient_with_moving_boundary_terms(water, frequenc
     """d/dp (1/2) int_fluid |P_sc|^2 dA = fixed-point gradient + Reynolds boundary terms, against
     central differences of the region integral itself (a quadrature that moves with the cylinder)."""
     from scatter.scenarios import WORLD
+
     src = WORLD.line_source()
     center, outer = np.zeros(2), 5.0
 

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from learning import latent
-from learning.aem import AEM, ARCHITECTURES, PML_DESIGN_SPEED, PML_FRACTION
+from learning.aem import ARCHITECTURES, PML_DESIGN_SPEED, PML_FRACTION
 from learning.model import LATEST_ARCHITECTURE, build_model
 from learning.windows import Normalization
 
@@ -25,8 +25,9 @@ def _history(z, v, c2, sigma, steps, dt):
     w = torch.zeros(1, n, dtype=z.dtype)
     out = []
     for _ in range(steps):
-        _, (z, v) = latent.integrate_latent_wave(z, v, c2f, sigma, zero, w, torch.zeros(b, dtype=z.dtype), 1, 1,
-                                                 4.0, dt)
+        _, (z, v) = latent.integrate_latent_wave(
+            z, v, c2f, sigma, zero, w, torch.zeros(b, dtype=z.dtype), 1, 1, 4.0, dt
+        )
         out.append(z[0, 0].clone())
     return torch.stack(out)
 
@@ -45,16 +46,27 @@ def _reflection(n, steps_per_period, sigma, speed):
     dz = torch.gradient(z0, spacing=dx)[0]
     v0 = -speed * dz  # right-going: z(x - c t)
     steps = int(1.4 / speed / dt)
-    small = _history(z0[:n].view(1, 1, n), v0[:n].view(1, 1, n),
-                     torch.full((1, 1, 1, n + 1), speed**2, dtype=torch.float64), sigma.view(1, 1, n), steps, dt)
+    small = _history(
+        z0[:n].view(1, 1, n),
+        v0[:n].view(1, 1, n),
+        torch.full((1, 1, 1, n + 1), speed**2, dtype=torch.float64),
+        sigma.view(1, 1, n),
+        steps,
+        dt,
+    )
     ref_sigma = torch.zeros(big, dtype=torch.float64)
     ref_sigma[: n // 2] = sigma[: n // 2]
     # the longer lattice is integrated on [0, 1] with spacing 1/(big + 1): the same lattice if the
     # speed is scaled by the ratio of spacings (the operator is c^2 / dx^2)
     scale = (1.0 / (big + 1)) / dx
-    long = _history(z0.view(1, 1, big), v0.view(1, 1, big),
-                    torch.full((1, 1, 1, big + 1), (speed * scale) ** 2, dtype=torch.float64),
-                    ref_sigma.view(1, 1, big), steps, dt)[:, :n]
+    long = _history(
+        z0.view(1, 1, big),
+        v0.view(1, 1, big),
+        torch.full((1, 1, 1, big + 1), (speed * scale) ** 2, dtype=torch.float64),
+        ref_sigma.view(1, 1, big),
+        steps,
+        dt,
+    )[:, :n]
     interior = slice(int(PML_FRACTION * (n + 1)), int((1 - PML_FRACTION) * (n + 1)))
     return float((small - long)[:, interior].abs().max() / long[:, interior].abs().max())
 
@@ -113,9 +125,14 @@ def test_architecture_1_is_kept_for_its_checkpoints():
 def _warm_batch(b=8, h=6):
     g = torch.Generator().manual_seed(1)
     k = SPEC["steps_per_action"]
-    return dict(images=torch.randn(b, 3, 16, 16, generator=g), states=torch.rand(b, h + 1, 2, generator=g) * 4 - 2,
-                actions=torch.zeros(b, h, 2), t0=torch.full((b,), 0.03),
-                E_sc=torch.rand(b, h * k, generator=g) + 0.5, E_focus=torch.rand(b, h * k, generator=g) * 0.2 + 0.1)
+    return dict(
+        images=torch.randn(b, 3, 16, 16, generator=g),
+        states=torch.rand(b, h + 1, 2, generator=g) * 4 - 2,
+        actions=torch.zeros(b, h, 2),
+        t0=torch.full((b,), 0.03),
+        E_sc=torch.rand(b, h * k, generator=g) + 0.5,
+        E_focus=torch.rand(b, h * k, generator=g) * 0.2 + 0.1,
+    )
 
 
 def test_the_encoded_state_starts_at_the_output_scale_and_adam_does_not_blow_it_up():
@@ -149,7 +166,7 @@ def test_node_calibration_sets_its_readout_to_the_data_mean():
     batch = _warm_batch()
     net.calibrate(batch, burn_in=2)
     k = SPEC["steps_per_action"]
-    want = torch.stack([batch["E_sc"][:, 2 * k:].mean(), batch["E_focus"][:, 2 * k:].mean()])
+    want = torch.stack([batch["E_sc"][:, 2 * k :].mean(), batch["E_focus"][:, 2 * k :].mean()])
     got = torch.nn.functional.softplus(net.readout.bias.detach())
     assert torch.allclose(got, want, rtol=1e-5) and float(net.log_scale.abs().max()) == 0.0
 

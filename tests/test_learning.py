@@ -22,8 +22,9 @@ def _run(z0, v0, c2, sigma, source, steps, n_actions=1, weights=None, dtype=torc
     b, c, n = z0.shape
     w = torch.ones(1, n, dtype=dtype) if weights is None else weights
     c2f = c2[:, :, None, :].expand(b, c, n_actions + 1, n + 1) if c2.ndim == 3 else c2
-    return latent.integrate_latent_wave(z0, v0, c2f, sigma, source, w, torch.zeros(b, dtype=dtype), steps,
-                                        n_actions, 4.0)
+    return latent.integrate_latent_wave(
+        z0, v0, c2f, sigma, source, w, torch.zeros(b, dtype=dtype), steps, n_actions, 4.0
+    )
 
 
 def test_standing_mode_oscillates_at_its_discrete_frequency():
@@ -49,13 +50,15 @@ def test_energy_conserved_without_damping_and_decays_with_it():
     n, steps = 64, 200
     dx, dt = 1.0 / (n + 1), 1.0 / steps
     x = torch.arange(1, n + 1, dtype=torch.float64) * dx
-    z0 = torch.exp(-((x - 0.4) / 0.05) ** 2)[None, None]
+    z0 = torch.exp(-(((x - 0.4) / 0.05) ** 2))[None, None]
     c2 = (torch.linspace(0.2, 0.5, n + 1, dtype=torch.float64) * 0.9 * dx / dt) ** 2
     c2 = c2[None, None]
     zero = torch.zeros_like(z0)
 
     def energy(z, v):
-        g = torch.diff(torch.cat([torch.zeros(1, 1, 1, dtype=z.dtype), z, torch.zeros(1, 1, 1, dtype=z.dtype)], -1), dim=-1)
+        g = torch.diff(
+            torch.cat([torch.zeros(1, 1, 1, dtype=z.dtype), z, torch.zeros(1, 1, 1, dtype=z.dtype)], -1), dim=-1
+        )
         return float(0.5 * (v * v).sum() * dx + 0.5 * (c2 * g * g).sum() / dx)
 
     e0 = energy(z0, zero)
@@ -92,8 +95,9 @@ NORM = Normalization(0.3, 100.0, np.full(18, 0.2), np.full(18, 1.0), 250.0)
 
 
 def test_parameter_counts():
-    paper = {name: parameter_count(build_model(name, dict(SPEC, image_size=128), NORM, "paper"))
-             for name in ("aem", "node")}
+    paper = {
+        name: parameter_count(build_model(name, dict(SPEC, image_size=128), NORM, "paper")) for name in ("aem", "node")
+    }
     assert paper["aem"] == pytest.approx(2.7e6, rel=0.1)  # the paper's scale
     assert paper["node"] == pytest.approx(paper["aem"], rel=0.1)
     cpu = {name: parameter_count(build_model(name, SPEC, NORM, "cpu")) for name in ("aem", "node")}
@@ -130,8 +134,9 @@ def test_predict_protocol_in_physical_units():
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
     folder = tmp_path_factory.mktemp("data") / "P1"
-    generate_dataset("P1", folder, episodes=3, image_size=16, points_per_wavelength=8, actions=6, workers=2,
-                     progress=False)
+    generate_dataset(
+        "P1", folder, episodes=3, image_size=16, points_per_wavelength=8, actions=6, workers=2, progress=False
+    )
     return folder
 
 
@@ -159,13 +164,15 @@ def test_dataset_layout_and_attributes(tiny):
 def test_dataset_resume_regenerates_only_what_is_missing(tiny):
     before = read_episode(tiny / "shard-001.h5", 1)
     (tiny / "shard-001.h5").unlink()  # as if interrupted before worker 1 finished
-    generate_dataset("P1", tiny, episodes=3, image_size=16, points_per_wavelength=8, actions=6, workers=2,
-                     progress=False)
+    generate_dataset(
+        "P1", tiny, episodes=3, image_size=16, points_per_wavelength=8, actions=6, workers=2, progress=False
+    )
     after = read_episode(tiny / "shard-001.h5", 1)
     assert all(np.array_equal(before[k], after[k]) for k in before)  # seeded: the same episode again
     with pytest.raises(ValueError, match="describes another dataset"):
-        generate_dataset("P1", tiny, episodes=3, image_size=32, points_per_wavelength=8, actions=6, workers=2,
-                         progress=False)
+        generate_dataset(
+            "P1", tiny, episodes=3, image_size=32, points_per_wavelength=8, actions=6, workers=2, progress=False
+        )
 
 
 def test_dask_scheduler_runs_the_same_code(tiny, tmp_path):
@@ -173,8 +180,17 @@ def test_dask_scheduler_runs_the_same_code(tiny, tmp_path):
     produce the same episodes as joblib did."""
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as c:
-        generate_dataset("P1", tmp_path / "dask", episodes=3, image_size=16, points_per_wavelength=8, actions=6,
-                         workers=2, scheduler=c.scheduler_address, progress=False)
+        generate_dataset(
+            "P1",
+            tmp_path / "dask",
+            episodes=3,
+            image_size=16,
+            points_per_wavelength=8,
+            actions=6,
+            workers=2,
+            scheduler=c.scheduler_address,
+            progress=False,
+        )
     a, b = read_episode(tmp_path / "dask" / "shard-000.h5", 2), read_episode(tiny / "shard-000.h5", 2)
     assert all(np.array_equal(a[k], b[k]) for k in a)
 
@@ -251,16 +267,17 @@ def test_a_checkpoint_from_before_the_source_delay_loads_without_delay(tmp_path)
     """AEM checkpoints written before the learned source delay load with a zero delay."""
     import torch
 
+    from learning.model import build_model
     from learning.train import load_model
     from learning.windows import Normalization
-    from learning.model import build_model
 
     spec = dict(config="P1", frames=3, image_size=16, steps_per_action=25, state_size=2, dt=4e-5)
     norm = Normalization(image=1.0, energy=1.0, state_lo=np.full(2, -8.0), state_hi=np.full(2, 8.0), rate=250.0)
     net = build_model("aem", spec, norm, robot_encoder="mlp", architecture=1)  # the encoder and AEM of those days
     state = {k: v for k, v in net.state_dict().items() if k != "source_delay"}
-    torch.save({"model": "aem", "preset": "cpu", "spec": spec, "norm": norm.as_dict(), "state": state},
-               tmp_path / "old.pt")
+    torch.save(
+        {"model": "aem", "preset": "cpu", "spec": spec, "norm": norm.as_dict(), "state": state}, tmp_path / "old.pt"
+    )
     old = load_model(tmp_path / "old.pt", config="P1")
     assert float(old.delay) < 1e-6 and float(net.delay) > 1.0
 
@@ -334,5 +351,15 @@ def test_a_checkpoint_without_robot_encoder_option_is_an_mlp_and_resume_checks_i
     assert checkpoint_robot_encoder(torch.load(out / "last.pt", weights_only=False)) == "mlp"
     assert load_model(out / "best.pt").robot_encoder == "mlp"
     with pytest.raises(ValueError, match="'mlp' robot encoder; this run asks for 'cylinders'"):
-        train(tiny, out, "aem", horizon=3, epochs=2, steps_per_epoch=1, batch=2, progress=False, resume=True,
-              robot_encoder="cylinders")
+        train(
+            tiny,
+            out,
+            "aem",
+            horizon=3,
+            epochs=2,
+            steps_per_epoch=1,
+            batch=2,
+            progress=False,
+            resume=True,
+            robot_encoder="cylinders",
+        )

@@ -71,8 +71,11 @@ class DelayedModel(QuadraticModel):
     delay = 3
 
     def _signals(self, d0, acts, lib):
-        acts = lib.cat([acts.new_zeros(acts.shape[0], self.delay, acts.shape[2]), acts], 1)[:, : acts.shape[1]] \
-            if lib is torch else np.concatenate([np.zeros((acts.shape[0], self.delay, acts.shape[2])), acts], 1)[:, : acts.shape[1]]
+        acts = (
+            lib.cat([acts.new_zeros(acts.shape[0], self.delay, acts.shape[2]), acts], 1)[:, : acts.shape[1]]
+            if lib is torch
+            else np.concatenate([np.zeros((acts.shape[0], self.delay, acts.shape[2])), acts], 1)[:, : acts.shape[1]]
+        )
         return super()._signals(d0, acts, lib)
 
 
@@ -86,11 +89,13 @@ def test_tail_lets_a_short_horizon_see_a_delayed_effect(planner):
     moves = {}
     for tail in (0, 4):
         if planner == "shooting":
-            mpc = control.RandomShootingMPC(DelayedModel(), "suppress", robot, horizon=2, candidates=512, beta=1e-3,
-                                            tail=tail)
+            mpc = control.RandomShootingMPC(
+                DelayedModel(), "suppress", robot, horizon=2, candidates=512, beta=1e-3, tail=tail
+            )
         else:
-            mpc = control.GradientMPC(DelayedModel(), "suppress", robot, horizon=2, iterations=60, lr=0.2, beta=1e-3,
-                                      tail=tail)
+            mpc = control.GradientMPC(
+                DelayedModel(), "suppress", robot, horizon=2, iterations=60, lr=0.2, beta=1e-3, tail=tail
+            )
         mpc.reset(0)
         moves[tail] = mpc.act(obs, {"time": 0.0})
     assert np.linalg.norm(moves[0]) < 1e-6 * robot.max_rate
@@ -99,8 +104,12 @@ def test_tail_lets_a_short_horizon_see_a_delayed_effect(planner):
 
 def test_planner_options_are_validated():
     robot = Robot("P1")
-    for kwargs, words in ((dict(horizon=0), "horizon"), (dict(tail=-1), "tail"), (dict(candidates=1), "candidates"),
-                          (dict(beta=-1.0), "beta")):
+    for kwargs, words in (
+        (dict(horizon=0), "horizon"),
+        (dict(tail=-1), "tail"),
+        (dict(candidates=1), "candidates"),
+        (dict(beta=-1.0), "beta"),
+    ):
         with pytest.raises(ValueError, match=words):
             control.RandomShootingMPC(QuadraticModel(), "suppress", robot, **kwargs)
     for kwargs in (dict(iterations=0), dict(lr=0.0)):

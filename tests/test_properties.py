@@ -2,13 +2,16 @@
 
 import numpy as np
 import pytest
+from helpers import layout, rel
 from scipy import special
 
 import scatter
-from helpers import layout, rel
 
-MIXED = dict(centers=[[0.0, 0.0], [2.6, 1.1], [-1.2, -2.8], [3.5, -2.5]], radii=[1.0, 0.5, 0.8, 0.4],
-             kind=["penetrable", "rigid", "soft", "penetrable"])
+MIXED = dict(
+    centers=[[0.0, 0.0], [2.6, 1.1], [-1.2, -2.8], [3.5, -2.5]],
+    radii=[1.0, 0.5, 0.8, 0.4],
+    kind=["penetrable", "rigid", "soft", "penetrable"],
+)
 
 
 def mixed(**kw):
@@ -46,12 +49,12 @@ def test_tscs_quadrature_equals_quadratic_form(water, frequency):
     nmax = (b.shape[1] - 1) // 2
     n = np.arange(-nmax, nmax + 1)
     form = 0.0
-    for l, cl in enumerate(cyl.centers):
+    for i, ci in enumerate(cyl.centers):
         for j, cj in enumerate(cyl.centers):
-            d = cj - cl
-            q = n[:, None] - n[None, :]  # rows: order m of cylinder l; columns: order n of cylinder j
+            d = cj - ci
+            q = n[:, None] - n[None, :]  # rows: order m of cylinder i; columns: order n of cylinder j
             r = special.jv(q, k * np.hypot(*d)) * np.exp(-1j * q * np.arctan2(d[1], d[0]))
-            form += np.conj(b[l]) @ r @ b[j]
+            form += np.conj(b[i]) @ r @ b[j]
     assert abs(4 / k * form.real - sol.tscs()) < 1e-12 * sol.tscs()
     assert abs(form.imag) < 1e-12 * abs(form.real)
 

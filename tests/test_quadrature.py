@@ -2,11 +2,10 @@
 
 import math
 
-import numpy as np
 import pytest
+from helpers import layout
 
 import scatter
-from helpers import layout
 from scatter.quadrature import fluid_energy, fluid_quadrature
 from scatter.scenarios import WORLD
 

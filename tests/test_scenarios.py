@@ -20,7 +20,7 @@ def test_world_numbers():
 def test_gaussian_fourier_factor():
     """The unit-mass Gaussian's 2D Fourier transform at k0 is exp(-(k0 sigma)^2 / 2)."""
     s, k = WORLD.source_width, WORLD.wavenumber
-    g = lambda r: np.exp(-r**2 / (2 * s**2)) / (2 * np.pi * s**2)  # noqa: E731
+    g = lambda r: np.exp(-(r**2) / (2 * s**2)) / (2 * np.pi * s**2)  # noqa: E731
     val, _ = integrate.quad(lambda r: g(r) * special.j0(k * r) * 2 * np.pi * r, 0, 10 * s)
     assert val == pytest.approx(WORLD.gaussian_factor, rel=1e-10)
 

@@ -2,10 +2,10 @@
 
 import numpy as np
 import pytest
+from helpers import layout, rel
 from scipy import special
 
 import scatter
-from helpers import layout, rel
 
 K_KINDS = ["penetrable", "rigid", "soft"]
 
@@ -22,8 +22,7 @@ def closed_form_t(kind, k, a, k1=None, rho0=None, rho1=None, nmax=30):
     t, c = np.empty(n.size, complex), np.empty(n.size, complex)
     for i, ni in enumerate(n):
         # unknowns (T, c): J + T H = c J1 ;  (k/rho0)(J' + T H') = (k1/rho1) c J1'
-        m = np.array([[H[i], -special.jv(ni, k1 * a)],
-                      [k * Hp[i] / rho0, -k1 * special.jvp(ni, k1 * a) / rho1]])
+        m = np.array([[H[i], -special.jv(ni, k1 * a)], [k * Hp[i] / rho0, -k1 * special.jvp(ni, k1 * a) / rho1]])
         rhs = np.array([-J[i], -k * Jp[i] / rho0])
         t[i], c[i] = np.linalg.solve(m, rhs)
     return n, t, c
@@ -42,15 +41,23 @@ def test_plane_wave_on_one_cylinder_matches_series(kind, water, frequency):
     r = np.concatenate([[a], rng.uniform(a, 8.0, 40)])
     th = rng.uniform(0, 2 * np.pi, r.size)
     pts = np.stack([r * np.cos(th), r * np.sin(th)], axis=1)
-    series = np.array([np.sum(t * 1j**n * np.exp(-1j * n * alpha) * special.hankel1(n, k * ri) * np.exp(1j * n * ti))
-                       for ri, ti in zip(r, th)])
+    series = np.array(
+        [
+            np.sum(t * 1j**n * np.exp(-1j * n * alpha) * special.hankel1(n, k * ri) * np.exp(1j * n * ti))
+            for ri, ti in zip(r, th)
+        ]
+    )
     # default truncation aims at 1e-10 relative surface amplitude (scatter.truncation)
     assert rel(sol.scattered(pts), series) < 1e-10
     if kind == "penetrable":
         ri = rng.uniform(0, a * 0.999, 20)
         inner = np.stack([ri * np.cos(th[:20]), ri * np.sin(th[:20])], axis=1)
-        interior = np.array([np.sum(c * 1j**n * np.exp(-1j * n * alpha) * special.jv(n, k1 * rr) * np.exp(1j * n * tt))
-                             for rr, tt in zip(ri, th[:20])])
+        interior = np.array(
+            [
+                np.sum(c * 1j**n * np.exp(-1j * n * alpha) * special.jv(n, k1 * rr) * np.exp(1j * n * tt))
+                for rr, tt in zip(ri, th[:20])
+            ]
+        )
         assert rel(sol.total(inner), interior) < 1e-10
 
 
@@ -62,8 +69,13 @@ def test_line_source_on_rigid_cylinder_matches_series(water, frequency):
     n, t, _ = closed_form_t("rigid", k, 1.0, nmax=40)
     pts = np.array([[3.0, 1.0], [0.0, -1.0], [7.0, 7.0], [-2.0, 0.5]])
     r, th = np.hypot(*pts.T), np.arctan2(pts[:, 1], pts[:, 0])
-    series = np.array([0.25j * np.sum(t * special.hankel1(n, 10 * k) * (-1.0) ** n * special.hankel1(n, k * ri)
-                                       * np.exp(1j * n * ti)) for ri, ti in zip(r, th)])
+    series = np.array(
+        [
+            0.25j
+            * np.sum(t * special.hankel1(n, 10 * k) * (-1.0) ** n * special.hankel1(n, k * ri) * np.exp(1j * n * ti))
+            for ri, ti in zip(r, th)
+        ]
+    )
     assert rel(sol.scattered(pts), series) < 1e-11
 
 
@@ -83,8 +95,15 @@ def test_penetrable_tends_to_rigid_and_soft(limit, densities, water, frequency):
     src = scatter.LineSource([-6.0, 1.0])
     pts = np.array([[5.0, 5.0], [-3.0, -4.0], [1.5, 0.0], [0.0, 8.0]])
     ref = scatter.solve(layout(centers, radii, limit), src, frequency, water, order=20).scattered(pts)
-    errors = [rel(scatter.solve(layout(centers, radii, "penetrable", rho1=rho1), src, frequency, water,
-                                order=20).scattered(pts), ref) for rho1 in densities]
+    errors = [
+        rel(
+            scatter.solve(layout(centers, radii, "penetrable", rho1=rho1), src, frequency, water, order=20).scattered(
+                pts
+            ),
+            ref,
+        )
+        for rho1 in densities
+    ]
     assert errors[-1] < 1e-7
     for coarse, fine in zip(errors, errors[1:]):
         assert 60 < coarse / fine < 160

@@ -26,7 +26,9 @@ def test_demo_smoke(tmp_path):
 
 def test_unknown_study_is_refused(capsys):
     assert cli.main(["nonesuch", "--out", "x"]) == 2
-    assert "valid studies are ['crossval', 'demo', 'gbo', 'landscape', 'prediction', 'table1']" in capsys.readouterr().err
+    assert (
+        "valid studies are ['crossval', 'demo', 'gbo', 'landscape', 'prediction', 'table1']" in capsys.readouterr().err
+    )
 
 
 def test_crossval_smoke(tmp_path):
@@ -147,3 +149,36 @@ def test_landscape_rows_score_the_task_direction(task):
     row, _ = landscape_rows(_Oracle(truth, -1.0, 500.0), "P1", task, layouts, values)
     assert row["spearman"] == pytest.approx(-1.0)
     assert row["true_at_predicted_best"] == (values.max() if task == "suppress" else values.min())
+
+
+def test_a_run_that_wrote_no_result_is_taken_by_a_plain_rerun(tmp_path):
+    """A study that fails before its first result leaves config.json and versions.json only: a plain
+    rerun takes the folder (nothing in it to lose); one result file makes it refuse without --resume."""
+    from studies.report import prepare_output
+
+    out = tmp_path / "run"
+    prepare_output(out, {"preset": "smoke"})
+    (out / "runs").mkdir()
+    prepare_output(out, {"preset": "smoke"})  # no result yet: accepted
+    (out / "runs" / "P1-suppress-0.json").write_text("{}")
+    with pytest.raises(ValueError, match=r"already holds results \(runs/P1-suppress-0.json\)"):
+        prepare_output(out, {"preset": "smoke"})
+    prepare_output(out, {"preset": "smoke"}, resume=True)
+
+
+@pytest.mark.slow
+def test_the_module_door_runs_the_study_like_the_package_door(tmp_path):
+    """``python -m studies.gbo`` hands over to ``python -m studies gbo``: its joblib workers find their
+    functions in the study's module (once an AttributeError on ``__main__``)."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "gbo"
+    done = subprocess.run(
+        [sys.executable, "-m", "studies.gbo", "--smoke", "--out", str(out), "--jobs", "2"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert (out / "results.md").exists() and (out / "gbo.csv").exists()

@@ -28,9 +28,23 @@ def test_smoke_wiring(smoke):
     # per task: random, gbo, optimum once; node and aem once per training seed (2 in the smoke preset)
     assert len(df) == 2 * (3 + 2 * 2) and df.metric.notna().all() and (df.metric >= 0).all()
     assert sorted(df[df.method == "aem"].training_seed.unique()) == [0, 1]
-    for name in ("table1.md", "table1.tex", "goals.md", "goals.csv", "comparison.csv", "summary.csv", "results.md",
-                 "results.json", "fig4.png", "timeseries.png", "control.gif", "models/MANIFEST.json",
-                 "models/P1/aem-seed0.pt", "models/P1/node-seed1.pt", "timings.csv"):
+    for name in (
+        "table1.md",
+        "table1.tex",
+        "goals.md",
+        "goals.csv",
+        "comparison.csv",
+        "summary.csv",
+        "results.md",
+        "results.json",
+        "fig4.png",
+        "timeseries.png",
+        "control.gif",
+        "models/MANIFEST.json",
+        "models/P1/aem-seed0.pt",
+        "models/P1/node-seed1.pt",
+        "timings.csv",
+    ):
         assert (out / name).stat().st_size > 0
     # every method starts run 0 from the first test layout (GBO optimizes from it, then holds its optimum)
     from scatter.scenarios import get_configuration
@@ -39,8 +53,10 @@ def test_smoke_wiring(smoke):
     gbo = df[df.method == "gbo"]
     assert gbo.metric_tmatrix.notna().all()
     for task in table1.TASK_NAMES:
-        starts = {m: json.loads((out / "runs" / f"P1_{task}_{m}_00.json").read_text())["states"][0]
-                  for m in ("random", "node_t0", "node_t1", "aem_t0", "aem_t1")}
+        starts = {
+            m: json.loads((out / "runs" / f"P1_{task}_{m}_00.json").read_text())["states"][0]
+            for m in ("random", "node_t0", "node_t1", "aem_t0", "aem_t1")
+        }
         assert all(s == pytest.approx(first, abs=1e-12) for s in starts.values())
         start = [float(v) for v in gbo[gbo.task == task].gbo_start.iloc[0].split()]
         assert start == pytest.approx(first, abs=1e-5)
@@ -84,10 +100,15 @@ def test_smoke_resume_reproduces_a_lost_run(smoke):
     assert (again[(again.task == "focus") & (again.method == "aem")].model_sha256 != "0" * 64).all()
 
 
-@pytest.mark.parametrize("flag, value, words", [("--methods", "mpc", "valid methods"),
-                                                ("--configs", "P3", "valid configurations"),
-                                                ("--tasks", "hide", "valid tasks"),
-                                                ("--stream", "holdout", "valid streams")])
+@pytest.mark.parametrize(
+    "flag, value, words",
+    [
+        ("--methods", "mpc", "valid methods"),
+        ("--configs", "P3", "valid configurations"),
+        ("--tasks", "hide", "valid tasks"),
+        ("--stream", "holdout", "valid streams"),
+    ],
+)
 def test_unknown_names_list_the_valid_ones(tmp_path, flag, value, words):
     with pytest.raises(ValueError, match=words):
         table1.main(["--smoke", "--out", str(tmp_path / "x"), flag, value])
@@ -148,17 +169,24 @@ def test_models_that_saw_evaluation_layouts_are_refused(smoke):
 def _synthetic(aem_over_node=0.5, noise=0.0, seeds=3, runs=6):
     rng = np.random.default_rng(1)
     rows = []
-    for task, ref in (("suppress", dict(random=10.0, gbo=1.0, optimum=0.9)),
-                      ("focus", dict(random=1.0, gbo=5.0, optimum=6.0))):
+    for task, ref in (
+        ("suppress", dict(random=10.0, gbo=1.0, optimum=0.9)),
+        ("focus", dict(random=1.0, gbo=5.0, optimum=6.0)),
+    ):
         for r in range(runs):
             base = 4.0 * (1 + 0.2 * r)
             for k in range(seeds):
                 node = base * (1 + 0.1 * k)
                 aem = aem_over_node * node * (1 + noise * rng.standard_normal())
-                rows += [dict(config="P2", task=task, method="node", training_seed=k, seed=r, metric=node),
-                         dict(config="P2", task=task, method="aem", training_seed=k, seed=r, metric=aem)]
-            rows += [dict(config="P2", task=task, method=m, training_seed=None, seed=r, metric=v * (1 + 0.1 * r))
-                     for m, v in ref.items() if m != "optimum"]
+                rows += [
+                    dict(config="P2", task=task, method="node", training_seed=k, seed=r, metric=node),
+                    dict(config="P2", task=task, method="aem", training_seed=k, seed=r, metric=aem),
+                ]
+            rows += [
+                dict(config="P2", task=task, method=m, training_seed=None, seed=r, metric=v * (1 + 0.1 * r))
+                for m, v in ref.items()
+                if m != "optimum"
+            ]
         rows.append(dict(config="P2", task=task, method="optimum", training_seed=None, seed=0, metric=ref["optimum"]))
     return pd.DataFrame(rows)
 
@@ -197,8 +225,9 @@ def test_paired_comparison_and_goals_by_hand():
 
 
 def test_a_missing_reference_method_is_not_a_missed_goal():
-    rows = pd.DataFrame([dict(config="P1", task="suppress", method=m, seed=0, metric=v)
-                         for m, v in (("aem", 1.0), ("random", 3.0))])
+    rows = pd.DataFrame(
+        [dict(config="P1", task="suppress", method=m, seed=0, metric=v) for m, v in (("aem", 1.0), ("random", 3.0))]
+    )
     table = goal_table(rows).set_index("goal")
     assert table.loc["AEM < random", "result"] == "met"
     assert table.loc["AEM < NODE", "result"] == "no runs"
@@ -244,8 +273,15 @@ def test_shipped_checkpoints_match_their_manifest():
     cfg = table1.PRESETS["quick"]
     dt = control.make_env("P1", "suppress", points_per_wavelength=cfg["ppw"], image_size=cfg["image_size"]).grid.dt
     layouts = {c: np.array([get_configuration(c).initial_state(i, "test") for i in range(12)]) for c in cfg["configs"]}
-    found = load_models(SHIPPED / "quick", cfg["configs"], ["aem", "node"], image_size=cfg["image_size"], dt=dt,
-                        training_seeds=cfg["training_seeds"], layouts=layouts)
+    found = load_models(
+        SHIPPED / "quick",
+        cfg["configs"],
+        ["aem", "node"],
+        image_size=cfg["image_size"],
+        dt=dt,
+        training_seeds=cfg["training_seeds"],
+        layouts=layouts,
+    )
     manifest = json.loads((SHIPPED / "quick" / "MANIFEST.json").read_text())["models"]
     for config in cfg["configs"]:
         for k in range(cfg["training_seeds"]):
@@ -279,8 +315,18 @@ def test_runs_on_a_dask_cluster_match_the_local_ones(smoke, tmp_path):
     distributed = pytest.importorskip("distributed")
     out, df = smoke
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as c:
-        again = table1.main(["--smoke", "--out", str(tmp_path / "dask"), "--methods", "random", "gbo",
-                             "--scheduler", c.scheduler_address])
+        again = table1.main(
+            [
+                "--smoke",
+                "--out",
+                str(tmp_path / "dask"),
+                "--methods",
+                "random",
+                "gbo",
+                "--scheduler",
+                c.scheduler_address,
+            ]
+        )
     for _, row in again.iterrows():
         local = df[(df.task == row.task) & (df.method == row.method)].metric.iloc[0]
         assert row.metric == pytest.approx(local, rel=1e-6)

@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
+from helpers import layout
 
 import scatter
-from helpers import layout
 from scatter.scenarios import WORLD
 
 
@@ -42,7 +42,9 @@ def test_non_positive_speeds_and_densities():
 
 
 def test_unknown_kind_lists_the_valid_ones():
-    with pytest.raises(ValueError, match=r"unknown cylinder kind \['elastic'\]; valid kinds are \['penetrable', 'rigid', 'soft'\]"):
+    with pytest.raises(
+        ValueError, match=r"unknown cylinder kind \['elastic'\]; valid kinds are \['penetrable', 'rigid', 'soft'\]"
+    ):
         scatter.Cylinders([[0, 0]], [1.0], "elastic")
 
 

@@ -2,10 +2,10 @@
 
 from . import _cache
 
-_cache.refresh()  # before any compiled kernel loads  # noqa: E402
+_cache.refresh()  # before any compiled kernel loads
 
-from .grid import Grid
-from .simulation import Energies, Simulation
-from .source import GaussianSource
+from .grid import Grid  # noqa: E402  (after the cache refresh)
+from .simulation import Energies, Simulation  # noqa: E402  (after the cache refresh)
+from .source import GaussianSource  # noqa: E402  (after the cache refresh)
 
 __all__ = ["Grid", "Simulation", "Energies", "GaussianSource"]

@@ -38,8 +38,9 @@ def cylinder_boxes(cx, cy, r, origin, dx):
 
 
 @nb.njit(cache=True)
-def advance(n, step0, dt, state, split, mats, pml, npml, source, incident, motion, cyl, consts, blend, rows,
-            out, dft, frames):
+def advance(
+    n, step0, dt, state, split, mats, pml, npml, source, incident, motion, cyl, consts, blend, rows, out, dft, frames
+):
     """Advance ``n`` steps from step ``step0`` (see the module docstring).
 
     Args:
@@ -111,4 +112,4 @@ def advance(n, step0, dt, state, split, mats, pml, npml, source, incident, motio
             wt = omega * nxt * dt
             accumulate_dft(p, dft[0], dft[1], math.cos(wt), math.sin(wt))
         if frames[1]:
-            frames[0][s] = p[npml:npml + no, npml:npml + no]
+            frames[0][s] = p[npml : npml + no, npml : npml + no]

@@ -64,8 +64,12 @@ def rect_fraction(x0, x1, y0, y1, cx, cy, r):
     ny = min(max(cy, y0), y1) - cy
     if nx * nx + ny * ny >= r * r:  # nearest point outside: untouched
         return 0.0
-    a = (quadrant_area(x1 - cx, y1 - cy, r) - quadrant_area(x0 - cx, y1 - cy, r)
-         - quadrant_area(x1 - cx, y0 - cy, r) + quadrant_area(x0 - cx, y0 - cy, r))
+    a = (
+        quadrant_area(x1 - cx, y1 - cy, r)
+        - quadrant_area(x0 - cx, y1 - cy, r)
+        - quadrant_area(x1 - cx, y0 - cy, r)
+        + quadrant_area(x0 - cx, y0 - cy, r)
+    )
     return min(max(a / ((x1 - x0) * (y1 - y0)), 0.0), 1.0)
 
 

@@ -65,8 +65,17 @@ class Grid:
             )
 
     @classmethod
-    def for_domain(cls, half_width: float, frequency: float, sound_speed: float, *, points_per_wavelength: float = 20.0,
-                   courant: float = 0.5, pml_cells: int = MIN_PML_CELLS, c_max: float | None = None) -> "Grid":
+    def for_domain(
+        cls,
+        half_width: float,
+        frequency: float,
+        sound_speed: float,
+        *,
+        points_per_wavelength: float = 20.0,
+        courant: float = 0.5,
+        pml_cells: int = MIN_PML_CELLS,
+        c_max: float | None = None,
+    ) -> "Grid":
         """Derive the grid from the physics.
 
         Args:
@@ -99,8 +108,16 @@ class Grid:
         dx = 2 * half_width / n
         period = 1.0 / frequency
         steps = math.ceil(period / (courant * dx / c_max))
-        return cls(dx=dx, dt=period / steps, n_omega=n, n_pml=int(pml_cells), half_width=float(half_width),
-                   frequency=float(frequency), steps_per_period=steps, c_max=c_max)
+        return cls(
+            dx=dx,
+            dt=period / steps,
+            n_omega=n,
+            n_pml=int(pml_cells),
+            half_width=float(half_width),
+            frequency=float(frequency),
+            steps_per_period=steps,
+            c_max=c_max,
+        )
 
     @classmethod
     def from_world(cls, world, **options) -> "Grid":

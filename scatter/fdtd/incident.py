@@ -47,7 +47,7 @@ class IncidentField:
 
     def __init__(self, key: dict, frames: np.ndarray, n_transient: int, period: int):
         self.key, self.frames, self.n_transient, self.period = key, frames, int(n_transient), int(period)
-        last = np.asarray(frames[n_transient:n_transient + period], dtype=np.float64)
+        last = np.asarray(frames[n_transient : n_transient + period], dtype=np.float64)
         n = n_transient + np.arange(period)
         w = 2 * np.pi * n / period
         self.amplitude = (2.0 / period) * np.tensordot(np.exp(1j * w), last, axes=1)
@@ -62,8 +62,9 @@ class IncidentField:
         return self._energy
 
     def __repr__(self):
-        return (f"IncidentField({len(self.frames)} frames, transient {self.n_transient} steps, "
-                f"period {self.period} steps)")
+        return (
+            f"IncidentField({len(self.frames)} frames, transient {self.n_transient} steps, period {self.period} steps)"
+        )
 
     def index(self, n: int) -> int:
         """Stored frame holding step n."""
@@ -79,37 +80,65 @@ class IncidentField:
         return float(self.energy[self.index(n)])
 
     @staticmethod
-    def make_key(grid: Grid, medium, source: GaussianSource, dispersion_correction: bool = True,
-                 pml_reflection: float | None = None) -> dict:
+    def make_key(
+        grid: Grid,
+        medium,
+        source: GaussianSource,
+        dispersion_correction: bool = True,
+        pml_reflection: float | None = None,
+    ) -> dict:
+        from ._cache import source_digest
         from .pml import DEFAULT_REFLECTION
 
-        from ._cache import source_digest
-
-        simulation_options = dict(dispersion_correction=dispersion_correction,
-                                  pml_reflection=DEFAULT_REFLECTION if pml_reflection is None else pml_reflection)
-        return dict(version=CACHE_VERSION, code=source_digest(), grid=dataclasses.asdict(grid),
-                    medium=dict(sound_speed=medium.sound_speed, density=medium.density),
-                    source=dataclasses.asdict(source), options=simulation_options)
+        simulation_options = dict(
+            dispersion_correction=dispersion_correction,
+            pml_reflection=DEFAULT_REFLECTION if pml_reflection is None else pml_reflection,
+        )
+        return dict(
+            version=CACHE_VERSION,
+            code=source_digest(),
+            grid=dataclasses.asdict(grid),
+            medium=dict(sound_speed=medium.sound_speed, density=medium.density),
+            source=dataclasses.asdict(source),
+            options=simulation_options,
+        )
 
     def check_compatible(self, grid: Grid, source: GaussianSource | None, medium=None, **simulation_options) -> None:
         """Raise ``ValueError`` if this field was computed on another grid, in another medium, for
         another source or with other simulation options."""
         if medium is not None and self.key["medium"] != dict(sound_speed=medium.sound_speed, density=medium.density):
-            raise ValueError(f"the incident field was computed in the medium {self.key['medium']}; this simulation "
-                             f"uses {medium}")
+            raise ValueError(
+                f"the incident field was computed in the medium {self.key['medium']}; this simulation uses {medium}"
+            )
         if self.key["options"] != simulation_options:
-            raise ValueError(f"the incident field was computed with options {self.key['options']}; this simulation "
-                             f"uses {simulation_options}")
+            raise ValueError(
+                f"the incident field was computed with options {self.key['options']}; this simulation "
+                f"uses {simulation_options}"
+            )
         if self.key["grid"] != dataclasses.asdict(grid):
-            raise ValueError(f"the incident field was computed on another grid ({self.key['grid']}); "
-                             f"this simulation uses {dataclasses.asdict(grid)}")
+            raise ValueError(
+                f"the incident field was computed on another grid ({self.key['grid']}); "
+                f"this simulation uses {dataclasses.asdict(grid)}"
+            )
         if source is None or self.key["source"] != dataclasses.asdict(source):
-            raise ValueError(f"the incident field was computed for the source {self.key['source']}; "
-                             f"this simulation has {None if source is None else dataclasses.asdict(source)}")
+            raise ValueError(
+                f"the incident field was computed for the source {self.key['source']}; "
+                f"this simulation has {None if source is None else dataclasses.asdict(source)}"
+            )
 
     @classmethod
-    def compute(cls, grid: Grid, medium, source: GaussianSource, *, tol: float = DEFAULT_TOL,
-                max_time: float = 0.5, store=None, progress: bool = False, **simulation_options) -> "IncidentField":
+    def compute(
+        cls,
+        grid: Grid,
+        medium,
+        source: GaussianSource,
+        *,
+        tol: float = DEFAULT_TOL,
+        max_time: float = 0.5,
+        store=None,
+        progress: bool = False,
+        **simulation_options,
+    ) -> "IncidentField":
         """Run the homogeneous simulation until it is periodic; ``store(shape)`` may supply the array."""
         from .simulation import Simulation
 
@@ -128,8 +157,8 @@ class IncidentField:
             n = len(frames)
             if n - 1 < ramp_steps + 2 * period:
                 continue
-            cur = np.stack(frames[n - period:])
-            prev = np.stack(frames[n - 2 * period:n - period])
+            cur = np.stack(frames[n - period :])
+            prev = np.stack(frames[n - 2 * period : n - period])
             if np.max(np.abs(cur - prev)) <= tol * np.max(np.abs(cur)):
                 n_transient = n - period  # the later of the two periods is the one stored
                 break
@@ -143,8 +172,16 @@ class IncidentField:
         return cls(key, arr, n_transient, period)
 
     @classmethod
-    def cached(cls, grid: Grid, medium, source: GaussianSource, *, folder: Path | None = None, progress: bool = False,
-               **options) -> "IncidentField":
+    def cached(
+        cls,
+        grid: Grid,
+        medium,
+        source: GaussianSource,
+        *,
+        folder: Path | None = None,
+        progress: bool = False,
+        **options,
+    ) -> "IncidentField":
         """Load the field for this grid and source from the cache, computing and storing it if absent."""
         simulation_options = {k: v for k, v in options.items() if k not in ("tol", "max_time")}
         key = dict(cls.make_key(grid, medium, source, **simulation_options), tol=options.get("tol", DEFAULT_TOL))

@@ -103,11 +103,11 @@ def _blended(d1, d3, w):
 def _velocity(p, vx, vy, bx, by, wx, wy, ax, fx, ay, fy, blend):
     n = p.shape[0]
     m = n - 3
-    a_in, f_in = ax[2:n - 1], fx[2:n - 1]
+    a_in, f_in = ax[2 : n - 1], fx[2 : n - 1]
     for j in prange(n):
         csr = flush_denormals()
-        p0, pm1, pp1, pm2 = p[j, 2:n - 1], p[j, 1:n - 2], p[j, 3:n], p[j, 0:n - 3]
-        v, b, w = vx[j, 2:n - 1], bx[j, 2:n - 1], wx[j, 2:n - 1]
+        p0, pm1, pp1, pm2 = p[j, 2 : n - 1], p[j, 1 : n - 2], p[j, 3:n], p[j, 0 : n - 3]
+        v, b, w = vx[j, 2 : n - 1], bx[j, 2 : n - 1], wx[j, 2 : n - 1]
         if blend:  # two loops, not a branch in one (see _pressure)
             for i in range(m):
                 v[i] = a_in[i] * v[i] - f_in[i] * b[i] * _blended(p0[i] - pm1[i], pp1[i] - pm2[i], w[i])
@@ -152,7 +152,7 @@ def _split_edge(p, px, py, vx, vy, kp, apx, fpx, a_y, f_y, j, i, row4):
 def _split_range(p, px, py, vx, vy, kp, apx, fpx, a_y, f_y, j, i0, i1, row4):
     """PML cells i0 <= i < i1 of row j (1 <= i0, i1 <= n - 1): 4th order across x."""
     m = i1 - i0
-    x1, x0, x2, xm = vx[j, i0 + 1:i1 + 1], vx[j, i0:i1], vx[j, i0 + 2:i1 + 2], vx[j, i0 - 1:i1 - 1]
+    x1, x0, x2, xm = vx[j, i0 + 1 : i1 + 1], vx[j, i0:i1], vx[j, i0 + 2 : i1 + 2], vx[j, i0 - 1 : i1 - 1]
     y1, y0 = vy[j + 1, i0:i1], vy[j, i0:i1]
     y2 = vy[j + 2, i0:i1] if row4 else y1
     ym = vy[j - 1, i0:i1] if row4 else y0
@@ -194,9 +194,9 @@ def _pressure(p, px, py, vx, vy, kp, wx, wy, apx, fpx, apy, fpy, npml, pinc, e_s
         _split_range(p, px, py, vx, vy, kp, apx, fpx, a_y, f_y, j, 1, lo, row4)
         _split_range(p, px, py, vx, vy, kp, apx, fpx, a_y, f_y, j, hi, n - 1, row4)
         m = hi - lo
-        x1, x0, x2, xm = vx[j, lo + 1:hi + 1], vx[j, lo:hi], vx[j, lo + 2:hi + 2], vx[j, lo - 1:hi - 1]
+        x1, x0, x2, xm = vx[j, lo + 1 : hi + 1], vx[j, lo:hi], vx[j, lo + 2 : hi + 2], vx[j, lo - 1 : hi - 1]
         y1, y0, y2, ym = vy[j + 1, lo:hi], vy[j, lo:hi], vy[j + 2, lo:hi], vy[j - 1, lo:hi]
-        wx1, wx0, wx2, wxm = wx[j, lo + 1:hi + 1], wx[j, lo:hi], wx[j, lo + 2:hi + 2], wx[j, lo - 1:hi - 1]
+        wx1, wx0, wx2, wxm = wx[j, lo + 1 : hi + 1], wx[j, lo:hi], wx[j, lo + 2 : hi + 2], wx[j, lo - 1 : hi - 1]
         wy1, wy0, wy2, wym = wy[j + 1, lo:hi], wy[j, lo:hi], wy[j + 2, lo:hi], wy[j - 1, lo:hi]
         pr, k, q = p[j, lo:hi], kp[j, lo:hi], pinc[j - lo]
         s_sc = np.float32(0.0)

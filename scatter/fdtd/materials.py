@@ -27,7 +27,6 @@ import math
 
 import numba as nb
 import numpy as np
-
 from numba import prange
 
 from .geometry import crossing_fraction, rect_fraction, segment_fraction
@@ -223,9 +222,19 @@ def _update_face(j, i, along_x, cyl, mats, state, consts, adjust):
         b_arr[j, i] = 0.0  # the outer wall
         return
     if along_x:
-        xa, ya, xb, yb = origin + (i - 0.5) * dx, origin + (j + 0.5) * dx, origin + (i + 0.5) * dx, origin + (j + 0.5) * dx
+        xa, ya, xb, yb = (
+            origin + (i - 0.5) * dx,
+            origin + (j + 0.5) * dx,
+            origin + (i + 0.5) * dx,
+            origin + (j + 0.5) * dx,
+        )
     else:
-        xa, ya, xb, yb = origin + (i + 0.5) * dx, origin + (j - 0.5) * dx, origin + (i + 0.5) * dx, origin + (j + 0.5) * dx
+        xa, ya, xb, yb = (
+            origin + (i + 0.5) * dx,
+            origin + (j - 0.5) * dx,
+            origin + (i + 0.5) * dx,
+            origin + (j + 0.5) * dx,
+        )
     b, op, w, both = _face(xa, ya, xb, yb, dx, along_x, cx, cy, r, kind, rho, rho0, theta_min)
     if adjust:
         old = o_arr[j, i]

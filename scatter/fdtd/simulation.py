@@ -80,8 +80,17 @@ class Simulation:
         pml_reflection: target reflection of the PML.
     """
 
-    def __init__(self, grid: Grid, medium: Medium, source: GaussianSource | None, cylinders: Cylinders | None = None,
-                 *, incident=None, dispersion_correction: bool = True, pml_reflection: float = DEFAULT_REFLECTION):
+    def __init__(
+        self,
+        grid: Grid,
+        medium: Medium,
+        source: GaussianSource | None,
+        cylinders: Cylinders | None = None,
+        *,
+        incident=None,
+        dispersion_correction: bool = True,
+        pml_reflection: float = DEFAULT_REFLECTION,
+    ):
         self.grid, self.medium, self.source = grid, medium, source
         n = grid.n
         f32 = np.float32
@@ -112,16 +121,25 @@ class Simulation:
         self.apc, self.fpc, self.apf, self.fpf = pml_factors(grid, medium.sound_speed, pml_reflection)
         self._mats = (self.kp, self.bx, self.by, self.phi, self.wx, self.wy, self.openx, self.openy)
         self._state = (self.p, self.vx, self.vy)
-        self._consts = (float(grid.origin), float(grid.dx), int(grid.n), float(self.k0), float(medium.density),
-                        float(self._scale_k), float(self._scale_b), float(grid.courant**2 / 1.9),
-                        float(soft_theta_min(grid.courant)))
+        self._consts = (
+            float(grid.origin),
+            float(grid.dx),
+            int(grid.n),
+            float(self.k0),
+            float(medium.density),
+            float(self._scale_k),
+            float(self._scale_b),
+            float(grid.courant**2 / 1.9),
+            float(soft_theta_min(grid.courant)),
+        )
 
         no = grid.n_omega
         self._rows = [np.zeros(n) for _ in range(3)]
         self.incident = incident
         if incident is not None:
-            incident.check_compatible(grid, source, medium, dispersion_correction=dispersion_correction,
-                                      pml_reflection=pml_reflection)
+            incident.check_compatible(
+                grid, source, medium, dispersion_correction=dispersion_correction, pml_reflection=pml_reflection
+            )
         self._dft = None
 
         if source is not None:
@@ -143,8 +161,17 @@ class Simulation:
         self._no_frames = np.zeros((1, no, no), f32)
         self._no_dft = np.zeros((1, 1))
         self._no_cylinders = (np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, np.int64), np.zeros(0), np.zeros(0))
-        self._still = (np.zeros((0, 2)), np.zeros(0), np.zeros((0, 2)), np.zeros(0), 0.0, np.zeros(0),
-                       np.zeros(0, dtype=np.bool_), True, False)
+        self._still = (
+            np.zeros((0, 2)),
+            np.zeros(0),
+            np.zeros((0, 2)),
+            np.zeros(0),
+            0.0,
+            np.zeros(0),
+            np.zeros(0, dtype=np.bool_),
+            True,
+            False,
+        )
         if source is not None:
             j0, i0, patch = self._patch
             self._source_args = (True, j0, i0, patch, float(self._source_gain), source.omega, source.ramp_time)
@@ -220,8 +247,16 @@ class Simulation:
         for m in np.flatnonzero(jump > 0):
             if jump[m] <= BAND_MOVE * self.grid.dx:
                 circle = np.array([arrays.cx[m], arrays.cy[m], arrays.r[m]])
-                fill_band(circle, reach[m] + jump[m], True, arrays.kind[m] != 1, arrays.as_tuple(), self._mats,
-                          self._state, self._consts)
+                fill_band(
+                    circle,
+                    reach[m] + jump[m],
+                    True,
+                    arrays.kind[m] != 1,
+                    arrays.as_tuple(),
+                    self._mats,
+                    self._state,
+                    self._consts,
+                )
             else:
                 (a0, a1, a2, a3), (b0, b1, b2, b3) = old_boxes[m], new_boxes[m]
                 self._fill((min(a0, b0), max(a1, b1), min(a2, b2), max(a3, b3)), arrays, adjust=True)
@@ -260,9 +295,26 @@ class Simulation:
         frames = (np.empty((steps, no, no), np.float32), True) if record_frames else (self._no_frames, False)
         dft = (self._dft[0], self._dft[1], True) if self._dft is not None else (self._no_dft, self._no_dft, False)
         cyl = self._arrays.as_tuple() if self._arrays is not None else self._no_cylinders
-        advance(steps, self.step_index, g.dt, self._state, (self.px, self.py), self._mats,
-                (self.apc, self.fpc, self.apf, self.fpf), g.n_pml, self._source_args, self._incident_args,
-                motion, cyl, self._consts, self._blend, tuple(self._rows), out, dft, frames)
+        advance(
+            steps,
+            self.step_index,
+            g.dt,
+            self._state,
+            (self.px, self.py),
+            self._mats,
+            (self.apc, self.fpc, self.apf, self.fpf),
+            g.n_pml,
+            self._source_args,
+            self._incident_args,
+            motion,
+            cyl,
+            self._consts,
+            self._blend,
+            tuple(self._rows),
+            out,
+            dft,
+            frames,
+        )
         self.step_index += steps
         if self._dft is not None:
             self._dft[2] += steps
@@ -284,8 +336,10 @@ class Simulation:
         u = np.zeros((m, 2)) if velocities is None else np.array(velocities, dtype=float)
         rdot = np.zeros(m) if radius_rates is None else np.array(radius_rates, dtype=float)
         if u.shape != (m, 2) or rdot.shape != (m,) or not (np.isfinite(u).all() and np.isfinite(rdot).all()):
-            raise ValueError(f"velocities must be finite (M, 2) = ({m}, 2) m/s and radius_rates finite ({m},) m/s; "
-                             f"got shapes {u.shape} and {rdot.shape}")
+            raise ValueError(
+                f"velocities must be finite (M, 2) = ({m}, 2) m/s and radius_rates finite ({m},) m/s; "
+                f"got shapes {u.shape} and {rdot.shape}"
+            )
         c0, r0 = self.cylinders.centers.copy(), self.cylinders.radii.copy()
         duration = steps * self.grid.dt
         # the path at eight points at once (pairwise overlap, positive radii), then the end
@@ -298,7 +352,7 @@ class Simulation:
         bad = np.argwhere(gaps <= 0) if gaps.size else np.zeros((0, 2), int)
         if bad.size or (radii <= 0).any():
             when = tau[bad[0, 0], 0] if bad.size else tau[np.argwhere(radii <= 0)[0, 0], 0]
-            what = (f"cylinders {i[bad[0, 1]]} and {j[bad[0, 1]]} overlap" if bad.size else "a radius reaches zero")
+            what = f"cylinders {i[bad[0, 1]]} and {j[bad[0, 1]]} overlap" if bad.size else "a radius reaches zero"
             raise ValueError(f"the commanded motion breaks the layout {when:.4g} s into it: {what}")
         for k in range(7):
             self._check_cylinders(_Layout(centers[k], radii[k], self.cylinders))
@@ -339,8 +393,9 @@ class Simulation:
         """What a sensor array over Omega sees: the ``"total"`` (or ``"scattered"``) pressure averaged
         over each pixel of a ``shape`` = (rows, cols) image of Omega (an exact box filter: pixel
         ``(a, b)`` is the area mean over its square; rows run along y). float32 (rows, cols)."""
-        field_values = self.pressure() if field == "total" else self.scattered_pressure() if field == "scattered" \
-            else None
+        field_values = (
+            self.pressure() if field == "total" else self.scattered_pressure() if field == "scattered" else None
+        )
         if field_values is None:
             raise ValueError(f"unknown field {field!r}; valid fields are ['scattered', 'total']")
         rows, cols = (int(v) for v in shape)
@@ -361,7 +416,8 @@ class Simulation:
             raise ValueError("no DFT accumulated: call start_dft() and advance whole periods")
         count = self._dft[2]
         if count % self.grid.steps_per_period:
-            raise ValueError(f"the DFT spans {count} steps, not a whole number of periods of "
-                             f"{self.grid.steps_per_period} steps")
+            raise ValueError(
+                f"the DFT spans {count} steps, not a whole number of periods of {self.grid.steps_per_period} steps"
+            )
         o = self.grid.omega
         return (2.0 / count) * (self._dft[0][o, o] + 1j * self._dft[1][o, o])

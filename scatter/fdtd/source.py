@@ -69,8 +69,7 @@ class GaussianSource:
         Gaussian's Fourier factor at ``wavenumber``)."""
         amp = complex(line_source.amplitude)
         if amp.imag != 0:
-            raise ValueError("the time-domain source takes a real amplitude (a phase is a time shift); "
-                             f"got {amp}")
+            raise ValueError(f"the time-domain source takes a real amplitude (a phase is a time shift); got {amp}")
         factor = math.exp(-0.5 * (wavenumber * sigma) ** 2)
         return cls(tuple(line_source.position), sigma, amp.real / factor, frequency, ramp_periods)
 

@@ -28,7 +28,6 @@ from .source import GaussianSource
 __all__ = ["solve_fdtd", "FDTDSolution"]
 
 
-
 class FDTDSolution:
     """Steady-state complex amplitudes from the FDTD solver, on Omega's cell centres.
 
@@ -55,8 +54,10 @@ class FDTDSolution:
         self._interp = {}
 
     def __repr__(self):
-        return (f"FDTDSolution(M={len(self.cylinders)}, frequency={self.frequency} Hz, dx={self.grid.dx:.4g} m, "
-                f"{self.steps} steps, last window change {self.windows[-1]:.2e})")
+        return (
+            f"FDTDSolution(M={len(self.cylinders)}, frequency={self.frequency} Hz, dx={self.grid.dx:.4g} m, "
+            f"{self.steps} steps, last window change {self.windows[-1]:.2e})"
+        )
 
     def _sample(self, name: str, points) -> np.ndarray:
         pts = points_array(points)
@@ -64,14 +65,18 @@ class FDTDSolution:
         lo, hi = self.x[0], self.x[-1]
         bad = np.flatnonzero((pts < lo).any(axis=1) | (pts > hi).any(axis=1))
         if bad.size:
-            raise ValueError(f"FDTD fields are known over Omega's cell centres, [{lo:.4g}, {hi:.4g}]^2 m "
-                             f"(Omega = [-{h}, {h}]^2); point {bad[0]} at {pts[bad[0]].tolist()} m is outside")
+            raise ValueError(
+                f"FDTD fields are known over Omega's cell centres, [{lo:.4g}, {hi:.4g}]^2 m "
+                f"(Omega = [-{h}, {h}]^2); point {bad[0]} at {pts[bad[0]].tolist()} m is outside"
+            )
         if name not in self._interp:
             field = getattr(self, f"{name}_field")
             if name != "incident":
                 field = _extend_into_bodies(field, self.x, self.cylinders)
-            self._interp[name] = (RegularGridInterpolator((self.x, self.x), field.real.T, method="cubic"),
-                                  RegularGridInterpolator((self.x, self.x), field.imag.T, method="cubic"))
+            self._interp[name] = (
+                RegularGridInterpolator((self.x, self.x), field.real.T, method="cubic"),
+                RegularGridInterpolator((self.x, self.x), field.imag.T, method="cubic"),
+            )
         re, im = self._interp[name]
         return re(pts) + 1j * im(pts)
 
@@ -114,18 +119,32 @@ def _extend_into_bodies(field: np.ndarray, x: np.ndarray, cylinders: Cylinders, 
         j0, j1 = np.searchsorted(x, [c[1] - a - 2 * dx, c[1] + a + 2 * dx])
         i0, j0, i1, j1 = max(i0, 1), max(j0, 1), min(i1, len(x) - 1), min(j1, len(x) - 1)
         inside = np.hypot(xx[j0:j1, i0:i1] - c[0], yy[j0:j1, i0:i1] - c[1]) < a
-        block = out[j0 - 1:j1 + 1, i0 - 1:i1 + 1]  # a view: sweeps write through to out
+        block = out[j0 - 1 : j1 + 1, i0 - 1 : i1 + 1]  # a view: sweeps write through to out
         for _ in range(sweeps):
             mean = 0.25 * (block[:-2, 1:-1] + block[2:, 1:-1] + block[1:-1, :-2] + block[1:-1, 2:])
             block[1:-1, 1:-1][inside] = mean[inside]
     return out
 
 
-def solve_fdtd(cylinders: Cylinders, source, frequency: float, medium, order=None, *,
-               points_per_wavelength: float = 20.0, courant: float = 0.5, pml_cells: int = 20,
-               half_width: float = WORLD.half_width, source_width: float = WORLD.source_width,
-               tol: float = 2e-4, window_periods: int = 4, max_time: float = 0.4, cache: bool = True,
-               incident: IncidentField | None = None, progress: bool = False) -> FDTDSolution:
+def solve_fdtd(
+    cylinders: Cylinders,
+    source,
+    frequency: float,
+    medium,
+    order=None,
+    *,
+    points_per_wavelength: float = 20.0,
+    courant: float = 0.5,
+    pml_cells: int = 20,
+    half_width: float = WORLD.half_width,
+    source_width: float = WORLD.source_width,
+    tol: float = 2e-4,
+    window_periods: int = 4,
+    max_time: float = 0.4,
+    cache: bool = True,
+    incident: IncidentField | None = None,
+    progress: bool = False,
+) -> FDTDSolution:
     """Run the FDTD solver to steady state for ``cylinders`` lit by a line ``source``.
 
     Args:
@@ -150,13 +169,23 @@ def solve_fdtd(cylinders: Cylinders, source, frequency: float, medium, order=Non
         )
     speeds = np.where(cylinders.penetrable, cylinders.sound_speed, 0.0)
     c_max = max(medium.sound_speed, float(np.nanmax(speeds)))
-    grid = Grid.for_domain(half_width, frequency, medium.sound_speed, points_per_wavelength=points_per_wavelength,
-                           courant=courant, pml_cells=pml_cells, c_max=c_max)
+    grid = Grid.for_domain(
+        half_width,
+        frequency,
+        medium.sound_speed,
+        points_per_wavelength=points_per_wavelength,
+        courant=courant,
+        pml_cells=pml_cells,
+        c_max=c_max,
+    )
     k = medium.wavenumber(frequency)
     gsrc = GaussianSource.from_line_source(source, source_width, k, frequency)
     if incident is None:
-        incident = (IncidentField.cached(grid, medium, gsrc, progress=progress) if cache
-                    else IncidentField.compute(grid, medium, gsrc, progress=progress))
+        incident = (
+            IncidentField.cached(grid, medium, gsrc, progress=progress)
+            if cache
+            else IncidentField.compute(grid, medium, gsrc, progress=progress)
+        )
     sim = Simulation(grid, medium, gsrc, cylinders, incident=incident)
     period = grid.steps_per_period
     # wait for the incident transient, then for the scattered wave to cross Omega's diagonal
@@ -178,5 +207,15 @@ def solve_fdtd(cylinders: Cylinders, source, frequency: float, medium, order=Non
         if sim.step_index >= max_steps:
             raise RuntimeError(f"no steady state to {tol:g} within {max_time} s (window changes {windows})")
     o = grid.omega
-    return FDTDSolution(cylinders, source, frequency, medium, grid, total, incident.amplitude,
-                        sim.phi[o, o].astype(np.float64), windows, sim.step_index)
+    return FDTDSolution(
+        cylinders,
+        source,
+        frequency,
+        medium,
+        grid,
+        total,
+        incident.amplitude,
+        sim.phi[o, o].astype(np.float64),
+        windows,
+        sim.step_index,
+    )
