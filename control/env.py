@@ -184,7 +184,7 @@ class WaveEnv(gym.Env):
         e_sc = np.concatenate([p.scattered for p in parts])
         e_focus = np.concatenate([p.focus for p in parts])
         e_inc = np.concatenate([p.incident for p in parts])
-        signal = e_sc if self.task.signal == "scattered" else e_focus
+        signal = {"E_sc": e_sc, "E_focus": e_focus}[self.task.column]
         reward = self.task.reward(signal)
         truncated = self.actions_taken >= self.episode_actions
         info = {

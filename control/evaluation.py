@@ -97,7 +97,7 @@ def evaluate(
     series = pd.concat(parts, ignore_index=True)
     task = env.task
     window = env.world.steady_window if window is None else tuple(window)
-    signal = series["E_sc"] if task.signal == "scattered" else series["E_focus"]
+    signal = series[task.column]
     row = {
         "config": env.config.name,
         "task": task.name,

@@ -67,7 +67,7 @@ class LayoutObjective:
         if self._last[0] is not None and np.array_equal(self._last[0], d):
             return self._last[1]
         if self._solvable(d) or self._anchor is None:
-            value, dc, dr = scatter.region_energy(self.solve(d), self.task.region, gradient=True)
+            value, dc, dr = scatter.region_energy(self.solve(d), self.task.region(self.world), gradient=True)
             self.evaluations += 1
             out = (value, self.robot.pull_back(dc, dr))
             self._anchor = d.copy()
@@ -85,7 +85,7 @@ class LayoutObjective:
         return out
 
     def value(self, d) -> float:
-        return float(scatter.region_energy(self.solve(d), self.task.region))
+        return float(scatter.region_energy(self.solve(d), self.task.region(self.world)))
 
 
 @dataclass

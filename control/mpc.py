@@ -70,7 +70,7 @@ class _MPCBase:
         self.robot = robot if isinstance(robot, Robot) else Robot(robot)
         self.horizon, self.beta, self.seed, self.name = int(horizon), float(beta), int(seed), name
         self.reference = float(getattr(model, "reference_energy", 1.0))
-        self.signal = 0 if self.task.signal == "scattered" else 1
+        self.signal = self.task.channel
         self.plan = None
         self.stream = check_stream(stream)
         self.rng = stream_rng("planner", self.stream, self.seed, 0)

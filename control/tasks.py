@@ -14,7 +14,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from scatter.region import Rectangle
-from scatter.scenarios import WORLD
 
 __all__ = ["Task", "TASKS", "get_task"]
 
@@ -28,25 +27,40 @@ class Task:
         signal: the energy it controls, ``"scattered"`` (E_sc) or ``"focus"`` (E_focus).
         sense: ``-1`` to minimize the signal, ``+1`` to maximize it.
         description: one line for reports.
+        column: the signal's name in the environment's info, the datasets and the run tables
+            (``"E_sc"`` or ``"E_focus"``).
+        channel: its index among a model's predicted signals ``(E_sc, E_focus)``.
+        region_name: the :class:`scatter.scenarios.World` property naming its region.
     """
 
     name: str
     signal: str
     sense: int
     description: str
+    column: str
+    channel: int
+    region_name: str
 
-    @property
-    def region(self) -> Rectangle:
-        """The rectangle whose fluid part the signal integrates over."""
-        return WORLD.omega_region if self.signal == "scattered" else WORLD.focus_region
+    def __post_init__(self):
+        if self.sense not in (-1, 1):
+            raise ValueError(f"task {self.name}: sense must be -1 (minimize) or +1 (maximize); got {self.sense}")
+        if self.channel not in (0, 1) or self.column not in ("E_sc", "E_focus"):
+            raise ValueError(
+                f"task {self.name}: channel must be 0 (E_sc) or 1 (E_focus) and column its name; got "
+                f"{self.channel}, {self.column!r}"
+            )
+
+    def region(self, world) -> Rectangle:
+        """The rectangle of ``world`` whose fluid part the signal integrates over."""
+        return getattr(world, self.region_name)
 
     def reward(self, signal) -> float:
         """Reward of one action interval: ``sense`` times the interval mean of the signal (Pa^2 m^2)."""
         return float(self.sense * np.mean(signal))
 
-    def metric(self, times, signal, window=WORLD.steady_window) -> float:
-        """Steady-state metric of a run: the mean of the signal over ``window`` = (t0, t1) s
-        (docs/scenarios.md: 0.10-0.20 s), in Pa^2 m^2."""
+    def metric(self, times, signal, window) -> float:
+        """Steady-state metric of a run: the mean of the signal over ``window`` = (t0, t1) s (the
+        world's ``steady_window``, docs/scenarios.md: 0.10-0.20 s), in Pa^2 m^2."""
         t, s = np.asarray(times), np.asarray(signal)
         sel = (t >= window[0] - 1e-12) & (t <= window[1] + 1e-12)
         if not sel.any():
@@ -80,8 +94,24 @@ class Task:
 TASKS = {
     t.name: t
     for t in (
-        Task("suppress", "scattered", -1, "minimize the scattered energy E_sc over the fluid part of Omega"),
-        Task("focus", "focus", +1, "maximize the scattered energy E_focus in the quadrant x > 0, y > 0"),
+        Task(
+            "suppress",
+            "scattered",
+            -1,
+            "minimize the scattered energy E_sc over the fluid part of Omega",
+            "E_sc",
+            0,
+            "omega_region",
+        ),
+        Task(
+            "focus",
+            "focus",
+            +1,
+            "maximize the scattered energy E_focus in the quadrant x > 0, y > 0",
+            "E_focus",
+            1,
+            "focus_region",
+        ),
     )
 }
 

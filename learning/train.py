@@ -20,6 +20,7 @@ import json
 import math
 import os
 import time
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -30,8 +31,8 @@ from scatter.progress import progress_bar
 from scatter.provenance import versions
 
 from . import aem, node  # noqa: F401  (registers the models)
-from .encoders import ROBOT_ENCODERS
-from .model import DEFAULT_ROBOT_ENCODER, MODELS, LatentModel, build_model, parameter_count
+from .encoders import ROBOT_ENCODERS, check_robot_encoder
+from .model import DEFAULT_ROBOT_ENCODER, MODELS, PRESETS, LatentModel, build_model, parameter_count
 from .windows import Normalization, WindowDataset
 
 __all__ = ["train", "load_model", "TrainConfig", "split_episodes"]
@@ -39,10 +40,6 @@ __all__ = ["train", "load_model", "TrainConfig", "split_episodes"]
 QUICK = dict(epochs=6, steps_per_epoch=60, batch=16)
 LOG_FLOOR = 1e-3  # E / E_ref added inside the log-energy term: far below the optima's 0.03
 FULL = dict(epochs=40, steps_per_epoch=400, batch=32)
-
-
-class TrainConfig(dict):
-    """Options of a training run (a dict written to ``config.json``)."""
 
 
 def split_episodes(episodes, val_fraction: float, seed: int):
@@ -147,140 +144,201 @@ def load_model(checkpoint, config: str | None = None, device: str = "cpu") -> La
     return model
 
 
+@dataclass(frozen=True)
+class TrainConfig:
+    """Options of a training run (written to ``config.json``, with the episode split and the
+    parameter count).
+
+    Attributes:
+        model: a key of ``MODELS``; preset: a key of ``learning.model.PRESETS``.
+        horizon: actions per training window; epochs, steps_per_epoch, batch: the optimization's size.
+        lr: Adam's learning rate (cosine schedule down to lr / 20); val_fraction: share of whole
+            episodes held out for validation; seed: of the split, the initialization and the draws.
+        early_fraction: share of windows drawn among those that start at t = 0 (the source
+            switching on); cold_fraction: share predicted from the latent state at rest, scored
+            after ``burn_in`` actions (at most ``horizon - 1``: every window keeps a scored action).
+        robot_encoder: a key of ``learning.encoders.ROBOT_ENCODERS``.
+        log_weight: weight of the log-energy term of the loss (0: the MSE alone).
+        device: ``cpu`` or ``cuda``.
+    """
+
+    model: str = "aem"
+    preset: str = "cpu"
+    horizon: int = 20
+    epochs: int = 6
+    steps_per_epoch: int = 60
+    batch: int = 16
+    lr: float = 3e-3
+    val_fraction: float = 0.2
+    seed: int = 0
+    early_fraction: float = 0.1
+    cold_fraction: float = 0.5
+    burn_in: int = 6
+    robot_encoder: str = DEFAULT_ROBOT_ENCODER
+    log_weight: float = 0.0
+    device: str = "cpu"
+
+    def __post_init__(self):
+        if self.model not in MODELS:
+            raise ValueError(f"unknown model {self.model!r}; valid models are {sorted(MODELS)}")
+        if self.preset not in PRESETS:
+            raise ValueError(f"unknown preset {self.preset!r}; valid presets are {sorted(PRESETS)}")
+        check_robot_encoder(self.robot_encoder)
+        for name in ("horizon", "epochs", "steps_per_epoch", "batch"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"{name} must be a positive integer; got {getattr(self, name)}")
+        if not (math.isfinite(self.lr) and self.lr > 0):
+            raise ValueError(f"the learning rate must be finite and > 0; got {self.lr}")
+        for name in ("val_fraction", "early_fraction", "cold_fraction"):
+            if not 0 <= getattr(self, name) < 1:
+                raise ValueError(f"{name} is a share of windows or episodes, in [0, 1); got {getattr(self, name)}")
+        if int(self.burn_in) < 0:
+            raise ValueError(f"burn_in must be >= 0 actions; got {self.burn_in}")
+        if not (math.isfinite(self.log_weight) and self.log_weight >= 0):
+            raise ValueError(f"log_weight must be finite and >= 0 (0: the MSE alone); got {self.log_weight}")
+        if self.device not in ("cpu", "cuda"):
+            raise ValueError(f"device must be 'cpu' or 'cuda'; got {self.device!r}")
+
+    @property
+    def scored_from(self) -> int:
+        """Actions after which a cold window is scored (a cold window keeps at least one)."""
+        return min(int(self.burn_in), int(self.horizon) - 1)
+
+
+@dataclass
+class _Run:
+    """What an epoch loop carries: the model, its optimizer and schedule, the history so far."""
+
+    net: LatentModel
+    norm: Normalization
+    opt: torch.optim.Optimizer
+    sched: torch.optim.lr_scheduler.LRScheduler
+    history: list
+    start_epoch: int
+    windows: torch.Generator
+
+
+def _schedule(cfg: TrainConfig, opt):
+    return torch.optim.lr_scheduler.CosineAnnealingLR(
+        opt, T_max=max(1, cfg.epochs * cfg.steps_per_epoch), eta_min=cfg.lr / 20
+    )
+
+
+def _fresh(cfg: TrainConfig, out: Path, spec: dict, train_set) -> _Run:
+    """A new run: normalization from the training episodes, calibrated initial output scale."""
+    if (out / "config.json").exists() and (out / "last.pt").exists():
+        raise ValueError(f"{out} already holds a training run; pass --resume or choose another --out")
+    torch.manual_seed(cfg.seed)
+    norm = train_set.normalization()
+    net = build_model(cfg.model, spec, norm, cfg.preset, cfg.robot_encoder).to(cfg.device)
+    picks = torch.randint(len(train_set), (64,), generator=torch.Generator().manual_seed(cfg.seed)).tolist()
+    net.calibrate(next(iter(DataLoader(Subset(train_set, picks), batch_size=64))), cfg.scored_from)
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    return _Run(net, norm, opt, _schedule(cfg, opt), [], 0, torch.Generator().manual_seed(cfg.seed))
+
+
+def _resumed(cfg: TrainConfig, last: Path, spec: dict) -> _Run:
+    """The run of ``last.pt``, checked against ``cfg``: model, configuration and robot encoder."""
+    ck = torch.load(last, map_location=cfg.device, weights_only=False)
+    if ck["spec"]["config"] != spec["config"] or ck["model"] != cfg.model:
+        raise ValueError(
+            f"{last} holds a {ck['model']} model of configuration {ck['spec']['config']}; this run "
+            f"trains {cfg.model} on {spec['config']}: choose another --out"
+        )
+    if checkpoint_robot_encoder(ck) != cfg.robot_encoder:
+        raise ValueError(
+            f"{last} holds a model with the {checkpoint_robot_encoder(ck)!r} robot encoder; this run "
+            f"asks for {cfg.robot_encoder!r}: train into another folder (--out), or ask for that "
+            "encoder (learning train --robot-encoder; a study's training preset)"
+        )
+    norm = Normalization.from_dict(ck["norm"])
+    net = build_model(cfg.model, spec, norm, cfg.preset, cfg.robot_encoder, ck.get("architecture", 1))
+    net = net.to(cfg.device)
+    missing = sorted(set(net.state_dict()) - set(ck["state"]))
+    if missing:
+        raise ValueError(
+            f"{last} was written by an older {cfg.model} without {', '.join(missing)}; it can be "
+            "loaded for prediction (load_model) but not resumed: train into another --out"
+        )
+    net.load_state_dict(ck["state"])
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    opt.load_state_dict(ck["optimizer"])
+    sched = _schedule(cfg, opt)
+    if "scheduler" in ck:
+        sched.load_state_dict(ck["scheduler"])
+    torch.set_rng_state(ck["rng"])
+    windows = torch.Generator().manual_seed(cfg.seed)
+    if "window_rng" in ck:  # the window draws go on where they stopped (older checkpoints restart them)
+        windows.set_state(ck["window_rng"])
+    return _Run(net, norm, opt, sched, ck["history"], ck["epoch"] + 1, windows)
+
+
 def train(
-    data,
-    out,
-    model: str = "aem",
-    *,
-    preset: str = "cpu",
-    horizon: int = 20,
-    epochs: int = 6,
-    steps_per_epoch: int = 60,
-    batch: int = 16,
-    lr: float = 3e-3,
-    val_fraction: float = 0.2,
-    seed: int = 0,
-    resume: bool = False,
-    device: str = "cpu",
-    progress: bool = True,
-    threads: int | None = None,
-    early_fraction: float = 0.1,
-    cold_fraction: float = 0.5,
-    burn_in: int = 6,
-    robot_encoder: str = DEFAULT_ROBOT_ENCODER,
-    log_weight: float = 0.0,
+    data, out, model: str = "aem", *, resume: bool = False, progress: bool = True, threads: int | None = None, **options
 ):
     """Train ``model`` on the dataset folder ``data``; checkpoints and figures go to ``out``.
 
-    Windows are drawn uniformly, except a share ``early_fraction`` drawn among those that start at
-    t = 0 (the source switching on, the situation of a rollout from an episode's start); a share
-    ``cold_fraction`` is predicted from the latent state at rest and scored after ``burn_in``
-    actions (see :func:`_loss`; at most ``horizon - 1``, so that every window keeps a scored action).
-    ``robot_encoder``: one of ``learning.encoders.ROBOT_ENCODERS``. ``log_weight`` >= 0: the weight of
-    the log-energy term of the loss (see the module docstring; 0 for the MSE alone).
+    ``options`` are the fields of :class:`TrainConfig` (validated there). ``resume``: continue the
+    run of ``out/last.pt`` if there is one (a finished run is loaded and left as it is); otherwise
+    a fresh run, which refuses a folder that already holds one. ``threads``: torch's CPU threads.
 
     Returns:
         ``(model, history)`` with history a list of per-epoch dicts (train / validation loss, time).
     """
-    if model not in MODELS:
-        raise ValueError(f"unknown model {model!r}; valid models are {sorted(MODELS)}")
-    if device == "cuda" and not torch.cuda.is_available():
+    cfg = TrainConfig(model=model, **options)
+    if cfg.device == "cuda" and not torch.cuda.is_available():
         raise ValueError("--device cuda asked but no CUDA device is available; use --device cpu")
     if threads:
         torch.set_num_threads(threads)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    if not (math.isfinite(log_weight) and log_weight >= 0):
-        raise ValueError(f"log_weight must be finite and >= 0 (0: the MSE alone); got {log_weight}")
-    if int(burn_in) < 0:
-        raise ValueError(f"burn_in must be >= 0 actions; got {burn_in}")
-    scored_from = min(int(burn_in), int(horizon) - 1)  # a cold window keeps at least one scored action
-    full = WindowDataset(data, horizon=horizon)
-    train_eps, val_eps = split_episodes(full.episodes(), val_fraction, seed)
-    layouts = full.initial_layouts().tolist()  # what the model saw: the held-out checks compare against it
-    train_set = WindowDataset(data, horizon=horizon, episodes=train_eps)
-    val_set = WindowDataset(data, horizon=horizon, episodes=val_eps, stride=max(1, horizon // 2)) if val_eps else None
-    config = TrainConfig(
-        data=str(data),
-        model=model,
-        preset=preset,
-        horizon=horizon,
-        epochs=epochs,
-        steps_per_epoch=steps_per_epoch,
-        batch=batch,
-        lr=lr,
-        val_fraction=val_fraction,
-        seed=seed,
-        early_fraction=early_fraction,
-        cold_fraction=cold_fraction,
-        burn_in=burn_in,
-        robot_encoder=robot_encoder,
-        log_weight=log_weight,
-        device=device,
-        train_episodes=train_eps,
-        val_episodes=val_eps,
+    full = WindowDataset(data, horizon=cfg.horizon)
+    train_eps, val_eps = split_episodes(full.episodes(), cfg.val_fraction, cfg.seed)
+    train_set = WindowDataset(data, horizon=cfg.horizon, episodes=train_eps)
+    val_set = (
+        WindowDataset(data, horizon=cfg.horizon, episodes=val_eps, stride=max(1, cfg.horizon // 2)) if val_eps else None
     )
     last = out / "last.pt"
-    torch.manual_seed(seed)
-    if resume and last.exists():
-        ck = torch.load(last, map_location=device, weights_only=False)
-        if ck["spec"]["config"] != full.spec["config"] or ck["model"] != model:
-            raise ValueError(
-                f"{last} holds a {ck['model']} model of configuration {ck['spec']['config']}; this run "
-                f"trains {model} on {full.spec['config']}: choose another --out"
-            )
-        if checkpoint_robot_encoder(ck) != robot_encoder:
-            raise ValueError(
-                f"{last} holds a model with the {checkpoint_robot_encoder(ck)!r} robot encoder; this run "
-                f"asks for {robot_encoder!r}: train into another folder (--out), or ask for that "
-                "encoder (learning train --robot-encoder; a study's training preset)"
-            )
-        norm = Normalization.from_dict(ck["norm"])
-        net = build_model(model, full.spec, norm, preset, robot_encoder, ck.get("architecture", 1)).to(device)
-        missing = sorted(set(net.state_dict()) - set(ck["state"]))
-        if missing:
-            raise ValueError(
-                f"{last} was written by an older {model} without {', '.join(missing)}; it can be "
-                "loaded for prediction (load_model) but not resumed: train into another --out"
-            )
-        net.load_state_dict(ck["state"])
-        opt = torch.optim.Adam(net.parameters(), lr=lr)
-        opt.load_state_dict(ck["optimizer"])
-        history, start_epoch = ck["history"], ck["epoch"] + 1
-        torch.set_rng_state(ck["rng"])
-    else:
-        if (out / "config.json").exists() and last.exists() and not resume:
-            raise ValueError(f"{out} already holds a training run; pass --resume or choose another --out")
-        norm = train_set.normalization()
-        net = build_model(model, full.spec, norm, preset, robot_encoder).to(device)
-        calib = Subset(
-            train_set, torch.randint(len(train_set), (64,), generator=torch.Generator().manual_seed(seed)).tolist()
-        )
-        net.calibrate(next(iter(DataLoader(calib, batch_size=64))), scored_from)
-        opt = torch.optim.Adam(net.parameters(), lr=lr)
-        history, start_epoch = [], 0
-    config["parameters"] = parameter_count(net)
-    (out / "config.json").write_text(json.dumps(config, indent=2))
+    run = _resumed(cfg, last, full.spec) if resume and last.exists() else _fresh(cfg, out, full.spec, train_set)
+    record = dict(
+        data=str(data),
+        **asdict(cfg),
+        train_episodes=train_eps,
+        val_episodes=val_eps,
+        parameters=parameter_count(run.net),
+    )
+    (out / "config.json").write_text(json.dumps(record, indent=2))
     (out / "versions.json").write_text(json.dumps(versions(), indent=2))
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(1, epochs * steps_per_epoch), eta_min=lr / 20)
-    if resume and last.exists() and "scheduler" in ck:
-        sched.load_state_dict(ck["scheduler"])
+    # what the model saw: the held-out checks compare these initial layouts against the evaluation's
+    layouts = full.initial_layouts().tolist()
+    _fit(cfg, run, out, full.spec, layouts, record, train_set, val_set, progress)
+    if not (out / "best.pt").exists() and last.exists():
+        _save(out / "best.pt", torch.load(last, weights_only=False))
+    run.net.eval()
+    return run.net, run.history
+
+
+def _fit(cfg: TrainConfig, run: _Run, out: Path, spec, layouts, record, train_set, val_set, progress) -> None:
+    """The epochs from ``run.start_epoch``: checkpoints after each, ``best.pt`` on a new best."""
+    net, norm, opt, sched, history, gen = run.net, run.norm, run.opt, run.sched, run.history, run.windows
+    last = out / "last.pt"
     best = min((h["val"] for h in history if h.get("val") is not None), default=math.inf)
-    gen = torch.Generator().manual_seed(seed)
     starts = torch.tensor([i for i, (_, _, s) in enumerate(train_set.index) if s == 0], dtype=torch.long)
-    for epoch in range(start_epoch, epochs):
+    for epoch in range(run.start_epoch, cfg.epochs):
         t0 = time.perf_counter()
         net.train()
-        picks = torch.randint(len(train_set), (steps_per_epoch * batch,), generator=gen)
-        if early_fraction > 0 and starts.numel():  # windows from t = 0 (the source switching on)
-            early = torch.rand(len(picks), generator=gen) < early_fraction
+        picks = torch.randint(len(train_set), (cfg.steps_per_epoch * cfg.batch,), generator=gen)
+        if cfg.early_fraction > 0 and starts.numel():  # windows from t = 0 (the source switching on)
+            early = torch.rand(len(picks), generator=gen) < cfg.early_fraction
             picks[early] = starts[torch.randint(len(starts), (int(early.sum()),), generator=gen)]
         picks = picks.tolist()
-        loader = DataLoader(Subset(train_set, picks), batch_size=batch, shuffle=False)
+        loader = DataLoader(Subset(train_set, picks), batch_size=cfg.batch, shuffle=False)
         losses = []
-        bar = progress_bar(progress, steps_per_epoch, f"{model} epoch {epoch + 1}/{epochs}", "batch", leave=False)
+        bar = progress_bar(
+            progress, cfg.steps_per_epoch, f"{cfg.model} epoch {epoch + 1}/{cfg.epochs}", "batch", leave=False
+        )
         for b in loader:
-            loss = _loss(net, b, device, norm, cold_fraction, scored_from, gen, log_weight)
+            loss = _loss(net, b, cfg.device, norm, cfg.cold_fraction, cfg.scored_from, gen, cfg.log_weight)
             if not torch.isfinite(loss):
                 bar.close()
                 raise FloatingPointError(
@@ -296,7 +354,7 @@ def train(
             bar.update(1)
             bar.set_postfix(loss=f"{losses[-1]:.4g}")
         bar.close()
-        val = evaluate_loss(net, val_set, device, norm, batch) if val_set is not None else None
+        val = evaluate_loss(net, val_set, cfg.device, norm, cfg.batch) if val_set is not None else None
         history.append(
             {
                 "epoch": epoch + 1,
@@ -307,10 +365,10 @@ def train(
             }
         )
         payload = {
-            "model": model,
+            "model": cfg.model,
             "architecture": net.architecture,
-            "preset": preset,
-            "spec": full.spec,
+            "preset": cfg.preset,
+            "spec": spec,
             "layouts": layouts,
             "norm": norm.as_dict(),
             "state": net.state_dict(),
@@ -318,18 +376,15 @@ def train(
             "scheduler": sched.state_dict(),
             "epoch": epoch,
             "history": history,
-            "config": dict(config),
+            "config": dict(record),
             "rng": torch.get_rng_state(),
+            "window_rng": gen.get_state(),
         }
         _save(last, payload)
         if val is not None and val < best:
             best = val
             _save(out / "best.pt", payload)
-        _loss_figure(history, out / "loss.png", model)
-    if not (out / "best.pt").exists() and last.exists():
-        _save(out / "best.pt", torch.load(last, weights_only=False))
-    net.eval()
-    return net, history
+        _loss_figure(history, out / "loss.png", cfg.model)
 
 
 @torch.no_grad()

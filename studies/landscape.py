@@ -48,9 +48,7 @@ def landscape_rows(model, config: str, task: str, layouts: np.ndarray, truth: np
     robot = control.Robot(config)
     t = control.get_task(task)
     img = np.zeros((model.spec["frames"], model.spec["image_size"], model.spec["image_size"]), np.float32)
-    pred = control.GoalSearch().steady_values(
-        model, {"image": img}, layouts, 0.0, 0 if t.signal == "scattered" else 1, 1.0, robot
-    )
+    pred = control.GoalSearch().steady_values(model, {"image": img}, layouts, 0.0, t.channel, 1.0, robot)
     pick = int(np.argmin(t.objective(pred)))
     flat = np.ptp(pred) == 0
     best = np.argsort(t.objective(truth))[: max(3, len(truth) // 4)]  # the best quarter of the true values

@@ -22,15 +22,15 @@ def env():
 def test_task_registry_lists_valid_names():
     with pytest.raises(ValueError, match=r"valid tasks are \['focus', 'suppress'\]"):
         control.get_task("amplify")
-    assert control.get_task("focus").region == WORLD.focus_region
+    assert control.get_task("focus").region(WORLD) == WORLD.focus_region
 
 
 def test_metric_is_the_steady_window_mean():
     t = np.linspace(0, 0.2, 2001)
     signal = np.where(t >= 0.1, 3.0 + np.sin(2 * np.pi * 1000 * t), 100.0)
-    assert control.get_task("suppress").metric(t, signal) == pytest.approx(3.0, abs=1e-3)
+    assert control.get_task("suppress").metric(t, signal, WORLD.steady_window) == pytest.approx(3.0, abs=1e-3)
     with pytest.raises(ValueError, match="steady window"):
-        control.get_task("suppress").metric(t[:10], signal[:10])
+        control.get_task("suppress").metric(t[:10], signal[:10], WORLD.steady_window)
 
 
 def test_mpc_cost_signs():

@@ -363,3 +363,23 @@ def test_a_checkpoint_without_robot_encoder_option_is_an_mlp_and_resume_checks_i
             resume=True,
             robot_encoder="cylinders",
         )
+
+
+def test_training_configuration_is_validated_in_physics_words():
+    """Bad options fail before any data is read, naming the option, what arrived and what is valid."""
+    from learning.train import TrainConfig
+
+    with pytest.raises(ValueError, match=r"unknown model 'nope'; valid models are \['aem', 'aem_nopml', 'node'\]"):
+        TrainConfig(model="nope")
+    with pytest.raises(ValueError, match="learning rate must be finite and > 0; got -0.1"):
+        TrainConfig(lr=-0.1)
+    with pytest.raises(ValueError, match=r"cold_fraction is a share .* in \[0, 1\); got 1.5"):
+        TrainConfig(cold_fraction=1.5)
+    with pytest.raises(ValueError, match="horizon must be a positive integer; got 0"):
+        TrainConfig(horizon=0)
+    with pytest.raises(ValueError, match="log_weight must be finite and >= 0"):
+        TrainConfig(log_weight=float("nan"))
+    cfg = TrainConfig(horizon=4, burn_in=6)
+    assert cfg.scored_from == 3  # a cold window keeps a scored action
+    with pytest.raises(Exception):  # frozen
+        cfg.lr = 1.0
