@@ -70,8 +70,9 @@ class LatentModel(nn.Module):
         self.latent_steps = int(self.size["latent_steps"])  # latent steps per action
         self._resample = {}
         self.log_scale = nn.Parameter(torch.zeros(2))  # output scale per signal (set by calibrate)
-        self.periods_per_action = float(spec["steps_per_action"] * spec["dt"] * _frequency())
-        self.ramp_periods = float(_ramp_periods())
+        self.world = _world(spec)  # the world of the dataset's configuration
+        self.periods_per_action = float(spec["steps_per_action"] * spec["dt"] * self.world.frequency)
+        self.ramp_periods = float(self.world.ramp_periods)
 
     def normalized_state(self, states: torch.Tensor) -> torch.Tensor:
         return 2 * (states - self.state_lo) / (self.state_hi - self.state_lo) - 1
@@ -125,7 +126,7 @@ class LatentModel(nn.Module):
         p = next(self.parameters())
         acts = actions.to(dtype=p.dtype, device=p.device)
         b = acts.shape[0]
-        interval = self.periods_per_action / _frequency()
+        interval = self.periods_per_action / self.world.frequency
         d0 = torch.as_tensor(np.asarray(robot_state), dtype=p.dtype, device=p.device)
         if d0.ndim == 2 and d0.shape[0] != b:
             raise ValueError(
@@ -152,16 +153,11 @@ class LatentModel(nn.Module):
         return self.predict_torch(observation, robot_state, acts, t0, cold).cpu().numpy()
 
 
-def _frequency():
-    from scatter.scenarios import WORLD
+def _world(spec: dict):
+    """The world of a dataset's configuration (frequency, source ramp): a model's time axis."""
+    from scatter.scenarios import get_configuration
 
-    return WORLD.frequency
-
-
-def _ramp_periods():
-    from scatter.scenarios import WORLD
-
-    return WORLD.ramp_periods
+    return get_configuration(spec["config"]).world
 
 
 def build_model(

@@ -64,7 +64,7 @@ def region_energy(
     Returns:
         ``J``, or ``(J, d_centers, d_radii)``.
     """
-    system = solution._system
+    system = solution.system
     k, orders = system.k, system.orders
     nmax = system.nmax
     cyl = system.cylinders

@@ -76,7 +76,7 @@ def energy_gradient(solution: Solution, points, weights=None):
     """``(J, dJ_dcenters (M, 2), dJ_dradii (M,))`` of ``J = sum_p w_p |u_sc(x_p)|^2`` at fixed points
     for a solved layout, reusing its factorization (one adjoint solve). See :func:`energy_and_gradient`."""
     pts, w = _weights(points, weights)
-    system: ScatteringSystem = solution._system
+    system: ScatteringSystem = solution.system
     centers, k, nmax = system.cylinders.centers, system.k, system.nmax
     system.cylinders.require_outside(pts, "energy quadrature points")
     orders = system.orders
@@ -105,7 +105,7 @@ def gradient_from_projections(system: ScatteringSystem, g_ext: np.ndarray) -> tu
 def tscs_gradient(solution: Solution):
     """``(sigma, d_dcenters (M, 2), d_dradii (M,))`` for a solved layout, reusing its factorization.
     See :func:`tscs_and_gradient`."""
-    system: ScatteringSystem = solution._system
+    system: ScatteringSystem = solution.system
     k = system.k
     angles, e, _ = far_field_operator(system.cylinders.centers, k, system.nmax)
     fj = np.einsum("tjn,jn->tj", e, system.scattered)  # each cylinder's share of f(theta_t)

@@ -43,6 +43,12 @@ class Solution:
         self.coefficients = system.scattered.copy()
         self.exciting_coefficients = system.exciting.copy()
         self.timings = dict(system.timings)  # wall seconds of "assembly" and "solve" (LU + substitution)
+
+    @property
+    def system(self) -> ScatteringSystem:
+        """The assembled multiple-scattering system behind this solution (its T-matrices, truncation
+        and LU factors): what the adjoint gradients and the energy integrals reuse without a new solve."""
+        return self._system
         for arr in (self.orders, self.coefficients, self.exciting_coefficients):
             arr.setflags(write=False)
 

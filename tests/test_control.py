@@ -199,3 +199,25 @@ def test_gbo_beats_random_layouts_for_p1_focus():
 def test_gbo_rejects_infeasible_start():
     with pytest.raises(ValueError, match="infeasible"):
         control.optimize_layout("P2", "suppress", initial=[0.0, 0.0, 0.5, 0.0])
+
+
+@pytest.mark.slow
+def test_another_world_is_one_constructor_argument():
+    """A 750 Hz source in 1480 m/s water: the configuration carries its world, and the environment and
+    GBO run in it (its wavelength sets the grid; GBO's objective is that world's T-matrix energy)."""
+    import dataclasses
+
+    from scatter import Medium
+    from scatter.scenarios import World, get_configuration
+
+    world = World(medium=Medium(1480.0, 1000.0), frequency=750.0)
+    cfg = dataclasses.replace(get_configuration("P1"), world=world)
+    env = control.make_env(cfg, "suppress", points_per_wavelength=8, image_size=16, episode_actions=2)
+    assert env.world is world and env.grid.dx <= 1480.0 / 750.0 / 8 + 1e-12
+    obs, _ = env.reset(options={"state": cfg.initial_state(0, "test")})
+    _, _, _, _, info = env.step(np.zeros(cfg.state_size))
+    assert np.isfinite(info["E_sc"]).all()
+    result = control.optimize_layout(cfg, "suppress", seed=0, max_iter=5)
+    default = control.optimize_layout("P1", "suppress", seed=0, max_iter=5)
+    assert result.metric <= result.initial_metric + 1e-12
+    assert abs(result.initial_metric - default.initial_metric) > 1e-3 * default.initial_metric  # another physics

@@ -126,3 +126,12 @@ def test_violations_are_reported():
     assert any("from the source" in v for v in out) and any("outside [-8, 8]" in v for v in out)
     with pytest.raises(ValueError, match="valid configurations are"):
         get_configuration("P3")
+
+
+def test_the_fdtd_defaults_are_the_worlds():
+    """The FDTD core depends on no scenario; its domain defaults are the world's, written twice and
+    checked here."""
+    from scatter.fdtd.steady import DOMAIN_HALF_WIDTH, SOURCE_WIDTH
+    from scatter.scenarios import WORLD
+
+    assert DOMAIN_HALF_WIDTH == WORLD.half_width and SOURCE_WIDTH == WORLD.source_width

@@ -18,7 +18,6 @@ from scipy.interpolate import RegularGridInterpolator
 
 from .._checks import points_array
 from ..cylinders import Cylinders
-from ..scenarios import WORLD
 from ..sources import LineSource
 from .grid import Grid
 from .incident import IncidentField
@@ -26,6 +25,12 @@ from .simulation import Simulation
 from .source import GaussianSource
 
 __all__ = ["solve_fdtd", "FDTDSolution"]
+
+#: Defaults of :func:`solve_fdtd`'s domain: the half-width (m) of the square it resolves and the
+#: Gaussian width (m) of a point source. They are the project's world's (``scatter.scenarios.World``:
+#: Omega = [-15, 15]^2 m, sigma = 0.3 m), written here so that the solver depends on no scenario.
+DOMAIN_HALF_WIDTH = 15.0
+SOURCE_WIDTH = 0.3
 
 
 class FDTDSolution:
@@ -136,8 +141,8 @@ def solve_fdtd(
     points_per_wavelength: float = 20.0,
     courant: float = 0.5,
     pml_cells: int = 20,
-    half_width: float = WORLD.half_width,
-    source_width: float = WORLD.source_width,
+    half_width: float = DOMAIN_HALF_WIDTH,
+    source_width: float = SOURCE_WIDTH,
     tol: float = 2e-4,
     window_periods: int = 4,
     max_time: float = 0.4,
