@@ -40,6 +40,7 @@ class Robot:
         i, j = np.triu_indices(self.n_cylinders, 1)
         keep = (i >= n_static) | (j >= n_static)  # pairs of static cylinders never change
         self._pairs = (i[keep], j[keep])
+        self._pair_rows = np.flatnonzero(keep)  # their rows among the configuration's pairs (same order)
         self._movers = np.arange(n_static, self.n_cylinders)
         self.max_step = self.world.max_step
         self.interval = self.world.action_interval
@@ -65,23 +66,25 @@ class Robot:
 
     # -- constraints ---------------------------------------------------------------------------
     def constraints(self, d) -> tuple[np.ndarray, np.ndarray]:
-        """``g(d)`` (K,) m, feasible when all >= 0, and its Jacobian (K, n) with respect to ``d``."""
-        w = self.world
-        c, r = self.centers_radii(d)
+        """``g(d)`` (K,) m, feasible when all >= 0, and its Jacobian (K, n) with respect to ``d``.
+
+        The values are the configuration's margins (:meth:`scatter.scenarios.Configuration.margins`,
+        the one owner of the feasibility rule): the gaps of the pairs with an actuated cylinder,
+        then the actuated cylinders' source clearances. The Jacobian is theirs by the chain rule
+        through the state's affine layout (unit normals of each pair and of each source ray)."""
+        margins = self.config.margins(d)
+        g = np.concatenate([margins["gap"][self._pair_rows], margins["source"][self._movers]])
+        c, _ = self.centers_radii(d)
         i, j = self._pairs
         diff = c[i] - c[j]
-        dist = np.linalg.norm(diff, axis=1)
-        n = diff / np.maximum(dist, 1e-300)[:, None]
-        g_pair = dist - r[i] - r[j] - w.min_gap
+        n = diff / np.maximum(np.linalg.norm(diff, axis=1), 1e-300)[:, None]
         jc = self.jc.reshape(self.n_cylinders, 2, self.size)
         jac_pair = np.einsum("kd,kdn->kn", n, jc[i] - jc[j]) - self.jr[i] - self.jr[j]
         m = self._movers
-        rel = c[m] - np.array(w.source_position)
-        sd = np.linalg.norm(rel, axis=1)
-        ns = rel / np.maximum(sd, 1e-300)[:, None]
-        g_src = sd - r[m] - w.source_clearance
+        rel = c[m] - np.array(self.world.source_position)
+        ns = rel / np.maximum(np.linalg.norm(rel, axis=1), 1e-300)[:, None]
         jac_src = np.einsum("kd,kdn->kn", ns, jc[m]) - self.jr[m]
-        return np.concatenate([g_pair, g_src]), np.concatenate([jac_pair, jac_src])
+        return g, np.concatenate([jac_pair, jac_src])
 
     def is_feasible(self, d) -> bool:
         """The configuration's feasibility test (:meth:`scatter.scenarios.Configuration.is_feasible`)."""

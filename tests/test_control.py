@@ -221,3 +221,22 @@ def test_another_world_is_one_constructor_argument():
     default = control.optimize_layout("P1", "suppress", seed=0, max_iter=5)
     assert result.metric <= result.initial_metric + 1e-12
     assert abs(result.initial_metric - default.initial_metric) > 1e-3 * default.initial_metric  # another physics
+
+
+def test_robot_constraints_are_the_configurations_margins():
+    """One owner of the feasibility rule: the robot's constraint values are the configuration's
+    margins (gaps of pairs with an actuated cylinder, then the actuated cylinders' source
+    clearances), and their sign is the configuration's feasibility test, in every configuration."""
+    from scatter.scenarios import CONFIGURATIONS, FEASIBILITY_TOL, get_configuration
+
+    rng = np.random.default_rng(5)
+    for name in CONFIGURATIONS:
+        cfg, robot = get_configuration(name), Robot(name)
+        for _ in range(50):
+            d = rng.uniform(robot.lower, robot.upper)
+            g, _ = robot.constraints(d)
+            m = cfg.margins(d)
+            movers = set(range(len(cfg.static_radii), len(cfg.static_radii) + cfg.n_actuated))
+            rows = [k for k, (a, b) in enumerate(m["pairs"]) if a in movers or b in movers]
+            assert np.array_equal(g, np.concatenate([m["gap"][rows], m["source"][sorted(movers)]]))
+            assert (g.min() >= -FEASIBILITY_TOL) == cfg.is_feasible(d)
