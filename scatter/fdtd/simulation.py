@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import functools
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from scipy import sparse
@@ -53,12 +54,17 @@ class _Layout:
         self.penetrable, self.sound_speed = base.penetrable, base.sound_speed
 
 
+@dataclass(frozen=True, eq=False)
 class Energies:
     """Energy signals of the steps advanced, in Pa^2 m^2: ``scattered`` E_sc, ``focus`` E_focus
-    (quadrant x > 0, y > 0), ``incident`` (the incident field over the fluid region), at ``times`` s."""
+    (quadrant x > 0, y > 0), ``incident`` (the incident field over the fluid region), at ``times`` s;
+    ``frames`` (steps, S, S) float32 Omega's pressure after each step when recorded, else None."""
 
-    def __init__(self, times, scattered, focus, incident):
-        self.times, self.scattered, self.focus, self.incident = times, scattered, focus, incident
+    times: np.ndarray
+    scattered: np.ndarray
+    focus: np.ndarray
+    incident: np.ndarray
+    frames: np.ndarray | None = None
 
     def __len__(self):
         return len(self.times)
@@ -324,10 +330,7 @@ class Simulation:
             raise FloatingPointError(f"the simulation produced non-finite energies by t = {self.time:.4g} s")
         if steps:
             self.last_energies = tuple(out[-1, 1:])
-        energies = Energies(out[:, 0], out[:, 1], out[:, 2], out[:, 3])
-        if record_frames:
-            energies.frames = frames[0]
-        return energies
+        return Energies(out[:, 0], out[:, 1], out[:, 2], out[:, 3], frames[0] if record_frames else None)
 
     def _plan_motion(self, steps, velocities, radius_rates):
         if self.cylinders is None:
