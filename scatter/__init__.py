@@ -13,7 +13,7 @@ from .quadrature import fluid_energy, fluid_quadrature
 from .region import Rectangle
 from .solution import Solution
 from .solvers import SOLVERS, solve
-from .sources import LineSource, PlaneWave
+from .sources import LineSource, PlaneWave, Source
 
 __all__ = [
     "Medium",
@@ -21,6 +21,7 @@ __all__ = [
     "KINDS",
     "LineSource",
     "PlaneWave",
+    "Source",
     "solve",
     "SOLVERS",
     "Solution",

@@ -9,7 +9,7 @@ from .cylinders import Cylinders
 from .medium import Medium
 from .multiple import assemble_and_solve
 from .solution import Solution
-from .sources import LineSource, PlaneWave
+from .sources import Source
 from .truncation import DEFAULT_TOL, _check_tol, default_orders
 
 __all__ = ["solve", "SOLVERS", "resolve_orders"]
@@ -18,8 +18,12 @@ __all__ = ["solve", "SOLVERS", "resolve_orders"]
 def _check_problem(cylinders, source, medium) -> None:
     if not isinstance(cylinders, Cylinders):
         raise ValueError(f"cylinders must be a scatter.Cylinders; got {type(cylinders).__name__}")
-    if not isinstance(source, (LineSource, PlaneWave)):
-        raise ValueError(f"source must be a scatter.LineSource or scatter.PlaneWave; got {type(source).__name__}")
+    if not isinstance(source, Source):
+        raise ValueError(
+            f"source must provide the scatter.Source protocol (check_outside, singular_points, field, gradient, "
+            f"coefficients, coefficient_gradients), as scatter.LineSource and scatter.PlaneWave do; got "
+            f"{type(source).__name__}"
+        )
     if not isinstance(medium, Medium):
         raise ValueError(f"medium must be a scatter.Medium; got {type(medium).__name__}")
     source.check_outside(cylinders)

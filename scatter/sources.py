@@ -7,6 +7,7 @@ Both give the incident field about a cylinder centre ``c`` as a regular expansio
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 from scipy import special
@@ -15,7 +16,34 @@ from ._checks import finite_array
 from .bessel import outgoing_waves
 from .cylinders import Cylinders
 
-__all__ = ["LineSource", "PlaneWave"]
+__all__ = ["Source", "LineSource", "PlaneWave"]
+
+
+@runtime_checkable
+class Source(Protocol):
+    """What the solvers ask of an incident field (``LineSource`` and ``PlaneWave`` are two; any object
+    with these methods is a source, e.g. a superposition of line sources).
+
+    - ``check_outside(cylinders)``: raise ``ValueError`` if the field is singular inside a cylinder;
+    - ``singular_points()``: (S, 2) m, where the field is singular (none for a plane wave): the
+      truncation rule keeps each cylinder's expansion convergent up to the nearest one;
+    - ``field(points (P, 2), k) -> (P,)`` and ``gradient(points, k) -> (P, 2)``, complex, Pa and Pa/m;
+    - ``coefficients(centers (M, 2), k, nmax) -> (M, 2 nmax + 1)``: the regular expansion
+      ``u_inc = sum_n a_n J_n(k r) e^{i n theta}`` about each centre, and
+      ``coefficient_gradients(...) -> (M, 2, 2 nmax + 1)`` their derivatives with respect to the centre.
+    """
+
+    def check_outside(self, cylinders: Cylinders) -> None: ...
+
+    def singular_points(self) -> np.ndarray: ...
+
+    def field(self, points: np.ndarray, k: float) -> np.ndarray: ...
+
+    def gradient(self, points: np.ndarray, k: float) -> np.ndarray: ...
+
+    def coefficients(self, centers: np.ndarray, k: float, nmax: int) -> np.ndarray: ...
+
+    def coefficient_gradients(self, centers: np.ndarray, k: float, nmax: int) -> np.ndarray: ...
 
 
 def _amplitude(value) -> complex:
@@ -49,6 +77,10 @@ class LineSource:
 
     def __repr__(self) -> str:
         return f"LineSource(position={self.position.tolist()}, amplitude={self.amplitude})"
+
+    def singular_points(self) -> np.ndarray:
+        """(1, 2) m: the source's position."""
+        return self.position[None, :]
 
     def check_outside(self, cylinders: Cylinders) -> None:
         """Raise ``ValueError`` if the source lies inside or on a cylinder (its expansion needs |xs - c| > a)."""
@@ -119,6 +151,10 @@ class PlaneWave:
     def direction(self) -> np.ndarray:
         """Unit propagation direction (2,)."""
         return np.array([np.cos(self.angle), np.sin(self.angle)])
+
+    def singular_points(self) -> np.ndarray:
+        """(0, 2): a plane wave is regular everywhere."""
+        return np.zeros((0, 2))
 
     def check_outside(self, cylinders: Cylinders) -> None:
         """A plane wave has no position; nothing to check."""

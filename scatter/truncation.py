@@ -26,7 +26,6 @@ import numpy as np
 from scipy import special
 
 from .cylinders import Cylinders
-from .sources import LineSource
 
 __all__ = ["default_orders", "size_order", "DEFAULT_TOL", "MAX_ORDER"]
 
@@ -58,8 +57,9 @@ def singularity_distance(cylinders: Cylinders, source) -> np.ndarray:
             x_l = (d**2 + al**2 - aj**2 - disc) / (2.0 * d)
             x_l = np.where(np.isfinite(d), x_l, 0.0)
         rho = np.min(d - x_l, axis=1)
-    if isinstance(source, LineSource):
-        rho = np.minimum(rho, np.linalg.norm(c - source.position, axis=1))
+    singular = np.asarray(source.singular_points(), float).reshape(-1, 2)
+    if len(singular):
+        rho = np.minimum(rho, np.linalg.norm(c[:, None, :] - singular[None], axis=-1).min(axis=1))
     return rho
 
 

@@ -87,7 +87,7 @@ def test_other_bad_arguments():
         scatter.energy_and_gradient(cyl, scatter.PlaneWave(), 1000.0, WORLD.medium, np.array([[9.0, 0]]), [1.0, 2.0])
     with pytest.raises(ValueError, match=r"points must have shape \(P, 2\)"):
         scatter.solve(cyl, scatter.PlaneWave(), 1000.0, WORLD.medium).total(np.zeros((3, 3)))
-    with pytest.raises(ValueError, match="source must be a scatter.LineSource or scatter.PlaneWave"):
+    with pytest.raises(ValueError, match="source must provide the scatter.Source protocol"):
         scatter.solve(cyl, (0.0, 1.0), 1000.0, WORLD.medium)
 
 
@@ -96,3 +96,48 @@ def test_field_at_the_line_source_is_nan_not_an_error():
     p = src.field(np.array([[1.0, 2.0], [2.0, 2.0]]), 4.0)
     assert np.isnan(p[0]) and np.isfinite(p[1])
     assert np.isnan(src.gradient(np.array([[1.0, 2.0]]), 4.0)).all()
+
+
+class _TwoLineSources:
+    """A superposition of two line sources, written against the scatter.Source protocol only."""
+
+    def __init__(self, a, b):
+        self.a, self.b = a, b
+
+    def singular_points(self):
+        return np.vstack([self.a.singular_points(), self.b.singular_points()])
+
+    def check_outside(self, cylinders):
+        self.a.check_outside(cylinders)
+        self.b.check_outside(cylinders)
+
+    def field(self, points, k):
+        return self.a.field(points, k) + self.b.field(points, k)
+
+    def gradient(self, points, k):
+        return self.a.gradient(points, k) + self.b.gradient(points, k)
+
+    def coefficients(self, centers, k, nmax):
+        return self.a.coefficients(centers, k, nmax) + self.b.coefficients(centers, k, nmax)
+
+    def coefficient_gradients(self, centers, k, nmax):
+        return self.a.coefficient_gradients(centers, k, nmax) + self.b.coefficient_gradients(centers, k, nmax)
+
+
+def test_any_source_of_the_protocol_is_solved_and_superposes():
+    """The scattering problem is linear: the field scattered from two line sources at once (a source
+    written against the protocol alone) is the sum of the two fields, at the same truncation; an
+    object without the protocol's methods is refused with the methods named."""
+    import scatter
+
+    cyl = WORLD.cylinders([[0.0, 0.0], [2.5, 0.5]], [0.6, 0.4])
+    a, b = scatter.LineSource([-4.0, 0.3]), scatter.LineSource([1.0, 3.0], amplitude=0.5j)
+    both = _TwoLineSources(a, b)
+    assert isinstance(both, scatter.Source)
+    order = 12
+    s_ab = scatter.solve(cyl, both, 1000.0, scatter.Medium(1531.0, 1000.0), order=order)
+    s_a = scatter.solve(cyl, a, 1000.0, scatter.Medium(1531.0, 1000.0), order=order)
+    s_b = scatter.solve(cyl, b, 1000.0, scatter.Medium(1531.0, 1000.0), order=order)
+    assert np.allclose(s_ab.coefficients, s_a.coefficients + s_b.coefficients, rtol=1e-10, atol=1e-14)
+    with pytest.raises(ValueError, match="scatter.Source protocol .*singular_points"):
+        scatter.solve(cyl, object(), 1000.0, scatter.Medium(1531.0, 1000.0))
