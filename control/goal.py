@@ -128,9 +128,16 @@ class GoalSearch:
         return np.concatenate([c.ravel(), r]) if cfg.actuates == "centers+radii" else c.ravel()
 
     # -- one action ------------------------------------------------------------------------------
-    def action(self, planner, observation, d0, t0: float):
-        """The transit action towards the goal (n,) m/s, or None when the planner should act."""
-        rb = planner.robot
+    def action(self, model, task, robot: Robot, rng, reference: float, observation, d0, t0: float):
+        """The transit action towards the goal (n,) m/s, or None when the planner should act.
+
+        Args:
+            model: the planner's model (``predict(..., cold=True)``); task: its :class:`control.Task`;
+            robot: the :class:`control.Robot`; rng: the planner's generator (the sampled layouts);
+            reference: the energy (Pa^2 m^2) the predictions are divided by.
+            observation, d0, t0: the current observation, robot state (n,) m and time (s).
+        """
+        rb = robot
         if self.goal is not None:
             distance = float(np.max(np.abs(self.goal - d0)))
             if distance <= self.tolerance:
@@ -151,12 +158,12 @@ class GoalSearch:
         cand = np.vstack(
             [
                 d0[None],
-                self.layouts(rb, planner.rng, self.samples - n_local),
-                self.layouts(rb, planner.rng, n_local, near=d0),
+                self.layouts(rb, rng, self.samples - n_local),
+                self.layouts(rb, rng, n_local, near=d0),
             ]
         )
-        values = self.steady_values(planner.model, observation, cand, t0, planner.signal, planner.reference, rb)
-        values = planner.task.objective(values)  # lower is better
+        values = self.steady_values(model, observation, cand, t0, task.channel, reference, rb)
+        values = task.objective(values)  # lower is better
         values = np.where(np.isfinite(values), values, np.inf)  # a non-finite prediction is never a goal
         best = int(np.argmin(values))
         if best == 0 or not np.isfinite(values[0]) or values[best] > values[0] - self.margin * abs(values[0]):

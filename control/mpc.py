@@ -88,7 +88,7 @@ class _MPCBase:
         """The goal search's transit action, or None (the planner acts)."""
         if self.goals is None:
             return None
-        a = self.goals.action(self, observation, d0, t0)
+        a = self.goals.action(self.model, self.task, self.robot, self.rng, self.reference, observation, d0, t0)
         if a is not None:
             self.plan = None  # the warm start no longer fits where the robot is going
         return a
