@@ -22,6 +22,7 @@ from _machine import describe  # noqa: E402
 import control  # noqa: E402
 import scatter  # noqa: E402
 from control.robot import Robot  # noqa: E402
+from scatter import _area_rule  # noqa: E402
 from scatter.scenarios import WORLD  # noqa: E402
 
 
@@ -30,13 +31,14 @@ def region_energy_rows(repeat):
     cyl = robot.cylinders(robot.config.initial_state(3))
     sol = scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium)
     scatter.region_energy(sol, WORLD.omega_region, gradient=True)  # compile
-    pts, w = scatter.fluid_quadrature(cyl, WORLD.half_width, WORLD.wavelength / 16)
+    pts, w = _area_rule.fluid_quadrature(cyl, WORLD.half_width, WORLD.wavelength / 16)
     t_solve = best(lambda: scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium), repeat)
     t_green = best(lambda: scatter.region_energy(sol, WORLD.omega_region), repeat)
     t_green_g = best(lambda: scatter.region_energy(sol, WORLD.omega_region, gradient=True), repeat)
-    t_area = best(lambda: scatter.fluid_energy(sol, WORLD.half_width, WORLD.wavelength / 16), max(1, repeat // 2))
+    t_area = best(lambda: _area_rule.fluid_energy(sol, WORLD.half_width, WORLD.wavelength / 16), max(1, repeat // 2))
     t_area_g = best(
-        lambda: (scatter.energy_gradient(sol, pts, 0.5 * w), scatter.moving_boundary_terms(sol)), max(1, repeat // 2)
+        lambda: (_area_rule.energy_gradient(sol, pts, 0.5 * w), _area_rule.moving_boundary_terms(sol)),
+        max(1, repeat // 2),
     )
     return [
         ("P4 T-matrix solve (s)", t_solve),

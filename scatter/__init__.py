@@ -7,9 +7,8 @@ Conventions (SI units throughout): time dependence ``exp(-i w t)``, outgoing wav
 
 from .cylinders import KINDS, Cylinders
 from .energy import region_energy
-from .gradients import energy_and_gradient, energy_gradient, moving_boundary_terms, tscs_and_gradient, tscs_gradient
+from .gradients import tscs_and_gradient, tscs_gradient
 from .medium import Medium
-from .quadrature import fluid_energy, fluid_quadrature
 from .region import Rectangle
 from .solution import Solution
 from .solvers import SOLVERS, solve
@@ -25,13 +24,8 @@ __all__ = [
     "solve",
     "SOLVERS",
     "Solution",
-    "energy_and_gradient",
     "tscs_and_gradient",
-    "energy_gradient",
     "tscs_gradient",
-    "moving_boundary_terms",
-    "fluid_quadrature",
-    "fluid_energy",
     "Rectangle",
     "region_energy",
 ]

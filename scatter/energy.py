@@ -12,7 +12,7 @@ fluid) this is exact up to the boundary quadrature of :mod:`scatter.region`, wit
 ``d/dk [H_n(kr) e^{in theta}] = r H_n'(kr) e^{in theta}``, whose gradient is
 ``e_r [-(kr - n^2/(kr)) H_n] + e_theta [i n H_n']`` times ``e^{in theta}`` (Bessel's equation,
 DLMF 10.2.1). Thousands of boundary nodes replace the ~10^5 area nodes of
-:func:`scatter.fluid_quadrature`, to ~1e-10 relative accuracy.
+:func:`scatter._area_rule.fluid_quadrature` (the area rule), to ~1e-10 relative accuracy.
 
 The gradient of ``J = (1/2) integral_D |u|^2 dA`` with respect to centres and radii needs the
 projections ``g_{jn} = (1/2) integral_D u conj(h_n(x - c_j)) dA`` (same identity, ``v = h_n``; they

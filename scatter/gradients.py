@@ -29,14 +29,13 @@ import numpy as np
 
 from ._checks import finite_array, points_array
 from .bessel import gradient_coefficients
-from .expansion import outgoing_adjoint, outgoing_field
 from .farfield import far_field_operator
 from .multiple import ScatteringSystem
 from .solution import Solution
 from .solvers import solve
 from .truncation import DEFAULT_TOL
 
-__all__ = ["energy_and_gradient", "tscs_and_gradient", "energy_gradient", "tscs_gradient", "moving_boundary_terms"]
+__all__ = ["tscs_and_gradient", "tscs_gradient", "gradient_from_projections"]
 
 
 def _parameter_gradients(system: ScatteringSystem, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -72,22 +71,6 @@ def _weights(points, weights) -> tuple[np.ndarray, np.ndarray]:
     return pts, w
 
 
-def energy_gradient(solution: Solution, points, weights=None):
-    """``(J, dJ_dcenters (M, 2), dJ_dradii (M,))`` of ``J = sum_p w_p |u_sc(x_p)|^2`` at fixed points
-    for a solved layout, reusing its factorization (one adjoint solve). See :func:`energy_and_gradient`."""
-    pts, w = _weights(points, weights)
-    system: ScatteringSystem = solution.system
-    centers, k, nmax = system.cylinders.centers, system.k, system.nmax
-    system.cylinders.require_outside(pts, "energy quadrature points")
-    orders = system.orders
-    u = outgoing_field(pts, centers, system.scattered, k, orders=orders)
-    value = float(np.sum(w * np.abs(u) ** 2))
-
-    g_ext = outgoing_adjoint(pts, centers, w * u, k, nmax + 1, orders=orders + 1)  # orders -(nmax+1)..nmax+1
-    d_centers, d_radii = gradient_from_projections(system, g_ext)
-    return value, d_centers, d_radii
-
-
 def gradient_from_projections(system: ScatteringSystem, g_ext: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Gradient ``(d_centers (M, 2), d_radii (M,))`` of a real objective ``J`` of the scattered field
     ``u``, given its projections ``g_{jn} = dJ/d conj(b_{jn})`` onto the outgoing waves of orders
@@ -118,65 +101,6 @@ def tscs_gradient(solution: Solution):
     xhat = np.stack([np.cos(angles), np.sin(angles)], axis=-1)
     d_centers += 2.0 * scale * np.real(np.einsum("t,tj,td->jd", f.conj(), -1j * k * fj, xhat))
     return sigma, d_centers, d_radii
-
-
-def moving_boundary_terms(solution: Solution, density: float = 0.5, region=None, n_points: int = 256):
-    """Moving-boundary terms of the derivative of ``integral_{fluid cap region} density |P_sc|^2 dA``.
-
-    The fluid region's boundary ``dD_j`` moves with cylinder j (velocity ``dc_j`` for a centre, normal
-    velocity ``da_j`` for a radius), so by Reynolds' transport theorem the derivative of the region
-    integral is that at fixed points (:func:`energy_gradient` with weights ``density dA``) plus
-
-        d/dc_j: ``-density oint_{dD_j cap region} |P_sc|^2 n ds``,
-        d/da_j: ``-density oint_{dD_j cap region} |P_sc|^2 ds``.
-
-    Args:
-        solution: a solved layout.
-        density: integrand factor (1/2 for the time-mean energy).
-        region: ``None`` (the whole plane) or a function ``mask(points (P, 2)) -> bool (P,)`` (e.g.
-            ``WORLD.in_focus``); the surface quadrature counts the points inside it.
-        n_points: trapezoidal points per circle (spectrally accurate when the circle lies inside).
-
-    Returns:
-        ``(d_centers (M, 2), d_radii (M,))`` to add to the fixed-point gradient.
-    """
-    cyl = solution.cylinders
-    th = 2.0 * np.pi * (np.arange(n_points) + 0.5) / n_points
-    normal = np.stack([np.cos(th), np.sin(th)], axis=1)
-    d_centers = np.zeros((len(cyl), 2))
-    d_radii = np.zeros(len(cyl))
-    for j, (c, a) in enumerate(zip(cyl.centers, cyl.radii)):
-        pts = c + a * normal
-        density_s = density * np.abs(solution.scattered(pts)) ** 2 * (2.0 * np.pi * a / n_points)
-        if region is not None:
-            density_s = density_s * np.asarray(region(pts), dtype=float)
-        d_radii[j] = -np.sum(density_s)
-        d_centers[j] = -density_s @ normal
-    return d_centers, d_radii
-
-
-def energy_and_gradient(
-    cylinders, source, frequency, medium, points, weights=None, order=None, order_tol: float = DEFAULT_TOL
-):
-    """Weighted scattered energy ``J = sum_p w_p |u_sc(x_p)|^2`` and its analytic gradient, the points
-    ``x_p`` held fixed.
-
-    With quadrature weights ``w_p = dA / 2`` over a fixed region this is the time-mean scattered
-    energy ``(1/2) integral |P_sc|^2 dA`` there. When the region is the fluid (its boundary moves with
-    the cylinders) the derivative of the integral has, in addition, the moving-boundary terms
-    ``-(1/2) oint |P_sc|^2 n ds`` (centres) and ``-(1/2) oint |P_sc|^2 ds`` (radius) of Reynolds'
-    transport theorem: see :func:`moving_boundary_terms`.
-
-    Args:
-        cylinders, source, frequency, medium, order: as :func:`scatter.solve`.
-        points: (P, 2) m, on or outside every cylinder.
-        weights: (P,) real weights (default ones), in m^2 for an area quadrature.
-
-    Returns:
-        ``(J, dJ_dcenters (M, 2), dJ_dradii (M,))`` in units of ``|P|^2 w`` and per metre.
-    """
-    pts, w = _weights(points, weights)
-    return energy_gradient(solve(cylinders, source, frequency, medium, order=order, order_tol=order_tol), pts, w)
 
 
 def tscs_and_gradient(cylinders, source, frequency, medium, order=None, order_tol: float = DEFAULT_TOL):

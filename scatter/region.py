@@ -50,7 +50,7 @@ class Rectangle:
         p = np.asarray(points, dtype=float).reshape(-1, 2)
         return (p[:, 0] >= self.x_min) & (p[:, 0] <= self.x_max) & (p[:, 1] >= self.y_min) & (p[:, 1] <= self.y_max)
 
-    __call__ = contains  # a Rectangle is also a region mask for scatter.fluid_quadrature
+    __call__ = contains  # a Rectangle is also a region mask for the area rule (scatter._area_rule)
 
     def sides(self):
         """The four sides as (start (2,), end (2,), outward normal (2,)), counter-clockwise."""

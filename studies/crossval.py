@@ -23,6 +23,7 @@ import pandas as pd  # noqa: E402
 from scipy import special  # noqa: E402
 
 import scatter  # noqa: E402
+from scatter._area_rule import fluid_energy  # noqa: E402  (the area rule: the independent reference)
 from scatter.fdtd import GaussianSource, Grid, Simulation  # noqa: E402
 from scatter.fdtd.incident import IncidentField  # noqa: E402
 from scatter.scenarios import WORLD  # noqa: E402
@@ -164,7 +165,7 @@ def main(argv=None) -> pd.DataFrame:
         e = sim.run(grid.steps(WORLD.steady_window[1]))
         window = (e.times >= WORLD.steady_window[0]) & (e.times <= WORLD.steady_window[1])
         tm = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium)
-        ref = scatter.fluid_energy(tm, cfg["half_width"], WORLD.wavelength / 30)
+        ref = fluid_energy(tm, cfg["half_width"], WORLD.wavelength / 30)
         mean = float(e.scattered[window].mean())
         rows.append(
             dict(

@@ -28,9 +28,6 @@ from .report import prepare_output, save_table, study_parser  # noqa: E402
 
 def main(argv=None) -> pd.DataFrame:
     args = study_parser(__doc__).parse_args(argv)
-    spacing = {"smoke": WORLD.wavelength / 4, "quick": WORLD.wavelength / 16, "full": WORLD.wavelength / 30}[
-        args.preset
-    ]
     pixels = {"smoke": 60, "quick": 240, "full": 400}[args.preset]
     cfg = get_configuration("P4")
     state = cfg.initial_state(args.seed)
@@ -42,7 +39,6 @@ def main(argv=None) -> pd.DataFrame:
             seed=args.seed,
             configuration=cfg.name,
             state=state.tolist(),
-            quadrature_spacing_m=spacing,
         ),
         args.resume,
     )
@@ -52,14 +48,12 @@ def main(argv=None) -> pd.DataFrame:
     t0 = time.perf_counter()
     sol = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium)
     t_solve = time.perf_counter() - t0
-    pts, area = scatter.fluid_quadrature(cyl, WORLD.half_width, spacing)
     t0 = time.perf_counter()
-    energy, d_centers, d_radii = scatter.energy_gradient(sol, pts, 0.5 * area)  # (1/2) int |P_sc|^2 dA
-    # the fluid region's boundary moves with the cylinders (Reynolds' transport theorem)
-    b_centers, b_radii = scatter.moving_boundary_terms(sol, density=0.5)
-    d_centers, d_radii = d_centers + b_centers, d_radii + b_radii
+    # (1/2) int_fluid |P_sc|^2 dA over Omega and its exact layout derivative, the moving fluid
+    # boundary included (boundary integrals, scatter.region_energy)
+    energy, d_centers, d_radii = scatter.region_energy(sol, WORLD.omega_region, gradient=True)
     t_grad = time.perf_counter() - t0
-    e_focus = scatter.fluid_energy(sol, WORLD.half_width, spacing, region=WORLD.in_focus)
+    e_focus = scatter.region_energy(sol, WORLD.focus_region)
 
     rows = [
         dict(
@@ -80,7 +74,6 @@ def main(argv=None) -> pd.DataFrame:
             dict(quantity="E_sc = (1/2) int_fluid |P_sc|^2 dA", value=energy, unit="Pa^2 m^2"),
             dict(quantity="E_focus (quadrant x>0, y>0)", value=e_focus, unit="Pa^2 m^2"),
             dict(quantity="TSCS", value=sol.tscs(), unit="m"),
-            dict(quantity="quadrature points", value=len(pts), unit=""),
             dict(quantity="solve time", value=t_solve, unit="s"),
             dict(quantity="energy + gradient time", value=t_grad, unit="s"),
         ]

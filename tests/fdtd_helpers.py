@@ -50,6 +50,6 @@ def fdtd_solve(cylinders, points_per_wavelength=20.0, half_width=15.0, position=
 
 def tmatrix_fluid_energy(solution, half_width=15.0):
     """(1/2) int |P_sc|^2 over the fluid part of Omega from a T-matrix solution, to ~1e-5."""
-    from scatter.quadrature import fluid_energy
+    from scatter._area_rule import fluid_energy
 
     return fluid_energy(solution, half_width, WORLD.wavelength / 30)

@@ -8,6 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import scatter
+from scatter import _area_rule
 from scatter.region import Rectangle, fluid_boundary
 from scatter.scenarios import WORLD
 
@@ -25,10 +26,10 @@ ACROSS = layout([[0.3, 2.0], [3.0, -0.4], [-2.0, -3.0], [-2.0, -0.9]], [1.0, 0.7
 
 
 def test_omega_energy_matches_the_area_quadrature():
-    """Green's identity on dD against the converged area rule of scatter.fluid_quadrature (whose
+    """Green's identity on dD against the converged area rule of scatter._area_rule.fluid_quadrature (whose
     own error at lambda/24 is ~1e-5)."""
     sol = _solve(ACROSS)
-    area = scatter.fluid_energy(sol, 15.0, W.wavelength / 24)
+    area = _area_rule.fluid_energy(sol, 15.0, W.wavelength / 24)
     assert scatter.region_energy(sol, OMEGA) == pytest.approx(area, rel=5e-5)
 
 
@@ -36,7 +37,7 @@ def test_focus_energy_matches_the_area_quadrature():
     """The quadrant's sides cut cylinders; an even cell count puts cell edges on the axes, so the
     area rule stays second order there."""
     sol = _solve(ACROSS)
-    area = scatter.fluid_energy(sol, 15.0, 30.0 / 480, region=W.in_focus)
+    area = _area_rule.fluid_energy(sol, 15.0, 30.0 / 480, region=W.in_focus)
     assert scatter.region_energy(sol, FOCUS) == pytest.approx(area, rel=2e-4)
 
 

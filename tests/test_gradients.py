@@ -5,6 +5,7 @@ import pytest
 from helpers import layout
 
 import scatter
+from scatter import _area_rule
 
 ORDER = 14  # fixed, so that the objective is a smooth function of the parameters
 H = 1e-5  # m; truncation error ~ H^2 k^3 ~ 1e-8 relative, round-off ~ 1e-16 / H
@@ -53,7 +54,7 @@ def test_energy_gradient(kind, source, water, frequency):
         u = scatter.solve(c, src, frequency, water, order=ORDER).scattered(pts)
         return np.sum(w * np.abs(u) ** 2)
 
-    value, dc, dr = scatter.energy_and_gradient(cyl, src, frequency, water, pts, w, order=ORDER)
+    value, dc, dr = _area_rule.energy_and_gradient(cyl, src, frequency, water, pts, w, order=ORDER)
     assert value == pytest.approx(energy(cyl), rel=1e-13)
     _check((dc, dr), _fd(energy, cyl))
 
@@ -80,7 +81,7 @@ def test_mixed_kinds_and_uneven_orders(water, frequency):
     def energy(c):
         return np.sum(np.abs(scatter.solve(c, src, frequency, water, order=order).scattered(pts)) ** 2)
 
-    _, dc, dr = scatter.energy_and_gradient(cyl, src, frequency, water, pts, order=order)
+    _, dc, dr = _area_rule.energy_and_gradient(cyl, src, frequency, water, pts, order=order)
     _check((dc, dr), _fd(energy, cyl))
 
 
@@ -92,7 +93,7 @@ def test_single_cylinder_gradient_has_no_translation_term(water, frequency):
     def energy(c):
         return np.sum(np.abs(scatter.solve(c, src, frequency, water, order=ORDER).scattered(pts)) ** 2)
 
-    _, dc, dr = scatter.energy_and_gradient(cyl, src, frequency, water, pts, order=ORDER)
+    _, dc, dr = _area_rule.energy_and_gradient(cyl, src, frequency, water, pts, order=ORDER)
     _check((dc, dr), _fd(energy, cyl))
 
 
@@ -130,8 +131,8 @@ def test_fluid_region_energy_gradient_with_moving_boundary_terms(water, frequenc
     cyl = layout([c], [a], "rigid")
     pts, w = _annulus_quadrature(c, a, center, outer)
     sol = scatter.solve(cyl, src, frequency, water, order=ORDER)
-    _, dc, dr = scatter.energy_gradient(sol, pts, 0.5 * w)
-    bc, br = scatter.moving_boundary_terms(sol, density=0.5)
+    _, dc, dr = _area_rule.energy_gradient(sol, pts, 0.5 * w)
+    bc, br = _area_rule.moving_boundary_terms(sol, density=0.5)
     h = 1e-5
     fd_r = (region_energy(c, a + h) - region_energy(c, a - h)) / (2 * h)
     fd_c = [(region_energy(c + e, a) - region_energy(c - e, a)) / (2 * h) for e in (np.array([h, 0]), np.array([0, h]))]
@@ -148,5 +149,5 @@ def test_uneven_high_orders_stay_finite(water, frequency):
     pts = np.array([[2.12, 0.0], [2.11, 0.01], [5.0, 5.0]])
     assert np.isfinite(sol.scattered(pts)).all()
     assert np.isfinite(sol.pressure_gradient(pts, "scattered")).all()
-    value, dc, dr = scatter.energy_gradient(sol, pts)
+    value, dc, dr = _area_rule.energy_gradient(sol, pts)
     assert np.isfinite(value) and np.isfinite(dc).all() and np.isfinite(dr).all()

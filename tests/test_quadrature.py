@@ -6,7 +6,7 @@ import pytest
 from helpers import layout
 
 import scatter
-from scatter.quadrature import fluid_energy, fluid_quadrature
+from scatter._area_rule import fluid_energy, fluid_quadrature
 from scatter.scenarios import WORLD
 
 

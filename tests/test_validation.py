@@ -5,6 +5,7 @@ import pytest
 from helpers import layout
 
 import scatter
+from scatter import _area_rule
 from scatter.scenarios import WORLD
 
 
@@ -66,7 +67,7 @@ def test_scattered_field_inside_a_cylinder_is_refused():
         sol.scattered(np.array([[10.0, 0.0], [4.5, 0.0]]))
     sol.scattered(np.array([[5.0, 0.0]]))  # on the surface is fine
     with pytest.raises(ValueError, match="inside cylinder 0"):
-        scatter.energy_and_gradient(cyl, scatter.PlaneWave(), 1000.0, WORLD.medium, np.array([[0.1, 0.1]]))
+        _area_rule.energy_and_gradient(cyl, scatter.PlaneWave(), 1000.0, WORLD.medium, np.array([[0.1, 0.1]]))
 
 
 @pytest.mark.parametrize("f", [0.0, -10.0])
@@ -84,7 +85,7 @@ def test_other_bad_arguments():
     with pytest.raises(ValueError, match="order must be"):
         scatter.solve(cyl, scatter.PlaneWave(), 1000.0, WORLD.medium, order=2.5)
     with pytest.raises(ValueError, match="weights must have shape"):
-        scatter.energy_and_gradient(cyl, scatter.PlaneWave(), 1000.0, WORLD.medium, np.array([[9.0, 0]]), [1.0, 2.0])
+        _area_rule.energy_and_gradient(cyl, scatter.PlaneWave(), 1000.0, WORLD.medium, np.array([[9.0, 0]]), [1.0, 2.0])
     with pytest.raises(ValueError, match=r"points must have shape \(P, 2\)"):
         scatter.solve(cyl, scatter.PlaneWave(), 1000.0, WORLD.medium).total(np.zeros((3, 3)))
     with pytest.raises(ValueError, match="source must provide the scatter.Source protocol"):
