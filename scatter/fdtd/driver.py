@@ -43,27 +43,25 @@ def advance(
 ):
     """Advance ``n`` steps from step ``step0`` (see the module docstring).
 
-    Args:
+    Args (records of :mod:`scatter.fdtd.records`, read by field name):
         state: ``(p, vx, vy)``; split: ``(px, py)``; mats: the coefficient arrays of
-            :func:`materials.fill_box`; pml: ``(a_centres, f_centres, a_faces, f_faces)``.
-        source: ``(active, j0, i0, patch, gain, omega, ramp_time)``.
-        incident: ``(frames (F, no, no), n_transient, period, active)``.
-        motion: ``(c0 (M, 2), r0 (M,), u (M, 2), rdot (M,), t0, reach (M,), faces (M,) bool, parallel band
-            rebuilds, active)``.
-        cyl: ``(cx, cy, r, kind, stiffness, density)``, updated in place by the motion.
+            :func:`materials.fill_box`; pml: a ``PmlArgs``.
+        source: a ``SourceArgs``; incident: an ``IncidentArgs``; motion: a ``MotionArgs``.
+        cyl: a ``CylinderArgs``, its arrays updated in place by the motion.
         consts: as :func:`materials.fill_box`; rows: three (n,) float64 scratch arrays.
         out: (n, 4) float64 receiving ``(t, E_sc, E_focus, E_inc)`` after each step.
-        dft: ``(re, im, active)`` float64 (N, N) accumulators.
-        frames: ``(array (n, no, no) float32, active)`` receiving Omega's pressure after each step.
+        dft: a ``DftArgs``; frames: a ``FrameArgs`` receiving Omega's pressure after each step.
     """
     p, vx, vy = state
     px, py = split
     kp, bx, by, phi, wx, wy = mats[0], mats[1], mats[2], mats[3], mats[4], mats[5]
-    apc, fpc, apf, fpf = pml
-    s_on, j0, i0, patch, gain, omega, tr = source
-    inc_frames, n_tr, period, inc_on = incident
-    c0, r0, u, rdot, t0, reach, faces, parallel, moving = motion
-    cx, cy, r = cyl[0], cyl[1], cyl[2]
+    apc, fpc, apf, fpf = pml.a_centres, pml.f_centres, pml.a_faces, pml.f_faces
+    s_on, j0, i0, patch = source.active, source.j0, source.i0, source.patch
+    gain, omega, tr = source.gain, source.omega, source.ramp_time
+    inc_frames, n_tr, period, inc_on = incident.frames, incident.n_transient, incident.period, incident.active
+    c0, r0, u, rdot, t0 = motion.c0, motion.r0, motion.u, motion.rdot, motion.t0
+    reach, faces, parallel, moving = motion.reach, motion.faces, motion.parallel, motion.moving
+    cx, cy, r = cyl.cx, cyl.cy, cyl.r
     origin, dx = consts[0], consts[1]
     area = dx * dx
     no = inc_frames.shape[1]
@@ -108,8 +106,8 @@ def advance(
         out[s, 1] = sc * area
         out[s, 2] = fo * area
         out[s, 3] = inc * area
-        if dft[2]:
+        if dft.active:
             wt = omega * nxt * dt
-            accumulate_dft(p, dft[0], dft[1], math.cos(wt), math.sin(wt))
-        if frames[1]:
-            frames[0][s] = p[npml : npml + no, npml : npml + no]
+            accumulate_dft(p, dft.re, dft.im, math.cos(wt), math.sin(wt))
+        if frames.active:
+            frames.array[s] = p[npml : npml + no, npml : npml + no]

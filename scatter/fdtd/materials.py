@@ -30,10 +30,22 @@ import numpy as np
 from numba import prange
 
 from .geometry import crossing_fraction, rect_fraction, segment_fraction
+from .records import CylinderArgs
 
-__all__ = ["KIND_CODES", "CylinderArrays", "fill_box", "fill_band", "energy_correction", "soft_theta_min"]
+__all__ = [
+    "KIND_CODES",
+    "PENETRABLE",
+    "RIGID",
+    "SOFT",
+    "CylinderArrays",
+    "fill_box",
+    "fill_band",
+    "energy_correction",
+    "soft_theta_min",
+]
 
-KIND_CODES = {"penetrable": 0, "rigid": 1, "soft": 2}
+PENETRABLE, RIGID, SOFT = 0, 1, 2  # kind codes in the compiled kernels (Numba reads them as constants)
+KIND_CODES = {"penetrable": PENETRABLE, "rigid": RIGID, "soft": SOFT}
 BOX_MARGIN_CELLS = 4  # beyond the radius: the order-blending ramp reaches 2.5 cells
 TINY = 1e-12
 
@@ -59,14 +71,14 @@ class CylinderArrays:
         self.cy = np.array(cylinders.centers[:, 1], dtype=np.float64)
         self.r = np.array(cylinders.radii, dtype=np.float64)
         self.kind = np.array([KIND_CODES[k] for k in cylinders.kind], dtype=np.int64)
-        pen = self.kind == 0
+        pen = self.kind == PENETRABLE
         rho = np.where(pen, np.nan_to_num(cylinders.density, nan=medium.density), medium.density)
         c = np.where(pen, np.nan_to_num(cylinders.sound_speed, nan=medium.sound_speed), medium.sound_speed)
         self.rho = rho.astype(np.float64)
         self.stiffness = (rho * c**2).astype(np.float64)
 
-    def as_tuple(self):
-        return (self.cx, self.cy, self.r, self.kind, self.stiffness, self.rho)
+    def as_record(self) -> CylinderArgs:
+        return CylinderArgs(self.cx, self.cy, self.r, self.kind, self.stiffness, self.rho)
 
     def moved(self, centers, radii):
         out = object.__new__(CylinderArrays)
@@ -106,10 +118,10 @@ def _cell(x, y, dx, cx, cy, r, kind, kint, k0, sliver):
         f = rect_fraction(x - h, x + h, y - h, y + h, cx[m], cy[m], r[m])
         dist = math.hypot(x - cx[m], y - cy[m])
         nu_f -= f
-        if kind[m] == 0:
+        if kind[m] == PENETRABLE:
             comp += f / kint[m]
             nonrigid += f
-        elif kind[m] == 2:
+        elif kind[m] == SOFT:
             comp += f / k0
             nonrigid += f
             soft_in = soft_in or dist < r[m]
@@ -131,7 +143,7 @@ def _cell(x, y, dx, cx, cy, r, kind, kint, k0, sliver):
                 u, v, along_x = x, y + (face - 2.5) * dx, False
             open_ = 1.0
             for m in range(r.size):
-                if kind[m] != 1:
+                if kind[m] != RIGID:
                     continue
                 if along_x:
                     open_ -= segment_fraction(u, v - h, v + h, cx[m], cy[m], r[m])
@@ -160,11 +172,11 @@ def _face(xa, ya, xb, yb, dx, along_x, cx, cy, r, kind, rho, rho0, theta_min):
             continue
         beta = rect_fraction(xf - h, xf + h, yf - h, yf + h, cx[m], cy[m], r[m])
         beta_f -= beta
-        if kind[m] == 0:
+        if kind[m] == PENETRABLE:
             mass += beta * rho[m]
             continue
         w = min(w, _blend(math.hypot(xf - cx[m], yf - cy[m]) - r[m], dx))
-        if kind[m] == 1:
+        if kind[m] == RIGID:
             if along_x:
                 open_ -= segment_fraction(xf, yf - h, yf + h, cx[m], cy[m], r[m])
             else:

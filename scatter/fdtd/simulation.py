@@ -23,8 +23,9 @@ from ..cylinders import Cylinders
 from ..medium import Medium
 from .driver import advance, cylinder_boxes
 from .grid import Grid
-from .materials import BOX_MARGIN_CELLS, CylinderArrays, fill_band, fill_box, soft_theta_min
+from .materials import BOX_MARGIN_CELLS, PENETRABLE, RIGID, CylinderArrays, fill_band, fill_box, soft_theta_min
 from .pml import DEFAULT_REFLECTION, pml_factors
+from .records import CylinderArgs, DftArgs, FrameArgs, IncidentArgs, MotionArgs, PmlArgs, SourceArgs
 from .source import GaussianSource
 
 __all__ = ["Simulation", "Energies"]
@@ -166,27 +167,41 @@ class Simulation:
         self.last_energies = (0.0, 0.0, 0.0)
         self._no_frames = np.zeros((1, no, no), f32)
         self._no_dft = np.zeros((1, 1))
-        self._no_cylinders = (np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, np.int64), np.zeros(0), np.zeros(0))
-        self._still = (
-            np.zeros((0, 2)),
-            np.zeros(0),
-            np.zeros((0, 2)),
-            np.zeros(0),
-            0.0,
-            np.zeros(0),
-            np.zeros(0, dtype=np.bool_),
-            True,
-            False,
+        self._no_cylinders = CylinderArgs(
+            np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
+        )
+        self._still = MotionArgs(
+            c0=np.zeros((0, 2)),
+            r0=np.zeros(0),
+            u=np.zeros((0, 2)),
+            rdot=np.zeros(0),
+            t0=0.0,
+            reach=np.zeros(0),
+            faces=np.zeros(0, dtype=np.bool_),
+            parallel=True,
+            moving=False,
         )
         if source is not None:
             j0, i0, patch = self._patch
-            self._source_args = (True, j0, i0, patch, float(self._source_gain), source.omega, source.ramp_time)
+            self._source_args = SourceArgs(
+                active=True,
+                j0=j0,
+                i0=i0,
+                patch=patch,
+                gain=float(self._source_gain),
+                omega=source.omega,
+                ramp_time=source.ramp_time,
+            )
         else:
-            self._source_args = (False, 0, 0, np.zeros((1, 1)), 0.0, 1.0, 1.0)
+            self._source_args = SourceArgs(
+                active=False, j0=0, i0=0, patch=np.zeros((1, 1)), gain=0.0, omega=1.0, ramp_time=1.0
+            )
         if incident is not None:
-            self._incident_args = (incident.frames, incident.n_transient, incident.period, True)
+            self._incident_args = IncidentArgs(
+                frames=incident.frames, n_transient=incident.n_transient, period=incident.period, active=True
+            )
         else:
-            self._incident_args = (self._no_frames, 1, 1, False)
+            self._incident_args = IncidentArgs(frames=self._no_frames, n_transient=1, period=1, active=False)
 
     # -- validation -----------------------------------------------------------------------------
     def _check_source(self, source: GaussianSource) -> None:
@@ -236,7 +251,7 @@ class Simulation:
         return cylinder_boxes(arrays.cx, arrays.cy, arrays.r, self.grid.origin, self.grid.dx)
 
     def _fill(self, box, arrays: CylinderArrays, adjust: bool) -> None:
-        fill_box(box[0], box[1], box[2], box[3], arrays.as_tuple(), self._mats, self._state, self._consts, adjust)
+        fill_box(box[0], box[1], box[2], box[3], arrays.as_record(), self._mats, self._state, self._consts, adjust)
 
     def move_to(self, centers, radii=None) -> None:
         """Move (and resize) the cylinders; coefficients are rebuilt in a band around the old and new
@@ -257,8 +272,8 @@ class Simulation:
                     circle,
                     reach[m] + jump[m],
                     True,
-                    arrays.kind[m] != 1,
-                    arrays.as_tuple(),
+                    arrays.kind[m] != RIGID,
+                    arrays.as_record(),
                     self._mats,
                     self._state,
                     self._consts,
@@ -298,28 +313,34 @@ class Simulation:
         g = self.grid
         no = g.n_omega
         out = np.empty((steps, 4))
-        frames = (np.empty((steps, no, no), np.float32), True) if record_frames else (self._no_frames, False)
-        dft = (self._dft[0], self._dft[1], True) if self._dft is not None else (self._no_dft, self._no_dft, False)
-        cyl = self._arrays.as_tuple() if self._arrays is not None else self._no_cylinders
+        if record_frames:
+            frames = FrameArgs(array=np.empty((steps, no, no), np.float32), active=True)
+        else:
+            frames = FrameArgs(array=self._no_frames, active=False)
+        if self._dft is not None:
+            dft = DftArgs(re=self._dft[0], im=self._dft[1], active=True)
+        else:
+            dft = DftArgs(re=self._no_dft, im=self._no_dft, active=False)
+        cyl = self._arrays.as_record() if self._arrays is not None else self._no_cylinders
         advance(
-            steps,
-            self.step_index,
-            g.dt,
-            self._state,
-            (self.px, self.py),
-            self._mats,
-            (self.apc, self.fpc, self.apf, self.fpf),
-            g.n_pml,
-            self._source_args,
-            self._incident_args,
-            motion,
-            cyl,
-            self._consts,
-            self._blend,
-            tuple(self._rows),
-            out,
-            dft,
-            frames,
+            n=steps,
+            step0=self.step_index,
+            dt=g.dt,
+            state=self._state,
+            split=(self.px, self.py),
+            mats=self._mats,
+            pml=PmlArgs(a_centres=self.apc, f_centres=self.fpc, a_faces=self.apf, f_faces=self.fpf),
+            npml=g.n_pml,
+            source=self._source_args,
+            incident=self._incident_args,
+            motion=motion,
+            cyl=cyl,
+            consts=self._consts,
+            blend=self._blend,
+            rows=tuple(self._rows),
+            out=out,
+            dft=dft,
+            frames=frames,
         )
         self.step_index += steps
         if self._dft is not None:
@@ -330,7 +351,7 @@ class Simulation:
             raise FloatingPointError(f"the simulation produced non-finite energies by t = {self.time:.4g} s")
         if steps:
             self.last_energies = tuple(out[-1, 1:])
-        return Energies(out[:, 0], out[:, 1], out[:, 2], out[:, 3], frames[0] if record_frames else None)
+        return Energies(out[:, 0], out[:, 1], out[:, 2], out[:, 3], frames.array if record_frames else None)
 
     def _plan_motion(self, steps, velocities, radius_rates):
         if self.cylinders is None:
@@ -365,20 +386,31 @@ class Simulation:
             raise ValueError(f"the commanded motion breaks the layout at its end: {exc}") from None
         self._check_cylinders(final)
         reach = self._band_reach()
-        parallel = not (self._arrays.kind == 1).any()  # rigid re-seeding reads neighbouring rows
-        return (c0, r0, u, rdot, self.time, reach, self._face_updates(), parallel, True), final
+        parallel = not (self._arrays.kind == RIGID).any()  # rigid re-seeding reads neighbouring rows
+        motion = MotionArgs(
+            c0=c0,
+            r0=r0,
+            u=u,
+            rdot=rdot,
+            t0=self.time,
+            reach=reach,
+            faces=self._face_updates(),
+            parallel=parallel,
+            moving=True,
+        )
+        return motion, final
 
     def _band_reach(self) -> np.ndarray:
         """(M,) half-width in m, beyond the outline's own shift, of the band a small move can change:
         a cell cut by the outline (half-diagonal 0.71 dx), or near rigid and soft ones the 2.5 dx
         order blend."""
-        return self.grid.dx * np.where(self._arrays.kind == 0, 0.75, 2.6)
+        return self.grid.dx * np.where(self._arrays.kind == PENETRABLE, 0.75, 2.6)
 
     def _face_updates(self) -> np.ndarray:
         """(M,) whether moving each cylinder changes face coefficients (all but penetrable cylinders
         of the background's density)."""
         a = self._arrays
-        return ~((a.kind == 0) & (a.rho == self.medium.density))
+        return ~((a.kind == PENETRABLE) & (a.rho == self.medium.density))
 
     # -- outputs --------------------------------------------------------------------------------
     def pressure(self) -> np.ndarray:
