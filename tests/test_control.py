@@ -240,3 +240,39 @@ def test_robot_constraints_are_the_configurations_margins():
             rows = [k for k, (a, b) in enumerate(m["pairs"]) if a in movers or b in movers]
             assert np.array_equal(g, np.concatenate([m["gap"][rows], m["source"][sorted(movers)]]))
             assert (g.min() >= -FEASIBILITY_TOL) == cfg.is_feasible(d)
+
+
+def test_travel_hold_policy_walks_travels_and_holds_reproducibly():
+    """The data policy reaches feasible layouts at full speed and holds them still for 20-40 actions
+    (what the goal search asks the models about), the same actions for the same run, others for
+    another run, and never a RandomPolicy's draws."""
+    import gymnasium as gym
+
+    robot = Robot("P2")
+    policy = control.TravelHoldPolicy("P2", seed=0, stream="train")
+    d = robot.config.initial_state(0, "train")
+
+    def episode(run, n=200):
+        policy.reset(run)
+        state, acts = d.copy(), []
+        for _ in range(n):
+            a = policy.act({"state": state})
+            assert np.all(np.abs(a) <= robot.max_rate + 1e-9)
+            acts.append(a)
+            state = np.clip(state + a * robot.interval, robot.lower, robot.upper)
+        return np.array(acts)
+
+    a0, again, a1 = episode(0), episode(0), episode(1)
+    assert np.array_equal(a0, again) and not np.array_equal(a0, a1)
+    still = np.all(a0 == 0.0, axis=1)
+    longest, count = 0, 0
+    for s in still:
+        count = count + 1 if s else 0
+        longest = max(longest, count)
+    assert 20 <= longest <= 40 + 3  # one hold (a stalled trip may add up to 3 still actions)
+    assert still.mean() > 0.2  # a good share of the episode holds still (27 % in this one)
+    random = control.RandomPolicy(
+        gym.spaces.Box(-robot.max_rate, robot.max_rate, (robot.size,)), seed=0, stream="train"
+    )
+    random.reset(0)
+    assert not np.allclose(random.act(), a0[0])
