@@ -383,3 +383,10 @@ def test_training_configuration_is_validated_in_physics_words():
     assert cfg.scored_from == 3  # a cold window keeps a scored action
     with pytest.raises(Exception):  # frozen
         cfg.lr = 1.0
+
+
+def test_an_unknown_data_policy_lists_the_valid_ones(tmp_path):
+    with pytest.raises(
+        ValueError, match=r"unknown data policy 'greedy'; valid policies are \['random', 'travel_hold'\]"
+    ):
+        generate_dataset("P1", tmp_path / "d", episodes=1, image_size=16, points_per_wavelength=8, policy="greedy")
