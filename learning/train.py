@@ -274,18 +274,29 @@ def _resumed(cfg: TrainConfig, last: Path, spec: dict) -> _Run:
 
 
 def train(
-    data, out, model: str = "aem", *, resume: bool = False, progress: bool = True, threads: int | None = None, **options
+    data,
+    out,
+    model: str = "aem",
+    *,
+    config: TrainConfig | None = None,
+    resume: bool = False,
+    progress: bool = True,
+    threads: int | None = None,
+    **options,
 ):
-    """Train ``model`` on the dataset folder ``data``; checkpoints and figures go to ``out``.
+    """Train a model on the dataset folder ``data``; checkpoints and figures go to ``out``.
 
-    ``options`` are the fields of :class:`TrainConfig` (validated there). ``resume``: continue the
+    The run's options: ``config`` (a :class:`TrainConfig`), or its fields as keyword ``options``
+    with ``model`` (validated by TrainConfig), not both. ``resume``: continue the
     run of ``out/last.pt`` if there is one (a finished run is loaded and left as it is); otherwise
     a fresh run, which refuses a folder that already holds one. ``threads``: torch's CPU threads.
 
     Returns:
         ``(model, history)`` with history a list of per-epoch dicts (train / validation loss, time).
     """
-    cfg = TrainConfig(model=model, **options)
+    if config is not None and options:
+        raise ValueError(f"pass a TrainConfig or its fields ({sorted(options)}), not both")
+    cfg = config if config is not None else TrainConfig(model=model, **options)
     if cfg.device == "cuda" and not torch.cuda.is_available():
         raise ValueError("--device cuda asked but no CUDA device is available; use --device cpu")
     if threads:

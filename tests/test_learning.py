@@ -390,3 +390,13 @@ def test_an_unknown_data_policy_lists_the_valid_ones(tmp_path):
         ValueError, match=r"unknown data policy 'greedy'; valid policies are \['random', 'travel_hold'\]"
     ):
         generate_dataset("P1", tmp_path / "d", episodes=1, image_size=16, points_per_wavelength=8, policy="greedy")
+
+
+def test_train_takes_a_config_or_its_fields_not_both(tiny, tmp_path):
+    from learning.train import TrainConfig
+
+    cfg = TrainConfig(model="node", horizon=4, epochs=1, steps_per_epoch=2, batch=2)
+    with pytest.raises(ValueError, match=r"pass a TrainConfig or its fields \(\['lr'\]\), not both"):
+        train(tiny, tmp_path / "x", config=cfg, lr=1e-3, progress=False)
+    _, hist = train(tiny, tmp_path / "y", config=cfg, progress=False)
+    assert len(hist) == 1 and json.loads((tmp_path / "y" / "config.json").read_text())["model"] == "node"
