@@ -33,7 +33,7 @@ from scipy.stats import pearsonr, spearmanr  # noqa: E402
 from .models import SHIPPED, load_models  # noqa: E402
 from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
 
-_MODELS = dict(models=SHIPPED / "quick", image_size=32, ppw=12.0)  # the shipped models and their grid
+_MODELS = dict(models=SHIPPED / "quick", image_size=64, ppw=12.0)  # the shipped models and their grid
 PRESETS = {
     "smoke": dict(configs=["P1"], layouts=6, **_MODELS),
     "quick": dict(configs=["P1", "P2", "P4", "F2"], layouts=100, **_MODELS),

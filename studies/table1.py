@@ -77,10 +77,17 @@ PRESETS = {
         image_size=16,
         models=None,
         animate="P1",
-        data=dict(episodes=2, actions=12),
+        data=dict(episodes=2, actions=12, policy="travel_hold"),
         mpc=dict(horizon=2, tail=2, candidates=16, beta=0.05, goals=dict(samples=8, every=5, settle=4, score_from=2)),
         training=dict(
-            preset="cpu", horizon=4, epochs=1, steps_per_epoch=2, batch=4, lr=3e-3, robot_encoder="cylinders"
+            preset="cpu",
+            horizon=4,
+            epochs=1,
+            steps_per_epoch=2,
+            batch=4,
+            lr=3e-3,
+            robot_encoder="cylinders",
+            log_weight=0.1,
         ),
     ),
     "quick": dict(
@@ -90,13 +97,20 @@ PRESETS = {
         optimum_starts=12,
         actions=200,
         ppw=12.0,
-        image_size=32,
+        image_size=64,
         models=SHIPPED / "quick",
         animate="F2",
-        data=dict(episodes=64, actions=200),
+        data=dict(episodes=48, actions=200, policy="travel_hold"),
         mpc=dict(horizon=5, tail=15, candidates=256, beta=0.05, goals=GOALS),
         training=dict(
-            preset="cpu", horizon=20, epochs=10, steps_per_epoch=100, batch=16, lr=3e-3, robot_encoder="cylinders"
+            preset="cpu",
+            horizon=20,
+            epochs=10,
+            steps_per_epoch=100,
+            batch=16,
+            lr=3e-3,
+            robot_encoder="cylinders",
+            log_weight=0.1,
         ),
     ),
     "full": dict(
@@ -109,10 +123,17 @@ PRESETS = {
         image_size=128,
         models=None,
         animate="F2",
-        data=dict(episodes=400, actions=200),
+        data=dict(episodes=400, actions=200, policy="travel_hold"),
         mpc=dict(horizon=5, tail=15, candidates=256, beta=0.05, goals=GOALS),
         training=dict(
-            preset="paper", horizon=20, epochs=40, steps_per_epoch=400, batch=32, lr=1e-3, robot_encoder="cylinders"
+            preset="paper",
+            horizon=20,
+            epochs=40,
+            steps_per_epoch=400,
+            batch=32,
+            lr=1e-3,
+            robot_encoder="cylinders",
+            log_weight=0.1,
         ),
     ),
 }

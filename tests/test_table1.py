@@ -289,13 +289,18 @@ def test_shipped_checkpoints_match_their_manifest():
             assert abs(n["parameters"] - a["parameters"]) <= 0.1 * a["parameters"]
             assert a["dataset"]["episodes"] == cfg["data"]["episodes"] and a["dataset"]["stream"] == "train"
             assert a["dataset"]["seed"] == n["dataset"]["seed"] == k == a["training"]["seed"]
+            for e in (a, n):  # the recipe of the preset: data policy, sensor images, loss
+                assert e["dataset"]["policy"] == cfg["data"]["policy"]
+                assert e["dataset"]["image_size"] == cfg["image_size"]
+                assert e["training"]["log_weight"] == cfg["training"]["log_weight"]
     assert len(found) == 2 * len(cfg["configs"])
-    from learning.model import DEFAULT_ROBOT_ENCODER
+    from learning.model import DEFAULT_ROBOT_ENCODER, LATEST_ARCHITECTURE
     from learning.train import load_model
 
     for models in found.values():  # trained with today's default encoder (the docs' numbers are theirs)
         assert len(models) == cfg["training_seeds"]
         assert all(load_model(path).robot_encoder == DEFAULT_ROBOT_ENCODER for _, path, _ in models)
+        assert all(load_model(path).architecture == LATEST_ARCHITECTURE for _, path, _ in models)
 
 
 def test_resume_with_other_settings_is_refused(smoke):
