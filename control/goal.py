@@ -175,4 +175,4 @@ class GoalSearch:
 
     def _toward_goal(self, rb: Robot, d0) -> np.ndarray:
         """The transit action: every coordinate at full speed towards the goal, none past it."""
-        return np.clip((self.goal - d0) / rb.interval, -rb.max_rate, rb.max_rate)
+        return rb.full_speed_toward(d0, self.goal)

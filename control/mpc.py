@@ -104,10 +104,13 @@ class _MPCBase:
             d = nxt
         return out
 
+    def feasible_steps(self, d0, actions) -> np.ndarray:
+        """(..., H) whether each state along the (..., H, n) sequences from ``d0`` is feasible."""
+        return self.robot.feasible_many(d0 + self.robot.interval * np.cumsum(actions, axis=-2))
+
     def feasible(self, d0, actions) -> np.ndarray:
         """(B,) whether every state along each of the (B, H, n) sequences from ``d0`` is feasible."""
-        states = d0 + self.robot.interval * np.cumsum(actions, axis=1)
-        return self.robot.feasible_many(states).all(axis=1)
+        return self.feasible_steps(d0, actions).all(axis=1)
 
     def _extended(self, actions):
         """The actions followed by ``tail`` actions at rest (numpy or torch)."""
@@ -231,7 +234,7 @@ class GradientMPC(_MPCBase):
                 x.copy_(torch.as_tensor(clipped / rb.max_rate, dtype=torch.float32))
         self.plan = x.detach().numpy() * rb.max_rate
         # the box projection keeps the bounds, not the gaps: the plan stops before its first infeasible state
-        ok = self.robot.feasible_many(d0 + rb.interval * np.cumsum(self.plan, axis=0))
+        ok = self.feasible_steps(d0, self.plan)
         if not ok.all():
             self.plan[int(np.argmin(ok)) :] = 0.0
         return self.plan[0].copy()

@@ -102,7 +102,7 @@ class TravelHoldPolicy:
             if distance <= 1e-9 or self._stalled >= 3:
                 self._phase, self._left = "hold", int(self.rng.integers(self.hold[0], self.hold[1] + 1))
             else:
-                return np.clip((self._goal - d) / rb.interval, -rb.max_rate, rb.max_rate)
+                return rb.full_speed_toward(d, self._goal)
         if self._phase == "hold":
             if self._left > 0:
                 self._left -= 1

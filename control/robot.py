@@ -90,6 +90,10 @@ class Robot:
         """The configuration's feasibility test (:meth:`scatter.scenarios.Configuration.is_feasible`)."""
         return self.config.is_feasible(d)
 
+    def full_speed_toward(self, d, goal) -> np.ndarray:
+        """The action (n,) m/s that moves every coordinate towards ``goal`` at full speed, none past it."""
+        return np.clip((np.asarray(goal, float) - d) / self.interval, -self.max_rate, self.max_rate)
+
     def feasible_many(self, states) -> np.ndarray:
         """(...,) bool for states (..., n): :meth:`scatter.scenarios.Configuration.feasible_many`."""
         return self.config.feasible_many(states)

@@ -133,11 +133,10 @@ def test_tail_cost_by_hand():
     assert mpc._costs(signals, acts)[0] == pytest.approx(energy + penalty, rel=1e-12)
 
 
-class CollisionModel:
+class CollisionModel(QuadraticModel):
     """P2: predicts an energy that falls as the two cylinders approach, lowest where they overlap,
     a layout no dataset holds: a planner that believed it would drive them into each other."""
 
-    reference_energy = 1.0
     K = 2
 
     def _signals(self, d0, acts, lib):
@@ -145,13 +144,6 @@ class CollisionModel:
         gap = ((states[..., 0:2] - states[..., 2:4]) ** 2).sum(-1)
         sig = gap.repeat_interleave(self.K, dim=1) if lib is torch else np.repeat(gap, self.K, axis=1)
         return lib.stack([sig, sig], 1)
-
-    def predict(self, observation, robot_state, actions, t0=0.0):
-        a = np.asarray(actions, float)
-        return self._signals(np.asarray(robot_state, float), a if a.ndim == 3 else a[None], np)
-
-    def predict_torch(self, observation, robot_state, actions, t0=0.0):
-        return self._signals(np.asarray(robot_state, float), actions.double(), torch)
 
 
 @pytest.mark.parametrize("planner", ["shooting", "gradient"])
