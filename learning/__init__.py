@@ -1,12 +1,12 @@
 """learning: FDTD datasets, the AEM latent wave model, the NODE baseline and their training.
 
 ``generate_dataset`` writes random-policy episodes to HDF5 (resumable, joblib or Dask);
-``WindowDataset`` serves windows of h actions; ``build_model("aem" | "aem_nopml" | "node", ...)``;
+``WindowDataset`` serves windows of h actions; ``build_model("aem" | "aem_nopml" | "aem_nolayers" | "node", ...)``;
 ``train`` / ``load_model``. Every model offers ``predict(observation, state, actions, t0)``, the
 protocol :mod:`control.mpc` plans over.
 """
 
-from .aem import AEM, AEMNoPML
+from .aem import AEM, AEMNoLayers, AEMNoPML
 from .datasets import dataset_files, generate_dataset, read_episode
 from .latent import integrate_latent_wave
 from .model import MODELS, PRESETS, LatentModel, build_model, parameter_count
@@ -22,6 +22,7 @@ __all__ = [
     "Normalization",
     "AEM",
     "AEMNoPML",
+    "AEMNoLayers",
     "NODE",
     "MODELS",
     "PRESETS",

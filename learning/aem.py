@@ -42,7 +42,8 @@ are architecture 1 and load as they were trained):
   by the square root of the output scale, so that an O(1) encoder output is an O(1) normalized
   energy whatever the calibration).
 
-``aem_nopml`` is the ablation with ``sigma = 0``. Paper: Shah et al., Sec. III (AEM), Fig. 2.
+``aem_nopml`` is the ablation with ``sigma = 0``, ``aem_nolayers`` the one without the absorbing layers
+(the learned damping kept). Paper: Shah et al., Sec. III (AEM), Fig. 2.
 """
 
 from __future__ import annotations
@@ -67,7 +68,7 @@ from .latent import (
 )
 from .model import DEFAULT_ROBOT_ENCODER, LATEST_ARCHITECTURE, MODELS, LatentModel
 
-__all__ = ["AEM", "AEMNoPML", "ARCHITECTURES"]
+__all__ = ["AEM", "AEMNoPML", "AEMNoLayers", "ARCHITECTURES"]
 
 PML_FRACTION = 0.15  # of Gamma at each end
 PML_DESIGN_SPEED = 0.75  # of the CFL limit: the middle of the speeds architecture 2 allows
@@ -101,7 +102,8 @@ def earliest_arrival(config: str) -> float:
 
 class AEM(LatentModel):
     name = "aem"
-    damping = True
+    damping = True  # the learned damping everywhere on Gamma
+    layers = True  # the absorbing layers at both ends of Gamma
 
     def __init__(
         self, spec, norm, preset="cpu", robot_encoder=DEFAULT_ROBOT_ENCODER, architecture: int = LATEST_ARCHITECTURE
@@ -179,11 +181,9 @@ class AEM(LatentModel):
         z0, v0 = ic[:, 0], ic[:, 1]
         source = (self.source @ self.basis).expand(b, 2, -1)
         if self.damping:
-            sigma = (
-                F.softplus(self.pml_gain) * self.pml_profile
-                + self.arch["floor"]
-                + F.softplus(self.damping_profile @ self.node_cosines + self.damping_bias)
-            )
+            sigma = self.arch["floor"] + F.softplus(self.damping_profile @ self.node_cosines + self.damping_bias)
+            if self.layers:
+                sigma = sigma + F.softplus(self.pml_gain) * self.pml_profile
         else:
             sigma = torch.zeros_like(z0[0, 0])
         sigma = sigma.expand(b, 2, -1)
@@ -205,5 +205,14 @@ class AEMNoPML(AEM):
     damping = False
 
 
+class AEMNoLayers(AEM):
+    """The ablation of the absorbing layers alone: the learned damping (and architecture 1's floor)
+    kept, the layers' term ``softplus(gain) * sigma_PML(x)`` removed (its gain stays, unused)."""
+
+    name = "aem_nolayers"
+    layers = False
+
+
 MODELS["aem"] = AEM
 MODELS["aem_nopml"] = AEMNoPML
+MODELS["aem_nolayers"] = AEMNoLayers

@@ -32,7 +32,15 @@ from scatter.provenance import versions
 
 from . import aem, node  # noqa: F401  (registers the models)
 from .encoders import ROBOT_ENCODERS, check_robot_encoder
-from .model import DEFAULT_ROBOT_ENCODER, MODELS, PRESETS, LatentModel, build_model, parameter_count
+from .model import (
+    DEFAULT_ROBOT_ENCODER,
+    LATEST_ARCHITECTURE,
+    MODELS,
+    PRESETS,
+    LatentModel,
+    build_model,
+    parameter_count,
+)
 from .windows import Normalization, WindowDataset
 
 __all__ = ["train", "load_model", "TrainConfig", "split_episodes"]
@@ -159,6 +167,9 @@ class TrainConfig:
             after ``burn_in`` actions (at most ``horizon - 1``: every window keeps a scored action).
         robot_encoder: a key of ``learning.encoders.ROBOT_ENCODERS``.
         log_weight: weight of the log-energy term of the loss (0: the MSE alone).
+        architecture: the AEM's (a key of :data:`learning.aem.ARCHITECTURES`; NODE has one).
+        keep_epochs: also keep every epoch's weights (``epoch<k>.pt``, slim: no optimizer), for a
+            checkpoint chosen afterwards by another criterion than the validation MSE.
         device: ``cpu`` or ``cuda``.
     """
 
@@ -176,6 +187,8 @@ class TrainConfig:
     burn_in: int = 6
     robot_encoder: str = DEFAULT_ROBOT_ENCODER
     log_weight: float = 0.0
+    architecture: int = LATEST_ARCHITECTURE
+    keep_epochs: bool = False
     device: str = "cpu"
 
     def __post_init__(self):
@@ -196,6 +209,12 @@ class TrainConfig:
             raise ValueError(f"burn_in must be >= 0 actions; got {self.burn_in}")
         if not (math.isfinite(self.log_weight) and self.log_weight >= 0):
             raise ValueError(f"log_weight must be finite and >= 0 (0: the MSE alone); got {self.log_weight}")
+        from .aem import ARCHITECTURES
+
+        if self.architecture not in ARCHITECTURES:
+            raise ValueError(
+                f"unknown architecture {self.architecture!r}; valid architectures are {sorted(ARCHITECTURES)}"
+            )
         if self.device not in ("cpu", "cuda"):
             raise ValueError(f"device must be 'cpu' or 'cuda'; got {self.device!r}")
 
@@ -218,6 +237,10 @@ class _Run:
     windows: torch.Generator
 
 
+#: What a kept epoch's checkpoint leaves out: what only resuming needs.
+_NOT_SLIM = ("optimizer", "scheduler", "rng", "window_rng")
+
+
 def _schedule(cfg: TrainConfig, opt):
     return torch.optim.lr_scheduler.CosineAnnealingLR(
         opt, T_max=max(1, cfg.epochs * cfg.steps_per_epoch), eta_min=cfg.lr / 20
@@ -230,7 +253,7 @@ def _fresh(cfg: TrainConfig, out: Path, spec: dict, train_set) -> _Run:
         raise ValueError(f"{out} already holds a training run; pass --resume or choose another --out")
     torch.manual_seed(cfg.seed)
     norm = train_set.normalization()
-    net = build_model(cfg.model, spec, norm, cfg.preset, cfg.robot_encoder).to(cfg.device)
+    net = build_model(cfg.model, spec, norm, cfg.preset, cfg.robot_encoder, cfg.architecture).to(cfg.device)
     picks = torch.randint(len(train_set), (64,), generator=torch.Generator().manual_seed(cfg.seed)).tolist()
     net.calibrate(next(iter(DataLoader(Subset(train_set, picks), batch_size=64))), cfg.scored_from)
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
@@ -251,8 +274,13 @@ def _resumed(cfg: TrainConfig, last: Path, spec: dict) -> _Run:
             f"asks for {cfg.robot_encoder!r}: train into another folder (--out), or ask for that "
             "encoder (learning train --robot-encoder; a study's training preset)"
         )
+    if ck.get("architecture", 1) != cfg.architecture:
+        raise ValueError(
+            f"{last} holds an architecture-{ck.get('architecture', 1)} model; this run asks for architecture "
+            f"{cfg.architecture}: train into another folder (--out), or pass --architecture {ck.get('architecture', 1)}"
+        )
     norm = Normalization.from_dict(ck["norm"])
-    net = build_model(cfg.model, spec, norm, cfg.preset, cfg.robot_encoder, ck.get("architecture", 1))
+    net = build_model(cfg.model, spec, norm, cfg.preset, cfg.robot_encoder, cfg.architecture)
     net = net.to(cfg.device)
     missing = sorted(set(net.state_dict()) - set(ck["state"]))
     if missing:
@@ -392,6 +420,8 @@ def _fit(cfg: TrainConfig, run: _Run, out: Path, spec, layouts, record, train_se
             "window_rng": gen.get_state(),
         }
         _save(last, payload)
+        if cfg.keep_epochs:
+            _save(out / f"epoch{epoch + 1:02d}.pt", {k: v for k, v in payload.items() if k not in _NOT_SLIM})
         if val is not None and val < best:
             best = val
             _save(out / "best.pt", payload)
@@ -444,6 +474,10 @@ def main(argv=None):
     ap.add_argument("--batch", type=int)
     ap.add_argument("--lr", type=float, default=3e-3)
     ap.add_argument("--log-weight", type=float, default=0.0, help="weight of the log-energy term (0: MSE alone)")
+    ap.add_argument(
+        "--architecture", type=int, default=LATEST_ARCHITECTURE, help="the AEM's (learning.aem.ARCHITECTURES)"
+    )
+    ap.add_argument("--keep-epochs", action="store_true", help="keep every epoch's weights (epoch<k>.pt)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--resume", action="store_true")
     ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
@@ -464,6 +498,8 @@ def main(argv=None):
         device=args.device,
         robot_encoder=args.robot_encoder,
         log_weight=args.log_weight,
+        architecture=args.architecture,
+        keep_epochs=args.keep_epochs,
         **opts,
     )
     print(json.dumps(history[-1]))

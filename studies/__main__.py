@@ -15,6 +15,7 @@ STUDIES = {
     "prediction": "prediction",
     "table1": "table1",
     "landscape": "landscape",
+    "ablation": "ablation",
 }
 
 

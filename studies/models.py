@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from learning.datasets import generate_dataset
-from learning.model import DEFAULT_ROBOT_ENCODER
+from learning.model import DEFAULT_ROBOT_ENCODER, LATEST_ARCHITECTURE
 from learning.train import load_model, train
 from scatter.provenance import commit, versions
 
@@ -75,7 +75,7 @@ def _commands(config: str, name: str, data: dict, training: dict) -> list[str]:
         f"--preset {training['preset']} --horizon {training['horizon']} --epochs {training['epochs']} "
         f"--steps-per-epoch {training['steps_per_epoch']} --batch {training['batch']} --lr {training['lr']:g} "
         f"--seed {training['seed']} --robot-encoder {training.get('robot_encoder', 'mlp')} "
-        f"--log-weight {training.get('log_weight', 0.0):g}"
+        f"--log-weight {training.get('log_weight', 0.0):g} --architecture {training['architecture']}"
     )
     return [gen, fit]
 
@@ -111,6 +111,7 @@ def export_models(runs: dict, dest, notes: str | None = None) -> Path:
         tmp.replace(path)
         spec = json.loads((Path(data) / "dataset.json").read_text())
         training = dict(ck["config"])
+        training.setdefault("architecture", slim["architecture"])  # runs written before TrainConfig held it
         for k in ("train_episodes", "val_episodes"):
             training.pop(k, None)
         vals = [h["val"] for h in ck["history"] if h.get("val") is not None]
@@ -259,6 +260,8 @@ def _train_one(folder, run, name, training: dict, seed: int, device: str, progre
         threads=threads,
         robot_encoder=training.get("robot_encoder", DEFAULT_ROBOT_ENCODER),
         log_weight=training.get("log_weight", 0.0),
+        architecture=training.get("architecture", LATEST_ARCHITECTURE),
+        keep_epochs=training.get("keep_epochs", False),
     )
     return str(run)
 

@@ -369,7 +369,9 @@ def test_training_configuration_is_validated_in_physics_words():
     """Bad options fail before any data is read, naming the option, what arrived and what is valid."""
     from learning.train import TrainConfig
 
-    with pytest.raises(ValueError, match=r"unknown model 'nope'; valid models are \['aem', 'aem_nopml', 'node'\]"):
+    with pytest.raises(
+        ValueError, match=r"unknown model 'nope'; valid models are \['aem', 'aem_nolayers', 'aem_nopml', 'node'\]"
+    ):
         TrainConfig(model="nope")
     with pytest.raises(ValueError, match="learning rate must be finite and > 0; got -0.1"):
         TrainConfig(lr=-0.1)

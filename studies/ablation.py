@@ -1,0 +1,469 @@
+"""What each change of the AEM's recipe does, measured on the validation stream, with NODE given
+the same data and loss wherever they apply.
+
+Each **variant** changes one thing of the shipped recipe (AEM architecture 2, travel-hold data,
+log-energy weight 0.1, the checkpoint of the best validation MSE) and is trained for every
+configuration and training seed ``k`` on the dataset of family ``k`` of the training stream (the
+same dataset for every variant of that policy). Every trained model is scored on what no dataset
+drew and what no report uses (tuning belongs here, :mod:`scatter.scenarios` streams):
+
+- ``val_mse``: the mean squared error of ``E_sc`` and ``E_focus`` over every FDTD step of the
+  twenty-action windows (stride 10) of a travel-hold dataset of the **validation stream**, in units
+  of that dataset's steady mean ``E_ref`` (so that models normalized on different datasets are
+  comparable); windows from the encoded image, as in MPC's planning;
+- ``spearman`` / ``spearman_best_quarter`` / ``log_slope`` of each task's steady landscape
+  (:func:`studies.landscape.landscape_rows`) at validation layouts ``0 .. layouts - 1``.
+
+The ``rank_select`` variant is the recipe's own run with the checkpoint chosen afterwards by the
+mean of both tasks' steady Spearman correlation at **other** validation layouts (runs
+``SELECTION_OFFSET ..``; the recipe keeps every epoch's weights), so that choosing and scoring
+never see the same layout. Outputs: ``ablation.csv`` (one row per config, variant, model, training
+seed), ``summary.csv`` / ``summary.md`` (mean and std over training seeds), ``ablation.png`` and
+the results page.
+
+    python -m studies ablation --quick --out results/ablation        # P2, P4 x 2 seeds: ~80 min on 2 cores
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
+
+#: Validation runs from which the rank-selected checkpoint is chosen: far from the scored ones.
+SELECTION_OFFSET = 1000
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One change of the recipe, and the models it applies to.
+
+    Attributes:
+        key: the name in the tables; label: what changes, in words.
+        models: which of ``aem`` / ``node`` it is trained for (NODE wherever the change applies).
+        policy: the datasets' policy (:data:`learning.datasets.POLICIES`).
+        log_weight: weight of the log-energy term; architecture: the AEM's.
+        aem: the AEM's registry name (``aem``, ``aem_nolayers``, ``aem_nopml``).
+        select: ``val_mse`` (the best validation MSE of the training split) or ``rank`` (the
+            steady Spearman at the selection layouts, among the recipe's kept epochs).
+    """
+
+    key: str
+    label: str
+    models: tuple = ("aem", "node")
+    policy: str = "travel_hold"
+    log_weight: float = 0.1
+    architecture: int = 2
+    aem: str = "aem"
+    select: str = "val_mse"
+
+    def run_name(self, model: str) -> str:
+        """The registry name of ``model`` in this variant."""
+        return self.aem if model == "aem" else model
+
+    @property
+    def trains(self) -> bool:
+        """False for a variant that only chooses another checkpoint of the recipe's run."""
+        return self.select == "val_mse"
+
+
+#: The variants, each one change from the recipe (the registry's error lists the keys).
+VARIANTS = {
+    v.key: v
+    for v in (
+        Variant("recipe", "shipped recipe: architecture 2, travel-hold data, log weight 0.1"),
+        Variant("random_data", "random-walk data instead of travel-hold", policy="random"),
+        Variant("no_log", "no log-energy term (MSE alone)", log_weight=0.0),
+        Variant(
+            "architecture1", "AEM architecture 1 (32 nodes, first-order PML rule, floor 0.5)", ("aem",), architecture=1
+        ),
+        Variant("no_layers", "no absorbing layers (learned damping kept)", ("aem",), aem="aem_nolayers"),
+        Variant("no_damping", "no damping at all (sigma = 0)", ("aem",), aem="aem_nopml"),
+        Variant("rank_select", "recipe, checkpoint chosen by steady rank correlation", select="rank"),
+    )
+}
+
+_TRAINING = dict(preset="cpu", horizon=20, epochs=10, steps_per_epoch=100, batch=16, lr=3e-3, robot_encoder="cylinders")
+PRESETS = {
+    "smoke": dict(
+        configs=["P1"],
+        training_seeds=1,
+        variants=["recipe", "random_data", "no_layers", "rank_select"],
+        data=dict(episodes=3, actions=16, image_size=16, ppw=8.0),
+        validation_episodes=1,
+        layouts=6,
+        training=dict(_TRAINING, horizon=4, epochs=2, steps_per_epoch=2, batch=4),
+    ),
+    "quick": dict(
+        configs=["P2", "P4"],
+        training_seeds=2,
+        variants=list(VARIANTS),
+        data=dict(episodes=48, actions=200, image_size=64, ppw=12.0),
+        validation_episodes=8,
+        layouts=100,
+        training=_TRAINING,
+    ),
+    "full": dict(
+        configs=["P1", "P2", "P4", "F2"],
+        training_seeds=3,
+        variants=list(VARIANTS),
+        data=dict(episodes=48, actions=200, image_size=64, ppw=12.0),
+        validation_episodes=16,
+        layouts=200,
+        training=_TRAINING,
+    ),
+}
+
+
+def get_variant(key: str) -> Variant:
+    if key not in VARIANTS:
+        raise ValueError(f"unknown ablation variant {key!r}; valid variants are {sorted(VARIANTS)}")
+    return VARIANTS[key]
+
+
+def _train(data_folder, run, name, training: dict, variant: Variant, seed: int, keep: bool) -> str:
+    from learning.train import train
+
+    # resume=True: a finished run is loaded and left as it is, an interrupted one continues
+    train(
+        data_folder,
+        run,
+        name,
+        resume=True,
+        progress=False,
+        threads=1,
+        seed=int(seed),
+        log_weight=variant.log_weight,
+        architecture=variant.architecture,
+        keep_epochs=keep,
+        **training,
+    )
+    return str(run)
+
+
+def validation_mse(model, dataset, reference: float, batch: int = 32) -> float:
+    """Windowed MSE of ``model`` on ``dataset`` in units of ``reference`` (Pa^2 m^2): the model's
+    own normalized MSE times ``(E_own / reference)^2``."""
+    from learning.train import evaluate_loss
+
+    own = evaluate_loss(model, dataset, "cpu", model.norm, batch)
+    return float(own * (model.norm.energy / reference) ** 2)
+
+
+def _landscape(model, config, layouts, truth) -> dict:
+    from .landscape import landscape_rows
+
+    row = {}
+    for task in ("suppress", "focus"):
+        r, _ = landscape_rows(model, config, task, layouts, truth[task])
+        for m in ("spearman", "spearman_best_quarter", "log_slope"):
+            row[f"{m}_{task}"] = r[m]
+    return row
+
+
+def _select_by_rank(run: Path, config, layouts, truth) -> tuple[Path, int]:
+    """The kept epoch of ``run`` with the highest mean steady Spearman (both tasks) at ``layouts``."""
+    from learning.train import load_model
+
+    scores = []
+    for path in sorted(run.glob("epoch*.pt")):
+        row = _landscape(load_model(path, config), config, layouts, truth)
+        scores.append((np.nanmean([row["spearman_suppress"], row["spearman_focus"]]), path))
+    if not scores:
+        raise FileNotFoundError(f"{run} keeps no epoch checkpoints (epoch*.pt): train the recipe with keep_epochs")
+    best = max(scores, key=lambda s: np.nan_to_num(s[0], nan=-np.inf))[1]
+    return best, int(best.stem.removeprefix("epoch"))
+
+
+def _truths(config, runs, stream) -> dict:
+    import control
+    from control.gbo import LayoutObjective
+    from scatter.scenarios import get_configuration
+
+    layouts = np.array([get_configuration(config).initial_state(i, stream) for i in runs])
+    robot = control.Robot(config)
+    truth = {t: np.array([LayoutObjective(robot, t).value(d) for d in layouts]) for t in ("suppress", "focus")}
+    return dict(layouts=layouts, truth=truth)
+
+
+def main(argv=None) -> pd.DataFrame:
+    from joblib import Parallel, delayed
+
+    from learning.datasets import generate_dataset
+    from learning.train import load_model
+    from learning.windows import WindowDataset
+
+    from .models import check_held_out
+
+    started = time.perf_counter()
+    ap = study_parser(__doc__)
+    ap.add_argument("--workers", type=int, default=2, help="dataset workers, and models trained at a time")
+    ap.add_argument("--variants", nargs="+", default=None, help=f"a subset of {list(VARIANTS)}")
+    args = ap.parse_args(argv)
+    cfg = dict(PRESETS[args.preset])
+    if args.variants:
+        cfg["variants"] = args.variants
+    variants = [get_variant(k) for k in cfg["variants"]]
+    if "recipe" not in cfg["variants"]:
+        raise ValueError("the ablation compares against the recipe: keep 'recipe' among --variants")
+    out = prepare_output(args.out, dict(study="ablation", preset=args.preset, seed=args.seed, **cfg), args.resume)
+    data, training = cfg["data"], cfg["training"]
+    seeds = [args.seed + k for k in range(cfg["training_seeds"])]
+    gen = dict(
+        image_size=data["image_size"],
+        points_per_wavelength=data["ppw"],
+        actions=data["actions"],
+        workers=args.workers,
+        progress=True,
+    )
+    # datasets: one per configuration, policy and training seed (training stream), and one of the
+    # validation stream per configuration
+    timings = {}
+    folders = {}
+    for config in cfg["configs"]:
+        for policy in sorted({v.policy for v in variants}):
+            for k in seeds:
+                folder = out / "data" / config / policy / f"seed{k}"
+                t = time.perf_counter()
+                generate_dataset(config, folder, data["episodes"], seed=k, stream="train", policy=policy, **gen)
+                timings[f"dataset {config} {policy} seed{k} (s)"] = time.perf_counter() - t
+                folders[(config, policy, k)] = folder
+        folder = out / "data" / config / "validation"
+        generate_dataset(
+            config, folder, cfg["validation_episodes"], seed=args.seed, stream="validation", policy="travel_hold", **gen
+        )
+        folders[(config, "validation")] = folder
+    jobs = []
+    for config in cfg["configs"]:
+        for v in variants:
+            if not v.trains:
+                continue
+            for name in v.models:
+                for k in seeds:
+                    run = out / "training" / config / v.key / name / f"seed{k}"
+                    jobs.append((folders[(config, v.policy, k)], run, v.run_name(name), v, k, v.key == "recipe"))
+    jobs.sort(key=lambda j: j[2] != "node")  # NODE trains slowest: first
+    t = time.perf_counter()
+    Parallel(n_jobs=max(1, args.workers))(
+        delayed(_train)(folder, run, name, training, v, k, keep) for folder, run, name, v, k, keep in jobs
+    )
+    timings["training, all runs (s)"] = time.perf_counter() - t
+
+    rows = []
+    for config in cfg["configs"]:
+        scored = _truths(config, range(cfg["layouts"]), "validation")
+        chosen = _truths(config, range(SELECTION_OFFSET, SELECTION_OFFSET + cfg["layouts"]), "validation")
+        val_set = WindowDataset(folders[(config, "validation")], horizon=training["horizon"], stride=10)
+        reference = float(val_set.normalization().energy)
+        for v in variants:
+            for name in v.models:
+                for k in seeds:
+                    run = out / "training" / config / ("recipe" if not v.trains else v.key) / name / f"seed{k}"
+                    cached = out / "eval" / config / v.key / name / f"seed{k}.json"
+                    if cached.exists():
+                        rows.append(json.loads(cached.read_text()))
+                        continue
+                    if v.select == "rank":
+                        path, epoch = _select_by_rank(run, config, chosen["layouts"], chosen["truth"])
+                    else:
+                        path = run / "best.pt"
+                    model = load_model(path, config)
+                    check_held_out(
+                        model, np.concatenate([scored["layouts"], chosen["layouts"]]), "validation", str(path)
+                    )
+                    ck_history = json.loads((run / "config.json").read_text())
+                    history = _history(run)
+                    epoch = int(np.argmin([h["val"] for h in history])) + 1 if v.select == "val_mse" else epoch
+                    row = dict(
+                        config=config,
+                        variant=v.key,
+                        model=name,
+                        training_seed=k,
+                        epoch=epoch,
+                        val_mse=validation_mse(model, val_set, reference, training["batch"]),
+                        **_landscape(model, config, scored["layouts"], scored["truth"]),
+                        train_s=float(sum(h["seconds"] for h in history)),
+                        parameters=ck_history.get("parameters"),
+                    )
+                    cached.parent.mkdir(parents=True, exist_ok=True)
+                    cached.write_text(json.dumps(row))
+                    rows.append(row)
+    df = pd.DataFrame(rows)
+    df.to_csv(out / "ablation.csv", index=False)
+    md = save_table(summarize(df), out, "summary", floatfmt=".3g")
+    _figure(df, out / "ablation.png")
+    pd.Series(timings).rename("value").to_csv(out / "timings.csv")
+    write_results(
+        out,
+        provenance(
+            "ablation",
+            args.preset,
+            argv,
+            started,
+            stream="validation",
+            layouts=cfg["layouts"],
+            validation_episodes=cfg["validation_episodes"],
+            training=training,
+            data=data,
+        ),
+    )
+    print(md)
+    return df
+
+
+def _history(run: Path) -> list:
+    import torch
+
+    return torch.load(run / "last.pt", map_location="cpu", weights_only=False)["history"]
+
+
+METRICS = (
+    "val_mse",
+    "spearman_suppress",
+    "spearman_focus",
+    "spearman_best_quarter_suppress",
+    "spearman_best_quarter_focus",
+    "log_slope_suppress",
+    "log_slope_focus",
+)
+#: The files the results page is rendered from, and its figure.
+RESULT_FILES = ("ablation.csv", "ablation.png")
+
+
+def summarize(df: pd.DataFrame) -> pd.DataFrame:
+    """Mean and sample std over the training seeds, per config, variant and model."""
+    return (
+        df.groupby(["config", "variant", "model"], sort=False)
+        .agg(
+            training_seeds=("training_seed", "size"),
+            **{f"{m}_mean": (m, "mean") for m in METRICS},
+            **{f"{m}_std": (m, "std") for m in METRICS},
+            epoch=("epoch", "mean"),
+        )
+        .reset_index()
+    )
+
+
+def render(folder) -> str:
+    """The results page of an ablation folder, from ``ablation.csv`` and ``results.json``."""
+    from .report import provenance_line
+
+    folder = Path(folder)
+    meta = json.loads((folder / "results.json").read_text())
+    df = pd.read_csv(folder / "ablation.csv")
+    s = summarize(df)
+    fmt = lambda r, m, f=".2f": f"{getattr(r, m + '_mean'):{f}} ± {getattr(r, m + '_std'):{f}}"  # noqa: E731
+    rows = [
+        f"| {r.config} | `{r.variant}` | {r.model.upper()} | {r.training_seeds} | {fmt(r, 'val_mse', '.3f')} | "
+        f"{fmt(r, 'spearman_suppress')} | {fmt(r, 'spearman_focus')} | {fmt(r, 'spearman_best_quarter_suppress')} | "
+        f"{fmt(r, 'spearman_best_quarter_focus')} | {fmt(r, 'log_slope_suppress')} | {fmt(r, 'log_slope_focus')} | "
+        f"{r.epoch:.1f} |"
+        for r in s.itertuples()
+    ]
+    labels = [f"- `{k}`: {get_variant(k).label}" for k in dict.fromkeys(df.variant)]
+    delta = _deltas(df)
+    drows = [
+        f"| {r.config} | `{r.variant}` | {r.model.upper()} | {r.val_mse_ratio:.2f} | {r.spearman_delta:+.2f} | "
+        f"{r.slope_focus_delta:+.2f} |"
+        for r in delta.itertuples()
+    ]
+    return "\n".join(
+        [
+            f"# Ablation of the AEM's recipe ({meta['preset']} preset)",
+            "",
+            provenance_line(meta) + f" Scored on the `{meta['stream']}` stream: windowed MSE on "
+            f"{meta['validation_episodes']} travel-hold episodes (in units of their steady mean E_ref), steady "
+            f"landscapes at validation layouts 0-{meta['layouts'] - 1}; `rank_select` chooses its epoch at validation "
+            f"layouts {SELECTION_OFFSET}-{SELECTION_OFFSET + meta['layouts'] - 1}. Mean ± sample std over the training "
+            "seeds (each seed its own training-stream dataset); computed from `ablation.csv` by "
+            "`studies.ablation.render`.",
+            "",
+            "Variants (each one change of the recipe):",
+            "",
+            *labels,
+            "",
+            "| config | variant | model | seeds | validation MSE | Spearman suppress | Spearman focus | "
+            "best quarter suppress | best quarter focus | slope suppress | slope focus | epoch |",
+            "|" + " --- |" * 12,
+            *rows,
+            "",
+            "Against the recipe of the same model, configuration and training seed (mean over seeds): the ratio of "
+            "validation MSE (below 1: the change helps), the change of the mean Spearman of both tasks and of the "
+            "focus slope (above 0: it helps).",
+            "",
+            "| config | variant | model | MSE / recipe | Δ Spearman | Δ focus slope |",
+            "|" + " --- |" * 6,
+            *drows,
+            "",
+            "![ablation](ablation.png)",
+            "",
+        ]
+    )
+
+
+def _deltas(df: pd.DataFrame) -> pd.DataFrame:
+    """Each variant against the recipe of the same config, model and training seed, averaged over seeds."""
+    base = df[df.variant == "recipe"].set_index(["config", "model", "training_seed"])
+    rows = []
+    for r in df[df.variant != "recipe"].itertuples():
+        b = base.loc[(r.config, r.model, r.training_seed)]
+        rows.append(
+            dict(
+                config=r.config,
+                variant=r.variant,
+                model=r.model,
+                val_mse_ratio=r.val_mse / b.val_mse,
+                spearman_delta=np.nanmean([r.spearman_suppress, r.spearman_focus])
+                - np.nanmean([b.spearman_suppress, b.spearman_focus]),
+                slope_focus_delta=r.log_slope_focus - b.log_slope_focus,
+            )
+        )
+    if not rows:
+        return pd.DataFrame(
+            columns=["config", "variant", "model", "val_mse_ratio", "spearman_delta", "slope_focus_delta"]
+        )
+    return pd.DataFrame(rows).groupby(["config", "variant", "model"], sort=False).mean().reset_index()
+
+
+def _figure(df: pd.DataFrame, path: Path) -> None:
+    configs = list(dict.fromkeys(df.config))
+    metrics = [
+        ("val_mse", "validation MSE (E_ref$^2$)"),
+        ("spearman_focus", "Spearman, focus"),
+        ("log_slope_focus", "log-log slope, focus"),
+    ]
+    fig, axes = plt.subplots(
+        len(configs), len(metrics), figsize=(4.2 * len(metrics), 3.2 * len(configs)), squeeze=False
+    )
+    s = summarize(df)
+    for i, config in enumerate(configs):
+        part = s[s.config == config]
+        labels = [f"{r.variant}\n{r.model.upper()}" for r in part.itertuples()]
+        colors = ["C0" if m == "aem" else "C1" for m in part.model]
+        for j, (m, title) in enumerate(metrics):
+            ax = axes[i, j]
+            ax.barh(range(len(part)), part[f"{m}_mean"], xerr=part[f"{m}_std"].fillna(0), color=colors)
+            ax.set_yticks(range(len(part)), labels, fontsize=6)
+            ax.invert_yaxis()
+            ax.set_title(f"{config}: {title}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    # run as ``python -m studies.ablation``: the package's front door imports this module under its
+    # own name (joblib's workers find their functions in ``studies.ablation``)
+    from studies.__main__ import main as studies_main
+
+    raise SystemExit(studies_main(["ablation", *__import__("sys").argv[1:]]))
