@@ -161,6 +161,17 @@ class AEM(LatentModel):
         """The source delay ``tau_d`` in periods (>= 0)."""
         return F.softplus(self.source_delay)
 
+    def sigma(self) -> torch.Tensor:
+        """The damping ``sigma(x)`` (N,) of ``z_tt + sigma z_t = ...``, per latent time unit: the
+        absorbing layers' ``softplus(gain) sigma_PML(x)`` (without ``layers``: none), the learned
+        ``softplus(profile(x) + bias)`` and architecture 1's floor (without ``damping``: 0)."""
+        if not self.damping:
+            return torch.zeros_like(self.basis[0])
+        sigma = self.arch["floor"] + F.softplus(self.damping_profile @ self.node_cosines + self.damping_bias)
+        if self.layers:
+            sigma = sigma + F.softplus(self.pml_gain) * self.pml_profile
+        return sigma
+
     def _speed2(self, logits):
         c = self.c_max * (self.c_min + (1 - self.c_min) * torch.sigmoid(logits))
         return c * c
@@ -180,13 +191,7 @@ class AEM(LatentModel):
                 ic = ic * (~cold).to(ic.dtype)[:, None, None, None]
         z0, v0 = ic[:, 0], ic[:, 1]
         source = (self.source @ self.basis).expand(b, 2, -1)
-        if self.damping:
-            sigma = self.arch["floor"] + F.softplus(self.damping_profile @ self.node_cosines + self.damping_bias)
-            if self.layers:
-                sigma = sigma + F.softplus(self.pml_gain) * self.pml_profile
-        else:
-            sigma = torch.zeros_like(z0[0, 0])
-        sigma = sigma.expand(b, 2, -1)
+        sigma = self.sigma().to(z0).expand(b, 2, -1)
         bg = self.background @ self.faces  # (N + 1,)
         delta = self.robot(self.normalized_state(states)) @ self.faces  # (B, h + 1, N + 1)
         c2 = torch.stack([self._speed2(bg + delta), self._speed2(bg).expand_as(delta)], dim=1)

@@ -214,3 +214,25 @@ def test_the_log_energy_term_weighs_relative_errors():
         assert math.isclose(mse, level**2, rel_tol=1e-6)
         expected = math.log((2 * level + LOG_FLOOR) / (level + LOG_FLOOR)) ** 2
         assert math.isclose(both - mse, expected, rel_tol=1e-5)
+
+
+def test_the_layer_ablations_remove_what_they_name():
+    """``aem_nolayers`` keeps the learned damping and drops only the layers' term; ``aem_nopml``
+    drops all damping; both with the AEM's weights otherwise (the ablations of the paper's Fig. 3)."""
+    full = _aem()
+    with torch.no_grad():
+        full.damping_profile.normal_(0, 1.0)
+    state = full.state_dict()
+    bare = build_model("aem_nolayers", SPEC, NORM, robot_encoder="mlp")
+    bare.load_state_dict(state)
+    none = build_model("aem_nopml", SPEC, NORM, robot_encoder="mlp")
+    none.load_state_dict({k: v for k, v in state.items() if k in none.state_dict()})
+    layers = torch.nn.functional.softplus(full.pml_gain) * full.pml_profile
+    assert torch.allclose(full.sigma() - bare.sigma(), layers, rtol=0, atol=1e-6)
+    interior = full.pml_profile == 0
+    assert interior.any() and torch.equal(full.sigma()[interior], bare.sigma()[interior])
+    assert float(bare.sigma().min()) > 0 and float(none.sigma().abs().max()) == 0.0
+    b = _warm_batch()
+    with torch.no_grad():
+        outs = [m(b["images"], b["states"], b["actions"], b["t0"]) for m in (full, bare, none)]
+    assert not torch.allclose(outs[0], outs[1]) and not torch.allclose(outs[1], outs[2])

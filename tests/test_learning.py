@@ -381,6 +381,8 @@ def test_training_configuration_is_validated_in_physics_words():
         TrainConfig(horizon=0)
     with pytest.raises(ValueError, match="log_weight must be finite and >= 0"):
         TrainConfig(log_weight=float("nan"))
+    with pytest.raises(ValueError, match=r"unknown architecture 3; valid architectures are \[1, 2\]"):
+        TrainConfig(architecture=3)
     cfg = TrainConfig(horizon=4, burn_in=6)
     assert cfg.scored_from == 3  # a cold window keeps a scored action
     with pytest.raises(Exception):  # frozen
@@ -402,3 +404,20 @@ def test_train_takes_a_config_or_its_fields_not_both(tiny, tmp_path):
         train(tiny, tmp_path / "x", config=cfg, lr=1e-3, progress=False)
     _, hist = train(tiny, tmp_path / "y", config=cfg, progress=False)
     assert len(hist) == 1 and json.loads((tmp_path / "y" / "config.json").read_text())["model"] == "node"
+
+
+def test_kept_epochs_load_and_resume_refuses_another_architecture(tiny, tmp_path):
+    """``keep_epochs`` leaves one loadable checkpoint per epoch (the rank-selected checkpoint of the
+    ablation chooses among them), the last equal to ``last.pt``; an architecture-1 run is resumed
+    only as architecture 1."""
+    out = tmp_path / "run"
+    opts = dict(horizon=3, steps_per_epoch=1, batch=2, progress=False, architecture=1)
+    train(tiny, out, "aem", epochs=2, keep_epochs=True, **opts)
+    kept = sorted(p.name for p in out.glob("epoch*.pt"))
+    assert kept == ["epoch01.pt", "epoch02.pt"]
+    last, second = (torch.load(out / n, weights_only=False) for n in ("last.pt", "epoch02.pt"))
+    assert "optimizer" not in second and second["architecture"] == 1
+    assert all(torch.equal(last["state"][k], v) for k, v in second["state"].items())
+    assert load_model(out / "epoch01.pt").architecture == 1
+    with pytest.raises(ValueError, match="holds an architecture-1 model; this run asks for architecture 2"):
+        train(tiny, out, "aem", epochs=3, resume=True, **dict(opts, architecture=2))

@@ -98,6 +98,27 @@ def test_landscape_smoke(tmp_path):
     assert render(tmp_path / "land") == (tmp_path / "land" / "results.md").read_text()
 
 
+def test_ablation_smoke(tmp_path):
+    """The ablation at its smoke size: one row per variant, model and training seed (NODE only where
+    the change applies), the rank-selected checkpoint one of the recipe's kept epochs, the
+    validation episodes from the validation stream, and a resumed run rescoring nothing."""
+    from studies import ablation
+
+    out = tmp_path / "abl"
+    df = ablation.main(["--smoke", "--out", str(out), "--workers", "1"])
+    expected = {(v, m) for v in ablation.PRESETS["smoke"]["variants"] for m in ablation.get_variant(v).models}
+    assert set(zip(df.variant, df.model)) == expected and len(df) == len(expected)
+    assert (df.val_mse > 0).all() and df.spearman_focus.dropna().between(-1, 1).all()
+    epochs = ablation.PRESETS["smoke"]["training"]["epochs"]
+    assert df[df.variant == "rank_select"].epoch.between(1, epochs).all()
+    assert json.loads((out / "data" / "P1" / "validation" / "dataset.json").read_text())["stream"] == "validation"
+    assert render(out) == (out / "results.md").read_text() and "| P1 | `no_layers` | AEM |" in render(out)
+    again = ablation.main(["--smoke", "--out", str(out), "--workers", "1", "--resume"])
+    pd.testing.assert_frame_equal(again, df)
+    with pytest.raises(ValueError, match=r"unknown ablation variant 'nope'; valid variants are \["):
+        ablation.main(["--smoke", "--out", str(tmp_path / "x"), "--variants", "recipe", "nope"])
+
+
 def test_published_results_pages_render_from_their_files():
     """Every results page in the docs is what its study renders from the files beside it: no
     number in them is typed by hand or left behind by a rerun."""
