@@ -5,7 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install table demo test lint test-slow bench clean
+.PHONY: install table demo test lint test-slow bench browser clean
 
 install: $(STAMP)
 
@@ -29,6 +29,12 @@ test: lint
 lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+
+# headless Chromium for the report tests (tests/test_reports.py), from Debian where it is missing
+browser:
+	@command -v chromium >/dev/null || { S=$$([ "$$(id -u)" = 0 ] || echo sudo); $$S apt-get update -qq && \
+		DEBIAN_FRONTEND=noninteractive $$S apt-get install -y -qq chromium >/dev/null; }
+	@chromium --version
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow

@@ -1,10 +1,13 @@
 """``python -m studies NAME [--smoke | --quick | --full] --out DIR [--seed S] [--resume]``;
 ``python -m studies publish RESULTS_DIR DEST_DIR``: copy a study's results page, with the files it is
-rendered from and its figures, into the docs (after checking that the page renders from them)."""
+rendered from and its figures, into the docs (after checking that the page renders from them);
+``python -m studies report DIR [DIR ...] [--index FILE]``: write each folder's ``report.html`` again
+(and an index page of several)."""
 
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 
 #: Study name -> module under ``studies`` whose ``main(argv)`` runs it.
@@ -28,6 +31,8 @@ def main(argv=None) -> int:
     name, rest = argv[0], argv[1:]
     if name == "publish":
         return _publish(rest)
+    if name == "report":
+        return _report(rest)
     if name not in STUDIES:
         print(f"unknown study {name!r}; valid studies are {sorted(STUDIES)}", file=sys.stderr)
         return 2
@@ -53,6 +58,32 @@ def _publish(argv) -> int:
     study = json.loads(meta_path.read_text())["study"]
     files = importlib.import_module(f"studies.{STUDIES[study]}").RESULT_FILES
     print(publish(args.results, args.dest, files))
+    return 0
+
+
+def _report(argv) -> int:
+    import argparse
+    from pathlib import Path
+
+    from .html import report_html, write_index, write_report
+
+    ap = argparse.ArgumentParser(prog="python -m studies report", description="write report.html of results folders")
+    ap.add_argument("folders", type=Path, nargs="+", help="study output folders")
+    ap.add_argument(
+        "--index", type=Path, default=None, help="index page (default: index.html beside the folders, for several)"
+    )
+    args = ap.parse_args(argv)
+    for folder in args.folders:
+        try:
+            path = write_report(folder)
+        except FileNotFoundError as err:
+            print(err, file=sys.stderr)
+            return 2
+        missing = report_html(folder)[1]
+        print(f"{path}" + (f" (missing or broken: {'; '.join(missing)})" if missing else ""))
+    if args.index or len(args.folders) > 1:
+        dest = args.index or Path(os.path.commonpath([f.resolve() for f in args.folders])) / "index.html"
+        print(write_index(args.folders, dest))
     return 0
 
 

@@ -4,7 +4,8 @@ For each layout: the steady-state scattered field over the fluid cells of Omega 
 against the T-matrix, with its limit), the time-mean scattered energy over 0.10-0.20 s against
 ``(1/2) int |P_sc|^2 dA``, the free field against ``S (i/4) H0``, and the error against resolution
 with its slope. Writes ``crossval.csv`` / ``.md`` (tidy: config, task, method, seed, metric, ...),
-``convergence.csv`` and ``fields.png`` (T-matrix, FDTD and error maps side by side).
+``convergence.csv``, ``fields.png`` (T-matrix, FDTD and error maps side by side) and ``fields.nc``
+(the same maps, labelled: :mod:`studies.fields`).
 
     python -m studies crossval --quick --out results/crossval
 """
@@ -220,6 +221,7 @@ def main(argv=None) -> pd.DataFrame:
     print(save_table(table, out, "crossval"))
     print(save_table(conv, out, "convergence"))
     _figure(maps, conv, slope, out / "fields.png")
+    _write_fields(maps, cfg["source"], out / "fields.nc")
     write_results(
         out,
         provenance(
@@ -235,6 +237,29 @@ def main(argv=None) -> pd.DataFrame:
     )
     print(f"\nwrote {out / 'fields.png'}")
     return table
+
+
+def _write_fields(maps, source, path) -> None:
+    """The T-matrix and FDTD scattered fields of every case (one grid), labelled (:mod:`studies.fields`)."""
+    from .fields import field_dataset, write_fields
+
+    names = list(maps)
+    fd0 = maps[names[0]][0]
+    tmatrix = np.stack([maps[n][1] for n in names])
+    fdtd = np.stack([np.where(np.isnan(maps[n][1]), np.nan, maps[n][0].scattered_field) for n in names])
+    ds = field_dataset(
+        fd0.x,
+        fd0.x,
+        {"p_sc_tmatrix": tmatrix, "p_sc_fdtd": fdtd},
+        [maps[n][2] for n in names],
+        world=WORLD,
+        case=names,
+        description="scattered pressure of each case by the T-matrix and by the FDTD (steady amplitude) at the FDTD's "
+        "cell centres, NaN outside the fluid; line source at (source_x_m, source_y_m)",
+        source_x_m=float(source[0]),
+        source_y_m=float(source[1]),
+    )
+    write_fields(ds, path)
 
 
 #: The files the results page is rendered from, and its figures.

@@ -4,14 +4,17 @@ Prints a table of what the T-matrix solution says about each cylinder (truncatio
 gradient of the scattered energy over the fluid part of Omega with respect to its centre and
 radius, moving-boundary terms included) and
 writes a figure of the total and scattered pressure with the steepest-descent directions for
-suppression drawn on the cylinders.
+suppression drawn on the cylinders, the same maps as labelled arrays (``fields.nc``,
+:mod:`studies.fields`), and the results page.
 
     python -m studies demo --out results/demo [--smoke] [--seed 0]
 """
 
 from __future__ import annotations
 
+import json
 import time
+from pathlib import Path
 
 import matplotlib
 
@@ -23,10 +26,12 @@ import pandas as pd  # noqa: E402
 import scatter  # noqa: E402
 from scatter.scenarios import WORLD, get_configuration  # noqa: E402
 
-from .report import prepare_output, save_table, study_parser  # noqa: E402
+from .fields import field_dataset, write_fields  # noqa: E402
+from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
 
 
 def main(argv=None) -> pd.DataFrame:
+    started = time.perf_counter()
     args = study_parser(__doc__).parse_args(argv)
     pixels = {"smoke": 60, "quick": 240, "full": 400}[args.preset]
     cfg = get_configuration("P4")
@@ -118,5 +123,55 @@ def main(argv=None) -> pd.DataFrame:
     )
     fig.savefig(out / "fields.png", dpi=110)
     plt.close(fig)
-    print(f"\nwrote {out / 'fields.png'}, {out / 'cylinders.csv'}, {out / 'summary.csv'}")
+    ds = field_dataset(
+        x,
+        x,
+        {"p_total": total, "p_sc": sc},
+        cyl,
+        world=WORLD,
+        description=f"T-matrix pressure of configuration {cfg.name}, layout of seed {args.seed} (test stream), line "
+        "source; p_sc is NaN inside the cylinders",
+        configuration=cfg.name,
+    )
+    write_fields(ds, out / "fields.nc")
+    write_results(out, provenance("demo", args.preset, argv, started, seed=args.seed, pixels=pixels))
+    print(f"\nwrote {out / 'fields.png'}, {out / 'fields.nc'}, {out / 'cylinders.csv'}, {out / 'summary.csv'}")
     return table
+
+
+#: The files the results page is rendered from, and its figure.
+RESULT_FILES = ("cylinders.csv", "summary.csv", "fields.png", "fields.nc")
+
+
+def render(folder) -> str:
+    """The results page of a demo folder, from ``cylinders.csv``, ``summary.csv`` and ``results.json``."""
+    from .report import provenance_line
+
+    folder = Path(folder)
+    meta = json.loads((folder / "results.json").read_text())
+    cyl = pd.read_csv(folder / "cylinders.csv")
+    summary = pd.read_csv(folder / "summary.csv")
+    return "\n".join(
+        [
+            f"# A P4 layout lit by the 1 kHz line source ({meta['preset']} preset)",
+            "",
+            provenance_line(meta) + f" Layout of seed {meta['seed']} of the test stream; fields on a "
+            f"{meta['pixels']} x {meta['pixels']} grid (`fields.nc`: x, y in m, complex pressure in Pa as real and "
+            "imaginary parts).",
+            "",
+            "| quantity | value | unit |",
+            "| --- | --- | --- |",
+            *(f"| {r.quantity} | {r.value:.6g} | {r.unit} |" for r in summary.itertuples()),
+            "",
+            "| cylinder | x (m) | y (m) | radius (m) | order | dE/dx | dE/dy | dE/dr |",
+            "|" + " --- |" * 8,
+            *(
+                f"| {r.cylinder} | {r.x_m:.4g} | {r.y_m:.4g} | {r.radius_m:.4g} | {r.order} | {r.dE_dx:.4g} | "
+                f"{r.dE_dy:.4g} | {r.dE_dr:.4g} |"
+                for r in cyl.itertuples()
+            ),
+            "",
+            "![fields](fields.png)",
+            "",
+        ]
+    )

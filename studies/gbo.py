@@ -8,7 +8,8 @@ TSCS of the optimum and the wall time per optimization.
 Writes ``gbo.csv`` / ``.md`` (tidy: config, task, method in {gbo, random_layout}, seed, metric =
 T-matrix steady-state metric, plus metric_fdtd, agreement_pct, tscs, wall_s, ...), ``summary.csv`` /
 ``.md``, and the figures ``layouts.png`` (each best optimum over its field), ``metrics.png`` (random
-layouts against GBO starts) and ``convergence.png`` (optimizer records).
+layouts against GBO starts) and ``convergence.png`` (optimizer records); ``optima.nc``: each best
+optimum's layout and scattered field, labelled (:mod:`studies.fields`).
 
     python -m studies gbo --quick --out results/gbo
 """
@@ -118,14 +119,18 @@ def _layouts_figure(df: pd.DataFrame, out: Path) -> None:
     x = np.linspace(-WORLD.half_width, WORLD.half_width, 161)
     xx, yy = np.meshgrid(x, x)
     pts = np.stack([xx.ravel(), yy.ravel()], axis=1)
+    maps, layouts, cases = [], [], []
     for ax, (_, r) in zip(axes.ravel(), best.iterrows()):
         robot = Robot(r.config)
         cyl = robot.cylinders(np.array([float(v) for v in r.state.split()]))
         sol = scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium)
-        field = np.full(len(pts), np.nan)
+        field = np.full(len(pts), np.nan, dtype=complex)
         fluid = cyl.containing(pts) < 0
-        field[fluid] = np.abs(sol.scattered(pts[fluid]))
-        im = ax.pcolormesh(x, x, field.reshape(xx.shape), shading="auto", cmap="magma", vmin=0)
+        field[fluid] = sol.scattered(pts[fluid])
+        maps.append(field.reshape(xx.shape))
+        layouts.append(cyl)
+        cases.append(f"{r.config} {r.task}")
+        im = ax.pcolormesh(x, x, np.abs(maps[-1]), shading="auto", cmap="magma", vmin=0)
         for c, a in zip(cyl.centers, cyl.radii):
             ax.add_patch(plt.Circle(c, a, fill=False, color="c", lw=1))
         ax.plot(*WORLD.source_position, "w*", ms=8)
@@ -141,6 +146,19 @@ def _layouts_figure(df: pd.DataFrame, out: Path) -> None:
     fig.tight_layout()
     fig.savefig(out / "layouts.png", dpi=110)
     plt.close(fig)
+    from .fields import field_dataset, write_fields
+
+    ds = field_dataset(
+        x,
+        x,
+        {"p_sc": np.stack(maps)},
+        layouts,
+        world=WORLD,
+        case=cases,
+        description="the best GBO optimum of each cell (config and task): its layout and T-matrix scattered pressure, "
+        "NaN inside the cylinders",
+    )
+    write_fields(ds, out / "optima.nc")
 
 
 def _metrics_figure(df: pd.DataFrame, out: Path) -> None:

@@ -106,12 +106,16 @@ def provenance_line(meta: dict) -> str:
 
 
 def write_results(out: Path, meta: dict) -> str:
-    """Write ``results.json`` (the provenance) and ``results.md``, the page the study's
-    ``render(folder)`` makes of the files in ``out``; return the page."""
+    """Write ``results.json`` (the provenance), ``results.md``, the page the study's
+    ``render(folder)`` makes of the files in ``out``, and ``report.html`` (:mod:`studies.html`);
+    return the markdown page."""
     out = Path(out)
     (out / "results.json").write_text(json.dumps(meta, indent=2, default=str))
     page = render(out)
     (out / "results.md").write_text(page)
+    from .html import write_report
+
+    write_report(out)  # the same, with every table, figure and the provenance, in one offline page
     return page
 
 

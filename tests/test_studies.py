@@ -95,6 +95,7 @@ def test_landscape_smoke(tmp_path):
     assert len(df) == 4 * seeds and set(df.model) == {"aem", "node"} and set(df.task) == {"suppress", "focus"}
     assert (df.true_median > 0).all() and df.spearman.dropna().between(-1, 1).all()
     assert (tmp_path / "land" / "landscape.png").stat().st_size > 0
+    assert "landscape.csv" in (tmp_path / "land" / "report.html").read_text()  # the study's HTML report
     assert render(tmp_path / "land") == (tmp_path / "land" / "results.md").read_text()
 
 

@@ -1,0 +1,289 @@
+"""One page per results folder: a self-contained ``report.html`` that opens offline.
+
+The page holds the study's results page (its ``render``, from the folder's own files, with the
+goals met or missed), every CSV of the folder as a table, every figure and animation embedded
+(``data:`` URIs: nothing is fetched from the network), the labelled field files, and the
+provenance (commit, date, command, machine, versions, configuration, timings, the hashes of the
+models used). What a study should have written but the folder lacks, a CSV without the columns
+the study reads, or a figure that does not decode is listed at the top, and the rest is still
+written. ``python -m studies report DIR [DIR ...] [--index FILE]`` renders folders again and an
+index page for several.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import importlib
+import json
+import os
+import re
+from pathlib import Path
+
+import pandas as pd
+
+__all__ = ["write_report", "report_html", "write_index", "MAX_ROWS"]
+
+#: Rows of a CSV shown in the page; longer tables are cut there (the page says so).
+MAX_ROWS = 2000
+_IMAGES = {".png": "image/png", ".gif": "image/gif", ".jpg": "image/jpeg", ".jpeg": "image/jpeg"}
+_STYLE = """
+body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1200px; padding: 0 1em; color: #222; }
+table { border-collapse: collapse; margin: 0.6em 0; font-size: 0.85em; }
+th, td { border: 1px solid #bbb; padding: 2px 6px; text-align: right; }
+table.csv td { white-space: nowrap; }
+th { background: #eee; }
+td:first-child, th:first-child { text-align: left; }
+.missing { background: #fff3cd; border: 1px solid #e0b000; padding: 0.6em 1em; }
+.met { background: #d4edda; } .missed { background: #f8d7da; }
+img { max-width: 100%; }
+figure { margin: 1em 0; } figcaption { font-size: 0.85em; color: #555; }
+pre { background: #f6f6f6; padding: 0.6em; overflow-x: auto; font-size: 0.8em; }
+details { margin: 0.4em 0; }
+.scroll { overflow-x: auto; }
+"""
+
+
+def _study(folder: Path) -> tuple[str | None, dict]:
+    """The study that wrote ``folder`` and its provenance (``results.json``, else ``config.json``)."""
+    for name in ("results.json", "config.json"):
+        path = folder / name
+        if path.exists():
+            meta = json.loads(path.read_text())
+            return meta.get("study"), meta
+    return None, {}
+
+
+def _module(study: str | None):
+    from .__main__ import STUDIES
+
+    return importlib.import_module(f"studies.{STUDIES[study]}") if study in STUDIES else None
+
+
+def _data_uri(path: Path) -> str:
+    """``path`` as a ``data:`` URI after checking that it decodes as an image (PIL)."""
+    from PIL import Image
+
+    with Image.open(path) as im:
+        im.verify()  # raises on a truncated or corrupt file
+    return f"data:{_IMAGES[path.suffix.lower()]};base64," + base64.b64encode(path.read_bytes()).decode()
+
+
+def _cell(v) -> str:
+    if isinstance(v, float):
+        return "" if v != v else format(v, ".6g")
+    return html.escape(str(v))
+
+
+def _table(df: pd.DataFrame, name: str) -> str:
+    """An HTML table of ``df`` (every value as the CSV holds it, floats to 6 significant digits)."""
+    shown = df.head(MAX_ROWS)
+    head = "".join(f"<th>{html.escape(str(c))}</th>" for c in shown.columns)
+    body = "\n".join("<tr>" + "".join(f"<td>{_cell(v)}</td>" for v in row) + "</tr>" for row in shown.itertuples(False))
+    cut = f"<p>First {MAX_ROWS} of {len(df)} rows.</p>" if len(df) > MAX_ROWS else ""
+    return f'<table class="csv" data-csv="{html.escape(name)}"><thead><tr>{head}</tr></thead><tbody>\n{body}\n</tbody></table>{cut}'
+
+
+def _results_page(folder: Path, module, csvs: dict, missing: list) -> tuple[str, set]:
+    """The study's results page as HTML, its images embedded; the image files it shows."""
+    import markdown
+
+    if module is None or not hasattr(module, "render"):
+        return "", set()
+    try:
+        text = module.render(folder)
+    except Exception as err:  # noqa: BLE001 - a page that cannot render is reported, the rest is still written
+        # a column the study reads and its CSV lacks: pandas names it in quotes (KeyError, or
+        # AttributeError of a row's field)
+        words = set(re.findall(r"'([^']+)'", str(err))) | {
+            str(a) for a in getattr(err, "args", ()) if isinstance(a, str)
+        }
+        sources = getattr(module, "RESULT_FILES", ())
+        lacking = sorted(
+            f"{n} lacks column {w!r}"
+            for n, df in csvs.items()
+            if n in sources and df is not None
+            for w in words
+            if w not in df.columns
+        )
+        missing.append(
+            f"the results page could not be rendered ({type(err).__name__}: {err})"
+            + (f": {'; '.join(lacking)}" if lacking else "")
+        )
+        return "", set()
+    page = markdown.markdown(text, extensions=["tables"])
+    shown = set()
+
+    def embed(match):
+        name = match.group(2)
+        path = folder / name
+        if path.suffix.lower() not in _IMAGES or not path.exists():
+            return match.group(0)
+        try:
+            uri = _data_uri(path)
+        except Exception as err:  # noqa: BLE001
+            missing.append(f"{name} does not decode as an image ({type(err).__name__}: {err})")
+            return f"<em>[{html.escape(name)}: not shown, the file does not decode]</em>"
+        shown.add(name)
+        return f'{match.group(1)}"{uri}" data-file="{html.escape(name)}"'
+
+    page = re.sub(r'(<img[^>]*?src=)"([^"]+)"', embed, page)
+    # goals: colour the cells that say met or missed
+    page = re.sub(
+        r"<td>((?:<strong>)?)(met|missed)\b", lambda m: f'<td class="{m.group(2)}">{m.group(1)}{m.group(2)}', page
+    )
+    return page, shown
+
+
+def report_html(folder) -> tuple[str, list[str]]:
+    """The page of a results folder and the list of what is missing or broken in it.
+
+    Raises:
+        FileNotFoundError: ``folder`` does not exist or holds no study results (neither
+            ``results.json`` nor ``config.json``).
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise FileNotFoundError(f"{folder} is not a folder: pass a study's output folder (--out)")
+    study, meta = _study(folder)
+    if not meta:
+        raise FileNotFoundError(
+            f"{folder} holds no study results (neither results.json nor config.json): pass the folder a study "
+            "wrote with --out"
+        )
+    module = _module(study)
+    missing = []
+    if not (folder / "results.json").exists():
+        missing.append("results.json (the run did not finish: rerun the study with --resume)")
+    expected = getattr(module, "RESULT_FILES", ()) if module else ()
+    missing += [
+        f"{name} (the study writes it; the run did not, or it was removed)"
+        for name in expected
+        if not (folder / name).exists()
+    ]
+    csvs = {}
+    for path in sorted(folder.glob("*.csv")):
+        try:
+            csvs[path.name] = pd.read_csv(path)
+        except Exception as err:  # noqa: BLE001
+            csvs[path.name] = None
+            missing.append(f"{path.name} could not be read as a CSV ({type(err).__name__}: {err})")
+    results, shown = _results_page(folder, module, csvs, missing)
+    figures = []
+    for path in sorted(folder.iterdir()):
+        if path.suffix.lower() in _IMAGES and path.name not in shown:
+            try:
+                figures.append((path.name, _data_uri(path)))
+            except Exception as err:  # noqa: BLE001 - a broken figure is named, the rest is still shown
+                missing.append(f"{path.name} does not decode as an image ({type(err).__name__}: {err})")
+
+    parts = []
+    title = f"{study or 'study'} ({meta.get('preset', '?')} preset)"
+    parts.append(
+        f'<p class="study"><strong>{html.escape(title)}</strong></p>' if results else f"<h1>{html.escape(title)}</h1>"
+    )
+    line = (
+        f"Commit <code>{html.escape(str(meta.get('commit', '?')))}</code>"
+        + (" (with uncommitted changes)" if meta.get("dirty") else "")
+        + f", {html.escape(str(meta.get('date', meta.get('started', '?'))))}, {html.escape(str(meta.get('machine', '')))}"
+    )
+    parts.append(f"<p>{line}</p>")
+    if missing:
+        items = "".join(f"<li>{html.escape(m)}</li>" for m in missing)
+        parts.append(f'<div class="missing" id="missing"><strong>Missing or broken</strong><ul>{items}</ul></div>')
+    if results:
+        parts.append(f'<section id="results">{results}</section>')
+    parts.append('<section id="tables"><h2>Tables</h2>')
+    for name, df in csvs.items():
+        if df is not None:
+            parts.append(
+                f"<details open><summary>{html.escape(name)} ({len(df)} rows)</summary>{_table(df, name)}</details>"
+            )
+    parts.append("</section>")
+    if figures:
+        parts.append('<section id="figures"><h2>Figures and animations</h2>')
+        for name, uri in figures:
+            parts.append(
+                f'<figure><img src="{uri}" alt="{html.escape(name)}" data-file="{html.escape(name)}">'
+                f"<figcaption>{html.escape(name)}</figcaption></figure>"
+            )
+        parts.append("</section>")
+    fields = sorted(folder.glob("*.nc"))
+    if fields:
+        items = "".join(
+            f"<li><code>{html.escape(p.name)}</code> ({p.stat().st_size / 1e6:.2f} MB): "
+            f"<code>xarray.open_dataset(&quot;{html.escape(p.name)}&quot;)</code></li>"
+            for p in fields
+        )
+        parts.append(f'<section id="fields"><h2>Labelled field data</h2><ul>{items}</ul></section>')
+    parts.append(_provenance(folder, meta, csvs))
+    body = "\n".join(parts)
+    page = (
+        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+        f"<title>{html.escape(title)}</title><style>{_STYLE}</style></head>\n<body>\n{body}\n</body></html>\n"
+    )
+    return page, missing
+
+
+def _provenance(folder: Path, meta: dict, csvs: dict) -> str:
+    rows = "".join(
+        f"<tr><td>{html.escape(str(k))}</td><td>{html.escape(json.dumps(v) if isinstance(v, (dict, list)) else str(v))}</td></tr>"
+        for k, v in meta.items()
+    )
+    parts = ['<section id="provenance"><h2>Provenance</h2>', f"<table>{rows}</table>"]
+    hashes = set()
+    for df in csvs.values():
+        if df is not None and "model_sha256" in df.columns:
+            hashes |= {h for h in df.model_sha256.dropna().astype(str) if h}
+    for manifest in sorted(folder.glob("**/MANIFEST.json")):
+        try:
+            hashes |= {e["sha256"] for e in json.loads(manifest.read_text())["models"].values()}
+        except (KeyError, ValueError):
+            pass
+    if hashes:
+        parts.append(
+            "<h3>Models (SHA-256)</h3><ul>" + "".join(f"<li><code>{h}</code></li>" for h in sorted(hashes)) + "</ul>"
+        )
+    for name in ("versions.json", "config.json"):
+        path = folder / name
+        if path.exists():
+            parts.append(f"<h3>{name}</h3><pre>{html.escape(path.read_text())}</pre>")
+    parts.append("</section>")
+    return "\n".join(parts)
+
+
+def write_report(folder) -> Path:
+    """Write ``report.html`` in ``folder`` (atomically); return its path."""
+    folder = Path(folder)
+    page, _ = report_html(folder)
+    path = folder / "report.html"
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(page, encoding="utf-8")
+    os.replace(tmp, path)
+    return path
+
+
+def write_index(folders, dest) -> Path:
+    """An index page at ``dest`` linking each folder's ``report.html`` (relative links), with its
+    study, preset, commit, date and what is missing."""
+    dest = Path(dest)
+    rows = []
+    for folder in map(Path, folders):
+        study, meta = _study(folder)
+        _, missing = report_html(folder)
+        link = os.path.relpath(folder / "report.html", dest.parent)
+        rows.append(
+            f'<tr><td><a href="{html.escape(link)}">{html.escape(str(folder))}</a></td><td>{html.escape(str(study))}</td>'
+            f"<td>{html.escape(str(meta.get('preset', '')))}</td><td><code>{html.escape(str(meta.get('commit', ''))[:10])}</code></td>"
+            f"<td>{html.escape(str(meta.get('date', '')))}</td><td>{len(missing) or ''}</td></tr>"
+        )
+    page = (
+        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>wavecontrol results</title>'
+        f"<style>{_STYLE}</style></head>\n<body><h1>Results</h1>\n<table><thead><tr><th>folder</th><th>study</th>"
+        "<th>preset</th><th>commit</th><th>date</th><th>missing or broken</th></tr></thead><tbody>\n"
+        + "\n".join(rows)
+        + "\n</tbody></table></body></html>\n"
+    )
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    dest.write_text(page, encoding="utf-8")
+    return dest
