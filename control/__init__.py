@@ -10,7 +10,7 @@ from .feasibility import ActionProjector
 from .gbo import GBOResult, optimize_layout, optimize_layouts
 from .goal import GoalSearch
 from .mpc import GradientMPC, RandomShootingMPC
-from .policies import RandomPolicy, StaticPolicy, TravelHoldPolicy
+from .policies import ExploringPolicy, RandomPolicy, StaticPolicy, TravelHoldPolicy
 from .robot import Robot
 from .tasks import TASKS, Task, get_task
 
@@ -25,6 +25,7 @@ __all__ = [
     "RandomPolicy",
     "StaticPolicy",
     "TravelHoldPolicy",
+    "ExploringPolicy",
     "evaluate",
     "Rollout",
     "optimize_layout",

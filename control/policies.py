@@ -13,7 +13,7 @@ import numpy as np
 
 from scatter.scenarios import check_stream, stream_rng
 
-__all__ = ["RandomPolicy", "StaticPolicy", "TravelHoldPolicy"]
+__all__ = ["RandomPolicy", "StaticPolicy", "TravelHoldPolicy", "ExploringPolicy"]
 
 
 class RandomPolicy:
@@ -111,3 +111,37 @@ class TravelHoldPolicy:
             return self.act(observation, info)  # walk == 0: straight to the next trip
         self._left -= 1
         return self.rng.uniform(-rb.max_rate, rb.max_rate, rb.size)
+
+
+class ExploringPolicy:
+    """Another policy's actions plus exploration noise: ``a + std * max_rate * N(0, 1)`` per
+    component, clipped to the speed limit (the environment projects each step onto the feasible
+    set). The data of an on-policy round: the states a planner visits, and their neighbours. Draws
+    from the policy stream ``(stream, seed, run, 2)``, apart from the random and travel-hold ones.
+
+    Args:
+        policy: the inner policy (``reset(run)``, ``act(observation, info)``).
+        robot: a :class:`control.Robot` or a configuration name (its speed limit).
+        std: the noise's standard deviation as a share of the speed limit (>= 0).
+    """
+
+    name = "exploring"
+
+    def __init__(self, policy, robot, std: float = 0.3, seed: int = 0, stream: str = "test"):
+        from .robot import Robot
+
+        if not (np.isfinite(std) and std >= 0):
+            raise ValueError(f"the exploration std is a share of the speed limit, finite and >= 0; got {std}")
+        self.policy, self.std = policy, float(std)
+        self.robot = robot if isinstance(robot, Robot) else Robot(robot)
+        self.seed, self.stream = int(seed), check_stream(stream)
+        self.reset(0)
+
+    def reset(self, run: int = 0):
+        self.rng = stream_rng("policy", self.stream, self.seed, int(run), 2)
+        self.policy.reset(run)
+
+    def act(self, observation, info=None) -> np.ndarray:
+        rb = self.robot
+        a = np.asarray(self.policy.act(observation, info), float)
+        return np.clip(a + self.std * rb.max_rate * self.rng.standard_normal(rb.size), -rb.max_rate, rb.max_rate)

@@ -42,6 +42,12 @@ are architecture 1 and load as they were trained):
   by the square root of the output scale, so that an O(1) encoder output is an O(1) normalized
   energy whatever the calibration).
 
+- 3: architecture 2 with two latent channels: two (total, incident) pairs on Gamma, each with its
+  own source shape, background speed, robot speed perturbation, encoded initial condition and
+  readout; the signals are the sums over the channels (the damping is shared). One 1D string
+  carries one family of paths from the source to the region; two let the model keep, say, the
+  direct and the reflected contributions apart (about 6 % more parameters than architecture 2).
+
 ``aem_nopml`` is the ablation with ``sigma = 0``, ``aem_nolayers`` the one without the absorbing layers
 (the learned damping kept). Paper: Shah et al., Sec. III (AEM), Fig. 2.
 """
@@ -77,6 +83,8 @@ ARCHITECTURES = {
     1: dict(nodes=32, reflection=1e-3, floor=0.5, masked_readout=False, speed_floor=None, ic_in_output_units=False),
     2: dict(nodes=64, reflection=1e-2, floor=0.0, masked_readout=True, speed_floor=1.1, ic_in_output_units=True),
 }
+#: Architecture 3: architecture 2 with two latent channels (module docstring).
+ARCHITECTURES[3] = dict(ARCHITECTURES[2], channels=2)
 DAMPING_INIT = 0.05  # learned damping above the floor at initialization, per period
 DELAY_SAMPLES = 64  # training-stream layouts over which the earliest arrival (the delay's initial value) is taken
 NO_DELAY = -30.0  # the delay's raw value in checkpoints written before it existed (softplus ~ 1e-13)
@@ -117,14 +125,17 @@ class AEM(LatentModel):
         if preset == "cpu":
             self.size["nodes"] = arch["nodes"]
         n, m = self.size["nodes"], self.size["modes"]
+        k = self.channels = arch.get("channels", 1)
         self.register_buffer("basis", sine_basis(n, m))
         self.register_buffer("faces", face_basis(n, m))
         self.register_buffer("node_cosines", cosine_basis(n, m))
-        self.wave = WaveEncoder(spec["frames"], self.size["channels"], self.size["hidden"], {"ic": 4 * m})
-        self.source = nn.Parameter(0.1 * torch.randn(m, generator=torch.Generator().manual_seed(0)))
-        self.robot = build_robot_encoder(robot_encoder, spec, self.size["robot_hidden"], m)
-        self.background = nn.Parameter(torch.zeros(m))  # incident (background) speed, face basis
-        self.readout = nn.Parameter(torch.zeros(2, m))
+        self.wave = WaveEncoder(spec["frames"], self.size["channels"], self.size["hidden"], {"ic": 4 * k * m})
+        # one latent channel keeps the shapes of the checkpoints written before channels existed
+        shape = (m,) if k == 1 else (k, m)
+        self.source = nn.Parameter(0.1 * torch.randn(*shape, generator=torch.Generator().manual_seed(0)))
+        self.robot = build_robot_encoder(robot_encoder, spec, self.size["robot_hidden"], k * m)
+        self.background = nn.Parameter(torch.zeros(k * m))  # incident (background) speed, face basis
+        self.readout = nn.Parameter(torch.zeros(2, m) if k == 1 else torch.zeros(k, 2, m))
         self.readout_bias = nn.Parameter(torch.full((2,), -2.0))
         self.source_delay = nn.Parameter(torch.tensor(math.log(math.expm1(earliest_arrival(spec["config"])))))
         steps_per_period = self.latent_steps / self.periods_per_action
@@ -179,22 +190,27 @@ class AEM(LatentModel):
     def forward(self, images, states, actions, t0, cold=None):
         b, h = actions.shape[0], actions.shape[1]
         cold = (t0 <= 0) if cold is None else cold  # at t = 0 there is no field yet: start at rest
-        n = self.basis.shape[-1]
+        n, k = self.basis.shape[-1], self.channels
+        # channels ordered (total_0, incident_0, total_1, incident_1, ...)
         if bool(cold.all()):  # every sample starts at rest: the encoder's output would be multiplied by 0
-            ic = self.basis.new_zeros(b, 2, 2, n)
+            ic = self.basis.new_zeros(b, 2, 2 * k, n)
         else:
-            enc = self.wave(images / self.norm.image)["ic"]  # (B or 1, 4 m): one image serves every sample
-            ic = (enc.view(-1, 4, enc.shape[-1] // 4) @ self.basis).view(-1, 2, 2, n).expand(b, -1, -1, -1)
+            enc = self.wave(images / self.norm.image)["ic"]  # (B or 1, 4 K m): one image serves every sample
+            m = enc.shape[-1] // (4 * k)
+            ic = (enc.view(-1, k, 4, m) @ self.basis).view(-1, k, 2, 2, n)  # (., K, z|v, total|incident, N)
+            ic = ic.transpose(1, 2).reshape(-1, 2, 2 * k, n).expand(b, -1, -1, -1)
             if self.arch["ic_in_output_units"]:  # energies scale as z^2 exp(log_scale)
                 ic = ic * torch.exp(-0.5 * self.log_scale.mean())
             if cold.any():  # a cold start: the latent field at rest (exact at t = 0, before the source)
                 ic = ic * (~cold).to(ic.dtype)[:, None, None, None]
         z0, v0 = ic[:, 0], ic[:, 1]
-        source = (self.source @ self.basis).expand(b, 2, -1)
-        sigma = self.sigma().to(z0).expand(b, 2, -1)
-        bg = self.background @ self.faces  # (N + 1,)
-        delta = self.robot(self.normalized_state(states)) @ self.faces  # (B, h + 1, N + 1)
-        c2 = torch.stack([self._speed2(bg + delta), self._speed2(bg).expand_as(delta)], dim=1)
+        source = (self.source.view(k, -1) @ self.basis).repeat_interleave(2, dim=0).expand(b, 2 * k, -1)
+        sigma = self.sigma().to(z0).expand(b, 2 * k, -1)
+        bg = self.background.view(k, -1) @ self.faces  # (K, N + 1)
+        delta = self.robot(self.normalized_state(states))  # (B, h + 1, K m)
+        delta = delta.view(*delta.shape[:-1], k, -1) @ self.faces  # (B, h + 1, K, N + 1)
+        c2 = torch.stack([self._speed2(bg + delta), self._speed2(bg).expand_as(delta)], dim=3)  # (B, h+1, K, 2, N+1)
+        c2 = c2.flatten(2, 3).transpose(1, 2)  # (B, 2 K, h + 1, N + 1)
         weights = F.softplus(self.readout @ self.basis + self.readout_bias[:, None]) * self.readout_mask
         tau0 = t0 * (self.periods_per_action / (self.steps_per_action * self.spec["dt"])) - self.delay
         signals, _ = integrate_latent_wave(

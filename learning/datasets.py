@@ -48,8 +48,13 @@ def _make_env(spec):
 
 #: The data policies (``policy`` of a dataset's specification): ``random`` uniform actions
 #: (:class:`control.RandomPolicy`), ``travel_hold`` random walks alternating with trips to random
-#: feasible layouts that are then held (:class:`control.TravelHoldPolicy`).
-POLICIES = ("random", "travel_hold")
+#: feasible layouts that are then held (:class:`control.TravelHoldPolicy`), ``on_policy`` a trained
+#: model's random-shooting MPC with exploration noise (:class:`control.ExploringPolicy`; the
+#: dataset's ``policy_options``: ``model`` (a checkpoint), ``exploration`` (std, share of the
+#: speed limit), ``mpc`` (:class:`control.RandomShootingMPC` options), ``tasks`` (episode e plans
+#: for ``tasks[e % len(tasks)]``)).
+POLICIES = ("random", "travel_hold", "on_policy")
+_MODELS = {}  # checkpoint path -> loaded model, per process
 
 
 def check_policy(policy: str) -> str:
@@ -59,27 +64,65 @@ def check_policy(policy: str) -> str:
     return policy
 
 
-def _policy(env, spec):
-    from control import RandomPolicy, TravelHoldPolicy
+def _policy(env, spec, episode: int = 0):
+    from control import ExploringPolicy, RandomPolicy, RandomShootingMPC, TravelHoldPolicy
 
     name = spec.get("policy", "random")
     if name == "random":
         return RandomPolicy(env.action_space, seed=spec["seed"], stream=spec["stream"])
-    return TravelHoldPolicy(env.config, seed=spec["seed"], stream=spec["stream"])
+    if name == "travel_hold":
+        return TravelHoldPolicy(env.config, seed=spec["seed"], stream=spec["stream"])
+    opts = spec["policy_options"]
+    if opts["model"] not in _MODELS:
+        import torch
+
+        from .train import load_model
+
+        torch.set_num_threads(1)  # one thread per worker process
+        _MODELS[opts["model"]] = load_model(opts["model"], spec["config"])
+    task = opts["tasks"][episode % len(opts["tasks"])]
+    planner = RandomShootingMPC(
+        _MODELS[opts["model"]], task, env.robot, seed=spec["seed"], stream=spec["stream"], **opts["mpc"]
+    )
+    return ExploringPolicy(planner, env.robot, opts["exploration"], seed=spec["seed"], stream=spec["stream"])
+
+
+def _policy_options(policy: str, options: dict | None) -> dict | None:
+    """The checked ``policy_options`` of an ``on_policy`` dataset (the model's SHA-256 added)."""
+    if policy != "on_policy":
+        if options:
+            raise ValueError(f"policy_options are for the on_policy data policy; the {policy!r} policy takes none")
+        return None
+    need = ("model", "exploration", "mpc", "tasks")
+    if not options or any(k not in options for k in need):
+        raise ValueError(
+            f"the on_policy data policy needs policy_options with {list(need)}; got {sorted(options or {})}"
+        )
+    model = Path(options["model"])
+    if not model.exists():
+        raise FileNotFoundError(f"the on_policy data policy's model {model} does not exist")
+    from control.tasks import get_task
+
+    for t in options["tasks"]:
+        get_task(t)
+    import hashlib
+
+    sha = hashlib.sha256(model.read_bytes()).hexdigest()
+    return dict(options, model=str(model.resolve()), model_sha256=sha, tasks=list(options["tasks"]))
 
 
 def _run_episode(env, spec, episode):
     # episode e of a dataset of seed s: layout e of the family s of its stream, actions of the
     # same family of the policy stream (never the test stream's, which evaluations draw from)
     state = env.config.initial_state(episode, spec["stream"], seed=spec["seed"])
-    policy = _policy(env, spec)
+    policy = _policy(env, spec, episode)
     policy.reset(episode)
-    obs, _ = env.reset(options={"state": state})
+    obs, info = env.reset(options={"state": state})
     out = {k: [] for k in FIELDS}
     out["images"].append(obs["image"])
     out["states"].append(obs["state"])
     for _ in range(spec["actions"]):
-        obs, _, _, _, info = env.step(policy.act(obs))
+        obs, _, _, _, info = env.step(policy.act(obs, info))
         out["images"].append(obs["image"])
         out["states"].append(obs["state"])
         out["actions"].append(info["action"])
@@ -134,12 +177,15 @@ def _worker(spec: dict, folder: str, worker: int, episodes: list[int], progress:
     return str(shard)
 
 
-def _spec(config, episodes, seed, image_size, frames, points_per_wavelength, actions, workers, stream, policy):
+def _spec(
+    config, episodes, seed, image_size, frames, points_per_wavelength, actions, workers, stream, policy, options=None
+):
     from scatter.scenarios import check_stream, get_configuration
 
     cfg = get_configuration(config)
     check_stream(stream)
     check_policy(policy)
+    options = _policy_options(policy, options)
     env = _make_env(
         dict(
             config=config,
@@ -166,6 +212,7 @@ def _spec(config, episodes, seed, image_size, frames, points_per_wavelength, act
         state_size=int(cfg.state_size),
         workers=int(workers),
         policy=policy,
+        **({"policy_options": options} if options else {}),
         stream=stream,
         world=repr(cfg.world),
         versions=versions(),
@@ -187,6 +234,7 @@ def generate_dataset(
     progress: bool = True,
     stream: str = "train",
     policy: str = "random",
+    policy_options: dict | None = None,
 ) -> list[Path]:
     """Generate (or resume) a dataset of episodes of ``config`` in folder ``out``.
 
@@ -203,13 +251,26 @@ def generate_dataset(
             ``train`` (default) or ``validation`` for training data; ``test`` only for held-out
             episodes that evaluate a model (a model trained on them is refused by the studies).
         policy: the data policy, one of ``POLICIES``.
+        policy_options: the ``on_policy`` policy's options (``POLICIES``); None for the others.
 
     Returns:
         the shard paths.
     """
     out = Path(out)
     (out / "episodes").mkdir(parents=True, exist_ok=True)
-    spec = _spec(config, episodes, seed, image_size, frames, points_per_wavelength, actions, workers, stream, policy)
+    spec = _spec(
+        config,
+        episodes,
+        seed,
+        image_size,
+        frames,
+        points_per_wavelength,
+        actions,
+        workers,
+        stream,
+        policy,
+        policy_options,
+    )
     meta = out / "dataset.json"
     if meta.exists():
         old = json.loads(meta.read_text())

@@ -151,7 +151,8 @@ def integrate_latent_wave(
         c2_faces: (B, C, n_actions + 1, N + 1) squared speeds at the faces at each action boundary;
             linearly interpolated in time within an action (the robot moves linearly, d' = a).
         sigma: (B, C, N) damping >= 0; source: (B, C, N) source shape.
-        weights: (S, N) readout weights >= 0, one row per output signal.
+        weights: (S, N) readout weights >= 0, one row per output signal, or (K, S, N) for ``C = 2 K``
+            channels in (total, incident) pairs: the signal is the sum of the pairs' readouts.
         tau0: (B,) start time of the window in periods.
         steps_per_action: latent time steps per action (the latent ``dt`` is independent of the FDTD's).
 
@@ -176,11 +177,22 @@ def integrate_latent_wave(
     step_v = dt * damp_p
     zero = torch.zeros_like(z[..., :1])
     two = z.shape[1] > 1
-    w_t = weights.T * dx
+    if weights.dim() == 2:
+        w_t = weights.T * dx
 
-    def readout(z):
-        scattered = z[:, 0] - z[:, 1] if two else z[:, 0]
-        return (scattered * scattered) @ w_t  # (B, S)
+        def readout(z):
+            scattered = z[:, 0] - z[:, 1] if two else z[:, 0]
+            return (scattered * scattered) @ w_t  # (B, S)
+    else:
+        if z.shape[1] != 2 * weights.shape[0]:
+            raise ValueError(
+                f"{weights.shape[0]} readout channels need {2 * weights.shape[0]} latent channels; got {z.shape[1]}"
+            )
+        w_k = weights * dx  # (K, S, N)
+
+        def readout(z):
+            scattered = z[:, 0::2] - z[:, 1::2]  # (B, K, N)
+            return torch.einsum("bkn,ksn->bs", scattered * scattered, w_k)
 
     out = [readout(z)]
     for i in range(steps):

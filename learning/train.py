@@ -170,6 +170,8 @@ class TrainConfig:
         architecture: the AEM's (a key of :data:`learning.aem.ARCHITECTURES`; NODE has one).
         keep_epochs: also keep every epoch's weights (``epoch<k>.pt``, slim: no optimizer), for a
             checkpoint chosen afterwards by another criterion than the validation MSE.
+        init_from: a checkpoint whose weights and normalization a fresh run starts from (no
+            calibration; a fine-tuning round, for example on on-policy data), or None.
         device: ``cpu`` or ``cuda``.
     """
 
@@ -189,6 +191,7 @@ class TrainConfig:
     log_weight: float = 0.0
     architecture: int = LATEST_ARCHITECTURE
     keep_epochs: bool = False
+    init_from: str | None = None
     device: str = "cpu"
 
     def __post_init__(self):
@@ -252,10 +255,30 @@ def _fresh(cfg: TrainConfig, out: Path, spec: dict, train_set) -> _Run:
     if (out / "config.json").exists() and (out / "last.pt").exists():
         raise ValueError(f"{out} already holds a training run; pass --resume or choose another --out")
     torch.manual_seed(cfg.seed)
+    if cfg.init_from is not None:
+        return _started_from(cfg, spec)
     norm = train_set.normalization()
     net = build_model(cfg.model, spec, norm, cfg.preset, cfg.robot_encoder, cfg.architecture).to(cfg.device)
     picks = torch.randint(len(train_set), (64,), generator=torch.Generator().manual_seed(cfg.seed)).tolist()
     net.calibrate(next(iter(DataLoader(Subset(train_set, picks), batch_size=64))), cfg.scored_from)
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    return _Run(net, norm, opt, _schedule(cfg, opt), [], 0, torch.Generator().manual_seed(cfg.seed))
+
+
+def _started_from(cfg: TrainConfig, spec: dict) -> _Run:
+    """A fresh run from the weights and normalization of ``cfg.init_from`` (checked like a resume)."""
+    ck = torch.load(cfg.init_from, map_location=cfg.device, weights_only=False)
+    mine = (cfg.model, spec["config"], cfg.robot_encoder, cfg.architecture)
+    theirs = (ck["model"], ck["spec"]["config"], checkpoint_robot_encoder(ck), ck.get("architecture", 1))
+    if mine != theirs:
+        raise ValueError(
+            f"{cfg.init_from} holds a {theirs[0]} model of configuration {theirs[1]} with the {theirs[2]!r} robot "
+            f"encoder, architecture {theirs[3]}; this run trains {mine[0]} on {mine[1]} with {mine[2]!r}, "
+            f"architecture {mine[3]}: start from a matching checkpoint"
+        )
+    norm = Normalization.from_dict(ck["norm"])
+    net = build_model(cfg.model, spec, norm, cfg.preset, cfg.robot_encoder, cfg.architecture).to(cfg.device)
+    net.load_state_dict(ck["state"])
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
     return _Run(net, norm, opt, _schedule(cfg, opt), [], 0, torch.Generator().manual_seed(cfg.seed))
 
@@ -312,7 +335,8 @@ def train(
     threads: int | None = None,
     **options,
 ):
-    """Train a model on the dataset folder ``data``; checkpoints and figures go to ``out``.
+    """Train a model on the dataset folder ``data`` (or a list of folders, joined); checkpoints and
+    figures go to ``out``.
 
     The run's options: ``config`` (a :class:`TrainConfig`), or its fields as keyword ``options``
     with ``model`` (validated by TrainConfig), not both. ``resume``: continue the
@@ -340,7 +364,7 @@ def train(
     last = out / "last.pt"
     run = _resumed(cfg, last, full.spec) if resume and last.exists() else _fresh(cfg, out, full.spec, train_set)
     record = dict(
-        data=str(data),
+        data=[str(d) for d in data] if isinstance(data, (list, tuple)) else str(data),
         **asdict(cfg),
         train_episodes=train_eps,
         val_episodes=val_eps,

@@ -47,11 +47,18 @@ class Normalization:
         return cls(d["image"], d["energy"], d["state_lo"], d["state_hi"], d["rate"])
 
 
+#: Episode numbering of a dataset over several folders: folder j's episode e is j * EPISODE_STRIDE + e.
+EPISODE_STRIDE = 1_000_000
+#: What the folders of one window dataset must share.
+_SAME = ("config", "image_size", "frames", "actions", "steps_per_action", "dt", "state_size", "dataset_version")
+
+
 class WindowDataset(Dataset):
     """Windows of ``horizon`` actions over the episodes of a dataset folder.
 
     Args:
-        folder: dataset folder (``dataset.json`` and shards).
+        folder: dataset folder (``dataset.json`` and shards), or a list of them (their grids,
+            sizes and configuration the same) whose episodes are joined.
         horizon: actions per window (the training horizon; default 20).
         episodes: optional list of episode indices to use (train / validation splits).
         stride: spacing of window starts, actions.
@@ -61,19 +68,34 @@ class WindowDataset(Dataset):
     """
 
     def __init__(self, folder, horizon: int = 20, episodes=None, stride: int = 1, cache_bytes: int = 2 << 30):
-        self.folder = Path(folder)
-        self.files = dataset_files(self.folder)
+        folders = [Path(f) for f in folder] if isinstance(folder, (list, tuple)) else [Path(folder)]
+        if not folders:
+            raise ValueError("a window dataset needs at least one dataset folder")
+        self.folder = folders[0]
+        self.folders = folders
         self.spec = json.loads((self.folder / "dataset.json").read_text())
+        self.files, self.offsets = [], []  # episode e of folder j is episode j * EPISODE_STRIDE + e here
+        for j, f in enumerate(folders):
+            spec = json.loads((f / "dataset.json").read_text()) if j else self.spec
+            differ = [k for k in _SAME if spec.get(k) != self.spec.get(k)]
+            if differ:
+                raise ValueError(
+                    f"{f} cannot be joined with {self.folder}: "
+                    + ", ".join(f"{k} = {spec.get(k)!r} there, {self.spec.get(k)!r} here" for k in differ)
+                )
+            for path in dataset_files(f):
+                self.files.append(path)
+                self.offsets.append(j * EPISODE_STRIDE)
         self.horizon = int(horizon)
         actions = self.spec["actions"]
         if not 1 <= self.horizon <= actions:
             raise ValueError(f"horizon must lie in [1, {actions}] actions for {self.folder}; got {horizon}")
-        self.index = []  # (file, episode, start)
+        self.index = []  # (file, episode in its file, start)
         wanted = None if episodes is None else set(int(e) for e in episodes)
         for fi, path in enumerate(self.files):
             with h5py.File(path, "r") as f:
                 for e in f.attrs["episodes"]:
-                    if wanted is None or int(e) in wanted:
+                    if wanted is None or int(e) + self.offsets[fi] in wanted:
                         self.index += [(fi, int(e), s) for s in range(0, actions - self.horizon + 1, stride)]
         self._handles, self._pid = {}, None
         self.cache_bytes, self._cache, self._cached = int(cache_bytes), {}, 0
@@ -90,7 +112,8 @@ class WindowDataset(Dataset):
         return self._handles[fi]
 
     def episodes(self) -> list[int]:
-        return sorted({e for _, e, _ in self.index})
+        """The episodes of the windows (folder j's episode e as ``j * EPISODE_STRIDE + e``)."""
+        return sorted({e + self.offsets[fi] for fi, e, _ in self.index})
 
     def _episode(self, fi: int, e: int):
         """The arrays of episode ``e`` of file ``fi``: decompressed once and cached while the cache

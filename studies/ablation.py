@@ -14,7 +14,13 @@ drew and what no report uses (tuning belongs here, :mod:`scatter.scenarios` stre
 - ``spearman`` / ``spearman_best_quarter`` / ``log_slope`` of each task's steady landscape
   (:func:`studies.landscape.landscape_rows`) at validation layouts ``0 .. layouts - 1``.
 
-The ``rank_select`` variant is the recipe's own run with the checkpoint chosen afterwards by the
+The ``on_policy`` variant is one on-policy round for both models: each recipe model's own
+random-shooting MPC (the comparison table's planner, with its goal search) run in the FDTD with
+exploration noise (``EXPLORATION`` of the speed limit) from training-stream layouts of family
+``ON_POLICY_FAMILY + k``, half the episodes planning for each task, and the recipe's best
+checkpoint fine-tuned on its dataset joined with those episodes; ``same_data`` gives the recipe
+the same fine-tuning on its own dataset alone, so that the round's data, not its extra epochs, is
+what the comparison measures. The ``rank_select`` variant is the recipe's own run with the checkpoint chosen afterwards by the
 mean of both tasks' steady Spearman correlation at **other** validation layouts (runs
 ``SELECTION_OFFSET ..``; the recipe keeps every epoch's weights), so that choosing and scoring
 never see the same layout. Outputs: ``ablation.csv`` (one row per config, variant, model, training
@@ -42,6 +48,10 @@ from .report import prepare_output, provenance, save_table, study_parser, write_
 
 #: Validation runs from which the rank-selected checkpoint is chosen: far from the scored ones.
 SELECTION_OFFSET = 1000
+#: Training-stream family of the on-policy episodes of training seed k: ON_POLICY_FAMILY + k, apart
+#: from the datasets' families k (other initial layouts, the same stream).
+ON_POLICY_FAMILY = 1000
+EXPLORATION = 0.3  # the on-policy round's action noise, share of the speed limit
 
 
 @dataclass(frozen=True)
@@ -56,6 +66,10 @@ class Variant:
         aem: the AEM's registry name (``aem``, ``aem_nolayers``, ``aem_nopml``).
         select: ``val_mse`` (the best validation MSE of the training split) or ``rank`` (the
             steady Spearman at the selection layouts, among the recipe's kept epochs).
+        round: ``None`` (trained from scratch), ``on_policy`` (the recipe's best checkpoint
+            fine-tuned on its dataset joined with episodes of its own MPC with exploration noise)
+            or ``same_data`` (the same fine-tuning on the recipe's dataset alone: the budget
+            control of the on-policy round).
     """
 
     key: str
@@ -66,6 +80,7 @@ class Variant:
     architecture: int = 2
     aem: str = "aem"
     select: str = "val_mse"
+    round: str | None = None
 
     def run_name(self, model: str) -> str:
         """The registry name of ``model`` in this variant."""
@@ -75,6 +90,10 @@ class Variant:
     def trains(self) -> bool:
         """False for a variant that only chooses another checkpoint of the recipe's run."""
         return self.select == "val_mse"
+
+    @property
+    def from_scratch(self) -> bool:
+        return self.trains and self.round is None
 
 
 #: The variants, each one change from the recipe (the registry's error lists the keys).
@@ -90,19 +109,34 @@ VARIANTS = {
         Variant("no_layers", "no absorbing layers (learned damping kept)", ("aem",), aem="aem_nolayers"),
         Variant("no_damping", "no damping at all (sigma = 0)", ("aem",), aem="aem_nopml"),
         Variant("rank_select", "recipe, checkpoint chosen by steady rank correlation", select="rank"),
+        Variant("channels2", "two latent channels (AEM architecture 3)", ("aem",), architecture=3),
+        Variant(
+            "on_policy",
+            "recipe + one on-policy round (own MPC episodes with exploration, fine-tuned)",
+            round="on_policy",
+        ),
+        Variant(
+            "same_data",
+            "recipe + the on-policy round's fine-tuning on its own data (budget control)",
+            round="same_data",
+        ),
     )
 }
 
+#: The planner of the on-policy round: the comparison table's quick MPC (studies.table1).
+_MPC = dict(horizon=5, tail=15, candidates=256, beta=0.05, goals=dict(samples=256, every=10, settle=20, score_from=10))
 _TRAINING = dict(preset="cpu", horizon=20, epochs=10, steps_per_epoch=100, batch=16, lr=3e-3, robot_encoder="cylinders")
 PRESETS = {
     "smoke": dict(
         configs=["P1"],
         training_seeds=1,
-        variants=["recipe", "random_data", "no_layers", "rank_select"],
+        variants=["recipe", "random_data", "no_layers", "rank_select", "on_policy"],
         data=dict(episodes=3, actions=16, image_size=16, ppw=8.0),
         validation_episodes=1,
         layouts=6,
         training=dict(_TRAINING, horizon=4, epochs=2, steps_per_epoch=2, batch=4),
+        round=dict(episodes=2, epochs=1, lr=1e-3),
+        mpc=dict(horizon=2, tail=2, candidates=16, beta=0.05, goals=dict(samples=8, every=5, settle=4, score_from=2)),
     ),
     "quick": dict(
         configs=["P2", "P4"],
@@ -112,6 +146,8 @@ PRESETS = {
         validation_episodes=8,
         layouts=100,
         training=_TRAINING,
+        round=dict(episodes=12, epochs=4, lr=1e-3),
+        mpc=_MPC,
     ),
     "full": dict(
         configs=["P1", "P2", "P4", "F2"],
@@ -121,6 +157,8 @@ PRESETS = {
         validation_episodes=16,
         layouts=200,
         training=_TRAINING,
+        round=dict(episodes=24, epochs=4, lr=1e-3),
+        mpc=_MPC,
     ),
 }
 
@@ -131,7 +169,7 @@ def get_variant(key: str) -> Variant:
     return VARIANTS[key]
 
 
-def _train(data_folder, run, name, training: dict, variant: Variant, seed: int, keep: bool) -> str:
+def _train(data_folder, run, name, training: dict, variant: Variant, seed: int, keep: bool, init_from=None) -> str:
     from learning.train import train
 
     # resume=True: a finished run is loaded and left as it is, an interrupted one continues
@@ -146,9 +184,59 @@ def _train(data_folder, run, name, training: dict, variant: Variant, seed: int, 
         log_weight=variant.log_weight,
         architecture=variant.architecture,
         keep_epochs=keep,
+        init_from=None if init_from is None else str(init_from),
         **training,
     )
     return str(run)
+
+
+def _on_policy_data(config, folder, episodes, seed, gen: dict, options: dict) -> str:
+    from learning.datasets import generate_dataset
+    from scatter.threads import numba_threads_for_workers
+
+    with numba_threads_for_workers(1):  # several of these run side by side, one core each
+        generate_dataset(
+            config, folder, episodes, seed=seed, stream="train", policy="on_policy", policy_options=options, **gen
+        )
+    return str(folder)
+
+
+def _rounds(out, cfg, rounds, seeds, folders, gen, workers, timings) -> None:
+    """The on-policy round (and its budget control): each model's own MPC episodes with
+    exploration noise (``ON_POLICY_FAMILY + k`` of the training stream), then the recipe's best
+    checkpoint fine-tuned on its dataset joined with them (``same_data``: on its dataset alone)."""
+    from joblib import Parallel, delayed
+
+    recipe = out / "training"
+    data_jobs, fit_jobs = [], []
+    for config in cfg["configs"]:
+        for v in rounds:
+            for name in v.models:
+                for k in seeds:
+                    start = recipe / config / "recipe" / name / f"seed{k}" / "best.pt"
+                    data = [folders[(config, v.policy, k)]]
+                    if v.round == "on_policy":
+                        folder = out / "data" / config / "on_policy" / name / f"seed{k}"
+                        options = dict(
+                            model=str(start), exploration=EXPLORATION, mpc=cfg["mpc"], tasks=["suppress", "focus"]
+                        )
+                        data_jobs.append((config, folder, cfg["round"]["episodes"], ON_POLICY_FAMILY + k, options))
+                        data.append(folder)
+                    run = recipe / config / v.key / name / f"seed{k}"
+                    fit_jobs.append((data, run, v.run_name(name), v, k, start))
+    t = time.perf_counter()
+    Parallel(n_jobs=max(1, workers))(
+        delayed(_on_policy_data)(config, folder, n, seed, gen, options)
+        for config, folder, n, seed, options in data_jobs
+    )
+    timings["on-policy episodes, all models (s)"] = time.perf_counter() - t
+    training = dict(cfg["training"], epochs=cfg["round"]["epochs"], lr=cfg["round"]["lr"])
+    t = time.perf_counter()
+    fit_jobs.sort(key=lambda j: j[2] != "node")
+    Parallel(n_jobs=max(1, workers))(
+        delayed(_train)(data, run, name, training, v, k, False, start) for data, run, name, v, k, start in fit_jobs
+    )
+    timings["on-policy round, fine-tuning (s)"] = time.perf_counter() - t
 
 
 def validation_mse(model, dataset, reference: float, batch: int = 32) -> float:
@@ -246,7 +334,7 @@ def main(argv=None) -> pd.DataFrame:
     jobs = []
     for config in cfg["configs"]:
         for v in variants:
-            if not v.trains:
+            if not v.from_scratch:
                 continue
             for name in v.models:
                 for k in seeds:
@@ -258,6 +346,9 @@ def main(argv=None) -> pd.DataFrame:
         delayed(_train)(folder, run, name, training, v, k, keep) for folder, run, name, v, k, keep in jobs
     )
     timings["training, all runs (s)"] = time.perf_counter() - t
+    rounds = [v for v in variants if v.round is not None]
+    if rounds:
+        _rounds(out, cfg, rounds, seeds, folders, dict(gen, workers=1, progress=False), args.workers, timings)
 
     rows = []
     for config in cfg["configs"]:

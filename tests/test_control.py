@@ -276,3 +276,23 @@ def test_travel_hold_policy_walks_travels_and_holds_reproducibly():
     )
     random.reset(0)
     assert not np.allclose(random.act(), a0[0])
+
+
+def test_exploration_noise_has_the_asked_spread_and_respects_the_speed_limit():
+    """``ExploringPolicy`` around standing still: the actions' std is ``std`` x the speed limit
+    (3 % over 4000 draws), none beyond the limit; with std 0 it is the inner policy."""
+    import gymnasium
+
+    from control import ExploringPolicy, Robot, StaticPolicy
+
+    rb = Robot("P2")
+    space = gymnasium.spaces.Box(-rb.max_rate, rb.max_rate, (rb.size,))
+    obs = {"state": np.zeros(rb.size)}
+    pol = ExploringPolicy(StaticPolicy(space), rb, std=0.2, seed=0, stream="train")
+    acts = np.array([pol.act(obs) for _ in range(1000)])
+    assert acts.std() / rb.max_rate == pytest.approx(0.2, rel=0.03) and np.abs(acts).max() <= rb.max_rate
+    big = ExploringPolicy(StaticPolicy(space), rb, std=5.0, seed=0, stream="train")
+    assert np.abs(np.array([big.act(obs) for _ in range(50)])).max() == pytest.approx(rb.max_rate)
+    assert not ExploringPolicy(StaticPolicy(space), rb, std=0.0).act(obs).any()
+    with pytest.raises(ValueError, match="exploration std .* got -1"):
+        ExploringPolicy(StaticPolicy(space), rb, std=-1)

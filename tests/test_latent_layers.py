@@ -236,3 +236,50 @@ def test_the_layer_ablations_remove_what_they_name():
     with torch.no_grad():
         outs = [m(b["images"], b["states"], b["actions"], b["t0"]) for m in (full, bare, none)]
     assert not torch.allclose(outs[0], outs[1]) and not torch.allclose(outs[1], outs[2])
+
+
+def test_latent_channels_are_independent_strings_whose_signals_add():
+    """Two (total, incident) pairs integrated together read out the sum of each pair integrated
+    alone: the channels share the damping and nothing else."""
+    g = torch.Generator().manual_seed(3)
+    b, n, h, steps = 3, 24, 2, 8
+    z, v = (
+        torch.randn(b, 4, n, generator=g, dtype=torch.float64),
+        torch.randn(b, 4, n, generator=g, dtype=torch.float64),
+    )
+    c2 = 0.2 + 0.5 * torch.rand(b, 4, h + 1, n + 1, generator=g, dtype=torch.float64)
+    sigma = torch.rand(b, 4, n, generator=g, dtype=torch.float64).abs()
+    sigma[:, 2:] = sigma[:, :2]  # shared
+    source = torch.randn(b, 4, n, generator=g, dtype=torch.float64)
+    w = torch.rand(2, 2, n, generator=g, dtype=torch.float64)
+    tau0 = torch.zeros(b, dtype=torch.float64)
+    both, _ = latent.integrate_latent_wave(z, v, c2, sigma, source, w, tau0, steps, h, 4.0)
+    parts = [
+        latent.integrate_latent_wave(z[:, s], v[:, s], c2[:, s], sigma[:, s], source[:, s], w[i], tau0, steps, h, 4.0)[
+            0
+        ]
+        for i, s in enumerate((slice(0, 2), slice(2, 4)))
+    ]
+    torch.testing.assert_close(both, parts[0] + parts[1], rtol=1e-12, atol=1e-12)
+    with pytest.raises(ValueError, match="2 readout channels need 4 latent channels; got 2"):
+        latent.integrate_latent_wave(z[:, :2], v[:, :2], c2[:, :2], sigma[:, :2], source[:, :2], w, tau0, steps, h, 4.0)
+
+
+def test_architecture_3_has_two_channels_that_both_learn():
+    """Architecture 3: two latent channels, about 6 % more parameters than architecture 2, a finite
+    warm and cold prediction, and a gradient reaching both channels' readout and source."""
+    from learning.model import parameter_count
+
+    two, three = _aem(2), _aem(3)
+    assert three.channels == 2 and three.readout.shape == (2, 2, three.size["modes"])
+    assert 1.0 < parameter_count(three) / parameter_count(two) < 1.1
+    b = _warm_batch()
+    with torch.no_grad():
+        three.readout.normal_(0, 0.5)
+    pred = three(b["images"], b["states"], b["actions"], b["t0"])
+    cold = three(b["images"], b["states"], b["actions"], b["t0"], torch.ones(len(b["t0"]), dtype=torch.bool))
+    assert torch.isfinite(pred).all() and torch.isfinite(cold).all() and (pred >= 0).all()
+    pred.sum().backward()
+    for name in ("readout", "source", "background"):
+        grad = getattr(three, name).grad.view(2, -1)
+        assert (grad.abs().sum(dim=1) > 0).all(), name

@@ -381,8 +381,8 @@ def test_training_configuration_is_validated_in_physics_words():
         TrainConfig(horizon=0)
     with pytest.raises(ValueError, match="log_weight must be finite and >= 0"):
         TrainConfig(log_weight=float("nan"))
-    with pytest.raises(ValueError, match=r"unknown architecture 3; valid architectures are \[1, 2\]"):
-        TrainConfig(architecture=3)
+    with pytest.raises(ValueError, match=r"unknown architecture 4; valid architectures are \[1, 2, 3\]"):
+        TrainConfig(architecture=4)
     cfg = TrainConfig(horizon=4, burn_in=6)
     assert cfg.scored_from == 3  # a cold window keeps a scored action
     with pytest.raises(Exception):  # frozen
@@ -421,3 +421,73 @@ def test_kept_epochs_load_and_resume_refuses_another_architecture(tiny, tmp_path
     assert load_model(out / "epoch01.pt").architecture == 1
     with pytest.raises(ValueError, match="holds an architecture-1 model; this run asks for architecture 2"):
         train(tiny, out, "aem", epochs=3, resume=True, **dict(opts, architecture=2))
+
+
+# -- the on-policy round: a planner's data, joined datasets, a run started from a checkpoint -------------
+def test_an_on_policy_dataset_records_the_planner_with_exploration(tiny, tmp_path):
+    """Episodes of a trained model's MPC with exploration noise: the specification names the model
+    by path and SHA-256, the actions stay within the speed limit, and the options are checked."""
+    import hashlib
+
+    from control import Robot
+
+    run = tmp_path / "aem"
+    train(tiny, run, "aem", horizon=3, epochs=1, steps_per_epoch=1, batch=2, progress=False)
+    opts = dict(
+        model=str(run / "best.pt"),
+        exploration=0.3,
+        mpc=dict(horizon=2, candidates=8, tail=1, goals=dict(samples=4, every=3, settle=3, score_from=1)),
+        tasks=["suppress", "focus"],
+    )
+    out = tmp_path / "on"
+    generate_dataset(
+        "P1", out, 2, image_size=16, points_per_wavelength=8, actions=6, workers=1, progress=False,
+        policy="on_policy", policy_options=opts, seed=1000,
+    )  # fmt: skip
+    spec = json.loads((out / "dataset.json").read_text())
+    assert spec["policy"] == "on_policy"
+    assert spec["policy_options"]["model_sha256"] == hashlib.sha256((run / "best.pt").read_bytes()).hexdigest()
+    (shard,) = dataset_files(out)
+    acts = np.concatenate([read_episode(shard, e)["actions"] for e in (0, 1)])
+    assert np.abs(acts).max() <= Robot("P1").max_rate * (1 + 1e-9)
+    with pytest.raises(ValueError, match="needs policy_options with"):
+        generate_dataset("P1", tmp_path / "x", 1, image_size=16, points_per_wavelength=8, policy="on_policy")
+    with pytest.raises(ValueError, match="the 'random' policy takes none"):
+        generate_dataset("P1", tmp_path / "y", 1, image_size=16, points_per_wavelength=8, policy_options=opts)
+
+
+def test_windows_join_folders_and_refuse_other_grids(tiny, tmp_path):
+    one = WindowDataset(tiny, horizon=3)
+    both = WindowDataset([tiny, tiny], horizon=3)
+    assert len(both) == 2 * len(one)
+    assert both.episodes() == one.episodes() + [1_000_000 + e for e in one.episodes()]
+    assert len(WindowDataset([tiny, tiny], horizon=3, episodes=[1_000_000])) == len(
+        WindowDataset(tiny, horizon=3, episodes=[0])
+    )
+    other = tmp_path / "P1-32"
+    generate_dataset("P1", other, 1, image_size=32, points_per_wavelength=8, actions=6, workers=1, progress=False)
+    with pytest.raises(ValueError, match="cannot be joined .* image_size = 32 there, 16 here"):
+        WindowDataset([tiny, other], horizon=3)
+
+
+def test_a_run_started_from_a_checkpoint_starts_at_its_weights(tiny, tmp_path):
+    """``init_from``: the fresh run's first validation loss (after one step at a tiny learning rate)
+    is the checkpoint's, not a new initialization's; another model is refused."""
+    from learning.train import evaluate_loss
+
+    base = tmp_path / "base"
+    net, _ = train(tiny, base, "aem", horizon=3, epochs=2, steps_per_epoch=3, batch=2, progress=False)
+    ck = torch.load(base / "last.pt", weights_only=False)
+    net2, _ = train(
+        [tiny, tiny], tmp_path / "tuned", "aem", horizon=3, epochs=1, steps_per_epoch=1, batch=2, lr=1e-9,
+        progress=False, init_from=str(base / "last.pt"),
+    )  # fmt: skip
+    for k, v in ck["state"].items():
+        assert torch.allclose(net2.state_dict()[k], v, rtol=1e-6, atol=1e-6), k
+    val = WindowDataset(tiny, horizon=3)
+    assert evaluate_loss(net2, val, "cpu", net2.norm, 4) == pytest.approx(
+        evaluate_loss(net, val, "cpu", net.norm, 4), rel=1e-4
+    )
+    with pytest.raises(ValueError, match="holds a aem model .* this run trains node"):
+        train(tiny, tmp_path / "n", "node", horizon=3, epochs=1, steps_per_epoch=1, batch=2, progress=False,
+              init_from=str(base / "last.pt"))  # fmt: skip

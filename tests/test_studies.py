@@ -27,7 +27,8 @@ def test_demo_smoke(tmp_path):
 def test_unknown_study_is_refused(capsys):
     assert cli.main(["nonesuch", "--out", "x"]) == 2
     assert (
-        "valid studies are ['crossval', 'demo', 'gbo', 'landscape', 'prediction', 'table1']" in capsys.readouterr().err
+        "valid studies are ['ablation', 'crossval', 'demo', 'gbo', 'landscape', 'prediction', 'table1']"
+        in capsys.readouterr().err
     )
 
 
