@@ -135,7 +135,7 @@ PRESETS = {
         validation_episodes=1,
         layouts=6,
         training=dict(_TRAINING, horizon=4, epochs=2, steps_per_epoch=2, batch=4),
-        round=dict(episodes=2, epochs=1, lr=1e-3),
+        round=dict(episodes=2, epochs=1, lr=1e-3, configs=["P1"]),
         mpc=dict(horizon=2, tail=2, candidates=16, beta=0.05, goals=dict(samples=8, every=5, settle=4, score_from=2)),
     ),
     "quick": dict(
@@ -146,7 +146,7 @@ PRESETS = {
         validation_episodes=8,
         layouts=100,
         training=_TRAINING,
-        round=dict(episodes=12, epochs=4, lr=1e-3),
+        round=dict(episodes=8, epochs=4, lr=1e-3, configs=["P2"]),
         mpc=_MPC,
     ),
     "full": dict(
@@ -157,7 +157,7 @@ PRESETS = {
         validation_episodes=16,
         layouts=200,
         training=_TRAINING,
-        round=dict(episodes=24, epochs=4, lr=1e-3),
+        round=dict(episodes=24, epochs=4, lr=1e-3, configs=["P1", "P2", "P4", "F2"]),
         mpc=_MPC,
     ),
 }
@@ -209,7 +209,7 @@ def _rounds(out, cfg, rounds, seeds, folders, gen, workers, timings) -> None:
 
     recipe = out / "training"
     data_jobs, fit_jobs = [], []
-    for config in cfg["configs"]:
+    for config in cfg["round"]["configs"]:
         for v in rounds:
             for name in v.models:
                 for k in seeds:
@@ -357,6 +357,8 @@ def main(argv=None) -> pd.DataFrame:
         val_set = WindowDataset(folders[(config, "validation")], horizon=training["horizon"], stride=10)
         reference = float(val_set.normalization().energy)
         for v in variants:
+            if v.round is not None and config not in cfg["round"]["configs"]:
+                continue  # the round is run in some configurations only (its MPC episodes are costly)
             for name in v.models:
                 for k in seeds:
                     run = out / "training" / config / ("recipe" if not v.trains else v.key) / name / f"seed{k}"
