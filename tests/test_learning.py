@@ -391,7 +391,7 @@ def test_training_configuration_is_validated_in_physics_words():
 
 def test_an_unknown_data_policy_lists_the_valid_ones(tmp_path):
     with pytest.raises(
-        ValueError, match=r"unknown data policy 'greedy'; valid policies are \['random', 'travel_hold'\]"
+        ValueError, match=r"unknown data policy 'greedy'; valid policies are \['random', 'travel_hold', 'on_policy'\]"
     ):
         generate_dataset("P1", tmp_path / "d", episodes=1, image_size=16, points_per_wavelength=8, policy="greedy")
 

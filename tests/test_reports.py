@@ -1,93 +1,22 @@
 """The studies' HTML reports in a real browser (headless Chromium), their bad input, and the
 labelled field files a designer loads in one line.
 
-The browser is Debian's ``chromium`` (``make browser``); where it is missing these tests are
-skipped, unless ``WAVECONTROL_REQUIRE_BROWSER`` is set (``.ci/run`` sets it), when they fail."""
+The browser is Debian's ``chromium`` (``make browser``; the ``browser`` fixture of ``conftest.py``)."""
 
 from __future__ import annotations
 
-import io
 import json
-import math
-import os
 import shutil
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from browser_checks import assert_shows_the_folder, open_page
 
-from studies.html import MAX_ROWS, report_html, write_index, write_report
+from studies.html import report_html, write_index, write_report
 
 PUBLISHED = Path(__file__).parents[1] / "docs" / "results"
-
-
-def _chromium() -> str | None:
-    return os.environ.get("CHROMIUM") or shutil.which("chromium") or shutil.which("chromium-browser")
-
-
-@pytest.fixture(scope="module")
-def browser():
-    path = _chromium()
-    if path is None:
-        if os.environ.get("WAVECONTROL_REQUIRE_BROWSER"):
-            pytest.fail("no Chromium found (set CHROMIUM or run `make browser`); WAVECONTROL_REQUIRE_BROWSER is set")
-        pytest.skip("no Chromium on this machine: `make browser` installs Debian's")
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=path, args=["--no-sandbox"])
-        yield b
-        b.close()
-
-
-def _open(browser, page_path: Path) -> dict:
-    """Load a page offline and read back what a person would see: console errors, requests
-    beyond the file itself, images (decoded or not), the CSV tables' cells, a screenshot."""
-    page = browser.new_page(viewport={"width": 1200, "height": 1400})
-    errors, requests = [], []
-    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-    page.on("pageerror", lambda e: errors.append(str(e)))
-    page.on("request", lambda r: requests.append(r.url) if not r.url.startswith(("file:", "data:")) else None)
-    page.goto(page_path.resolve().as_uri(), wait_until="load")
-    images = page.evaluate(
-        "[...document.images].map(i => ({file: i.dataset.file, ok: i.complete && i.naturalWidth > 0}))"
-    )
-    tables = page.evaluate(
-        """Object.fromEntries([...document.querySelectorAll('table.csv')].map(t => [t.dataset.csv,
-            {head: [...t.tHead.rows[0].cells].map(c => c.textContent),
-             rows: [...t.tBodies[0].rows].map(r => [...r.cells].map(c => c.textContent))}]))"""
-    )
-    shot = page.screenshot(full_page=False)
-    page.close()
-    return dict(errors=errors, requests=requests, images=images, tables=tables, shot=shot)
-
-
-def _assert_shows_the_folder(seen: dict, folder: Path) -> None:
-    assert seen["errors"] == [], f"console errors in {folder}/report.html: {seen['errors']}"
-    assert seen["requests"] == [], f"{folder}/report.html fetched {seen['requests']}: it must open offline"
-    figures = sorted(p.name for p in folder.iterdir() if p.suffix in (".png", ".gif"))
-    assert figures and sorted({i["file"] for i in seen["images"]}) == figures
-    assert all(i["ok"] for i in seen["images"]), f"broken images in {folder}: {seen['images']}"
-    for csv in sorted(folder.glob("*.csv")):
-        df = pd.read_csv(csv)
-        assert csv.name in seen["tables"], f"{csv.name} is not shown in {folder}/report.html"
-        shown = seen["tables"][csv.name]
-        assert shown["head"] == [str(c) for c in df.columns]
-        assert len(shown["rows"]) == min(len(df), MAX_ROWS)
-        for row, cells in zip(df.head(MAX_ROWS).itertuples(False), shown["rows"]):
-            for value, text in zip(row, cells):
-                if isinstance(value, float):
-                    if math.isnan(value):
-                        assert text == ""
-                    else:  # 6 significant digits: within half a unit of the sixth
-                        assert float(text) == pytest.approx(value, rel=5e-6, abs=1e-300), (csv.name, value, text)
-                else:
-                    assert text == str(value), (csv.name, value, text)
-    from PIL import Image
-
-    pixels = np.asarray(Image.open(io.BytesIO(seen["shot"])).convert("L"), dtype=float)
-    assert pixels.std() > 10 and (pixels < 200).mean() > 0.01, "the screenshot is blank"
 
 
 @pytest.mark.parametrize("name", sorted(p.parent.name for p in PUBLISHED.glob("*/results.md")))
@@ -99,7 +28,7 @@ def test_every_published_results_folder_renders_in_a_browser(browser, tmp_path, 
     page, missing = report_html(folder)
     assert missing == [], missing
     write_report(folder)
-    _assert_shows_the_folder(_open(browser, folder / "report.html"), folder)
+    assert_shows_the_folder(open_page(browser, folder / "report.html"), folder)
 
 
 def test_a_smoke_run_writes_its_report_end_to_end(browser, tmp_path):
@@ -109,7 +38,7 @@ def test_a_smoke_run_writes_its_report_end_to_end(browser, tmp_path):
     out = tmp_path / "demo"
     demo.main(["--smoke", "--out", str(out)])
     assert (out / "report.html").exists() and "fields.nc" in (out / "report.html").read_text()
-    _assert_shows_the_folder(_open(browser, out / "report.html"), out)
+    assert_shows_the_folder(open_page(browser, out / "report.html"), out)
 
 
 def test_the_report_says_what_is_missing_and_writes_the_rest(tmp_path):

@@ -335,3 +335,14 @@ def test_runs_on_a_dask_cluster_match_the_local_ones(smoke, tmp_path):
     for _, row in again.iterrows():
         local = df[(df.task == row.task) & (df.method == row.method)].metric.iloc[0]
         assert row.metric == pytest.approx(local, rel=1e-6)
+
+
+def test_smoke_report_embeds_the_animation_and_renders(smoke, browser):
+    """The table's own ``report.html``: the goals, every CSV and figure, and the control animation
+    (a GIF) decoded by the browser."""
+    from browser_checks import assert_shows_the_folder, open_page
+
+    out, _ = smoke
+    page = (out / "report.html").read_text()
+    assert 'data-file="control.gif"' in page and "data:image/gif;base64," in page and 'data-csv="goals.csv"' in page
+    assert_shows_the_folder(open_page(browser, out / "report.html"), out)
