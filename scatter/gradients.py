@@ -47,19 +47,8 @@ def _parameter_gradients(system: ScatteringSystem, lam: np.ndarray) -> tuple[np.
     da = system.source.coefficient_gradients(system.cylinders.centers, k, nmax)  # (M, width, 2)
     d_centers = 2.0 * np.real(np.einsum("jn,jnd->jd", mu, da))
 
-    m = len(system.cylinders)
-    if m > 1:
-        width = 2 * nmax + 1
-        b2 = np.pad(system.scattered, ((0, 0), (2 * nmax, 2 * nmax)))
-        # shifted[l, n_i, q_i] = b_{l, n + q}, n_i = n + nmax, q_i = q + 2 nmax
-        shifted = np.lib.stride_tricks.sliding_window_view(b2, 4 * nmax + 1, axis=1)[:, :width, :]
-        corr = np.einsum("jn,lnq->jlq", mu, shifted)  # C_{jl,q}
-        h = system.translation_waves  # orders -(2nmax+1)..2nmax+1
-        lo, hi = h[:, :, :-2], h[:, :, 2:]  # h_{q-1}, h_{q+1} for q = -2nmax..2nmax
-        gx = 0.5 * k * np.einsum("jlq,jlq->jl", corr, lo - hi)
-        gy = 0.5j * k * np.einsum("jlq,jlq->jl", corr, lo + hi)
-        g = np.stack([gx, gy], axis=-1)  # (j, l, 2); zero on the diagonal
-        d_centers += 2.0 * np.real(g.sum(axis=1) - g.sum(axis=0))
+    if len(system.cylinders) > 1:  # the translation term, from stored waves (dense) or on the fly (iterative)
+        d_centers += 2.0 * np.real(system.translation_gradient(mu))
     return d_centers, d_radii
 
 

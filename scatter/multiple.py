@@ -67,6 +67,23 @@ class ScatteringSystem:
         lam_bal = sla.lu_solve(self.lu, g.ravel()[self.flat] / scale, trans=2, check_finite=False)
         return self.padded(scale * lam_bal)
 
+    def translation_gradient(self, mu: np.ndarray) -> np.ndarray:
+        """``sum_l G_{jl} - sum_l G_{lj}`` (M, 2) complex, the translation term of the centre gradient:
+        ``G_{jl} = sum_q C_{jl,q} grad h_q(c_j - c_l)``, ``C_{jl,q} = sum_n mu_{jn} b_{l,n+q}``
+        (:mod:`scatter.gradients`), from the stored translation waves."""
+        nmax, k = self.nmax, self.k
+        width = 2 * nmax + 1
+        b2 = np.pad(self.scattered, ((0, 0), (2 * nmax, 2 * nmax)))
+        # shifted[l, n_i, q_i] = b_{l, n + q}, n_i = n + nmax, q_i = q + 2 nmax
+        shifted = np.lib.stride_tricks.sliding_window_view(b2, 4 * nmax + 1, axis=1)[:, :width, :]
+        corr = np.einsum("jn,lnq->jlq", mu, shifted)  # C_{jl,q}
+        h = self.translation_waves  # orders -(2nmax+1)..2nmax+1
+        lo, hi = h[:, :, :-2], h[:, :, 2:]  # h_{q-1}, h_{q+1} for q = -2nmax..2nmax
+        gx = 0.5 * k * np.einsum("jlq,jlq->jl", corr, lo - hi)
+        gy = 0.5j * k * np.einsum("jlq,jlq->jl", corr, lo + hi)
+        g = np.stack([gx, gy], axis=-1)  # (j, l, 2); zero on the diagonal
+        return g.sum(axis=1) - g.sum(axis=0)
+
 
 def _translation_waves(centers: np.ndarray, k: float, qmax: int) -> np.ndarray:
     """``h_q(c_j - c_l)`` for all ordered pairs, orders ``-qmax..qmax``; zero on the diagonal.

@@ -30,8 +30,6 @@ class Solution:
         timings: wall seconds spent in ``"assembly"`` and ``"solve"``.
     """
 
-    method = "tmatrix"
-
     def __init__(self, system: ScatteringSystem):
         self._system = system
         self.cylinders = system.cylinders
@@ -43,18 +41,34 @@ class Solution:
         self.coefficients = system.scattered.copy()
         self.exciting_coefficients = system.exciting.copy()
         self.timings = dict(system.timings)  # wall seconds of "assembly" and "solve" (LU + substitution)
+        # the iterative solver's GMRES record: iterations and relative residual of each solve
+        self.method = "iterative" if getattr(system, "h01", None) is not None else "tmatrix"
+        for arr in (self.orders, self.coefficients, self.exciting_coefficients):
+            arr.setflags(write=False)
 
     @property
     def system(self) -> ScatteringSystem:
         """The assembled multiple-scattering system behind this solution (its T-matrices, truncation
-        and LU factors): what the adjoint gradients and the energy integrals reuse without a new solve."""
+        and LU factors, or the iterative solver's pair data): what the adjoint gradients and the
+        energy integrals reuse without a new solve."""
         return self._system
-        for arr in (self.orders, self.coefficients, self.exciting_coefficients):
-            arr.setflags(write=False)
+
+    @property
+    def iterations(self) -> dict | None:
+        """GMRES iterations of the solve (``"solve"``) and of each adjoint solve so far
+        (``"adjoint 1"``, ...) for ``method="iterative"``; None for the dense solver."""
+        it = getattr(self._system, "iterations", None)
+        return None if it is None else dict(it)
+
+    @property
+    def residual(self) -> float | None:
+        """GMRES's final relative residual ``||rhs - A x|| / ||rhs||`` of the solve (iterative only)."""
+        res = getattr(self._system, "residuals", None)
+        return None if res is None else res["solve"]
 
     def __repr__(self) -> str:
         return (
-            f"Solution(method='tmatrix', M={len(self.cylinders)}, frequency={self.frequency} Hz, "
+            f"Solution(method={self.method!r}, M={len(self.cylinders)}, frequency={self.frequency} Hz, "
             f"orders={self.orders.tolist()})"
         )
 

@@ -50,6 +50,14 @@ def _solve_tmatrix(cylinders, source, frequency, medium, order=None, order_tol=D
     return Solution(assemble_and_solve(cylinders, source, medium, frequency, k, orders))
 
 
+def _solve_iterative(cylinders, source, frequency, medium, order=None, order_tol=DEFAULT_TOL, **gmres) -> Solution:
+    from .iterative import iterative_solve  # compiled kernels load on first use only
+
+    k = medium.wavenumber(frequency)
+    orders = resolve_orders(cylinders, source, k, order, order_tol)
+    return Solution(iterative_solve(cylinders, source, medium, frequency, k, orders, **gmres))
+
+
 def _solve_fdtd(cylinders, source, frequency, medium, order=None, **options):
     from .fdtd.steady import solve_fdtd  # compiled kernels load on first use only
 
@@ -59,7 +67,7 @@ def _solve_fdtd(cylinders, source, frequency, medium, order=None, **options):
 #: Frequency-domain solvers by name: the T-matrix (default, exact to truncation) and the
 #: time-domain FDTD run to steady state (``points_per_wavelength=20`` and the options of
 #: :func:`scatter.fdtd.steady.solve_fdtd`).
-SOLVERS = {"tmatrix": _solve_tmatrix, "fdtd": _solve_fdtd}
+SOLVERS = {"tmatrix": _solve_tmatrix, "iterative": _solve_iterative, "fdtd": _solve_fdtd}
 
 
 def solve(

@@ -1,0 +1,137 @@
+"""Compiled loops of :mod:`scatter.iterative`: Graf translations between every pair of cylinders,
+computed on the fly, so that the ``M x M`` blocks of the Foldy-Lax matrix are never stored.
+
+Per ordered pair ``(j, l)`` the outgoing waves ``h_q(c_j - c_l) = H_q(k r) e^{i q phi}`` come from
+the upward recurrence of ``H_q`` (DLMF 10.6.1, as in :func:`scatter.bessel.hankel_orders`: stable
+for ``H^(1)``, whose ``Y_q`` part dominates above ``q ~ k r``) started from ``H_0, H_1`` computed
+outside (scipy, one pair of values per pair of cylinders), ``H_{-q} = (-1)^q H_q`` and powers of
+``e^{i phi}`` by repeated products. Storage is ``O(M^2)`` numbers (``H_0, H_1``) instead of the
+``O(M^2 N^2)`` of the dense matrix.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+
+@njit(cache=True, inline="always")
+def _waves(h0, h1, dx, dy, k, qmax, hbuf, out):
+    """``out[qmax + q] = h_q((dx, dy))`` for ``q = -qmax..qmax`` (``hbuf``: qmax + 1 scratch)."""
+    r = np.hypot(dx, dy)
+    z = k * r
+    hbuf[0] = h0
+    if qmax >= 1:
+        hbuf[1] = h1
+    for m in range(1, qmax):
+        hbuf[m + 1] = (2.0 * m / z) * hbuf[m] - hbuf[m - 1]
+    e = complex(dx / r, dy / r)
+    power = complex(1.0, 0.0)
+    out[qmax] = hbuf[0]
+    sign = 1.0
+    for q in range(1, qmax + 1):
+        power = power * e
+        sign = -sign
+        out[qmax + q] = hbuf[q] * power
+        out[qmax - q] = sign * hbuf[q] * power.conjugate()
+
+
+@njit(cache=True, parallel=True)
+def translate(centers, h01, k, nmax, x, adjoint):
+    """The translation part of the Foldy-Lax operator applied to padded coefficients ``x`` (M, W).
+
+    Forward (``adjoint`` False): ``y_{jn} = sum_{l != j} sum_m h_{m-n}(c_j - c_l) x_{lm}``, i.e.
+    ``y = S x`` with ``(S_{jl})_{nm} = h_{m-n}(c_j - c_l)`` (Martin 2006, eq. 4.53). Adjoint:
+    ``y = S^H x``, ``(S^H)_{(jn),(lm)} = conj(h_{n-m}(c_l - c_j)) = conj((-1)^{n-m} h_{n-m}(c_j - c_l))``.
+
+    Args:
+        centers: (M, 2) m; h01: (M, M, 2) ``H_0, H_1`` of ``k |c_j - c_l|`` (diagonal unused);
+        k: wavenumber (rad/m); nmax: highest order (W = 2 nmax + 1); x: (M, W) complex.
+    """
+    m_count = centers.shape[0]
+    w = 2 * nmax + 1
+    qmax = 2 * nmax
+    y = np.zeros((m_count, w), dtype=np.complex128)
+    for j in prange(m_count):
+        hbuf = np.empty(qmax + 1, dtype=np.complex128)
+        wav = np.empty(2 * qmax + 1, dtype=np.complex128)
+        acc = np.zeros(w, dtype=np.complex128)
+        for el in range(m_count):
+            if el == j:
+                continue
+            _waves(
+                h01[j, el, 0],
+                h01[j, el, 1],
+                centers[j, 0] - centers[el, 0],
+                centers[j, 1] - centers[el, 1],
+                k,
+                qmax,
+                hbuf,
+                wav,
+            )
+            if adjoint:
+                for n in range(w):
+                    s = complex(0.0, 0.0)
+                    for mm in range(w):
+                        d = n - mm  # order n - m; (-1)^(n-m)
+                        v = wav[qmax + d].conjugate()
+                        s += (-v if d % 2 else v) * x[el, mm]
+                    acc[n] += s
+            else:
+                for n in range(w):
+                    s = complex(0.0, 0.0)
+                    for mm in range(w):
+                        s += wav[qmax + mm - n] * x[el, mm]
+                    acc[n] += s
+        y[j] = acc
+    return y
+
+
+@njit(cache=True, parallel=True)
+def translation_gradient(centers, h01, k, nmax, mu, b, rows):
+    """Row (``rows`` True) or column sums of ``G_{jl} = sum_q C_{jl,q} grad h_q(c_j - c_l)`` with
+    ``C_{jl,q} = sum_n mu_{jn} b_{l,n+q}``, ``q = -2 nmax..2 nmax``, and
+    ``grad h_q = ((k/2)(h_{q-1} - h_{q+1}), (ik/2)(h_{q-1} + h_{q+1}))`` (:mod:`scatter.bessel`):
+    ``sum_l G_{jl}`` (M, 2) or ``sum_j G_{jl}`` (M, 2), complex; the centre gradient's translation
+    term is ``2 Re(rows - columns)`` (:mod:`scatter.gradients`).
+
+    Args:
+        mu: (M, W) ``conj(lam) T``; b: (M, W) scattered coefficients; h01: (M, M, 2) as in :func:`translate`.
+    """
+    m_count = centers.shape[0]
+    w = 2 * nmax + 1
+    qmax = 2 * nmax + 1
+    out = np.zeros((m_count, 2), dtype=np.complex128)
+    for i in prange(m_count):
+        hbuf = np.empty(qmax + 1, dtype=np.complex128)
+        wav = np.empty(2 * qmax + 1, dtype=np.complex128)
+        gx = complex(0.0, 0.0)
+        gy = complex(0.0, 0.0)
+        for o in range(m_count):
+            if o == i:
+                continue
+            j = np.int64(i) if rows else o  # (prange's index may be unsigned: mixed, it would type as float)
+            el = o if rows else np.int64(i)
+            _waves(
+                h01[j, el, 0],
+                h01[j, el, 1],
+                centers[j, 0] - centers[el, 0],
+                centers[j, 1] - centers[el, 1],
+                k,
+                qmax,
+                hbuf,
+                wav,
+            )
+            for qi in range(-(qmax - 1), qmax):
+                c = complex(0.0, 0.0)
+                for n in range(w):  # n + q within the padded orders
+                    t = n + qi
+                    if 0 <= t < w:
+                        c += mu[j, n] * b[el, t]
+                lo = wav[qmax + qi - 1]
+                hi = wav[qmax + qi + 1]
+                gx += c * (lo - hi)
+                gy += c * (lo + hi)
+        out[i, 0] = 0.5 * k * gx
+        out[i, 1] = 0.5j * k * gy
+    return out

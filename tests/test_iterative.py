@@ -1,0 +1,95 @@
+"""The iterative (GMRES, matrix-free) solver against the dense LU: coefficients, energies, TSCS and
+their adjoint gradients, its GMRES record, and its errors."""
+
+import numpy as np
+import pytest
+
+import scatter
+from scatter.iterative import GMRESError
+from scatter.scenarios import WORLD
+
+KINDS = ("penetrable", "rigid", "soft")
+
+
+def mixed_layout(m: int, seed: int = 0, half_width: float = None) -> scatter.Cylinders:
+    """``m`` cylinders of mixed kinds and materials, radii 0.2-0.7 m, gaps >= 0.5 m, at least 1.5 m
+    from the source, uniform in a square that keeps the density of about one per 16 m^2."""
+    rng = np.random.default_rng(seed)
+    half = half_width or 2.0 * np.sqrt(m)
+    xs = np.asarray(WORLD.source_position, float)
+    centers, radii = [], []
+    while len(centers) < m:
+        c, a = rng.uniform(-half, half, 2), rng.uniform(0.2, 0.7)
+        if np.hypot(*(c - xs)) < a + 1.5:
+            continue
+        if all(np.hypot(*(c - q)) > a + b + 0.5 for q, b in zip(centers, radii)):
+            centers.append(c)
+            radii.append(a)
+    kinds = [KINDS[i % 3] for i in range(m)]
+    return scatter.Cylinders(
+        np.array(centers),
+        np.array(radii),
+        kinds,
+        sound_speed=rng.uniform(900.0, 1800.0, m),
+        density=rng.uniform(700.0, 2200.0, m),
+    )
+
+
+def _rel(a, b):
+    return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
+
+
+@pytest.mark.parametrize("m, source", [(40, "line"), (120, "plane")])
+def test_iterative_agrees_with_the_dense_solver(m, source):
+    """Coefficients to 1e-8 relative and the TSCS and region-energy gradients to 1e-6 (issue goals),
+    for mixed kinds, materials and per-cylinder orders."""
+    cyl = mixed_layout(m, seed=m)
+    src = WORLD.line_source() if source == "line" else scatter.PlaneWave(0.3)
+    dense = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium)
+    it = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium, method="iterative")
+    assert it.method == "iterative" and dense.method == "tmatrix" and np.array_equal(it.orders, dense.orders)
+    assert _rel(it.coefficients, dense.coefficients) < 1e-8
+    assert _rel(it.exciting_coefficients, dense.exciting_coefficients) < 1e-8
+    s_d, c_d, r_d = scatter.tscs_gradient(dense)
+    s_i, c_i, r_i = scatter.tscs_gradient(it)
+    assert s_i == pytest.approx(s_d, rel=1e-8)
+    assert _rel(c_i, c_d) < 1e-6 and _rel(r_i, r_d) < 1e-6
+    e_d = scatter.region_energy(dense, WORLD.focus_region, gradient=True)
+    e_i = scatter.region_energy(it, WORLD.focus_region, gradient=True)
+    assert e_i[0] == pytest.approx(e_d[0], rel=1e-8)
+    assert _rel(e_i[1], e_d[1]) < 1e-6 and _rel(e_i[2], e_d[2]) < 1e-6
+    # the GMRES record: one solve and two adjoint solves, each at its tolerance
+    assert set(it.iterations) == {"solve", "adjoint 1", "adjoint 2"} and it.iterations["solve"] > 0
+    assert 0 < it.residual <= 10 * scatter.iterative.DEFAULT_RTOL
+    assert dense.iterations is None and dense.residual is None
+
+
+@pytest.mark.slow
+def test_iterative_agrees_with_the_dense_solver_at_300_cylinders():
+    cyl = mixed_layout(300, seed=3)
+    src = WORLD.line_source()
+    dense = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium)
+    it = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium, method="iterative")
+    assert _rel(it.coefficients, dense.coefficients) < 1e-8
+    s_d, c_d, r_d = scatter.tscs_gradient(dense)
+    s_i, c_i, r_i = scatter.tscs_gradient(it)
+    assert _rel(c_i, c_d) < 1e-6 and _rel(r_i, r_d) < 1e-6
+
+
+def test_one_cylinder_needs_no_iteration_and_matches_its_t_matrix():
+    """Alone, a cylinder's coefficients are its T-matrix times the incident ones: the right-hand
+    side is the solution, which GMRES finds in one step."""
+    cyl = scatter.Cylinders([[1.0, 2.0]], [0.6], "rigid")
+    dense = scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium)
+    it = scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium, method="iterative")
+    assert _rel(it.coefficients, dense.coefficients) < 1e-12 and it.iterations["solve"] <= 1
+
+
+def test_gmres_that_stops_short_names_its_tolerance_iterations_and_residual():
+    cyl = mixed_layout(30, seed=1)
+    with pytest.raises(GMRESError, match=r"rtol = 1e-11 .* relative residual .* after 2 iterations .* maxiter 1"):
+        scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium, method="iterative", restart=2, maxiter=1)
+    with pytest.raises(ValueError, match=r"rtol must lie in \(0, 1\); got 0"):
+        scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium, method="iterative", rtol=0)
+    with pytest.raises(ValueError, match="GMRES maxiter must be a positive integer; got 0"):
+        scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium, method="iterative", maxiter=0)
