@@ -23,13 +23,35 @@ import math
 
 import numpy as np
 
-__all__ = ["far_field_operator"]
+__all__ = ["far_field_operator", "far_field_factors"]
 
 
 def _angles_needed(k: float, radius: float, nmax: int) -> int:
     kr = k * radius
     bandwidth = math.ceil(kr + 10.0 * kr ** (1.0 / 3.0) + 10.0) + nmax
     return 2 * bandwidth + 2  # |f|^2 has degree 2 bandwidth: the trapezoidal rule is exact above it
+
+
+def far_field_factors(centers: np.ndarray, k: float, nmax: int, angles: np.ndarray | None = None):
+    """The factors of ``E[t, j, n] = phase[t, j] modal[t, n]`` (see :func:`far_field_operator`):
+    ``phase = e^{-i k xhat_t . (c_j - c0)}``, ``modal = (-i)^n e^{i n theta_t}``; memory O(Q (M + N))
+    instead of O(Q M N), so the far field of thousands of cylinders is ``sum_j phase (modal b^T)``.
+
+    Returns:
+        ``(angles (Q,), phase (Q, M), modal (Q, 2 nmax + 1), origin (2,))``.
+    """
+    origin = centers.mean(axis=0)
+    rel = centers - origin
+    if angles is None:
+        radius = float(np.max(np.linalg.norm(rel, axis=1)))
+        q = _angles_needed(k, radius, nmax)
+        angles = 2.0 * np.pi * np.arange(q) / q
+    angles = np.asarray(angles, dtype=float)
+    xhat = np.stack([np.cos(angles), np.sin(angles)], axis=-1)  # (Q, 2)
+    n = np.arange(-nmax, nmax + 1)
+    phase = np.exp(-1j * k * (xhat @ rel.T))  # (Q, M)
+    modal = (-1j) ** n * np.exp(1j * np.outer(angles, n))  # (Q, width)
+    return angles, phase, modal, origin
 
 
 def far_field_operator(centers: np.ndarray, k: float, nmax: int, angles: np.ndarray | None = None):
@@ -45,15 +67,5 @@ def far_field_operator(centers: np.ndarray, k: float, nmax: int, angles: np.ndar
     Returns:
         ``(angles (Q,), E (Q, M, 2 nmax + 1), origin (2,))``.
     """
-    origin = centers.mean(axis=0)
-    rel = centers - origin
-    if angles is None:
-        radius = float(np.max(np.linalg.norm(rel, axis=1)))
-        q = _angles_needed(k, radius, nmax)
-        angles = 2.0 * np.pi * np.arange(q) / q
-    angles = np.asarray(angles, dtype=float)
-    xhat = np.stack([np.cos(angles), np.sin(angles)], axis=-1)  # (Q, 2)
-    n = np.arange(-nmax, nmax + 1)
-    phase = np.exp(-1j * k * (xhat @ rel.T))  # (Q, M)
-    modal = (-1j) ** n * np.exp(1j * np.outer(angles, n))  # (Q, width)
+    angles, phase, modal, origin = far_field_factors(centers, k, nmax, angles)
     return angles, phase[:, :, None] * modal[:, None, :], origin

@@ -29,7 +29,7 @@ import numpy as np
 
 from ._checks import finite_array, points_array
 from .bessel import gradient_coefficients
-from .farfield import far_field_operator
+from .farfield import far_field_factors
 from .multiple import ScatteringSystem
 from .solution import Solution
 from .solvers import solve
@@ -79,12 +79,14 @@ def tscs_gradient(solution: Solution):
     See :func:`tscs_and_gradient`."""
     system: ScatteringSystem = solution.system
     k = system.k
-    angles, e, _ = far_field_operator(system.cylinders.centers, k, system.nmax)
-    fj = np.einsum("tjn,jn->tj", e, system.scattered)  # each cylinder's share of f(theta_t)
+    # E[t, j, n] = phase[t, j] modal[t, n], never formed (O(Q M N) memory for thousands of cylinders)
+    angles, phase, modal, _ = far_field_factors(system.cylinders.centers, k, system.nmax)
+    fj = phase * (modal @ system.scattered.T)  # each cylinder's share of f(theta_t)
     f = fj.sum(axis=1)
     scale = 4.0 / (k * len(f))
     sigma = float(scale * np.sum(np.abs(f) ** 2))
-    lam = system.adjoint(np.where(system.active, scale * np.einsum("tjn,t->jn", e.conj(), f), 0.0))
+    g = (phase.conj() * f[:, None]).T @ modal.conj()  # sum_t conj(E[t, j, n]) f_t
+    lam = system.adjoint(np.where(system.active, scale * g, 0.0))
     d_centers, d_radii = _parameter_gradients(system, lam)
     # explicit: dE/dc_j = -i k xhat E
     xhat = np.stack([np.cos(angles), np.sin(angles)], axis=-1)

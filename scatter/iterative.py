@@ -5,7 +5,11 @@ The same balanced Foldy-Lax system as :mod:`scatter.multiple`, ``(I - D T S D^-1
 ``x = D b``, ``D = diag |H_n(k a_j)|``, is solved by restarted GMRES (Saad & Schultz, SIAM J. Sci.
 Stat. Comput. 7 (1986); ``scipy.sparse.linalg.gmres``). Its diagonal blocks are the identity:
 multiplying by the single-cylinder T-matrices is already the block-Jacobi preconditioner, so GMRES
-sees the interactions only. The product ``S b`` is computed on the fly by a compiled kernel
+sees the interactions only. For dense arrays the near interactions converge slowly (a lattice of
+spacing 1 m at 1 kHz took 1,540 iterations at M = 300; 71 with boxes of 75), so the preconditioner also solves each
+spatial box of about ``box`` cylinders exactly (``P`` = the balanced matrix restricted to the
+interactions within each box, LU-factorized box by box: ``O(M box N^2)`` memory; right-preconditioned,
+so the residual GMRES minimizes is the true one). The product ``S b`` is computed on the fly by a compiled kernel
 (:mod:`scatter._translation_kernels`): memory ``O(M^2)`` for ``H_0, H_1`` of each pair plus
 ``O(M N)`` vectors, against ``O(M^2 N^2)`` for the dense matrix, and no factorization (``O(M^3
 N^3)``). Adjoint solves (the gradients of :mod:`scatter.gradients`) run GMRES on the conjugate
@@ -18,12 +22,13 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg as sla
 from scipy import special
 from scipy.sparse.linalg import LinearOperator, gmres
 
 from .cylinders import Cylinders
 from .medium import Medium
-from .multiple import ScatteringSystem
+from .multiple import ScatteringSystem, _translation_waves
 from .tmatrix import t_matrix
 
 __all__ = ["IterativeSystem", "GMRESError", "iterative_solve", "DEFAULT_RTOL"]
@@ -32,6 +37,7 @@ __all__ = ["IterativeSystem", "GMRESError", "iterative_solve", "DEFAULT_RTOL"]
 DEFAULT_RTOL = 1e-11
 DEFAULT_RESTART = 200
 DEFAULT_MAXITER = 2000
+DEFAULT_BOX = 64  # cylinders per preconditioner box: blocks of ~1,000 unknowns at order 7
 
 
 class GMRESError(RuntimeError):
@@ -47,6 +53,7 @@ class IterativeSystem(ScatteringSystem):
     """
 
     h01: np.ndarray = None
+    blocks: list = None  # (compact indices, LU factors) of each preconditioner box
     rtol: float = DEFAULT_RTOL
     restart: int = DEFAULT_RESTART
     maxiter: int = DEFAULT_MAXITER
@@ -71,8 +78,24 @@ class IterativeSystem(ScatteringSystem):
 
         return LinearOperator((u, u), matvec=backward if adjoint else forward, dtype=complex)
 
+    def _preconditioned(self, adjoint: bool) -> tuple[LinearOperator, callable]:
+        """``A P^-1`` (or ``A^H P^-H``) and ``P^-1`` (``P^-H``): right preconditioning by the boxes."""
+        op = self._operator(adjoint)
+        blocks = self.blocks or []
+
+        def inverse(v):
+            v = v.ravel()
+            out = v.copy()
+            for idx, lu in blocks:
+                out[idx] = sla.lu_solve(lu, v[idx], trans=2 if adjoint else 0, check_finite=False)
+            return out
+
+        u = self.flat.size
+        return LinearOperator((u, u), matvec=lambda y: op.matvec(inverse(y)), dtype=complex), inverse
+
     def _gmres(self, rhs: np.ndarray, adjoint: bool, name: str) -> np.ndarray:
         op = self._operator(adjoint)
+        pre, inverse = self._preconditioned(adjoint)
         count = [0]
 
         def callback(_):
@@ -82,8 +105,8 @@ class IterativeSystem(ScatteringSystem):
         if norm == 0.0:
             self.iterations[name], self.residuals[name] = 0, 0.0
             return np.zeros_like(rhs)
-        x, info = gmres(
-            op,
+        y, info = gmres(
+            pre,
             rhs,
             rtol=self.rtol,
             atol=0.0,
@@ -92,6 +115,7 @@ class IterativeSystem(ScatteringSystem):
             callback=callback,
             callback_type="pr_norm",
         )
+        x = inverse(y)
         residual = float(np.linalg.norm(rhs - op.matvec(x)) / norm)
         self.iterations[name], self.residuals[name] = count[0], residual
         if info != 0 or not np.isfinite(residual) or residual > 10 * self.rtol:
@@ -131,6 +155,47 @@ def _pair_hankels(centers: np.ndarray, k: float) -> np.ndarray:
     return out
 
 
+def _boxes(centers: np.ndarray, box: int) -> list[np.ndarray]:
+    """Indices of the cylinders in each cell of a square grid over the centres' bounding box, the
+    cell side chosen for about ``box`` cylinders per occupied cell."""
+    m = len(centers)
+    if m <= box:
+        return [np.arange(m)]
+    lo, hi = centers.min(axis=0), centers.max(axis=0)
+    span = np.maximum(hi - lo, 1e-9)
+    cells = max(1, int(round(np.sqrt(m / box))))
+    ij = np.minimum((((centers - lo) / span) * cells).astype(int), cells - 1)
+    key = ij[:, 0] * cells + ij[:, 1]
+    return [np.flatnonzero(key == c) for c in np.unique(key)]
+
+
+def _box_blocks(centers, k, tm, active, flat, box: int) -> list:
+    """Per box: the compact indices of its unknowns and the LU of the balanced matrix of the
+    interactions within it, ``I - (D T)_B S_BB D_B^-1`` (the assembly of :mod:`scatter.multiple`)."""
+    nmax = (active.shape[1] - 1) // 2
+    width = 2 * nmax + 1
+    nn = np.arange(-nmax, nmax + 1)
+    position = np.full(active.size, -1)
+    position[flat] = np.arange(flat.size)
+    scale_all = tm.hankel_scale.ravel()
+    dt_all = (tm.hankel_scale * tm.t).ravel()
+    qidx = nn[None, :] - nn[:, None] + 2 * nmax + 1
+    blocks = []
+    for idx in _boxes(centers, box):
+        padded = (idx[:, None] * width + np.arange(width)[None, :]).ravel()
+        keep = active.ravel()[padded]
+        padded = padded[keep]
+        hq = _translation_waves(centers[idx], k, 2 * nmax + 1)
+        s4 = hq[:, :, qidx]  # (j, l, n, m)
+        kmat = np.ascontiguousarray(s4.transpose(0, 2, 1, 3)).reshape(len(idx) * width, len(idx) * width)[
+            np.ix_(keep, keep)
+        ]
+        amat = -dt_all[padded][:, None] * kmat / scale_all[padded][None, :]
+        amat[np.diag_indices_from(amat)] += 1.0
+        blocks.append((position[padded], sla.lu_factor(amat, overwrite_a=True, check_finite=False)))
+    return blocks
+
+
 def iterative_solve(
     cylinders: Cylinders,
     source,
@@ -141,11 +206,13 @@ def iterative_solve(
     rtol: float = DEFAULT_RTOL,
     restart: int = DEFAULT_RESTART,
     maxiter: int = DEFAULT_MAXITER,
+    box: int = DEFAULT_BOX,
 ) -> IterativeSystem:
-    """Assemble the balanced system's pieces for ``orders`` (M,) and solve it by GMRES."""
+    """Assemble the balanced system's pieces for ``orders`` (M,) and solve it by GMRES, preconditioned
+    by exact solves within spatial boxes of about ``box`` cylinders (1: the single-cylinder blocks only)."""
     if not (np.isfinite(rtol) and 0 < rtol < 1):
         raise ValueError(f"the GMRES tolerance rtol must lie in (0, 1); got {rtol}")
-    for name, value in (("restart", restart), ("maxiter", maxiter)):
+    for name, value in (("restart", restart), ("maxiter", maxiter), ("box", box)):
         if int(value) < 1:
             raise ValueError(f"GMRES {name} must be a positive integer; got {value}")
     start = time.perf_counter()
@@ -177,6 +244,7 @@ def iterative_solve(
         scattered=None,
         exciting=None,
         h01=_pair_hankels(cylinders.centers, k),
+        blocks=_box_blocks(cylinders.centers, k, tm, active, flat, int(box)) if int(box) > 1 else [],
         rtol=float(rtol),
         restart=int(restart),
         maxiter=int(maxiter),

@@ -7,7 +7,7 @@ import numpy as np
 from ._checks import points_array
 from .bessel import gradient_coefficients, regular_waves
 from .expansion import outgoing_field
-from .farfield import far_field_operator
+from .farfield import far_field_factors, far_field_operator
 from .multiple import ScatteringSystem
 
 __all__ = ["Solution"]
@@ -191,6 +191,6 @@ class Solution:
         The scattered power divided by the intensity of a unit-amplitude plane wave; for a unit
         plane wave it is the classical cross-section (valid for any incident field).
         """
-        _, e, _ = far_field_operator(self.cylinders.centers, self.wavenumber, self._system.nmax)
-        f = np.einsum("tjn,jn->t", e, self.coefficients)
+        _, phase, modal, _ = far_field_factors(self.cylinders.centers, self.wavenumber, self._system.nmax)
+        f = np.sum(phase * (modal @ self.coefficients.T), axis=1)
         return float(4.0 / (self.wavenumber * len(f)) * np.sum(np.abs(f) ** 2))

@@ -85,10 +85,25 @@ def test_one_cylinder_needs_no_iteration_and_matches_its_t_matrix():
     assert _rel(it.coefficients, dense.coefficients) < 1e-12 and it.iterations["solve"] <= 1
 
 
+def test_box_preconditioner_cuts_iterations_and_not_accuracy():
+    """Exact solves within boxes of 20 cylinders: the same coefficients (1e-9) in fewer iterations
+    than with the single-cylinder blocks alone; one box holding every cylinder is the dense solve,
+    reached in one iteration."""
+    cyl = mixed_layout(80, seed=5)
+    src = WORLD.line_source()
+    plain = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium, method="iterative", box=1)
+    boxed = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium, method="iterative", box=20)
+    whole = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium, method="iterative", box=80)
+    assert _rel(boxed.coefficients, plain.coefficients) < 1e-9 and _rel(whole.coefficients, plain.coefficients) < 1e-9
+    assert boxed.iterations["solve"] < plain.iterations["solve"] and whole.iterations["solve"] == 1
+
+
 def test_gmres_that_stops_short_names_its_tolerance_iterations_and_residual():
     cyl = mixed_layout(30, seed=1)
     with pytest.raises(GMRESError, match=r"rtol = 1e-11 .* relative residual .* after 2 iterations .* maxiter 1"):
-        scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium, method="iterative", restart=2, maxiter=1)
+        scatter.solve(
+            cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium, method="iterative", restart=2, maxiter=1, box=1
+        )
     with pytest.raises(ValueError, match=r"rtol must lie in \(0, 1\); got 0"):
         scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium, method="iterative", rtol=0)
     with pytest.raises(ValueError, match="GMRES maxiter must be a positive integer; got 0"):
