@@ -100,6 +100,28 @@ def _translation_waves(centers: np.ndarray, k: float, qmax: int) -> np.ndarray:
     return h
 
 
+def dense_bytes(m: int, width: int) -> int:
+    """Peak bytes of the dense assembly: the translation blocks (M W)^2 twice and the system matrix
+    (complex128), the pair waves M^2 (2 W + 1)."""
+    return 16 * (3 * (m * width) ** 2 + m * m * (2 * width + 1))
+
+
+def _check_memory(m: int, width: int, unknowns: int) -> None:
+    import os
+
+    need = dense_bytes(m, width)
+    try:
+        have = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):  # not reported on this platform: do not guess
+        return
+    if need > have:
+        raise MemoryError(
+            f"the dense T-matrix solve of M = {m} cylinders ({unknowns} unknowns, padded width {width}) needs about "
+            f"{need / 2**30:.1f} GiB and this machine has {have / 2**30:.1f} GiB available: use "
+            "scatter.solve(..., method='iterative') (memory O(M^2 + M N))"
+        )
+
+
 def assemble_and_solve(
     cylinders: Cylinders, source, medium: Medium, frequency: float, k: float, orders: np.ndarray
 ) -> ScatteringSystem:
@@ -108,6 +130,7 @@ def assemble_and_solve(
     m = len(cylinders)
     nmax = int(orders.max())
     width = 2 * nmax + 1
+    _check_memory(m, width, int(np.sum(2 * orders + 1)))
     tm = t_matrix(cylinders, medium, k, orders)
     nn = np.arange(-nmax, nmax + 1)
     active = np.abs(nn)[None, :] <= orders[:, None]

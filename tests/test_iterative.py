@@ -108,3 +108,18 @@ def test_gmres_that_stops_short_names_its_tolerance_iterations_and_residual():
         scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium, method="iterative", rtol=0)
     with pytest.raises(ValueError, match="GMRES maxiter must be a positive integer; got 0"):
         scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium, method="iterative", maxiter=0)
+
+
+def test_a_layout_too_large_for_the_dense_solver_names_its_memory_and_the_iterative_method(monkeypatch):
+    import os
+
+    from scatter.multiple import dense_bytes
+
+    assert dense_bytes(1000, 15) / 2**30 == pytest.approx(10.5, rel=0.01)  # M = 1,000 at order 7: 3 x 3.4 GiB
+    real = os.sysconf
+    monkeypatch.setattr(os, "sysconf", lambda name: 1000 if name == "SC_AVPHYS_PAGES" else real(name))
+    cyl = mixed_layout(20, seed=2)
+    with pytest.raises(MemoryError, match=r"M = 20 cylinders .* needs about .* GiB .* method='iterative'"):
+        scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium)
+    it = scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium, method="iterative", box=1)
+    assert it.iterations["solve"] > 0
