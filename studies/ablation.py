@@ -297,10 +297,17 @@ def main(argv=None) -> pd.DataFrame:
     ap = study_parser(__doc__)
     ap.add_argument("--workers", type=int, default=2, help="dataset workers, and models trained at a time")
     ap.add_argument("--variants", nargs="+", default=None, help=f"a subset of {list(VARIANTS)}")
+    ap.add_argument("--configs", nargs="+", default=None, help="a subset of the preset's configurations")
     args = ap.parse_args(argv)
     cfg = dict(PRESETS[args.preset])
     if args.variants:
         cfg["variants"] = args.variants
+    if args.configs:
+        unknown = sorted(set(args.configs) - set(cfg["configs"]))
+        if unknown:
+            raise ValueError(f"configurations {unknown} are not in the {args.preset} preset's {cfg['configs']}")
+        cfg["configs"] = list(args.configs)
+        cfg["round"] = dict(cfg["round"], configs=[c for c in cfg["round"]["configs"] if c in args.configs])
     variants = [get_variant(k) for k in cfg["variants"]]
     if "recipe" not in cfg["variants"]:
         raise ValueError("the ablation compares against the recipe: keep 'recipe' among --variants")
