@@ -8,7 +8,8 @@ multiplying by the single-cylinder T-matrices is already the block-Jacobi precon
 sees the interactions only. For dense arrays the near interactions converge slowly (a lattice of
 spacing 1 m at 1 kHz took 1,540 iterations at M = 300; 71 with boxes of 75), so the preconditioner also solves each
 spatial box of about ``box`` cylinders exactly (``P`` = the balanced matrix restricted to the
-interactions within each box, LU-factorized box by box: ``O(M box N^2)`` memory; right-preconditioned,
+interactions within each box, LU-factorized box by box: ``O(M box N^2)`` memory, boxes from a k-d
+split so that none holds more than ``box``; right-preconditioned,
 so the residual GMRES minimizes is the true one). The product ``S b`` is computed on the fly by a compiled kernel
 (:mod:`scatter._translation_kernels`): memory ``O(M^2)`` for ``H_0, H_1`` of each pair plus
 ``O(M N)`` vectors, against ``O(M^2 N^2)`` for the dense matrix, and no factorization (``O(M^3
@@ -36,7 +37,7 @@ __all__ = ["IterativeSystem", "GMRESError", "iterative_solve", "DEFAULT_RTOL"]
 #: GMRES's relative residual ``||r|| / ||rhs||`` by default: coefficients agree with the dense LU to ~1e-9.
 DEFAULT_RTOL = 1e-11
 DEFAULT_RESTART = 200
-DEFAULT_MAXITER = 2000
+DEFAULT_MAXITER = 2000  # restart cycles (scipy's meaning), not iterations
 DEFAULT_BOX = 64  # cylinders per preconditioner box: blocks of ~1,000 unknowns at order 7
 
 
@@ -122,8 +123,8 @@ class IterativeSystem(ScatteringSystem):
             raise GMRESError(
                 f"GMRES did not reach its tolerance rtol = {self.rtol:g} for the {name} of M = {len(self.cylinders)} "
                 f"cylinders ({self.flat.size} unknowns): relative residual {residual:.3g} after {count[0]} iterations "
-                f"(restart {min(self.restart, rhs.size)}, maxiter {self.maxiter}); raise maxiter or rtol, or use the "
-                "dense solver (method='tmatrix')"
+                f"(restart {min(self.restart, rhs.size)}, maxiter {self.maxiter} restart cycles); raise maxiter, restart "
+                "or rtol, or use the dense solver (method='tmatrix')"
             )
         return x
 
@@ -155,18 +156,35 @@ def _pair_hankels(centers: np.ndarray, k: float) -> np.ndarray:
     return out
 
 
+def _translations_finite(centers: np.ndarray, k: float, nmax: int) -> bool:
+    """Whether ``H_q(k d)`` stays finite up to ``q = 2 nmax + 1`` at the closest pair (where the
+    recurrence grows fastest): the dense assembly's overflow check, without the matrix."""
+    from .bessel import hankel_orders
+
+    if len(centers) < 2:
+        return True
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(centers).query(centers, k=2)
+    return bool(np.isfinite(hankel_orders(np.array([k * d[:, 1].min()]), 2 * nmax + 1)).all())
+
+
 def _boxes(centers: np.ndarray, box: int) -> list[np.ndarray]:
-    """Indices of the cylinders in each cell of a square grid over the centres' bounding box, the
-    cell side chosen for about ``box`` cylinders per occupied cell."""
-    m = len(centers)
-    if m <= box:
-        return [np.arange(m)]
-    lo, hi = centers.min(axis=0), centers.max(axis=0)
-    span = np.maximum(hi - lo, 1e-9)
-    cells = max(1, int(round(np.sqrt(m / box))))
-    ij = np.minimum((((centers - lo) / span) * cells).astype(int), cells - 1)
-    key = ij[:, 0] * cells + ij[:, 1]
-    return [np.flatnonzero(key == c) for c in np.unique(key)]
+    """Indices of the cylinders of each box: the centres split at the median of their longer extent,
+    recursively, until no box holds more than ``box`` (a k-d tree's leaves: collinear or clustered
+    layouts get boxes of the asked size too)."""
+    out, todo = [], [np.arange(len(centers))]
+    while todo:
+        idx = todo.pop()
+        if len(idx) <= box:
+            out.append(idx)
+            continue
+        pts = centers[idx]
+        axis = int(np.argmax(np.ptp(pts, axis=0)))
+        order = idx[np.argsort(pts[:, axis], kind="stable")]
+        half = len(order) // 2
+        todo += [order[:half], order[half:]]
+    return sorted(out, key=lambda i: int(i.min()))
 
 
 def _box_blocks(centers, k, tm, active, flat, box: int) -> list:
@@ -190,7 +208,10 @@ def _box_blocks(centers, k, tm, active, flat, box: int) -> list:
         kmat = np.ascontiguousarray(s4.transpose(0, 2, 1, 3)).reshape(len(idx) * width, len(idx) * width)[
             np.ix_(keep, keep)
         ]
-        amat = -dt_all[padded][:, None] * kmat / scale_all[padded][None, :]
+        del s4, hq
+        # Fortran order: lu_factor then factorizes in place instead of copying
+        amat = np.asfortranarray(-dt_all[padded][:, None] * kmat / scale_all[padded][None, :])
+        del kmat
         amat[np.diag_indices_from(amat)] += 1.0
         blocks.append((position[padded], sla.lu_factor(amat, overwrite_a=True, check_finite=False)))
     return blocks
@@ -223,9 +244,14 @@ def iterative_solve(
     flat = np.flatnonzero(active.ravel())
     scale = tm.hankel_scale.ravel()[flat]
     dt = (tm.hankel_scale * tm.t).ravel()[flat]
-    if not np.isfinite(dt).all() or not np.isfinite(scale).all():
+    if (
+        not np.isfinite(dt).all()
+        or not np.isfinite(scale).all()
+        or not _translations_finite(cylinders.centers, k, nmax)
+    ):
         raise ValueError(
-            f"the multipole orders {orders.tolist()} overflow double precision for these radii; use a lower order"
+            f"the multipole orders {orders.tolist()} overflow double precision for these radii and "
+            "distances; use a lower order"
         )
     a = source.coefficients(cylinders.centers, k, nmax)
     system = IterativeSystem(

@@ -101,24 +101,48 @@ def _translation_waves(centers: np.ndarray, k: float, qmax: int) -> np.ndarray:
 
 
 def dense_bytes(m: int, width: int) -> int:
-    """Peak bytes of the dense assembly: the translation blocks (M W)^2 twice and the system matrix
-    (complex128), the pair waves M^2 (2 W + 1)."""
+    """Peak bytes of the dense assembly (complex128): at its peak the translation blocks, the
+    system matrix and its LU copy, (M W)^2 each, and the pair waves M^2 (2 W + 1)."""
     return 16 * (3 * (m * width) ** 2 + m * m * (2 * width + 1))
 
 
-def _check_memory(m: int, width: int, unknowns: int) -> None:
+def available_memory() -> int | None:
+    """Bytes the machine can give without swapping: ``MemAvailable`` of ``/proc/meminfo`` (free plus
+    reclaimable cache), capped by a cgroup v2 limit; None where neither is readable."""
     import os
 
-    need = dense_bytes(m, width)
+    have = None
     try:
-        have = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):  # not reported on this platform: do not guess
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    have = int(line.split()[1]) * 1024
+    except OSError:
+        try:
+            have = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        except (ValueError, OSError, AttributeError):
+            have = None
+    try:
+        with open("/sys/fs/cgroup/memory.max") as f:
+            cap = f.read().strip()
+        if cap != "max":
+            have = min(have, int(cap)) if have is not None else int(cap)
+    except (OSError, ValueError):
+        pass
+    return have
+
+
+def _check_memory(m: int, width: int, unknowns: int) -> None:
+    need = dense_bytes(m, width)
+    have = available_memory()
+    if have is None:  # not reported on this platform: do not guess
         return
     if need > have:
         raise MemoryError(
             f"the dense T-matrix solve of M = {m} cylinders ({unknowns} unknowns, padded width {width}) needs about "
             f"{need / 2**30:.1f} GiB and this machine has {have / 2**30:.1f} GiB available: use "
-            "scatter.solve(..., method='iterative') (memory O(M^2 + M N))"
+            "scatter.solve(..., method='iterative') (memory O(M^2) pair values, O(M box N^2) preconditioner "
+            "factors and the Krylov basis)"
         )
 
 

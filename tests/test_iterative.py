@@ -35,6 +35,18 @@ def mixed_layout(m: int, seed: int = 0, half_width: float = None) -> scatter.Cyl
     )
 
 
+def _from_lu(lu) -> np.ndarray:
+    """The matrix ``A = P L U`` of scipy's ``lu_factor`` output (row swaps i <-> piv[i] in order)."""
+    lu_mat, piv = lu
+    product = (np.tril(lu_mat, -1) + np.eye(len(piv))) @ np.triu(lu_mat)
+    perm = np.arange(len(piv))
+    for i, p in enumerate(piv):
+        perm[[i, p]] = perm[[p, i]]
+    out = np.empty_like(product)
+    out[perm] = product
+    return out
+
+
 def _rel(a, b):
     return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
 
@@ -98,6 +110,27 @@ def test_box_preconditioner_cuts_iterations_and_not_accuracy():
     assert boxed.iterations["solve"] < plain.iterations["solve"] and whole.iterations["solve"] == 1
 
 
+def test_several_boxes_agree_with_the_dense_solver_and_each_box_is_its_restriction():
+    """Boxes of 20 of 120 cylinders: the forward and both adjoint solves iterate, and agree with the
+    dense LU; each box's matrix is the dense balanced matrix restricted to its unknowns."""
+    from scatter.iterative import _boxes
+
+    cyl = mixed_layout(120, seed=7)
+    src = WORLD.line_source()
+    dense = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium)
+    it = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium, method="iterative", box=20)
+    assert min(it.iterations["solve"], dense.orders.size) > 1
+    assert _rel(it.coefficients, dense.coefficients) < 1e-8
+    s_d, c_d, r_d = scatter.tscs_gradient(dense)
+    s_i, c_i, r_i = scatter.tscs_gradient(it)
+    assert _rel(c_i, c_d) < 1e-6 and _rel(r_i, r_d) < 1e-6 and it.iterations["adjoint 1"] > 1
+    full = _from_lu(dense.system.lu)  # the dense balanced matrix, I - D T S D^-1
+    for unknowns, lu in it.system.blocks:
+        np.testing.assert_allclose(_from_lu(lu), full[np.ix_(unknowns, unknowns)], rtol=0, atol=1e-9)
+    sizes = [len(b) for b in _boxes(np.column_stack([np.arange(500.0), np.zeros(500)]), 64)]
+    assert max(sizes) <= 64 and sum(sizes) == 500  # a line of cylinders: boxes of the asked size
+
+
 def test_gmres_that_stops_short_names_its_tolerance_iterations_and_residual():
     cyl = mixed_layout(30, seed=1)
     with pytest.raises(GMRESError, match=r"rtol = 1e-11 .* relative residual .* after 2 iterations .* maxiter 1"):
@@ -111,13 +144,13 @@ def test_gmres_that_stops_short_names_its_tolerance_iterations_and_residual():
 
 
 def test_a_layout_too_large_for_the_dense_solver_names_its_memory_and_the_iterative_method(monkeypatch):
-    import os
-
     from scatter.multiple import dense_bytes
 
     assert dense_bytes(1000, 15) / 2**30 == pytest.approx(10.5, rel=0.01)  # M = 1,000 at order 7: 3 x 3.4 GiB
-    real = os.sysconf
-    monkeypatch.setattr(os, "sysconf", lambda name: 1000 if name == "SC_AVPHYS_PAGES" else real(name))
+    import scatter.multiple as multiple
+
+    assert multiple.available_memory() > 0  # read from /proc/meminfo here
+    monkeypatch.setattr(multiple, "available_memory", lambda: 4 * 2**20)
     cyl = mixed_layout(20, seed=2)
     with pytest.raises(MemoryError, match=r"M = 20 cylinders .* needs about .* GiB .* method='iterative'"):
         scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium)
