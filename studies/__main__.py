@@ -65,7 +65,7 @@ def _report(argv) -> int:
     import argparse
     from pathlib import Path
 
-    from .html import report_html, write_index, write_report
+    from .html import _write_page, report_html, write_index
 
     ap = argparse.ArgumentParser(prog="python -m studies report", description="write report.html of results folders")
     ap.add_argument("folders", type=Path, nargs="+", help="study output folders")
@@ -75,14 +75,16 @@ def _report(argv) -> int:
     args = ap.parse_args(argv)
     for folder in args.folders:
         try:
-            path = write_report(folder)
+            page, missing = report_html(folder)
         except FileNotFoundError as err:
             print(err, file=sys.stderr)
             return 2
-        missing = report_html(folder)[1]
+        path = _write_page(folder, page)
         print(f"{path}" + (f" (missing or broken: {'; '.join(missing)})" if missing else ""))
     if args.index or len(args.folders) > 1:
-        dest = args.index or Path(os.path.commonpath([f.resolve() for f in args.folders])) / "index.html"
+        common = Path(os.path.commonpath([f.resolve() for f in args.folders]))
+        # folders in unrelated places (common root "/"): the index goes to the working directory
+        dest = args.index or (common / "index.html" if common.parent != common else Path("index.html"))
         print(write_index(args.folders, dest))
     return 0
 

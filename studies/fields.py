@@ -8,8 +8,9 @@
 Each complex map ``p`` (time-harmonic amplitude, ``p(x, t) = Re[p(x) exp(-i w t)]``, Pa) is
 stored as ``p_re`` and ``p_im`` (netCDF has no complex type) on the dimensions ``(y, x)`` (or
 ``(case, y, x)``), NaN inside the cylinders where the map is of the fluid only; the layout as
-data variables on the ``cylinder`` dimension (``cylinder_x``, ``cylinder_y``, ``cylinder_radius``,
-m; NaN-padded when cases hold different numbers), and the source, frequency and medium as
+data variables on the ``cylinder`` dimension (``cylinder_x``, ``cylinder_y``, ``cylinder_radius``
+in m, ``cylinder_kind``, ``cylinder_sound_speed``, ``cylinder_density``: enough to solve it again;
+NaN-padded when cases hold different numbers), and the source, frequency and medium as
 attributes. Written with the ``h5netcdf`` engine (netCDF-4 files, readable by any netCDF tool).
 """
 
@@ -42,15 +43,25 @@ def field_dataset(x, y, maps: dict, cylinders, *, world, description: str, case=
     if case is not None:
         coords["case"] = ("case", [str(c) for c in case])
     n = max(len(c.radii) for c in layouts)
-    pad = np.full((len(layouts), n, 3), np.nan)
+    pad = np.full((len(layouts), n, 5), np.nan)
+    kinds = np.full((len(layouts), n), "", dtype=object)
     for i, cyl in enumerate(layouts):
-        pad[i, : len(cyl.radii)] = np.column_stack([cyl.centers, cyl.radii])
+        m = len(cyl.radii)
+        pad[i, :m] = np.column_stack([cyl.centers, cyl.radii, cyl.sound_speed, cyl.density])
+        kinds[i, :m] = [str(k) for k in cyl.kind]
     cdims = ("cylinder",) if case is None else ("case", "cylinder")
     take = (lambda a: a[0]) if case is None else (lambda a: a)
     data = {
         "cylinder_x": (cdims, take(pad[..., 0]), {"units": "m", "long_name": "cylinder centre, x"}),
         "cylinder_y": (cdims, take(pad[..., 1]), {"units": "m", "long_name": "cylinder centre, y"}),
         "cylinder_radius": (cdims, take(pad[..., 2]), {"units": "m", "long_name": "cylinder radius"}),
+        "cylinder_kind": (cdims, take(kinds).astype(str), {"long_name": "penetrable, rigid or soft ('' padding)"}),
+        "cylinder_sound_speed": (
+            cdims,
+            take(pad[..., 3]),
+            {"units": "m/s", "long_name": "interior sound speed (NaN: rigid, soft, padding)"},
+        ),
+        "cylinder_density": (cdims, take(pad[..., 4]), {"units": "kg/m^3", "long_name": "interior density"}),
     }
     for name, values in maps.items():
         values = np.asarray(values)
@@ -72,14 +83,32 @@ def field_dataset(x, y, maps: dict, cylinders, *, world, description: str, case=
         source_x_m=float(world.source_position[0]),
         source_y_m=float(world.source_position[1]),
     )
-    return xr.Dataset(data, coords=coords, attrs=dict(base, **attrs))
+    return xr.Dataset(data, coords=coords, attrs={k: _attribute(k, v) for k, v in dict(base, **attrs).items()})
+
+
+def _attribute(name: str, value):
+    """A netCDF attribute: numbers and strings as Python's, booleans as 0 / 1 (netCDF has none),
+    paths as strings; anything else refused by name."""
+    if isinstance(value, (bool, np.bool_)):
+        return int(value)
+    if isinstance(value, (int, float, np.integer, np.floating)):
+        return value.item() if isinstance(value, np.generic) else value
+    if isinstance(value, (str, np.str_, Path)):
+        return str(value)
+    raise ValueError(
+        f"attribute {name!r} must be a number, a boolean or a string for netCDF; got {type(value).__name__}"
+    )
 
 
 def write_fields(ds, path) -> Path:
     """Write ``ds`` to the netCDF file ``path`` (atomically)."""
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    ds.to_netcdf(tmp, engine="h5netcdf")
+    try:
+        ds.to_netcdf(tmp, engine="h5netcdf")
+    except BaseException:
+        tmp.unlink(missing_ok=True)  # nothing half-written is left behind
+        raise
     os.replace(tmp, path)
     return path
 
@@ -91,7 +120,10 @@ def open_fields(path):
     with xr.open_dataset(path, engine="h5netcdf") as ds:
         ds = ds.load()
     for name in [v[:-3] for v in ds.data_vars if v.endswith("_re") and f"{v[:-3]}_im" in ds.data_vars]:
+        if name in ds.variables:
+            raise ValueError(f"{path} holds both {name!r} and its parts {name}_re / {name}_im: cannot join them")
         joined = ds[f"{name}_re"] + 1j * ds[f"{name}_im"]
-        joined.attrs = {"units": ds[f"{name}_re"].attrs.get("units", "Pa")}
+        long_name = ds[f"{name}_re"].attrs.get("long_name", "").replace("real part of ", "")
+        joined.attrs = {"units": ds[f"{name}_re"].attrs.get("units", "Pa"), "long_name": long_name}
         ds = ds.drop_vars([f"{name}_re", f"{name}_im"]).assign({name: joined})
     return ds

@@ -26,6 +26,11 @@ __all__ = ["write_report", "report_html", "write_index", "MAX_ROWS"]
 
 #: Rows of a CSV shown in the page; longer tables are cut there (the page says so).
 MAX_ROWS = 2000
+#: Nothing but the page itself and its data: URIs may load (an offline page, whatever its content).
+_CSP = (
+    '<meta http-equiv="Content-Security-Policy" content="default-src \'none\'; img-src data:; '
+    "style-src 'unsafe-inline'\">"
+)
 _IMAGES = {".png": "image/png", ".gif": "image/gif", ".jpg": "image/jpeg", ".jpeg": "image/jpeg"}
 _STYLE = """
 body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1200px; padding: 0 1em; color: #222; }
@@ -44,13 +49,20 @@ details { margin: 0.4em 0; }
 """
 
 
-def _study(folder: Path) -> tuple[str | None, dict]:
-    """The study that wrote ``folder`` and its provenance (``results.json``, else ``config.json``)."""
+def _study(folder: Path, missing: list | None = None) -> tuple[str | None, dict]:
+    """The study that wrote ``folder`` and its provenance (``results.json``, else ``config.json``);
+    a file that does not parse is named in ``missing`` and the next one is tried."""
     for name in ("results.json", "config.json"):
         path = folder / name
         if path.exists():
-            meta = json.loads(path.read_text())
-            return meta.get("study"), meta
+            try:
+                meta = json.loads(path.read_text())
+            except ValueError as err:
+                if missing is not None:
+                    missing.append(f"{name} could not be read as JSON ({err})")
+                continue
+            if isinstance(meta, dict):
+                return meta.get("study"), meta
     return None, {}
 
 
@@ -62,16 +74,23 @@ def _module(study: str | None):
 
 def _data_uri(path: Path) -> str:
     """``path`` as a ``data:`` URI after checking that it decodes as an image (PIL)."""
-    from PIL import Image
+    from PIL import Image, ImageSequence
 
     with Image.open(path) as im:
-        im.verify()  # raises on a truncated or corrupt file
+        im.verify()  # raises on a corrupt header or checksum
+    with Image.open(path) as im:  # verify() misses truncated GIFs: decode every frame
+        for frame in ImageSequence.Iterator(im):
+            frame.load()
     return f"data:{_IMAGES[path.suffix.lower()]};base64," + base64.b64encode(path.read_bytes()).decode()
 
 
 def _cell(v) -> str:
     if isinstance(v, float):
-        return "" if v != v else format(v, ".6g")
+        if v != v:
+            return ""
+        if v.is_integer() and abs(v) < 1e15:  # an integer in a column that holds NaN: shown whole
+            return str(int(v))
+        return format(v, ".6g")
     return html.escape(str(v))
 
 
@@ -85,7 +104,8 @@ def _table(df: pd.DataFrame, name: str) -> str:
 
 
 def _results_page(folder: Path, module, csvs: dict, missing: list) -> tuple[str, set]:
-    """The study's results page as HTML, its images embedded; the image files it shows."""
+    """The study's results page as HTML (raw HTML in it escaped), its images embedded; the image
+    files it shows (or found broken)."""
     import markdown
 
     if module is None or not hasattr(module, "render"):
@@ -93,41 +113,49 @@ def _results_page(folder: Path, module, csvs: dict, missing: list) -> tuple[str,
     try:
         text = module.render(folder)
     except Exception as err:  # noqa: BLE001 - a page that cannot render is reported, the rest is still written
-        # a column the study reads and its CSV lacks: pandas names it in quotes (KeyError, or
-        # AttributeError of a row's field)
-        words = set(re.findall(r"'([^']+)'", str(err))) | {
-            str(a) for a in getattr(err, "args", ()) if isinstance(a, str)
-        }
-        sources = getattr(module, "RESULT_FILES", ())
-        lacking = sorted(
-            f"{n} lacks column {w!r}"
-            for n, df in csvs.items()
-            if n in sources and df is not None
-            for w in words
-            if w not in df.columns
-        )
+        # a column the study reads and its CSV lacks: KeyError(column) from pandas, or a row's field
+        columns = []
+        if isinstance(err, AttributeError) and isinstance(getattr(err, "name", None), str):
+            columns = [err.name]
+        elif isinstance(err, KeyError) and err.args and isinstance(err.args[0], str):
+            # KeyError('x'), or pandas' "Label(s) ['x', 'y'] do not exist" / "Column(s) [...]"
+            listed = re.search(r"\[(.*)\]", err.args[0])
+            columns = re.findall(r"'([^']+)'", listed.group(1)) if listed else [err.args[0]]
+        sources = [n for n in getattr(module, "RESULT_FILES", ()) if csvs.get(n) is not None]
+        lacking = [f"{n} lacks column {c!r}" for n in sources for c in columns if c not in csvs[n].columns]
         missing.append(
             f"the results page could not be rendered ({type(err).__name__}: {err})"
             + (f": {'; '.join(lacking)}" if lacking else "")
         )
         return "", set()
-    page = markdown.markdown(text, extensions=["tables"])
-    shown = set()
+    md = markdown.Markdown(extensions=["tables"])
+    md.preprocessors.deregister("html_block")  # raw HTML in a page (a CSV cell, say) is shown as text
+    md.inlinePatterns.deregister("html")
+    page = md.convert(text)
+    shown, broken = set(), set()
 
     def embed(match):
-        name = match.group(2)
-        path = folder / name
-        if path.suffix.lower() not in _IMAGES or not path.exists():
-            return match.group(0)
+        from urllib.parse import unquote
+
+        tag = match.group(0)
+        src = re.search(r'src="([^"]*)"', tag)
+        name = unquote(html.unescape(src.group(1))) if src else ""
+        path = (folder / name).resolve()
+        if path.suffix.lower() not in _IMAGES or not path.is_file() or folder.resolve() not in path.parents:
+            return tag  # not a figure of this folder: left as the page wrote it
+        rel = path.relative_to(folder.resolve()).as_posix()
         try:
             uri = _data_uri(path)
         except Exception as err:  # noqa: BLE001
-            missing.append(f"{name} does not decode as an image ({type(err).__name__}: {err})")
-            return f"<em>[{html.escape(name)}: not shown, the file does not decode]</em>"
-        shown.add(name)
-        return f'{match.group(1)}"{uri}" data-file="{html.escape(name)}"'
+            missing.append(f"{rel} does not decode as an image ({type(err).__name__}: {err})")
+            broken.add(rel)
+            return f"<em>[{html.escape(rel)}: not shown, the file does not decode]</em>"
+        shown.add(rel)
+        alt = re.search(r'alt="([^"]*)"', tag)
+        return f'<img src="{uri}" alt="{alt.group(1) if alt else ""}" data-file="{html.escape(rel)}">'
 
-    page = re.sub(r'(<img[^>]*?src=)"([^"]+)"', embed, page)
+    page = re.sub(r"<img\b[^>]*>", embed, page)
+    shown |= broken  # a broken figure is named once
     # goals: colour the cells that say met or missed
     page = re.sub(
         r"<td>((?:<strong>)?)(met|missed)\b", lambda m: f'<td class="{m.group(2)}">{m.group(1)}{m.group(2)}', page
@@ -145,14 +173,14 @@ def report_html(folder) -> tuple[str, list[str]]:
     folder = Path(folder)
     if not folder.is_dir():
         raise FileNotFoundError(f"{folder} is not a folder: pass a study's output folder (--out)")
-    study, meta = _study(folder)
+    missing = []
+    study, meta = _study(folder, missing)
     if not meta:
         raise FileNotFoundError(
             f"{folder} holds no study results (neither results.json nor config.json): pass the folder a study "
             "wrote with --out"
         )
     module = _module(study)
-    missing = []
     if not (folder / "results.json").exists():
         missing.append("results.json (the run did not finish: rerun the study with --resume)")
     expected = getattr(module, "RESULT_FILES", ()) if module else ()
@@ -220,7 +248,8 @@ def report_html(folder) -> tuple[str, list[str]]:
     body = "\n".join(parts)
     page = (
         '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
-        f"<title>{html.escape(title)}</title><style>{_STYLE}</style></head>\n<body>\n{body}\n</body></html>\n"
+        + _CSP
+        + f"<title>{html.escape(title)}</title><style>{_STYLE}</style></head>\n<body>\n{body}\n</body></html>\n"
     )
     return page, missing
 
@@ -237,9 +266,9 @@ def _provenance(folder: Path, meta: dict, csvs: dict) -> str:
             hashes |= {h for h in df.model_sha256.dropna().astype(str) if h}
     for manifest in sorted(folder.glob("**/MANIFEST.json")):
         try:
-            hashes |= {e["sha256"] for e in json.loads(manifest.read_text())["models"].values()}
-        except (KeyError, ValueError):
-            pass
+            hashes |= {str(e["sha256"]) for e in json.loads(manifest.read_text())["models"].values()}
+        except (KeyError, ValueError, TypeError, AttributeError):
+            pass  # not a models manifest this page can read: its models are listed by the CSVs
     if hashes:
         parts.append(
             "<h3>Models (SHA-256)</h3><ul>" + "".join(f"<li><code>{h}</code></li>" for h in sorted(hashes)) + "</ul>"
@@ -256,7 +285,11 @@ def write_report(folder) -> Path:
     """Write ``report.html`` in ``folder`` (atomically); return its path."""
     folder = Path(folder)
     page, _ = report_html(folder)
-    path = folder / "report.html"
+    return _write_page(folder, page)
+
+
+def _write_page(folder: Path, page: str) -> Path:
+    path = Path(folder) / "report.html"
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(page, encoding="utf-8")
     os.replace(tmp, path)
@@ -271,7 +304,9 @@ def write_index(folders, dest) -> Path:
     for folder in map(Path, folders):
         study, meta = _study(folder)
         _, missing = report_html(folder)
-        link = os.path.relpath(folder / "report.html", dest.parent)
+        from urllib.parse import quote
+
+        link = quote(Path(os.path.relpath(folder / "report.html", dest.parent)).as_posix())
         rows.append(
             f'<tr><td><a href="{html.escape(link)}">{html.escape(str(folder))}</a></td><td>{html.escape(str(study))}</td>'
             f"<td>{html.escape(str(meta.get('preset', '')))}</td><td><code>{html.escape(str(meta.get('commit', ''))[:10])}</code></td>"

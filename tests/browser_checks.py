@@ -14,13 +14,23 @@ from studies.html import MAX_ROWS
 
 
 def open_page(browser, page_path: Path) -> dict:
-    """Load a page offline and read back what a person would see: console errors, requests
-    beyond the file itself, images (decoded or not), the CSV tables' cells, a screenshot."""
+    """Load a copy of the page alone in an empty folder (so that it cannot lean on the files beside
+    it) and read back what a person would see: console errors, requests beyond the page itself,
+    images (decoded or not), the CSV tables' cells, a screenshot."""
+    import shutil
+    import tempfile
+
+    alone = Path(tempfile.mkdtemp()) / "report.html"
+    shutil.copy2(page_path, alone)
+    page_path = alone
     page = browser.new_page(viewport={"width": 1200, "height": 1400})
     errors, requests = [], []
     page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
     page.on("pageerror", lambda e: errors.append(str(e)))
-    page.on("request", lambda r: requests.append(r.url) if not r.url.startswith(("file:", "data:")) else None)
+    page.on(
+        "request",
+        lambda r: requests.append(r.url) if r.url != page_path.as_uri() and not r.url.startswith("data:") else None,
+    )
     page.goto(page_path.resolve().as_uri(), wait_until="load")
     images = page.evaluate(
         "[...document.images].map(i => ({file: i.dataset.file, ok: i.complete && i.naturalWidth > 0}))"
@@ -38,7 +48,7 @@ def open_page(browser, page_path: Path) -> dict:
 def assert_shows_the_folder(seen: dict, folder: Path) -> None:
     assert seen["errors"] == [], f"console errors in {folder}/report.html: {seen['errors']}"
     assert seen["requests"] == [], f"{folder}/report.html fetched {seen['requests']}: it must open offline"
-    figures = sorted(p.name for p in folder.iterdir() if p.suffix in (".png", ".gif"))
+    figures = sorted(p.name for p in folder.iterdir() if p.suffix.lower() in (".png", ".gif", ".jpg", ".jpeg"))
     assert figures and sorted({i["file"] for i in seen["images"]}) == figures
     assert all(i["ok"] for i in seen["images"]), f"broken images in {folder}: {seen['images']}"
     for csv in sorted(folder.glob("*.csv")):

@@ -50,8 +50,10 @@ def test_the_report_says_what_is_missing_and_writes_the_rest(tmp_path):
     df.drop(columns=["spearman"]).to_csv(folder / "landscape.csv", index=False)
     (folder / "landscape.png").write_bytes(b"\x89PNG\r\n\x1a\n not an image")
     page, missing = report_html(folder)
-    assert any("landscape.csv lacks column 'spearman'" in m for m in missing), missing
-    assert any("landscape.png does not decode" in m for m in missing), missing
+    rendering = [m for m in missing if m.startswith("the results page could not be rendered")]
+    assert len(rendering) == 1 and rendering[0].endswith(": landscape.csv lacks column 'spearman'"), missing
+    assert [m for m in missing if "does not decode" in m] == [m for m in missing if m.startswith("landscape.png")]
+    assert len([m for m in missing if m.startswith("landscape.png")]) == 1, missing  # named once
     assert 'data-csv="landscape.csv"' in page and 'id="missing"' in page
     (folder / "landscape.png").unlink()
     _, missing = report_html(folder)
@@ -64,6 +66,25 @@ def test_the_report_says_what_is_missing_and_writes_the_rest(tmp_path):
         report_html(tmp_path)  # the parent: no results.json, no config.json
     with pytest.raises(FileNotFoundError, match="is not a folder"):
         report_html(tmp_path / "nope")
+
+
+def test_raw_html_in_a_page_is_shown_as_text_and_nothing_can_be_fetched(tmp_path):
+    """A CSV cell holding a tag (here in the landscape's config column, which its page prints)
+    stays text; the page forbids every load but its own data: URIs; a truncated GIF is named."""
+    folder = tmp_path / "landscape"
+    shutil.copytree(PUBLISHED / "landscape", folder)
+    df = pd.read_csv(folder / "landscape.csv")
+    df["config"] = df["config"].where(df.index > 0, '<img src="http://example.org/x.png">')
+    df.to_csv(folder / "landscape.csv", index=False)
+    from PIL import Image
+
+    frames = [Image.new("P", (40, 40), i) for i in range(3)]
+    frames[0].save(folder / "control.gif", save_all=True, append_images=frames[1:])
+    (folder / "cut.gif").write_bytes((folder / "control.gif").read_bytes()[:-40])
+    page, missing = report_html(folder)
+    assert '<img src="http' not in page and '&lt;img src="http://example.org/x.png"&gt;' in page  # text, not a tag
+    assert "default-src 'none'; img-src data:" in page
+    assert 'data-file="control.gif"' in page and any(m.startswith("cut.gif does not decode") for m in missing)
 
 
 def test_report_command_and_index(tmp_path, capsys):
@@ -100,6 +121,8 @@ def test_field_maps_read_back_as_labelled_arrays(tmp_path):
     cyl = get_configuration("P4").cylinders(state)
     np.testing.assert_array_equal(ds.cylinder_x.values, cyl.centers[:, 0])
     np.testing.assert_array_equal(ds.cylinder_radius.values, cyl.radii)
+    assert list(ds.cylinder_kind.values) == list(cyl.kind)
+    np.testing.assert_array_equal(ds.cylinder_sound_speed.values, cyl.sound_speed)
     assert (ds.attrs["source_x_m"], ds.attrs["source_y_m"]) == tuple(WORLD.source_position)
     sol = scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium)
     iy, ix = 7, 11
