@@ -27,7 +27,7 @@ never see the same layout. Outputs: ``ablation.csv`` (one row per config, varian
 seed), ``summary.csv`` / ``summary.md`` (mean and std over training seeds), ``ablation.png`` and
 the results page.
 
-    python -m studies ablation --quick --out results/ablation        # P2, P4 x 2 seeds: ~80 min on 2 cores
+    python -m studies ablation --quick --out results/ablation        # P2, P4 x 2 seeds: about 2 h on 2 cores
 """
 
 from __future__ import annotations
