@@ -36,6 +36,21 @@ def _waves(h0, h1, dx, dy, k, qmax, hbuf, out):
         out[qmax - q] = sign * hbuf[q] * power.conjugate()
 
 
+@njit(cache=True, inline="always")
+def _pair_waves(centers, h01, j, el, k, qmax, hbuf, out):
+    """``out[qmax + q] = h_q(c_j - c_l)`` for the pair ``(j, el)`` (see :func:`_waves`)."""
+    _waves(
+        h01[j, el, 0],
+        h01[j, el, 1],
+        centers[j, 0] - centers[el, 0],
+        centers[j, 1] - centers[el, 1],
+        k,
+        qmax,
+        hbuf,
+        out,
+    )
+
+
 @njit(cache=True, parallel=True)
 def translate(centers, h01, k, nmax, x, adjoint):
     """The translation part of the Foldy-Lax operator applied to padded coefficients ``x`` (M, W).
@@ -59,16 +74,7 @@ def translate(centers, h01, k, nmax, x, adjoint):
         for el in range(m_count):
             if el == j:
                 continue
-            _waves(
-                h01[j, el, 0],
-                h01[j, el, 1],
-                centers[j, 0] - centers[el, 0],
-                centers[j, 1] - centers[el, 1],
-                k,
-                qmax,
-                hbuf,
-                wav,
-            )
+            _pair_waves(centers, h01, j, el, k, qmax, hbuf, wav)
             if adjoint:
                 for n in range(w):
                     s = complex(0.0, 0.0)
@@ -112,16 +118,7 @@ def translation_gradient(centers, h01, k, nmax, mu, b, rows):
                 continue
             j = np.int64(i) if rows else o  # (prange's index may be unsigned: mixed, it would type as float)
             el = o if rows else np.int64(i)
-            _waves(
-                h01[j, el, 0],
-                h01[j, el, 1],
-                centers[j, 0] - centers[el, 0],
-                centers[j, 1] - centers[el, 1],
-                k,
-                qmax,
-                hbuf,
-                wav,
-            )
+            _pair_waves(centers, h01, j, el, k, qmax, hbuf, wav)
             for qi in range(-(qmax - 1), qmax):
                 c = complex(0.0, 0.0)
                 for n in range(w):  # n + q within the padded orders

@@ -29,7 +29,7 @@ from scipy.sparse.linalg import LinearOperator, gmres
 
 from .cylinders import Cylinders
 from .medium import Medium
-from .multiple import ScatteringSystem, _translation_waves
+from .multiple import ScatteringSystem, translation_matrix, unknowns
 from .tmatrix import t_matrix
 
 __all__ = ["IterativeSystem", "GMRESError", "iterative_solve", "DEFAULT_RTOL"]
@@ -53,6 +53,7 @@ class IterativeSystem(ScatteringSystem):
     ``h01`` (M, M, 2), ``H_0, H_1`` of ``k |c_j - c_l|``.
     """
 
+    method = "iterative"  # (a class attribute, not a field)
     h01: np.ndarray = None
     blocks: list = None  # (compact indices, LU factors) of each preconditioner box
     rtol: float = DEFAULT_RTOL
@@ -192,23 +193,16 @@ def _box_blocks(centers, k, tm, active, flat, box: int) -> list:
     interactions within it, ``I - (D T)_B S_BB D_B^-1`` (the assembly of :mod:`scatter.multiple`)."""
     nmax = (active.shape[1] - 1) // 2
     width = 2 * nmax + 1
-    nn = np.arange(-nmax, nmax + 1)
     position = np.full(active.size, -1)
     position[flat] = np.arange(flat.size)
     scale_all = tm.hankel_scale.ravel()
     dt_all = (tm.hankel_scale * tm.t).ravel()
-    qidx = nn[None, :] - nn[:, None] + 2 * nmax + 1
     blocks = []
     for idx in _boxes(centers, box):
         padded = (idx[:, None] * width + np.arange(width)[None, :]).ravel()
         keep = active.ravel()[padded]
         padded = padded[keep]
-        hq = _translation_waves(centers[idx], k, 2 * nmax + 1)
-        s4 = hq[:, :, qidx]  # (j, l, n, m)
-        kmat = np.ascontiguousarray(s4.transpose(0, 2, 1, 3)).reshape(len(idx) * width, len(idx) * width)[
-            np.ix_(keep, keep)
-        ]
-        del s4, hq
+        _, kmat = translation_matrix(centers[idx], k, nmax, keep)
         # Fortran order: lu_factor then factorizes in place instead of copying
         amat = np.asfortranarray(-dt_all[padded][:, None] * kmat / scale_all[padded][None, :])
         del kmat
@@ -239,9 +233,7 @@ def iterative_solve(
     start = time.perf_counter()
     nmax = int(orders.max())
     tm = t_matrix(cylinders, medium, k, orders)
-    nn = np.arange(-nmax, nmax + 1)
-    active = np.abs(nn)[None, :] <= orders[:, None]
-    flat = np.flatnonzero(active.ravel())
+    active, flat = unknowns(orders)
     scale = tm.hankel_scale.ravel()[flat]
     dt = (tm.hankel_scale * tm.t).ravel()[flat]
     if (

@@ -36,6 +36,7 @@ class ScatteringSystem:
     own order; compact vectors hold the U active unknowns in the order of ``flat``.
     """
 
+    method = "tmatrix"  # the solver's name (a class attribute, not a field)
     cylinders: Cylinders
     source: object
     medium: Medium
@@ -100,6 +101,32 @@ def _translation_waves(centers: np.ndarray, k: float, qmax: int) -> np.ndarray:
     return h
 
 
+def unknowns(orders: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``active`` (M, 2 nmax + 1) bool, the padded entries within each cylinder's order, and ``flat``
+    (U,), their indices in the padded ravel: the compact unknowns of both solvers."""
+    nmax = int(orders.max())
+    nn = np.arange(-nmax, nmax + 1)
+    active = np.abs(nn)[None, :] <= orders[:, None]
+    return active, np.flatnonzero(active.ravel())
+
+
+def translation_matrix(centers: np.ndarray, k: float, nmax: int, keep: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The translation waves ``h_q(c_j - c_l)`` (M, M, 4 nmax + 3) and the matrix
+    ``S[(j n), (l m)] = h_{m-n}(c_j - c_l)`` restricted to the padded entries where ``keep``
+    (M (2 nmax + 1),) is True, in their padded order."""
+    m, width = len(centers), 2 * nmax + 1
+    nn = np.arange(-nmax, nmax + 1)
+    hq = _translation_waves(centers, k, 2 * nmax + 1)
+    # S[j, n, l, m] = h_{m-n}(c_j - c_l); index of order q in hq is q + 2 nmax + 1.
+    qidx = nn[None, :] - nn[:, None] + 2 * nmax + 1  # [n, m]
+    s4 = hq[:, :, qidx]  # (j, l, n, m)
+    kmat = np.ascontiguousarray(s4.transpose(0, 2, 1, 3)).reshape(m * width, m * width)
+    del s4
+    if not keep.all():
+        kmat = kmat[np.ix_(keep, keep)]
+    return hq, kmat
+
+
 def dense_bytes(m: int, width: int) -> int:
     """Peak bytes of the dense assembly (complex128): at its peak the translation blocks, the
     system matrix and its LU copy, (M W)^2 each, and the pair waves M^2 (2 W + 1)."""
@@ -156,18 +183,8 @@ def assemble_and_solve(
     width = 2 * nmax + 1
     _check_memory(m, width, int(np.sum(2 * orders + 1)))
     tm = t_matrix(cylinders, medium, k, orders)
-    nn = np.arange(-nmax, nmax + 1)
-    active = np.abs(nn)[None, :] <= orders[:, None]
-    flat = np.flatnonzero(active.ravel())
-
-    hq = _translation_waves(cylinders.centers, k, 2 * nmax + 1)
-    # S[j, n, l, m] = h_{m-n}(c_j - c_l); index of order q in hq is q + 2 nmax + 1.
-    qidx = nn[None, :] - nn[:, None] + 2 * nmax + 1  # [n, m]
-    s4 = hq[:, :, qidx]  # (j, l, n, m)
-    kmat = np.ascontiguousarray(s4.transpose(0, 2, 1, 3)).reshape(m * width, m * width)
-    del s4
-    if flat.size != kmat.shape[0]:
-        kmat = kmat[np.ix_(flat, flat)]
+    active, flat = unknowns(orders)
+    hq, kmat = translation_matrix(cylinders.centers, k, nmax, active.ravel())
     scale = tm.hankel_scale.ravel()[flat]
     dt = (tm.hankel_scale * tm.t).ravel()[flat]
     kmat /= scale[None, :]  # K = S D^-1

@@ -41,8 +41,7 @@ class Solution:
         self.coefficients = system.scattered.copy()
         self.exciting_coefficients = system.exciting.copy()
         self.timings = dict(system.timings)  # wall seconds of "assembly" and "solve" (LU + substitution)
-        # the iterative solver's GMRES record: iterations and relative residual of each solve
-        self.method = "iterative" if getattr(system, "h01", None) is not None else "tmatrix"
+        self.method = system.method  # "tmatrix" (dense LU) or "iterative" (GMRES)
         for arr in (self.orders, self.coefficients, self.exciting_coefficients):
             arr.setflags(write=False)
 
