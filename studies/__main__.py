@@ -73,9 +73,10 @@ def _report(argv) -> int:
         "--index", type=Path, default=None, help="index page (default: index.html beside the folders, for several)"
     )
     args = ap.parse_args(argv)
+    found = {}
     for folder in args.folders:
         try:
-            page, missing = report_html(folder)
+            page, missing = found[folder] = report_html(folder)
         except FileNotFoundError as err:
             print(err, file=sys.stderr)
             return 2
@@ -85,7 +86,7 @@ def _report(argv) -> int:
         common = Path(os.path.commonpath([f.resolve() for f in args.folders]))
         # folders in unrelated places (common root "/"): the index goes to the working directory
         dest = args.index or (common / "index.html" if common.parent != common else Path("index.html"))
-        print(write_index(args.folders, dest))
+        print(write_index(args.folders, dest, {f: m for f, (_, m) in found.items()}))
     return 0
 
 

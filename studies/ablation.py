@@ -381,7 +381,7 @@ def main(argv=None) -> pd.DataFrame:
                     check_held_out(
                         model, np.concatenate([scored["layouts"], chosen["layouts"]]), "validation", str(path)
                     )
-                    ck_history = json.loads((run / "config.json").read_text())
+                    run_config = json.loads((run / "config.json").read_text())
                     history = _history(run)
                     epoch = int(np.argmin([h["val"] for h in history])) + 1 if v.select == "val_mse" else epoch
                     row = dict(
@@ -393,7 +393,7 @@ def main(argv=None) -> pd.DataFrame:
                         val_mse=validation_mse(model, val_set, reference, training["batch"]),
                         **_landscape(model, config, scored["layouts"], scored["truth"]),
                         train_s=float(sum(h["seconds"] for h in history)),
-                        parameters=ck_history.get("parameters"),
+                        parameters=run_config.get("parameters"),
                     )
                     cached.parent.mkdir(parents=True, exist_ok=True)
                     cached.write_text(json.dumps(row))

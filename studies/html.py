@@ -296,21 +296,24 @@ def _write_page(folder: Path, page: str) -> Path:
     return path
 
 
-def write_index(folders, dest) -> Path:
+def write_index(folders, dest, missing: dict | None = None) -> Path:
     """An index page at ``dest`` linking each folder's ``report.html`` (relative links), with its
-    study, preset, commit, date and what is missing."""
+    study, preset, commit, date and what is missing (``missing``: ``{folder: list}`` of folders
+    already rendered; the others are rendered here to count it)."""
+    from urllib.parse import quote
+
     dest = Path(dest)
+    known = {Path(f): m for f, m in (missing or {}).items()}
     rows = []
     for folder in map(Path, folders):
         study, meta = _study(folder)
-        _, missing = report_html(folder)
-        from urllib.parse import quote
+        lacking = known[folder] if folder in known else report_html(folder)[1]
 
         link = quote(Path(os.path.relpath(folder / "report.html", dest.parent)).as_posix())
         rows.append(
             f'<tr><td><a href="{html.escape(link)}">{html.escape(str(folder))}</a></td><td>{html.escape(str(study))}</td>'
             f"<td>{html.escape(str(meta.get('preset', '')))}</td><td><code>{html.escape(str(meta.get('commit', ''))[:10])}</code></td>"
-            f"<td>{html.escape(str(meta.get('date', '')))}</td><td>{len(missing) or ''}</td></tr>"
+            f"<td>{html.escape(str(meta.get('date', '')))}</td><td>{len(lacking) or ''}</td></tr>"
         )
     page = (
         '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>wavecontrol results</title>'
