@@ -44,6 +44,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from scatter.scenarios import CONFIGURATIONS, get_configuration  # noqa: E402
+
 from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
 
 #: Validation runs from which the rank-selected checkpoint is chosen: far from the scored ones.
@@ -297,15 +299,19 @@ def main(argv=None) -> pd.DataFrame:
     ap = study_parser(__doc__)
     ap.add_argument("--workers", type=int, default=2, help="dataset workers, and models trained at a time")
     ap.add_argument("--variants", nargs="+", default=None, help=f"a subset of {list(VARIANTS)}")
-    ap.add_argument("--configs", nargs="+", default=None, help="a subset of the preset's configurations")
+    ap.add_argument(
+        "--configs",
+        nargs="+",
+        default=None,
+        help=f"configurations to run (default: the preset's); any of {list(CONFIGURATIONS)}",
+    )
     args = ap.parse_args(argv)
     cfg = dict(PRESETS[args.preset])
     if args.variants:
         cfg["variants"] = args.variants
     if args.configs:
-        unknown = sorted(set(args.configs) - set(cfg["configs"]))
-        if unknown:
-            raise ValueError(f"configurations {unknown} are not in the {args.preset} preset's {cfg['configs']}")
+        for name in args.configs:
+            get_configuration(name)  # its error lists the valid configurations
         cfg["configs"] = list(args.configs)
         cfg["round"] = dict(cfg["round"], configs=[c for c in cfg["round"]["configs"] if c in args.configs])
     variants = [get_variant(k) for k in cfg["variants"]]
