@@ -19,6 +19,7 @@ STUDIES = {
     "table1": "table1",
     "landscape": "landscape",
     "ablation": "ablation",
+    "broadband": "broadband",
 }
 
 

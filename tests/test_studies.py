@@ -27,7 +27,7 @@ def test_demo_smoke(tmp_path):
 def test_unknown_study_is_refused(capsys):
     assert cli.main(["nonesuch", "--out", "x"]) == 2
     assert (
-        "valid studies are ['ablation', 'crossval', 'demo', 'gbo', 'landscape', 'prediction', 'table1']"
+        "valid studies are ['ablation', 'broadband', 'crossval', 'demo', 'gbo', 'landscape', 'prediction', 'table1']"
         in capsys.readouterr().err
     )
 
@@ -205,3 +205,20 @@ def test_the_module_door_runs_the_study_like_the_package_door(tmp_path):
     )
     assert done.returncode == 0, done.stderr[-2000:]
     assert (out / "results.md").exists() and (out / "gbo.csv").exists()
+
+
+def test_broadband_smoke(tmp_path):
+    """The broadband study at its smoke size: both parts written, the page rendered from them, and a
+    resumed run that redoes neither."""
+    from studies import broadband
+
+    out = tmp_path / "bb"
+    table = broadband.main(["--smoke", "--out", str(out), "--workers", "1"])
+    assert len(table) == 7 and (table.transmission > 0).all()
+    assert (out / "bandgap.png").stat().st_size > 0 and (out / "pulse.png").stat().st_size > 0
+    summary = pd.read_csv(out / "pulse_summary.csv")
+    assert summary.value.iloc[0] < 0.05  # even 12 points per wavelength agree to a few per cent
+    stamp = (out / "pulse.csv").stat().st_mtime_ns
+    broadband.main(["--smoke", "--out", str(out), "--workers", "1", "--resume"])
+    assert (out / "pulse.csv").stat().st_mtime_ns == stamp
+    assert render(out) == (out / "results.md").read_text()

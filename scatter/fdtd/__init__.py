@@ -6,6 +6,6 @@ _cache.refresh()  # before any compiled kernel loads
 
 from .grid import Grid  # noqa: E402  (after the cache refresh)
 from .simulation import Energies, Simulation  # noqa: E402  (after the cache refresh)
-from .source import GaussianSource  # noqa: E402  (after the cache refresh)
+from .source import GaussianPulse, GaussianSource  # noqa: E402  (after the cache refresh)
 
-__all__ = ["Grid", "Simulation", "Energies", "GaussianSource"]
+__all__ = ["Grid", "Simulation", "Energies", "GaussianSource", "GaussianPulse"]

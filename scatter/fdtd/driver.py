@@ -17,7 +17,7 @@ import numpy as np
 
 from .kernels import _pressure, _velocity, accumulate_dft, add_source
 from .materials import BOX_MARGIN_CELLS, energy_correction, fill_band
-from .source import ramp_integral
+from .source import pulse_integral, ramp_integral
 
 __all__ = ["advance", "cylinder_boxes"]
 
@@ -58,6 +58,7 @@ def advance(
     apc, fpc, apf, fpf = pml.a_centres, pml.f_centres, pml.a_faces, pml.f_faces
     s_on, j0, i0, patch = source.active, source.j0, source.i0, source.patch
     gain, omega, tr = source.gain, source.omega, source.ramp_time
+    pulse, t_delay, t_width = source.pulse, source.delay, source.duration
     inc_frames, n_tr, period, inc_on = incident.frames, incident.n_transient, incident.period, incident.active
     c0, r0, u, rdot, t0 = motion.c0, motion.r0, motion.u, motion.rdot, motion.t0
     reach, faces, parallel, moving = motion.reach, motion.faces, motion.parallel, motion.moving
@@ -87,7 +88,10 @@ def advance(
             break
         _velocity(p, vx, vy, bx, by, wx, wy, apf, fpf, apf, fpf, blend)
         if s_on:
-            q = ramp_integral((step + 0.5) * dt, omega, tr)
+            if pulse:
+                q = pulse_integral((step + 0.5) * dt, omega, t_delay, t_width)
+            else:
+                q = ramp_integral((step + 0.5) * dt, omega, tr)
             if q != 0.0:
                 add_source(p, j0, i0, patch, gain * q)
         nxt = step + 1

@@ -12,8 +12,9 @@ __all__ = ["SourceArgs", "IncidentArgs", "MotionArgs", "PmlArgs", "DftArgs", "Fr
 
 #: The Gaussian source: ``active``, its patch's first row ``j0`` and column ``i0``, ``patch``
 #: (rows, cols) weights, ``gain`` (the step's source scale), angular frequency ``omega`` (rad/s)
-#: and ``ramp_time`` (s).
-SourceArgs = namedtuple("SourceArgs", "active j0 i0 patch gain omega ramp_time")
+#: and ``ramp_time`` (s) of the ramped tone; or, with ``pulse``, the Gaussian pulse's envelope
+#: centre ``delay`` and width ``duration`` (s).
+SourceArgs = namedtuple("SourceArgs", "active j0 i0 patch gain omega ramp_time pulse delay duration")
 #: The incident field's frames over Omega (F, no, no), its ``n_transient`` steps before the
 #: periodic part of ``period`` steps, and ``active``.
 IncidentArgs = namedtuple("IncidentArgs", "frames n_transient period active")

@@ -26,7 +26,7 @@ from .grid import Grid
 from .materials import BOX_MARGIN_CELLS, PENETRABLE, RIGID, CylinderArrays, fill_band, fill_box, soft_theta_min
 from .pml import DEFAULT_REFLECTION, pml_factors
 from .records import CylinderArgs, DftArgs, FrameArgs, IncidentArgs, MotionArgs, PmlArgs, SourceArgs
-from .source import GaussianSource
+from .source import GaussianPulse, GaussianSource
 
 __all__ = ["Simulation", "Energies"]
 
@@ -149,6 +149,11 @@ class Simulation:
             )
         self._dft = None
 
+        if isinstance(source, GaussianPulse) and dispersion_correction:
+            raise ValueError(
+                "a GaussianPulse is broadband and the dispersion correction is tuned to one frequency: pass "
+                "dispersion_correction=False (and a grid fine enough for the pulse's top frequency)"
+            )
         if source is not None:
             self._check_source(source)
             self._patch = source.patch(grid)
@@ -191,10 +196,22 @@ class Simulation:
                 gain=float(self._source_gain),
                 omega=source.omega,
                 ramp_time=source.ramp_time,
+                pulse=isinstance(source, GaussianPulse),
+                delay=getattr(source, "delay", 0.0),
+                duration=getattr(source, "duration", 1.0),
             )
         else:
             self._source_args = SourceArgs(
-                active=False, j0=0, i0=0, patch=np.zeros((1, 1)), gain=0.0, omega=1.0, ramp_time=1.0
+                active=False,
+                j0=0,
+                i0=0,
+                patch=np.zeros((1, 1)),
+                gain=0.0,
+                omega=1.0,
+                ramp_time=1.0,
+                pulse=False,
+                delay=0.0,
+                duration=1.0,
             )
         if incident is not None:
             self._incident_args = IncidentArgs(

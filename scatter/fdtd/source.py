@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-__all__ = ["GaussianSource", "ramp_integral"]
+__all__ = ["GaussianSource", "GaussianPulse", "ramp_integral", "pulse_integral"]
 
 #: The Gaussian is sampled out to this many widths (exp(-18) ~ 1.5e-8 of its peak).
 SUPPORT_WIDTHS = 6.0
@@ -36,6 +36,14 @@ def ramp_integral(t, w, tr):
         return math.sin(w * t) / w
     a = math.pi / tr
     return math.sin(w * t) / (2 * w) - 0.25 * (math.sin((w - a) * t) / (w - a) + math.sin((w + a) * t) / (w + a))
+
+
+@nb.njit(cache=True)
+def pulse_integral(t, w, t0, tau):
+    """``Q(t) = exp(-(t - t0)^2 / (2 tau^2)) sin(w (t - t0)) / w``: the time integral of the
+    Gaussian-enveloped pulse ``q = Q'`` of :class:`GaussianPulse`."""
+    s = t - t0
+    return math.exp(-0.5 * (s / tau) ** 2) * math.sin(w * s) / w
 
 
 @dataclass(frozen=True)
@@ -121,3 +129,69 @@ class GaussianSource:
         g = np.outer(gy, gx)
         g /= g.sum() * grid.dx**2
         return j0, i0, g
+
+
+@dataclass(frozen=True)
+class GaussianPulse(GaussianSource):
+    """A broadband pulse from the same Gaussian patch: ``Q(t) = exp(-s^2 / (2 tau^2)) sin(w s) / w``,
+    ``s = t - t0``, so the source ``q = Q'`` is a carrier of ``frequency`` under a Gaussian envelope of
+    standard deviation ``tau = cycles / frequency``, centred at ``t0 = delay_widths tau`` (its start,
+    ``Q(0)``, is ``exp(-delay_widths^2 / 2)`` of the peak: 1.5e-8 at the default 6).
+
+    Its spectrum, ``q^(W) = int q(t) e^{i W t} dt`` (integration by parts, ``q^ = -i W Q^``, and the
+    Gaussian's Fourier transform), is
+
+        q^(W) = (W tau sqrt(2 pi) / (2 w)) e^{i W t0} [exp(-(W - w)^2 tau^2 / 2) - exp(-(W + w)^2 tau^2 / 2)],
+
+    zero at ``W = 0`` (no net injected mass: no static pressure is left behind). Being broadband, it
+    must run without the single-frequency dispersion correction (``Simulation(...,
+    dispersion_correction=False)``), on a grid fine enough for its top frequency (about ``(1 + 4 /
+    (2 pi cycles)) frequency``).
+    """
+
+    cycles: float = 1.0
+    delay_widths: float = 6.0
+
+    def __post_init__(self):
+        super().__post_init__()
+        for name in ("cycles", "delay_widths"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"pulse {name} must be positive and finite; got {v!r}")
+
+    @property
+    def duration(self) -> float:
+        """The envelope's standard deviation ``tau`` in s."""
+        return self.cycles / self.frequency
+
+    @property
+    def delay(self) -> float:
+        """The envelope's centre ``t0`` in s."""
+        return self.delay_widths * self.duration
+
+    @property
+    def ramp_time(self) -> float:
+        return 0.0
+
+    def ramp(self, t):
+        raise ValueError("a pulse has no ramp: its envelope is Gaussian (see GaussianPulse.time_integral)")
+
+    def time_integral(self, t):
+        """``Q(t)`` (s), for scalars or arrays of t."""
+        t = np.asarray(t, dtype=float)
+        s = t - self.delay
+        return np.exp(-0.5 * (s / self.duration) ** 2) * np.sin(self.omega * s) / self.omega
+
+    def spectrum(self, angular_frequencies) -> np.ndarray:
+        """``q^(W)`` (s) at angular frequencies ``W`` (rad/s), the closed form of the class docstring."""
+        w_ = np.asarray(angular_frequencies, dtype=float)
+        tau, w = self.duration, self.omega
+        env = np.exp(-0.5 * ((w_ - w) * tau) ** 2) - np.exp(-0.5 * ((w_ + w) * tau) ** 2)
+        return w_ * tau * math.sqrt(2 * math.pi) / (2 * w) * np.exp(1j * w_ * self.delay) * env
+
+    def band(self, widths: float = 5.0) -> tuple[float, float]:
+        """Frequencies (Hz) holding the spectrum down to ``exp(-widths^2 / 2)`` of its peak: the
+        carrier plus or minus ``widths`` spectral standard deviations ``1 / (2 pi tau)`` (the low end
+        clipped above 0)."""
+        half = widths / (2 * math.pi * self.duration)
+        return max(self.frequency - half, 1e-3 * self.frequency), self.frequency + half
