@@ -8,7 +8,9 @@ finite differences), pulled back to the robot state. Constraints are the box bou
 the pair gaps and source clearance of docs/scenarios.md with their analytic Jacobians
 (:class:`control.robot.Robot`).
 
-Solver: scipy's SLSQP. The problems are small (2-18 parameters, <= 190 smooth inequality rows),
+The optimizer is scatter's design optimizer (:func:`scatter.design.optimize_design`): GBO is one
+client of it, with the robot as the design (its state, bounds and constraint rows). Solver: scipy's
+SLSQP. The problems are small (2-18 parameters, <= 190 smooth inequality rows),
 each evaluation is cheap (one LU and one adjoint solve), and SLSQP's quasi-Newton SQP handles the
 nonlinear gap constraints directly with active-set steps, which a sequential convex program would
 re-linearize every iteration at more cost. The landscape is multimodal (interference), so the study
@@ -23,66 +25,37 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
-from scipy.optimize import minimize
-from threadpoolctl import threadpool_limits
 
 import scatter
+from scatter.design import DesignObjective, Objective, RegionEnergy, optimize_design
 
 from .robot import Robot
 from .tasks import get_task
 
 __all__ = ["GBOResult", "LayoutObjective", "optimize_layout", "optimize_layouts"]
 
-_MARGIN = 1e-7
 
-
-class LayoutObjective:
-    """``J(d)`` of a task and its gradient with respect to the robot state, memoized per state."""
+class LayoutObjective(DesignObjective):
+    """``J(d)`` of a task and its gradient with respect to the robot state, memoized per state: the
+    design objective (:class:`scatter.design.DesignObjective`) of the task's region energy at the
+    world's frequency and line source, over the robot's layout. Outside the solvable set (an SQP line
+    search may probe there) ``J`` is extended continuously from the last solvable point ``p`` on the
+    segment towards ``d``, penalized against the task: ``J(p) - sense * rho |d - p|^2`` with
+    ``rho = 10 |J(p)|`` per m^2, so the optimizer is pushed back without ever overlapping cylinders."""
 
     def __init__(self, robot: Robot, task):
         self.robot, self.task = robot, get_task(task)
         self.world = robot.world
-        self.evaluations = 0
-        self._last = (None, None)
-        self._anchor = None
+        objective = Objective(
+            RegionEnergy(self.task.region(self.world)),
+            self.world.line_source(),
+            self.world.medium,
+            [self.world.frequency],
+        )
+        super().__init__(robot, objective, self.task.sense)
 
     def solve(self, d):
         return scatter.solve(self.robot.cylinders(d), self.world.line_source(), self.world.frequency, self.world.medium)
-
-    def _solvable(self, d) -> bool:
-        """In the box and every gap at least half the minimum: the T-matrix is well defined there."""
-        rb = self.robot
-        return bool(
-            (d >= rb.lower).all()
-            and (d <= rb.upper).all()
-            and (rb.constraints(d)[0] >= -0.5 * self.world.min_gap).all()
-        )
-
-    def value_and_gradient(self, d) -> tuple[float, np.ndarray]:
-        """``J(d)`` and ``dJ/dd``. Outside the solvable set (an SQP line search may probe there)
-        ``J`` is extended continuously from the last solvable point ``p`` on the segment towards
-        ``d``, penalized against the task: ``J(p) - sense * rho |d - p|^2`` with
-        ``rho = 10 |J(p)|`` per m^2, so the optimizer is pushed back without ever overlapping cylinders."""
-        d = np.asarray(d, float)
-        if self._last[0] is not None and np.array_equal(self._last[0], d):
-            return self._last[1]
-        if self._solvable(d) or self._anchor is None:
-            value, dc, dr = scatter.region_energy(self.solve(d), self.task.region(self.world), gradient=True)
-            self.evaluations += 1
-            out = (value, self.robot.pull_back(dc, dr))
-            self._anchor = d.copy()
-        else:
-            lo, hi = 0.0, 1.0
-            for _ in range(40):
-                mid = 0.5 * (lo + hi)
-                lo, hi = (mid, hi) if self._solvable(self._anchor + mid * (d - self._anchor)) else (lo, mid)
-            p = self._anchor + lo * (d - self._anchor)
-            value, grad = LayoutObjective.value_and_gradient(self, p)
-            rho = 10.0 * abs(value)
-            gap = d - p
-            out = (value - self.task.sense * rho * float(gap @ gap), grad - self.task.sense * 2.0 * rho * gap)
-        self._last = (d.copy(), out)
-        return out
 
     def value(self, d) -> float:
         return float(scatter.region_energy(self.solve(d), self.task.region(self.world)))
@@ -157,45 +130,8 @@ def optimize_layout(
         if bad:
             raise ValueError(f"the initial layout is infeasible for {cfg.name}: " + "; ".join(bad))
     objective = LayoutObjective(robot, task)
-    j0, _ = objective.value_and_gradient(d0)
-    scale = max(abs(j0), 1e-12)
-
-    def fun(d):
-        return task.objective(objective.value_and_gradient(d)[0]) / scale
-
-    def jac(d):
-        return task.objective(objective.value_and_gradient(d)[1]) / scale
-
-    constraints = {
-        "type": "ineq",
-        "fun": lambda d: robot.constraints(d)[0] - _MARGIN,
-        "jac": lambda d: robot.constraints(d)[1],
-    }
-    rows = [(0, j0, _violation(robot, d0))]
-    best = (j0, d0.copy()) if robot.is_feasible(d0) else (None, None)
-
-    def callback(d):
-        value = objective.value_and_gradient(d)[0]
-        rows.append((len(rows), value, _violation(robot, d)))
-        nonlocal best
-        if robot.is_feasible(d) and (best[0] is None or task.objective(value) < task.objective(best[0])):
-            best = (value, np.array(d, float))
-
-    with threadpool_limits(1):  # small dense systems: BLAS threads only contend (2.3x slower on 2 cores)
-        res = minimize(
-            fun,
-            d0,
-            jac=jac,
-            method="SLSQP",
-            bounds=list(zip(robot.lower, robot.upper)),
-            constraints=[constraints],
-            callback=callback,
-            options={"maxiter": max_iter, "ftol": ftol},
-        )
-    d = np.clip(res.x, robot.lower, robot.upper)
-    value = objective.value_and_gradient(d)[0]
-    if not robot.is_feasible(d) or task.objective(value) > task.objective(best[0]):
-        value, d = best
+    res = optimize_design(robot, objective, task.sense, x0=d0, method="SLSQP", max_iter=max_iter, ftol=ftol)
+    d, value = res.x, res.value
     sol = objective.solve(d)
     return GBOResult(
         config=cfg.name,
@@ -205,20 +141,14 @@ def optimize_layout(
         state=d,
         cylinders=robot.cylinders(d),
         metric=float(value),
-        initial_metric=float(j0),
+        initial_metric=res.initial_value,
         tscs=float(sol.tscs()),
-        record=pd.DataFrame(rows, columns=["iteration", "metric", "violation"]),
-        success=bool(res.success),
-        message=str(res.message),
-        evaluations=objective.evaluations,
+        record=res.record.rename(columns={"value": "metric"}),
+        success=res.success,
+        message=res.message,
+        evaluations=res.evaluations,
         wall_s=time.perf_counter() - start,
     )
-
-
-def _violation(robot: Robot, d) -> float:
-    d = np.asarray(d, float)
-    box = max(0.0, float(np.max(robot.lower - d)), float(np.max(d - robot.upper)))
-    return max(box, float(max(0.0, -robot.constraints(d)[0].min())))
 
 
 def optimize_layouts(config, task, seeds=range(12), n_jobs: int = 1, **options) -> list[GBOResult]:

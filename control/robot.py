@@ -86,6 +86,19 @@ class Robot:
         jac_src = np.einsum("kd,kdn->kn", ns, jc[m]) - self.jr[m]
         return g, np.concatenate([jac_pair, jac_src])
 
+    def solvable(self, d) -> bool:
+        """In the box and every gap at least half the minimum: the T-matrix is well defined there
+        (what a design optimizer's line search may probe, :class:`scatter.design.DesignObjective`)."""
+        return bool(
+            (d >= self.lower).all()
+            and (d <= self.upper).all()
+            and (self.constraints(d)[0] >= -0.5 * self.world.min_gap).all()
+        )
+
+    def violations(self, d) -> list[str]:
+        """The feasibility conditions a state breaks, in words (:meth:`scatter.scenarios.Configuration.violations`)."""
+        return self.config.violations(d)
+
     def is_feasible(self, d) -> bool:
         """The configuration's feasibility test (:meth:`scatter.scenarios.Configuration.is_feasible`)."""
         return self.config.is_feasible(d)

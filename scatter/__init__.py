@@ -6,6 +6,7 @@ Conventions (SI units throughout): time dependence ``exp(-i w t)``, outgoing wav
 """
 
 from .cylinders import KINDS, Cylinders
+from .design import FreeDesign, Objective, optimize_design
 from .energy import region_energy
 from .gradients import tscs_and_gradient, tscs_gradient
 from .medium import Medium
@@ -13,6 +14,7 @@ from .region import Rectangle
 from .solution import Solution
 from .solvers import SOLVERS, solve
 from .sources import LineSource, PlaneWave, Source
+from .spectrum import sweep, tscs_spectrum
 
 __all__ = [
     "Medium",
@@ -28,4 +30,9 @@ __all__ = [
     "tscs_gradient",
     "Rectangle",
     "region_energy",
+    "sweep",
+    "tscs_spectrum",
+    "FreeDesign",
+    "Objective",
+    "optimize_design",
 ]
