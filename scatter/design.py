@@ -342,8 +342,9 @@ class FreeDesign:
         self.lower = np.concatenate([cb[movers, :, 0].ravel(), rb[sizers, 0]])
         self.upper = np.concatenate([cb[movers, :, 1].ravel(), rb[sizers, 1]])
         self.x0 = np.concatenate([cylinders.centers[movers].ravel(), cylinders.radii[sizers]])
+        self._cb, self._rb = cb, rb
         self._pairs = self._relevant_pairs(cb, rb)
-        self._keep_rows = np.flatnonzero(self.move | self.resize)
+        self._keep = self._relevant_keep_out()
 
     @staticmethod
     def _mask(name, value, m):
@@ -372,6 +373,22 @@ class FreeDesign:
         keep = free & near
         return i[keep], j[keep]
 
+    def _relevant_keep_out(self):
+        """(cylinder, point) index pairs of free cylinders whose reachable disc can come within
+        ``clearance`` of a keep-out point; the others need no row."""
+        c, r = self.base.centers, self.base.radii
+        cb, rb = self._cb, self._rb
+        lo = np.where(self.move[:, None], cb[..., 0], c)
+        hi = np.where(self.move[:, None], cb[..., 1], c)
+        rmax = np.where(self.resize, rb[:, 1], r)
+        free = np.flatnonzero(self.move | self.resize)
+        m, p = np.meshgrid(free, np.arange(len(self.keep_out)), indexing="ij")
+        m, p = m.ravel(), p.ravel()
+        pts = self.keep_out[p]
+        sep = np.maximum(0.0, np.maximum(lo[m] - pts, pts - hi[m]))  # point to the centre box, per axis
+        near = np.hypot(sep[:, 0], sep[:, 1]) < rmax[m] + self.clearance
+        return m[near], p[near]
+
     # -- layout ----------------------------------------------------------------------------------
     def centers_radii(self, x) -> tuple[np.ndarray, np.ndarray]:
         x = np.asarray(x, float)
@@ -398,8 +415,7 @@ class FreeDesign:
         jc = self.jc.reshape(len(r), 2, self.size)
         g_pair = dist - r[i] - r[j] - self.min_gap
         jac_pair = np.einsum("kd,kdn->kn", n, jc[i] - jc[j]) - self.jr[i] - self.jr[j]
-        m, p = np.meshgrid(self._keep_rows, np.arange(len(self.keep_out)), indexing="ij")
-        m, p = m.ravel(), p.ravel()
+        m, p = self._keep
         rel = c[m] - self.keep_out[p]
         dist_k = np.linalg.norm(rel, axis=1)
         ns = rel / np.maximum(dist_k, 1e-300)[:, None]
@@ -413,6 +429,7 @@ class FreeDesign:
         out = object.__new__(FreeDesign)
         out.__dict__.update(self.__dict__)
         out.keep_out = np.concatenate([self.keep_out, pts])
+        out._keep = out._relevant_keep_out()
         return out
 
     def violations(self, x, tol: float = 1e-9) -> list[str]:
@@ -432,7 +449,7 @@ class FreeDesign:
                 )
             else:
                 k = row - n_pair
-                cyl, point = self._keep_rows[k // len(self.keep_out)], self.keep_out[k % len(self.keep_out)]
+                cyl, point = self._keep[0][k], self.keep_out[self._keep[1][k]]
                 out.append(
                     f"cylinder {cyl}: {g[row] + self.clearance:.4g} m from the keep-out point {point.tolist()} < "
                     f"clearance {self.clearance} m"
@@ -612,6 +629,7 @@ def optimize_design(
     max_iter: int = 200,
     ftol: float = 1e-9,
     progress: bool = False,
+    callback=None,
 ) -> DesignResult:
     """Minimize or maximize an objective over a design (see the module docstring).
 
@@ -624,6 +642,7 @@ def optimize_design(
         method: a key of :data:`METHODS`.
         max_iter, ftol: the optimizer's iteration cap and tolerance.
         progress: print each iteration's value and violation.
+        callback: ``callback(iteration, x, value)`` after each iteration (e.g. to checkpoint ``x``).
 
     Returns:
         :class:`DesignResult`.
@@ -668,6 +687,7 @@ def optimize_design(
         cons = None
     rows = [(0, j0, _violation(design, x0))]
     best = (j0, x0.copy())
+    user_callback = callback
 
     def better(a, b):
         return -sign * a < -sign * b
@@ -680,6 +700,8 @@ def optimize_design(
             print(f"iteration {len(rows) - 1}: J = {value:.6g}, violation {rows[-1][2]:.2g} m", flush=True)
         if design.is_feasible(x) and better(value, best[0]):
             best = (value, np.array(x, float))
+        if user_callback is not None:
+            user_callback(len(rows) - 1, np.array(x, float), value)
 
     from threadpoolctl import threadpool_limits
 

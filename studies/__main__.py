@@ -20,6 +20,7 @@ STUDIES = {
     "landscape": "landscape",
     "ablation": "ablation",
     "broadband": "broadband",
+    "lens": "lens",
 }
 
 

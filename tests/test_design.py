@@ -96,6 +96,10 @@ def test_pairs_that_cannot_meet_carry_no_row():
     i, j = design._pairs
     # edge neighbours' boxes come within 0.7 m < 0.8 m; diagonal ones stay hypot(0.7, 0.7) = 0.99 m apart
     assert len(i) == 24 and (np.linalg.norm(centers[i] - centers[j], axis=1) == 1.0).all()
+    # a keep-out point 0.5 m right of the site (3, 1): within reach of that cylinder only (0.35 m from
+    # its box, radius 0.4 m); the next ones' boxes are hypot(0.35, 0.85) = 0.92 m away
+    near = design.with_keep_out([[3.5, 1.0]])
+    assert centers[near._keep[0]].tolist() == [[3.0, 1.0]] and len(near.constraints(near.x0)[0]) == 24 + 1
 
 
 def _radius_objective():

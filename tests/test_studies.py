@@ -27,7 +27,7 @@ def test_demo_smoke(tmp_path):
 def test_unknown_study_is_refused(capsys):
     assert cli.main(["nonesuch", "--out", "x"]) == 2
     assert (
-        "valid studies are ['ablation', 'broadband', 'crossval', 'demo', 'gbo', 'landscape', 'prediction', 'table1']"
+        "valid studies are ['ablation', 'broadband', 'crossval', 'demo', 'gbo', 'landscape', 'lens', 'prediction', 'table1']"
         in capsys.readouterr().err
     )
 
@@ -222,3 +222,23 @@ def test_broadband_smoke(tmp_path):
     broadband.main(["--smoke", "--out", str(out), "--workers", "1", "--resume"])
     assert (out / "pulse.csv").stat().st_mtime_ns == stamp
     assert render(out) == (out / "results.md").read_text()
+
+
+def test_lens_smoke_and_resume(tmp_path):
+    """The lens study at its smoke size beats its start; a run killed after its optimization's
+    checkpoint resumes from the saved iterate instead of the start."""
+    from studies import lens
+
+    out = tmp_path / "lens"
+    summary = lens.main(["--smoke", "--out", str(out), "--workers", "1"]).set_index("quantity").value
+    start = summary[[q for q in summary.index if q.startswith("focal intensity, start")][0]]
+    assert summary["focal intensity, design"] > start
+    assert render(out) == (out / "results.md").read_text()
+    # as if killed after the checkpoint: the later files gone, the checkpoint kept
+    with np.load(out / "checkpoint.npz") as saved:
+        saved_iteration = int(saved["iteration"])
+    for name in ("radii.csv", "radii.md", "uniform.csv", "band.csv", "summary.csv", "results.json"):
+        (out / name).unlink()
+    lens.main(["--smoke", "--out", str(out), "--workers", "1", "--resume"])
+    hist = pd.read_csv(out / "history.csv")
+    assert hist.iteration.max() > saved_iteration  # continued past the saved iteration

@@ -1,0 +1,269 @@
+"""A designer's example: the radii of a 10 x 10 lattice of rigid cylinders optimized to focus a plane
+wave at a point behind it (a graded-index sonic-crystal lens, designed on exact gradients).
+
+The centres stay on a square lattice (constant ``a``); each radius may vary in ``[r_min, r_max]``
+with ``2 r_max + min_gap < a``, so no two cylinders can touch and the bounds are the only
+constraints (L-BFGS-B, :func:`scatter.design.optimize_design`). The objective is the intensity
+``|P|^2`` of the total pressure at the focal point under a unit plane wave along +x (at one
+frequency, or the mean over a band in the full preset), relative to the free field's ``|P_inc|^2 = 1``.
+The reference is the best **uniform** lattice (every radius equal, scanned over the bounds): what a
+designer gets without optimization. Writes ``radii.csv`` (the layout before and after),
+``history.csv``, ``uniform.csv``, ``band.csv`` (the focal intensity against frequency for the start,
+the best uniform lattice and the design), ``summary.csv``, ``fields.png`` and ``band.png``. A killed
+run resumes from ``checkpoint.npz`` (the last iterate) with ``--resume``.
+
+    python -m studies lens --quick --out results/lens
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+import scatter  # noqa: E402
+from scatter.design import FreeDesign, Objective, PointIntensity, optimize_design  # noqa: E402
+from scatter.scenarios import WORLD  # noqa: E402
+from scatter.spectrum import sweep  # noqa: E402
+
+from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
+
+PRESETS = {
+    "smoke": dict(
+        side=3, lattice=0.6, radius=0.15, r_min=0.05, r_max=0.25, min_gap=0.05, focus=(2.5, 0.0),
+        frequencies=[1000.0], order_tol=1e-4, max_iter=3, uniform=5, band=(800.0, 1200.0, 5), map_points=(30, 20),
+    ),
+    "quick": dict(
+        side=10, lattice=0.6, radius=0.15, r_min=0.05, r_max=0.25, min_gap=0.05, focus=(5.0, 0.0),
+        frequencies=[1000.0], order_tol=1e-6, max_iter=60, uniform=21, band=(600.0, 1400.0, 41), map_points=(150, 100),
+    ),
+    "full": dict(
+        side=10, lattice=0.6, radius=0.15, r_min=0.05, r_max=0.25, min_gap=0.05, focus=(5.0, 0.0),
+        frequencies=[900.0, 950.0, 1000.0, 1050.0, 1100.0], order_tol=1e-8, max_iter=200, uniform=41,
+        band=(600.0, 1400.0, 81), map_points=(220, 150),
+    ),
+}  # fmt: skip
+
+
+def lattice(side: int, spacing: float, radius: float) -> scatter.Cylinders:
+    """``side`` x ``side`` rigid cylinders of one radius on a square lattice centred at the origin."""
+    xs = (np.arange(side) - (side - 1) / 2) * spacing
+    centers = np.array([(x, y) for x in xs for y in xs])
+    return scatter.Cylinders(centers, np.full(len(centers), radius), kind="rigid")
+
+
+def lens_problem(cfg: dict):
+    """The design (radii free within bounds) and its objective (focal intensity over the frequencies)."""
+    if 2 * cfg["r_max"] + cfg["min_gap"] >= cfg["lattice"]:
+        raise ValueError(
+            f"r_max = {cfg['r_max']} m lets neighbours on a {cfg['lattice']} m lattice come within "
+            f"{cfg['lattice'] - 2 * cfg['r_max']:.3g} m < min_gap = {cfg['min_gap']} m: lower r_max"
+        )
+    cyl = lattice(cfg["side"], cfg["lattice"], cfg["radius"])
+    design = FreeDesign(
+        cyl, move=False, resize=True, radius_bounds=(cfg["r_min"], cfg["r_max"]), min_gap=cfg["min_gap"]
+    )
+    objective = Objective(
+        PointIntensity([cfg["focus"]]),
+        scatter.PlaneWave(0.0),
+        WORLD.medium,
+        cfg["frequencies"],
+        options={"order_tol": cfg["order_tol"]},
+    )
+    return design, objective
+
+
+def _focal_intensity(solution, point) -> float:
+    return float(np.abs(solution.total(np.asarray(point)[None])[0]) ** 2)
+
+
+def _band(cylinders, cfg, n_jobs) -> np.ndarray:
+    import functools
+
+    lo, hi, n = cfg["band"]
+    f = np.linspace(lo, hi, int(n))
+    measure = functools.partial(_focal_intensity, point=cfg["focus"])
+    return f, np.array(
+        sweep(cylinders, scatter.PlaneWave(0.0), f, WORLD.medium, measure, order_tol=cfg["order_tol"], n_jobs=n_jobs)
+    )
+
+
+def main(argv=None) -> pd.DataFrame:
+    started = time.perf_counter()
+    ap = study_parser(__doc__)
+    ap.add_argument("--workers", type=int, default=2, help="frequencies solved at a time")
+    args = ap.parse_args(argv)
+    cfg = PRESETS[args.preset]
+    out = prepare_output(args.out, dict(study="lens", preset=args.preset, seed=args.seed, **cfg), args.resume)
+    design, objective = lens_problem(cfg)
+    if args.workers > 1 and len(cfg["frequencies"]) > 1:
+        objective = dataclasses.replace(objective, n_jobs=args.workers)
+    start = design.x0
+
+    if not (out / "radii.csv").exists():
+        ckpt = out / "checkpoint.npz"
+        history = []
+        x0, done = start, 0
+        if ckpt.exists():
+            with np.load(ckpt) as saved:
+                x0, done, history = saved["x"], int(saved["iteration"]), [tuple(r) for r in saved["history"]]
+            print(f"resuming from iteration {done} of {cfg['max_iter']}")
+        initial = objective(design.cylinders(start))[0]
+
+        def checkpoint(iteration, x, value):
+            history.append((done + iteration, value))
+            tmp = ckpt.with_name("checkpoint.tmp.npz")
+            np.savez(tmp, x=x, iteration=done + iteration, history=np.array(history))
+            tmp.replace(ckpt)  # atomic: a kill mid-write leaves the previous checkpoint
+            if iteration % 10 == 0:
+                print(f"iteration {done + iteration}: focal intensity {value:.4g}", flush=True)
+
+        res = optimize_design(
+            design, objective, "maximize", x0=x0, method="L-BFGS-B", max_iter=max(1, cfg["max_iter"] - done),
+            callback=checkpoint,
+        )  # fmt: skip
+        rows = [(0, initial)] + history
+        hist = pd.DataFrame(rows, columns=["iteration", "focal_intensity"]).drop_duplicates("iteration", keep="last")
+        hist.to_csv(out / "history.csv", index=False)
+        c = design.base.centers
+        radii = pd.DataFrame(
+            dict(cylinder=np.arange(len(c)), x_m=c[:, 0], y_m=c[:, 1], initial_radius_m=start, radius_m=res.x)
+        )
+        save_table(radii, out, "radii")  # last: its presence marks the optimization done
+        (out / "optimizer.json").write_text(
+            json.dumps(dict(message=res.message, success=res.success, evaluations=res.evaluations), indent=2)
+        )
+    radii = pd.read_csv(out / "radii.csv")
+    optimized = design.cylinders(radii.radius_m.to_numpy())
+
+    if not (out / "uniform.csv").exists():
+        scan = np.linspace(cfg["r_min"], cfg["r_max"], cfg["uniform"])
+        values = [objective(design.cylinders(np.full(design.size, r)))[0] for r in scan]
+        save_table(pd.DataFrame(dict(radius_m=scan, focal_intensity=values)), out, "uniform")
+    uniform = pd.read_csv(out / "uniform.csv")
+    best_r = float(uniform.radius_m[uniform.focal_intensity.idxmax()])
+    best_uniform = design.cylinders(np.full(design.size, best_r))
+
+    if not (out / "band.csv").exists():
+        f, start_band = _band(design.base, cfg, args.workers)
+        _, uniform_band = _band(best_uniform, cfg, args.workers)
+        _, design_band = _band(optimized, cfg, args.workers)
+        band = pd.DataFrame(dict(frequency_hz=f, start=start_band, best_uniform=uniform_band, design=design_band))
+        save_table(band, out, "band")
+    hist = pd.read_csv(out / "history.csv")
+    summary = pd.DataFrame(
+        [
+            ("focal intensity, start (uniform r = %g m)" % cfg["radius"], float(hist.focal_intensity.iloc[0])),
+            ("focal intensity, best uniform lattice (r = %g m)" % best_r, float(uniform.focal_intensity.max())),
+            ("focal intensity, design", float(objective(optimized)[0])),
+            ("design / best uniform", float(objective(optimized)[0] / uniform.focal_intensity.max())),
+            ("radii at a bound", int(np.sum((radii.radius_m <= cfg["r_min"] + 1e-6) | (radii.radius_m >= cfg["r_max"] - 1e-6)))),
+        ],
+        columns=["quantity", "value"],
+    )  # fmt: skip
+    save_table(summary, out, "summary")
+    _figures(out, cfg, design.base, best_uniform, optimized)
+    write_results(out, provenance("lens", args.preset, argv, started, **cfg))
+    print(render(out))
+    return summary
+
+
+def _field_map(cylinders, cfg, frequency):
+    nx, ny = cfg["map_points"]
+    half = cfg["side"] * cfg["lattice"] / 2
+    x = np.linspace(-half - 1.5, cfg["focus"][0] + 2.0, nx)
+    y = np.linspace(-half - 1.0, half + 1.0, ny)
+    xx, yy = np.meshgrid(x, y)
+    pts = np.stack([xx.ravel(), yy.ravel()], axis=1)
+    sol = scatter.solve(cylinders, scatter.PlaneWave(0.0), frequency, WORLD.medium, order_tol=cfg["order_tol"])
+    field = np.abs(sol.total(pts)) ** 2
+    field[cylinders.containing(pts) >= 0] = np.nan
+    return x, y, field.reshape(ny, nx)
+
+
+def _figures(out: Path, cfg, start, uniform, optimized) -> None:
+    f0 = float(np.median(cfg["frequencies"]))
+    maps = [
+        (n, c, _field_map(c, cfg, f0)) for n, c in (("start", start), ("best uniform", uniform), ("design", optimized))
+    ]
+    vmax = max(np.nanmax(m[2][2]) for m in maps)
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), constrained_layout=True)
+    for ax, (name, cyl, (x, y, field)) in zip(axes, maps):
+        im = ax.imshow(field, origin="lower", extent=[x[0], x[-1], y[0], y[-1]], cmap="magma", vmin=0, vmax=vmax)
+        for c, a in zip(cyl.centers, cyl.radii):
+            ax.add_patch(plt.Circle(c, a, color="w", lw=0))
+        ax.plot(*cfg["focus"], "c+", ms=12, mew=2)
+        ax.set_title(f"{name}: |P|^2 at {f0:g} Hz")
+        ax.set_xlabel("x, m")
+    axes[0].set_ylabel("y, m")
+    fig.colorbar(im, ax=axes, shrink=0.8, label="|P|^2 (free field = 1)")
+    fig.savefig(out / "fields.png", dpi=90)
+    plt.close(fig)
+    band = pd.read_csv(out / "band.csv")
+    hist = pd.read_csv(out / "history.csv")
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 3.8), constrained_layout=True)
+    for col, style in (("start", "k:"), ("best_uniform", "C0--"), ("design", "C3-")):
+        ax.plot(band.frequency_hz, band[col], style, label=col.replace("_", " "))
+    for f in cfg["frequencies"]:
+        ax.axvline(f, color="grey", lw=0.6, alpha=0.6)
+    ax.set_xlabel("frequency, Hz")
+    ax.set_ylabel("focal intensity |P|^2")
+    ax.legend()
+    ax2.plot(hist.iteration, hist.focal_intensity, "o-", ms=3)
+    ax2.set_xlabel("L-BFGS-B iteration")
+    ax2.set_ylabel("objective")
+    fig.savefig(out / "band.png", dpi=100)
+    plt.close(fig)
+
+
+#: The files the results page is rendered from, and its figures.
+RESULT_FILES = ("summary.csv", "radii.csv", "history.csv", "uniform.csv", "band.csv", "fields.png", "band.png")
+
+
+def render(folder) -> str:
+    """The results page of a lens folder, from its CSVs and ``results.json``."""
+    from .report import provenance_line
+
+    folder = Path(folder)
+    meta = json.loads((folder / "results.json").read_text())
+    s = pd.read_csv(folder / "summary.csv")
+    hist = pd.read_csv(folder / "history.csv")
+    radii = pd.read_csv(folder / "radii.csv")
+    freqs = meta["frequencies"]
+    band = (
+        f"{freqs[0]:g} Hz"
+        if len(freqs) == 1
+        else f"the mean over {len(freqs)} frequencies, {freqs[0]:g}-{freqs[-1]:g} Hz"
+    )
+    rows = [f"| {r.quantity} | {r.value:.4g} |" for r in s.itertuples()]
+    return "\n".join(
+        [
+            f"# A designer's example: a sonic-crystal lens ({meta['preset']} preset)",
+            "",
+            provenance_line(meta) + " Computed from `summary.csv`, `history.csv` and `radii.csv` by "
+            "`studies.lens.render`.",
+            "",
+            f"{meta['side']} x {meta['side']} rigid cylinders on a {meta['lattice']} m square lattice, radii free in "
+            f"[{meta['r_min']}, {meta['r_max']}] m (centres fixed), maximizing |P|^2 of the total pressure at "
+            f"({meta['focus'][0]:g}, {meta['focus'][1]:g}) m under a unit plane wave along +x at {band} "
+            f"(multipole accuracy {meta['order_tol']:g}); L-BFGS-B on the adjoint gradients, {len(hist) - 1} "
+            f"iterations. Radii after: {radii.radius_m.min():.3f}-{radii.radius_m.max():.3f} m.",
+            "",
+            "| quantity | value |",
+            "| --- | --- |",
+            *rows,
+            "",
+            "![fields](fields.png)",
+            "",
+            "![band and history](band.png)",
+            "",
+        ]
+    )
