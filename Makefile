@@ -42,6 +42,7 @@ test-slow: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_tmatrix.py
 	$(BIN)/python benchmarks/bench_iterative.py
+	$(BIN)/python benchmarks/bench_fmm.py
 	$(BIN)/python benchmarks/bench_fdtd.py
 	$(BIN)/python benchmarks/bench_control.py
 	$(BIN)/python benchmarks/bench_learning.py

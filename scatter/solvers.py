@@ -12,7 +12,7 @@ from .solution import Solution
 from .sources import Source
 from .truncation import DEFAULT_TOL, _check_tol, default_orders
 
-__all__ = ["solve", "SOLVERS", "resolve_orders"]
+__all__ = ["solve", "SOLVERS", "resolve_orders", "choose_method", "AUTO_DENSE_UNKNOWNS"]
 
 
 def _check_problem(cylinders, source, medium) -> None:
@@ -58,16 +58,47 @@ def _solve_iterative(cylinders, source, frequency, medium, order=None, order_tol
     return Solution(iterative_solve(cylinders, source, medium, frequency, k, orders, **gmres))
 
 
+#: ``method="auto"`` takes the dense LU up to this many unknowns (where it is as fast as GMRES or
+#: faster: at M = 300 lattice cylinders of order 7, 4,500 unknowns, both took about 13 s with the
+#: gradient, docs/benchmarks.md) and while its memory fits; GMRES beyond.
+AUTO_DENSE_UNKNOWNS = 4500
+
+
+def choose_method(cylinders: Cylinders, orders: np.ndarray) -> str:
+    """``"tmatrix"`` (dense LU) for at most :data:`AUTO_DENSE_UNKNOWNS` unknowns whose dense solve fits
+    in half the available memory, ``"iterative"`` (GMRES, matrix-free) otherwise."""
+    from .multiple import available_memory, dense_bytes
+
+    u = int(np.sum(2 * orders + 1))
+    have = available_memory()
+    fits = have is None or dense_bytes(len(cylinders), 2 * int(orders.max()) + 1) <= 0.5 * have
+    return "tmatrix" if u <= AUTO_DENSE_UNKNOWNS and fits else "iterative"
+
+
+def _solve_auto(cylinders, source, frequency, medium, order=None, order_tol=DEFAULT_TOL, **gmres) -> Solution:
+    k = medium.wavenumber(frequency)
+    orders = resolve_orders(cylinders, source, k, order, order_tol)
+    if choose_method(cylinders, orders) == "tmatrix":
+        if gmres:
+            raise ValueError(
+                f"GMRES options {sorted(gmres)} were given but method='auto' chose the dense solver for "
+                f"{int(np.sum(2 * orders + 1))} unknowns: pass method='iterative' to use them"
+            )
+        return _solve_tmatrix(cylinders, source, frequency, medium, order=orders)
+    return _solve_iterative(cylinders, source, frequency, medium, order=orders, **gmres)
+
+
 def _solve_fdtd(cylinders, source, frequency, medium, order=None, **options):
     from .fdtd.steady import solve_fdtd  # compiled kernels load on first use only
 
     return solve_fdtd(cylinders, source, frequency, medium, order=order, **options)
 
 
-#: Frequency-domain solvers by name: the T-matrix (default, exact to truncation) and the
-#: time-domain FDTD run to steady state (``points_per_wavelength=20`` and the options of
+#: Frequency-domain solvers by name: the T-matrix by dense LU (default, exact to truncation), by
+#: GMRES with the matrix-free product (``"iterative"``), the choice between them by size
+#: (``"auto"``, :func:`choose_method`), and the time-domain FDTD run to steady state (``points_per_wavelength=20`` and the options of
 #: :func:`scatter.fdtd.steady.solve_fdtd`).
-SOLVERS = {"tmatrix": _solve_tmatrix, "iterative": _solve_iterative, "fdtd": _solve_fdtd}
+SOLVERS = {"tmatrix": _solve_tmatrix, "iterative": _solve_iterative, "auto": _solve_auto, "fdtd": _solve_fdtd}
 
 
 def solve(

@@ -156,3 +156,25 @@ def test_a_layout_too_large_for_the_dense_solver_names_its_memory_and_the_iterat
         scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium)
     it = scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium, method="iterative", box=1)
     assert it.iterations["solve"] > 0
+
+
+def test_auto_method_takes_the_dense_solver_when_small_and_gmres_beyond(monkeypatch):
+    """``method="auto"``: the dense LU below the threshold, GMRES above it or where the dense memory
+    does not fit; the same answer either way (1e-8)."""
+    import scatter.multiple as multiple
+    import scatter.solvers as solvers
+
+    cyl = mixed_layout(20, seed=3)
+    args = (cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium)
+    small = scatter.solve(*args, method="auto")
+    assert small.method == "tmatrix"
+    monkeypatch.setattr(solvers, "AUTO_DENSE_UNKNOWNS", 10)
+    large = scatter.solve(*args, method="auto")
+    assert large.method == "iterative"
+    assert _rel(large.coefficients, small.coefficients) < 1e-8
+    monkeypatch.setattr(solvers, "AUTO_DENSE_UNKNOWNS", 10**6)
+    monkeypatch.setattr(multiple, "available_memory", lambda: 4 * 2**20)
+    assert scatter.solve(*args, method="auto").method == "iterative"
+    monkeypatch.setattr(multiple, "available_memory", lambda: 2**40)
+    with pytest.raises(ValueError, match=r"GMRES options \['box'\] .* chose the dense solver"):
+        scatter.solve(*args, method="auto", box=8)

@@ -155,7 +155,7 @@ def test_bad_frequencies(bad, match):
 
 def test_bad_sweep_options():
     cyl, src = _layout(), scatter.PlaneWave(0.0)
-    with pytest.raises(ValueError, match="frequency-domain method.*'iterative', 'tmatrix'"):
+    with pytest.raises(ValueError, match="frequency-domain method.*'auto', 'iterative', 'tmatrix'"):
         sweep(cyl, src, [500.0], MEDIUM, method="fdtd")
     with pytest.raises(ValueError, match="n_jobs"):
         sweep(cyl, src, [500.0], MEDIUM, n_jobs=0)
