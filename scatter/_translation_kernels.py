@@ -94,12 +94,15 @@ def translate(centers, h01, k, nmax, x, adjoint):
 
 
 @njit(cache=True, parallel=True)
-def translation_gradient(centers, h01, k, nmax, mu, b, rows):
-    """Row (``rows`` True) or column sums of ``G_{jl} = sum_q C_{jl,q} grad h_q(c_j - c_l)`` with
+def translation_gradient(centers, h01, k, nmax, mu, b, chunks):
+    """``sum_l G_{jl} - sum_l G_{lj}`` (M, 2) complex, with ``G_{jl} = sum_q C_{jl,q} grad h_q(c_j - c_l)``,
     ``C_{jl,q} = sum_n mu_{jn} b_{l,n+q}``, ``q = -2 nmax..2 nmax``, and
-    ``grad h_q = ((k/2)(h_{q-1} - h_{q+1}), (ik/2)(h_{q-1} + h_{q+1}))`` (:mod:`scatter.bessel`):
-    ``sum_l G_{jl}`` (M, 2) or ``sum_j G_{jl}`` (M, 2), complex; the centre gradient's translation
-    term is ``2 Re(rows - columns)`` (:mod:`scatter.gradients`).
+    ``grad h_q = ((k/2)(h_{q-1} - h_{q+1}), (ik/2)(h_{q-1} + h_{q+1}))`` (:mod:`scatter.bessel`): the
+    centre gradient's translation term is ``2 Re`` of it (:mod:`scatter.gradients`).
+
+    One pass over the ordered pairs: each ``G_{jl}`` is added to row ``j`` and subtracted from row
+    ``l``; the rows ``j`` are split into ``chunks`` blocks run in parallel, each with its own
+    (M, 2) accumulator for the subtracted part, summed at the end (no two threads write one entry).
 
     Args:
         mu: (M, W) ``conj(lam) T``; b: (M, W) scattered coefficients; h01: (M, M, 2) as in :func:`translate`.
@@ -107,28 +110,36 @@ def translation_gradient(centers, h01, k, nmax, mu, b, rows):
     m_count = centers.shape[0]
     w = 2 * nmax + 1
     qmax = 2 * nmax + 1
-    out = np.zeros((m_count, 2), dtype=np.complex128)
-    for i in prange(m_count):
+    rows = np.zeros((m_count, 2), dtype=np.complex128)
+    cols = np.zeros((chunks, m_count, 2), dtype=np.complex128)
+    step = (m_count + chunks - 1) // chunks
+    for chunk in prange(chunks):
         hbuf = np.empty(qmax + 1, dtype=np.complex128)
         wav = np.empty(2 * qmax + 1, dtype=np.complex128)
-        gx = complex(0.0, 0.0)
-        gy = complex(0.0, 0.0)
-        for o in range(m_count):
-            if o == i:
-                continue
-            j = np.int64(i) if rows else o  # (prange's index may be unsigned: mixed, it would type as float)
-            el = o if rows else np.int64(i)
-            _pair_waves(centers, h01, j, el, k, qmax, hbuf, wav)
-            for qi in range(-(qmax - 1), qmax):
-                c = complex(0.0, 0.0)
-                for n in range(w):  # n + q within the padded orders
-                    t = n + qi
-                    if 0 <= t < w:
-                        c += mu[j, n] * b[el, t]
-                lo = wav[qmax + qi - 1]
-                hi = wav[qmax + qi + 1]
-                gx += c * (lo - hi)
-                gy += c * (lo + hi)
-        out[i, 0] = 0.5 * k * gx
-        out[i, 1] = 0.5j * k * gy
+        for j in range(chunk * step, min(m_count, (chunk + 1) * step)):
+            gx_row = complex(0.0, 0.0)
+            gy_row = complex(0.0, 0.0)
+            for el in range(m_count):
+                if el == j:
+                    continue
+                _pair_waves(centers, h01, j, el, k, qmax, hbuf, wav)
+                gx = complex(0.0, 0.0)
+                gy = complex(0.0, 0.0)
+                for qi in range(-(qmax - 1), qmax):
+                    c = complex(0.0, 0.0)
+                    for n in range(max(0, -qi), min(w, w - qi)):  # n + q within the padded orders
+                        c += mu[j, n] * b[el, n + qi]
+                    lo = wav[qmax + qi - 1]
+                    hi = wav[qmax + qi + 1]
+                    gx += c * (lo - hi)
+                    gy += c * (lo + hi)
+                gx_row += gx
+                gy_row += gy
+                cols[chunk, el, 0] += gx
+                cols[chunk, el, 1] += gy
+            rows[j, 0] = gx_row
+            rows[j, 1] = gy_row
+    out = rows - cols.sum(axis=0)
+    out[:, 0] *= 0.5 * k
+    out[:, 1] *= 0.5j * k
     return out

@@ -138,10 +138,14 @@ class IterativeSystem(ScatteringSystem):
 
     def translation_gradient(self, mu: np.ndarray) -> np.ndarray:
         """``sum_l G_{jl} - sum_l G_{lj}`` (M, 2) complex (see :mod:`scatter.gradients`), on the fly."""
+        from numba import get_num_threads
+
         from ._translation_kernels import translation_gradient
 
-        args = (self.cylinders.centers, self.h01, self.k, self.nmax, np.ascontiguousarray(mu), self.scattered)
-        return translation_gradient(*args, True) - translation_gradient(*args, False)
+        m = len(self.cylinders)
+        chunks = max(1, min(m, 4 * get_num_threads()))  # a few blocks per thread balance the load
+        mu = np.ascontiguousarray(mu)
+        return translation_gradient(self.cylinders.centers, self.h01, self.k, self.nmax, mu, self.scattered, chunks)
 
 
 def _pair_hankels(centers: np.ndarray, k: float) -> np.ndarray:
