@@ -244,6 +244,23 @@ def render(folder) -> str:
         else f"the mean over {len(freqs)} frequencies, {freqs[0]:g}-{freqs[-1]:g} Hz"
     )
     rows = [f"| {r.quantity} | {r.value:.4g} |" for r in s.itertuples()]
+    b = pd.read_csv(folder / "band.csv")
+    f0 = float(np.median(freqs))
+    i0 = int(np.argmin(np.abs(b.frequency_hz - f0)))
+    above = (b.design > b.best_uniform).to_numpy()
+    lo = hi = i0
+    while lo > 0 and above[lo - 1]:
+        lo -= 1
+    while hi < len(b) - 1 and above[hi + 1]:
+        hi += 1
+    band_text = (
+        f" Over frequency (`band.csv`) the design beats the best uniform lattice from {b.frequency_hz[lo]:.0f} to "
+        f"{b.frequency_hz[hi]:.0f} Hz around {f0:g} Hz and peaks at {b.design.max():.3g} at "
+        f"{b.frequency_hz[b.design.idxmax()]:.0f} Hz: a lens designed at one frequency is narrowband (the full "
+        "preset optimizes a band)."
+        if above[i0]
+        else f" At {f0:g} Hz the design does **not** beat the best uniform lattice in `band.csv`."
+    )
     return "\n".join(
         [
             f"# A designer's example: a sonic-crystal lens ({meta['preset']} preset)",
@@ -255,7 +272,7 @@ def render(folder) -> str:
             f"[{meta['r_min']}, {meta['r_max']}] m (centres fixed), maximizing |P|^2 of the total pressure at "
             f"({meta['focus'][0]:g}, {meta['focus'][1]:g}) m under a unit plane wave along +x at {band} "
             f"(multipole accuracy {meta['order_tol']:g}); L-BFGS-B on the adjoint gradients, {len(hist) - 1} "
-            f"iterations. Radii after: {radii.radius_m.min():.3f}-{radii.radius_m.max():.3f} m.",
+            f"iterations. Radii after: {radii.radius_m.min():.3f}-{radii.radius_m.max():.3f} m." + band_text,
             "",
             "| quantity | value |",
             "| --- | --- |",
