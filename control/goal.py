@@ -22,6 +22,13 @@ actions, not the transit's. Identical cylinders are interchangeable, so a goal's
 relabelled to the nearest assignment of the current ones before the transit (the same layout,
 the shortest trip; for up to 6 actuated cylinders, by enumeration).
 
+With ``score="rollout"`` the ``rollout_top`` best layouts by that steady score (and the current one)
+are scored again by the model's **open-loop rollout of the whole manoeuvre** from the current
+observation (warm, not at rest): the transit at full speed to the layout and a hold of ``settle``
+actions there, ``J(g) = mean of the predicted signal / E_ref over transit and hold``. A goal far
+away then pays for the trip's worse signal, and the warm rollout sees the field as it is now,
+which the cold steady score cannot.
+
 It is the learned model used as a surrogate of the layout optimization that GBO does on the
 T-matrix solution; the MPC planners refine around the goal. It is only as good as the model's
 steady response far from the data it was trained near: a model that cannot predict 20 actions at
@@ -36,7 +43,11 @@ import numpy as np
 
 from .robot import Robot
 
-__all__ = ["GoalSearch"]
+__all__ = ["GoalSearch", "SCORES"]
+
+#: How candidate goals are ranked: the cold steady prediction at rest, or that followed by the warm
+#: open-loop rollout of transit plus hold for the best few (see the module docstring).
+SCORES = ("steady", "rollout")
 
 
 class GoalSearch:
@@ -53,6 +64,8 @@ class GoalSearch:
         stall: int = 3,
         local: float = 0.5,
         spread: float = 0.125,
+        score: str = "steady",
+        rollout_top: int = 8,
     ):
         if int(samples) < 1:
             raise ValueError(f"the goal search needs at least 1 sampled layout; got {samples}")
@@ -72,6 +85,11 @@ class GoalSearch:
                 f"need 0 <= local <= 1 (the share of samples near the current layout) and spread > 0; "
                 f"got {local}, {spread}"
             )
+        if score not in SCORES:
+            raise ValueError(f"unknown goal score {score!r}; valid scores are {list(SCORES)}")
+        if int(rollout_top) < 1:
+            raise ValueError(f"rollout_top must be at least 1 layout; got {rollout_top}")
+        self.score, self.rollout_top = score, int(rollout_top)
         self.local, self.spread = float(local), float(spread)
         self.samples, self.every, self.settle, self.score_from = int(samples), int(every), int(settle), int(score_from)
         self.margin, self.tolerance, self.stall = float(margin), float(tolerance), int(stall)
@@ -110,6 +128,31 @@ class GoalSearch:
         pred = np.asarray(model.predict(observation, states, rest, t0=t_eval, cold=True))[:, signal] / reference
         k = pred.shape[-1] // self.settle
         return pred[:, self.score_from * k :].mean(axis=-1)
+
+    def transit_actions(self, robot: Robot, d0, goals) -> np.ndarray:
+        """(B, T + settle, n) actions: full speed from ``d0`` to each of ``goals`` (B, n), every
+        coordinate stopping on arrival (zeros after), then ``settle`` actions at rest; ``T`` the
+        longest trip in actions."""
+        goals = np.atleast_2d(goals)
+        trips = np.ceil(np.max(np.abs(goals - d0), axis=1) / robot.max_step - 1e-9).astype(int)
+        steps = int(trips.max(initial=0)) + self.settle
+        out = np.zeros((len(goals), steps, robot.size))
+        d = np.broadcast_to(np.asarray(d0, float), goals.shape).copy()
+        for s in range(int(trips.max(initial=0))):
+            a = np.clip((goals - d) / robot.interval, -robot.max_rate, robot.max_rate)
+            out[:, s] = a
+            d = d + a * robot.interval
+        return out
+
+    def rollout_values(
+        self, model, observation, d0, goals, t0: float, signal: int, reference: float, robot: Robot
+    ) -> np.ndarray:
+        """(B,) mean predicted signal / E_ref over the transit to each goal and the hold there, by
+        the model's warm open-loop rollout from the current observation."""
+        actions = self.transit_actions(robot, d0, goals)
+        states = np.broadcast_to(np.asarray(d0, float), (len(goals), robot.size))
+        pred = np.asarray(model.predict(observation, states, actions, t0=float(t0)))[:, signal] / reference
+        return pred.mean(axis=-1)
 
     def relabel(self, robot: Robot, d0, goal) -> np.ndarray:
         """``goal`` with its cylinders reassigned to the current ones by least squared travel."""
@@ -165,6 +208,13 @@ class GoalSearch:
         values = self.steady_values(model, observation, cand, t0, task.channel, reference, rb)
         values = task.objective(values)  # lower is better
         values = np.where(np.isfinite(values), values, np.inf)  # a non-finite prediction is never a goal
+        if self.score == "rollout":  # the best few and the current layout, scored by their manoeuvre
+            top = np.argsort(values[1:])[: self.rollout_top] + 1
+            keep = np.concatenate([[0], top[np.isfinite(values[top])]])
+            goals = np.array([self.relabel(rb, d0, cand[i]) if i else cand[0] for i in keep])
+            rolled = task.objective(self.rollout_values(model, observation, d0, goals, t0, task.channel, reference, rb))
+            values = np.full(len(cand), np.inf)
+            values[keep] = np.where(np.isfinite(rolled), rolled, np.inf)
         best = int(np.argmin(values))
         if best == 0 or not np.isfinite(values[0]) or values[best] > values[0] - self.margin * abs(values[0]):
             return None

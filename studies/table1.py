@@ -46,6 +46,8 @@ matplotlib.use("Agg")
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from control.goal import SCORES  # noqa: E402
+
 from .models import SHIPPED, load_models, train_models  # noqa: E402
 from .report import prepare_output, provenance, study_parser, write_results  # noqa: E402
 from .table1_report import (  # noqa: E402
@@ -366,10 +368,18 @@ def main(argv=None) -> pd.DataFrame:
     ap.add_argument("--scheduler", default=None, help="Dask scheduler address (or $WAVECONTROL_SCHEDULER)")
     ap.add_argument("--device", default="cpu", help="device of the learned models (cpu or cuda)")
     ap.add_argument("--no-goals", action="store_true", help="MPC without the goal search (the paper's planner)")
+    ap.add_argument(
+        "--goal-score",
+        choices=SCORES,
+        default="steady",
+        help="rank goals by the cold steady prediction, or rescore the best by the rollout of transit plus hold",
+    )
     args = ap.parse_args(argv)
     cfg = dict(PRESETS[args.preset])
     if args.no_goals:
         cfg["mpc"] = {k: v for k, v in cfg["mpc"].items() if k != "goals"}
+    elif args.goal_score != "steady":
+        cfg["mpc"] = dict(cfg["mpc"], goals=dict(cfg["mpc"]["goals"], score=args.goal_score))
     configs = _checked(args.configs or cfg["configs"], CONFIGS + ("R",), "configuration")
     tasks = _checked(args.tasks or TASK_NAMES, TASK_NAMES, "task")
     methods = _checked(args.methods or METHODS, METHODS, "method")

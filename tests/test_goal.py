@@ -175,3 +175,38 @@ def test_a_non_finite_prediction_is_never_a_goal():
 def test_goal_search_options_are_checked(bad, match):
     with pytest.raises(ValueError, match=match):
         control.GoalSearch(**bad)
+
+
+def test_transit_actions_reach_each_goal_within_the_speed_limit_then_rest():
+    robot = Robot("P2")
+    gs = control.GoalSearch(settle=5, score_from=2)
+    d0 = robot.config.initial_state(0, "validation")
+    goals = gs.layouts(robot, np.random.default_rng(1), 6)
+    a = gs.transit_actions(robot, d0, goals)
+    np.testing.assert_allclose(d0 + a.sum(axis=1) * robot.interval, goals, atol=1e-12)
+    assert np.abs(a).max() <= robot.max_rate * (1 + 1e-12)
+    trips = np.ceil(np.max(np.abs(goals - d0), axis=1) / robot.max_step - 1e-9).astype(int)
+    assert a.shape[1] == trips.max() + 5 and (a[:, -5:] == 0).all()
+
+
+@pytest.mark.parametrize("settle, far", [(4, False), (400, True)])
+def test_rollout_scores_make_a_far_goal_pay_for_its_trip(settle, far):
+    """From beside the shallow valley the deep one is 40 actions away through the worst signal: by
+    the steady score it is the goal whatever the hold; scored by the rollout of transit plus hold it
+    is worth the trip only for a long hold (400 actions), not for 4."""
+    robot = Robot("P1")
+    start = NEAR + np.array([0.5, 0.5])
+    steady = control.GoalSearch(samples=256, settle=settle, score_from=2)
+    steady.action(ValleyModel(), control.get_task("suppress"), robot, np.random.default_rng(0), 1.0, None, start, 0.2)
+    assert steady.goal is not None and np.linalg.norm(steady.goal - FAR) < 2.0
+    rolled = control.GoalSearch(samples=256, settle=settle, score_from=2, score="rollout", rollout_top=16)
+    rolled.action(ValleyModel(), control.get_task("suppress"), robot, np.random.default_rng(0), 1.0, None, start, 0.2)
+    goes_far = rolled.goal is not None and np.linalg.norm(rolled.goal - FAR) < 2.0
+    assert goes_far == far
+
+
+def test_rollout_score_options_are_checked():
+    with pytest.raises(ValueError, match=r"unknown goal score 'best'; valid scores are \['steady', 'rollout'\]"):
+        control.GoalSearch(score="best")
+    with pytest.raises(ValueError, match="rollout_top must be at least 1"):
+        control.GoalSearch(score="rollout", rollout_top=0)
