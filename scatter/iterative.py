@@ -175,20 +175,22 @@ def _translations_finite(centers: np.ndarray, k: float, nmax: int) -> bool:
 
 
 def _boxes(centers: np.ndarray, box: int) -> list[np.ndarray]:
-    """Indices of the cylinders of each box: the centres split at the median of their longer extent,
-    recursively, until no box holds more than ``box`` (a k-d tree's leaves: collinear or clustered
-    layouts get boxes of the asked size too)."""
-    out, todo = [], [np.arange(len(centers))]
+    """Indices of the cylinders of each box: ``ceil(M / box)`` boxes of nearly equal size (at most
+    ``box``), by splitting the centres across their longer extent, recursively, each part taking its
+    share of the boxes (a k-d tree with unequal splits: collinear or clustered layouts get boxes of
+    the asked size too, and no box is much smaller than it must be: larger boxes, fewer iterations)."""
+    out, todo = [], [(np.arange(len(centers)), -(-len(centers) // box))]
     while todo:
-        idx = todo.pop()
-        if len(idx) <= box:
+        idx, count = todo.pop()
+        if count <= 1:
             out.append(idx)
             continue
         pts = centers[idx]
         axis = int(np.argmax(np.ptp(pts, axis=0)))
         order = idx[np.argsort(pts[:, axis], kind="stable")]
-        half = len(order) // 2
-        todo += [order[:half], order[half:]]
+        left = count // 2
+        cut = int(round(len(order) * left / count))
+        todo += [(order[:cut], left), (order[cut:], count - left)]
     return sorted(out, key=lambda i: int(i.min()))
 
 

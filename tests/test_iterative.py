@@ -129,6 +129,9 @@ def test_several_boxes_agree_with_the_dense_solver_and_each_box_is_its_restricti
         np.testing.assert_allclose(_from_lu(lu), full[np.ix_(unknowns, unknowns)], rtol=0, atol=1e-9)
     sizes = [len(b) for b in _boxes(np.column_stack([np.arange(500.0), np.zeros(500)]), 64)]
     assert max(sizes) <= 64 and sum(sizes) == 500  # a line of cylinders: boxes of the asked size
+    assert len(sizes) == 8 and min(sizes) >= 62  # ceil(500 / 64) boxes, as equal as they can be
+    grid = np.stack(np.meshgrid(np.arange(18.0), np.arange(18.0)), -1).reshape(-1, 2)[:300]
+    assert sorted(len(b) for b in _boxes(grid, 64)) == [60] * 5  # not 8 of 37: fewer, larger boxes
 
 
 def test_gmres_that_stops_short_names_its_tolerance_iterations_and_residual():
