@@ -58,6 +58,9 @@ __all__ = [
 
 #: The constraint rows are tightened by this much (m) so that the result is strictly feasible.
 MARGIN = 1e-7
+#: Whatever ``min_gap``, two cylinders keep a surface gap of at least this share of the sum of their
+#: radii: nearly touching cylinders need more multipole orders than double precision holds.
+GAP_FLOOR = 2e-3
 
 
 # -- objective terms ---------------------------------------------------------------------------------
@@ -155,6 +158,8 @@ class Custom:
             if "unpack" not in str(err):
                 raise
             raise ValueError(f"{self.name} must return (value, d_centers (M, 2), d_radii (M,)); {err}") from err
+        if any(np.iscomplexobj(v) for v in (value, dc, dr)):
+            raise ValueError(f"{self.name} returned complex numbers: the value and its gradient must be real")
         value = np.asarray(value, dtype=float)
         if value.shape != () or not np.isfinite(value):
             raise ValueError(f"{self.name} returned the value {value.tolist()!r}: expected one finite real number")
@@ -413,8 +418,11 @@ class FreeDesign:
         dist = np.linalg.norm(diff, axis=1)
         n = diff / np.maximum(dist, 1e-300)[:, None]
         jc = self.jc.reshape(len(r), 2, self.size)
-        g_pair = dist - r[i] - r[j] - self.min_gap
-        jac_pair = np.einsum("kd,kdn->kn", n, jc[i] - jc[j]) - self.jr[i] - self.jr[j]
+        # the least gap kept: min_gap, and never below GAP_FLOOR of the pair's radii
+        floor_on = GAP_FLOOR * (r[i] + r[j]) > self.min_gap
+        g_pair = dist - r[i] - r[j] - np.where(floor_on, GAP_FLOOR * (r[i] + r[j]), self.min_gap)
+        dr_pair = 1.0 + np.where(floor_on, GAP_FLOOR, 0.0)[:, None]
+        jac_pair = np.einsum("kd,kdn->kn", n, jc[i] - jc[j]) - dr_pair * (self.jr[i] + self.jr[j])
         m, p = self._keep
         rel = c[m] - self.keep_out[p]
         dist_k = np.linalg.norm(rel, axis=1)
@@ -442,10 +450,17 @@ class FreeDesign:
         g, _ = self.constraints(x)
         i, j = self._pairs
         n_pair = len(i)
+        _, r = self.centers_radii(x)
         for row in np.flatnonzero(g < -tol):
             if row < n_pair:
+                floor = GAP_FLOOR * (r[i[row]] + r[j[row]])
+                least = (
+                    f"min_gap {self.min_gap} m"
+                    if floor <= self.min_gap
+                    else f"{floor:.3g} m ({GAP_FLOOR:g} of their radii: nearly touching cylinders cannot be solved)"
+                )
                 out.append(
-                    f"cylinders {i[row]} and {j[row]}: surface gap {g[row] + self.min_gap:.4g} m < min_gap {self.min_gap} m"
+                    f"cylinders {i[row]} and {j[row]}: surface gap {g[row] + max(floor, self.min_gap):.4g} m < {least}"
                 )
             else:
                 k = row - n_pair
@@ -467,19 +482,19 @@ class FreeDesign:
         )
 
     def solvable(self, x) -> bool:
-        """Within the bounds, every surface gap above half ``min_gap`` (and above 1e-3 of the pair's
-        radii: nearly touching cylinders need more multipole orders than doubles hold) and every
-        keep-out point more than half the clearance from the cylinders: a layout the solver takes,
-        which a line search may probe short of feasibility."""
+        """Within the bounds, every surface gap at least half the least gap of the rows (``min_gap``,
+        or ``GAP_FLOOR`` of the pair's radii) and every keep-out point at least half the clearance
+        from the cylinders: a layout the solver takes, which a line search may probe short of
+        feasibility. Every feasible layout (within the rows' tolerance of 1e-9 m) is solvable."""
         x = np.asarray(x, float)
-        if not ((x >= self.lower).all() and (x <= self.upper).all()):
+        if not ((x >= self.lower - 1e-9).all() and (x <= self.upper + 1e-9).all()):
             return False
         g, _ = self.constraints(x)
         i, j = self._pairs
         _, r = self.centers_radii(x)
-        gaps = g[: len(i)] + self.min_gap
-        floor = np.maximum(0.5 * self.min_gap, 1e-3 * (r[i] + r[j]))
-        return bool((gaps > floor).all() and (g[len(i) :] + 0.5 * self.clearance > 0).all())
+        least = np.maximum(self.min_gap, GAP_FLOOR * (r[i] + r[j]))
+        gaps = g[: len(i)] + least
+        return bool((gaps >= 0.5 * least).all() and (g[len(i) :] + 0.5 * self.clearance >= 0).all())
 
 
 # -- the optimizer -------------------------------------------------------------------------------
@@ -503,7 +518,11 @@ class DesignObjective:
         x = np.asarray(x, float)
         if self._last[0] is not None and np.array_equal(self._last[0], x):
             return self._last[1]
-        if self.design.solvable(x) or self._anchor is None:
+        if self._anchor is None and not self.design.solvable(x):
+            raise ValueError(
+                "the first layout asked for cannot be solved (cylinders nearly touching or over a keep-out point)"
+            )
+        if self.design.solvable(x):
             value, dc, dr = self.objective(self.design.cylinders(x))
             self.evaluations += 1
             out = (value, self.design.pull_back(dc, dr))
@@ -657,6 +676,10 @@ def optimize_design(
     if isinstance(objective, DesignObjective):
         bound = objective
         design = bound.design
+        if bound.sense != sign:
+            raise ValueError(
+                f"sense {sense!r} contradicts the objective's own sense {bound.sense} (-1 minimize, +1 maximize)"
+            )
     else:
         if not isinstance(objective, Objective):
             raise ValueError(f"objective must be a scatter.design.Objective; got {type(objective).__name__}")
@@ -673,6 +696,15 @@ def optimize_design(
     if not design.is_feasible(x0):
         why = design.violations(x0) if hasattr(design, "violations") else []
         raise ValueError("the starting layout is infeasible: " + ("; ".join(why) or "it breaks the design's rows"))
+    if isinstance(design, FreeDesign):  # a keep-out point inside a cylinder that cannot move
+        cyl = design.cylinders(x0)
+        inside = cyl.containing(design.keep_out) if len(design.keep_out) else np.zeros(0, int)
+        if (inside >= 0).any():
+            k = int(np.flatnonzero(inside >= 0)[0])
+            raise ValueError(
+                f"the keep-out point {design.keep_out[k].tolist()} (a focal point or the source) lies inside cylinder "
+                f"{int(inside[k])}: move the point or the cylinder"
+            )
     j0, _ = bound.value_and_gradient(x0)
     scale = max(abs(j0), 1e-12)
 

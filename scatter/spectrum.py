@@ -7,8 +7,9 @@ sweep (or the ``order`` given), so every frequency is solved to at least the ask
 one set of unknowns and the spectra are smooth in ``f`` (no jumps where an automatic order would
 change between neighbouring frequencies).
 
-Frequencies are spread over ``n_jobs`` joblib worker processes, each with one BLAS / Numba thread
-(two thread pools on one core slow each other); a ``measure`` runs inside the worker on the
+With ``n_jobs > 1`` frequencies are spread over joblib worker processes, each with one BLAS and one
+Numba thread (two thread pools on one core slow each other); with ``n_jobs = 1`` they are solved in
+this process with its own threads. A ``measure`` runs where the solve ran, on the
 :class:`scatter.Solution`, so only its (small) result travels back, not the factorization.
 """
 
@@ -54,11 +55,16 @@ def sweep_orders(cylinders: Cylinders, source, frequencies, medium: Medium, orde
 
 
 def _solve_and_measure(cylinders, source, frequency, medium, orders, method, options, measure):
+    sol = solve(cylinders, source, frequency, medium, order=orders, method=method, **options)
+    return measure(sol)
+
+
+def _in_worker(*args):
+    """One frequency in a worker process: one BLAS thread (its Numba threads are set at its start)."""
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(1):
-        sol = solve(cylinders, source, frequency, medium, order=orders, method=method, **options)
-        return measure(sol)
+        return _solve_and_measure(*args)
 
 
 def sweep(
@@ -112,9 +118,12 @@ def sweep(
         return [_solve_and_measure(cylinders, source, v, medium, orders, method, options, measure) for v in items]
     from joblib import Parallel, delayed
 
-    return Parallel(n_jobs=int(n_jobs))(
-        delayed(_solve_and_measure)(cylinders, source, v, medium, orders, method, options, measure) for v in items
-    )
+    from .threads import numba_threads_for_workers
+
+    with numba_threads_for_workers(1):  # workers start with one Numba thread: pools would contend
+        return Parallel(n_jobs=int(n_jobs))(
+            delayed(_in_worker)(cylinders, source, v, medium, orders, method, options, measure) for v in items
+        )
 
 
 def _identity(solution):
@@ -198,9 +207,10 @@ def fourier_synthesis(frequencies, responses, source_spectrum, times) -> np.ndar
 
         p(x, t) = (1 / pi) Re int_0^inf q^(W) P_W(x) e^{-i W t} dW,
 
-    here by the trapezoid rule over the sampled frequencies. With a uniform step ``df`` the result is
-    periodic in ``t`` with period ``1 / df``: sample finely enough that the response has died out
-    within it, and over the band where ``q^`` is not negligible (e.g.
+    here by the trapezoid rule over the sampled frequencies. With a uniform step ``df`` the sum
+    aliases the signal with its copies shifted by multiples of ``1 / df`` (exactly periodic when the
+    frequencies are multiples of ``df``): sample finely enough that the response has died out
+    within ``1 / df``, and over the band where ``q^`` is not negligible (e.g.
     :meth:`scatter.fdtd.GaussianPulse.band`).
 
     Args:
@@ -218,6 +228,8 @@ def fourier_synthesis(frequencies, responses, source_spectrum, times) -> np.ndar
     resp = np.asarray(responses, dtype=complex)
     single = resp.ndim == 1
     resp = resp[:, None] if single else resp
+    if resp.ndim != 2:
+        raise ValueError(f"responses must be (F,) or (F, P): one row per frequency; got shape {resp.shape}")
     q = np.asarray(source_spectrum, dtype=complex)
     if resp.shape[0] != f.size or q.shape != f.shape:
         raise ValueError(

@@ -137,12 +137,13 @@ def fdtd_probe(grid, cyl, pulse, probe, duration):
 
 def synthesized_probe(cyl, pulse, point, times, df: float, n_jobs: int = 1, order_tol: float = 1e-8):
     """The pulse's pressure at ``point`` by Fourier synthesis of T-matrix solutions over its band
-    (spectrum down to ``exp(-18)`` of its peak, step ``df`` Hz): ``(signal, frequencies)``."""
+    (its spectrum down to ``exp(-18)`` of its peak, :meth:`GaussianPulse.band`, step ``df`` Hz): ``(signal, frequencies)``."""
     lo, hi = pulse.band(6.0)
     f = np.arange(np.floor(lo / df) * df, hi + df, df)
     f = f[f > 0]
     src = scatter.LineSource(np.array(pulse.position), 1.0)
-    resp = np.array(sweep(cyl, src, f, WORLD.medium, functools.partial(_total_at, point=point), n_jobs=n_jobs))
+    measure = functools.partial(_total_at, point=point)
+    resp = np.array(sweep(cyl, src, f, WORLD.medium, measure, n_jobs=n_jobs, order_tol=order_tol))
     k = 2 * np.pi * f / WORLD.medium.sound_speed
     resp *= pulse.amplitude * np.exp(-0.5 * (k * pulse.sigma) ** 2)  # the Gaussian patch's line strength
     return fourier_synthesis(f, resp, pulse.spectrum(2 * np.pi * f), times), f
@@ -278,7 +279,7 @@ def render(folder) -> str:
             f"A Gaussian pulse (carrier {WORLD.frequency:g} Hz, envelope of one period) among a rigid and a penetrable "
             f"cylinder; the pressure at the probe ({s.probe_x:.3f}, {s.probe_y:.3f}) m over {int(s.steps)} FDTD steps "
             f"({s.ppw:.0f} points per background wavelength at the carrier, {s.top_ppw:.0f} at the band's top "
-            f"(its spectrum at exp(-8) of the peak), no dispersion correction) against the synthesis of "
+            f"(where its spectrum falls to exp(-8) of the peak), no dispersion correction) against the synthesis of "
             f"{int(s.frequencies)} T-matrix solutions from {s.f_min:.0f} to {s.f_max:.0f} Hz: relative L2 difference **{s.value:.2e}**.",
             "",
             "![pulse](pulse.png)",

@@ -145,9 +145,20 @@ def main(argv=None) -> pd.DataFrame:
     optimized = design.cylinders(radii.radius_m.to_numpy())
 
     if not (out / "uniform.csv").exists():
+        from scipy.optimize import minimize_scalar
+
+        def uniform_value(r):
+            return objective(design.cylinders(np.full(design.size, r)))[0]
+
         scan = np.linspace(cfg["r_min"], cfg["r_max"], cfg["uniform"])
-        values = [objective(design.cylinders(np.full(design.size, r)))[0] for r in scan]
-        save_table(pd.DataFrame(dict(radius_m=scan, focal_intensity=values)), out, "uniform")
+        values = [uniform_value(r) for r in scan]
+        # the scan steps across sharp resonances: refine about its best point (bounded 1-D search)
+        i = int(np.argmax(values))
+        lo, hi = scan[max(i - 1, 0)], scan[min(i + 1, len(scan) - 1)]
+        best = minimize_scalar(lambda r: -uniform_value(r), bounds=(lo, hi), method="bounded", options={"xatol": 1e-5})
+        rows = pd.DataFrame(dict(radius_m=scan, focal_intensity=values, refined=False))
+        rows = pd.concat([rows, pd.DataFrame(dict(radius_m=[best.x], focal_intensity=[-best.fun], refined=[True]))])
+        save_table(rows.sort_values("radius_m"), out, "uniform")
     uniform = pd.read_csv(out / "uniform.csv")
     best_r = float(uniform.radius_m[uniform.focal_intensity.idxmax()])
     best_uniform = design.cylinders(np.full(design.size, best_r))
@@ -162,7 +173,7 @@ def main(argv=None) -> pd.DataFrame:
     summary = pd.DataFrame(
         [
             ("focal intensity, start (uniform r = %g m)" % cfg["radius"], float(hist.focal_intensity.iloc[0])),
-            ("focal intensity, best uniform lattice (r = %g m)" % best_r, float(uniform.focal_intensity.max())),
+            ("focal intensity, best uniform lattice (r = %.4f m)" % best_r, float(uniform.focal_intensity.max())),
             ("focal intensity, design", float(objective(optimized)[0])),
             ("design / best uniform", float(objective(optimized)[0] / uniform.focal_intensity.max())),
             ("radii at a bound", int(np.sum((radii.radius_m <= cfg["r_min"] + 1e-6) | (radii.radius_m >= cfg["r_max"] - 1e-6)))),
@@ -253,11 +264,14 @@ def render(folder) -> str:
         lo -= 1
     while hi < len(b) - 1 and above[hi + 1]:
         hi += 1
+    share = float(above.mean())
+    single = len(freqs) == 1
     band_text = (
-        f" Over frequency (`band.csv`) the design beats the best uniform lattice from {b.frequency_hz[lo]:.0f} to "
-        f"{b.frequency_hz[hi]:.0f} Hz around {f0:g} Hz and peaks at {b.design.max():.3g} at "
-        f"{b.frequency_hz[b.design.idxmax()]:.0f} Hz: a lens designed at one frequency is narrowband (the full "
-        "preset optimizes a band)."
+        f" Over frequency (`band.csv`, {len(b)} frequencies) the design beats the best uniform lattice on the "
+        f"contiguous band {b.frequency_hz[lo]:.0f}-{b.frequency_hz[hi]:.0f} Hz about {f0:g} Hz, and at "
+        f"{100 * share:.0f} % of the frequencies in all; it peaks at {b.design.max():.3g} at "
+        f"{b.frequency_hz[b.design.idxmax()]:.0f} Hz"
+        + (": designed at one frequency, the lens is narrowband there." if single else ".")
         if above[i0]
         else f" At {f0:g} Hz the design does **not** beat the best uniform lattice in `band.csv`."
     )

@@ -142,6 +142,35 @@ def test_active_gap_constraint(method):
     assert design.is_feasible(res.x)
 
 
+def test_nearly_touching_cylinders_are_infeasible_and_every_feasible_layout_is_solvable():
+    """A surface gap of 1e-5 m between two 0.3 m cylinders is below the floor GAP_FLOOR (a 1.2e-3 m
+    gap here) even with min_gap = 0, so the start is refused in words; at the floor the layout is
+    feasible and solvable, and a ready-made objective of the other sense is refused."""
+    from scatter.design import GAP_FLOOR, DesignObjective
+
+    cyl = scatter.Cylinders([[0.0, 0.0], [0.60001, 0.0]], [0.3, 0.3], kind="rigid")
+    design = FreeDesign(cyl, center_bounds=((-2.0, 2.0), (-2.0, 2.0)))
+    obj = Objective(TSCS(), *obj_args())
+    with pytest.raises(ValueError, match=r"surface gap 1e-05 m < 0.0012 m \(0.002 of their radii"):
+        optimize_design(design, obj)
+    x = design.x0.copy()
+    x[2] = 0.6 + GAP_FLOOR * 0.6 + 1e-9
+    assert design.is_feasible(x) and design.solvable(x)
+    with pytest.raises(ValueError, match="contradicts the objective's own sense"):
+        optimize_design(design, DesignObjective(design, obj, 1), "minimize", x0=x)
+    with pytest.raises(ValueError, match="returned complex numbers"):
+        optimize_design(design, Objective(Custom(lambda s: (1j, np.zeros((2, 2)), np.zeros(2))), *obj_args()), x0=x)
+    with pytest.raises(ValueError, match=r"keep-out point \[0.0, 0.0\] .* inside cylinder 0"):
+        fixed = FreeDesign(cyl, move=np.array([False, True]), center_bounds=((-2.0, 2.0), (-2.0, 2.0)))
+        optimize_design(fixed, Objective(PointIntensity([[0.0, 0.0]]), *obj_args()), x0=x[2:])
+
+
+def obj_args():
+    # 1 kHz: k a = 1.2, where the automatic truncation of nearly touching cylinders still fits in
+    # doubles (at 200 Hz its order-80 Hankel functions of k a = 0.25 overflow)
+    return scatter.PlaneWave(0.0), MEDIUM, 1000.0
+
+
 def test_lbfgsb_refuses_gap_rows():
     cyl = scatter.Cylinders([[0.0, 0.0], [2.0, 0.3]], [0.3, 0.2], kind="rigid")
     design = FreeDesign(cyl, move=np.array([False, True]), center_bounds=((-3.0, 3.0), (-3.0, 3.0)))

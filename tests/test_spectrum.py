@@ -90,6 +90,10 @@ def test_pulse_spectrum_against_quadrature():
     numeric = np.trapezoid(q[None, :] * np.exp(1j * np.outer(big, t)), t, axis=1)
     np.testing.assert_allclose(pulse.spectrum(big), numeric, rtol=1e-9, atol=1e-8 * abs(numeric).max())
     assert pulse.spectrum([0.0])[0] == 0.0  # no net source: no static pressure left behind
+    lo, hi = pulse.band(4.0)  # where |q^| falls to exp(-8) of its peak, on either side
+    peak = np.abs(pulse.spectrum(2 * np.pi * np.linspace(lo, hi, 4001))).max()
+    edges = np.abs(pulse.spectrum(2 * np.pi * np.array([lo, hi]))) / peak
+    np.testing.assert_allclose(edges, np.exp(-8.0), rtol=0.01)
 
 
 def test_fourier_synthesis_of_a_delay_is_the_delayed_pulse():
@@ -176,3 +180,7 @@ def test_pulse_needs_no_dispersion_correction_and_valid_envelope():
         GaussianPulse((0.0, 0.0), 0.1, 1.0, 1000.0, cycles=0.0)
     with pytest.raises(ValueError, match="no ramp"):
         pulse.ramp(0.0)
+    with pytest.raises(ValueError, match="no single frequency-domain twin"):
+        GaussianPulse.from_line_source(scatter.LineSource([0.0, 0.0]), 0.1, 4.0, 1000.0)
+    with pytest.raises(ValueError, match=r"\(F,\) or \(F, P\)"):
+        fourier_synthesis([500.0, 600.0], np.ones((2, 1, 1)), [1.0, 1.0], [0.0])

@@ -78,7 +78,9 @@ def test_frequency_must_be_positive(f):
 
 def test_other_bad_arguments():
     cyl = layout([[0, 0], [4, 0]], [1.0, 1.0])
-    with pytest.raises(ValueError, match=r"unknown method 'bem'; valid methods are \['auto', 'fdtd', 'iterative', 'tmatrix'"):
+    with pytest.raises(
+        ValueError, match=r"unknown method 'bem'; valid methods are \['auto', 'fdtd', 'iterative', 'tmatrix'"
+    ):
         scatter.solve(cyl, scatter.PlaneWave(), 1000.0, WORLD.medium, method="bem")
     with pytest.raises(ValueError, match="order must be None, a non-negative integer or 2"):
         scatter.solve(cyl, scatter.PlaneWave(), 1000.0, WORLD.medium, order=[3, 4, 5])

@@ -189,9 +189,18 @@ class GaussianPulse(GaussianSource):
         env = np.exp(-0.5 * ((w_ - w) * tau) ** 2) - np.exp(-0.5 * ((w_ + w) * tau) ** 2)
         return w_ * tau * math.sqrt(2 * math.pi) / (2 * w) * np.exp(1j * w_ * self.delay) * env
 
+    @classmethod
+    def from_line_source(cls, *args, **kwargs):
+        raise ValueError(
+            "a pulse has no single frequency-domain twin: the Gaussian patch's line strength "
+            "A exp(-(k sigma)^2 / 2) differs at each frequency of its band (apply it per frequency)"
+        )
+
     def band(self, widths: float = 5.0) -> tuple[float, float]:
-        """Frequencies (Hz) holding the spectrum down to ``exp(-widths^2 / 2)`` of its peak: the
-        carrier plus or minus ``widths`` spectral standard deviations ``1 / (2 pi tau)`` (the low end
-        clipped above 0)."""
-        half = widths / (2 * math.pi * self.duration)
-        return max(self.frequency - half, 1e-3 * self.frequency), self.frequency + half
+        """The frequencies (Hz) outside which ``|q^|`` stays below ``exp(-widths^2 / 2)`` of its peak
+        (found on |q^| itself, whose factor ``W`` puts the peak slightly above the carrier)."""
+        sigma_f = 1.0 / (2 * math.pi * self.duration)
+        f = np.linspace(0.0, self.frequency + 2.0 * widths * sigma_f, 20001)
+        mag = np.abs(self.spectrum(2 * math.pi * f))
+        above = np.flatnonzero(mag >= math.exp(-0.5 * widths**2) * mag.max())
+        return max(float(f[above[0]]), 1e-3 * self.frequency), float(f[above[-1]])
