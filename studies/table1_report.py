@@ -205,23 +205,24 @@ def paper_table(summary: pd.DataFrame) -> str:
     head = ["task", "config"] + [LABELS[m] for m in methods]
     lines = _markdown(head, [[t, c] + v for t, c, v in rows])
     refs = [r for r in ("random", "gbo", "optimum") if r in methods]
-    _, ratio_rows = _cells(summary, lambda r, m: " / ".join(f"{r[f'to_{x}']:.2f}" for x in refs))
-    lines += [
-        "",
-        "Ratio of each method's mean to "
-        + " / ".join(
-            {"random": "random's", "gbo": "the single-start GBO's", "optimum": "the GBO optimum's"}[x] for x in refs
-        )
-        + " (suppress: lower is better; focus: higher is better):",
-        "",
-    ]
-    lines += _markdown(head, [[t, c] + v for t, c, v in ratio_rows])
+    if refs:  # ratios need a reference method among the runs
+        _, ratio_rows = _cells(summary, lambda r, m: " / ".join(f"{r[f'to_{x}']:.2f}" for x in refs))
+        lines += [
+            "",
+            "Ratio of each method's mean to "
+            + " / ".join(
+                {"random": "random's", "gbo": "the single-start GBO's", "optimum": "the GBO optimum's"}[x] for x in refs
+            )
+            + " (suppress: lower is better; focus: higher is better):",
+            "",
+        ]
+        lines += _markdown(head, [[t, c] + v for t, c, v in ratio_rows])
     runs = sorted(set(summary.runs))
     seeds = sorted(set(summary.training_seeds[summary.training_seeds > 0]))
     lines += [
         "",
         f"Steady-state metric (mean over the second half of the run) in Pa² m²: mean ± population std over "
-        f"{', '.join(map(str, runs))} runs (test layouts) per cell"
+        f"{', '.join(map(str, runs))} runs (layouts of the stream named above) per cell"
         + (f", times {', '.join(map(str, seeds))} training seeds for the learned methods" if seeds else "")
         + "; the GBO optimum is the best of its starts, one value per cell.",
     ]
