@@ -47,6 +47,7 @@ import pandas as pd  # noqa: E402
 from scatter.scenarios import CONFIGURATIONS, get_configuration  # noqa: E402
 
 from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
+from .table1 import QUICK_MPC, SMOKE_MPC  # noqa: E402
 
 #: Validation runs from which the rank-selected checkpoint is chosen: far from the scored ones.
 SELECTION_OFFSET = 1000
@@ -125,11 +126,22 @@ VARIANTS = {
     )
 }
 
-#: The planner of the on-policy round: the comparison table's quick MPC (studies.table1).
-_MPC = dict(horizon=5, tail=15, candidates=256, beta=0.05, goals=dict(samples=256, every=10, settle=20, score_from=10))
 _TRAINING = dict(preset="cpu", horizon=20, epochs=10, steps_per_epoch=100, batch=16, lr=3e-3, robot_encoder="cylinders")
+_QUICK = dict(
+    configs=["P2", "P4"],
+    training_seeds=2,
+    variants=list(VARIANTS),
+    data=dict(episodes=48, actions=200, image_size=64, ppw=12.0),
+    validation_episodes=8,
+    layouts=100,
+    training=_TRAINING,
+    round=dict(episodes=8, epochs=4, lr=1e-3, configs=["P2"]),
+    mpc=QUICK_MPC,  # the on-policy round's planner: the comparison table's (studies.table1)
+)
+#: The quick preset, and the others as its overrides.
 PRESETS = {
     "smoke": dict(
+        _QUICK,
         configs=["P1"],
         training_seeds=1,
         variants=["recipe", "random_data", "no_layers", "rank_select", "on_policy"],
@@ -138,29 +150,16 @@ PRESETS = {
         layouts=6,
         training=dict(_TRAINING, horizon=4, epochs=2, steps_per_epoch=2, batch=4),
         round=dict(episodes=2, epochs=1, lr=1e-3, configs=["P1"]),
-        mpc=dict(horizon=2, tail=2, candidates=16, beta=0.05, goals=dict(samples=8, every=5, settle=4, score_from=2)),
+        mpc=SMOKE_MPC,
     ),
-    "quick": dict(
-        configs=["P2", "P4"],
-        training_seeds=2,
-        variants=list(VARIANTS),
-        data=dict(episodes=48, actions=200, image_size=64, ppw=12.0),
-        validation_episodes=8,
-        layouts=100,
-        training=_TRAINING,
-        round=dict(episodes=8, epochs=4, lr=1e-3, configs=["P2"]),
-        mpc=_MPC,
-    ),
+    "quick": _QUICK,
     "full": dict(
+        _QUICK,
         configs=["P1", "P2", "P4", "F2"],
         training_seeds=3,
-        variants=list(VARIANTS),
-        data=dict(episodes=48, actions=200, image_size=64, ppw=12.0),
         validation_episodes=16,
         layouts=200,
-        training=_TRAINING,
         round=dict(episodes=24, epochs=4, lr=1e-3, configs=["P1", "P2", "P4", "F2"]),
-        mpc=_MPC,
     ),
 }
 

@@ -68,10 +68,38 @@ TASK_NAMES = ("focus", "suppress")
 LEARNED = ("node", "aem")
 
 GOALS = dict(samples=256, every=10, settle=20, score_from=10)  # the MPC's goal search (control.goal)
+#: The planners of the quick / full and the smoke tables (also the ablation's on-policy round's).
+QUICK_MPC = dict(horizon=5, tail=15, candidates=256, beta=0.05, goals=GOALS)
+SMOKE_MPC = dict(horizon=2, tail=2, candidates=16, beta=0.05, goals=dict(samples=8, every=5, settle=4, score_from=2))
+_TRAINING = dict(
+    preset="cpu",
+    horizon=20,
+    epochs=10,
+    steps_per_epoch=100,
+    batch=16,
+    lr=3e-3,
+    robot_encoder="cylinders",
+    log_weight=0.1,
+)
+_QUICK = dict(
+    configs=list(CONFIGS),
+    seeds=1,
+    training_seeds=3,
+    optimum_starts=12,
+    actions=200,
+    ppw=12.0,
+    image_size=64,
+    models=SHIPPED / "quick",
+    animate="F2",
+    data=dict(episodes=48, actions=200, policy="travel_hold"),
+    mpc=QUICK_MPC,
+    training=_TRAINING,
+)
+#: The quick preset, and the others as its overrides.
 PRESETS = {
     "smoke": dict(
+        _QUICK,
         configs=["P1"],
-        seeds=1,
         training_seeds=2,
         optimum_starts=2,
         actions=12,
@@ -80,63 +108,18 @@ PRESETS = {
         models=None,
         animate="P1",
         data=dict(episodes=2, actions=12, policy="travel_hold"),
-        mpc=dict(horizon=2, tail=2, candidates=16, beta=0.05, goals=dict(samples=8, every=5, settle=4, score_from=2)),
-        training=dict(
-            preset="cpu",
-            horizon=4,
-            epochs=1,
-            steps_per_epoch=2,
-            batch=4,
-            lr=3e-3,
-            robot_encoder="cylinders",
-            log_weight=0.1,
-        ),
+        mpc=SMOKE_MPC,
+        training=dict(_TRAINING, horizon=4, epochs=1, steps_per_epoch=2, batch=4),
     ),
-    "quick": dict(
-        configs=list(CONFIGS),
-        seeds=1,
-        training_seeds=3,
-        optimum_starts=12,
-        actions=200,
-        ppw=12.0,
-        image_size=64,
-        models=SHIPPED / "quick",
-        animate="F2",
-        data=dict(episodes=48, actions=200, policy="travel_hold"),
-        mpc=dict(horizon=5, tail=15, candidates=256, beta=0.05, goals=GOALS),
-        training=dict(
-            preset="cpu",
-            horizon=20,
-            epochs=10,
-            steps_per_epoch=100,
-            batch=16,
-            lr=3e-3,
-            robot_encoder="cylinders",
-            log_weight=0.1,
-        ),
-    ),
+    "quick": _QUICK,
     "full": dict(
-        configs=list(CONFIGS),
+        _QUICK,
         seeds=12,
-        training_seeds=3,
-        optimum_starts=12,
-        actions=200,
         ppw=20.0,
         image_size=128,
         models=None,
-        animate="F2",
         data=dict(episodes=400, actions=200, policy="travel_hold"),
-        mpc=dict(horizon=5, tail=15, candidates=256, beta=0.05, goals=GOALS),
-        training=dict(
-            preset="paper",
-            horizon=20,
-            epochs=40,
-            steps_per_epoch=400,
-            batch=32,
-            lr=1e-3,
-            robot_encoder="cylinders",
-            log_weight=0.1,
-        ),
+        training=dict(_TRAINING, preset="paper", epochs=40, steps_per_epoch=400, batch=32, lr=1e-3),
     ),
 }
 FRAME_EVERY = 4  # actions between animation frames
