@@ -38,7 +38,10 @@ __all__ = ["IterativeSystem", "GMRESError", "iterative_solve", "DEFAULT_RTOL"]
 DEFAULT_RTOL = 1e-11
 DEFAULT_RESTART = 200
 DEFAULT_MAXITER = 2000  # restart cycles (scipy's meaning), not iterations
-DEFAULT_BOX = 64  # cylinders per preconditioner box: blocks of ~1,000 unknowns at order 7
+#: Cylinders per preconditioner box (blocks of ~1,900 unknowns at order 7). Larger boxes cut the
+#: iterations at O(M box N^2) memory: a 1,000-cylinder lattice at order 7 took 324 iterations with
+#: boxes of 64 (0.52 GB), 180 with 128 (0.78 GB) and 103 with 256 (1.59 GB).
+DEFAULT_BOX = 128
 
 
 class GMRESError(RuntimeError):
