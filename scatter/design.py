@@ -266,13 +266,6 @@ class Objective:
             raise ValueError(f"the objective is {value!r} at this layout: expected a finite value")
         return float(value), dc, dr
 
-    def solution(self, cylinders: Cylinders, frequency=None):
-        """The solve behind the objective at one of its frequencies (default the first)."""
-        from .solvers import solve
-
-        f = self.frequencies[0] if frequency is None else frequency
-        return solve(cylinders, self.source, f, self.medium, order=self.order, method=self.method, **self.options)
-
 
 # -- the design: parameters, layout, constraints -------------------------------------------------------
 class FreeDesign:
@@ -347,8 +340,14 @@ class FreeDesign:
         self.lower = np.concatenate([cb[movers, :, 0].ravel(), rb[sizers, 0]])
         self.upper = np.concatenate([cb[movers, :, 1].ravel(), rb[sizers, 1]])
         self.x0 = np.concatenate([cylinders.centers[movers].ravel(), cylinders.radii[sizers]])
-        self._cb, self._rb = cb, rb
-        self._pairs = self._relevant_pairs(cb, rb)
+        # where each cylinder can be: its centre box (a fixed centre is a point) and its largest radius
+        c = cylinders.centers
+        self._reach = (
+            np.where(self.move[:, None], cb[..., 0], c),
+            np.where(self.move[:, None], cb[..., 1], c),
+            np.where(self.resize, rb[:, 1], cylinders.radii),
+        )
+        self._pairs = self._relevant_pairs()
         self._keep = self._relevant_keep_out()
 
     @staticmethod
@@ -361,15 +360,12 @@ class FreeDesign:
             raise ValueError(f"{name} must be True, False or ({m},) booleans; got shape {arr.shape}")
         return np.array(arr)
 
-    def _relevant_pairs(self, cb, rb):
+    def _relevant_pairs(self):
         """Pairs with a free cylinder whose reachable discs can come within ``min_gap``: the distance
         between their centre boxes (a fixed centre is a point box) below the sum of their largest
         radii plus the gap. Others can never touch and need no row."""
-        c, r = self.base.centers, self.base.radii
-        lo = np.where(self.move[:, None], cb[..., 0], c)
-        hi = np.where(self.move[:, None], cb[..., 1], c)
-        rmax = np.where(self.resize, rb[:, 1], r)
-        i, j = np.triu_indices(len(r), 1)
+        lo, hi, rmax = self._reach
+        i, j = np.triu_indices(len(rmax), 1)
         free = self.move[i] | self.move[j] | self.resize[i] | self.resize[j]
         with np.errstate(invalid="ignore"):  # inf - inf of two unbounded boxes: they can meet
             sep = np.maximum(0.0, np.maximum(lo[i] - hi[j], lo[j] - hi[i]))
@@ -381,11 +377,7 @@ class FreeDesign:
     def _relevant_keep_out(self):
         """(cylinder, point) index pairs of free cylinders whose reachable disc can come within
         ``clearance`` of a keep-out point; the others need no row."""
-        c, r = self.base.centers, self.base.radii
-        cb, rb = self._cb, self._rb
-        lo = np.where(self.move[:, None], cb[..., 0], c)
-        hi = np.where(self.move[:, None], cb[..., 1], c)
-        rmax = np.where(self.resize, rb[:, 1], r)
+        lo, hi, rmax = self._reach
         free = np.flatnonzero(self.move | self.resize)
         m, p = np.meshgrid(free, np.arange(len(self.keep_out)), indexing="ij")
         m, p = m.ravel(), p.ravel()
@@ -540,9 +532,6 @@ class DesignObjective:
         self._last = (x.copy(), out)
         return out
 
-    def value(self, x) -> float:
-        return float(self.objective(self.design.cylinders(x))[0])
-
 
 @dataclass
 class DesignResult:
@@ -574,7 +563,7 @@ def _violation(design, x) -> float:
     return max(box, float(max(0.0, -design.constraints(x)[0].min(initial=np.inf))))
 
 
-def _slsqp(fun, jac, x0, bounds, cons, callback, max_iter, ftol, design):
+def _slsqp(fun, jac, x0, bounds, cons, callback, max_iter, ftol):
     from scipy.optimize import minimize
 
     return minimize(
@@ -589,7 +578,7 @@ def _slsqp(fun, jac, x0, bounds, cons, callback, max_iter, ftol, design):
     )
 
 
-def _trust_constr(fun, jac, x0, bounds, cons, callback, max_iter, ftol, design):
+def _trust_constr(fun, jac, x0, bounds, cons, callback, max_iter, ftol):
     from scipy.optimize import BFGS, Bounds, NonlinearConstraint, minimize
 
     lb, ub = np.array(bounds, dtype=float).T
@@ -615,7 +604,7 @@ def _trust_constr(fun, jac, x0, bounds, cons, callback, max_iter, ftol, design):
     )
 
 
-def _lbfgsb(fun, jac, x0, bounds, cons, callback, max_iter, ftol, design):
+def _lbfgsb(fun, jac, x0, bounds, cons, callback, max_iter, ftol):
     from scipy.optimize import minimize
 
     if cons is not None:
@@ -738,9 +727,7 @@ def optimize_design(
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(1):  # small dense systems: BLAS threads only contend on a few cores
-        res = METHODS[method](
-            fun, jac, x0, list(zip(design.lower, design.upper)), cons, callback, int(max_iter), ftol, design
-        )
+        res = METHODS[method](fun, jac, x0, list(zip(design.lower, design.upper)), cons, callback, int(max_iter), ftol)
     x = np.clip(res.x, design.lower, design.upper)
     value = bound.value_and_gradient(x)[0]
     if not design.is_feasible(x) or better(best[0], value):
