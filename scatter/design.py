@@ -323,16 +323,22 @@ class FreeDesign:
             self.jr[j, 2 * len(movers) + k] = 1.0
         self.c0 = np.where(self.move[:, None], 0.0, cylinders.centers)
         self.r0 = np.where(self.resize, 0.0, cylinders.radii)
-        cb = np.broadcast_to(
-            np.array([[-np.inf, np.inf]] * 2, float) if center_bounds is None else np.asarray(center_bounds, float),
-            (m, 2, 2),
-        )
-        rb = np.broadcast_to(
-            np.stack([1e-3 * cylinders.radii, np.full(m, np.inf)], axis=1)
-            if radius_bounds is None
-            else np.asarray(radius_bounds, float),
-            (m, 2),
-        )
+        try:
+            cb = np.broadcast_to(
+                np.array([[-np.inf, np.inf]] * 2, float) if center_bounds is None else np.asarray(center_bounds, float),
+                (m, 2, 2),
+            )
+            rb = np.broadcast_to(
+                np.stack([1e-3 * cylinders.radii, np.full(m, np.inf)], axis=1)
+                if radius_bounds is None
+                else np.asarray(radius_bounds, float),
+                (m, 2),
+            )
+        except ValueError as err:
+            raise ValueError(
+                f"center_bounds must be ((x_min, x_max), (y_min, y_max)) m or ({m}, 2, 2), and radius_bounds "
+                f"(a_min, a_max) m or ({m}, 2); {err}"
+            ) from err
         if np.isnan(cb).any() or np.isnan(rb).any() or (cb[..., 0] > cb[..., 1]).any() or (rb[:, 0] > rb[:, 1]).any():
             raise ValueError("center_bounds and radius_bounds must be (low, high) pairs with low <= high")
         if (rb[self.resize, 0] <= 0).any():

@@ -213,6 +213,10 @@ def test_bad_input():
         FreeDesign(cyl, move=False, resize=False)
     with pytest.raises(ValueError, match="move must be"):
         FreeDesign(cyl, move=[1, 0, 1])
+    with pytest.raises(
+        ValueError, match=r"center_bounds must be \(\(x_min, x_max\), \(y_min, y_max\)\) m or \(3, 2, 2\)"
+    ):
+        FreeDesign(cyl, center_bounds=[0.0, 1.0, 2.0])
     with pytest.raises(ValueError, match="keep radii positive"):
         FreeDesign(cyl, move=False, resize=True, radius_bounds=(0.0, 1.0))
     design = FreeDesign(cyl, min_gap=0.05)
