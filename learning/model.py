@@ -20,7 +20,7 @@ __all__ = ["LatentModel", "PRESETS", "MODELS", "build_model", "parameter_count",
 
 #: The architecture of new models (:data:`learning.aem.ARCHITECTURES`); a checkpoint records its own,
 #: those written before the record are architecture 1.
-LATEST_ARCHITECTURE = 2
+LATEST_ARCHITECTURE = 3
 
 #: Model sizes. ``cpu``: small enough to train in minutes on 2 cores; ``paper``: the paper's scale
 #: (128 x 128 images, 1024 latent elements, about 2.7 M parameters for the AEM).

@@ -39,7 +39,7 @@ class NODE(LatentModel):
         self.latent = 2 * m
         self.wave = WaveEncoder(spec["frames"], self.size["channels"], self.size["hidden"], {"z0": self.latent})
         self.robot = build_robot_encoder(robot_encoder, spec, self.size["robot_hidden"], m)
-        width = width or _matching_width(spec, norm, preset, robot_encoder)
+        width = width or _matching_width(spec, norm, preset, robot_encoder, architecture)
         self.width = width
         self.dynamics = nn.Sequential(
             nn.Linear(self.latent + m + 2, width),
@@ -96,11 +96,14 @@ class NODE(LatentModel):
         self.log_scale.zero_()
 
 
-def _matching_width(spec, norm, preset, robot_encoder) -> int:
-    """Hidden width whose parameter count is closest to the AEM's of the same preset and encoders."""
+def _matching_width(spec, norm, preset, robot_encoder, architecture: int) -> int:
+    """Hidden width whose parameter count is closest to the AEM's of the same preset, encoders and
+    architecture (the same budget). Architectures 1 and 2 have the same count (they differ in grid and
+    damping, not in parameters), so NODE checkpoints of either load with the width they were trained with;
+    architecture 3's second channel adds about 5 % and the NODE grows with it."""
     from .aem import AEM
 
-    target = parameter_count(AEM(spec, norm, preset, robot_encoder=robot_encoder))  # the same in every architecture
+    target = parameter_count(AEM(spec, norm, preset, robot_encoder=robot_encoder, architecture=architecture))
     probe = NODE(spec, norm, preset, width=1, robot_encoder=robot_encoder)
     base = parameter_count(probe)  # everything but the width-dependent part (~ w^2 + w (L + m + 2 + 1 + L + 1))
     m = PRESETS[preset]["modes"]
