@@ -52,7 +52,7 @@ def _pair_waves(centers, h01, j, el, k, qmax, hbuf, out):
 
 
 @njit(cache=True, parallel=True)
-def translate(centers, h01, k, nmax, x, adjoint):
+def translate(centers, h01, k, nmax, x, adjoint, low):
     """The translation part of the Foldy-Lax operator applied to padded coefficients ``x`` (M, W).
 
     Forward (``adjoint`` False): ``y_{jn} = sum_{l != j} sum_m h_{m-n}(c_j - c_l) x_{lm}``, i.e.
@@ -61,11 +61,14 @@ def translate(centers, h01, k, nmax, x, adjoint):
 
     Args:
         centers: (M, 2) m; h01: (M, M, 2) ``H_0, H_1`` of ``k |c_j - c_l|`` (diagonal unused);
-        k: wavenumber (rad/m); nmax: highest order (W = 2 nmax + 1); x: (M, W) complex.
+        k: wavenumber (rad/m); nmax: highest order (W = 2 nmax + 1); x: (M, W) complex;
+        low: the highest order ``|m|`` of ``x`` that may be non-zero (``nmax``: all; a lower one
+            skips the rest, ``(2 low + 1) / W`` of the work: the coarse level's products).
     """
     m_count = centers.shape[0]
     w = 2 * nmax + 1
     qmax = 2 * nmax
+    m_lo, m_hi = nmax - low, nmax + low + 1
     y = np.zeros((m_count, w), dtype=np.complex128)
     for j in prange(m_count):
         hbuf = np.empty(qmax + 1, dtype=np.complex128)
@@ -78,7 +81,7 @@ def translate(centers, h01, k, nmax, x, adjoint):
             if adjoint:
                 for n in range(w):
                     s = complex(0.0, 0.0)
-                    for mm in range(w):
+                    for mm in range(m_lo, m_hi):
                         d = n - mm  # order n - m; (-1)^(n-m)
                         v = wav[qmax + d].conjugate()
                         s += (-v if d % 2 else v) * x[el, mm]
@@ -86,11 +89,38 @@ def translate(centers, h01, k, nmax, x, adjoint):
             else:
                 for n in range(w):
                     s = complex(0.0, 0.0)
-                    for mm in range(w):
+                    for mm in range(m_lo, m_hi):
                         s += wav[qmax + mm - n] * x[el, mm]
                     acc[n] += s
         y[j] = acc
     return y
+
+
+@njit(cache=True, parallel=True)
+def coarse_translations(centers, h01, k, p):
+    """The translation matrix between the orders ``|n| <= p`` of every pair, transposed: ``out[(l m),
+    (j n)] = h_{m-n}(c_j - c_l)`` ((M w)^2, ``w = 2 p + 1``, padded order, zero blocks ``j = l``), so
+    that ``out.T`` is the Fortran-ordered ``S`` of :func:`translate` restricted to those orders (LAPACK
+    factorizes it in place, without a copy).
+
+    Args:
+        centers, h01, k: as in :func:`translate`; p: the highest order kept.
+    """
+    m_count = centers.shape[0]
+    w = 2 * p + 1
+    qmax = 2 * p
+    out = np.zeros((m_count * w, m_count * w), dtype=np.complex128)
+    for el in prange(m_count):
+        hbuf = np.empty(qmax + 2, dtype=np.complex128)
+        wav = np.empty(2 * qmax + 1, dtype=np.complex128)
+        for j in range(m_count):
+            if j == el:
+                continue
+            _pair_waves(centers, h01, j, el, k, qmax, hbuf, wav)
+            for mm in range(w):
+                for n in range(w):
+                    out[el * w + mm, j * w + n] = wav[qmax + mm - n]
+    return out
 
 
 @njit(cache=True, parallel=True)

@@ -15,6 +15,18 @@ so the residual GMRES minimizes is the true one). The product ``S b`` is compute
 ``O(M N)`` vectors, against ``O(M^2 N^2)`` for the dense matrix, and no factorization (``O(M^3
 N^3)``). Adjoint solves (the gradients of :mod:`scatter.gradients`) run GMRES on the conjugate
 transposed operator.
+
+Long-range coupling in the strongly scattering orders makes the iterations grow with the array (a
+lattice of rigid cylinders, r = 0.3 m at spacing 1 m and 1 kHz, order 7, boxes of 64: 23, 91 and 324
+iterations at M = 100, 300 and 1,000). A coarse level removes most of it: the balanced matrix
+restricted to the orders ``|n| <= p`` of every cylinder, ``A_c = R A R^T``, is factorized once, and
+the preconditioner is the two-level multiplicative one ``P^-1 = B^-1 + R^T A_c^-1 R (I - A B^-1)``
+(``B``: the boxes; the coarse correction of two-grid and deflation methods, "A-DEF2" in Tang, Nabben,
+Vuik & Erlangga, J. Sci. Comput. 39 (2009) 340), which costs one more product per iteration, restricted
+to the coarse orders (a fraction ``(2 p + 1) / W`` of a full one). ``p`` (automatic) is the highest
+order that scatters strongly, ``max_j |T_{j,p}| >= COARSE_T``: the orders above it scatter weakly and
+their interactions converge in few iterations. On the lattice (p = 2): 10, 14 and 23 iterations at
+M = 100, 300 and 1,000.
 """
 
 from __future__ import annotations
@@ -32,20 +44,40 @@ from .medium import Medium
 from .multiple import ScatteringSystem, translation_matrix, unknowns
 from .tmatrix import t_matrix
 
-__all__ = ["IterativeSystem", "GMRESError", "iterative_solve", "DEFAULT_RTOL"]
+__all__ = ["IterativeSystem", "CoarseLevel", "GMRESError", "iterative_solve", "DEFAULT_RTOL"]
 
 #: GMRES's relative residual ``||r|| / ||rhs||`` by default: coefficients agree with the dense LU to ~1e-9.
 DEFAULT_RTOL = 1e-11
 DEFAULT_RESTART = 200
 DEFAULT_MAXITER = 2000  # restart cycles (scipy's meaning), not iterations
-#: Cylinders per preconditioner box (blocks of ~1,900 unknowns at order 7). Larger boxes cut the
-#: iterations at O(M box N^2) memory: a 1,000-cylinder lattice at order 7 took 324 iterations with
-#: boxes of 64 (0.52 GB), 180 with 128 (0.78 GB) and 103 with 256 (1.59 GB).
-DEFAULT_BOX = 128
+#: Cylinders per preconditioner box (blocks of ~960 unknowns at order 7). Larger boxes cut the
+#: iterations at O(M box N^2) memory, but with the coarse level they matter little: a 1,000-cylinder
+#: lattice at order 7 took 23 iterations with boxes of 64 (0.84 GB in all) and 22 with 128 (1.05 GB);
+#: without it, 324 (0.52 GB), 180 (0.78 GB) and 103 with 256 (1.59 GB).
+DEFAULT_BOX = 64
+#: The coarse level holds every order ``n`` with ``max_j |T_{j n}| >=`` this (the lattice above:
+#: ``|T_n|`` = 0.65, 0.32, 0.17, 0.012 for n = 0..3, so p = 2; p = 1 left its 180 iterations at 182).
+COARSE_T = 0.05
+#: The most unknowns the coarse level may have (its LU: 16 bytes each squared, 0.58 GB); above it the
+#: order is lowered, and below order 0 there is no coarse level.
+COARSE_MAX_UNKNOWNS = 6000
 
 
 class GMRESError(RuntimeError):
     """GMRES did not reach its tolerance."""
+
+
+@dataclass(frozen=True)
+class CoarseLevel:
+    """The coarse level of the preconditioner: the orders ``|n| <= order`` of every cylinder.
+
+    Attributes:
+        order: ``p``; unknowns: their compact indices (U_c,); lu: the LU factors of ``A_c``.
+    """
+
+    order: int
+    unknowns: np.ndarray
+    lu: tuple
 
 
 @dataclass
@@ -59,44 +91,71 @@ class IterativeSystem(ScatteringSystem):
     method = "iterative"  # (a class attribute, not a field)
     h01: np.ndarray = None
     blocks: list = None  # (compact indices, LU factors) of each preconditioner box
+    coarse: CoarseLevel | None = None
     rtol: float = DEFAULT_RTOL
     restart: int = DEFAULT_RESTART
     maxiter: int = DEFAULT_MAXITER
     iterations: dict = None  # GMRES iterations of the "solve" and of each "adjoint" solve
     residuals: dict = None  # their final relative residuals ||rhs - A x|| / ||rhs||
 
-    def _translate(self, padded: np.ndarray, adjoint: bool = False) -> np.ndarray:
+    def _translate(self, padded: np.ndarray, adjoint: bool = False, low: int | None = None) -> np.ndarray:
         from ._translation_kernels import translate
 
-        return translate(self.cylinders.centers, self.h01, self.k, self.nmax, np.ascontiguousarray(padded), adjoint)
+        low = self.nmax if low is None else int(low)
+        centers, padded = self.cylinders.centers, np.ascontiguousarray(padded)
+        return translate(centers, self.h01, self.k, self.nmax, padded, adjoint, low)
 
-    def _operator(self, adjoint: bool) -> LinearOperator:
+    def _operator(self, adjoint: bool, low: int | None = None) -> LinearOperator:
+        """``A`` (or ``A^H``); ``low``: the highest order the vectors it is applied to hold."""
         scale = self.tm.hankel_scale.ravel()[self.flat]
         dt = (self.tm.hankel_scale * self.tm.t).ravel()[self.flat]
         u = self.flat.size
 
         def forward(x):  # x - D T S D^-1 x
-            return x - dt * self._translate(self.padded(x.ravel() / scale)).ravel()[self.flat]
+            return x - dt * self._translate(self.padded(x.ravel() / scale), low=low).ravel()[self.flat]
 
         def backward(y):  # y - D^-1 S^H (D T)^H y
-            return y - self._translate(self.padded(np.conj(dt) * y.ravel()), adjoint=True).ravel()[self.flat] / scale
+            kick = self._translate(self.padded(np.conj(dt) * y.ravel()), adjoint=True, low=low)
+            return y - kick.ravel()[self.flat] / scale
 
         return LinearOperator((u, u), matvec=backward if adjoint else forward, dtype=complex)
 
     def _preconditioned(self, adjoint: bool) -> tuple[LinearOperator, callable]:
-        """``A P^-1`` (or ``A^H P^-H``) and ``P^-1`` (``P^-H``): right preconditioning by the boxes."""
+        """``A P^-1`` (or ``A^H P^-H``) and ``P^-1`` (``P^-H``): right preconditioning by the boxes
+        and, where there is one, the coarse level (module docstring)."""
         op = self._operator(adjoint)
         blocks = self.blocks or []
+        trans = 2 if adjoint else 0
+        u = self.flat.size
 
-        def inverse(v):
+        def boxes(v):
             v = v.ravel()
             out = v.copy()
             for idx, lu in blocks:
-                out[idx] = sla.lu_solve(lu, v[idx], trans=2 if adjoint else 0, check_finite=False)
+                out[idx] = sla.lu_solve(lu, v[idx], trans=trans, check_finite=False)
             return out
 
-        u = self.flat.size
-        return LinearOperator((u, u), matvec=lambda y: op.matvec(inverse(y)), dtype=complex), inverse
+        if self.coarse is None:
+            return LinearOperator((u, u), matvec=lambda y: op.matvec(boxes(y)), dtype=complex), boxes
+        coarse = self.coarse
+        low = self._operator(adjoint, low=coarse.order)
+
+        def correction(r):  # R^T A_c^-1 R r
+            out = np.zeros_like(r)
+            out[coarse.unknowns] = sla.lu_solve(coarse.lu, r[coarse.unknowns], trans=trans, check_finite=False)
+            return out
+
+        def product(y):  # A P^-1 y = A B^-1 y + A z, z = R^T A_c^-1 R (y - A B^-1 y): z holds low orders only
+            y = y.ravel()
+            ab = op.matvec(boxes(y))
+            return ab + low.matvec(correction(y - ab))
+
+        def inverse(y):
+            y = y.ravel()
+            b = boxes(y)
+            return b + correction(y - op.matvec(b))
+
+        return LinearOperator((u, u), matvec=product, dtype=complex), inverse
 
     def _gmres(self, rhs: np.ndarray, adjoint: bool, name: str) -> np.ndarray:
         op = self._operator(adjoint)
@@ -220,6 +279,52 @@ def _box_blocks(centers, k, tm, active, flat, box: int) -> list:
     return blocks
 
 
+def _coarse_order(tm, active: np.ndarray, orders: np.ndarray, coarse) -> int | None:
+    """The coarse level's order: ``coarse`` itself (an int, at most the highest order), None, or for
+    ``"auto"`` the highest order ``n`` with ``max_j |T_{j n}| >= COARSE_T``, lowered until the level
+    has at most ``COARSE_MAX_UNKNOWNS`` unknowns (None below order 0)."""
+    if coarse is None:
+        return None
+    nmax = int(orders.max())
+    if isinstance(coarse, str):
+        if coarse != "auto":
+            raise ValueError(f"coarse must be 'auto', None or a non-negative order; got {coarse!r}")
+        # |T_{-n}| = |T_n| for a circular cylinder; orders above a cylinder's own do not count
+        strength = np.where(active, np.abs(tm.t), 0.0)[:, nmax:].max(axis=0)
+        p = int(np.flatnonzero(strength >= COARSE_T).max(initial=-1))
+        while p >= 0 and int(np.sum(2 * np.minimum(orders, p) + 1)) > COARSE_MAX_UNKNOWNS:
+            p -= 1
+        return None if p < 0 else p
+    if isinstance(coarse, bool) or not isinstance(coarse, (int, np.integer)) or coarse < 0:
+        raise ValueError(f"coarse must be 'auto', None or a non-negative order; got {coarse!r}")
+    return min(int(coarse), nmax)
+
+
+def _coarse_level(centers, h01, k, tm, orders, flat, p: int) -> CoarseLevel:
+    """The LU of ``A_c = I - (D T S D^-1)`` restricted to the orders ``|n| <= min(p, n_j)`` of each
+    cylinder ``j``, assembled by :func:`scatter._translation_kernels.coarse_translations` in Fortran
+    order and made balanced in place (one ``U_c^2`` array at its peak when every cylinder has order
+    ``p`` or more)."""
+    from ._translation_kernels import coarse_translations
+
+    m, nmax = len(centers), int(orders.max())
+    width = 2 * nmax + 1
+    n = np.arange(-p, p + 1)
+    keep = (np.abs(n)[None, :] <= orders[:, None]).ravel()  # (M (2p + 1),) padded in the coarse orders
+    padded = ((np.arange(m) * width)[:, None] + (nmax + n)[None, :]).ravel()[keep]  # in the full padding
+    position = np.full(m * width, -1)
+    position[flat] = np.arange(flat.size)
+    amat = coarse_translations(centers, h01, k, p).T  # Fortran-ordered S_c
+    if not keep.all():
+        amat = np.asfortranarray(amat[np.ix_(keep, keep)])
+    scale = tm.hankel_scale.ravel()[padded]
+    dt = (tm.hankel_scale * tm.t).ravel()[padded]
+    amat *= -dt[:, None]
+    amat /= scale[None, :]
+    amat[np.diag_indices_from(amat)] += 1.0
+    return CoarseLevel(p, position[padded], sla.lu_factor(amat, overwrite_a=True, check_finite=False))
+
+
 def iterative_solve(
     cylinders: Cylinders,
     source,
@@ -231,9 +336,12 @@ def iterative_solve(
     restart: int = DEFAULT_RESTART,
     maxiter: int = DEFAULT_MAXITER,
     box: int = DEFAULT_BOX,
+    coarse="auto",
 ) -> IterativeSystem:
     """Assemble the balanced system's pieces for ``orders`` (M,) and solve it by GMRES, preconditioned
-    by exact solves within spatial boxes of about ``box`` cylinders (1: the single-cylinder blocks only)."""
+    by exact solves within spatial boxes of about ``box`` cylinders (1: the single-cylinder blocks only)
+    and a coarse level of the orders ``|n| <= coarse`` of every cylinder (``"auto"``: the strongly
+    scattering orders, module docstring; None: no coarse level)."""
     if not (np.isfinite(rtol) and 0 < rtol < 1):
         raise ValueError(f"the GMRES tolerance rtol must lie in (0, 1); got {rtol}")
     for name, value in (("restart", restart), ("maxiter", maxiter), ("box", box)):
@@ -254,7 +362,9 @@ def iterative_solve(
             f"the multipole orders {orders.tolist()} overflow double precision for these radii and "
             "distances; use a lower order"
         )
+    p = _coarse_order(tm, active, orders, coarse)
     a = source.coefficients(cylinders.centers, k, nmax)
+    h01 = _pair_hankels(cylinders.centers, k)
     system = IterativeSystem(
         cylinders=cylinders,
         source=source,
@@ -270,8 +380,9 @@ def iterative_solve(
         incident=np.where(active, a, 0.0),
         scattered=None,
         exciting=None,
-        h01=_pair_hankels(cylinders.centers, k),
+        h01=h01,
         blocks=_box_blocks(cylinders.centers, k, tm, active, flat, int(box)) if int(box) > 1 else [],
+        coarse=None if p is None else _coarse_level(cylinders.centers, h01, k, tm, orders, flat, p),
         rtol=float(rtol),
         restart=int(restart),
         maxiter=int(maxiter),

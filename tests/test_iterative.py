@@ -100,12 +100,12 @@ def test_one_cylinder_needs_no_iteration_and_matches_its_t_matrix():
 def test_box_preconditioner_cuts_iterations_and_not_accuracy():
     """Exact solves within boxes of 20 cylinders: the same coefficients (1e-9) in fewer iterations
     than with the single-cylinder blocks alone; one box holding every cylinder is the dense solve,
-    reached in one iteration."""
+    reached in one iteration (the boxes alone: no coarse level)."""
     cyl = mixed_layout(80, seed=5)
-    src = WORLD.line_source()
-    plain = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium, method="iterative", box=1)
-    boxed = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium, method="iterative", box=20)
-    whole = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium, method="iterative", box=80)
+    args = (cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium)
+    plain = scatter.solve(*args, method="iterative", box=1, coarse=None)
+    boxed = scatter.solve(*args, method="iterative", box=20, coarse=None)
+    whole = scatter.solve(*args, method="iterative", box=80)
     assert _rel(boxed.coefficients, plain.coefficients) < 1e-9 and _rel(whole.coefficients, plain.coefficients) < 1e-9
     assert boxed.iterations["solve"] < plain.iterations["solve"] and whole.iterations["solve"] == 1
 
@@ -132,6 +132,52 @@ def test_several_boxes_agree_with_the_dense_solver_and_each_box_is_its_restricti
     assert len(sizes) == 8 and min(sizes) >= 62  # ceil(500 / 64) boxes, as equal as they can be
     grid = np.stack(np.meshgrid(np.arange(18.0), np.arange(18.0)), -1).reshape(-1, 2)[:300]
     assert sorted(len(b) for b in _boxes(grid, 64)) == [60] * 5  # not 8 of 37: fewer, larger boxes
+
+
+def test_coarse_level_cuts_iterations_and_is_the_dense_matrix_restricted_to_its_orders():
+    """The two-level preconditioner (boxes of 16 and the coarse level of the strongly scattering
+    orders) agrees with the dense LU (coefficients 1e-8, gradients 1e-6) in a fraction of the
+    iterations of the boxes alone (measured: 6 against 74 for the solve); its matrix is the dense
+    balanced matrix restricted to its unknowns, which are the orders ``|n| <= min(p, n_j)``."""
+    cyl = mixed_layout(120, seed=7)
+    args = (cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium)
+    dense = scatter.solve(*args)
+    boxes = scatter.solve(*args, method="iterative", box=16, coarse=None)
+    both = scatter.solve(*args, method="iterative", box=16)
+    level = both.system.coarse
+    assert boxes.system.coarse is None and level.order >= 1
+    assert 4 * both.iterations["solve"] < boxes.iterations["solve"]
+    assert _rel(both.coefficients, dense.coefficients) < 1e-8
+    s_d, c_d, r_d = scatter.tscs_gradient(dense)
+    s_i, c_i, r_i = scatter.tscs_gradient(both)
+    assert _rel(c_i, c_d) < 1e-6 and _rel(r_i, r_d) < 1e-6 and 4 * both.iterations["adjoint 1"] < 74
+    orders = np.concatenate([np.arange(-n, n + 1) for n in dense.orders])  # each compact unknown's order
+    owner = np.repeat(np.arange(len(cyl)), 2 * dense.orders + 1)
+    expected = np.flatnonzero(np.abs(orders) <= np.minimum(level.order, dense.orders[owner]))
+    np.testing.assert_array_equal(np.sort(level.unknowns), expected)
+    full = _from_lu(dense.system.lu)
+    np.testing.assert_allclose(_from_lu(level.lu), full[np.ix_(level.unknowns, level.unknowns)], rtol=0, atol=1e-9)
+
+
+def test_coarse_order_holds_the_strongly_scattering_orders_within_its_size(monkeypatch):
+    """Rigid r = 0.3 m at 1 kHz: |T_n| = 0.65, 0.32, 0.17, 0.012 (n = 0..3), so the automatic order is 2
+    (|T_2| >= COARSE_T = 0.05 > |T_3|); a smaller size limit lowers it, and below order 0 there is
+    none; a fixed order above the highest is the highest; anything else is named."""
+    import scatter.iterative as iterative
+
+    x = np.arange(5) * 1.0
+    cyl = scatter.Cylinders(np.stack(np.meshgrid(x, x), -1).reshape(-1, 2), 0.3, "rigid")
+    args = (cyl, scatter.PlaneWave(), 1000.0, scatter.Medium(1531.0, 1000.0))
+    level = scatter.solve(*args, order=7, method="iterative", box=4).system.coarse
+    assert level.order == 2 and level.unknowns.size == 25 * 5
+    monkeypatch.setattr(iterative, "COARSE_MAX_UNKNOWNS", 25 * 3)
+    assert scatter.solve(*args, order=7, method="iterative", box=4).system.coarse.order == 1
+    monkeypatch.setattr(iterative, "COARSE_MAX_UNKNOWNS", 24)
+    assert scatter.solve(*args, order=7, method="iterative", box=4).system.coarse is None
+    assert scatter.solve(*args, order=3, method="iterative", box=4, coarse=9).system.coarse.order == 3
+    for bad in ("fine", -1, True, 1.5):
+        with pytest.raises(ValueError, match=r"coarse must be 'auto', None or a non-negative order; got"):
+            scatter.solve(*args, order=3, method="iterative", coarse=bad)
 
 
 def test_gmres_that_stops_short_names_its_tolerance_iterations_and_residual():
