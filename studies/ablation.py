@@ -1,11 +1,12 @@
 """What each change of the AEM's recipe does, measured on the validation stream, with NODE given
 the same data and loss wherever they apply.
 
-Each **variant** changes one thing of the shipped recipe (AEM architecture 2, travel-hold data,
-log-energy weight 0.1, the checkpoint of the best validation MSE) and is trained for every
-configuration and training seed ``k`` on the dataset of family ``k`` of the training stream (the
-same dataset for every variant of that policy). Every trained model is scored on what no dataset
-drew and what no report uses (tuning belongs here, :mod:`scatter.scenarios` streams):
+Each **variant** changes one thing of the recipe (AEM architecture 2, shipped until architecture 3
+won here; travel-hold data, log-energy weight 0.1, the checkpoint of the best validation MSE) and is
+trained for every configuration and training seed ``k`` on the dataset of family ``k`` of the
+training stream (the same dataset for every variant of that policy). Every trained model is scored
+on what no dataset drew and what no report uses (tuning belongs here, :mod:`scatter.scenarios`
+streams):
 
 - ``val_mse``: the mean squared error of ``E_sc`` and ``E_focus`` over every FDTD step of the
   twenty-action windows (stride 10) of a travel-hold dataset of the **validation stream**, in units
@@ -103,7 +104,7 @@ class Variant:
 VARIANTS = {
     v.key: v
     for v in (
-        Variant("recipe", "shipped recipe: architecture 2, travel-hold data, log weight 0.1"),
+        Variant("recipe", "recipe: architecture 2 (shipped until architecture 3), travel-hold data, log weight 0.1"),
         Variant("random_data", "random-walk data instead of travel-hold", policy="random"),
         Variant("no_log", "no log-energy term (MSE alone)", log_weight=0.0),
         Variant(
