@@ -296,8 +296,7 @@ def main(argv=None) -> pd.DataFrame:
     from .models import check_held_out
 
     started = time.perf_counter()
-    ap = study_parser(__doc__)
-    ap.add_argument("--workers", type=int, default=2, help="dataset workers, and models trained at a time")
+    ap = study_parser(__doc__, workers="dataset workers, and models trained at a time")
     ap.add_argument("--variants", nargs="+", default=None, help=f"a subset of {list(VARIANTS)}")
     ap.add_argument(
         "--configs",

@@ -98,8 +98,7 @@ def _band(cylinders, cfg, n_jobs) -> np.ndarray:
 
 def main(argv=None) -> pd.DataFrame:
     started = time.perf_counter()
-    ap = study_parser(__doc__)
-    ap.add_argument("--workers", type=int, default=2, help="frequencies solved at a time")
+    ap = study_parser(__doc__, workers="frequencies solved at a time")
     args = ap.parse_args(argv)
     cfg = PRESETS[args.preset]
     out = prepare_output(args.out, dict(study="lens", preset=args.preset, seed=args.seed, **cfg), args.resume)

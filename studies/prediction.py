@@ -17,7 +17,6 @@ error against the horizon) and each model's checkpoint, loss curve and configura
 
 from __future__ import annotations
 
-import os
 import time
 from pathlib import Path
 
@@ -130,9 +129,8 @@ def _figure(curves: dict, times, truth, errors: pd.DataFrame, out) -> None:
 
 def main(argv=None) -> pd.DataFrame:
     started = time.perf_counter()
-    ap = study_parser(__doc__)
+    ap = study_parser(__doc__, workers="dataset generation processes")
     ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
-    ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="dataset generation processes")
     ap.add_argument("--scheduler", default=None, help="Dask scheduler address for the dataset generation")
     args = ap.parse_args(argv)
     cfg = dict(PRESETS[args.preset])

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import os
 import shutil
 import sys
 import time
@@ -21,8 +22,11 @@ PRESETS = ("smoke", "quick", "full")
 TIDY_COLUMNS = ("config", "task", "method", "seed", "metric")
 
 
-def study_parser(description: str, default_preset: str = "quick") -> argparse.ArgumentParser:
-    """The common command line: ``--smoke | --quick | --full``, ``--seed``, ``--out``, ``--resume``."""
+def study_parser(
+    description: str, default_preset: str = "quick", workers: str | None = None
+) -> argparse.ArgumentParser:
+    """The common command line: ``--smoke | --quick | --full``, ``--seed``, ``--out``, ``--resume`` and,
+    where ``workers`` says what the workers do, ``--workers`` (default: 2, or 1 on a one-core machine)."""
     ap = argparse.ArgumentParser(description=description)
     group = ap.add_mutually_exclusive_group()
     for p in PRESETS:
@@ -41,6 +45,8 @@ def study_parser(description: str, default_preset: str = "quick") -> argparse.Ar
     ap.add_argument("--seed", type=int, default=0, help="random seed")
     ap.add_argument("--out", type=Path, required=True, help="output folder")
     ap.add_argument("--resume", action="store_true", help="continue in a folder that already holds results")
+    if workers is not None:
+        ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help=workers)
     return ap
 
 

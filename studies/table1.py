@@ -328,7 +328,7 @@ def main(argv=None) -> pd.DataFrame:
     from scatter.scenarios import STREAMS, check_stream, get_configuration
 
     started = time.perf_counter()
-    ap = study_parser(__doc__)
+    ap = study_parser(__doc__, workers="parallel runs (joblib)")
     ap.add_argument("--configs", nargs="+", default=None, help=f"subset of {list(CONFIGS)}")
     ap.add_argument("--tasks", nargs="+", default=None, help=f"subset of {list(TASK_NAMES)}")
     ap.add_argument("--methods", nargs="+", default=None, help=f"subset of {list(METHODS)}")
@@ -347,7 +347,6 @@ def main(argv=None) -> pd.DataFrame:
     )
     ap.add_argument("--models", type=Path, default=None, help="models folder (MANIFEST.json); default the preset's")
     ap.add_argument("--retrain", action="store_true", help="generate datasets and train the models in --out")
-    ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="parallel runs (joblib)")
     ap.add_argument("--scheduler", default=None, help="Dask scheduler address (or $WAVECONTROL_SCHEDULER)")
     ap.add_argument("--device", default="cpu", help="device of the learned models (cpu or cuda)")
     ap.add_argument("--no-goals", action="store_true", help="MPC without the goal search (the paper's planner)")
