@@ -134,6 +134,26 @@ class _MPCBase:
             pred, actions / self.robot.max_rate / np.sqrt(actions.shape[-1]), self.beta, 1.0 / k, 1.0
         )
 
+    def _descend(self, observation, d0, t0, start, iterations: int, lr: float) -> np.ndarray:
+        """Adam on the (H, n) action sequence ``start`` through ``model.predict_torch``, on actions
+        over ``a_max``, projected onto the action box and the state bounds after every step."""
+        import torch
+
+        rb = self.robot
+        x = torch.tensor(start / rb.max_rate, dtype=torch.float32, requires_grad=True)  # normalized
+        opt = torch.optim.Adam([x], lr=lr)
+        for _ in range(iterations):
+            acts = x * rb.max_rate
+            signals = self.model.predict_torch(observation, d0, self._extended(acts[None]), t0=t0)
+            cost = self._costs(signals, acts[None])
+            opt.zero_grad()
+            cost.sum().backward()
+            opt.step()
+            with torch.no_grad():
+                clipped = self._clip_to_bounds(d0, (x.detach().numpy() * rb.max_rate)[None])[0]
+                x.copy_(torch.as_tensor(clipped / rb.max_rate, dtype=torch.float32))
+        return x.detach().numpy() * rb.max_rate
+
     def _warm(self):
         n = self.robot.size
         if self.plan is None:
@@ -144,7 +164,14 @@ class _MPCBase:
 class RandomShootingMPC(_MPCBase):
     """Random shooting (paper Sec. III-C): ``candidates`` sequences, two of them the warm start
     (the shifted previous plan) and standing still, the rest uniform in the action box; the cheapest
-    predicted sequence wins."""
+    predicted sequence wins.
+
+    ``refine`` (default 0: none): that many Adam steps (``refine_lr``, on actions over ``a_max``)
+    through the differentiable model (``model.predict_torch``, through the AEM's latent wave
+    equation) starting from the winner, projected as :class:`GradientMPC` projects; the refined
+    sequence replaces the winner only if it is feasible and its predicted cost (the same
+    ``model.predict`` that scored the candidates) is lower.
+    """
 
     def __init__(
         self,
@@ -159,13 +186,21 @@ class RandomShootingMPC(_MPCBase):
         tail: int = 0,
         goals=None,
         stream: str = "test",
+        refine: int = 0,
+        refine_lr: float = 0.05,
     ):
         super().__init__(model, task, robot, horizon, beta, seed, name, tail, goals, stream)
         if int(candidates) < 2:
             raise ValueError(
                 f"random shooting needs at least 2 candidates (the warm start and standing still); got {candidates}"
             )
+        if int(refine) < 0 or not (np.isfinite(refine_lr) and refine_lr > 0):
+            raise ValueError(
+                f"the refinement needs refine >= 0 Adam steps and a finite refine_lr > 0; got {refine}, {refine_lr}"
+            )
         self.candidates = int(candidates)
+        self.refine, self.refine_lr = int(refine), float(refine_lr)
+        self.refined = 0  # plans the refinement improved (of the acts that refined)
 
     def act(self, observation, info=None) -> np.ndarray:
         rb = self.robot
@@ -184,7 +219,18 @@ class RandomShootingMPC(_MPCBase):
         best = int(np.argmin(costs))
         self.plan = cand[best]
         self.last_cost = float(costs[best])
+        if self.refine and np.isfinite(self.last_cost):
+            self._refine(observation, d0, t0)
         return self.plan[0].copy()
+
+    def _refine(self, observation, d0, t0) -> None:
+        plan = self._descend(observation, d0, t0, self.plan, self.refine, self.refine_lr)
+        if not self.feasible(d0, plan[None])[0]:
+            return
+        cost = float(self._costs(self.model.predict(observation, d0, self._extended(plan[None]), t0=t0), plan[None])[0])
+        if cost < self.last_cost:
+            self.plan, self.last_cost = plan, cost
+            self.refined += 1
 
 
 class GradientMPC(_MPCBase):
@@ -212,27 +258,12 @@ class GradientMPC(_MPCBase):
         self.iterations, self.lr = int(iterations), float(lr)
 
     def act(self, observation, info=None) -> np.ndarray:
-        import torch
-
-        rb = self.robot
         d0 = np.asarray(observation["state"], float)
         t0 = float((info or {}).get("time", 0.0))
         transit = self._goal_action(observation, d0, t0)
         if transit is not None:
             return transit
-        x = torch.tensor(self._warm() / rb.max_rate, dtype=torch.float32, requires_grad=True)  # normalized
-        opt = torch.optim.Adam([x], lr=self.lr)
-        for _ in range(self.iterations):
-            acts = x * rb.max_rate
-            signals = self.model.predict_torch(observation, d0, self._extended(acts[None]), t0=t0)
-            cost = self._costs(signals, acts[None])
-            opt.zero_grad()
-            cost.sum().backward()
-            opt.step()
-            with torch.no_grad():
-                clipped = self._clip_to_bounds(d0, (x.detach().numpy() * rb.max_rate)[None])[0]
-                x.copy_(torch.as_tensor(clipped / rb.max_rate, dtype=torch.float32))
-        self.plan = x.detach().numpy() * rb.max_rate
+        self.plan = self._descend(observation, d0, t0, self._warm(), self.iterations, self.lr)
         # the box projection keeps the bounds, not the gaps: the plan stops before its first infeasible state
         ok = self.feasible_steps(d0, self.plan)
         if not ok.all():

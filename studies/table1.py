@@ -356,8 +356,16 @@ def main(argv=None) -> pd.DataFrame:
         default="steady",
         help="rank goals by the cold steady prediction, or rescore the best by the rollout of transit plus hold",
     )
+    ap.add_argument(
+        "--refine",
+        type=int,
+        default=0,
+        help="Adam steps through the differentiable model refining random shooting's winner (0: none)",
+    )
     args = ap.parse_args(argv)
     cfg = dict(PRESETS[args.preset])
+    if args.refine:
+        cfg["mpc"] = dict(cfg["mpc"], refine=int(args.refine))
     if args.no_goals:
         cfg["mpc"] = {k: v for k, v in cfg["mpc"].items() if k != "goals"}
     elif args.goal_score != "steady":

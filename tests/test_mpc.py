@@ -182,3 +182,30 @@ def test_vectorized_feasibility_is_the_configurations_test():
         d = rng.uniform(lo - 0.5, hi + 0.5, (400, cfg.state_size))
         assert np.array_equal(cfg.feasible_many(d), [cfg.is_feasible(x) for x in d])
         assert np.array_equal(cfg.feasible_many(d.reshape(20, 20, -1)).ravel(), cfg.feasible_many(d))
+
+
+def test_refinement_lowers_the_shooting_cost_and_keeps_the_plan_feasible():
+    """A few candidates leave the winner short of the optimum; Adam through the differentiable model
+    (20 steps) lowers its predicted cost, and the planner keeps the refined plan only because it is
+    lower and feasible: with ``refine=0`` the same draws give the same winner as before."""
+    robot = Robot("P1")
+    d = np.array([0.0, 0.0])
+    obs = {"state": d, "image": None}
+    plain = control.RandomShootingMPC(QuadraticModel(), "suppress", robot, horizon=3, candidates=4, beta=1e-4)
+    refined = control.RandomShootingMPC(
+        QuadraticModel(), "suppress", robot, horizon=3, candidates=4, beta=1e-4, refine=20, refine_lr=0.2
+    )
+    plain.reset(0)
+    refined.reset(0)
+    plain.act(obs, {"time": 0.0})
+    refined.act(obs, {"time": 0.0})
+    assert refined.refined == 1 and refined.last_cost < plain.last_cost
+    assert refined.feasible(d, refined.plan[None])[0]
+    assert np.all(np.abs(refined.plan) <= robot.max_rate + 1e-9)
+    zero = control.RandomShootingMPC(QuadraticModel(), "suppress", robot, horizon=3, candidates=4, beta=1e-4, refine=0)
+    zero.reset(0)
+    zero.act(obs, {"time": 0.0})
+    np.testing.assert_array_equal(zero.plan, plain.plan)
+    for bad in (dict(refine=-1), dict(refine=2, refine_lr=0.0), dict(refine=2, refine_lr=float("nan"))):
+        with pytest.raises(ValueError, match="the refinement needs refine >= 0 Adam steps and a finite refine_lr > 0"):
+            control.RandomShootingMPC(QuadraticModel(), "suppress", robot, **bad)
