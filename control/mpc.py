@@ -80,6 +80,7 @@ class _MPCBase:
 
     def reset(self, run: int = 0):
         self.plan = None
+        self.refined = 0
         self.rng = stream_rng("planner", self.stream, self.seed, int(run))
         if self.goals is not None:
             self.goals.reset()
@@ -194,9 +195,15 @@ class RandomShootingMPC(_MPCBase):
             raise ValueError(
                 f"random shooting needs at least 2 candidates (the warm start and standing still); got {candidates}"
             )
-        if int(refine) < 0 or not (np.isfinite(refine_lr) and refine_lr > 0):
+        if (
+            isinstance(refine, bool)
+            or not isinstance(refine, (int, np.integer))
+            or refine < 0
+            or not (np.isfinite(refine_lr) and refine_lr > 0)
+        ):
             raise ValueError(
-                f"the refinement needs refine >= 0 Adam steps and a finite refine_lr > 0; got {refine}, {refine_lr}"
+                f"the refinement needs an integer refine >= 0 of Adam steps and a finite refine_lr > 0; got "
+                f"{refine!r}, {refine_lr!r}"
             )
         self.candidates = int(candidates)
         self.refine, self.refine_lr = int(refine), float(refine_lr)
@@ -225,6 +232,8 @@ class RandomShootingMPC(_MPCBase):
 
     def _refine(self, observation, d0, t0) -> None:
         plan = self._descend(observation, d0, t0, self.plan, self.refine, self.refine_lr)
+        # projected again in double precision: Adam's float32 leaves states on a bound ~1e-8 outside it
+        plan = self._clip_to_bounds(d0, plan[None].astype(float))[0]
         if not self.feasible(d0, plan[None])[0]:
             return
         cost = float(self._costs(self.model.predict(observation, d0, self._extended(plan[None]), t0=t0), plan[None])[0])

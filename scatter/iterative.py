@@ -21,12 +21,13 @@ lattice of rigid cylinders, r = 0.3 m at spacing 1 m and 1 kHz, order 7, boxes o
 iterations at M = 100, 300 and 1,000). A coarse level removes most of it: the balanced matrix
 restricted to the orders ``|n| <= p`` of every cylinder, ``A_c = R A R^T``, is factorized once, and
 the preconditioner is the two-level multiplicative one ``P^-1 = B^-1 + R^T A_c^-1 R (I - A B^-1)``
-(``B``: the boxes; the coarse correction of two-grid and deflation methods, "A-DEF2" in Tang, Nabben,
-Vuik & Erlangga, J. Sci. Comput. 39 (2009) 340), which costs one more product per iteration, restricted
-to the coarse orders (a fraction ``(2 p + 1) / W`` of a full one). ``p`` (automatic) is the highest
-order that scatters strongly, ``max_j |T_{j,p}| >= COARSE_T``: the orders above it scatter weakly and
-their interactions converge in few iterations. On the lattice (p = 2): 10, 14 and 23 iterations at
-M = 100, 300 and 1,000.
+(``B``: the boxes; the coarse correction of two-grid and deflation methods, "A-DEF2" in Tang,
+Nabben, Vuik & Erlangga, J. Sci. Comput. 39 (2009) 340), which costs one more product per iteration,
+restricted to the coarse orders (a fraction ``(2 p + 1) / W`` of a full one's multiply-adds; the
+waves of each pair are computed as for a full one). ``p`` (automatic) is the highest order that
+scatters strongly, ``max_j |T_{j,p}| >= COARSE_T``: the orders above it scatter weakly and their
+interactions converge in few iterations. On the lattice (p = 2): 10, 14 and 23 iterations at M =
+100, 300 and 1,000.
 """
 
 from __future__ import annotations
@@ -58,8 +59,8 @@ DEFAULT_BOX = 64
 #: The coarse level holds every order ``n`` with ``max_j |T_{j n}| >=`` this (the lattice above:
 #: ``|T_n|`` = 0.65, 0.32, 0.17, 0.012 for n = 0..3, so p = 2; p = 1 left its 180 iterations at 182).
 COARSE_T = 0.05
-#: The most unknowns the coarse level may have (its LU: 16 bytes each squared, 0.58 GB); above it the
-#: order is lowered, and below order 0 there is no coarse level.
+#: The most padded unknowns, ``M (2 p + 1)``, the coarse level may have (its assembly and LU: 16
+#: bytes each squared, 0.58 GB); above it the order is lowered, and below order 0 there is none.
 COARSE_MAX_UNKNOWNS = 6000
 
 
@@ -121,8 +122,10 @@ class IterativeSystem(ScatteringSystem):
         return LinearOperator((u, u), matvec=backward if adjoint else forward, dtype=complex)
 
     def _preconditioned(self, adjoint: bool) -> tuple[LinearOperator, callable]:
-        """``A P^-1`` (or ``A^H P^-H``) and ``P^-1`` (``P^-H``): right preconditioning by the boxes
-        and, where there is one, the coarse level (module docstring)."""
+        """``A P^-1`` and ``P^-1``: right preconditioning by the boxes and, where there is one, the
+        coarse level (module docstring); for ``adjoint``, the same construction for ``A^H`` (the boxes'
+        and the coarse level's LU solved transposed-conjugate, ``B^-H + R^T A_c^-H R (I - A^H B^-H)``,
+        which is not ``P^-H`` but has the spectrum of ``P^-1 A`` (it is A-DEF2 of ``A^H``))."""
         op = self._operator(adjoint)
         blocks = self.blocks or []
         trans = 2 if adjoint else 0
@@ -281,8 +284,9 @@ def _box_blocks(centers, k, tm, active, flat, box: int) -> list:
 
 def _coarse_order(tm, active: np.ndarray, orders: np.ndarray, coarse) -> int | None:
     """The coarse level's order: ``coarse`` itself (an int, at most the highest order), None, or for
-    ``"auto"`` the highest order ``n`` with ``max_j |T_{j n}| >= COARSE_T``, lowered until the level
-    has at most ``COARSE_MAX_UNKNOWNS`` unknowns (None below order 0)."""
+    ``"auto"`` the highest order ``n`` with ``max_j |T_{j n}| >= COARSE_T``, lowered until the
+    level's assembly, ``M (2 p + 1)`` padded unknowns, has at most ``COARSE_MAX_UNKNOWNS`` (None
+    below order 0)."""
     if coarse is None:
         return None
     nmax = int(orders.max())
@@ -292,7 +296,7 @@ def _coarse_order(tm, active: np.ndarray, orders: np.ndarray, coarse) -> int | N
         # |T_{-n}| = |T_n| for a circular cylinder; orders above a cylinder's own do not count
         strength = np.where(active, np.abs(tm.t), 0.0)[:, nmax:].max(axis=0)
         p = int(np.flatnonzero(strength >= COARSE_T).max(initial=-1))
-        while p >= 0 and int(np.sum(2 * np.minimum(orders, p) + 1)) > COARSE_MAX_UNKNOWNS:
+        while p >= 0 and len(orders) * (2 * p + 1) > COARSE_MAX_UNKNOWNS:  # what the assembly allocates
             p -= 1
         return None if p < 0 else p
     if isinstance(coarse, bool) or not isinstance(coarse, (int, np.integer)) or coarse < 0:
@@ -314,9 +318,8 @@ def _coarse_level(centers, h01, k, tm, orders, flat, p: int) -> CoarseLevel:
     padded = ((np.arange(m) * width)[:, None] + (nmax + n)[None, :]).ravel()[keep]  # in the full padding
     position = np.full(m * width, -1)
     position[flat] = np.arange(flat.size)
-    amat = coarse_translations(centers, h01, k, p).T  # Fortran-ordered S_c
-    if not keep.all():
-        amat = np.asfortranarray(amat[np.ix_(keep, keep)])
+    amat = coarse_translations(centers, h01, k, p)  # S_c transposed, C order: S_c in Fortran order
+    amat = (amat if keep.all() else amat[np.ix_(keep, keep)]).T
     scale = tm.hankel_scale.ravel()[padded]
     dt = (tm.hankel_scale * tm.t).ravel()[padded]
     amat *= -dt[:, None]

@@ -157,6 +157,17 @@ def test_coarse_level_cuts_iterations_and_is_the_dense_matrix_restricted_to_its_
     np.testing.assert_array_equal(np.sort(level.unknowns), expected)
     full = _from_lu(dense.system.lu)
     np.testing.assert_allclose(_from_lu(level.lu), full[np.ix_(level.unknowns, level.unknowns)], rtol=0, atol=1e-9)
+    # orders below the coarse level's (0-5 against p = 2): those cylinders bring all their orders
+    small = mixed_layout(30, seed=11)
+    orders = np.tile([1, 2, 3, 4, 5, 0], 5)
+    args = (small, WORLD.line_source(), WORLD.frequency, WORLD.medium)
+    dense = scatter.solve(*args, order=orders)
+    it = scatter.solve(*args, order=orders, method="iterative", box=4, coarse=2)
+    assert it.system.coarse.unknowns.size == int(np.sum(2 * np.minimum(orders, 2) + 1))
+    assert _rel(it.coefficients, dense.coefficients) < 1e-8
+    full = _from_lu(dense.system.lu)
+    cu = it.system.coarse.unknowns
+    np.testing.assert_allclose(_from_lu(it.system.coarse.lu), full[np.ix_(cu, cu)], rtol=0, atol=1e-9)
 
 
 def test_coarse_order_holds_the_strongly_scattering_orders_within_its_size(monkeypatch):

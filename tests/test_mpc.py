@@ -184,28 +184,49 @@ def test_vectorized_feasibility_is_the_configurations_test():
         assert np.array_equal(cfg.feasible_many(d.reshape(20, 20, -1)).ravel(), cfg.feasible_many(d))
 
 
+class BiasedGradientModel(QuadraticModel):
+    """Its differentiable prediction answers the opposite actions: its gradient leads away from the
+    target, and the refinement must be refused."""
+
+    def predict_torch(self, observation, robot_state, actions, t0=0.0):
+        return super().predict_torch(observation, robot_state, -actions, t0)
+
+
 def test_refinement_lowers_the_shooting_cost_and_keeps_the_plan_feasible():
     """A few candidates leave the winner short of the optimum; Adam through the differentiable model
-    (20 steps) lowers its predicted cost, and the planner keeps the refined plan only because it is
-    lower and feasible: with ``refine=0`` the same draws give the same winner as before."""
+    (20 steps) lowers its predicted cost, which is the numpy cost of the plan it keeps; a gradient that
+    misleads is refused (the plan and cost stay the winner's); ``refine=0`` is random shooting."""
     robot = Robot("P1")
-    d = np.array([0.0, 0.0])
+    d = np.array([7.99, 0.0])  # beside the upper bound of x: the refined plans push against it
     obs = {"state": d, "image": None}
-    plain = control.RandomShootingMPC(QuadraticModel(), "suppress", robot, horizon=3, candidates=4, beta=1e-4)
-    refined = control.RandomShootingMPC(
-        QuadraticModel(), "suppress", robot, horizon=3, candidates=4, beta=1e-4, refine=20, refine_lr=0.2
-    )
-    plain.reset(0)
-    refined.reset(0)
-    plain.act(obs, {"time": 0.0})
-    refined.act(obs, {"time": 0.0})
+
+    def planner(model=QuadraticModel(), **kw):
+        mpc = control.RandomShootingMPC(model, "suppress", robot, horizon=3, candidates=4, beta=1e-4, **kw)
+        mpc.reset(0)
+        mpc.act(obs, {"time": 0.0})
+        return mpc
+
+    plain = planner()
+    refined = planner(refine=20, refine_lr=0.2)
     assert refined.refined == 1 and refined.last_cost < plain.last_cost
     assert refined.feasible(d, refined.plan[None])[0]
     assert np.all(np.abs(refined.plan) <= robot.max_rate + 1e-9)
-    zero = control.RandomShootingMPC(QuadraticModel(), "suppress", robot, horizon=3, candidates=4, beta=1e-4, refine=0)
-    zero.reset(0)
-    zero.act(obs, {"time": 0.0})
-    np.testing.assert_array_equal(zero.plan, plain.plan)
-    for bad in (dict(refine=-1), dict(refine=2, refine_lr=0.0), dict(refine=2, refine_lr=float("nan"))):
-        with pytest.raises(ValueError, match="the refinement needs refine >= 0 Adam steps and a finite refine_lr > 0"):
+    states = d + np.cumsum(refined.plan, 0) * robot.interval
+    assert (states <= robot.upper).all() and (states >= robot.lower).all()
+    again = refined._costs(QuadraticModel().predict(obs, d, refined.plan[None]), refined.plan[None])[0]
+    assert refined.last_cost == pytest.approx(float(again), rel=1e-12)
+    misled = planner(BiasedGradientModel(), refine=20, refine_lr=0.2)
+    assert misled.refined == 0 and misled.last_cost == plain.last_cost
+    np.testing.assert_array_equal(misled.plan, plain.plan)
+    refined.reset(1)
+    assert refined.refined == 0
+    # focus runs away from the target into the corner: the refined plan ends on both bounds, which
+    # Adam's float32 overshoots by ~1e-8; projected again, it is kept
+    corner = np.array([7.99, 7.99])
+    mpc = control.RandomShootingMPC(QuadraticModel(), "focus", robot, horizon=3, candidates=4, beta=1e-4, refine=20)
+    mpc.reset(0)
+    mpc.act({"state": corner, "image": None}, {"time": 0.0})
+    assert mpc.refined == 1 and np.allclose(corner + np.cumsum(mpc.plan, 0)[-1] * robot.interval, robot.upper)
+    for bad in (dict(refine=-1), dict(refine=2.7), dict(refine=True), dict(refine=2, refine_lr=float("nan"))):
+        with pytest.raises(ValueError, match="the refinement needs an integer refine >= 0 of Adam steps"):
             control.RandomShootingMPC(QuadraticModel(), "suppress", robot, **bad)
