@@ -107,7 +107,7 @@ def test_readout_weights_vanish_in_the_layers_and_speeds_stay_above_the_cutoff()
     with torch.no_grad():
         net.readout.normal_(0, 3.0)
         w = torch.nn.functional.softplus(net.readout @ net.basis + net.readout_bias[:, None]) * net.readout_mask
-    assert float(w[:, layer].abs().max()) == 0.0 and float(w[:, ~layer].min()) > 0
+    assert float(w[..., layer].abs().max()) == 0.0 and float(w[..., ~layer].min()) > 0  # every channel
     steps_per_period = net.latent_steps / net.periods_per_action
     cutoff = latent.propagation_cutoff(n, steps_per_period)
     assert math.isclose(cutoff / net.c_max, math.sin(math.pi / 8) / 0.9, rel_tol=1e-9)  # 0.425 at 8 steps
@@ -135,15 +135,29 @@ def _warm_batch(b=8, h=6):
     )
 
 
-def test_the_encoded_state_starts_at_the_output_scale_and_adam_does_not_blow_it_up():
+@pytest.mark.parametrize(
+    "architecture",
+    [
+        2,
+        pytest.param(
+            3,
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="open: with two channels Adam's second step takes this warm window from 0.21 to 8.3 (39x)",
+            ),
+        ),
+    ],
+)
+def test_the_encoded_state_starts_at_the_output_scale_and_adam_does_not_blow_it_up(architecture):
     """After calibration (log_scale ~ 13 on the shipped data, a factor 4e5) the encoded initial
     condition entered in latent units and Adam's first steps took the warm-window MSE from 0.21 to
     382. In output units, an O(1) encoder output is an O(1) normalized energy whatever the scale,
-    and five Adam steps at the default rate keep a warm window's loss within 10x of its start."""
+    and five Adam steps at the default rate keep a warm window's loss within 10x of its start
+    (architecture 2; architecture 3 does not yet: strict xfail, so a fix shows)."""
     from learning.train import _loss
 
     batch = _warm_batch()
-    net = _aem()
+    net = _aem(architecture)
     net.calibrate(batch, burn_in=2)  # as training does: the scale of the source-driven response
     assert float(net.log_scale.detach().min()) > 3  # the latent energies are far from the output's unit
     opt = torch.optim.Adam(net.parameters(), lr=3e-3)

@@ -95,11 +95,17 @@ NORM = Normalization(0.3, 100.0, np.full(18, 0.2), np.full(18, 1.0), 250.0)
 
 
 def test_parameter_counts():
-    paper = {
-        name: parameter_count(build_model(name, dict(SPEC, image_size=128), NORM, "paper")) for name in ("aem", "node")
-    }
-    assert paper["aem"] == pytest.approx(2.7e6, rel=0.1)  # the paper's scale
-    assert paper["node"] == pytest.approx(paper["aem"], rel=0.1)
+    """The paper's scale (2.7 M) is that of the one-channel AEM (architecture 2); the two channels of
+    architecture 3 double the initial-condition head (3.6 M at the paper's size); NODE matches each."""
+    for architecture, size in ((2, 2.7e6), (3, 3.64e6)):
+        paper = {
+            name: parameter_count(
+                build_model(name, dict(SPEC, image_size=128), NORM, "paper", architecture=architecture)
+            )
+            for name in ("aem", "node")
+        }
+        assert paper["aem"] == pytest.approx(size, rel=0.1)
+        assert paper["node"] == pytest.approx(paper["aem"], rel=0.1)
     cpu = {name: parameter_count(build_model(name, SPEC, NORM, "cpu")) for name in ("aem", "node")}
     assert cpu["node"] == pytest.approx(cpu["aem"], rel=0.1)
     with pytest.raises(ValueError, match="valid models"):
