@@ -25,6 +25,8 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from _machine import describe  # noqa: E402
 
+from scatter.iterative import DEFAULT_BOX  # noqa: E402
+
 _CASE = r"""
 import json, resource, sys, time
 import numpy as np
@@ -66,13 +68,9 @@ def main(argv=None) -> pd.DataFrame:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", type=int, nargs="+", default=[100, 300, 1000, 3000])
     ap.add_argument("--max-dense", type=int, default=1000, help="largest M the dense solver runs (3.6 GB at 1000)")
-    ap.add_argument("--box", type=int, default=None, help="cylinders per preconditioner box (default: the solver's)")
+    ap.add_argument("--box", type=int, default=DEFAULT_BOX, help="cylinders per preconditioner box")
     ap.add_argument("--coarse", default="auto", help="the coarse level's order: auto, none or an integer")
     args = ap.parse_args(argv)
-    if args.box is None:
-        from scatter.iterative import DEFAULT_BOX
-
-        args.box = DEFAULT_BOX
     print(f"machine: {describe()}")
     rows = []
     for m in args.sizes:

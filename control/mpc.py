@@ -80,7 +80,6 @@ class _MPCBase:
 
     def reset(self, run: int = 0):
         self.plan = None
-        self.refined = 0
         self.rng = stream_rng("planner", self.stream, self.seed, int(run))
         if self.goals is not None:
             self.goals.reset()
@@ -208,6 +207,10 @@ class RandomShootingMPC(_MPCBase):
         self.candidates = int(candidates)
         self.refine, self.refine_lr = int(refine), float(refine_lr)
         self.refined = 0  # plans the refinement improved (of the acts that refined)
+
+    def reset(self, run: int = 0):
+        super().reset(run)
+        self.refined = 0
 
     def act(self, observation, info=None) -> np.ndarray:
         rb = self.robot

@@ -259,26 +259,38 @@ def _boxes(centers: np.ndarray, box: int) -> list[np.ndarray]:
     return sorted(out, key=lambda i: int(i.min()))
 
 
+def _compact_positions(size: int, flat: np.ndarray) -> np.ndarray:
+    """(size,) the compact index of each padded unknown (-1 where it is not one)."""
+    position = np.full(size, -1)
+    position[flat] = np.arange(flat.size)
+    return position
+
+
+def _balanced_lu(smat: np.ndarray, padded: np.ndarray, tm) -> tuple:
+    """The LU of the balanced matrix ``I - (D T) S D^-1`` of the translations ``smat`` between the
+    padded unknowns ``padded`` (the assembly of :mod:`scatter.multiple`), balanced and factorized in
+    place in Fortran order (``smat`` is copied only if it is not Fortran-ordered)."""
+    amat = np.asfortranarray(smat)
+    amat *= -(tm.hankel_scale * tm.t).ravel()[padded][:, None]
+    amat /= tm.hankel_scale.ravel()[padded][None, :]
+    amat[np.diag_indices_from(amat)] += 1.0
+    return sla.lu_factor(amat, overwrite_a=True, check_finite=False)
+
+
 def _box_blocks(centers, k, tm, active, flat, box: int) -> list:
     """Per box: the compact indices of its unknowns and the LU of the balanced matrix of the
     interactions within it, ``I - (D T)_B S_BB D_B^-1`` (the assembly of :mod:`scatter.multiple`)."""
     nmax = (active.shape[1] - 1) // 2
     width = 2 * nmax + 1
-    position = np.full(active.size, -1)
-    position[flat] = np.arange(flat.size)
-    scale_all = tm.hankel_scale.ravel()
-    dt_all = (tm.hankel_scale * tm.t).ravel()
+    position = _compact_positions(active.size, flat)
     blocks = []
     for idx in _boxes(centers, box):
         padded = (idx[:, None] * width + np.arange(width)[None, :]).ravel()
         keep = active.ravel()[padded]
         padded = padded[keep]
         _, kmat = translation_matrix(centers[idx], k, nmax, keep)
-        # Fortran order: lu_factor then factorizes in place instead of copying
-        amat = np.asfortranarray(-dt_all[padded][:, None] * kmat / scale_all[padded][None, :])
+        blocks.append((position[padded], _balanced_lu(kmat, padded, tm)))
         del kmat
-        amat[np.diag_indices_from(amat)] += 1.0
-        blocks.append((position[padded], sla.lu_factor(amat, overwrite_a=True, check_finite=False)))
     return blocks
 
 
@@ -316,16 +328,9 @@ def _coarse_level(centers, h01, k, tm, orders, flat, p: int) -> CoarseLevel:
     n = np.arange(-p, p + 1)
     keep = (np.abs(n)[None, :] <= orders[:, None]).ravel()  # (M (2p + 1),) padded in the coarse orders
     padded = ((np.arange(m) * width)[:, None] + (nmax + n)[None, :]).ravel()[keep]  # in the full padding
-    position = np.full(m * width, -1)
-    position[flat] = np.arange(flat.size)
     amat = coarse_translations(centers, h01, k, p)  # S_c transposed, C order: S_c in Fortran order
     amat = (amat if keep.all() else amat[np.ix_(keep, keep)]).T
-    scale = tm.hankel_scale.ravel()[padded]
-    dt = (tm.hankel_scale * tm.t).ravel()[padded]
-    amat *= -dt[:, None]
-    amat /= scale[None, :]
-    amat[np.diag_indices_from(amat)] += 1.0
-    return CoarseLevel(p, position[padded], sla.lu_factor(amat, overwrite_a=True, check_finite=False))
+    return CoarseLevel(p, _compact_positions(m * width, flat)[padded], _balanced_lu(amat, padded, tm))
 
 
 def iterative_solve(
