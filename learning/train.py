@@ -1,7 +1,7 @@
 """Training of AEM / NODE on windows of a dataset, with checkpoints, resume and a loss curve.
 
     python -m learning train --data results/data/R --model aem --out results/models/R-aem [--quick]
-        [--preset cpu|paper] [--horizon 20] [--epochs N] [--batch B] [--lr LR] [--seed S]
+        [--preset cpu|paper] [--horizon 20] [--epochs N] [--batch B] [--lr LR] [--warmup 0] [--seed S]
         [--resume] [--device cpu|cuda]
 
 Loss: mean squared error of the normalized signals ``E_sc / E_ref`` and ``E_focus / E_ref`` over
@@ -160,8 +160,16 @@ class TrainConfig:
     Attributes:
         model: a key of ``MODELS``; preset: a key of ``learning.model.PRESETS``.
         horizon: actions per training window; epochs, steps_per_epoch, batch: the optimization's size.
-        lr: Adam's learning rate (cosine schedule down to lr / 20); val_fraction: share of whole
-            episodes held out for validation; seed: of the split, the initialization and the draws.
+        lr: Adam's learning rate (cosine schedule down to lr / 20).
+        warmup: optimizer steps over which the rate first rises linearly from lr / warmup to lr
+            (0, the default: none). Adam's first steps are sign steps of the full rate, before its
+            second-moment estimate exists (Liu et al. 2020, "On the variance of the adaptive
+            learning rate and beyond", Sec. 3): on the P2 data a fresh architecture-3 AEM's loss
+            goes 0.23 -> 2.8 after two steps and is back after five; a warm-up of 50 steps
+            removes the spike, but left the best validation MSE higher in 4 of 4 paired quick runs
+            (docs/learning.md), so the shipped recipe has none.
+        val_fraction: share of whole episodes held out for validation; seed: of the split, the
+            initialization and the draws.
         early_fraction: share of windows drawn among those that start at t = 0 (the source
             switching on); cold_fraction: share predicted from the latent state at rest, scored
             after ``burn_in`` actions (at most ``horizon - 1``: every window keeps a scored action).
@@ -182,6 +190,7 @@ class TrainConfig:
     steps_per_epoch: int = 60
     batch: int = 16
     lr: float = 3e-3
+    warmup: int = 0
     val_fraction: float = 0.2
     seed: int = 0
     early_fraction: float = 0.1
@@ -205,6 +214,8 @@ class TrainConfig:
                 raise ValueError(f"{name} must be a positive integer; got {getattr(self, name)}")
         if not (math.isfinite(self.lr) and self.lr > 0):
             raise ValueError(f"the learning rate must be finite and > 0; got {self.lr}")
+        if isinstance(self.warmup, bool) or not isinstance(self.warmup, int) or self.warmup < 0:
+            raise ValueError(f"warmup is a number of optimizer steps, an integer >= 0 (0: none); got {self.warmup!r}")
         for name in ("val_fraction", "early_fraction", "cold_fraction"):
             if not 0 <= getattr(self, name) < 1:
                 raise ValueError(f"{name} is a share of windows or episodes, in [0, 1); got {getattr(self, name)}")
@@ -244,10 +255,23 @@ class _Run:
 _NOT_SLIM = ("optimizer", "scheduler", "rng", "window_rng")
 
 
-def _schedule(cfg: TrainConfig, opt):
-    return torch.optim.lr_scheduler.CosineAnnealingLR(
-        opt, T_max=max(1, cfg.epochs * cfg.steps_per_epoch), eta_min=cfg.lr / 20
-    )
+def learning_rate_factor(step: int, total: int, warmup: int) -> float:
+    """The learning rate at optimizer step ``step`` (0, 1, ...) over ``lr``: a linear rise over the
+    first ``warmup`` steps, ``(step + 1) / warmup``, times the cosine decay to ``1 / 20`` over
+    ``total`` steps, ``r + (1 - r) (1 + cos(pi min(step, total) / total)) / 2`` with ``r = 1 / 20``
+    (Loshchilov & Hutter 2017, SGDR, eq. 5; with ``warmup = 0`` the schedule of the runs written
+    before the warm-up, which used ``CosineAnnealingLR``)."""
+    rise = 1.0 if step >= warmup else (step + 1) / warmup
+    r = 1.0 / 20
+    return rise * (r + (1 - r) * 0.5 * (1 + math.cos(math.pi * min(step, total) / total)))
+
+
+def optimizer(cfg: TrainConfig, net) -> tuple[torch.optim.Optimizer, torch.optim.lr_scheduler.LRScheduler]:
+    """Adam at ``cfg.lr`` over ``net``'s parameters and its schedule (:func:`learning_rate_factor`,
+    stepped once per optimizer step): the one place a run's optimizer is built."""
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    total, warmup = max(1, cfg.epochs * cfg.steps_per_epoch), int(cfg.warmup)
+    return opt, torch.optim.lr_scheduler.LambdaLR(opt, lambda step: learning_rate_factor(step, total, warmup))
 
 
 def _fresh(cfg: TrainConfig, out: Path, spec: dict, train_set) -> _Run:
@@ -261,8 +285,7 @@ def _fresh(cfg: TrainConfig, out: Path, spec: dict, train_set) -> _Run:
     net = build_model(cfg.model, spec, norm, cfg.preset, cfg.robot_encoder, cfg.architecture).to(cfg.device)
     picks = torch.randint(len(train_set), (64,), generator=torch.Generator().manual_seed(cfg.seed)).tolist()
     net.calibrate(next(iter(DataLoader(Subset(train_set, picks), batch_size=64))), cfg.scored_from)
-    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
-    return _Run(net, norm, opt, _schedule(cfg, opt), [], 0, torch.Generator().manual_seed(cfg.seed))
+    return _Run(net, norm, *optimizer(cfg, net), [], 0, torch.Generator().manual_seed(cfg.seed))
 
 
 def _started_from(cfg: TrainConfig, spec: dict) -> _Run:
@@ -279,8 +302,7 @@ def _started_from(cfg: TrainConfig, spec: dict) -> _Run:
     norm = Normalization.from_dict(ck["norm"])
     net = build_model(cfg.model, spec, norm, cfg.preset, cfg.robot_encoder, cfg.architecture).to(cfg.device)
     net.load_state_dict(ck["state"])
-    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
-    return _Run(net, norm, opt, _schedule(cfg, opt), [], 0, torch.Generator().manual_seed(cfg.seed))
+    return _Run(net, norm, *optimizer(cfg, net), [], 0, torch.Generator().manual_seed(cfg.seed))
 
 
 def _resumed(cfg: TrainConfig, last: Path, spec: dict) -> _Run:
@@ -312,11 +334,12 @@ def _resumed(cfg: TrainConfig, last: Path, spec: dict) -> _Run:
             "loaded for prediction (load_model) but not resumed: train into another --out"
         )
     net.load_state_dict(ck["state"])
-    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    opt, sched = optimizer(cfg, net)
     opt.load_state_dict(ck["optimizer"])
-    sched = _schedule(cfg, opt)
-    if "scheduler" in ck:
-        sched.load_state_dict(ck["scheduler"])
+    if "scheduler" in ck:  # the step count (runs written with CosineAnnealingLR: the same closed form)
+        sched.last_epoch = int(ck["scheduler"]["last_epoch"])
+        for group, factor in zip(opt.param_groups, sched.lr_lambdas):
+            group["lr"] = cfg.lr * factor(sched.last_epoch)
     torch.set_rng_state(ck["rng"])
     windows = torch.Generator().manual_seed(cfg.seed)
     if "window_rng" in ck:  # the window draws go on where they stopped (older checkpoints restart them)
@@ -497,6 +520,7 @@ def main(argv=None):
     ap.add_argument("--steps-per-epoch", type=int)
     ap.add_argument("--batch", type=int)
     ap.add_argument("--lr", type=float, default=3e-3)
+    ap.add_argument("--warmup", type=int, default=0, help="optimizer steps of the learning rate's linear rise")
     ap.add_argument("--log-weight", type=float, default=0.0, help="weight of the log-energy term (0: MSE alone)")
     ap.add_argument(
         "--architecture", type=int, default=LATEST_ARCHITECTURE, help="the AEM's (learning.aem.ARCHITECTURES)"
@@ -517,6 +541,7 @@ def main(argv=None):
         preset=args.preset,
         horizon=args.horizon,
         lr=args.lr,
+        warmup=args.warmup,
         seed=args.seed,
         resume=args.resume,
         device=args.device,

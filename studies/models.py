@@ -75,7 +75,8 @@ def _commands(config: str, name: str, data: dict, training: dict) -> list[str]:
         f"--preset {training['preset']} --horizon {training['horizon']} --epochs {training['epochs']} "
         f"--steps-per-epoch {training['steps_per_epoch']} --batch {training['batch']} --lr {training['lr']:g} "
         f"--seed {training['seed']} --robot-encoder {training.get('robot_encoder', 'mlp')} "
-        f"--log-weight {training.get('log_weight', 0.0):g} --architecture {training['architecture']}"
+        f"--log-weight {training.get('log_weight', 0.0):g} --architecture {training['architecture']} "
+        f"--warmup {training.get('warmup', 0)}"
     )
     return [gen, fit]
 
@@ -253,6 +254,7 @@ def _train_one(folder, run, name, training: dict, seed: int, device: str, progre
         steps_per_epoch=training["steps_per_epoch"],
         batch=training["batch"],
         lr=training["lr"],
+        warmup=training.get("warmup", 0),  # recipes written before the warm-up had none
         seed=int(seed),
         resume=True,
         device=device,

@@ -136,40 +136,46 @@ def _warm_batch(b=8, h=6):
 
 
 @pytest.mark.parametrize(
-    "architecture",
+    "architecture, warmup, bound",
     [
-        2,
+        (2, 0, 10),
         pytest.param(
             3,
+            0,
+            10,
             marks=pytest.mark.xfail(
                 strict=True,
-                reason="open: with two channels Adam's second step takes this warm window from 0.21 to 8.3 (39x)",
+                reason="open: without a warm-up Adam's second step takes this warm window from 0.21 to 8.3 (39x)",
             ),
         ),
+        (3, 50, 2),
     ],
 )
-def test_the_encoded_state_starts_at_the_output_scale_and_adam_does_not_blow_it_up(architecture):
+def test_the_encoded_state_starts_at_the_output_scale_and_adam_does_not_blow_it_up(architecture, warmup, bound):
     """After calibration (log_scale ~ 13 on the shipped data, a factor 4e5) the encoded initial
     condition entered in latent units and Adam's first steps took the warm-window MSE from 0.21 to
     382. In output units, an O(1) encoder output is an O(1) normalized energy whatever the scale,
-    and five Adam steps at the default rate keep a warm window's loss within 10x of its start
-    (architecture 2; architecture 3 does not yet: strict xfail, so a fix shows)."""
-    from learning.train import _loss
+    and the training's first six steps keep a warm window's loss within 10x of its start
+    (architecture 2, 4x at the second step). Architecture 3 does so only with the learning rate's
+    warm-up (within 2x); without it (the default: the warm-up did not lower the validation MSE)
+    Adam's second step, a sign step of the full rate, takes it to 39x: strict xfail, so a fix shows."""
+    from learning.train import TrainConfig, _loss, optimizer
 
     batch = _warm_batch()
     net = _aem(architecture)
     net.calibrate(batch, burn_in=2)  # as training does: the scale of the source-driven response
     assert float(net.log_scale.detach().min()) > 3  # the latent energies are far from the output's unit
-    opt = torch.optim.Adam(net.parameters(), lr=3e-3)
+    opt, sched = optimizer(TrainConfig(epochs=10, steps_per_epoch=100, warmup=warmup), net)
     losses = []
     for _ in range(6):
         loss = _loss(net, batch, "cpu", NORM)
-        losses.append(float(loss))
+        losses.append(float(loss.detach()))
         opt.zero_grad()
         loss.backward()
         torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
         opt.step()
-    assert losses[0] < 10 and max(losses) < 10 * losses[0], losses
+        sched.step()
+    assert losses[0] < 10 and max(losses) < bound * losses[0], losses
 
 
 def test_node_calibration_sets_its_readout_to_the_data_mean():

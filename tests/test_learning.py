@@ -389,10 +389,45 @@ def test_training_configuration_is_validated_in_physics_words():
         TrainConfig(log_weight=float("nan"))
     with pytest.raises(ValueError, match=r"unknown architecture 4; valid architectures are \[1, 2, 3\]"):
         TrainConfig(architecture=4)
+    for bad in (-1, 2.5, True):
+        with pytest.raises(ValueError, match=r"warmup is a number of optimizer steps, an integer >= 0"):
+            TrainConfig(warmup=bad)
     cfg = TrainConfig(horizon=4, burn_in=6)
     assert cfg.scored_from == 3  # a cold window keeps a scored action
     with pytest.raises(Exception):  # frozen
         cfg.lr = 1.0
+
+
+def test_the_schedule_is_torchs_cosine_after_a_linear_warm_up_and_resumes_where_it_stopped(tiny, tmp_path):
+    """Without a warm-up the rates are those of ``CosineAnnealingLR`` (the schedule of the runs written
+    before it, to rounding); with one, step ``s < W`` runs at ``(s + 1) / W`` of that; and a resumed run
+    starts at the rate of the step it stopped at, not at the first."""
+    import importlib
+
+    from learning.train import TrainConfig, learning_rate_factor, optimizer
+
+    tr = importlib.import_module("learning.train")
+    net = torch.nn.Linear(2, 1)
+    ref_opt = torch.optim.Adam(net.parameters(), lr=3e-3)
+    ref = torch.optim.lr_scheduler.CosineAnnealingLR(ref_opt, T_max=40, eta_min=3e-3 / 20)
+    opt, sched = optimizer(TrainConfig(epochs=4, steps_per_epoch=10, warmup=0), net)
+    warm, warm_sched = optimizer(TrainConfig(epochs=4, steps_per_epoch=10, warmup=8), torch.nn.Linear(2, 1))
+    for step in range(41):  # the runs stop at the last step (torch's cosine would rise again after it)
+        want = ref_opt.param_groups[0]["lr"]
+        assert math.isclose(opt.param_groups[0]["lr"], want, rel_tol=1e-9), step
+        rise = min(1.0, (step + 1) / 8)
+        assert math.isclose(warm.param_groups[0]["lr"], rise * want, rel_tol=1e-9), step
+        for o, s in ((ref_opt, ref), (opt, sched), (warm, warm_sched)):
+            o.step()
+            s.step()
+    assert math.isclose(learning_rate_factor(60, 40, 8), 1 / 20)  # past the end: the floor
+    out = tmp_path / "run"
+    opts = dict(horizon=3, steps_per_epoch=2, batch=2, warmup=3, progress=False)
+    train(tiny, out, "aem", epochs=1, **opts)
+    cfg = TrainConfig(model="aem", epochs=2, **{k: v for k, v in opts.items() if k != "progress"})
+    run = tr._resumed(cfg, out / "last.pt", WindowDataset(tiny, horizon=3).spec)
+    assert run.sched.last_epoch == 2
+    assert math.isclose(run.opt.param_groups[0]["lr"], 3e-3 * learning_rate_factor(2, 4, 3), rel_tol=1e-12)
 
 
 def test_an_unknown_data_policy_lists_the_valid_ones(tmp_path):
