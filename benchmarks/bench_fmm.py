@@ -47,8 +47,10 @@ def case(m: int, iprecs=(1, 2)) -> dict:
     h01 = _pair_hankels(centers, k)
     rng = np.random.default_rng(0)
     b = rng.standard_normal((m, 2 * ORDER + 1)) + 1j * rng.standard_normal((m, 2 * ORDER + 1))
-    translate(centers, h01, k, ORDER, b, False)  # compiled before timing
-    row = dict(M=m, proxy_points=m * PROXY, direct_s=best_time(lambda: translate(centers, h01, k, ORDER, b, False), 2))
+    translate(centers, h01, k, ORDER, b, False, ORDER)  # compiled before timing
+    row = dict(
+        M=m, proxy_points=m * PROXY, direct_s=best_time(lambda: translate(centers, h01, k, ORDER, b, False, ORDER), 2)
+    )
     ang = 2 * np.pi * np.arange(PROXY) / PROXY
     ring = 0.3 * np.stack([np.cos(ang), np.sin(ang)])
     src = np.ascontiguousarray((centers.T[:, :, None] + ring[:, None, :]).reshape(2, -1))

@@ -14,6 +14,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+#: LLVM may reorder the sums of the translation product (vectorized; the result changes by rounding,
+#: ~1e-15 relative, measured): no other fast-math licence (NaN and infinity keep their meaning).
+_REASSOCIATE = {"reassoc", "contract"}
+
 
 @njit(cache=True, inline="always")
 def _waves(h0, h1, dx, dy, k, qmax, hbuf, out):
@@ -51,48 +55,127 @@ def _pair_waves(centers, h01, j, el, k, qmax, hbuf, out):
     )
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, inline="always")
+def _row_waves(centers, h01, k, j, qe, conjugate, hr, hi, zinv, er, ei, pr, pi, wr, wi):
+    """The waves of row ``j`` over every partner ``l``, by order difference: ``wr[qe + d, l] + i
+    wi[qe + d, l] = H~_d(k r_jl) e^{i d phi_jl}`` for ``d = -qe..qe``, with ``H~ = H`` or, if
+    ``conjugate``, ``conj(H)``; zero at ``l = j``. Real and imaginary parts in rows over ``l``, so
+    that each loop over the partners vectorizes (the other arrays: (qe + 1, M) and (M,) scratch)."""
+    m_count = centers.shape[0]
+    sign_im = -1.0 if conjugate else 1.0
+    for el in range(m_count):
+        dx = centers[j, 0] - centers[el, 0]
+        dy = centers[j, 1] - centers[el, 1]
+        r = np.hypot(dx, dy)
+        if el == j:  # any finite values: the column is zeroed below
+            dx, dy, r = 1.0, 0.0, 1.0
+        er[el] = dx / r
+        ei[el] = dy / r
+        zinv[el] = 1.0 / (k * r)
+        hr[0, el] = h01[j, el, 0].real
+        hi[0, el] = sign_im * h01[j, el, 0].imag
+        if qe >= 1:
+            hr[1, el] = h01[j, el, 1].real
+            hi[1, el] = sign_im * h01[j, el, 1].imag
+        pr[el] = 1.0
+        pi[el] = 0.0
+        wr[qe, el] = hr[0, el]
+        wi[qe, el] = hi[0, el]
+    for m in range(1, qe):  # H_{m+1} = (2 m / z) H_m - H_{m-1} (a real factor: conj(H) obeys it too)
+        for el in range(m_count):
+            f = 2.0 * m * zinv[el]
+            hr[m + 1, el] = f * hr[m, el] - hr[m - 1, el]
+            hi[m + 1, el] = f * hi[m, el] - hi[m - 1, el]
+    sign = 1.0
+    for q in range(1, qe + 1):  # e^{i q phi} by repeated products; H_{-q} e^{-i q phi} = (-1)^q H_q conj(e^{i q phi})
+        sign = -sign
+        for el in range(m_count):
+            a = pr[el] * er[el] - pi[el] * ei[el]
+            b = pr[el] * ei[el] + pi[el] * er[el]
+            pr[el] = a
+            pi[el] = b
+            hre = hr[q, el]
+            him = hi[q, el]
+            wr[qe + q, el] = hre * a - him * b
+            wi[qe + q, el] = hre * b + him * a
+            wr[qe - q, el] = sign * (hre * a + him * b)
+            wi[qe - q, el] = sign * (him * a - hre * b)
+    for q in range(2 * qe + 1):
+        wr[q, j] = 0.0
+        wi[q, j] = 0.0
+
+
+@njit(cache=True, parallel=True, fastmath=_REASSOCIATE)
 def translate(centers, h01, k, nmax, x, adjoint, low):
     """The translation part of the Foldy-Lax operator applied to padded coefficients ``x`` (M, W).
 
     Forward (``adjoint`` False): ``y_{jn} = sum_{l != j} sum_m h_{m-n}(c_j - c_l) x_{lm}``, i.e.
     ``y = S x`` with ``(S_{jl})_{nm} = h_{m-n}(c_j - c_l)`` (Martin 2006, eq. 4.53). Adjoint:
-    ``y = S^H x``, ``(S^H)_{(jn),(lm)} = conj(h_{n-m}(c_l - c_j)) = conj((-1)^{n-m} h_{n-m}(c_j - c_l))``.
+    ``y = S^H x``, ``(S^H)_{(jn),(lm)} = conj(h_{n-m}(c_l - c_j)) = conj((-1)^{n-m} h_{n-m}(c_j - c_l))``,
+    which at ``d = m - n`` is ``conj(H_d) e^{i d phi}`` (``h_{-d} = (-1)^d H_d e^{-i d phi}``, DLMF
+    10.4.2): the forward waves with ``H`` conjugated and the phase kept.
+
+    Rows ``j`` in parallel; each holds the waves of all its partners by order difference
+    (:func:`_row_waves`, the orders ``|m - n| <= nmax + low`` only), and ``y_{jn} = sum_m sum_l
+    w_{m-n, l} x_{lm}`` is a sum over the partners that vectorizes, three orders ``n`` at a time
+    sharing each load of ``x`` (about 4.7x the earlier pass over the pairs at M = 1,000).
 
     Args:
         centers: (M, 2) m; h01: (M, M, 2) ``H_0, H_1`` of ``k |c_j - c_l|`` (diagonal unused);
         k: wavenumber (rad/m); nmax: highest order (W = 2 nmax + 1); x: (M, W) complex;
         low: the highest order ``|m|`` of ``x`` that may be non-zero (``nmax``: all; a lower one
-            skips the rest, ``(2 low + 1) / W`` of the work: the coarse level's products).
+            skips the rest, ``(2 low + 1) / W`` of the sums: the coarse level's products).
     """
     m_count = centers.shape[0]
     w = 2 * nmax + 1
-    qmax = 2 * nmax
+    qe = nmax + low  # the highest |m - n| the product meets
     m_lo, m_hi = nmax - low, nmax + low + 1
+    xr = np.ascontiguousarray(x.real.T)  # (W, M): the partners along rows
+    xi = np.ascontiguousarray(x.imag.T)
     y = np.zeros((m_count, w), dtype=np.complex128)
     for j in prange(m_count):
-        hbuf = np.empty(qmax + 1, dtype=np.complex128)
-        wav = np.empty(2 * qmax + 1, dtype=np.complex128)
-        acc = np.zeros(w, dtype=np.complex128)
-        for el in range(m_count):
-            if el == j:
-                continue
-            _pair_waves(centers, h01, j, el, k, qmax, hbuf, wav)
-            if adjoint:
-                for n in range(w):
-                    s = complex(0.0, 0.0)
-                    for mm in range(m_lo, m_hi):
-                        d = n - mm  # order n - m; (-1)^(n-m)
-                        v = wav[qmax + d].conjugate()
-                        s += (-v if d % 2 else v) * x[el, mm]
-                    acc[n] += s
-            else:
-                for n in range(w):
-                    s = complex(0.0, 0.0)
-                    for mm in range(m_lo, m_hi):
-                        s += wav[qmax + mm - n] * x[el, mm]
-                    acc[n] += s
-        y[j] = acc
+        hr = np.empty((qe + 1, m_count))
+        hi = np.empty((qe + 1, m_count))
+        zinv = np.empty(m_count)
+        er = np.empty(m_count)
+        ei = np.empty(m_count)
+        pr = np.empty(m_count)
+        pi = np.empty(m_count)
+        wr = np.empty((2 * qe + 1, m_count))
+        wi = np.empty((2 * qe + 1, m_count))
+        _row_waves(centers, h01, k, j, qe, adjoint, hr, hi, zinv, er, ei, pr, pi, wr, wi)
+        n0 = 0
+        while n0 + 3 <= w:  # orders n0, n0 + 1, n0 + 2: d = m - n is qe + mm - n0 minus 0, 1, 2
+            s0r = 0.0
+            s0i = 0.0
+            s1r = 0.0
+            s1i = 0.0
+            s2r = 0.0
+            s2i = 0.0
+            for mm in range(m_lo, m_hi):  # |mm - n| <= qe for every n: no order falls outside
+                d = qe + mm - n0
+                for el in range(m_count):
+                    ar = xr[mm, el]
+                    ai = xi[mm, el]
+                    s0r += wr[d, el] * ar - wi[d, el] * ai
+                    s0i += wr[d, el] * ai + wi[d, el] * ar
+                    s1r += wr[d - 1, el] * ar - wi[d - 1, el] * ai
+                    s1i += wr[d - 1, el] * ai + wi[d - 1, el] * ar
+                    s2r += wr[d - 2, el] * ar - wi[d - 2, el] * ai
+                    s2i += wr[d - 2, el] * ai + wi[d - 2, el] * ar
+            y[j, n0] = complex(s0r, s0i)
+            y[j, n0 + 1] = complex(s1r, s1i)
+            y[j, n0 + 2] = complex(s2r, s2i)
+            n0 += 3
+        for n in range(n0, w):
+            sr = 0.0
+            si = 0.0
+            for mm in range(m_lo, m_hi):
+                d = qe + mm - n
+                for el in range(m_count):
+                    sr += wr[d, el] * xr[mm, el] - wi[d, el] * xi[mm, el]
+                    si += wr[d, el] * xi[mm, el] + wi[d, el] * xr[mm, el]
+            y[j, n] = complex(sr, si)
     return y
 
 

@@ -51,6 +51,30 @@ def _rel(a, b):
     return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
 
 
+@pytest.mark.parametrize("nmax, low", [(5, 5), (5, 1), (5, 0), (0, 0), (1, 1)])
+def test_the_matrix_free_product_is_the_dense_translation_matrix(nmax, low):
+    """The compiled product (rows of waves by order difference, three orders at a time, the
+    adjoint from conjugated Hankel values) against the assembled ``S`` of the dense solver and its
+    conjugate transpose, for vectors with only the orders ``|m| <= low``: agreement to rounding."""
+    from scatter._translation_kernels import translate
+    from scatter.iterative import _pair_hankels
+    from scatter.multiple import translation_matrix
+
+    cyl = mixed_layout(17, seed=3)
+    k = 2 * np.pi * WORLD.frequency / WORLD.medium.sound_speed
+    width = 2 * nmax + 1
+    _, smat = translation_matrix(cyl.centers, k, nmax, np.ones(17 * width, bool))
+    rng = np.random.default_rng(4)
+    x = rng.standard_normal((17, width)) + 1j * rng.standard_normal((17, width))
+    x[:, : nmax - low] = 0.0
+    x[:, nmax + low + 1 :] = 0.0
+    h01 = _pair_hankels(cyl.centers, k)
+    forward = translate(cyl.centers, h01, k, nmax, x, False, low)
+    adjoint = translate(cyl.centers, h01, k, nmax, x, True, low)
+    assert _rel(forward.ravel(), smat @ x.ravel()) < 1e-12
+    assert _rel(adjoint.ravel(), smat.conj().T @ x.ravel()) < 1e-12
+
+
 @pytest.mark.parametrize("m, source", [(40, "line"), (120, "plane")])
 def test_iterative_agrees_with_the_dense_solver(m, source):
     """Coefficients to 1e-8 relative and the TSCS and region-energy gradients to 1e-6 (issue goals),
