@@ -23,8 +23,8 @@ restricted to the orders ``|n| <= p`` of every cylinder, ``A_c = R A R^T``, is f
 the preconditioner is the two-level multiplicative one ``P^-1 = B^-1 + R^T A_c^-1 R (I - A B^-1)``
 (``B``: the boxes; the coarse correction of two-grid and deflation methods, "A-DEF2" in Tang,
 Nabben, Vuik & Erlangga, J. Sci. Comput. 39 (2009) 340), which costs one more product per iteration,
-restricted to the coarse orders (a fraction ``(2 p + 1) / W`` of a full one's multiply-adds; the
-waves of each pair are computed as for a full one). ``p`` (automatic) is the highest order that
+restricted to the coarse orders (a fraction ``(2 p + 1) / W`` of a full one's multiply-adds, and
+only the waves of orders up to ``nmax + p``). ``p`` (automatic) is the highest order that
 scatters strongly, ``max_j |T_{j,p}| >= COARSE_T``: the orders above it scatter weakly and their
 interactions converge in few iterations. On the lattice (p = 2): 10, 14 and 23 iterations at M =
 100, 300 and 1,000.

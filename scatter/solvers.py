@@ -59,9 +59,10 @@ def _solve_iterative(cylinders, source, frequency, medium, order=None, order_tol
 
 
 #: ``method="auto"`` takes the dense LU up to this many unknowns (where it is as fast as GMRES or
-#: faster: at M = 300 lattice cylinders of order 7, 4,500 unknowns, both took about 13 s with the
-#: gradient, docs/benchmarks.md) and while its memory fits; GMRES beyond.
-AUTO_DENSE_UNKNOWNS = 4500
+#: faster: on the benchmark's lattice at order 7, with the gradient, 0.23 s against 0.31 s at M = 100,
+#: 1,500 unknowns, and GMRES 1.4x faster at M = 150; benchmarks/results/iterative_auto.txt) and
+#: while its memory fits; GMRES beyond.
+AUTO_DENSE_UNKNOWNS = 1500
 
 
 def choose_method(cylinders: Cylinders, orders: np.ndarray) -> str:
