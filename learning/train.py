@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import numbers
 import os
 import time
 from dataclasses import asdict, dataclass
@@ -167,7 +168,7 @@ class TrainConfig:
             learning rate and beyond", Sec. 3): on the P2 data a fresh architecture-3 AEM's loss
             goes 0.23 -> 2.8 after two steps and is back after five; a warm-up of 50 steps
             removes the spike, but left the best validation MSE higher in 4 of 4 paired quick runs
-            (docs/learning.md), so the shipped recipe has none.
+            at 50 steps (docs/results/warmup/results.md), so the shipped recipe has none.
         val_fraction: share of whole episodes held out for validation; seed: of the split, the
             initialization and the draws.
         early_fraction: share of windows drawn among those that start at t = 0 (the source
@@ -214,7 +215,7 @@ class TrainConfig:
                 raise ValueError(f"{name} must be a positive integer; got {getattr(self, name)}")
         if not (math.isfinite(self.lr) and self.lr > 0):
             raise ValueError(f"the learning rate must be finite and > 0; got {self.lr}")
-        if isinstance(self.warmup, bool) or not isinstance(self.warmup, int) or self.warmup < 0:
+        if isinstance(self.warmup, bool) or not isinstance(self.warmup, numbers.Integral) or self.warmup < 0:
             raise ValueError(f"warmup is a number of optimizer steps, an integer >= 0 (0: none); got {self.warmup!r}")
         for name in ("val_fraction", "early_fraction", "cold_fraction"):
             if not 0 <= getattr(self, name) < 1:
@@ -338,8 +339,10 @@ def _resumed(cfg: TrainConfig, last: Path, spec: dict) -> _Run:
     opt.load_state_dict(ck["optimizer"])
     if "scheduler" in ck:  # the step count (runs written with CosineAnnealingLR: the same closed form)
         sched.last_epoch = int(ck["scheduler"]["last_epoch"])
-        for group, factor in zip(opt.param_groups, sched.lr_lambdas):
-            group["lr"] = cfg.lr * factor(sched.last_epoch)
+        sched.base_lrs = [group["initial_lr"] for group in opt.param_groups]  # the checkpoint's rate
+        for group, base, factor in zip(opt.param_groups, sched.base_lrs, sched.lr_lambdas):
+            group["lr"] = base * factor(sched.last_epoch)
+        sched._last_lr = [group["lr"] for group in opt.param_groups]
     torch.set_rng_state(ck["rng"])
     windows = torch.Generator().manual_seed(cfg.seed)
     if "window_rng" in ck:  # the window draws go on where they stopped (older checkpoints restart them)

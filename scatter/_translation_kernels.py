@@ -118,7 +118,8 @@ def translate(centers, h01, k, nmax, x, adjoint, low):
     Rows ``j`` in parallel; each holds the waves of all its partners by order difference
     (:func:`_row_waves`, the orders ``|m - n| <= nmax + low`` only), and ``y_{jn} = sum_m sum_l
     w_{m-n, l} x_{lm}`` is a sum over the partners that vectorizes, three orders ``n`` at a time
-    sharing each load of ``x`` (about 4.7x the earlier pass over the pairs at M = 1,000).
+    sharing each load of ``x`` (the M = 1,000 lattice of docs/benchmarks.md: solve, TSCS and gradient
+    in 13.5 s against 31.2 s with the earlier pass over the pairs).
 
     Args:
         centers: (M, 2) m; h01: (M, M, 2) ``H_0, H_1`` of ``k |c_j - c_l|`` (diagonal unused);

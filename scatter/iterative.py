@@ -103,6 +103,8 @@ class IterativeSystem(ScatteringSystem):
         from ._translation_kernels import translate
 
         low = self.nmax if low is None else int(low)
+        if not 0 <= low <= self.nmax:  # the compiled loop does not check its bounds
+            raise ValueError(f"low must be an order in 0..{self.nmax} (the highest of the system); got {low}")
         centers, padded = self.cylinders.centers, np.ascontiguousarray(padded)
         return translate(centers, self.h01, self.k, self.nmax, padded, adjoint, low)
 

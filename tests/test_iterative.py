@@ -69,6 +69,7 @@ def test_the_matrix_free_product_is_the_dense_translation_matrix(nmax, low):
     x[:, : nmax - low] = 0.0
     x[:, nmax + low + 1 :] = 0.0
     h01 = _pair_hankels(cyl.centers, k)
+    h01[np.arange(17), np.arange(17)] = np.nan  # the kernel must not read a cylinder's pair with itself
     forward = translate(cyl.centers, h01, k, nmax, x, False, low)
     adjoint = translate(cyl.centers, h01, k, nmax, x, True, low)
     assert _rel(forward.ravel(), smat @ x.ravel()) < 1e-12

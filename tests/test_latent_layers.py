@@ -145,7 +145,7 @@ def _warm_batch(b=8, h=6):
             10,
             marks=pytest.mark.xfail(
                 strict=True,
-                reason="open: without a warm-up Adam's second step takes this warm window from 0.21 to 8.3 (39x)",
+                reason="open: without a warm-up Adam's first step takes this warm window from 0.21 to 8.3 (39x)",
             ),
         ),
         (3, 50, 2),
@@ -156,9 +156,9 @@ def test_the_encoded_state_starts_at_the_output_scale_and_adam_does_not_blow_it_
     condition entered in latent units and Adam's first steps took the warm-window MSE from 0.21 to
     382. In output units, an O(1) encoder output is an O(1) normalized energy whatever the scale,
     and the training's first six steps keep a warm window's loss within 10x of its start
-    (architecture 2, 4x at the second step). Architecture 3 does so only with the learning rate's
+    (architecture 2, 4x after the first step). Architecture 3 does so only with the learning rate's
     warm-up (within 2x); without it (the default: the warm-up did not lower the validation MSE)
-    Adam's second step, a sign step of the full rate, takes it to 39x: strict xfail, so a fix shows."""
+    Adam's first step, a sign step of the full rate, takes it to 39x: strict xfail, so a fix shows."""
     from learning.train import TrainConfig, _loss, optimizer
 
     batch = _warm_batch()

@@ -425,9 +425,21 @@ def test_the_schedule_is_torchs_cosine_after_a_linear_warm_up_and_resumes_where_
     opts = dict(horizon=3, steps_per_epoch=2, batch=2, warmup=3, progress=False)
     train(tiny, out, "aem", epochs=1, **opts)
     cfg = TrainConfig(model="aem", epochs=2, **{k: v for k, v in opts.items() if k != "progress"})
-    run = tr._resumed(cfg, out / "last.pt", WindowDataset(tiny, horizon=3).spec)
+    spec = WindowDataset(tiny, horizon=3).spec
+    run = tr._resumed(cfg, out / "last.pt", spec)
     assert run.sched.last_epoch == 2
     assert math.isclose(run.opt.param_groups[0]["lr"], 3e-3 * learning_rate_factor(2, 4, 3), rel_tol=1e-12)
+    # a checkpoint written before the warm-up holds CosineAnnealingLR's state: it resumes on the same cosine
+    ck = torch.load(out / "last.pt", weights_only=False)
+    old_opt = torch.optim.Adam(torch.nn.Linear(2, 1).parameters(), lr=3e-3)
+    old = torch.optim.lr_scheduler.CosineAnnealingLR(old_opt, T_max=4, eta_min=3e-3 / 20)
+    for _ in range(2):
+        old_opt.step()
+        old.step()
+    ck["scheduler"] = old.state_dict()
+    torch.save(ck, out / "last.pt")
+    run = tr._resumed(TrainConfig(model="aem", epochs=2, horizon=3, steps_per_epoch=2, batch=2), out / "last.pt", spec)
+    assert math.isclose(run.opt.param_groups[0]["lr"], old_opt.param_groups[0]["lr"], rel_tol=1e-12)
 
 
 def test_an_unknown_data_policy_lists_the_valid_ones(tmp_path):
