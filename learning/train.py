@@ -168,7 +168,7 @@ class TrainConfig:
             learning rate and beyond", Sec. 3): on the P2 data a fresh architecture-3 AEM's loss
             goes 0.23 -> 2.8 after two steps and is back after five; a warm-up of 50 steps
             removes the spike, but left the best validation MSE higher in 4 of 4 paired quick runs
-            at 50 steps (docs/results/warmup/results.md), so the shipped recipe has none.
+            at 50 steps (docs/experiments/warmup/results.md), so the shipped recipe has none.
         val_fraction: share of whole episodes held out for validation; seed: of the split, the
             initialization and the draws.
         early_fraction: share of windows drawn among those that start at t = 0 (the source

@@ -1,7 +1,7 @@
-"""Paired quick runs with the learning rate's warm-up (docs/results/warmup/results.md).
+"""Paired quick runs with the learning rate's warm-up (docs/experiments/warmup/results.md).
 
-    python docs/results/warmup/run.py P2:aem:0:50 ...   # config:model:training seed:warmup, 2 workers
-    python docs/results/warmup/run.py collect          # results.csv and the table of results.md
+    python docs/experiments/warmup/run.py P2:aem:0:50 ...   # config:model:training seed:warmup, 2 workers
+    python docs/experiments/warmup/run.py collect          # results.csv and the table of results.md
 
 Each job repeats a shipped quick model's training (its config.json under SHIPPED_RUNS: dataset,
 split, seed and options) with ``warmup`` steps, into OUT; warmup 0 is the shipped run itself.
@@ -16,12 +16,29 @@ from pathlib import Path
 SHIPPED_RUNS = Path("/work/retrain3/out/training")  # the runs behind studies/checkpoints/quick
 OUT = Path("/work/warm/out")
 HERE = Path(__file__).resolve().parent
-KEEP = ("preset", "horizon", "epochs", "steps_per_epoch", "batch", "lr", "val_fraction", "early_fraction",
-        "cold_fraction", "burn_in", "robot_encoder", "log_weight", "architecture")
+KEEP = (
+    "preset",
+    "horizon",
+    "epochs",
+    "steps_per_epoch",
+    "batch",
+    "lr",
+    "val_fraction",
+    "early_fraction",
+    "cold_fraction",
+    "burn_in",
+    "robot_encoder",
+    "log_weight",
+    "architecture",
+)
 
 
 def run(config, model, seed, warmup):
-    return SHIPPED_RUNS / config / model / f"seed{seed}" if warmup == 0 else OUT / config / f"{model}-w{warmup}" / f"seed{seed}"
+    return (
+        SHIPPED_RUNS / config / model / f"seed{seed}"
+        if warmup == 0
+        else OUT / config / f"{model}-w{warmup}" / f"seed{seed}"
+    )
 
 
 def one(job):
@@ -32,8 +49,17 @@ def one(job):
 
     config, model, seed, warmup = job
     src = json.loads((SHIPPED_RUNS / config / model / f"seed{seed}" / "config.json").read_text())
-    _, hist = train(src["data"], run(*job), model, seed=seed, warmup=warmup, resume=True, progress=False,
-                    threads=1, **{k: src[k] for k in KEEP})
+    _, hist = train(
+        src["data"],
+        run(*job),
+        model,
+        seed=seed,
+        warmup=warmup,
+        resume=True,
+        progress=False,
+        threads=1,
+        **{k: src[k] for k in KEEP},
+    )
     return job, min(h["val"] for h in hist)
 
 
@@ -46,8 +72,16 @@ def collect():
         for seed in seeds:
             for warmup in (0, 10, 50):
                 ck = torch.load(run("P2", model, seed, warmup) / "last.pt", weights_only=False)
-                rows.append(dict(config="P2", model=model, training_seed=seed, warmup=warmup,
-                                 best_validation_mse=min(h["val"] for h in ck["history"]), epochs=len(ck["history"])))
+                rows.append(
+                    dict(
+                        config="P2",
+                        model=model,
+                        training_seed=seed,
+                        warmup=warmup,
+                        best_validation_mse=min(h["val"] for h in ck["history"]),
+                        epochs=len(ck["history"]),
+                    )
+                )
     df = pd.DataFrame(rows)
     df.to_csv(HERE / "results.csv", index=False)
     table = df.pivot_table(index=["model", "training_seed"], columns="warmup", values="best_validation_mse")

@@ -1,32 +1,63 @@
 """The first 30 optimizer steps of a fresh quick run (P2, seed 0, the shipped options) with and without the
 warm-up: the loss on one fixed batch of 32 windows before each step.
 
-    python docs/results/warmup/spike.py P2 aem 0 > spike.txt   (and 50)
+    python docs/experiments/warmup/spike.py P2 aem 0 > spike.txt   (and 50)
 """
-import json, sys, torch
+
 import importlib
-tr = importlib.import_module("learning.train")
-from learning.windows import WindowDataset
-from learning.train import split_episodes
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+import torch
 from torch.utils.data import DataLoader, Subset
+
+from learning.train import split_episodes
+from learning.windows import WindowDataset
+
+tr = importlib.import_module("learning.train")  # the module (learning.train is also the function)
+
 torch.set_num_threads(2)
 config, model, warm = sys.argv[1], sys.argv[2], int(sys.argv[3])
 src = json.load(open(f"/work/retrain3/out/training/{config}/{model}/seed0/config.json"))
-keep = {k: src[k] for k in ("preset","horizon","epochs","steps_per_epoch","batch","lr","val_fraction","early_fraction","cold_fraction","burn_in","robot_encoder","log_weight","architecture")}
+keep = {
+    k: src[k]
+    for k in (
+        "preset",
+        "horizon",
+        "epochs",
+        "steps_per_epoch",
+        "batch",
+        "lr",
+        "val_fraction",
+        "early_fraction",
+        "cold_fraction",
+        "burn_in",
+        "robot_encoder",
+        "log_weight",
+        "architecture",
+    )
+}
 cfg = tr.TrainConfig(model=model, seed=0, warmup=warm, **keep)
 full = WindowDataset(src["data"], horizon=cfg.horizon)
 tr_eps, va_eps = split_episodes(full.episodes(), cfg.val_fraction, cfg.seed)
 train_set = WindowDataset(src["data"], horizon=cfg.horizon, episodes=tr_eps)
-import tempfile
-run = tr._fresh(cfg, __import__("pathlib").Path(tempfile.mkdtemp()), full.spec, train_set)
+run = tr._fresh(cfg, Path(tempfile.mkdtemp()), full.spec, train_set)
 net, opt, sched, gen = run.net, run.opt, run.sched, run.windows
 g = torch.Generator().manual_seed(5)
-fixed = next(iter(DataLoader(Subset(train_set, torch.randint(len(train_set), (32,), generator=g).tolist()), batch_size=32)))
+fixed = next(
+    iter(DataLoader(Subset(train_set, torch.randint(len(train_set), (32,), generator=g).tolist()), batch_size=32))
+)
 picks = torch.randint(len(train_set), (30 * 16,), generator=gen).tolist()
 out = []
 for i, b in enumerate(DataLoader(Subset(train_set, picks), batch_size=16)):
     with torch.no_grad():
         out.append(round(float(tr._loss(net, fixed, "cpu", run.norm)), 3))
     loss = tr._loss(net, b, "cpu", run.norm, cfg.cold_fraction, cfg.scored_from, gen, cfg.log_weight)
-    opt.zero_grad(); loss.backward(); torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0); opt.step(); sched.step()
+    opt.zero_grad()
+    loss.backward()
+    torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
+    opt.step()
+    sched.step()
 print(config, model, warm, out)
