@@ -17,28 +17,13 @@ from learning.train import split_episodes
 from learning.windows import WindowDataset
 
 tr = importlib.import_module("learning.train")  # the module (learning.train is also the function)
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from run import KEEP, SHIPPED_RUNS  # noqa: E402  (the runs and options of run.py)
 
 torch.set_num_threads(2)
 config, model, warm = sys.argv[1], sys.argv[2], int(sys.argv[3])
-src = json.load(open(f"/work/retrain3/out/training/{config}/{model}/seed0/config.json"))
-keep = {
-    k: src[k]
-    for k in (
-        "preset",
-        "horizon",
-        "epochs",
-        "steps_per_epoch",
-        "batch",
-        "lr",
-        "val_fraction",
-        "early_fraction",
-        "cold_fraction",
-        "burn_in",
-        "robot_encoder",
-        "log_weight",
-        "architecture",
-    )
-}
+src = json.loads((SHIPPED_RUNS / config / model / "seed0" / "config.json").read_text())
+keep = {k: src[k] for k in KEEP}
 cfg = tr.TrainConfig(model=model, seed=0, warmup=warm, **keep)
 full = WindowDataset(src["data"], horizon=cfg.horizon)
 tr_eps, va_eps = split_episodes(full.episodes(), cfg.val_fraction, cfg.seed)
