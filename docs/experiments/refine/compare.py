@@ -22,8 +22,12 @@ def main() -> None:
         r = np.log(g.ratio)
         half = 2.571 * r.std(ddof=1) / np.sqrt(len(r))  # Student's t, 5 degrees of freedom, 95 %
         lo, hi = np.exp(r.mean() - half), np.exp(r.mean() + half)
-        print(f"{task}: geometric mean of r10 / r0 {np.exp(r.mean()):.3f}, 95 % interval [{lo:.3f}, {hi:.3f}], n {len(r)}")
-    print(f"planning time per action: {a.plan_s_per_action.mean():.3f} s (r0), {b.plan_s_per_action.mean():.3f} s (r10)")
+        print(
+            f"{task}: geometric mean of r10 / r0 {np.exp(r.mean()):.3f}, 95 % interval [{lo:.3f}, {hi:.3f}], n {len(r)}"
+        )
+    print(
+        f"planning time per action: {a.plan_s_per_action.mean():.3f} s (r0), {b.plan_s_per_action.mean():.3f} s (r10)"
+    )
 
 
 if __name__ == "__main__":
