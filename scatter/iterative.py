@@ -205,19 +205,13 @@ class IterativeSystem(ScatteringSystem):
 
     def translation_gradient(self, mu: np.ndarray) -> np.ndarray:
         """``sum_l G_{jl} - sum_l G_{lj}`` (M, 2) complex (see :mod:`scatter.gradients`), on the fly."""
+        from numba import get_num_threads
+
         from ._translation_kernels import translation_gradient
 
         mu = np.ascontiguousarray(mu)
-        chunks = _chunks(len(self.cylinders))
+        chunks = max(1, min(len(self.cylinders), 4 * get_num_threads()))  # a few blocks per thread balance the load
         return translation_gradient(self.cylinders.centers, self.h01, self.k, self.nmax, mu, self.scattered, chunks)
-
-
-def _chunks(m: int) -> int:
-    """Accumulators of the compiled pair loops: a few per thread balance the load (at least 1, at
-    most one per cylinder)."""
-    from numba import get_num_threads
-
-    return max(1, min(m, 4 * get_num_threads()))
 
 
 def _pair_hankels(centers: np.ndarray, k: float) -> np.ndarray:
