@@ -7,10 +7,15 @@ t = 0 from their first observation) and
 measures the relative L2 error of the predicted ``E_sc`` against the FDTD truth over every step.
 
 Writes ``prediction.csv`` / ``.md`` (tidy: config, task = predict, method in {aem, aem_nopml, node},
-seed = held-out episode, metric = relative L2 error of E_sc), ``summary.csv`` / ``.md``,
-``prediction.png`` (truth and the three predictions over 0.2 s, like the paper's Fig. 3, and the
-error against the horizon) and each model's checkpoint, loss curve and configuration under
-``models/``.
+seed = held-out episode, training_seed, metric = relative L2 error of E_sc), ``summary.csv`` /
+``.md``, ``prediction.png`` (truth and the three predictions of training seed 0 over 0.2 s, like the
+paper's Fig. 3, and the error of each model) and each model's checkpoint, loss curve and
+configuration under ``models/<model>/seed<k>``.
+
+Training seed ``k`` (``training_seeds`` of the preset: 3 in quick and full) trains the three models
+on its own dataset, family ``seed + k`` of the training stream (``data/train/seed<k>``), from its own
+initialization, as :mod:`studies.models` does for the table; every seed is evaluated on the same
+held-out episodes (``data/test``), so the models can be compared paired.
 
     python -m studies prediction --quick --out results/prediction
 """
@@ -49,6 +54,7 @@ PRESETS = {
         model_preset="cpu",
         lr=3e-3,
         robot_encoder="mlp",
+        training_seeds=2,  # the seeds' plumbing is what the smoke run tests
     ),
     "quick": dict(
         config="R",
@@ -64,6 +70,7 @@ PRESETS = {
         model_preset="cpu",
         lr=3e-3,
         robot_encoder="mlp",
+        training_seeds=3,
     ),
     "full": dict(
         config="R",
@@ -79,6 +86,7 @@ PRESETS = {
         model_preset="paper",
         lr=1e-3,
         robot_encoder="mlp",
+        training_seeds=3,
     ),
 }
 # R's cylinders stay where they are and only their radii change: the robot encoder is the MLP of the
@@ -100,6 +108,59 @@ def rollout(model, episode: dict) -> np.ndarray:
 
 def relative_l2(pred, truth) -> float:
     return float(np.linalg.norm(pred - truth) / np.linalg.norm(truth))
+
+
+def _grid(df: pd.DataFrame, method: str) -> np.ndarray:
+    """(training seeds, held-out episodes) errors of one model (a folder written before training
+    seeds were added holds one, seed 0)."""
+    g = df[df.method == method]
+    seeds = g.training_seed if "training_seed" in g else pd.Series(0, index=g.index)
+    return g.assign(training_seed=seeds).pivot(index="training_seed", columns="seed", values="metric").to_numpy()
+
+
+def summarize(df: pd.DataFrame) -> pd.DataFrame:
+    """Per model: the mean and standard deviation of the error over every (training seed, episode),
+    the spread of the per-seed means (their standard deviation, ``ddof = 1``; NaN for one seed),
+    the error over the first 20 actions and of ``E_focus``."""
+    rows = []
+    for name, g in df.groupby("method", sort=False):
+        per_seed = _grid(df, name).mean(axis=1)
+        rows.append(
+            {
+                "method": name,
+                "mean": g.metric.mean(),
+                "std": g.metric.std(ddof=0),
+                "seed_means_std": float(np.std(per_seed, ddof=1)) if per_seed.size > 1 else float("nan"),
+                "training_seeds": per_seed.size,
+                "episodes": len(g) // per_seed.size,
+                "first_20_actions": g.error_first_20_actions.mean(),
+                "focus": g.focus_error.mean(),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def goals(df: pd.DataFrame) -> list[str]:
+    """The prediction goals of the AEM issue, each with its 95 % interval over training seeds and
+    held-out episodes (:func:`studies.intervals.ratio_interval`): the AEM's error at most 10 %, the
+    AEM without its learned layers and NODE at least 5x worse (paired by training seed and episode)."""
+    from .intervals import classify, ratio_interval
+
+    methods = set(df.method)
+    if "aem" not in methods:
+        return []
+    aem = _grid(df, "aem")
+    mean = ratio_interval(aem, 1.0)
+    out = [
+        f"- AEM error at most 10 %: {100 * mean.ratio:.1f} % [{100 * mean.low:.1f}, {100 * mean.high:.1f}] "
+        f"({classify(mean, 0.10, '<=')})"
+    ]
+    labels = {"aem_nopml": "AEM without its learned layers", "node": "NODE"}
+    for name in ("aem_nopml", "node"):
+        if name in methods:
+            r = ratio_interval(_grid(df, name), aem)
+            out.append(f"- {labels[name]} at least 5x the AEM's error: {r.text()}x ({classify(r, 5.0, '>=')})")
+    return out
 
 
 def _figure(curves: dict, times, truth, errors: pd.DataFrame, out) -> None:
@@ -138,48 +199,53 @@ def main(argv=None) -> pd.DataFrame:
         args.out, dict(study="prediction", preset=args.preset, seed=args.seed, device=args.device, **cfg), args.resume
     )
     timings = {}
-    data = {}
-    for part, n in (("train", cfg["train_episodes"]), ("test", cfg["test_episodes"])):
+    seeds = [args.seed + k for k in range(cfg["training_seeds"])]
+    parts = [
+        (f"train seed {k}", out / "data" / "train" / f"seed{k}", cfg["train_episodes"], args.seed + k, "train")
+        for k in range(cfg["training_seeds"])
+    ]
+    parts.append(("test", out / "data" / "test", cfg["test_episodes"], args.seed, "test"))
+    for part, folder, n, seed, stream in parts:
         t = time.perf_counter()
         generate_dataset(
             cfg["config"],
-            out / "data" / part,
+            folder,
             n,
-            seed=args.seed,
+            seed=seed,
             image_size=cfg["image_size"],
             points_per_wavelength=cfg["ppw"],
             actions=cfg["actions"],
             workers=args.workers,
             scheduler=args.scheduler,
             progress=True,
-            stream=part,
+            stream=stream,
         )
         timings[f"dataset {part} (s)"] = time.perf_counter() - t
-        data[part] = out / "data" / part
     models = {}
-    for name in METHODS:
-        folder = out / "models" / name
-        t = time.perf_counter()
-        # resume=True: a finished run is loaded and left as it is, an interrupted one continues
-        train(
-            data["train"],
-            folder,
-            name,
-            preset=cfg["model_preset"],
-            horizon=cfg["horizon"],
-            epochs=cfg["epochs"],
-            steps_per_epoch=cfg["steps_per_epoch"],
-            batch=cfg["batch"],
-            lr=cfg["lr"],
-            seed=args.seed,
-            resume=True,
-            device=args.device,
-            robot_encoder=cfg["robot_encoder"],
-        )
-        timings[f"training {name} (s)"] = time.perf_counter() - t
-        models[name] = load_model(folder / "best.pt", config=cfg["config"], device=args.device)
+    for k, seed in enumerate(seeds):
+        for name in METHODS:
+            folder = out / "models" / name / f"seed{k}"
+            t = time.perf_counter()
+            # resume=True: a finished run is loaded and left as it is, an interrupted one continues
+            train(
+                out / "data" / "train" / f"seed{k}",
+                folder,
+                name,
+                preset=cfg["model_preset"],
+                horizon=cfg["horizon"],
+                epochs=cfg["epochs"],
+                steps_per_epoch=cfg["steps_per_epoch"],
+                batch=cfg["batch"],
+                lr=cfg["lr"],
+                seed=seed,
+                resume=True,
+                device=args.device,
+                robot_encoder=cfg["robot_encoder"],
+            )
+            timings[f"training {name} seed {k} (s)"] = time.perf_counter() - t
+            models[(name, k)] = load_model(folder / "best.pt", config=cfg["config"], device=args.device)
     rows, curves = [], {}
-    shards = dataset_files(data["test"])
+    shards = dataset_files(out / "data" / "test")
     first = None
     for shard in shards:
         import h5py
@@ -189,36 +255,28 @@ def main(argv=None) -> pd.DataFrame:
         for e in episodes:
             ep = read_episode(shard, e)
             truth = ep["E_sc"].ravel()
-            for name, model in models.items():
+            steps = 20 * ep["E_sc"].shape[1]
+            for (name, k), model in models.items():
                 pred = rollout(model, ep)
                 rows.append(
                     {
                         "config": cfg["config"],
                         "task": "predict",
                         "method": name,
+                        "training_seed": k,
                         "seed": e,
                         "metric": relative_l2(pred[0], truth),
-                        "error_first_20_actions": relative_l2(
-                            pred[0][: 20 * ep["E_sc"].shape[1]], truth[: 20 * ep["E_sc"].shape[1]]
-                        ),
+                        "error_first_20_actions": relative_l2(pred[0][:steps], truth[:steps]),
                         "focus_error": relative_l2(pred[1], ep["E_focus"].ravel()),
                     }
                 )
-                if first is None:
-                    curves[name] = pred[0]  # the figure shows the first held-out episode
+                if first is None and k == 0:
+                    curves[name] = pred[0]  # the figure shows the first held-out episode, training seed 0
             if first is None:
                 first, times, truth_curve = e, ep["times"].ravel(), truth
     df = pd.DataFrame(rows)
     save_table(df, out, "prediction")
-    summary = df.groupby("method", sort=False).agg(
-        mean=("metric", "mean"),
-        std=("metric", lambda s: s.std(ddof=0)),
-        first_20_actions=("error_first_20_actions", "mean"),
-        focus=("focus_error", "mean"),
-        episodes=("metric", "size"),
-    )
-    summary = summary.reset_index()
-    md = save_table(summary, out, "summary")
+    md = save_table(summarize(df), out, "summary")
     pd.DataFrame([timings]).T.reset_index().rename(columns={"index": "stage", 0: "seconds"}).to_csv(
         out / "timings.csv", index=False
     )
@@ -234,6 +292,7 @@ def main(argv=None) -> pd.DataFrame:
             train_episodes=cfg["train_episodes"],
             test_episodes=cfg["test_episodes"],
             epochs=cfg["epochs"],
+            training_seeds=cfg["training_seeds"],
             timings=timings,
         ),
     )
@@ -256,10 +315,11 @@ def render(folder) -> str:
     df = pd.read_csv(folder / "prediction.csv")
     labels = {"aem": "AEM (learned PML)", "aem_nopml": "AEM (no PML)", "node": "NODE"}
     rows = []
-    for name, g in df.groupby("method", sort=False):
+    for r in summarize(df).itertuples():
+        spread = "n/a (1 seed)" if r.training_seeds < 2 else f"{100 * r.seed_means_std:.1f} %"
         rows.append(
-            f"| {labels.get(name, name)} | {100 * g.metric.mean():.1f} % ± {100 * g.metric.std(ddof=0):.1f} % | "
-            f"{100 * g.error_first_20_actions.mean():.0f} % | {100 * g.focus_error.mean():.1f} % | {len(g)} |"
+            f"| {labels.get(r.method, r.method)} | {100 * r.mean:.1f} % ± {100 * r.std:.1f} % | {spread} | "
+            f"{100 * r.first_20_actions:.0f} % | {100 * r.focus:.1f} % | {r.training_seeds} x {r.episodes} |"
         )
     t = meta.get("timings", {})
     cost = ", ".join(f"{k} {v / 60:.1f} min" for k, v in t.items())
@@ -268,14 +328,19 @@ def render(folder) -> str:
             f"# Long-horizon prediction ({meta['preset']} preset; paper Fig. 3)",
             "",
             provenance_line(meta) + f" Configuration {meta['config']}: {meta['train_episodes']} random-policy training "
-            f"episodes (training stream), models trained on 20-action windows for {meta['epochs']} epochs, then rolled out "
+            "episodes per training seed (each seed its own family of the training stream), models trained on 20-action "
+            f"windows for {meta['epochs']} epochs, then rolled out "
             f"open loop over the whole 200-action episode from t = 0 on {meta['test_episodes']} episodes of the test "
             "stream; computed from `prediction.csv` by `studies.prediction.render`.",
             "",
-            "| model | rel. L2 error of E_sc over 200 actions (mean ± std) | over the first 20 actions | E_focus, 200 "
-            "actions | held-out episodes |",
-            "| --- | --- | --- | --- | --- |",
+            "| model | rel. L2 error of E_sc over 200 actions (mean ± std) | std of the training seeds' means | over "
+            "the first 20 actions | E_focus, 200 actions | training seeds x held-out episodes |",
+            "| --- | --- | --- | --- | --- | --- |",
             *rows,
+            "",
+            "Goals (95 % intervals over training seeds and held-out episodes; one training seed: over episodes only):",
+            "",
+            *goals(df),
             "",
             f"Cost: {cost}.",
             "",

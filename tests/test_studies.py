@@ -76,12 +76,24 @@ def test_prediction_smoke(tmp_path):
     assert {"config", "task", "method", "seed", "metric"} <= set(table.columns)
     assert set(table.method) == {"aem", "aem_nopml", "node"} and (table.task == "predict").all()
     assert (table.metric > 0).all() and table.metric.notna().all()
-    for name in ("prediction.png", "summary.md", "timings.csv", "models/aem/best.pt", "models/node/loss.png"):
+    # every training seed is evaluated on the same held-out episodes
+    assert table.groupby(["method", "training_seed"]).seed.apply(frozenset).nunique() == 1
+    assert set(table.training_seed) == {0, 1}
+    for name in (
+        "prediction.png",
+        "summary.md",
+        "timings.csv",
+        "models/aem/seed1/best.pt",
+        "models/node/seed0/loss.png",
+    ):
         assert (out / name).stat().st_size > 0
-    assert render(out) == (out / "results.md").read_text() and "| AEM (no PML) |" in render(out)
-    # the held-out episodes come from the test stream, the training ones from the training stream
+    page = render(out)
+    assert page == (out / "results.md").read_text() and "| AEM (no PML) |" in page and "| 2 x 1 |" in page
+    assert "AEM error at most 10 %" in page and "NODE at least 5x the AEM's error" in page
+    # the held-out episodes come from the test stream, each training seed's from its own family of the training stream
     assert json.loads((out / "data" / "test" / "dataset.json").read_text())["stream"] == "test"
-    assert json.loads((out / "data" / "train" / "dataset.json").read_text())["stream"] == "train"
+    specs = [json.loads((out / "data" / "train" / f"seed{k}" / "dataset.json").read_text()) for k in (0, 1)]
+    assert [s["stream"] for s in specs] == ["train", "train"] and specs[0]["seed"] != specs[1]["seed"]
 
 
 def test_landscape_smoke(tmp_path):
