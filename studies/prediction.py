@@ -15,7 +15,9 @@ configuration under ``models/<model>/seed<k>``.
 Training seed ``k`` (``training_seeds`` of the preset: 3 in quick and full) trains the three models
 on its own dataset, family ``seed + k`` of the training stream (``data/train/seed<k>``), from its own
 initialization, as :mod:`studies.models` does for the table; every seed is evaluated on the same
-held-out episodes (``data/test``), so the models can be compared paired.
+held-out episodes (``data/test``), so the models can be compared paired. ``--training-seed k``
+prepares seed ``k`` alone and stops: seeds run in parallel processes (or machines) into one
+folder, and a last run with ``--resume`` finds them done and evaluates.
 
     python -m studies prediction --quick --out results/prediction
 """
@@ -193,18 +195,31 @@ def main(argv=None) -> pd.DataFrame:
     ap = study_parser(__doc__, workers="dataset generation processes")
     ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     ap.add_argument("--scheduler", default=None, help="Dask scheduler address for the dataset generation")
+    ap.add_argument(
+        "--training-seed",
+        type=int,
+        default=None,
+        help="prepare only this training seed's dataset and models, then stop (seeds can run in parallel processes "
+        "into the same --out with --resume); a run without it evaluates every seed",
+    )
+    ap.add_argument("--threads", type=int, default=None, help="torch CPU threads of the training (default: torch's)")
     args = ap.parse_args(argv)
     cfg = dict(PRESETS[args.preset])
     out = prepare_output(
         args.out, dict(study="prediction", preset=args.preset, seed=args.seed, device=args.device, **cfg), args.resume
     )
     timings = {}
-    seeds = [args.seed + k for k in range(cfg["training_seeds"])]
+    ks = range(cfg["training_seeds"]) if args.training_seed is None else [args.training_seed]
+    if not all(0 <= k < cfg["training_seeds"] for k in ks):
+        raise ValueError(
+            f"--training-seed must be one of the preset's training seeds 0..{cfg['training_seeds'] - 1}; got {args.training_seed}"
+        )
     parts = [
         (f"train seed {k}", out / "data" / "train" / f"seed{k}", cfg["train_episodes"], args.seed + k, "train")
-        for k in range(cfg["training_seeds"])
+        for k in ks
     ]
-    parts.append(("test", out / "data" / "test", cfg["test_episodes"], args.seed, "test"))
+    if args.training_seed is None:
+        parts.append(("test", out / "data" / "test", cfg["test_episodes"], args.seed, "test"))
     for part, folder, n, seed, stream in parts:
         t = time.perf_counter()
         generate_dataset(
@@ -222,7 +237,7 @@ def main(argv=None) -> pd.DataFrame:
         )
         timings[f"dataset {part} (s)"] = time.perf_counter() - t
     models = {}
-    for k, seed in enumerate(seeds):
+    for k in ks:
         for name in METHODS:
             folder = out / "models" / name / f"seed{k}"
             t = time.perf_counter()
@@ -237,13 +252,19 @@ def main(argv=None) -> pd.DataFrame:
                 steps_per_epoch=cfg["steps_per_epoch"],
                 batch=cfg["batch"],
                 lr=cfg["lr"],
-                seed=seed,
+                seed=args.seed + k,
                 resume=True,
                 device=args.device,
                 robot_encoder=cfg["robot_encoder"],
+                threads=args.threads,
             )
             timings[f"training {name} seed {k} (s)"] = time.perf_counter() - t
             models[(name, k)] = load_model(folder / "best.pt", config=cfg["config"], device=args.device)
+    if args.training_seed is not None:
+        print(
+            f"training seed {args.training_seed}: dataset and models ready under {out}; run without --training-seed to evaluate"
+        )
+        return pd.DataFrame()
     rows, curves = [], {}
     shards = dataset_files(out / "data" / "test")
     first = None

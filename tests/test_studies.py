@@ -72,7 +72,13 @@ def test_prediction_smoke(tmp_path):
     from studies import prediction
 
     out = tmp_path / "pred"
-    table = prediction.main(["--smoke", "--out", str(out), "--workers", "1"])
+    with pytest.raises(ValueError, match="training seeds 0..1; got 2"):
+        prediction.main(["--smoke", "--out", str(out), "--training-seed", "2"])
+    # seed 1 alone (as a parallel process would), then the whole study resumes and takes it as it is
+    assert prediction.main(["--smoke", "--out", str(out), "--workers", "1", "--training-seed", "1", "--resume"]).empty
+    best = (out / "models" / "aem" / "seed1" / "best.pt").stat().st_mtime_ns
+    table = prediction.main(["--smoke", "--out", str(out), "--workers", "1", "--resume"])
+    assert (out / "models" / "aem" / "seed1" / "best.pt").stat().st_mtime_ns == best
     assert {"config", "task", "method", "seed", "metric"} <= set(table.columns)
     assert set(table.method) == {"aem", "aem_nopml", "node"} and (table.task == "predict").all()
     assert (table.metric > 0).all() and table.metric.notna().all()
