@@ -180,7 +180,6 @@ def translate(centers, h01, k, nmax, x, adjoint, low):
     return y
 
 
-@njit(cache=True, parallel=True)
 def coarse_translations(centers, h01, k, p):
     """The translation matrix between the orders ``|n| <= p`` of every pair, transposed: ``out[(l m),
     (j n)] = h_{m-n}(c_j - c_l)`` ((M w)^2, ``w = 2 p + 1``, padded order, zero blocks ``j = l``), so
@@ -190,20 +189,41 @@ def coarse_translations(centers, h01, k, p):
     Args:
         centers, h01, k: as in :func:`translate`; p: the highest order kept.
     """
-    m_count = centers.shape[0]
+    every = np.arange(centers.shape[0], dtype=np.int64)
+    return coarse_block(centers, h01, k, p, every, every, True)
+
+
+@njit(cache=True, parallel=True)
+def coarse_block(centers, h01, k, p, rows, cols, transposed=False):
+    """The block of ``S`` restricted to the orders ``|n| <= p`` between the cylinders ``rows`` and
+    ``cols``: ``out[a w + n, b w + m] = h_{m-n}(c_{rows[a]} - c_{cols[b]})`` ((len(rows) w,
+    len(cols) w), C order; zero where ``rows[a] = cols[b]``), or with ``transposed`` its transpose
+    in C order; the hierarchical coarse level (:mod:`scatter._hodlr`) compresses it block by block.
+
+    Args:
+        centers, h01, k, p: as in :func:`coarse_translations`; rows, cols: cylinder indices (int64).
+    """
     w = 2 * p + 1
     qmax = 2 * p
-    out = np.zeros((m_count * w, m_count * w), dtype=np.complex128)
-    for el in prange(m_count):
+    if transposed:
+        out = np.zeros((cols.size * w, rows.size * w), dtype=np.complex128)
+    else:
+        out = np.zeros((rows.size * w, cols.size * w), dtype=np.complex128)
+    for a in prange(rows.size):  # each thread writes the rows (or columns) of its own cylinder
+        j = rows[a]
         hbuf = np.empty(qmax + 2, dtype=np.complex128)
         wav = np.empty(2 * qmax + 1, dtype=np.complex128)
-        for j in range(m_count):
+        for b in range(cols.size):
+            el = cols[b]
             if j == el:
                 continue
             _pair_waves(centers, h01, j, el, k, qmax, hbuf, wav)
-            for mm in range(w):
-                for n in range(w):
-                    out[el * w + mm, j * w + n] = wav[qmax + mm - n]
+            for n in range(w):
+                for mm in range(w):
+                    if transposed:
+                        out[b * w + mm, a * w + n] = wav[qmax + mm - n]
+                    else:
+                        out[a * w + n, b * w + mm] = wav[qmax + mm - n]
     return out
 
 

@@ -28,6 +28,12 @@ only the waves of orders up to ``nmax + p``). ``p`` (automatic) is the highest o
 scatters strongly, ``max_j |T_{j,p}| >= COARSE_T``: the orders above it scatter weakly and their
 interactions converge in few iterations. On the lattice (p = 2): 10, 14 and 23 iterations at M =
 100, 300 and 1,000.
+
+Up to ``COARSE_MAX_UNKNOWNS`` coarse unknowns ``A_c`` is factorized densely; beyond, where its LU
+would hold ``16 U_c^2`` bytes (3.6 GB for the lattice at M = 3,000), hierarchically
+(:mod:`scatter._hodlr`: the interactions between the halves of the array, recursively, compressed to
+``COARSE_HODLR_TOL``), which keeps the order ``p`` and so the iteration count: an approximate
+inverse of ``A_c`` is still a fixed linear operator, and GMRES converges to the same ``rtol``.
 """
 
 from __future__ import annotations
@@ -59,9 +65,14 @@ DEFAULT_BOX = 64
 #: The coarse level holds every order ``n`` with ``max_j |T_{j n}| >=`` this (the lattice above:
 #: ``|T_n|`` = 0.65, 0.32, 0.17, 0.012 for n = 0..3, so p = 2; p = 1 left its 180 iterations at 182).
 COARSE_T = 0.05
-#: The most padded unknowns, ``M (2 p + 1)``, the coarse level may have (its assembly and LU: 16
-#: bytes each squared, 0.58 GB); above it the order is lowered, and below order 0 there is none.
+#: The most padded unknowns, ``M (2 p + 1)``, of a coarse level factorized densely (its assembly and
+#: LU: 16 bytes each squared, 0.58 GB); above it the level is factorized hierarchically
+#: (:mod:`scatter._hodlr`), its order kept.
 COARSE_MAX_UNKNOWNS = 6000
+#: The hierarchical coarse level's relative accuracy per compressed block, and cylinders per leaf
+#: (the M = 1,000 lattice took 23 iterations with 1e-3, 1e-4 and 1e-6, as with the dense LU).
+COARSE_HODLR_TOL = 1e-4
+COARSE_HODLR_LEAF = 128
 
 
 class GMRESError(RuntimeError):
@@ -73,12 +84,20 @@ class CoarseLevel:
     """The coarse level of the preconditioner: the orders ``|n| <= order`` of every cylinder.
 
     Attributes:
-        order: ``p``; unknowns: their compact indices (U_c,); lu: the LU factors of ``A_c``.
+        order: ``p``; unknowns: their compact indices (U_c,); lu: the dense LU factors of ``A_c``, or
+        hodlr: its hierarchical factorization (:class:`scatter._hodlr.HODLR`), the other None.
     """
 
     order: int
     unknowns: np.ndarray
-    lu: tuple
+    lu: tuple | None
+    hodlr: object = None
+
+    def solve(self, r: np.ndarray, adjoint: bool) -> np.ndarray:
+        """``A_c^-1 r`` (or ``A_c^-H r``)."""
+        if self.lu is not None:
+            return sla.lu_solve(self.lu, r, trans=2 if adjoint else 0, check_finite=False)
+        return self.hodlr.solve(r, adjoint)
 
 
 @dataclass
@@ -147,7 +166,7 @@ class IterativeSystem(ScatteringSystem):
 
         def correction(r):  # R^T A_c^-1 R r
             out = np.zeros_like(r)
-            out[coarse.unknowns] = sla.lu_solve(coarse.lu, r[coarse.unknowns], trans=trans, check_finite=False)
+            out[coarse.unknowns] = coarse.solve(r[coarse.unknowns], adjoint)
             return out
 
         def product(y):  # A P^-1 y = A B^-1 y + A z, z = R^T A_c^-1 R (y - A B^-1 y): z holds low orders only
@@ -297,9 +316,7 @@ def _box_blocks(centers, k, tm, active, flat, box: int) -> list:
 
 def _coarse_order(tm, active: np.ndarray, orders: np.ndarray, coarse) -> int | None:
     """The coarse level's order: ``coarse`` itself (an int, at most the highest order), None, or for
-    ``"auto"`` the highest order ``n`` with ``max_j |T_{j n}| >= COARSE_T``, lowered until the
-    level's assembly, ``M (2 p + 1)`` padded unknowns, has at most ``COARSE_MAX_UNKNOWNS`` (None
-    below order 0)."""
+    ``"auto"`` the highest order ``n`` with ``max_j |T_{j n}| >= COARSE_T`` (None below order 0)."""
     if coarse is None:
         return None
     nmax = int(orders.max())
@@ -309,8 +326,6 @@ def _coarse_order(tm, active: np.ndarray, orders: np.ndarray, coarse) -> int | N
         # |T_{-n}| = |T_n| for a circular cylinder; orders above a cylinder's own do not count
         strength = np.where(active, np.abs(tm.t), 0.0)[:, nmax:].max(axis=0)
         p = int(np.flatnonzero(strength >= COARSE_T).max(initial=-1))
-        while p >= 0 and len(orders) * (2 * p + 1) > COARSE_MAX_UNKNOWNS:  # what the assembly allocates
-            p -= 1
         return None if p < 0 else p
     if isinstance(coarse, bool) or not isinstance(coarse, (int, np.integer)) or coarse < 0:
         raise ValueError(f"coarse must be 'auto', None or a non-negative order; got {coarse!r}")
@@ -318,20 +333,37 @@ def _coarse_order(tm, active: np.ndarray, orders: np.ndarray, coarse) -> int | N
 
 
 def _coarse_level(centers, h01, k, tm, orders, flat, p: int) -> CoarseLevel:
-    """The LU of ``A_c = I - (D T S D^-1)`` restricted to the orders ``|n| <= min(p, n_j)`` of each
-    cylinder ``j``, assembled by :func:`scatter._translation_kernels.coarse_translations` in Fortran
-    order and made balanced in place (one ``U_c^2`` array at its peak when every cylinder has order
-    ``p`` or more)."""
-    from ._translation_kernels import coarse_translations
+    """The factors of ``A_c = I - (D T S D^-1)`` restricted to the orders ``|n| <= min(p, n_j)`` of
+    each cylinder ``j``: up to ``COARSE_MAX_UNKNOWNS`` padded unknowns (``M (2 p + 1)``) its dense LU,
+    assembled by :func:`scatter._translation_kernels.coarse_translations` in Fortran order and made
+    balanced in place (one ``U_c^2`` array at its peak when every cylinder has order ``p`` or more);
+    beyond, its hierarchical factorization (:mod:`scatter._hodlr`, relative accuracy
+    ``COARSE_HODLR_TOL`` per block), whose blocks :func:`scatter._translation_kernels.coarse_block`
+    generates: the coarse level is a preconditioner, so an approximate inverse serves."""
+    from ._translation_kernels import coarse_block, coarse_translations
 
     m, nmax = len(centers), int(orders.max())
     width = 2 * nmax + 1
     n = np.arange(-p, p + 1)
     keep = (np.abs(n)[None, :] <= orders[:, None]).ravel()  # (M (2p + 1),) padded in the coarse orders
     padded = ((np.arange(m) * width)[:, None] + (nmax + n)[None, :]).ravel()[keep]  # in the full padding
-    amat = coarse_translations(centers, h01, k, p)  # S_c transposed, C order: S_c in Fortran order
-    amat = (amat if keep.all() else amat[np.ix_(keep, keep)]).T
-    return CoarseLevel(p, _compact_positions(m * width, flat)[padded], _balanced_lu(amat, padded, tm))
+    unknowns = _compact_positions(m * width, flat)[padded]
+    if m * (2 * p + 1) <= COARSE_MAX_UNKNOWNS:
+        amat = coarse_translations(centers, h01, k, p)  # S_c transposed, C order: S_c in Fortran order
+        amat = (amat if keep.all() else amat[np.ix_(keep, keep)]).T
+        return CoarseLevel(p, unknowns, _balanced_lu(amat, padded, tm))
+    from ._hodlr import HODLR
+
+    keep = keep.reshape(m, 2 * p + 1)
+
+    def kernel(rows, cols):  # S_c between the coarse unknowns of two sets of cylinders
+        out = coarse_block(centers, h01, k, p, rows, cols)
+        return out if keep.all() else out[np.ix_(keep[rows].ravel(), keep[cols].ravel())]
+
+    left = -(tm.hankel_scale * tm.t).ravel()[padded]  # A_c = I + (-(D T)) S_c D^-1
+    right = 1.0 / tm.hankel_scale.ravel()[padded]
+    hodlr = HODLR(centers, keep.sum(axis=1), kernel, left, right, tol=COARSE_HODLR_TOL, leaf=COARSE_HODLR_LEAF)
+    return CoarseLevel(p, unknowns, None, hodlr)
 
 
 def iterative_solve(

@@ -197,23 +197,98 @@ def test_coarse_level_cuts_iterations_and_is_the_dense_matrix_restricted_to_its_
 
 def test_coarse_order_holds_the_strongly_scattering_orders_within_its_size(monkeypatch):
     """Rigid r = 0.3 m at 1 kHz: |T_n| = 0.65, 0.32, 0.17, 0.012 (n = 0..3), so the automatic order is 2
-    (|T_2| >= COARSE_T = 0.05 > |T_3|); a smaller size limit lowers it, and below order 0 there is
-    none; a fixed order above the highest is the highest; anything else is named."""
+    (|T_2| >= COARSE_T = 0.05 > |T_3|), factorized densely up to COARSE_MAX_UNKNOWNS and
+    hierarchically beyond; a fixed order above the highest is the highest; anything else is named."""
     import scatter.iterative as iterative
 
     x = np.arange(5) * 1.0
     cyl = scatter.Cylinders(np.stack(np.meshgrid(x, x), -1).reshape(-1, 2), 0.3, "rigid")
     args = (cyl, scatter.PlaneWave(), 1000.0, scatter.Medium(1531.0, 1000.0))
     level = scatter.solve(*args, order=7, method="iterative", box=4).system.coarse
-    assert level.order == 2 and level.unknowns.size == 25 * 5
-    monkeypatch.setattr(iterative, "COARSE_MAX_UNKNOWNS", 25 * 3)
-    assert scatter.solve(*args, order=7, method="iterative", box=4).system.coarse.order == 1
-    monkeypatch.setattr(iterative, "COARSE_MAX_UNKNOWNS", 24)
-    assert scatter.solve(*args, order=7, method="iterative", box=4).system.coarse is None
+    assert level.order == 2 and level.unknowns.size == 25 * 5 and level.lu is not None and level.hodlr is None
+    monkeypatch.setattr(
+        iterative, "COARSE_MAX_UNKNOWNS", 25 * 3
+    )  # beyond it: the same order, factorized hierarchically
+    level = scatter.solve(*args, order=7, method="iterative", box=4).system.coarse
+    assert level.order == 2 and level.lu is None and level.hodlr is not None
     assert scatter.solve(*args, order=3, method="iterative", box=4, coarse=9).system.coarse.order == 3
     for bad in ("fine", -1, True, 1.5):
         with pytest.raises(ValueError, match=r"coarse must be 'auto', None or a non-negative order; got"):
             scatter.solve(*args, order=3, method="iterative", coarse=bad)
+
+
+def test_coarse_translations_are_reciprocal():
+    """Graf reciprocity, which the hierarchical coarse level uses to compress one block of each pair:
+    ``S_ba = (Pi S_ab Pi)^T``, ``Pi`` reversing each cylinder's orders with the sign ``(-1)^n``
+    (``h_{m-n}(c_l - c_j) = (-1)^{m-n} h_{n-m}(c_j - c_l)``); and the blocks are the rows and
+    columns of the whole coarse matrix."""
+    from scatter._translation_kernels import coarse_block, coarse_translations
+    from scatter.iterative import _pair_hankels
+
+    cyl = mixed_layout(12, seed=5)
+    k = 2 * np.pi * WORLD.frequency / WORLD.medium.sound_speed
+    h01 = _pair_hankels(cyl.centers, k)
+    a, b, p = np.array([0, 3, 4, 7]), np.array([1, 2, 5, 6, 8, 9, 10]), 2
+    w = 2 * p + 1
+    sab, sba = coarse_block(cyl.centers, h01, k, p, a, b), coarse_block(cyl.centers, h01, k, p, b, a)
+    flip = np.diag((-1.0) ** np.arange(-p, p + 1))[::-1]  # (Pi x)_n = (-1)^n x_{-n}, per cylinder
+    pa, pb = np.kron(np.eye(a.size), flip), np.kron(np.eye(b.size), flip)
+    np.testing.assert_allclose(sba, (pa @ sab @ pb).T, rtol=0, atol=1e-12 * np.abs(sab).max())
+    whole = coarse_translations(cyl.centers, h01, k, p).T  # S_c
+    rows = (a[:, None] * w + np.arange(w)).ravel()
+    cols = (b[:, None] * w + np.arange(w)).ravel()
+    np.testing.assert_array_equal(sab, whole[np.ix_(rows, cols)])
+
+
+def test_hierarchical_coarse_level_is_the_inverse_of_the_dense_one(monkeypatch):
+    """The HODLR factorization of the coarse level (leaves of 8 cylinders: four levels of
+    compressed blocks) solves ``A_c`` and ``A_c^H`` as the dense LU does, within 10x its block
+    tolerance (measured: 0.6x and 0.9x at 1e-4, 0.6x at 1e-6; cond A_c = 64), for one and several
+    right-hand sides; with it the solver agrees with the dense one (coefficients 1e-8, gradients
+    1e-6) in the iterations of the dense coarse level."""
+    import scatter.iterative as iterative
+
+    cyl = mixed_layout(120, seed=7)
+    args = (cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium)
+    dense = scatter.solve(*args)
+    exact = scatter.solve(*args, method="iterative", box=16)
+    monkeypatch.setattr(iterative, "COARSE_MAX_UNKNOWNS", 10)
+    monkeypatch.setattr(iterative, "COARSE_HODLR_LEAF", 8)
+    hier = scatter.solve(*args, method="iterative", box=16)
+    level = hier.system.coarse
+    assert level.lu is None and len(level.hodlr.ranks) == 4
+    cu = level.unknowns
+    a_c = _from_lu(dense.system.lu)[np.ix_(cu, cu)]
+    rng = np.random.default_rng(2)
+    b = rng.standard_normal((cu.size, 3)) + 1j * rng.standard_normal((cu.size, 3))
+    for adjoint, mat in ((False, a_c), (True, a_c.conj().T)):
+        x = np.linalg.solve(mat, b)
+        assert _rel(level.hodlr.solve(b, adjoint), x) < 10 * iterative.COARSE_HODLR_TOL
+        assert _rel(level.solve(b[:, 0], adjoint), x[:, 0]) < 10 * iterative.COARSE_HODLR_TOL
+    assert abs(hier.iterations["solve"] - exact.iterations["solve"]) <= 1
+    assert _rel(hier.coefficients, dense.coefficients) < 1e-8
+    _, c_d, r_d = scatter.tscs_gradient(dense)
+    _, c_h, r_h = scatter.tscs_gradient(hier)
+    assert _rel(c_h, c_d) < 1e-6 and _rel(r_h, r_d) < 1e-6
+
+
+def test_hodlr_names_its_bad_input():
+    from scatter._hodlr import HODLR
+
+    centers, counts = np.zeros((2, 2)), np.array([3, 3])
+    kernel = lambda r, c: np.zeros((3 * len(r), 3 * len(c)))  # noqa: E731
+    ones = np.ones(6)
+    for tol in (0.0, 1.0, np.nan):
+        with pytest.raises(ValueError, match="tolerance must lie in"):
+            HODLR(centers, counts, kernel, ones, ones, tol=tol)
+    with pytest.raises(ValueError, match="at least one cylinder"):
+        HODLR(centers, counts, kernel, ones, ones, leaf=0)
+    with pytest.raises(ValueError, match="orders -q..q"):
+        HODLR(centers, np.array([3, 2]), kernel, ones[:5], ones[:5])
+    with pytest.raises(ValueError, match=r"one value per unknown, \(6,\)"):
+        HODLR(centers, counts, kernel, ones[:5], ones)
+    with pytest.raises(ValueError, match="must have 6 rows"):
+        HODLR(centers, counts, kernel, ones, ones).solve(np.ones(5))
 
 
 def test_gmres_that_stops_short_names_its_tolerance_iterations_and_residual():
