@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 
 import torch
+import torch.nn.functional as F
 
 __all__ = [
     "sine_basis",
@@ -164,41 +165,57 @@ def integrate_latent_wave(
     dx = 1.0 / (n + 1)
     steps = n_actions * steps_per_action
     dt = periods_per_action / steps_per_action
-    z, v = z0, v0
+    if weights.dim() == 3 and z0.shape[1] != 2 * weights.shape[0]:
+        raise ValueError(
+            f"{weights.shape[0]} readout channels need {2 * weights.shape[0]} latent channels; got {z0.shape[1]}"
+        )
     damp_m = 1 - 0.5 * dt * sigma
     damp_p = 1 / (1 + 0.5 * dt * sigma)
-    # everything that does not depend on the state, for all steps at once
+    # what does not depend on the state: the speeds at the action boundaries and their changes, the drive
     frac = torch.arange(steps_per_action, dtype=z0.dtype, device=z0.device) / steps_per_action
-    c_lo, c_hi = c2_faces[:, :, :-1, None], c2_faces[:, :, 1:, None]  # (B, C, h, 1, N + 1)
-    c2_all = (c_lo + frac[:, None] * (c_hi - c_lo)).flatten(2, 3) / (dx * dx)  # (B, C, steps, N + 1)
+    c_lo = c2_faces[:, :, :-1].permute(2, 0, 1, 3).contiguous()  # (h, B, C, N + 1)
+    c_step = c2_faces[:, :, 1:].permute(2, 0, 1, 3) - c_lo
     tau = tau0[:, None] + dt * torch.arange(steps, dtype=z0.dtype, device=z0.device)
-    forcing = (dt * damp_p)[:, :, None] * source[:, :, None] * source_drive(tau, ramp_periods)[:, None, :, None]
+    drive = source_drive(tau, ramp_periods).T.contiguous()[:, :, None, None]  # (steps, B, 1, 1)
+    push = (dt * damp_p) * source  # the forcing of step i is push * drive[i]
     damp_m = damp_m * damp_p
     step_v = dt * damp_p
-    zero = torch.zeros_like(z[..., :1])
-    two = z.shape[1] > 1
+    scale = dx * dx
+    # per step, in this order of operations in both loops: c2 = (c_lo + frac dc) / dx^2 (linear in time
+    # within an action), v <- damp_m v + step_v lap + push drive_i, z <- z + dt v
+    if torch.is_grad_enabled():
+        z, v = z0, v0
+        zs = [z]
+        for i in range(steps):
+            a, f = divmod(i, steps_per_action)
+            zp = F.pad(z, (1, 1))
+            flux = ((c_lo[a] + frac[f] * c_step[a]) / scale) * (zp[..., 1:] - zp[..., :-1])
+            v = damp_m * v + step_v * (flux[..., 1:] - flux[..., :-1]) + push * drive[i]
+            z = z + dt * v
+            zs.append(z)
+        zt = torch.stack(zs)
+    else:  # planning: the same arithmetic in place, in buffers allocated once (a fresh tensor per
+        # operation made each one ~3x slower at 257 candidates x 4 channels x 64 nodes, measured)
+        zt = torch.zeros((steps + 1, *z0.shape[:-1], n + 2), dtype=z0.dtype, device=z0.device)  # padded
+        zt[0, ..., 1:-1] = z0
+        v = v0.clone()
+        c2, flux = torch.empty_like(c_lo[0]), torch.empty_like(c_lo[0])
+        lap, tmp = torch.empty_like(v), torch.empty_like(v)
+        for i in range(steps):
+            a, f = divmod(i, steps_per_action)
+            torch.mul(c_step[a], frac[f], out=c2)
+            c2.add_(c_lo[a]).div_(scale)
+            torch.sub(zt[i, ..., 1:], zt[i, ..., :-1], out=flux)
+            flux.mul_(c2)
+            torch.sub(flux[..., 1:], flux[..., :-1], out=lap)
+            v.mul_(damp_m).add_(lap.mul_(step_v)).add_(torch.mul(push, drive[i], out=tmp))
+            torch.add(zt[i, ..., 1:-1], torch.mul(v, dt, out=tmp), out=zt[i + 1, ..., 1:-1])
+        zt = zt[..., 1:-1]
+        z = zt[-1]
     if weights.dim() == 2:
-        w_t = weights.T * dx
-
-        def readout(z):
-            scattered = z[:, 0] - z[:, 1] if two else z[:, 0]
-            return (scattered * scattered) @ w_t  # (B, S)
+        scattered = zt[:, :, 0] - zt[:, :, 1] if z0.shape[1] > 1 else zt[:, :, 0]
+        signals = torch.einsum("tbn,sn->bst", scattered * scattered, weights * dx)
     else:
-        if z.shape[1] != 2 * weights.shape[0]:
-            raise ValueError(
-                f"{weights.shape[0]} readout channels need {2 * weights.shape[0]} latent channels; got {z.shape[1]}"
-            )
-        w_k = weights * dx  # (K, S, N)
-
-        def readout(z):
-            scattered = z[:, 0::2] - z[:, 1::2]  # (B, K, N)
-            return torch.einsum("bkn,ksn->bs", scattered * scattered, w_k)
-
-    out = [readout(z)]
-    for i in range(steps):
-        grad = torch.diff(torch.cat([zero, z, zero], dim=-1), dim=-1)  # (B, C, N + 1)
-        lap = torch.diff(c2_all[:, :, i] * grad, dim=-1)
-        v = damp_m * v + step_v * lap + forcing[:, :, i]
-        z = z + dt * v
-        out.append(readout(z))
-    return torch.stack(out, dim=-1), (z, v)
+        scattered = zt[:, :, 0::2] - zt[:, :, 1::2]  # (T, B, K, N)
+        signals = torch.einsum("tbkn,ksn->bst", scattered * scattered, weights * dx)
+    return signals, (z, v)

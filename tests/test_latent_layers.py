@@ -285,6 +285,30 @@ def test_latent_channels_are_independent_strings_whose_signals_add():
         latent.integrate_latent_wave(z[:, :2], v[:, :2], c2[:, :2], sigma[:, :2], source[:, :2], w, tau0, steps, h, 4.0)
 
 
+@pytest.mark.parametrize("dtype, channels", [(torch.float32, 4), (torch.float64, 2), (torch.float32, 1)])
+def test_the_planning_loop_is_the_training_loop(dtype, channels):
+    """Without autograd (the planner's candidates) the latent equation runs in place in buffers
+    allocated once; it performs the training loop's operations in the same order, so the signals
+    and the final state are the same to the last bit (one, two and four channels)."""
+    g = torch.Generator().manual_seed(5)
+    b, n, h, steps = 5, 20, 3, 8
+
+    def rand(*shape):
+        return torch.rand(*shape, generator=g, dtype=torch.float64).to(dtype)
+
+    z, v = rand(b, channels, n) - 0.5, rand(b, channels, n) - 0.5
+    c2 = 0.02 + 0.08 * rand(b, channels, h + 1, n + 1)  # c dt / dx <= 0.84: stable
+    sigma, source = rand(b, channels, n), rand(b, channels, n) - 0.5
+    w = rand(channels // 2, 2, n) if channels > 2 else rand(2, n)
+    tau0 = 3.0 * rand(b)
+    args = (z, v, c2, sigma, source, w, tau0, steps, h, 2.0)
+    trained, (z_t, v_t) = latent.integrate_latent_wave(*args)
+    with torch.no_grad():
+        planned, (z_p, v_p) = latent.integrate_latent_wave(*args)
+    assert trained.shape == (b, 2, h * steps + 1) and torch.isfinite(trained).all()
+    assert torch.equal(planned, trained) and torch.equal(z_p, z_t) and torch.equal(v_p, v_t)
+
+
 def test_architecture_3_has_two_channels_that_both_learn():
     """Architecture 3: two latent channels, about 6 % more parameters than architecture 2, a finite
     warm and cold prediction, and a gradient reaching both channels' readout and source."""
