@@ -172,15 +172,16 @@ class HODLR:
                 more += piece @ omega[lo:hi]
             sketch = np.concatenate([sketch, more], axis=1)
             width = sketch.shape[1]
-            s = np.linalg.svd(sketch, compute_uv=False)
+            q, r = np.linalg.qr(sketch)  # the sketch's singular values are r's
+            s = np.linalg.svd(r, compute_uv=False)
             seen = int(np.sum(s > self.tol * s[0])) if s[0] > 0 else 0
             if seen < width - _OVERSAMPLE // 2 or width >= min(n1, n2):  # the sketch saw the tail
                 break
             add = min(width, min(n1, n2) - width)  # double it
-        q, _ = np.linalg.qr(sketch)
         core = np.empty((q.shape[1], n2), dtype=complex)
+        qh = np.ascontiguousarray(q.conj().T)
         for piece, lo, hi in pieces():
-            core[:, lo:hi] = q.conj().T @ piece
+            core[:, lo:hi] = qh @ piece
         uc, s, vh = np.linalg.svd(core, full_matrices=False)
         keep = int(np.sum(s > self.tol * s[0])) if s.size and s[0] > 0 else 0
         return (q @ uc[:, :keep]) * s[:keep], vh[:keep].conj().T
@@ -229,7 +230,7 @@ class HODLR:
                 node.k_lu, np.concatenate([node.v2.conj().T @ z2, node.v1.conj().T @ z1]), check_finite=False
             )
             return np.concatenate([z1 - node.y1 @ s[:r12], z2 - node.y2 @ s[r12:]])
-        t = np.concatenate([node.y1.conj().T @ b1, node.y2.conj().T @ b2])
+        t = np.concatenate([(node.y1.T @ b1.conj()).conj(), (node.y2.T @ b2.conj()).conj()])
         s = sla.lu_solve(node.k_lu, t, trans=2, check_finite=False)
         w1, w2 = b1 - node.v1 @ s[r12:], b2 - node.v2 @ s[:r12]
         return np.concatenate([self._solve(a, w1, True), self._solve(c, w2, True)])

@@ -70,8 +70,9 @@ COARSE_T = 0.05
 #: (:mod:`scatter._hodlr`), its order kept.
 COARSE_MAX_UNKNOWNS = 6000
 #: The hierarchical coarse level's relative accuracy per compressed block, and cylinders per leaf
-#: (the M = 1,000 lattice took 23 iterations with 1e-3, 1e-4 and 1e-6, as with the dense LU).
-COARSE_HODLR_TOL = 1e-4
+#: (the M = 1,000 lattice took 23 iterations with 1e-3, 1e-4 and 1e-6, as with the dense LU; at
+#: M = 3,000, 41 with 1e-3 and 1e-6, the factors 385 against 567 MB).
+COARSE_HODLR_TOL = 1e-3
 COARSE_HODLR_LEAF = 128
 
 
