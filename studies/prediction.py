@@ -24,6 +24,7 @@ folder, and a last run with ``--resume`` finds them done and evaluates.
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 
@@ -235,7 +236,10 @@ def main(argv=None) -> pd.DataFrame:
             progress=True,
             stream=stream,
         )
-        timings[f"dataset {part} (s)"] = time.perf_counter() - t
+        # the cost the files record (a resumed stage keeps the time it took when it ran)
+        timings[f"dataset {part} (s)"] = json.loads((folder / "dataset.json").read_text()).get(
+            "generation_wall_s", time.perf_counter() - t
+        )
     models = {}
     for k in ks:
         for name in METHODS:
@@ -258,7 +262,10 @@ def main(argv=None) -> pd.DataFrame:
                 robot_encoder=cfg["robot_encoder"],
                 threads=args.threads,
             )
-            timings[f"training {name} seed {k} (s)"] = time.perf_counter() - t
+            history = torch.load(folder / "last.pt", map_location="cpu", weights_only=False)["history"]
+            timings[f"training {name} seed {k} (s)"] = (
+                sum(h.get("seconds", 0.0) for h in history) or time.perf_counter() - t
+            )
             models[(name, k)] = load_model(folder / "best.pt", config=cfg["config"], device=args.device)
     if args.training_seed is not None:
         print(
