@@ -176,16 +176,18 @@ def _figure(curves: dict, times, truth, errors: pd.DataFrame, out) -> None:
     ax.set_xlabel("t (s)")
     ax.set_ylabel("E_sc (Pa$^2$ m$^2$)")
     ax.set_ylim(0, 2.5 * np.max(truth))
-    ax.set_title("held-out episode, 200 actions")
+    ax.set_title("held-out episode, 200 actions (training seed 0)")
     ax.legend(fontsize=8, loc="upper left")
     ax = axes[1]
     for name in curves:
         g = errors[errors.method == name]
         ax.errorbar([styles[name][1]], [g.metric.mean()], yerr=[g.metric.std(ddof=0)], fmt="o", color=styles[name][0])
-    ax.axhline(0.15, ls="--", color="0.5", lw=0.8)
-    ax.set_ylabel("relative L2 error of E_sc")
+    ax.axhline(0.10, ls="--", color="0.5", lw=0.8, label="goal of the AEM: 10 %")
+    ax.set_ylabel("relative L2 error of E_sc, 200 actions")
     ax.set_yscale("log")
-    ax.set_title("mean +- std over held-out episodes")
+    seeds = errors.training_seed.nunique() if "training_seed" in errors else 1
+    ax.set_title(f"mean +- std, {seeds} training seed(s) x {errors.seed.nunique()} held-out episodes", fontsize=9)
+    ax.legend(fontsize=8, loc="upper right")
     fig.tight_layout()
     fig.savefig(out / "prediction.png", dpi=110)
     plt.close(fig)
