@@ -26,7 +26,8 @@ cylinder's orders signed ``(-1)^n`` (for the Graf translations, ``h_{m-n}(c_l - 
 h_{-(m-n)}(c_j - c_l)``; Martin 2006, eq. 4.53 with DLMF 10.4.2), so ``K_ab ~ U V^H`` gives
 ``K_ba ~ (Pi conj V)(Pi conj U)^H``.
 
-The solve is a fixed linear operator (an approximate inverse, accurate to about ``tol``), so it may
+The solve is a fixed linear operator (an approximate inverse; ``tol`` is relative to each block of
+``K``, so the scaling by ``L`` and ``R`` can move the error of ``A^-1`` either way), so it may
 serve inside an ordinary (not flexible) Krylov method as a preconditioner.
 """
 
@@ -226,9 +227,9 @@ class HODLR:
         b1, b2 = b[: a.size], b[a.size :]
         if not adjoint:
             z1, z2 = self._solve(a, b1, False), self._solve(c, b2, False)
-            s = sla.lu_solve(
-                node.k_lu, np.concatenate([node.v2.conj().T @ z2, node.v1.conj().T @ z1]), check_finite=False
-            )
+            # v^H z as conj(v^T conj(z)): no conjugated copy of the (n, r) factors
+            t = np.concatenate([(node.v2.T @ z2.conj()).conj(), (node.v1.T @ z1.conj()).conj()])
+            s = sla.lu_solve(node.k_lu, t, check_finite=False)
             return np.concatenate([z1 - node.y1 @ s[:r12], z2 - node.y2 @ s[r12:]])
         t = np.concatenate([(node.y1.T @ b1.conj()).conj(), (node.y2.T @ b2.conj()).conj()])
         s = sla.lu_solve(node.k_lu, t, trans=2, check_finite=False)
