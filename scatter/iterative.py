@@ -27,7 +27,7 @@ restricted to the coarse orders (a fraction ``(2 p + 1) / W`` of a full one's mu
 only the waves of orders up to ``nmax + p``). ``p`` (automatic) is the highest order that
 scatters strongly, ``max_j |T_{j,p}| >= COARSE_T``: the orders above it scatter weakly and their
 interactions converge in few iterations. On the lattice (p = 2): 10, 14 and 23 iterations at M =
-100, 300 and 1,000.
+100, 300 and 1,000, and 41 at 3,000 (its coarse level hierarchical, below).
 
 Up to ``COARSE_MAX_UNKNOWNS`` coarse unknowns ``A_c`` is factorized densely; beyond, where its LU
 would hold ``16 U_c^2`` bytes (3.6 GB for the lattice at M = 3,000), hierarchically
