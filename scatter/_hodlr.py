@@ -66,13 +66,13 @@ class _Node:
     k_lu: tuple | None = None
 
 
-def _split(centers: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The cylinders ``idx`` in two halves across their longer extent."""
+def split_across(centers: np.ndarray, idx: np.ndarray, cut: int) -> tuple[np.ndarray, np.ndarray]:
+    """The cylinders ``idx`` in two parts across their longer extent, the first of ``cut`` (the
+    k-d split of this tree and of the preconditioner's boxes, :func:`scatter.iterative._boxes`)."""
     pts = centers[idx]
     axis = int(np.argmax(np.ptp(pts, axis=0)))
     order = idx[np.argsort(pts[:, axis], kind="stable")]
-    half = len(order) // 2
-    return order[:half], order[half:]
+    return order[:cut], order[cut:]
 
 
 class HODLR:
@@ -110,25 +110,23 @@ class HODLR:
             )
         q = (self.counts - 1) // 2
         self._sign = np.concatenate([(-1.0) ** np.arange(-qq, qq + 1) for qq in q])  # (-1)^n of each unknown
+        self._owner = np.repeat(np.arange(len(self.counts)), self.counts)  # the cylinder of each unknown
         self.tol, self.leaf = float(tol), int(leaf)
         self._rng = np.random.default_rng(seed)
         self.ranks: list[list[int]] = []  # per depth: the ranks of its compressed blocks
         self.root = self._factor(np.arange(len(self.counts)), 0)
         # the unknowns in the tree's order: ``b[self.order]`` is what the root solves
-        self.order = np.concatenate(
-            [np.arange(self.offsets[c], self.offsets[c + 1]) for c in self.root.cylinders]
-        ).astype(np.int64)
+        self.order = self._unknowns(self.root.cylinders)
 
     def _unknowns(self, cylinders: np.ndarray) -> np.ndarray:
         """The caller's indices of the unknowns of ``cylinders``, in their order."""
-        return np.concatenate([np.arange(self.offsets[c], self.offsets[c + 1]) for c in cylinders])
+        return np.concatenate([np.arange(self.offsets[c], self.offsets[c + 1]) for c in cylinders]).astype(np.int64)
 
-    def _flip(self, cylinders: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """``Pi x`` for rows ``x`` over the unknowns of ``cylinders``: each cylinder's orders reversed,
-        signed ``(-1)^n``."""
-        idx = self._unknowns(cylinders)
-        lo = np.repeat(self.offsets[cylinders], self.counts[cylinders])
-        hi = np.repeat(self.offsets[cylinders + 1], self.counts[cylinders])
+    def _flip(self, idx: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """``Pi x`` for rows ``x`` over the unknowns ``idx`` (whole cylinders, each in order): each
+        cylinder's orders reversed, signed ``(-1)^n``."""
+        owner = self._owner[idx]
+        lo, hi = self.offsets[owner], self.offsets[owner + 1]
         local = np.arange(idx.size) + (lo + hi - 1 - 2 * idx)  # (j, n) -> (j, -n) within the block
         return self._sign[idx][:, None] * x[local]
 
@@ -149,16 +147,17 @@ class HODLR:
         rank starting from ``guess`` (the blocks of one depth have similar ranks: one pass each)."""
         n1 = int(self.counts[rows].sum())
         n2 = int(self.counts[cols].sum())
-        whole = 16 * n1 * n2 <= 4 * _CHUNK_BYTES
-        per = len(cols) if whole else max(1, int(_CHUNK_BYTES // (16 * n1 * max(1, n2 // len(cols)))))
-        chunks = [cols[i : i + per] for i in range(0, len(cols), per)]
-        widths = np.cumsum([0] + [int(self.counts[c].sum()) for c in chunks])
-        kept = self._kernel(rows, cols) if whole else None
+        if 16 * n1 * n2 <= 4 * _CHUNK_BYTES:  # generated once, kept while it is compressed
+            kept = [(self._kernel(rows, cols), 0, n2)]
 
-        def pieces():
-            if whole:
-                yield kept, 0, n2
-            else:
+            def pieces():
+                return kept
+        else:
+            per = max(1, int(_CHUNK_BYTES // (16 * n1 * max(1, n2 // len(cols)))))  # cylinders per chunk
+            chunks = [cols[i : i + per] for i in range(0, len(cols), per)]
+            widths = np.cumsum([0] + [int(self.counts[c].sum()) for c in chunks])
+
+            def pieces():
                 for c, lo, hi in zip(chunks, widths[:-1], widths[1:]):
                     yield self._kernel(rows, c), lo, hi
 
@@ -194,7 +193,7 @@ class HODLR:
             amat = self.left[idx][:, None] * self._kernel(cylinders, cylinders) * self.right[idx][None, :]
             amat[np.diag_indices_from(amat)] += 1.0
             return _Node(cylinders, size, lu=sla.lu_factor(amat, overwrite_a=True, check_finite=False))
-        left, right = _split(self.centers, cylinders)
+        left, right = split_across(self.centers, cylinders, len(cylinders) // 2)
         a, b = self._factor(left, depth + 1), self._factor(right, depth + 1)
         # the first guess of a depth: twice the deepest ranks' (its blocks are twice as large)
         seen = self.ranks[depth] if depth < len(self.ranks) else []
@@ -203,8 +202,8 @@ class HODLR:
         u, v = self._compress(a.cylinders, b.cylinders, guess)  # K_ab ~ u v^H; K_ba ~ (Pi conj v)(Pi conj u)^H
         ia, ib = self._unknowns(a.cylinders), self._unknowns(b.cylinders)
         u1, v2 = self.left[ia][:, None] * u, np.conj(self.right[ib])[:, None] * v
-        u2 = self.left[ib][:, None] * self._flip(b.cylinders, np.conj(v))
-        v1 = np.conj(self.right[ia])[:, None] * self._flip(a.cylinders, np.conj(u))
+        u2 = self.left[ib][:, None] * self._flip(ib, np.conj(v))
+        v1 = np.conj(self.right[ia])[:, None] * self._flip(ia, np.conj(u))
         y1, y2 = self._solve(a, u1, False), self._solve(b, u2, False)
         r12, r21 = u1.shape[1], u2.shape[1]
         kmat = np.eye(r12 + r21, dtype=complex)

@@ -265,18 +265,17 @@ def _boxes(centers: np.ndarray, box: int) -> list[np.ndarray]:
     ``box``), by splitting the centres across their longer extent, recursively, each part taking its
     share of the boxes (a k-d tree with unequal splits: collinear or clustered layouts get boxes of
     the asked size too, and no box is much smaller than it must be: larger boxes, fewer iterations)."""
+    from ._hodlr import split_across
+
     out, todo = [], [(np.arange(len(centers)), -(-len(centers) // box))]
     while todo:
         idx, count = todo.pop()
         if count <= 1:
             out.append(idx)
             continue
-        pts = centers[idx]
-        axis = int(np.argmax(np.ptp(pts, axis=0)))
-        order = idx[np.argsort(pts[:, axis], kind="stable")]
         left = count // 2
-        cut = int(round(len(order) * left / count))
-        todo += [(order[:cut], left), (order[cut:], count - left)]
+        first, second = split_across(centers, idx, int(round(len(idx) * left / count)))
+        todo += [(first, left), (second, count - left)]
     return sorted(out, key=lambda i: int(i.min()))
 
 
@@ -356,10 +355,11 @@ def _coarse_level(centers, h01, k, tm, orders, flat, p: int) -> CoarseLevel:
     from ._hodlr import HODLR
 
     keep = keep.reshape(m, 2 * p + 1)
+    every = bool(keep.all())  # every cylinder holds all the coarse orders: no selection
 
     def kernel(rows, cols):  # S_c between the coarse unknowns of two sets of cylinders
         out = coarse_block(centers, h01, k, p, rows, cols)
-        return out if keep.all() else out[np.ix_(keep[rows].ravel(), keep[cols].ravel())]
+        return out if every else out[np.ix_(keep[rows].ravel(), keep[cols].ravel())]
 
     left = -(tm.hankel_scale * tm.t).ravel()[padded]  # A_c = I + (-(D T)) S_c D^-1
     right = 1.0 / tm.hankel_scale.ravel()[padded]

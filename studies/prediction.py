@@ -208,15 +208,15 @@ def main(argv=None) -> pd.DataFrame:
     ap.add_argument("--threads", type=int, default=None, help="torch CPU threads of the training (default: torch's)")
     args = ap.parse_args(argv)
     cfg = dict(PRESETS[args.preset])
+    ks = range(cfg["training_seeds"]) if args.training_seed is None else [args.training_seed]
+    if not all(0 <= k < cfg["training_seeds"] for k in ks):  # before the output folder is written
+        raise ValueError(
+            f"--training-seed must be one of the preset's training seeds 0..{cfg['training_seeds'] - 1}; got {args.training_seed}"
+        )
     out = prepare_output(
         args.out, dict(study="prediction", preset=args.preset, seed=args.seed, device=args.device, **cfg), args.resume
     )
     timings = {}
-    ks = range(cfg["training_seeds"]) if args.training_seed is None else [args.training_seed]
-    if not all(0 <= k < cfg["training_seeds"] for k in ks):
-        raise ValueError(
-            f"--training-seed must be one of the preset's training seeds 0..{cfg['training_seeds'] - 1}; got {args.training_seed}"
-        )
     parts = [
         (f"train seed {k}", out / "data" / "train" / f"seed{k}", cfg["train_episodes"], args.seed + k, "train")
         for k in ks
@@ -242,7 +242,6 @@ def main(argv=None) -> pd.DataFrame:
         timings[f"dataset {part} (s)"] = json.loads((folder / "dataset.json").read_text()).get(
             "generation_wall_s", time.perf_counter() - t
         )
-    models = {}
     for k in ks:
         for name in METHODS:
             folder = out / "models" / name / f"seed{k}"
@@ -268,12 +267,16 @@ def main(argv=None) -> pd.DataFrame:
             timings[f"training {name} seed {k} (s)"] = (
                 sum(h.get("seconds", 0.0) for h in history) or time.perf_counter() - t
             )
-            models[(name, k)] = load_model(folder / "best.pt", config=cfg["config"], device=args.device)
     if args.training_seed is not None:
         print(
             f"training seed {args.training_seed}: dataset and models ready under {out}; run without --training-seed to evaluate"
         )
         return pd.DataFrame()
+    models = {
+        (name, k): load_model(out / "models" / name / f"seed{k}" / "best.pt", config=cfg["config"], device=args.device)
+        for k in ks
+        for name in METHODS
+    }
     rows, curves = [], {}
     shards = dataset_files(out / "data" / "test")
     first = None
