@@ -1,7 +1,8 @@
 """Long-horizon prediction (paper Fig. 3): AEM with its learned PML, without it, and NODE.
 
 Generates (or resumes) random-policy datasets of configuration R, trains the three models on
-20-action windows, then rolls each out for the whole 200-action episode (0.2 s) from held-out
+20-action windows (the protocol's, SCENARIOS.md; ``--horizon`` / ``--burn-in`` change them, a labelled
+extension), then rolls each out for the whole 200-action episode (0.2 s) from held-out
 initial states (episodes of the test stream, which no training dataset draws from, starting at
 t = 0 from their first observation) and
 measures the relative L2 error of the predicted ``E_sc`` against the FDTD truth over every step.
@@ -15,7 +16,15 @@ configuration under ``models/<model>/seed<k>``.
 Training seed ``k`` (``training_seeds`` of the preset: 3 in quick and full) trains the three models
 on its own dataset, family ``seed + k`` of the training stream (``data/train/seed<k>``), from its own
 initialization, as :mod:`studies.models` does for the table; every seed is evaluated on the same
-held-out episodes (``data/test``), so the models can be compared paired. ``--training-seed k``
+held-out episodes (``data/test``), so the models can be compared paired.
+
+Windows longer than the protocol's (``--horizon 60 --burn-in 40``): trained on 20-action windows,
+the AEM's state after a long history is one it was never scored on. Its cold-started windows are
+scored after ``burn_in`` actions (6 by default), but its learned interior damping (about 0.05 per
+period on the quick models) keeps a latent field for some 40 actions: restarted cold 6 actions
+before a 20-action block of a held-out episode its error was 6.9 %, 40 actions before it 12.6 %
+(NODE 6.9 and 6.3 %; seed 0 of the published page, ``docs/studies.md``). A 60-action window whose
+cold starts are scored after 40 actions puts that history into the loss. ``--training-seed k``
 prepares seed ``k`` alone and stops: seeds run in parallel processes (or machines) into one
 folder, and a last run with ``--resume`` finds them done and evaluates.
 
@@ -51,6 +60,7 @@ PRESETS = {
         image_size=16,
         ppw=8.0,
         horizon=4,
+        burn_in=6,  # at most horizon - 1 in effect (learning.train.TrainConfig.scored_from)
         epochs=1,
         steps_per_epoch=2,
         batch=4,
@@ -67,6 +77,7 @@ PRESETS = {
         image_size=64,
         ppw=12.0,
         horizon=20,
+        burn_in=6,
         epochs=12,
         steps_per_epoch=100,
         batch=16,
@@ -83,6 +94,7 @@ PRESETS = {
         image_size=128,
         ppw=20.0,
         horizon=20,
+        burn_in=6,
         epochs=40,
         steps_per_epoch=400,
         batch=32,
@@ -206,8 +218,28 @@ def main(argv=None) -> pd.DataFrame:
         "into the same --out with --resume); a run without it evaluates every seed",
     )
     ap.add_argument("--threads", type=int, default=None, help="torch CPU threads of the training (default: torch's)")
+    ap.add_argument(
+        "--horizon",
+        type=int,
+        default=None,
+        help="actions per training window (default: the preset's 20, the protocol's; longer: a labelled extension)",
+    )
+    ap.add_argument(
+        "--burn-in",
+        type=int,
+        default=None,
+        help="actions after which a cold-started training window is scored (default: the preset's 6)",
+    )
     args = ap.parse_args(argv)
     cfg = dict(PRESETS[args.preset])
+    for key in ("horizon", "burn_in"):
+        value = getattr(args, key)
+        if value is not None:
+            if value < (1 if key == "horizon" else 0):
+                raise ValueError(
+                    f"--{key.replace('_', '-')} is a number of actions, at least {1 if key == 'horizon' else 0}; got {value}"
+                )
+            cfg[key] = value
     ks = range(cfg["training_seeds"]) if args.training_seed is None else [args.training_seed]
     if not all(0 <= k < cfg["training_seeds"] for k in ks):  # before the output folder is written
         raise ValueError(
@@ -253,6 +285,7 @@ def main(argv=None) -> pd.DataFrame:
                 name,
                 preset=cfg["model_preset"],
                 horizon=cfg["horizon"],
+                burn_in=cfg["burn_in"],
                 epochs=cfg["epochs"],
                 steps_per_epoch=cfg["steps_per_epoch"],
                 batch=cfg["batch"],
@@ -325,6 +358,8 @@ def main(argv=None) -> pd.DataFrame:
             train_episodes=cfg["train_episodes"],
             test_episodes=cfg["test_episodes"],
             epochs=cfg["epochs"],
+            horizon=cfg["horizon"],
+            burn_in=cfg["burn_in"],
             training_seeds=cfg["training_seeds"],
             timings=timings,
         ),
@@ -355,14 +390,19 @@ def render(folder) -> str:
             f"{100 * r.first_20_actions:.0f} % | {100 * r.focus:.1f} % | {r.training_seeds} x {r.episodes} |"
         )
     t = meta.get("timings", {})
+    # pages written before the options existed trained on the protocol's windows
+    horizon, burn_in = meta.get("horizon", 20), meta.get("burn_in", 6)
+    windows = f"{horizon}-action windows"
+    if (horizon, burn_in) != (20, 6):
+        windows += f" (cold-started windows scored after {burn_in} actions; the protocol's are 20 and 6)"
     cost = ", ".join(f"{k} {v / 60:.1f} min" for k, v in t.items())
     return "\n".join(
         [
             f"# Long-horizon prediction ({meta['preset']} preset; paper Fig. 3)",
             "",
             provenance_line(meta) + f" Configuration {meta['config']}: {meta['train_episodes']} random-policy training "
-            "episodes per training seed (each seed its own family of the training stream), models trained on 20-action "
-            f"windows for {meta['epochs']} epochs, then rolled out "
+            "episodes per training seed (each seed its own family of the training stream), models trained on "
+            f"{windows} for {meta['epochs']} epochs, then rolled out "
             f"open loop over the whole 200-action episode from t = 0 on {meta['test_episodes']} episodes of the test "
             "stream; computed from `prediction.csv` by `studies.prediction.render`.",
             "",
