@@ -16,17 +16,17 @@ configuration under ``models/<model>/seed<k>``.
 Training seed ``k`` (``training_seeds`` of the preset: 3 in quick and full) trains the three models
 on its own dataset, family ``seed + k`` of the training stream (``data/train/seed<k>``), from its own
 initialization, as :mod:`studies.models` does for the table; every seed is evaluated on the same
-held-out episodes (``data/test``), so the models can be compared paired.
+held-out episodes (``data/test``), so the models can be compared paired. ``--training-seed k``
+prepares seed ``k`` alone and stops: seeds run in parallel processes (or machines) into one
+folder, and a last run with ``--resume`` finds them done and evaluates.
 
 Windows longer than the protocol's (``--horizon 60 --burn-in 40``): trained on 20-action windows,
 the AEM's state after a long history is one it was never scored on. Its cold-started windows are
 scored after ``burn_in`` actions (6 by default), but its learned interior damping (about 0.05 per
 period on the quick models) keeps a latent field for some 40 actions: restarted cold 6 actions
-before a 20-action block of a held-out episode its error was 6.9 %, 40 actions before it 12.6 %
-(NODE 6.9 and 6.3 %; seed 0 of the published page, ``docs/studies.md``). A 60-action window whose
-cold starts are scored after 40 actions puts that history into the loss. ``--training-seed k``
-prepares seed ``k`` alone and stops: seeds run in parallel processes (or machines) into one
-folder, and a last run with ``--resume`` finds them done and evaluates.
+before a 20-action block of a validation episode its error was 6.5 %, 40 actions before it 12.1 %
+(NODE 6.6 and 6.1 %; docs/experiments/long_windows). A 60-action window whose cold starts are
+scored after 40 actions puts that history into the loss.
 
     python -m studies prediction --quick --out results/prediction
 """
