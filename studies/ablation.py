@@ -74,6 +74,9 @@ class Variant:
             fine-tuned on its dataset joined with episodes of its own MPC with exploration noise)
             or ``same_data`` (the same fine-tuning on the recipe's dataset alone: the budget
             control of the on-policy round).
+        windows: the training windows' length in units of the recipe's horizon (1: the recipe's);
+            longer windows score their cold starts on the last recipe-horizon actions only, so that
+            a cold start is scored after a history as long as the windows allow.
     """
 
     key: str
@@ -85,6 +88,20 @@ class Variant:
     aem: str = "aem"
     select: str = "val_mse"
     round: str | None = None
+    windows: int = 1
+
+    def __post_init__(self):
+        if isinstance(self.windows, bool) or not isinstance(self.windows, int) or self.windows < 1:
+            raise ValueError(
+                f"windows is the training windows' length in recipe horizons, an integer >= 1; got {self.windows!r}"
+            )
+
+    def training(self, base: dict) -> dict:
+        """The training options of this variant: the recipe's ``base``, with its windows."""
+        if self.windows == 1:
+            return base
+        horizon = self.windows * int(base["horizon"])
+        return dict(base, horizon=horizon, burn_in=horizon - int(base["horizon"]))
 
     def run_name(self, model: str) -> str:
         """The registry name of ``model`` in this variant."""
@@ -114,6 +131,11 @@ VARIANTS = {
         Variant("no_damping", "no damping at all (sigma = 0)", ("aem",), aem="aem_nopml"),
         Variant("rank_select", "recipe, checkpoint chosen by steady rank correlation", select="rank"),
         Variant("channels2", "two latent channels (AEM architecture 3)", ("aem",), architecture=3),
+        Variant(
+            "long_windows",
+            "windows 3x as long (60 actions in quick), cold starts scored on their last 20",
+            windows=3,
+        ),
         Variant(
             "on_policy",
             "recipe + one on-policy round (own MPC episodes with exploration, fine-tuned)",
@@ -145,7 +167,7 @@ PRESETS = {
         _QUICK,
         configs=["P1"],
         training_seeds=1,
-        variants=["recipe", "random_data", "no_layers", "rank_select", "on_policy"],
+        variants=["recipe", "random_data", "no_layers", "rank_select", "on_policy", "long_windows"],
         data=dict(episodes=3, actions=16, image_size=16, ppw=8.0),
         validation_episodes=1,
         layouts=6,
@@ -355,7 +377,7 @@ def main(argv=None) -> pd.DataFrame:
     jobs.sort(key=lambda j: j[2] != "node")  # NODE trains slowest: first
     t = time.perf_counter()
     Parallel(n_jobs=max(1, args.workers))(
-        delayed(_train)(folder, run, name, training, v, k, keep) for folder, run, name, v, k, keep in jobs
+        delayed(_train)(folder, run, name, v.training(training), v, k, keep) for folder, run, name, v, k, keep in jobs
     )
     timings["training, all runs (s)"] = time.perf_counter() - t
     rounds = [v for v in variants if v.round is not None]

@@ -134,6 +134,13 @@ def test_ablation_smoke(tmp_path):
     assert (df.val_mse > 0).all() and df.spearman_focus.dropna().between(-1, 1).all()
     epochs = ablation.PRESETS["smoke"]["training"]["epochs"]
     assert df[df.variant == "rank_select"].epoch.between(1, epochs).all()
+    # long windows: 3x the recipe's horizon, cold starts scored on the last recipe horizon only
+    horizon = ablation.PRESETS["smoke"]["training"]["horizon"]
+    for model in ("aem", "node"):
+        run = json.loads((out / "training" / "P1" / "long_windows" / model / "seed0" / "config.json").read_text())
+        assert (run["horizon"], run["burn_in"]) == (3 * horizon, 2 * horizon)
+    with pytest.raises(ValueError, match="windows is the training windows' length in recipe horizons"):
+        ablation.Variant("x", "x", windows=0)
     assert json.loads((out / "data" / "P1" / "validation" / "dataset.json").read_text())["stream"] == "validation"
     assert render(out) == (out / "results.md").read_text() and "| P1 | `no_layers` | AEM |" in render(out)
     again = ablation.main(["--smoke", "--out", str(out), "--workers", "1", "--resume"])
