@@ -1,7 +1,7 @@
 """Training of AEM / NODE on windows of a dataset, with checkpoints, resume and a loss curve.
 
     python -m learning train --data results/data/R --model aem --out results/models/R-aem [--quick]
-        [--preset cpu|paper] [--horizon 20] [--epochs N] [--batch B] [--lr LR] [--warmup 0] [--seed S]
+        [--preset cpu|paper] [--horizon 20] [--burn-in 6] [--epochs N] [--batch B] [--lr LR] [--warmup 0] [--seed S]
         [--resume] [--device cpu|cuda]
 
 Loss: mean squared error of the normalized signals ``E_sc / E_ref`` and ``E_focus / E_ref`` over
@@ -519,6 +519,9 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_const", dest="size", const="quick")
     ap.add_argument("--full", action="store_const", dest="size", const="full")
     ap.add_argument("--horizon", type=int, default=20)
+    ap.add_argument(
+        "--burn-in", type=int, default=6, help="actions after which a cold-started window is scored (< horizon)"
+    )
     ap.add_argument("--epochs", type=int)
     ap.add_argument("--steps-per-epoch", type=int)
     ap.add_argument("--batch", type=int)
@@ -543,6 +546,7 @@ def main(argv=None):
         args.model,
         preset=args.preset,
         horizon=args.horizon,
+        burn_in=args.burn_in,
         lr=args.lr,
         warmup=args.warmup,
         seed=args.seed,

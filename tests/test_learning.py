@@ -262,6 +262,18 @@ def test_both_models_train_to_a_finite_loss_on_a_tiny_dataset(tiny, tmp_path, na
     assert all(math.isfinite(h["train"]) and math.isfinite(h["val"]) for h in hist)
 
 
+def test_the_command_line_passes_the_burn_in(tiny, tmp_path):
+    """``--burn-in`` reaches the run's configuration (the long-window recipes set it)."""
+    from learning.train import main
+
+    out = tmp_path / "run"
+    main(
+        ["--data", str(tiny), "--out", str(out), "--model", "aem", "--horizon", "4", "--burn-in", "2"]
+        + ["--epochs", "1", "--steps-per-epoch", "2", "--batch", "4", "--device", "cpu"]
+    )
+    assert json.loads((out / "config.json").read_text())["burn_in"] == 2
+
+
 def test_command_line_lists_valid_commands(capsys):
     from learning.__main__ import main
 
