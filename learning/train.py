@@ -520,7 +520,10 @@ def main(argv=None):
     ap.add_argument("--full", action="store_const", dest="size", const="full")
     ap.add_argument("--horizon", type=int, default=20)
     ap.add_argument(
-        "--burn-in", type=int, default=6, help="actions after which a cold-started window is scored (< horizon)"
+        "--burn-in",
+        type=int,
+        default=6,
+        help="actions after which a cold-started window is scored (at most horizon - 1 in effect)",
     )
     ap.add_argument("--epochs", type=int)
     ap.add_argument("--steps-per-epoch", type=int)

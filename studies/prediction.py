@@ -394,7 +394,10 @@ def render(folder) -> str:
     horizon, burn_in = meta.get("horizon", 20), meta.get("burn_in", 6)
     windows = f"{horizon}-action windows"
     if (horizon, burn_in) != (20, 6):
-        windows += f" (cold-started windows scored after {burn_in} actions; the protocol's are 20 and 6)"
+        windows += (
+            f" (cold-started windows scored after {burn_in} actions; the protocol's windows have 20 actions, the "
+            "study's default burn-in 6)"
+        )
     cost = ", ".join(f"{k} {v / 60:.1f} min" for k, v in t.items())
     return "\n".join(
         [
