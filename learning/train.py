@@ -307,7 +307,8 @@ def _started_from(cfg: TrainConfig, spec: dict) -> _Run:
 
 
 def _resumed(cfg: TrainConfig, last: Path, spec: dict) -> _Run:
-    """The run of ``last.pt``, checked against ``cfg``: model, configuration and robot encoder."""
+    """The run of ``last.pt``, checked against ``cfg``: model, configuration, robot encoder,
+    architecture and windows (horizon, burn-in)."""
     ck = torch.load(last, map_location=cfg.device, weights_only=False)
     if ck["spec"]["config"] != spec["config"] or ck["model"] != cfg.model:
         raise ValueError(
@@ -325,6 +326,14 @@ def _resumed(cfg: TrainConfig, last: Path, spec: dict) -> _Run:
             f"{last} holds an architecture-{ck.get('architecture', 1)} model; this run asks for architecture "
             f"{cfg.architecture}: train into another folder (--out), or pass --architecture {ck.get('architecture', 1)}"
         )
+    # the windows are what the loss scores: a resumed run on other windows would be recorded as one it is not
+    trained = ck.get("config", {})  # checkpoints written before the record hold no configuration
+    for key, flag in (("horizon", "--horizon"), ("burn_in", "--burn-in")):
+        if key in trained and trained[key] != getattr(cfg, key):
+            raise ValueError(
+                f"{last} was trained with {key} {trained[key]}; this run asks for {getattr(cfg, key)}: train into "
+                f"another folder (--out), or pass {flag} {trained[key]}"
+            )
     norm = Normalization.from_dict(ck["norm"])
     net = build_model(cfg.model, spec, norm, cfg.preset, cfg.robot_encoder, cfg.architecture)
     net = net.to(cfg.device)

@@ -28,7 +28,7 @@ never see the same layout. Outputs: ``ablation.csv`` (one row per config, varian
 seed), ``summary.csv`` / ``summary.md`` (mean and std over training seeds), ``ablation.png`` and
 the results page.
 
-    python -m studies ablation --quick --out results/ablation        # P2, P4 x 2 seeds: about 2 h on 2 cores
+    python -m studies ablation --quick --out results/ablation        # P2, P4 x 2 seeds: about 3 h on 2 cores
 """
 
 from __future__ import annotations
@@ -75,8 +75,9 @@ class Variant:
             or ``same_data`` (the same fine-tuning on the recipe's dataset alone: the budget
             control of the on-policy round).
         windows: the training windows' length in units of the recipe's horizon (1: the recipe's);
-            longer windows score their cold starts on the last recipe-horizon actions only, so that
-            a cold start is scored after a history as long as the windows allow.
+            longer windows score their cold starts on the last recipe-horizon actions only (windows
+            that start at t = 0 whole), so that a cold start is scored after a history as long as the
+            windows allow.
     """
 
     key: str
@@ -133,7 +134,7 @@ VARIANTS = {
         Variant("channels2", "two latent channels (AEM architecture 3)", ("aem",), architecture=3),
         Variant(
             "long_windows",
-            "windows 3x as long (60 actions in quick), cold starts scored on their last 20",
+            "windows 3x as long (60 actions in quick), cold starts after t = 0 scored on their last 20",
             windows=3,
         ),
         Variant(

@@ -22,11 +22,11 @@ folder, and a last run with ``--resume`` finds them done and evaluates.
 
 Windows longer than the protocol's (``--horizon 60 --burn-in 40``): trained on 20-action windows,
 the AEM's state after a long history is one it was never scored on. Its cold-started windows are
-scored after ``burn_in`` actions (6 by default), but its learned interior damping (about 0.05 per
-period on the quick models) keeps a latent field for some 40 actions: restarted cold 6 actions
+scored after ``burn_in`` actions (6 by default), but its learned interior damping (a median 0.055 per
+period on the quick models) keeps a latent field for some 36 actions: restarted cold 6 actions
 before a 20-action block of a validation episode its error was 6.5 %, 40 actions before it 12.1 %
 (NODE 6.6 and 6.1 %; docs/experiments/long_windows). A 60-action window whose cold starts are
-scored after 40 actions puts that history into the loss.
+scored after 40 actions (windows that start at t = 0 are scored whole) puts that history into the loss.
 
     python -m studies prediction --quick --out results/prediction
 """
@@ -392,6 +392,7 @@ def render(folder) -> str:
     t = meta.get("timings", {})
     # pages written before the options existed trained on the protocol's windows
     horizon, burn_in = meta.get("horizon", 20), meta.get("burn_in", 6)
+    burn_in = min(burn_in, horizon - 1)  # what the loss applied (learning.train.TrainConfig.scored_from)
     windows = f"{horizon}-action windows"
     if (horizon, burn_in) != (20, 6):
         windows += (

@@ -263,7 +263,8 @@ def test_both_models_train_to_a_finite_loss_on_a_tiny_dataset(tiny, tmp_path, na
 
 
 def test_the_command_line_passes_the_burn_in(tiny, tmp_path):
-    """``--burn-in`` reaches the run's configuration (the long-window recipes set it)."""
+    """``--burn-in`` reaches the run's configuration (the long-window recipes set it), and a resume on
+    other windows is refused."""
     from learning.train import main
 
     out = tmp_path / "run"
@@ -272,6 +273,11 @@ def test_the_command_line_passes_the_burn_in(tiny, tmp_path):
         + ["--epochs", "1", "--steps-per-epoch", "2", "--batch", "4", "--device", "cpu"]
     )
     assert json.loads((out / "config.json").read_text())["burn_in"] == 2
+    # resuming it on other windows is refused, naming the option that differs
+    with pytest.raises(ValueError, match="trained with burn_in 2; this run asks for 3.*--burn-in 2"):
+        train(tiny, out, "aem", horizon=4, burn_in=3, epochs=2, steps_per_epoch=2, batch=4, resume=True, progress=False)
+    with pytest.raises(ValueError, match="trained with horizon 4; this run asks for 5"):
+        train(tiny, out, "aem", horizon=5, burn_in=2, epochs=2, steps_per_epoch=2, batch=4, resume=True, progress=False)
 
 
 def test_command_line_lists_valid_commands(capsys):
