@@ -12,7 +12,8 @@ from the observation at the block's start, (b) cold, started at rest 6 actions b
 200-action error of seed 0's AEM as trained by the study (20-action windows, burn-in 6) and of
 variants trained on the same data and split: fine-tuned from it on 60-action windows scored after
 40 actions when cold (3 epochs, lr 1e-3) or on 100-action windows after 80, and trained from scratch
-on 60 / 40 with the study's recipe otherwise (12 epochs, lr 3e-3).
+on 60 / 40 with the study's recipe otherwise (12 epochs, lr 3e-3), with a tenth (the default) or a
+third of the windows starting at t = 0.
 """
 
 import json
@@ -83,10 +84,12 @@ def restart(pred: Path) -> None:
         )
 
 
-VARIANTS = {  # name: (horizon, burn_in, epochs, lr, fine-tuned from the study's model)
-    "finetune_h60": (60, 40, 3, 1e-3, True),
-    "finetune_h100": (100, 80, 3, 1e-3, True),
-    "scratch_h60": (60, 40, RECIPE["epochs"], RECIPE["lr"], False),
+VARIANTS = {  # name: (horizon, burn_in, epochs, lr, fine-tuned from the study's model, early_fraction)
+    "finetune_h60": (60, 40, 3, 1e-3, True, 0.1),
+    "finetune_h100": (100, 80, 3, 1e-3, True, 0.1),
+    "scratch_h60": (60, 40, RECIPE["epochs"], RECIPE["lr"], False, 0.1),
+    # a third of the windows from the switch-on: does the first-20 error come back?
+    "scratch_h60_early30": (60, 40, RECIPE["epochs"], RECIPE["lr"], False, 0.3),
 }
 
 
@@ -94,7 +97,7 @@ def tune(pred: Path, runs: Path) -> None:
     eps = validation_episodes(pred)
     study = pred / "models" / "aem" / f"seed{SEED}" / "best.pt"
     rows = [("study (20 / 6, 12 epochs)", study, None)]
-    for name, (h, b, epochs, lr, finetune) in VARIANTS.items():
+    for name, (h, b, epochs, lr, finetune, early) in VARIANTS.items():
         net, history = train(
             pred / "data" / "train" / f"seed{SEED}",
             runs / name,
@@ -106,6 +109,7 @@ def tune(pred: Path, runs: Path) -> None:
             steps_per_epoch=RECIPE["steps_per_epoch"],
             batch=RECIPE["batch"],
             lr=lr,
+            early_fraction=early,
             seed=SEED,
             resume=True,  # a finished run is loaded as it is
             robot_encoder=RECIPE["robot_encoder"],
@@ -113,17 +117,20 @@ def tune(pred: Path, runs: Path) -> None:
             threads=1,
             progress=False,
         )
-        rows.append(
-            (f"{name} ({h} / {b}, {epochs} epochs)", runs / name / "best.pt", sum(x["seconds"] for x in history))
-        )
+        label = f"{name} ({h} / {b}, {epochs} epochs" + (f", early fraction {early})" if early != 0.1 else ")")
+        rows.append((label, runs / name / "best.pt", sum(x["seconds"] for x in history)))
     print(f"AEM, {len(eps)} validation episodes of training seed {SEED}: relative L2 error of E_sc over 200 actions")
-    print("| AEM trained on (horizon / burn-in) | error, mean ± std over episodes | training time |")
-    print("| --- | --- | --- |")
+    print("| AEM trained on (horizon / burn-in) | error, mean ± std over episodes | first 20 actions | training time |")
+    print("| --- | --- | --- | --- |")
     for label, path, seconds in rows:
         net = load_model(path, config="R")
-        errs = [relative_l2(rollout(net, ep)[0], ep["E_sc"].ravel()) for ep in eps]
+        preds = [rollout(net, ep)[0] for ep in eps]
+        errs = [relative_l2(p, ep["E_sc"].ravel()) for p, ep in zip(preds, eps)]
+        first = [relative_l2(p[: ep["E_sc"][:20].size], ep["E_sc"][:20].ravel()) for p, ep in zip(preds, eps)]
         cost = "" if seconds is None else f"{seconds / 60:.1f} min"
-        print(f"| {label} | {100 * np.mean(errs):.1f} % ± {100 * np.std(errs):.1f} % | {cost} |")
+        print(
+            f"| {label} | {100 * np.mean(errs):.1f} % ± {100 * np.std(errs):.1f} % | {100 * np.mean(first):.0f} % | {cost} |"
+        )
 
 
 if __name__ == "__main__":
