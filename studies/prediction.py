@@ -46,7 +46,7 @@ import pandas as pd  # noqa: E402
 import torch  # noqa: E402
 
 from learning.datasets import dataset_files, generate_dataset, read_episode  # noqa: E402
-from learning.train import load_model, train  # noqa: E402
+from learning.train import TrainConfig, load_model, train  # noqa: E402
 
 from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
 
@@ -392,7 +392,7 @@ def render(folder) -> str:
     t = meta.get("timings", {})
     # pages written before the options existed trained on the protocol's windows
     horizon, burn_in = meta.get("horizon", 20), meta.get("burn_in", 6)
-    burn_in = min(burn_in, horizon - 1)  # what the loss applied (learning.train.TrainConfig.scored_from)
+    burn_in = TrainConfig(horizon=horizon, burn_in=burn_in).scored_from  # what the loss applied
     windows = f"{horizon}-action windows"
     if (horizon, burn_in) != (20, 6):
         windows += (

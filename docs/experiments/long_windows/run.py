@@ -57,9 +57,11 @@ def window(net, ep, s, h, cold):
 
 def restart(pred: Path) -> None:
     eps = validation_episodes(pred)
-    aem = load_model(pred / "models" / "aem" / f"seed{SEED}" / "best.pt", config="R")
+    nets = {
+        name: load_model(pred / "models" / name / f"seed{SEED}" / "best.pt", config="R") for name in ("aem", "node")
+    }
     with torch.no_grad():
-        sigma = aem.sigma()[aem.readout_mask.bool()]  # the interior, outside the absorbing layers
+        sigma = nets["aem"].sigma()[nets["aem"].readout_mask.bool()]  # the interior, outside the absorbing layers
     print(
         f"the AEM's learned damping sigma between the absorbing layers, per period: median {float(sigma.median()):.3f}, "
         f"range {float(sigma.min()):.3f}-{float(sigma.max()):.3f} (amplitude e-folds in 2 / sigma periods)"
@@ -67,8 +69,7 @@ def restart(pred: Path) -> None:
     print(f"{len(eps)} validation episodes of training seed {SEED}; mean relative L2 error of E_sc")
     print("| model | warm, 20 actions | cold 6 actions before | cold 40 actions before | 200 actions from t = 0 |")
     print("| --- | --- | --- | --- | --- |")
-    for name in ("aem", "node"):
-        net = load_model(pred / "models" / name / f"seed{SEED}" / "best.pt", config="R")
+    for name, net in nets.items():
         res = {"warm": [], 6: [], 40: []}
         for ep in eps:
             truth = ep["E_sc"]
