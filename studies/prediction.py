@@ -233,13 +233,12 @@ def main(argv=None) -> pd.DataFrame:
     args = ap.parse_args(argv)
     cfg = dict(PRESETS[args.preset])
     for key in ("horizon", "burn_in"):
-        value = getattr(args, key)
-        if value is not None:
-            if value < (1 if key == "horizon" else 0):
-                raise ValueError(
-                    f"--{key.replace('_', '-')} is a number of actions, at least {1 if key == 'horizon' else 0}; got {value}"
-                )
-            cfg[key] = value
+        if getattr(args, key) is not None:
+            cfg[key] = getattr(args, key)
+    try:  # the training's own check of the windows, before the output folder is written
+        TrainConfig(horizon=cfg["horizon"], burn_in=cfg["burn_in"])
+    except ValueError as e:
+        raise ValueError(f"--horizon {cfg['horizon']} / --burn-in {cfg['burn_in']}: {e}") from e
     ks = range(cfg["training_seeds"]) if args.training_seed is None else [args.training_seed]
     if not all(0 <= k < cfg["training_seeds"] for k in ks):  # before the output folder is written
         raise ValueError(

@@ -74,7 +74,7 @@ def test_prediction_smoke(tmp_path):
     out = tmp_path / "pred"
     with pytest.raises(ValueError, match="training seeds 0..1; got 2"):
         prediction.main(["--smoke", "--out", str(out), "--training-seed", "2"])
-    with pytest.raises(ValueError, match="--horizon is a number of actions, at least 1; got 0"):
+    with pytest.raises(ValueError, match="--horizon 0 / --burn-in 6: horizon must be a positive integer; got 0"):
         prediction.main(["--smoke", "--out", str(out), "--horizon", "0"])
     assert not out.exists()  # refused before anything was written
     # seed 1 alone (as a parallel process would), then the whole study resumes and takes it as it is
