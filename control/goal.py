@@ -197,6 +197,35 @@ class GoalSearch:
             return None
         self.since_search = 1
         self.searches += 1
+        goal = self._search(model, task, rb, rng, reference, observation, d0, t0, self.score)
+        if goal is None:
+            return None
+        self.goal = self.relabel(rb, d0, goal)
+        self.goals_taken += 1
+        self.best_distance, self.stalled = float(np.max(np.abs(self.goal - d0))), 0
+        return self._toward_goal(rb, d0)
+
+    def path(self, model, task, robot: Robot, rng, reference: float, d0, searches: int) -> np.ndarray:
+        """(m + 1, n) the layouts a run of ``searches`` searches moves through on the model alone:
+        ``d0`` and each goal taken, the robot placed on it at once (no transit, no planner between
+        searches, no environment). Scored by the steady prediction at rest (``score="steady"``), so
+        no observation is needed. Measured on the shipped quick models from test layouts 0-2, the
+        T-matrix value of its last layout over the GBO optimum's follows that of MPC's runs closely
+        (docs/experiments/goal_search); the data policy of an active round travels through it."""
+        if int(searches) < 0:
+            raise ValueError(f"a path takes searches >= 0; got {searches}")
+        obs = {"image": np.zeros((1, 1, 1), np.float32)}  # a cold prediction does not read it
+        d = np.asarray(d0, float)
+        out = [d]
+        for _ in range(int(searches)):
+            goal = self._search(model, task, robot, rng, reference, obs, d, 0.0, "steady")
+            if goal is not None:
+                d = goal
+                out.append(d)
+        return np.array(out)
+
+    def _search(self, model, task, rb: Robot, rng, reference, observation, d0, t0, score):
+        """The best sampled layout if it beats ``d0`` by the margin, else None (one search)."""
         n_local = int(round(self.local * self.samples))
         cand = np.vstack(
             [
@@ -208,7 +237,7 @@ class GoalSearch:
         values = self.steady_values(model, observation, cand, t0, task.channel, reference, rb)
         values = task.objective(values)  # lower is better
         values = np.where(np.isfinite(values), values, np.inf)  # a non-finite prediction is never a goal
-        if self.score == "rollout":  # the best few and the current layout, scored by their manoeuvre
+        if score == "rollout":  # the best few and the current layout, scored by their manoeuvre
             top = np.argsort(values[1:])[: self.rollout_top] + 1
             keep = np.concatenate([[0], top[np.isfinite(values[top])]])
             goals = np.array([self.relabel(rb, d0, cand[i]) if i else cand[0] for i in keep])
@@ -218,10 +247,7 @@ class GoalSearch:
         best = int(np.argmin(values))
         if best == 0 or not np.isfinite(values[0]) or values[best] > values[0] - self.margin * abs(values[0]):
             return None
-        self.goal = self.relabel(rb, d0, cand[best])
-        self.goals_taken += 1
-        self.best_distance, self.stalled = float(np.max(np.abs(self.goal - d0))), 0
-        return self._toward_goal(rb, d0)
+        return cand[best]
 
     def _toward_goal(self, rb: Robot, d0) -> np.ndarray:
         """The transit action: every coordinate at full speed towards the goal, none past it."""

@@ -62,11 +62,18 @@ class TravelHoldPolicy:
     actions drawn uniformly in ``hold`` (inclusive): at least one latent domain crossing (about 20
     actions), so the data holds steady responses. Draws come from the policy stream
     ``(stream, seed, run, 1)``, never a :class:`RandomPolicy`'s ``(stream, seed, run)``.
+
+    With ``goals`` (m, n) feasible layouts the trips go to them first, in order (an active round's
+    data: the layouts a model's goal search chose, :meth:`control.GoalSearch.path`), and then, with
+    ``spread`` > 0, to feasible layouts Gaussian about the last of them (``spread`` times the bounds'
+    width per coordinate, clipped to the bounds): the neighbourhood the search would refine in.
     """
 
     name = "travel_hold"
 
-    def __init__(self, config, seed: int = 0, stream: str = "test", walk: int = 10, hold=(20, 40)):
+    def __init__(
+        self, config, seed: int = 0, stream: str = "test", walk: int = 10, hold=(20, 40), goals=None, spread=0.0
+    ):
         from .robot import Robot
 
         if int(walk) < 0 or len(hold) != 2 or not 1 <= int(hold[0]) <= int(hold[1]):
@@ -76,19 +83,45 @@ class TravelHoldPolicy:
         self.robot = config if isinstance(config, Robot) else Robot(config)
         self.seed, self.stream = int(seed), check_stream(stream)
         self.walk, self.hold = int(walk), (int(hold[0]), int(hold[1]))
+        self.goals = None if goals is None else np.atleast_2d(np.asarray(goals, float))
+        if self.goals is not None:
+            if self.goals.shape[1] != self.robot.size or len(self.goals) < 1:
+                raise ValueError(
+                    f"goals are layouts of {self.robot.config.name}, shape (m >= 1, {self.robot.size}); "
+                    f"got {self.goals.shape}"
+                )
+            bad = [i for i, g in enumerate(self.goals) if not self.robot.is_feasible(g)]
+            if bad:
+                raise ValueError(
+                    f"goals {bad} break a bound, gap or the source clearance: {self.robot.violations(self.goals[bad[0]])}"
+                )
+        if not (np.isfinite(spread) and spread >= 0):
+            raise ValueError(f"spread is a share of the bounds' width, finite and >= 0; got {spread}")
+        self.spread = float(spread)
         self.reset(0)
 
     def reset(self, run: int = 0):
         self.rng = stream_rng("policy", self.stream, self.seed, int(run), 1)
         self._phase, self._left, self._goal, self._best, self._stalled = "walk", self.walk, None, np.inf, 0
+        self._trips = 0
 
     def _feasible_layout(self) -> np.ndarray:
         rb = self.robot
+        self._trips += 1
+        if self.goals is not None and self._trips <= len(self.goals):
+            return self.goals[self._trips - 1]
+        near = self.goals is not None and self.spread > 0
         for _ in range(10000):
-            d = self.rng.uniform(rb.lower, rb.upper)
+            if near:
+                width = rb.upper - rb.lower
+                d = np.clip(
+                    self.goals[-1] + self.spread * width * self.rng.standard_normal(rb.size), rb.lower, rb.upper
+                )
+            else:
+                d = self.rng.uniform(rb.lower, rb.upper)
             if rb.is_feasible(d):
                 return d
-        raise RuntimeError(f"no feasible layout of {rb.config.name} in 10000 uniform draws within its bounds")
+        raise RuntimeError(f"no feasible layout of {rb.config.name} in 10000 draws within its bounds")
 
     def act(self, observation, info=None) -> np.ndarray:
         rb = self.robot

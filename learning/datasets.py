@@ -52,8 +52,17 @@ def _make_env(spec):
 #: model's random-shooting MPC with exploration noise (:class:`control.ExploringPolicy`; the
 #: dataset's ``policy_options``: ``model`` (a checkpoint), ``exploration`` (std, share of the
 #: speed limit), ``mpc`` (:class:`control.RandomShootingMPC` options), ``tasks`` (episode e plans
-#: for ``tasks[e % len(tasks)]``)).
-POLICIES = ("random", "travel_hold", "on_policy")
+#: for ``tasks[e % len(tasks)]``)), ``goal_path`` an active round's travel-hold episodes whose trips
+#: go first through the layouts a trained model's goal search moves through from the episode's start
+#: (:meth:`control.GoalSearch.path` on the model alone, for ``tasks[e % len(tasks)]``, ``searches``
+#: searches of ``samples`` layouts), then about the last of them (``spread``, share of the bounds'
+#: width; :class:`control.TravelHoldPolicy`): the data where the model's preferences are checked.
+POLICIES = ("random", "travel_hold", "on_policy", "goal_path")
+#: The options each model-driven policy needs.
+_NEEDS = {
+    "on_policy": ("model", "exploration", "mpc", "tasks"),
+    "goal_path": ("model", "tasks", "searches", "samples", "spread"),
+}
 _MODELS = {}  # checkpoint path -> loaded model, per process
 
 
@@ -64,8 +73,9 @@ def check_policy(policy: str) -> str:
     return policy
 
 
-def _policy(env, spec, episode: int = 0):
-    from control import ExploringPolicy, RandomPolicy, RandomShootingMPC, TravelHoldPolicy
+def _policy(env, spec, episode: int = 0, state=None):
+    from control import ExploringPolicy, GoalSearch, RandomPolicy, RandomShootingMPC, TravelHoldPolicy, get_task
+    from scatter.scenarios import stream_rng
 
     name = spec.get("policy", "random")
     if name == "random":
@@ -81,6 +91,22 @@ def _policy(env, spec, episode: int = 0):
         torch.set_num_threads(1)  # one thread per worker process
         _MODELS[opts["model"]] = load_model(opts["model"], spec["config"])
     task = opts["tasks"][episode % len(opts["tasks"])]
+    if name == "goal_path":
+        import torch
+
+        model = _MODELS[opts["model"]]
+        rng = stream_rng("policy", spec["stream"], spec["seed"], int(episode), 3)  # apart from the other draws
+        with torch.no_grad():
+            path = GoalSearch(samples=opts["samples"]).path(
+                model, get_task(task), env.robot, rng, float(model.reference_energy), state, opts["searches"]
+            )
+        return TravelHoldPolicy(
+            env.config,
+            seed=spec["seed"],
+            stream=spec["stream"],
+            goals=path[1:] if len(path) > 1 else path,
+            spread=opts["spread"],
+        )
     planner = RandomShootingMPC(
         _MODELS[opts["model"]], task, env.robot, seed=spec["seed"], stream=spec["stream"], **opts["mpc"]
     )
@@ -88,19 +114,21 @@ def _policy(env, spec, episode: int = 0):
 
 
 def _policy_options(policy: str, options: dict | None) -> dict | None:
-    """The checked ``policy_options`` of an ``on_policy`` dataset (the model's SHA-256 added)."""
-    if policy != "on_policy":
+    """The checked ``policy_options`` of a model-driven dataset (the model's SHA-256 added)."""
+    if policy not in _NEEDS:
         if options:
-            raise ValueError(f"policy_options are for the on_policy data policy; the {policy!r} policy takes none")
+            raise ValueError(
+                f"policy_options are for the model-driven data policies {list(_NEEDS)}; the {policy!r} policy takes none"
+            )
         return None
-    need = ("model", "exploration", "mpc", "tasks")
+    need = _NEEDS[policy]
     if not options or any(k not in options for k in need):
         raise ValueError(
-            f"the on_policy data policy needs policy_options with {list(need)}; got {sorted(options or {})}"
+            f"the {policy} data policy needs policy_options with {list(need)}; got {sorted(options or {})}"
         )
     model = Path(options["model"])
     if not model.exists():
-        raise FileNotFoundError(f"the on_policy data policy's model {model} does not exist")
+        raise FileNotFoundError(f"the {policy} data policy's model {model} does not exist")
     from control.tasks import get_task
 
     for t in options["tasks"]:
@@ -115,7 +143,7 @@ def _run_episode(env, spec, episode):
     # episode e of a dataset of seed s: layout e of the family s of its stream, actions of the
     # same family of the policy stream (never the test stream's, which evaluations draw from)
     state = env.config.initial_state(episode, spec["stream"], seed=spec["seed"])
-    policy = _policy(env, spec, episode)
+    policy = _policy(env, spec, episode, state)
     policy.reset(episode)
     obs, info = env.reset(options={"state": state})
     out = {k: [] for k in FIELDS}

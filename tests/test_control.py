@@ -296,3 +296,29 @@ def test_exploration_noise_has_the_asked_spread_and_respects_the_speed_limit():
     assert not ExploringPolicy(StaticPolicy(space), rb, std=0.0).act(obs).any()
     with pytest.raises(ValueError, match="exploration std .* got -1"):
         ExploringPolicy(StaticPolicy(space), rb, std=-1)
+
+
+def test_travel_hold_policy_goes_through_given_goals_then_about_the_last():
+    """An active round's data policy: the trips reach the given layouts in order and hold them, the
+    later trips end within a few spreads of the last one; an infeasible goal is refused."""
+    robot = Robot("P2")
+    d = robot.config.initial_state(0, "train")
+    goals = [robot.config.initial_state(k, "train", seed=7) for k in (1, 2)]
+    policy = control.TravelHoldPolicy("P2", seed=0, stream="train", goals=goals, spread=0.02)
+    policy.reset(0)
+    state, held = d.copy(), []
+    for _ in range(400):
+        a = policy.act({"state": state})
+        state = np.clip(state + a * robot.interval, robot.lower, robot.upper)
+        if np.all(a == 0.0) and not any(np.allclose(state, h) for h in held):
+            held.append(state.copy())
+    np.testing.assert_allclose(held[0], goals[0], atol=1e-9)
+    np.testing.assert_allclose(held[1], goals[1], atol=1e-9)
+    width = robot.upper - robot.lower
+    assert len(held) >= 3 and all(np.all(np.abs(h - goals[1]) <= 5 * 0.02 * width + 1e-9) for h in held[2:])
+    bad = goals[0].copy()
+    bad[2:] = bad[:2]  # both cylinders on one spot
+    with pytest.raises(ValueError, match=r"goals \[0\] break"):
+        control.TravelHoldPolicy("P2", goals=[bad])
+    with pytest.raises(ValueError, match="shape"):
+        control.TravelHoldPolicy("P2", goals=np.zeros((1, 3)))

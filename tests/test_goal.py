@@ -210,3 +210,23 @@ def test_rollout_score_options_are_checked():
         control.GoalSearch(score="best")
     with pytest.raises(ValueError, match="rollout_top must be at least 1"):
         control.GoalSearch(score="rollout", rollout_top=0)
+
+
+def test_the_search_on_the_model_alone_walks_down_to_the_deep_valley():
+    """``GoalSearch.path``: from the shallow valley the searches move only when the steady score
+    improves by the margin, and end in the deep valley (its value within 5 % of its floor 0.1 is not
+    required: the samples are random; within 1 m of it is); no searches leave the start alone."""
+    robot = Robot("P1")
+    start = NEAR + np.array([0.5, 0.5])
+    gs = control.GoalSearch(samples=256, settle=4, score_from=2)
+    path = gs.path(ValleyModel(), control.get_task("suppress"), robot, np.random.default_rng(0), 1.0, start, 15)
+    values = landscape(path)
+    assert np.array_equal(path[0], start) and len(path) >= 2
+    assert np.all(values[1:] <= values[:-1] * (1 - gs.margin) + 1e-12)  # each move beats the last by the margin
+    assert np.linalg.norm(path[-1] - FAR) < 1.0
+    assert all(robot.is_feasible(d) for d in path[1:])
+    assert (
+        len(gs.path(ValleyModel(), control.get_task("suppress"), robot, np.random.default_rng(0), 1.0, start, 0)) == 1
+    )
+    with pytest.raises(ValueError, match="searches >= 0"):
+        gs.path(ValleyModel(), control.get_task("suppress"), robot, np.random.default_rng(0), 1.0, start, -1)

@@ -462,7 +462,8 @@ def test_the_schedule_is_torchs_cosine_after_a_linear_warm_up_and_resumes_where_
 
 def test_an_unknown_data_policy_lists_the_valid_ones(tmp_path):
     with pytest.raises(
-        ValueError, match=r"unknown data policy 'greedy'; valid policies are \['random', 'travel_hold', 'on_policy'\]"
+        ValueError,
+        match=r"unknown data policy 'greedy'; valid policies are \['random', 'travel_hold', 'on_policy', 'goal_path'\]",
     ):
         generate_dataset("P1", tmp_path / "d", episodes=1, image_size=16, points_per_wavelength=8, policy="greedy")
 
@@ -525,6 +526,37 @@ def test_an_on_policy_dataset_records_the_planner_with_exploration(tiny, tmp_pat
         generate_dataset("P1", tmp_path / "x", 1, image_size=16, points_per_wavelength=8, policy="on_policy")
     with pytest.raises(ValueError, match="the 'random' policy takes none"):
         generate_dataset("P1", tmp_path / "y", 1, image_size=16, points_per_wavelength=8, policy_options=opts)
+
+
+def test_a_goal_path_dataset_holds_the_layouts_the_model_search_chose(tiny, tmp_path):
+    """An active round's data: the episode's first held layout is the first move of the model's
+    goal search from the episode's start (the same draws), and the options are checked."""
+    import control
+    from learning.datasets import _policy_options
+
+    run = tmp_path / "aem"
+    train(tiny, run, "aem", horizon=3, epochs=1, steps_per_epoch=1, batch=2, progress=False)
+    opts = dict(model=str(run / "best.pt"), tasks=["suppress"], searches=3, samples=16, spread=0.02)
+    out = tmp_path / "goals"
+    generate_dataset(
+        "P1", out, 1, image_size=16, points_per_wavelength=8, actions=60, workers=1, progress=False,
+        policy="goal_path", policy_options=opts, seed=2000,
+    )  # fmt: skip
+    (shard,) = dataset_files(out)
+    ep = read_episode(shard, 0)
+    model = load_model(run / "best.pt")
+    start = control.Robot("P1").config.initial_state(0, "train", seed=2000)
+    from scatter.scenarios import stream_rng
+
+    path = control.GoalSearch(samples=16).path(
+        model, control.get_task("suppress"), control.Robot("P1"), stream_rng("policy", "train", 2000, 0, 3),
+        float(model.reference_energy), start, 3,
+    )  # fmt: skip
+    still = np.all(ep["actions"] == 0.0, axis=1)
+    first_held = ep["states"][1:][still][0]
+    np.testing.assert_allclose(first_held, path[1] if len(path) > 1 else path[0], atol=1e-6)
+    with pytest.raises(ValueError, match=r"goal_path data policy needs policy_options with \['model', 'tasks'"):
+        _policy_options("goal_path", dict(model=opts["model"]))
 
 
 def test_windows_join_folders_and_refuse_other_grids(tiny, tmp_path):
