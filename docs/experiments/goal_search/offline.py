@@ -11,10 +11,10 @@ is divided by the cell's GBO optimum (best of 12 starts, its layout read from a 
 
     # the shipped models from test layouts 0-2 (checks the proxy against the 3-layout table's MPC runs)
     python docs/experiments/goal_search/offline.py --models studies/checkpoints/quick --stream test \\
-        --optima /work/table3s/runs --out shipped.csv
+        --optima docs/results/table1_quick_3layouts/table1.csv --out shipped.csv
     # ablation variants from validation layouts (the tuning stream)
     python docs/experiments/goal_search/offline.py --ablation /work/abl_run/out/training --configs P2 P4 \\
-        --variants recipe on_policy same_data --stream validation --optima /work/table3s/runs --out ablation.csv
+        --variants recipe on_policy same_data --stream validation --optima docs/results/table1_quick_3layouts/table1.csv --out ablation.csv
 
 Writes one CSV row per (config, task, variant, model, training seed, start layout): ``true_over_opt``
 (suppress: above 1 is worse; focus: below 1 is worse), ``pred_over_true`` at the final layout (the
@@ -57,6 +57,17 @@ def search(model, robot, task, d0, rng, searches: int, samples: int) -> tuple[np
     return d, moves
 
 
+def optimum_state(optima: Path, config: str, task: str) -> np.ndarray:
+    """The GBO optimum's layout of a cell: from a table study's ``table1.csv`` (its ``optimum`` row)
+    or from its ``runs/`` folder (the optimum's run file)."""
+    if optima.suffix == ".csv":
+        t = pd.read_csv(optima)
+        (state,) = t[(t.config == config) & (t.task == task) & (t.method == "optimum")].state
+    else:
+        state = json.loads((optima / f"{config}_{task}_optimum_00.json").read_text())["row"]["state"]
+    return np.array([float(v) for v in state.split()])
+
+
 def models_of(args):
     """(config, variant, model name, training seed, path) of every model asked for."""
     if args.models:
@@ -84,7 +95,7 @@ def main():
     p.add_argument("--layouts", type=int, default=3, help="start layouts 0..N-1 of --stream")
     p.add_argument("--searches", type=int, default=15)
     p.add_argument("--samples", type=int, default=256)
-    p.add_argument("--optima", type=Path, required=True, help="a table run folder with <cfg>_<task>_optimum_00.json")
+    p.add_argument("--optima", type=Path, required=True, help="a table study's table1.csv, or its runs/ folder")
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args()
     torch.set_num_threads(1)
@@ -96,9 +107,8 @@ def main():
             task = control.get_task(task_name)
             if (cfg, task_name) not in objectives:
                 obj = LayoutObjective(robot, task_name)
-                opt = json.loads((args.optima / f"{cfg}_{task_name}_optimum_00.json").read_text())["row"]
                 objectives[cfg, task_name] = obj
-                optima[cfg, task_name] = obj.value(np.array([float(v) for v in opt["state"].split()]))
+                optima[cfg, task_name] = obj.value(optimum_state(args.optima, cfg, task_name))
             obj, t_opt = objectives[cfg, task_name], optima[cfg, task_name]
             for k in range(args.layouts):
                 d0 = robot.config.initial_state(k, args.stream)
