@@ -17,7 +17,7 @@ The control (``same_data``) fine-tunes as many epochs on the model's own dataset
 then scored by the offline goal search from validation layouts 0..L-1 (the tuning stream; T-matrix
 value of the final layout over the GBO optimum's, read from a table run's ``optimum`` file).
 
-    python docs/experiments/active_rounds/run.py --config P2 --seeds 0 1 --rounds 2 --out /work/active \\
+    python docs/experiments/active_rounds/run.py --configs P2 --seeds 0 1 --rounds 2 --out /work/active \\
         --optima /work/table3s/runs > out.txt
 
 Resumes: finished datasets and trainings are reused (``generate_dataset`` / ``train`` resume).
@@ -38,7 +38,7 @@ MODELS_DIR = Path(__file__).resolve().parents[3] / "studies" / "checkpoints" / "
 TASKS = ("suppress", "focus")
 
 
-def chain(config, name, k, rounds, out: Path, episodes, searches, samples, spread, epochs, lr, steps=None):
+def chain(config, name, k, rounds, out: Path, episodes, searches, samples, spread, epochs, lr, steps=None, active=True):
     """Every round of one model and training seed, and its control -> {label: checkpoint}."""
     import torch
 
@@ -57,7 +57,14 @@ def chain(config, name, k, rounds, out: Path, episodes, searches, samples, sprea
     current = control = MODELS_DIR / entry["file"]
     found, data = {"shipped": str(current)}, [own]
     for r in range(1, rounds + 1):
-        folder = out / "data" / name / f"seed{k}" / f"round{r}"
+        folder = out / "data" / config / name / f"seed{k}" / f"round{r}"
+        if not active:  # the control alone: fine-tuning on the model's own dataset
+            run = out / "training" / config / name / f"seed{k}" / f"same_data{r}"
+            train([own], run, name, epochs=epochs, lr=lr, seed=k, resume=True, progress=False, threads=1,
+                  init_from=str(control), **recipe)  # fmt: skip
+            found[f"same_data{r}"] = str(run / "best.pt")
+            control = Path(found[f"same_data{r}"])
+            continue
         generate_dataset(
             config,
             folder,
@@ -76,7 +83,7 @@ def chain(config, name, k, rounds, out: Path, episodes, searches, samples, sprea
         )
         data.append(str(folder))
         for label, start, sets in ((f"active{r}", current, list(data)), (f"same_data{r}", control, [own])):
-            run = out / "training" / name / f"seed{k}" / label
+            run = out / "training" / config / name / f"seed{k}" / label
             train(
                 sets,
                 run,
@@ -137,7 +144,7 @@ def main():
     from joblib import Parallel, delayed
 
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--config", default="P2")
+    p.add_argument("--configs", nargs="+", default=["P2"])
     p.add_argument("--models", nargs="+", default=["aem", "node"])
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
     p.add_argument("--rounds", type=int, default=2)
@@ -150,16 +157,17 @@ def main():
     p.add_argument("--steps", type=int, default=None, help="batches per epoch (default: the recipe's)")
     p.add_argument("--layouts", type=int, default=6, help="validation start layouts of the score")
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--control-only", action="store_true", help="only the same_data chain (no active data)")
     p.add_argument("--optima", type=Path, required=True)
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args()
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "config.json").write_text(json.dumps(vars(args), default=str, indent=1))
-    jobs = [(name, k) for name in args.models for k in args.seeds]
+    jobs = [(config, name, k) for config in args.configs for name in args.models for k in args.seeds]
     chains = Parallel(n_jobs=args.workers)(
         delayed(chain)(
-            args.config,
+            config,
             name,
             k,
             args.rounds,
@@ -171,18 +179,19 @@ def main():
             args.epochs,
             args.lr,
             args.steps,
+            not args.control_only,
         )
-        for name, k in jobs
+        for config, name, k in jobs
     )
-    todo = [(name, k, label, path) for (name, k), found in zip(jobs, chains) for label, path in found.items()]
+    todo = [(*job, label, path) for job, found in zip(jobs, chains) for label, path in found.items()]
     rows = Parallel(n_jobs=args.workers)(
-        delayed(score)(args.config, name, k, label, path, args.layouts, args.searches, args.samples, args.optima)
-        for name, k, label, path in todo
+        delayed(score)(config, name, k, label, path, args.layouts, args.searches, args.samples, args.optima)
+        for config, name, k, label, path in todo
     )
     df = pd.DataFrame([r for rs in rows for r in rs])
     df.to_csv(args.out / "scores.csv", index=False)
     # geometric means over seeds and layouts: the outcome is a ratio
-    g = df.assign(log=np.log(df.true_over_opt)).groupby(["task", "model", "variant"]).log.mean().apply(np.exp)
+    g = df.assign(log=np.log(df.true_over_opt)).groupby(["config", "task", "model", "variant"]).log.mean().apply(np.exp)
     print(g.unstack("variant").round(3).to_string())
 
 
