@@ -38,7 +38,22 @@ MODELS_DIR = Path(__file__).resolve().parents[3] / "studies" / "checkpoints" / "
 TASKS = ("suppress", "focus")
 
 
-def chain(config, name, k, rounds, out: Path, episodes, searches, samples, spread, epochs, lr, steps=None, active=True):
+def chain(
+    config,
+    name,
+    k,
+    rounds,
+    out: Path,
+    episodes,
+    searches,
+    samples,
+    spread,
+    epochs,
+    lr,
+    steps=None,
+    active=True,
+    log_weight=None,
+):
     """Every round of one model and training seed, and its control -> {label: checkpoint}."""
     import torch
 
@@ -53,6 +68,8 @@ def chain(config, name, k, rounds, out: Path, episodes, searches, samples, sprea
     recipe |= {key: entry["training"][key] for key in ("robot_encoder", "log_weight", "architecture")}
     if steps:  # a smoke run of the wiring
         recipe["steps_per_epoch"] = steps
+    if log_weight is not None:  # the fine-tuning's weight of the log-energy term instead of the recipe's
+        recipe["log_weight"] = log_weight
     spec = entry["dataset"]
     current = control = MODELS_DIR / entry["file"]
     found, data = {"shipped": str(current)}, [own]
@@ -158,6 +175,7 @@ def main():
     p.add_argument("--layouts", type=int, default=6, help="validation start layouts of the score")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--control-only", action="store_true", help="only the same_data chain (no active data)")
+    p.add_argument("--log-weight", type=float, default=None, help="fine-tune with this log-energy weight")
     p.add_argument("--optima", type=Path, required=True)
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args()
@@ -180,6 +198,7 @@ def main():
             args.lr,
             args.steps,
             not args.control_only,
+            args.log_weight,
         )
         for config, name, k in jobs
     )
