@@ -1,0 +1,34 @@
+"""MPC in the FDTD with the fine-tuned AEM (``same_data1``) against the shipped AEM, paired runs on
+P2's validation layouts 0-1 (focusing, 3 training seeds). The shipped AEM's runs are those of
+``docs/experiments/refine/r0.csv`` (the same models, layouts and planner; the table's runs reproduce
+to the last digit across commits).
+
+    python docs/experiments/active_rounds/mpc_compare.py > mpc_compare.txt
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+HERE = Path(__file__).resolve().parent
+KEY = ["config", "task", "training_seed", "seed"]
+
+
+def main() -> None:
+    base = pd.read_csv(HERE.parent / "refine" / "r0.csv")
+    new = pd.read_csv(HERE / "mpc_same_data1.csv")
+    new = new[new.method == "aem"]
+    pairs = base[KEY + ["metric"]].merge(new[KEY + ["metric"]], on=KEY, suffixes=("_shipped", "_same_data1"))
+    pairs["ratio"] = pairs.metric_same_data1 / pairs.metric_shipped
+    print(pairs.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    r = np.log(pairs.ratio)
+    half = 2.571 * r.std(ddof=1) / np.sqrt(len(r))  # Student's t, 5 degrees of freedom, 95 %
+    print(
+        f"focus: geometric mean of same_data1 / shipped {np.exp(r.mean()):.3f}, "
+        f"95 % interval [{np.exp(r.mean() - half):.3f}, {np.exp(r.mean() + half):.3f}], n {len(r)}"
+    )
+
+
+if __name__ == "__main__":
+    main()
