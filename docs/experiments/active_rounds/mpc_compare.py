@@ -22,6 +22,11 @@ def main() -> None:
     pairs = base[KEY + ["metric"]].merge(new[KEY + ["metric"]], on=KEY, suffixes=("_shipped", "_same_data1"))
     pairs["ratio"] = pairs.metric_same_data1 / pairs.metric_shipped
     print(pairs.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    proxy = pd.read_csv(HERE / "longer_scores.csv")
+    proxy = proxy[(proxy.config == "P2") & (proxy.task == "focus") & proxy.layout.isin(pairs.seed)]
+    pp = proxy.pivot_table(index=["training_seed", "layout"], columns="variant", values="true_over_opt")
+    ratio = np.log(pp.same_data1 / pp.shipped)
+    print(f"the proxy on the same {len(ratio)} pairs: geometric mean of same_data1 / shipped {np.exp(ratio.mean()):.3f}")
     r = np.log(pairs.ratio)
     half = 2.571 * r.std(ddof=1) / np.sqrt(len(r))  # Student's t, 5 degrees of freedom, 95 %
     print(

@@ -46,7 +46,8 @@ def main():
     opt = table[table.method == "optimum"].set_index(["config", "task"]).metric
     manifest = json.loads(MANIFEST.read_text())["models"]
     print(
-        "config  holds  suppress: optimum, min, 5th pct, median, share <= 2x opt   focus: optimum, max, 95th pct, median, share >= opt/2"
+        "config  holds  suppress: optimum, min, 5th pct, median, share <= 2x opt, min / opt   "
+        "focus: optimum, max, 95th pct, median, share >= opt/2, max / opt"
     )
     for config in ("P1", "P2", "P4", "F2"):
         folders = sorted({e["training"]["data"] for e in manifest.values() if e["config"] == config})
@@ -55,8 +56,8 @@ def main():
         o_s, o_f = opt[config, "suppress"], opt[config, "focus"]
         print(
             f"{config:6s} {len(h):6d}  {o_s:8.2f} {s.min():7.2f} {np.percentile(s, 5):7.2f} {np.median(s):7.1f} "
-            f"{np.mean(s <= 2 * o_s):7.3f}   {o_f:8.1f} {f.max():7.1f} {np.percentile(f, 95):7.1f} {np.median(f):7.1f} "
-            f"{np.mean(f >= o_f / 2):7.3f}"
+            f"{np.mean(s <= 2 * o_s):7.3f} {s.min() / o_s:6.2f}   {o_f:8.1f} {f.max():7.1f} {np.percentile(f, 95):7.1f} "
+            f"{np.median(f):7.1f} {np.mean(f >= o_f / 2):7.3f} {f.max() / o_f:6.2f}"
         )
 
 

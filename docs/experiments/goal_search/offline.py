@@ -11,10 +11,11 @@ is divided by the cell's GBO optimum (best of 12 starts, its layout read from a 
 
     # the shipped models from test layouts 0-2 (checks the proxy against the 3-layout table's MPC runs)
     python docs/experiments/goal_search/offline.py --models studies/checkpoints/quick --stream test \\
-        --optima docs/results/table1_quick_3layouts/table1.csv --out shipped.csv
+        --optima docs/results/table1_quick_3layouts/table1.csv --out shipped.csv > shipped.txt
     # ablation variants from validation layouts (the tuning stream)
-    python docs/experiments/goal_search/offline.py --ablation /work/abl_run/out/training --configs P2 P4 \\
-        --variants recipe on_policy same_data --stream validation --optima docs/results/table1_quick_3layouts/table1.csv --out ablation.csv
+    python docs/experiments/goal_search/offline.py --ablation /work/abl_run/out/training --configs P2 \\
+        --variants recipe on_policy same_data --stream validation \\
+        --optima docs/results/table1_quick_3layouts/table1.csv --out ablation.csv > ablation.txt
 
 Writes one CSV row per (config, task, variant, model, training seed, start layout): ``true_over_opt``
 (suppress: above 1 is worse; focus: below 1 is worse), ``pred_over_true`` at the final layout (the
@@ -40,21 +41,10 @@ TASKS = ("suppress", "focus")
 
 
 def search(model, robot, task, d0, rng, searches: int, samples: int) -> tuple[np.ndarray, int]:
-    """The goal search's sequence of moves on the model alone -> (final layout, moves)."""
-    gs = GoalSearch(samples=samples)
-    obs = {"image": np.zeros((3, 64, 64), np.float32)}  # unused by a cold prediction
-    reference = float(model.reference_energy)
-    n_local = int(round(gs.local * samples))
-    d, moves = np.asarray(d0, float), 0
-    for _ in range(searches):
-        cand = np.vstack([d[None], gs.layouts(robot, rng, samples - n_local), gs.layouts(robot, rng, n_local, near=d)])
-        with torch.no_grad():
-            v = task.objective(gs.steady_values(model, obs, cand, 0.0, task.channel, reference, robot))
-        v = np.where(np.isfinite(v), v, np.inf)
-        best = int(np.argmin(v))
-        if best and np.isfinite(v[0]) and v[best] <= v[0] - gs.margin * abs(v[0]):
-            d, moves = cand[best], moves + 1
-    return d, moves
+    """The goal search's sequence of moves on the model alone (``GoalSearch.path``) -> (final layout, moves)."""
+    with torch.no_grad():
+        path = GoalSearch(samples=samples).path(model, task, robot, rng, float(model.reference_energy), d0, searches)
+    return path[-1], len(path) - 1
 
 
 def optimum_state(optima: Path, config: str, task: str) -> np.ndarray:
