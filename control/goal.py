@@ -209,9 +209,10 @@ class GoalSearch:
         """(m + 1, n) the layouts a run of ``searches`` searches moves through on the model alone:
         ``d0`` and each goal taken, the robot placed on it at once (no transit, no planner between
         searches, no environment). Scored by the steady prediction at rest (``score="steady"``), so
-        no observation is needed. Measured on the shipped quick models from test layouts 0-2, the
-        T-matrix value of its last layout over the GBO optimum's follows that of MPC's runs closely
-        (docs/experiments/goal_search); the data policy of an active round travels through it."""
+        no observation is needed. On the shipped quick models from test layouts 0-2 the T-matrix value
+        of its last layout over the GBO optimum's is 0.76-1.27x MPC's outcome per cell and model (P4
+        the farthest) and orders the cells as MPC does, though not the models within a
+        cell (docs/experiments/goal_search); the data policy of an active round travels through it."""
         if int(searches) < 0:
             raise ValueError(f"a path takes searches >= 0; got {searches}")
         obs = {"image": np.zeros((1, 1, 1), np.float32)}  # a cold prediction does not read it

@@ -66,7 +66,9 @@ class TravelHoldPolicy:
     With ``goals`` (m, n) feasible layouts the trips go to them first, in order (an active round's
     data: the layouts a model's goal search chose, :meth:`control.GoalSearch.path`), and then, with
     ``spread`` > 0, to feasible layouts Gaussian about the last of them (``spread`` times the bounds'
-    width per coordinate, clipped to the bounds): the neighbourhood the search would refine in.
+    width per coordinate, clipped to the bounds): the neighbourhood the search would refine in. The
+    goals are travelled to as given: identical cylinders are not relabelled to the shortest trip, and
+    a trip blocked by a constraint for 3 actions holds where it stopped.
     """
 
     name = "travel_hold"
@@ -97,6 +99,8 @@ class TravelHoldPolicy:
                 )
         if not (np.isfinite(spread) and spread >= 0):
             raise ValueError(f"spread is a share of the bounds' width, finite and >= 0; got {spread}")
+        if spread > 0 and self.goals is None:
+            raise ValueError("spread draws trips about the last of the goals: pass goals=, or spread=0")
         self.spread = float(spread)
         self.reset(0)
 

@@ -322,3 +322,22 @@ def test_travel_hold_policy_goes_through_given_goals_then_about_the_last():
         control.TravelHoldPolicy("P2", goals=[bad])
     with pytest.raises(ValueError, match="shape"):
         control.TravelHoldPolicy("P2", goals=np.zeros((1, 3)))
+    with pytest.raises(ValueError, match="pass goals="):
+        control.TravelHoldPolicy("P2", spread=0.1)
+
+
+def test_travel_hold_policy_without_goals_draws_as_it_always_did():
+    """The datasets of the shipped models were drawn by this policy before it took goals: the same
+    actions to the bit (SHA-256 of one episode's actions, from the code of commit bf61f40)."""
+    import hashlib
+
+    robot = Robot("P2")
+    policy = control.TravelHoldPolicy("P2", seed=0, stream="train")
+    policy.reset(3)
+    state, acts = robot.config.initial_state(3, "train"), []
+    for _ in range(200):
+        a = policy.act({"state": state})
+        acts.append(a)
+        state = np.clip(state + a * robot.interval, robot.lower, robot.upper)
+    digest = hashlib.sha256(np.asarray(acts, dtype=np.float64).tobytes()).hexdigest()
+    assert digest == "008471117b033b0d603051360a02a16459260f10a748396cca14305441962992"

@@ -228,5 +228,11 @@ def test_the_search_on_the_model_alone_walks_down_to_the_deep_valley():
     assert (
         len(gs.path(ValleyModel(), control.get_task("suppress"), robot, np.random.default_rng(0), 1.0, start, 0)) == 1
     )
+    # 1 % above the deep valley's floor: any sample gains at most 4 %, under the 5 % margin, so no move
+    near_floor = FAR + np.array([0.1, 0.1])  # landscape 0.1 + 0.2 * 0.02 = 0.104
+    task = control.get_task("suppress")
+    assert len(gs.path(ValleyModel(), task, robot, np.random.default_rng(0), 1.0, near_floor, 15)) == 1
+    no_margin = control.GoalSearch(samples=256, settle=4, score_from=2, margin=0.0)
+    assert len(no_margin.path(ValleyModel(), task, robot, np.random.default_rng(0), 1.0, near_floor, 15)) > 1
     with pytest.raises(ValueError, match="searches >= 0"):
         gs.path(ValleyModel(), control.get_task("suppress"), robot, np.random.default_rng(0), 1.0, start, -1)

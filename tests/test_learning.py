@@ -536,10 +536,10 @@ def test_a_goal_path_dataset_holds_the_layouts_the_model_search_chose(tiny, tmp_
 
     run = tmp_path / "aem"
     train(tiny, run, "aem", horizon=3, epochs=1, steps_per_epoch=1, batch=2, progress=False)
-    opts = dict(model=str(run / "best.pt"), tasks=["suppress"], searches=3, samples=16, spread=0.02)
+    opts = dict(model=str(run / "best.pt"), tasks=["focus"], searches=6, samples=64, spread=0.02)
     out = tmp_path / "goals"
     generate_dataset(
-        "P1", out, 1, image_size=16, points_per_wavelength=8, actions=60, workers=1, progress=False,
+        "P1", out, 1, image_size=16, points_per_wavelength=8, actions=150, workers=1, progress=False,
         policy="goal_path", policy_options=opts, seed=2000,
     )  # fmt: skip
     (shard,) = dataset_files(out)
@@ -548,15 +548,20 @@ def test_a_goal_path_dataset_holds_the_layouts_the_model_search_chose(tiny, tmp_
     start = control.Robot("P1").config.initial_state(0, "train", seed=2000)
     from scatter.scenarios import stream_rng
 
-    path = control.GoalSearch(samples=16).path(
-        model, control.get_task("suppress"), control.Robot("P1"), stream_rng("policy", "train", 2000, 0, 3),
-        float(model.reference_energy), start, 3,
+    path = control.GoalSearch(samples=opts["samples"]).path(
+        model, control.get_task("focus"), control.Robot("P1"), stream_rng("policy", "train", 2000, 0, 3),
+        float(model.reference_energy), start, opts["searches"],
     )  # fmt: skip
+    assert len(path) > 1  # the search moved: the episode's trips go through its goals, not back to the start
     still = np.all(ep["actions"] == 0.0, axis=1)
     first_held = ep["states"][1:][still][0]
-    np.testing.assert_allclose(first_held, path[1] if len(path) > 1 else path[0], atol=1e-6)
+    np.testing.assert_allclose(first_held, path[1], atol=1e-6)
     with pytest.raises(ValueError, match=r"goal_path data policy needs policy_options with \['model', 'tasks'"):
         _policy_options("goal_path", dict(model=opts["model"]))
+    with pytest.raises(ValueError, match="samples >= 1"):
+        _policy_options("goal_path", dict(opts, samples=0))
+    with pytest.raises(ValueError, match="spread is a share"):
+        _policy_options("goal_path", dict(opts, spread=-0.1))
 
 
 def test_windows_join_folders_and_refuse_other_grids(tiny, tmp_path):

@@ -76,6 +76,8 @@ def test_prediction_smoke(tmp_path):
         prediction.main(["--smoke", "--out", str(out), "--training-seed", "2"])
     with pytest.raises(ValueError, match="--horizon 0 / --burn-in 6: horizon must be a positive integer; got 0"):
         prediction.main(["--smoke", "--out", str(out), "--horizon", "0"])
+    with pytest.raises(ValueError, match="--burn-in -1: burn_in must be >= 0 actions"):
+        prediction.main(["--smoke", "--out", str(out), "--burn-in", "-1"])
     assert not out.exists()  # refused before anything was written
     # seed 1 alone (as a parallel process would), then the whole study resumes and takes it as it is
     assert prediction.main(["--smoke", "--out", str(out), "--workers", "1", "--training-seed", "1", "--resume"]).empty

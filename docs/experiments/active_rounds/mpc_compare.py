@@ -26,7 +26,9 @@ def main() -> None:
     proxy = proxy[(proxy.config == "P2") & (proxy.task == "focus") & proxy.layout.isin(pairs.seed)]
     pp = proxy.pivot_table(index=["training_seed", "layout"], columns="variant", values="true_over_opt")
     ratio = np.log(pp.same_data1 / pp.shipped)
-    print(f"the proxy on the same {len(ratio)} pairs: geometric mean of same_data1 / shipped {np.exp(ratio.mean()):.3f}")
+    print(
+        f"the proxy on the same {len(ratio)} pairs: geometric mean of same_data1 / shipped {np.exp(ratio.mean()):.3f}"
+    )
     r = np.log(pairs.ratio)
     half = 2.571 * r.std(ddof=1) / np.sqrt(len(r))  # Student's t, 5 degrees of freedom, 95 %
     print(

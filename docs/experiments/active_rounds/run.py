@@ -2,7 +2,7 @@
 
 docs/experiments/goal_search found that MPC stops short of the GBO optimum because the models prefer
 layouts that are in truth 3-5x worse (P2, P4 suppression), and that the goal search run on a model
-alone (``control.GoalSearch.path``) predicts MPC's outcome closely. A round here:
+alone (``control.GoalSearch.path``) is 0.76-1.27x MPC's outcome per cell and model. A round here:
 
 1. from 16 training-stream layouts (family ``2000 + 100 r + k``, apart from every dataset's), half
    per task, the current model's goal search on the model alone (15 searches of 256 layouts) gives

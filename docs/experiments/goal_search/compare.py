@@ -26,6 +26,8 @@ def main():
     off = offline.groupby(["config", "task", "model"])[["true_over_opt", "start_over_opt", "moves"]].mean()
     both = off.join(mpc, how="inner")
     print(both.round(2).to_string())
+    dev = both.true_over_opt / both.mpc_over_opt
+    print(f"proxy / MPC per (cell, model): {dev.min():.2f} to {dev.max():.2f}")
     runs = table[table.method.isin(["aem", "node"])].run_wall_s
     print(f"an MPC run in the FDTD: {runs.mean():.0f} s mean, {runs.median():.0f} s median over {len(runs)} runs")
     for task, g in both.groupby(level="task"):

@@ -4,7 +4,9 @@
 model's cold steady prediction at rest (``GoalSearch.steady_values``) is taken at the current layout
 and at ``--samples`` feasible layouts (half uniform in the bounds, half Gaussian about the current one,
 the search's defaults), and the layout moves to the best one if it beats the current one by the
-search's margin (5 %). No transit, no receding-horizon refinement, no FDTD: what is left is what the
+search's margin (5 %): ``control.GoalSearch.path``. (The outputs beside this script were written by
+its own copy of that loop, at commit ``2b9a4c4``; rerun through ``path``, P1's 24 rows of
+``shipped.csv`` came out identical.) No transit, no receding-horizon refinement, no FDTD: what is left is what the
 model's landscape lets a search find. The final layout's T-matrix value (``LayoutObjective.value``)
 is divided by the cell's GBO optimum (best of 12 starts, its layout read from a table run's
 ``optimum`` file).

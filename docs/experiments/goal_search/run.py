@@ -7,7 +7,7 @@ study uses) at
 
 - the GBO optimum of the cell (best of 12 starts; its layout from the table run's file),
 - the layout each of the model's MPC runs ended at (test layouts 0-2 of the 3-layout table),
-- ``--samples`` feasible layouts uniform in the bounds (validation stream's generator, seed 0).
+- ``--samples`` feasible layouts uniform in the bounds (``np.random.default_rng(0)``, the same for every model).
 
 Printed per cell and model (mean over training seeds): the share of the uniform samples the model
 predicts better than the optimum (0: the model ranks the optimum first), the same share by the truth,

@@ -6,7 +6,7 @@ the FDTD step interval 20 actions into the hold (the field has settled, docs/con
 holds within 2x the cell's optimum (suppress: E_sc <= 2 x optimum; focus: E_focus >= optimum / 2),
 with the optimum the steady FDTD metric of the table's ``optimum`` row.
 
-    python docs/experiments/goal_search/coverage.py docs/results/table1_quick_3layouts/table1.csv > coverage.txt
+    python docs/experiments/goal_search/data_coverage.py docs/results/table1_quick_3layouts/table1.csv > data_coverage.txt
 """
 
 from __future__ import annotations
