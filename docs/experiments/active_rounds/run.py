@@ -64,8 +64,7 @@ def chain(
     entry = json.loads((MODELS_DIR / "MANIFEST.json").read_text())["models"][f"{config}/{name}/seed{k}"]
     own = entry["training"]["data"]
     keep = ("preset", "horizon", "steps_per_epoch", "batch", "early_fraction", "cold_fraction", "burn_in")
-    recipe = {key: entry["training"][key] for key in keep}
-    recipe |= {key: entry["training"][key] for key in ("robot_encoder", "log_weight", "architecture")}
+    recipe = {key: entry["training"][key] for key in (*keep, "robot_encoder", "log_weight", "architecture")}
     if steps:  # a smoke run of the wiring
         recipe["steps_per_epoch"] = steps
     if log_weight is not None:  # the fine-tuning's weight of the log-energy term instead of the recipe's
@@ -74,32 +73,29 @@ def chain(
     current = control = MODELS_DIR / entry["file"]
     found, data = {"shipped": str(current)}, [own]
     for r in range(1, rounds + 1):
-        folder = out / "data" / config / name / f"seed{k}" / f"round{r}"
-        if not active:  # the control alone: fine-tuning on the model's own dataset
-            run = out / "training" / config / name / f"seed{k}" / f"same_data{r}"
-            train([own], run, name, epochs=epochs, lr=lr, seed=k, resume=True, progress=False, threads=1,
-                  init_from=str(control), **recipe)  # fmt: skip
-            found[f"same_data{r}"] = str(run / "best.pt")
-            control = Path(found[f"same_data{r}"])
-            continue
-        generate_dataset(
-            config,
-            folder,
-            episodes,
-            seed=2000 + 100 * r + k,
-            stream="train",
-            image_size=spec["image_size"],
-            points_per_wavelength=spec["points_per_wavelength"],
-            actions=spec["actions"],
-            workers=1,
-            progress=False,
-            policy="goal_path",
-            policy_options=dict(
-                model=str(current), tasks=list(TASKS), searches=searches, samples=samples, spread=spread
-            ),
-        )
-        data.append(str(folder))
-        for label, start, sets in ((f"active{r}", current, list(data)), (f"same_data{r}", control, [own])):
+        fits = []  # (label, start, datasets), the active fit first
+        if active:
+            folder = out / "data" / config / name / f"seed{k}" / f"round{r}"
+            generate_dataset(
+                config,
+                folder,
+                episodes,
+                seed=2000 + 100 * r + k,
+                stream="train",
+                image_size=spec["image_size"],
+                points_per_wavelength=spec["points_per_wavelength"],
+                actions=spec["actions"],
+                workers=1,
+                progress=False,
+                policy="goal_path",
+                policy_options=dict(
+                    model=str(current), tasks=list(TASKS), searches=searches, samples=samples, spread=spread
+                ),
+            )
+            data.append(str(folder))
+            fits.append((f"active{r}", current, list(data)))
+        fits.append((f"same_data{r}", control, [own]))  # the control: fine-tuning on the model's own dataset
+        for label, start, sets in fits:
             run = out / "training" / config / name / f"seed{k}" / label
             train(
                 sets,
@@ -115,7 +111,9 @@ def chain(
                 **recipe,
             )
             found[label] = str(run / "best.pt")
-        current, control = Path(found[f"active{r}"]), Path(found[f"same_data{r}"])
+        control = Path(found[f"same_data{r}"])
+        if active:
+            current = Path(found[f"active{r}"])
     return found
 
 
