@@ -115,9 +115,9 @@ class TravelHoldPolicy:
         if self.goals is not None and self._trips <= len(self.goals):
             return self.goals[self._trips - 1]
         near = self.goals is not None and self.spread > 0
+        width = rb.upper - rb.lower
         for _ in range(10000):
             if near:
-                width = rb.upper - rb.lower
                 d = np.clip(
                     self.goals[-1] + self.spread * width * self.rng.standard_normal(rb.size), rb.lower, rb.upper
                 )

@@ -82,18 +82,16 @@ def _policy(env, spec, episode: int = 0, state=None):
         return RandomPolicy(env.action_space, seed=spec["seed"], stream=spec["stream"])
     if name == "travel_hold":
         return TravelHoldPolicy(env.config, seed=spec["seed"], stream=spec["stream"])
+    import torch
+
     opts = spec["policy_options"]
     if opts["model"] not in _MODELS:
-        import torch
-
         from .train import load_model
 
         torch.set_num_threads(1)  # one thread per worker process
         _MODELS[opts["model"]] = load_model(opts["model"], spec["config"])
     task = opts["tasks"][episode % len(opts["tasks"])]
     if name == "goal_path":
-        import torch
-
         model = _MODELS[opts["model"]]
         rng = stream_rng("policy", spec["stream"], spec["seed"], int(episode), 3)  # apart from the other draws
         with torch.no_grad():
