@@ -205,6 +205,14 @@ class GoalSearch:
         self.best_distance, self.stalled = float(np.max(np.abs(self.goal - d0))), 0
         return self._toward_goal(rb, d0)
 
+    @staticmethod
+    def checked_searches(searches) -> int:
+        """``searches`` as an int if it is a whole number >= 0 (the length of a :meth:`path`);
+        otherwise a ValueError."""
+        if not (float(searches) == int(searches) and int(searches) >= 0):
+            raise ValueError(f"a path takes a whole number of searches >= 0; got {searches!r}")
+        return int(searches)
+
     def path(self, model, task, robot: Robot, rng, reference: float, d0, searches: int) -> np.ndarray:
         """(m + 1, n) the layouts a run of ``searches`` searches moves through on the model alone:
         ``d0`` and each goal taken, the robot placed on it at once (no transit, no planner between
@@ -213,12 +221,11 @@ class GoalSearch:
         of its last layout over the GBO optimum's is 0.76-1.27x MPC's outcome per cell and model (P4
         the farthest) and orders the cells as MPC does, though not the models within a
         cell (docs/experiments/goal_search); the data policy of an active round travels through it."""
-        if int(searches) < 0:
-            raise ValueError(f"a path takes searches >= 0; got {searches}")
+        searches = self.checked_searches(searches)
         obs = {"image": np.zeros((1, 1, 1), np.float32)}  # a cold prediction does not read it
         d = np.asarray(d0, float)
         out = [d]
-        for _ in range(int(searches)):
+        for _ in range(searches):
             goal = self._search(model, task, robot, rng, reference, obs, d, 0.0, "steady")
             if goal is not None:
                 d = goal

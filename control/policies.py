@@ -97,12 +97,18 @@ class TravelHoldPolicy:
                 raise ValueError(
                     f"goals {bad} break a bound, gap or the source clearance: {self.robot.violations(self.goals[bad[0]])}"
                 )
+        self.spread = self.checked_spread(spread, self.goals is not None)
+        self.reset(0)
+
+    @staticmethod
+    def checked_spread(spread, with_goals: bool) -> float:
+        """``spread`` as a float if it is a finite share of the bounds' width >= 0, and 0 where no
+        goals are given (it draws about the last of them); otherwise a ValueError."""
         if not (np.isfinite(spread) and spread >= 0):
             raise ValueError(f"spread is a share of the bounds' width, finite and >= 0; got {spread}")
-        if spread > 0 and self.goals is None:
+        if spread > 0 and not with_goals:
             raise ValueError("spread draws trips about the last of the goals: pass goals=, or spread=0")
-        self.spread = float(spread)
-        self.reset(0)
+        return float(spread)
 
     def reset(self, run: int = 0):
         self.rng = stream_rng("policy", self.stream, self.seed, int(run), 1)

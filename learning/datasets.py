@@ -131,12 +131,11 @@ def _policy_options(policy: str, options: dict | None) -> dict | None:
 
     for t in options["tasks"]:
         get_task(t)
-    if policy == "goal_path":  # checked here, before any episode runs in a worker
-        searches, samples, spread = options["searches"], options["samples"], options["spread"]
-        if not (isinstance(searches, int) and searches >= 0 and isinstance(samples, int) and samples >= 1):
-            raise ValueError(f"goal_path needs integers searches >= 0 and samples >= 1; got {searches!r}, {samples!r}")
-        if not (np.isfinite(spread) and spread >= 0):
-            raise ValueError(f"goal_path's spread is a share of the bounds' width, finite and >= 0; got {spread!r}")
+    if policy == "goal_path":  # the owners' checks, here before any episode runs in a worker
+        from control import GoalSearch, TravelHoldPolicy
+
+        GoalSearch(samples=options["samples"]).checked_searches(options["searches"])
+        TravelHoldPolicy.checked_spread(options["spread"], with_goals=True)
     import hashlib
 
     sha = hashlib.sha256(model.read_bytes()).hexdigest()

@@ -133,6 +133,19 @@ def render(folder) -> str:
     return results_page(pd.read_csv(folder / "table1.csv"), json.loads((folder / "results.json").read_text()))
 
 
+def optimum_layout(source, config: str, task: str) -> np.ndarray:
+    """(n,) the GBO optimum's layout of a cell (best of the optimum starts), read from a table run:
+    ``source`` is its ``table1.csv`` (the ``optimum`` row) or its ``runs/`` folder (run 0's
+    optimum file; the optimum does not depend on the run's start)."""
+    source = Path(source)
+    if source.suffix == ".csv":
+        t = pd.read_csv(source)
+        (state,) = t[(t.config == config) & (t.task == task) & (t.method == "optimum")].state
+    else:
+        state = json.loads((source / f"{config}_{task}_optimum_00.json").read_text())["row"]["state"]
+    return np.array([float(v) for v in state.split()])
+
+
 def _checked(names, valid, what):
     names = list(names)
     bad = [n for n in names if n not in valid]

@@ -558,8 +558,10 @@ def test_a_goal_path_dataset_holds_the_layouts_the_model_search_chose(tiny, tmp_
     np.testing.assert_allclose(first_held, path[1], atol=1e-6)
     with pytest.raises(ValueError, match=r"goal_path data policy needs policy_options with \['model', 'tasks'"):
         _policy_options("goal_path", dict(model=opts["model"]))
-    with pytest.raises(ValueError, match="samples >= 1"):
+    with pytest.raises(ValueError, match="at least 1 sampled layout"):
         _policy_options("goal_path", dict(opts, samples=0))
+    with pytest.raises(ValueError, match="whole number of searches >= 0"):
+        _policy_options("goal_path", dict(opts, searches=1.5))
     with pytest.raises(ValueError, match="spread is a share"):
         _policy_options("goal_path", dict(opts, spread=-0.1))
 

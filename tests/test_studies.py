@@ -1,6 +1,7 @@
 """Each study's wiring, at its --smoke size."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -272,3 +273,25 @@ def test_lens_smoke_and_resume(tmp_path):
     lens.main(["--smoke", "--out", str(out), "--workers", "1", "--resume"])
     hist = pd.read_csv(out / "history.csv")
     assert hist.iteration.max() > saved_iteration  # continued past the saved iteration
+
+
+def test_the_optimum_layout_read_from_a_table_run_has_the_optimum_value(tmp_path):
+    """The optimum's layout read back from a published table (its csv, or a runs folder) has the
+    T-matrix value the study recorded for it: the layout is stored at full precision."""
+    import control
+    from control.gbo import LayoutObjective
+    from studies.table1 import optimum_layout
+
+    csv = Path(__file__).parents[1] / "docs" / "results" / "table1_quick_3layouts" / "table1.csv"
+    table = pd.read_csv(csv)
+    rows = table[table.method == "optimum"]
+    assert len(rows) == 8  # 4 configurations x 2 tasks
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    for r in rows.itertuples():
+        (runs / f"{r.config}_{r.task}_optimum_00.json").write_text(json.dumps({"row": {"state": r.state}}))
+        objective = LayoutObjective(control.Robot(r.config), r.task)
+        for source in (csv, runs):
+            d = optimum_layout(source, r.config, r.task)
+            assert d.shape == (control.Robot(r.config).size,)
+            assert objective.value(d) == pytest.approx(r.metric_tmatrix, rel=1e-9)

@@ -124,6 +124,7 @@ def score(config, name, k, label, path, layouts, searches, samples, optima: Path
     import control
     from control.gbo import LayoutObjective
     from learning.train import load_model
+    from studies.table1 import optimum_layout
 
     torch.set_num_threads(1)
     robot = control.Robot(config)
@@ -132,8 +133,7 @@ def score(config, name, k, label, path, layouts, searches, samples, optima: Path
     for t, task_name in enumerate(TASKS):
         task = control.get_task(task_name)
         obj = LayoutObjective(robot, task_name)
-        opt = json.loads((optima / f"{config}_{task_name}_optimum_00.json").read_text())["row"]
-        t_opt = obj.value(np.array([float(v) for v in opt["state"].split()]))
+        t_opt = obj.value(optimum_layout(optima, config, task_name))
         for j in range(layouts):
             d0 = robot.config.initial_state(j, "validation")
             with torch.no_grad():

@@ -38,6 +38,7 @@ import control
 from control.gbo import LayoutObjective
 from control.goal import GoalSearch
 from learning.train import load_model
+from studies.table1 import optimum_layout
 
 TASKS = ("suppress", "focus")
 
@@ -47,17 +48,6 @@ def search(model, robot, task, d0, rng, searches: int, samples: int) -> tuple[np
     with torch.no_grad():
         path = GoalSearch(samples=samples).path(model, task, robot, rng, float(model.reference_energy), d0, searches)
     return path[-1], len(path) - 1
-
-
-def optimum_state(optima: Path, config: str, task: str) -> np.ndarray:
-    """The GBO optimum's layout of a cell: from a table study's ``table1.csv`` (its ``optimum`` row)
-    or from its ``runs/`` folder (the optimum's run file)."""
-    if optima.suffix == ".csv":
-        t = pd.read_csv(optima)
-        (state,) = t[(t.config == config) & (t.task == task) & (t.method == "optimum")].state
-    else:
-        state = json.loads((optima / f"{config}_{task}_optimum_00.json").read_text())["row"]["state"]
-    return np.array([float(v) for v in state.split()])
 
 
 def models_of(args):
@@ -100,7 +90,7 @@ def main():
             if (cfg, task_name) not in objectives:
                 obj = LayoutObjective(robot, task_name)
                 objectives[cfg, task_name] = obj
-                optima[cfg, task_name] = obj.value(optimum_state(args.optima, cfg, task_name))
+                optima[cfg, task_name] = obj.value(optimum_layout(args.optima, cfg, task_name))
             obj, t_opt = objectives[cfg, task_name], optima[cfg, task_name]
             for k in range(args.layouts):
                 d0 = robot.config.initial_state(k, args.stream)

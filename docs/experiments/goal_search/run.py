@@ -34,6 +34,7 @@ import control
 from control.gbo import LayoutObjective
 from control.goal import GoalSearch
 from learning.train import load_model
+from studies.table1 import optimum_layout
 
 CONFIGS, TASKS, MODELS = ("P1", "P2", "P4", "F2"), ("suppress", "focus"), ("aem", "node")
 
@@ -60,8 +61,7 @@ def main():
         for task_name in TASKS:
             task = control.get_task(task_name)
             obj = LayoutObjective(robot, task_name)
-            opt = json.loads((args.runs / f"{cfg}_{task_name}_optimum_00.json").read_text())["row"]
-            d_opt = np.array([float(v) for v in opt["state"].split()])
+            d_opt = optimum_layout(args.runs, cfg, task_name)
             truth = np.array([obj.value(d) for d in samples])
             t_opt = obj.value(d_opt)
             lower = lambda v: task.objective(np.asarray(v))  # noqa: E731  (lower is better)
