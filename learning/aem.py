@@ -46,7 +46,7 @@ are architecture 1 and load as they were trained):
   own source shape, background speed, robot speed perturbation, encoded initial condition and
   readout; the signals are the sums over the channels (the damping is shared). One 1D string
   carries one family of paths from the source to the region; two let the model keep, say, the
-  direct and the reflected contributions apart (about 6 % more parameters than architecture 2).
+  direct and the reflected contributions apart (about 5 % more parameters than architecture 2).
 
 ``aem_nopml`` is the ablation with ``sigma = 0``, ``aem_nolayers`` the one without the absorbing layers
 (the learned damping kept). Paper: Shah et al., Sec. III (AEM), Fig. 2.

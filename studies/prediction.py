@@ -158,7 +158,8 @@ def summarize(df: pd.DataFrame) -> pd.DataFrame:
 def goals(df: pd.DataFrame) -> list[str]:
     """The prediction goals of the AEM issue, each with its 95 % interval over training seeds and
     held-out episodes (:func:`studies.intervals.ratio_interval`): the AEM's error at most 10 %, the
-    AEM without its learned layers and NODE at least 5x worse (paired by training seed and episode)."""
+    AEM without its PML (no damping at all, ``aem_nopml``) and NODE at least 5x worse (paired by
+    training seed and episode)."""
     from .intervals import classify, ratio_interval
 
     methods = set(df.method)
@@ -170,7 +171,7 @@ def goals(df: pd.DataFrame) -> list[str]:
         f"- AEM error at most 10 %: {100 * mean.ratio:.1f} % [{100 * mean.low:.1f}, {100 * mean.high:.1f}] "
         f"({classify(mean, 0.10, '<=')})"
     ]
-    labels = {"aem_nopml": "AEM without its learned layers", "node": "NODE"}
+    labels = {"aem_nopml": "AEM without its PML (no damping)", "node": "NODE"}
     for name in ("aem_nopml", "node"):
         if name in methods:
             r = ratio_interval(_grid(df, name), aem)

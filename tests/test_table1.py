@@ -234,21 +234,42 @@ def test_a_missing_reference_method_is_not_a_missed_goal():
     assert "**missed**" not in goals(rows) and "no runs of gbo" in goals(rows)
 
 
+def _seed_dominated_pairs(rng):
+    """(a, b), each (3 training seeds, 12 layouts), with a known ratio of means 2.0 and a spread
+    that is mostly the training seeds' (3 seeds shift each model's mean, 12 layouts shift both)."""
+    seed_a, seed_b = rng.normal(0, 0.1, (3, 1)), rng.normal(0, 0.1, (3, 1))
+    layout = rng.normal(0, 0.3, (1, 12))
+    a = 2.0 * (1 + seed_a + layout + rng.normal(0, 0.05, (3, 12)))
+    b = 1.0 * (1 + seed_b + layout + rng.normal(0, 0.05, (3, 12)))
+    return a, b
+
+
 def test_interval_covers_the_true_ratio():
-    """Coverage on data with a known ratio of means (2.0) whose spread is mostly the training
-    seeds' (3 seeds shift each model's mean, 12 layouts shift both): over 200 repetitions the 95 %
-    interval covers the truth in 88-100 % of them (the binomial 99 % range of a 95 % interval is
-    89-99 %). The plain two-stage bootstrap covered it in 73 %."""
+    """Over 200 repetitions of seed-dominated data the 95 % interval covers the known ratio in
+    88-100 % of them (the binomial 99 % range of a 95 % interval is 89-99 %)."""
     rng = np.random.default_rng(0)
     hits = 0
     for _ in range(200):
-        seed_a, seed_b = rng.normal(0, 0.1, (3, 1)), rng.normal(0, 0.1, (3, 1))
-        layout = rng.normal(0, 0.3, (1, 12))
-        a = 2.0 * (1 + seed_a + layout + rng.normal(0, 0.05, (3, 12)))
-        b = 1.0 * (1 + seed_b + layout + rng.normal(0, 0.05, (3, 12)))
+        a, b = _seed_dominated_pairs(rng)
         iv = ratio_interval(a, b, resamples=1000, seed=int(rng.integers(1 << 30)))
         hits += iv.low <= 2.0 <= iv.high
     assert 0.88 <= hits / 200 <= 1.0
+
+
+def test_the_plain_two_stage_bootstrap_undercovers_with_three_seeds():
+    """Why ``ratio_interval`` takes the seeds by Student's t: on the same data the plain two-stage
+    bootstrap's 95 % percentile interval (resample the 3 seeds, then the 12 layouts, paired) covers
+    the known ratio in 146 of 200 repetitions (73 %), far below the binomial 99 % floor of 89 %."""
+    rng = np.random.default_rng(0)
+    hits = 0
+    for _ in range(200):
+        a, b = _seed_dominated_pairs(rng)
+        boot = np.random.default_rng(int(rng.integers(1 << 30)))
+        s, r = boot.integers(0, 3, (1000, 3)), boot.integers(0, 12, (1000, 12))
+        ratio = a[s[:, :, None], r[:, None, :]].mean((1, 2)) / b[s[:, :, None], r[:, None, :]].mean((1, 2))
+        low, high = np.percentile(ratio, [2.5, 97.5])
+        hits += low <= 2.0 <= high
+    assert hits / 200 < 0.85
 
 
 def test_interval_bad_input():
