@@ -209,7 +209,11 @@ class GoalSearch:
     def checked_searches(searches) -> int:
         """``searches`` as an int if it is a whole number >= 0 (the length of a :meth:`path`);
         otherwise a ValueError."""
-        if not (float(searches) == int(searches) and int(searches) >= 0):
+        try:
+            whole = float(searches) == int(searches) and int(searches) >= 0
+        except (TypeError, ValueError, OverflowError):  # not a number, NaN or infinite
+            whole = False
+        if not whole:
             raise ValueError(f"a path takes a whole number of searches >= 0; got {searches!r}")
         return int(searches)
 

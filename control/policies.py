@@ -102,8 +102,8 @@ class TravelHoldPolicy:
 
     @staticmethod
     def checked_spread(spread, with_goals: bool) -> float:
-        """``spread`` as a float if it is a finite share of the bounds' width >= 0, and 0 where no
-        goals are given (it draws about the last of them); otherwise a ValueError."""
+        """``spread`` as a float if it is a finite share of the bounds' width >= 0, and 0 unless
+        ``with_goals`` (it draws about the last of the goals); otherwise a ValueError."""
         if not (np.isfinite(spread) and spread >= 0):
             raise ValueError(f"spread is a share of the bounds' width, finite and >= 0; got {spread}")
         if spread > 0 and not with_goals:

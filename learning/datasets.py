@@ -134,7 +134,8 @@ def _policy_options(policy: str, options: dict | None) -> dict | None:
     if policy == "goal_path":  # the owners' checks, here before any episode runs in a worker
         from control import GoalSearch, TravelHoldPolicy
 
-        GoalSearch(samples=options["samples"]).checked_searches(options["searches"])
+        GoalSearch(samples=options["samples"])  # its own check of the sample count
+        GoalSearch.checked_searches(options["searches"])
         TravelHoldPolicy.checked_spread(options["spread"], with_goals=True)
     import hashlib
 

@@ -140,9 +140,15 @@ def optimum_layout(source, config: str, task: str) -> np.ndarray:
     source = Path(source)
     if source.suffix == ".csv":
         t = pd.read_csv(source)
-        (state,) = t[(t.config == config) & (t.task == task) & (t.method == "optimum")].state
+        states = t[(t.config == config) & (t.task == task) & (t.method == "optimum")].state
+        if len(states) != 1:
+            raise ValueError(
+                f"{source} holds {len(states)} optimum rows of {config} {task}; a table run holds one per cell"
+            )
+        state = states.iloc[0]
     else:
-        state = json.loads((source / f"{config}_{task}_optimum_00.json").read_text())["row"]["state"]
+        job = dict(config=config, task=task, method="optimum", seed=0)
+        state = json.loads((source / _run_path(Path(), job).name).read_text())["row"]["state"]
     return np.array([float(v) for v in state.split()])
 
 

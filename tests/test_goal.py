@@ -236,3 +236,6 @@ def test_the_search_on_the_model_alone_walks_down_to_the_deep_valley():
     assert len(no_margin.path(ValleyModel(), task, robot, np.random.default_rng(0), 1.0, near_floor, 15)) > 1
     with pytest.raises(ValueError, match="searches >= 0"):
         gs.path(ValleyModel(), control.get_task("suppress"), robot, np.random.default_rng(0), 1.0, start, -1)
+    for bad in (1.5, float("nan"), float("inf"), "many"):
+        with pytest.raises(ValueError, match="whole number of searches"):
+            control.GoalSearch.checked_searches(bad)

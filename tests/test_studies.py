@@ -295,3 +295,5 @@ def test_the_optimum_layout_read_from_a_table_run_has_the_optimum_value(tmp_path
             d = optimum_layout(source, r.config, r.task)
             assert d.shape == (control.Robot(r.config).size,)
             assert objective.value(d) == pytest.approx(r.metric_tmatrix, rel=1e-9)
+    with pytest.raises(ValueError, match="holds 0 optimum rows of R focus"):
+        optimum_layout(csv, "R", "focus")
