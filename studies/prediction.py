@@ -1,19 +1,23 @@
-"""Long-horizon prediction (paper Fig. 3): AEM with its learned PML, without it, and NODE.
+"""Long-horizon prediction (paper Fig. 3): AEM with its learned PML, without its layers, without any damping, and NODE.
 
-Generates (or resumes) random-policy datasets of configuration R, trains the three models on
+Generates (or resumes) random-policy datasets of configuration R, trains the four models on
 20-action windows (the protocol's, SCENARIOS.md; ``--horizon`` / ``--burn-in`` change them, a labelled
 extension), then rolls each out for the whole 200-action episode (0.2 s) from held-out
 initial states (episodes of the test stream, which no training dataset draws from, starting at
 t = 0 from their first observation) and
 measures the relative L2 error of the predicted ``E_sc`` against the FDTD truth over every step.
 
-Writes ``prediction.csv`` / ``.md`` (tidy: config, task = predict, method in {aem, aem_nopml, node},
+Writes ``prediction.csv`` / ``.md`` (tidy: config, task = predict, method in {aem, aem_nolayers, aem_nopml, node},
 seed = held-out episode, training_seed, metric = relative L2 error of E_sc), ``summary.csv`` /
-``.md``, ``prediction.png`` (truth and the three predictions of training seed 0 over 0.2 s, like the
+``.md``, ``prediction.png`` (truth and the four predictions of training seed 0 over 0.2 s, like the
 paper's Fig. 3, and the error of each model) and each model's checkpoint, loss curve and
 configuration under ``models/<model>/seed<k>``.
 
-Training seed ``k`` (``training_seeds`` of the preset: 3 in quick and full) trains the three models
+The ablations (:mod:`learning.aem`): ``aem_nolayers`` drops only the absorbing layers at the ends of the
+latent domain and keeps the learned interior damping, everything else as the AEM (the issue's "without
+its learned layers"); ``aem_nopml`` drops all damping, the layers and the interior profile.
+
+Training seed ``k`` (``training_seeds`` of the preset: 3 in quick and full) trains the four models
 on its own dataset, family ``seed + k`` of the training stream (``data/train/seed<k>``), from its own
 initialization, as :mod:`studies.models` does for the table; every seed is evaluated on the same
 held-out episodes (``data/test``), so the models can be compared paired. ``--training-seed k``
@@ -50,7 +54,7 @@ from learning.train import TrainConfig, load_model, train  # noqa: E402
 
 from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
 
-METHODS = ("aem", "aem_nopml", "node")
+METHODS = ("aem", "aem_nolayers", "aem_nopml", "node")
 PRESETS = {
     "smoke": dict(
         config="R",
@@ -158,8 +162,9 @@ def summarize(df: pd.DataFrame) -> pd.DataFrame:
 def goals(df: pd.DataFrame) -> list[str]:
     """The prediction goals of the AEM issue, each with its 95 % interval over training seeds and
     held-out episodes (:func:`studies.intervals.ratio_interval`): the AEM's error at most 10 %, the
-    AEM without its PML (no damping at all, ``aem_nopml``) and NODE at least 5x worse (paired by
-    training seed and episode)."""
+    AEM without its learned layers (``aem_nolayers``, the interior damping kept) and NODE at least 5x
+    worse (paired by training seed and episode); the AEM without any damping (``aem_nopml``) is held
+    to the same 5x, the stronger ablation of pages written before ``aem_nolayers`` was measured."""
     from .intervals import classify, ratio_interval
 
     methods = set(df.method)
@@ -171,8 +176,12 @@ def goals(df: pd.DataFrame) -> list[str]:
         f"- AEM error at most 10 %: {100 * mean.ratio:.1f} % [{100 * mean.low:.1f}, {100 * mean.high:.1f}] "
         f"({classify(mean, 0.10, '<=')})"
     ]
-    labels = {"aem_nopml": "AEM without its PML (no damping)", "node": "NODE"}
-    for name in ("aem_nopml", "node"):
+    labels = {
+        "aem_nolayers": "AEM without its learned layers (interior damping kept)",
+        "aem_nopml": "AEM without its PML (no damping)",
+        "node": "NODE",
+    }
+    for name in ("aem_nolayers", "aem_nopml", "node"):
         if name in methods:
             r = ratio_interval(_grid(df, name), aem)
             out.append(f"- {labels[name]} at least 5x the AEM's error: {r.text()}x ({classify(r, 5.0, '>=')})")
@@ -183,7 +192,12 @@ def _figure(curves: dict, times, truth, errors: pd.DataFrame, out) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.6), gridspec_kw={"width_ratios": [2, 1]})
     ax = axes[0]
     ax.plot(times, truth, color="k", lw=1.2, label="FDTD (truth)")
-    styles = {"aem": ("C0", "AEM (PML)"), "aem_nopml": ("C1", "AEM (no PML)"), "node": ("C2", "NODE")}
+    styles = {
+        "aem": ("C0", "AEM (PML)"),
+        "aem_nolayers": ("C3", "AEM (no layers)"),
+        "aem_nopml": ("C1", "AEM (no PML)"),
+        "node": ("C2", "NODE"),
+    }
     for name, pred in curves.items():
         ax.plot(times, pred, color=styles[name][0], lw=0.9, label=styles[name][1])
     ax.set_xlabel("t (s)")
@@ -381,7 +395,12 @@ def render(folder) -> str:
     folder = Path(folder)
     meta = json.loads((folder / "results.json").read_text())
     df = pd.read_csv(folder / "prediction.csv")
-    labels = {"aem": "AEM (learned PML)", "aem_nopml": "AEM (no PML)", "node": "NODE"}
+    labels = {
+        "aem": "AEM (learned PML)",
+        "aem_nolayers": "AEM (no layers, interior damping kept)",
+        "aem_nopml": "AEM (no PML)",
+        "node": "NODE",
+    }
     rows = []
     for r in summarize(df).itertuples():
         spread = "n/a (1 seed)" if r.training_seeds < 2 else f"{100 * r.seed_means_std:.1f} %"

@@ -68,7 +68,7 @@ def test_gbo_smoke(tmp_path):
 
 
 def test_prediction_smoke(tmp_path):
-    """Wiring of the prediction study (datasets, three models, rollouts, table, figure) at its
+    """Wiring of the prediction study (datasets, four models, rollouts, table, figure) at its
     smoke size; the numbers of a 2-batch training mean nothing, their shape does."""
     from studies import prediction
 
@@ -86,7 +86,7 @@ def test_prediction_smoke(tmp_path):
     table = prediction.main(["--smoke", "--out", str(out), "--workers", "1", "--resume"])
     assert (out / "models" / "aem" / "seed1" / "best.pt").stat().st_mtime_ns == best
     assert {"config", "task", "method", "seed", "metric"} <= set(table.columns)
-    assert set(table.method) == {"aem", "aem_nopml", "node"} and (table.task == "predict").all()
+    assert set(table.method) == {"aem", "aem_nolayers", "aem_nopml", "node"} and (table.task == "predict").all()
     assert (table.metric > 0).all() and table.metric.notna().all()
     # every training seed is evaluated on the same held-out episodes
     assert table.groupby(["method", "training_seed"]).seed.apply(frozenset).nunique() == 1
@@ -102,6 +102,7 @@ def test_prediction_smoke(tmp_path):
     page = render(out)
     assert page == (out / "results.md").read_text() and "| AEM (no PML) |" in page and "| 2 x 1 |" in page
     assert "AEM error at most 10 %" in page and "NODE at least 5x the AEM's error" in page
+    assert "| AEM (no layers, interior damping kept) |" in page and "AEM without its learned layers" in page
     # the held-out episodes come from the test stream, each training seed's from its own family of the training stream
     assert json.loads((out / "data" / "test" / "dataset.json").read_text())["stream"] == "test"
     specs = [json.loads((out / "data" / "train" / f"seed{k}" / "dataset.json").read_text()) for k in (0, 1)]
