@@ -276,7 +276,9 @@ def generate_dataset(
         episodes: number of episodes; episode e starts from layout e of family ``seed`` of the layout
             ``stream`` and draws its random actions from the same family of the policy stream.
         image_size, frames, points_per_wavelength, actions: environment options (actions default 200).
-        workers: shards (and parallel processes); each process runs the FDTD on one thread.
+        workers: shards (and parallel processes); each process runs the FDTD on one thread. A
+            resumed dataset keeps the shards it was started with (episode ``e`` is the same
+            whatever the sharding); ``workers`` then sets only how many processes run them.
         scheduler: address of a Dask distributed scheduler (default ``$WAVECONTROL_SCHEDULER``);
             without one, joblib runs the workers locally.
         stream: the named stream of layouts and actions (:data:`scatter.scenarios.STREAMS`):
@@ -306,6 +308,8 @@ def generate_dataset(
     meta = out / "dataset.json"
     if meta.exists():
         old = json.loads(meta.read_text())
+        # the shards are how the episodes are filed, not what they hold: a resume keeps the old ones
+        spec["workers"] = old.get("workers", spec["workers"])
         diff = [k for k in spec if k not in ("versions",) and old.get(k) != spec[k]]
         if diff:
             raise ValueError(
@@ -314,7 +318,8 @@ def generate_dataset(
             )
     else:
         meta.write_text(json.dumps(spec, indent=2))
-    plan = {w: list(range(w, episodes, workers)) for w in range(workers)}
+    plan = {w: list(range(w, episodes, spec["workers"])) for w in range(spec["workers"])}
+    jobs = min(int(workers), len(plan))
     scheduler = scheduler or os.environ.get("WAVECONTROL_SCHEDULER")
     start = time.perf_counter()
     if scheduler:
@@ -323,15 +328,15 @@ def generate_dataset(
         with Client(scheduler) as client:
             futures = [client.submit(_worker, spec, str(out), w, eps, pure=False) for w, eps in plan.items()]
             shards = client.gather(futures)
-    elif workers == 1:
-        shards = [_worker(spec, str(out), 0, plan[0], progress)]
+    elif jobs == 1:
+        shards = [_worker(spec, str(out), w, eps, progress) for w, eps in plan.items()]
     else:
         from joblib import Parallel, delayed
 
         from scatter.threads import numba_threads_for_workers
 
         with numba_threads_for_workers(1):
-            shards = Parallel(n_jobs=workers)(
+            shards = Parallel(n_jobs=jobs)(
                 delayed(_worker)(spec, str(out), w, eps, progress) for w, eps in plan.items()
             )
     spec_done = json.loads(meta.read_text())
