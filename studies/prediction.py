@@ -191,7 +191,8 @@ def goals(df: pd.DataFrame) -> list[str]:
 def _figure(curves: dict, times, truth, errors: pd.DataFrame, out) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.6), gridspec_kw={"width_ratios": [2, 1]})
     ax = axes[0]
-    ax.plot(times, truth, color="k", lw=1.2, label="FDTD (truth)")
+    # the ablations' oscillations would hide the truth and the AEM: those two are drawn on top
+    ax.plot(times, truth, color="k", lw=1.2, label="FDTD (truth)", zorder=5)
     styles = {
         "aem": ("C0", "AEM (PML)"),
         "aem_nolayers": ("C3", "AEM (no layers)"),
@@ -199,7 +200,16 @@ def _figure(curves: dict, times, truth, errors: pd.DataFrame, out) -> None:
         "node": ("C2", "NODE"),
     }
     for name, pred in curves.items():
-        ax.plot(times, pred, color=styles[name][0], lw=0.9, label=styles[name][1])
+        top = name in ("aem", "node")
+        ax.plot(
+            times,
+            pred,
+            color=styles[name][0],
+            lw=0.9,
+            label=styles[name][1],
+            zorder=4 if top else 2,
+            alpha=1 if top else 0.6,
+        )
     ax.set_xlabel("t (s)")
     ax.set_ylabel("E_sc (Pa$^2$ m$^2$)")
     ax.set_ylim(0, 2.5 * np.max(truth))
@@ -208,7 +218,13 @@ def _figure(curves: dict, times, truth, errors: pd.DataFrame, out) -> None:
     ax = axes[1]
     for name in curves:
         g = errors[errors.method == name]
-        ax.errorbar([styles[name][1]], [g.metric.mean()], yerr=[g.metric.std(ddof=0)], fmt="o", color=styles[name][0])
+        ax.errorbar(
+            [styles[name][1].replace(" (", "\n(")],
+            [g.metric.mean()],
+            yerr=[g.metric.std(ddof=0)],
+            fmt="o",
+            color=styles[name][0],
+        )
     ax.axhline(0.10, ls="--", color="0.5", lw=0.8, label="goal of the AEM: 10 %")
     ax.set_ylabel("relative L2 error of E_sc, 200 actions")
     ax.set_yscale("log")
