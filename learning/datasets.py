@@ -320,9 +320,13 @@ def generate_dataset(
         meta.write_text(json.dumps(spec, indent=2))
     plan = {w: list(range(w, episodes, spec["workers"])) for w in range(spec["workers"])}
     jobs = min(int(workers), len(plan))
+    # a resume of a finished dataset generates nothing: its record keeps the time the episodes took
+    finished = all((out / f"shard-{w:03d}.h5").exists() for w in plan)
     scheduler = scheduler or os.environ.get("WAVECONTROL_SCHEDULER")
     start = time.perf_counter()
-    if scheduler:
+    if finished:  # nothing to run: no process pool to start
+        shards = [str(out / f"shard-{w:03d}.h5") for w in plan]
+    elif scheduler:
         from dask.distributed import Client
 
         with Client(scheduler) as client:
@@ -339,9 +343,10 @@ def generate_dataset(
             shards = Parallel(n_jobs=jobs)(
                 delayed(_worker)(spec, str(out), w, eps, progress) for w, eps in plan.items()
             )
-    spec_done = json.loads(meta.read_text())
-    spec_done["generation_wall_s"] = spec_done.get("generation_wall_s", 0.0) + time.perf_counter() - start
-    meta.write_text(json.dumps(spec_done, indent=2))
+    if not finished:
+        spec_done = json.loads(meta.read_text())
+        spec_done["generation_wall_s"] = spec_done.get("generation_wall_s", 0.0) + time.perf_counter() - start
+        meta.write_text(json.dumps(spec_done, indent=2))
     return [Path(s) for s in shards]
 
 

@@ -188,7 +188,13 @@ def test_dataset_resume_regenerates_only_what_is_missing(tiny):
     assert [s.name for s in shards] == ["shard-000.h5", "shard-001.h5"] and len(dataset_files(tiny)) == 2
     again = read_episode(tiny / "shard-001.h5", 1)
     assert all(np.array_equal(before[k], again[k]) for k in before)
-    assert json.loads((tiny / "dataset.json").read_text())["workers"] == 2
+    record = json.loads((tiny / "dataset.json").read_text())
+    assert record["workers"] == 2
+    # resuming the finished dataset generates nothing and leaves the recorded generation time as it is
+    generate_dataset(
+        "P1", tiny, episodes=3, image_size=16, points_per_wavelength=8, actions=6, workers=2, progress=False
+    )
+    assert json.loads((tiny / "dataset.json").read_text())["generation_wall_s"] == record["generation_wall_s"]
 
 
 def test_dask_scheduler_runs_the_same_code(tiny, tmp_path):
