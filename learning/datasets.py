@@ -18,6 +18,7 @@ Per episode (A actions, K FDTD steps per action, F frames of S x S pixels, n sta
 from __future__ import annotations
 
 import json
+import numbers
 import os
 import time
 from pathlib import Path
@@ -176,10 +177,14 @@ def _episode_path(folder: Path, episode: int) -> Path:
     return folder / "episodes" / f"ep-{episode:05d}.h5"
 
 
+def _shard_path(folder: Path, worker: int) -> Path:
+    return folder / f"shard-{worker:03d}.h5"
+
+
 def _worker(spec: dict, folder: str, worker: int, episodes: list[int], progress: bool = False) -> str:
     """Generate the missing episodes of one worker and gather them into its shard."""
     folder = Path(folder)
-    shard = folder / f"shard-{worker:03d}.h5"
+    shard = _shard_path(folder, worker)
     if shard.exists():
         return str(shard)
     env = None
@@ -290,6 +295,8 @@ def generate_dataset(
     Returns:
         the shard paths.
     """
+    if isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or workers < 1:
+        raise ValueError(f"workers must be a positive integer (processes and shards); got {workers!r}")
     out = Path(out)
     (out / "episodes").mkdir(parents=True, exist_ok=True)
     spec = _spec(
@@ -321,11 +328,11 @@ def generate_dataset(
     plan = {w: list(range(w, episodes, spec["workers"])) for w in range(spec["workers"])}
     jobs = min(int(workers), len(plan))
     # a resume of a finished dataset generates nothing: its record keeps the time the episodes took
-    finished = all((out / f"shard-{w:03d}.h5").exists() for w in plan)
+    finished = all(_shard_path(out, w).exists() for w in plan)
     scheduler = scheduler or os.environ.get("WAVECONTROL_SCHEDULER")
     start = time.perf_counter()
     if finished:  # nothing to run: no process pool to start
-        shards = [str(out / f"shard-{w:03d}.h5") for w in plan]
+        shards = [str(_shard_path(out, w)) for w in plan]
     elif scheduler:
         from dask.distributed import Client
 
@@ -361,7 +368,7 @@ def dataset_files(folder) -> list[Path]:
             "learning.generate_dataset or `python -m learning generate`)"
         )
     spec = json.loads(meta.read_text())
-    shards = [folder / f"shard-{w:03d}.h5" for w in range(spec["workers"])]
+    shards = [_shard_path(folder, w) for w in range(spec["workers"])]
     missing = [str(s) for s in shards if not s.exists()]
     if missing:
         raise FileNotFoundError(f"dataset {folder} is incomplete: missing {', '.join(missing)} (resume the generation)")

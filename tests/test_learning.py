@@ -179,6 +179,10 @@ def test_dataset_resume_regenerates_only_what_is_missing(tiny):
         generate_dataset(
             "P1", tiny, episodes=3, image_size=32, points_per_wavelength=8, actions=6, workers=2, progress=False
         )
+    for bad in (0, -1, 1.5):  # refused before anything is written: no empty dataset of no shards
+        with pytest.raises(ValueError, match=rf"workers must be a positive integer .*; got {bad}"):
+            generate_dataset("P1", tiny.parent / "none", episodes=3, workers=bad, progress=False)
+    assert not (tiny.parent / "none").exists()
     # another worker count keeps the dataset's two shards (one process runs them) and regenerates
     # the missing one to the same episode
     (tiny / "shard-001.h5").unlink()
