@@ -54,7 +54,20 @@ from learning.train import TrainConfig, load_model, train  # noqa: E402
 
 from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
 
-METHODS = ("aem", "aem_nolayers", "aem_nopml", "node")
+#: Each model's names: its colour and label in the figure, its row in the table and, for the models
+#: held to 5x the AEM's error, its name in the goals (None for the AEM itself). The keys are the models.
+LABELS = {
+    "aem": ("C0", "AEM (PML)", "AEM (learned PML)", None),
+    "aem_nolayers": (
+        "C3",
+        "AEM (no layers)",
+        "AEM (no layers, interior damping kept)",
+        "AEM without its learned layers (interior damping kept)",
+    ),
+    "aem_nopml": ("C1", "AEM (no PML)", "AEM (no PML)", "AEM without its PML (no damping)"),
+    "node": ("C2", "NODE", "NODE", "NODE"),
+}
+METHODS = tuple(LABELS)
 PRESETS = {
     "smoke": dict(
         config="R",
@@ -176,15 +189,10 @@ def goals(df: pd.DataFrame) -> list[str]:
         f"- AEM error at most 10 %: {100 * mean.ratio:.1f} % [{100 * mean.low:.1f}, {100 * mean.high:.1f}] "
         f"({classify(mean, 0.10, '<=')})"
     ]
-    labels = {
-        "aem_nolayers": "AEM without its learned layers (interior damping kept)",
-        "aem_nopml": "AEM without its PML (no damping)",
-        "node": "NODE",
-    }
-    for name in ("aem_nolayers", "aem_nopml", "node"):
-        if name in methods:
+    for name, (*_, goal) in LABELS.items():
+        if goal is not None and name in methods:
             r = ratio_interval(_grid(df, name), aem)
-            out.append(f"- {labels[name]} at least 5x the AEM's error: {r.text()}x ({classify(r, 5.0, '>=')})")
+            out.append(f"- {goal} at least 5x the AEM's error: {r.text()}x ({classify(r, 5.0, '>=')})")
     return out
 
 
@@ -193,20 +201,14 @@ def _figure(curves: dict, times, truth, errors: pd.DataFrame, out) -> None:
     ax = axes[0]
     # the ablations' oscillations would hide the truth and the AEM: those two are drawn on top
     ax.plot(times, truth, color="k", lw=1.2, label="FDTD (truth)", zorder=5)
-    styles = {
-        "aem": ("C0", "AEM (PML)"),
-        "aem_nolayers": ("C3", "AEM (no layers)"),
-        "aem_nopml": ("C1", "AEM (no PML)"),
-        "node": ("C2", "NODE"),
-    }
     for name, pred in curves.items():
         top = name in ("aem", "node")
         ax.plot(
             times,
             pred,
-            color=styles[name][0],
+            color=LABELS[name][0],
             lw=0.9,
-            label=styles[name][1],
+            label=LABELS[name][1],
             zorder=4 if top else 2,
             alpha=1 if top else 0.6,
         )
@@ -219,11 +221,11 @@ def _figure(curves: dict, times, truth, errors: pd.DataFrame, out) -> None:
     for name in curves:
         g = errors[errors.method == name]
         ax.errorbar(
-            [styles[name][1].replace(" (", "\n(")],
+            [LABELS[name][1].replace(" (", "\n(")],
             [g.metric.mean()],
             yerr=[g.metric.std(ddof=0)],
             fmt="o",
-            color=styles[name][0],
+            color=LABELS[name][0],
         )
     ax.axhline(0.10, ls="--", color="0.5", lw=0.8, label="goal of the AEM: 10 %")
     ax.set_ylabel("relative L2 error of E_sc, 200 actions")
@@ -411,17 +413,11 @@ def render(folder) -> str:
     folder = Path(folder)
     meta = json.loads((folder / "results.json").read_text())
     df = pd.read_csv(folder / "prediction.csv")
-    labels = {
-        "aem": "AEM (learned PML)",
-        "aem_nolayers": "AEM (no layers, interior damping kept)",
-        "aem_nopml": "AEM (no PML)",
-        "node": "NODE",
-    }
     rows = []
     for r in summarize(df).itertuples():
         spread = "n/a (1 seed)" if r.training_seeds < 2 else f"{100 * r.seed_means_std:.1f} %"
         rows.append(
-            f"| {labels.get(r.method, r.method)} | {100 * r.mean:.1f} % ± {100 * r.std:.1f} % | {spread} | "
+            f"| {LABELS[r.method][2] if r.method in LABELS else r.method} | {100 * r.mean:.1f} % ± {100 * r.std:.1f} % | {spread} | "
             f"{100 * r.first_20_actions:.0f} % | {100 * r.focus:.1f} % | {r.training_seeds} x {r.episodes} |"
         )
     t = meta.get("timings", {})
