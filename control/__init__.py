@@ -4,12 +4,14 @@
 optimizes a static layout on the T-matrix solution with analytic gradients.
 """
 
+from .descent import DescentPolicy
 from .env import WaveEnv, make_env
 from .evaluation import Rollout, evaluate
 from .feasibility import ActionProjector
 from .gbo import GBOResult, optimize_layout, optimize_layouts
 from .goal import GoalSearch
 from .mpc import GradientMPC, RandomShootingMPC
+from .oracle import SteadyOracle
 from .policies import ExploringPolicy, RandomPolicy, StaticPolicy, TravelHoldPolicy
 from .robot import Robot
 from .tasks import TASKS, Task, get_task
@@ -26,6 +28,7 @@ __all__ = [
     "StaticPolicy",
     "TravelHoldPolicy",
     "ExploringPolicy",
+    "DescentPolicy",
     "evaluate",
     "Rollout",
     "optimize_layout",
@@ -34,4 +37,5 @@ __all__ = [
     "RandomShootingMPC",
     "GradientMPC",
     "GoalSearch",
+    "SteadyOracle",
 ]

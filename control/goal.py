@@ -66,6 +66,8 @@ class GoalSearch:
         spread: float = 0.125,
         score: str = "steady",
         rollout_top: int = 8,
+        adapt: bool = False,
+        min_spread: float = 0.01,
     ):
         if int(samples) < 1:
             raise ValueError(f"the goal search needs at least 1 sampled layout; got {samples}")
@@ -85,17 +87,28 @@ class GoalSearch:
                 f"need 0 <= local <= 1 (the share of samples near the current layout) and spread > 0; "
                 f"got {local}, {spread}"
             )
+        if not isinstance(adapt, (bool, np.bool_)):
+            raise ValueError(
+                f"adapt is True (halve the local spread after a search that takes no goal) or False; got {adapt!r}"
+            )
+        if adapt and not (np.isfinite(min_spread) and 0 < min_spread <= spread):
+            raise ValueError(
+                f"the adaptive spread's floor must lie in (0, spread = {spread}] (shares of the bounds' width); "
+                f"got min_spread = {min_spread}"
+            )
         if score not in SCORES:
             raise ValueError(f"unknown goal score {score!r}; valid scores are {list(SCORES)}")
         if int(rollout_top) < 1:
             raise ValueError(f"rollout_top must be at least 1 layout; got {rollout_top}")
         self.score, self.rollout_top = score, int(rollout_top)
-        self.local, self.spread = float(local), float(spread)
+        self.local, self.initial_spread, self.spread = float(local), float(spread), float(spread)
+        self.adapt, self.min_spread = bool(adapt), float(min_spread)
         self.samples, self.every, self.settle, self.score_from = int(samples), int(every), int(settle), int(score_from)
         self.margin, self.tolerance, self.stall = float(margin), float(tolerance), int(stall)
         self.reset()
 
     def reset(self):
+        self.spread = self.initial_spread
         self.goal = None
         self.since_search = None  # actions since the last search (None: never searched)
         self.best_distance, self.stalled = np.inf, 0
@@ -237,7 +250,16 @@ class GoalSearch:
         return np.array(out)
 
     def _search(self, model, task, rb: Robot, rng, reference, observation, d0, t0, score):
-        """The best sampled layout if it beats ``d0`` by the margin, else None (one search)."""
+        """The best sampled layout if it beats ``d0`` by the margin, else None (one search); with
+        ``adapt``, the local spread halves after a search that takes no goal (down to ``min_spread``)
+        and doubles after one that takes a goal (up to its initial value)."""
+        goal = self._best_sample(model, task, rb, rng, reference, observation, d0, t0, score)
+        if self.adapt:
+            factor = 2.0 if goal is not None else 0.5
+            self.spread = float(np.clip(self.spread * factor, self.min_spread, self.initial_spread))
+        return goal
+
+    def _best_sample(self, model, task, rb: Robot, rng, reference, observation, d0, t0, score):
         n_local = int(round(self.local * self.samples))
         cand = np.vstack(
             [

@@ -11,8 +11,10 @@ signals over ``E_ref`` and actions over the largest rate ``a_max`` (250 m/s), ti
     suppress:  sum_k (E_sc,k / E_ref)^2 / K  +  beta sum_tau ||a_tau / a_max||^2 / n
     focus:    -sum_k (E_focus,k / E_ref) / K +  beta sum_tau ||a_tau / a_max||^2 / n
 
-so ``beta`` is the cost of holding every component at full speed for one action, against one
-action's worth of normalized energy: the default 0.05 makes needless full-speed motion cost about
+(``energy="linear"`` or ``"log"`` puts ``E_sc,k / E_ref`` or its logarithm in place of the square,
+:data:`control.tasks.ENERGY_COSTS`: the square leaves a dead zone below about 0.06 E_ref where no
+candidate's energy gain pays for its motion), so ``beta`` is the cost of holding every component at
+full speed for one action, against one action's worth of normalized energy: the default 0.05 makes needless full-speed motion cost about
 5 % of a typical action's energy term, enough to break ties towards stillness without stopping
 the search. Receding horizon: the first action of the best sequence is executed, the rest shifted
 to warm-start the next plan. Candidates are kept within the state bounds, and a candidate whose
@@ -58,7 +60,13 @@ class _MPCBase:
         tail: int = 0,
         goals=None,
         stream: str = "test",
+        energy: str = "square",
     ):
+        from .tasks import ENERGY_COSTS
+
+        if energy not in ENERGY_COSTS:
+            raise ValueError(f"unknown energy cost {energy!r}; valid energy costs are {list(ENERGY_COSTS)}")
+        self.energy = energy
         if int(horizon) < 1:
             raise ValueError(f"the MPC horizon must be at least 1 action; got {horizon}")
         if int(tail) < 0:
@@ -131,7 +139,7 @@ class _MPCBase:
         pred = signals[:, self.signal] / self.reference
         k = pred.shape[-1] / (actions.shape[-2] + self.tail)
         return self.task.mpc_cost(
-            pred, actions / self.robot.max_rate / np.sqrt(actions.shape[-1]), self.beta, 1.0 / k, 1.0
+            pred, actions / self.robot.max_rate / np.sqrt(actions.shape[-1]), self.beta, 1.0 / k, 1.0, self.energy
         )
 
     def _descend(self, observation, d0, t0, start, iterations: int, lr: float) -> np.ndarray:
@@ -188,8 +196,9 @@ class RandomShootingMPC(_MPCBase):
         stream: str = "test",
         refine: int = 0,
         refine_lr: float = 0.05,
+        energy: str = "square",
     ):
-        super().__init__(model, task, robot, horizon, beta, seed, name, tail, goals, stream)
+        super().__init__(model, task, robot, horizon, beta, seed, name, tail, goals, stream, energy)
         if int(candidates) < 2:
             raise ValueError(
                 f"random shooting needs at least 2 candidates (the warm start and standing still); got {candidates}"
@@ -263,8 +272,9 @@ class GradientMPC(_MPCBase):
         tail: int = 0,
         goals=None,
         stream: str = "test",
+        energy: str = "square",
     ):
-        super().__init__(model, task, robot, horizon, beta, seed, name, tail, goals, stream)
+        super().__init__(model, task, robot, horizon, beta, seed, name, tail, goals, stream, energy)
         if int(iterations) < 1 or not lr > 0:
             raise ValueError(f"the gradient planner needs iterations >= 1 and lr > 0; got {iterations}, {lr}")
         self.iterations, self.lr = int(iterations), float(lr)

@@ -15,7 +15,15 @@ import numpy as np
 
 from scatter.region import Rectangle
 
-__all__ = ["Task", "TASKS", "get_task"]
+__all__ = ["Task", "TASKS", "get_task", "ENERGY_COSTS"]
+
+#: How a suppression cost weighs the predicted energy ``T`` (normalized by ``E_ref``): ``square``
+#: ``T^2`` (paper Eq. 12, sigma* = 0), ``linear`` ``T`` or ``log`` ``log T``. The square makes the
+#: differences between low energies tiny: below about 0.06 E_ref no random-shooting candidate pays for
+#: its motion (docs/control.md); ``log`` is scale-free, ``linear`` in between. Focus is always linear.
+ENERGY_COSTS = ("square", "linear", "log")
+#: The floor (normalized energy) under ``log``: a learned model may predict zero or less.
+_LOG_FLOOR = 1e-6
 
 
 @dataclass(frozen=True)
@@ -74,7 +82,7 @@ class Task:
         """The quantity an optimizer minimizes: ``-sense * value``."""
         return -self.sense * value
 
-    def mpc_cost(self, predicted, actions, beta: float, dt: float, interval: float):
+    def mpc_cost(self, predicted, actions, beta: float, dt: float, interval: float, energy: str = "square"):
         """Paper Eq. 12 on a predicted signal: ``integral (T - sigma*)^2 dt + beta sum ||a||^2 Delta``
         for ``suppress`` (sigma* = 0), ``-integral T dt + beta sum ||a||^2 Delta`` for ``focus``.
 
@@ -84,11 +92,22 @@ class Task:
             predicted: (..., T) predicted signal samples, ``dt`` s apart (Pa^2 m^2).
             actions: (..., H, n) action sequence (m/s), each held ``interval`` s.
             beta: action penalty in the signal's units per (m/s)^2.
+            energy: the suppression term, one of ``ENERGY_COSTS``: ``square`` (the paper's),
+                ``linear`` (``integral T dt``) or ``log`` (``integral log max(T, 1e-6) dt``); focus
+                is linear whatever it is.
         """
+        if energy not in ENERGY_COSTS:
+            raise ValueError(f"unknown energy cost {energy!r}; valid energy costs are {list(ENERGY_COSTS)}")
         penalty = beta * (actions**2).sum(-1).sum(-1) * interval
-        if self.sense < 0:
+        if self.sense > 0:
+            return -predicted.sum(-1) * dt + penalty
+        if energy == "square":
             return (predicted**2).sum(-1) * dt + penalty
-        return -predicted.sum(-1) * dt + penalty
+        if energy == "linear":
+            return predicted.sum(-1) * dt + penalty
+        if hasattr(predicted, "clamp"):  # a torch tensor: keep the graph
+            return predicted.clamp(min=_LOG_FLOOR).log().sum(-1) * dt + penalty
+        return np.log(np.maximum(predicted, _LOG_FLOOR)).sum(-1) * dt + penalty
 
 
 TASKS = {

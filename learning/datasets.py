@@ -28,7 +28,15 @@ import numpy as np
 
 from scatter.progress import progress_bar
 
-__all__ = ["generate_dataset", "dataset_files", "read_episode", "DATASET_VERSION", "POLICIES", "check_policy"]
+__all__ = [
+    "generate_dataset",
+    "dataset_files",
+    "read_episode",
+    "read_holds",
+    "DATASET_VERSION",
+    "POLICIES",
+    "check_policy",
+]
 
 DATASET_VERSION = 2  # 2: layouts and random actions from a named stream (``stream`` of the specification)
 FIELDS = ("images", "states", "actions", "projected", "times", "E_sc", "E_focus", "E_inc")
@@ -57,13 +65,23 @@ def _make_env(spec):
 #: go first through the layouts a trained model's goal search moves through from the episode's start
 #: (:meth:`control.GoalSearch.path` on the model alone, for ``tasks[e % len(tasks)]``, ``searches``
 #: searches of ``samples`` layouts), then about the last of them (``spread``, share of the bounds'
-#: width; :class:`control.TravelHoldPolicy`): the data where the model's preferences are checked.
-POLICIES = ("random", "travel_hold", "on_policy", "goal_path")
-#: The options each model-driven policy needs.
+#: width; :class:`control.TravelHoldPolicy`): the data where the model's preferences are checked;
+#: ``descent`` chains of held layouts where each hold's **measured** steady signal decides the next
+#: (a (1+1) evolution strategy, :class:`control.DescentPolicy`; no model, no T-matrix): options
+#: ``tasks`` and ``chains`` (chain c improves ``tasks[c % len(tasks)]``), and optionally the
+#: policy's ``hold``, ``measure``, ``warmup``, ``step``, ``min_step``, ``max_step``, ``patience``.
+#: Episode ``e`` is segment ``e // chains`` of chain ``e % chains``: it starts at the incumbent (and
+#: with the step) the chain's previous episode ``e - chains`` ended with, recorded in that episode
+#: (``chain`` attribute; each hold's layout, measured value and verdict in ``hold_*``).
+POLICIES = ("random", "travel_hold", "on_policy", "goal_path", "descent")
+#: The options each configurable policy needs.
 _NEEDS = {
     "on_policy": ("model", "exploration", "mpc", "tasks"),
     "goal_path": ("model", "tasks", "searches", "samples", "spread"),
+    "descent": ("tasks", "chains"),
 }
+#: The descent policy's optional settings (:class:`control.DescentPolicy`).
+DESCENT_SETTINGS = ("hold", "measure", "warmup", "step", "min_step", "max_step", "patience")
 _MODELS = {}  # checkpoint path -> loaded model, per process
 
 
@@ -83,6 +101,8 @@ def _policy(env, spec, episode: int = 0, state=None):
         return RandomPolicy(env.action_space, seed=spec["seed"], stream=spec["stream"])
     if name == "travel_hold":
         return TravelHoldPolicy(env.config, seed=spec["seed"], stream=spec["stream"])
+    if name == "descent":
+        return _descent_policy(env.config, spec, episode, state)
     import torch
 
     opts = spec["policy_options"]
@@ -112,12 +132,50 @@ def _policy(env, spec, episode: int = 0, state=None):
     return ExploringPolicy(planner, env.robot, opts["exploration"], seed=spec["seed"], stream=spec["stream"])
 
 
-def _policy_options(policy: str, options: dict | None) -> dict | None:
-    """The checked ``policy_options`` of a model-driven dataset (the model's SHA-256 added)."""
+def _descent_policy(config, spec, episode: int, chain=None):
+    """The descent policy of episode ``episode`` (chain ``episode % chains``), carrying ``chain``."""
+    from control import DescentPolicy
+
+    opts = spec["policy_options"]
+    task = opts["tasks"][(episode % opts["chains"]) % len(opts["tasks"])]
+    settings = {k: opts[k] for k in DESCENT_SETTINGS if k in opts}
+    return DescentPolicy(config, task, seed=spec["seed"], stream=spec["stream"], chain=chain, **settings)
+
+
+def _descent_options(options: dict, actions: int, stream: str) -> dict:
+    """The checked options of a descent dataset: whole ``chains`` >= 1, known tasks and settings, a
+    first hold and a measured candidate that fit in an episode of ``actions`` actions."""
+    from control import DescentPolicy, get_task
+
+    unknown = sorted(set(options) - set(_NEEDS["descent"]) - set(DESCENT_SETTINGS))
+    if unknown:
+        raise ValueError(
+            f"unknown descent options {unknown}; valid options are {list(_NEEDS['descent'] + DESCENT_SETTINGS)}"
+        )
+    chains = options["chains"]
+    if isinstance(chains, bool) or not isinstance(chains, numbers.Integral) or chains < 1:
+        raise ValueError(f"a descent dataset needs a whole number of chains >= 1; got chains = {chains!r}")
+    tasks = list(options["tasks"])
+    if not tasks:
+        raise ValueError("a descent dataset needs at least one task to improve; got tasks = []")
+    for t in tasks:
+        get_task(t)
+    settings = {k: options[k] for k in DESCENT_SETTINGS if k in options}
+    probe = DescentPolicy("P1", tasks[0], stream=stream, **settings)  # the policy's own checks
+    if probe.warmup + probe.hold > actions:
+        raise ValueError(
+            f"an episode of {actions} actions holds no measured candidate after its first hold: warmup "
+            f"{probe.warmup} + hold {probe.hold} actions exceed it; shorten them or lengthen the episodes"
+        )
+    return dict(options, chains=int(chains), tasks=tasks)
+
+
+def _policy_options(policy: str, options: dict | None, actions: int = 0, stream: str = "train"):
+    """The checked ``policy_options`` of a configurable dataset (a model's SHA-256 added)."""
     if policy not in _NEEDS:
         if options:
             raise ValueError(
-                f"policy_options are for the model-driven data policies {list(_NEEDS)}; the {policy!r} policy takes none"
+                f"policy_options are for the configurable data policies {list(_NEEDS)}; the {policy!r} policy takes none"
             )
         return None
     need = _NEEDS[policy]
@@ -125,6 +183,8 @@ def _policy_options(policy: str, options: dict | None) -> dict | None:
         raise ValueError(
             f"the {policy} data policy needs policy_options with {list(need)}; got {sorted(options or {})}"
         )
+    if policy == "descent":
+        return _descent_options(options, actions, stream)
     model = Path(options["model"])
     if not model.exists():
         raise FileNotFoundError(f"the {policy} data policy's model {model} does not exist")
@@ -144,11 +204,36 @@ def _policy_options(policy: str, options: dict | None) -> dict | None:
     return dict(options, model=str(model.resolve()), model_sha256=sha, tasks=list(options["tasks"]))
 
 
-def _run_episode(env, spec, episode):
+def _chain_before(folder: Path, spec, episode: int) -> dict | None:
+    """The chain state a descent episode starts from: what episode ``episode - chains`` ended with
+    (None for a chain's first episode)."""
+    chains = spec["policy_options"]["chains"]
+    if episode < chains:
+        return None
+    before = episode - chains
+    path = _episode_path(folder, before)
+    if not path.exists():
+        raise FileNotFoundError(f"descent episode {episode} continues episode {before}, which {path} should hold")
+    with h5py.File(path, "r") as f:
+        return json.loads(f[f"episode_{before:05d}"].attrs["chain"])
+
+
+def _run_episode(env, spec, episode, folder: Path | None = None):
     # episode e of a dataset of seed s: layout e of the family s of its stream, actions of the
-    # same family of the policy stream (never the test stream's, which evaluations draw from)
-    state = env.config.initial_state(episode, spec["stream"], seed=spec["seed"])
-    policy = _policy(env, spec, episode, state)
+    # same family of the policy stream (never the test stream's, which evaluations draw from); a
+    # descent episode: its chain's incumbent, the chain's first one layout (chain) of that family
+    if spec.get("policy") == "descent":
+        chain = _chain_before(folder, spec, episode)
+        chains = spec["policy_options"]["chains"]
+        state = (
+            env.config.initial_state(episode % chains, spec["stream"], seed=spec["seed"])
+            if chain is None
+            else np.asarray(chain["incumbent"], float)
+        )
+        policy = _descent_policy(env.config, spec, episode, chain)
+    else:
+        state = env.config.initial_state(episode, spec["stream"], seed=spec["seed"])
+        policy = _policy(env, spec, episode, state)
     policy.reset(episode)
     obs, info = env.reset(options={"state": state})
     out = {k: [] for k in FIELDS}
@@ -162,13 +247,29 @@ def _run_episode(env, spec, episode):
         out["projected"].append(info["projected"])
         for k in ("times", "E_sc", "E_focus", "E_inc"):
             out[k].append(info[k])
-    return {k: np.asarray(v) for k, v in out.items()}
+    data = {k: np.asarray(v) for k, v in out.items()}
+    if getattr(policy, "name", None) == "descent":  # the chain's holds and where it goes on from
+        recs = policy.records
+        data["hold_states"] = np.array([r["state"] for r in recs]).reshape(-1, env.robot.size)
+        data["hold_values"] = np.array([r["value"] for r in recs], float)
+        data["hold_accepted"] = np.array([r["accepted"] for r in recs], bool)
+        data["hold_kinds"] = np.array([r["kind"] for r in recs], dtype="S9")
+        data["chain"] = dict(policy.chain(), task=policy.task.name)
+    return data
 
 
 def _write_group(group, data, episode):
     for k, v in data.items():
+        if k == "chain":
+            group.attrs["chain"] = json.dumps(v)
+            continue
         group.create_dataset(
-            k, data=v, chunks=v.shape if v.ndim else None, compression="gzip", compression_opts=4, shuffle=True
+            k,
+            data=v,
+            chunks=v.shape if v.ndim and v.size else None,
+            compression="gzip",
+            compression_opts=4,
+            shuffle=True,
         )
     group.attrs["episode"] = episode
 
@@ -193,7 +294,7 @@ def _worker(spec: dict, folder: str, worker: int, episodes: list[int], progress:
         path = _episode_path(folder, e)
         if not path.exists():
             env = env or _make_env(spec)
-            data = _run_episode(env, spec, e)
+            data = _run_episode(env, spec, e, folder)
             tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
             with h5py.File(tmp, "w") as f:
                 _write_group(f.create_group(f"episode_{e:05d}"), data, e)
@@ -222,7 +323,12 @@ def _spec(
     cfg = get_configuration(config)
     check_stream(stream)
     check_policy(policy)
-    options = _policy_options(policy, options)
+    if policy == "descent" and stream == "test":
+        raise ValueError(
+            "a descent dataset is training data: its stream must be 'train' or 'validation', never 'test' "
+            "(every reported evaluation draws its layouts from it)"
+        )
+    options = _policy_options(policy, options, actions or cfg.world.episode_actions, stream)
     env = _make_env(
         dict(
             config=config,
@@ -323,7 +429,12 @@ def generate_dataset(
                 f"{meta} describes another dataset: {', '.join(f'{k}: {old.get(k)!r} here, {spec[k]!r} asked' for k in diff)}; "
                 "choose another folder or the same options"
             )
-    else:
+    if policy == "descent" and spec["policy_options"]["chains"] % spec["workers"]:
+        raise ValueError(
+            f"the {spec['workers']} shards (workers) must divide the {spec['policy_options']['chains']} chains: a "
+            "chain's episodes run in order in one worker; choose workers among the divisors of chains"
+        )
+    if not meta.exists():
         meta.write_text(json.dumps(spec, indent=2))
     plan = {w: list(range(w, episodes, spec["workers"])) for w in range(spec["workers"])}
     jobs = min(int(workers), len(plan))
@@ -385,3 +496,20 @@ def read_episode(path, episode: int) -> dict:
     with h5py.File(path, "r") as f:
         g = f[f"episode_{episode:05d}"]
         return {k: g[k][()] for k in FIELDS}
+
+
+def read_holds(path, episode: int) -> dict:
+    """The measured holds of one descent episode of a shard: ``states`` (m, n) m, ``values`` (m,)
+    the task's signal measured over each hold's last actions (Pa^2 m^2), ``accepted`` (m,) bool,
+    ``kinds`` (m,) str (incumbent, candidate, restart) and ``chain`` (its task, where it goes on)."""
+    with h5py.File(path, "r") as f:
+        g = f[f"episode_{episode:05d}"]
+        if "chain" not in g.attrs:
+            raise ValueError(f"episode {episode} of {path} was not made by the descent data policy: it has no holds")
+        return dict(
+            states=g["hold_states"][()],
+            values=g["hold_values"][()],
+            accepted=g["hold_accepted"][()],
+            kinds=np.array([k.decode() for k in g["hold_kinds"][()]]),
+            chain=json.loads(g.attrs["chain"]),
+        )

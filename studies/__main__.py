@@ -15,6 +15,7 @@ STUDIES = {
     "demo": "demo",
     "crossval": "crossval",
     "gbo": "gbo",
+    "optimum": "optimum",
     "prediction": "prediction",
     "table1": "table1",
     "landscape": "landscape",

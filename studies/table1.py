@@ -13,8 +13,12 @@ for each method:
   steady response at 256 sampled layouts picks a goal to travel to; the same for both models);
 - ``gbo``: the T-matrix optimum from the same initial layout (:func:`control.optimize_layout`, one
   start), held static in the time-domain simulation;
-- ``optimum``: the best of ``optimum_starts`` GBO starts (test layouts 0, 1, ...), once per cell,
-  held static the same way: the reference a controller cannot beat by much.
+- ``optimum``: the reference optimum of the cell (:mod:`studies.optimum`: the best of at least 48
+  GBO starts and of the seeded layouts, read from ``--optimum-reference``, by default the shipped
+  ``studies/references/optima_quick.csv``), held static the same way: the reference a controller
+  cannot beat by much; without a reference (the smoke preset, or ``--optimum-reference none``) the
+  best of ``optimum_starts`` GBO starts (test layouts 0, 1, ...), once per cell. The task is fixed,
+  so every start of a cell shares this one optimum: the test layouts hold out starts, not answers.
 
 A model whose dataset overlaps the evaluation's layouts is refused (:func:`studies.models.check_held_out`).
 The metric of a run is the steady-state mean of the task's signal over 0.10-0.20 s (the second
@@ -49,6 +53,7 @@ import pandas as pd  # noqa: E402
 from control.goal import SCORES  # noqa: E402
 
 from .models import SHIPPED, load_models, train_models  # noqa: E402
+from .optimum import SHIPPED as REFERENCE  # noqa: E402
 from .report import prepare_output, provenance, study_parser, write_results  # noqa: E402
 from .table1_report import (  # noqa: E402
     animation,
@@ -90,6 +95,7 @@ _QUICK = dict(
     ppw=12.0,
     image_size=64,
     models=SHIPPED / "quick",
+    optimum_reference=str(REFERENCE),
     animate="F2",
     data=dict(episodes=48, actions=200, policy="travel_hold"),
     mpc=QUICK_MPC,
@@ -102,6 +108,7 @@ PRESETS = {
         configs=["P1"],
         training_seeds=2,
         optimum_starts=2,
+        optimum_reference=None,
         actions=12,
         ppw=8.0,
         image_size=16,
@@ -150,6 +157,18 @@ def optimum_layout(source, config: str, task: str) -> np.ndarray:
         job = dict(config=config, task=task, method="optimum", seed=0)
         state = json.loads((source / _run_path(Path(), job).name).read_text())["row"]["state"]
     return np.array([float(v) for v in state.split()])
+
+
+def reference_row(path, config: str, task: str) -> dict:
+    """The reference optimum of a cell: its row of an ``optima.csv`` (:mod:`studies.optimum`)."""
+    ref = pd.read_csv(path)
+    rows = ref[(ref.config == config) & (ref.task == task)]
+    if len(rows) != 1:
+        raise ValueError(
+            f"{path} holds {len(rows)} rows of {config} {task}; a reference optimum has one per cell "
+            "(run `python -m studies optimum` for the cell)"
+        )
+    return rows.iloc[0].to_dict()
 
 
 def _checked(names, valid, what):
@@ -208,6 +227,17 @@ def run_one(job: dict) -> dict:
             "gbo_wall_s": res.wall_s,
             "gbo_success": bool(res.success),
             "gbo_start": " ".join(f"{v:.6g}" for v in res.initial_state),
+        }
+    elif method == "optimum" and job.get("reference"):
+        ref = reference_row(job["reference"], job["config"], job["task"])
+        policy, initial = control.StaticPolicy(env.action_space), np.array([float(v) for v in ref["state"].split()])
+        extra = {
+            "metric_tmatrix": float(ref["metric_tmatrix"]),
+            "gbo_wall_s": 0.0,
+            "starts": int(ref["starts"]),
+            "within_5pct": int(ref["within_5pct"]),
+            "best_start": ref["best_start"],
+            "state": ref["state"],
         }
     elif method == "optimum":
         t = time.perf_counter()
@@ -341,6 +371,70 @@ def _cost(job):  # longest first, for the balance of the parallel workers
     )
 
 
+def _optimum_provenance(cfg) -> dict:
+    """What the page says of its optimum rows: the starts, and the reference file they came from."""
+    ref = cfg.get("optimum_reference")
+    if ref is None:
+        return dict(optimum_starts=cfg["optimum_starts"])
+    from .models import file_sha256
+
+    table = pd.read_csv(ref)
+    return dict(
+        optimum_starts=f"{int(table.starts.min())}-{int(table.starts.max())}"
+        if table.starts.nunique() > 1
+        else int(table.starts.iloc[0]),
+        optimum_reference=str(Path(ref).name),
+        optimum_reference_sha256=file_sha256(ref),
+    )
+
+
+def rebase(folder, out, cfg, argv, started) -> pd.DataFrame:
+    """A table's runs (``folder``: its ``table1.csv`` and ``results.json``) with their optimum rows
+    replaced by the reference optimum held static in the FDTD at the table's settings; every other
+    row is the original run's. Writes ``table1.csv``, ``summary.csv``, ``comparison.csv``,
+    ``goals.csv`` / ``goals.md`` and the results page."""
+    folder = Path(folder)
+    if cfg.get("optimum_reference") is None:
+        raise ValueError("--rebase replaces the optimum rows by a reference: pass --optimum-reference optima.csv")
+    old = pd.read_csv(folder / "table1.csv")
+    meta = json.loads((folder / "results.json").read_text())
+    if meta.get("preset") not in PRESETS:
+        raise ValueError(f"{folder / 'results.json'} names preset {meta.get('preset')!r}; valid are {list(PRESETS)}")
+    settings = PRESETS[meta["preset"]]
+    out = prepare_output(out, dict(study="table1", rebase=str(folder), **cfg), False)
+    base = dict(
+        ppw=settings["ppw"],
+        image_size=settings["image_size"],
+        actions=settings["actions"],
+        mpc=settings["mpc"],
+        device="cpu",
+        stream=meta.get("stream", "test"),
+        model=None,
+        model_sha256=None,
+        training_seed=None,
+        frames=False,
+        method="optimum",
+        seed=0,
+        reference=cfg["optimum_reference"],
+        starts=0,
+    )
+    cells = old[["config", "task"]].drop_duplicates().itertuples(index=False)
+    rows = [run_one(dict(base, config=c, task=t))["row"] for c, t in cells]
+    df = pd.concat([old[old.method != "optimum"], pd.DataFrame(rows)], ignore_index=True)
+    df["training_seed"] = df["training_seed"].astype("Int64")
+    df = df.sort_values(["config", "task", "method", "training_seed", "seed"], na_position="first")
+    df.to_csv(out / "table1.csv", index=False)
+    summarize(df).to_csv(out / "summary.csv", index=False)
+    compare(df).to_csv(out / "comparison.csv", index=False)
+    goal_table(df).to_csv(out / "goals.csv", index=False)
+    (out / "goals.md").write_text(goals(df) + "\n")
+    new = provenance("table1", meta["preset"], argv, started, **_optimum_provenance(cfg))
+    rebased = {k: new[k] for k in ("command", "commit", "dirty", "date", "machine", "wall_s")}
+    reference = {k: new[k] for k in ("optimum_starts", "optimum_reference", "optimum_reference_sha256")}
+    write_results(out, dict(meta, **reference, rebased=rebased))
+    return df
+
+
 def main(argv=None) -> pd.DataFrame:
     import torch
 
@@ -381,8 +475,27 @@ def main(argv=None) -> pd.DataFrame:
         default=0,
         help="Adam steps through the differentiable model refining random shooting's winner (0: none)",
     )
+    ap.add_argument(
+        "--optimum-reference",
+        default=None,
+        help="optima.csv of `studies optimum` for the optimum rows (default the preset's; 'none': GBO starts here)",
+    )
+    ap.add_argument(
+        "--rebase",
+        type=Path,
+        default=None,
+        help="a table's results folder: keep its runs, replace its optimum rows by the reference's, held in the FDTD",
+    )
     args = ap.parse_args(argv)
     cfg = dict(PRESETS[args.preset])
+    if args.optimum_reference is not None:
+        cfg["optimum_reference"] = None if args.optimum_reference == "none" else args.optimum_reference
+    if cfg["optimum_reference"] is not None:
+        for c in args.configs or cfg["configs"]:
+            for t in args.tasks or TASK_NAMES:
+                reference_row(cfg["optimum_reference"], c, t)  # every cell asked has its row, before any run
+    if args.rebase is not None:
+        return rebase(args.rebase, args.out, cfg, argv, started)
     if args.refine:
         cfg["mpc"] = dict(cfg["mpc"], refine=int(args.refine))
     if args.no_goals:
@@ -413,6 +526,7 @@ def main(argv=None) -> pd.DataFrame:
         stream=stream,
         training_seeds=training_seeds,
         optimum_starts=cfg["optimum_starts"],
+        optimum_reference=cfg["optimum_reference"],
     )
     previous = Path(args.out) / "config.json"
     if args.resume and previous.exists():
@@ -495,7 +609,15 @@ def main(argv=None) -> pd.DataFrame:
             for method in methods:
                 if method == "optimum":
                     jobs.append(
-                        dict(base, config=config, task=task, method=method, seed=0, starts=cfg["optimum_starts"])
+                        dict(
+                            base,
+                            config=config,
+                            task=task,
+                            method=method,
+                            seed=0,
+                            starts=cfg["optimum_starts"],
+                            reference=cfg["optimum_reference"],
+                        )
                     )
                     continue
                 # learned methods: every trained model of the configuration (the first training_seeds of them)
@@ -567,7 +689,7 @@ def main(argv=None) -> pd.DataFrame:
             stream=stream,
             runs=seeds,
             training_seeds=training_seeds if learned else 0,
-            optimum_starts=cfg["optimum_starts"],
+            **_optimum_provenance(cfg),
             run_s=float(df.run_wall_s.sum()),
             workers=args.workers,
         ),

@@ -319,6 +319,26 @@ def _runs(n: int) -> str:
     return "run 0" if n == 1 else f"runs 0-{n - 1}"
 
 
+def _reference_note(meta: dict) -> str:
+    """What a page whose optimum is a reference (``studies optimum``) says of it; nothing otherwise."""
+    if "optimum_reference" not in meta:
+        return ""
+    note = (
+        f" The optimum rows hold the reference optimum `{meta['optimum_reference']}` (SHA-256 "
+        f"`{str(meta.get('optimum_reference_sha256'))[:12]}`, `python -m studies optimum`: the best of every GBO start "
+        "and seeded layout, held static in the FDTD). The task is fixed, so every start of a cell shares this one "
+        "optimum: the test layouts hold out starts, not answers."
+    )
+    r = meta.get("rebased")
+    if r:
+        note += (
+            f" Re-based by `{r.get('command')}` at commit `{r.get('commit')}`"
+            f"{' (with uncommitted changes)' if r.get('dirty') else ''} on {r.get('date')}: the optimum rows "
+            "are new, every other row is the original run's."
+        )
+    return note
+
+
 def results_page(df: pd.DataFrame, meta: dict) -> str:
     """The comparison's results page (markdown), a function of the tidy runs and the run's
     provenance only: the docs include it verbatim, so no number in them is typed by hand.
@@ -338,7 +358,7 @@ def results_page(df: pd.DataFrame, meta: dict) -> str:
         f"of the `{meta.get('stream')}` stream, which no training dataset draws from; "
         f"{meta.get('training_seeds')} independently trained models per configuration and learned method; the "
         f"GBO optimum is the best of {meta.get('optimum_starts')} starts. Every number below is computed from "
-        "`table1.csv` by `studies.table1_report.results_page`.",
+        "`table1.csv` by `studies.table1_report.results_page`." + _reference_note(meta),
         "",
         "## Steady-state metric",
         "",

@@ -483,7 +483,7 @@ def test_the_schedule_is_torchs_cosine_after_a_linear_warm_up_and_resumes_where_
 def test_an_unknown_data_policy_lists_the_valid_ones(tmp_path):
     with pytest.raises(
         ValueError,
-        match=r"unknown data policy 'greedy'; valid policies are \['random', 'travel_hold', 'on_policy', 'goal_path'\]",
+        match=r"unknown data policy 'greedy'; valid policies are \['random', 'travel_hold', 'on_policy', 'goal_path', 'descent'\]",
     ):
         generate_dataset("P1", tmp_path / "d", episodes=1, image_size=16, points_per_wavelength=8, policy="greedy")
 

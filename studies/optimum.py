@@ -1,0 +1,274 @@
+"""The reference optimum of each cell: the best of many GBO starts, cached, checked in the FDTD.
+
+The comparison table's ratios ``method / optimum`` need a reference a controller cannot beat by much.
+The task is fixed, so every start of a cell shares one optimum (test layouts hold out *starts*, not
+answers), and the landscape is multimodal: one SLSQP start finds the global valley of P4
+suppression rarely. This study runs GBO (:func:`control.optimize_layout`) from ``starts`` layouts of
+the test stream (0, 1, ...; the table's single-start GBO uses the first 12 of them) and, with
+``--seed-layouts``, from layouts any other method reached (a CSV with ``config``, ``task`` and
+``state`` columns, e.g. a table's or a descent dataset's best layouts), and records per cell:
+
+- the best T-matrix value and its layout, and which start reached it;
+- how many starts end within 5 % of it (the basin's share), and the best of the first 12 starts
+  (the reference the table used before, for the ratio between the two);
+- the best layout held static in the FDTD at the table's resolution (the table measures every
+  method there): its steady metric over 0.10-0.20 s.
+
+Outputs: ``runs/`` (one file per start: resumable), ``starts.csv`` (one row per start), ``optima.csv``
+(one row per cell: the reference ``studies.table1`` reads), ``results.md``.
+
+    python -m studies optimum --quick --out results/optimum      # 48 starts per cell, minutes on 2 cores
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .report import prepare_output, provenance, study_parser, write_results
+
+CONFIGS = ("P1", "P2", "P4", "F2")
+TASK_NAMES = ("focus", "suppress")
+PRESETS = {
+    "smoke": dict(configs=["P1"], starts=3, first=2, ppw=8.0, image_size=16, actions=12),
+    "quick": dict(configs=list(CONFIGS), starts=48, first=12, ppw=12.0, image_size=64, actions=200),
+    "full": dict(configs=list(CONFIGS), starts=96, first=12, ppw=20.0, image_size=128, actions=200),
+}
+#: A start ends in the optimum's basin when its value is within this share of the best.
+WITHIN = 0.05
+#: The files the results page is rendered from.
+RESULT_FILES = ("optima.csv", "starts.csv")
+#: The shipped reference of the quick table (``studies.table1``'s default), from a run of this study.
+SHIPPED = Path(__file__).resolve().parent / "references" / "optima_quick.csv"
+
+
+def seed_layouts(paths, configs) -> list[dict]:
+    """The extra starts of ``paths`` (CSVs with config, task, state: space-separated floats), each
+    checked feasible for its configuration."""
+    from scatter.scenarios import get_configuration
+
+    out = []
+    for path in paths:
+        df = pd.read_csv(path)
+        missing = {"config", "task", "state"} - set(df.columns)
+        if missing:
+            raise ValueError(f"{path} lacks the columns {sorted(missing)}; seed layouts need config, task and state")
+        df = df[df.config.isin(configs) & df.state.notna()]
+        for i, r in enumerate(df.itertuples()):
+            d = np.array([float(v) for v in str(r.state).split()])
+            bad = (
+                get_configuration(r.config).violations(d)
+                if d.size == get_configuration(r.config).state_size
+                else [f"{d.size} state components, {get_configuration(r.config).state_size} expected"]
+            )
+            if bad:
+                raise ValueError(f"{path} row {i}: the {r.config} layout is infeasible: " + "; ".join(bad))
+            out.append(dict(config=r.config, task=r.task, state=d, source=f"{Path(path).name}:{i}"))
+    return out
+
+
+def _run_path(out: Path, job: dict) -> Path:
+    return out / "runs" / f"{job['config']}_{job['task']}_{job['kind']}_{job['index']:03d}.json"
+
+
+def run_start(job: dict) -> dict:
+    """One GBO start: from test layout ``index`` or from the given ``initial`` layout."""
+    import control
+
+    initial = None if job["kind"] == "test" else np.asarray(job["initial"], float)
+    res = control.optimize_layout(job["config"], job["task"], initial=initial, seed=job["index"], stream="test")
+    return dict(
+        config=job["config"],
+        task=job["task"],
+        kind=job["kind"],
+        index=job["index"],
+        source=job.get("source", f"test layout {job['index']}"),
+        initial_metric=res.initial_metric,
+        metric_tmatrix=res.metric,
+        success=bool(res.success),
+        evaluations=res.evaluations,
+        wall_s=res.wall_s,
+        state=" ".join(repr(float(v)) for v in res.state),
+    )
+
+
+def _execute(out: Path, jobs: list, workers: int) -> None:
+    from scatter.progress import progress_bar
+
+    todo = [j for j in jobs if not _run_path(out, j).exists()]
+    bar = progress_bar(bool(todo), len(todo), "GBO starts", "start")
+
+    def save(job, row):
+        path = _run_path(out, job)
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(json.dumps(row))
+        os.replace(tmp, path)
+        bar.update(1)
+
+    if workers <= 1:
+        for j in todo:
+            save(j, run_start(j))
+    elif todo:
+        from joblib import Parallel, delayed
+
+        from scatter.threads import numba_threads_for_workers
+
+        with numba_threads_for_workers(1):
+            for j, row in Parallel(n_jobs=workers, return_as="generator_unordered")(
+                delayed(lambda j: (j, run_start(j)))(j) for j in todo
+            ):
+                save(j, row)
+    bar.close()
+
+
+def optima(starts: pd.DataFrame, first: int) -> pd.DataFrame:
+    """One row per cell: the best start, the starts within ``WITHIN`` of it, the best of the first
+    ``first`` test starts."""
+    import control
+
+    rows = []
+    for (config, task), g in starts.groupby(["config", "task"], sort=True):
+        sense = control.get_task(task).sense
+        score = -sense * g.metric_tmatrix  # lower is better
+        best = g.loc[score.idxmin()]
+        within = (np.abs(g.metric_tmatrix - best.metric_tmatrix) <= WITHIN * abs(best.metric_tmatrix)).sum()
+        early = g[(g.kind == "test") & (g["index"] < first)]
+        early_best = early.metric_tmatrix.min() if sense < 0 else early.metric_tmatrix.max()
+        rows.append(
+            dict(
+                config=config,
+                task=task,
+                metric_tmatrix=float(best.metric_tmatrix),
+                state=best.state,
+                best_start=f"{best.kind} {int(best['index'])}",
+                starts=len(g),
+                seeded=int((g.kind == "seeded").sum()),
+                within_5pct=int(within),
+                first_starts=len(early),
+                first_best_tmatrix=float(early_best),
+            )
+        )
+    return pd.DataFrame(rows)
+
+
+def _fdtd(config: str, task: str, state, cfg: dict) -> float:
+    """The steady metric of ``state`` held static in the FDTD at the table's resolution."""
+    import control
+
+    env = control.make_env(
+        config, task, points_per_wavelength=cfg["ppw"], image_size=cfg["image_size"], episode_actions=cfg["actions"]
+    )
+    window = (0.5 * cfg["actions"] * env.interval, cfg["actions"] * env.interval)
+    ro = control.evaluate(env, control.StaticPolicy(env.action_space), 0, initial_state=state, window=window)
+    return float(ro.row["metric"])
+
+
+def render(folder) -> str:
+    """The results page, from ``optima.csv``, ``starts.csv`` and ``results.json``."""
+    from .report import provenance_line
+
+    folder = Path(folder)
+    meta = json.loads((folder / "results.json").read_text())
+    opt = pd.read_csv(folder / "optima.csv")
+    lines = [
+        f"# The reference optimum ({meta.get('preset')} preset)",
+        "",
+        provenance_line(meta),
+        "",
+        f"GBO (SLSQP on the T-matrix solution with exact gradients) from {meta.get('starts')} layouts of the test "
+        f"stream per cell and {meta.get('seed_files', 0)} file(s) of seeded layouts. The task is fixed, so every "
+        "start of a cell shares one optimum: the comparison's test layouts hold out starts, not answers. "
+        f"*Within 5 %*: the starts whose value lies within 5 % of the best (the global basin's share); *best of "
+        f"the first {meta.get('first')}*: the reference the table used before. FDTD: the best layout held static "
+        "at the table's resolution, its steady metric over 0.10-0.20 s. Energies in Pa² m².",
+        "",
+        "| config | task | best (T-matrix) | FDTD | starts | within 5 % | best start | best of the first "
+        f"{meta.get('first')} | first / best |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in opt.itertuples():
+        lines.append(
+            f"| {r.config} | {r.task} | {r.metric_tmatrix:.4g} | {r.metric_fdtd:.4g} | {r.starts} | {r.within_5pct} | "
+            f"{r.best_start} | {r.first_best_tmatrix:.4g} | {r.first_best_tmatrix / r.metric_tmatrix:.2f} |"
+        )
+    lines += [
+        "",
+        "Suppression: a *first / best* above 1 is a reference that was too high (ratios against it too kind); "
+        "focus: below 1. The layouts are in `optima.csv`, every start in `starts.csv`.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def main(argv=None) -> pd.DataFrame:
+    started = time.perf_counter()
+    ap = study_parser(__doc__, workers="parallel GBO starts (joblib)")
+    ap.add_argument("--configs", nargs="+", default=None, help=f"subset of {list(CONFIGS)}")
+    ap.add_argument("--tasks", nargs="+", default=None, help=f"subset of {list(TASK_NAMES)}")
+    ap.add_argument("--starts", type=int, default=None, help="GBO starts per cell from test layouts 0..N-1")
+    ap.add_argument(
+        "--seed-layouts", nargs="*", type=Path, default=[], help="CSVs of further starts (config, task, state)"
+    )
+    args = ap.parse_args(argv)
+    cfg = dict(PRESETS[args.preset])
+    configs = list(args.configs or cfg["configs"])
+    tasks = list(args.tasks or TASK_NAMES)
+    for name, valid, what in ((configs, CONFIGS, "configuration"), (tasks, TASK_NAMES, "task")):
+        bad = [n for n in name if n not in valid]
+        if bad:
+            raise ValueError(f"unknown {what} {bad}; valid {what}s are {list(valid)}")
+    starts = int(cfg["starts"] if args.starts is None else args.starts)
+    if starts < cfg["first"]:
+        raise ValueError(
+            f"--starts must be at least the first {cfg['first']} test layouts the table used; got {starts}"
+        )
+    seeded = seed_layouts(args.seed_layouts, configs)
+    settings = dict(cfg, configs=configs, tasks=tasks, starts=starts, seed_layouts=[str(p) for p in args.seed_layouts])
+    out = prepare_output(args.out, dict(study="optimum", preset=args.preset, **settings), args.resume)
+    (out / "runs").mkdir(exist_ok=True)
+    jobs = [dict(config=c, task=t, kind="test", index=i) for c in configs for t in tasks for i in range(starts)]
+    per_cell: dict = {}
+    for s in seeded:
+        if s["task"] in tasks:
+            k = per_cell.setdefault((s["config"], s["task"]), 0)
+            per_cell[s["config"], s["task"]] = k + 1
+            jobs.append(
+                dict(
+                    config=s["config"],
+                    task=s["task"],
+                    kind="seeded",
+                    index=k,
+                    initial=s["state"].tolist(),
+                    source=s["source"],
+                )
+            )
+    jobs.sort(key=lambda j: {"P4": 0, "P2": 1, "F2": 2}.get(j["config"], 3))  # longest first
+    _execute(out, jobs, args.workers)
+    runs = pd.DataFrame([json.loads(_run_path(out, j).read_text()) for j in jobs])
+    runs = runs.sort_values(["config", "task", "kind", "index"]).reset_index(drop=True)
+    runs.to_csv(out / "starts.csv", index=False)
+    table = optima(runs, cfg["first"])
+    table["metric_fdtd"] = [
+        _fdtd(r.config, r.task, np.array([float(v) for v in r.state.split()]), cfg) for r in table.itertuples()
+    ]
+    table.to_csv(out / "optima.csv", index=False)
+    write_results(
+        out,
+        provenance(
+            "optimum",
+            args.preset,
+            argv,
+            started,
+            starts=starts,
+            first=cfg["first"],
+            seed_files=len(args.seed_layouts),
+            workers=args.workers,
+        ),
+    )
+    print(table.drop(columns="state").to_string(index=False))
+    return table

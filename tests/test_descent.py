@@ -1,0 +1,157 @@
+"""The descent data policy: a (1+1)-ES on a measured signal (a known landscape, then the FDTD dataset)."""
+
+import json
+
+import numpy as np
+import pytest
+
+import control
+from learning.datasets import dataset_files, generate_dataset, read_episode, read_holds
+
+MINIMUM = np.array([5.0, -3.0])  # P1's one centre
+
+
+def landscape(d):
+    """E_sc of a P1 layout: one quadratic valley of depth 1 at MINIMUM."""
+    return 1.0 + ((np.asarray(d) - MINIMUM) ** 2).sum()
+
+
+class ValleyEnv:
+    """P1 on a known landscape: ``info["E_sc"]`` is the landscape, but 100 (a transient) during a move
+    and for the 3 actions after one. A policy that measured the transient would see nothing."""
+
+    def __init__(self):
+        self.robot = control.Robot("P1")
+
+    def reset(self, state):
+        self.d, self.since_move = np.asarray(state, float), 99
+        return {"state": self.d.copy()}, {}
+
+    def step(self, a):
+        rb = self.robot
+        new = np.clip(self.d + np.asarray(a) * rb.interval, rb.lower, rb.upper)
+        moved = np.max(np.abs(new - self.d)) > 0
+        self.d, self.since_move = new, 0 if moved else self.since_move + 1
+        value = 100.0 if self.since_move < 3 else landscape(self.d)
+        return {"state": self.d.copy()}, {"E_sc": np.full(4, value), "E_focus": np.full(4, -value)}
+
+
+def _run(policy, env, state, actions):
+    obs, info = env.reset(state)
+    policy.reset(0)
+    for _ in range(actions):
+        obs, info = env.step(policy.act(obs, info))
+    return policy
+
+
+def test_the_chain_descends_the_measured_valley_and_measures_past_the_transient():
+    env = ValleyEnv()
+    start = np.array([-6.0, 6.0])
+    pol = _run(control.DescentPolicy("P1", "suppress", hold=8, measure=3, warmup=8), env, start, 3000)
+    values = np.array([r["value"] for r in pol.records])
+    states = np.array([r["state"] for r in pol.records])
+    # every measurement is the landscape's value where the hold was: never the transient
+    np.testing.assert_allclose(values, [landscape(s) for s in states], rtol=1e-12)
+    best = min(values)
+    assert landscape(start) > 100 and best < 1.05  # from 140 to within 0.05 of the valley's floor
+    incumbent = None
+    for r in pol.records:  # elitist: a candidate is kept exactly when it beats the incumbent
+        if r["kind"] == "candidate":
+            assert r["accepted"] == (r["value"] < incumbent)
+        if r["accepted"]:
+            incumbent = r["value"]
+    assert np.max(np.abs(pol.chain()["incumbent"] - MINIMUM)) < 0.3
+
+
+def test_the_one_fifth_rule_widens_after_a_success_and_narrows_after_a_failure():
+    pol = control.DescentPolicy("P1", "focus", step=0.1)
+    pol._incumbent, pol._value, pol._kind = np.zeros(2), 1.0, "candidate"
+    pol._judge(np.ones(2), 2.0)  # focus: more is better
+    assert pol._step == pytest.approx(0.15) and pol._value == 2.0
+    pol._kind = "candidate"
+    pol._judge(np.zeros(2), 0.5)
+    assert pol._step == pytest.approx(0.15 * 1.5**-0.25) and pol._value == 2.0
+    # four failures undo one success: the rule's fixed point is a success rate of 1/5
+    assert 1.5 * (1.5**-0.25) ** 4 == pytest.approx(1.0)
+
+
+def test_a_stalled_chain_restarts_from_a_fresh_layout():
+    env = ValleyEnv()
+    pol = control.DescentPolicy("P1", "suppress", hold=4, measure=1, warmup=4, step=0.01, min_step=0.01, patience=2)
+    _run(pol, env, MINIMUM, 400)  # at the minimum no candidate is better: fails at the smallest step
+    kinds = [r["kind"] for r in pol.records]
+    assert "restart" in kinds and pol.chain()["restarts"] >= 1
+
+
+def test_a_chain_carries_across_episodes():
+    env = ValleyEnv()
+    first = _run(control.DescentPolicy("P1", "suppress", hold=8, measure=3, warmup=8), env, [-6.0, 6.0], 200)
+    chain = json.loads(json.dumps(first.chain()))  # as a dataset stores it
+    nxt = control.DescentPolicy("P1", "suppress", hold=8, measure=3, warmup=8, chain=chain)
+    _run(nxt, env, chain["incumbent"], 40)
+    assert nxt.records[0]["kind"] == "incumbent"
+    np.testing.assert_allclose(nxt.records[0]["state"], chain["incumbent"])
+    with pytest.raises(ValueError, match="start the episode at the incumbent"):
+        _run(control.DescentPolicy("P1", "suppress", chain=chain), env, [0.0, 0.0], 1)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(stream="test"), "never 'test'"),
+        (dict(hold=5, measure=5), "hold > measure"),
+        (dict(warmup=2, measure=3), "warmup > measure"),
+        (dict(step=0.5), "min_step <= step <= max_step"),
+        (dict(min_step=0.0), "min_step <= step <= max_step"),
+        (dict(hold=20.5), "whole numbers"),
+        (dict(chain=dict(incumbent=[20.0, 0.0])), "feasible layout"),
+        (dict(chain=dict(incumbent=[5.0, 5.0], value=float("nan"))), "finite"),
+    ],
+)
+def test_impossible_descent_settings_are_refused(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        control.DescentPolicy("P1", "suppress", **kwargs)
+
+
+TINY = dict(image_size=16, frames=1, points_per_wavelength=8.0, actions=40, progress=False)
+DESCENT = dict(tasks=["suppress", "focus"], chains=2, hold=8, measure=2, warmup=10)
+
+
+def test_a_descent_dataset_chains_its_episodes_on_the_fdtd(tmp_path):
+    shards = generate_dataset("P1", tmp_path / "d", 4, workers=2, policy="descent", policy_options=DESCENT, **TINY)
+    assert [s.name for s in shards] == ["shard-000.h5", "shard-001.h5"]
+    for chain in (0, 1):  # shard w holds chain w: episodes w, w + 2
+        first, second = read_holds(shards[chain], chain), read_holds(shards[chain], chain + 2)
+        assert first["chain"]["task"] == second["chain"]["task"] == DESCENT["tasks"][chain]
+        np.testing.assert_allclose(second["states"][0], first["chain"]["incumbent"])  # it goes on from there
+        ep = read_episode(shards[chain], chain + 2)
+        np.testing.assert_allclose(ep["states"][0], first["chain"]["incumbent"])
+        # the first hold re-measures the incumbent: the mean over the warmup's last 2 actions
+        column = "E_sc" if chain == 0 else "E_focus"
+        assert second["values"][0] == pytest.approx(ep[column][8:10].mean(), rel=1e-12)
+        assert second["kinds"][0] == "incumbent" and set(second["kinds"][1:]) <= {"candidate", "restart"}
+    assert len(dataset_files(tmp_path / "d")) == 2
+
+
+@pytest.mark.parametrize(
+    "options, workers, match",
+    [
+        (dict(DESCENT, chains=0), 1, "chains >= 1"),
+        (dict(DESCENT, chains=3), 2, "must divide"),
+        (dict(DESCENT, warmup=30, hold=20), 1, "exceed it"),
+        (dict(DESCENT, spread=0.1), 1, "unknown descent options"),
+        (dict(DESCENT, tasks=[]), 1, "at least one task"),
+        (dict(DESCENT, tasks=["lens"]), 1, "unknown task"),
+        (dict(tasks=["focus"]), 1, "needs policy_options"),
+    ],
+)
+def test_impossible_descent_datasets_are_refused(tmp_path, options, workers, match):
+    with pytest.raises(ValueError, match=match):
+        generate_dataset("P1", tmp_path / "d", 2, workers=workers, policy="descent", policy_options=options, **TINY)
+
+
+def test_a_descent_dataset_never_draws_from_the_test_stream(tmp_path):
+    with pytest.raises(ValueError, match="never 'test'"):
+        generate_dataset(
+            "P1", tmp_path / "d", 2, workers=1, policy="descent", policy_options=DESCENT, stream="test", **TINY
+        )
