@@ -520,7 +520,7 @@ def _loss_figure(history, path: Path, model: str) -> None:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", required=True, type=Path)
+    ap.add_argument("--data", required=True, type=Path, nargs="+", help="dataset folder(s), joined")
     ap.add_argument("--model", default="aem", help=f"one of {sorted(MODELS)}")
     ap.add_argument("--out", required=True, type=Path)
     ap.add_argument("--preset", default="cpu")
@@ -553,7 +553,7 @@ def main(argv=None):
         k: getattr(args, k) if getattr(args, k) is not None else size[k] for k in ("epochs", "steps_per_epoch", "batch")
     }
     _, history = train(
-        args.data,
+        args.data[0] if len(args.data) == 1 else args.data,
         args.out,
         args.model,
         preset=args.preset,

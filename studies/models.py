@@ -63,22 +63,36 @@ def file_sha256(path) -> str:
     return h.hexdigest()
 
 
-def _commands(config: str, name: str, data: dict, training: dict) -> list[str]:
-    folder = f"data/{config}/seed{data['seed']}"
+def _generate_command(config: str, data: dict, folder: str) -> str:
     gen = (
         f"python -m learning generate --config {config} --out {folder} --episodes {data['episodes']} "
         f"--seed {data['seed']} --stream {data['stream']} --image-size {data['image_size']} "
         f"--ppw {data['points_per_wavelength']:g} --workers {data['workers']} --policy {data.get('policy', 'random')}"
     )
+    if data.get("policy") == "descent":
+        opts = dict(data["policy_options"])
+        gen += f" --tasks {' '.join(opts.pop('tasks'))} --chains {opts.pop('chains')}"
+        if opts:
+            gen += " --descent " + " ".join(f"{k}={v}" for k, v in sorted(opts.items()))
+    return gen
+
+
+def _commands(config: str, name: str, data: dict, training: dict, joined=()) -> list[str]:
+    folder = f"data/{config}/seed{data['seed']}"
+    gens = [_generate_command(config, data, folder)]
+    folders = [folder]
+    for extra in joined:
+        folders.append(f"data/{config}/{extra.get('policy', 'random')}{extra['seed']}")
+        gens.append(_generate_command(config, extra, folders[-1]))
     fit = (
-        f"python -m learning train --data {folder} --model {name} --out models/{config}/{name}/seed{training['seed']} "
+        f"python -m learning train --data {' '.join(folders)} --model {name} --out models/{config}/{name}/seed{training['seed']} "
         f"--preset {training['preset']} --horizon {training['horizon']} --epochs {training['epochs']} "
         f"--steps-per-epoch {training['steps_per_epoch']} --batch {training['batch']} --lr {training['lr']:g} "
         f"--seed {training['seed']} --robot-encoder {training.get('robot_encoder', 'mlp')} "
         f"--log-weight {training.get('log_weight', 0.0):g} --architecture {training['architecture']} "
         f"--warmup {training.get('warmup', 0)}"
     )
-    return [gen, fit]
+    return [*gens, fit]
 
 
 def export_models(runs: dict, dest, notes: str | None = None) -> Path:
@@ -87,7 +101,8 @@ def export_models(runs: dict, dest, notes: str | None = None) -> Path:
     Args:
         runs: ``{(config, model, training seed): (training folder, dataset folder)}``; the training
             folder holds ``best.pt`` and ``config.json`` (:func:`learning.train`), the dataset
-            folder ``dataset.json``.
+            folder ``dataset.json`` (or a list of dataset folders the model was trained on, joined:
+            the first is its ``dataset``, the others its ``joined`` datasets).
         dest: the models folder to write.
         notes: free text kept in the manifest (how the code differed, if it did).
     """
@@ -110,7 +125,12 @@ def export_models(runs: dict, dest, notes: str | None = None) -> Path:
         tmp = path.with_name(path.name + ".tmp")
         torch.save(slim, tmp)
         tmp.replace(path)
-        spec = json.loads((Path(data) / "dataset.json").read_text())
+        folders = [Path(d) for d in data] if isinstance(data, (list, tuple)) else [Path(data)]
+        spec = json.loads((folders[0] / "dataset.json").read_text())
+        joined = [
+            {k: v for k, v in json.loads((f / "dataset.json").read_text()).items() if k != "versions"}
+            for f in folders[1:]
+        ]
         training = dict(ck["config"])
         training.setdefault("architecture", slim["architecture"])  # runs written before TrainConfig held it
         for k in ("train_episodes", "val_episodes"):
@@ -126,8 +146,9 @@ def export_models(runs: dict, dest, notes: str | None = None) -> Path:
             "best_validation_mse": min(vals) if vals else None,
             "epochs_trained": len(ck["history"]),
             "dataset": {k: v for k, v in spec.items() if k != "versions"},
+            **({"joined": joined} if joined else {}),
             "training": training,
-            "commands": _commands(config, name, spec, training),
+            "commands": _commands(config, name, spec, training, joined),
         }
     (dest / "MANIFEST.json").write_text(json.dumps(manifest, indent=2, default=str))
     return dest
@@ -268,6 +289,31 @@ def _train_one(folder, run, name, training: dict, seed: int, device: str, progre
     return str(run)
 
 
+def _descent_data(out: Path, config: str, data: dict, workers: int, scheduler, progress) -> list[Path]:
+    """The configuration's shared descent dataset (generated or resumed) as a one-element list, or []."""
+    d = data.get("descent")
+    if not d:
+        return []
+    options = {k: v for k, v in d.items() if k not in ("episodes", "seed")}
+    folder = out / "data" / config / f"descent{int(d['seed'])}"
+    generate_dataset(
+        config,
+        folder,
+        d["episodes"],
+        seed=int(d["seed"]),
+        image_size=data["image_size"],
+        points_per_wavelength=data["points_per_wavelength"],
+        actions=data.get("actions"),
+        workers=workers,
+        scheduler=scheduler,
+        progress=progress,
+        stream="train",
+        policy="descent",
+        policy_options=options,
+    )
+    return [folder]
+
+
 def train_models(
     out,
     configs,
@@ -288,7 +334,10 @@ def train_models(
 
     Args:
         data: ``episodes, actions, image_size, points_per_wavelength`` (and ``policy``, default
-            ``random``) of the datasets.
+            ``random``) of the datasets; with ``descent`` (``episodes``, ``seed``, ``chains``, ``tasks``
+            and the policy's settings) a descent dataset per configuration
+            (:class:`control.DescentPolicy`, under ``out/data/<config>/descent<seed>``), shared by the
+            training seeds and joined to each seed's own dataset.
         training: ``preset, horizon, epochs, steps_per_epoch, batch, lr`` (and ``robot_encoder``) of
             :func:`learning.train`.
         seeds: the training seeds.
@@ -314,7 +363,10 @@ def train_models(
                 policy=data.get("policy", "random"),
             )
             for name in names:
-                runs[(config, name, int(k))] = (out / "training" / config / name / f"seed{int(k)}", folder)
+                runs[(config, name, int(k))] = (
+                    out / "training" / config / name / f"seed{int(k)}",
+                    [folder, *_descent_data(out, config, data, workers, scheduler, progress)],
+                )
     jobs = sorted(runs.items(), key=lambda kv: kv[0][1] != "node")  # NODE trains slowest: first
     if workers > 1 and device == "cpu" and len(jobs) > 1:
         from joblib import Parallel, delayed

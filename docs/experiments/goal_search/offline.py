@@ -21,7 +21,9 @@ is divided by the cell's GBO optimum (best of 12 starts, its layout read from a 
 
 Writes one CSV row per (config, task, variant, model, training seed, start layout): ``true_over_opt``
 (suppress: above 1 is worse; focus: below 1 is worse), ``pred_over_true`` at the final layout (the
-model's calibration where its search ends) and ``moves`` (the searches that moved).
+model's calibration where its search ends), ``pred_opt_over_true_opt`` (its calibration at the optimum),
+``ranks_optimum`` (whether it predicts the optimum at least as good as its final layout; columns added
+at issue 28) and ``moves`` (the searches that moved).
 """
 
 from __future__ import annotations
@@ -98,10 +100,11 @@ def main():
                 d, moves = search(model, robot, task, d0, rng, args.searches, args.samples)
                 truth = obj.value(d)
                 obs = {"image": np.zeros((3, 64, 64), np.float32)}
+                d_opt = optimum_layout(args.optima, cfg, task_name)
                 with torch.no_grad():
-                    pred = GoalSearch().steady_values(
-                        model, obs, d[None], 0.0, task.channel, float(model.reference_energy), robot
-                    )[0] * float(model.reference_energy)
+                    pred, pred_opt = GoalSearch().steady_values(
+                        model, obs, np.stack([d, d_opt]), 0.0, task.channel, float(model.reference_energy), robot
+                    ) * float(model.reference_energy)
                 rows.append(
                     dict(
                         config=cfg,
@@ -113,6 +116,9 @@ def main():
                         true_over_opt=truth / t_opt,
                         start_over_opt=obj.value(d0) / t_opt,
                         pred_over_true=pred / truth,
+                        pred_opt_over_true_opt=pred_opt / t_opt,
+                        # the model ranks the optimum at least level with where its search ended
+                        ranks_optimum=bool(task.objective(pred_opt) <= task.objective(pred)),
                         moves=moves,
                     )
                 )
