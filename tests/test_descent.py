@@ -155,3 +155,69 @@ def test_a_descent_dataset_never_draws_from_the_test_stream(tmp_path):
         generate_dataset(
             "P1", tmp_path / "d", 2, workers=1, policy="descent", policy_options=DESCENT, stream="test", **TINY
         )
+
+
+def test_models_train_on_their_own_data_joined_with_a_shared_descent_set(tmp_path):
+    import json as _json
+
+    from studies.models import train_models
+
+    data = dict(
+        episodes=2,
+        actions=40,
+        policy="travel_hold",
+        image_size=16,
+        points_per_wavelength=8.0,
+        descent=dict(episodes=2, seed=100, **{k: v for k, v in DESCENT.items()}),
+    )
+    training = dict(preset="cpu", horizon=4, epochs=1, steps_per_epoch=2, batch=2, lr=1e-3, robot_encoder="cylinders")
+    models = train_models(
+        tmp_path, ["P1"], ["node"], data=data, training=training, seeds=[0, 1], workers=1, progress=False
+    )
+    manifest = _json.loads((models / "MANIFEST.json").read_text())["models"]
+    assert len(manifest) == 2
+    for entry in manifest.values():
+        assert entry["dataset"]["policy"] == "travel_hold"
+        (joined,) = entry["joined"]  # one shared descent set, the same for both seeds
+        assert joined["policy"] == "descent" and joined["seed"] == 100 and joined["policy_options"]["chains"] == 2
+        assert "--policy descent --tasks suppress focus --chains 2" in entry["commands"][1]
+        assert f"--data data/P1/seed{entry['training_seed']} data/P1/descent100" in entry["commands"][2]
+    assert (tmp_path / "data" / "P1" / "descent100" / "dataset.json").exists()
+    # the model's layouts are both datasets' starts: the held-out check sees the descent chains too
+    from learning.train import load_model
+
+    model = load_model(models / "P1" / "node-seed0.pt", config="P1")
+    assert len(model.dataset_layouts) == 2 + 2
+
+
+def test_the_generate_command_takes_descent_settings_only_with_the_descent_policy(tmp_path, capsys):
+    from learning.generate import main
+
+    with pytest.raises(SystemExit):
+        main(["--config", "P1", "--out", str(tmp_path / "d"), "--policy", "travel_hold", "--chains", "2"])
+    assert "settings of --policy descent" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--config", "P1", "--out", str(tmp_path / "d"), "--policy", "descent", "--descent", "hold"])
+    assert "KEY=VALUE" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="exceed it"):  # the settings reach the dataset's checks
+        main(
+            [
+                "--config",
+                "P1",
+                "--out",
+                str(tmp_path / "d"),
+                "--policy",
+                "descent",
+                "--ppw",
+                "8",
+                "--image-size",
+                "16",
+                "--episodes",
+                "2",
+                "--workers",
+                "1",
+                "--descent",
+                "warmup=150",
+                "hold=60",
+            ]
+        )
