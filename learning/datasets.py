@@ -161,7 +161,9 @@ def _descent_options(options: dict, actions: int, stream: str) -> dict:
     for t in tasks:
         get_task(t)
     settings = {k: options[k] for k in DESCENT_SETTINGS if k in options}
-    probe = DescentPolicy("P1", tasks[0], stream=stream, **settings)  # the policy's own checks (none depends on the configuration)
+    probe = DescentPolicy(
+        "P1", tasks[0], stream=stream, **settings
+    )  # the policy's own checks (none depends on the configuration)
     if probe.warmup + probe.hold > actions:
         raise ValueError(
             f"an episode of {actions} actions holds no measured candidate after its first hold: warmup "
