@@ -39,6 +39,7 @@ TASKS = ("suppress", "focus")
 
 
 def chain(
+    base: Path,
     config,
     name,
     k,
@@ -61,8 +62,9 @@ def chain(
     from learning.train import train
 
     torch.set_num_threads(1)
-    entry = json.loads((MODELS_DIR / "MANIFEST.json").read_text())["models"][f"{config}/{name}/seed{k}"]
+    entry = json.loads((base / "MANIFEST.json").read_text())["models"][f"{config}/{name}/seed{k}"]
     own = entry["training"]["data"]
+    own = list(own) if isinstance(own, list) else [own]  # a model trained on joined datasets keeps them all
     keep = ("preset", "horizon", "steps_per_epoch", "batch", "early_fraction", "cold_fraction", "burn_in")
     recipe = {key: entry["training"][key] for key in (*keep, "robot_encoder", "log_weight", "architecture")}
     if steps:  # a smoke run of the wiring
@@ -70,8 +72,8 @@ def chain(
     if log_weight is not None:  # the fine-tuning's weight of the log-energy term instead of the recipe's
         recipe["log_weight"] = log_weight
     spec = entry["dataset"]
-    current = control = MODELS_DIR / entry["file"]
-    found, data = {"shipped": str(current)}, [own]
+    current = control = base / entry["file"]
+    found, data = {"shipped": str(current)}, list(own)
     for r in range(1, rounds + 1):
         fits = []  # (label, start, datasets), the active fit first
         if active:
@@ -94,7 +96,7 @@ def chain(
             )
             data.append(str(folder))
             fits.append((f"active{r}", current, list(data)))
-        fits.append((f"same_data{r}", control, [own]))  # the control: fine-tuning on the model's own dataset
+        fits.append((f"same_data{r}", control, list(own)))  # the control: fine-tuning on the model's own dataset
         for label, start, sets in fits:
             run = out / "training" / config / name / f"seed{k}" / label
             train(
@@ -160,6 +162,7 @@ def main():
 
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--configs", nargs="+", default=["P2"])
+    p.add_argument("--base", type=Path, default=MODELS_DIR, help="the round-0 models folder (default the shipped)")
     p.add_argument("--models", nargs="+", default=["aem", "node"])
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
     p.add_argument("--rounds", type=int, default=2)
@@ -183,6 +186,7 @@ def main():
     jobs = [(config, name, k) for config in args.configs for name in args.models for k in args.seeds]
     chains = Parallel(n_jobs=args.workers)(
         delayed(chain)(
+            args.base,
             config,
             name,
             k,

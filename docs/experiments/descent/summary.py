@@ -1,10 +1,10 @@
 """The learning curve and the goals of issue 28 from the experiment's files (prints; writes the figure).
 
 Inputs: the offline goal-search proxy (docs/experiments/goal_search/offline.py: the search on a model
-alone from test layouts 0-11, its last layout's T-matrix value over the reference optimum's) of the
+alone from test layouts, its last layout's T-matrix value over the reference optimum's) of the
 shipped models (travel-hold data alone) and of the models trained on travel-hold plus descent data;
 the model-free search's best layout by budget (holds.py). Per cell and model: the mean ratio over
-3 training seeds x 12 layouts with its 95 % interval (``studies.intervals.ratio_interval``: layouts
+the training seeds x layouts with its 95 % interval (``studies.intervals.ratio_interval``: layouts
 by bootstrap, seeds by Student's t), the paired ratio descent / shipped, and the share of (seed,
 layout) pairs whose model ranks the optimum at least level with its search's end layout.
 
@@ -66,7 +66,10 @@ def main():
             )
         )
     table = pd.DataFrame(rows)
-    print("The goal search on each model alone from test layouts 0-11 (3 training seeds), its last layout's")
+    n_layouts, n_seeds = descent.layout.nunique(), descent.training_seed.nunique()
+    print(
+        f"The goal search on each model alone from {n_layouts} test layouts ({n_seeds} training seeds), its last layout's"
+    )
     print("T-matrix value over the reference optimum (suppress: lower is better; focus: higher), 95 % intervals;")
     print(
         "ranks_opt: share of (seed, layout) pairs whose model predicts the optimum at least as good as its end layout;"
