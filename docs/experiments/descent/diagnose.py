@@ -36,7 +36,7 @@ ref = pd.read_csv(SHIPPED).set_index(["config", "task"])
 opt = np.array([float(v) for v in ref.loc[("P2", "suppress"), "state"].split()])
 print("opt", opt.round(2), "true", obj.value(opt), "pred", pred(opt))
 s = pd.read_csv(sys.argv[2])
-best = np.array([float(v) for v in s[s.task == "suppress"].state.iloc[-1].split()])
+best = np.array([float(v) for v in s[(s.config == "P2") & (s.task == "suppress")].state.iloc[-1].split()])
 print("ES best", best.round(2), "true", obj.value(best), "pred", pred(best))
 for k in range(3):
     d0 = rb.config.initial_state(k, "test")
