@@ -58,8 +58,10 @@ def _publish(argv) -> int:
     if not meta_path.exists():
         print(f"{meta_path} not found: {args.results} holds no study results page", file=sys.stderr)
         return 2
-    study = json.loads(meta_path.read_text())["study"]
-    files = importlib.import_module(f"studies.{STUDIES[study]}").RESULT_FILES
+    from .report import result_files
+
+    meta = json.loads(meta_path.read_text())
+    files = result_files(importlib.import_module(f"studies.{STUDIES[meta['study']]}"), meta)
     print(publish(args.results, args.dest, files))
     return 0
 

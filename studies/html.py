@@ -183,7 +183,9 @@ def report_html(folder) -> tuple[str, list[str]]:
     module = _module(study)
     if not (folder / "results.json").exists():
         missing.append("results.json (the run did not finish: rerun the study with --resume)")
-    expected = getattr(module, "RESULT_FILES", ()) if module else ()
+    from .report import result_files
+
+    expected = result_files(module, meta) if module else ()
     missing += [
         f"{name} (the study writes it; the run did not, or it was removed)"
         for name in expected

@@ -140,6 +140,15 @@ def render(folder: Path) -> str:
     return importlib.import_module(f"studies.{STUDIES[meta['study']]}").render(folder)
 
 
+def result_files(module, meta: dict) -> tuple[str, ...]:
+    """The files a study's page of ``meta`` (its ``results.json``) is rendered from and shows: the
+    module's ``result_files(meta)`` where it has one (a page whose kind writes fewer files), else its
+    ``RESULT_FILES``."""
+    if hasattr(module, "result_files"):
+        return tuple(module.result_files(meta))
+    return tuple(getattr(module, "RESULT_FILES", ()))
+
+
 def publish(folder: Path, dest: Path, files: tuple[str, ...]) -> Path:
     """Copy a results folder's page, its provenance and the ``files`` it is rendered from (and
     its figures) to ``dest`` (the docs), checking first that the page renders from them."""

@@ -134,6 +134,11 @@ FRAME_EVERY = 4  # actions between animation frames
 RESULT_FILES = ("table1.csv", "fig4.png", "timeseries.png")
 
 
+def result_files(meta: dict) -> tuple[str, ...]:
+    """A re-based table (``--rebase``) keeps its source's runs as rows only: no time series, no figures."""
+    return ("table1.csv",) if meta.get("rebased") else RESULT_FILES
+
+
 def render(folder) -> str:
     """The results page of a table's output folder, from ``table1.csv`` and ``results.json``."""
     folder = Path(folder)

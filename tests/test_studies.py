@@ -28,7 +28,7 @@ def test_demo_smoke(tmp_path):
 def test_unknown_study_is_refused(capsys):
     assert cli.main(["nonesuch", "--out", "x"]) == 2
     assert (
-        "valid studies are ['ablation', 'broadband', 'crossval', 'demo', 'gbo', 'landscape', 'lens', 'prediction', 'table1']"
+        "valid studies are ['ablation', 'broadband', 'crossval', 'demo', 'gbo', 'landscape', 'lens', 'optimum', 'prediction', 'table1']"
         in capsys.readouterr().err
     )
 
