@@ -41,8 +41,8 @@ PRESETS = {
 }
 #: A start ends in the optimum's basin when its value is within this share of the best.
 WITHIN = 0.05
-#: The files the results page is rendered from.
-RESULT_FILES = ("optima.csv", "starts.csv")
+#: The files the results page is rendered from, and its figure.
+RESULT_FILES = ("optima.csv", "starts.csv", "starts.png")
 #: The shipped reference of the quick table (``studies.table1``'s default), from a run of this study.
 SHIPPED = Path(__file__).resolve().parent / "references" / "optima_quick.csv"
 
@@ -168,6 +168,41 @@ def _fdtd(config: str, task: str, state, cfg: dict) -> float:
     return float(ro.row["metric"])
 
 
+def starts_figure(starts: pd.DataFrame, path: Path) -> None:
+    """Each cell's starts, sorted from the best: value over the best (suppress, log scale) or the
+    best over the value (focus), the 5 % band shaded, seeded starts marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    import control
+
+    cells = sorted(starts.groupby(["config", "task"]).groups)
+    fig, axes = plt.subplots(2, (len(cells) + 1) // 2, figsize=(3.2 * ((len(cells) + 1) // 2), 6), squeeze=False)
+    for ax, (config, task) in zip(axes.T.ravel(), cells):
+        g = starts[(starts.config == config) & (starts.task == task)]
+        sense = control.get_task(task).sense
+        v = g.metric_tmatrix.to_numpy()
+        best = v.min() if sense < 0 else v.max()
+        ratio = v / best if sense < 0 else best / v
+        order = np.argsort(ratio)
+        seeded = (g.kind == "seeded").to_numpy()[order]
+        x = np.arange(1, len(v) + 1)
+        ax.axhspan(1.0, 1.0 + WITHIN, color="g", alpha=0.2)
+        ax.semilogy(x[~seeded], ratio[order][~seeded], "k.", ms=3, label="test-layout start")
+        ax.semilogy(x[seeded], ratio[order][seeded], "r^", ms=5, label="seeded start")
+        ax.set_title(f"{config} {task}", fontsize=9)
+        ax.set_xlabel("starts, best first", fontsize=8)
+        ax.set_ylabel("best / value" if sense > 0 else "value / best", fontsize=8)
+    axes[0, 0].legend(fontsize=7)
+    for ax in axes.ravel()[len(cells) :]:
+        ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
 def render(folder) -> str:
     """The results page, from ``optima.csv``, ``starts.csv`` and ``results.json``."""
     from .report import provenance_line
@@ -199,7 +234,9 @@ def render(folder) -> str:
     lines += [
         "",
         "Suppression: a *first / best* above 1 is a reference that was too high (ratios against it too kind); "
-        "focus: below 1. The layouts are in `optima.csv`, every start in `starts.csv`.",
+        "focus: below 1. The layouts are in `optima.csv`, every start in `starts.csv` (its GBO runs took "
+        f"{pd.read_csv(folder / 'starts.csv').wall_s.sum() / 60:.0f} min of one worker in all); `starts.png` "
+        "shows each cell's starts against the best, the 5 % band shaded.",
         "",
     ]
     return "\n".join(lines)
@@ -252,6 +289,7 @@ def main(argv=None) -> pd.DataFrame:
     runs = pd.DataFrame([json.loads(_run_path(out, j).read_text()) for j in jobs])
     runs = runs.sort_values(["config", "task", "kind", "index"]).reset_index(drop=True)
     runs.to_csv(out / "starts.csv", index=False)
+    starts_figure(runs, out / "starts.png")
     table = optima(runs, cfg["first"])
     table["metric_fdtd"] = [
         _fdtd(r.config, r.task, np.array([float(v) for v in r.state.split()]), cfg) for r in table.itertuples()

@@ -136,7 +136,7 @@ RESULT_FILES = ("table1.csv", "fig4.png", "timeseries.png")
 
 def result_files(meta: dict) -> tuple[str, ...]:
     """A re-based table (``--rebase``) keeps its source's runs as rows only: no time series, no figures."""
-    return ("table1.csv",) if meta.get("rebased") else RESULT_FILES
+    return ("table1.csv", "ratios.png") if meta.get("rebased") else RESULT_FILES
 
 
 def render(folder) -> str:
@@ -393,6 +393,29 @@ def _optimum_provenance(cfg) -> dict:
     )
 
 
+def ratios_figure(df: pd.DataFrame, path: Path) -> None:
+    """Each method's mean over the optimum per cell (suppress: above 1 is worse; focus: below 1)."""
+    import matplotlib.pyplot as plt
+
+    summary = summarize(df)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    methods = [m for m in ("random", "node", "aem", "gbo") if m in set(df.method)]
+    for ax, task in zip(axes, TASK_NAMES):
+        s = summary[summary.task == task]
+        configs = [c for c in CONFIGS if c in set(s.config)]
+        for j, m in enumerate(methods):
+            r = s[s.method == m].set_index("config").reindex(configs)
+            ax.bar(np.arange(len(configs)) + 0.2 * (j - 1.5), r["to_optimum"], width=0.2, label=m)
+        ax.axhline(1.0, color="k", lw=0.8)
+        ax.set_xticks(range(len(configs)), configs)
+        ax.set_yscale("log")
+        ax.set_title(f"{task}: mean / optimum")
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
 def rebase(folder, out, cfg, argv, started) -> pd.DataFrame:
     """A table's runs (``folder``: its ``table1.csv`` and ``results.json``) with their optimum rows
     replaced by the reference optimum held static in the FDTD at the table's settings; every other
@@ -433,6 +456,7 @@ def rebase(folder, out, cfg, argv, started) -> pd.DataFrame:
     compare(df).to_csv(out / "comparison.csv", index=False)
     goal_table(df).to_csv(out / "goals.csv", index=False)
     (out / "goals.md").write_text(goals(df) + "\n")
+    ratios_figure(df, out / "ratios.png")
     new = provenance("table1", meta["preset"], argv, started, **_optimum_provenance(cfg))
     rebased = {k: new[k] for k in ("command", "commit", "dirty", "date", "machine", "wall_s")}
     reference = {k: new[k] for k in ("optimum_starts", "optimum_reference", "optimum_reference_sha256")}

@@ -42,6 +42,7 @@ def test_the_reference_is_the_best_start_and_counts_its_basin(reference):
         sense = 1 if row.task == "focus" else -1
         plain = first[first.task == row.task].iloc[0]
         assert sense * row.metric_tmatrix >= sense * plain.metric_tmatrix - 1e-9 * abs(plain.metric_tmatrix)
+    assert (root / "plain" / "starts.png").stat().st_size > 0
     assert render(root / "plain") == (root / "plain" / "results.md").read_text()
     assert "hold out starts, not answers" in (root / "plain" / "results.md").read_text()
 
@@ -100,6 +101,7 @@ def test_the_table_holds_the_reference_and_rebases_a_published_table(reference, 
     )
     assert render(tmp_path / "re") == (tmp_path / "re" / "results.md").read_text()
     assert "Re-based by" in (tmp_path / "re" / "results.md").read_text()
+    assert (tmp_path / "re" / "ratios.png").stat().st_size > 0  # its one figure: no time series were kept
 
 
 def test_a_reference_without_the_cell_is_refused_before_any_run(reference, tmp_path):
