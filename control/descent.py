@@ -55,8 +55,9 @@ class DescentPolicy:
             shares of the bounds' width per coordinate, 0 < min_step <= step <= max_step <= 1.
         patience: failures in a row at ``min_step`` before a restart (>= 1).
         chain: the state a chain carries into an episode (:meth:`chain` of the episode before):
-            ``incumbent`` (n,) m, ``value`` (Pa^2 m^2, or None to re-measure only), ``step``,
-            ``fails``; None starts a chain at the episode's first layout.
+            ``incumbent`` (n,) m, ``value`` (Pa^2 m^2 or None; the episode's first hold measures
+            the incumbent again and replaces it), ``step``, ``fails``; None starts a chain at the
+            episode's first layout.
     """
 
     name = "descent"
@@ -125,7 +126,8 @@ class DescentPolicy:
 
     def chain(self) -> dict:
         """What the next episode of this chain starts from (JSON-ready): the incumbent, its measured
-        value, the step, the failures in a row, and the best layout the chain measured so far."""
+        value, the step, the failures in a row, and the restarts of this episode (the holds of every
+        episode are in ``records``; the next episode's first hold re-measures the incumbent)."""
         return dict(
             incumbent=[float(v) for v in self._incumbent],
             value=self._value,
@@ -182,6 +184,9 @@ class DescentPolicy:
         better = self._value is None or self.task.objective(value) < self.task.objective(self._value)
         accepted = self._kind in ("incumbent", "restart") or better
         self.records.append(dict(state=d.copy(), value=value, kind=self._kind, accepted=accepted, step=self._step))
+        if self._kind == "restart":  # the fresh layout is the incumbent now: a new start of the chain
+            self._restarts += 1
+            self._fails, self._step = 0, self.initial_step
         if self._kind != "candidate":
             self._incumbent, self._value = d.copy(), value
             return
@@ -208,8 +213,7 @@ class DescentPolicy:
                 break
         else:
             raise RuntimeError(f"no feasible proposal about {self._incumbent} in 10000 draws")
-        if restart:
-            self._restarts += 1
-            self._fails, self._step, self._value = 0, self.initial_step, None
+        # a restart takes effect when its hold is judged: an episode that ends on the way keeps the
+        # failures, so the next episode of the chain restarts straight after its first hold
         self._kind = "restart" if restart else "candidate"
         self._phase, self._goal, self._best, self._stalled = "travel", d, np.inf, 0

@@ -29,6 +29,14 @@ actions there, ``J(g) = mean of the predicted signal / E_ref over transit and ho
 away then pays for the trip's worse signal, and the warm rollout sees the field as it is now,
 which the cold steady score cannot.
 
+With ``adapt=True`` the local share's spread follows the search's success: halved after a search
+that takes no goal (down to ``min_spread``), doubled after one that does (up to ``spread``), a
+success-driven step rule in the spirit of the (1+1) evolution strategy's (Rechenberg 1973; Kern et
+al., Natural Computing 3, 77, 2004), though halving and doubling settle at a success rate of one
+half, not the 1/5 rule's one fifth. A fixed 2 m spread per coordinate rarely lands in a valley
+0.3-0.7 m wide in 4-8 dimensions; on the validation layouts of docs/experiments/oracle_search the
+adaptive spread was level or worse in every cell, so it is off by default.
+
 It is the learned model used as a surrogate of the layout optimization that GBO does on the
 T-matrix solution; the MPC planners refine around the goal. It is only as good as the model's
 steady response far from the data it was trained near: a model that cannot predict 20 actions at

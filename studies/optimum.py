@@ -93,14 +93,30 @@ def run_start(job: dict) -> dict:
         success=bool(res.success),
         evaluations=res.evaluations,
         wall_s=res.wall_s,
+        initial_state=_encoded(res.initial_state),
         state=" ".join(repr(float(v)) for v in res.state),
     )
+
+
+def _encoded(d) -> str:
+    return " ".join(repr(float(v)) for v in d)
+
+
+def _finished(out: Path, job: dict) -> bool:
+    """A start is reused on resume only if its file exists and, for a seeded start, began from the
+    job's layout (a seed file edited or reordered between runs names other layouts by position)."""
+    path = _run_path(out, job)
+    if not path.exists():
+        return False
+    if job["kind"] == "test":
+        return True
+    return json.loads(path.read_text()).get("initial_state") == _encoded(job["initial"])
 
 
 def _execute(out: Path, jobs: list, workers: int) -> None:
     from scatter.progress import progress_bar
 
-    todo = [j for j in jobs if not _run_path(out, j).exists()]
+    todo = [j for j in jobs if not _finished(out, j)]
     bar = progress_bar(bool(todo), len(todo), "GBO starts", "start")
 
     def save(job, row):

@@ -52,7 +52,7 @@ import pandas as pd  # noqa: E402
 
 from control.goal import SCORES  # noqa: E402
 
-from .models import SHIPPED, load_models, train_models  # noqa: E402
+from .models import SHIPPED, file_sha256, load_models, train_models  # noqa: E402
 from .optimum import SHIPPED as REFERENCE  # noqa: E402
 from .report import prepare_output, provenance, study_parser, write_results  # noqa: E402
 from .table1_report import (  # noqa: E402
@@ -555,7 +555,8 @@ def main(argv=None) -> pd.DataFrame:
         stream=stream,
         training_seeds=training_seeds,
         optimum_starts=cfg["optimum_starts"],
-        optimum_reference=cfg["optimum_reference"],
+        # the reference by its content: a resume must not keep optimum rows of a file since rewritten
+        optimum_reference=None if cfg["optimum_reference"] is None else file_sha256(cfg["optimum_reference"]),
     )
     previous = Path(args.out) / "config.json"
     if args.resume and previous.exists():

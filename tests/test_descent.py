@@ -221,3 +221,25 @@ def test_the_generate_command_takes_descent_settings_only_with_the_descent_polic
                 "hold=60",
             ]
         )
+
+
+def test_an_episode_that_ends_on_the_way_to_a_restart_hands_the_restart_on():
+    env = ValleyEnv()
+    pol = control.DescentPolicy("P1", "suppress", hold=4, measure=1, warmup=4, step=0.01, min_step=0.01, patience=2)
+    _run(pol, env, MINIMUM, 400)
+    kinds = [r["kind"] for r in pol.records]
+    cut = kinds.index("restart")  # stop the episode on the way to the first restart's layout
+    pol = control.DescentPolicy("P1", "suppress", hold=4, measure=1, warmup=4, step=0.01, min_step=0.01, patience=2)
+    actions = 0
+    obs, info = env.reset(MINIMUM)
+    pol.reset(0)
+    while len(pol.records) < cut or pol._kind != "restart":
+        obs, info = env.step(pol.act(obs, info))
+        actions += 1
+    chain = pol.chain()
+    assert chain["fails"] >= 2 and chain["restarts"] == 0  # the restart has not happened yet
+    nxt = control.DescentPolicy(
+        "P1", "suppress", hold=4, measure=1, warmup=4, step=0.01, min_step=0.01, patience=2, chain=chain
+    )
+    _run(nxt, env, chain["incumbent"], 100)  # warm-up, a trip of up to 64 actions, a hold
+    assert [r["kind"] for r in nxt.records][:2] == ["incumbent", "restart"]  # straight after its first hold

@@ -112,3 +112,46 @@ def test_a_reference_without_the_cell_is_refused_before_any_run(reference, tmp_p
     assert not (tmp_path / "x").exists()
     with pytest.raises(ValueError, match="pass --optimum-reference"):
         table1.main(["--smoke", "--out", str(tmp_path / "y"), "--rebase", str(tmp_path), "--optimum-reference", "none"])
+
+
+def test_a_seeded_start_is_rerun_when_its_seed_file_names_another_layout(reference, tmp_path):
+    root, _, _ = reference
+    pd.DataFrame(dict(config=["P1", "P1"], task=["focus", "suppress"], state=["0.0 5.0", "0.0 5.0"])).to_csv(
+        tmp_path / "other.csv", index=False
+    )
+    optimum.main(
+        [
+            "--smoke",
+            "--out",
+            str(root / "seeded"),
+            "--workers",
+            "1",
+            "--resume",
+            "--seed-layouts",
+            str(tmp_path / "other.csv"),
+        ]
+    )
+    starts = pd.read_csv(root / "seeded" / "starts.csv")
+    assert (starts[starts.kind == "seeded"].initial_state == "0.0 5.0").all()  # not the cached runs of before
+
+
+def test_a_table_resumed_with_a_rewritten_reference_is_refused(reference, tmp_path):
+    root, first, _ = reference
+    ref = tmp_path / "optima.csv"
+    first.to_csv(ref, index=False)
+    args = [
+        "--smoke",
+        "--workers",
+        "1",
+        "--methods",
+        "random",
+        "optimum",
+        "--out",
+        str(tmp_path / "t"),
+        "--optimum-reference",
+        str(ref),
+    ]
+    table1.main(args)
+    first.assign(metric_tmatrix=first.metric_tmatrix * 0.5).to_csv(ref, index=False)  # the same path, rewritten
+    with pytest.raises(ValueError, match="other settings"):
+        table1.main([*args, "--resume"])

@@ -60,6 +60,7 @@ def main():
                 descent_over_shipped=f"{paired.ratio:.2f} [{paired.low:.2f}, {paired.high:.2f}]",
                 ranks_opt_shipped=f"{old.ranks_optimum.mean():.2f}",
                 ranks_opt_descent=f"{new.ranks_optimum.mean():.2f}",
+                pred_at_opt_shipped=f"{old.pred_opt_over_true_opt.median():.2f}",
                 pred_at_opt_descent=f"{new.pred_opt_over_true_opt.median():.2f}",
                 _new=ri_new,
                 _old=ri_old,
