@@ -101,8 +101,6 @@ def _policy(env, spec, episode: int = 0, state=None):
         return RandomPolicy(env.action_space, seed=spec["seed"], stream=spec["stream"])
     if name == "travel_hold":
         return TravelHoldPolicy(env.config, seed=spec["seed"], stream=spec["stream"])
-    if name == "descent":
-        return _descent_policy(env.config, spec, episode, state)
     import torch
 
     opts = spec["policy_options"]

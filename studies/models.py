@@ -289,31 +289,6 @@ def _train_one(folder, run, name, training: dict, seed: int, device: str, progre
     return str(run)
 
 
-def _descent_data(out: Path, config: str, data: dict, workers: int, scheduler, progress) -> list[Path]:
-    """The configuration's shared descent dataset (generated or resumed) as a one-element list, or []."""
-    d = data.get("descent")
-    if not d:
-        return []
-    options = {k: v for k, v in d.items() if k not in ("episodes", "seed")}
-    folder = out / "data" / config / f"descent{int(d['seed'])}"
-    generate_dataset(
-        config,
-        folder,
-        d["episodes"],
-        seed=int(d["seed"]),
-        image_size=data["image_size"],
-        points_per_wavelength=data["points_per_wavelength"],
-        actions=data.get("actions"),
-        workers=workers,
-        scheduler=scheduler,
-        progress=progress,
-        stream="train",
-        policy="descent",
-        policy_options=options,
-    )
-    return [folder]
-
-
 def train_models(
     out,
     configs,
@@ -344,29 +319,38 @@ def train_models(
         workers: dataset workers, and models trained at a time on the CPU (one thread each).
     """
     out = Path(out)
+
+    def dataset(config, folder, episodes, seed, policy, options=None) -> Path:
+        generate_dataset(
+            config,
+            folder,
+            episodes,
+            seed=int(seed),
+            image_size=data["image_size"],
+            points_per_wavelength=data["points_per_wavelength"],
+            actions=data.get("actions"),
+            workers=workers,
+            scheduler=scheduler,
+            progress=progress,
+            stream="train",
+            policy=policy,
+            policy_options=options,
+        )
+        return folder
+
     runs = {}
+    descent = data.get("descent")
     for config in configs:
+        shared = []  # the configuration's descent set, generated (or resumed) once for every seed
+        if descent:
+            options = {k: v for k, v in descent.items() if k not in ("episodes", "seed")}
+            folder = out / "data" / config / f"descent{int(descent['seed'])}"
+            shared = [dataset(config, folder, descent["episodes"], descent["seed"], "descent", options)]
         for k in seeds:
-            folder = out / "data" / config / f"seed{int(k)}"
-            generate_dataset(
-                config,
-                folder,
-                data["episodes"],
-                seed=int(k),
-                image_size=data["image_size"],
-                points_per_wavelength=data["points_per_wavelength"],
-                actions=data.get("actions"),
-                workers=workers,
-                scheduler=scheduler,
-                progress=progress,
-                stream="train",
-                policy=data.get("policy", "random"),
-            )
+            own = out / "data" / config / f"seed{int(k)}"
+            dataset(config, own, data["episodes"], k, data.get("policy", "random"))
             for name in names:
-                runs[(config, name, int(k))] = (
-                    out / "training" / config / name / f"seed{int(k)}",
-                    [folder, *_descent_data(out, config, data, workers, scheduler, progress)],
-                )
+                runs[(config, name, int(k))] = (out / "training" / config / name / f"seed{int(k)}", [own, *shared])
     jobs = sorted(runs.items(), key=lambda kv: kv[0][1] != "node")  # NODE trains slowest: first
     if workers > 1 and device == "cpu" and len(jobs) > 1:
         from joblib import Parallel, delayed

@@ -376,6 +376,22 @@ def _cost(job):  # longest first, for the balance of the parallel workers
     )
 
 
+def _job_base(settings: dict, device: str, stream: str) -> dict:
+    """What every run of a table shares: the grid, the episode, the planner, where models run."""
+    return dict(
+        ppw=settings["ppw"],
+        image_size=settings["image_size"],
+        actions=settings["actions"],
+        mpc=settings["mpc"],
+        device=device,
+        stream=stream,
+        model=None,
+        model_sha256=None,
+        training_seed=None,
+        frames=False,
+    )
+
+
 def _optimum_provenance(cfg) -> dict:
     """What the page says of its optimum rows: the starts, and the reference file they came from."""
     ref = cfg.get("optimum_reference")
@@ -431,16 +447,7 @@ def rebase(folder, out, cfg, argv, started) -> pd.DataFrame:
     settings = PRESETS[meta["preset"]]
     out = prepare_output(out, dict(study="table1", rebase=str(folder), **cfg), False)
     base = dict(
-        ppw=settings["ppw"],
-        image_size=settings["image_size"],
-        actions=settings["actions"],
-        mpc=settings["mpc"],
-        device="cpu",
-        stream=meta.get("stream", "test"),
-        model=None,
-        model_sha256=None,
-        training_seed=None,
-        frames=False,
+        _job_base(settings, "cpu", meta.get("stream", "test")),
         method="optimum",
         seed=0,
         reference=cfg["optimum_reference"],
@@ -622,18 +629,7 @@ def main(argv=None) -> pd.DataFrame:
             stream=stream,
         )
     jobs = []
-    base = dict(
-        ppw=cfg["ppw"],
-        image_size=cfg["image_size"],
-        actions=cfg["actions"],
-        mpc=cfg["mpc"],
-        device=args.device,
-        stream=stream,
-        model=None,
-        model_sha256=None,
-        training_seed=None,
-        frames=False,
-    )
+    base = _job_base(cfg, args.device, stream)
     for config in configs:
         for task in tasks:
             for method in methods:
