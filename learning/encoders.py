@@ -10,7 +10,14 @@
   field whatever their labels, so the model need not learn that symmetry from data (P4's state has
   4! labellings of every layout).
 
-``ROBOT_ENCODERS`` names both; :func:`build_robot_encoder` picks one (the error lists the names).
+- :class:`CylinderPairEncoder`: Deep Sets over the cylinders and over their ordered pairs (a
+  relational encoder, Battaglia et al. 2018, *Relational inductive biases*): the pair's offset along
+  and across the source ray, its distance and gap, and the interaction phases ``k0 |c_j - c_i|``
+  and ``k0 a`` (``a`` the offset along the ray) as cosines and sines, so that the wavelength-scale
+  structure of the landscape (the tandem valleys of the suppression optima) is an input, not a
+  function a smooth MLP must build from coordinates (the spectral bias of Rahaman et al. 2019).
+
+``ROBOT_ENCODERS`` names them; :func:`build_robot_encoder` picks one (the error lists the names).
 """
 
 from __future__ import annotations
@@ -22,6 +29,7 @@ __all__ = [
     "WaveEncoder",
     "RobotEncoder",
     "CylinderSetEncoder",
+    "CylinderPairEncoder",
     "ROBOT_ENCODERS",
     "build_robot_encoder",
     "check_robot_encoder",
@@ -111,10 +119,105 @@ class CylinderSetEncoder(nn.Module):
         return self.rho(self.phi(self.cylinder_features(state)).mean(dim=-2))
 
 
+class CylinderPairEncoder(CylinderSetEncoder):
+    """Deep Sets over the actuated cylinders and their ordered pairs: (..., n) normalized state -> (..., out).
+
+    ``rho( mean_i phi(f_i) ++ mean_(i,j) psi(g_ij) )``, invariant under a relabelling of the
+    cylinders. With ``c`` the centres and ``r`` the radii in metres (the state de-normalized by the
+    configuration's bounds; static cylinders take part as the second member of a pair), ``x_s`` the
+    source, ``u_i = (c_i - x_s) / |c_i - x_s|`` the source ray at cylinder i, ``L`` the half-width of
+    Omega and ``k0 = omega / c0``:
+
+    - ``f_i`` = (x, y, r normalized as the state; ``|c_i - x_s| / L``; ``cos``, ``sin`` of
+      ``k0 |c_i - x_s|``: the incident phase);
+    - ``g_ij`` with ``d = c_j - c_i``, ``a = d . u_i`` (along the ray), ``p = u_i x d`` (across it):
+      (``a / L``, ``p / L``, ``|d| / L``, gap ``(|d| - r_i - r_j) / L``, ``cos``, ``sin`` of
+      ``k0 |d|`` and of ``k0 a``).
+
+    The phases are exact functions of the geometry (no data are needed to learn them); a tandem
+    pair along the ray has ``p = 0`` and ``a = |d|``. P1 has no pairs: its pair mean is zero.
+    """
+
+    PAIR_FEATURES = 8
+
+    def __init__(self, config: str, hidden: int, out: int, state_size: int | None = None):
+        super().__init__(config, hidden, out, state_size)
+        from scatter.scenarios import get_configuration
+
+        cfg = get_configuration(config)
+        lo, hi = cfg.state_bounds()
+        w = cfg.world
+        self.register_buffer("lo", torch.tensor(lo, dtype=torch.float32))
+        self.register_buffer("hi", torch.tensor(hi, dtype=torch.float32))
+        self.register_buffer("source", torch.tensor(w.source_position, dtype=torch.float32))
+        static_c = torch.tensor(cfg.static_centers, dtype=torch.float32).reshape(-1, 2)
+        self.register_buffer("static_centers", static_c)
+        self.register_buffer("static_radii", torch.tensor(cfg.static_radii, dtype=torch.float32).reshape(-1))
+        self.scale, self.k0 = float(w.half_width), float(w.wavenumber)
+        self.default_radius = float(cfg.default_radius)
+        m_all = self.m + len(static_c)
+        # ordered pairs (i actuated, j any other cylinder): index j over static-first "all" cylinders
+        first = [i for i in range(self.m) for j in range(m_all) if j != len(static_c) + i]
+        second = [j for i in range(self.m) for j in range(m_all) if j != len(static_c) + i]
+        self.register_buffer("pair_i", torch.tensor(first, dtype=torch.long))
+        self.register_buffer("pair_j", torch.tensor(second, dtype=torch.long))
+        self.phi = nn.Sequential(nn.Linear(6, hidden), nn.GELU(), nn.Linear(hidden, hidden), nn.GELU())
+        self.psi = nn.Sequential(nn.Linear(self.PAIR_FEATURES, hidden), nn.GELU(), nn.Linear(hidden, hidden), nn.GELU())
+        self.rho = nn.Sequential(nn.Linear(2 * hidden, hidden), nn.GELU(), nn.Linear(hidden, out))
+
+    def metric_layout(self, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Actuated centres (..., m, 2) and radii (..., m) in metres for a normalized state (..., n)."""
+        lead, m = state.shape[:-1], self.m
+        d = self.lo + (state + 1) * (self.hi - self.lo) / 2
+        if self.actuates == "radii":
+            return self.fixed_centers.expand(*lead, m, 2) * self.scale, d
+        centers = d[..., : 2 * m].reshape(*lead, m, 2)
+        if self.actuates == "centers+radii":
+            return centers, d[..., 2 * m :]
+        return centers, torch.full_like(centers[..., 0], self.default_radius)
+
+    def forward(self, state: torch.Tensor) -> torch.Tensor:
+        lead = state.shape[:-1]
+        centers, radii = self.metric_layout(state)
+        ray = centers - self.source
+        dist = ray.norm(dim=-1, keepdim=True)
+        phase = self.k0 * dist
+        f = torch.cat([self.cylinder_features(state), dist / self.scale, torch.cos(phase), torch.sin(phase)], dim=-1)
+        h = self.phi(f).mean(dim=-2)
+        if len(self.pair_i) == 0:
+            g = torch.zeros_like(h)
+        else:
+            all_c = torch.cat([self.static_centers.expand(*lead, -1, 2), centers], dim=-2)
+            all_r = torch.cat([self.static_radii.expand(*lead, -1), radii], dim=-1)
+            u = (ray / dist)[..., self.pair_i, :]
+            ci, cj = centers[..., self.pair_i, :], all_c[..., self.pair_j, :]
+            d = cj - ci
+            a = (d * u).sum(-1)
+            p = u[..., 0] * d[..., 1] - u[..., 1] * d[..., 0]
+            n = d.norm(dim=-1)
+            gap = n - radii[..., self.pair_i] - all_r[..., self.pair_j]
+            feats = torch.stack(
+                [
+                    a / self.scale,
+                    p / self.scale,
+                    n / self.scale,
+                    gap / self.scale,
+                    torch.cos(self.k0 * n),
+                    torch.sin(self.k0 * n),
+                    torch.cos(self.k0 * a),
+                    torch.sin(self.k0 * a),
+                ],
+                dim=-1,
+            )
+            g = self.psi(feats).mean(dim=-2)
+        return self.rho(torch.cat([h, g], dim=-1))
+
+
 #: name -> constructor ``(spec, hidden, out) -> nn.Module`` for a dataset ``spec``.
 ROBOT_ENCODERS = {
     "mlp": lambda spec, hidden, out: RobotEncoder(spec["state_size"], hidden, out),
     "cylinders": lambda spec, hidden, out: CylinderSetEncoder(spec["config"], hidden, out, spec.get("state_size")),
+    "pairs": lambda spec, hidden, out: CylinderPairEncoder(spec["config"], hidden, out, spec.get("state_size")),
 }
 
 

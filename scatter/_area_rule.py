@@ -23,7 +23,6 @@ from .gradients import _weights, gradient_from_projections
 from .multiple import ScatteringSystem
 from .solution import Solution
 from .solvers import solve
-from .truncation import DEFAULT_TOL
 
 __all__ = ["fluid_quadrature", "fluid_energy", "energy_gradient", "moving_boundary_terms", "energy_and_gradient"]
 
@@ -153,7 +152,7 @@ def moving_boundary_terms(solution: Solution, density: float = 0.5, region=None,
 
 
 def energy_and_gradient(
-    cylinders, source, frequency, medium, points, weights=None, order=None, order_tol: float = DEFAULT_TOL
+    cylinders, source, frequency, medium, points, weights=None, order=None, order_tol: float | None = None
 ):
     """Weighted scattered energy ``J = sum_p w_p |u_sc(x_p)|^2`` and its analytic gradient, the points
     ``x_p`` held fixed.

@@ -200,7 +200,8 @@ class Objective:
         frequency_weights: (F,) ``w_f`` (default ``1 / F``: a band mean).
         order: multipole truncation as :func:`scatter.solve` (``None``: automatic per layout, one
             for all frequencies, :func:`scatter.spectrum.sweep_orders`).
-        method: the frequency-domain solver (``"tmatrix"`` or ``"iterative"``).
+        method: the frequency-domain solver (``"auto"``, the default: dense or GMRES by size;
+            ``"tmatrix"`` or ``"iterative"``).
         n_jobs: frequencies solved at a time (worker processes; terms must then pickle).
     """
 
@@ -211,7 +212,7 @@ class Objective:
     weights: object = None
     frequency_weights: object = None
     order: object = None
-    method: str = "tmatrix"
+    method: str = "auto"
     n_jobs: int = 1
     options: dict = field(default_factory=dict)
 

@@ -33,7 +33,6 @@ from .farfield import far_field_factors
 from .multiple import ScatteringSystem
 from .solution import Solution
 from .solvers import solve
-from .truncation import DEFAULT_TOL
 
 __all__ = ["tscs_and_gradient", "tscs_gradient", "gradient_from_projections"]
 
@@ -94,10 +93,13 @@ def tscs_gradient(solution: Solution):
     return sigma, d_centers, d_radii
 
 
-def tscs_and_gradient(cylinders, source, frequency, medium, order=None, order_tol: float = DEFAULT_TOL):
+def tscs_and_gradient(cylinders, source, frequency, medium, order=None, *, method: str = "auto", **options):
     """Total scattering cross-section ``sigma = (4/k) b^H R b`` (m) and its analytic gradient.
+
+    The layout is solved by :func:`scatter.solve` with ``order``, ``method`` (default ``"auto"``:
+    dense or GMRES by size) and its ``options`` (``order_tol``, GMRES's settings).
 
     Returns:
         ``(sigma, d_dcenters (M, 2), d_dradii (M,))`` in m and m/m.
     """
-    return tscs_gradient(solve(cylinders, source, frequency, medium, order=order, order_tol=order_tol))
+    return tscs_gradient(solve(cylinders, source, frequency, medium, order=order, method=method, **options))

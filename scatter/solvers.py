@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from ._checks import positive_scalar
@@ -10,7 +12,7 @@ from .medium import Medium
 from .multiple import assemble_and_solve
 from .solution import Solution
 from .sources import Source
-from .truncation import DEFAULT_TOL, _check_tol, default_orders
+from .truncation import DEFAULT_TOL, _check_tol, default_orders, estimated_error
 
 __all__ = ["solve", "SOLVERS", "resolve_orders", "choose_method", "AUTO_DENSE_UNKNOWNS"]
 
@@ -29,32 +31,50 @@ def _check_problem(cylinders, source, medium) -> None:
     source.check_outside(cylinders)
 
 
-def resolve_orders(cylinders: Cylinders, source, k: float, order, order_tol: float = DEFAULT_TOL) -> np.ndarray:
-    """Per-cylinder orders (M,) from ``order``: ``None`` (automatic, see :mod:`scatter.truncation`),
-    one int for all cylinders, or M ints."""
+def resolve_orders(
+    cylinders: Cylinders, source, k: float, order, order_tol: float | None = None, *, medium: Medium
+) -> np.ndarray:
+    """Per-cylinder orders (M,) from ``order``: ``None`` (automatic for ``order_tol``, default
+    :data:`scatter.truncation.DEFAULT_TOL`, see :mod:`scatter.truncation`), one int for all cylinders,
+    or M ints. Given both an order and a tolerance, warns where the order is estimated to miss it
+    (:func:`scatter.truncation.estimated_error`)."""
     m = len(cylinders)
     if order is None:
-        return default_orders(cylinders, source, k, _check_tol(order_tol))
+        return default_orders(
+            cylinders, source, k, _check_tol(DEFAULT_TOL if order_tol is None else order_tol), medium=medium
+        )
     arr = np.asarray(order)
     if arr.dtype.kind not in "iu" and not (arr.dtype.kind == "f" and np.all(arr == np.round(arr))):
         raise ValueError(f"order must be None, a non-negative integer or {m} of them; got {order!r}")
     arr = np.broadcast_to(arr.astype(int), (m,)) if arr.ndim == 0 else arr.astype(int)
     if arr.shape != (m,) or (arr < 0).any():
         raise ValueError(f"order must be None, a non-negative integer or {m} of them; got {order!r}")
+    if order_tol is not None:
+        tol = _check_tol(order_tol)
+        est = estimated_error(cylinders, source, k, arr, medium=medium)
+        worst = int(np.argmax(est))
+        if est[worst] > tol:
+            warnings.warn(
+                f"order {int(arr[worst])} of cylinder {worst} is estimated to leave a relative error {est[worst]:.2g}, "
+                f"above order_tol = {tol:g} ({int((est > tol).sum())} of {m} cylinders miss it): leave order=None "
+                "to choose the orders for the tolerance, or raise them",
+                RuntimeWarning,
+                stacklevel=3,
+            )
     return np.array(arr)
 
 
-def _solve_tmatrix(cylinders, source, frequency, medium, order=None, order_tol=DEFAULT_TOL) -> Solution:
+def _solve_tmatrix(cylinders, source, frequency, medium, order=None, order_tol=None) -> Solution:
     k = medium.wavenumber(frequency)
-    orders = resolve_orders(cylinders, source, k, order, order_tol)
+    orders = resolve_orders(cylinders, source, k, order, order_tol, medium=medium)
     return Solution(assemble_and_solve(cylinders, source, medium, frequency, k, orders))
 
 
-def _solve_iterative(cylinders, source, frequency, medium, order=None, order_tol=DEFAULT_TOL, **gmres) -> Solution:
+def _solve_iterative(cylinders, source, frequency, medium, order=None, order_tol=None, **gmres) -> Solution:
     from .iterative import iterative_solve  # compiled kernels load on first use only
 
     k = medium.wavenumber(frequency)
-    orders = resolve_orders(cylinders, source, k, order, order_tol)
+    orders = resolve_orders(cylinders, source, k, order, order_tol, medium=medium)
     return Solution(iterative_solve(cylinders, source, medium, frequency, k, orders, **gmres))
 
 
@@ -76,9 +96,9 @@ def choose_method(cylinders: Cylinders, orders: np.ndarray) -> str:
     return "tmatrix" if u <= AUTO_DENSE_UNKNOWNS and fits else "iterative"
 
 
-def _solve_auto(cylinders, source, frequency, medium, order=None, order_tol=DEFAULT_TOL, **gmres) -> Solution:
+def _solve_auto(cylinders, source, frequency, medium, order=None, order_tol=None, **gmres) -> Solution:
     k = medium.wavenumber(frequency)
-    orders = resolve_orders(cylinders, source, k, order, order_tol)
+    orders = resolve_orders(cylinders, source, k, order, order_tol, medium=medium)
     if choose_method(cylinders, orders) == "tmatrix":
         if gmres:
             raise ValueError(
@@ -103,7 +123,7 @@ SOLVERS = {"tmatrix": _solve_tmatrix, "iterative": _solve_iterative, "auto": _so
 
 
 def solve(
-    cylinders: Cylinders, source, frequency: float, medium: Medium, order=None, *, method: str = "tmatrix", **options
+    cylinders: Cylinders, source, frequency: float, medium: Medium, order=None, *, method: str = "auto", **options
 ) -> Solution:
     """Solve the time-harmonic scattering of ``source`` by ``cylinders`` in ``medium``.
 
@@ -118,8 +138,10 @@ def solve(
         order: multipole truncation: ``None`` chooses it per cylinder from its size and its
             neighbours (:func:`scatter.truncation.default_orders`, relative accuracy ``order_tol``),
             an int for all, or a sequence of M ints.
-        method: a key of :data:`SOLVERS`.
-        **options: passed to the method (``order_tol`` for ``"tmatrix"``).
+        method: a key of :data:`SOLVERS`; ``"auto"`` (the default) takes the dense LU for small
+            problems and GMRES beyond (:func:`choose_method`).
+        **options: passed to the method (``order_tol``, the truncation's relative accuracy, default
+            :data:`scatter.truncation.DEFAULT_TOL`; GMRES's options for ``"iterative"``).
 
     Returns:
         :class:`Solution`.

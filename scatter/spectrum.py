@@ -49,9 +49,9 @@ def sweep_orders(cylinders: Cylinders, source, frequencies, medium: Medium, orde
     frequency's)."""
     f = check_frequencies(frequencies)
     if order is not None:
-        return resolve_orders(cylinders, source, medium.wavenumber(f[0]), order)
+        return resolve_orders(cylinders, source, medium.wavenumber(f[0]), order, medium=medium)
     tol = _check_tol(order_tol)
-    return np.max([default_orders(cylinders, source, medium.wavenumber(v), tol) for v in f], axis=0)
+    return np.max([default_orders(cylinders, source, medium.wavenumber(v), tol, medium=medium) for v in f], axis=0)
 
 
 def _solve_and_measure(cylinders, source, frequency, medium, orders, method, options, measure):
@@ -75,7 +75,7 @@ def sweep(
     measure=None,
     order=None,
     *,
-    method: str = "tmatrix",
+    method: str = "auto",
     n_jobs: int = 1,
     order_tol: float = DEFAULT_TOL,
     progress: bool = False,
@@ -178,7 +178,7 @@ def tscs_spectrum(
     order=None,
     *,
     gradient: bool = False,
-    method: str = "tmatrix",
+    method: str = "auto",
     n_jobs: int = 1,
     order_tol: float = DEFAULT_TOL,
     progress: bool = False,

@@ -1,20 +1,35 @@
 """Choice of the multipole truncation order of each cylinder.
 
-Two effects set how many orders ``|n| <= N_j`` cylinder ``j`` needs:
+Three effects set how many orders ``|n| <= N_j`` cylinder ``j`` needs:
 
 1. Its size: the exciting field is resolved on the surface once ``N > k a`` (the classical rule
-   ``N = ceil(ka + 4 (ka)^(1/3)) + 1``, Wiscombe 1980, adapted to cylinders).
-2. Its neighbours: the field exciting cylinder ``j`` is singular at the line source or, for the
-   field scattered by cylinder ``l``, at the limit point of the coaxal (bipolar) system of the two
-   circles inside ``l``. Its expansion about ``c_j`` converges geometrically, mode ``n`` carrying
-   a surface amplitude ``~ |J_n(k a_j) H_n(k rho_j)|`` where ``rho_j`` is the distance from ``c_j`` to
-   the nearest singularity. Nearly touching cylinders thus need many orders.
+   ``N = ceil(ka + 4 (ka)^(1/3)) + 1``, Wiscombe 1980, adapted to cylinders), a floor.
+2. The field that excites it: singular at the line source or, for the field scattered by a
+   neighbour ``l``, at the limit point of the coaxal (bipolar) system of the two circles inside
+   ``l``. Its expansion about ``c_j`` converges geometrically: mode ``n`` of it has an amplitude
+   ``~ |H_n(k rho_j)|`` with ``rho_j`` the distance from ``c_j`` to the nearest singularity.
+3. What the cylinder does with it: it scatters mode ``n`` as ``b_n = T_n a_n``, and its nearest
+   neighbour, at centre distance ``d_j``, receives ``b_n H_n(k d_j)`` in its strongest orders
+   (Graf's addition theorem, Martin 2006 eq. 2.12), which it scatters back.
 
-``default_orders`` takes the smallest ``N_j`` at least the size rule (and 3) for which that estimate,
-relative to its largest low-order value and multiplied by ``max(1, n / ka)`` (the surface normal
-velocity of mode n), falls below ``tol``. The limit point inside ``l`` of the pair
-``(j, l)`` at centre distance ``d`` lies at ``x_l = [d^2 + a_l^2 - a_j^2 - sqrt((d^2 - (a_j + a_l)^2)
-(d^2 - (a_j - a_l)^2))] / (2 d)`` from ``c_l`` (the pair of points inverse in both circles).
+The error that truncating at ``N`` leaves in the scattered coefficients, the TSCS, region energies
+and their gradients is therefore led by the first neglected order's
+
+    e_j(n) = |T_jn| |H_n(k rho_j)| max(1, |H_n(k d_j)|) max(1, n / (k a_j))
+
+relative to the largest ``|T_jm H_m(k rho_j)|`` of the low orders (``m`` up to the size rule); the
+last factor is the surface normal velocity of mode ``n`` (``d/dr J_n(kr) ~ (n / r) J_n``), which the
+shape gradients carry. ``default_orders`` takes the smallest ``N_j`` at least the size rule (and 3)
+past which ``e_j`` stays below ``tol``. Measured against a reference 20-40 orders higher
+(``docs/truncation.md``, written by ``benchmarks/bench_truncation.py``), the achieved relative
+error of every one of those quantities lies within a factor 10 of ``tol`` over lattices, nearly
+touching pairs, a line source near a cylinder, the three kinds and frequencies up to ``k a ~ 6``;
+the surface field itself converges more slowly (``|J_n(k a) H_n(k rho)|``), so a field evaluated
+on a surface carries more error than ``tol``.
+
+The limit point inside ``l`` of the pair ``(j, l)`` at centre distance ``d`` lies at ``x_l = [d^2 +
+a_l^2 - a_j^2 - sqrt((d^2 - (a_j + a_l)^2) (d^2 - (a_j - a_l)^2))] / (2 d)`` from ``c_l`` (the pair
+of points inverse in both circles).
 """
 
 from __future__ import annotations
@@ -27,7 +42,15 @@ from scipy import special
 
 from .cylinders import Cylinders
 
-__all__ = ["default_orders", "size_order", "DEFAULT_TOL", "MAX_ORDER"]
+__all__ = [
+    "default_orders",
+    "estimated_error",
+    "size_order",
+    "singularity_distance",
+    "neighbour_distance",
+    "DEFAULT_TOL",
+    "MAX_ORDER",
+]
 
 #: Relative surface amplitude of the first neglected order.
 DEFAULT_TOL = 1e-10
@@ -45,64 +68,129 @@ def size_order(ka: np.ndarray) -> np.ndarray:
 
 
 def singularity_distance(cylinders: Cylinders, source) -> np.ndarray:
-    """Distance (M,) in m from each centre to the nearest singularity of the field that excites it."""
+    """Distance (M,) in m from each centre to the nearest singularity of the field that excites it.
+
+    A neighbour's limit point lies inside it (``x_l <= a_l``), so no cylinder farther than the
+    nearest one's ``d - x_l`` plus the largest radius can hold a nearer one: a k-d tree finds the
+    candidates in ``O(M log M)`` time and ``O(M)`` memory (the pairs' distances are not stored)."""
     c, a = cylinders.centers, cylinders.radii
-    rho = np.full(len(cylinders), np.inf)
-    if len(cylinders) > 1:
-        d = np.linalg.norm(c[:, None, :] - c[None, :, :], axis=-1)
-        np.fill_diagonal(d, np.inf)
-        aj, al = a[:, None], a[None, :]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            disc = np.sqrt(np.maximum((d**2 - (aj + al) ** 2) * (d**2 - (aj - al) ** 2), 0.0))
-            x_l = (d**2 + al**2 - aj**2 - disc) / (2.0 * d)
-            x_l = np.where(np.isfinite(d), x_l, 0.0)
-        rho = np.min(d - x_l, axis=1)
+    m = len(cylinders)
+    rho = np.full(m, np.inf)
+    if m > 1:
+        from scipy.spatial import cKDTree
+
+        tree = cKDTree(c)
+        d, idx = tree.query(c, k=min(m, 9))
+        bound = _limit_distance(d[:, 1:], a[:, None], a[idx[:, 1:]]).min(axis=1)
+        for j, near in enumerate(tree.query_ball_point(c, bound + a.max() + 1e-12)):
+            near = np.asarray([i for i in near if i != j], dtype=int)
+            if near.size:
+                dj = np.linalg.norm(c[near] - c[j], axis=1)
+                rho[j] = _limit_distance(dj, a[j], a[near]).min()
     singular = np.asarray(source.singular_points(), float).reshape(-1, 2)
     if len(singular):
         rho = np.minimum(rho, np.linalg.norm(c[:, None, :] - singular[None], axis=-1).min(axis=1))
     return rho
 
 
-def default_orders(cylinders: Cylinders, source, k: float, tol: float = DEFAULT_TOL) -> np.ndarray:
-    """Truncation order (M,) of each cylinder for a relative surface accuracy ``tol``.
+def _limit_distance(d, aj, al):
+    """``d - x_l``: the distance from ``c_j`` to the limit point inside ``l`` (module docstring)."""
+    disc = np.sqrt(np.maximum((d**2 - (aj + al) ** 2) * (d**2 - (aj - al) ** 2), 0.0))
+    return d - (d**2 + al**2 - aj**2 - disc) / (2.0 * d)
+
+
+def _log_abs_hankel(n: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``log |H_n(x)|`` (M, orders) for orders ``n`` (1, orders) and arguments ``x`` (M,) (0 where
+    ``x`` is infinite: no singularity, no neighbour); past double precision, Debye's large-order form
+    ``|H_n(x)| ~ |Y_n(x)| ~ sqrt(2 / (pi n)) (2 n / (e x))^n`` (DLMF 10.19.1)."""
+    x = np.asarray(x, dtype=float)[:, None]
+    out = np.zeros(np.broadcast_shapes(n.shape, x.shape))
+    finite = np.isfinite(x[:, 0])
+    if finite.any():
+        xf, nn = x[finite], np.broadcast_to(n, (int(finite.sum()), n.shape[1])).astype(float)
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            h = np.abs(special.hankel1(nn, xf))
+            debye = 0.5 * np.log(2.0 / (np.pi * np.maximum(nn, 1.0))) + nn * np.log(
+                2.0 * np.maximum(nn, 1.0) / (np.e * xf)
+            )
+        out[finite] = np.where(np.isfinite(h) & (h > 0), np.log(np.where(h > 0, h, 1.0)), debye)
+    return out
+
+
+def neighbour_distance(cylinders: Cylinders) -> np.ndarray:
+    """Distance (M,) in m from each centre to the nearest point of another cylinder,
+    ``min_l |c_j - c_l| - a_l`` (inf for M = 1). A neighbour's surface lies no nearer than its
+    centre less the largest radius, so a k-d tree's candidates within the nearest centre's bound
+    plus that radius hold it."""
+    m = len(cylinders)
+    if m < 2:
+        return np.full(m, np.inf)
+    from scipy.spatial import cKDTree
+
+    c, a = cylinders.centers, cylinders.radii
+    tree = cKDTree(c)
+    d, idx = tree.query(c, k=2)
+    bound = d[:, 1] - a[idx[:, 1]]
+    out = np.empty(m)
+    for j, near in enumerate(tree.query_ball_point(c, bound + a.max() + 1e-12)):
+        near = np.asarray([i for i in near if i != j], dtype=int)
+        out[j] = (np.linalg.norm(c[near] - c[j], axis=1) - a[near]).min()
+    return out
+
+
+def _log_estimates(cylinders: Cylinders, source, k: float, medium) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``log e_j(n)`` (M, MAX_ORDER + 2) of the module docstring, the log of its reference (the
+    largest low-order ``|T_jm H_m(k rho_j)|``, (M,)) and the size rule's orders (M,)."""
+    from .tmatrix import t_matrix
+
+    a = cylinders.radii
+    rho = singularity_distance(cylinders, source)
+    near = neighbour_distance(cylinders)
+    n = np.arange(MAX_ORDER + 2)[None, :]
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        t = np.abs(t_matrix(cylinders, medium, k, np.full(len(cylinders), MAX_ORDER + 1)).t[:, MAX_ORDER + 1 :])
+        # an underflowed T_n (or one lost to an overflowed Hankel function) is converged: log 0
+        log_t = np.where(np.isfinite(t) & (t > 0), np.log(np.where(t > 0, t, 1.0)), -np.inf)
+        log_amp = log_t + _log_abs_hankel(n, k * rho)
+        log_est = log_amp + np.maximum(0.0, _log_abs_hankel(n, k * near))
+    log_est += np.log(np.maximum(1.0, n / (k * a)[:, None]))
+    log_amp = np.where(np.isnan(log_amp), -np.inf, log_amp)
+    log_est = np.where(np.isnan(log_est), -np.inf, log_est)
+    n_size = np.minimum(size_order(k * a), MAX_ORDER)
+    ref = np.max(np.where(n <= n_size[:, None], log_amp, -np.inf), axis=1)
+    return log_est, ref, n_size
+
+
+def default_orders(cylinders: Cylinders, source, k: float, tol: float = DEFAULT_TOL, *, medium) -> np.ndarray:
+    """Truncation order (M,) of each cylinder for a relative accuracy ``tol`` of the scattered
+    coefficients, the TSCS, region energies and their gradients (the estimate ``e_j(n)`` of the
+    module docstring).
 
     Args:
         cylinders: the layout.
         source: the incident field (a line source counts as a singularity, a plane wave does not).
         k: background wavenumber in rad/m.
-        tol: accepted relative amplitude of the first neglected order.
+        tol: accepted relative error, in (0, 1).
+        medium: the background fluid (the T-matrix of a penetrable cylinder depends on it).
 
     Returns:
         int array (M,).
     """
-    a = cylinders.radii
+    log_est, ref, n_size = _log_estimates(cylinders, source, k, medium)
     rho = singularity_distance(cylinders, source)
-    n = np.arange(MAX_ORDER + 2)[None, :]
-    jn = np.abs(special.jv(n, (k * a)[:, None]))
-    finite = np.isfinite(rho)
-    hn = np.ones_like(jn)
-    if finite.any():
-        hn[finite] = np.abs(special.hankel1(n, (k * rho[finite])[:, None]))
-    with np.errstate(invalid="ignore", over="ignore"):
-        est = np.where(jn == 0.0, 0.0, jn * hn)  # an underflowed J_n is converged, whatever H_n
-    # normal velocity of mode n carries an extra n / (k a) (d/dr of J_n(kr) ~ (n / r) J_n)
-    est *= np.maximum(1.0, n / (k * a)[:, None])
-    n_size = np.minimum(size_order(k * a), MAX_ORDER)
     orders = np.empty(len(cylinders), dtype=int)
     for j in range(len(cylinders)):  # M short searches over an order axis
-        ref = est[j, : n_size[j] + 1].max()
-        tail = est[j] <= tol * ref
+        tail = log_est[j] <= np.log(tol) + ref[j]
         # smallest N >= n_size whose next order (and every later one) is below tol
         ok = np.flatnonzero(np.logical_and.accumulate(tail[::-1])[::-1][1:])
         ok = ok[ok >= n_size[j]]
         if ok.size == 0:
-            # the estimate is conservative (it assumes the strongest images between neighbours):
-            # warn only when even it stays far from converged at the cap
-            if est[j, MAX_ORDER + 1] > WARN_FACTOR * tol * ref:
+            # warn only when the estimate stays far from converged at the cap
+            if log_est[j, MAX_ORDER + 1] > np.log(WARN_FACTOR * tol) + ref[j]:
                 warnings.warn(
                     f"cylinder {j} would need more than {MAX_ORDER} orders for a relative accuracy {tol:g} "
-                    f"(its nearest singularity is {rho[j]:.4g} m from its centre, radius {a[j]:.4g} m); using "
-                    f"{MAX_ORDER}. Pass order= explicitly to go further.",
+                    f"(its nearest singularity is {rho[j]:.4g} m from its centre, radius {cylinders.radii[j]:.4g} "
+                    f"m); using {MAX_ORDER}. Pass order= explicitly to go further.",
                     RuntimeWarning,
                     stacklevel=3,
                 )
@@ -110,6 +198,17 @@ def default_orders(cylinders: Cylinders, source, k: float, tol: float = DEFAULT_
         else:
             orders[j] = int(ok[0])
     return orders
+
+
+def estimated_error(cylinders: Cylinders, source, k: float, orders, *, medium) -> np.ndarray:
+    """The estimate (M,) of the relative error that truncating cylinder ``j`` at ``orders[j]`` leaves:
+    ``max_{n > N_j} e_j(n)`` over its reference (module docstring); 0 past the orders it covers."""
+    log_est, ref, _ = _log_estimates(cylinders, source, k, medium)
+    orders = np.broadcast_to(np.asarray(orders, dtype=int), (len(cylinders),))
+    n = np.arange(MAX_ORDER + 2)[None, :]
+    tail = np.where(n > orders[:, None], log_est, -np.inf).max(axis=1)
+    with np.errstate(over="ignore"):
+        return np.exp(tail - ref)
 
 
 def _check_tol(tol: float) -> float:

@@ -22,6 +22,7 @@ STUDIES = {
     "ablation": "ablation",
     "broadband": "broadband",
     "lens": "lens",
+    "truncation": "truncation",
 }
 
 

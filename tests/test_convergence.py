@@ -16,20 +16,52 @@ def _grid(cyl, n=41):
 
 @pytest.mark.parametrize("name,seed", [("P4", 0), ("P4", 3), ("F2", 1), ("R", 2), ("P2", 5)])
 def test_raising_the_order_beyond_the_default_changes_little(name, seed, water, frequency):
+    """The default orders (order_tol = 1e-10) leave relative errors within 10x of the tolerance in the
+    quantities the rule is built for: the TSCS, the world's energies and their gradients, the field in
+    the fluid; on the surfaces, where mode n decays slowest (scatter.truncation), within 1e-6."""
     cfg = get_configuration(name)
     cyl = cfg.cylinders(cfg.initial_state(seed))
     src = WORLD.line_source()
     base = scatter.solve(cyl, src, frequency, water)
     more = scatter.solve(cyl, src, frequency, water, order=base.orders + 10)
     pts = _grid(cyl)
-    # include points right on each surface, where convergence is slowest
+    # points right on each surface, where convergence is slowest
     th = np.linspace(0, 2 * np.pi, 16, endpoint=False)
     surf = (cyl.centers[:, None, :] + cyl.radii[:, None, None] * np.stack([np.cos(th), np.sin(th)], -1)[None]).reshape(
         -1, 2
     )
-    for p in (pts, surf):
-        assert rel(base.scattered(p), more.scattered(p)) < 1e-8
-    assert abs(base.tscs() - more.tscs()) < 1e-8 * more.tscs()
+    # the grid reaches within a few cm of some surfaces, where mode n decays slowest
+    assert rel(base.scattered(pts), more.scattered(pts)) < 5e-8
+    assert rel(base.scattered(surf), more.scattered(surf)) < 1e-6
+    assert abs(base.tscs() - more.tscs()) < 1e-9 * more.tscs()
+    for region in (WORLD.omega_region, WORLD.focus_region):
+        e0, *g0 = scatter.region_energy(base, region, gradient=True, refine=2)
+        e1, *g1 = scatter.region_energy(more, region, gradient=True, refine=2)
+        assert abs(e0 - e1) < 1e-9 * e1
+        assert rel(np.concatenate([g.ravel() for g in g0]), np.concatenate([g.ravel() for g in g1])) < 1e-9
+
+
+def test_default_orders_are_not_spent_where_the_tolerance_does_not_ask():
+    """On a lattice of small rigid cylinders (r = 0.3 m, pitch 1 m, 1 kHz, a plane wave) the rule's
+    orders at 1e-10 reach the tolerance within 10x and one order fewer misses 1e-10 (issue 29: the
+    former rule took order 21 where 11-12 suffice); the estimate grows with the tolerance."""
+    from scatter.truncation import default_orders
+
+    x = np.arange(4.0)
+    cyl = scatter.Cylinders(np.stack(np.meshgrid(x, x), -1).reshape(-1, 2), 0.3, "rigid")
+    src, f = scatter.PlaneWave(0.3), 1000.0
+    k = water_k = scatter.Medium(1531.0, 1000.0)
+    k = water_k.wavenumber(f)
+    orders = default_orders(cyl, src, k, 1e-10, medium=water_k)
+    ref = scatter.tscs_and_gradient(cyl, src, f, water_k, order=30)
+    errors = []
+    for n in (orders, orders - 1):
+        t, dc, dr = scatter.tscs_and_gradient(cyl, src, f, water_k, order=n)
+        errors.append(max(abs(t - ref[0]) / ref[0], rel(np.r_[dc.ravel(), dr], np.r_[ref[1].ravel(), ref[2]])))
+    assert errors[0] <= 1e-9 < errors[1] * 10 and errors[1] > 1e-10
+    assert orders.max() <= 13
+    loose = default_orders(cyl, src, k, 1e-6, medium=water_k)
+    assert (loose < orders).all()
 
 
 @pytest.mark.parametrize("kind", ["penetrable", "rigid", "soft"])
@@ -54,6 +86,31 @@ def test_default_order_grows_as_cylinders_approach(water):
     k = water.wavenumber(WORLD.frequency)
     far = layout([[0.0, 0.0], [6.0, 0.0]], [1.0, 1.0])
     near = layout([[0.0, 0.0], [2.1, 0.0]], [1.0, 1.0])
-    n_far = default_orders(far, scatter.PlaneWave(), k)
-    n_near = default_orders(near, scatter.PlaneWave(), k)
+    n_far = default_orders(far, scatter.PlaneWave(), k, medium=water)
+    n_near = default_orders(near, scatter.PlaneWave(), k, medium=water)
     assert np.all(n_far >= size_order(k * 1.0)) and np.all(n_near > n_far)
+
+
+def test_an_explicit_order_below_the_asked_tolerance_is_warned_with_its_estimate(water, frequency):
+    """order= with order_tol= warns where the estimate misses the tolerance (naming it), not where it
+    meets it; order= alone (no tolerance asked) stays silent; a tolerance outside (0, 1) is refused."""
+    import warnings
+
+    from scatter.truncation import estimated_error
+
+    cyl = layout([[0.0, 0.0], [2.3, 0.0]], [1.0, 1.0], "rigid")
+    src = scatter.PlaneWave(0.3)
+    k = water.wavenumber(frequency)
+    est = estimated_error(cyl, src, k, [4, 4], medium=water)
+    assert (est > 1e-6).all() and (estimated_error(cyl, src, k, [30, 30], medium=water) < 1e-10).all()
+    with pytest.warns(
+        RuntimeWarning,
+        match=r"order 4 of cylinder \d is estimated to leave a relative error .* above order_tol = 1e-08",
+    ):
+        scatter.solve(cyl, src, frequency, water, order=4, order_tol=1e-8)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        scatter.solve(cyl, src, frequency, water, order=4)
+        scatter.solve(cyl, src, frequency, water, order=30, order_tol=1e-8)
+    with pytest.raises(ValueError, match=r"order_tol must be a number in \(0, 1\); got 1.5"):
+        scatter.solve(cyl, src, frequency, water, order_tol=1.5)

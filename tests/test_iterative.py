@@ -82,7 +82,7 @@ def test_iterative_agrees_with_the_dense_solver(m, source):
     for mixed kinds, materials and per-cylinder orders."""
     cyl = mixed_layout(m, seed=m)
     src = WORLD.line_source() if source == "line" else scatter.PlaneWave(0.3)
-    dense = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium)
+    dense = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium, method="tmatrix")
     it = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium, method="iterative")
     assert it.method == "iterative" and dense.method == "tmatrix" and np.array_equal(it.orders, dense.orders)
     assert _rel(it.coefficients, dense.coefficients) < 1e-8
@@ -105,7 +105,7 @@ def test_iterative_agrees_with_the_dense_solver(m, source):
 def test_iterative_agrees_with_the_dense_solver_at_300_cylinders():
     cyl = mixed_layout(300, seed=3)
     src = WORLD.line_source()
-    dense = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium)
+    dense = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium, method="tmatrix")
     it = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium, method="iterative")
     assert _rel(it.coefficients, dense.coefficients) < 1e-8
     s_d, c_d, r_d = scatter.tscs_gradient(dense)
@@ -117,7 +117,7 @@ def test_one_cylinder_needs_no_iteration_and_matches_its_t_matrix():
     """Alone, a cylinder's coefficients are its T-matrix times the incident ones: the right-hand
     side is the solution, which GMRES finds in one step."""
     cyl = scatter.Cylinders([[1.0, 2.0]], [0.6], "rigid")
-    dense = scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium)
+    dense = scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium, method="tmatrix")
     it = scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium, method="iterative")
     assert _rel(it.coefficients, dense.coefficients) < 1e-12 and it.iterations["solve"] <= 1
 
@@ -142,7 +142,7 @@ def test_several_boxes_agree_with_the_dense_solver_and_each_box_is_its_restricti
 
     cyl = mixed_layout(120, seed=7)
     src = WORLD.line_source()
-    dense = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium)
+    dense = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium, method="tmatrix")
     it = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium, method="iterative", box=20)
     assert min(it.iterations["solve"], dense.orders.size) > 1
     assert _rel(it.coefficients, dense.coefficients) < 1e-8
@@ -166,7 +166,7 @@ def test_coarse_level_cuts_iterations_and_is_the_dense_matrix_restricted_to_its_
     balanced matrix restricted to its unknowns, which are the orders ``|n| <= min(p, n_j)``."""
     cyl = mixed_layout(120, seed=7)
     args = (cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium)
-    dense = scatter.solve(*args)
+    dense = scatter.solve(*args, method="tmatrix")
     boxes = scatter.solve(*args, method="iterative", box=16, coarse=None)
     both = scatter.solve(*args, method="iterative", box=16)
     level = both.system.coarse
@@ -186,7 +186,7 @@ def test_coarse_level_cuts_iterations_and_is_the_dense_matrix_restricted_to_its_
     small = mixed_layout(30, seed=11)
     orders = np.tile([1, 2, 3, 4, 5, 0], 5)
     args = (small, WORLD.line_source(), WORLD.frequency, WORLD.medium)
-    dense = scatter.solve(*args, order=orders)
+    dense = scatter.solve(*args, order=orders, method="tmatrix")
     it = scatter.solve(*args, order=orders, method="iterative", box=4, coarse=2)
     assert it.system.coarse.unknowns.size == int(np.sum(2 * np.minimum(orders, 2) + 1))
     assert _rel(it.coefficients, dense.coefficients) < 1e-8
@@ -250,7 +250,7 @@ def test_hierarchical_coarse_level_is_the_inverse_of_the_dense_one(monkeypatch):
 
     cyl = mixed_layout(120, seed=7)
     args = (cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium)
-    dense = scatter.solve(*args)
+    dense = scatter.solve(*args, method="tmatrix")
     exact = scatter.solve(*args, method="iterative", box=16)
     monkeypatch.setattr(iterative, "COARSE_MAX_UNKNOWNS", 10)
     monkeypatch.setattr(iterative, "COARSE_HODLR_LEAF", 8)
@@ -313,7 +313,9 @@ def test_a_layout_too_large_for_the_dense_solver_names_its_memory_and_the_iterat
     monkeypatch.setattr(multiple, "available_memory", lambda: 4 * 2**20)
     cyl = mixed_layout(20, seed=2)
     with pytest.raises(MemoryError, match=r"M = 20 cylinders .* needs about .* GiB .* method='iterative'"):
-        scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium)
+        scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium, method="tmatrix")
+    # the default method chooses GMRES where the dense solve does not fit
+    assert scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium).method == "iterative"
     it = scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium, method="iterative", box=1)
     assert it.iterations["solve"] > 0
 

@@ -336,8 +336,9 @@ def _relabel(config, d, perm):
     return np.concatenate([c[perm].ravel(), r[perm]]) if cfg.actuates == "centers+radii" else c[perm].ravel()
 
 
+@pytest.mark.parametrize("kind", ["cylinders", "pairs"])
 @pytest.mark.parametrize("config", ["P2", "P4", "F2"])
-def test_cylinder_set_encoder_is_blind_to_labels_only(config):
+def test_cylinder_set_encoder_is_blind_to_labels_only(config, kind):
     """The same layout listed in another order gives the same code; moving one cylinder does not."""
     from learning.encoders import build_robot_encoder
     from scatter.scenarios import get_configuration
@@ -345,7 +346,7 @@ def test_cylinder_set_encoder_is_blind_to_labels_only(config):
     cfg = get_configuration(config)
     spec = dict(config=config, state_size=cfg.state_size)
     torch.manual_seed(0)
-    enc = build_robot_encoder("cylinders", spec, 32, 8)
+    enc = build_robot_encoder(kind, spec, 32, 8)
     # a layout whose first two cylinders lie >= 3 m apart in x, so that swapping x moves both far
     d = next(s for s in (cfg.initial_state(i) for i in range(100)) if abs(s[0] - s[2]) >= 3.0)
     perm = np.roll(np.arange(cfg.n_actuated), 1)
@@ -361,8 +362,39 @@ def test_cylinder_set_encoder_is_blind_to_labels_only(config):
     # for an untrained (nearly linear) phi the swap changes the mean only at second order: far above
     # the float32 rounding (1e-6) that bounds the relabelled code's difference, if not by much more
     assert float((enc(norm(swapped_x)) - enc(norm(d))).abs().max()) > 1e-5
-    with pytest.raises(ValueError, match=r"valid robot encoders are \['cylinders', 'mlp'\]"):
+    with pytest.raises(ValueError, match=r"valid robot encoders are \['cylinders', 'mlp', 'pairs'\]"):
         build_robot_encoder("gnn", spec, 32, 8)
+
+
+def test_pair_encoder_features_are_the_pair_geometry():
+    """The relational encoder's pair features for a tandem pair on the source ray: no offset across
+    the ray, the offset along it equal to the distance, the gap the distance less both radii, and the
+    interaction phase k0 |d|; static cylinders (R) pair with the actuated ones; P1 has no pairs."""
+    from learning.encoders import CylinderPairEncoder
+    from scatter.scenarios import get_configuration
+
+    torch.manual_seed(0)
+    enc = CylinderPairEncoder("P2", 16, 4)
+    cfg = get_configuration("P2")
+    lo, hi = cfg.state_bounds()
+    d = np.array([-2.0, 0.0, 3.0, 0.0])  # both on the ray y = 0 from the source at (-10, 0)
+    state = torch.tensor(2 * (d - lo) / (hi - lo) - 1, dtype=torch.float32)
+    centers, radii = enc.metric_layout(state)
+    np.testing.assert_allclose(centers.numpy(), d.reshape(2, 2), atol=1e-6)
+    np.testing.assert_allclose(radii.numpy(), [1.0, 1.0])
+    seen = {}
+    enc.psi.register_forward_hook(lambda mod, inp, out: seen.update(g=inp[0].detach()))  # returns None
+    enc(state)
+    g = seen["g"].numpy()  # (pairs, 8): pair (0, 1) then (1, 0)
+    L, k0 = cfg.world.half_width, cfg.world.wavenumber
+    np.testing.assert_allclose(g[0, :4], [5 / L, 0, 5 / L, 3 / L], atol=1e-6)
+    np.testing.assert_allclose(g[1, :4], [-5 / L, 0, 5 / L, 3 / L], atol=1e-6)
+    np.testing.assert_allclose(g[0, 4:6], [np.cos(5 * k0), np.sin(5 * k0)], atol=1e-5)
+    assert len(CylinderPairEncoder("P1", 16, 4).pair_i) == 0
+    assert CylinderPairEncoder("P1", 16, 4)(torch.zeros(3, 2)).shape == (3, 4)
+    ring = CylinderPairEncoder("R", 16, 4)
+    assert len(ring.pair_i) == 18 * 18  # each actuated cylinder with the 17 others and the core
+    assert ring(torch.zeros(5, 18)).shape == (5, 4)
 
 
 def test_batched_states_and_cold_starts_in_predict():

@@ -46,7 +46,7 @@ def test_sweep_orders_cover_every_frequency():
     f = np.linspace(100.0, 3000.0, 7)
     orders = sweep_orders(cyl, src, f, MEDIUM)
     for v in f:
-        assert (orders >= default_orders(cyl, src, MEDIUM.wavenumber(v))).all()
+        assert (orders >= default_orders(cyl, src, MEDIUM.wavenumber(v), medium=MEDIUM)).all()
     assert (sweep_orders(cyl, src, f, MEDIUM, order=5) == 5).all()
 
 

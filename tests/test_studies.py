@@ -28,8 +28,8 @@ def test_demo_smoke(tmp_path):
 def test_unknown_study_is_refused(capsys):
     assert cli.main(["nonesuch", "--out", "x"]) == 2
     assert (
-        "valid studies are ['ablation', 'broadband', 'crossval', 'demo', 'gbo', 'landscape', 'lens', 'optimum', 'prediction', 'table1']"
-        in capsys.readouterr().err
+        "valid studies are ['ablation', 'broadband', 'crossval', 'demo', 'gbo', 'landscape', 'lens', 'optimum', "
+        "'prediction', 'table1', 'truncation']" in capsys.readouterr().err
     )
 
 
@@ -298,3 +298,22 @@ def test_the_optimum_layout_read_from_a_table_run_has_the_optimum_value(tmp_path
             assert objective.value(d) == pytest.approx(r.metric_tmatrix, rel=1e-9)
     with pytest.raises(ValueError, match="holds 0 optimum rows of R focus"):
         optimum_layout(csv, "R", "focus")
+
+
+def test_truncation_smoke(tmp_path):
+    """The truncation study at its smoke size: each (case, tolerance) row has the default orders and
+    one fewer, the fewer orders never more accurate by much (the error falls with the order), the
+    world-free cases' references above them; a resumed run reuses its finished cases and renders the
+    same page."""
+    from studies import truncation
+
+    out = tmp_path / "tr"
+    table = truncation.main(["--smoke", "--out", str(out)])
+    assert set(table.offset) == {0, -1} and len(table) == 2 * 2 * 2
+    base, fewer = table[table.offset == 0].reset_index(), table[table.offset == -1].reset_index()
+    assert (fewer.worst >= 0.5 * base.worst).all() and (base.reference_order_max > base.order_max).all()
+    assert (base[base.tolerance == 1e-10].worst < base[base.tolerance == 1e-6].worst.to_numpy()).all()
+    page = (out / "results.md").read_text()
+    assert "![accuracy](accuracy.png)" in page and (out / "accuracy.png").exists()
+    again = truncation.main(["--smoke", "--out", str(out), "--resume"])
+    assert again.equals(table)

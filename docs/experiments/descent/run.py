@@ -10,6 +10,9 @@ added data are the only change). The models are exported with their manifest to 
 
     python docs/experiments/descent/run.py --configs P2 P4 F2 --descent-episodes 192 --out /work/descent
 
+``--robot-encoder`` trains with another robot encoder (docs/experiments/relational: ``pairs``), and
+``--data`` links an earlier run's ``data/`` folder into ``--out`` (its datasets reused, not regenerated).
+
 Resumes: finished datasets and trainings are reused (``generate_dataset`` / ``train`` resume).
 """
 
@@ -31,8 +34,16 @@ def main():
     p.add_argument("--descent-seed", type=int, default=100)
     p.add_argument("--chains", type=int, default=8)
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--robot-encoder", default=_TRAINING["robot_encoder"])
+    p.add_argument("--data", type=Path, help="an existing data/ folder to reuse (linked, per configuration)")
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args()
+    if args.data is not None:
+        (args.out / "data").mkdir(parents=True, exist_ok=True)
+        for config in args.configs:
+            link = args.out / "data" / config
+            if not link.exists():
+                link.symlink_to((args.data / config).resolve(), target_is_directory=True)
     data = dict(
         _QUICK["data"],
         image_size=_QUICK["image_size"],
@@ -41,8 +52,9 @@ def main():
             episodes=args.descent_episodes, seed=args.descent_seed, chains=args.chains, tasks=["suppress", "focus"]
         ),
     )
+    training = dict(_TRAINING, robot_encoder=args.robot_encoder)
     folder = train_models(
-        args.out, args.configs, args.models, data=data, training=_TRAINING, seeds=args.seeds, workers=args.workers
+        args.out, args.configs, args.models, data=data, training=training, seeds=args.seeds, workers=args.workers
     )
     print(folder)
 
