@@ -25,13 +25,12 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from _machine import describe  # noqa: E402
 
-from scatter.iterative import DEFAULT_BOX  # noqa: E402
-
 _CASE = r"""
 import json, resource, sys, time
 import numpy as np
 import scatter
-m, method, box, coarse = int(sys.argv[1]), sys.argv[2], int(sys.argv[3]), sys.argv[4]
+m, method, box, coarse = int(sys.argv[1]), sys.argv[2], sys.argv[3], sys.argv[4]
+box = box if box == "auto" else int(box)
 coarse = None if coarse == "none" else coarse if coarse == "auto" else int(coarse)
 options = dict(box=box, coarse=coarse) if method == "iterative" else {}
 side = int(np.ceil(np.sqrt(m)))
@@ -68,7 +67,7 @@ def main(argv=None) -> pd.DataFrame:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", type=int, nargs="+", default=[100, 300, 1000, 3000])
     ap.add_argument("--max-dense", type=int, default=1000, help="largest M the dense solver runs (3.6 GB at 1000)")
-    ap.add_argument("--box", type=int, default=DEFAULT_BOX, help="cylinders per preconditioner box")
+    ap.add_argument("--box", default="auto", help="cylinders per preconditioner box, or auto")
     ap.add_argument("--coarse", default="auto", help="the coarse level's order: auto, none or an integer")
     args = ap.parse_args(argv)
     print(f"machine: {describe()}")

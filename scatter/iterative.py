@@ -51,17 +51,21 @@ from .medium import Medium
 from .multiple import ScatteringSystem, translation_matrix, unknowns
 from .tmatrix import t_matrix
 
-__all__ = ["IterativeSystem", "CoarseLevel", "GMRESError", "iterative_solve", "DEFAULT_RTOL"]
+__all__ = ["IterativeSystem", "CoarseLevel", "GMRESError", "iterative_solve", "DEFAULT_RTOL", "BOX_UNKNOWNS"]
 
 #: GMRES's relative residual ``||r|| / ||rhs||`` by default: coefficients agree with the dense LU to ~1e-9.
 DEFAULT_RTOL = 1e-11
 DEFAULT_RESTART = 200
 DEFAULT_MAXITER = 2000  # restart cycles (scipy's meaning), not iterations
-#: Cylinders per preconditioner box (blocks of ~960 unknowns at order 7). Larger boxes cut the
-#: iterations at O(M box N^2) memory, but with the coarse level they matter little: a 1,000-cylinder
+#: Unknowns per preconditioner box when ``box="auto"`` (the default): ``round(BOX_UNKNOWNS / W)``
+#: cylinders of mean width ``W = 2 N + 1``, 64 at order 7 as before the rule. Larger boxes cut the
+#: iterations at O(M box W^2) memory, but with the coarse level they matter little: a 1,000-cylinder
 #: lattice at order 7 took 23 iterations with boxes of 64 (0.84 GB in all) and 22 with 128 (1.05 GB);
-#: without it, 324 (0.52 GB), 180 (0.78 GB) and 103 with 256 (1.59 GB).
-DEFAULT_BOX = 64
+#: without it, 324 (0.52 GB), 180 (0.78 GB) and 103 with 256 (1.59 GB). At order 12 (the lattice's
+#: default at order_tol = 1e-10) boxes of 38 cylinders took the same 23 / 24 iterations as 64, with a
+#: peak of 1.00 GB against 1.24 GB (solve + TSCS + gradient, measured once on a loaded machine).
+BOX_UNKNOWNS = 960
+DEFAULT_BOX = "auto"
 #: The coarse level holds every order ``n`` with ``max_j |T_{j n}| >=`` this (the lattice above:
 #: ``|T_n|`` = 0.65, 0.32, 0.17, 0.012 for n = 0..3, so p = 2; p = 1 left its 180 iterations at 182).
 COARSE_T = 0.05
@@ -279,6 +283,18 @@ def _boxes(centers: np.ndarray, box: int) -> list[np.ndarray]:
     return sorted(out, key=lambda i: int(i.min()))
 
 
+def _box_size(box, orders: np.ndarray) -> int:
+    """Cylinders per preconditioner box: ``box`` itself, or for ``"auto"`` about :data:`BOX_UNKNOWNS`
+    unknowns' worth at the orders' mean width (at least 1)."""
+    if isinstance(box, str):
+        if box != "auto":
+            raise ValueError(f"box must be 'auto' or a positive number of cylinders; got {box!r}")
+        return max(1, int(round(BOX_UNKNOWNS / float(np.mean(2 * np.asarray(orders) + 1)))))
+    if isinstance(box, bool) or not isinstance(box, (int, np.integer)):
+        raise ValueError(f"box must be 'auto' or a positive number of cylinders; got {box!r}")
+    return int(box)
+
+
 def _compact_positions(size: int, flat: np.ndarray) -> np.ndarray:
     """(size,) the compact index of each padded unknown (-1 where it is not one)."""
     position = np.full(size, -1)
@@ -377,15 +393,17 @@ def iterative_solve(
     rtol: float = DEFAULT_RTOL,
     restart: int = DEFAULT_RESTART,
     maxiter: int = DEFAULT_MAXITER,
-    box: int = DEFAULT_BOX,
+    box="auto",
     coarse="auto",
 ) -> IterativeSystem:
     """Assemble the balanced system's pieces for ``orders`` (M,) and solve it by GMRES, preconditioned
-    by exact solves within spatial boxes of about ``box`` cylinders (1: the single-cylinder blocks only)
+    by exact solves within spatial boxes of about ``box`` cylinders (1: the single-cylinder blocks only;
+    ``"auto"``: about :data:`BOX_UNKNOWNS` unknowns each)
     and a coarse level of the orders ``|n| <= coarse`` of every cylinder (``"auto"``: the strongly
     scattering orders, module docstring; None: no coarse level)."""
     if not (np.isfinite(rtol) and 0 < rtol < 1):
         raise ValueError(f"the GMRES tolerance rtol must lie in (0, 1); got {rtol}")
+    box = _box_size(box, orders)
     for name, value in (("restart", restart), ("maxiter", maxiter), ("box", box)):
         if int(value) < 1:
             raise ValueError(f"GMRES {name} must be a positive integer; got {value}")

@@ -340,3 +340,23 @@ def test_auto_method_takes_the_dense_solver_when_small_and_gmres_beyond(monkeypa
     monkeypatch.setattr(multiple, "available_memory", lambda: 2**40)
     with pytest.raises(ValueError, match=r"GMRES options \['box'\] .* chose the dense solver"):
         scatter.solve(*args, method="auto", box=8)
+
+
+def test_auto_boxes_hold_about_a_fixed_number_of_unknowns():
+    """``box="auto"``: about BOX_UNKNOWNS unknowns per box whatever the order (64 cylinders at order
+    7, fewer at higher orders), the same answer as an explicit box; a box that is neither 'auto' nor
+    a positive count is refused, naming what arrived."""
+    from scatter.iterative import BOX_UNKNOWNS, _box_size
+
+    assert _box_size("auto", np.full(10, 7)) == 64 == BOX_UNKNOWNS // 15
+    assert _box_size("auto", np.full(10, 12)) == 38 and _box_size("auto", np.full(3, 200)) == 2
+    cyl = mixed_layout(60, seed=4)
+    args = (cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium)
+    auto = scatter.solve(*args, method="iterative")
+    explicit = scatter.solve(*args, method="iterative", box=_box_size("auto", auto.orders))
+    assert _rel(auto.coefficients, explicit.coefficients) < 1e-12
+    for bad in ("big", 2.5, True):
+        with pytest.raises(ValueError, match=r"box must be 'auto' or a positive number of cylinders; got"):
+            scatter.solve(*args, method="iterative", box=bad)
+    with pytest.raises(ValueError, match="GMRES box must be a positive integer; got 0"):
+        scatter.solve(*args, method="iterative", box=0)
