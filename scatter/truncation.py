@@ -8,14 +8,16 @@ Three effects set how many orders ``|n| <= N_j`` cylinder ``j`` needs:
    neighbour ``l``, at the limit point of the coaxal (bipolar) system of the two circles inside
    ``l``. Its expansion about ``c_j`` converges geometrically: mode ``n`` of it has an amplitude
    ``~ |H_n(k rho_j)|`` with ``rho_j`` the distance from ``c_j`` to the nearest singularity.
-3. What the cylinder does with it: it scatters mode ``n`` as ``b_n = T_n a_n``, and its nearest
-   neighbour, at centre distance ``d_j``, receives ``b_n H_n(k d_j)`` in its strongest orders
-   (Graf's addition theorem, Martin 2006 eq. 2.12), which it scatters back.
+3. What the cylinder does with it: it scatters mode ``n`` as ``b_n = T_n a_n``, whose field
+   ``b_n H_n(k r)`` reaches the nearest neighbour's surface, at ``s_j = min_l |c_j - c_l| - a_l``
+   from ``c_j``, with the amplitude ``|b_n H_n(k s_j)|``, which the neighbour scatters back. For a
+   nearly touching pair this product is the bipolar ratio ``(x_j / s_j)^n`` (``x_j = a_j^2 /
+   rho_j``, the limit point inside ``j``), for a sparse lattice ``(a^2 / (rho s))^n``.
 
 The error that truncating at ``N`` leaves in the scattered coefficients, the TSCS, region energies
 and their gradients is therefore led by the first neglected order's
 
-    e_j(n) = |T_jn| |H_n(k rho_j)| max(1, |H_n(k d_j)|) max(1, n / (k a_j))
+    e_j(n) = |T_jn| |H_n(k rho_j)| max(1, |H_n(k s_j)|) max(1, n / (k a_j))
 
 relative to the largest ``|T_jm H_m(k rho_j)|`` of the low orders (``m`` up to the size rule); the
 last factor is the surface normal velocity of mode ``n`` (``d/dr J_n(kr) ~ (n / r) J_n``), which the
@@ -102,7 +104,7 @@ def _limit_distance(d, aj, al):
 def _log_abs_hankel(n: np.ndarray, x: np.ndarray) -> np.ndarray:
     """``log |H_n(x)|`` (M, orders) for orders ``n`` (1, orders) and arguments ``x`` (M,) (0 where
     ``x`` is infinite: no singularity, no neighbour); past double precision, Debye's large-order form
-    ``|H_n(x)| ~ |Y_n(x)| ~ sqrt(2 / (pi n)) (2 n / (e x))^n`` (DLMF 10.19.1)."""
+    ``|H_n(x)| ~ |Y_n(x)| ~ sqrt(2 / (pi n)) (2 n / (e x))^n`` (DLMF 10.19.2)."""
     x = np.asarray(x, dtype=float)[:, None]
     out = np.zeros(np.broadcast_shapes(n.shape, x.shape))
     finite = np.isfinite(x[:, 0])
@@ -140,7 +142,7 @@ def neighbour_distance(cylinders: Cylinders) -> np.ndarray:
 
 def _log_estimates(cylinders: Cylinders, source, k: float, medium) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``log e_j(n)`` (M, MAX_ORDER + 2) of the module docstring, the log of its reference (the
-    largest low-order ``|T_jm H_m(k rho_j)|``, (M,)) and the size rule's orders (M,)."""
+    largest low-order ``|T_jm H_m(k rho_j)|``, (M,)), the size rule's orders (M,) and ``rho`` (M,)."""
     from .tmatrix import t_matrix
 
     a = cylinders.radii
@@ -158,7 +160,7 @@ def _log_estimates(cylinders: Cylinders, source, k: float, medium) -> tuple[np.n
     log_est = np.where(np.isnan(log_est), -np.inf, log_est)
     n_size = np.minimum(size_order(k * a), MAX_ORDER)
     ref = np.max(np.where(n <= n_size[:, None], log_amp, -np.inf), axis=1)
-    return log_est, ref, n_size
+    return log_est, ref, n_size, rho
 
 
 def default_orders(cylinders: Cylinders, source, k: float, tol: float = DEFAULT_TOL, *, medium) -> np.ndarray:
@@ -176,8 +178,7 @@ def default_orders(cylinders: Cylinders, source, k: float, tol: float = DEFAULT_
     Returns:
         int array (M,).
     """
-    log_est, ref, n_size = _log_estimates(cylinders, source, k, medium)
-    rho = singularity_distance(cylinders, source)
+    log_est, ref, n_size, rho = _log_estimates(cylinders, source, k, medium)
     orders = np.empty(len(cylinders), dtype=int)
     for j in range(len(cylinders)):  # M short searches over an order axis
         tail = log_est[j] <= np.log(tol) + ref[j]
@@ -203,12 +204,14 @@ def default_orders(cylinders: Cylinders, source, k: float, tol: float = DEFAULT_
 def estimated_error(cylinders: Cylinders, source, k: float, orders, *, medium) -> np.ndarray:
     """The estimate (M,) of the relative error that truncating cylinder ``j`` at ``orders[j]`` leaves:
     ``max_{n > N_j} e_j(n)`` over its reference (module docstring); 0 past the orders it covers."""
-    log_est, ref, _ = _log_estimates(cylinders, source, k, medium)
+    log_est, ref, _, _ = _log_estimates(cylinders, source, k, medium)
     orders = np.broadcast_to(np.asarray(orders, dtype=int), (len(cylinders),))
     n = np.arange(MAX_ORDER + 2)[None, :]
     tail = np.where(n > orders[:, None], log_est, -np.inf).max(axis=1)
-    with np.errstate(over="ignore"):
-        return np.exp(tail - ref)
+    # a cylinder that scatters nothing (a penetrable one matched to the medium) has ref = -inf:
+    # nothing to truncate
+    with np.errstate(over="ignore", invalid="ignore"):
+        return np.where(np.isneginf(ref) | np.isneginf(tail), 0.0, np.exp(tail - ref))
 
 
 def _check_tol(tol: float) -> float:

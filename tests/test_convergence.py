@@ -112,5 +112,18 @@ def test_an_explicit_order_below_the_asked_tolerance_is_warned_with_its_estimate
         warnings.simplefilter("error")
         scatter.solve(cyl, src, frequency, water, order=4)
         scatter.solve(cyl, src, frequency, water, order=30, order_tol=1e-8)
+    # a cylinder that scatters nothing (matched to the medium) has nothing to truncate, and does not
+    # hide its neighbour's miss
+    matched = scatter.Cylinders(
+        [[0.0, 0.0], [3.0, 0.0]],
+        [1.0, 1.0],
+        ["penetrable", "soft"],
+        sound_speed=water.sound_speed,
+        density=water.density,
+    )
+    est = estimated_error(matched, src, k, [5, 5], medium=water)
+    assert est[0] == 0.0 and est[1] > 1e-6
+    with pytest.warns(RuntimeWarning, match="order 5 of cylinder 1 is estimated"):
+        scatter.solve(matched, src, frequency, water, order=[5, 5], order_tol=1e-10)
     with pytest.raises(ValueError, match=r"order_tol must be a number in \(0, 1\); got 1.5"):
         scatter.solve(cyl, src, frequency, water, order_tol=1.5)
