@@ -22,12 +22,13 @@ and their gradients is therefore led by the first neglected order's
 relative to the largest ``|T_jm H_m(k rho_j)|`` of the low orders (``m`` up to the size rule); the
 last factor is the surface normal velocity of mode ``n`` (``d/dr J_n(kr) ~ (n / r) J_n``), which the
 shape gradients carry. ``default_orders`` takes the smallest ``N_j`` at least the size rule (and 3)
-past which ``e_j`` stays below ``tol``. Measured against a reference 20-40 orders higher
-(``docs/truncation.md``, written by ``benchmarks/bench_truncation.py``), the achieved relative
-error of every one of those quantities lies within a factor 10 of ``tol`` over lattices, nearly
-touching pairs, a line source near a cylinder, the three kinds and frequencies up to ``k a ~ 6``;
-the surface field itself converges more slowly (``|J_n(k a) H_n(k rho)|``), so a field evaluated
-on a surface carries more error than ``tol``.
+past which ``e_j`` stays below ``tol``. Measured against a reference at least 12 orders higher
+(``python -m studies truncation``, docs/results/truncation), the worst of those quantities lands
+within a factor 10 of ``tol`` on lattices and the world's layouts; the estimate is conservative
+(more accurate than asked) for weakly scattering or nearly touching pairs, and short of ``tol``
+where the 80-order cap binds (gaps of 0.01 radius) and for gradients on a cylinder 0.1 m from a
+line source. The surface field itself converges more slowly (``|J_n(k a) H_n(k rho)|``), so a
+field evaluated on or inside a surface carries more error than ``tol``.
 
 The limit point inside ``l`` of the pair ``(j, l)`` at centre distance ``d`` lies at ``x_l = [d^2 +
 a_l^2 - a_j^2 - sqrt((d^2 - (a_j + a_l)^2) (d^2 - (a_j - a_l)^2))] / (2 d)`` from ``c_l`` (the pair
@@ -54,7 +55,7 @@ __all__ = [
     "MAX_ORDER",
 ]
 
-#: Relative surface amplitude of the first neglected order.
+#: Relative error of the first neglected order (the estimate ``e_j(n)`` above) by default.
 DEFAULT_TOL = 1e-10
 #: Cap on the automatic order (Hankel functions of twice this order still fit in doubles at the
 #: scenario's distances).
@@ -70,29 +71,35 @@ def size_order(ka: np.ndarray) -> np.ndarray:
 
 
 def singularity_distance(cylinders: Cylinders, source) -> np.ndarray:
-    """Distance (M,) in m from each centre to the nearest singularity of the field that excites it.
-
-    A neighbour's limit point lies inside it (``x_l <= a_l``), so no cylinder farther than the
-    nearest one's ``d - x_l`` plus the largest radius can hold a nearer one: a k-d tree finds the
-    candidates in ``O(M log M)`` time and ``O(M)`` memory (the pairs' distances are not stored)."""
-    c, a = cylinders.centers, cylinders.radii
-    m = len(cylinders)
-    rho = np.full(m, np.inf)
-    if m > 1:
-        from scipy.spatial import cKDTree
-
-        tree = cKDTree(c)
-        d, idx = tree.query(c, k=min(m, 9))
-        bound = _limit_distance(d[:, 1:], a[:, None], a[idx[:, 1:]]).min(axis=1)
-        for j, near in enumerate(tree.query_ball_point(c, bound + a.max() + 1e-12)):
-            near = np.asarray([i for i in near if i != j], dtype=int)
-            if near.size:
-                dj = np.linalg.norm(c[near] - c[j], axis=1)
-                rho[j] = _limit_distance(dj, a[j], a[near]).min()
+    """Distance (M,) in m from each centre to the nearest singularity of the field that excites it:
+    the line source, or the limit point inside a neighbour (``d - x_l``, module docstring)."""
+    rho = _nearest_over_neighbours(cylinders, _limit_distance)
     singular = np.asarray(source.singular_points(), float).reshape(-1, 2)
     if len(singular):
+        c = cylinders.centers
         rho = np.minimum(rho, np.linalg.norm(c[:, None, :] - singular[None], axis=-1).min(axis=1))
     return rho
+
+
+def _nearest_over_neighbours(cylinders: Cylinders, distance) -> np.ndarray:
+    """``min_{l != j} distance(d_jl, a_j, a_l)`` (M,) (inf for M = 1), for a ``distance`` no smaller
+    than ``d_jl - a_l`` (a limit point or a surface lies inside ``l``): no cylinder farther than the
+    bound its nearest centres give plus the largest radius can attain the minimum, so a k-d tree
+    finds the candidates in ``O(M log M)`` time and ``O(M)`` memory (no pair table is stored)."""
+    c, a = cylinders.centers, cylinders.radii
+    m = len(cylinders)
+    out = np.full(m, np.inf)
+    if m < 2:
+        return out
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(c)
+    d, idx = tree.query(c, k=min(m, 9))
+    bound = distance(d[:, 1:], a[:, None], a[idx[:, 1:]]).min(axis=1)
+    for j, near in enumerate(tree.query_ball_point(c, bound + a.max() + 1e-12)):
+        near = np.asarray([i for i in near if i != j], dtype=int)
+        out[j] = distance(np.linalg.norm(c[near] - c[j], axis=1), a[j], a[near]).min()
+    return out
 
 
 def _limit_distance(d, aj, al):
@@ -121,26 +128,11 @@ def _log_abs_hankel(n: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 def neighbour_distance(cylinders: Cylinders) -> np.ndarray:
     """Distance (M,) in m from each centre to the nearest point of another cylinder,
-    ``min_l |c_j - c_l| - a_l`` (inf for M = 1). A neighbour's surface lies no nearer than its
-    centre less the largest radius, so a k-d tree's candidates within the nearest centre's bound
-    plus that radius hold it."""
-    m = len(cylinders)
-    if m < 2:
-        return np.full(m, np.inf)
-    from scipy.spatial import cKDTree
-
-    c, a = cylinders.centers, cylinders.radii
-    tree = cKDTree(c)
-    d, idx = tree.query(c, k=2)
-    bound = d[:, 1] - a[idx[:, 1]]
-    out = np.empty(m)
-    for j, near in enumerate(tree.query_ball_point(c, bound + a.max() + 1e-12)):
-        near = np.asarray([i for i in near if i != j], dtype=int)
-        out[j] = (np.linalg.norm(c[near] - c[j], axis=1) - a[near]).min()
-    return out
+    ``min_l |c_j - c_l| - a_l`` (inf for M = 1)."""
+    return _nearest_over_neighbours(cylinders, lambda d, aj, al: d - al)
 
 
-def _log_estimates(cylinders: Cylinders, source, k: float, medium) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _log_estimates(cylinders: Cylinders, source, k: float, medium) -> tuple[np.ndarray, ...]:
     """``log e_j(n)`` (M, MAX_ORDER + 2) of the module docstring, the log of its reference (the
     largest low-order ``|T_jm H_m(k rho_j)|``, (M,)), the size rule's orders (M,) and ``rho`` (M,)."""
     from .tmatrix import t_matrix
