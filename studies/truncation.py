@@ -3,7 +3,8 @@
 For each case (a lattice of each kind, nearly touching pairs, a line source close to a cylinder,
 mixed radii, a higher frequency) and each tolerance, the orders :func:`scatter.truncation.default_orders`
 chooses and the relative errors they leave, against a reference solved with 12 more orders than
-the tolerance 1e-14 asks for (at least order 30, at most ``scatter.truncation.MAX_ORDER``), in:
+the tolerance 1e-14 asks for (at least order 30, at most ``REFERENCE_MAX`` = 110, past the automatic
+orders' cap of 80), in:
 
 - ``coefficients``: ``||b - b_ref|| / ||b_ref||`` over every cylinder's scattered coefficients (the
   orders left out count as error);
@@ -168,7 +169,15 @@ def run_case(name: str, cyl, src, f, region, tolerances) -> list[dict]:
             np.maximum(default_orders(cyl, src, k, REFERENCE_TOL, medium=MEDIUM) + REFERENCE_EXTRA, REFERENCE_MIN),
             REFERENCE_MAX,
         )
-    ref = _quantities(cyl, src, f, region, ref_orders)
+    solved = {}  # orders -> quantities: loose tolerances often share the size rule's orders
+
+    def quantities(orders):
+        key = tuple(int(v) for v in orders)
+        if key not in solved:
+            solved[key] = _quantities(cyl, src, f, region, orders)
+        return solved[key]
+
+    ref = quantities(ref_orders)
     rows = []
     for tol in tolerances:
         with warnings.catch_warnings(record=True) as caught:
@@ -176,7 +185,7 @@ def run_case(name: str, cyl, src, f, region, tolerances) -> list[dict]:
             orders = default_orders(cyl, src, k, tol, medium=MEDIUM)
         for offset in (0, -1):
             o = np.maximum(orders + offset, 0)
-            err = _errors(_quantities(cyl, src, f, region, o), ref)
+            err = _errors(quantities(o), ref)
             rows.append(
                 dict(
                     case=name,
