@@ -196,8 +196,12 @@ def default_orders(cylinders: Cylinders, source, k: float, tol: float = DEFAULT_
 def estimated_error(cylinders: Cylinders, source, k: float, orders, *, medium) -> np.ndarray:
     """The estimate (M,) of the relative error that truncating cylinder ``j`` at ``orders[j]`` leaves:
     ``max_{n > N_j} e_j(n)`` over its reference (module docstring); 0 past the orders it covers."""
+    m = len(cylinders)
+    arr = np.asarray(orders)
+    if arr.dtype.kind not in "iu" or arr.shape not in ((), (m,)) or (arr < 0).any():
+        raise ValueError(f"orders must be a non-negative integer or {m} of them (one per cylinder); got {orders!r}")
+    orders = np.broadcast_to(arr.astype(int), (m,))
     log_est, ref, _, _ = _log_estimates(cylinders, source, k, medium)
-    orders = np.broadcast_to(np.asarray(orders, dtype=int), (len(cylinders),))
     n = np.arange(MAX_ORDER + 2)[None, :]
     tail = np.where(n > orders[:, None], log_est, -np.inf).max(axis=1)
     # a cylinder that scatters nothing (a penetrable one matched to the medium) has ref = -inf:

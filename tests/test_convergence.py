@@ -125,5 +125,8 @@ def test_an_explicit_order_below_the_asked_tolerance_is_warned_with_its_estimate
     assert est[0] == 0.0 and est[1] > 1e-6
     with pytest.warns(RuntimeWarning, match="order 5 of cylinder 1 is estimated"):
         scatter.solve(matched, src, frequency, water, order=[5, 5], order_tol=1e-10)
+    for bad in ([4, 4, 4], -1, 2.5):
+        with pytest.raises(ValueError, match=r"orders must be a non-negative integer or 2 of them .* got"):
+            estimated_error(cyl, src, k, bad, medium=water)
     with pytest.raises(ValueError, match=r"order_tol must be a number in \(0, 1\); got 1.5"):
         scatter.solve(cyl, src, frequency, water, order_tol=1.5)
