@@ -33,8 +33,9 @@ PRESETS = {
 
 
 #: The robot encoder of new models (``learning.encoders.ROBOT_ENCODERS``); checkpoints written before
-#: the choice existed load with ``"mlp"``.
-DEFAULT_ROBOT_ENCODER = "cylinders"
+#: the choice existed load with ``"mlp"``. ``"pairs"`` (the cylinders and their ordered pairs) since it
+#: measured ahead of ``"cylinders"`` on the same data (docs/experiments/relational).
+DEFAULT_ROBOT_ENCODER = "pairs"
 
 
 def parameter_count(model: nn.Module) -> int:

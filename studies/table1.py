@@ -83,9 +83,13 @@ _TRAINING = dict(
     steps_per_epoch=100,
     batch=16,
     lr=3e-3,
-    robot_encoder="cylinders",
+    robot_encoder="pairs",  # the relational encoder: docs/experiments/relational measured it ahead of "cylinders"
     log_weight=0.1,
 )
+#: The quick models' shared descent set (:class:`control.DescentPolicy`): 8 chains of held layouts per
+#: configuration, steered by the FDTD's measured steady signal alone (docs/experiments/descent), joined to
+#: each training seed's own travel-hold set.
+DESCENT = dict(episodes=192, seed=100, chains=8, tasks=["suppress", "focus"])
 _QUICK = dict(
     configs=list(CONFIGS),
     seeds=1,
@@ -97,7 +101,7 @@ _QUICK = dict(
     models=SHIPPED / "quick",
     optimum_reference=str(REFERENCE),
     animate="F2",
-    data=dict(episodes=48, actions=200, policy="travel_hold"),
+    data=dict(episodes=48, actions=200, policy="travel_hold", descent=DESCENT),
     mpc=QUICK_MPC,
     training=_TRAINING,
 )
@@ -125,7 +129,7 @@ PRESETS = {
         ppw=20.0,
         image_size=128,
         models=None,
-        data=dict(episodes=400, actions=200, policy="travel_hold"),
+        data=dict(episodes=400, actions=200, policy="travel_hold", descent=DESCENT),
         training=dict(_TRAINING, preset="paper", epochs=40, steps_per_epoch=400, batch=32, lr=1e-3),
     ),
 }

@@ -95,12 +95,14 @@ NORM = Normalization(0.3, 100.0, np.full(18, 0.2), np.full(18, 1.0), 250.0)
 
 
 def test_parameter_counts():
-    """The paper's scale (2.7 M) is that of the one-channel AEM (architecture 2); the two channels of
-    architecture 3 double the initial-condition head (3.6 M at the paper's size); NODE matches each."""
-    for architecture, size in ((2, 2.7e6), (3, 3.64e6)):
+    """The paper's scale (2.7 M) is that of the one-channel AEM (architecture 2) with a per-cylinder
+    robot encoder; the two channels of architecture 3 double the initial-condition head (3.6 M at the
+    paper's size); the default pair encoder adds its Deep Sets over pairs (4.2 M); NODE matches each."""
+    paper_spec = dict(SPEC, image_size=128)
+    for architecture, encoder, size in ((2, "cylinders", 2.7e6), (3, "cylinders", 3.64e6), (3, "pairs", 4.17e6)):
         paper = {
             name: parameter_count(
-                build_model(name, dict(SPEC, image_size=128), NORM, "paper", architecture=architecture)
+                build_model(name, paper_spec, NORM, "paper", robot_encoder=encoder, architecture=architecture)
             )
             for name in ("aem", "node")
         }

@@ -287,7 +287,7 @@ def test_shipped_checkpoints_match_their_manifest():
     """The quick table's models: the protocol's number of training seeds per configuration and
     model, each present, unchanged (SHA-256), trained on its own training-stream dataset of the
     quick preset, held out from the protocol's 12 test layouts, and NODE within 10 % of the AEM's
-    parameter count."""
+    parameter count; each joined with its configuration's descent set."""
     import control
     from scatter.scenarios import get_configuration
 
@@ -314,6 +314,11 @@ def test_shipped_checkpoints_match_their_manifest():
                 assert e["dataset"]["policy"] == cfg["data"]["policy"]
                 assert e["dataset"]["image_size"] == cfg["image_size"]
                 assert e["training"]["log_weight"] == cfg["training"]["log_weight"]
+                (joined,) = e["joined"]  # the configuration's shared descent set, the same for every seed
+                descent = cfg["data"]["descent"]
+                assert joined["policy"] == "descent" and joined["stream"] == "train"
+                assert (joined["episodes"], joined["seed"]) == (descent["episodes"], descent["seed"])
+                assert joined["policy_options"] == dict(chains=descent["chains"], tasks=descent["tasks"])
     assert len(found) == 2 * len(cfg["configs"])
     from learning.model import DEFAULT_ROBOT_ENCODER, LATEST_ARCHITECTURE
     from learning.train import load_model
