@@ -7,6 +7,9 @@ ratio to the reference optimum (the same reference in both).
 
     python docs/experiments/relational/mpc_compare.py --new mpc/table1.csv \\
         --shipped docs/results/table1_quick_12layouts_rebased/table1.csv > mpc_compare.txt
+    python docs/experiments/relational/mpc_compare.py \\
+        --new docs/results/table1_quick_12layouts_descent/table1.csv \\
+        --shipped docs/results/table1_quick_12layouts_rebased/table1.csv > mpc_compare_shipped.txt
 """
 
 from __future__ import annotations
