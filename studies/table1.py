@@ -51,6 +51,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from control.goal import SCORES  # noqa: E402
+from learning.model import DEFAULT_ROBOT_ENCODER  # noqa: E402
 
 from .models import SHIPPED, file_sha256, load_models, train_models  # noqa: E402
 from .optimum import SHIPPED as REFERENCE  # noqa: E402
@@ -83,7 +84,7 @@ _TRAINING = dict(
     steps_per_epoch=100,
     batch=16,
     lr=3e-3,
-    robot_encoder="pairs",  # the relational encoder: docs/experiments/relational measured it ahead of "cylinders"
+    robot_encoder=DEFAULT_ROBOT_ENCODER,  # "pairs": its choice and why live in learning.model
     log_weight=0.1,
 )
 #: The quick models' shared descent set (:class:`control.DescentPolicy`): 8 chains of held layouts per
