@@ -7,7 +7,7 @@ protocol :mod:`control.mpc` plans over.
 """
 
 from .aem import AEM, AEMNoLayers, AEMNoPML
-from .datasets import dataset_files, generate_dataset, read_episode
+from .datasets import dataset_files, first_episodes, generate_dataset, read_episode
 from .latent import integrate_latent_wave
 from .model import MODELS, PRESETS, LatentModel, build_model, parameter_count
 from .node import NODE
@@ -17,6 +17,7 @@ from .windows import Normalization, WindowDataset
 __all__ = [
     "generate_dataset",
     "dataset_files",
+    "first_episodes",
     "read_episode",
     "WindowDataset",
     "Normalization",

@@ -33,6 +33,7 @@ __all__ = [
     "dataset_files",
     "read_episode",
     "read_holds",
+    "first_episodes",
     "DATASET_VERSION",
     "POLICIES",
     "check_policy",
@@ -489,6 +490,60 @@ def dataset_files(folder) -> list[Path]:
                 if f.attrs[k] != spec[k]:
                     raise ValueError(f"{s} does not match {meta}: {k} = {f.attrs[k]!r} there, {spec[k]!r} here")
     return shards
+
+
+def first_episodes(source, out, episodes: int) -> list[Path]:
+    """The first ``episodes`` episodes of the dataset ``source`` as a dataset folder of their own, ``out``.
+
+    What a shorter run of the same generation would have bought: episode ``e`` of a dataset depends
+    on its layout stream, seed and policy and (a descent chain) on the chain's earlier episodes, never
+    on the episodes after it, so the first ``n`` episodes of a dataset are the dataset of ``n``
+    episodes (a learning curve's nested budgets, without generating them again). ``out``'s
+    ``dataset.json`` is ``source``'s with ``episodes = n`` and ``first_of`` naming the source; its
+    shards keep the source's sharding. An existing ``out`` of the same source and size is left as it is.
+
+    Args:
+        source: a finished dataset folder.
+        out: the new folder.
+        episodes: how many, in [1, the source's episodes].
+
+    Returns:
+        the shard paths of ``out``.
+    """
+    source, out = Path(source), Path(out)
+    shards = dataset_files(source)
+    spec = json.loads((source / "dataset.json").read_text())
+    total = int(spec["episodes"])
+    if isinstance(episodes, bool) or not isinstance(episodes, numbers.Integral) or not 1 <= episodes <= total:
+        raise ValueError(f"episodes must be an integer in [1, {total}] (the episodes of {source}); got {episodes!r}")
+    spec = dict(spec, episodes=int(episodes), first_of=str(source.resolve()))
+    spec.pop("generation_wall_s", None)  # the time of the whole source, not of these episodes
+    meta = out / "dataset.json"
+    if meta.exists():
+        old = json.loads(meta.read_text())
+        if {k: old.get(k) for k in ("episodes", "first_of")} != {k: spec[k] for k in ("episodes", "first_of")}:
+            raise ValueError(
+                f"{out} holds another dataset (episodes {old.get('episodes')!r}, first_of {old.get('first_of')!r}); "
+                "choose another folder"
+            )
+        return dataset_files(out)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for w, path in enumerate(shards):
+        dest = _shard_path(out, w)
+        tmp = dest.with_name(dest.name + f".{os.getpid()}.tmp")
+        with h5py.File(path, "r") as src, h5py.File(tmp, "w") as f:
+            kept = [int(e) for e in src.attrs["episodes"] if int(e) < episodes]
+            for k, v in src.attrs.items():
+                f.attrs[k] = v
+            f.attrs["episodes"] = np.asarray(kept, dtype=np.int64)
+            f.attrs["first_of"] = str(path.resolve())
+            for e in kept:
+                src.copy(src[f"episode_{e:05d}"], f, name=f"episode_{e:05d}")
+        os.replace(tmp, dest)
+        written.append(dest)
+    meta.write_text(json.dumps(spec, indent=2))  # last: a folder with its dataset.json is finished
+    return written
 
 
 def read_episode(path, episode: int) -> dict:

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import control
-from learning.datasets import dataset_files, generate_dataset, read_episode, read_holds
+from learning import WindowDataset
+from learning.datasets import dataset_files, first_episodes, generate_dataset, read_episode, read_holds
 
 MINIMUM = np.array([5.0, -3.0])  # P1's one centre
 
@@ -131,6 +132,30 @@ def test_a_descent_dataset_chains_its_episodes_on_the_fdtd(tmp_path):
         assert second["values"][0] == pytest.approx(ep[column][8:10].mean(), rel=1e-12)
         assert second["kinds"][0] == "incumbent" and set(second["kinds"][1:]) <= {"candidate", "restart"}
     assert len(dataset_files(tmp_path / "d")) == 2
+
+
+def test_the_first_episodes_of_a_descent_set_are_the_shorter_set(tmp_path):
+    # a learning curve's nested budgets: the first 2 of 4 episodes, cut from the longer set, are the
+    # 2-episode set generated afresh (each chain's episodes depend only on the chain's earlier ones)
+    long = dict(policy="descent", policy_options=DESCENT, **TINY)
+    generate_dataset("P1", tmp_path / "four", 4, workers=2, **long)
+    generate_dataset("P1", tmp_path / "two", 2, workers=2, **long)
+    cut = first_episodes(tmp_path / "four", tmp_path / "cut", 2)
+    fresh = dataset_files(tmp_path / "two")
+    for e in (0, 1):
+        a, b = read_episode(cut[e], e), read_episode(fresh[e], e)
+        for k in a:
+            np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+        np.testing.assert_array_equal(read_holds(cut[e], e)["values"], read_holds(fresh[e], e)["values"])
+    # the cut folder is a dataset of 2 episodes: generation resumes it without running the FDTD
+    assert generate_dataset("P1", tmp_path / "cut", 2, workers=2, **long) == cut
+    assert WindowDataset(tmp_path / "cut", horizon=4).episodes() == [0, 1]
+    assert first_episodes(tmp_path / "four", tmp_path / "cut", 2) == cut  # done already: left as it is
+    with pytest.raises(ValueError, match="another dataset"):
+        first_episodes(tmp_path / "four", tmp_path / "cut", 3)
+    for bad in (0, 5, 2.5):
+        with pytest.raises(ValueError, match=r"episodes must be an integer in \[1, 4\]"):
+            first_episodes(tmp_path / "four", tmp_path / f"bad{bad}", bad)
 
 
 @pytest.mark.parametrize(
