@@ -11,6 +11,7 @@ towards the centre on a circle (the disc is a hole of ``D``).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -77,10 +78,18 @@ class BoundaryQuadrature:
         return len(self.weights)
 
 
+@functools.lru_cache(maxsize=64)
+def _legendre(nodes: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes and weights on [-1, 1], computed once per order (read-only)."""
+    x, w = np.polynomial.legendre.leggauss(nodes)
+    x.flags.writeable = w.flags.writeable = False
+    return x, w
+
+
 def _gauss_panels(lo: float, hi: float, panel: float, nodes: int) -> tuple[np.ndarray, np.ndarray]:
     """Composite Gauss-Legendre nodes and weights on [lo, hi], panels no longer than ``panel``."""
     n_panels = max(1, int(math.ceil((hi - lo) / panel)))
-    x, w = np.polynomial.legendre.leggauss(nodes)
+    x, w = _legendre(int(nodes))
     edges = np.linspace(lo, hi, n_panels + 1)
     half = 0.5 * np.diff(edges)
     mid = 0.5 * (edges[1:] + edges[:-1])
