@@ -106,6 +106,7 @@ def figure(table: pd.DataFrame, path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     cells = table[["config", "task"]].drop_duplicates().sort_values(["task", "config"], ascending=[False, True])
     fig, axes = plt.subplots(1, len(cells), figsize=(3.6 * len(cells), 3.4), squeeze=False)
@@ -122,13 +123,18 @@ def figure(table: pd.DataFrame, path: Path) -> None:
                 capsize=3,
                 label=f"{label} (goal search on the model)",
             )
-        s = cell[cell.model == "aem"].sort_values("fdtd_episodes")
-        ax.plot(s.fdtd_episodes, s.search, "k--s", label="model-free search (descent chains' best)")
+        s = cell[cell.model == "aem"].sort_values("fdtd_episodes")  # at its own episodes (<= the models')
+        ax.plot(s.search_episodes, s.search, "k--s", label="model-free search (descent chains' best)")
         ax.axhline(1.0, color="0.5", lw=0.8)
         goal = 1.5 if task == "suppress" else 0.85
         ax.axhline(goal, color="tab:red", lw=0.8, ls=":", label=f"goal ({goal}x)")
         if task == "suppress":
             ax.set_yscale("log")
+            ax.yaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+            ax.yaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+            top = 1.15 * float(cell.high.max())
+            ax.set_yticks([t for t in (1, 1.5, 2, 3, 5, 10, 20, 50) if t <= top])
+            ax.set_ylim(min(0.8, 0.9 * float(cell.low.min())), top)
         ax.set_title(f"{config} {task}")
         ax.set_xlabel("FDTD episodes behind a model")
         ax.set_ylabel("T-matrix value / optimum")
