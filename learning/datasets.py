@@ -542,7 +542,9 @@ def first_episodes(source, out, episodes: int) -> list[Path]:
                 src.copy(src[f"episode_{e:05d}"], f, name=f"episode_{e:05d}")
         os.replace(tmp, dest)
         written.append(dest)
-    meta.write_text(json.dumps(spec, indent=2))  # last: a folder with its dataset.json is finished
+    tmp = meta.with_name(meta.name + f".{os.getpid()}.tmp")  # last, atomically: a folder with it is finished
+    tmp.write_text(json.dumps(spec, indent=2))
+    os.replace(tmp, meta)
     return written
 
 

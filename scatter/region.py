@@ -89,7 +89,7 @@ def _legendre(nodes: int) -> tuple[np.ndarray, np.ndarray]:
 def _gauss_panels(lo: float, hi: float, panel: float, nodes: int) -> tuple[np.ndarray, np.ndarray]:
     """Composite Gauss-Legendre nodes and weights on [lo, hi], panels no longer than ``panel``."""
     n_panels = max(1, int(math.ceil((hi - lo) / panel)))
-    x, w = _legendre(int(nodes))
+    x, w = _legendre(nodes)
     edges = np.linspace(lo, hi, n_panels + 1)
     half = 0.5 * np.diff(edges)
     mid = 0.5 * (edges[1:] + edges[:-1])

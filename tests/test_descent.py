@@ -135,24 +135,28 @@ def test_a_descent_dataset_chains_its_episodes_on_the_fdtd(tmp_path):
 
 
 def test_the_first_episodes_of_a_descent_set_are_the_shorter_set(tmp_path):
-    # a learning curve's nested budgets: the first 2 of 4 episodes, cut from the longer set, are the
-    # 2-episode set generated afresh (each chain's episodes depend only on the chain's earlier ones)
+    # a learning curve's nested budgets: the first 3 of 4 episodes, cut from the longer set, are the
+    # 3-episode set generated afresh; episode 2 goes on from chain 0's episode 0, so the cut keeps a
+    # chain's continuation (each chain's episodes depend only on the chain's earlier ones)
     long = dict(policy="descent", policy_options=DESCENT, **TINY)
     generate_dataset("P1", tmp_path / "four", 4, workers=2, **long)
-    generate_dataset("P1", tmp_path / "two", 2, workers=2, **long)
-    cut = first_episodes(tmp_path / "four", tmp_path / "cut", 2)
-    fresh = dataset_files(tmp_path / "two")
-    for e in (0, 1):
-        a, b = read_episode(cut[e], e), read_episode(fresh[e], e)
+    generate_dataset("P1", tmp_path / "three", 3, workers=2, **long)
+    cut = first_episodes(tmp_path / "four", tmp_path / "cut", 3)
+    fresh = dataset_files(tmp_path / "three")
+    for e in (0, 1, 2):
+        a, b = read_episode(cut[e % 2], e), read_episode(fresh[e % 2], e)
         for k in a:
             np.testing.assert_array_equal(a[k], b[k], err_msg=k)
-        np.testing.assert_array_equal(read_holds(cut[e], e)["values"], read_holds(fresh[e], e)["values"])
-    # the cut folder is a dataset of 2 episodes: generation resumes it without running the FDTD
-    assert generate_dataset("P1", tmp_path / "cut", 2, workers=2, **long) == cut
-    assert WindowDataset(tmp_path / "cut", horizon=4).episodes() == [0, 1]
-    assert first_episodes(tmp_path / "four", tmp_path / "cut", 2) == cut  # done already: left as it is
+        ha, hb = read_holds(cut[e % 2], e), read_holds(fresh[e % 2], e)
+        assert ha["chain"] == hb["chain"]
+        for k in ("states", "values", "kinds", "accepted"):
+            np.testing.assert_array_equal(ha[k], hb[k], err_msg=k)
+    # the cut folder is a dataset of 3 episodes: generation resumes it without running the FDTD
+    assert generate_dataset("P1", tmp_path / "cut", 3, workers=2, **long) == cut
+    assert WindowDataset(tmp_path / "cut", horizon=4).episodes() == [0, 1, 2]
+    assert first_episodes(tmp_path / "four", tmp_path / "cut", 3) == cut  # done already: left as it is
     with pytest.raises(ValueError, match="another dataset"):
-        first_episodes(tmp_path / "four", tmp_path / "cut", 3)
+        first_episodes(tmp_path / "four", tmp_path / "cut", 2)
     for bad in (0, 5, 2.5):
         with pytest.raises(ValueError, match=r"episodes must be an integer in \[1, 4\]"):
             first_episodes(tmp_path / "four", tmp_path / f"bad{bad}", bad)

@@ -45,7 +45,7 @@ def main():
             folder.mkdir(parents=True, exist_ok=True)
             for k in args.seeds:
                 link = folder / f"seed{k}"
-                if not link.exists():
+                if not link.is_symlink() and not link.exists():
                     link.symlink_to((args.data / config / f"seed{k}").resolve(), target_is_directory=True)
             if b:
                 source = args.data / config / f"descent{DESCENT['seed']}"

@@ -6,8 +6,9 @@ and the descent chains' own curve (docs/experiments/descent/search_curve.csv: th
 task's chains measured after the set's first N episodes, its T-matrix value over the optimum's).
 The x axis is the FDTD episodes behind one trained model: its seed's 48 travel-hold episodes plus
 the b descent episodes. The model-free search is read at the same count of the descent set's
-episodes (48 + b: the chains' best after that many), or at its last, 192, where the set ends
-before (then it had fewer episodes than the models: the comparison favours the models).
+episodes (48 + b: the chains' best after that many; the curve's last point at or before it, 192
+where the set ends sooner: then the search had fewer episodes than the models, which the comparison
+favours).
 
 Per cell, model and budget: the mean over training seeds x start layouts with its 95 % interval
 (``studies.intervals.ratio_interval``: layouts by bootstrap, seeds by Student's t), and the paired
