@@ -1,7 +1,8 @@
 """The MPC table of the pairs models against the shipped models' re-based table, paired.
 
 Both tables ran the protocol's 12 test layouts x 3 training seeds (the same layouts, the same
-training-seed index); per cell and method the ratio of means new / shipped with its 95 % interval
+training-seed index; a ``--new`` table of fewer layouts is paired with the same layouts of
+``--shipped``); per cell and method the ratio of means new / shipped with its 95 % interval
 (``studies.intervals.ratio_interval``: layouts by bootstrap, seeds by Student's t), and each one's
 ratio to the reference optimum (the same reference in both).
 
@@ -34,7 +35,7 @@ def main():
     new, old = pd.read_csv(args.new), pd.read_csv(args.shipped)
     rows = []
     for (config, task, method), g in new[new.method.isin(["aem", "node"])].groupby(["config", "task", "method"]):
-        o = old[(old.config == config) & (old.task == task) & (old.method == method)]
+        o = old[(old.config == config) & (old.task == task) & (old.method == method) & old.seed.isin(g.seed)]
         opt = float(new[(new.config == config) & (new.task == task) & (new.method == "optimum")].metric.iloc[0])
         ri = ratio_interval(grid(g), grid(o))
         rows.append(
