@@ -29,8 +29,9 @@ import numpy as np
 import pandas as pd
 
 from studies.intervals import ratio_interval
+from studies.table1 import _QUICK
 
-TRAVEL_HOLD = 48  # episodes of each training seed's own travel-hold set (studies.table1._QUICK)
+TRAVEL_HOLD = _QUICK["data"]["episodes"]  # each training seed's own travel-hold set: the recipe's, one owner
 MODELS = {"aem": "AEM", "node": "NODE"}
 
 
