@@ -1,8 +1,10 @@
 """A designer's first call: solve + TSCS + full gradient of a large lattice with the library's defaults.
 
 Rigid cylinders r = 0.3 m on a square lattice of pitch 1 m, a plane wave at 1 kHz, called as a new
-user would: ``scatter.tscs_and_gradient(cyl, src, 1000.0, medium)``, no order, no method, no
-options (issue 29). Each size runs in a fresh process (its peak resident memory, ``ru_maxrss``, is
+user would: ``scatter.tscs_gradient(scatter.solve(cyl, src, 1000.0, medium))``, no order, no
+method, no options (issue 29): what ``scatter.tscs_and_gradient(cyl, src, 1000.0, medium)`` does,
+in two steps so that the solution's method, product and GMRES iterations can be read. Each size
+runs in a fresh process (its peak resident memory, ``ru_maxrss``, is
 its own, and the compiled kernels' first-call compilation is counted: a designer pays it), under a
 wall-clock limit; a size that does not finish, or that fails (a ``MemoryError``, a GMRES that stops
 short), is reported as such with its message. The figures are from one run of this script.
@@ -40,13 +42,18 @@ centers = np.stack(np.meshgrid(x, x), axis=-1).reshape(-1, 2)[:m]
 cyl = scatter.Cylinders(centers, 0.3, "rigid")
 src, medium = scatter.PlaneWave(), scatter.Medium(1531.0, 1000.0)
 t = time.perf_counter()
-sigma, dc, dr = scatter.tscs_and_gradient(cyl, src, 1000.0, medium)
+sol = scatter.solve(cyl, src, 1000.0, medium)
+sigma, dc, dr = scatter.tscs_gradient(sol)
 total = time.perf_counter() - t
-orders = scatter.truncation.default_orders(cyl, src, medium.wavenumber(1000.0), medium=medium)
-unknowns = int(np.sum(2 * orders + 1))
+system = sol.system
+orders = system.orders
+its = sol.iterations or {}
 print(json.dumps(dict(M=m, status="ok", total_s=total, import_and_setup_s=t - t0, tscs_m=sigma,
-                      order_min=int(orders.min()), order_max=int(orders.max()), unknowns=unknowns,
-                      method=scatter.solvers.choose_method(cyl, orders),
+                      order_min=int(orders.min()), order_max=int(orders.max()), unknowns=int(system.flat.size),
+                      method=system.method, product=("fmm" if getattr(system, "fmm", None) is not None else
+                                                     "direct" if system.method == "iterative" else ""),
+                      iterations=its.get("solve"), adjoint_iterations=its.get("adjoint 1"),
+                      timings=system.timings,
                       peak_rss_gb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20)))
 """
 
@@ -71,18 +78,23 @@ def markdown(table: pd.DataFrame, machine: str) -> str:
     lines = [
         f"Written by `python benchmarks/bench_designer.py` at commit `{head[:7]}`{' (uncommitted changes)' if dirty else ''} "
         f"on {time.strftime('%Y-%m-%d')} ({machine}); one process per size, the library's defaults "
-        "(`scatter.tscs_and_gradient(cyl, src, 1000.0, medium)`), compilation included.",
+        "(`scatter.tscs_gradient(scatter.solve(cyl, src, 1000.0, medium))`, which is "
+        "`scatter.tscs_and_gradient(cyl, src, 1000.0, medium)`), compilation included.",
         "",
-        "| M | status | method | orders | unknowns | solve + TSCS + gradient (s) | peak memory (GB) |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        "| M | status | method | product | orders | unknowns | GMRES iterations (solve / adjoint) "
+        "| solve + TSCS + gradient (s) | peak memory (GB) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in table.to_dict("records"):
         orders = "" if pd.isna(r.get("order_min")) else f"{int(r['order_min'])}-{int(r['order_max'])}"
         unknowns = "" if pd.isna(r.get("unknowns")) else f"{int(r['unknowns']):,}"
         mem = "" if pd.isna(r.get("peak_rss_gb")) else f"{r['peak_rss_gb']:.2f}"
         total = "" if pd.isna(r.get("total_s")) else f"{r['total_s']:.1f}"
+        its = "" if pd.isna(r.get("iterations")) else f"{int(r['iterations'])} / {int(r['adjoint_iterations'])}"
+        method = "" if pd.isna(r.get("method")) else r["method"]
+        product = "" if pd.isna(r.get("product")) else r["product"]
         lines.append(
-            f"| {r['M']:,} | {r['status']} | {r.get('method') or ''} | {orders} | {unknowns} | {total} | {mem} |"
+            f"| {r['M']:,} | {r['status']} | {method} | {product} | {orders} | {unknowns} | {its} | {total} | {mem} |"
         )
     return "\n".join(lines)
 

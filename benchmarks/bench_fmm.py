@@ -1,17 +1,18 @@
-"""Where would a fast multipole summation pay? One matrix-free translation product of the iterative
-solver (``scatter._translation_kernels.translate``: every pair's ``S_jl b_l``, O(M^2 N^2)) against one
-call of pyfmmlib's 2D Helmholtz FMM (``hfmm2dparttarg``, FMMLIB2D) in the proxy-circle form such a
-product would take: ``P`` equivalent charges on a circle in each cylinder and ``P`` check points around
-each (``P = 32`` for order ``N = 7``: the representation's aliasing error on the nearest neighbour's
-check circle is about ``(0.3 / 0.7)^32 ~ 1e-12`` at spacing 1 m), so ``M P`` sources and targets.
-The FMM's conversions (coefficients to charges, check values to local coefficients by FFT, the self
-term) are O(M P N) and left out: the figure is a lower bound on the FMM product's cost.
+"""The fast multipole product against the direct one: one translation product of the iterative
+solver (every pair's ``S_jl b_l``), by ``scatter._translation_kernels.translate`` (O(M^2 N^2)) and by
+``scatter._fmm.FMMProduct`` (``product="fmm"``, O(M)), with the FMM's error in the solver's balanced
+norm; and, if pyfmmlib is installed, one call of its 2D Helmholtz FMM (``hfmm2dparttarg``,
+FMMLIB2D) in the proxy-circle form a product through it would take: ``P`` equivalent charges on a
+circle in each cylinder and ``P`` check points around each (``P = 32`` for order ``N = 7``: the
+representation's aliasing error on the nearest neighbour's check circle is about
+``(0.3 / 0.7)^32 ~ 1e-12`` at spacing 1 m), so ``M P`` sources and targets; its conversions
+(coefficients to charges, check values to local coefficients) are left out: a lower bound.
 
-Same lattice as ``bench_iterative.py`` (rigid r = 0.3 m, spacing 1 m, 1 kHz, order 7), one thread
-each, both in this process (ratios measured in one run). Needs ``pip install pyfmmlib`` (not a
-dependency: the solver does not use it, see docs/benchmarks.md).
+Same lattice as ``bench_iterative.py`` (rigid r = 0.3 m, spacing 1 m, 1 kHz), the FMM's tolerance the
+GMRES default (``scatter.iterative.DEFAULT_RTOL``), one thread each, all in this process (ratios
+measured in one run; the FMM's tree and waves are built once per layout and not timed).
 
-    python benchmarks/bench_fmm.py [--sizes 300 1000 3000]
+    python benchmarks/bench_fmm.py [--sizes 300 1000 3000] [--orders 7 12]
 """
 
 from __future__ import annotations
@@ -31,14 +32,15 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from _machine import best_time, describe  # noqa: E402
 
-ORDER, PROXY = 7, 32
+PROXY = 32
 
 
-def case(m: int, iprecs=(1, 2)) -> dict:
-    import pyfmmlib
+def case(m: int, order: int, iprecs=(1,)) -> dict:
+    from scipy import special
 
+    from scatter._fmm import FMMProduct
     from scatter._translation_kernels import translate
-    from scatter.iterative import _pair_hankels
+    from scatter.iterative import DEFAULT_RTOL, _pair_hankels
 
     k = 2 * np.pi * 1000.0 / 1531.0
     side = int(np.ceil(np.sqrt(m)))
@@ -46,45 +48,55 @@ def case(m: int, iprecs=(1, 2)) -> dict:
     centers = np.stack(np.meshgrid(x, x), axis=-1).reshape(-1, 2)[:m]
     h01 = _pair_hankels(centers, k)
     rng = np.random.default_rng(0)
-    b = rng.standard_normal((m, 2 * ORDER + 1)) + 1j * rng.standard_normal((m, 2 * ORDER + 1))
-    translate(centers, h01, k, ORDER, b, False, ORDER)  # compiled before timing
-    row = dict(
-        M=m, proxy_points=m * PROXY, direct_s=best_time(lambda: translate(centers, h01, k, ORDER, b, False, ORDER), 2)
+    n = np.arange(-order, order + 1)
+    b = rng.standard_normal((m, 2 * order + 1)) + 1j * rng.standard_normal((m, 2 * order + 1))
+    b /= np.abs(special.hankel1(n, k * 0.3))  # balanced: each wave of its size on its own surface
+    direct = translate(centers, h01, k, order, b, False, order)  # compiled before timing
+    row = dict(M=m, order=order, direct_s=best_time(lambda: translate(centers, h01, k, order, b, False, order), 2))
+    fmm = FMMProduct(centers, np.full(m, 0.3), k, order, DEFAULT_RTOL)
+    fast = fmm.apply(b)
+    weight = np.abs(special.jv(n, k * 0.3))  # what D T keeps of each output order
+    row.update(
+        fmm_s=best_time(lambda: fmm.apply(b), 2),
+        fmm_error=float(np.abs((fast - direct) * weight).max() / np.abs(direct * weight).max()),
+        fmm_depth=fmm.depth,
+        fmm_orders="/".join(map(str, fmm.orders)),
     )
+    try:
+        import pyfmmlib
+    except ImportError:
+        return row
     ang = 2 * np.pi * np.arange(PROXY) / PROXY
     ring = 0.3 * np.stack([np.cos(ang), np.sin(ang)])
     src = np.ascontiguousarray((centers.T[:, :, None] + ring[:, None, :]).reshape(2, -1))
     trg = np.ascontiguousarray((centers.T[:, :, None] + 1.0001 * ring[:, None, :]).reshape(2, -1))
     q = rng.standard_normal(src.shape[1]) + 0j
-    n = trg.shape[1]
+    npts = trg.shape[1]
     for iprec in iprecs:
 
-        def fmm():
+        def call():
             return pyfmmlib.hfmm2dparttarg(
-                iprec, k, src, 1, q, 0, q, src, 0, 0, 0, n, trg, 1, np.zeros(n, complex), 0,
-                np.zeros((2, n), complex), 0, np.zeros((3, n), complex),
+                iprec, k, src, 1, q, 0, q, src, 0, 0, 0, npts, trg, 1, np.zeros(npts, complex), 0,
+                np.zeros((2, npts), complex), 0, np.zeros((3, npts), complex),
             )  # fmt: skip
 
-        row[f"fmm_iprec{iprec}_s"] = best_time(fmm, 2)
+        row[f"pyfmmlib_iprec{iprec}_s"] = best_time(call, 2)
     return row
 
 
-def main(argv=None) -> pd.DataFrame | None:
+def main(argv=None) -> pd.DataFrame:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", type=int, nargs="+", default=[300, 1000, 3000])
+    ap.add_argument("--orders", type=int, nargs="+", default=[7, 12])
     args = ap.parse_args(argv)
-    try:
-        import pyfmmlib  # noqa: F401
-    except ImportError:
-        print("pyfmmlib is not installed (pip install pyfmmlib): bench_fmm skipped")
-        return None
     print(f"machine: {describe()}")
     rows = []
-    for m in args.sizes:
-        rows.append(case(m))
-        print(rows[-1], flush=True)
+    for order in args.orders:
+        for m in args.sizes:
+            rows.append(case(m, order))
+            print(rows[-1], flush=True)
     table = pd.DataFrame(rows)
-    table["direct / fmm (iprec 1)"] = table.direct_s / table.fmm_iprec1_s
+    table["direct / fmm"] = table.direct_s / table.fmm_s
     print("\n" + table.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     return table
 

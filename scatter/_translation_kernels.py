@@ -56,6 +56,43 @@ def _pair_waves(centers, h01, j, el, k, qmax, hbuf, out):
 
 
 @njit(cache=True, inline="always")
+def wave_scratch(qe, count):
+    """The scratch of :func:`recur_waves` for ``count`` partners: ``hr, hi`` (qe + 2, count),
+    ``zinv, er, ei, pr, pi`` (count,), ``wr, wi`` (2 qe + 1, count)."""
+    hr = np.empty((qe + 2, count))
+    hi = np.empty((qe + 2, count))
+    wr = np.empty((2 * qe + 1, count))
+    wi = np.empty((2 * qe + 1, count))
+    return hr, hi, np.empty(count), np.empty(count), np.empty(count), np.empty(count), np.empty(count), wr, wi
+
+
+@njit(cache=True, inline="always")
+def recur_waves(count, qe, hr, hi, zinv, er, ei, pr, pi, wr, wi):
+    """From ``H_0, H_1`` (rows 0, 1 of ``hr + i hi``), ``1 / (k r)`` and ``e^{i phi}`` (``er + i ei``)
+    of ``count`` partners, with ``pr, pi`` = 1, 0 and ``wr, wi[qe]`` = ``H_0``: the waves
+    ``wr[qe + d] + i wi[qe + d] = H_d e^{i d phi}``, ``d = -qe..qe``, in rows over the partners."""
+    for m in range(1, qe):  # H_{m+1} = (2 m / z) H_m - H_{m-1} (a real factor: conj(H) obeys it too)
+        for el in range(count):
+            f = 2.0 * m * zinv[el]
+            hr[m + 1, el] = f * hr[m, el] - hr[m - 1, el]
+            hi[m + 1, el] = f * hi[m, el] - hi[m - 1, el]
+    sign = 1.0
+    for q in range(1, qe + 1):  # e^{i q phi} by repeated products; H_{-q} e^{-i q phi} = (-1)^q H_q conj(e^{i q phi})
+        sign = -sign
+        for el in range(count):
+            a = pr[el] * er[el] - pi[el] * ei[el]
+            b = pr[el] * ei[el] + pi[el] * er[el]
+            pr[el] = a
+            pi[el] = b
+            hre = hr[q, el]
+            him = hi[q, el]
+            wr[qe + q, el] = hre * a - him * b
+            wi[qe + q, el] = hre * b + him * a
+            wr[qe - q, el] = sign * (hre * a + him * b)
+            wi[qe - q, el] = sign * (him * a - hre * b)
+
+
+@njit(cache=True, inline="always")
 def _row_waves(centers, h01, k, j, qe, conjugate, hr, hi, zinv, er, ei, pr, pi, wr, wi):
     """The waves of row ``j`` over every partner ``l``, by order difference: ``wr[qe + d, l] + i
     wi[qe + d, l] = H~_d(k r_jl) e^{i d phi_jl}`` for ``d = -qe..qe``, with ``H~ = H`` or, if
@@ -81,25 +118,7 @@ def _row_waves(centers, h01, k, j, qe, conjugate, hr, hi, zinv, er, ei, pr, pi, 
         pi[el] = 0.0
         wr[qe, el] = hr[0, el]
         wi[qe, el] = hi[0, el]
-    for m in range(1, qe):  # H_{m+1} = (2 m / z) H_m - H_{m-1} (a real factor: conj(H) obeys it too)
-        for el in range(m_count):
-            f = 2.0 * m * zinv[el]
-            hr[m + 1, el] = f * hr[m, el] - hr[m - 1, el]
-            hi[m + 1, el] = f * hi[m, el] - hi[m - 1, el]
-    sign = 1.0
-    for q in range(1, qe + 1):  # e^{i q phi} by repeated products; H_{-q} e^{-i q phi} = (-1)^q H_q conj(e^{i q phi})
-        sign = -sign
-        for el in range(m_count):
-            a = pr[el] * er[el] - pi[el] * ei[el]
-            b = pr[el] * ei[el] + pi[el] * er[el]
-            pr[el] = a
-            pi[el] = b
-            hre = hr[q, el]
-            him = hi[q, el]
-            wr[qe + q, el] = hre * a - him * b
-            wi[qe + q, el] = hre * b + him * a
-            wr[qe - q, el] = sign * (hre * a + him * b)
-            wi[qe - q, el] = sign * (him * a - hre * b)
+    recur_waves(m_count, qe, hr, hi, zinv, er, ei, pr, pi, wr, wi)
     for q in range(2 * qe + 1):
         wr[q, j] = 0.0
         wi[q, j] = 0.0
@@ -135,15 +154,7 @@ def translate(centers, h01, k, nmax, x, adjoint, low):
     xi = np.ascontiguousarray(x.imag.T)
     y = np.zeros((m_count, w), dtype=np.complex128)
     for j in prange(m_count):
-        hr = np.empty((qe + 1, m_count))
-        hi = np.empty((qe + 1, m_count))
-        zinv = np.empty(m_count)
-        er = np.empty(m_count)
-        ei = np.empty(m_count)
-        pr = np.empty(m_count)
-        pi = np.empty(m_count)
-        wr = np.empty((2 * qe + 1, m_count))
-        wi = np.empty((2 * qe + 1, m_count))
+        hr, hi, zinv, er, ei, pr, pi, wr, wi = wave_scratch(qe, m_count)
         _row_waves(centers, h01, k, j, qe, adjoint, hr, hi, zinv, er, ei, pr, pi, wr, wi)
         n0 = 0
         while n0 + 3 <= w:  # orders n0, n0 + 1, n0 + 2: d = m - n is qe + mm - n0 minus 0, 1, 2
@@ -201,7 +212,9 @@ def coarse_block(centers, h01, k, p, rows, cols, transposed=False):
     in C order; the hierarchical coarse level (:mod:`scatter._hodlr`) compresses it block by block.
 
     Args:
-        centers, h01, k, p: as in :func:`coarse_translations`; rows, cols: cylinder indices (int64).
+        centers, k, p: as in :func:`coarse_translations`; h01: (len(rows), len(cols), 2) ``H_0, H_1``
+            of ``k |c_{rows[a]} - c_{cols[b]}|`` (the block's own, so that no ``M x M`` table is
+            needed); rows, cols: cylinder indices (int64).
     """
     w = 2 * p + 1
     qmax = 2 * p
@@ -217,7 +230,9 @@ def coarse_block(centers, h01, k, p, rows, cols, transposed=False):
             el = cols[b]
             if j == el:
                 continue
-            _pair_waves(centers, h01, j, el, k, qmax, hbuf, wav)
+            dx = centers[j, 0] - centers[el, 0]
+            dy = centers[j, 1] - centers[el, 1]
+            _waves(h01[a, b, 0], h01[a, b, 1], dx, dy, k, qmax, hbuf, wav)
             for n in range(w):
                 for mm in range(w):
                     if transposed:

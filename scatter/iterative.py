@@ -51,33 +51,53 @@ from .medium import Medium
 from .multiple import ScatteringSystem, translation_matrix, unknowns
 from .tmatrix import t_matrix
 
-__all__ = ["IterativeSystem", "CoarseLevel", "GMRESError", "iterative_solve", "DEFAULT_RTOL", "BOX_UNKNOWNS"]
+__all__ = [
+    "IterativeSystem",
+    "CoarseLevel",
+    "GMRESError",
+    "iterative_solve",
+    "DEFAULT_RTOL",
+    "BOX_UNKNOWNS",
+    "PRODUCTS",
+    "FMM_MIN_CYLINDERS",
+]
 
 #: GMRES's relative residual ``||r|| / ||rhs||`` by default: coefficients agree with the dense LU to ~1e-9.
 DEFAULT_RTOL = 1e-11
 DEFAULT_RESTART = 200
 DEFAULT_MAXITER = 2000  # restart cycles (scipy's meaning), not iterations
-#: Unknowns per preconditioner box when ``box="auto"`` (the default): ``round(BOX_UNKNOWNS / W)``
-#: cylinders of mean width ``W = 2 N + 1``, 64 at order 7 as before the rule. Larger boxes cut the
-#: iterations at O(M box W^2) memory, but with the coarse level they matter little: a 1,000-cylinder
-#: lattice at order 7 took 23 iterations with boxes of 64 (0.84 GB in all) and 22 with 128 (1.05 GB);
-#: without it, 324 (0.52 GB), 180 (0.78 GB) and 103 with 256 (1.59 GB). At order 12 (the lattice's
-#: default at order_tol = 1e-10) boxes of 38 cylinders took the same 23 / 24 iterations as 64, with a
-#: peak of 1.00 GB against 1.24 GB (solve + TSCS + gradient, measured once on a loaded machine).
+#: Unknowns per preconditioner box when ``box="auto"`` (the default) and there is no coarse level:
+#: ``round(BOX_UNKNOWNS / W)`` cylinders of mean width ``W = 2 N + 1``. Without a coarse level the
+#: boxes cut the iterations (a 1,000-cylinder lattice at order 7: 324, 180 and 103 with boxes of 64,
+#: 128 and 256, at 0.52, 0.78 and 1.59 GB); with one they change nothing, so ``"auto"`` takes none
+#: there (single cylinders: the T-matrices alone). Measured once each (2026-12-21, the FMM product):
+#: the lattice at M = 1,000, order 7, 23 / 24 iterations (solve / adjoint) with boxes of 64 and
+#: without; at M = 3,000, order 12, 41 / 43 with 960, 480, 240 unknowns per box and without (70, 58,
+#: 55 and 50 s with the gradient); a mixed layout of 1,000 (tests/test_iterative.py's, orders 6-17)
+#: 7 / 7 with 960, 240 and without; a nearly touching lattice (gap 0.05 m, M = 400, order 40) 16 / 16-17.
 BOX_UNKNOWNS = 960
 DEFAULT_BOX = "auto"
 #: The coarse level holds every order ``n`` with ``max_j |T_{j n}| >=`` this (the lattice above:
 #: ``|T_n|`` = 0.65, 0.32, 0.17, 0.012 for n = 0..3, so p = 2; p = 1 left its 180 iterations at 182).
 COARSE_T = 0.05
-#: The most padded unknowns, ``M (2 p + 1)``, of a coarse level factorized densely (its assembly and
-#: LU: 16 bytes each squared, 0.58 GB); above it the level is factorized hierarchically
-#: (:mod:`scatter._hodlr`), its order kept.
-COARSE_MAX_UNKNOWNS = 6000
+#: The most padded unknowns, ``M (2 p + 1)``, of a coarse level factorized densely; above it the
+#: level is factorized hierarchically (:mod:`scatter._hodlr`), its order kept. Measured once each on
+#: the lattice at order 12 (p = 2; 2026-12-21, the FMM product, no boxes), solve + TSCS + gradient:
+#: M = 1,000 (5,000 coarse unknowns) 12.8 s dense against 9.2 s hierarchical (the same 23 / 24
+#: iterations), M = 500 5.4 against 4.6 s, M = 400 (2,000) 2.2 s dense against 2.6 s with one
+#: iteration more.
+COARSE_MAX_UNKNOWNS = 2000
 #: The hierarchical coarse level's relative accuracy per compressed block, and cylinders per leaf
 #: (the M = 1,000 lattice took 23 iterations with 1e-3, 1e-4 and 1e-6, as with the dense LU; at
 #: M = 3,000, 41 with 1e-3 and 1e-6, the factors 385 against 567 MB).
 COARSE_HODLR_TOL = 1e-3
 COARSE_HODLR_LEAF = 128
+#: The translation products by name: every pair summed directly (``O(M^2 N^2)`` per product, an
+#: ``M x M`` table of ``H_0, H_1``) or by the fast multipole method (:mod:`scatter._fmm`, ``O(M)``,
+#: no ``M x M`` table, accurate to the GMRES tolerance); ``product="auto"`` takes the FMM from
+#: :data:`FMM_MIN_CYLINDERS` cylinders.
+PRODUCTS = ("direct", "fmm")
+FMM_MIN_CYLINDERS = 500
 
 
 class GMRESError(RuntimeError):
@@ -109,12 +129,14 @@ class CoarseLevel:
 class IterativeSystem(ScatteringSystem):
     """A multiple-scattering problem solved by GMRES (internal; the public face is :class:`scatter.Solution`).
 
-    ``lu`` and ``translation_waves`` are None: the translations are recomputed on the fly from
-    ``h01`` (M, M, 2), ``H_0, H_1`` of ``k |c_j - c_l|``.
+    ``lu`` and ``translation_waves`` are None: the translations are recomputed on the fly, from
+    ``h01`` (M, M, 2), ``H_0, H_1`` of ``k |c_j - c_l|`` (the direct product), or by ``fmm``
+    (:class:`scatter._fmm.FMMProduct`; ``h01`` None).
     """
 
     method = "iterative"  # (a class attribute, not a field)
     h01: np.ndarray = None
+    fmm: object = None
     blocks: list = None  # (compact indices, LU factors) of each preconditioner box
     coarse: CoarseLevel | None = None
     rtol: float = DEFAULT_RTOL
@@ -130,6 +152,8 @@ class IterativeSystem(ScatteringSystem):
         if not 0 <= low <= self.nmax:  # the compiled loop does not check its bounds
             raise ValueError(f"low must be an order in 0..{self.nmax} (the highest of the system); got {low}")
         centers, padded = self.cylinders.centers, np.ascontiguousarray(padded)
+        if self.fmm is not None:
+            return self.fmm.apply(padded, adjoint, low)
         return translate(centers, self.h01, self.k, self.nmax, padded, adjoint, low)
 
     def _operator(self, adjoint: bool, low: int | None = None) -> LinearOperator:
@@ -234,8 +258,34 @@ class IterativeSystem(ScatteringSystem):
         from ._translation_kernels import translation_gradient
 
         mu = np.ascontiguousarray(mu)
+        if self.fmm is not None:
+            return self._fmm_translation_gradient(mu)
         chunks = max(1, min(len(self.cylinders), 4 * get_num_threads()))  # a few blocks per thread balance the load
         return translation_gradient(self.cylinders.centers, self.h01, self.k, self.nmax, mu, self.scattered, chunks)
+
+    def _fmm_translation_gradient(self, mu: np.ndarray) -> np.ndarray:
+        """The same sums from two products with one order more: since ``grad h_q`` holds
+        ``h_{q -+ 1}`` and ``h_{m-n-1} = h_{m-(n+1)}``, the row part is ``sum_n mu_{jn} (y_{j,n+1} -+
+        y_{j,n-1})`` with ``y = S b``, and the column part ``sum_m b_{jm} (z_{j,m-1} -+ z_{j,m+1})``
+        with ``z = S^T mu = conj(S^H conj(mu))`` (``(S_lj)_{nm} = h_{m-n}(c_l - c_j)``)."""
+        b, nmax, k = self.scattered, self.nmax, self.k
+        y = self.fmm.apply(b, False, nout=nmax + 1)
+        z = np.conj(self.fmm.apply(np.conj(mu), True, nout=nmax + 1))
+        up, down = y[:, 2:], y[:, :-2]  # y_{n+1}, y_{n-1} for n = -nmax..nmax
+        zl, zh = z[:, :-2], z[:, 2:]  # z_{m-1}, z_{m+1}
+        gx = np.sum(mu * (up - down), axis=1) - np.sum(b * (zl - zh), axis=1)
+        gy = np.sum(mu * (up + down), axis=1) - np.sum(b * (zl + zh), axis=1)
+        return np.stack([0.5 * k * gx, 0.5j * k * gy], axis=1)
+
+
+def _block_hankels(centers: np.ndarray, rows: np.ndarray, cols: np.ndarray, k: float) -> np.ndarray:
+    """(len(rows), len(cols), 2) ``H_0, H_1`` of ``k |c_rows - c_cols|`` (a cylinder with itself: 0)."""
+    z = k * np.hypot(*(centers[rows][:, None, :] - centers[cols][None, :, :]).transpose(2, 0, 1))
+    same = z == 0.0
+    z = np.where(same, 1.0, z)
+    out = np.stack([special.j0(z) + 1j * special.y0(z), special.j1(z) + 1j * special.y1(z)], axis=-1)
+    out[same] = 0.0
+    return out
 
 
 def _pair_hankels(centers: np.ndarray, k: float) -> np.ndarray:
@@ -283,12 +333,15 @@ def _boxes(centers: np.ndarray, box: int) -> list[np.ndarray]:
     return sorted(out, key=lambda i: int(i.min()))
 
 
-def _box_size(box, orders: np.ndarray) -> int:
-    """Cylinders per preconditioner box: ``box`` itself, or for ``"auto"`` about :data:`BOX_UNKNOWNS`
-    unknowns' worth at the orders' mean width (at least 1)."""
+def _box_size(box, orders: np.ndarray, coarse: bool = False) -> int:
+    """Cylinders per preconditioner box: ``box`` itself, or for ``"auto"`` 1 (no boxes) where there
+    is a coarse level and otherwise about :data:`BOX_UNKNOWNS` unknowns' worth at the orders' mean
+    width (at least 1)."""
     if isinstance(box, str):
         if box != "auto":
             raise ValueError(f"box must be 'auto' or a positive number of cylinders; got {box!r}")
+        if coarse:
+            return 1
         return max(1, int(round(BOX_UNKNOWNS / float(np.mean(2 * np.asarray(orders) + 1)))))
     if isinstance(box, bool) or not isinstance(box, (int, np.integer)):
         raise ValueError(f"box must be 'auto' or a positive number of cylinders; got {box!r}")
@@ -361,10 +414,13 @@ def _coarse_level(centers, h01, k, tm, orders, flat, p: int) -> CoarseLevel:
     m, nmax = len(centers), int(orders.max())
     width = 2 * nmax + 1
     n = np.arange(-p, p + 1)
+    every = np.arange(m)
     keep = (np.abs(n)[None, :] <= orders[:, None]).ravel()  # (M (2p + 1),) padded in the coarse orders
     padded = ((np.arange(m) * width)[:, None] + (nmax + n)[None, :]).ravel()[keep]  # in the full padding
     unknowns = _compact_positions(m * width, flat)[padded]
     if m * (2 * p + 1) <= COARSE_MAX_UNKNOWNS:
+        if h01 is None:  # the FMM product keeps no table: this level's own, while it is assembled
+            h01 = _block_hankels(centers, every, every, k)
         amat = coarse_translations(centers, h01, k, p)  # S_c transposed, C order: S_c in Fortran order
         amat = (amat if keep.all() else amat[np.ix_(keep, keep)]).T
         return CoarseLevel(p, unknowns, _balanced_lu(amat, padded, tm))
@@ -374,7 +430,8 @@ def _coarse_level(centers, h01, k, tm, orders, flat, p: int) -> CoarseLevel:
     every = bool(keep.all())  # every cylinder holds all the coarse orders: no selection
 
     def kernel(rows, cols):  # S_c between the coarse unknowns of two sets of cylinders
-        out = coarse_block(centers, h01, k, p, rows, cols)
+        block = _block_hankels(centers, rows, cols, k) if h01 is None else h01[np.ix_(rows, cols)]
+        out = coarse_block(centers, block, k, p, rows, cols)
         return out if every else out[np.ix_(keep[rows].ravel(), keep[cols].ravel())]
 
     left = -(tm.hankel_scale * tm.t).ravel()[padded]  # A_c = I + (-(D T)) S_c D^-1
@@ -395,22 +452,30 @@ def iterative_solve(
     maxiter: int = DEFAULT_MAXITER,
     box="auto",
     coarse="auto",
+    product="auto",
 ) -> IterativeSystem:
     """Assemble the balanced system's pieces for ``orders`` (M,) and solve it by GMRES, preconditioned
     by exact solves within spatial boxes of about ``box`` cylinders (1: the single-cylinder blocks only;
     ``"auto"``: about :data:`BOX_UNKNOWNS` unknowns each)
     and a coarse level of the orders ``|n| <= coarse`` of every cylinder (``"auto"``: the strongly
-    scattering orders, module docstring; None: no coarse level)."""
+    scattering orders, module docstring; None: no coarse level), the translations by ``product``
+    (:data:`PRODUCTS`; ``"auto"``: the FMM from :data:`FMM_MIN_CYLINDERS` cylinders, its accuracy
+    ``rtol``)."""
     if not (np.isfinite(rtol) and 0 < rtol < 1):
         raise ValueError(f"the GMRES tolerance rtol must lie in (0, 1); got {rtol}")
-    box = _box_size(box, orders)
-    for name, value in (("restart", restart), ("maxiter", maxiter), ("box", box)):
+    if product == "auto":
+        product = "fmm" if len(cylinders) >= FMM_MIN_CYLINDERS else "direct"
+    if product not in PRODUCTS:
+        raise ValueError(f"unknown product {product!r}; valid products are {sorted(PRODUCTS + ('auto',))}")
+    for name, value in (("restart", restart), ("maxiter", maxiter), ("box", _box_size(box, orders))):
         if int(value) < 1:
             raise ValueError(f"GMRES {name} must be a positive integer; got {value}")
     start = time.perf_counter()
     nmax = int(orders.max())
     tm = t_matrix(cylinders, medium, k, orders)
     active, flat = unknowns(orders)
+    p = _coarse_order(tm, active, orders, coarse)
+    box = _box_size(box, orders, coarse=p is not None)
     scale = tm.hankel_scale.ravel()[flat]
     dt = (tm.hankel_scale * tm.t).ravel()[flat]
     if (
@@ -422,9 +487,14 @@ def iterative_solve(
             f"the multipole orders {orders.tolist()} overflow double precision for these radii and "
             "distances; use a lower order"
         )
-    p = _coarse_order(tm, active, orders, coarse)
     a = source.coefficients(cylinders.centers, k, nmax)
-    h01 = _pair_hankels(cylinders.centers, k)
+    fmm, h01 = None, None
+    if product == "fmm":
+        from ._fmm import FMMProduct
+
+        fmm = FMMProduct(cylinders.centers, cylinders.radii, k, nmax, tol=float(rtol))
+    else:
+        h01 = _pair_hankels(cylinders.centers, k)
     system = IterativeSystem(
         cylinders=cylinders,
         source=source,
@@ -441,6 +511,7 @@ def iterative_solve(
         scattered=None,
         exciting=None,
         h01=h01,
+        fmm=fmm,
         blocks=_box_blocks(cylinders.centers, k, tm, active, flat, int(box)) if int(box) > 1 else [],
         coarse=None if p is None else _coarse_level(cylinders.centers, h01, k, tm, orders, flat, p),
         rtol=float(rtol),

@@ -12,7 +12,15 @@ from .medium import Medium
 from .multiple import assemble_and_solve
 from .solution import Solution
 from .sources import Source
-from .truncation import DEFAULT_TOL, _check_tol, default_orders, estimated_error
+from .truncation import (
+    CHECK_SAMPLE,
+    DEFAULT_TOL,
+    _check_tol,
+    a_posteriori_error,
+    default_orders,
+    estimated_error,
+    untrusted,
+)
 
 __all__ = ["solve", "SOLVERS", "resolve_orders", "choose_method", "AUTO_DENSE_UNKNOWNS"]
 
@@ -150,4 +158,33 @@ def solve(
         raise ValueError(f"unknown method {method!r}; valid methods are {sorted(SOLVERS)}")
     positive_scalar("frequency", frequency, "Hz")
     _check_problem(cylinders, source, medium)
-    return SOLVERS[method](cylinders, source, float(frequency), medium, order=order, **options)
+    solution = SOLVERS[method](cylinders, source, float(frequency), medium, order=order, **options)
+    if order is None and method != "fdtd":
+        _check_truncation(solution, options.get("order_tol"))
+    return solution
+
+
+#: The a-posteriori check warns above this multiple of ``order_tol``.
+CHECK_FACTOR = 10.0
+
+
+def _check_truncation(solution: Solution, order_tol) -> None:
+    """Where the automatic orders' a-priori estimate is not trusted (:func:`scatter.truncation.untrusted`:
+    the order cap, a line source within 1.5 radii of a centre), measure the error one order past
+    them (:func:`scatter.truncation.a_posteriori_error`) and warn above ``CHECK_FACTOR x order_tol``."""
+    system = solution.system
+    tol = DEFAULT_TOL if order_tol is None else float(order_tol)
+    idx = untrusted(system.cylinders, system.source, system.orders)[:CHECK_SAMPLE]
+    if idx.size == 0:
+        return
+    err = a_posteriori_error(solution, idx)
+    worst = int(np.argmax(err))
+    if err[worst] > CHECK_FACTOR * tol:
+        j = int(idx[worst])
+        warnings.warn(
+            f"a-posteriori truncation check: cylinder {j} (order {int(system.orders[j])}) leaves a relative error "
+            f"{err[worst]:.2g} one order past its own, above {CHECK_FACTOR:g} x order_tol = {CHECK_FACTOR * tol:g}: "
+            "pass a higher order for it (order= with one value per cylinder)",
+            RuntimeWarning,
+            stacklevel=3,
+        )

@@ -48,6 +48,8 @@ from .cylinders import Cylinders
 __all__ = [
     "default_orders",
     "estimated_error",
+    "a_posteriori_error",
+    "untrusted",
     "size_order",
     "singularity_distance",
     "neighbour_distance",
@@ -208,6 +210,84 @@ def estimated_error(cylinders: Cylinders, source, k: float, orders, *, medium) -
     # nothing to truncate
     with np.errstate(over="ignore", invalid="ignore"):
         return np.where(np.isneginf(ref) | np.isneginf(tail), 0.0, np.exp(tail - ref))
+
+
+#: The estimate is not trusted (module docstring; docs/results/truncation) at the order cap, and
+#: where the line source is closer to a cylinder's centre than this many radii.
+UNTRUSTED_SOURCE_RADII = 1.5
+#: Cylinders an a-posteriori check takes at most (those with the largest a-priori estimates).
+CHECK_SAMPLE = 64
+
+
+def untrusted(cylinders: Cylinders, source, orders) -> np.ndarray:
+    """Indices of the cylinders whose a-priori estimate cannot be trusted: at :data:`MAX_ORDER`, or
+    within :data:`UNTRUSTED_SOURCE_RADII` radii of a singular point of the source."""
+    orders = np.asarray(orders)
+    singular = np.asarray(source.singular_points(), float).reshape(-1, 2)
+    close = np.zeros(len(cylinders), bool)
+    if len(singular):
+        dist = np.linalg.norm(cylinders.centers[:, None, :] - singular[None], axis=-1).min(axis=1)
+        close = dist < UNTRUSTED_SOURCE_RADII * cylinders.radii
+    return np.flatnonzero(close | (orders >= MAX_ORDER))
+
+
+def a_posteriori_error(solution, cylinders=None) -> np.ndarray:
+    """The truncation error a solved layout left, measured one order past each cylinder's own.
+
+    For cylinder ``j`` truncated at ``N_j``, the first neglected scattered coefficients are
+    ``b_{j,n} = T_{j,n} e_{j,n}`` at ``n = +-(N_j + 1)``, with ``e`` the solved exciting field's
+    coefficients there (the incident ones plus every other cylinder's translated waves, Graf's
+    theorem, DLMF 10.23.7: one order more than the solve held); weighted as the a-priori estimate
+    is, ``max(1, |H_n(k s_j)|) max(1, n / (k a_j))``, relative to ``max_m |b_{j,m}|``: what the
+    estimate ``e_j(n)`` of the module docstring predicts, with the field's true amplitude in place of
+    ``|H_n(k rho_j)|``.
+
+    Args:
+        solution: a :class:`scatter.Solution` (any frequency-domain method).
+        cylinders: indices of the cylinders to check (default: the :data:`CHECK_SAMPLE` with the
+            largest a-priori estimates, and every :func:`untrusted` one among them first).
+
+    Returns:
+        (len(cylinders),) the relative errors, in the order of ``cylinders``.
+    """
+    from .bessel import outgoing_waves
+    from .tmatrix import t_matrix
+
+    system = solution.system
+    cyl, k, orders = system.cylinders, system.k, np.asarray(system.orders)
+    m = len(cyl)
+    if cylinders is None:
+        est = estimated_error(cyl, system.source, k, orders, medium=system.medium)
+        first = untrusted(cyl, system.source, orders)
+        ranked = np.argsort(-est, kind="stable")
+        cylinders = np.concatenate([first, ranked[~np.isin(ranked, first)]])[:CHECK_SAMPLE]
+    idx = np.asarray(cylinders, dtype=int).reshape(-1)
+    if idx.size and (idx.min() < 0 or idx.max() >= m):
+        raise ValueError(f"cylinders must be indices in 0..{m - 1}; got {cylinders!r}")
+    nmax = int(orders.max())
+    b = system.scattered  # (M, 2 nmax + 1)
+    top = np.zeros(m, dtype=int)
+    top[idx] = orders[idx] + 1
+    tm = t_matrix(cyl, system.medium, k, top)
+    out = np.empty(idx.size)
+    near = neighbour_distance(cyl)
+    for i, j in enumerate(idx):
+        n1 = int(orders[j]) + 1
+        q = np.arange(-nmax, nmax + 1)
+        excite = system.source.coefficients(cyl.centers[j : j + 1], k, n1)[0, [0, -1]]  # orders -n1, n1
+        others = np.flatnonzero(np.arange(m) != j)
+        if others.size:
+            waves = outgoing_waves(cyl.centers[j] - cyl.centers[others], k, nmax + n1)  # h_d, d = -(nmax+n1)..
+            mid = nmax + n1
+            for s_i, n in enumerate((-n1, n1)):
+                excite[s_i] += np.sum(waves[:, mid + q - n] * b[others])
+        t_n = tm.t[j, [tm.t.shape[1] // 2 - n1, tm.t.shape[1] // 2 + n1]]
+        lost = np.abs(t_n * excite).max()
+        with np.errstate(over="ignore"):
+            reach = max(1.0, float(np.abs(special.hankel1(n1, k * near[j])))) if np.isfinite(near[j]) else 1.0
+        ref = np.abs(b[j]).max()
+        out[i] = 0.0 if ref == 0 else lost * reach * max(1.0, n1 / (k * cyl.radii[j])) / ref
+    return out
 
 
 def _check_tol(tol: float) -> float:

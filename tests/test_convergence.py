@@ -130,3 +130,51 @@ def test_an_explicit_order_below_the_asked_tolerance_is_warned_with_its_estimate
             estimated_error(cyl, src, k, bad, medium=water)
     with pytest.raises(ValueError, match=r"order_tol must be a number in \(0, 1\); got 1.5"):
         scatter.solve(cyl, src, frequency, water, order_tol=1.5)
+
+
+@pytest.mark.parametrize("case", ["close line source", "lattice"])
+@pytest.mark.parametrize("tol", [1e-6, 1e-8])
+def test_the_a_posteriori_error_bounds_the_truncation_error_within_100x(case, tol, water, frequency):
+    """One order past the automatic ones, from the solved field: at least the coefficients' true
+    error against a solve 12 orders higher, and at most 100x it (measured 2.5-40x on these cases,
+    which also hold the a-priori estimate within 5x of it)."""
+    from scatter.truncation import a_posteriori_error, default_orders, estimated_error
+
+    if case == "lattice":
+        c = np.stack(np.meshgrid(np.arange(5.0), np.arange(5.0)), -1).reshape(-1, 2)
+        cyl, src = layout(c, np.full(25, 0.3), "rigid"), scatter.PlaneWave()
+    else:  # a line source 0.1 m from the surface of a cylinder of radius 0.3 m
+        cyl = layout([[0.0, 0.0], [1.5, 0.3], [-0.2, 1.4]], [0.3, 0.3, 0.3], "rigid")
+        src = scatter.LineSource([0.4, 0.0])
+    k = water.wavenumber(frequency)
+    high = default_orders(cyl, src, k, 1e-10, medium=water) + 12
+    ref = scatter.solve(cyl, src, frequency, water, order=high, method="tmatrix").system.scattered
+    sol = scatter.solve(cyl, src, frequency, water, order_tol=tol, method="tmatrix")
+    b = sol.system.scattered
+    nr, n = (ref.shape[1] - 1) // 2, (b.shape[1] - 1) // 2
+    true = np.abs(b - ref[:, nr - n : nr + n + 1]).max() / np.abs(ref).max()
+    measured = a_posteriori_error(sol).max()
+    assert true <= measured <= 100 * true, (true, measured)
+    prior = estimated_error(cyl, src, k, sol.system.orders, medium=water).max()
+    assert 0.2 * measured <= prior <= 5 * measured, (prior, measured)
+
+
+def test_the_a_posteriori_check_warns_where_the_order_cap_binds(water, frequency, monkeypatch):
+    """A nearly touching pair with the cap lowered to 10 orders: the automatic orders stop there, the
+    check measures the error one order past them and warns with it; a layout the estimate can be
+    trusted on is not checked; bad indices are refused."""
+    import warnings
+
+    import scatter.truncation as truncation
+    from scatter.truncation import a_posteriori_error
+
+    monkeypatch.setattr(truncation, "MAX_ORDER", 10)
+    pair = layout([[0.0, 0.0], [0.62, 0.0]], [0.3, 0.3], "rigid")
+    with pytest.warns(RuntimeWarning, match=r"a-posteriori truncation check: cylinder \d \(order 10\) leaves"):
+        sol = scatter.solve(pair, scatter.PlaneWave(), frequency, water, order_tol=1e-8)
+    assert (sol.system.orders == 10).all() and a_posteriori_error(sol).max() > 1e-7
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        scatter.solve(layout([[0.0, 0.0], [3.0, 0.0]], [0.3, 0.3], "rigid"), scatter.PlaneWave(), frequency, water)
+    with pytest.raises(ValueError, match=r"cylinders must be indices in 0..1"):
+        a_posteriori_error(sol, [2])

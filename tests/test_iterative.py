@@ -230,7 +230,8 @@ def test_coarse_translations_are_reciprocal():
     h01 = _pair_hankels(cyl.centers, k)
     a, b, p = np.array([0, 3, 4, 7]), np.array([1, 2, 5, 6, 8, 9, 10]), 2
     w = 2 * p + 1
-    sab, sba = coarse_block(cyl.centers, h01, k, p, a, b), coarse_block(cyl.centers, h01, k, p, b, a)
+    sab = coarse_block(cyl.centers, h01[np.ix_(a, b)], k, p, a, b)
+    sba = coarse_block(cyl.centers, h01[np.ix_(b, a)], k, p, b, a)
     flip = np.diag((-1.0) ** np.arange(-p, p + 1))[::-1]  # (Pi x)_n = (-1)^n x_{-n}, per cylinder
     pa, pb = np.kron(np.eye(a.size), flip), np.kron(np.eye(b.size), flip)
     np.testing.assert_allclose(sba, (pa @ sab @ pb).T, rtol=0, atol=1e-12 * np.abs(sab).max())
