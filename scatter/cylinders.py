@@ -156,10 +156,20 @@ class Cylinders:
 
 
 def _check_no_overlap(centers: np.ndarray, radii: np.ndarray) -> None:
+    """Refuse pairs with ``|c_i - c_j| <= r_i + r_j``; only pairs within twice the largest radius can
+    be one, so a k-d tree lists them (``O(M log M)``: the pass over all ``M^2 / 2`` pairs it replaces
+    held 20 GB at M = 30,000)."""
+    from scipy.spatial import cKDTree
+
     m = len(radii)
     if m < 2:
         return
-    i, j = np.triu_indices(m, 1)
+    reach = 2.0 * float(radii.max())
+    pairs = cKDTree(centers).query_pairs(reach * (1 + 1e-9) + 1e-300, output_type="ndarray")
+    if pairs.size == 0:
+        return
+    pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]  # the order of the pairs (i < j) row by row
+    i, j = pairs[:, 0], pairs[:, 1]
     dist = np.linalg.norm(centers[i] - centers[j], axis=1)
     gap = dist - radii[i] - radii[j]
     bad = np.flatnonzero(gap <= 0)

@@ -13,8 +13,12 @@ split so that none holds more than ``box``; right-preconditioned,
 so the residual GMRES minimizes is the true one). The product ``S b`` is computed on the fly by a compiled kernel
 (:mod:`scatter._translation_kernels`): memory ``O(M^2)`` for ``H_0, H_1`` of each pair plus
 ``O(M N)`` vectors, against ``O(M^2 N^2)`` for the dense matrix, and no factorization (``O(M^3
-N^3)``). Adjoint solves (the gradients of :mod:`scatter.gradients`) run GMRES on the conjugate
-transposed operator.
+N^3)``); or, from :data:`FMM_MIN_CYLINDERS` cylinders (``product="auto"``), by the fast multipole
+method (:mod:`scatter._fmm`: ``O(M)`` work and memory per product, accurate to ``rtol``; at M =
+10,000, order 12, one product on one thread 0.53 s against 33.9 s direct,
+benchmarks/results/fmm.txt). Adjoint solves (the gradients of :mod:`scatter.gradients`) run GMRES
+on the conjugate transposed operator. With a coarse level (below) the boxes change no iteration
+count (:data:`BOX_UNKNOWNS`), so ``box="auto"`` takes none there.
 
 Long-range coupling in the strongly scattering orders makes the iterations grow with the array (a
 lattice of rigid cylinders, r = 0.3 m at spacing 1 m and 1 kHz, order 7, boxes of 64: 23, 91 and 324
@@ -49,6 +53,7 @@ from scipy.sparse.linalg import LinearOperator, gmres
 from .cylinders import Cylinders
 from .medium import Medium
 from .multiple import ScatteringSystem, translation_matrix, unknowns
+from .progress import progress_bar
 from .tmatrix import t_matrix
 
 __all__ = [
@@ -98,6 +103,9 @@ COARSE_HODLR_LEAF = 128
 #: :data:`FMM_MIN_CYLINDERS` cylinders.
 PRODUCTS = ("direct", "fmm")
 FMM_MIN_CYLINDERS = 500
+#: ``progress=None`` shows the GMRES iterations from this many cylinders (the lattice at M = 3,000:
+#: 38 s with the gradient; at 10,000, 6 minutes: benchmarks/results/designer.txt).
+PROGRESS_MIN_CYLINDERS = 3000
 
 
 class GMRESError(RuntimeError):
@@ -143,6 +151,7 @@ class IterativeSystem(ScatteringSystem):
     restart: int = DEFAULT_RESTART
     maxiter: int = DEFAULT_MAXITER
     iterations: dict = None  # GMRES iterations of the "solve" and of each "adjoint" solve
+    progress: bool = False  # a progress bar of each GMRES solve's iterations
     residuals: dict = None  # their final relative residuals ||rhs - A x|| / ||rhs||
 
     def _translate(self, padded: np.ndarray, adjoint: bool = False, low: int | None = None) -> np.ndarray:
@@ -214,24 +223,30 @@ class IterativeSystem(ScatteringSystem):
         op = self._operator(adjoint)
         pre, inverse = self._preconditioned(adjoint)
         count = [0]
-
-        def callback(_):
-            count[0] += 1
-
         norm = float(np.linalg.norm(rhs))
         if norm == 0.0:
             self.iterations[name], self.residuals[name] = 0, 0.0
             return np.zeros_like(rhs)
-        y, info = gmres(
-            pre,
-            rhs,
-            rtol=self.rtol,
-            atol=0.0,
-            restart=min(self.restart, rhs.size),
-            maxiter=self.maxiter,
-            callback=callback,
-            callback_type="pr_norm",
-        )
+        bar = progress_bar(self.progress, None, f"GMRES {name} ({len(self.cylinders)} cylinders)", leave=False)
+
+        def callback(pr_norm):
+            count[0] += 1
+            bar.update()
+            bar.set_postfix(residual=f"{float(pr_norm):.1e}", rtol=f"{self.rtol:.0e}")
+
+        try:
+            y, info = gmres(
+                pre,
+                rhs,
+                rtol=self.rtol,
+                atol=0.0,
+                restart=min(self.restart, rhs.size),
+                maxiter=self.maxiter,
+                callback=callback,
+                callback_type="pr_norm",
+            )
+        finally:
+            bar.close()
         x = inverse(y)
         residual = float(np.linalg.norm(rhs - op.matvec(x)) / norm)
         self.iterations[name], self.residuals[name] = count[0], residual
@@ -453,6 +468,7 @@ def iterative_solve(
     box="auto",
     coarse="auto",
     product="auto",
+    progress=None,
 ) -> IterativeSystem:
     """Assemble the balanced system's pieces for ``orders`` (M,) and solve it by GMRES, preconditioned
     by exact solves within spatial boxes of about ``box`` cylinders (1: the single-cylinder blocks only;
@@ -460,7 +476,8 @@ def iterative_solve(
     and a coarse level of the orders ``|n| <= coarse`` of every cylinder (``"auto"``: the strongly
     scattering orders, module docstring; None: no coarse level), the translations by ``product``
     (:data:`PRODUCTS`; ``"auto"``: the FMM from :data:`FMM_MIN_CYLINDERS` cylinders, its accuracy
-    ``rtol``)."""
+    ``rtol``), a progress bar of each GMRES solve's iterations if ``progress`` (None: from
+    :data:`PROGRESS_MIN_CYLINDERS` cylinders, where a solve takes minutes)."""
     if not (np.isfinite(rtol) and 0 < rtol < 1):
         raise ValueError(f"the GMRES tolerance rtol must lie in (0, 1); got {rtol}")
     if product == "auto":
@@ -517,6 +534,7 @@ def iterative_solve(
         rtol=float(rtol),
         restart=int(restart),
         maxiter=int(maxiter),
+        progress=len(cylinders) >= PROGRESS_MIN_CYLINDERS if progress is None else bool(progress),
         iterations={},
         residuals={},
     )

@@ -361,3 +361,17 @@ def test_auto_boxes_hold_about_a_fixed_number_of_unknowns():
             scatter.solve(*args, method="iterative", box=bad)
     with pytest.raises(ValueError, match="GMRES box must be a positive integer; got 0"):
         scatter.solve(*args, method="iterative", box=0)
+
+
+def test_a_progress_bar_counts_the_gmres_iterations_and_changes_nothing(capsys):
+    """``progress=True`` draws each GMRES solve's iterations (on stderr) with its residual; the
+    coefficients and the iteration counts are those of a silent solve."""
+    cyl = mixed_layout(40, seed=3)
+    args = (cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium)
+    quiet = scatter.solve(*args, method="iterative", progress=False)
+    assert "GMRES" not in capsys.readouterr().err
+    shown = scatter.solve(*args, method="iterative", progress=True)
+    err = capsys.readouterr().err
+    assert "GMRES solve (40 cylinders)" in err and "residual=" in err
+    assert shown.iterations == quiet.iterations
+    np.testing.assert_array_equal(shown.coefficients, quiet.coefficients)

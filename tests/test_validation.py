@@ -16,6 +16,30 @@ def test_overlapping_and_touching_cylinders_are_named():
         layout([[0, 0], [5, 0], [7, 0]], [1.0, 1.0, 1.0])  # exactly touching
 
 
+def test_the_overlap_check_names_the_pairs_a_pass_over_all_pairs_finds():
+    """The k-d tree's candidate pairs (within twice the largest radius) hold every overlapping pair:
+    random dense layouts with mixed radii name the same first pairs, and the same count, as the
+    brute-force pass over all pairs; a layout without overlaps passes."""
+    rng = np.random.default_rng(0)
+    for trial in range(20):
+        m = 60
+        centers = rng.uniform(0, 12, (m, 2))
+        radii = rng.uniform(0.05, 0.8, m)
+        i, j = np.triu_indices(m, 1)
+        bad = np.flatnonzero(np.hypot(*(centers[i] - centers[j]).T) <= radii[i] + radii[j])
+        if bad.size == 0:
+            scatter.Cylinders(centers, radii, "rigid")
+            continue
+        first = ", ".join(f"{i[b]} and {j[b]} " for b in bad[:5])
+        with pytest.raises(ValueError) as err:
+            scatter.Cylinders(centers, radii, "rigid")
+        message = str(err.value)
+        named = [f"{i[b]} and {j[b]} " for b in bad[:5]]
+        assert all(n in message for n in named), (first, message)
+        if bad.size > 5:
+            assert f"and {bad.size - 5} more pairs" in message
+
+
 @pytest.mark.parametrize("radii", [[1.0, 0.0], [1.0, -0.5]])
 def test_non_positive_radii(radii):
     with pytest.raises(ValueError, match=r"radii must be positive; cylinders \[1\]"):
