@@ -27,9 +27,13 @@ of the large terms over the small ones (the low-frequency breakdown of the diago
 Each level's order ``p_l`` is the smallest whose first neglected term of the M2L series,
 ``|J_{p+1}(k rho_l) H_{p+1}(k (2 s_l - rho_l))|``, is below the tolerance, ``rho_l`` being the
 largest ``|c - C| + a`` of the level's boxes (a cylinder's balanced waves are of the size of its
-field on its own surface, radius ``a``; the interaction list's boxes are at least ``2 s_l`` apart):
-the error of the product in the balanced norm of :mod:`scatter.iterative` follows the tolerance
-(tests/test_fmm.py).
+field on its own surface, radius ``a``; the interaction list's boxes are at least ``2 s_l`` apart).
+That is an estimate, not a bound (it leaves out the series' geometric tail, the truncation of both
+expansions and the sum over up to 27 boxes per level): measured against the direct product in the
+balanced norm of :mod:`scatter.iterative` (tests/test_fmm.py) the error lay between 1e-5 and 1.3
+times the tolerance. Where the rule cannot be met (a level needing more than ``_ORDER_CAP`` orders:
+long layouts at high frequency; boxes too small for their cylinders; waves that overflow at low
+frequency) the product raises ``ValueError`` and ``product="auto"`` falls back to the direct one.
 """
 
 from __future__ import annotations
@@ -42,13 +46,14 @@ from scipy import special
 
 from ._translation_kernels import recur_waves, wave_scratch
 
-__all__ = ["FMMProduct", "fmm_product", "LEAF_CYLINDERS"]
+__all__ = ["FMMProduct", "LEAF_CYLINDERS"]
 
 #: Mean cylinders per non-empty leaf box the tree aims at: the direct near field (the 3 x 3 leaf
 #: boxes around each cylinder) against the leaf level's M2L.
 LEAF_CYLINDERS = 6
-#: The largest ``rho / (2 s - rho)`` a leaf level may have (the M2L series' convergence ratio); a
-#: leaf level beyond it (cylinders large against the box) is dropped for its parent.
+#: The largest ``rho / (2 s - rho)`` a leaf level below level 2 may have (the M2L series'
+#: convergence ratio); a leaf level beyond it (cylinders large against the box) is dropped for its
+#: parent. Level 2 is kept whatever its ratio, and refused (:func:`_level_order`) at 1 and above.
 _MAX_RATIO = 0.75
 _ORDER_CAP = 400
 _REASSOCIATE = {"reassoc", "contract"}
@@ -173,6 +178,11 @@ def _toeplitz_matrix(waves: np.ndarray, pin: int, pout: int) -> np.ndarray:
 def _level_order(k: float, rho: float, side: float, tol: float) -> int:
     """The smallest ``p`` with ``|J_n(k rho) H_n(k (2 side - rho))| <= tol`` for every ``n > p`` up
     to the cap (module docstring)."""
+    if rho / (2 * side - rho) >= 1.0 or 2 * side <= rho:
+        raise ValueError(
+            f"the fast multipole product's boxes of {side:g} m are too small for their cylinders (expansion radius "
+            f"{rho:g} m, the M2L series diverges); use product='direct'"
+        )
     n = np.arange(_ORDER_CAP + 2)
     with np.errstate(over="ignore", invalid="ignore"):
         term = np.abs(special.jv(n, k * rho) * special.hankel1(n, k * (2 * side - rho)))
@@ -220,6 +230,10 @@ class FMMProduct:
     """
 
     def __init__(self, centers, radii, k: float, nmax: int, tol: float, leaf: int = LEAF_CYLINDERS):
+        if not (isinstance(k, (int, float, np.floating, np.integer)) and np.isfinite(k) and k > 0):
+            raise ValueError(
+                f"the fast multipole product needs a real positive wavenumber (its adjoint uses conj(H) = H^(2)); got {k!r}"
+            )
         centers = np.ascontiguousarray(centers, dtype=float)
         radii = np.asarray(radii, dtype=float)
         if not (np.isfinite(tol) and 0 < tol < 1):
@@ -308,7 +322,13 @@ class FMMProduct:
             tgt.append(t)
             src.append(pos[ok])
         vectors = -offsets * side  # C_t - C_s
-        hw, hcw = _waves("H", vectors, self.k, 2 * order), _waves("Hc", vectors, self.k, 2 * order)
+        with np.errstate(over="ignore", invalid="ignore"):
+            hw, hcw = _waves("H", vectors, self.k, 2 * order), _waves("Hc", vectors, self.k, 2 * order)
+        if not (np.isfinite(hw).all() and np.isfinite(hcw).all()):
+            raise ValueError(
+                f"the fast multipole product's M2L waves H_q(k R) overflow for boxes of {side:g} m at k = {self.k:g} "
+                f"rad/m up to order {2 * order} (boxes much smaller than a wavelength); use product='direct'"
+            )
         m2l = [
             (t, sidx, _toeplitz_matrix(hw[o], order, order), _toeplitz_matrix(hcw[o], order, order))
             for o, (t, sidx) in enumerate(zip(tgt, src))
@@ -392,9 +412,3 @@ class FMMProduct:
             far, nout, nout, local[depth], pd, pd, one, self.box_of[-1].astype(np.int64), every, self.l2p, self.qmax
         )
         return y + far
-
-
-def fmm_product(centers, radii, k, nmax, tol, leaf=LEAF_CYLINDERS) -> FMMProduct | None:
-    """An :class:`FMMProduct`, or None where the layout is too small for a tree of depth 2 with a
-    far field (every pair is then near: the direct product serves)."""
-    return FMMProduct(centers, radii, k, nmax, tol, leaf)

@@ -156,19 +156,27 @@ class Cylinders:
 
 
 def _check_no_overlap(centers: np.ndarray, radii: np.ndarray) -> None:
-    """Refuse pairs with ``|c_i - c_j| <= r_i + r_j``; only pairs within twice the largest radius can
-    be one, so a k-d tree lists them (``O(M log M)``: the pass over all ``M^2 / 2`` pairs it replaces
-    held 20 GB at M = 30,000)."""
+    """Refuse pairs with ``|c_i - c_j| <= r_i + r_j``, named in the order of the pairs ``(i < j)``
+    row by row; the candidates come from a k-d tree (each cylinder's partners within twice its own
+    radius), so the check costs ``O(M log M)`` for a layout of similar radii (the pass over all
+    ``M^2 / 2`` pairs it replaces held 20 GB at M = 30,000)."""
     from scipy.spatial import cKDTree
 
     m = len(radii)
     if m < 2:
         return
-    reach = 2.0 * float(radii.max())
-    pairs = cKDTree(centers).query_pairs(reach * (1 + 1e-9) + 1e-300, output_type="ndarray")
+    # from each cylinder, the partners no larger than itself within twice its radius: every
+    # overlapping pair has r_i + r_j <= 2 max(r_i, r_j), and one large cylinder adds only its own
+    near = cKDTree(centers).query_ball_point(centers, 2.0 * radii * (1 + 1e-9) + 1e-300, return_sorted=False)
+    counts = np.fromiter((len(n) for n in near), dtype=np.int64, count=m)
+    if counts.sum() == m:  # each cylinder found only itself
+        return
+    first = np.repeat(np.arange(m), counts)
+    second = np.concatenate([np.asarray(n, dtype=np.int64) for n in near])
+    keep = (first != second) & (radii[second] <= radii[first])
+    pairs = np.unique(np.sort(np.stack([first[keep], second[keep]], axis=1), axis=1), axis=0)
     if pairs.size == 0:
         return
-    pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]  # the order of the pairs (i < j) row by row
     i, j = pairs[:, 0], pairs[:, 1]
     dist = np.linalg.norm(centers[i] - centers[j], axis=1)
     gap = dist - radii[i] - radii[j]

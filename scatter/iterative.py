@@ -14,7 +14,7 @@ so the residual GMRES minimizes is the true one). The product ``S b`` is compute
 (:mod:`scatter._translation_kernels`): memory ``O(M^2)`` for ``H_0, H_1`` of each pair plus
 ``O(M N)`` vectors, against ``O(M^2 N^2)`` for the dense matrix, and no factorization (``O(M^3
 N^3)``); or, from :data:`FMM_MIN_CYLINDERS` cylinders (``product="auto"``), by the fast multipole
-method (:mod:`scatter._fmm`: ``O(M)`` work and memory per product, accurate to ``rtol``; at M =
+method (:mod:`scatter._fmm`: ``O(M)`` work and memory per product, its orders estimated for ``rtol``; at M =
 10,000, order 12, one product on one thread 0.53 s against 33.9 s direct,
 benchmarks/results/fmm.txt). Adjoint solves (the gradients of :mod:`scatter.gradients`) run GMRES
 on the conjugate transposed operator. With a coarse level (below) the boxes change no iteration
@@ -27,8 +27,9 @@ restricted to the orders ``|n| <= p`` of every cylinder, ``A_c = R A R^T``, is f
 the preconditioner is the two-level multiplicative one ``P^-1 = B^-1 + R^T A_c^-1 R (I - A B^-1)``
 (``B``: the boxes; the coarse correction of two-grid and deflation methods, "A-DEF2" in Tang,
 Nabben, Vuik & Erlangga, J. Sci. Comput. 39 (2009) 340), which costs one more product per iteration,
-restricted to the coarse orders (a fraction ``(2 p + 1) / W`` of a full one's multiply-adds, and
-only the waves of orders up to ``nmax + p``). ``p`` (automatic) is the highest order that
+restricted to the coarse orders (with the direct product a fraction ``(2 p + 1) / W`` of a full
+one's multiply-adds, and only the waves of orders up to ``nmax + p``; with the FMM only its near
+field and its cylinder-to-box step shrink, the box expansions cost what a full product's do). ``p`` (automatic) is the highest order that
 scatters strongly, ``max_j |T_{j,p}| >= COARSE_T``: the orders above it scatter weakly and their
 interactions converge in few iterations. On the lattice (p = 2): 10, 14 and 23 iterations at M =
 100, 300 and 1,000, and 41 at 3,000 (its coarse level hierarchical, below).
@@ -43,6 +44,7 @@ inverse of ``A_c`` is still a fixed linear operator, and GMRES converges to the 
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -79,15 +81,16 @@ DEFAULT_MAXITER = 2000  # restart cycles (scipy's meaning), not iterations
 #: the lattice at M = 1,000, order 7, 23 / 24 iterations (solve / adjoint) with boxes of 64 and
 #: without; at M = 3,000, order 12, 41 / 43 with 960, 480, 240 unknowns per box and without (70, 58,
 #: 55 and 50 s with the gradient); a mixed layout of 1,000 (tests/test_iterative.py's, orders 6-17)
-#: 7 / 7 with 960, 240 and without; a nearly touching lattice (gap 0.05 m, M = 400, order 40) 16 / 16-17.
+#: 7 / 7 with 960, 240 and without; a nearly touching lattice (gap 0.05 m, M = 400, order 40, the
+#: direct product) 16 / 16-17. All by hand, not kept.
 BOX_UNKNOWNS = 960
 DEFAULT_BOX = "auto"
 #: The coarse level holds every order ``n`` with ``max_j |T_{j n}| >=`` this (the lattice above:
 #: ``|T_n|`` = 0.65, 0.32, 0.17, 0.012 for n = 0..3, so p = 2; p = 1 left its 180 iterations at 182).
 COARSE_T = 0.05
 #: The most padded unknowns, ``M (2 p + 1)``, of a coarse level factorized densely; above it the
-#: level is factorized hierarchically (:mod:`scatter._hodlr`), its order kept. Measured once each on
-#: the lattice at order 12 (p = 2; 2026-12-21, the FMM product, no boxes), solve + TSCS + gradient:
+#: level is factorized hierarchically (:mod:`scatter._hodlr`), its order kept. Measured once each by
+#: hand on the lattice at order 12 (p = 2; 2026-12-21, no boxes, the FMM product from 500), solve + gradient:
 #: M = 1,000 (5,000 coarse unknowns) 12.8 s dense against 9.2 s hierarchical (the same 23 / 24
 #: iterations), M = 500 5.4 against 4.6 s, M = 400 (2,000) 2.2 s dense against 2.6 s with one
 #: iteration more.
@@ -99,12 +102,12 @@ COARSE_HODLR_TOL = 1e-3
 COARSE_HODLR_LEAF = 128
 #: The translation products by name: every pair summed directly (``O(M^2 N^2)`` per product, an
 #: ``M x M`` table of ``H_0, H_1``) or by the fast multipole method (:mod:`scatter._fmm`, ``O(M)``,
-#: no ``M x M`` table, accurate to the GMRES tolerance); ``product="auto"`` takes the FMM from
+#: no ``M x M`` table, its orders estimated for the GMRES tolerance); ``product="auto"`` takes the FMM from
 #: :data:`FMM_MIN_CYLINDERS` cylinders.
 PRODUCTS = ("direct", "fmm")
 FMM_MIN_CYLINDERS = 500
 #: ``progress=None`` shows the GMRES iterations from this many cylinders (the lattice at M = 3,000:
-#: 38 s with the gradient; at 10,000, 6 minutes: benchmarks/results/designer.txt).
+#: 38-54 s with the gradient; at 10,000, 6 minutes: benchmarks/results/designer.txt).
 PROGRESS_MIN_CYLINDERS = 3000
 
 
@@ -477,10 +480,11 @@ def iterative_solve(
     scattering orders, module docstring; None: no coarse level), the translations by ``product``
     (:data:`PRODUCTS`; ``"auto"``: the FMM from :data:`FMM_MIN_CYLINDERS` cylinders, its accuracy
     ``rtol``), a progress bar of each GMRES solve's iterations if ``progress`` (None: from
-    :data:`PROGRESS_MIN_CYLINDERS` cylinders, where a solve takes minutes)."""
+    :data:`PROGRESS_MIN_CYLINDERS` cylinders, where a solve takes tens of seconds or more)."""
     if not (np.isfinite(rtol) and 0 < rtol < 1):
         raise ValueError(f"the GMRES tolerance rtol must lie in (0, 1); got {rtol}")
-    if product == "auto":
+    chosen = product == "auto"
+    if chosen:
         product = "fmm" if len(cylinders) >= FMM_MIN_CYLINDERS else "direct"
     if product not in PRODUCTS:
         raise ValueError(f"unknown product {product!r}; valid products are {sorted(PRODUCTS + ('auto',))}")
@@ -509,8 +513,13 @@ def iterative_solve(
     if product == "fmm":
         from ._fmm import FMMProduct
 
-        fmm = FMMProduct(cylinders.centers, cylinders.radii, k, nmax, tol=float(rtol))
-    else:
+        try:
+            fmm = FMMProduct(cylinders.centers, cylinders.radii, k, nmax, tol=float(rtol))
+        except ValueError as exc:
+            if not chosen:
+                raise
+            warnings.warn(f"{exc}: product='auto' takes the direct product instead", RuntimeWarning, stacklevel=4)
+    if fmm is None:
         h01 = _pair_hankels(cylinders.centers, k)
     system = IterativeSystem(
         cylinders=cylinders,

@@ -174,9 +174,12 @@ def _check_truncation(solution: Solution, order_tol) -> None:
     them (:func:`scatter.truncation.a_posteriori_error`) and warn above ``CHECK_FACTOR x order_tol``."""
     system = solution.system
     tol = DEFAULT_TOL if order_tol is None else float(order_tol)
-    idx = untrusted(system.cylinders, system.source, system.orders)[:CHECK_SAMPLE]
+    idx = untrusted(system.cylinders, system.source, system.orders)
     if idx.size == 0:
         return
+    if idx.size > CHECK_SAMPLE:  # the untrusted ones the a-priori estimate puts worst
+        est = estimated_error(system.cylinders, system.source, system.k, system.orders, medium=system.medium)
+        idx = idx[np.argsort(-est[idx], kind="stable")[:CHECK_SAMPLE]]
     err = a_posteriori_error(solution, idx)
     worst = int(np.argmax(err))
     if err[worst] > CHECK_FACTOR * tol:

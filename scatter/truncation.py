@@ -286,7 +286,13 @@ def a_posteriori_error(solution, cylinders=None) -> np.ndarray:
         with np.errstate(over="ignore"):
             reach = max(1.0, float(np.abs(special.hankel1(n1, k * near[j])))) if np.isfinite(near[j]) else 1.0
         ref = np.abs(b[j]).max()
-        out[i] = 0.0 if ref == 0 else lost * reach * max(1.0, n1 / (k * cyl.radii[j])) / ref
+        if ref == 0 or lost == 0:
+            out[i] = 0.0
+        elif not np.isfinite(reach):  # H_n overflowed at the neighbour's surface: Debye's form in logs
+            log_reach = float(_log_abs_hankel(np.array([[n1]]), np.array([k * near[j]]))[0, 0])
+            out[i] = float(np.exp(np.log(lost) + log_reach - np.log(ref)) * max(1.0, n1 / (k * cyl.radii[j])))
+        else:
+            out[i] = lost * reach * max(1.0, n1 / (k * cyl.radii[j])) / ref
     return out
 
 

@@ -173,8 +173,13 @@ def test_the_a_posteriori_check_warns_where_the_order_cap_binds(water, frequency
     with pytest.warns(RuntimeWarning, match=r"a-posteriori truncation check: cylinder \d \(order 10\) leaves"):
         sol = scatter.solve(pair, scatter.PlaneWave(), frequency, water, order_tol=1e-8)
     assert (sol.system.orders == 10).all() and a_posteriori_error(sol).max() > 1e-7
-    with warnings.catch_warnings():
+
+    def unchecked(*args, **kwargs):
+        raise AssertionError("a layout the estimate is trusted on was checked")
+
+    with warnings.catch_warnings(), monkeypatch.context() as m:
         warnings.simplefilter("error")
+        m.setattr("scatter.solvers.a_posteriori_error", unchecked)
         scatter.solve(layout([[0.0, 0.0], [3.0, 0.0]], [0.3, 0.3], "rigid"), scatter.PlaneWave(), frequency, water)
     with pytest.raises(ValueError, match=r"cylinders must be indices in 0..1"):
         a_posteriori_error(sol, [2])

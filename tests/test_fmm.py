@@ -31,9 +31,15 @@ def _clusters(m, seed=0):
 
 LAYOUTS = {
     "lattice": lambda: (_lattice(400), np.full(400, 0.3)),
-    "clusters": lambda: (_clusters(300), np.random.default_rng(1).uniform(0.1, 0.4, 300)),
+    "clusters": lambda: (_clusters(300), np.random.default_rng(1).uniform(0.1, 0.24, 300)),
     "line": lambda: (np.stack([np.arange(200) * 0.9, np.zeros(200)], axis=1), np.full(200, 0.35)),
 }
+
+
+def test_the_layouts_are_valid():
+    for name, make in LAYOUTS.items():
+        centers, radii = make()
+        scatter.Cylinders(centers, radii, "rigid")  # no overlaps: the balanced norm's premise holds
 
 
 def _balanced_error(centers, radii, nmax, tol, leaf, adjoint, low, nout):
@@ -150,6 +156,25 @@ def test_solve_with_the_fmm_product_agrees_with_the_dense_solver():
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-8 * np.max(np.abs(want)))
 
 
+def test_auto_falls_back_to_the_direct_product_where_the_fmm_cannot_meet_its_tolerance(monkeypatch):
+    """A line of 500 cylinders at 1 kHz needs more than 400 orders at its top level: ``product="fmm"``
+    refuses it naming the cap, ``"auto"`` warns and solves with the direct product (its table
+    present, no FMM), agreeing with the dense solver."""
+    import scatter.iterative as iterative
+
+    monkeypatch.setattr(iterative, "FMM_MIN_CYLINDERS", 100)
+    line = scatter.Cylinders(np.stack([np.arange(120) * 3.0, np.zeros(120)], axis=1), 0.3, "rigid")
+    monkeypatch.setattr("scatter._fmm._ORDER_CAP", 60)
+    args = (line, scatter.PlaneWave(), WORLD.frequency, WORLD.medium)
+    with pytest.raises(ValueError, match="more than order 60"):
+        scatter.solve(*args, order=4, method="iterative", product="fmm")
+    with pytest.warns(RuntimeWarning, match="product='auto' takes the direct product"):
+        sol = scatter.solve(*args, order=4, method="iterative")
+    assert sol.system.fmm is None and sol.system.h01 is not None
+    ref = scatter.solve(*args, order=4, method="tmatrix")
+    assert np.abs(sol.coefficients - ref.coefficients).max() <= 1e-8 * np.abs(ref.coefficients).max()
+
+
 def test_fmm_bad_input_is_named():
     centers, radii = LAYOUTS["line"]()
     with pytest.raises(ValueError, match="valid products"):
@@ -157,6 +182,10 @@ def test_fmm_bad_input_is_named():
                       WORLD.frequency, WORLD.medium, method="iterative", product="multipole")  # fmt: skip
     with pytest.raises(ValueError, match=r"tolerance must lie in \(0, 1\)"):
         FMMProduct(centers, radii, K, 4, 0.0)
+    with pytest.raises(ValueError, match="real positive wavenumber"):
+        FMMProduct(centers, radii, K + 0.1j, 4, 1e-8)
+    with pytest.raises(ValueError, match="too small for their cylinders"):  # 4 large cylinders, level-2 boxes of 0.5 m
+        FMMProduct(np.array([[0.0, 0.0], [2.0, 0.0], [0.0, 2.0], [2.0, 2.0]]), np.full(4, 0.9), K, 4, 1e-8)
     fmm = FMMProduct(centers, radii, K, 4, 1e-8)
     with pytest.raises(ValueError, match="must be"):
         fmm.apply(np.zeros((len(centers), 7), complex))
