@@ -45,6 +45,7 @@ from numba import njit, prange
 from scipy import special
 
 from ._translation_kernels import recur_waves, wave_scratch
+from .bessel import hankel_orders, outgoing_waves, regular_waves
 
 __all__ = ["FMMProduct", "LEAF_CYLINDERS"]
 
@@ -150,20 +151,10 @@ def _near(centers, x, nin, low, nout, k, conjugate, leaf_ptr, leaf_cyl, near_ptr
     return y
 
 
-def _waves(kind: str, vectors: np.ndarray, k: float, qmax: int) -> np.ndarray:
-    """(V, 2 qmax + 1) ``Z_d(k |v|) e^{i d phi(v)}``, ``d = -qmax..qmax``, for ``Z`` = J, H (H^(1))
-    or Hc (H^(2)); ``J_d(0) = delta_d0`` at a zero vector."""
-    d = np.arange(-qmax, qmax + 1)
-    r = np.hypot(vectors[:, 0], vectors[:, 1])
-    phase = np.exp(1j * d[None, :] * np.arctan2(vectors[:, 1], vectors[:, 0])[:, None])
-    z = (k * r)[:, None]
-    if kind == "J":
-        radial = special.jv(d[None, :], z)
-    elif kind == "H":
-        radial = special.hankel1(d[None, :], z)
-    else:
-        radial = special.hankel2(d[None, :], z)
-    return np.ascontiguousarray(radial * phase)
+def _conj_waves(vectors: np.ndarray, k: float, qmax: int) -> np.ndarray:
+    """``conj(H_d(k |v|)) e^{i d phi(v)}`` (the adjoint's M2L waves): ``conj(h_d)`` of the mirror
+    image ``(v_x, -v_y)``, whose phase is ``e^{-i d phi}``."""
+    return np.conj(outgoing_waves(vectors * np.array([1.0, -1.0]), k, qmax))
 
 
 def _toeplitz_matrix(waves: np.ndarray, pin: int, pout: int) -> np.ndarray:
@@ -199,6 +190,11 @@ def _level_order(k: float, rho: float, side: float, tol: float) -> int:
     return int(above.max(initial=-1) + 1)
 
 
+def _cells(centers: np.ndarray, lo: np.ndarray, root: float, level: int) -> np.ndarray:
+    """(M, 2) the integer position of each centre's box at ``level`` (``2^level`` boxes a side)."""
+    return np.minimum(((centers - lo) / (root / 2**level)).astype(np.int64), 2**level - 1)
+
+
 def _csr(keys: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
     """Entries sorted by ``keys`` (0..count-1): (order, pointers)."""
     order = np.argsort(keys, kind="stable")
@@ -209,8 +205,9 @@ def _csr(keys: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True)
 class _Level:
-    """One level of the tree: its non-empty boxes' integer positions (B, 2), centres (B, 2), order,
-    and the interaction list (CSR by target box: source boxes and offset ids) with its M2L waves."""
+    """One level of the tree: its box side, its non-empty boxes' integer positions (B, 2) and
+    centres (B, 2), its order, and its interaction list by offset: per offset the target boxes, their
+    one source box each, and the M2L Toeplitz matrices of ``H`` and of ``conj(H)``."""
 
     side: float
     cells: np.ndarray
@@ -245,12 +242,10 @@ class FMMProduct:
         root = max(extent, 1e-9) * (1 + 1e-9) + 1e-12
         depth = self._depth(centers, lo, root, m, leaf, radii)
         self.depth = depth
-        cell = lambda level: np.minimum(((centers - lo) / (root / 2**level)).astype(np.int64), 2**level - 1)  # noqa: E731
         self.levels: list[_Level | None] = [None, None]
-        self.box_of = []  # per level >= 2: each cylinder's box index
         for level in range(2, depth + 1):
             side = root / 2**level
-            ij = cell(level)
+            ij = _cells(centers, lo, root, level)
             keys = ij[:, 0] * 2**level + ij[:, 1]
             uniq, inverse = np.unique(keys, return_inverse=True)
             cells = np.stack([uniq // 2**level, uniq % 2**level], axis=1)
@@ -258,28 +253,28 @@ class FMMProduct:
             rho = float(np.max(np.hypot(*(centers - box_centers[inverse]).T) + radii))
             order = _level_order(self.k, rho, side, self.tol)
             self.levels.append(self._interactions(level, side, uniq, cells, box_centers, order))
-            self.box_of.append(inverse)
-        leaf_level = self.levels[depth]
-        inverse = self.box_of[-1]
+        leaf_level = self.levels[depth]  # ``inverse``: each cylinder's leaf box, from the last level
         nbox = len(leaf_level.cells)
         order_cyl, self.leaf_ptr = _csr(inverse, nbox)
         self.leaf_cyl = order_cyl.astype(np.int64)
         self._near_lists(leaf_level, inverse)
         pd = leaf_level.order
         qmax = self.nmax + 1 + pd
-        p2m = _waves("J", leaf_level.centers[inverse] - centers, self.k, qmax)  # j_d(C - c)
-        l2p = _waves("J", centers - leaf_level.centers[inverse], self.k, qmax)  # j_d(c - C)
+        p2m = regular_waves(leaf_level.centers[inverse] - centers, self.k, qmax)  # j_d(C - c)
+        l2p = regular_waves(centers - leaf_level.centers[inverse], self.k, qmax)  # j_d(c - C)
         self.p2m = (np.ascontiguousarray(p2m.real), np.ascontiguousarray(p2m.imag))
         self.l2p = (np.ascontiguousarray(l2p.real), np.ascontiguousarray(l2p.imag))
         self.qmax = qmax
+        # L2P's lists: each cylinder takes its one leaf box, with its own waves
+        self.l2p_lists = (np.arange(m + 1, dtype=np.int64), inverse.astype(np.int64), np.arange(m, dtype=np.int64))
         self.m2m, self.l2l = {}, {}
         quad = np.array([[0, 0], [0, 1], [1, 0], [1, 1]])
         for level in range(2, depth):
             parent, child = self.levels[level], self.levels[level + 1]
             pp, pc = parent.order, child.order
             offsets = (quad - 0.5) * child.side  # C_child - C_parent by quadrant
-            up = _waves("J", -offsets, self.k, pp + pc)  # j_d(C_parent - C_child)
-            down = _waves("J", offsets, self.k, pp + pc)
+            up = regular_waves(-offsets, self.k, pp + pc)  # j_d(C_parent - C_child)
+            down = regular_waves(offsets, self.k, pp + pc)
             n = 2**level
             parent_keys = parent.cells[:, 0] * n + parent.cells[:, 1]
             pk = (child.cells // 2)[:, 0] * n + (child.cells // 2)[:, 1]
@@ -297,7 +292,7 @@ class FMMProduct:
         depth = 2
         while True:
             level = depth + 1
-            ij = np.minimum(((centers - lo) / (root / 2**level)).astype(np.int64), 2**level - 1)
+            ij = _cells(centers, lo, root, level)
             occupied = len(np.unique(ij[:, 0] * 2**level + ij[:, 1]))
             side = root / 2**level
             rho = side / np.sqrt(2) + float(radii.max())
@@ -323,7 +318,7 @@ class FMMProduct:
             src.append(pos[ok])
         vectors = -offsets * side  # C_t - C_s
         with np.errstate(over="ignore", invalid="ignore"):
-            hw, hcw = _waves("H", vectors, self.k, 2 * order), _waves("Hc", vectors, self.k, 2 * order)
+            hw, hcw = outgoing_waves(vectors, self.k, 2 * order), _conj_waves(vectors, self.k, 2 * order)
         if not (np.isfinite(hw).all() and np.isfinite(hcw).all()):
             raise ValueError(
                 f"the fast multipole product's M2L waves H_q(k R) overflow for boxes of {side:g} m at k = {self.k:g} "
@@ -367,7 +362,7 @@ class FMMProduct:
         t, p = np.concatenate(pairs_t), np.concatenate(pairs_p)
         z = self.k * np.hypot(*(self.centers[t] - self.centers[p]).T)
         z = np.where(t == p, 1.0, z)  # a cylinder with itself: any finite value (the kernel zeroes it)
-        self.h01 = np.stack([special.hankel1(0, z), special.hankel1(1, z)], axis=1)
+        self.h01 = hankel_orders(z, 1)
 
     @property
     def orders(self) -> list[int]:
@@ -406,9 +401,5 @@ class FMMProduct:
                 for parent, child, mat in self.l2l[level - 1]:
                     local[level][child] += local[level - 1][parent] @ mat
         far = np.zeros((len(self.centers), 2 * nout + 1), dtype=np.complex128)
-        one = np.arange(len(self.centers) + 1, dtype=np.int64)
-        every = np.arange(len(self.centers), dtype=np.int64)
-        _toeplitz(
-            far, nout, nout, local[depth], pd, pd, one, self.box_of[-1].astype(np.int64), every, self.l2p, self.qmax
-        )
+        _toeplitz(far, nout, nout, local[depth], pd, pd, *self.l2p_lists, self.l2p, self.qmax)
         return y + far

@@ -23,9 +23,9 @@ the moving-boundary terms of Reynolds' transport theorem on the arcs of ``dD``.
 from __future__ import annotations
 
 import numpy as np
-from scipy import special
 
 from ._energy_kernels import _MAX_ORDER, boundary_fields, boundary_projections
+from .bessel import hankel_orders
 from .gradients import gradient_from_projections
 from .region import BoundaryQuadrature, Rectangle, fluid_boundary
 from .solution import Solution
@@ -35,8 +35,7 @@ __all__ = ["region_energy"]
 
 def _h01(points, centers, k):
     """``H_0, H_1`` of ``k |x_q - c_j|``, complex (M, Q, 2)."""
-    z = k * np.linalg.norm(points[None] - centers[:, None], axis=-1)
-    return np.stack([special.j0(z) + 1j * special.y0(z), special.j1(z) + 1j * special.y1(z)], axis=-1)
+    return hankel_orders(k * np.linalg.norm(points[None] - centers[:, None], axis=-1), 1)
 
 
 def region_energy(

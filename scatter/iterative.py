@@ -49,9 +49,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
-from scipy import special
 from scipy.sparse.linalg import LinearOperator, gmres
 
+from .bessel import hankel_orders
 from .cylinders import Cylinders
 from .medium import Medium
 from .multiple import ScatteringSystem, translation_matrix, unknowns
@@ -300,8 +300,7 @@ def _block_hankels(centers: np.ndarray, rows: np.ndarray, cols: np.ndarray, k: f
     """(len(rows), len(cols), 2) ``H_0, H_1`` of ``k |c_rows - c_cols|`` (a cylinder with itself: 0)."""
     z = k * np.hypot(*(centers[rows][:, None, :] - centers[cols][None, :, :]).transpose(2, 0, 1))
     same = z == 0.0
-    z = np.where(same, 1.0, z)
-    out = np.stack([special.j0(z) + 1j * special.y0(z), special.j1(z) + 1j * special.y1(z)], axis=-1)
+    out = hankel_orders(np.where(same, 1.0, z), 1)
     out[same] = 0.0
     return out
 
@@ -311,19 +310,14 @@ def _pair_hankels(centers: np.ndarray, k: float) -> np.ndarray:
     m = len(centers)
     out = np.zeros((m, m, 2), dtype=np.complex128)
     i, j = np.triu_indices(m, 1)
-    z = k * np.hypot(*(centers[i] - centers[j]).T)
-    h0 = special.j0(z) + 1j * special.y0(z)
-    h1 = special.j1(z) + 1j * special.y1(z)
-    out[i, j, 0] = out[j, i, 0] = h0
-    out[i, j, 1] = out[j, i, 1] = h1
+    h = hankel_orders(k * np.hypot(*(centers[i] - centers[j]).T), 1)
+    out[i, j] = out[j, i] = h
     return out
 
 
 def _translations_finite(centers: np.ndarray, k: float, nmax: int) -> bool:
     """Whether ``H_q(k d)`` stays finite up to ``q = 2 nmax + 1`` at the closest pair (where the
     recurrence grows fastest): the dense assembly's overflow check, without the matrix."""
-    from .bessel import hankel_orders
-
     if len(centers) < 2:
         return True
     from scipy.spatial import cKDTree

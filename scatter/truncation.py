@@ -75,12 +75,15 @@ def size_order(ka: np.ndarray) -> np.ndarray:
 def singularity_distance(cylinders: Cylinders, source) -> np.ndarray:
     """Distance (M,) in m from each centre to the nearest singularity of the field that excites it:
     the line source, or the limit point inside a neighbour (``d - x_l``, module docstring)."""
-    rho = _nearest_over_neighbours(cylinders, _limit_distance)
+    return np.minimum(_nearest_over_neighbours(cylinders, _limit_distance), _source_distance(cylinders, source))
+
+
+def _source_distance(cylinders: Cylinders, source) -> np.ndarray:
+    """Distance (M,) in m from each centre to the source's nearest singular point (inf for none)."""
     singular = np.asarray(source.singular_points(), float).reshape(-1, 2)
-    if len(singular):
-        c = cylinders.centers
-        rho = np.minimum(rho, np.linalg.norm(c[:, None, :] - singular[None], axis=-1).min(axis=1))
-    return rho
+    if not len(singular):
+        return np.full(len(cylinders), np.inf)
+    return np.linalg.norm(cylinders.centers[:, None, :] - singular[None], axis=-1).min(axis=1)
 
 
 def _nearest_over_neighbours(cylinders: Cylinders, distance) -> np.ndarray:
@@ -222,13 +225,8 @@ CHECK_SAMPLE = 64
 def untrusted(cylinders: Cylinders, source, orders) -> np.ndarray:
     """Indices of the cylinders whose a-priori estimate cannot be trusted: at :data:`MAX_ORDER`, or
     within :data:`UNTRUSTED_SOURCE_RADII` radii of a singular point of the source."""
-    orders = np.asarray(orders)
-    singular = np.asarray(source.singular_points(), float).reshape(-1, 2)
-    close = np.zeros(len(cylinders), bool)
-    if len(singular):
-        dist = np.linalg.norm(cylinders.centers[:, None, :] - singular[None], axis=-1).min(axis=1)
-        close = dist < UNTRUSTED_SOURCE_RADII * cylinders.radii
-    return np.flatnonzero(close | (orders >= MAX_ORDER))
+    close = _source_distance(cylinders, source) < UNTRUSTED_SOURCE_RADII * cylinders.radii
+    return np.flatnonzero(close | (np.asarray(orders) >= MAX_ORDER))
 
 
 def a_posteriori_error(solution, cylinders=None) -> np.ndarray:
@@ -271,9 +269,9 @@ def a_posteriori_error(solution, cylinders=None) -> np.ndarray:
     tm = t_matrix(cyl, system.medium, k, top)
     out = np.empty(idx.size)
     near = neighbour_distance(cyl)
+    q = np.arange(-nmax, nmax + 1)
     for i, j in enumerate(idx):
         n1 = int(orders[j]) + 1
-        q = np.arange(-nmax, nmax + 1)
         excite = system.source.coefficients(cyl.centers[j : j + 1], k, n1)[0, [0, -1]]  # orders -n1, n1
         others = np.flatnonzero(np.arange(m) != j)
         if others.size:

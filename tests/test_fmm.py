@@ -6,8 +6,9 @@ import pytest
 from scipy import special
 
 import scatter
-from scatter._fmm import FMMProduct, _toeplitz_matrix, _waves
+from scatter._fmm import FMMProduct, _toeplitz_matrix
 from scatter._translation_kernels import translate
+from scatter.bessel import outgoing_waves, regular_waves
 from scatter.iterative import _pair_hankels
 from scatter.scenarios import WORLD
 
@@ -108,14 +109,14 @@ def test_graf_translations_compose():
         return sum(a * wave("H", n, x - src) for a, n in zip(alpha, ords))
 
     # outgoing at src -> outgoing at the origin (P2M / M2M)
-    beta = alpha @ _toeplitz_matrix(_waves("J", -src[None, :], K, 3 + p)[0], 3, p)
+    beta = alpha @ _toeplitz_matrix(regular_waves(-src[None, :], K, 3 + p)[0], 3, p)
     outgoing = sum(b * wave("H", n, point) for b, n in zip(beta, range(-p, p + 1)))
     # outgoing at the origin -> regular about far (M2L)
-    gamma = beta @ _toeplitz_matrix(_waves("H", far[None, :], K, 2 * p)[0], p, p)
+    gamma = beta @ _toeplitz_matrix(outgoing_waves(far[None, :], K, 2 * p)[0], p, p)
     regular = sum(g * wave("J", n, point - far) for g, n in zip(gamma, range(-p, p + 1)))
     # regular about far -> regular about a nearby centre (L2L / L2P)
     near = far + np.array([-0.5, 0.3])
-    delta = gamma @ _toeplitz_matrix(_waves("J", (near - far)[None, :], K, 2 * p)[0], p, p)
+    delta = gamma @ _toeplitz_matrix(regular_waves((near - far)[None, :], K, 2 * p)[0], p, p)
     moved = sum(d * wave("J", n, point - near) for d, n in zip(delta, range(-p, p + 1)))
     want = field_at(point)
     for got in (outgoing, regular, moved):
