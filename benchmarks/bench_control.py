@@ -22,8 +22,8 @@ from _machine import describe  # noqa: E402
 import control  # noqa: E402
 import scatter  # noqa: E402
 from control.robot import Robot  # noqa: E402
+from control.scenarios import WORLD  # noqa: E402
 from scatter import _area_rule  # noqa: E402
-from scatter.scenarios import WORLD  # noqa: E402
 
 
 def region_energy_rows(repeat):

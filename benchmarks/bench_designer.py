@@ -72,7 +72,7 @@ def run_case(m: int, limit_s: float) -> dict:
 
 
 def markdown(table: pd.DataFrame, machine: str) -> str:
-    from scatter.provenance import commit
+    from common.provenance import commit
 
     head, dirty = commit()
     lines = [

@@ -25,9 +25,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _machine import describe  # noqa: E402
 
+from control.scenarios import WORLD, get_configuration  # noqa: E402
 from scatter.fdtd import GaussianSource, Grid, Simulation  # noqa: E402
 from scatter.fdtd.incident import IncidentField  # noqa: E402
-from scatter.scenarios import WORLD, get_configuration  # noqa: E402
 
 BYTES_PER_CELL = 13 * 4
 

@@ -1,41 +1,37 @@
 """control: the wave-robot environment, the tasks, policies, and layout optimization (GBO).
 
 ``make_env(config, task)`` is a gymnasium environment over the FDTD solver; ``optimize_layout``
-optimizes a static layout on the T-matrix solution with analytic gradients.
+optimizes a static layout on the T-matrix solution with analytic gradients; ``control.scenarios``
+holds the world of docs/scenarios.md (the configurations, the robot's limits, the named streams).
 """
 
-from .descent import DescentPolicy
-from .env import WaveEnv, make_env
-from .evaluation import Rollout, evaluate
-from .feasibility import ActionProjector
-from .gbo import GBOResult, optimize_layout, optimize_layouts
-from .goal import GoalSearch
-from .mpc import GradientMPC, RandomShootingMPC
-from .oracle import SteadyOracle
-from .policies import ExploringPolicy, RandomPolicy, StaticPolicy, TravelHoldPolicy
-from .robot import Robot
-from .tasks import TASKS, Task, get_task
+from common.lazy import lazy_exports
 
-__all__ = [
-    "make_env",
-    "WaveEnv",
-    "TASKS",
-    "Task",
-    "get_task",
-    "Robot",
-    "ActionProjector",
-    "RandomPolicy",
-    "StaticPolicy",
-    "TravelHoldPolicy",
-    "ExploringPolicy",
-    "DescentPolicy",
-    "evaluate",
-    "Rollout",
-    "optimize_layout",
-    "optimize_layouts",
-    "GBOResult",
-    "RandomShootingMPC",
-    "GradientMPC",
-    "GoalSearch",
-    "SteadyOracle",
-]
+# every public name and the module that defines it, imported on first use: `import control.scenarios`
+# (all a trained model needs) then loads neither the environment, the FDTD nor gymnasium
+__getattr__, __dir__, __all__ = lazy_exports(
+    __name__,
+    {
+        "make_env": "env",
+        "WaveEnv": "env",
+        "TASKS": "tasks",
+        "Task": "tasks",
+        "get_task": "tasks",
+        "Robot": "robot",
+        "ActionProjector": "feasibility",
+        "RandomPolicy": "policies",
+        "StaticPolicy": "policies",
+        "TravelHoldPolicy": "policies",
+        "ExploringPolicy": "policies",
+        "DescentPolicy": "descent",
+        "evaluate": "evaluation",
+        "Rollout": "evaluation",
+        "optimize_layout": "gbo",
+        "optimize_layouts": "gbo",
+        "GBOResult": "gbo",
+        "RandomShootingMPC": "mpc",
+        "GradientMPC": "mpc",
+        "GoalSearch": "goal",
+        "SteadyOracle": "oracle",
+    },
+)

@@ -31,9 +31,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from scatter.scenarios import check_stream, stream_rng
-
 from .robot import Robot
+from .scenarios import check_stream, stream_rng
 from .tasks import get_task
 
 __all__ = ["DescentPolicy"]

@@ -132,7 +132,7 @@ class WaveEnv(gym.Env):
 
         The initial layout is ``options["state"]`` if given (an infeasible one is an error), else
         layout ``options.get("run", seed)`` of the layout stream ``options.get("stream", "test")``
-        (:meth:`scatter.scenarios.Configuration.initial_state`): run i of an evaluation uses
+        (:meth:`control.scenarios.Configuration.initial_state`): run i of an evaluation uses
         ``reset(seed=i)``, the i-th test layout. With neither, the env's generator draws the run number.
         """
         super().reset(seed=seed)

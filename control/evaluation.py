@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from scatter.progress import progress_bar
+from common.progress import progress_bar
 
 __all__ = ["Rollout", "evaluate"]
 

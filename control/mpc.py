@@ -38,10 +38,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from scatter.scenarios import check_stream, stream_rng
-
 from .goal import GoalSearch
 from .robot import Robot
+from .scenarios import check_stream, stream_rng
 from .tasks import get_task
 
 __all__ = ["RandomShootingMPC", "GradientMPC"]

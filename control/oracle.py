@@ -32,7 +32,7 @@ class SteadyOracle:
     """The exact steady ``(E_sc, E_focus)`` of a configuration's layouts (see the module docstring).
 
     Args:
-        config: configuration name or object (any of :data:`scatter.scenarios.CONFIGURATIONS`).
+        config: configuration name or object (any of :data:`control.scenarios.CONFIGURATIONS`).
         reference_energy: the energy (Pa^2 m^2) planners divide predictions by; default the mean
             steady ``E_sc`` of ``reference_layouts`` layouts of the training stream (seed 0), the
             scale a model's normalization takes from uniform data (``learning.Normalization``).

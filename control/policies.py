@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from scatter.scenarios import check_stream, stream_rng
+from .scenarios import check_stream, stream_rng
 
 __all__ = ["RandomPolicy", "StaticPolicy", "TravelHoldPolicy", "ExploringPolicy"]
 
@@ -19,7 +19,7 @@ __all__ = ["RandomPolicy", "StaticPolicy", "TravelHoldPolicy", "ExploringPolicy"
 class RandomPolicy:
     """Actions drawn uniformly in the box ``[low, high]`` of an action space; reproducible per run:
     ``reset(run)`` draws from the policy stream ``(stream, seed, run)``
-    (:func:`scatter.scenarios.stream_rng`), so an evaluation (``stream="test"``) never replays the
+    (:func:`control.scenarios.stream_rng`), so an evaluation (``stream="test"``) never replays the
     actions of a dataset episode (``"train"``)."""
 
     name = "random"

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from scatter.scenarios import Configuration, get_configuration
+from .scenarios import Configuration, get_configuration
 
 __all__ = ["Robot"]
 
@@ -68,7 +68,7 @@ class Robot:
     def constraints(self, d) -> tuple[np.ndarray, np.ndarray]:
         """``g(d)`` (K,) m, feasible when all >= 0, and its Jacobian (K, n) with respect to ``d``.
 
-        The values are the configuration's margins (:meth:`scatter.scenarios.Configuration.margins`,
+        The values are the configuration's margins (:meth:`control.scenarios.Configuration.margins`,
         the one owner of the feasibility rule): the gaps of the pairs with an actuated cylinder,
         then the actuated cylinders' source clearances. The Jacobian is theirs by the chain rule
         through the state's affine layout (unit normals of each pair and of each source ray)."""
@@ -96,11 +96,11 @@ class Robot:
         )
 
     def violations(self, d) -> list[str]:
-        """The feasibility conditions a state breaks, in words (:meth:`scatter.scenarios.Configuration.violations`)."""
+        """The feasibility conditions a state breaks, in words (:meth:`control.scenarios.Configuration.violations`)."""
         return self.config.violations(d)
 
     def is_feasible(self, d) -> bool:
-        """The configuration's feasibility test (:meth:`scatter.scenarios.Configuration.is_feasible`)."""
+        """The configuration's feasibility test (:meth:`control.scenarios.Configuration.is_feasible`)."""
         return self.config.is_feasible(d)
 
     def full_speed_toward(self, d, goal) -> np.ndarray:
@@ -108,5 +108,5 @@ class Robot:
         return np.clip((np.asarray(goal, float) - d) / self.interval, -self.max_rate, self.max_rate)
 
     def feasible_many(self, states) -> np.ndarray:
-        """(...,) bool for states (..., n): :meth:`scatter.scenarios.Configuration.feasible_many`."""
+        """(...,) bool for states (..., n): :meth:`control.scenarios.Configuration.feasible_many`."""
         return self.config.feasible_many(states)

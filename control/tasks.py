@@ -38,7 +38,7 @@ class Task:
         column: the signal's name in the environment's info, the datasets and the run tables
             (``"E_sc"`` or ``"E_focus"``).
         channel: its index among a model's predicted signals ``(E_sc, E_focus)``.
-        region_name: the :class:`scatter.scenarios.World` property naming its region.
+        region_name: the :class:`control.scenarios.World` property naming its region.
     """
 
     name: str

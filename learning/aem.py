@@ -96,7 +96,7 @@ def earliest_arrival(config: str) -> float:
     the training stream (at least half a period; never the test stream's). R's centres are fixed:
     8 m, 5.3 periods; the P and F layouts can come within ~1-2 m of the source, so their delay
     starts small and is learned."""
-    from scatter.scenarios import get_configuration
+    from control.scenarios import get_configuration
 
     cfg = get_configuration(config)
     world = cfg.world

@@ -26,7 +26,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from scatter.progress import progress_bar
+from common.progress import progress_bar
 
 __all__ = [
     "generate_dataset",
@@ -95,7 +95,7 @@ def check_policy(policy: str) -> str:
 
 def _policy(env, spec, episode: int = 0, state=None):
     from control import ExploringPolicy, GoalSearch, RandomPolicy, RandomShootingMPC, TravelHoldPolicy, get_task
-    from scatter.scenarios import stream_rng
+    from control.scenarios import stream_rng
 
     name = spec.get("policy", "random")
     if name == "random":
@@ -319,7 +319,7 @@ def _worker(spec: dict, folder: str, worker: int, episodes: list[int], progress:
 def _spec(
     config, episodes, seed, image_size, frames, points_per_wavelength, actions, workers, stream, policy, options=None
 ):
-    from scatter.scenarios import check_stream, get_configuration
+    from control.scenarios import check_stream, get_configuration
 
     cfg = get_configuration(config)
     check_stream(stream)
@@ -339,7 +339,7 @@ def _spec(
             actions=actions,
         )
     )  # warms the incident cache
-    from scatter.provenance import versions
+    from common.provenance import versions
 
     return dict(
         dataset_version=DATASET_VERSION,
@@ -393,7 +393,7 @@ def generate_dataset(
             whatever the sharding); ``workers`` then sets only how many processes run them.
         scheduler: address of a Dask distributed scheduler (default ``$WAVECONTROL_SCHEDULER``);
             without one, joblib runs the workers locally.
-        stream: the named stream of layouts and actions (:data:`scatter.scenarios.STREAMS`):
+        stream: the named stream of layouts and actions (:data:`control.scenarios.STREAMS`):
             ``train`` (default) or ``validation`` for training data; ``test`` only for held-out
             episodes that evaluate a model (a model trained on them is refused by the studies).
         policy: the data policy, one of ``POLICIES``.
@@ -456,7 +456,7 @@ def generate_dataset(
     else:
         from joblib import Parallel, delayed
 
-        from scatter.threads import numba_threads_for_workers
+        from common.threads import numba_threads_for_workers
 
         with numba_threads_for_workers(1):
             shards = Parallel(n_jobs=jobs)(

@@ -81,7 +81,7 @@ class CylinderSetEncoder(nn.Module):
     """Deep Sets over the actuated cylinders: (..., n) normalized state -> (..., out).
 
     ``rho( mean_j phi(x_j, y_j, r_j) )`` with ``phi``, ``rho`` MLPs. The state's layout is that of
-    :class:`scatter.scenarios.Configuration` (centres ``x0, y0, x1, y1, ...`` then radii, each
+    :class:`control.scenarios.Configuration` (centres ``x0, y0, x1, y1, ...`` then radii, each
     normalized to [-1, 1] by its bounds); a coordinate the robot does not actuate enters as a
     constant (R's fixed centres, divided by the half-width of Omega; the P configurations' common
     radius as 0: a constant feature, whatever its value, only shifts ``phi``'s first bias).
@@ -89,7 +89,7 @@ class CylinderSetEncoder(nn.Module):
 
     def __init__(self, config: str, hidden: int, out: int, state_size: int | None = None):
         super().__init__()
-        from scatter.scenarios import get_configuration
+        from control.scenarios import get_configuration
 
         cfg = get_configuration(config)
         if state_size is not None and int(state_size) != cfg.state_size:
@@ -142,7 +142,7 @@ class CylinderPairEncoder(CylinderSetEncoder):
 
     def __init__(self, config: str, hidden: int, out: int, state_size: int | None = None):
         super().__init__(config, hidden, out, state_size)
-        from scatter.scenarios import get_configuration
+        from control.scenarios import get_configuration
 
         cfg = get_configuration(config)
         lo, hi = cfg.state_bounds()

@@ -156,7 +156,7 @@ class LatentModel(nn.Module):
 
 def _world(spec: dict):
     """The world of a dataset's configuration (frequency, source ramp): a model's time axis."""
-    from scatter.scenarios import get_configuration
+    from control.scenarios import get_configuration
 
     return get_configuration(spec["config"]).world
 

@@ -28,8 +28,8 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Subset
 
-from scatter.progress import progress_bar
-from scatter.provenance import versions
+from common.progress import progress_bar
+from common.provenance import versions
 
 from . import aem, node  # noqa: F401  (registers the models)
 from .encoders import ROBOT_ENCODERS, check_robot_encoder

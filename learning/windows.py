@@ -167,7 +167,7 @@ class WindowDataset(Dataset):
                 count += img.size
                 es = g["E_sc"][()]
                 energy.append(float(es[len(es) // 2 :].mean()))
-        from scatter.scenarios import get_configuration
+        from control.scenarios import get_configuration
 
         cfg = get_configuration(self.spec["config"])
         lo, hi = cfg.state_bounds()

@@ -79,7 +79,7 @@ class Cylinders:
                 raise ValueError(
                     "penetrable cylinders need their interior sound_speed (m/s) and density (kg/m^3); "
                     f"cylinders {np.flatnonzero(pen).tolist()} are penetrable. Pass e.g. sound_speed=1032.0, "
-                    "density=1000.0 (the scenario material; scatter.scenarios.WORLD.cylinders(...) builds them)"
+                    "density=1000.0 (the scenario material; control.scenarios.WORLD.cylinders(...) builds them)"
                 )
             c1 = _per_cylinder("sound_speed", self.sound_speed, m, "m/s")
             r1 = _per_cylinder("density", self.density, m, "kg/m^3")

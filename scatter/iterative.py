@@ -51,11 +51,12 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.sparse.linalg import LinearOperator, gmres
 
+from common.progress import progress_bar
+
 from .bessel import hankel_orders
 from .cylinders import Cylinders
 from .medium import Medium
 from .multiple import ScatteringSystem, translation_matrix, unknowns
-from .progress import progress_bar
 from .tmatrix import t_matrix
 
 __all__ = [

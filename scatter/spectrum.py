@@ -118,7 +118,7 @@ def sweep(
         return [_solve_and_measure(cylinders, source, v, medium, orders, method, options, measure) for v in items]
     from joblib import Parallel, delayed
 
-    from .threads import numba_threads_for_workers
+    from common.threads import numba_threads_for_workers
 
     with numba_threads_for_workers(1):  # workers start with one Numba thread: pools would contend
         return Parallel(n_jobs=int(n_jobs))(

@@ -5,7 +5,7 @@ Each **variant** changes one thing of the recipe (AEM architecture 2, shipped un
 won here; travel-hold data, log-energy weight 0.1, the checkpoint of the best validation MSE) and is
 trained for every configuration and training seed ``k`` on the dataset of family ``k`` of the
 training stream (the same dataset for every variant of that policy). Every trained model is scored
-on what no dataset drew and what no report uses (tuning belongs here, :mod:`scatter.scenarios`
+on what no dataset drew and what no report uses (tuning belongs here, :mod:`control.scenarios`
 streams):
 
 - ``val_mse``: the mean squared error of ``E_sc`` and ``E_focus`` over every FDTD step of the
@@ -45,7 +45,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from scatter.scenarios import CONFIGURATIONS, get_configuration  # noqa: E402
+from control.scenarios import CONFIGURATIONS, get_configuration  # noqa: E402
 
 from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
 from .table1 import QUICK_MPC, SMOKE_MPC  # noqa: E402
@@ -216,8 +216,8 @@ def _train(data_folder, run, name, training: dict, variant: Variant, seed: int, 
 
 
 def _on_policy_data(config, folder, episodes, seed, gen: dict, options: dict) -> str:
+    from common.threads import numba_threads_for_workers
     from learning.datasets import generate_dataset
-    from scatter.threads import numba_threads_for_workers
 
     with numba_threads_for_workers(1):  # several of these run side by side, one core each
         generate_dataset(
@@ -301,7 +301,7 @@ def _select_by_rank(run: Path, config, layouts, truth) -> tuple[Path, int]:
 def _truths(config, runs, stream) -> dict:
     import control
     from control.gbo import LayoutObjective
-    from scatter.scenarios import get_configuration
+    from control.scenarios import get_configuration
 
     layouts = np.array([get_configuration(config).initial_state(i, stream) for i in runs])
     robot = control.Robot(config)

@@ -35,8 +35,8 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 import scatter  # noqa: E402
+from control.scenarios import WORLD  # noqa: E402
 from scatter.fdtd import GaussianPulse, Grid, Simulation  # noqa: E402
-from scatter.scenarios import WORLD  # noqa: E402
 from scatter.spectrum import fourier_synthesis, sweep  # noqa: E402
 
 from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402

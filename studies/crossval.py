@@ -24,10 +24,10 @@ import pandas as pd  # noqa: E402
 from scipy import special  # noqa: E402
 
 import scatter  # noqa: E402
+from control.scenarios import WORLD  # noqa: E402
 from scatter._area_rule import fluid_energy  # noqa: E402  (the area rule: the independent reference)
 from scatter.fdtd import GaussianSource, Grid, Simulation  # noqa: E402
 from scatter.fdtd.incident import IncidentField  # noqa: E402
-from scatter.scenarios import WORLD  # noqa: E402
 
 from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
 

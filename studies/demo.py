@@ -24,7 +24,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 import scatter  # noqa: E402
-from scatter.scenarios import WORLD, get_configuration  # noqa: E402
+from control.scenarios import WORLD, get_configuration  # noqa: E402
 
 from .fields import field_dataset, write_fields  # noqa: E402
 from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402

@@ -30,7 +30,7 @@ def field_dataset(x, y, maps: dict, cylinders, *, world, description: str, case=
     Args:
         maps: ``{name: (ny, nx) complex Pa}`` or, with ``case``, ``(ncase, ny, nx)``.
         cylinders: a :class:`scatter.Cylinders` or, with ``case``, one per case.
-        world: the :class:`scatter.scenarios.World` (source position, frequency, medium).
+        world: the :class:`control.scenarios.World` (source position, frequency, medium).
         description: what the maps are, in words (the ``description`` attribute).
         case: labels of the cases (the leading dimension), or None for one map per name.
         attrs: further attributes (numbers or strings).

@@ -30,7 +30,7 @@ import pandas as pd  # noqa: E402
 import control  # noqa: E402
 from control.gbo import LayoutObjective  # noqa: E402
 from control.robot import Robot  # noqa: E402
-from scatter.scenarios import WORLD  # noqa: E402
+from control.scenarios import WORLD  # noqa: E402
 
 from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
 

@@ -77,8 +77,8 @@ def landscape_rows(model, config: str, task: str, layouts: np.ndarray, truth: np
 def main(argv=None) -> pd.DataFrame:
     import control
     from control.gbo import LayoutObjective
+    from control.scenarios import check_stream, get_configuration
     from learning.train import load_model
-    from scatter.scenarios import check_stream, get_configuration
 
     started = time.perf_counter()
     ap = study_parser(__doc__)

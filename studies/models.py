@@ -26,10 +26,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from common.provenance import commit, versions
 from learning.datasets import generate_dataset
 from learning.model import DEFAULT_ROBOT_ENCODER, LATEST_ARCHITECTURE
 from learning.train import load_model, train
-from scatter.provenance import commit, versions
 
 __all__ = [
     "SHIPPED",
@@ -188,7 +188,7 @@ def check_held_out(model, layouts, stream: str, source: str) -> None:
             f"{source} was trained on episodes of the {stream!r} stream, which this evaluation draws its "
             "layouts from; retrain it on a training-stream dataset (--stream train)"
         )
-    from scatter.scenarios import get_configuration
+    from control.scenarios import get_configuration
 
     cfg = get_configuration(spec["config"])
     dist = cfg.closest_distance(np.asarray(layouts, float), model.dataset_layouts)

@@ -50,7 +50,7 @@ SHIPPED = Path(__file__).resolve().parent / "references" / "optima_quick.csv"
 def seed_layouts(paths, configs) -> list[dict]:
     """The extra starts of ``paths`` (CSVs with config, task, state: space-separated floats), each
     checked feasible for its configuration."""
-    from scatter.scenarios import get_configuration
+    from control.scenarios import get_configuration
 
     out = []
     for path in paths:
@@ -114,7 +114,7 @@ def _finished(out: Path, job: dict) -> bool:
 
 
 def _execute(out: Path, jobs: list, workers: int) -> None:
-    from scatter.progress import progress_bar
+    from common.progress import progress_bar
 
     todo = [j for j in jobs if not _finished(out, j)]
     bar = progress_bar(bool(todo), len(todo), "GBO starts", "start")
@@ -132,7 +132,7 @@ def _execute(out: Path, jobs: list, workers: int) -> None:
     elif todo:
         from joblib import Parallel, delayed
 
-        from scatter.threads import numba_threads_for_workers
+        from common.threads import numba_threads_for_workers
 
         with numba_threads_for_workers(1):
             for j, row in Parallel(n_jobs=workers, return_as="generator_unordered")(

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from scatter.provenance import versions
+from common.provenance import versions
 
 PRESETS = ("smoke", "quick", "full")
 
@@ -85,7 +85,7 @@ def save_table(df: pd.DataFrame, out: Path, name: str, floatfmt: str = ".4g") ->
 def provenance(study: str, preset: str, argv, started: float, **extra) -> dict:
     """What a results page says of its run: the study, preset and command, the code's commit (and
     whether tracked files differed from it), the date, the machine and the wall time."""
-    from scatter.provenance import commit, machine
+    from common.provenance import commit, machine
 
     head, dirty = commit()
     args = list(sys.argv[1:] if argv is None else argv)

@@ -343,7 +343,7 @@ def _execute(out: Path, jobs: list, workers: int, scheduler: str | None) -> None
     todo = [j for j in jobs if not _finished(out, j)]
     if not todo:
         return
-    from scatter.progress import progress_bar
+    from common.progress import progress_bar
 
     bar = progress_bar(True, len(todo), "table runs", "run")
     scheduler = scheduler or os.environ.get("WAVECONTROL_SCHEDULER")
@@ -362,7 +362,7 @@ def _execute(out: Path, jobs: list, workers: int, scheduler: str | None) -> None
     else:
         from joblib import Parallel, delayed
 
-        from scatter.threads import numba_threads_for_workers
+        from common.threads import numba_threads_for_workers
 
         with numba_threads_for_workers(1):
             results = Parallel(n_jobs=workers, return_as="generator_unordered")(
@@ -479,7 +479,7 @@ def rebase(folder, out, cfg, argv, started) -> pd.DataFrame:
 def main(argv=None) -> pd.DataFrame:
     import torch
 
-    from scatter.scenarios import STREAMS, check_stream, get_configuration
+    from control.scenarios import STREAMS, check_stream, get_configuration
 
     started = time.perf_counter()
     ap = study_parser(__doc__, workers="parallel runs (joblib)")

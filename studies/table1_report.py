@@ -444,7 +444,7 @@ def animation(frames: dict, path: Path, title: str = "", fps: int = 6, every: in
     """GIF of the scattered pressure of runs side by side (``{method: frames .npz}``), cylinders outlined."""
     from matplotlib.animation import FuncAnimation, PillowWriter
 
-    from scatter.scenarios import WORLD
+    from control.scenarios import WORLD
 
     data = {m: np.load(p) for m, p in frames.items()}
     methods = [m for m in ("aem", "node", "gbo", "random") if m in data]

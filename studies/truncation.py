@@ -60,7 +60,7 @@ def _cases() -> dict:
     """name -> (cylinders, source, frequency in Hz, energy rectangle)."""
     pen = dict(sound_speed=1032.0, density=1000.0)
     line = lambda x, y: scatter.LineSource(np.array([x, y]))  # noqa: E731
-    from scatter.scenarios import WORLD, get_configuration
+    from control.scenarios import WORLD, get_configuration
 
     p4 = get_configuration("P4")
     return {

@@ -6,7 +6,7 @@ import shutil
 import pytest
 from hypothesis import HealthCheck, settings
 
-from scatter.scenarios import WORLD
+from control.scenarios import WORLD
 
 settings.register_profile(
     "wavecontrol",

@@ -5,9 +5,9 @@ import functools
 import numpy as np
 
 import scatter
+from control.scenarios import WORLD
 from scatter.fdtd import GaussianSource, Grid, Simulation
 from scatter.fdtd.incident import IncidentField
-from scatter.scenarios import WORLD
 
 
 @functools.lru_cache(maxsize=None)

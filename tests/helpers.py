@@ -3,7 +3,7 @@
 import numpy as np
 
 import scatter
-from scatter.scenarios import WORLD
+from control.scenarios import WORLD
 
 
 def surface_points(cylinders: scatter.Cylinders, j: int, n: int = 64):

@@ -7,7 +7,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import scatter
-from scatter.scenarios import WORLD
+from control.scenarios import WORLD
 
 KINDS = st.sampled_from(list(scatter.KINDS))
 

@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 import control
 from control.robot import Robot
-from scatter.scenarios import CONFIGURATIONS, WORLD
+from control.scenarios import CONFIGURATIONS, WORLD
 
 COARSE = dict(points_per_wavelength=8, incident_cache=False)
 
@@ -207,8 +207,8 @@ def test_another_world_is_one_constructor_argument():
     GBO run in it (its wavelength sets the grid; GBO's objective is that world's T-matrix energy)."""
     import dataclasses
 
+    from control.scenarios import World, get_configuration
     from scatter import Medium
-    from scatter.scenarios import World, get_configuration
 
     world = World(medium=Medium(1480.0, 1000.0), frequency=750.0)
     cfg = dataclasses.replace(get_configuration("P1"), world=world)
@@ -227,7 +227,7 @@ def test_robot_constraints_are_the_configurations_margins():
     """One owner of the feasibility rule: the robot's constraint values are the configuration's
     margins (gaps of pairs with an actuated cylinder, then the actuated cylinders' source
     clearances), and their sign is the configuration's feasibility test, in every configuration."""
-    from scatter.scenarios import CONFIGURATIONS, FEASIBILITY_TOL, get_configuration
+    from control.scenarios import CONFIGURATIONS, FEASIBILITY_TOL, get_configuration
 
     rng = np.random.default_rng(5)
     for name in CONFIGURATIONS:

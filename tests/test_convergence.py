@@ -5,7 +5,7 @@ import pytest
 from helpers import layout, rel
 
 import scatter
-from scatter.scenarios import WORLD, get_configuration
+from control.scenarios import WORLD, get_configuration
 
 
 def _grid(cyl, n=41):

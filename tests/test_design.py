@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import scatter
+from control.scenarios import WORLD
 from scatter.design import (
     METHODS,
     TSCS,
@@ -17,7 +18,6 @@ from scatter.design import (
     optimize_design,
 )
 from scatter.region import Rectangle
-from scatter.scenarios import WORLD
 
 MEDIUM = WORLD.medium
 

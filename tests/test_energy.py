@@ -8,9 +8,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import scatter
+from control.scenarios import WORLD
 from scatter import _area_rule
 from scatter.region import Rectangle, fluid_boundary
-from scatter.scenarios import WORLD
 
 W = WORLD
 OMEGA, FOCUS = W.omega_region, W.focus_region

@@ -6,7 +6,7 @@ from fdtd_helpers import fdtd_solve, grid, simulation, tmatrix_fluid_energy
 from helpers import layout
 
 import scatter
-from scatter.scenarios import WORLD
+from control.scenarios import WORLD
 
 LAYOUTS = {
     "penetrable": (lambda: layout([[0.0, 0.0]], [1.0]), 0.01),

@@ -9,8 +9,8 @@ from fdtd_helpers import grid, simulation, source
 from helpers import layout
 
 import scatter
+from control.scenarios import WORLD
 from scatter.fdtd import Simulation
-from scatter.scenarios import WORLD
 
 
 def test_harmonic_stiffness_average_conserves_compliance():

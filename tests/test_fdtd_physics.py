@@ -7,10 +7,10 @@ from helpers import layout
 from scipy import integrate, special
 
 import scatter
+from control.scenarios import WORLD
 from scatter.fdtd import GaussianSource, Grid, Simulation
 from scatter.fdtd.incident import IncidentField
 from scatter.fdtd.source import ramp_integral
-from scatter.scenarios import WORLD
 
 
 def test_source_time_integral_closed_form():

@@ -5,8 +5,8 @@ import pytest
 from fdtd_helpers import grid, source
 from helpers import layout
 
+from control.scenarios import WORLD
 from scatter.fdtd import GaussianSource, Grid, Simulation
-from scatter.scenarios import WORLD
 
 
 def test_time_step_above_the_stability_limit():

@@ -6,11 +6,11 @@ import pytest
 from scipy import special
 
 import scatter
+from control.scenarios import WORLD
 from scatter._fmm import FMMProduct, _toeplitz_matrix
 from scatter._translation_kernels import translate
 from scatter.bessel import outgoing_waves, regular_waves
 from scatter.iterative import _pair_hankels
-from scatter.scenarios import WORLD
 
 K = 2 * np.pi * WORLD.frequency / WORLD.medium.sound_speed
 

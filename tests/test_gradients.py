@@ -117,7 +117,7 @@ def _annulus_quadrature(c, a, center, outer, n_r=48, n_t=192):
 def test_fluid_region_energy_gradient_with_moving_boundary_terms(water, frequency):
     """d/dp (1/2) int_fluid |P_sc|^2 dA = fixed-point gradient + Reynolds boundary terms, against
     central differences of the region integral itself (a quadrature that moves with the cylinder)."""
-    from scatter.scenarios import WORLD
+    from control.scenarios import WORLD
 
     src = WORLD.line_source()
     center, outer = np.zeros(2), 5.0

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 import scatter
+from control.scenarios import WORLD
 from scatter.iterative import GMRESError
-from scatter.scenarios import WORLD
 
 KINDS = ("penetrable", "rigid", "soft")
 

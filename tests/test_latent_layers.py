@@ -206,8 +206,8 @@ def test_one_observation_is_encoded_once_for_every_candidate():
 def test_sensor_images_resolve_the_wave(preset):
     """Pixels per wavelength over Omega (30 m at 1.531 m): at least 3 in the quick preset and 4 in the
     full one, for the datasets and the table (below 2 the encoder cannot see the wave)."""
+    from control.scenarios import WORLD
     from learning.generate import SIZES
-    from scatter.scenarios import WORLD
 
     wavelength = WORLD.medium.sound_speed / WORLD.frequency
     need = 3 if preset == "quick" else 4

@@ -160,7 +160,7 @@ def test_dataset_layout_and_attributes(tiny):
     d = ep["states"]
     assert np.allclose(d[1:], d[:-1] + 1e-3 * ep["actions"])  # d' = a over each 1 ms interval
     # episode e starts from layout e of the training stream (the dataset's seed picks the family)
-    from scatter.scenarios import get_configuration
+    from control.scenarios import get_configuration
 
     cfg = get_configuration("P1")
     assert json.loads((tiny / "dataset.json").read_text())["stream"] == "train"
@@ -331,7 +331,7 @@ def test_a_checkpoint_from_before_the_source_delay_loads_without_delay(tmp_path)
 # -- the robot encoders ---------------------------------------------------------------------------
 def _relabel(config, d, perm):
     """The state of the same layout with the cylinders listed in the order ``perm``."""
-    from scatter.scenarios import get_configuration
+    from control.scenarios import get_configuration
 
     cfg = get_configuration(config)
     c, r = cfg.split_state(d)
@@ -342,8 +342,8 @@ def _relabel(config, d, perm):
 @pytest.mark.parametrize("config", ["P2", "P4", "F2"])
 def test_cylinder_set_encoder_is_blind_to_labels_only(config, kind):
     """The same layout listed in another order gives the same code; moving one cylinder does not."""
+    from control.scenarios import get_configuration
     from learning.encoders import build_robot_encoder
-    from scatter.scenarios import get_configuration
 
     cfg = get_configuration(config)
     spec = dict(config=config, state_size=cfg.state_size)
@@ -372,8 +372,8 @@ def test_pair_encoder_features_are_the_pair_geometry():
     """The relational encoder's pair features for a tandem pair on the source ray: no offset across
     the ray, the offset along it equal to the distance, the gap the distance less both radii, and the
     interaction phase k0 |d|; static cylinders (R) pair with the actuated ones; P1 has no pairs."""
+    from control.scenarios import get_configuration
     from learning.encoders import CylinderPairEncoder
-    from scatter.scenarios import get_configuration
 
     torch.manual_seed(0)
     enc = CylinderPairEncoder("P2", 16, 4)
@@ -600,7 +600,7 @@ def test_a_goal_path_dataset_holds_the_layouts_the_model_search_chose(tiny, tmp_
     ep = read_episode(shard, 0)
     model = load_model(run / "best.pt")
     start = control.Robot("P1").config.initial_state(0, "train", seed=2000)
-    from scatter.scenarios import stream_rng
+    from control.scenarios import stream_rng
 
     path = control.GoalSearch(samples=opts["samples"]).path(
         model, control.get_task("focus"), control.Robot("P1"), stream_rng("policy", "train", 2000, 0, 3),

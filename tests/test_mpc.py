@@ -173,7 +173,7 @@ def test_planners_never_plan_through_overlapping_or_too_close_layouts(planner):
 
 def test_vectorized_feasibility_is_the_configurations_test():
     """feasible_many is is_feasible, state by state, in every configuration."""
-    from scatter.scenarios import CONFIGURATIONS, get_configuration
+    from control.scenarios import CONFIGURATIONS, get_configuration
 
     rng = np.random.default_rng(3)
     for name in CONFIGURATIONS:

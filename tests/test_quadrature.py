@@ -6,8 +6,8 @@ import pytest
 from helpers import layout
 
 import scatter
+from control.scenarios import WORLD
 from scatter._area_rule import fluid_energy, fluid_quadrature
-from scatter.scenarios import WORLD
 
 
 def test_weights_sum_to_the_fluid_area():

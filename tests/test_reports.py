@@ -107,7 +107,7 @@ def test_field_maps_read_back_as_labelled_arrays(tmp_path):
     import xarray as xr
 
     import scatter
-    from scatter.scenarios import WORLD, get_configuration
+    from control.scenarios import WORLD, get_configuration
     from studies import demo
     from studies.fields import open_fields
 
@@ -134,7 +134,7 @@ def test_field_maps_read_back_as_labelled_arrays(tmp_path):
 
 
 def test_a_map_of_the_wrong_shape_is_refused():
-    from scatter.scenarios import WORLD, get_configuration
+    from control.scenarios import WORLD, get_configuration
     from studies.fields import field_dataset
 
     cyl = get_configuration("P1").cylinders(np.array([0.0, 5.0]))

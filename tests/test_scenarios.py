@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy import integrate, special
 
-from scatter.scenarios import CONFIGURATIONS, STREAMS, WORLD, get_configuration, stream_rng
+from control.scenarios import CONFIGURATIONS, STREAMS, WORLD, get_configuration, stream_rng
 
 
 def test_incident_amplitude_at_the_origin_is_one():
@@ -131,7 +131,7 @@ def test_violations_are_reported():
 def test_the_fdtd_defaults_are_the_worlds():
     """The FDTD core depends on no scenario; its domain defaults are the world's, written twice and
     checked here."""
+    from control.scenarios import WORLD
     from scatter.fdtd.steady import DOMAIN_HALF_WIDTH, SOURCE_WIDTH
-    from scatter.scenarios import WORLD
 
     assert DOMAIN_HALF_WIDTH == WORLD.half_width and SOURCE_WIDTH == WORLD.source_width

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import scatter
+from control.scenarios import WORLD
 from scatter.fdtd import GaussianPulse, Grid, Simulation
-from scatter.scenarios import WORLD
 from scatter.spectrum import check_frequencies, fourier_synthesis, sweep, sweep_orders, tscs_spectrum
 from scatter.truncation import default_orders
 

@@ -47,7 +47,7 @@ def test_smoke_wiring(smoke):
     ):
         assert (out / name).stat().st_size > 0
     # every method starts run 0 from the first test layout (GBO optimizes from it, then holds its optimum)
-    from scatter.scenarios import get_configuration
+    from control.scenarios import get_configuration
 
     first = get_configuration("P1").initial_state(0, "test")
     gbo = df[df.method == "gbo"]
@@ -143,8 +143,8 @@ def test_models_folder_is_checked(smoke, tmp_path):
 def test_models_that_saw_evaluation_layouts_are_refused(smoke):
     """A model trained on the evaluation's stream, on one of its layouts (cylinders relabelled or
     not), or on a dataset that records no stream, is refused with the file named."""
+    from control.scenarios import get_configuration
     from learning.train import load_model
-    from scatter.scenarios import get_configuration
 
     out, _ = smoke
     path = out / "models" / "P1" / "aem-seed0.pt"
@@ -289,7 +289,7 @@ def test_shipped_checkpoints_match_their_manifest():
     quick preset, held out from the protocol's 12 test layouts, and NODE within 10 % of the AEM's
     parameter count; each joined with its configuration's descent set."""
     import control
-    from scatter.scenarios import get_configuration
+    from control.scenarios import get_configuration
 
     cfg = table1.PRESETS["quick"]
     dt = control.make_env("P1", "suppress", points_per_wavelength=cfg["ppw"], image_size=cfg["image_size"]).grid.dt

@@ -5,8 +5,8 @@ import pytest
 from helpers import layout
 
 import scatter
+from control.scenarios import WORLD
 from scatter import _area_rule
-from scatter.scenarios import WORLD
 
 
 def test_overlapping_and_touching_cylinders_are_named():

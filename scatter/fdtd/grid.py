@@ -121,7 +121,7 @@ class Grid:
 
     @classmethod
     def from_world(cls, world, **options) -> "Grid":
-        """The grid of a :class:`scatter.scenarios.World` (Omega, frequency, c0)."""
+        """The grid of a :class:`control.scenarios.World` (Omega, frequency, c0)."""
         return cls.for_domain(world.half_width, world.frequency, world.medium.sound_speed, **options)
 
     @property

@@ -27,7 +27,7 @@ from .source import GaussianSource
 __all__ = ["solve_fdtd", "FDTDSolution"]
 
 #: Defaults of :func:`solve_fdtd`'s domain: the half-width (m) of the square it resolves and the
-#: Gaussian width (m) of a point source. They are the project's world's (``scatter.scenarios.World``:
+#: Gaussian width (m) of a point source. They are the project's world's (``control.scenarios.World``:
 #: Omega = [-15, 15]^2 m, sigma = 0.3 m), written here so that the solver depends on no scenario.
 DOMAIN_HALF_WIDTH = 15.0
 SOURCE_WIDTH = 0.3

@@ -15,10 +15,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import special
 
-from .cylinders import Cylinders
-from .medium import Medium
-from .region import Rectangle
-from .sources import LineSource
+from scatter.cylinders import Cylinders
+from scatter.medium import Medium
+from scatter.region import Rectangle
+from scatter.sources import LineSource
 
 __all__ = ["World", "WORLD", "Configuration", "CONFIGURATIONS", "get_configuration", "STREAMS", "stream_rng"]
 
