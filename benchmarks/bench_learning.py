@@ -21,8 +21,11 @@ from _machine import best_time as best  # noqa: E402
 from _machine import describe  # noqa: E402
 
 from learning import aem, node  # noqa: E402,F401
-from learning.model import build_model, parameter_count  # noqa: E402
-from learning.windows import Normalization  # noqa: E402
+from learning.checkpoints import build_model  # noqa: E402
+from learning.model import (
+    Normalization,  # noqa: E402
+    parameter_count,
+)
 
 K = 25  # FDTD steps per action at 12 points per wavelength (the quick preset's data)
 SPEC = dict(config="R", frames=3, image_size=32, steps_per_action=K, state_size=18, dt=1e-3 / K)
@@ -69,7 +72,7 @@ def model_rows(repeat, batch=16, horizon=20):
 
 
 def data_rows():
-    from learning.datasets import generate_dataset
+    from learning.generation import generate_dataset
 
     rows = []
     for ppw in (12.0, 20.0):

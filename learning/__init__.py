@@ -1,36 +1,42 @@
 """learning: FDTD datasets, the AEM latent wave model, the NODE baseline and their training.
 
-``generate_dataset`` writes random-policy episodes to HDF5 (resumable, joblib or Dask);
+``generate_dataset`` writes a data policy's episodes to HDF5 (resumable, joblib or Dask);
 ``WindowDataset`` serves windows of h actions; ``build_model("aem" | "aem_nopml" | "aem_nolayers" | "node", ...)``;
 ``train`` / ``load_model``. Every model offers ``predict(observation, state, actions, t0)``, the
 protocol :mod:`control.mpc` plans over.
+
+The modules form one directed graph: ``latent``, ``encoders`` -> ``model`` (the shared base and
+its ``Normalization``) -> ``aem``, ``node`` -> ``checkpoints`` (the model kinds, the format, the
+loader) -> ``training``; ``datasets`` (the HDF5 format) -> ``windows`` -> ``training``;
+``datasets`` + ``checkpoints`` + :mod:`control` -> ``generation``. Names are imported on first use,
+so ``from learning import load_model`` loads neither the trainer, h5py nor the environment.
 """
 
-from .aem import AEM, AEMNoLayers, AEMNoPML
-from .datasets import dataset_files, first_episodes, generate_dataset, read_episode
-from .latent import integrate_latent_wave
-from .model import MODELS, PRESETS, LatentModel, build_model, parameter_count
-from .node import NODE
-from .train import load_model, train
-from .windows import Normalization, WindowDataset
+from common.lazy import lazy_exports
 
-__all__ = [
-    "generate_dataset",
-    "dataset_files",
-    "first_episodes",
-    "read_episode",
-    "WindowDataset",
-    "Normalization",
-    "AEM",
-    "AEMNoPML",
-    "AEMNoLayers",
-    "NODE",
-    "MODELS",
-    "PRESETS",
-    "LatentModel",
-    "build_model",
-    "parameter_count",
-    "integrate_latent_wave",
-    "train",
-    "load_model",
-]
+__getattr__, __dir__, __all__ = lazy_exports(
+    __name__,
+    {
+        "generate_dataset": "generation",
+        "POLICIES": "generation",
+        "dataset_files": "datasets",
+        "first_episodes": "datasets",
+        "read_episode": "datasets",
+        "read_holds": "datasets",
+        "WindowDataset": "windows",
+        "Normalization": "model",
+        "AEM": "aem",
+        "AEMNoPML": "aem",
+        "AEMNoLayers": "aem",
+        "NODE": "node",
+        "MODELS": "checkpoints",
+        "PRESETS": "model",
+        "LatentModel": "model",
+        "build_model": "checkpoints",
+        "load_model": "checkpoints",
+        "parameter_count": "model",
+        "integrate_latent_wave": "latent",
+        "train": "training",
+        "TrainConfig": "training",
+    },
+)

@@ -16,9 +16,9 @@ def main(argv=None) -> int:
         print(f"unknown command {argv[0]!r}; valid commands are {list(COMMANDS)}", file=sys.stderr)
         return 2
     if argv[0] == "generate":
-        from .generate import main as run
+        from .generation import main as run
     else:
-        from .train import main as run
+        from .training import main as run
     run(argv[1:])
     return 0
 

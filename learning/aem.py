@@ -61,6 +61,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from control.scenarios import get_configuration
+
 from .encoders import WaveEncoder, build_robot_encoder
 from .latent import (
     cosine_basis,
@@ -72,7 +74,7 @@ from .latent import (
     propagation_cutoff,
     sine_basis,
 )
-from .model import DEFAULT_ROBOT_ENCODER, LATEST_ARCHITECTURE, MODELS, LatentModel
+from .model import DEFAULT_ROBOT_ENCODER, LATEST_ARCHITECTURE, LatentModel
 
 __all__ = ["AEM", "AEMNoPML", "AEMNoLayers", "ARCHITECTURES"]
 
@@ -87,7 +89,6 @@ ARCHITECTURES = {
 ARCHITECTURES[3] = dict(ARCHITECTURES[2], channels=2)
 DAMPING_INIT = 0.05  # learned damping above the floor at initialization, per period
 DELAY_SAMPLES = 64  # training-stream layouts over which the earliest arrival (the delay's initial value) is taken
-NO_DELAY = -30.0  # the delay's raw value in checkpoints written before it existed (softplus ~ 1e-13)
 
 
 def earliest_arrival(config: str) -> float:
@@ -96,8 +97,6 @@ def earliest_arrival(config: str) -> float:
     the training stream (at least half a period; never the test stream's). R's centres are fixed:
     8 m, 5.3 periods; the P and F layouts can come within ~1-2 m of the source, so their delay
     starts small and is learned."""
-    from control.scenarios import get_configuration
-
     cfg = get_configuration(config)
     world = cfg.world
     xs = np.asarray(world.source_position, float)
@@ -232,8 +231,3 @@ class AEMNoLayers(AEM):
 
     name = "aem_nolayers"
     layers = False
-
-
-MODELS["aem"] = AEM
-MODELS["aem_nopml"] = AEMNoPML
-MODELS["aem_nolayers"] = AEMNoLayers

@@ -1,4 +1,7 @@
-"""FDTD episodes in HDF5: resumable, parallel generation (joblib or Dask) and a windowed torch Dataset.
+"""The on-disk format of FDTD episodes (HDF5): paths, writing an episode and a shard, reading them back.
+
+:mod:`learning.generation` runs the episodes and writes them through this module;
+:class:`learning.WindowDataset` reads them.
 
 Layout of a dataset folder:
 
@@ -20,243 +23,30 @@ from __future__ import annotations
 import json
 import numbers
 import os
-import time
 from pathlib import Path
 
 import h5py
 import numpy as np
 
-from common.progress import progress_bar
-
 __all__ = [
-    "generate_dataset",
     "dataset_files",
     "read_episode",
     "read_holds",
     "first_episodes",
     "DATASET_VERSION",
-    "POLICIES",
-    "check_policy",
+    "FIELDS",
 ]
 
 DATASET_VERSION = 2  # 2: layouts and random actions from a named stream (``stream`` of the specification)
 FIELDS = ("images", "states", "actions", "projected", "times", "E_sc", "E_focus", "E_inc")
 
 
-def _make_env(spec):
-    from control import make_env
-
-    return make_env(
-        spec["config"],
-        "suppress",
-        image_size=spec["image_size"],
-        frames=spec["frames"],
-        points_per_wavelength=spec["points_per_wavelength"],
-        episode_actions=spec["actions"],
-    )
+def episode_path(folder: Path, episode: int) -> Path:
+    return folder / "episodes" / f"ep-{episode:05d}.h5"
 
 
-#: The data policies (``policy`` of a dataset's specification): ``random`` uniform actions
-#: (:class:`control.RandomPolicy`), ``travel_hold`` random walks alternating with trips to random
-#: feasible layouts that are then held (:class:`control.TravelHoldPolicy`), ``on_policy`` a trained
-#: model's random-shooting MPC with exploration noise (:class:`control.ExploringPolicy`; the
-#: dataset's ``policy_options``: ``model`` (a checkpoint), ``exploration`` (std, share of the
-#: speed limit), ``mpc`` (:class:`control.RandomShootingMPC` options), ``tasks`` (episode e plans
-#: for ``tasks[e % len(tasks)]``)), ``goal_path`` an active round's travel-hold episodes whose trips
-#: go first through the layouts a trained model's goal search moves through from the episode's start
-#: (:meth:`control.GoalSearch.path` on the model alone, for ``tasks[e % len(tasks)]``, ``searches``
-#: searches of ``samples`` layouts), then about the last of them (``spread``, share of the bounds'
-#: width; :class:`control.TravelHoldPolicy`): the data where the model's preferences are checked;
-#: ``descent`` chains of held layouts where each hold's **measured** steady signal decides the next
-#: (a (1+1) evolution strategy, :class:`control.DescentPolicy`; no model, no T-matrix): options
-#: ``tasks`` and ``chains`` (chain c improves ``tasks[c % len(tasks)]``), and optionally the
-#: policy's ``hold``, ``measure``, ``warmup``, ``step``, ``min_step``, ``max_step``, ``patience``.
-#: Episode ``e`` is segment ``e // chains`` of chain ``e % chains``: it starts at the incumbent (and
-#: with the step) the chain's previous episode ``e - chains`` ended with, recorded in that episode
-#: (``chain`` attribute; each hold's layout, measured value and verdict in ``hold_*``).
-POLICIES = ("random", "travel_hold", "on_policy", "goal_path", "descent")
-#: The options each configurable policy needs.
-_NEEDS = {
-    "on_policy": ("model", "exploration", "mpc", "tasks"),
-    "goal_path": ("model", "tasks", "searches", "samples", "spread"),
-    "descent": ("tasks", "chains"),
-}
-#: The descent policy's optional settings (:class:`control.DescentPolicy`).
-DESCENT_SETTINGS = ("hold", "measure", "warmup", "step", "min_step", "max_step", "patience")
-_MODELS = {}  # checkpoint path -> loaded model, per process
-
-
-def check_policy(policy: str) -> str:
-    """``policy`` if it names a data policy of ``POLICIES``; otherwise a ValueError listing them."""
-    if policy not in POLICIES:
-        raise ValueError(f"unknown data policy {policy!r}; valid policies are {list(POLICIES)}")
-    return policy
-
-
-def _policy(env, spec, episode: int = 0, state=None):
-    from control import ExploringPolicy, GoalSearch, RandomPolicy, RandomShootingMPC, TravelHoldPolicy, get_task
-    from control.scenarios import stream_rng
-
-    name = spec.get("policy", "random")
-    if name == "random":
-        return RandomPolicy(env.action_space, seed=spec["seed"], stream=spec["stream"])
-    if name == "travel_hold":
-        return TravelHoldPolicy(env.config, seed=spec["seed"], stream=spec["stream"])
-    import torch
-
-    opts = spec["policy_options"]
-    if opts["model"] not in _MODELS:
-        from .train import load_model
-
-        torch.set_num_threads(1)  # one thread per worker process
-        _MODELS[opts["model"]] = load_model(opts["model"], spec["config"])
-    task = opts["tasks"][episode % len(opts["tasks"])]
-    if name == "goal_path":
-        model = _MODELS[opts["model"]]
-        rng = stream_rng("policy", spec["stream"], spec["seed"], int(episode), 3)  # apart from the other draws
-        with torch.no_grad():
-            path = GoalSearch(samples=opts["samples"]).path(
-                model, get_task(task), env.robot, rng, float(model.reference_energy), state, opts["searches"]
-            )
-        return TravelHoldPolicy(
-            env.config,
-            seed=spec["seed"],
-            stream=spec["stream"],
-            goals=path[1:] if len(path) > 1 else path,
-            spread=opts["spread"],
-        )
-    planner = RandomShootingMPC(
-        _MODELS[opts["model"]], task, env.robot, seed=spec["seed"], stream=spec["stream"], **opts["mpc"]
-    )
-    return ExploringPolicy(planner, env.robot, opts["exploration"], seed=spec["seed"], stream=spec["stream"])
-
-
-def _descent_policy(config, spec, episode: int, chain=None):
-    """The descent policy of episode ``episode`` (chain ``episode % chains``), carrying ``chain``."""
-    from control import DescentPolicy
-
-    opts = spec["policy_options"]
-    task = opts["tasks"][(episode % opts["chains"]) % len(opts["tasks"])]
-    settings = {k: opts[k] for k in DESCENT_SETTINGS if k in opts}
-    return DescentPolicy(config, task, seed=spec["seed"], stream=spec["stream"], chain=chain, **settings)
-
-
-def _descent_options(options: dict, actions: int, stream: str) -> dict:
-    """The checked options of a descent dataset: whole ``chains`` >= 1, known tasks and settings, a
-    first hold and a measured candidate that fit in an episode of ``actions`` actions."""
-    from control import DescentPolicy, get_task
-
-    unknown = sorted(set(options) - set(_NEEDS["descent"]) - set(DESCENT_SETTINGS))
-    if unknown:
-        raise ValueError(
-            f"unknown descent options {unknown}; valid options are {list(_NEEDS['descent'] + DESCENT_SETTINGS)}"
-        )
-    chains = options["chains"]
-    if isinstance(chains, bool) or not isinstance(chains, numbers.Integral) or chains < 1:
-        raise ValueError(f"a descent dataset needs a whole number of chains >= 1; got chains = {chains!r}")
-    tasks = list(options["tasks"])
-    if not tasks:
-        raise ValueError("a descent dataset needs at least one task to improve; got tasks = []")
-    for t in tasks:
-        get_task(t)
-    settings = {k: options[k] for k in DESCENT_SETTINGS if k in options}
-    probe = DescentPolicy(
-        "P1", tasks[0], stream=stream, **settings
-    )  # the policy's own checks (none depends on the configuration)
-    if probe.warmup + probe.hold > actions:
-        raise ValueError(
-            f"an episode of {actions} actions holds no measured candidate after its first hold: warmup "
-            f"{probe.warmup} + hold {probe.hold} actions exceed it; shorten them or lengthen the episodes"
-        )
-    return dict(options, chains=int(chains), tasks=tasks)
-
-
-def _policy_options(policy: str, options: dict | None, actions: int = 0, stream: str = "train"):
-    """The checked ``policy_options`` of a configurable dataset (a model's SHA-256 added)."""
-    if policy not in _NEEDS:
-        if options:
-            raise ValueError(
-                f"policy_options are for the configurable data policies {list(_NEEDS)}; the {policy!r} policy takes none"
-            )
-        return None
-    need = _NEEDS[policy]
-    if not options or any(k not in options for k in need):
-        raise ValueError(
-            f"the {policy} data policy needs policy_options with {list(need)}; got {sorted(options or {})}"
-        )
-    if policy == "descent":
-        return _descent_options(options, actions, stream)
-    model = Path(options["model"])
-    if not model.exists():
-        raise FileNotFoundError(f"the {policy} data policy's model {model} does not exist")
-    from control.tasks import get_task
-
-    for t in options["tasks"]:
-        get_task(t)
-    if policy == "goal_path":  # the owners' checks, here before any episode runs in a worker
-        from control import GoalSearch, TravelHoldPolicy
-
-        GoalSearch(samples=options["samples"])  # its own check of the sample count
-        GoalSearch.checked_searches(options["searches"])
-        TravelHoldPolicy.checked_spread(options["spread"], with_goals=True)
-    import hashlib
-
-    sha = hashlib.sha256(model.read_bytes()).hexdigest()
-    return dict(options, model=str(model.resolve()), model_sha256=sha, tasks=list(options["tasks"]))
-
-
-def _chain_before(folder: Path, spec, episode: int) -> dict | None:
-    """The chain state a descent episode starts from: what episode ``episode - chains`` ended with
-    (None for a chain's first episode)."""
-    chains = spec["policy_options"]["chains"]
-    if episode < chains:
-        return None
-    before = episode - chains
-    path = _episode_path(folder, before)
-    if not path.exists():
-        raise FileNotFoundError(f"descent episode {episode} continues episode {before}, which {path} should hold")
-    with h5py.File(path, "r") as f:
-        return json.loads(f[f"episode_{before:05d}"].attrs["chain"])
-
-
-def _run_episode(env, spec, episode, folder: Path | None = None):
-    # episode e of a dataset of seed s: layout e of the family s of its stream, actions of the
-    # same family of the policy stream (never the test stream's, which evaluations draw from); a
-    # descent episode: its chain's incumbent, the chain's first one layout (chain) of that family
-    if spec.get("policy") == "descent":
-        chain = _chain_before(folder, spec, episode)
-        chains = spec["policy_options"]["chains"]
-        state = (
-            env.config.initial_state(episode % chains, spec["stream"], seed=spec["seed"])
-            if chain is None
-            else np.asarray(chain["incumbent"], float)
-        )
-        policy = _descent_policy(env.config, spec, episode, chain)
-    else:
-        state = env.config.initial_state(episode, spec["stream"], seed=spec["seed"])
-        policy = _policy(env, spec, episode, state)
-    policy.reset(episode)
-    obs, info = env.reset(options={"state": state})
-    out = {k: [] for k in FIELDS}
-    out["images"].append(obs["image"])
-    out["states"].append(obs["state"])
-    for _ in range(spec["actions"]):
-        obs, _, _, _, info = env.step(policy.act(obs, info))
-        out["images"].append(obs["image"])
-        out["states"].append(obs["state"])
-        out["actions"].append(info["action"])
-        out["projected"].append(info["projected"])
-        for k in ("times", "E_sc", "E_focus", "E_inc"):
-            out[k].append(info[k])
-    data = {k: np.asarray(v) for k, v in out.items()}
-    if getattr(policy, "name", None) == "descent":  # the chain's holds and where it goes on from
-        recs = policy.records
-        data["hold_states"] = np.array([r["state"] for r in recs]).reshape(-1, env.robot.size)
-        data["hold_values"] = np.array([r["value"] for r in recs], float)
-        data["hold_accepted"] = np.array([r["accepted"] for r in recs], bool)
-        data["hold_kinds"] = np.array([r["kind"] for r in recs], dtype="S9")
-        data["chain"] = dict(policy.chain(), task=policy.task.name)
-    return data
+def shard_path(folder: Path, worker: int) -> Path:
+    return folder / f"shard-{worker:03d}.h5"
 
 
 def _write_group(group, data, episode):
@@ -275,198 +65,41 @@ def _write_group(group, data, episode):
     group.attrs["episode"] = episode
 
 
-def _episode_path(folder: Path, episode: int) -> Path:
-    return folder / "episodes" / f"ep-{episode:05d}.h5"
+def write_episode(folder: Path, episode: int, data: dict) -> None:
+    """Episode ``episode``'s arrays ``data`` (:data:`FIELDS`, and a descent episode's holds and
+    ``chain``) to its own file, written to a temporary name and renamed (atomic): an interrupted
+    run loses at most the episodes in flight."""
+    path = episode_path(folder, episode)
+    tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
+    with h5py.File(tmp, "w") as f:
+        _write_group(f.create_group(f"episode_{episode:05d}"), data, episode)
+    os.replace(tmp, path)
 
 
-def _shard_path(folder: Path, worker: int) -> Path:
-    return folder / f"shard-{worker:03d}.h5"
+def episode_chain(folder: Path, episode: int) -> dict:
+    """The ``chain`` record of descent episode ``episode``'s own file (where its chain goes on)."""
+    path = episode_path(folder, episode)
+    with h5py.File(path, "r") as f:
+        return json.loads(f[f"episode_{episode:05d}"].attrs["chain"])
 
 
-def _worker(spec: dict, folder: str, worker: int, episodes: list[int], progress: bool = False) -> str:
-    """Generate the missing episodes of one worker and gather them into its shard."""
-    folder = Path(folder)
-    shard = _shard_path(folder, worker)
-    if shard.exists():
-        return str(shard)
-    env = None
-    bar = progress_bar(progress and worker == 0, len(episodes), f"{spec['config']} episodes (worker 0)", "episode")
-    for e in episodes:
-        path = _episode_path(folder, e)
-        if not path.exists():
-            env = env or _make_env(spec)
-            data = _run_episode(env, spec, e, folder)
-            tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
-            with h5py.File(tmp, "w") as f:
-                _write_group(f.create_group(f"episode_{e:05d}"), data, e)
-            os.replace(tmp, path)
-        bar.update(1)
-    bar.close()
+def gather_shard(folder: Path, worker: int, spec: dict, episodes: list[int]) -> Path:
+    """Worker ``worker``'s episode files gathered into its shard, the specification ``spec`` as the
+    file's attributes (written to a temporary name and renamed: a finished shard is never
+    half-written); the episode files are removed after."""
+    shard = shard_path(folder, worker)
     tmp = shard.with_name(shard.name + f".{os.getpid()}.tmp")
     with h5py.File(tmp, "w") as out:
         for k, v in spec.items():
             out.attrs[k] = json.dumps(v) if isinstance(v, (dict, list)) else v
         out.attrs["episodes"] = np.asarray(episodes, dtype=np.int64)
         for e in episodes:
-            with h5py.File(_episode_path(folder, e), "r") as src:
+            with h5py.File(episode_path(folder, e), "r") as src:
                 src.copy(src[f"episode_{e:05d}"], out, name=f"episode_{e:05d}")
     os.replace(tmp, shard)
     for e in episodes:
-        _episode_path(folder, e).unlink(missing_ok=True)
-    return str(shard)
-
-
-def _spec(
-    config, episodes, seed, image_size, frames, points_per_wavelength, actions, workers, stream, policy, options=None
-):
-    from control.scenarios import check_stream, get_configuration
-
-    cfg = get_configuration(config)
-    check_stream(stream)
-    check_policy(policy)
-    if policy == "descent" and stream == "test":
-        raise ValueError(
-            "a descent dataset is training data: its stream must be 'train' or 'validation', never 'test' "
-            "(every reported evaluation draws its layouts from it)"
-        )
-    options = _policy_options(policy, options, actions or cfg.world.episode_actions, stream)
-    env = _make_env(
-        dict(
-            config=config,
-            image_size=image_size,
-            frames=frames,
-            points_per_wavelength=points_per_wavelength,
-            actions=actions,
-        )
-    )  # warms the incident cache
-    from common.provenance import versions
-
-    return dict(
-        dataset_version=DATASET_VERSION,
-        config=cfg.name,
-        episodes=int(episodes),
-        seed=int(seed),
-        image_size=int(image_size),
-        frames=int(frames),
-        points_per_wavelength=float(points_per_wavelength),
-        actions=int(env.episode_actions),
-        steps_per_action=int(env.steps_per_action),
-        dt=float(env.grid.dt),
-        frame_steps=int(env.frame_steps),
-        state_size=int(cfg.state_size),
-        workers=int(workers),
-        policy=policy,
-        **({"policy_options": options} if options else {}),
-        stream=stream,
-        world=repr(cfg.world),
-        versions=versions(),
-    )
-
-
-def generate_dataset(
-    config: str,
-    out,
-    episodes: int,
-    *,
-    seed: int = 0,
-    image_size: int = 64,
-    frames: int = 3,
-    points_per_wavelength: float = 20.0,
-    actions: int | None = None,
-    workers: int = 2,
-    scheduler: str | None = None,
-    progress: bool = True,
-    stream: str = "train",
-    policy: str = "random",
-    policy_options: dict | None = None,
-) -> list[Path]:
-    """Generate (or resume) a dataset of episodes of ``config`` in folder ``out``.
-
-    Args:
-        config: configuration name.
-        out: dataset folder (created; an existing one must hold the same specification).
-        episodes: number of episodes; episode e starts from layout e of family ``seed`` of the layout
-            ``stream`` and draws its random actions from the same family of the policy stream.
-        image_size, frames, points_per_wavelength, actions: environment options (actions default 200).
-        workers: shards (and parallel processes); each process runs the FDTD on one thread. A
-            resumed dataset keeps the shards it was started with (episode ``e`` is the same
-            whatever the sharding); ``workers`` then sets only how many processes run them.
-        scheduler: address of a Dask distributed scheduler (default ``$WAVECONTROL_SCHEDULER``);
-            without one, joblib runs the workers locally.
-        stream: the named stream of layouts and actions (:data:`control.scenarios.STREAMS`):
-            ``train`` (default) or ``validation`` for training data; ``test`` only for held-out
-            episodes that evaluate a model (a model trained on them is refused by the studies).
-        policy: the data policy, one of ``POLICIES``.
-        policy_options: the ``on_policy`` policy's options (``POLICIES``); None for the others.
-
-    Returns:
-        the shard paths.
-    """
-    if isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or workers < 1:
-        raise ValueError(f"workers must be a positive integer (processes and shards); got {workers!r}")
-    out = Path(out)
-    (out / "episodes").mkdir(parents=True, exist_ok=True)
-    spec = _spec(
-        config,
-        episodes,
-        seed,
-        image_size,
-        frames,
-        points_per_wavelength,
-        actions,
-        workers,
-        stream,
-        policy,
-        policy_options,
-    )
-    meta = out / "dataset.json"
-    if meta.exists():
-        old = json.loads(meta.read_text())
-        # the shards are how the episodes are filed, not what they hold: a resume keeps the old ones
-        spec["workers"] = old.get("workers", spec["workers"])
-        diff = [k for k in spec if k not in ("versions",) and old.get(k) != spec[k]]
-        if diff:
-            raise ValueError(
-                f"{meta} describes another dataset: {', '.join(f'{k}: {old.get(k)!r} here, {spec[k]!r} asked' for k in diff)}; "
-                "choose another folder or the same options"
-            )
-    if policy == "descent" and spec["policy_options"]["chains"] % spec["workers"]:
-        raise ValueError(
-            f"the {spec['workers']} shards (workers) must divide the {spec['policy_options']['chains']} chains: a "
-            "chain's episodes run in order in one worker; choose workers among the divisors of chains"
-        )
-    if not meta.exists():
-        meta.write_text(json.dumps(spec, indent=2))
-    plan = {w: list(range(w, episodes, spec["workers"])) for w in range(spec["workers"])}
-    jobs = min(int(workers), len(plan))
-    # a resume of a finished dataset generates nothing: its record keeps the time the episodes took
-    finished = all(_shard_path(out, w).exists() for w in plan)
-    scheduler = scheduler or os.environ.get("WAVECONTROL_SCHEDULER")
-    start = time.perf_counter()
-    if finished:  # nothing to run: no process pool to start
-        shards = [str(_shard_path(out, w)) for w in plan]
-    elif scheduler:
-        from dask.distributed import Client
-
-        with Client(scheduler) as client:
-            futures = [client.submit(_worker, spec, str(out), w, eps, pure=False) for w, eps in plan.items()]
-            shards = client.gather(futures)
-    elif jobs == 1:
-        shards = [_worker(spec, str(out), w, eps, progress) for w, eps in plan.items()]
-    else:
-        from joblib import Parallel, delayed
-
-        from common.threads import numba_threads_for_workers
-
-        with numba_threads_for_workers(1):
-            shards = Parallel(n_jobs=jobs)(
-                delayed(_worker)(spec, str(out), w, eps, progress) for w, eps in plan.items()
-            )
-    if not finished:
-        spec_done = json.loads(meta.read_text())
-        spec_done["generation_wall_s"] = spec_done.get("generation_wall_s", 0.0) + time.perf_counter() - start
-        meta.write_text(json.dumps(spec_done, indent=2))
-    return [Path(s) for s in shards]
+        episode_path(folder, e).unlink(missing_ok=True)
+    return shard
 
 
 def dataset_files(folder) -> list[Path]:
@@ -480,7 +113,7 @@ def dataset_files(folder) -> list[Path]:
             "learning.generate_dataset or `python -m learning generate`)"
         )
     spec = json.loads(meta.read_text())
-    shards = [_shard_path(folder, w) for w in range(spec["workers"])]
+    shards = [shard_path(folder, w) for w in range(spec["workers"])]
     missing = [str(s) for s in shards if not s.exists()]
     if missing:
         raise FileNotFoundError(f"dataset {folder} is incomplete: missing {', '.join(missing)} (resume the generation)")
@@ -530,7 +163,7 @@ def first_episodes(source, out, episodes: int) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for w, path in enumerate(shards):
-        dest = _shard_path(out, w)
+        dest = shard_path(out, w)
         tmp = dest.with_name(dest.name + f".{os.getpid()}.tmp")
         with h5py.File(path, "r") as src, h5py.File(tmp, "w") as f:
             kept = [int(e) for e in src.attrs["episodes"] if int(e) < episodes]

@@ -25,6 +25,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from control.scenarios import get_configuration
+
 __all__ = [
     "WaveEncoder",
     "RobotEncoder",
@@ -89,8 +91,6 @@ class CylinderSetEncoder(nn.Module):
 
     def __init__(self, config: str, hidden: int, out: int, state_size: int | None = None):
         super().__init__()
-        from control.scenarios import get_configuration
-
         cfg = get_configuration(config)
         if state_size is not None and int(state_size) != cfg.state_size:
             raise ValueError(
@@ -142,8 +142,6 @@ class CylinderPairEncoder(CylinderSetEncoder):
 
     def __init__(self, config: str, hidden: int, out: int, state_size: int | None = None):
         super().__init__(config, hidden, out, state_size)
-        from control.scenarios import get_configuration
-
         cfg = get_configuration(config)
         lo, hi = cfg.state_bounds()
         w = cfg.world

@@ -1,4 +1,4 @@
-"""What AEM and NODE share: presets, normalization, the prediction interface, the registry.
+"""What AEM and NODE share: presets, normalization, the prediction interface.
 
 A model maps (sensor frames before the first action, robot states at the action boundaries,
 actions, start time) to the normalized signals ``E_sc / E_ref`` and ``E_focus / E_ref`` at every
@@ -12,11 +12,19 @@ import numpy as np
 import torch
 from torch import nn
 
+from control.scenarios import get_configuration
+
 from .encoders import check_robot_encoder
 from .latent import resampling_matrix
-from .windows import Normalization
 
-__all__ = ["LatentModel", "PRESETS", "MODELS", "build_model", "parameter_count", "LATEST_ARCHITECTURE"]
+__all__ = [
+    "LatentModel",
+    "Normalization",
+    "PRESETS",
+    "parameter_count",
+    "LATEST_ARCHITECTURE",
+    "DEFAULT_ROBOT_ENCODER",
+]
 
 #: The architecture of new models (:data:`learning.aem.ARCHITECTURES`); a checkpoint records its own,
 #: those written before the record are architecture 1.
@@ -36,6 +44,28 @@ PRESETS = {
 #: the choice existed load with ``"mlp"``. ``"pairs"`` (the cylinders and their ordered pairs) since it
 #: measured ahead of ``"cylinders"`` on the same data (docs/experiments/relational).
 DEFAULT_ROBOT_ENCODER = "pairs"
+
+
+class Normalization:
+    """Scales that bring images and energies to O(1): fixed per dataset (from its training part)
+    and stored in checkpoints so that a model sees the same units everywhere."""
+
+    def __init__(self, image: float, energy: float, state_lo, state_hi, rate: float):
+        self.image, self.energy, self.rate = float(image), float(energy), float(rate)
+        self.state_lo, self.state_hi = np.asarray(state_lo, float), np.asarray(state_hi, float)
+
+    def as_dict(self) -> dict:
+        return {
+            "image": self.image,
+            "energy": self.energy,
+            "state_lo": self.state_lo.tolist(),
+            "state_hi": self.state_hi.tolist(),
+            "rate": self.rate,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Normalization":
+        return cls(d["image"], d["energy"], d["state_lo"], d["state_hi"], d["rate"])
 
 
 def parameter_count(model: nn.Module) -> int:
@@ -156,24 +186,4 @@ class LatentModel(nn.Module):
 
 def _world(spec: dict):
     """The world of a dataset's configuration (frequency, source ramp): a model's time axis."""
-    from control.scenarios import get_configuration
-
     return get_configuration(spec["config"]).world
-
-
-def build_model(
-    name: str,
-    spec: dict,
-    norm: Normalization,
-    preset: str = "cpu",
-    robot_encoder: str = DEFAULT_ROBOT_ENCODER,
-    architecture: int = LATEST_ARCHITECTURE,
-) -> LatentModel:
-    """A model from the registry ``MODELS`` (the error lists the valid names) with the robot encoder
-    ``robot_encoder`` (one of ``learning.encoders.ROBOT_ENCODERS``) and ``architecture``."""
-    if name not in MODELS:
-        raise ValueError(f"unknown model {name!r}; valid models are {sorted(MODELS)}")
-    return MODELS[name](spec, norm, preset, robot_encoder=robot_encoder, architecture=architecture)
-
-
-MODELS: dict = {}

@@ -17,7 +17,7 @@ from torch import nn
 
 from .encoders import WaveEncoder, build_robot_encoder
 from .latent import source_drive
-from .model import DEFAULT_ROBOT_ENCODER, LATEST_ARCHITECTURE, MODELS, PRESETS, LatentModel, parameter_count
+from .model import DEFAULT_ROBOT_ENCODER, LATEST_ARCHITECTURE, PRESETS, LatentModel, parameter_count
 
 __all__ = ["NODE"]
 
@@ -33,14 +33,24 @@ class NODE(LatentModel):
         width: int | None = None,
         robot_encoder=DEFAULT_ROBOT_ENCODER,
         architecture: int = LATEST_ARCHITECTURE,
+        budget=None,
     ):
+        """``width``: the dynamics' hidden width; or None and ``budget``, a parameter count to match
+        (:meth:`matching_width`), or a function returning it (``learning.build_model`` passes the
+        AEM's of the same preset, encoders and architecture)."""
+        if width is None and budget is None:
+            raise ValueError("a NODE needs its hidden width or a parameter budget to match; got neither")
+        if width is not None and (isinstance(width, bool) or int(width) < 1):
+            raise ValueError(f"a NODE's hidden width must be a positive integer; got {width!r}")
         super().__init__(spec, norm, preset, robot_encoder, architecture)
         m = self.size["modes"]
         self.latent = 2 * m
         self.wave = WaveEncoder(spec["frames"], self.size["channels"], self.size["hidden"], {"z0": self.latent})
         self.robot = build_robot_encoder(robot_encoder, spec, self.size["robot_hidden"], m)
-        width = width or _matching_width(spec, norm, preset, robot_encoder, architecture)
-        self.width = width
+        if width is None:  # sized here, after the encoders' draws: the initial weights of the runs before
+            target = budget() if callable(budget) else budget
+            width = self.matching_width(int(target), spec, norm, preset, robot_encoder)
+        self.width = width = int(width)
         self.dynamics = nn.Sequential(
             nn.Linear(self.latent + m + 2, width),
             nn.Tanh(),
@@ -51,6 +61,24 @@ class NODE(LatentModel):
         self.readout = nn.Linear(self.latent, 2)
         with torch.no_grad():
             self.dynamics[-1].weight.mul_(0.1)
+
+    @classmethod
+    def matching_width(cls, target: int, spec, norm, preset, robot_encoder) -> int:
+        """Hidden width whose parameter count is closest to ``target`` (the AEM's of the same preset,
+        encoders and architecture: the same budget). Architectures 1 and 2 have the same AEM count
+        (they differ in grid and damping, not in parameters), so NODE checkpoints of either load with
+        the width they were trained with; architecture 3's second channel adds about 5 % and the NODE
+        grows with it."""
+        probe = cls(spec, norm, preset, width=1, robot_encoder=robot_encoder)
+        base = parameter_count(probe)  # everything but the width-dependent part (~ w^2 + w (L + m + 2 + 1 + L + 1))
+        m = PRESETS[preset]["modes"]
+        lat = 2 * m
+
+        # params(w) = base - params(1) + [(lat+m+2) w + w + w^2 + w + w lat + lat] - [same at w = 1]
+        def extra(w):
+            return (lat + m + 2) * w + w + w * w + w + w * lat + lat
+
+        return min(range(1, 4096), key=lambda w: abs(base - extra(1) + extra(w) - target))
 
     def _f(self, z, r, tau):
         q = source_drive(tau, self.ramp_periods)
@@ -94,27 +122,3 @@ class NODE(LatentModel):
         mean = target[..., burn_in * k :].mean(dim=(0, 2)).clamp(min=1e-6).to(self.readout.bias)
         self.readout.bias.copy_(mean + torch.log(-torch.expm1(-mean)))  # softplus^-1
         self.log_scale.zero_()
-
-
-def _matching_width(spec, norm, preset, robot_encoder, architecture: int) -> int:
-    """Hidden width whose parameter count is closest to the AEM's of the same preset, encoders and
-    architecture (the same budget). Architectures 1 and 2 have the same count (they differ in grid and
-    damping, not in parameters), so NODE checkpoints of either load with the width they were trained with;
-    architecture 3's second channel adds about 5 % and the NODE grows with it."""
-    from .aem import AEM
-
-    target = parameter_count(AEM(spec, norm, preset, robot_encoder=robot_encoder, architecture=architecture))
-    probe = NODE(spec, norm, preset, width=1, robot_encoder=robot_encoder)
-    base = parameter_count(probe)  # everything but the width-dependent part (~ w^2 + w (L + m + 2 + 1 + L + 1))
-    m = PRESETS[preset]["modes"]
-    lat = 2 * m
-
-    # params(w) = base - params(1) + [(lat+m+2) w + w + w^2 + w + w lat + lat] - [same at w = 1]
-    def extra(w):
-        return (lat + m + 2) * w + w + w * w + w + w * lat + lat
-
-    best = min(range(1, 4096), key=lambda w: abs(base - extra(1) + extra(w) - target))
-    return best
-
-
-MODELS["node"] = NODE

@@ -20,31 +20,12 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from control.scenarios import get_configuration
+
 from .datasets import dataset_files
+from .model import Normalization
 
-__all__ = ["WindowDataset", "Normalization"]
-
-
-class Normalization:
-    """Scales that bring images and energies to O(1): fixed per dataset (from its training part)
-    and stored in checkpoints so that a model sees the same units everywhere."""
-
-    def __init__(self, image: float, energy: float, state_lo, state_hi, rate: float):
-        self.image, self.energy, self.rate = float(image), float(energy), float(rate)
-        self.state_lo, self.state_hi = np.asarray(state_lo, float), np.asarray(state_hi, float)
-
-    def as_dict(self) -> dict:
-        return {
-            "image": self.image,
-            "energy": self.energy,
-            "state_lo": self.state_lo.tolist(),
-            "state_hi": self.state_hi.tolist(),
-            "rate": self.rate,
-        }
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "Normalization":
-        return cls(d["image"], d["energy"], d["state_lo"], d["state_hi"], d["rate"])
+__all__ = ["WindowDataset"]
 
 
 #: Episode numbering of a dataset over several folders: folder j's episode e is j * EPISODE_STRIDE + e.
@@ -167,8 +148,6 @@ class WindowDataset(Dataset):
                 count += img.size
                 es = g["E_sc"][()]
                 energy.append(float(es[len(es) // 2 :].mean()))
-        from control.scenarios import get_configuration
-
         cfg = get_configuration(self.spec["config"])
         lo, hi = cfg.state_bounds()
         rate = cfg.world.max_step / cfg.world.action_interval

@@ -195,7 +195,7 @@ def get_variant(key: str) -> Variant:
 
 
 def _train(data_folder, run, name, training: dict, variant: Variant, seed: int, keep: bool, init_from=None) -> str:
-    from learning.train import train
+    from learning.training import train
 
     # resume=True: a finished run is loaded and left as it is, an interrupted one continues
     train(
@@ -217,7 +217,7 @@ def _train(data_folder, run, name, training: dict, variant: Variant, seed: int, 
 
 def _on_policy_data(config, folder, episodes, seed, gen: dict, options: dict) -> str:
     from common.threads import numba_threads_for_workers
-    from learning.datasets import generate_dataset
+    from learning.generation import generate_dataset
 
     with numba_threads_for_workers(1):  # several of these run side by side, one core each
         generate_dataset(
@@ -267,7 +267,7 @@ def _rounds(out, cfg, rounds, seeds, folders, gen, workers, timings) -> None:
 def validation_mse(model, dataset, reference: float, batch: int = 32) -> float:
     """Windowed MSE of ``model`` on ``dataset`` in units of ``reference`` (Pa^2 m^2): the model's
     own normalized MSE times ``(E_own / reference)^2``."""
-    from learning.train import evaluate_loss
+    from learning.training import evaluate_loss
 
     own = evaluate_loss(model, dataset, "cpu", model.norm, batch)
     return float(own * (model.norm.energy / reference) ** 2)
@@ -286,7 +286,7 @@ def _landscape(model, config, layouts, truth) -> dict:
 
 def _select_by_rank(run: Path, config, layouts, truth) -> tuple[Path, int]:
     """The kept epoch of ``run`` with the highest mean steady Spearman (both tasks) at ``layouts``."""
-    from learning.train import load_model
+    from learning.checkpoints import load_model
 
     scores = []
     for path in sorted(run.glob("epoch*.pt")):
@@ -312,8 +312,8 @@ def _truths(config, runs, stream) -> dict:
 def main(argv=None) -> pd.DataFrame:
     from joblib import Parallel, delayed
 
-    from learning.datasets import generate_dataset
-    from learning.train import load_model
+    from learning.checkpoints import load_model
+    from learning.generation import generate_dataset
     from learning.windows import WindowDataset
 
     from .models import check_held_out
@@ -450,9 +450,9 @@ def main(argv=None) -> pd.DataFrame:
 
 
 def _history(run: Path) -> list:
-    import torch
+    from learning.checkpoints import read_checkpoint
 
-    return torch.load(run / "last.pt", map_location="cpu", weights_only=False)["history"]
+    return read_checkpoint(run / "last.pt")["history"]
 
 
 METRICS = (

@@ -78,7 +78,7 @@ def main(argv=None) -> pd.DataFrame:
     import control
     from control.gbo import LayoutObjective
     from control.scenarios import check_stream, get_configuration
-    from learning.train import load_model
+    from learning.checkpoints import load_model
 
     started = time.perf_counter()
     ap = study_parser(__doc__)

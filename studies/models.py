@@ -24,12 +24,12 @@ import shutil
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from common.provenance import commit, versions
-from learning.datasets import generate_dataset
+from learning.checkpoints import load_model, read_checkpoint, save_checkpoint, slim_checkpoint
+from learning.generation import generate_dataset
 from learning.model import DEFAULT_ROBOT_ENCODER, LATEST_ARCHITECTURE
-from learning.train import load_model, train
+from learning.training import train
 
 __all__ = [
     "SHIPPED",
@@ -116,15 +116,12 @@ def export_models(runs: dict, dest, notes: str | None = None) -> Path:
         "models": {},
     }
     for (config, name, tseed), (folder, data) in sorted(runs.items()):
-        ck = torch.load(Path(folder) / "best.pt", map_location="cpu", weights_only=False)
-        slim = {k: ck[k] for k in ("model", "preset", "spec", "layouts", "norm", "state", "epoch", "history", "config")}
-        slim["architecture"] = ck.get("architecture", 1)
+        ck = read_checkpoint(Path(folder) / "best.pt")
+        slim = slim_checkpoint(ck)
         key = model_key(config, name, tseed)
         path = dest / config / f"{name}-seed{int(tseed)}.pt"
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")
-        torch.save(slim, tmp)
-        tmp.replace(path)
+        save_checkpoint(path, slim)
         folders = [Path(d) for d in data] if isinstance(data, (list, tuple)) else [Path(data)]
         spec = json.loads((folders[0] / "dataset.json").read_text())
         joined = [

@@ -49,8 +49,10 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import torch  # noqa: E402
 
-from learning.datasets import dataset_files, generate_dataset, read_episode  # noqa: E402
-from learning.train import TrainConfig, load_model, train  # noqa: E402
+from learning.checkpoints import load_model, read_checkpoint
+from learning.datasets import dataset_files, read_episode  # noqa: E402
+from learning.generation import generate_dataset
+from learning.training import TrainConfig, train  # noqa: E402
 
 from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
 
@@ -77,7 +79,7 @@ PRESETS = {
         image_size=16,
         ppw=8.0,
         horizon=4,
-        burn_in=6,  # at most horizon - 1 in effect (learning.train.TrainConfig.scored_from)
+        burn_in=6,  # at most horizon - 1 in effect (learning.TrainConfig.scored_from)
         epochs=1,
         steps_per_epoch=2,
         batch=4,
@@ -328,7 +330,7 @@ def main(argv=None) -> pd.DataFrame:
                 robot_encoder=cfg["robot_encoder"],
                 threads=args.threads,
             )
-            history = torch.load(folder / "last.pt", map_location="cpu", weights_only=False)["history"]
+            history = read_checkpoint(folder / "last.pt")["history"]
             timings[f"training {name} seed {k} (s)"] = (
                 sum(h.get("seconds", 0.0) for h in history) or time.perf_counter() - t
             )

@@ -192,7 +192,7 @@ def _checked(names, valid, what):
 # -- one run (in a worker process) ------------------------------------------------------------------
 @lru_cache(maxsize=4)
 def _model(path: str, device: str, sha256: str, config: str):
-    from learning.train import load_model
+    from learning.checkpoints import load_model
 
     from .models import file_sha256
 

@@ -7,7 +7,8 @@ import pytest
 
 import control
 from learning import WindowDataset
-from learning.datasets import dataset_files, first_episodes, generate_dataset, read_episode, read_holds
+from learning.datasets import dataset_files, first_episodes, read_episode, read_holds
+from learning.generation import generate_dataset
 
 MINIMUM = np.array([5.0, -3.0])  # P1's one centre
 
@@ -213,14 +214,14 @@ def test_models_train_on_their_own_data_joined_with_a_shared_descent_set(tmp_pat
         assert f"--data data/P1/seed{entry['training_seed']} data/P1/descent100" in entry["commands"][2]
     assert (tmp_path / "data" / "P1" / "descent100" / "dataset.json").exists()
     # the model's layouts are both datasets' starts: the held-out check sees the descent chains too
-    from learning.train import load_model
+    from learning.checkpoints import load_model
 
     model = load_model(models / "P1" / "node-seed0.pt", config="P1")
     assert len(model.dataset_layouts) == 2 + 2
 
 
 def test_the_generate_command_takes_descent_settings_only_with_the_descent_policy(tmp_path, capsys):
-    from learning.generate import main
+    from learning.generation import main
 
     with pytest.raises(SystemExit):
         main(["--config", "P1", "--out", str(tmp_path / "d"), "--policy", "travel_hold", "--chains", "2"])

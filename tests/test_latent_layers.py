@@ -10,8 +10,8 @@ import torch
 
 from learning import latent
 from learning.aem import ARCHITECTURES, PML_DESIGN_SPEED, PML_FRACTION
-from learning.model import LATEST_ARCHITECTURE, build_model
-from learning.windows import Normalization
+from learning.checkpoints import build_model
+from learning.model import LATEST_ARCHITECTURE, Normalization
 
 SPEC = dict(config="P1", frames=3, image_size=16, steps_per_action=25, state_size=2, dt=4e-5)
 NORM = Normalization(image=1.0, energy=1.0, state_lo=np.full(2, -8.0), state_hi=np.full(2, 8.0), rate=250.0)
@@ -159,7 +159,7 @@ def test_the_encoded_state_starts_at_the_output_scale_and_adam_does_not_blow_it_
     (architecture 2, 4x after the first step). Architecture 3 does so only with the learning rate's
     warm-up (within 2x); without it (the default: the warm-up did not lower the validation MSE)
     Adam's first step, a sign step of the full rate, takes it to 39x: strict xfail, so a fix shows."""
-    from learning.train import TrainConfig, _loss, optimizer
+    from learning.training import TrainConfig, _loss, optimizer
 
     batch = _warm_batch()
     net = _aem(architecture)
@@ -207,7 +207,7 @@ def test_sensor_images_resolve_the_wave(preset):
     """Pixels per wavelength over Omega (30 m at 1.531 m): at least 3 in the quick preset and 4 in the
     full one, for the datasets and the table (below 2 the encoder cannot see the wave)."""
     from control.scenarios import WORLD
-    from learning.generate import SIZES
+    from learning.generation import SIZES
 
     wavelength = WORLD.medium.sound_speed / WORLD.frequency
     need = 3 if preset == "quick" else 4
@@ -218,7 +218,7 @@ def test_sensor_images_resolve_the_wave(preset):
 def test_the_log_energy_term_weighs_relative_errors():
     """A prediction twice the truth costs (log 2)^2 in the log term whatever the energy's size, while
     the MSE of the same error at 0.05 E_ref is 400 times smaller than at 1 E_ref."""
-    from learning.train import LOG_FLOOR, _loss
+    from learning.training import LOG_FLOOR, _loss
 
     class Twice(torch.nn.Module):
         def forward(self, images, states, actions, t0, cold=None):

@@ -3,6 +3,9 @@ datasets (resume, checks, lazy windows) and training (checkpoints, resume, bad i
 
 import json
 import math
+import subprocess
+import sys
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -11,10 +14,12 @@ import torch
 
 from learning import latent
 from learning.aem import AEM
-from learning.datasets import dataset_files, generate_dataset, read_episode
-from learning.model import build_model, parameter_count
-from learning.train import load_model, train
-from learning.windows import Normalization, WindowDataset
+from learning.checkpoints import build_model, load_model
+from learning.datasets import dataset_files, read_episode
+from learning.generation import generate_dataset
+from learning.model import Normalization, parameter_count
+from learning.training import train
+from learning.windows import WindowDataset
 
 
 # -- the latent wave equation -----------------------------------------------------------------------
@@ -268,7 +273,7 @@ def test_training_checkpoints_resume_and_refuse_mismatches(tiny, tmp_path, monke
     saved = (out / "last.pt").read_bytes()
     import importlib
 
-    tr = importlib.import_module("learning.train")  # the module (learning.train is also the function)
+    tr = importlib.import_module("learning.training")
 
     monkeypatch.setattr(tr, "_loss", lambda *a: torch.tensor(float("nan"), requires_grad=True))
     with pytest.raises(FloatingPointError, match="non-finite .*prediction overflowed with finite parameters and data"):
@@ -287,7 +292,7 @@ def test_both_models_train_to_a_finite_loss_on_a_tiny_dataset(tiny, tmp_path, na
 def test_the_command_line_passes_the_burn_in(tiny, tmp_path):
     """``--burn-in`` reaches the run's configuration (the long-window recipes set it), and a resume on
     other windows is refused."""
-    from learning.train import main
+    from learning.training import main
 
     out = tmp_path / "run"
     main(
@@ -313,9 +318,8 @@ def test_a_checkpoint_from_before_the_source_delay_loads_without_delay(tmp_path)
     """AEM checkpoints written before the learned source delay load with a zero delay."""
     import torch
 
-    from learning.model import build_model
-    from learning.train import load_model
-    from learning.windows import Normalization
+    from learning.checkpoints import build_model, load_model
+    from learning.model import Normalization
 
     spec = dict(config="P1", frames=3, image_size=16, steps_per_action=25, state_size=2, dt=4e-5)
     norm = Normalization(image=1.0, energy=1.0, state_lo=np.full(2, -8.0), state_hi=np.full(2, 8.0), rate=250.0)
@@ -421,7 +425,7 @@ def test_batched_states_and_cold_starts_in_predict():
 
 
 def test_a_checkpoint_without_robot_encoder_option_is_an_mlp_and_resume_checks_it(tiny, tmp_path):
-    from learning.train import checkpoint_robot_encoder
+    from learning.checkpoints import checkpoint_robot_encoder
 
     assert checkpoint_robot_encoder({}) == "mlp"
     out = tmp_path / "run"
@@ -445,7 +449,7 @@ def test_a_checkpoint_without_robot_encoder_option_is_an_mlp_and_resume_checks_i
 
 def test_training_configuration_is_validated_in_physics_words():
     """Bad options fail before any data is read, naming the option, what arrived and what is valid."""
-    from learning.train import TrainConfig
+    from learning.training import TrainConfig
 
     with pytest.raises(
         ValueError, match=r"unknown model 'nope'; valid models are \['aem', 'aem_nolayers', 'aem_nopml', 'node'\]"
@@ -476,9 +480,9 @@ def test_the_schedule_is_torchs_cosine_after_a_linear_warm_up_and_resumes_where_
     starts at the rate of the step it stopped at, not at the first."""
     import importlib
 
-    from learning.train import TrainConfig, learning_rate_factor, optimizer
+    from learning.training import TrainConfig, learning_rate_factor, optimizer
 
-    tr = importlib.import_module("learning.train")
+    tr = importlib.import_module("learning.training")
     net = torch.nn.Linear(2, 1)
     ref_opt = torch.optim.Adam(net.parameters(), lr=3e-3)
     ref = torch.optim.lr_scheduler.CosineAnnealingLR(ref_opt, T_max=40, eta_min=3e-3 / 20)
@@ -523,7 +527,7 @@ def test_an_unknown_data_policy_lists_the_valid_ones(tmp_path):
 
 
 def test_train_takes_a_config_or_its_fields_not_both(tiny, tmp_path):
-    from learning.train import TrainConfig
+    from learning.training import TrainConfig
 
     cfg = TrainConfig(model="node", horizon=4, epochs=1, steps_per_epoch=2, batch=2)
     with pytest.raises(ValueError, match=r"pass a TrainConfig or its fields \(\['lr'\]\), not both"):
@@ -586,7 +590,7 @@ def test_a_goal_path_dataset_holds_the_layouts_the_model_search_chose(tiny, tmp_
     """An active round's data: the episode's first held layout is the first move of the model's
     goal search from the episode's start (the same draws), and the options are checked."""
     import control
-    from learning.datasets import _policy_options
+    from learning.generation import _policy_options
 
     run = tmp_path / "aem"
     train(tiny, run, "aem", horizon=3, epochs=1, steps_per_epoch=1, batch=2, progress=False)
@@ -637,7 +641,7 @@ def test_windows_join_folders_and_refuse_other_grids(tiny, tmp_path):
 def test_a_run_started_from_a_checkpoint_starts_at_its_weights(tiny, tmp_path):
     """``init_from``: the fresh run's first validation loss (after one step at a tiny learning rate)
     is the checkpoint's, not a new initialization's; another model is refused."""
-    from learning.train import evaluate_loss
+    from learning.training import evaluate_loss
 
     base = tmp_path / "base"
     net, _ = train(tiny, base, "aem", horizon=3, epochs=2, steps_per_epoch=3, batch=2, progress=False)
@@ -655,3 +659,47 @@ def test_a_run_started_from_a_checkpoint_starts_at_its_weights(tiny, tmp_path):
     with pytest.raises(ValueError, match="holds a aem model .* this run trains node"):
         train(tiny, tmp_path / "n", "node", horizon=3, epochs=1, steps_per_epoch=1, batch=2, progress=False,
               init_from=str(base / "last.pt"))  # fmt: skip
+
+
+# -- checkpoints: one owner, a directed graph ------------------------------------------------------
+SHIPPED_P2 = Path(__file__).resolve().parents[1] / "studies" / "checkpoints" / "quick" / "P2"
+
+
+def test_loading_a_shipped_model_imports_neither_the_trainer_h5py_nor_the_environment():
+    """``from learning import load_model`` on a shipped checkpoint: the models and their configuration
+    load; the trainer, the HDF5 format, the data generation, the environment and the FDTD do not."""
+    code = (
+        "import sys\n"
+        "from learning import load_model\n"
+        f"a = load_model({str(SHIPPED_P2 / 'aem-seed0.pt')!r}, 'P2')\n"
+        f"n = load_model({str(SHIPPED_P2 / 'node-seed0.pt')!r}, 'P2')\n"
+        "print(type(a).__name__, type(n).__name__)\n"
+        "print(' '.join(sorted(sys.modules)))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split("\n")
+    assert out[0] == "AEM NODE"
+    loaded = set(out[1].split())
+    heavy = ("h5py", "gymnasium", "learning.training", "learning.generation", "learning.datasets", "learning.windows")
+    heavy += ("control.env", "control.gbo", "scatter.fdtd")
+    assert not loaded & set(heavy), sorted(loaded & set(heavy))
+    assert "control.scenarios" in loaded  # the configuration a model is built for: all it needs of control
+
+
+def test_a_checkpoint_of_an_unknown_kind_names_it_and_the_valid_ones(tmp_path):
+    ck = torch.load(SHIPPED_P2 / "aem-seed0.pt", weights_only=False)
+    torch.save(dict(ck, model="lstm"), tmp_path / "odd.pt")
+    with pytest.raises(ValueError, match=r"unknown model 'lstm' in .*odd\.pt; valid models are \['aem', "):
+        load_model(tmp_path / "odd.pt")
+
+
+def test_the_node_is_sized_to_the_aem_budget_and_refuses_no_size():
+    """``build_model("node")`` matches the AEM's parameter count within 10 %; a NODE given neither its
+    width nor a budget is refused."""
+    from learning.node import NODE
+
+    aem = parameter_count(build_model("aem", SPEC, NORM))
+    node = build_model("node", SPEC, NORM)
+    assert abs(parameter_count(node) - aem) <= 0.1 * aem
+    assert NODE(SPEC, NORM, budget=aem).width == node.width
+    with pytest.raises(ValueError, match="hidden width or a parameter budget"):
+        NODE(SPEC, NORM)

@@ -144,7 +144,7 @@ def test_models_that_saw_evaluation_layouts_are_refused(smoke):
     """A model trained on the evaluation's stream, on one of its layouts (cylinders relabelled or
     not), or on a dataset that records no stream, is refused with the file named."""
     from control.scenarios import get_configuration
-    from learning.train import load_model
+    from learning.checkpoints import load_model
 
     out, _ = smoke
     path = out / "models" / "P1" / "aem-seed0.pt"
@@ -320,8 +320,8 @@ def test_shipped_checkpoints_match_their_manifest():
                 assert (joined["episodes"], joined["seed"]) == (descent["episodes"], descent["seed"])
                 assert joined["policy_options"] == dict(chains=descent["chains"], tasks=descent["tasks"])
     assert len(found) == 2 * len(cfg["configs"])
+    from learning.checkpoints import load_model
     from learning.model import DEFAULT_ROBOT_ENCODER, LATEST_ARCHITECTURE
-    from learning.train import load_model
 
     for models in found.values():  # trained with today's default encoder (the docs' numbers are theirs)
         assert len(models) == cfg["training_seeds"]

@@ -58,8 +58,8 @@ def chain(
     """Every round of one model and training seed, and its control -> {label: checkpoint}."""
     import torch
 
-    from learning.datasets import generate_dataset
-    from learning.train import train
+    from learning.generation import generate_dataset
+    from learning.training import train
 
     torch.set_num_threads(1)
     entry = json.loads((base / "MANIFEST.json").read_text())["models"][f"{config}/{name}/seed{k}"]
@@ -125,7 +125,7 @@ def score(config, name, k, label, path, layouts, searches, samples, optima: Path
 
     import control
     from control.gbo import LayoutObjective
-    from learning.train import load_model
+    from learning.checkpoints import load_model
     from studies.table1 import optimum_layout
 
     torch.set_num_threads(1)

@@ -16,7 +16,7 @@ import torch
 import control
 from control.gbo import LayoutObjective
 from control.goal import GoalSearch
-from learning.train import load_model
+from learning.checkpoints import load_model
 from studies.optimum import SHIPPED
 
 torch.set_num_threads(1)

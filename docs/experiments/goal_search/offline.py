@@ -39,7 +39,7 @@ import torch
 import control
 from control.gbo import LayoutObjective
 from control.goal import GoalSearch
-from learning.train import load_model
+from learning.checkpoints import load_model
 from studies.table1 import optimum_layout
 
 TASKS = ("suppress", "focus")

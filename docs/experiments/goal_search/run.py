@@ -33,7 +33,7 @@ import torch
 import control
 from control.gbo import LayoutObjective
 from control.goal import GoalSearch
-from learning.train import load_model
+from learning.checkpoints import load_model
 from studies.table1 import optimum_layout
 
 CONFIGS, TASKS, MODELS = ("P1", "P2", "P4", "F2"), ("suppress", "focus"), ("aem", "node")

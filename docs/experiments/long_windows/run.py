@@ -24,8 +24,9 @@ import h5py
 import numpy as np
 import torch
 
+from learning.checkpoints import load_model
 from learning.datasets import dataset_files, read_episode
-from learning.train import load_model, train
+from learning.training import train
 from studies.prediction import PRESETS, relative_l2, rollout
 
 torch.set_num_threads(1)

@@ -45,7 +45,7 @@ def one(job):
     import torch
 
     torch.set_num_threads(1)
-    from learning.train import train
+    from learning.training import train
 
     config, model, seed, warmup = job
     src = json.loads((SHIPPED_RUNS / config / model / f"seed{seed}" / "config.json").read_text())

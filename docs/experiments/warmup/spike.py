@@ -13,10 +13,10 @@ from pathlib import Path
 import torch
 from torch.utils.data import DataLoader, Subset
 
-from learning.train import split_episodes
+from learning.training import split_episodes
 from learning.windows import WindowDataset
 
-tr = importlib.import_module("learning.train")  # the module (learning.train is also the function)
+tr = importlib.import_module("learning.training")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from run import KEEP, SHIPPED_RUNS  # noqa: E402  (the runs and options of run.py)
 

@@ -19,7 +19,6 @@ import argparse
 import json
 import math
 import numbers
-import os
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -31,20 +30,21 @@ from torch.utils.data import DataLoader, Subset
 from common.progress import progress_bar
 from common.provenance import versions
 
-from . import aem, node  # noqa: F401  (registers the models)
-from .encoders import ROBOT_ENCODERS, check_robot_encoder
-from .model import (
-    DEFAULT_ROBOT_ENCODER,
-    LATEST_ARCHITECTURE,
+from .aem import ARCHITECTURES
+from .checkpoints import (
     MODELS,
-    PRESETS,
-    LatentModel,
     build_model,
-    parameter_count,
+    checkpoint_architecture,
+    checkpoint_robot_encoder,
+    read_checkpoint,
+    save_checkpoint,
+    slim_checkpoint,
 )
-from .windows import Normalization, WindowDataset
+from .encoders import ROBOT_ENCODERS, check_robot_encoder
+from .model import DEFAULT_ROBOT_ENCODER, LATEST_ARCHITECTURE, PRESETS, LatentModel, Normalization, parameter_count
+from .windows import WindowDataset
 
-__all__ = ["train", "load_model", "TrainConfig", "split_episodes"]
+__all__ = ["train", "TrainConfig", "split_episodes", "evaluate_loss"]
 
 QUICK = dict(epochs=6, steps_per_epoch=60, batch=16)
 LOG_FLOOR = 1e-3  # E / E_ref added inside the log-energy term: far below the optima's 0.03
@@ -114,43 +114,6 @@ def _cause(net: LatentModel, batch) -> str:
         "the prediction overflowed with finite parameters and data: the latent state grew without bound within "
         "the window (lower --lr or --horizon)"
     )
-
-
-def _save(path: Path, payload: dict) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(payload, tmp)
-    os.replace(tmp, path)
-
-
-def checkpoint_robot_encoder(ck: dict) -> str:
-    """The robot encoder of a loaded checkpoint, from its training configuration (``"mlp"`` for
-    those written before the choice existed)."""
-    return ck.get("config", {}).get("robot_encoder", "mlp")
-
-
-def load_model(checkpoint, config: str | None = None, device: str = "cpu") -> LatentModel:
-    """The model of a checkpoint; ``config`` (a configuration name) must match its dataset's."""
-    ck = torch.load(checkpoint, map_location=device, weights_only=False)
-    if config is not None and ck["spec"]["config"] != config:
-        raise ValueError(f"{checkpoint} was trained on configuration {ck['spec']['config']}, not {config}")
-    model = build_model(
-        ck["model"],
-        ck["spec"],
-        Normalization.from_dict(ck["norm"]),
-        ck["preset"],
-        checkpoint_robot_encoder(ck),
-        ck.get("architecture", 1),
-    ).to(device)
-    state = dict(ck["state"])
-    if "source_delay" in model.state_dict() and "source_delay" not in state:  # written before the AEM's delay
-        from .aem import NO_DELAY
-
-        state["source_delay"] = torch.tensor(NO_DELAY)
-    model.load_state_dict(state)
-    model.eval()
-    # the initial layouts of the model's dataset (None in checkpoints written before they were kept)
-    model.dataset_layouts = None if ck.get("layouts") is None else np.asarray(ck["layouts"], dtype=float)
-    return model
 
 
 @dataclass(frozen=True)
@@ -224,8 +187,6 @@ class TrainConfig:
             raise ValueError(f"burn_in must be >= 0 actions; got {self.burn_in}")
         if not (math.isfinite(self.log_weight) and self.log_weight >= 0):
             raise ValueError(f"log_weight must be finite and >= 0 (0: the MSE alone); got {self.log_weight}")
-        from .aem import ARCHITECTURES
-
         if self.architecture not in ARCHITECTURES:
             raise ValueError(
                 f"unknown architecture {self.architecture!r}; valid architectures are {sorted(ARCHITECTURES)}"
@@ -250,10 +211,6 @@ class _Run:
     history: list
     start_epoch: int
     windows: torch.Generator
-
-
-#: What a kept epoch's checkpoint leaves out: what only resuming needs.
-_NOT_SLIM = ("optimizer", "scheduler", "rng", "window_rng")
 
 
 def learning_rate_factor(step: int, total: int, warmup: int) -> float:
@@ -291,9 +248,9 @@ def _fresh(cfg: TrainConfig, out: Path, spec: dict, train_set) -> _Run:
 
 def _started_from(cfg: TrainConfig, spec: dict) -> _Run:
     """A fresh run from the weights and normalization of ``cfg.init_from`` (checked like a resume)."""
-    ck = torch.load(cfg.init_from, map_location=cfg.device, weights_only=False)
+    ck = read_checkpoint(cfg.init_from, cfg.device)
     mine = (cfg.model, spec["config"], cfg.robot_encoder, cfg.architecture)
-    theirs = (ck["model"], ck["spec"]["config"], checkpoint_robot_encoder(ck), ck.get("architecture", 1))
+    theirs = (ck["model"], ck["spec"]["config"], checkpoint_robot_encoder(ck), checkpoint_architecture(ck))
     if mine != theirs:
         raise ValueError(
             f"{cfg.init_from} holds a {theirs[0]} model of configuration {theirs[1]} with the {theirs[2]!r} robot "
@@ -309,7 +266,7 @@ def _started_from(cfg: TrainConfig, spec: dict) -> _Run:
 def _resumed(cfg: TrainConfig, last: Path, spec: dict) -> _Run:
     """The run of ``last.pt``, checked against ``cfg``: model, configuration, robot encoder,
     architecture and windows (horizon, burn-in)."""
-    ck = torch.load(last, map_location=cfg.device, weights_only=False)
+    ck = read_checkpoint(last, cfg.device)
     if ck["spec"]["config"] != spec["config"] or ck["model"] != cfg.model:
         raise ValueError(
             f"{last} holds a {ck['model']} model of configuration {ck['spec']['config']}; this run "
@@ -321,10 +278,10 @@ def _resumed(cfg: TrainConfig, last: Path, spec: dict) -> _Run:
             f"asks for {cfg.robot_encoder!r}: train into another folder (--out), or ask for that "
             "encoder (learning train --robot-encoder; a study's training preset)"
         )
-    if ck.get("architecture", 1) != cfg.architecture:
+    if checkpoint_architecture(ck) != cfg.architecture:
         raise ValueError(
-            f"{last} holds an architecture-{ck.get('architecture', 1)} model; this run asks for architecture "
-            f"{cfg.architecture}: train into another folder (--out), or pass --architecture {ck.get('architecture', 1)}"
+            f"{last} holds an architecture-{checkpoint_architecture(ck)} model; this run asks for architecture "
+            f"{cfg.architecture}: train into another folder (--out), or pass --architecture {checkpoint_architecture(ck)}"
         )
     # the windows are what the loss scores: a resumed run on other windows would be recorded as one it is not
     trained = ck.get("config", {})  # checkpoints written before the record hold no configuration
@@ -411,7 +368,7 @@ def train(
     layouts = full.initial_layouts().tolist()
     _fit(cfg, run, out, full.spec, layouts, record, train_set, val_set, progress)
     if not (out / "best.pt").exists() and last.exists():
-        _save(out / "best.pt", torch.load(last, weights_only=False))
+        save_checkpoint(out / "best.pt", read_checkpoint(last))
     run.net.eval()
     return run.net, run.history
 
@@ -478,12 +435,12 @@ def _fit(cfg: TrainConfig, run: _Run, out: Path, spec, layouts, record, train_se
             "rng": torch.get_rng_state(),
             "window_rng": gen.get_state(),
         }
-        _save(last, payload)
+        save_checkpoint(last, payload)
         if cfg.keep_epochs:
-            _save(out / f"epoch{epoch + 1:02d}.pt", {k: v for k, v in payload.items() if k not in _NOT_SLIM})
+            save_checkpoint(out / f"epoch{epoch + 1:02d}.pt", slim_checkpoint(payload))
         if val is not None and val < best:
             best = val
-            _save(out / "best.pt", payload)
+            save_checkpoint(out / "best.pt", payload)
         _loss_figure(history, out / "loss.png", cfg.model)
 
 
