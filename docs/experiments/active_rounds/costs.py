@@ -1,7 +1,7 @@
 """Costs of active-rounds runs, from their folders: each round's data generation (``dataset.json``'s
 ``generation_wall_s``) and each fine-tuning's epochs (the checkpoint's history, ``seconds``).
 
-    python docs/experiments/active_rounds/costs.py /work/active /work/longer /work/logw > costs.txt
+    python docs/experiments/active_rounds/costs.py ../active ../longer ../logw > costs.txt
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Package fine-tuned checkpoints of an active-rounds run as a models folder (``MANIFEST.json``), so
 that ``python -m studies table1 --models DIR`` runs MPC with them.
 
-    python docs/experiments/active_rounds/export.py /work/longer same_data2 /work/longer_models --configs P2
+    python docs/experiments/active_rounds/export.py ../longer same_data2 ../longer_models --configs P2
 """
 
 from __future__ import annotations

@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from studies.intervals import ratio_interval
+
 HERE = Path(__file__).resolve().parent
 KEY = ["config", "task", "training_seed", "seed"]
 
@@ -29,11 +31,12 @@ def main() -> None:
     print(
         f"the proxy on the same {len(ratio)} pairs: geometric mean of same_data1 / shipped {np.exp(ratio.mean()):.3f}"
     )
-    r = np.log(pairs.ratio)
-    half = 2.571 * r.std(ddof=1) / np.sqrt(len(r))  # Student's t, 5 degrees of freedom, 95 %
+    # the table's interval (studies.intervals): 3 training seeds x 2 layouts, paired by seed and layout
+    grid = pairs.pivot_table(index="training_seed", columns="seed", values=["metric_same_data1", "metric_shipped"])
+    iv = ratio_interval(grid["metric_same_data1"].to_numpy(), grid["metric_shipped"].to_numpy())
     print(
-        f"focus: geometric mean of same_data1 / shipped {np.exp(r.mean()):.3f}, "
-        f"95 % interval [{np.exp(r.mean() - half):.3f}, {np.exp(r.mean() + half):.3f}], n {len(r)}"
+        f"focus: mean same_data1 / mean shipped {iv.ratio:.3f}, 95 % interval [{iv.low:.3f}, {iv.high:.3f}] "
+        f"({iv.seeds} training seeds x {iv.runs} layouts, studies.intervals.ratio_interval)"
     )
 
 

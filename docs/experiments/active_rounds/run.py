@@ -17,8 +17,8 @@ The control (``same_data``) fine-tunes as many epochs on the model's own dataset
 then scored by the offline goal search from validation layouts 0..L-1 (the tuning stream; T-matrix
 value of the final layout over the GBO optimum's, read from a table run's ``optimum`` file).
 
-    python docs/experiments/active_rounds/run.py --configs P2 --seeds 0 1 --rounds 2 --out /work/active \\
-        --optima /work/table3s/runs > out.txt
+    python docs/experiments/active_rounds/run.py --configs P2 --seeds 0 1 --rounds 2 --out ../active \\
+        --optima ../table3s/runs > out.txt
 
 Resumes: finished datasets and trainings are reused (``generate_dataset`` / ``train`` resume).
 Writes ``scores.csv`` (one row per model, task and start layout) into ``--out``.

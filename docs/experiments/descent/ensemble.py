@@ -3,7 +3,7 @@ three training seeds' models together (their mean, or the pessimistic one: the w
 layout), from test layouts 0-5, scored by the T-matrix (hand experiment, the offline proxy of
 docs/experiments/goal_search/offline.py).
 
-    python docs/experiments/descent/ensemble.py --models /work/descent/models --config P2 --out ensemble_P2.csv
+    python docs/experiments/descent/ensemble.py --models ../descent/models --config P2 --out ensemble_P2.csv
 """
 
 from __future__ import annotations

@@ -15,8 +15,8 @@ resolution (``metric_fdtd`` of ``studies/references/optima_quick.csv``), and
 With ``--travel-hold`` folders (the shipped recipe's datasets) the same shares of their holds (the
 mean signal 20 actions into each still stretch, as data_coverage.py reads them), for comparison.
 
-    python docs/experiments/descent/holds.py --data /work/descent/data/{P2,P4,F2}/descent100 \\
-        --travel-hold /work/descent/data/{P2,P4,F2}/seed{0,1,2} > holds.txt
+    python docs/experiments/descent/holds.py --data ../descent/data/{P2,P4,F2}/descent100 \\
+        --travel-hold ../descent/data/{P2,P4,F2}/seed{0,1,2} > holds.txt
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ family k: the shipped quick models' data, regenerated bit for bit); AEM and NODE
 joined with the shipped quick recipe (``studies.table1._TRAINING``: the same optimizer steps, so the
 added data are the only change). The models are exported with their manifest to ``OUT/models``.
 
-    python docs/experiments/descent/run.py --configs P2 P4 F2 --descent-episodes 192 --out /work/descent
+    python docs/experiments/descent/run.py --configs P2 P4 F2 --descent-episodes 192 --out ../descent
 
 ``--robot-encoder`` trains with another robot encoder (docs/experiments/relational: ``pairs``), and
 ``--data`` links an earlier run's ``data/`` folder into ``--out`` (its datasets reused, not regenerated).

@@ -15,7 +15,7 @@ is divided by the cell's GBO optimum (best of 12 starts, its layout read from a 
     python docs/experiments/goal_search/offline.py --models studies/checkpoints/quick --stream test \\
         --optima docs/results/table1_quick_3layouts/table1.csv --out shipped.csv > shipped.txt
     # ablation variants from validation layouts (the tuning stream)
-    python docs/experiments/goal_search/offline.py --ablation /work/abl_run/out/training --configs P2 \\
+    python docs/experiments/goal_search/offline.py --ablation ../abl_run/out/training --configs P2 \\
         --variants recipe on_policy same_data --stream validation \\
         --optima docs/results/table1_quick_3layouts/table1.csv --out ablation.csv > ablation.txt
 

@@ -18,7 +18,7 @@ where it ended, i.e. the model, not the search, keeps MPC from the optimum), the
 optimum, and the model's calibration (its prediction in Pa^2 m^2 over the truth) at the optimum and
 at its end layouts.
 
-    python docs/experiments/goal_search/run.py /work/table3s/runs --samples 1024 > out.txt
+    python docs/experiments/goal_search/run.py ../table3s/runs --samples 1024 > out.txt
 """
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ data are the only change). ``b = 0`` is the travel-hold set alone. The 192-episo
 shipped models themselves (``studies/checkpoints/quick``).
 
     python docs/experiments/learning_curve/run.py --configs P2 F2 --budgets 0 48 96 \\
-        --data /work/descent/data --out /work/curve
+        --data ../descent/data --out ../curve
 
 ``--data`` is a ``data/`` folder of ``docs/experiments/descent/run.py`` (``<config>/seed<k>`` and
 ``<config>/descent100``): its datasets are linked or cut, never regenerated. Resumes: finished

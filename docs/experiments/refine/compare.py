@@ -6,8 +6,9 @@ runs on validation layouts (docs/experiments/refine/results.md).
 
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
+
+from studies.intervals import ratio_interval
 
 HERE = Path(__file__).resolve().parent
 KEY = ["config", "task", "training_seed", "seed"]
@@ -19,11 +20,13 @@ def main() -> None:
     pairs["ratio"] = pairs.metric_r10 / pairs.metric_r0
     print(pairs.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
     for task, g in pairs.groupby("task"):
-        r = np.log(g.ratio)
-        half = 2.571 * r.std(ddof=1) / np.sqrt(len(r))  # Student's t, 5 degrees of freedom, 95 %
-        lo, hi = np.exp(r.mean() - half), np.exp(r.mean() + half)
+        # the table's interval (studies.intervals): training seeds x runs, paired by seed and run; the
+        # 6 pairs are 3 training seeds x 2 layouts, not 6 independent draws
+        grid = g.pivot_table(index="training_seed", columns="seed", values=["metric_r10", "metric_r0"])
+        iv = ratio_interval(grid["metric_r10"].to_numpy(), grid["metric_r0"].to_numpy())
         print(
-            f"{task}: geometric mean of r10 / r0 {np.exp(r.mean()):.3f}, 95 % interval [{lo:.3f}, {hi:.3f}], n {len(r)}"
+            f"{task}: mean r10 / mean r0 {iv.ratio:.3f}, 95 % interval [{iv.low:.3f}, {iv.high:.3f}] "
+            f"({iv.seeds} training seeds x {iv.runs} layouts, studies.intervals.ratio_interval)"
         )
     print(
         f"planning time per action: {a.plan_s_per_action.mean():.3f} s (r0), {b.plan_s_per_action.mean():.3f} s (r10)"

@@ -13,8 +13,8 @@ import sys
 from multiprocessing import Pool
 from pathlib import Path
 
-SHIPPED_RUNS = Path("/work/retrain3/out/training")  # the runs behind studies/checkpoints/quick
-OUT = Path("/work/warm/out")
+SHIPPED_RUNS = Path("../retrain3/out/training")  # the runs behind studies/checkpoints/quick
+OUT = Path("../warm/out")
 HERE = Path(__file__).resolve().parent
 KEEP = (
     "preset",
