@@ -8,7 +8,7 @@ import sys
 from importlib import metadata
 from pathlib import Path
 
-__all__ = ["versions", "commit", "machine"]
+__all__ = ["versions", "commit", "machine", "portable"]
 
 PACKAGES = ("wavecontrol", "numpy", "scipy", "numba", "pandas", "matplotlib", "torch", "h5py", "cvxpy", "gymnasium")
 
@@ -41,6 +41,27 @@ def commit() -> tuple[str | None, bool]:
     except (OSError, subprocess.CalledProcessError):
         return None, False
     return head, bool(status)
+
+
+def portable(value):
+    """``value`` with every absolute path in it written relative to the current directory: a
+    command line's arguments (a list, each argument, or the ``--opt=PATH`` form), a path, or a
+    structure of them (dicts, lists), so that a record written beside a result names no folder of
+    the machine it ran on (``/home/me/runs/x`` from ``/home/me/wavecontrol`` is ``../runs/x``)."""
+    import os
+
+    if isinstance(value, dict):
+        return {k: portable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return type(value)(portable(v) for v in value)
+    if isinstance(value, Path):
+        return Path(portable(str(value)))
+    if not isinstance(value, str):
+        return value
+    if value.startswith("--") and "=" in value:
+        flag, _, rest = value.partition("=")
+        return f"{flag}={portable(rest)}"
+    return os.path.relpath(value) if os.path.isabs(value) else value
 
 
 def machine() -> str:
