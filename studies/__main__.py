@@ -6,24 +6,10 @@ rendered from and its figures, into the docs (after checking that the page rende
 
 from __future__ import annotations
 
-import importlib
 import os
 import sys
 
-#: Study name -> module under ``studies`` whose ``main(argv)`` runs it.
-STUDIES = {
-    "demo": "demo",
-    "crossval": "crossval",
-    "gbo": "gbo",
-    "optimum": "optimum",
-    "prediction": "prediction",
-    "table1": "table1",
-    "landscape": "landscape",
-    "ablation": "ablation",
-    "broadband": "broadband",
-    "lens": "lens",
-    "truncation": "truncation",
-}
+from .registry import STUDIES, get
 
 
 def main(argv=None) -> int:
@@ -37,10 +23,12 @@ def main(argv=None) -> int:
         return _publish(rest)
     if name == "report":
         return _report(rest)
-    if name not in STUDIES:
-        print(f"unknown study {name!r}; valid studies are {sorted(STUDIES)}", file=sys.stderr)
+    try:
+        study = get(name)
+    except ValueError as err:  # an unknown name: the message lists the valid ones
+        print(err, file=sys.stderr)
         return 2
-    importlib.import_module(f"studies.{STUDIES[name]}").main(rest)
+    study.main(rest)
     return 0
 
 
@@ -59,11 +47,8 @@ def _publish(argv) -> int:
     if not meta_path.exists():
         print(f"{meta_path} not found: {args.results} holds no study results page", file=sys.stderr)
         return 2
-    from .report import result_files
-
     meta = json.loads(meta_path.read_text())
-    files = result_files(importlib.import_module(f"studies.{STUDIES[meta['study']]}"), meta)
-    print(publish(args.results, args.dest, files))
+    print(publish(args.results, args.dest, get(meta.get("study")).result_files(meta)))
     return 0
 
 

@@ -34,21 +34,19 @@ the results page.
 from __future__ import annotations
 
 import json
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
+from control.scenarios import CONFIGURATIONS, get_configuration
 
-from control.scenarios import CONFIGURATIONS, get_configuration  # noqa: E402
-
-from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
-from .table1 import QUICK_MPC, SMOKE_MPC  # noqa: E402
+from ._study import Study, map_tasks, markdown_table, module_main, presets
+from .landscape import seed_summary
+from .report import save_table
+from .table1 import QUICK_MPC, SMOKE_MPC
 
 #: Validation runs from which the rank-selected checkpoint is chosen: far from the scored ones.
 SELECTION_OFFSET = 1000
@@ -163,9 +161,9 @@ _QUICK = dict(
     mpc=QUICK_MPC,  # the on-policy round's planner: the comparison table's (studies.table1)
 )
 #: The quick preset, and the others as its overrides.
-PRESETS = {
-    "smoke": dict(
-        _QUICK,
+PRESETS = presets(
+    _QUICK,
+    smoke=dict(
         configs=["P1"],
         training_seeds=1,
         variants=["recipe", "random_data", "no_layers", "rank_select", "on_policy", "long_windows"],
@@ -176,16 +174,14 @@ PRESETS = {
         round=dict(episodes=2, epochs=1, lr=1e-3, configs=["P1"]),
         mpc=SMOKE_MPC,
     ),
-    "quick": _QUICK,
-    "full": dict(
-        _QUICK,
+    full=dict(
         configs=["P1", "P2", "P4", "F2"],
         training_seeds=3,
         validation_episodes=16,
         layouts=200,
         round=dict(episodes=24, epochs=4, lr=1e-3, configs=["P1", "P2", "P4", "F2"]),
     ),
-}
+)
 
 
 def get_variant(key: str) -> Variant:
@@ -226,13 +222,13 @@ def _on_policy_data(config, folder, episodes, seed, gen: dict, options: dict) ->
     return str(folder)
 
 
-def _rounds(out, cfg, rounds, seeds, folders, gen, workers, timings) -> None:
+def _rounds(run, rounds, seeds, folders, gen) -> None:
     """The on-policy round (and its budget control): each model's own MPC episodes with
     exploration noise (``ON_POLICY_FAMILY + k`` of the training stream), then the recipe's best
     checkpoint fine-tuned on its dataset joined with them (``same_data``: on its dataset alone)."""
-    from joblib import Parallel, delayed
-
+    out, cfg = run.out, run.cfg
     recipe = out / "training"
+    training = dict(cfg["training"], epochs=cfg["round"]["epochs"], lr=cfg["round"]["lr"])
     data_jobs, fit_jobs = [], []
     for config in cfg["round"]["configs"]:
         for v in rounds:
@@ -245,23 +241,15 @@ def _rounds(out, cfg, rounds, seeds, folders, gen, workers, timings) -> None:
                         options = dict(
                             model=str(start), exploration=EXPLORATION, mpc=cfg["mpc"], tasks=["suppress", "focus"]
                         )
-                        data_jobs.append((config, folder, cfg["round"]["episodes"], ON_POLICY_FAMILY + k, options))
+                        data_jobs.append((config, folder, cfg["round"]["episodes"], ON_POLICY_FAMILY + k, gen, options))
                         data.append(folder)
-                    run = recipe / config / v.key / name / f"seed{k}"
-                    fit_jobs.append((data, run, v.run_name(name), v, k, start))
-    t = time.perf_counter()
-    Parallel(n_jobs=max(1, workers))(
-        delayed(_on_policy_data)(config, folder, n, seed, gen, options)
-        for config, folder, n, seed, options in data_jobs
-    )
-    timings["on-policy episodes, all models (s)"] = time.perf_counter() - t
-    training = dict(cfg["training"], epochs=cfg["round"]["epochs"], lr=cfg["round"]["lr"])
-    t = time.perf_counter()
+                    fine_tuned = recipe / config / v.key / name / f"seed{k}"
+                    fit_jobs.append((data, fine_tuned, v.run_name(name), training, v, k, False, start))
+    with run.timed("on-policy episodes, all models (s)"):
+        list(map_tasks(lambda job: _on_policy_data(*job), data_jobs, run.args.workers))
     fit_jobs.sort(key=lambda j: j[2] != "node")
-    Parallel(n_jobs=max(1, workers))(
-        delayed(_train)(data, run, name, training, v, k, False, start) for data, run, name, v, k, start in fit_jobs
-    )
-    timings["on-policy round, fine-tuning (s)"] = time.perf_counter() - t
+    with run.timed("on-policy round, fine-tuning (s)"):
+        list(map_tasks(lambda job: _train(*job), fit_jobs, run.args.workers))
 
 
 def validation_mse(model, dataset, reference: float, batch: int = 32) -> float:
@@ -309,17 +297,7 @@ def _truths(config, runs, stream) -> dict:
     return dict(layouts=layouts, truth=truth)
 
 
-def main(argv=None) -> pd.DataFrame:
-    from joblib import Parallel, delayed
-
-    from learning.datasets import generate_dataset
-    from learning.train import load_model
-    from learning.windows import WindowDataset
-
-    from .models import check_held_out
-
-    started = time.perf_counter()
-    ap = study_parser(__doc__, workers="dataset workers, and models trained at a time")
+def _options(ap) -> None:
     ap.add_argument("--variants", nargs="+", default=None, help=f"a subset of {list(VARIANTS)}")
     ap.add_argument(
         "--configs",
@@ -327,8 +305,9 @@ def main(argv=None) -> pd.DataFrame:
         default=None,
         help=f"configurations to run (default: the preset's); any of {list(CONFIGURATIONS)}",
     )
-    args = ap.parse_args(argv)
-    cfg = dict(PRESETS[args.preset])
+
+
+def _configure(cfg: dict, args) -> None:
     if args.variants:
         cfg["variants"] = args.variants
     if args.configs:
@@ -336,10 +315,21 @@ def main(argv=None) -> pd.DataFrame:
             get_configuration(name)  # its error lists the valid configurations
         cfg["configs"] = list(args.configs)
         cfg["round"] = dict(cfg["round"], configs=[c for c in cfg["round"]["configs"] if c in args.configs])
-    variants = [get_variant(k) for k in cfg["variants"]]
+    for k in cfg["variants"]:
+        get_variant(k)  # its error lists the valid variants
     if "recipe" not in cfg["variants"]:
         raise ValueError("the ablation compares against the recipe: keep 'recipe' among --variants")
-    out = prepare_output(args.out, dict(study="ablation", preset=args.preset, seed=args.seed, **cfg), args.resume)
+
+
+def _run(run) -> pd.DataFrame:
+    from learning.datasets import generate_dataset
+    from learning.train import load_model
+    from learning.windows import WindowDataset
+
+    from .models import check_held_out
+
+    args, cfg, out = run.args, run.cfg, run.out
+    variants = [get_variant(k) for k in cfg["variants"]]
     data, training = cfg["data"], cfg["training"]
     seeds = [args.seed + k for k in range(cfg["training_seeds"])]
     gen = dict(
@@ -351,15 +341,13 @@ def main(argv=None) -> pd.DataFrame:
     )
     # datasets: one per configuration, policy and training seed (training stream), and one of the
     # validation stream per configuration
-    timings = {}
     folders = {}
     for config in cfg["configs"]:
         for policy in sorted({v.policy for v in variants}):
             for k in seeds:
                 folder = out / "data" / config / policy / f"seed{k}"
-                t = time.perf_counter()
-                generate_dataset(config, folder, data["episodes"], seed=k, stream="train", policy=policy, **gen)
-                timings[f"dataset {config} {policy} seed{k} (s)"] = time.perf_counter() - t
+                with run.timed(f"dataset {config} {policy} seed{k} (s)"):
+                    generate_dataset(config, folder, data["episodes"], seed=k, stream="train", policy=policy, **gen)
                 folders[(config, policy, k)] = folder
         folder = out / "data" / config / "validation"
         generate_dataset(
@@ -373,17 +361,15 @@ def main(argv=None) -> pd.DataFrame:
                 continue
             for name in v.models:
                 for k in seeds:
-                    run = out / "training" / config / v.key / name / f"seed{k}"
-                    jobs.append((folders[(config, v.policy, k)], run, v.run_name(name), v, k, v.key == "recipe"))
+                    trained = out / "training" / config / v.key / name / f"seed{k}"
+                    data_folder = folders[(config, v.policy, k)]
+                    jobs.append((data_folder, trained, v.run_name(name), v.training(training), v, k, v.key == "recipe"))
     jobs.sort(key=lambda j: j[2] != "node")  # NODE trains slowest: first
-    t = time.perf_counter()
-    Parallel(n_jobs=max(1, args.workers))(
-        delayed(_train)(folder, run, name, v.training(training), v, k, keep) for folder, run, name, v, k, keep in jobs
-    )
-    timings["training, all runs (s)"] = time.perf_counter() - t
+    with run.timed("training, all runs (s)"):
+        list(map_tasks(lambda job: _train(*job), jobs, args.workers))
     rounds = [v for v in variants if v.round is not None]
     if rounds:
-        _rounds(out, cfg, rounds, seeds, folders, dict(gen, workers=1, progress=False), args.workers, timings)
+        _rounds(run, rounds, seeds, folders, dict(gen, workers=1, progress=False))
 
     rows = []
     for config in cfg["configs"]:
@@ -396,21 +382,21 @@ def main(argv=None) -> pd.DataFrame:
                 continue  # the round is run in some configurations only (its MPC episodes are costly)
             for name in v.models:
                 for k in seeds:
-                    run = out / "training" / config / ("recipe" if not v.trains else v.key) / name / f"seed{k}"
+                    trained = out / "training" / config / ("recipe" if not v.trains else v.key) / name / f"seed{k}"
                     cached = out / "eval" / config / v.key / name / f"seed{k}.json"
                     if cached.exists():
                         rows.append(json.loads(cached.read_text()))
                         continue
                     if v.select == "rank":
-                        path, epoch = _select_by_rank(run, config, chosen["layouts"], chosen["truth"])
+                        path, epoch = _select_by_rank(trained, config, chosen["layouts"], chosen["truth"])
                     else:
-                        path = run / "best.pt"
+                        path = trained / "best.pt"
                     model = load_model(path, config)
                     check_held_out(
                         model, np.concatenate([scored["layouts"], chosen["layouts"]]), "validation", str(path)
                     )
-                    run_config = json.loads((run / "config.json").read_text())
-                    history = _history(run)
+                    run_config = json.loads((trained / "config.json").read_text())
+                    history = _history(trained)
                     epoch = int(np.argmin([h["val"] for h in history])) + 1 if v.select == "val_mse" else epoch
                     row = dict(
                         config=config,
@@ -430,20 +416,12 @@ def main(argv=None) -> pd.DataFrame:
     df.to_csv(out / "ablation.csv", index=False)
     md = save_table(summarize(df), out, "summary", floatfmt=".3g")
     _figure(df, out / "ablation.png")
-    pd.Series(timings).rename("value").to_csv(out / "timings.csv")
-    write_results(
-        out,
-        provenance(
-            "ablation",
-            args.preset,
-            argv,
-            started,
-            stream="validation",
-            layouts=cfg["layouts"],
-            validation_episodes=cfg["validation_episodes"],
-            training=training,
-            data=data,
-        ),
+    run.write_results(
+        stream="validation",
+        layouts=cfg["layouts"],
+        validation_episodes=cfg["validation_episodes"],
+        training=training,
+        data=data,
     )
     print(md)
     return df
@@ -464,78 +442,51 @@ METRICS = (
     "log_slope_suppress",
     "log_slope_focus",
 )
-#: The files the results page is rendered from, and its figure.
-RESULT_FILES = ("ablation.csv", "ablation.png")
 
 
 def summarize(df: pd.DataFrame) -> pd.DataFrame:
     """Mean and sample std over the training seeds, per config, variant and model."""
-    return (
-        df.groupby(["config", "variant", "model"], sort=False)
-        .agg(
-            training_seeds=("training_seed", "size"),
-            **{f"{m}_mean": (m, "mean") for m in METRICS},
-            **{f"{m}_std": (m, "std") for m in METRICS},
-            epoch=("epoch", "mean"),
-        )
-        .reset_index()
-    )
+    return seed_summary(df, ["config", "variant", "model"], METRICS, epoch=("epoch", "mean"))
 
 
-def render(folder) -> str:
+def render(page) -> str:
     """The results page of an ablation folder, from ``ablation.csv`` and ``results.json``."""
-    from .report import provenance_line
-
-    folder = Path(folder)
-    meta = json.loads((folder / "results.json").read_text())
-    df = pd.read_csv(folder / "ablation.csv")
-    s = summarize(df)
+    meta, df = page.meta, page.csv("ablation.csv")
     fmt = lambda r, m, f=".2f": f"{getattr(r, m + '_mean'):{f}} ± {getattr(r, m + '_std'):{f}}"  # noqa: E731
-    rows = [
-        f"| {r.config} | `{r.variant}` | {r.model.upper()} | {r.training_seeds} | {fmt(r, 'val_mse', '.3f')} | "
-        f"{fmt(r, 'spearman_suppress')} | {fmt(r, 'spearman_focus')} | {fmt(r, 'spearman_best_quarter_suppress')} | "
-        f"{fmt(r, 'spearman_best_quarter_focus')} | {fmt(r, 'log_slope_suppress')} | {fmt(r, 'log_slope_focus')} | "
-        f"{r.epoch:.1f} |"
-        for r in s.itertuples()
-    ]
-    labels = [f"- `{k}`: {get_variant(k).label}" for k in dict.fromkeys(df.variant)]
-    delta = _deltas(df)
-    drows = [
-        f"| {r.config} | `{r.variant}` | {r.model.upper()} | {r.val_mse_ratio:.2f} | {r.spearman_delta:+.2f} | "
-        f"{r.slope_focus_delta:+.2f} |"
-        for r in delta.itertuples()
-    ]
-    return "\n".join(
-        [
-            f"# Ablation of the AEM's recipe ({meta['preset']} preset)",
-            "",
-            provenance_line(meta) + f" Scored on the `{meta['stream']}` stream: windowed MSE on "
-            f"{meta['validation_episodes']} travel-hold episodes (in units of their steady mean E_ref), steady "
-            f"landscapes at validation layouts 0-{meta['layouts'] - 1}; `rank_select` chooses its epoch at validation "
-            f"layouts {SELECTION_OFFSET}-{SELECTION_OFFSET + meta['layouts'] - 1}. Mean ± sample std over the training "
-            "seeds (each seed its own training-stream dataset); computed from `ablation.csv` by "
-            "`studies.ablation.render`.",
-            "",
-            "Variants (each one change of the recipe):",
-            "",
-            *labels,
-            "",
-            "| config | variant | model | seeds | validation MSE | Spearman suppress | Spearman focus | "
-            "best quarter suppress | best quarter focus | slope suppress | slope focus | epoch |",
-            "|" + " --- |" * 12,
-            *rows,
-            "",
-            "Against the recipe of the same model, configuration and training seed (mean over seeds): the ratio of "
-            "validation MSE (below 1: the change helps), the change of the mean Spearman of both tasks and of the "
-            "focus slope (above 0: it helps).",
-            "",
-            "| config | variant | model | MSE / recipe | Δ Spearman | Δ focus slope |",
-            "|" + " --- |" * 6,
-            *drows,
-            "",
-            "![ablation](ablation.png)",
-            "",
-        ]
+    return page.markdown(
+        "Ablation of the AEM's recipe",
+        page.provenance(
+            f" Scored on the `{meta['stream']}` stream: windowed MSE on {meta['validation_episodes']} travel-hold "
+            "episodes (in units of their steady mean E_ref), steady landscapes at validation layouts "
+            f"0-{meta['layouts'] - 1}; `rank_select` chooses its epoch at validation layouts {SELECTION_OFFSET}-"
+            f"{SELECTION_OFFSET + meta['layouts'] - 1}. Mean ± sample std over the training seeds (each seed its own "
+            "training-stream dataset); computed from `ablation.csv` by `studies.ablation.render`."
+        ),
+        "Variants (each one change of the recipe):",
+        [f"- `{k}`: {get_variant(k).label}" for k in dict.fromkeys(df.variant)],
+        markdown_table(
+            "config | variant | model | seeds | validation MSE | Spearman suppress | Spearman focus | "
+            "best quarter suppress | best quarter focus | slope suppress | slope focus | epoch",
+            (
+                f"{r.config} | `{r.variant}` | {r.model.upper()} | {r.training_seeds} | {fmt(r, 'val_mse', '.3f')} | "
+                f"{fmt(r, 'spearman_suppress')} | {fmt(r, 'spearman_focus')} | "
+                f"{fmt(r, 'spearman_best_quarter_suppress')} | {fmt(r, 'spearman_best_quarter_focus')} | "
+                f"{fmt(r, 'log_slope_suppress')} | {fmt(r, 'log_slope_focus')} | {r.epoch:.1f}"
+                for r in summarize(df).itertuples()
+            ),
+        ),
+        "Against the recipe of the same model, configuration and training seed (mean over seeds): the ratio of "
+        "validation MSE (below 1: the change helps), the change of the mean Spearman of both tasks and of the "
+        "focus slope (above 0: it helps).",
+        markdown_table(
+            "config | variant | model | MSE / recipe | Δ Spearman | Δ focus slope",
+            (
+                f"{r.config} | `{r.variant}` | {r.model.upper()} | {r.val_mse_ratio:.2f} | {r.spearman_delta:+.2f} | "
+                f"{r.slope_focus_delta:+.2f}"
+                for r in _deltas(df).itertuples()
+            ),
+        ),
+        "![ablation](ablation.png)",
     )
 
 
@@ -589,9 +540,18 @@ def _figure(df: pd.DataFrame, path: Path) -> None:
     plt.close(fig)
 
 
-if __name__ == "__main__":
-    # run as ``python -m studies.ablation``: the package's front door imports this module under its
-    # own name (joblib's workers find their functions in ``studies.ablation``)
-    from studies.__main__ import main as studies_main
+STUDY = Study(
+    "ablation",
+    __doc__,
+    PRESETS,
+    _run,
+    render,
+    ("ablation.csv", "ablation.png"),
+    options=_options,
+    configure=_configure,
+    workers="dataset workers, and models trained at a time",
+)
+main = STUDY.main
 
-    raise SystemExit(studies_main(["ablation", *__import__("sys").argv[1:]]))
+if __name__ == "__main__":
+    module_main(__spec__)

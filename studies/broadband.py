@@ -23,44 +23,40 @@ Each part is skipped on ``--resume`` once its CSV exists.
 from __future__ import annotations
 
 import functools
-import json
-import time
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
+import scatter
+from control.scenarios import WORLD
+from scatter.fdtd import GaussianPulse, Grid, Simulation
+from scatter.spectrum import fourier_synthesis, sweep
 
-import scatter  # noqa: E402
-from control.scenarios import WORLD  # noqa: E402
-from scatter.fdtd import GaussianPulse, Grid, Simulation  # noqa: E402
-from scatter.spectrum import fourier_synthesis, sweep  # noqa: E402
-
-from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
+from ._study import Study, module_main, presets
+from .report import save_table
 
 #: Transmission below this (dB) counts as inside the gap.
 GAP_DB = -10.0
 
-PRESETS = {
-    "smoke": dict(
-        crystal=dict(columns=3, rows=4, lattice=0.75, radius=0.25, f_min=300.0, f_max=1500.0, frequencies=7),
-        order_tol=1e-4,
-        pulse=dict(ppw=12.0, half_width=3.0, duration=0.014, df=20.0),
-    ),
-    "quick": dict(
+PRESETS = presets(
+    dict(
         crystal=dict(columns=6, rows=16, lattice=0.75, radius=0.25, f_min=200.0, f_max=2000.0, frequencies=91),
         order_tol=1e-6,
         pulse=dict(ppw=30.0, half_width=3.0, duration=0.02, df=5.0),
     ),
-    "full": dict(
+    smoke=dict(
+        crystal=dict(columns=3, rows=4, lattice=0.75, radius=0.25, f_min=300.0, f_max=1500.0, frequencies=7),
+        order_tol=1e-4,
+        pulse=dict(ppw=12.0, half_width=3.0, duration=0.014, df=20.0),
+    ),
+    full=dict(
         crystal=dict(columns=10, rows=24, lattice=0.75, radius=0.25, f_min=100.0, f_max=2200.0, frequencies=211),
         order_tol=1e-8,
         pulse=dict(ppw=40.0, half_width=3.0, duration=0.02, df=5.0),
     ),
-}
+)
 
 
 def crystal(columns: int, rows: int, lattice: float, radius: float) -> scatter.Cylinders:
@@ -184,12 +180,8 @@ def _pulse(cfg, n_jobs: int):
     return pd.DataFrame(dict(t_s=t, fdtd=fd, synthesis=syn)), summary
 
 
-def main(argv=None) -> pd.DataFrame:
-    started = time.perf_counter()
-    ap = study_parser(__doc__, workers="frequencies solved at a time")
-    args = ap.parse_args(argv)
-    cfg = PRESETS[args.preset]
-    out = prepare_output(args.out, dict(study="broadband", preset=args.preset, seed=args.seed, **cfg), args.resume)
+def _run(run) -> pd.DataFrame:
+    args, cfg, out = run.args, run.cfg, run.out
     if not (out / "transmission.csv").exists():
         table = _bandgap(cfg, args.workers)
         save_table(table, out, "transmission")
@@ -199,8 +191,7 @@ def main(argv=None) -> pd.DataFrame:
         save_table(summary, out, "pulse_summary")
         signal.to_csv(out / "pulse.csv", index=False)  # last: its presence marks the part done
     _figures(out, cfg)
-    write_results(out, provenance("broadband", args.preset, argv, started, **cfg))
-    print(render(out))
+    print(run.write_results(**cfg))
     return table
 
 
@@ -232,19 +223,10 @@ def _figures(out: Path, cfg) -> None:
     plt.close(fig)
 
 
-#: The files the results page is rendered from, and its figures.
-RESULT_FILES = ("transmission.csv", "pulse_summary.csv", "pulse.csv", "bandgap.png", "pulse.png")
-
-
-def render(folder) -> str:
+def render(page) -> str:
     """The results page of a broadband folder, from its CSVs and ``results.json``."""
-    from .report import provenance_line
-
-    folder = Path(folder)
-    meta = json.loads((folder / "results.json").read_text())
+    meta, t, s = page.meta, page.csv("transmission.csv"), page.csv("pulse_summary.csv").iloc[0]
     c = meta["crystal"]
-    t = pd.read_csv(folder / "transmission.csv")
-    s = pd.read_csv(folder / "pulse_summary.csv").iloc[0]
     fb = WORLD.medium.sound_speed / (2 * c["lattice"])
     gap = gap_edges(t.frequency_hz, t.transmission_db, fb)
     at_fb = float(np.interp(fb, t.frequency_hz, t.transmission_db))
@@ -256,32 +238,29 @@ def render(folder) -> str:
         else f"**no gap**: the transmission at f_B is {at_fb:.1f} dB, not below {GAP_DB:g} dB"
     )
     low_text = f"; below f_B / 2 it lies between {low.transmission_db.min():.1f} and {low.transmission_db.max():.1f} dB"
-    return "\n".join(
-        [
-            f"# Broadband scattering ({meta['preset']} preset)",
-            "",
-            provenance_line(meta) + " Computed from `transmission.csv` and `pulse_summary.csv` by "
-            "`studies.broadband.render`.",
-            "",
-            "## A sonic crystal's band gap",
-            "",
-            f"{c['columns']} x {c['rows']} rigid cylinders (radius {c['radius']} m) on a square lattice of "
-            f"{c['lattice']} m, a unit plane wave along +x, {len(t)} frequencies from {t.frequency_hz.min():.0f} to "
-            f"{t.frequency_hz.max():.0f} Hz (multipole accuracy {meta['order_tol']:g}); transmission = mean |P|^2 over "
-            "21 probes two lattice constants behind the crystal, across its middle third. Bragg frequency "
-            f"f_B = c0 / 2a = {fb:.0f} Hz: {gap_text}{low_text if len(low) else ''}.",
-            "",
-            "![band gap](bandgap.png)",
-            "",
-            "## A pulse: FDTD against Fourier synthesis",
-            "",
-            f"A Gaussian pulse (carrier {WORLD.frequency:g} Hz, envelope of one period) among a rigid and a penetrable "
-            f"cylinder; the pressure at the probe ({s.probe_x:.3f}, {s.probe_y:.3f}) m over {int(s.steps)} FDTD steps "
-            f"({s.ppw:.0f} points per background wavelength at the carrier, {s.top_ppw:.0f} at the band's top "
-            f"(where its spectrum falls to exp(-8) of the peak), no dispersion correction) against the synthesis of "
-            f"{int(s.frequencies)} T-matrix solutions from {s.f_min:.0f} to {s.f_max:.0f} Hz: relative L2 difference **{s.value:.2e}**.",
-            "",
-            "![pulse](pulse.png)",
-            "",
-        ]
+    return page.markdown(
+        "Broadband scattering",
+        page.provenance(" Computed from `transmission.csv` and `pulse_summary.csv` by `studies.broadband.render`."),
+        "## A sonic crystal's band gap",
+        f"{c['columns']} x {c['rows']} rigid cylinders (radius {c['radius']} m) on a square lattice of "
+        f"{c['lattice']} m, a unit plane wave along +x, {len(t)} frequencies from {t.frequency_hz.min():.0f} to "
+        f"{t.frequency_hz.max():.0f} Hz (multipole accuracy {meta['order_tol']:g}); transmission = mean |P|^2 over "
+        "21 probes two lattice constants behind the crystal, across its middle third. Bragg frequency "
+        f"f_B = c0 / 2a = {fb:.0f} Hz: {gap_text}{low_text if len(low) else ''}.",
+        "![band gap](bandgap.png)",
+        "## A pulse: FDTD against Fourier synthesis",
+        f"A Gaussian pulse (carrier {WORLD.frequency:g} Hz, envelope of one period) among a rigid and a penetrable "
+        f"cylinder; the pressure at the probe ({s.probe_x:.3f}, {s.probe_y:.3f}) m over {int(s.steps)} FDTD steps "
+        f"({s.ppw:.0f} points per background wavelength at the carrier, {s.top_ppw:.0f} at the band's top "
+        f"(where its spectrum falls to exp(-8) of the peak), no dispersion correction) against the synthesis of "
+        f"{int(s.frequencies)} T-matrix solutions from {s.f_min:.0f} to {s.f_max:.0f} Hz: relative L2 difference **{s.value:.2e}**.",
+        "![pulse](pulse.png)",
     )
+
+
+FILES = ("transmission.csv", "pulse_summary.csv", "pulse.csv", "bandgap.png", "pulse.png")
+STUDY = Study("broadband", __doc__, PRESETS, _run, render, FILES, workers="frequencies solved at a time")
+main = STUDY.main
+
+if __name__ == "__main__":
+    module_main(__spec__)

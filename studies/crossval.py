@@ -13,23 +13,20 @@ with its slope. Writes ``crossval.csv`` / ``.md`` (tidy: config, task, method, s
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from scipy import special
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-from scipy import special  # noqa: E402
+import scatter
+from control.scenarios import WORLD
+from scatter._area_rule import fluid_energy  # the area rule: the independent reference
+from scatter.fdtd import GaussianSource, Grid, Simulation
+from scatter.fdtd.incident import IncidentField
 
-import scatter  # noqa: E402
-from control.scenarios import WORLD  # noqa: E402
-from scatter._area_rule import fluid_energy  # noqa: E402  (the area rule: the independent reference)
-from scatter.fdtd import GaussianSource, Grid, Simulation  # noqa: E402
-from scatter.fdtd.incident import IncidentField  # noqa: E402
-
-from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
+from ._study import Study, markdown_table, module_main, presets
+from .report import save_table
 
 
 def _layouts():
@@ -45,18 +42,9 @@ def _layouts():
     }
 
 
-PRESETS = {
-    # layouts, domain half width, source, resolutions of the convergence study, its domain
-    "smoke": dict(
-        cases=["one penetrable"],
-        half_width=6.0,
-        source=(-3.0, 0.0),
-        ppw=10.0,
-        convergence=[8.0, 10.0],
-        convergence_half_width=5.0,
-        energy=False,
-    ),
-    "quick": dict(
+# layouts, domain half width, source, resolutions of the convergence study, its domain
+PRESETS = presets(
+    dict(
         cases=list(_layouts()),
         half_width=15.0,
         source=WORLD.source_position,
@@ -65,16 +53,17 @@ PRESETS = {
         convergence_half_width=6.0,
         energy=True,
     ),
-    "full": dict(
-        cases=list(_layouts()),
-        half_width=15.0,
-        source=WORLD.source_position,
-        ppw=20.0,
-        convergence=[10.0, 14.0, 20.0, 28.0, 40.0],
-        convergence_half_width=15.0,
-        energy=True,
+    smoke=dict(
+        cases=["one penetrable"],
+        half_width=6.0,
+        source=(-3.0, 0.0),
+        ppw=10.0,
+        convergence=[8.0, 10.0],
+        convergence_half_width=5.0,
+        energy=False,
     ),
-}
+    full=dict(convergence=[10.0, 14.0, 20.0, 28.0, 40.0], convergence_half_width=15.0),
+)
 
 
 def _line_source(position):
@@ -97,11 +86,8 @@ def _field_error(fd, tm):
     return float(err), ref.reshape(fd.scattered_field.shape)
 
 
-def main(argv=None) -> pd.DataFrame:
-    started = time.perf_counter()
-    args = study_parser(__doc__).parse_args(argv)
-    cfg = PRESETS[args.preset]
-    out = prepare_output(args.out, dict(study="crossval", preset=args.preset, seed=args.seed, **cfg), args.resume)
+def _run(run) -> pd.DataFrame:
+    args, cfg, out = run.args, run.cfg, run.out
     layouts = _layouts()
     rows = []
     maps = {}
@@ -222,18 +208,11 @@ def main(argv=None) -> pd.DataFrame:
     print(save_table(conv, out, "convergence"))
     _figure(maps, conv, slope, out / "fields.png")
     _write_fields(maps, cfg["source"], out / "fields.nc")
-    write_results(
-        out,
-        provenance(
-            "crossval",
-            args.preset,
-            argv,
-            started,
-            ppw=float(grid.points_per_wavelength),
-            dx=float(grid.dx),
-            half_width=cfg["half_width"],
-            source=list(cfg["source"]),
-        ),
+    run.write_results(
+        ppw=float(grid.points_per_wavelength),
+        dx=float(grid.dx),
+        half_width=cfg["half_width"],
+        source=list(cfg["source"]),
     )
     print(f"\nwrote {out / 'fields.png'}")
     return table
@@ -262,49 +241,31 @@ def _write_fields(maps, source, path) -> None:
     write_fields(ds, path)
 
 
-#: The files the results page is rendered from, and its figures.
-RESULT_FILES = ("crossval.csv", "convergence.csv", "fields.png", "convergence.png")
-
-
-def render(folder) -> str:
+def render(page) -> str:
     """The results page of a cross-validation folder, from its CSVs and ``results.json``."""
-    import json
-
-    from .report import provenance_line
-
-    folder = Path(folder)
-    meta = json.loads((folder / "results.json").read_text())
-    t = pd.read_csv(folder / "crossval.csv")
-    conv = pd.read_csv(folder / "convergence.csv")
-    rows = [
-        f"| {r.config} | {r.quantity} | {100 * r.metric:.3g} % | {100 * r.limit:g} % | "
-        f"{'yes' if r.metric <= r.limit else '**no**'} |"
-        for r in t[t.task == "crossval"].itertuples()
-    ]
+    meta, t, conv = page.meta, page.csv("crossval.csv"), page.csv("convergence.csv")
     slope = t[t.task == "convergence"].metric
     conv_text = ", ".join(f"{100 * r.error:.2g} % at {r.ppw:.0f}" for r in conv.itertuples())
-    return "\n".join(
-        [
-            f"# Cross-validation: FDTD against the T-matrix ({meta['preset']} preset)",
-            "",
-            provenance_line(meta)
-            + f" FDTD grid: {meta['ppw']:.1f} points per wavelength (dx = {100 * meta['dx']:.2f} cm), "
+    return page.markdown(
+        "Cross-validation: FDTD against the T-matrix",
+        page.provenance(
+            f" FDTD grid: {meta['ppw']:.1f} points per wavelength (dx = {100 * meta['dx']:.2f} cm), "
             f"Omega = [-{meta['half_width']:g}, {meta['half_width']:g}]^2 m, source at ({meta['source'][0]:g}, "
             f"{meta['source'][1]:g}) m; relative L2 errors of the scattered field over the fluid cells of Omega; "
-            "computed from `crossval.csv` and `convergence.csv` by `studies.crossval.render`.",
-            "",
-            "| case | quantity | FDTD vs T-matrix | limit | within |",
-            "| --- | --- | --- | --- | --- |",
-            *rows,
-            "",
-            f"Convergence (one penetrable cylinder, reduced domain): {conv_text} points per wavelength"
-            + (f", slope {float(slope.iloc[0]):.2f}." if len(slope) else "."),
-            "",
-            "![fields](fields.png)",
-            "",
-            "![convergence](convergence.png)",
-            "",
-        ]
+            "computed from `crossval.csv` and `convergence.csv` by `studies.crossval.render`."
+        ),
+        markdown_table(
+            "case | quantity | FDTD vs T-matrix | limit | within",
+            (
+                f"{r.config} | {r.quantity} | {100 * r.metric:.3g} % | {100 * r.limit:g} % | "
+                f"{'yes' if r.metric <= r.limit else '**no**'}"
+                for r in t[t.task == "crossval"].itertuples()
+            ),
+        ),
+        f"Convergence (one penetrable cylinder, reduced domain): {conv_text} points per wavelength"
+        + (f", slope {float(slope.iloc[0]):.2f}." if len(slope) else "."),
+        "![fields](fields.png)",
+        "![convergence](convergence.png)",
     )
 
 
@@ -342,3 +303,12 @@ def _figure(maps, conv, slope, path):
     ax.grid(True, which="both", alpha=0.3)
     fig.savefig(path.with_name("convergence.png"), dpi=100, bbox_inches="tight")
     plt.close(fig)
+
+
+STUDY = Study(
+    "crossval", __doc__, PRESETS, _run, render, ("crossval.csv", "convergence.csv", "fields.png", "convergence.png")
+)
+main = STUDY.main
+
+if __name__ == "__main__":
+    module_main(__spec__)

@@ -12,42 +12,30 @@ suppression drawn on the cylinders, the same maps as labelled arrays (``fields.n
 
 from __future__ import annotations
 
-import json
 import time
-from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
+import scatter
+from control.scenarios import WORLD, get_configuration
 
-import scatter  # noqa: E402
-from control.scenarios import WORLD, get_configuration  # noqa: E402
+from ._study import Study, markdown_table, module_main, presets
+from .fields import field_dataset, write_fields
+from .report import save_table
 
-from .fields import field_dataset, write_fields  # noqa: E402
-from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
+PRESETS = presets(dict(pixels=240), smoke=dict(pixels=60), full=dict(pixels=400))  # the field maps' grid
 
 
-def main(argv=None) -> pd.DataFrame:
-    started = time.perf_counter()
-    args = study_parser(__doc__).parse_args(argv)
-    pixels = {"smoke": 60, "quick": 240, "full": 400}[args.preset]
-    cfg = get_configuration("P4")
-    state = cfg.initial_state(args.seed)
-    out = prepare_output(
-        args.out,
-        dict(
-            study="demo",
-            preset=args.preset,
-            seed=args.seed,
-            configuration=cfg.name,
-            state=state.tolist(),
-        ),
-        args.resume,
-    )
-    cyl = cfg.cylinders(state)
+def _configure(cfg: dict, args) -> None:
+    cfg.update(configuration="P4", state=get_configuration("P4").initial_state(args.seed).tolist())
+
+
+def _run(run) -> pd.DataFrame:
+    args, out, pixels = run.args, run.out, run.cfg["pixels"]
+    cfg = get_configuration(run.cfg["configuration"])
+    cyl = cfg.cylinders(np.array(run.cfg["state"]))
     src = WORLD.line_source()
 
     t0 = time.perf_counter()
@@ -134,44 +122,39 @@ def main(argv=None) -> pd.DataFrame:
         configuration=cfg.name,
     )
     write_fields(ds, out / "fields.nc")
-    write_results(out, provenance("demo", args.preset, argv, started, seed=args.seed, pixels=pixels))
+    run.write_results(seed=args.seed, pixels=pixels)
     print(f"\nwrote {out / 'fields.png'}, {out / 'fields.nc'}, {out / 'cylinders.csv'}, {out / 'summary.csv'}")
     return table
 
 
-#: The files the results page is rendered from, and its figure.
-RESULT_FILES = ("cylinders.csv", "summary.csv", "fields.png", "fields.nc")
-
-
-def render(folder) -> str:
+def render(page) -> str:
     """The results page of a demo folder, from ``cylinders.csv``, ``summary.csv`` and ``results.json``."""
-    from .report import provenance_line
-
-    folder = Path(folder)
-    meta = json.loads((folder / "results.json").read_text())
-    cyl = pd.read_csv(folder / "cylinders.csv")
-    summary = pd.read_csv(folder / "summary.csv")
-    return "\n".join(
-        [
-            f"# A P4 layout lit by the 1 kHz line source ({meta['preset']} preset)",
-            "",
-            provenance_line(meta) + f" Layout of seed {meta['seed']} of the test stream; fields on a "
-            f"{meta['pixels']} x {meta['pixels']} grid (`fields.nc`: x, y in m, complex pressure in Pa as real and "
-            "imaginary parts).",
-            "",
-            "| quantity | value | unit |",
-            "| --- | --- | --- |",
-            *(f"| {r.quantity} | {r.value:.6g} | {r.unit} |" for r in summary.itertuples()),
-            "",
-            "| cylinder | x (m) | y (m) | radius (m) | order | dE/dx | dE/dy | dE/dr |",
-            "|" + " --- |" * 8,
-            *(
-                f"| {r.cylinder} | {r.x_m:.4g} | {r.y_m:.4g} | {r.radius_m:.4g} | {r.order} | {r.dE_dx:.4g} | "
-                f"{r.dE_dy:.4g} | {r.dE_dr:.4g} |"
-                for r in cyl.itertuples()
+    meta = page.meta
+    return page.markdown(
+        "A P4 layout lit by the 1 kHz line source",
+        page.provenance(
+            f" Layout of seed {meta['seed']} of the test stream; fields on a {meta['pixels']} x {meta['pixels']} grid "
+            "(`fields.nc`: x, y in m, complex pressure in Pa as real and imaginary parts)."
+        ),
+        markdown_table(
+            "quantity | value | unit",
+            (f"{r.quantity} | {r.value:.6g} | {r.unit}" for r in page.csv("summary.csv").itertuples()),
+        ),
+        markdown_table(
+            "cylinder | x (m) | y (m) | radius (m) | order | dE/dx | dE/dy | dE/dr",
+            (
+                f"{r.cylinder} | {r.x_m:.4g} | {r.y_m:.4g} | {r.radius_m:.4g} | {r.order} | {r.dE_dx:.4g} | "
+                f"{r.dE_dy:.4g} | {r.dE_dr:.4g}"
+                for r in page.csv("cylinders.csv").itertuples()
             ),
-            "",
-            "![fields](fields.png)",
-            "",
-        ]
+        ),
+        "![fields](fields.png)",
     )
+
+
+FILES = ("cylinders.csv", "summary.csv", "fields.png", "fields.nc")  # the page is rendered from, and shows
+STUDY = Study("demo", __doc__, PRESETS, _run, render, FILES, configure=_configure)
+main = STUDY.main
+
+if __name__ == "__main__":
+    module_main(__spec__)

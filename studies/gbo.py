@@ -16,30 +16,30 @@ optimum's layout and scattered field, labelled (:mod:`studies.fields`).
 
 from __future__ import annotations
 
+import argparse
 import os
+import sys
 import time
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
+import control
+from control.gbo import LayoutObjective
+from control.robot import Robot
+from control.scenarios import WORLD
 
-import control  # noqa: E402
-from control.gbo import LayoutObjective  # noqa: E402
-from control.robot import Robot  # noqa: E402
-from control.scenarios import WORLD  # noqa: E402
+from ._study import Study, markdown_table, module_main, presets
+from .report import save_table
 
-from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
-
-PRESETS = {
-    # configurations, GBO starts, random layouts, which optima go to the FDTD, its resolution
-    "smoke": dict(configs=["P1"], starts=2, random_layouts=5, fdtd="best", ppw=8.0),
-    "quick": dict(configs=["P1", "P2", "P4", "F2"], starts=12, random_layouts=100, fdtd="best", ppw=20.0),
-    "full": dict(configs=["P1", "P2", "P4", "F2", "R"], starts=12, random_layouts=100, fdtd="all", ppw=20.0),
-}
+# configurations, GBO starts, random layouts, which optima go to the FDTD, its resolution
+PRESETS = presets(
+    dict(configs=["P1", "P2", "P4", "F2"], starts=12, random_layouts=100, fdtd="best", ppw=20.0),
+    smoke=dict(configs=["P1"], starts=2, random_layouts=5, ppw=8.0),
+    full=dict(configs=["P1", "P2", "P4", "F2", "R"], fdtd="all"),
+)
 TASK_NAMES = ("suppress", "focus")
 RANDOM_SEED_OFFSET = 1000  # random baseline layouts are test layouts 1000.. (the GBO starts use 0..11)
 
@@ -204,18 +204,26 @@ def _convergence_figure(records: dict, out: Path) -> None:
     plt.close(fig)
 
 
-def main(argv=None) -> pd.DataFrame:
-    started = time.perf_counter()
-    ap = study_parser(__doc__)
-    ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="parallel GBO starts (joblib)")
+class _Jobs(argparse.Action):
+    """``--jobs``, the deprecated spelling of ``--workers`` (every other study's)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print("--jobs is deprecated: use --workers", file=sys.stderr)
+        namespace.workers = values
+
+
+def _options(ap) -> None:
+    ap.add_argument("--jobs", type=int, action=_Jobs, help="deprecated: --workers")
     ap.add_argument("--configs", nargs="+", default=None, help="override the preset's configurations")
-    args = ap.parse_args(argv)
-    cfg = dict(PRESETS[args.preset])
+
+
+def _configure(cfg: dict, args) -> None:
     if args.configs:
         cfg["configs"] = args.configs
-    out = prepare_output(
-        args.out, dict(study="gbo", preset=args.preset, seed=args.seed, jobs=args.jobs, **cfg), args.resume
-    )
+
+
+def _run(run) -> pd.DataFrame:
+    args, cfg, out = run.args, run.cfg, run.out
     parts = out / "parts"
     parts.mkdir(exist_ok=True)
     frames, records = [], {}
@@ -225,7 +233,7 @@ def main(argv=None) -> pd.DataFrame:
             if path.exists():  # finished in an earlier (interrupted) run
                 df = pd.read_csv(path)
             else:
-                df, results = _cell(config, task, cfg, args.jobs, args.seed)
+                df, results = _cell(config, task, cfg, args.workers, args.seed)
                 best = int(np.flatnonzero(df[df.method == "gbo"].best)[0])
                 results[best].record.to_csv(parts / f"{config}_{task}_record.csv", index=False)
                 df.to_csv(path.with_suffix(".tmp"), index=False)
@@ -243,69 +251,50 @@ def main(argv=None) -> pd.DataFrame:
     _layouts_figure(df, out)
     _metrics_figure(df, out)
     _convergence_figure(records, out)
-    write_results(
-        out,
-        provenance(
-            "gbo",
-            args.preset,
-            argv,
-            started,
-            starts=cfg["starts"],
-            random_layouts=cfg["random_layouts"],
-            ppw=cfg["ppw"],
-            fdtd=cfg["fdtd"],
-        ),
-    )
+    run.write_results(**{k: cfg[k] for k in ("starts", "random_layouts", "ppw", "fdtd")})
     print(md)
     return summary
 
 
-#: The files the results page is rendered from, and its figures.
-RESULT_FILES = ("runs.csv", "layouts.png", "metrics.png")
-
-
-def render(folder) -> str:
+def render(page) -> str:
     """The results page of a GBO folder, from ``runs.csv`` and ``results.json``."""
-    import json
-
-    from .report import provenance_line
-
-    folder = Path(folder)
-    meta = json.loads((folder / "results.json").read_text())
-    s = _summary(pd.read_csv(folder / "runs.csv"))
-    rows = [
-        f"| {r.config} | {r.task} | {r.random_mean:.3g} / {r.random_best:.3g} | {r.gbo_best:.3g} | "
-        f"{r.gbo_mean:.3g} ± {r.gbo_std:.2g} | {r.fdtd_best:.3g} | {r.agreement_pct:.2f} % | {r.tscs_best:.3g} | "
-        f"{r.wall_s_per_start:.2f} | {'yes' if r.gbo_beats_random else '**no**'} |"
-        for r in s.itertuples()
-    ]
-    return "\n".join(
-        [
-            f"# GBO: the T-matrix optimum, checked in the FDTD ({meta['preset']} preset)",
-            "",
-            provenance_line(meta) + f" {meta['starts']} GBO starts per cell from test-stream layouts 0, 1, ...; "
+    meta = page.meta
+    return page.markdown(
+        "GBO: the T-matrix optimum, checked in the FDTD",
+        page.provenance(
+            f" {meta['starts']} GBO starts per cell from test-stream layouts 0, 1, ...; "
             f"{meta['random_layouts']} random feasible static layouts (test-stream layouts 1000, ...) as the baseline; "
             f"the best optimum held static for 0.2 s in the FDTD at {meta['ppw']:g} points per wavelength "
             f"({'every start' if meta['fdtd'] == 'all' else 'the best start'}). Steady-state metrics in Pa² m² (the "
-            "incident amplitude is 1 Pa at the origin); computed from `runs.csv` by `studies.gbo.render`.",
-            "",
-            "| config | task | random layouts: mean / best | GBO best | GBO mean ± std | FDTD, best held 0.2 s | "
-            "FDTD vs T-matrix (worst checked) | TSCS of best (m) | s per start | GBO beats the best random layout |",
-            "|" + " --- |" * 10,
-            *rows,
-            "",
-            "![layouts](layouts.png)",
-            "",
-            "![metrics](metrics.png)",
-            "",
-        ]
+            "incident amplitude is 1 Pa at the origin); computed from `runs.csv` by `studies.gbo.render`."
+        ),
+        markdown_table(
+            "config | task | random layouts: mean / best | GBO best | GBO mean ± std | FDTD, best held 0.2 s | "
+            "FDTD vs T-matrix (worst checked) | TSCS of best (m) | s per start | GBO beats the best random layout",
+            (
+                f"{r.config} | {r.task} | {r.random_mean:.3g} / {r.random_best:.3g} | {r.gbo_best:.3g} | "
+                f"{r.gbo_mean:.3g} ± {r.gbo_std:.2g} | {r.fdtd_best:.3g} | {r.agreement_pct:.2f} % | {r.tscs_best:.3g} | "
+                f"{r.wall_s_per_start:.2f} | {'yes' if r.gbo_beats_random else '**no**'}"
+                for r in _summary(page.csv("runs.csv")).itertuples()
+            ),
+        ),
+        "![layouts](layouts.png)",
+        "![metrics](metrics.png)",
     )
 
 
-if __name__ == "__main__":
-    # run as ``python -m studies.gbo``: hand over to the package's front door, which imports this
-    # module under its own name (joblib's workers find their functions in ``studies.gbo``, never
-    # in ``__main__``), so both commands do the same
-    from studies.__main__ import main as studies_main
+STUDY = Study(
+    "gbo",
+    __doc__,
+    PRESETS,
+    _run,
+    render,
+    ("runs.csv", "layouts.png", "metrics.png"),
+    options=_options,
+    configure=_configure,
+    workers="parallel GBO starts (joblib)",
+)
+main = STUDY.main
 
-    raise SystemExit(studies_main(["gbo", *__import__("sys").argv[1:]]))
+if __name__ == "__main__":
+    module_main(__spec__)

@@ -14,13 +14,14 @@ from __future__ import annotations
 
 import base64
 import html
-import importlib
 import json
 import os
 import re
 from pathlib import Path
 
 import pandas as pd
+
+from .registry import STUDIES, get
 
 __all__ = ["write_report", "report_html", "write_index", "MAX_ROWS"]
 
@@ -66,12 +67,6 @@ def _study(folder: Path, missing: list | None = None) -> tuple[str | None, dict]
     return None, {}
 
 
-def _module(study: str | None):
-    from .__main__ import STUDIES
-
-    return importlib.import_module(f"studies.{STUDIES[study]}") if study in STUDIES else None
-
-
 def _data_uri(path: Path) -> str:
     """``path`` as a ``data:`` URI after checking that it decodes as an image (PIL)."""
     from PIL import Image, ImageSequence
@@ -103,15 +98,15 @@ def _table(df: pd.DataFrame, name: str) -> str:
     return f'<table class="csv" data-csv="{html.escape(name)}"><thead><tr>{head}</tr></thead><tbody>\n{body}\n</tbody></table>{cut}'
 
 
-def _results_page(folder: Path, module, csvs: dict, missing: list) -> tuple[str, set]:
+def _results_page(folder: Path, study, expected, csvs: dict, missing: list) -> tuple[str, set]:
     """The study's results page as HTML (raw HTML in it escaped), its images embedded; the image
     files it shows (or found broken)."""
     import markdown
 
-    if module is None or not hasattr(module, "render"):
+    if study is None:
         return "", set()
     try:
-        text = module.render(folder)
+        text = study.results_page(folder)
     except Exception as err:  # noqa: BLE001 - a page that cannot render is reported, the rest is still written
         # a column the study reads and its CSV lacks: KeyError(column) from pandas, or a row's field
         columns = []
@@ -121,7 +116,7 @@ def _results_page(folder: Path, module, csvs: dict, missing: list) -> tuple[str,
             # KeyError('x'), or pandas' "Label(s) ['x', 'y'] do not exist" / "Column(s) [...]"
             listed = re.search(r"\[(.*)\]", err.args[0])
             columns = re.findall(r"'([^']+)'", listed.group(1)) if listed else [err.args[0]]
-        sources = [n for n in getattr(module, "RESULT_FILES", ()) if csvs.get(n) is not None]
+        sources = [n for n in expected if csvs.get(n) is not None]
         lacking = [f"{n} lacks column {c!r}" for n in sources for c in columns if c not in csvs[n].columns]
         missing.append(
             f"the results page could not be rendered ({type(err).__name__}: {err})"
@@ -174,22 +169,20 @@ def report_html(folder) -> tuple[str, list[str]]:
     if not folder.is_dir():
         raise FileNotFoundError(f"{folder} is not a folder: pass a study's output folder (--out)")
     missing = []
-    study, meta = _study(folder, missing)
+    name, meta = _study(folder, missing)
     if not meta:
         raise FileNotFoundError(
             f"{folder} holds no study results (neither results.json nor config.json): pass the folder a study "
             "wrote with --out"
         )
-    module = _module(study)
+    study = get(name) if name in STUDIES else None
     if not (folder / "results.json").exists():
         missing.append("results.json (the run did not finish: rerun the study with --resume)")
-    from .report import result_files
-
-    expected = result_files(module, meta) if module else ()
+    expected = study.result_files(meta) if study else ()
     missing += [
-        f"{name} (the study writes it; the run did not, or it was removed)"
-        for name in expected
-        if not (folder / name).exists()
+        f"{file} (the study writes it; the run did not, or it was removed)"
+        for file in expected
+        if not (folder / file).exists()
     ]
     csvs = {}
     for path in sorted(folder.glob("*.csv")):
@@ -198,7 +191,7 @@ def report_html(folder) -> tuple[str, list[str]]:
         except Exception as err:  # noqa: BLE001
             csvs[path.name] = None
             missing.append(f"{path.name} could not be read as a CSV ({type(err).__name__}: {err})")
-    results, shown = _results_page(folder, module, csvs, missing)
+    results, shown = _results_page(folder, study, expected, csvs, missing)
     figures = []
     for path in sorted(folder.iterdir()):
         if path.suffix.lower() in _IMAGES and path.name not in shown:
@@ -208,7 +201,7 @@ def report_html(folder) -> tuple[str, list[str]]:
                 missing.append(f"{path.name} does not decode as an image ({type(err).__name__}: {err})")
 
     parts = []
-    title = f"{study or 'study'} ({meta.get('preset', '?')} preset)"
+    title = f"{name or 'study'} ({meta.get('preset', '?')} preset)"
     parts.append(
         f'<p class="study"><strong>{html.escape(title)}</strong></p>' if results else f"<h1>{html.escape(title)}</h1>"
     )

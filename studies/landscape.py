@@ -18,27 +18,23 @@ training seeds) and ``landscape.png`` (predicted vs true, the first training see
 
 from __future__ import annotations
 
-import json
-import time
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from scipy.stats import pearsonr, spearmanr
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-from scipy.stats import pearsonr, spearmanr  # noqa: E402
+from ._study import Study, markdown_table, module_main, presets
+from .models import SHIPPED, load_models
+from .report import save_table
 
-from .models import SHIPPED, load_models  # noqa: E402
-from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
-
-_MODELS = dict(models=SHIPPED / "quick", image_size=64, ppw=12.0)  # the shipped models and their grid
-PRESETS = {
-    "smoke": dict(configs=["P1"], layouts=6, **_MODELS),
-    "quick": dict(configs=["P1", "P2", "P4", "F2"], layouts=100, **_MODELS),
-    "full": dict(configs=["P1", "P2", "P4", "F2"], layouts=400, **_MODELS),
-}
+# the shipped models and their grid
+PRESETS = presets(
+    dict(configs=["P1", "P2", "P4", "F2"], layouts=100, models=SHIPPED / "quick", image_size=64, ppw=12.0),
+    smoke=dict(configs=["P1"], layouts=6),
+    full=dict(layouts=400),
+)
 
 
 def landscape_rows(model, config: str, task: str, layouts: np.ndarray, truth: np.ndarray) -> tuple[dict, np.ndarray]:
@@ -74,30 +70,25 @@ def landscape_rows(model, config: str, task: str, layouts: np.ndarray, truth: np
     return row, pred
 
 
-def main(argv=None) -> pd.DataFrame:
-    import control
-    from control.gbo import LayoutObjective
-    from control.scenarios import check_stream, get_configuration
-    from learning.train import load_model
-
-    started = time.perf_counter()
-    ap = study_parser(__doc__)
+def _options(ap) -> None:
     ap.add_argument("--models", type=Path, default=None, help="models folder (MANIFEST.json); default the shipped one")
     ap.add_argument("--stream", default="test", help="layout stream: test (reported) or validation (tuning)")
-    args = ap.parse_args(argv)
-    cfg = PRESETS[args.preset]
-    stream = check_stream(args.stream)
-    out = prepare_output(
-        args.out,
-        dict(
-            study="landscape",
-            preset=args.preset,
-            seed=args.seed,
-            stream=stream,
-            **dict(cfg, models=str(args.models or cfg["models"])),
-        ),
-        args.resume,
-    )
+
+
+def _configure(cfg: dict, args) -> dict:
+    from control.scenarios import check_stream
+
+    cfg["models"] = args.models or cfg["models"]
+    return dict(stream=check_stream(args.stream), **dict(cfg, models=str(cfg["models"])))
+
+
+def _run(run) -> pd.DataFrame:
+    import control
+    from control.gbo import LayoutObjective
+    from control.scenarios import get_configuration
+    from learning.train import load_model
+
+    args, cfg, out, stream = run.args, run.cfg, run.out, run.args.stream
     dt = control.make_env(
         cfg["configs"][0], "suppress", points_per_wavelength=cfg["ppw"], image_size=cfg["image_size"]
     ).grid.dt
@@ -106,7 +97,7 @@ def main(argv=None) -> pd.DataFrame:
         for c in cfg["configs"]
     }
     paths = load_models(
-        args.models or cfg["models"],
+        cfg["models"],
         cfg["configs"],
         ["node", "aem"],
         image_size=cfg["image_size"],
@@ -115,77 +106,68 @@ def main(argv=None) -> pd.DataFrame:
         stream=stream,
     )
     rows, points = [], []
-    start = time.perf_counter()
-    for config in cfg["configs"]:
-        robot = control.Robot(config)
-        for task in ("suppress", "focus"):
-            objective = LayoutObjective(robot, task)
-            truth = np.array([objective.value(d) for d in layouts[config]])
-            for name in ("node", "aem"):
-                for k, path, _ in paths[(config, name)]:
-                    row, pred = landscape_rows(load_model(path, config), config, task, layouts[config], truth)
-                    rows.append(dict(row, training_seed=k))
-                    if k == paths[(config, name)][0][0]:
-                        points.append((config, task, name, truth, pred))
+    with run.timed("wall (s)"):
+        for config in cfg["configs"]:
+            robot = control.Robot(config)
+            for task in ("suppress", "focus"):
+                objective = LayoutObjective(robot, task)
+                truth = np.array([objective.value(d) for d in layouts[config]])
+                for name in ("node", "aem"):
+                    for k, path, _ in paths[(config, name)]:
+                        row, pred = landscape_rows(load_model(path, config), config, task, layouts[config], truth)
+                        rows.append(dict(row, training_seed=k))
+                        if k == paths[(config, name)][0][0]:
+                            points.append((config, task, name, truth, pred))
     df = pd.DataFrame(rows)
     df.to_csv(out / "landscape.csv", index=False)
     md = save_table(summarize(df), out, "summary", floatfmt=".3g")
     _figure(points, cfg["configs"], out / "landscape.png")
-    pd.Series({"wall (s)": time.perf_counter() - start}).rename("value").to_csv(out / "timings.csv")
-    write_results(out, provenance("landscape", args.preset, argv, started, stream=stream, layouts=cfg["layouts"]))
+    run.write_results(stream=stream, layouts=cfg["layouts"])
     print(md)
     return df
 
 
 METRICS = ("spearman", "spearman_best_quarter", "log_slope", "median_relative_error", "true_at_predicted_best")
-#: The files the results page is rendered from, and its figure.
-RESULT_FILES = ("landscape.csv", "landscape.png")
 
 
-def summarize(df: pd.DataFrame) -> pd.DataFrame:
-    """Mean and sample std over the training seeds of each metric, per config, task and model."""
+def seed_summary(df: pd.DataFrame, by, metrics, **extra) -> pd.DataFrame:
+    """Per ``by`` (in the order first seen): the training seeds' count, the mean and sample std
+    over them of each of ``metrics`` (``<metric>_mean``, ``<metric>_std``) and the aggregations ``extra``."""
+    means, stds = ({f"{m}_{s}": (m, s) for m in metrics} for s in ("mean", "std"))
     return (
-        df.groupby(["config", "task", "model"], sort=False)
-        .agg(
-            training_seeds=("training_seed", "size"),
-            **{f"{m}_mean": (m, "mean") for m in METRICS},
-            **{f"{m}_std": (m, "std") for m in METRICS},
-            true_best=("true_best", "first"),
-        )
+        df.groupby(list(by), sort=False)
+        .agg(training_seeds=("training_seed", "size"), **means, **stds, **extra)
         .reset_index()
     )
 
 
-def render(folder) -> str:
-    """The results page of a landscape folder, from ``landscape.csv`` and ``results.json``."""
-    from .report import provenance_line
+def summarize(df: pd.DataFrame) -> pd.DataFrame:
+    """Mean and sample std over the training seeds of each metric, per config, task and model."""
+    return seed_summary(df, ["config", "task", "model"], METRICS, true_best=("true_best", "first"))
 
-    folder = Path(folder)
-    meta = json.loads((folder / "results.json").read_text())
-    s = summarize(pd.read_csv(folder / "landscape.csv"))
+
+def render(page) -> str:
+    """The results page of a landscape folder, from ``landscape.csv`` and ``results.json``."""
+    meta = page.meta
     fmt = lambda r, m: f"{getattr(r, m + '_mean'):.2f} ± {getattr(r, m + '_std'):.2f}"  # noqa: E731
-    rows = [
-        f"| {r.task} | {r.config} | {r.model.upper()} | {r.training_seeds} | {fmt(r, 'spearman')} | "
-        f"{fmt(r, 'spearman_best_quarter')} | {fmt(r, 'log_slope')} | {fmt(r, 'median_relative_error')} | "
-        f"{r.true_at_predicted_best_mean:.3g} | {r.true_best:.3g} |"
-        for r in s.itertuples()
-    ]
-    return "\n".join(
-        [
-            f"# Steady landscape of the learned models ({meta['preset']} preset)",
-            "",
-            provenance_line(meta) + f" Layouts: the first {meta['layouts']} of the `{meta['stream']}` stream; each "
-            "model's steady prediction at rest (what the goal search plans on) against the T-matrix value. Mean ± sample "
-            "std over the training seeds; computed from `landscape.csv` by `studies.landscape.render`.",
-            "",
-            "| task | config | model | seeds | Spearman | Spearman, best quarter | log-log slope | median rel. error | "
-            "true value at the pick (Pa² m²) | true best of the sample |",
-            "|" + " --- |" * 10,
-            *rows,
-            "",
-            "![landscape](landscape.png)",
-            "",
-        ]
+    return page.markdown(
+        "Steady landscape of the learned models",
+        page.provenance(
+            f" Layouts: the first {meta['layouts']} of the `{meta['stream']}` stream; each model's steady prediction "
+            "at rest (what the goal search plans on) against the T-matrix value. Mean ± sample std over the training "
+            "seeds; computed from `landscape.csv` by `studies.landscape.render`."
+        ),
+        markdown_table(
+            "task | config | model | seeds | Spearman | Spearman, best quarter | log-log slope | median rel. error | "
+            "true value at the pick (Pa² m²) | true best of the sample",
+            (
+                f"{r.task} | {r.config} | {r.model.upper()} | {r.training_seeds} | {fmt(r, 'spearman')} | "
+                f"{fmt(r, 'spearman_best_quarter')} | {fmt(r, 'log_slope')} | {fmt(r, 'median_relative_error')} | "
+                f"{r.true_at_predicted_best_mean:.3g} | {r.true_best:.3g}"
+                for r in summarize(page.csv("landscape.csv")).itertuples()
+            ),
+        ),
+        "![landscape](landscape.png)",
     )
 
 
@@ -205,10 +187,9 @@ def _figure(points, configs, path: Path) -> None:
     plt.close(fig)
 
 
-if __name__ == "__main__":
-    # run as ``python -m studies.landscape``: hand over to the package's front door, which imports this
-    # module under its own name (joblib's workers find their functions in ``studies.landscape``, never
-    # in ``__main__``), so both commands do the same
-    from studies.__main__ import main as studies_main
+FILES = ("landscape.csv", "landscape.png")
+STUDY = Study("landscape", __doc__, PRESETS, _run, render, FILES, options=_options, configure=_configure)
+main = STUDY.main
 
-    raise SystemExit(studies_main(["landscape", *__import__("sys").argv[1:]]))
+if __name__ == "__main__":
+    module_main(__spec__)

@@ -19,38 +19,31 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import time
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
+import scatter
+from control.scenarios import WORLD
+from scatter.design import FreeDesign, Objective, PointIntensity, optimize_design
+from scatter.spectrum import sweep
 
-import scatter  # noqa: E402
-from control.scenarios import WORLD  # noqa: E402
-from scatter.design import FreeDesign, Objective, PointIntensity, optimize_design  # noqa: E402
-from scatter.spectrum import sweep  # noqa: E402
+from ._study import Study, markdown_table, module_main, presets
+from .report import save_table
 
-from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
-
-PRESETS = {
-    "smoke": dict(
-        side=3, lattice=0.6, radius=0.15, r_min=0.05, r_max=0.25, min_gap=0.05, focus=(2.5, 0.0),
-        frequencies=[1000.0], order_tol=1e-4, max_iter=3, uniform=5, band=(800.0, 1200.0, 5), map_points=(30, 20),
-    ),
-    "quick": dict(
+PRESETS = presets(
+    dict(
         side=10, lattice=0.6, radius=0.15, r_min=0.05, r_max=0.25, min_gap=0.05, focus=(5.0, 0.0),
         frequencies=[1000.0], order_tol=1e-6, max_iter=60, uniform=21, band=(600.0, 1400.0, 41), map_points=(150, 100),
     ),
-    "full": dict(
-        side=10, lattice=0.6, radius=0.15, r_min=0.05, r_max=0.25, min_gap=0.05, focus=(5.0, 0.0),
+    smoke=dict(side=3, focus=(2.5, 0.0), order_tol=1e-4, max_iter=3, uniform=5, band=(800.0, 1200.0, 5), map_points=(30, 20)),
+    full=dict(
         frequencies=[900.0, 950.0, 1000.0, 1050.0, 1100.0], order_tol=1e-8, max_iter=200, uniform=41,
         band=(600.0, 1400.0, 81), map_points=(220, 150),
     ),
-}  # fmt: skip
+)  # fmt: skip
 
 
 def lattice(side: int, spacing: float, radius: float) -> scatter.Cylinders:
@@ -96,12 +89,8 @@ def _band(cylinders, cfg, n_jobs) -> np.ndarray:
     )
 
 
-def main(argv=None) -> pd.DataFrame:
-    started = time.perf_counter()
-    ap = study_parser(__doc__, workers="frequencies solved at a time")
-    args = ap.parse_args(argv)
-    cfg = PRESETS[args.preset]
-    out = prepare_output(args.out, dict(study="lens", preset=args.preset, seed=args.seed, **cfg), args.resume)
+def _run(run) -> pd.DataFrame:
+    args, cfg, out = run.args, run.cfg, run.out
     design, objective = lens_problem(cfg)
     if args.workers > 1 and len(cfg["frequencies"]) > 1:
         objective = dataclasses.replace(objective, n_jobs=args.workers)
@@ -181,8 +170,7 @@ def main(argv=None) -> pd.DataFrame:
     )  # fmt: skip
     save_table(summary, out, "summary")
     _figures(out, cfg, design.base, best_uniform, optimized)
-    write_results(out, provenance("lens", args.preset, argv, started, **cfg))
-    print(render(out))
+    print(run.write_results(**cfg))
     return summary
 
 
@@ -234,27 +222,16 @@ def _figures(out: Path, cfg, start, uniform, optimized) -> None:
     plt.close(fig)
 
 
-#: The files the results page is rendered from, and its figures.
-RESULT_FILES = ("summary.csv", "radii.csv", "history.csv", "uniform.csv", "band.csv", "fields.png", "band.png")
-
-
-def render(folder) -> str:
+def render(page) -> str:
     """The results page of a lens folder, from its CSVs and ``results.json``."""
-    from .report import provenance_line
-
-    folder = Path(folder)
-    meta = json.loads((folder / "results.json").read_text())
-    s = pd.read_csv(folder / "summary.csv")
-    hist = pd.read_csv(folder / "history.csv")
-    radii = pd.read_csv(folder / "radii.csv")
+    meta, s, hist, radii = page.meta, page.csv("summary.csv"), page.csv("history.csv"), page.csv("radii.csv")
     freqs = meta["frequencies"]
     band = (
         f"{freqs[0]:g} Hz"
         if len(freqs) == 1
         else f"the mean over {len(freqs)} frequencies, {freqs[0]:g}-{freqs[-1]:g} Hz"
     )
-    rows = [f"| {r.quantity} | {r.value:.4g} |" for r in s.itertuples()]
-    b = pd.read_csv(folder / "band.csv")
+    b = page.csv("band.csv")
     f0 = float(np.median(freqs))
     i0 = int(np.argmin(np.abs(b.frequency_hz - f0)))
     above = (b.design > b.best_uniform).to_numpy()
@@ -274,26 +251,23 @@ def render(folder) -> str:
         if above[i0]
         else f" At {f0:g} Hz the design does **not** beat the best uniform lattice in `band.csv`."
     )
-    return "\n".join(
-        [
-            f"# A designer's example: a sonic-crystal lens ({meta['preset']} preset)",
-            "",
-            provenance_line(meta) + " Computed from `summary.csv`, `history.csv` and `radii.csv` by "
-            "`studies.lens.render`.",
-            "",
-            f"{meta['side']} x {meta['side']} rigid cylinders on a {meta['lattice']} m square lattice, radii free in "
-            f"[{meta['r_min']}, {meta['r_max']}] m (centres fixed), maximizing |P|^2 of the total pressure at "
-            f"({meta['focus'][0]:g}, {meta['focus'][1]:g}) m under a unit plane wave along +x at {band} "
-            f"(multipole accuracy {meta['order_tol']:g}); L-BFGS-B on the adjoint gradients, {len(hist) - 1} "
-            f"iterations. Radii after: {radii.radius_m.min():.3f}-{radii.radius_m.max():.3f} m." + band_text,
-            "",
-            "| quantity | value |",
-            "| --- | --- |",
-            *rows,
-            "",
-            "![fields](fields.png)",
-            "",
-            "![band and history](band.png)",
-            "",
-        ]
+    return page.markdown(
+        "A designer's example: a sonic-crystal lens",
+        page.provenance(" Computed from `summary.csv`, `history.csv` and `radii.csv` by `studies.lens.render`."),
+        f"{meta['side']} x {meta['side']} rigid cylinders on a {meta['lattice']} m square lattice, radii free in "
+        f"[{meta['r_min']}, {meta['r_max']}] m (centres fixed), maximizing |P|^2 of the total pressure at "
+        f"({meta['focus'][0]:g}, {meta['focus'][1]:g}) m under a unit plane wave along +x at {band} "
+        f"(multipole accuracy {meta['order_tol']:g}); L-BFGS-B on the adjoint gradients, {len(hist) - 1} "
+        f"iterations. Radii after: {radii.radius_m.min():.3f}-{radii.radius_m.max():.3f} m." + band_text,
+        markdown_table("quantity | value", (f"{r.quantity} | {r.value:.4g}" for r in s.itertuples())),
+        "![fields](fields.png)",
+        "![band and history](band.png)",
     )
+
+
+FILES = ("summary.csv", "radii.csv", "history.csv", "uniform.csv", "band.csv", "fields.png", "band.png")
+STUDY = Study("lens", __doc__, PRESETS, _run, render, FILES, workers="frequencies solved at a time")
+main = STUDY.main
+
+if __name__ == "__main__":
+    module_main(__spec__)

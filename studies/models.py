@@ -31,6 +31,8 @@ from learning.datasets import generate_dataset
 from learning.model import DEFAULT_ROBOT_ENCODER, LATEST_ARCHITECTURE
 from learning.train import load_model, train
 
+from ._study import map_tasks
+
 __all__ = [
     "SHIPPED",
     "train_models",
@@ -352,16 +354,12 @@ def train_models(
             for name in names:
                 runs[(config, name, int(k))] = (out / "training" / config / name / f"seed{int(k)}", [own, *shared])
     jobs = sorted(runs.items(), key=lambda kv: kv[0][1] != "node")  # NODE trains slowest: first
-    if workers > 1 and device == "cpu" and len(jobs) > 1:
-        from joblib import Parallel, delayed
-
-        Parallel(n_jobs=workers)(
-            delayed(_train_one)(folder, run, name, training, k, device, False, 1)
-            for (config, name, k), (run, folder) in jobs
-        )
-    else:
-        for (config, name, k), (run, folder) in jobs:
-            _train_one(folder, run, name, training, k, device, progress, None)
+    parallel = workers > 1 and device == "cpu" and len(jobs) > 1  # side by side, one thread each, no bars
+    fits = [
+        (datasets, run, name, training, k, device, progress and not parallel, 1 if parallel else None)
+        for (_, name, k), (run, datasets) in jobs
+    ]
+    list(map_tasks(lambda job: _train_one(*job), fits, workers if parallel else 1))
     dest = out / "models"
     if dest.exists():
         shutil.rmtree(dest)

@@ -24,25 +24,22 @@ from __future__ import annotations
 
 import json
 import os
-import time
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from .report import prepare_output, provenance, study_parser, write_results
+from ._study import Study, checked, map_tasks, markdown_table, module_main, presets
 
 CONFIGS = ("P1", "P2", "P4", "F2")
 TASK_NAMES = ("focus", "suppress")
-PRESETS = {
-    "smoke": dict(configs=["P1"], starts=3, first=2, ppw=8.0, image_size=16, actions=12),
-    "quick": dict(configs=list(CONFIGS), starts=48, first=12, ppw=12.0, image_size=64, actions=200),
-    "full": dict(configs=list(CONFIGS), starts=96, first=12, ppw=20.0, image_size=128, actions=200),
-}
+PRESETS = presets(
+    dict(configs=list(CONFIGS), starts=48, first=12, ppw=12.0, image_size=64, actions=200),
+    smoke=dict(configs=["P1"], starts=3, first=2, ppw=8.0, image_size=16, actions=12),
+    full=dict(starts=96, ppw=20.0, image_size=128),
+)
 #: A start ends in the optimum's basin when its value is within this share of the best.
 WITHIN = 0.05
-#: The files the results page is rendered from, and its figure.
-RESULT_FILES = ("optima.csv", "starts.csv", "starts.png")
 #: The shipped reference of the quick table (``studies.table1``'s default), from a run of this study.
 SHIPPED = Path(__file__).resolve().parent / "references" / "optima_quick.csv"
 
@@ -118,27 +115,12 @@ def _execute(out: Path, jobs: list, workers: int) -> None:
 
     todo = [j for j in jobs if not _finished(out, j)]
     bar = progress_bar(bool(todo), len(todo), "GBO starts", "start")
-
-    def save(job, row):
+    for job, row in map_tasks(run_start, todo, workers):
         path = _run_path(out, job)
         tmp = path.with_name(path.name + ".tmp")
         tmp.write_text(json.dumps(row))
         os.replace(tmp, path)
         bar.update(1)
-
-    if workers <= 1:
-        for j in todo:
-            save(j, run_start(j))
-    elif todo:
-        from joblib import Parallel, delayed
-
-        from common.threads import numba_threads_for_workers
-
-        with numba_threads_for_workers(1):
-            for j, row in Parallel(n_jobs=workers, return_as="generator_unordered")(
-                delayed(lambda j: (j, run_start(j)))(j) for j in todo
-            ):
-                save(j, row)
     bar.close()
 
 
@@ -187,9 +169,6 @@ def _fdtd(config: str, task: str, state, cfg: dict) -> float:
 def starts_figure(starts: pd.DataFrame, path: Path) -> None:
     """Each cell's starts, sorted from the best: value over the best (suppress, log scale) or the
     best over the value (focus), the 5 % band shaded, seeded starts marked."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     import control
@@ -219,70 +198,59 @@ def starts_figure(starts: pd.DataFrame, path: Path) -> None:
     plt.close(fig)
 
 
-def render(folder) -> str:
+def render(page) -> str:
     """The results page, from ``optima.csv``, ``starts.csv`` and ``results.json``."""
-    from .report import provenance_line
-
-    folder = Path(folder)
-    meta = json.loads((folder / "results.json").read_text())
-    opt = pd.read_csv(folder / "optima.csv")
-    lines = [
-        f"# The reference optimum ({meta.get('preset')} preset)",
-        "",
-        provenance_line(meta),
-        "",
+    meta = page.meta
+    return page.markdown(
+        "The reference optimum",
+        page.provenance(),
         f"GBO (SLSQP on the T-matrix solution with exact gradients) from {meta.get('starts')} layouts of the test "
         f"stream per cell and {meta.get('seed_files', 0)} file(s) of seeded layouts. The task is fixed, so every "
         "start of a cell shares one optimum: the comparison's test layouts hold out starts, not answers. "
         f"*Within 5 %*: the starts whose value lies within 5 % of the best (the global basin's share); *best of "
         f"the first {meta.get('first')}*: the reference the table used before. FDTD: the best layout held static "
         "at the table's resolution, its steady metric over 0.10-0.20 s. Energies in Pa² m².",
-        "",
-        "| config | task | best (T-matrix) | FDTD | starts | within 5 % | best start | best of the first "
-        f"{meta.get('first')} | first / best |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
-    ]
-    for r in opt.itertuples():
-        lines.append(
-            f"| {r.config} | {r.task} | {r.metric_tmatrix:.4g} | {r.metric_fdtd:.4g} | {r.starts} | {r.within_5pct} | "
-            f"{r.best_start} | {r.first_best_tmatrix:.4g} | {r.first_best_tmatrix / r.metric_tmatrix:.2f} |"
-        )
-    lines += [
-        "",
+        markdown_table(
+            "config | task | best (T-matrix) | FDTD | starts | within 5 % | best start | best of the first "
+            f"{meta.get('first')} | first / best",
+            (
+                f"{r.config} | {r.task} | {r.metric_tmatrix:.4g} | {r.metric_fdtd:.4g} | {r.starts} | {r.within_5pct} | "
+                f"{r.best_start} | {r.first_best_tmatrix:.4g} | {r.first_best_tmatrix / r.metric_tmatrix:.2f}"
+                for r in page.csv("optima.csv").itertuples()
+            ),
+        ),
         "Suppression: a *first / best* above 1 is a reference that was too high (ratios against it too kind); "
         "focus: below 1. The layouts are in `optima.csv`, every start in `starts.csv` (its GBO runs took "
-        f"{pd.read_csv(folder / 'starts.csv').wall_s.sum() / 60:.0f} min of one worker in all); `starts.png` "
+        f"{page.csv('starts.csv').wall_s.sum() / 60:.0f} min of one worker in all); `starts.png` "
         "shows each cell's starts against the best, the 5 % band shaded.",
-        "",
-    ]
-    return "\n".join(lines)
+    )
 
 
-def main(argv=None) -> pd.DataFrame:
-    started = time.perf_counter()
-    ap = study_parser(__doc__, workers="parallel GBO starts (joblib)")
+def _options(ap) -> None:
     ap.add_argument("--configs", nargs="+", default=None, help=f"subset of {list(CONFIGS)}")
     ap.add_argument("--tasks", nargs="+", default=None, help=f"subset of {list(TASK_NAMES)}")
     ap.add_argument("--starts", type=int, default=None, help="GBO starts per cell from test layouts 0..N-1")
     ap.add_argument(
         "--seed-layouts", nargs="*", type=Path, default=[], help="CSVs of further starts (config, task, state)"
     )
-    args = ap.parse_args(argv)
-    cfg = dict(PRESETS[args.preset])
-    configs = list(args.configs or cfg["configs"])
-    tasks = list(args.tasks or TASK_NAMES)
-    for name, valid, what in ((configs, CONFIGS, "configuration"), (tasks, TASK_NAMES, "task")):
-        bad = [n for n in name if n not in valid]
-        if bad:
-            raise ValueError(f"unknown {what} {bad}; valid {what}s are {list(valid)}")
+
+
+def _configure(cfg: dict, args) -> None:
+    configs = checked(args.configs or cfg["configs"], CONFIGS, "configuration")
+    tasks = checked(args.tasks or TASK_NAMES, TASK_NAMES, "task")
     starts = int(cfg["starts"] if args.starts is None else args.starts)
     if starts < cfg["first"]:
         raise ValueError(
             f"--starts must be at least the first {cfg['first']} test layouts the table used; got {starts}"
         )
+    seed_layouts(args.seed_layouts, configs)  # each checked feasible, before the output folder is written
+    cfg.update(configs=configs, tasks=tasks, starts=starts, seed_layouts=[str(p) for p in args.seed_layouts])
+
+
+def _run(run) -> pd.DataFrame:
+    args, cfg, out = run.args, run.cfg, run.out
+    configs, tasks, starts = cfg["configs"], cfg["tasks"], cfg["starts"]
     seeded = seed_layouts(args.seed_layouts, configs)
-    settings = dict(cfg, configs=configs, tasks=tasks, starts=starts, seed_layouts=[str(p) for p in args.seed_layouts])
-    out = prepare_output(args.out, dict(study="optimum", preset=args.preset, **settings), args.resume)
     (out / "runs").mkdir(exist_ok=True)
     jobs = [dict(config=c, task=t, kind="test", index=i) for c in configs for t in tasks for i in range(starts)]
     per_cell: dict = {}
@@ -311,18 +279,26 @@ def main(argv=None) -> pd.DataFrame:
         _fdtd(r.config, r.task, np.array([float(v) for v in r.state.split()]), cfg) for r in table.itertuples()
     ]
     table.to_csv(out / "optima.csv", index=False)
-    write_results(
-        out,
-        provenance(
-            "optimum",
-            args.preset,
-            argv,
-            started,
-            starts=starts,
-            first=cfg["first"],
-            seed_files=len(args.seed_layouts),
-            workers=args.workers,
-        ),
-    )
+    run.write_results(starts=starts, first=cfg["first"], seed_files=len(args.seed_layouts), workers=args.workers)
     print(table.drop(columns="state").to_string(index=False))
     return table
+
+
+STUDY = Study(
+    "optimum",
+    __doc__,
+    PRESETS,
+    _run,
+    render,
+    ("optima.csv", "starts.csv", "starts.png"),
+    options=_options,
+    configure=_configure,
+    workers="parallel GBO starts (joblib)",
+    # each start's run file is keyed by its cell and index (a seeded one also checks its layout), and the
+    # page holds the starts this run asks for: a resume may ask for more, or for other cells or seeds
+    resumable=("configs", "tasks", "starts", "seed_layouts"),
+)
+main = STUDY.main
+
+if __name__ == "__main__":
+    module_main(__spec__)

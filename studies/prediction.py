@@ -39,20 +39,17 @@ from __future__ import annotations
 
 import json
 import time
-from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+import torch
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-import torch  # noqa: E402
+from learning.datasets import dataset_files, generate_dataset, read_episode
+from learning.train import TrainConfig, load_model, train
 
-from learning.datasets import dataset_files, generate_dataset, read_episode  # noqa: E402
-from learning.train import TrainConfig, load_model, train  # noqa: E402
-
-from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
+from ._study import Study, markdown_table, module_main, presets
+from .report import save_table
 
 #: Each model's names: its colour and label in the figure, its row in the table and, for the models
 #: held to 5x the AEM's error, its name in the goals (None for the AEM itself). The keys are the models.
@@ -68,25 +65,8 @@ LABELS = {
     "node": ("C2", "NODE", "NODE", "NODE"),
 }
 METHODS = tuple(LABELS)
-PRESETS = {
-    "smoke": dict(
-        config="R",
-        train_episodes=3,
-        test_episodes=1,
-        actions=24,
-        image_size=16,
-        ppw=8.0,
-        horizon=4,
-        burn_in=6,  # at most horizon - 1 in effect (learning.train.TrainConfig.scored_from)
-        epochs=1,
-        steps_per_epoch=2,
-        batch=4,
-        model_preset="cpu",
-        lr=3e-3,
-        robot_encoder="mlp",
-        training_seeds=2,  # the seeds' plumbing is what the smoke run tests
-    ),
-    "quick": dict(
+PRESETS = presets(
+    dict(
         config="R",
         train_episodes=96,
         test_episodes=8,
@@ -103,24 +83,30 @@ PRESETS = {
         robot_encoder="mlp",
         training_seeds=3,
     ),
-    "full": dict(
-        config="R",
+    smoke=dict(
+        train_episodes=3,
+        test_episodes=1,
+        actions=24,
+        image_size=16,
+        ppw=8.0,
+        horizon=4,  # the burn-in, 6, is at most horizon - 1 in effect (learning.train.TrainConfig.scored_from)
+        epochs=1,
+        steps_per_epoch=2,
+        batch=4,
+        training_seeds=2,  # the seeds' plumbing is what the smoke run tests
+    ),
+    full=dict(
         train_episodes=400,
         test_episodes=24,
-        actions=200,
         image_size=128,
         ppw=20.0,
-        horizon=20,
-        burn_in=6,
         epochs=40,
         steps_per_epoch=400,
         batch=32,
         model_preset="paper",
         lr=1e-3,
-        robot_encoder="mlp",
-        training_seeds=3,
     ),
-}
+)
 # R's cylinders stay where they are and only their radii change: the robot encoder is the MLP of the
 # 18 radii (the README's Fig. 3 numbers were measured with it); the table's P and F models, whose
 # identical cylinders move, use the label-blind set encoder (learning.encoders).
@@ -238,9 +224,7 @@ def _figure(curves: dict, times, truth, errors: pd.DataFrame, out) -> None:
     plt.close(fig)
 
 
-def main(argv=None) -> pd.DataFrame:
-    started = time.perf_counter()
-    ap = study_parser(__doc__, workers="dataset generation processes")
+def _options(ap) -> None:
     ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     ap.add_argument("--scheduler", default=None, help="Dask scheduler address for the dataset generation")
     ap.add_argument(
@@ -263,24 +247,26 @@ def main(argv=None) -> pd.DataFrame:
         default=None,
         help="actions after which a cold-started training window is scored (default: the preset's 6)",
     )
-    args = ap.parse_args(argv)
-    cfg = dict(PRESETS[args.preset])
+
+
+def _configure(cfg: dict, args) -> dict:
     for key in ("horizon", "burn_in"):
         if getattr(args, key) is not None:
             cfg[key] = getattr(args, key)
-    try:  # the training's own check of the windows, before the output folder is written
+    try:  # the training's own check of the windows
         TrainConfig(horizon=cfg["horizon"], burn_in=cfg["burn_in"])
     except ValueError as e:
         raise ValueError(f"--horizon {cfg['horizon']} / --burn-in {cfg['burn_in']}: {e}") from e
-    ks = range(cfg["training_seeds"]) if args.training_seed is None else [args.training_seed]
-    if not all(0 <= k < cfg["training_seeds"] for k in ks):  # before the output folder is written
+    if args.training_seed is not None and not 0 <= args.training_seed < cfg["training_seeds"]:
         raise ValueError(
             f"--training-seed must be one of the preset's training seeds 0..{cfg['training_seeds'] - 1}; got {args.training_seed}"
         )
-    out = prepare_output(
-        args.out, dict(study="prediction", preset=args.preset, seed=args.seed, device=args.device, **cfg), args.resume
-    )
-    timings = {}
+    return dict(device=args.device, **cfg)
+
+
+def _run(run) -> pd.DataFrame:
+    args, cfg, out, timings = run.args, run.cfg, run.out, run.timings
+    ks = range(cfg["training_seeds"]) if args.training_seed is None else [args.training_seed]
     parts = [
         (f"train seed {k}", out / "data" / "train" / f"seed{k}", cfg["train_episodes"], args.seed + k, "train")
         for k in ks
@@ -375,52 +361,23 @@ def main(argv=None) -> pd.DataFrame:
     df = pd.DataFrame(rows)
     save_table(df, out, "prediction")
     md = save_table(summarize(df), out, "summary")
-    pd.DataFrame([timings]).T.reset_index().rename(columns={"index": "stage", 0: "seconds"}).to_csv(
-        out / "timings.csv", index=False
-    )
     _figure(curves, times, truth_curve, df, out)
-    write_results(
-        out,
-        provenance(
-            "prediction",
-            args.preset,
-            argv,
-            started,
-            config=cfg["config"],
-            train_episodes=cfg["train_episodes"],
-            test_episodes=cfg["test_episodes"],
-            epochs=cfg["epochs"],
-            horizon=cfg["horizon"],
-            burn_in=cfg["burn_in"],
-            training_seeds=cfg["training_seeds"],
-            timings=timings,
-        ),
-    )
+    keys = ("config", "train_episodes", "test_episodes", "epochs", "horizon", "burn_in", "training_seeds")
+    run.write_results(**{k: cfg[k] for k in keys}, timings=timings)
     print(md)
     return df
 
 
-#: The files the results page is rendered from, and its figure.
-RESULT_FILES = ("prediction.csv", "prediction.png")
-
-
-def render(folder) -> str:
+def render(page) -> str:
     """The results page of a prediction folder, from ``prediction.csv`` and ``results.json``."""
-    import json
-
-    from .report import provenance_line
-
-    folder = Path(folder)
-    meta = json.loads((folder / "results.json").read_text())
-    df = pd.read_csv(folder / "prediction.csv")
+    meta, df = page.meta, page.csv("prediction.csv")
     rows = []
     for r in summarize(df).itertuples():
         spread = "n/a (1 seed)" if r.training_seeds < 2 else f"{100 * r.seed_means_std:.1f} %"
         rows.append(
-            f"| {LABELS[r.method][2] if r.method in LABELS else r.method} | {100 * r.mean:.1f} % ± {100 * r.std:.1f} % | {spread} | "
-            f"{100 * r.first_20_actions:.0f} % | {100 * r.focus:.1f} % | {r.training_seeds} x {r.episodes} |"
+            f"{LABELS[r.method][2] if r.method in LABELS else r.method} | {100 * r.mean:.1f} % ± {100 * r.std:.1f} % | {spread} | "
+            f"{100 * r.first_20_actions:.0f} % | {100 * r.focus:.1f} % | {r.training_seeds} x {r.episodes}"
         )
-    t = meta.get("timings", {})
     # pages written before the options existed trained on the protocol's windows
     horizon, burn_in = meta.get("horizon", 20), meta.get("burn_in", 6)
     burn_in = TrainConfig(horizon=horizon, burn_in=burn_in).scored_from  # what the loss applied
@@ -430,38 +387,40 @@ def render(folder) -> str:
             f" (cold-started windows scored after {burn_in} actions; the protocol's windows have 20 actions, the "
             "study's default burn-in 6)"
         )
-    cost = ", ".join(f"{k} {v / 60:.1f} min" for k, v in t.items())
-    return "\n".join(
-        [
-            f"# Long-horizon prediction ({meta['preset']} preset; paper Fig. 3)",
-            "",
-            provenance_line(meta) + f" Configuration {meta['config']}: {meta['train_episodes']} random-policy training "
-            "episodes per training seed (each seed its own family of the training stream), models trained on "
-            f"{windows} for {meta['epochs']} epochs, then rolled out "
-            f"open loop over the whole 200-action episode from t = 0 on {meta['test_episodes']} episodes of the test "
-            "stream; computed from `prediction.csv` by `studies.prediction.render`.",
-            "",
-            "| model | rel. L2 error of E_sc over 200 actions (mean ± std) | std of the training seeds' means | over "
-            "the first 20 actions | E_focus, 200 actions | training seeds x held-out episodes |",
-            "| --- | --- | --- | --- | --- | --- |",
-            *rows,
-            "",
-            "Goals (95 % intervals over training seeds and held-out episodes; one training seed: over episodes only):",
-            "",
-            *goals(df),
-            "",
-            f"Cost: {cost}.",
-            "",
-            "![prediction](prediction.png)",
-            "",
-        ]
+    return page.markdown(
+        "Long-horizon prediction",
+        page.provenance(
+            f" Configuration {meta['config']}: {meta['train_episodes']} random-policy training episodes per training "
+            f"seed (each seed its own family of the training stream), models trained on {windows} for "
+            f"{meta['epochs']} epochs, then rolled out open loop over the whole 200-action episode from t = 0 on "
+            f"{meta['test_episodes']} episodes of the test stream; computed from `prediction.csv` by "
+            "`studies.prediction.render`."
+        ),
+        markdown_table(
+            "model | rel. L2 error of E_sc over 200 actions (mean ± std) | std of the training seeds' means | over "
+            "the first 20 actions | E_focus, 200 actions | training seeds x held-out episodes",
+            rows,
+        ),
+        "Goals (95 % intervals over training seeds and held-out episodes; one training seed: over episodes only):",
+        goals(df),
+        f"Cost: {', '.join(f'{k} {v / 60:.1f} min' for k, v in meta.get('timings', {}).items())}.",
+        "![prediction](prediction.png)",
+        aside="; paper Fig. 3",
     )
 
 
-if __name__ == "__main__":
-    # run as ``python -m studies.prediction``: hand over to the package's front door, which imports this
-    # module under its own name (joblib's workers find their functions in ``studies.prediction``, never
-    # in ``__main__``), so both commands do the same
-    from studies.__main__ import main as studies_main
+STUDY = Study(
+    "prediction",
+    __doc__,
+    PRESETS,
+    _run,
+    render,
+    ("prediction.csv", "prediction.png"),
+    options=_options,
+    configure=_configure,
+    workers="dataset generation processes",
+)
+main = STUDY.main
 
-    raise SystemExit(studies_main(["prediction", *__import__("sys").argv[1:]]))
+if __name__ == "__main__":
+    module_main(__spec__)

@@ -3,10 +3,7 @@ results pages (markdown rendered from a study's own output files, with their pro
 
 from __future__ import annotations
 
-import argparse
-import importlib
 import json
-import os
 import shutil
 import sys
 import time
@@ -16,38 +13,7 @@ import pandas as pd
 
 from common.provenance import versions
 
-PRESETS = ("smoke", "quick", "full")
-
-#: The columns every study table carries: one row per (config, task, method, seed).
-TIDY_COLUMNS = ("config", "task", "method", "seed", "metric")
-
-
-def study_parser(
-    description: str, default_preset: str = "quick", workers: str | None = None
-) -> argparse.ArgumentParser:
-    """The common command line: ``--smoke | --quick | --full``, ``--seed``, ``--out``, ``--resume`` and,
-    where ``workers`` says what the workers do, ``--workers`` (default: 2, or 1 on a one-core machine)."""
-    ap = argparse.ArgumentParser(description=description)
-    group = ap.add_mutually_exclusive_group()
-    for p in PRESETS:
-        group.add_argument(
-            f"--{p}",
-            dest="preset",
-            action="store_const",
-            const=p,
-            help={
-                "smoke": "tiny size that checks the wiring in seconds",
-                "quick": "small real run",
-                "full": "the paper's size",
-            }[p],
-        )
-    ap.set_defaults(preset=default_preset)
-    ap.add_argument("--seed", type=int, default=0, help="random seed")
-    ap.add_argument("--out", type=Path, required=True, help="output folder")
-    ap.add_argument("--resume", action="store_true", help="continue in a folder that already holds results")
-    if workers is not None:
-        ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help=workers)
-    return ap
+from .registry import STUDIES, get
 
 
 def prepare_output(out: Path, config: dict, resume: bool = False) -> Path:
@@ -132,21 +98,10 @@ def render(folder: Path) -> str:
     meta_path = folder / "results.json"
     if not meta_path.exists():
         raise FileNotFoundError(f"{meta_path} not found: {folder} holds no study results page")
-    meta = json.loads(meta_path.read_text())
-    from .__main__ import STUDIES
-
-    if meta.get("study") not in STUDIES:
-        raise ValueError(f"{meta_path} names study {meta.get('study')!r}; valid studies are {sorted(STUDIES)}")
-    return importlib.import_module(f"studies.{STUDIES[meta['study']]}").render(folder)
-
-
-def result_files(module, meta: dict) -> tuple[str, ...]:
-    """The files a study's page of ``meta`` (its ``results.json``) is rendered from and shows: the
-    module's ``result_files(meta)`` where it has one (a page whose kind writes fewer files), else its
-    ``RESULT_FILES``."""
-    if hasattr(module, "result_files"):
-        return tuple(module.result_files(meta))
-    return tuple(getattr(module, "RESULT_FILES", ()))
+    name = json.loads(meta_path.read_text()).get("study")
+    if name not in STUDIES:
+        raise ValueError(f"{meta_path} names study {name!r}; valid studies are {sorted(STUDIES)}")
+    return get(name).results_page(folder)
 
 
 def publish(folder: Path, dest: Path, files: tuple[str, ...]) -> Path:

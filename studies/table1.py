@@ -44,19 +44,17 @@ import time
 from functools import lru_cache
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
+from control.goal import SCORES
+from learning.model import DEFAULT_ROBOT_ENCODER
 
-from control.goal import SCORES  # noqa: E402
-from learning.model import DEFAULT_ROBOT_ENCODER  # noqa: E402
-
-from .models import SHIPPED, file_sha256, load_models, train_models  # noqa: E402
-from .optimum import SHIPPED as REFERENCE  # noqa: E402
-from .report import prepare_output, provenance, study_parser, write_results  # noqa: E402
-from .table1_report import (  # noqa: E402
+from ._study import Study, checked, map_tasks, module_main, presets
+from .models import SHIPPED, file_sha256, load_models, train_models
+from .optimum import SHIPPED as REFERENCE
+from .report import provenance, write_results
+from .table1_report import (
     animation,
     compare,
     goal_table,
@@ -107,9 +105,9 @@ _QUICK = dict(
     training=_TRAINING,
 )
 #: The quick preset, and the others as its overrides.
-PRESETS = {
-    "smoke": dict(
-        _QUICK,
+PRESETS = presets(
+    _QUICK,
+    smoke=dict(
         configs=["P1"],
         training_seeds=2,
         optimum_starts=2,
@@ -123,9 +121,7 @@ PRESETS = {
         mpc=SMOKE_MPC,
         training=dict(_TRAINING, horizon=4, epochs=1, steps_per_epoch=2, batch=4),
     ),
-    "quick": _QUICK,
-    "full": dict(
-        _QUICK,
+    full=dict(
         seeds=12,
         ppw=20.0,
         image_size=128,
@@ -133,21 +129,19 @@ PRESETS = {
         data=dict(episodes=400, actions=200, policy="travel_hold", descent=DESCENT),
         training=dict(_TRAINING, preset="paper", epochs=40, steps_per_epoch=400, batch=32, lr=1e-3),
     ),
-}
+)
 FRAME_EVERY = 4  # actions between animation frames
-#: The files the results page is rendered from, and its figures (what ``studies publish`` copies).
-RESULT_FILES = ("table1.csv", "fig4.png", "timeseries.png")
 
 
 def result_files(meta: dict) -> tuple[str, ...]:
-    """A re-based table (``--rebase``) keeps its source's runs as rows only: no time series, no figures."""
-    return ("table1.csv", "ratios.png") if meta.get("rebased") else RESULT_FILES
+    """The files the page is rendered from, and its figures (what ``studies publish`` copies); a
+    re-based table (``--rebase``) keeps its source's runs as rows only: no time series, no figures."""
+    return ("table1.csv", "ratios.png") if meta.get("rebased") else ("table1.csv", "fig4.png", "timeseries.png")
 
 
-def render(folder) -> str:
+def render(page) -> str:
     """The results page of a table's output folder, from ``table1.csv`` and ``results.json``."""
-    folder = Path(folder)
-    return results_page(pd.read_csv(folder / "table1.csv"), json.loads((folder / "results.json").read_text()))
+    return results_page(page.csv("table1.csv"), page.meta)
 
 
 def optimum_layout(source, config: str, task: str) -> np.ndarray:
@@ -179,14 +173,6 @@ def reference_row(path, config: str, task: str) -> dict:
             "(run `python -m studies optimum` for the cell)"
         )
     return rows.iloc[0].to_dict()
-
-
-def _checked(names, valid, what):
-    names = list(names)
-    bad = [n for n in names if n not in valid]
-    if bad:
-        raise ValueError(f"unknown {what} {bad}; valid {what}s are {list(valid)}")
-    return names
 
 
 # -- one run (in a worker process) ------------------------------------------------------------------
@@ -346,31 +332,9 @@ def _execute(out: Path, jobs: list, workers: int, scheduler: str | None) -> None
     from common.progress import progress_bar
 
     bar = progress_bar(True, len(todo), "table runs", "run")
-    scheduler = scheduler or os.environ.get("WAVECONTROL_SCHEDULER")
-    if scheduler:
-        from dask.distributed import Client, as_completed
-
-        with Client(scheduler) as client:
-            futures = {client.submit(run_one, j, pure=False): j for j in todo}
-            for fut in as_completed(futures):
-                _save_run(out, futures[fut], fut.result())
-                bar.update(1)
-    elif workers <= 1:
-        for j in todo:
-            _save_run(out, j, run_one(j))
-            bar.update(1)
-    else:
-        from joblib import Parallel, delayed
-
-        from common.threads import numba_threads_for_workers
-
-        with numba_threads_for_workers(1):
-            results = Parallel(n_jobs=workers, return_as="generator_unordered")(
-                delayed(lambda j: (j, run_one(j)))(j) for j in todo
-            )
-            for j, r in results:
-                _save_run(out, j, r)
-                bar.update(1)
+    for job, result in map_tasks(run_one, todo, workers, scheduler or os.environ.get("WAVECONTROL_SCHEDULER")):
+        _save_run(out, job, result)
+        bar.update(1)
     bar.close()
 
 
@@ -437,22 +401,23 @@ def ratios_figure(df: pd.DataFrame, path: Path) -> None:
     plt.close(fig)
 
 
-def rebase(folder, out, cfg, argv, started) -> pd.DataFrame:
-    """A table's runs (``folder``: its ``table1.csv`` and ``results.json``) with their optimum rows
-    replaced by the reference optimum held static in the FDTD at the table's settings; every other
-    row is the original run's. Writes ``table1.csv``, ``summary.csv``, ``comparison.csv``,
-    ``goals.csv`` / ``goals.md`` and the results page."""
-    folder = Path(folder)
-    if cfg.get("optimum_reference") is None:
-        raise ValueError("--rebase replaces the optimum rows by a reference: pass --optimum-reference optima.csv")
-    old = pd.read_csv(folder / "table1.csv")
+def _source(folder: Path) -> tuple[pd.DataFrame, dict]:
+    """The runs and provenance of a table to re-base, checked."""
     meta = json.loads((folder / "results.json").read_text())
     if meta.get("preset") not in PRESETS:
         raise ValueError(f"{folder / 'results.json'} names preset {meta.get('preset')!r}; valid are {list(PRESETS)}")
-    settings = PRESETS[meta["preset"]]
-    out = prepare_output(out, dict(study="table1", rebase=str(folder), **cfg), False)
+    return pd.read_csv(folder / "table1.csv"), meta
+
+
+def rebase(run) -> pd.DataFrame:
+    """A table's runs (``--rebase``: its ``table1.csv`` and ``results.json``) with their optimum rows
+    replaced by the reference optimum held static in the FDTD at the table's settings; every other
+    row is the original run's. Writes ``table1.csv``, ``summary.csv``, ``comparison.csv``,
+    ``goals.csv`` / ``goals.md`` and the results page."""
+    cfg, out = run.cfg, run.out
+    old, meta = _source(run.args.rebase)
     base = dict(
-        _job_base(settings, "cpu", meta.get("stream", "test")),
+        _job_base(PRESETS[meta["preset"]], "cpu", meta.get("stream", "test")),
         method="optimum",
         seed=0,
         reference=cfg["optimum_reference"],
@@ -469,20 +434,17 @@ def rebase(folder, out, cfg, argv, started) -> pd.DataFrame:
     goal_table(df).to_csv(out / "goals.csv", index=False)
     (out / "goals.md").write_text(goals(df) + "\n")
     ratios_figure(df, out / "ratios.png")
-    new = provenance("table1", meta["preset"], argv, started, **_optimum_provenance(cfg))
+    # the page stays the source's, its provenance too: the re-basing is named beside it
+    new = provenance("table1", meta["preset"], run.argv, run.started, **_optimum_provenance(cfg))
     rebased = {k: new[k] for k in ("command", "commit", "dirty", "date", "machine", "wall_s")}
     reference = {k: new[k] for k in ("optimum_starts", "optimum_reference", "optimum_reference_sha256")}
     write_results(out, dict(meta, **reference, rebased=rebased))
     return df
 
 
-def main(argv=None) -> pd.DataFrame:
-    import torch
+def _options(ap) -> None:
+    from control.scenarios import STREAMS
 
-    from control.scenarios import STREAMS, check_stream, get_configuration
-
-    started = time.perf_counter()
-    ap = study_parser(__doc__, workers="parallel runs (joblib)")
     ap.add_argument("--configs", nargs="+", default=None, help=f"subset of {list(CONFIGS)}")
     ap.add_argument("--tasks", nargs="+", default=None, help=f"subset of {list(TASK_NAMES)}")
     ap.add_argument("--methods", nargs="+", default=None, help=f"subset of {list(METHODS)}")
@@ -527,8 +489,13 @@ def main(argv=None) -> pd.DataFrame:
         default=None,
         help="a table's results folder: keep its runs, replace its optimum rows by the reference's, held in the FDTD",
     )
-    args = ap.parse_args(argv)
-    cfg = dict(PRESETS[args.preset])
+
+
+def _configure(cfg: dict, args) -> dict:
+    import torch
+
+    from control.scenarios import check_stream
+
     if args.optimum_reference is not None:
         cfg["optimum_reference"] = None if args.optimum_reference == "none" else args.optimum_reference
     if cfg["optimum_reference"] is not None:
@@ -536,70 +503,58 @@ def main(argv=None) -> pd.DataFrame:
             for t in args.tasks or TASK_NAMES:
                 reference_row(cfg["optimum_reference"], c, t)  # every cell asked has its row, before any run
     if args.rebase is not None:
-        return rebase(args.rebase, args.out, cfg, argv, started)
+        if cfg["optimum_reference"] is None:
+            raise ValueError("--rebase replaces the optimum rows by a reference: pass --optimum-reference optima.csv")
+        if args.resume:
+            raise ValueError("--rebase writes a new table from its source's runs: it does not resume")
+        _source(args.rebase)
+        return dict(rebase=str(args.rebase), **cfg)
     if args.refine:
         cfg["mpc"] = dict(cfg["mpc"], refine=int(args.refine))
     if args.no_goals:
         cfg["mpc"] = {k: v for k, v in cfg["mpc"].items() if k != "goals"}
     elif args.goal_score != "steady":
         cfg["mpc"] = dict(cfg["mpc"], goals=dict(cfg["mpc"]["goals"], score=args.goal_score))
-    configs = _checked(args.configs or cfg["configs"], CONFIGS + ("R",), "configuration")
-    tasks = _checked(args.tasks or TASK_NAMES, TASK_NAMES, "task")
-    methods = _checked(args.methods or METHODS, METHODS, "method")
-    stream = check_stream(args.stream)
-    seeds = int(cfg["seeds"] if args.seeds is None else args.seeds)
-    if seeds < 1:
-        raise ValueError(f"--seeds must be at least 1; got {seeds}")
-    training_seeds = int(cfg["training_seeds"] if args.training_seeds is None else args.training_seeds)
-    if training_seeds < 1:
-        raise ValueError(f"--training-seeds must be at least 1; got {training_seeds}")
+    cfg.update(
+        configs=checked(args.configs or cfg["configs"], CONFIGS + ("R",), "configuration"),
+        tasks=checked(args.tasks or TASK_NAMES, TASK_NAMES, "task"),
+        methods=checked(args.methods or METHODS, METHODS, "method"),
+        stream=check_stream(args.stream),
+        seeds=int(cfg["seeds"] if args.seeds is None else args.seeds),
+        training_seeds=int(cfg["training_seeds"] if args.training_seeds is None else args.training_seeds),
+    )
+    for key in ("seeds", "training_seeds"):
+        if cfg[key] < 1:
+            raise ValueError(f"--{key.replace('_', '-')} must be at least 1; got {cfg[key]}")
     if args.device == "cuda" and not torch.cuda.is_available():
         raise ValueError("--device cuda asked but no CUDA device is available; use --device cpu")
-    settings = dict(
-        ppw=cfg["ppw"],
-        image_size=cfg["image_size"],
-        actions=cfg["actions"],
-        mpc=cfg["mpc"],
+    recorded = ("configs", "tasks", "methods", "seeds", "ppw", "image_size", "actions", "mpc")
+    return dict(
+        {k: cfg[k] for k in recorded},
         models=str(args.models or cfg["models"]),
         retrain=args.retrain,
-        seed=args.seed,
         device=args.device,
-        stream=stream,
-        training_seeds=training_seeds,
+        stream=cfg["stream"],
+        training_seeds=cfg["training_seeds"],
         optimum_starts=cfg["optimum_starts"],
         # the reference by its content: a resume must not keep optimum rows of a file since rewritten
         optimum_reference=None if cfg["optimum_reference"] is None else file_sha256(cfg["optimum_reference"]),
+        **{k: cfg[k] for k in ("animate", "data", "training")},
     )
-    previous = Path(args.out) / "config.json"
-    if args.resume and previous.exists():
-        old = json.loads(previous.read_text())
-        same = lambda a, b: json.dumps(a, default=str, sort_keys=True) == json.dumps(b, default=str, sort_keys=True)  # noqa: E731
-        differ = [f"{k}: {old.get(k)!r} there, {v!r} now" for k, v in settings.items() if not same(old.get(k), v)]
-        if differ:
-            raise ValueError(
-                f"{args.out} holds runs made with other settings ({'; '.join(differ)}); resume with the "
-                "same preset and options or choose another --out"
-            )
-    out = prepare_output(
-        args.out,
-        dict(
-            study="table1",
-            preset=args.preset,
-            configs=configs,
-            tasks=tasks,
-            methods=methods,
-            seeds=seeds,
-            **settings,
-            **{k: cfg[k] for k in ("animate", "data", "training")},
-        ),
-        args.resume,
-    )
+
+
+def _run(run) -> pd.DataFrame:
+    import control
+    from control.scenarios import get_configuration
+
+    if run.args.rebase is not None:
+        return rebase(run)
+    args, cfg, out, timings = run.args, run.cfg, run.out, run.timings
+    configs, tasks, methods, stream = cfg["configs"], cfg["tasks"], cfg["methods"], cfg["stream"]
+    seeds, training_seeds = cfg["seeds"], cfg["training_seeds"]
     (out / "runs").mkdir(exist_ok=True)
-    timings = {}
     learned = [m for m in methods if m in LEARNED]
     checkpoints = {}  # (config, method) -> [(training seed, path, sha256), ...]
-    import control
-
     # the grid's step (models are checked against it); this also fills the incident-field cache once,
     # before the workers start
     dt = control.make_env(
@@ -608,20 +563,19 @@ def main(argv=None) -> pd.DataFrame:
     layouts = {c: np.array([get_configuration(c).initial_state(i, stream) for i in range(seeds)]) for c in configs}
     if learned:
         folder = args.models or cfg["models"]
-        t = time.perf_counter()
-        if args.retrain or folder is None:
-            folder = train_models(
-                out,
-                configs,
-                learned,
-                data=dict(cfg["data"], image_size=cfg["image_size"], points_per_wavelength=cfg["ppw"]),
-                training=cfg["training"],
-                seeds=range(args.seed, args.seed + training_seeds),
-                workers=max(1, args.workers),
-                scheduler=args.scheduler,
-                device=args.device,
-            )
-        timings["models (s)"] = time.perf_counter() - t
+        with run.timed("models (s)"):
+            if args.retrain or folder is None:
+                folder = train_models(
+                    out,
+                    configs,
+                    learned,
+                    data=dict(cfg["data"], image_size=cfg["image_size"], points_per_wavelength=cfg["ppw"]),
+                    training=cfg["training"],
+                    seeds=range(args.seed, args.seed + training_seeds),
+                    workers=max(1, args.workers),
+                    scheduler=args.scheduler,
+                    device=args.device,
+                )
         checkpoints = load_models(
             folder,
             configs,
@@ -674,9 +628,8 @@ def main(argv=None) -> pd.DataFrame:
                         )
                         jobs.append(job)
     jobs.sort(key=_cost, reverse=True)
-    t = time.perf_counter()
-    _execute(out, jobs, args.workers, args.scheduler)
-    timings["runs (s)"] = time.perf_counter() - t
+    with run.timed("runs (s)"):
+        _execute(out, jobs, args.workers, args.scheduler)
     results = [json.loads(_run_path(out, j).read_text()) for j in jobs]
     df = pd.DataFrame([r["row"] for r in results])
     df["training_seed"] = df["training_seed"].astype("Int64")
@@ -709,21 +662,13 @@ def main(argv=None) -> pd.DataFrame:
             every=FRAME_EVERY,
         )
     timings.update({f"plan s/action {m}": float(df[df.method == m].plan_s_per_action.mean()) for m in methods})
-    pd.Series(timings).rename("value").to_csv(out / "timings.csv")
-    write_results(
-        out,
-        provenance(
-            "table1",
-            args.preset,
-            argv,
-            started,
-            stream=stream,
-            runs=seeds,
-            training_seeds=training_seeds if learned else 0,
-            **_optimum_provenance(cfg),
-            run_s=float(df.run_wall_s.sum()),
-            workers=args.workers,
-        ),
+    run.write_results(
+        stream=stream,
+        runs=seeds,
+        training_seeds=training_seeds if learned else 0,
+        **_optimum_provenance(cfg),
+        run_s=float(df.run_wall_s.sum()),
+        workers=args.workers,
     )
     print(md)
     print()
@@ -731,10 +676,21 @@ def main(argv=None) -> pd.DataFrame:
     return df
 
 
-if __name__ == "__main__":
-    # run as ``python -m studies.table1``: hand over to the package's front door, which imports this
-    # module under its own name (joblib's workers find their functions in ``studies.table1``, never
-    # in ``__main__``), so both commands do the same
-    from studies.__main__ import main as studies_main
+STUDY = Study(
+    "table1",
+    __doc__,
+    PRESETS,
+    _run,
+    render,
+    result_files,
+    options=_options,
+    configure=_configure,
+    workers="parallel runs (joblib)",
+    # a run's file is keyed by its cell, method, training seed and layout (and checked against its model's
+    # hash), and the table holds the runs this invocation asks for: a resume may add cells, methods or runs
+    resumable=("configs", "tasks", "methods", "seeds"),
+)
+main = STUDY.main
 
-    raise SystemExit(studies_main(["table1", *__import__("sys").argv[1:]]))
+if __name__ == "__main__":
+    module_main(__spec__)

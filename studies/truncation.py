@@ -23,21 +23,18 @@ tolerance does not ask for. Writes ``accuracy.csv`` (one row per case, tolerance
 from __future__ import annotations
 
 import json
-import time
 import warnings
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
+import scatter
+from scatter.truncation import default_orders
 
-import scatter  # noqa: E402
-from scatter.truncation import default_orders  # noqa: E402
-
-from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
+from ._study import Study, markdown_table, module_main, presets
+from .report import save_table
 
 MEDIUM = scatter.Medium(1531.0, 1000.0)
 #: Each quantity's achieved error must lie within this factor of the tolerance (issue 29).
@@ -123,14 +120,14 @@ def _cases() -> dict:
     }
 
 
-PRESETS = {
-    "smoke": dict(
+PRESETS = presets(
+    dict(cases="all", tolerances=[1e-4, 1e-6, 1e-8, 1e-10, 1e-12]),
+    smoke=dict(
         cases=["rigid lattice 5 x 5, r 0.3, pitch 1", "line source 0.1 m from a penetrable cylinder"],
         tolerances=[1e-6, 1e-10],
     ),
-    "quick": dict(cases="all", tolerances=[1e-4, 1e-6, 1e-8, 1e-10, 1e-12]),
-    "full": dict(cases="all", tolerances=[1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12]),
-}
+    full=dict(tolerances=[1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12]),
+)
 
 
 def _quantities(cyl, src, f, region, orders) -> dict:
@@ -205,17 +202,14 @@ def run_case(name: str, cyl, src, f, region, tolerances) -> list[dict]:
     return rows
 
 
-def main(argv=None) -> pd.DataFrame:
-    started = time.perf_counter()
-    args = study_parser(__doc__).parse_args(argv)
-    cfg = PRESETS[args.preset]
-    cases = _cases()
-    names = list(cases) if cfg["cases"] == "all" else cfg["cases"]
-    out = prepare_output(
-        args.out,
-        dict(study="truncation", preset=args.preset, seed=args.seed, cases=names, tolerances=cfg["tolerances"]),
-        args.resume,
-    )
+def _configure(cfg: dict, args) -> None:
+    if cfg["cases"] == "all":
+        cfg["cases"] = list(_cases())
+
+
+def _run(run) -> pd.DataFrame:
+    args, cfg, out = run.args, run.cfg, run.out
+    cases, names = _cases(), cfg["cases"]
     parts = out / "cases"
     parts.mkdir(exist_ok=True)
     rows = []
@@ -233,7 +227,7 @@ def main(argv=None) -> pd.DataFrame:
     table = pd.DataFrame(rows)
     save_table(table, out, "accuracy")
     _figure(table, out / "accuracy.png")
-    write_results(out, provenance("truncation", args.preset, argv, started, within=WITHIN))
+    run.write_results(within=WITHIN)
     return table
 
 
@@ -256,42 +250,40 @@ def _figure(table: pd.DataFrame, path: Path) -> None:
     plt.close(fig)
 
 
-#: The files the results page is rendered from, and its figure.
-RESULT_FILES = ("accuracy.csv", "accuracy.png")
-
-
-def render(folder) -> str:
+def render(page) -> str:
     """The results page of a truncation folder, from ``accuracy.csv`` and ``results.json``."""
-    from .report import provenance_line
-
-    folder = Path(folder)
-    meta = json.loads((folder / "results.json").read_text())
-    within = float(meta.get("within", WITHIN))
-    t = pd.read_csv(folder / "accuracy.csv")
+    within, t = float(page.meta.get("within", WITHIN)), page.csv("accuracy.csv")
     base, fewer = t[t.offset == 0], t[t.offset == -1]
     hit = (base.worst <= within * base.tolerance) & (base.worst >= base.tolerance / within)
     above = base.worst > within * base.tolerance
     needed = fewer.worst.to_numpy() > base.tolerance.to_numpy()
-    lines = [
-        f"# Truncation: the automatic order against its tolerance ({meta['preset']} preset)",
-        "",
-        provenance_line(meta)
-        + " Relative errors against a reference 12 orders above the tolerance 1e-14's (at least order 30); "
-        "computed from `accuracy.csv` by `studies.truncation.render`.",
-        "",
+    rows = []
+    for (_, r), (_, q) in zip(base.iterrows(), fewer.iterrows()):
+        orders = f"{r.order_min}" if r.order_min == r.order_max else f"{r.order_min}-{r.order_max}"
+        rows.append(
+            f"{r.case} | {r.tolerance:.0e} | {orders} | {r.coefficients:.1e} | {r.tscs:.1e} | {r.energy:.1e} | "
+            f"{r.gradient:.1e} | {r.worst / r.tolerance:.2g} | {q.worst / q.tolerance:.2g}"
+        )
+    return page.markdown(
+        "Truncation: the automatic order against its tolerance",
+        page.provenance(
+            " Relative errors against a reference 12 orders above the tolerance 1e-14's (at least order 30); "
+            "computed from `accuracy.csv` by `studies.truncation.render`."
+        ),
         f"With the default orders, the worst of the four quantities lies within {within:g}x of `order_tol` in "
         f"**{int(hit.sum())} of {len(base)}** (case, tolerance) pairs, above it in {int(above.sum())}, below it "
         f"(more accurate than asked by more than {within:g}x) in {int(len(base) - hit.sum() - above.sum())}. "
         f"One order fewer on every cylinder misses the tolerance itself in {int(needed.sum())} of {len(fewer)}.",
-        "",
-        "| case | order_tol | orders | coefficients | TSCS | energy | gradient | worst / tol | one fewer: worst / tol |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
-    ]
-    for (_, r), (_, q) in zip(base.iterrows(), fewer.iterrows()):
-        orders = f"{r.order_min}" if r.order_min == r.order_max else f"{r.order_min}-{r.order_max}"
-        lines.append(
-            f"| {r.case} | {r.tolerance:.0e} | {orders} | {r.coefficients:.1e} | {r.tscs:.1e} | {r.energy:.1e} | "
-            f"{r.gradient:.1e} | {r.worst / r.tolerance:.2g} | {q.worst / q.tolerance:.2g} |"
-        )
-    lines += ["", "![accuracy](accuracy.png)", ""]
-    return "\n".join(lines)
+        markdown_table(
+            "case | order_tol | orders | coefficients | TSCS | energy | gradient | worst / tol | one fewer: worst / tol",
+            rows,
+        ),
+        "![accuracy](accuracy.png)",
+    )
+
+
+STUDY = Study("truncation", __doc__, PRESETS, _run, render, ("accuracy.csv", "accuracy.png"), configure=_configure)
+main = STUDY.main
+
+if __name__ == "__main__":
+    module_main(__spec__)
