@@ -34,7 +34,6 @@ def main(argv=None) -> int:
 
 def _publish(argv) -> int:
     import argparse
-    import json
     from pathlib import Path
 
     from .report import publish
@@ -43,12 +42,11 @@ def _publish(argv) -> int:
     ap.add_argument("results", type=Path, help="a study's output folder (with results.md and results.json)")
     ap.add_argument("dest", type=Path, help="the docs folder to write, e.g. docs/results/table1")
     args = ap.parse_args(argv)
-    meta_path = args.results / "results.json"
-    if not meta_path.exists():
-        print(f"{meta_path} not found: {args.results} holds no study results page", file=sys.stderr)
+    try:
+        print(publish(args.results, args.dest))
+    except (FileNotFoundError, ValueError) as err:  # no page there, or one that its files do not render to
+        print(err, file=sys.stderr)
         return 2
-    meta = json.loads(meta_path.read_text())
-    print(publish(args.results, args.dest, get(meta.get("study")).result_files(meta)))
     return 0
 
 

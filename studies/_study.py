@@ -1,20 +1,9 @@
 """The frame every study shares, so that a study is its presets, its ``run`` and its ``render``.
 
-A study module ends with ::
-
-    STUDY = Study("name", __doc__, PRESETS, _run, _render, files=("table.csv", "figure.png"))
-    main = STUDY.main
-
-    if __name__ == "__main__":
-        module_main(__spec__)
-
-and is named in :mod:`studies.registry`. ``STUDY.main(argv)`` parses ``--smoke | --quick | --full``,
-``--seed``, ``--out``, ``--resume`` (``--workers`` where the study says what its workers do, and the
-study's own ``options``), takes the preset with the command line's overrides (``configure``),
-refuses a resume whose settings differ from the folder's ``config.json``, writes ``config.json``
-and ``versions.json`` and hands a :class:`Run` to ``run``, which ends with
-:meth:`Run.write_results`: the timings, ``results.json`` (the provenance), ``results.md`` (the
-study's ``render`` of a :class:`Page` of the folder) and ``report.html``.
+A study module ends with ``STUDY = Study("name", __doc__, PRESETS, _run, render, FILES)``, ``main =
+STUDY.main`` and ``if __name__ == "__main__": module_main(__spec__)``, and is named in
+:mod:`studies.registry`; the frame owns the command line, the output folder and its ``config.json``,
+the resume check, the timings, the provenance and the results page's plumbing.
 """
 
 from __future__ import annotations
@@ -53,22 +42,23 @@ def presets(base: dict, **overrides: dict) -> dict[str, dict]:
 
 @dataclass(frozen=True)
 class Study:
-    """A study: its name (as ``python -m studies NAME`` and ``results.json`` say it), its module's
-    docstring (the ``--help``), its presets (:func:`presets`), ``run`` (computes and writes the
-    folder's files from a :class:`Run`, ends with :meth:`Run.write_results`; what it returns,
-    ``main`` returns) and ``render`` (the results page's markdown from a :class:`Page` alone).
+    """A study: its name (``python -m studies NAME``, ``results.json``'s ``study``), its module's
+    docstring (the ``--help``), its presets (:func:`presets`), ``run`` (computes the folder's files from
+    a :class:`Run` and ends with :meth:`Run.write_results`; ``main`` returns what it returns) and
+    ``render`` (the results page from a :class:`Page` alone).
 
     Attributes:
-        files: the files the page is rendered from and shows (what ``studies publish`` copies), or
-            a function of the page's ``results.json`` giving them.
+        files: the files the page is rendered from and shows (``studies publish`` copies them), or a
+            function of the page's ``results.json`` giving them.
         options: adds the study's own options to its parser.
-        configure: ``(cfg, args)``: applies the command line's overrides to ``cfg`` (a copy of the
-            preset) and checks them, before anything is written (ValueError); returns the settings
-            ``config.json`` records and a resume must match, or None where they are ``cfg``.
+        configure: ``(cfg, args)``: checks the settings (ValueError, before anything is written) and
+            applies the options to ``cfg``, the preset; returns the settings ``config.json`` records
+            and a resume must match, or None where they are ``cfg``.
+        overrides: ``{setting: help}``: preset settings the command line may set (``--setting``,
+            dashes for underscores), typed like the preset's value (a list takes one or more).
         workers: what ``--workers`` does, or None for a study without workers.
-        resumable: settings a resume may change: those that choose which of the study's keyed part
-            files a run covers (table1's cells and runs), where the page is computed from the parts
-            the current run asks for.
+        resumable: settings a resume may change: those that choose which keyed part files a run
+            covers (table1's cells and runs), where the page holds the parts this run asks for.
     """
 
     name: str
@@ -79,6 +69,7 @@ class Study:
     files: tuple[str, ...] | Callable[[dict], tuple[str, ...]]
     options: Callable[[argparse.ArgumentParser], None] | None = None
     configure: Callable[[dict, argparse.Namespace], dict | None] | None = None
+    overrides: Mapping[str, str] = field(default_factory=dict)
     workers: str | None = None
     resumable: tuple[str, ...] = ()
 
@@ -88,14 +79,17 @@ class Study:
         fixed = sorted({"study", "preset", "seed"} & set(self.resumable))
         if fixed:
             raise ValueError(f"study {self.name!r} lets a resume change {fixed}, which name the run itself")
+        untyped = [
+            k for k in self.overrides if any(isinstance(p.get(k), (bool, type(None))) for p in self.presets.values())
+        ]
+        if untyped:
+            raise ValueError(f"study {self.name!r} overrides {untyped}, which a preset lacks or holds as a flag")
 
     def parser(self) -> argparse.ArgumentParser:
         """The command line: ``--smoke | --quick | --full`` (default quick), ``--seed``, ``--out``,
         ``--resume``, ``--workers`` (default 2, or 1 on a one-core machine) and the study's options."""
         ap = argparse.ArgumentParser(
-            prog=f"python -m studies {self.name}",
-            description=self.doc,
-            formatter_class=argparse.RawDescriptionHelpFormatter,
+            f"python -m studies {self.name}", description=self.doc, formatter_class=argparse.RawDescriptionHelpFormatter
         )
         group = ap.add_mutually_exclusive_group()
         for size in SIZES:
@@ -106,6 +100,13 @@ class Study:
         ap.add_argument("--resume", action="store_true", help="continue a run in its folder, with the same settings")
         if self.workers is not None:
             ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help=self.workers)
+        for key, text in self.overrides.items():
+            value = self.presets["quick"][key]
+            many = isinstance(value, (list, tuple))
+            kind = type(value[0] if many else value)
+            ap.add_argument(
+                f"--{key.replace('_', '-')}", type=kind, nargs="+" if many else None, default=None, help=text
+            )
         if self.options is not None:
             self.options(ap)
         return ap
@@ -116,13 +117,10 @@ class Study:
         started = time.perf_counter()
         args = self.parser().parse_args(argv)
         cfg = dict(self.presets[args.preset])
+        cfg.update({k: getattr(args, k) for k in self.overrides if getattr(args, k) is not None})
         settings = self.configure(cfg, args) if self.configure is not None else None
-        config = {
-            "study": self.name,
-            "preset": args.preset,
-            "seed": args.seed,
-            **(cfg if settings is None else settings),
-        }
+        config = dict(study=self.name, preset=args.preset, seed=args.seed)
+        config.update(cfg if settings is None else settings)
         if args.resume:
             _refuse_other_settings(Path(args.out), config, self.resumable)
         return Run(self, prepare_output(args.out, config, args.resume), cfg, args, argv, started)
@@ -203,13 +201,18 @@ class Page:
         return provenance_line(self.meta) + more
 
     def markdown(self, title: str, *blocks, aside: str = "") -> str:
-        """The page: ``# title (PRESET preset)`` (``aside`` added in the brackets), then each block
-        (a line, or a list of lines), each followed by a blank line."""
-        lines = [f"# {title} ({self.meta.get('preset')} preset{aside})", ""]
-        for block in blocks:
-            lines += [block] if isinstance(block, str) else block
-            lines.append("")
-        return "\n".join(lines)
+        """This folder's page: :func:`markdown_page` of its provenance."""
+        return markdown_page(self.meta, title, *blocks, aside=aside)
+
+
+def markdown_page(meta: dict, title: str, *blocks, aside: str = "") -> str:
+    """A results page: ``# title (PRESET preset)`` (``aside`` added in the brackets), then each block
+    (a line, or a list of lines), each followed by a blank line."""
+    lines = [f"# {title} ({meta.get('preset')} preset{aside})", ""]
+    for block in blocks:
+        lines += [block] if isinstance(block, str) else block
+        lines.append("")
+    return "\n".join(lines)
 
 
 def markdown_table(head: str, rows: Iterable[str]) -> list[str]:
@@ -222,13 +225,21 @@ def figure(name: str, alt: str | None = None) -> str:
     return f"![{Path(name).stem if alt is None else alt}]({name})"
 
 
-def checked(names, valid, what: str) -> list:
-    """``names`` as a list, each one of ``valid`` (a ValueError lists the valid ones)."""
-    names = list(names)
+def save_figure(fig, path, *, tight: bool = False, **savefig) -> None:
+    """Write ``fig`` to ``path`` (``savefig``'s options; ``tight``: its layout tightened first) and close it."""
+    import matplotlib.pyplot as plt
+
+    if tight:
+        fig.tight_layout()
+    fig.savefig(path, **savefig)
+    plt.close(fig)
+
+
+def check_names(names, valid, what: str) -> None:
+    """Refuse any of ``names`` that is not one of ``valid``, listing the valid ones."""
     bad = [n for n in names if n not in valid]
     if bad:
         raise ValueError(f"unknown {what} {bad}; valid {what}s are {list(valid)}")
-    return names
 
 
 def map_tasks(fn, tasks, workers: int = 1, scheduler: str | None = None):
@@ -253,18 +264,13 @@ def map_tasks(fn, tasks, workers: int = 1, scheduler: str | None = None):
 
         with numba_threads_for_workers(1):
             yield from Parallel(n_jobs=workers, return_as="generator_unordered")(
-                delayed(_paired)(fn, task) for task in tasks
+                delayed(lambda task: (task, fn(task)))(task) for task in tasks
             )
 
 
-def _paired(fn, task):
-    return task, fn(task)
-
-
 def module_main(spec) -> None:
-    """``python -m studies.NAME`` (``spec``: the module's ``__spec__``): the study run as ``python -m
-    studies NAME`` runs it, from its module imported under its own name (joblib's workers find its
-    functions in ``studies.NAME``, never in ``__main__``)."""
+    """``python -m studies.NAME`` (``spec``: its ``__spec__``) run as ``python -m studies NAME``, from the
+    module imported under its own name: joblib's workers find its functions in ``studies.NAME``, not ``__main__``."""
     from .registry import get  # here: the registry imports the study modules
 
     get(spec.name.rpartition(".")[2]).main(sys.argv[1:])

@@ -43,7 +43,7 @@ import pandas as pd
 
 from control.scenarios import CONFIGURATIONS, get_configuration
 
-from ._study import Study, map_tasks, markdown_table, module_main, presets
+from ._study import Study, figure, map_tasks, markdown_table, module_main, presets, save_figure
 from .landscape import seed_summary
 from .report import save_table
 from .table1 import QUICK_MPC, SMOKE_MPC
@@ -164,24 +164,17 @@ _QUICK = dict(
 PRESETS = presets(
     _QUICK,
     smoke=dict(
-        configs=["P1"],
-        training_seeds=1,
+        configs=["P1"], training_seeds=1,
         variants=["recipe", "random_data", "no_layers", "rank_select", "on_policy", "long_windows"],
-        data=dict(episodes=3, actions=16, image_size=16, ppw=8.0),
-        validation_episodes=1,
-        layouts=6,
+        data=dict(episodes=3, actions=16, image_size=16, ppw=8.0), validation_episodes=1, layouts=6,
         training=dict(_TRAINING, horizon=4, epochs=2, steps_per_epoch=2, batch=4),
-        round=dict(episodes=2, epochs=1, lr=1e-3, configs=["P1"]),
-        mpc=SMOKE_MPC,
+        round=dict(episodes=2, epochs=1, lr=1e-3, configs=["P1"]), mpc=SMOKE_MPC,
     ),
     full=dict(
-        configs=["P1", "P2", "P4", "F2"],
-        training_seeds=3,
-        validation_episodes=16,
-        layouts=200,
+        configs=["P1", "P2", "P4", "F2"], training_seeds=3, validation_episodes=16, layouts=200,
         round=dict(episodes=24, epochs=4, lr=1e-3, configs=["P1", "P2", "P4", "F2"]),
     ),
-)
+)  # fmt: skip
 
 
 def get_variant(key: str) -> Variant:
@@ -297,23 +290,10 @@ def _truths(config, runs, stream) -> dict:
     return dict(layouts=layouts, truth=truth)
 
 
-def _options(ap) -> None:
-    ap.add_argument("--variants", nargs="+", default=None, help=f"a subset of {list(VARIANTS)}")
-    ap.add_argument(
-        "--configs",
-        nargs="+",
-        default=None,
-        help=f"configurations to run (default: the preset's); any of {list(CONFIGURATIONS)}",
-    )
-
-
 def _configure(cfg: dict, args) -> None:
-    if args.variants:
-        cfg["variants"] = args.variants
-    if args.configs:
-        for name in args.configs:
-            get_configuration(name)  # its error lists the valid configurations
-        cfg["configs"] = list(args.configs)
+    for name in cfg["configs"]:
+        get_configuration(name)  # its error lists the valid configurations
+    if args.configs:  # the on-policy round, in those of its configurations that are run
         cfg["round"] = dict(cfg["round"], configs=[c for c in cfg["round"]["configs"] if c in args.configs])
     for k in cfg["variants"]:
         get_variant(k)  # its error lists the valid variants
@@ -332,13 +312,8 @@ def _run(run) -> pd.DataFrame:
     variants = [get_variant(k) for k in cfg["variants"]]
     data, training = cfg["data"], cfg["training"]
     seeds = [args.seed + k for k in range(cfg["training_seeds"])]
-    gen = dict(
-        image_size=data["image_size"],
-        points_per_wavelength=data["ppw"],
-        actions=data["actions"],
-        workers=args.workers,
-        progress=True,
-    )
+    gen = dict(image_size=data["image_size"], points_per_wavelength=data["ppw"], actions=data["actions"], progress=True)
+    gen["workers"] = args.workers
     # datasets: one per configuration, policy and training seed (training stream), and one of the
     # validation stream per configuration
     folders = {}
@@ -417,11 +392,7 @@ def _run(run) -> pd.DataFrame:
     md = save_table(summarize(df), out, "summary", floatfmt=".3g")
     _figure(df, out / "ablation.png")
     run.write_results(
-        stream="validation",
-        layouts=cfg["layouts"],
-        validation_episodes=cfg["validation_episodes"],
-        training=training,
-        data=data,
+        stream="validation", **{k: cfg[k] for k in ("layouts", "validation_episodes", "training", "data")}
     )
     print(md)
     return df
@@ -486,7 +457,7 @@ def render(page) -> str:
                 for r in _deltas(df).itertuples()
             ),
         ),
-        "![ablation](ablation.png)",
+        figure("ablation.png"),
     )
 
 
@@ -535,9 +506,7 @@ def _figure(df: pd.DataFrame, path: Path) -> None:
             ax.set_yticks(range(len(part)), labels, fontsize=6)
             ax.invert_yaxis()
             ax.set_title(f"{config}: {title}", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110, tight=True)
 
 
 STUDY = Study(
@@ -547,8 +516,11 @@ STUDY = Study(
     _run,
     render,
     ("ablation.csv", "ablation.png"),
-    options=_options,
     configure=_configure,
+    overrides=dict(
+        variants=f"a subset of {list(VARIANTS)}",
+        configs=f"configurations to run (default: the preset's); any of {list(CONFIGURATIONS)}",
+    ),
     workers="dataset workers, and models trained at a time",
 )
 main = STUDY.main

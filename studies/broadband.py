@@ -34,7 +34,7 @@ from control.scenarios import WORLD
 from scatter.fdtd import GaussianPulse, Grid, Simulation
 from scatter.spectrum import fourier_synthesis, sweep
 
-from ._study import Study, module_main, presets
+from ._study import Study, figure, module_main, presets, save_figure
 from .report import save_table
 
 #: Transmission below this (dB) counts as inside the gap.
@@ -210,8 +210,7 @@ def _figures(out: Path, cfg) -> None:
     ax2.axvline(fb, color="k", ls="--", lw=0.8)
     ax2.set_xlabel("frequency, Hz")
     ax2.set_ylabel("TSCS, m")
-    fig.savefig(out / "bandgap.png", dpi=100)
-    plt.close(fig)
+    save_figure(fig, out / "bandgap.png", dpi=100)
     p = pd.read_csv(out / "pulse.csv")
     fig, ax = plt.subplots(figsize=(7, 3.5), constrained_layout=True)
     ax.plot(1e3 * p.t_s, p.synthesis, "k-", lw=2, label="T-matrix, Fourier synthesis")
@@ -219,8 +218,7 @@ def _figures(out: Path, cfg) -> None:
     ax.set_xlabel("time, ms")
     ax.set_ylabel("pressure at the probe, Pa")
     ax.legend()
-    fig.savefig(out / "pulse.png", dpi=100)
-    plt.close(fig)
+    save_figure(fig, out / "pulse.png", dpi=100)
 
 
 def render(page) -> str:
@@ -247,14 +245,14 @@ def render(page) -> str:
         f"{t.frequency_hz.max():.0f} Hz (multipole accuracy {meta['order_tol']:g}); transmission = mean |P|^2 over "
         "21 probes two lattice constants behind the crystal, across its middle third. Bragg frequency "
         f"f_B = c0 / 2a = {fb:.0f} Hz: {gap_text}{low_text if len(low) else ''}.",
-        "![band gap](bandgap.png)",
+        figure("bandgap.png", "band gap"),
         "## A pulse: FDTD against Fourier synthesis",
         f"A Gaussian pulse (carrier {WORLD.frequency:g} Hz, envelope of one period) among a rigid and a penetrable "
         f"cylinder; the pressure at the probe ({s.probe_x:.3f}, {s.probe_y:.3f}) m over {int(s.steps)} FDTD steps "
         f"({s.ppw:.0f} points per background wavelength at the carrier, {s.top_ppw:.0f} at the band's top "
         f"(where its spectrum falls to exp(-8) of the peak), no dispersion correction) against the synthesis of "
         f"{int(s.frequencies)} T-matrix solutions from {s.f_min:.0f} to {s.f_max:.0f} Hz: relative L2 difference **{s.value:.2e}**.",
-        "![pulse](pulse.png)",
+        figure("pulse.png"),
     )
 
 

@@ -25,7 +25,7 @@ from scatter._area_rule import fluid_energy  # the area rule: the independent re
 from scatter.fdtd import GaussianSource, Grid, Simulation
 from scatter.fdtd.incident import IncidentField
 
-from ._study import Study, markdown_table, module_main, presets
+from ._study import Study, figure, markdown_table, module_main, presets, save_figure
 from .report import save_table
 
 
@@ -45,25 +45,15 @@ def _layouts():
 # layouts, domain half width, source, resolutions of the convergence study, its domain
 PRESETS = presets(
     dict(
-        cases=list(_layouts()),
-        half_width=15.0,
-        source=WORLD.source_position,
-        ppw=20.0,
-        convergence=[10.0, 14.0, 20.0, 28.0],
-        convergence_half_width=6.0,
-        energy=True,
+        cases=list(_layouts()), half_width=15.0, source=WORLD.source_position, ppw=20.0,
+        convergence=[10.0, 14.0, 20.0, 28.0], convergence_half_width=6.0, energy=True,
     ),
     smoke=dict(
-        cases=["one penetrable"],
-        half_width=6.0,
-        source=(-3.0, 0.0),
-        ppw=10.0,
-        convergence=[8.0, 10.0],
-        convergence_half_width=5.0,
-        energy=False,
+        cases=["one penetrable"], half_width=6.0, source=(-3.0, 0.0), ppw=10.0, convergence=[8.0, 10.0],
+        convergence_half_width=5.0, energy=False,
     ),
     full=dict(convergence=[10.0, 14.0, 20.0, 28.0, 40.0], convergence_half_width=15.0),
-)
+)  # fmt: skip
 
 
 def _line_source(position):
@@ -86,6 +76,11 @@ def _field_error(fd, tm):
     return float(err), ref.reshape(fd.scattered_field.shape)
 
 
+def _fdtd(cyl, src, ppw, half_width, incident):
+    options = dict(points_per_wavelength=ppw, half_width=half_width, incident=incident)
+    return scatter.solve(cyl, src, WORLD.frequency, WORLD.medium, method="fdtd", **options)
+
+
 def _run(run) -> pd.DataFrame:
     args, cfg, out = run.args, run.cfg, run.out
     layouts = _layouts()
@@ -94,56 +89,27 @@ def _run(run) -> pd.DataFrame:
     grid, gsrc, inc = _incident(cfg["ppw"], cfg["half_width"], cfg["source"])
     src = _line_source(cfg["source"])
 
+    def row(config, metric, quantity, limit, task="crossval", ppw=grid.points_per_wavelength, **extra):
+        tidy = dict(config=config, task=task, method="fdtd", seed=args.seed, metric=metric, quantity=quantity)
+        rows.append(dict(tidy, limit=limit, ppw=ppw, **extra))
+
     x = grid.omega_centers
     xx, yy = np.meshgrid(x, x)
     r = np.hypot(xx - cfg["source"][0], yy - cfg["source"][1])
     free = WORLD.line_strength * 0.25j * special.hankel1(0, WORLD.wavenumber * r)
     ann = (r > 2.0) & (r < 0.8 * cfg["half_width"] + abs(cfg["source"][0]) / 2)
     free_err = float(np.linalg.norm((inc.amplitude - free)[ann]) / np.linalg.norm(free[ann]))
-    rows.append(
-        dict(
-            config="free field",
-            task="crossval",
-            method="fdtd",
-            seed=args.seed,
-            metric=free_err,
-            quantity="incident field rel. L2 (annulus)",
-            limit=0.005,
-            ppw=grid.points_per_wavelength,
-        )
-    )
+    row("free field", free_err, "incident field rel. L2 (annulus)", 0.005)
 
     for name in cfg["cases"]:
         cyl, limit = layouts[name]
         t0 = time.perf_counter()
-        fd = scatter.solve(
-            cyl,
-            src,
-            WORLD.frequency,
-            WORLD.medium,
-            method="fdtd",
-            points_per_wavelength=cfg["ppw"],
-            half_width=cfg["half_width"],
-            incident=inc,
-        )
+        fd = _fdtd(cyl, src, cfg["ppw"], cfg["half_width"], inc)
         wall = time.perf_counter() - t0
         tm = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium)
         err, ref = _field_error(fd, tm)
         maps[name] = (fd, ref, cyl)
-        rows.append(
-            dict(
-                config=name,
-                task="crossval",
-                method="fdtd",
-                seed=args.seed,
-                metric=err,
-                quantity="scattered field rel. L2",
-                limit=limit,
-                ppw=grid.points_per_wavelength,
-                wall_s=wall,
-                steps=fd.steps,
-            )
-        )
+        row(name, err, "scattered field rel. L2", limit, wall_s=wall, steps=fd.steps)
         print(f"{name}: scattered-field error {err:.4f} (limit {limit}) in {wall:.1f} s")
 
     if cfg["energy"]:
@@ -154,20 +120,7 @@ def _run(run) -> pd.DataFrame:
         tm = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium)
         ref = fluid_energy(tm, cfg["half_width"], WORLD.wavelength / 30)
         mean = float(e.scattered[window].mean())
-        rows.append(
-            dict(
-                config="two penetrable",
-                task="crossval",
-                method="fdtd",
-                seed=args.seed,
-                metric=abs(mean / ref - 1),
-                quantity="E_sc time mean vs (1/2) int |P_sc|^2",
-                limit=0.02,
-                ppw=grid.points_per_wavelength,
-                fdtd=mean,
-                tmatrix=ref,
-            )
-        )
+        row("two penetrable", abs(mean / ref - 1), "E_sc time mean vs (1/2) int |P_sc|^2", 0.02, fdtd=mean, tmatrix=ref)
         print(f"E_sc mean over {WORLD.steady_window} s: FDTD {mean:.4f}, T-matrix {ref:.4f}")
 
     conv = []
@@ -177,31 +130,11 @@ def _run(run) -> pd.DataFrame:
     tm = scatter.solve(cyl, csrc, WORLD.frequency, WORLD.medium)
     for ppw in cfg["convergence"]:
         g2, _, inc2 = _incident(ppw, cfg["convergence_half_width"], position)
-        fd = scatter.solve(
-            cyl,
-            csrc,
-            WORLD.frequency,
-            WORLD.medium,
-            method="fdtd",
-            points_per_wavelength=ppw,
-            half_width=cfg["convergence_half_width"],
-            incident=inc2,
-        )
+        fd = _fdtd(cyl, csrc, ppw, cfg["convergence_half_width"], inc2)
         conv.append(dict(ppw=g2.points_per_wavelength, dx_m=g2.dx, error=_field_error(fd, tm)[0]))
     conv = pd.DataFrame(conv)
     slope = float(-np.polyfit(np.log(conv.ppw), np.log(conv.error), 1)[0]) if len(conv) > 1 else float("nan")
-    rows.append(
-        dict(
-            config="one penetrable",
-            task="convergence",
-            method="fdtd",
-            seed=args.seed,
-            metric=slope,
-            quantity="error slope vs points per wavelength",
-            limit=None,
-            ppw=None,
-        )
-    )
+    row("one penetrable", slope, "error slope vs points per wavelength", None, task="convergence", ppw=None)
 
     table = pd.DataFrame(rows)
     print(save_table(table, out, "crossval"))
@@ -264,8 +197,8 @@ def render(page) -> str:
         ),
         f"Convergence (one penetrable cylinder, reduced domain): {conv_text} points per wavelength"
         + (f", slope {float(slope.iloc[0]):.2f}." if len(slope) else "."),
-        "![fields](fields.png)",
-        "![convergence](convergence.png)",
+        figure("fields.png"),
+        figure("convergence.png"),
     )
 
 
@@ -293,16 +226,14 @@ def _figure(maps, conv, slope, path):
             for c, a in zip(cyl.centers, cyl.radii):
                 ax.add_patch(plt.Circle(c, a, fill=False, color="k", lw=0.8))
             fig.colorbar(im, ax=ax, shrink=0.8)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    save_figure(fig, path, dpi=90)
     fig, ax = plt.subplots(figsize=(5, 4))
     ax.loglog(conv.ppw, conv.error, "o-")
     ax.set_xlabel("points per wavelength")
     ax.set_ylabel("scattered-field relative L2 error")
     ax.set_title(f"FDTD vs T-matrix, slope {slope:.2f}")
     ax.grid(True, which="both", alpha=0.3)
-    fig.savefig(path.with_name("convergence.png"), dpi=100, bbox_inches="tight")
-    plt.close(fig)
+    save_figure(fig, path.with_name("convergence.png"), dpi=100, bbox_inches="tight")
 
 
 STUDY = Study(

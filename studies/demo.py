@@ -21,7 +21,7 @@ import pandas as pd
 import scatter
 from control.scenarios import WORLD, get_configuration
 
-from ._study import Study, markdown_table, module_main, presets
+from ._study import Study, figure, markdown_table, module_main, presets, save_figure
 from .fields import field_dataset, write_fields
 from .report import save_table
 
@@ -109,8 +109,7 @@ def _run(run) -> pd.DataFrame:
         scale_units="xy",
         scale=0.5,
     )
-    fig.savefig(out / "fields.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "fields.png", dpi=110)
     ds = field_dataset(
         x,
         x,
@@ -148,7 +147,7 @@ def render(page) -> str:
                 for r in page.csv("cylinders.csv").itertuples()
             ),
         ),
-        "![fields](fields.png)",
+        figure("fields.png"),
     )
 
 

@@ -16,7 +16,6 @@ optimum's layout and scattered field, labelled (:mod:`studies.fields`).
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 import time
@@ -31,7 +30,7 @@ from control.gbo import LayoutObjective
 from control.robot import Robot
 from control.scenarios import WORLD
 
-from ._study import Study, markdown_table, module_main, presets
+from ._study import Study, figure, markdown_table, module_main, presets, save_figure
 from .report import save_table
 
 # configurations, GBO starts, random layouts, which optima go to the FDTD, its resolution
@@ -143,9 +142,7 @@ def _layouts_figure(df: pd.DataFrame, out: Path) -> None:
         fig.colorbar(im, ax=ax, fraction=0.046, label="|P_sc| (Pa)")
     for ax in axes.ravel()[n:]:
         ax.axis("off")
-    fig.tight_layout()
-    fig.savefig(out / "layouts.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "layouts.png", dpi=110, tight=True)
     from .fields import field_dataset, write_fields
 
     ds = field_dataset(
@@ -184,9 +181,7 @@ def _metrics_figure(df: pd.DataFrame, out: Path) -> None:
         ax.set_ylabel("steady-state metric (Pa$^2$ m$^2$)")
         ax.set_title(f"{task}: {'lower' if task == 'suppress' else 'higher'} is better")
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "metrics.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "metrics.png", dpi=110, tight=True)
 
 
 def _convergence_figure(records: dict, out: Path) -> None:
@@ -199,27 +194,17 @@ def _convergence_figure(records: dict, out: Path) -> None:
         ax.set_ylabel("T-matrix metric (Pa$^2$ m$^2$)")
         ax.set_title(f"{task}: best start")
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "convergence.png", dpi=110)
-    plt.close(fig)
-
-
-class _Jobs(argparse.Action):
-    """``--jobs``, the deprecated spelling of ``--workers`` (every other study's)."""
-
-    def __call__(self, parser, namespace, values, option_string=None):
-        print("--jobs is deprecated: use --workers", file=sys.stderr)
-        namespace.workers = values
+    save_figure(fig, out / "convergence.png", dpi=110, tight=True)
 
 
 def _options(ap) -> None:
-    ap.add_argument("--jobs", type=int, action=_Jobs, help="deprecated: --workers")
-    ap.add_argument("--configs", nargs="+", default=None, help="override the preset's configurations")
+    ap.add_argument("--jobs", type=int, default=None, help="deprecated: --workers, as every other study says")
 
 
 def _configure(cfg: dict, args) -> None:
-    if args.configs:
-        cfg["configs"] = args.configs
+    if args.jobs is not None:
+        print("--jobs is deprecated: use --workers", file=sys.stderr)
+        args.workers = args.jobs
 
 
 def _run(run) -> pd.DataFrame:
@@ -278,8 +263,8 @@ def render(page) -> str:
                 for r in _summary(page.csv("runs.csv")).itertuples()
             ),
         ),
-        "![layouts](layouts.png)",
-        "![metrics](metrics.png)",
+        figure("layouts.png"),
+        figure("metrics.png"),
     )
 
 
@@ -292,6 +277,7 @@ STUDY = Study(
     ("runs.csv", "layouts.png", "metrics.png"),
     options=_options,
     configure=_configure,
+    overrides=dict(configs="override the preset's configurations"),
     workers="parallel GBO starts (joblib)",
 )
 main = STUDY.main

@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 from scipy.stats import pearsonr, spearmanr
 
-from ._study import Study, markdown_table, module_main, presets
+from ._study import Study, figure, markdown_table, module_main, presets, save_figure
 from .models import SHIPPED, load_models
 from .report import save_table
 
@@ -167,7 +167,7 @@ def render(page) -> str:
                 for r in summarize(page.csv("landscape.csv")).itertuples()
             ),
         ),
-        "![landscape](landscape.png)",
+        figure("landscape.png"),
     )
 
 
@@ -182,9 +182,7 @@ def _figure(points, configs, path: Path) -> None:
         ax.set_xlabel("T-matrix steady value (Pa$^2$ m$^2$)", fontsize=8)
         ax.set_ylabel("model's steady prediction", fontsize=8)
     axes[0, 0].legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110, tight=True)
 
 
 FILES = ("landscape.csv", "landscape.png")

@@ -30,7 +30,7 @@ from control.scenarios import WORLD
 from scatter.design import FreeDesign, Objective, PointIntensity, optimize_design
 from scatter.spectrum import sweep
 
-from ._study import Study, markdown_table, module_main, presets
+from ._study import Study, figure, markdown_table, module_main, presets, save_figure
 from .report import save_table
 
 PRESETS = presets(
@@ -203,8 +203,7 @@ def _figures(out: Path, cfg, start, uniform, optimized) -> None:
         ax.set_xlabel("x, m")
     axes[0].set_ylabel("y, m")
     fig.colorbar(im, ax=axes, shrink=0.8, label="|P|^2 (free field = 1)")
-    fig.savefig(out / "fields.png", dpi=90)
-    plt.close(fig)
+    save_figure(fig, out / "fields.png", dpi=90)
     band = pd.read_csv(out / "band.csv")
     hist = pd.read_csv(out / "history.csv")
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 3.8), constrained_layout=True)
@@ -218,8 +217,7 @@ def _figures(out: Path, cfg, start, uniform, optimized) -> None:
     ax2.plot(hist.iteration, hist.focal_intensity, "o-", ms=3)
     ax2.set_xlabel("L-BFGS-B iteration")
     ax2.set_ylabel("objective")
-    fig.savefig(out / "band.png", dpi=100)
-    plt.close(fig)
+    save_figure(fig, out / "band.png", dpi=100)
 
 
 def render(page) -> str:
@@ -260,8 +258,8 @@ def render(page) -> str:
         f"(multipole accuracy {meta['order_tol']:g}); L-BFGS-B on the adjoint gradients, {len(hist) - 1} "
         f"iterations. Radii after: {radii.radius_m.min():.3f}-{radii.radius_m.max():.3f} m." + band_text,
         markdown_table("quantity | value", (f"{r.quantity} | {r.value:.4g}" for r in s.itertuples())),
-        "![fields](fields.png)",
-        "![band and history](band.png)",
+        figure("fields.png"),
+        figure("band.png", "band and history"),
     )
 
 

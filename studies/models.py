@@ -321,23 +321,13 @@ def train_models(
         workers: dataset workers, and models trained at a time on the CPU (one thread each).
     """
     out = Path(out)
+    grid = dict(
+        image_size=data["image_size"], points_per_wavelength=data["points_per_wavelength"], actions=data.get("actions")
+    )
+    gen = dict(grid, workers=workers, scheduler=scheduler, progress=progress, stream="train")
 
     def dataset(config, folder, episodes, seed, policy, options=None) -> Path:
-        generate_dataset(
-            config,
-            folder,
-            episodes,
-            seed=int(seed),
-            image_size=data["image_size"],
-            points_per_wavelength=data["points_per_wavelength"],
-            actions=data.get("actions"),
-            workers=workers,
-            scheduler=scheduler,
-            progress=progress,
-            stream="train",
-            policy=policy,
-            policy_options=options,
-        )
+        generate_dataset(config, folder, episodes, seed=int(seed), policy=policy, policy_options=options, **gen)
         return folder
 
     runs = {}

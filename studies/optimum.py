@@ -29,12 +29,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ._study import Study, checked, map_tasks, markdown_table, module_main, presets
+from ._study import Study, check_names, map_tasks, markdown_table, module_main, presets, save_figure
 
 CONFIGS = ("P1", "P2", "P4", "F2")
 TASK_NAMES = ("focus", "suppress")
 PRESETS = presets(
-    dict(configs=list(CONFIGS), starts=48, first=12, ppw=12.0, image_size=64, actions=200),
+    dict(configs=list(CONFIGS), tasks=list(TASK_NAMES), starts=48, first=12, ppw=12.0, image_size=64, actions=200),
     smoke=dict(configs=["P1"], starts=3, first=2, ppw=8.0, image_size=16, actions=12),
     full=dict(starts=96, ppw=20.0, image_size=128),
 )
@@ -193,9 +193,7 @@ def starts_figure(starts: pd.DataFrame, path: Path) -> None:
     axes[0, 0].legend(fontsize=7)
     for ax in axes.ravel()[len(cells) :]:
         ax.axis("off")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save_figure(fig, path, dpi=100, tight=True)
 
 
 def render(page) -> str:
@@ -227,24 +225,20 @@ def render(page) -> str:
 
 
 def _options(ap) -> None:
-    ap.add_argument("--configs", nargs="+", default=None, help=f"subset of {list(CONFIGS)}")
-    ap.add_argument("--tasks", nargs="+", default=None, help=f"subset of {list(TASK_NAMES)}")
-    ap.add_argument("--starts", type=int, default=None, help="GBO starts per cell from test layouts 0..N-1")
     ap.add_argument(
         "--seed-layouts", nargs="*", type=Path, default=[], help="CSVs of further starts (config, task, state)"
     )
 
 
 def _configure(cfg: dict, args) -> None:
-    configs = checked(args.configs or cfg["configs"], CONFIGS, "configuration")
-    tasks = checked(args.tasks or TASK_NAMES, TASK_NAMES, "task")
-    starts = int(cfg["starts"] if args.starts is None else args.starts)
-    if starts < cfg["first"]:
+    check_names(cfg["configs"], CONFIGS, "configuration")
+    check_names(cfg["tasks"], TASK_NAMES, "task")
+    if cfg["starts"] < cfg["first"]:
         raise ValueError(
-            f"--starts must be at least the first {cfg['first']} test layouts the table used; got {starts}"
+            f"--starts must be at least the first {cfg['first']} test layouts the table used; got {cfg['starts']}"
         )
-    seed_layouts(args.seed_layouts, configs)  # each checked feasible, before the output folder is written
-    cfg.update(configs=configs, tasks=tasks, starts=starts, seed_layouts=[str(p) for p in args.seed_layouts])
+    seed_layouts(args.seed_layouts, cfg["configs"])  # each checked feasible, before the output folder is written
+    cfg["seed_layouts"] = [str(p) for p in args.seed_layouts]
 
 
 def _run(run) -> pd.DataFrame:
@@ -258,16 +252,8 @@ def _run(run) -> pd.DataFrame:
         if s["task"] in tasks:
             k = per_cell.setdefault((s["config"], s["task"]), 0)
             per_cell[s["config"], s["task"]] = k + 1
-            jobs.append(
-                dict(
-                    config=s["config"],
-                    task=s["task"],
-                    kind="seeded",
-                    index=k,
-                    initial=s["state"].tolist(),
-                    source=s["source"],
-                )
-            )
+            job = dict(config=s["config"], task=s["task"], kind="seeded", index=k)
+            jobs.append(dict(job, initial=s["state"].tolist(), source=s["source"]))
     jobs.sort(key=lambda j: {"P4": 0, "P2": 1, "F2": 2}.get(j["config"], 3))  # longest first
     _execute(out, jobs, args.workers)
     runs = pd.DataFrame([json.loads(_run_path(out, j).read_text()) for j in jobs])
@@ -293,6 +279,11 @@ STUDY = Study(
     ("optima.csv", "starts.csv", "starts.png"),
     options=_options,
     configure=_configure,
+    overrides=dict(
+        configs=f"subset of {list(CONFIGS)}",
+        tasks=f"subset of {list(TASK_NAMES)}",
+        starts="GBO starts per cell from test layouts 0..N-1",
+    ),
     workers="parallel GBO starts (joblib)",
     # each start's run file is keyed by its cell and index (a seeded one also checks its layout), and the
     # page holds the starts this run asks for: a resume may ask for more, or for other cells or seeds

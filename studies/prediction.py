@@ -48,7 +48,7 @@ import torch
 from learning.datasets import dataset_files, generate_dataset, read_episode
 from learning.train import TrainConfig, load_model, train
 
-from ._study import Study, markdown_table, module_main, presets
+from ._study import Study, figure, markdown_table, module_main, presets, save_figure
 from .report import save_table
 
 #: Each model's names: its colour and label in the figure, its row in the table and, for the models
@@ -67,46 +67,20 @@ LABELS = {
 METHODS = tuple(LABELS)
 PRESETS = presets(
     dict(
-        config="R",
-        train_episodes=96,
-        test_episodes=8,
-        actions=200,
-        image_size=64,
-        ppw=12.0,
-        horizon=20,
-        burn_in=6,
-        epochs=12,
-        steps_per_epoch=100,
-        batch=16,
-        model_preset="cpu",
-        lr=3e-3,
-        robot_encoder="mlp",
-        training_seeds=3,
+        config="R", train_episodes=96, test_episodes=8, actions=200, image_size=64, ppw=12.0, horizon=20, burn_in=6,
+        epochs=12, steps_per_epoch=100, batch=16, model_preset="cpu", lr=3e-3, robot_encoder="mlp", training_seeds=3,
     ),
+    # the burn-in is at most horizon - 1 in effect (learning.train.TrainConfig.scored_from); two training seeds:
+    # the seeds' plumbing is what the smoke run tests
     smoke=dict(
-        train_episodes=3,
-        test_episodes=1,
-        actions=24,
-        image_size=16,
-        ppw=8.0,
-        horizon=4,  # the burn-in, 6, is at most horizon - 1 in effect (learning.train.TrainConfig.scored_from)
-        epochs=1,
-        steps_per_epoch=2,
-        batch=4,
-        training_seeds=2,  # the seeds' plumbing is what the smoke run tests
+        train_episodes=3, test_episodes=1, actions=24, image_size=16, ppw=8.0, horizon=4, epochs=1, steps_per_epoch=2,
+        batch=4, training_seeds=2,
     ),
     full=dict(
-        train_episodes=400,
-        test_episodes=24,
-        image_size=128,
-        ppw=20.0,
-        epochs=40,
-        steps_per_epoch=400,
-        batch=32,
-        model_preset="paper",
-        lr=1e-3,
+        train_episodes=400, test_episodes=24, image_size=128, ppw=20.0, epochs=40, steps_per_epoch=400, batch=32,
+        model_preset="paper", lr=1e-3,
     ),
-)
+)  # fmt: skip
 # R's cylinders stay where they are and only their radii change: the robot encoder is the MLP of the
 # 18 radii (the README's Fig. 3 numbers were measured with it); the table's P and F models, whose
 # identical cylinders move, use the label-blind set encoder (learning.encoders).
@@ -219,9 +193,7 @@ def _figure(curves: dict, times, truth, errors: pd.DataFrame, out) -> None:
     seeds = errors.training_seed.nunique() if "training_seed" in errors else 1
     ax.set_title(f"mean +- std, {seeds} training seed(s) x {errors.seed.nunique()} held-out episodes", fontsize=9)
     ax.legend(fontsize=8, loc="upper right")
-    fig.tight_layout()
-    fig.savefig(out / "prediction.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "prediction.png", dpi=110, tight=True)
 
 
 def _options(ap) -> None:
@@ -235,24 +207,9 @@ def _options(ap) -> None:
         "into the same --out with --resume); a run without it evaluates every seed",
     )
     ap.add_argument("--threads", type=int, default=None, help="torch CPU threads of the training (default: torch's)")
-    ap.add_argument(
-        "--horizon",
-        type=int,
-        default=None,
-        help="actions per training window (default: the preset's 20, the protocol's; longer: a labelled extension)",
-    )
-    ap.add_argument(
-        "--burn-in",
-        type=int,
-        default=None,
-        help="actions after which a cold-started training window is scored (default: the preset's 6)",
-    )
 
 
 def _configure(cfg: dict, args) -> dict:
-    for key in ("horizon", "burn_in"):
-        if getattr(args, key) is not None:
-            cfg[key] = getattr(args, key)
     try:  # the training's own check of the windows
         TrainConfig(horizon=cfg["horizon"], burn_in=cfg["burn_in"])
     except ValueError as e:
@@ -273,21 +230,11 @@ def _run(run) -> pd.DataFrame:
     ]
     if args.training_seed is None:
         parts.append(("test", out / "data" / "test", cfg["test_episodes"], args.seed, "test"))
+    gen = dict(image_size=cfg["image_size"], points_per_wavelength=cfg["ppw"], actions=cfg["actions"], progress=True)
+    gen.update(workers=args.workers, scheduler=args.scheduler)
     for part, folder, n, seed, stream in parts:
         t = time.perf_counter()
-        generate_dataset(
-            cfg["config"],
-            folder,
-            n,
-            seed=seed,
-            image_size=cfg["image_size"],
-            points_per_wavelength=cfg["ppw"],
-            actions=cfg["actions"],
-            workers=args.workers,
-            scheduler=args.scheduler,
-            progress=True,
-            stream=stream,
-        )
+        generate_dataset(cfg["config"], folder, n, seed=seed, stream=stream, **gen)
         # the cost the files record (a resumed stage keeps the time it took when it ran)
         timings[f"dataset {part} (s)"] = json.loads((folder / "dataset.json").read_text()).get(
             "generation_wall_s", time.perf_counter() - t
@@ -404,7 +351,7 @@ def render(page) -> str:
         "Goals (95 % intervals over training seeds and held-out episodes; one training seed: over episodes only):",
         goals(df),
         f"Cost: {', '.join(f'{k} {v / 60:.1f} min' for k, v in meta.get('timings', {}).items())}.",
-        "![prediction](prediction.png)",
+        figure("prediction.png"),
         aside="; paper Fig. 3",
     )
 
@@ -418,6 +365,10 @@ STUDY = Study(
     ("prediction.csv", "prediction.png"),
     options=_options,
     configure=_configure,
+    overrides=dict(
+        horizon="actions per training window (default: the preset's 20, the protocol's; longer: a labelled extension)",
+        burn_in="actions after which a cold-started training window is scored (default: the preset's 6)",
+    ),
     workers="dataset generation processes",
 )
 main = STUDY.main

@@ -7,19 +7,7 @@ from __future__ import annotations
 import importlib
 
 #: Every study, by the name of its module under ``studies``.
-STUDIES = (
-    "demo",
-    "crossval",
-    "gbo",
-    "optimum",
-    "prediction",
-    "table1",
-    "landscape",
-    "ablation",
-    "broadband",
-    "lens",
-    "truncation",
-)
+STUDIES = tuple("demo crossval gbo optimum prediction table1 landscape ablation broadband lens truncation".split())
 
 
 def get(name: str):

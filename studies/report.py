@@ -104,13 +104,15 @@ def render(folder: Path) -> str:
     return get(name).results_page(folder)
 
 
-def publish(folder: Path, dest: Path, files: tuple[str, ...]) -> Path:
-    """Copy a results folder's page, its provenance and the ``files`` it is rendered from (and
-    its figures) to ``dest`` (the docs), checking first that the page renders from them."""
+def publish(folder: Path, dest: Path) -> Path:
+    """Copy a results folder's page, its provenance and the files it is rendered from (and its
+    figures: the study's ``result_files``) to ``dest`` (the docs), checking first that the page
+    renders from them."""
     folder, dest = Path(folder), Path(dest)
-    if render(folder) != (folder / "results.md").read_text():
+    if render(folder) != (folder / "results.md").read_text():  # also: the folder holds a page of a known study
         raise ValueError(f"{folder / 'results.md'} is not what its files render to: rerun the study")
+    meta = json.loads((folder / "results.json").read_text())
     dest.mkdir(parents=True, exist_ok=True)
-    for name in ("results.md", "results.json", *files):
+    for name in ("results.md", "results.json", *get(meta["study"]).result_files(meta)):
         shutil.copy2(folder / name, dest / name)
     return dest

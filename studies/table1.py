@@ -50,7 +50,7 @@ import pandas as pd
 from control.goal import SCORES
 from learning.model import DEFAULT_ROBOT_ENCODER
 
-from ._study import Study, checked, map_tasks, module_main, presets
+from ._study import Study, check_names, map_tasks, module_main, presets, save_figure
 from .models import SHIPPED, file_sha256, load_models, train_models
 from .optimum import SHIPPED as REFERENCE
 from .report import provenance, write_results
@@ -91,6 +91,8 @@ _TRAINING = dict(
 DESCENT = dict(episodes=192, seed=100, chains=8, tasks=["suppress", "focus"])
 _QUICK = dict(
     configs=list(CONFIGS),
+    tasks=list(TASK_NAMES),
+    methods=list(METHODS),
     seeds=1,
     training_seeds=3,
     optimum_starts=12,
@@ -108,28 +110,16 @@ _QUICK = dict(
 PRESETS = presets(
     _QUICK,
     smoke=dict(
-        configs=["P1"],
-        training_seeds=2,
-        optimum_starts=2,
-        optimum_reference=None,
-        actions=12,
-        ppw=8.0,
-        image_size=16,
-        models=None,
-        animate="P1",
-        data=dict(episodes=2, actions=12, policy="travel_hold"),
-        mpc=SMOKE_MPC,
+        configs=["P1"], training_seeds=2, optimum_starts=2, optimum_reference=None, actions=12, ppw=8.0, image_size=16,
+        models=None, animate="P1", data=dict(episodes=2, actions=12, policy="travel_hold"), mpc=SMOKE_MPC,
         training=dict(_TRAINING, horizon=4, epochs=1, steps_per_epoch=2, batch=4),
     ),
     full=dict(
-        seeds=12,
-        ppw=20.0,
-        image_size=128,
-        models=None,
+        seeds=12, ppw=20.0, image_size=128, models=None,
         data=dict(episodes=400, actions=200, policy="travel_hold", descent=DESCENT),
         training=dict(_TRAINING, preset="paper", epochs=40, steps_per_epoch=400, batch=32, lr=1e-3),
     ),
-)
+)  # fmt: skip
 FRAME_EVERY = 4  # actions between animation frames
 
 
@@ -396,9 +386,7 @@ def ratios_figure(df: pd.DataFrame, path: Path) -> None:
         ax.set_yscale("log")
         ax.set_title(f"{task}: mean / optimum")
     axes[0].legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save_figure(fig, path, dpi=100, tight=True)
 
 
 def _source(folder: Path) -> tuple[pd.DataFrame, dict]:
@@ -445,16 +433,6 @@ def rebase(run) -> pd.DataFrame:
 def _options(ap) -> None:
     from control.scenarios import STREAMS
 
-    ap.add_argument("--configs", nargs="+", default=None, help=f"subset of {list(CONFIGS)}")
-    ap.add_argument("--tasks", nargs="+", default=None, help=f"subset of {list(TASK_NAMES)}")
-    ap.add_argument("--methods", nargs="+", default=None, help=f"subset of {list(METHODS)}")
-    ap.add_argument("--seeds", type=int, default=None, help="runs per cell (test layouts 0..N-1; the protocol has 12)")
-    ap.add_argument(
-        "--training-seeds",
-        type=int,
-        default=None,
-        help="trained models per configuration and learned method (at least 3 in the protocol)",
-    )
     ap.add_argument(
         "--stream",
         default="test",
@@ -499,8 +477,8 @@ def _configure(cfg: dict, args) -> dict:
     if args.optimum_reference is not None:
         cfg["optimum_reference"] = None if args.optimum_reference == "none" else args.optimum_reference
     if cfg["optimum_reference"] is not None:
-        for c in args.configs or cfg["configs"]:
-            for t in args.tasks or TASK_NAMES:
+        for c in cfg["configs"]:
+            for t in cfg["tasks"]:
                 reference_row(cfg["optimum_reference"], c, t)  # every cell asked has its row, before any run
     if args.rebase is not None:
         if cfg["optimum_reference"] is None:
@@ -515,14 +493,10 @@ def _configure(cfg: dict, args) -> dict:
         cfg["mpc"] = {k: v for k, v in cfg["mpc"].items() if k != "goals"}
     elif args.goal_score != "steady":
         cfg["mpc"] = dict(cfg["mpc"], goals=dict(cfg["mpc"]["goals"], score=args.goal_score))
-    cfg.update(
-        configs=checked(args.configs or cfg["configs"], CONFIGS + ("R",), "configuration"),
-        tasks=checked(args.tasks or TASK_NAMES, TASK_NAMES, "task"),
-        methods=checked(args.methods or METHODS, METHODS, "method"),
-        stream=check_stream(args.stream),
-        seeds=int(cfg["seeds"] if args.seeds is None else args.seeds),
-        training_seeds=int(cfg["training_seeds"] if args.training_seeds is None else args.training_seeds),
-    )
+    check_names(cfg["configs"], CONFIGS + ("R",), "configuration")
+    check_names(cfg["tasks"], TASK_NAMES, "task")
+    check_names(cfg["methods"], METHODS, "method")
+    cfg["stream"] = check_stream(args.stream)
     for key in ("seeds", "training_seeds"):
         if cfg[key] < 1:
             raise ValueError(f"--{key.replace('_', '-')} must be at least 1; got {cfg[key]}")
@@ -592,33 +566,16 @@ def _run(run) -> pd.DataFrame:
     for config in configs:
         for task in tasks:
             for method in methods:
+                cell = dict(base, config=config, task=task, method=method)
                 if method == "optimum":
-                    jobs.append(
-                        dict(
-                            base,
-                            config=config,
-                            task=task,
-                            method=method,
-                            seed=0,
-                            starts=cfg["optimum_starts"],
-                            reference=cfg["optimum_reference"],
-                        )
-                    )
+                    jobs.append(dict(cell, seed=0, starts=cfg["optimum_starts"], reference=cfg["optimum_reference"]))
                     continue
                 # learned methods: every trained model of the configuration (the first training_seeds of them)
                 models = checkpoints[(config, method)][:training_seeds] if method in LEARNED else [(None, None, None)]
                 for k, path, sha in models:
+                    model = dict(training_seed=k, model=None if path is None else str(path), model_sha256=sha)
                     for seed in range(seeds):
-                        job = dict(
-                            base,
-                            config=config,
-                            task=task,
-                            method=method,
-                            seed=seed,
-                            training_seed=k,
-                            model=None if path is None else str(path),
-                            model_sha256=sha,
-                        )
+                        job = dict(cell, seed=seed, **model)
                         job["frames"] = (
                             config == cfg["animate"]
                             and task == "focus"
@@ -685,6 +642,13 @@ STUDY = Study(
     result_files,
     options=_options,
     configure=_configure,
+    overrides=dict(
+        configs=f"subset of {list(CONFIGS)}",
+        tasks=f"subset of {list(TASK_NAMES)}",
+        methods=f"subset of {list(METHODS)}",
+        seeds="runs per cell (test layouts 0..N-1; the protocol has 12)",
+        training_seeds="trained models per configuration and learned method (at least 3 in the protocol)",
+    ),
     workers="parallel runs (joblib)",
     # a run's file is keyed by its cell, method, training seed and layout (and checked against its model's
     # hash), and the table holds the runs this invocation asks for: a resume may add cells, methods or runs

@@ -22,6 +22,7 @@ __all__ = [
     "animation",
 ]
 
+from ._study import markdown_page, save_figure
 from .intervals import classify, ratio_interval
 
 LABELS = {"random": "Random", "node": "NODE-MPC", "aem": "AEM-MPC", "gbo": "GBO", "optimum": "GBO optimum"}
@@ -347,55 +348,39 @@ def results_page(df: pd.DataFrame, meta: dict) -> str:
     """
     from .report import provenance_line
 
-    summary = summarize(df)
-    lines = [
-        f"# Comparison table ({meta.get('preset')} preset)",
-        "",
+    summary, comparison = summarize(df), compare(df)
+    blocks = [
         provenance_line(meta) + _run_time(meta) + f" Layouts: {_runs(meta.get('runs'))} "
         f"of the `{meta.get('stream')}` stream, which no training dataset draws from; "
         f"{meta.get('training_seeds')} independently trained models per configuration and learned method; the "
         f"GBO optimum is the best of {meta.get('optimum_starts')} starts. Every number below is computed from "
         "`table1.csv` by `studies.table1_report.results_page`." + _reference_note(meta),
-        "",
         "## Steady-state metric",
-        "",
         paper_table(summary),
-        "",
     ]
-    seeds = seed_table(summary)
-    if seeds:
-        lines += [
+    if seed_table(summary):
+        blocks += [
             "## Spread over training seeds",
-            "",
             "Each learned method's mean over the runs, per training seed: the lowest and highest, and their "
             "sample std (Pa² m²).",
-            "",
-            seeds,
-            "",
+            seed_table(summary),
         ]
-    comparison = compare(df)
     if not comparison.empty:
-        lines += [
+        blocks += [
             "## AEM-MPC against NODE-MPC, paired",
-            "",
             "Ratio of the means over the pairs (same test layout, same training-seed index), with its 95 % "
             "interval: a bootstrap over the layouts and Student's t over the training seeds "
             "(`studies/intervals.py`); *better* or *worse* when the whole interval lies on one side of 1.",
-            "",
             compare_table(comparison),
-            "",
         ]
     if "aem" in set(df.method):
-        lines += [
+        blocks += [
             "## Goals",
-            "",
             "*met* / *missed*: the whole 95 % interval of the ratio lies on the goal's side / the "
             "other side; otherwise *not distinguishable*.",
-            "",
             goals(df),
-            "",
         ]
-    return "\n".join(lines)
+    return markdown_page(meta, "Comparison table", *blocks)
 
 
 def timeseries_figure(series: pd.DataFrame, path: Path, configs) -> None:
@@ -432,9 +417,7 @@ def timeseries_figure(series: pd.DataFrame, path: Path, configs) -> None:
             ax.set_ylabel(("E_focus" if task == "focus" else "E_sc") + " (Pa$^2$ m$^2$)")
             if i == 0 and j == 0:
                 ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110, tight=True)
 
 
 def animation(frames: dict, path: Path, title: str = "", fps: int = 6, every: int = 1) -> None:

@@ -33,7 +33,7 @@ import pandas as pd
 import scatter
 from scatter.truncation import default_orders
 
-from ._study import Study, markdown_table, module_main, presets
+from ._study import Study, figure, markdown_table, module_main, presets, save_figure
 from .report import save_table
 
 MEDIUM = scatter.Medium(1531.0, 1000.0)
@@ -215,11 +215,9 @@ def _run(run) -> pd.DataFrame:
     rows = []
     for i, name in enumerate(names):
         part = parts / f"case{i:02d}.json"
-        if args.resume and part.exists():
-            done = json.loads(part.read_text())
-            if done["case"] == name and done["tolerances"] == cfg["tolerances"]:
-                rows += done["rows"]
-                continue
+        if args.resume and part.exists():  # of this case and these tolerances: the frame refuses a resume with others
+            rows += json.loads(part.read_text())["rows"]
+            continue
         case_rows = run_case(name, *cases[name], cfg["tolerances"])
         part.write_text(json.dumps(dict(case=name, tolerances=cfg["tolerances"], rows=case_rows)))
         rows += case_rows
@@ -246,8 +244,7 @@ def _figure(table: pd.DataFrame, path: Path) -> None:
         ax.invert_xaxis()
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=6, loc="upper right")
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save_figure(fig, path, dpi=100)
 
 
 def render(page) -> str:
@@ -278,7 +275,7 @@ def render(page) -> str:
             "case | order_tol | orders | coefficients | TSCS | energy | gradient | worst / tol | one fewer: worst / tol",
             rows,
         ),
-        "![accuracy](accuracy.png)",
+        figure("accuracy.png"),
     )
 
 

@@ -66,11 +66,12 @@ def test_a_resume_may_extend_a_table_but_not_change_its_runs(tmp_path):
     gbo.prepare(["--smoke", "--out", out, "--resume", "--workers", "1"])  # the workers change no result
 
 
-def test_gbo_keeps_jobs_as_a_deprecated_spelling_of_workers(capsys):
-    parser = registry.get("gbo").parser()
-    assert parser.parse_args(["--out", "x", "--jobs", "3"]).workers == 3
+def test_gbo_keeps_jobs_as_a_deprecated_spelling_of_workers(tmp_path, capsys):
+    gbo = registry.get("gbo")
+    assert gbo.prepare(["--smoke", "--out", str(tmp_path / "a"), "--jobs", "3"]).args.workers == 3
     assert "--jobs is deprecated: use --workers" in capsys.readouterr().err
-    assert parser.parse_args(["--out", "x", "--workers", "3"]).workers == 3
+    assert gbo.prepare(["--smoke", "--out", str(tmp_path / "b"), "--workers", "3"]).args.workers == 3
+    assert "deprecated" not in capsys.readouterr().err
 
 
 def test_an_unknown_study_is_named_with_the_valid_ones(tmp_path):
