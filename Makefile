@@ -22,13 +22,14 @@ table: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/python -m studies demo --out results/demo
 
-# lint and format (ruff, configured in pyproject.toml), then the tests
+# lint and format (ruff), the layer contracts (import-linter; both configured in pyproject.toml), then the tests
 test: lint
 	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+	$(BIN)/lint-imports
 
 # headless Chromium for the report tests (tests/test_reports.py), from Debian where it is missing
 browser:

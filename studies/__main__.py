@@ -6,24 +6,10 @@ rendered from and its figures, into the docs (after checking that the page rende
 
 from __future__ import annotations
 
-import importlib
 import os
 import sys
 
-#: Study name -> module under ``studies`` whose ``main(argv)`` runs it.
-STUDIES = {
-    "demo": "demo",
-    "crossval": "crossval",
-    "gbo": "gbo",
-    "optimum": "optimum",
-    "prediction": "prediction",
-    "table1": "table1",
-    "landscape": "landscape",
-    "ablation": "ablation",
-    "broadband": "broadband",
-    "lens": "lens",
-    "truncation": "truncation",
-}
+from .registry import STUDIES, get
 
 
 def main(argv=None) -> int:
@@ -37,16 +23,17 @@ def main(argv=None) -> int:
         return _publish(rest)
     if name == "report":
         return _report(rest)
-    if name not in STUDIES:
-        print(f"unknown study {name!r}; valid studies are {sorted(STUDIES)}", file=sys.stderr)
+    try:
+        study = get(name)
+    except ValueError as err:  # an unknown name: the message lists the valid ones
+        print(err, file=sys.stderr)
         return 2
-    importlib.import_module(f"studies.{STUDIES[name]}").main(rest)
+    study.main(rest)
     return 0
 
 
 def _publish(argv) -> int:
     import argparse
-    import json
     from pathlib import Path
 
     from .report import publish
@@ -55,15 +42,11 @@ def _publish(argv) -> int:
     ap.add_argument("results", type=Path, help="a study's output folder (with results.md and results.json)")
     ap.add_argument("dest", type=Path, help="the docs folder to write, e.g. docs/results/table1")
     args = ap.parse_args(argv)
-    meta_path = args.results / "results.json"
-    if not meta_path.exists():
-        print(f"{meta_path} not found: {args.results} holds no study results page", file=sys.stderr)
+    try:
+        print(publish(args.results, args.dest))
+    except (FileNotFoundError, ValueError) as err:  # no page there, or one that its files do not render to
+        print(err, file=sys.stderr)
         return 2
-    from .report import result_files
-
-    meta = json.loads(meta_path.read_text())
-    files = result_files(importlib.import_module(f"studies.{STUDIES[meta['study']]}"), meta)
-    print(publish(args.results, args.dest, files))
     return 0
 
 

@@ -13,23 +13,20 @@ with its slope. Writes ``crossval.csv`` / ``.md`` (tidy: config, task, method, s
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from scipy import special
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-from scipy import special  # noqa: E402
+import scatter
+from control.scenarios import WORLD
+from scatter._area_rule import fluid_energy  # the area rule: the independent reference
+from scatter.fdtd import GaussianSource, Grid, Simulation
+from scatter.fdtd.incident import IncidentField
 
-import scatter  # noqa: E402
-from control.scenarios import WORLD  # noqa: E402
-from scatter._area_rule import fluid_energy  # noqa: E402  (the area rule: the independent reference)
-from scatter.fdtd import GaussianSource, Grid, Simulation  # noqa: E402
-from scatter.fdtd.incident import IncidentField  # noqa: E402
-
-from .report import prepare_output, provenance, save_table, study_parser, write_results  # noqa: E402
+from ._study import Study, figure, markdown_table, module_main, presets, save_figure
+from .report import save_table
 
 
 def _layouts():
@@ -45,36 +42,18 @@ def _layouts():
     }
 
 
-PRESETS = {
-    # layouts, domain half width, source, resolutions of the convergence study, its domain
-    "smoke": dict(
-        cases=["one penetrable"],
-        half_width=6.0,
-        source=(-3.0, 0.0),
-        ppw=10.0,
-        convergence=[8.0, 10.0],
-        convergence_half_width=5.0,
-        energy=False,
+# layouts, domain half width, source, resolutions of the convergence study, its domain
+PRESETS = presets(
+    dict(
+        cases=list(_layouts()), half_width=15.0, source=WORLD.source_position, ppw=20.0,
+        convergence=[10.0, 14.0, 20.0, 28.0], convergence_half_width=6.0, energy=True,
     ),
-    "quick": dict(
-        cases=list(_layouts()),
-        half_width=15.0,
-        source=WORLD.source_position,
-        ppw=20.0,
-        convergence=[10.0, 14.0, 20.0, 28.0],
-        convergence_half_width=6.0,
-        energy=True,
+    smoke=dict(
+        cases=["one penetrable"], half_width=6.0, source=(-3.0, 0.0), ppw=10.0, convergence=[8.0, 10.0],
+        convergence_half_width=5.0, energy=False,
     ),
-    "full": dict(
-        cases=list(_layouts()),
-        half_width=15.0,
-        source=WORLD.source_position,
-        ppw=20.0,
-        convergence=[10.0, 14.0, 20.0, 28.0, 40.0],
-        convergence_half_width=15.0,
-        energy=True,
-    ),
-}
+    full=dict(convergence=[10.0, 14.0, 20.0, 28.0, 40.0], convergence_half_width=15.0),
+)  # fmt: skip
 
 
 def _line_source(position):
@@ -97,16 +76,22 @@ def _field_error(fd, tm):
     return float(err), ref.reshape(fd.scattered_field.shape)
 
 
-def main(argv=None) -> pd.DataFrame:
-    started = time.perf_counter()
-    args = study_parser(__doc__).parse_args(argv)
-    cfg = PRESETS[args.preset]
-    out = prepare_output(args.out, dict(study="crossval", preset=args.preset, seed=args.seed, **cfg), args.resume)
+def _fdtd(cyl, src, ppw, half_width, incident):
+    options = dict(points_per_wavelength=ppw, half_width=half_width, incident=incident)
+    return scatter.solve(cyl, src, WORLD.frequency, WORLD.medium, method="fdtd", **options)
+
+
+def _run(run) -> pd.DataFrame:
+    args, cfg, out = run.args, run.cfg, run.out
     layouts = _layouts()
     rows = []
     maps = {}
     grid, gsrc, inc = _incident(cfg["ppw"], cfg["half_width"], cfg["source"])
     src = _line_source(cfg["source"])
+
+    def row(config, metric, quantity, limit, task="crossval", ppw=grid.points_per_wavelength, **extra):
+        tidy = dict(config=config, task=task, method="fdtd", seed=args.seed, metric=metric, quantity=quantity)
+        rows.append(dict(tidy, limit=limit, ppw=ppw, **extra))
 
     x = grid.omega_centers
     xx, yy = np.meshgrid(x, x)
@@ -114,50 +99,17 @@ def main(argv=None) -> pd.DataFrame:
     free = WORLD.line_strength * 0.25j * special.hankel1(0, WORLD.wavenumber * r)
     ann = (r > 2.0) & (r < 0.8 * cfg["half_width"] + abs(cfg["source"][0]) / 2)
     free_err = float(np.linalg.norm((inc.amplitude - free)[ann]) / np.linalg.norm(free[ann]))
-    rows.append(
-        dict(
-            config="free field",
-            task="crossval",
-            method="fdtd",
-            seed=args.seed,
-            metric=free_err,
-            quantity="incident field rel. L2 (annulus)",
-            limit=0.005,
-            ppw=grid.points_per_wavelength,
-        )
-    )
+    row("free field", free_err, "incident field rel. L2 (annulus)", 0.005)
 
     for name in cfg["cases"]:
         cyl, limit = layouts[name]
         t0 = time.perf_counter()
-        fd = scatter.solve(
-            cyl,
-            src,
-            WORLD.frequency,
-            WORLD.medium,
-            method="fdtd",
-            points_per_wavelength=cfg["ppw"],
-            half_width=cfg["half_width"],
-            incident=inc,
-        )
+        fd = _fdtd(cyl, src, cfg["ppw"], cfg["half_width"], inc)
         wall = time.perf_counter() - t0
         tm = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium)
         err, ref = _field_error(fd, tm)
         maps[name] = (fd, ref, cyl)
-        rows.append(
-            dict(
-                config=name,
-                task="crossval",
-                method="fdtd",
-                seed=args.seed,
-                metric=err,
-                quantity="scattered field rel. L2",
-                limit=limit,
-                ppw=grid.points_per_wavelength,
-                wall_s=wall,
-                steps=fd.steps,
-            )
-        )
+        row(name, err, "scattered field rel. L2", limit, wall_s=wall, steps=fd.steps)
         print(f"{name}: scattered-field error {err:.4f} (limit {limit}) in {wall:.1f} s")
 
     if cfg["energy"]:
@@ -168,20 +120,7 @@ def main(argv=None) -> pd.DataFrame:
         tm = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium)
         ref = fluid_energy(tm, cfg["half_width"], WORLD.wavelength / 30)
         mean = float(e.scattered[window].mean())
-        rows.append(
-            dict(
-                config="two penetrable",
-                task="crossval",
-                method="fdtd",
-                seed=args.seed,
-                metric=abs(mean / ref - 1),
-                quantity="E_sc time mean vs (1/2) int |P_sc|^2",
-                limit=0.02,
-                ppw=grid.points_per_wavelength,
-                fdtd=mean,
-                tmatrix=ref,
-            )
-        )
+        row("two penetrable", abs(mean / ref - 1), "E_sc time mean vs (1/2) int |P_sc|^2", 0.02, fdtd=mean, tmatrix=ref)
         print(f"E_sc mean over {WORLD.steady_window} s: FDTD {mean:.4f}, T-matrix {ref:.4f}")
 
     conv = []
@@ -191,49 +130,22 @@ def main(argv=None) -> pd.DataFrame:
     tm = scatter.solve(cyl, csrc, WORLD.frequency, WORLD.medium)
     for ppw in cfg["convergence"]:
         g2, _, inc2 = _incident(ppw, cfg["convergence_half_width"], position)
-        fd = scatter.solve(
-            cyl,
-            csrc,
-            WORLD.frequency,
-            WORLD.medium,
-            method="fdtd",
-            points_per_wavelength=ppw,
-            half_width=cfg["convergence_half_width"],
-            incident=inc2,
-        )
+        fd = _fdtd(cyl, csrc, ppw, cfg["convergence_half_width"], inc2)
         conv.append(dict(ppw=g2.points_per_wavelength, dx_m=g2.dx, error=_field_error(fd, tm)[0]))
     conv = pd.DataFrame(conv)
     slope = float(-np.polyfit(np.log(conv.ppw), np.log(conv.error), 1)[0]) if len(conv) > 1 else float("nan")
-    rows.append(
-        dict(
-            config="one penetrable",
-            task="convergence",
-            method="fdtd",
-            seed=args.seed,
-            metric=slope,
-            quantity="error slope vs points per wavelength",
-            limit=None,
-            ppw=None,
-        )
-    )
+    row("one penetrable", slope, "error slope vs points per wavelength", None, task="convergence", ppw=None)
 
     table = pd.DataFrame(rows)
     print(save_table(table, out, "crossval"))
     print(save_table(conv, out, "convergence"))
     _figure(maps, conv, slope, out / "fields.png")
     _write_fields(maps, cfg["source"], out / "fields.nc")
-    write_results(
-        out,
-        provenance(
-            "crossval",
-            args.preset,
-            argv,
-            started,
-            ppw=float(grid.points_per_wavelength),
-            dx=float(grid.dx),
-            half_width=cfg["half_width"],
-            source=list(cfg["source"]),
-        ),
+    run.write_results(
+        ppw=float(grid.points_per_wavelength),
+        dx=float(grid.dx),
+        half_width=cfg["half_width"],
+        source=list(cfg["source"]),
     )
     print(f"\nwrote {out / 'fields.png'}")
     return table
@@ -262,49 +174,31 @@ def _write_fields(maps, source, path) -> None:
     write_fields(ds, path)
 
 
-#: The files the results page is rendered from, and its figures.
-RESULT_FILES = ("crossval.csv", "convergence.csv", "fields.png", "convergence.png")
-
-
-def render(folder) -> str:
+def render(page) -> str:
     """The results page of a cross-validation folder, from its CSVs and ``results.json``."""
-    import json
-
-    from .report import provenance_line
-
-    folder = Path(folder)
-    meta = json.loads((folder / "results.json").read_text())
-    t = pd.read_csv(folder / "crossval.csv")
-    conv = pd.read_csv(folder / "convergence.csv")
-    rows = [
-        f"| {r.config} | {r.quantity} | {100 * r.metric:.3g} % | {100 * r.limit:g} % | "
-        f"{'yes' if r.metric <= r.limit else '**no**'} |"
-        for r in t[t.task == "crossval"].itertuples()
-    ]
+    meta, t, conv = page.meta, page.csv("crossval.csv"), page.csv("convergence.csv")
     slope = t[t.task == "convergence"].metric
     conv_text = ", ".join(f"{100 * r.error:.2g} % at {r.ppw:.0f}" for r in conv.itertuples())
-    return "\n".join(
-        [
-            f"# Cross-validation: FDTD against the T-matrix ({meta['preset']} preset)",
-            "",
-            provenance_line(meta)
-            + f" FDTD grid: {meta['ppw']:.1f} points per wavelength (dx = {100 * meta['dx']:.2f} cm), "
+    return page.markdown(
+        "Cross-validation: FDTD against the T-matrix",
+        page.provenance(
+            f" FDTD grid: {meta['ppw']:.1f} points per wavelength (dx = {100 * meta['dx']:.2f} cm), "
             f"Omega = [-{meta['half_width']:g}, {meta['half_width']:g}]^2 m, source at ({meta['source'][0]:g}, "
             f"{meta['source'][1]:g}) m; relative L2 errors of the scattered field over the fluid cells of Omega; "
-            "computed from `crossval.csv` and `convergence.csv` by `studies.crossval.render`.",
-            "",
-            "| case | quantity | FDTD vs T-matrix | limit | within |",
-            "| --- | --- | --- | --- | --- |",
-            *rows,
-            "",
-            f"Convergence (one penetrable cylinder, reduced domain): {conv_text} points per wavelength"
-            + (f", slope {float(slope.iloc[0]):.2f}." if len(slope) else "."),
-            "",
-            "![fields](fields.png)",
-            "",
-            "![convergence](convergence.png)",
-            "",
-        ]
+            "computed from `crossval.csv` and `convergence.csv` by `studies.crossval.render`."
+        ),
+        markdown_table(
+            "case | quantity | FDTD vs T-matrix | limit | within",
+            (
+                f"{r.config} | {r.quantity} | {100 * r.metric:.3g} % | {100 * r.limit:g} % | "
+                f"{'yes' if r.metric <= r.limit else '**no**'}"
+                for r in t[t.task == "crossval"].itertuples()
+            ),
+        ),
+        f"Convergence (one penetrable cylinder, reduced domain): {conv_text} points per wavelength"
+        + (f", slope {float(slope.iloc[0]):.2f}." if len(slope) else "."),
+        figure("fields.png"),
+        figure("convergence.png"),
     )
 
 
@@ -332,13 +226,20 @@ def _figure(maps, conv, slope, path):
             for c, a in zip(cyl.centers, cyl.radii):
                 ax.add_patch(plt.Circle(c, a, fill=False, color="k", lw=0.8))
             fig.colorbar(im, ax=ax, shrink=0.8)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    save_figure(fig, path, dpi=90)
     fig, ax = plt.subplots(figsize=(5, 4))
     ax.loglog(conv.ppw, conv.error, "o-")
     ax.set_xlabel("points per wavelength")
     ax.set_ylabel("scattered-field relative L2 error")
     ax.set_title(f"FDTD vs T-matrix, slope {slope:.2f}")
     ax.grid(True, which="both", alpha=0.3)
-    fig.savefig(path.with_name("convergence.png"), dpi=100, bbox_inches="tight")
-    plt.close(fig)
+    save_figure(fig, path.with_name("convergence.png"), dpi=100, bbox_inches="tight")
+
+
+STUDY = Study(
+    "crossval", __doc__, PRESETS, _run, render, ("crossval.csv", "convergence.csv", "fields.png", "convergence.png")
+)
+main = STUDY.main
+
+if __name__ == "__main__":
+    module_main(__spec__)

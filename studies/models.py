@@ -25,11 +25,13 @@ from pathlib import Path
 
 import numpy as np
 
-from common.provenance import commit, versions
+from common.provenance import commit, portable, versions
 from learning.checkpoints import load_model, read_checkpoint, save_checkpoint, slim_checkpoint
 from learning.generation import generate_dataset
 from learning.model import DEFAULT_ROBOT_ENCODER, LATEST_ARCHITECTURE
 from learning.training import train
+
+from ._study import map_tasks
 
 __all__ = [
     "SHIPPED",
@@ -117,18 +119,19 @@ def export_models(runs: dict, dest, notes: str | None = None) -> Path:
     }
     for (config, name, tseed), (folder, data) in sorted(runs.items()):
         ck = read_checkpoint(Path(folder) / "best.pt")
-        slim = slim_checkpoint(ck)
+        # the records committed with a model name no folder of the machine: paths relative to here
+        slim = dict(slim_checkpoint(ck), config=portable(ck["config"]), spec=portable(ck["spec"]))
         key = model_key(config, name, tseed)
         path = dest / config / f"{name}-seed{int(tseed)}.pt"
         path.parent.mkdir(parents=True, exist_ok=True)
         save_checkpoint(path, slim)
         folders = [Path(d) for d in data] if isinstance(data, (list, tuple)) else [Path(data)]
-        spec = json.loads((folders[0] / "dataset.json").read_text())
+        spec = portable(json.loads((folders[0] / "dataset.json").read_text()))
         joined = [
-            {k: v for k, v in json.loads((f / "dataset.json").read_text()).items() if k != "versions"}
+            {k: v for k, v in portable(json.loads((f / "dataset.json").read_text())).items() if k != "versions"}
             for f in folders[1:]
         ]
-        training = dict(ck["config"])
+        training = dict(slim["config"])
         training.setdefault("architecture", slim["architecture"])  # runs written before TrainConfig held it
         for k in ("train_episodes", "val_episodes"):
             training.pop(k, None)
@@ -316,23 +319,13 @@ def train_models(
         workers: dataset workers, and models trained at a time on the CPU (one thread each).
     """
     out = Path(out)
+    grid = dict(
+        image_size=data["image_size"], points_per_wavelength=data["points_per_wavelength"], actions=data.get("actions")
+    )
+    gen = dict(grid, workers=workers, scheduler=scheduler, progress=progress, stream="train")
 
     def dataset(config, folder, episodes, seed, policy, options=None) -> Path:
-        generate_dataset(
-            config,
-            folder,
-            episodes,
-            seed=int(seed),
-            image_size=data["image_size"],
-            points_per_wavelength=data["points_per_wavelength"],
-            actions=data.get("actions"),
-            workers=workers,
-            scheduler=scheduler,
-            progress=progress,
-            stream="train",
-            policy=policy,
-            policy_options=options,
-        )
+        generate_dataset(config, folder, episodes, seed=int(seed), policy=policy, policy_options=options, **gen)
         return folder
 
     runs = {}
@@ -349,16 +342,12 @@ def train_models(
             for name in names:
                 runs[(config, name, int(k))] = (out / "training" / config / name / f"seed{int(k)}", [own, *shared])
     jobs = sorted(runs.items(), key=lambda kv: kv[0][1] != "node")  # NODE trains slowest: first
-    if workers > 1 and device == "cpu" and len(jobs) > 1:
-        from joblib import Parallel, delayed
-
-        Parallel(n_jobs=workers)(
-            delayed(_train_one)(folder, run, name, training, k, device, False, 1)
-            for (config, name, k), (run, folder) in jobs
-        )
-    else:
-        for (config, name, k), (run, folder) in jobs:
-            _train_one(folder, run, name, training, k, device, progress, None)
+    parallel = workers > 1 and device == "cpu" and len(jobs) > 1  # side by side, one thread each, no bars
+    fits = [
+        (datasets, run, name, training, k, device, progress and not parallel, 1 if parallel else None)
+        for (_, name, k), (run, datasets) in jobs
+    ]
+    list(map_tasks(lambda job: _train_one(*job), fits, workers if parallel else 1))
     dest = out / "models"
     if dest.exists():
         shutil.rmtree(dest)

@@ -28,8 +28,8 @@ def test_demo_smoke(tmp_path):
 def test_unknown_study_is_refused(capsys):
     assert cli.main(["nonesuch", "--out", "x"]) == 2
     assert (
-        "valid studies are ['ablation', 'broadband', 'crossval', 'demo', 'gbo', 'landscape', 'lens', 'optimum', "
-        "'prediction', 'table1', 'truncation']" in capsys.readouterr().err
+        "valid studies are ['ablation', 'active_rounds', 'broadband', 'crossval', 'demo', 'gbo', 'goal_search', "
+        "'landscape', 'lens', 'optimum', 'prediction', 'table1', 'truncation']" in capsys.readouterr().err
     )
 
 
@@ -123,6 +123,58 @@ def test_landscape_smoke(tmp_path):
     assert (tmp_path / "land" / "landscape.png").stat().st_size > 0
     assert "landscape.csv" in (tmp_path / "land" / "report.html").read_text()  # the study's HTML report
     assert render(tmp_path / "land") == (tmp_path / "land" / "results.md").read_text()
+
+
+def test_goal_search_smoke(tmp_path):
+    """The goal-search diagnosis on the shipped P1 models: one search row per task, model, training seed
+    and start layout, one ranking row per task, model and seed; no uniform layout beats the reference
+    optimum of suppression (the best of many GBO starts) and none out-focuses it; the page renders from
+    its files and names no folder of the machine."""
+    from studies import goal_search
+
+    out = tmp_path / "gs"
+    search = goal_search.main(["--smoke", "--out", str(out), "--workers", "1"])
+    ranking = pd.read_csv(out / "ranking.csv")
+    seeds = search.training_seed.nunique()
+    assert seeds >= 3 and len(search) == 2 * 2 * seeds * goal_search.PRESETS["smoke"]["layouts"]
+    assert len(ranking) == 2 * 2 * seeds and (ranking.samples == goal_search.PRESETS["smoke"]["ranking"]).all()
+    assert (ranking.true_better_than_opt == 0).all()  # the truth ranks the reference first
+    sup, foc = ranking[ranking.task == "suppress"], ranking[ranking.task == "focus"]
+    assert (sup.true_best_over_opt >= 1).all() and (foc.true_best_over_opt <= 1).all()
+    assert ranking.pred_better_than_opt.between(0, 1).all()
+    assert (search[["true_over_opt", "start_over_opt", "pred_over_true"]] > 0).all().all()
+    assert (search.moves >= 0).all() and (search.moves <= goal_search.PRESETS["smoke"]["searches"]).all()
+    command = json.loads((out / "results.json").read_text())["command"].split()
+    assert render(out) == (out / "results.md").read_text()
+    assert not Path(command[command.index("--out") + 1]).is_absolute()  # no folder of the machine in the page
+
+
+def test_active_rounds_smoke(tmp_path):
+    """One active round of a shipped P1 model: its own data generated again from its manifest entry
+    (the first episode of each of its datasets), a goal-path round from the model, the fine-tuning and
+    its control started from the base model's weights, and every variant scored from the same
+    validation layouts."""
+    import torch
+
+    from studies import active_rounds
+
+    out = tmp_path / "ar"
+    scores = active_rounds.main(["--smoke", "--out", str(out), "--workers", "1"])
+    assert set(scores.variant) == {"base", "active1", "same_data1"} and set(scores.task) == {"suppress", "focus"}
+    assert (scores.true_over_opt > 0).all()
+    entry = json.loads((active_rounds.SHIPPED / "quick" / "MANIFEST.json").read_text())["models"]["P1/aem/seed0"]
+    for spec in [entry["dataset"], *entry.get("joined", [])]:
+        mine = json.loads((active_rounds._own_folder(out, spec) / "dataset.json").read_text())
+        assert mine["episodes"] == 1 and all(mine[k] == spec[k] for k in ("config", "seed", "policy", "stream", "dt"))
+    round1 = json.loads((out / "data" / "P1" / "aem" / "seed0" / "round1" / "dataset.json").read_text())
+    assert round1["policy"] == "goal_path" and round1["seed"] == 2100 and round1["stream"] == "train"
+    for label in ("active1", "same_data1"):
+        config = json.loads((out / "training" / "P1" / "aem" / "seed0" / label / "config.json").read_text())
+        assert config["init_from"].endswith("aem-seed0.pt") and config["epochs"] == 1
+        assert len(config["data"]) == (3 if label == "active1" else 2)  # own sets (+ the round's)
+    trained = torch.load(out / "training" / "P1" / "aem" / "seed0" / "active1" / "best.pt", weights_only=False)
+    assert trained["model"] == "aem"
+    assert render(out) == (out / "results.md").read_text()
 
 
 def test_ablation_smoke(tmp_path):
