@@ -46,12 +46,14 @@ sol = scatter.solve(cyl, src, 1000.0, medium)
 sigma, dc, dr = scatter.tscs_gradient(sol)
 total = time.perf_counter() - t
 system = sol.system
+from scatter.iterative import PRODUCTS  # after the timing: loaded by the solve where it runs GMRES
+PRODUCT_NAMES = {cls: name for name, cls in PRODUCTS.items()}
 orders = system.orders
 its = sol.iterations or {}
 print(json.dumps(dict(M=m, status="ok", total_s=total, import_and_setup_s=t - t0, tscs_m=sigma,
                       order_min=int(orders.min()), order_max=int(orders.max()), unknowns=int(system.flat.size),
-                      method=system.method, product=("fmm" if getattr(system, "fmm", None) is not None else
-                                                     "direct" if system.method == "iterative" else ""),
+                      method=system.method, product=(PRODUCT_NAMES[type(system.product)] if system.method == "iterative"
+                                                     else ""),
                       iterations=its.get("solve"), adjoint_iterations=its.get("adjoint 1"),
                       timings=system.timings,
                       peak_rss_gb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20)))

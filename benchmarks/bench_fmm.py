@@ -39,14 +39,14 @@ def case(m: int, order: int, iprecs=(1,)) -> dict:
     from scipy import special
 
     from scatter._fmm import FMMProduct
-    from scatter._translation_kernels import translate
-    from scatter.iterative import DEFAULT_RTOL, _pair_hankels
+    from scatter._translation_kernels import pair_hankels, translate
+    from scatter.iterative import DEFAULT_RTOL
 
     k = 2 * np.pi * 1000.0 / 1531.0
     side = int(np.ceil(np.sqrt(m)))
     x = np.arange(side) * 1.0
     centers = np.stack(np.meshgrid(x, x), axis=-1).reshape(-1, 2)[:m]
-    h01 = _pair_hankels(centers, k)
+    h01 = pair_hankels(centers, k)
     rng = np.random.default_rng(0)
     n = np.arange(-order, order + 1)
     b = rng.standard_normal((m, 2 * order + 1)) + 1j * rng.standard_normal((m, 2 * order + 1))

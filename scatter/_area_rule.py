@@ -20,9 +20,9 @@ import numpy as np
 from .cylinders import Cylinders
 from .expansion import outgoing_adjoint, outgoing_field
 from .gradients import _weights, gradient_from_projections
-from .multiple import ScatteringSystem
 from .solution import Solution
 from .solvers import solve
+from .system import System
 
 __all__ = ["fluid_quadrature", "fluid_energy", "energy_gradient", "moving_boundary_terms", "energy_and_gradient"]
 
@@ -104,7 +104,7 @@ def energy_gradient(solution: Solution, points, weights=None):
     """``(J, dJ_dcenters (M, 2), dJ_dradii (M,))`` of ``J = sum_p w_p |u_sc(x_p)|^2`` at fixed points
     for a solved layout, reusing its factorization (one adjoint solve). See :func:`energy_and_gradient`."""
     pts, w = _weights(points, weights)
-    system: ScatteringSystem = solution.system
+    system: System = solution.system
     centers, k, nmax = system.cylinders.centers, system.k, system.nmax
     system.cylinders.require_outside(pts, "energy quadrature points")
     orders = system.orders

@@ -44,7 +44,7 @@ import numpy as np
 from numba import njit, prange
 from scipy import special
 
-from ._translation_kernels import recur_waves, wave_scratch
+from ._translation_kernels import block_hankels, recur_waves, wave_scratch
 from .bessel import hankel_orders, outgoing_waves, regular_waves
 
 __all__ = ["FMMProduct", "LEAF_CYLINDERS"]
@@ -218,7 +218,8 @@ class _Level:
 
 class FMMProduct:
     """The translation product ``S x`` (and ``S^H x``) of :func:`scatter._translation_kernels.translate`
-    by the fast multipole method (module docstring); built once per layout and wavenumber.
+    by the fast multipole method (module docstring); built once per layout and wavenumber. A product
+    of :data:`scatter.iterative.PRODUCTS`.
 
     Args:
         centers: (M, 2) m; radii: (M,) m; k: wavenumber (rad/m), real; nmax: the highest order of
@@ -403,3 +404,24 @@ class FMMProduct:
         far = np.zeros((len(self.centers), 2 * nout + 1), dtype=np.complex128)
         _toeplitz(far, nout, nout, local[depth], pd, pd, *self.l2p_lists, self.l2p, self.qmax)
         return y + far
+
+    def translation_gradient(self, mu: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """The centre gradient's translation term (:func:`scatter._translation_kernels.translation_gradient`)
+        from two products with one order more: since ``grad h_q`` holds ``h_{q -+ 1}`` and
+        ``h_{m-n-1} = h_{m-(n+1)}``, the row part is ``sum_n mu_{jn} (y_{j,n+1} -+ y_{j,n-1})`` with
+        ``y = S b``, and the column part ``sum_m b_{jm} (z_{j,m-1} -+ z_{j,m+1})`` with
+        ``z = S^T mu = conj(S^H conj(mu))`` (``(S_lj)_{nm} = h_{m-n}(c_l - c_j)``)."""
+        nmax, k = self.nmax, self.k
+        y = self.apply(b, False, nout=nmax + 1)
+        z = np.conj(self.apply(np.conj(mu), True, nout=nmax + 1))
+        up, down = y[:, 2:], y[:, :-2]  # y_{n+1}, y_{n-1} for n = -nmax..nmax
+        zl, zh = z[:, :-2], z[:, 2:]  # z_{m-1}, z_{m+1}
+        gx = np.sum(mu * (up - down), axis=1) - np.sum(b * (zl - zh), axis=1)
+        gy = np.sum(mu * (up + down), axis=1) - np.sum(b * (zl + zh), axis=1)
+        return np.stack([0.5 * k * gx, 0.5j * k * gy], axis=1)
+
+    def pair_hankels(self, rows: np.ndarray | None = None, cols: np.ndarray | None = None) -> np.ndarray:
+        """``H_0, H_1`` of the pairs between ``rows`` and ``cols`` (None: every cylinder), computed
+        for the asking block: the product keeps no ``M x M`` table."""
+        every = np.arange(len(self.centers))
+        return block_hankels(self.centers, every if rows is None else rows, every if cols is None else cols, self.k)

@@ -1,5 +1,6 @@
 """Compiled loops of :mod:`scatter.iterative`: Graf translations between every pair of cylinders,
-computed on the fly, so that the ``M x M`` blocks of the Foldy-Lax matrix are never stored.
+computed on the fly, so that the ``M x M`` blocks of the Foldy-Lax matrix are never stored; and
+:class:`DirectProduct`, the iterative solver's product made of them.
 
 Per ordered pair ``(j, l)`` the outgoing waves ``h_q(c_j - c_l) = H_q(k r) e^{i q phi}`` come from
 the upward recurrence of ``H_q`` (DLMF 10.6.1, as in :func:`scatter.bessel.hankel_orders`: stable
@@ -13,6 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit, prange
+
+from .bessel import hankel_orders
 
 #: LLVM may reorder the sums of the translation product (vectorized; the result changes by rounding,
 #: ~1e-15 relative, measured): no other fast-math licence (NaN and infinity keep their meaning).
@@ -292,3 +295,56 @@ def translation_gradient(centers, h01, k, nmax, mu, b, chunks):
     out[:, 0] *= 0.5 * k
     out[:, 1] *= 0.5j * k
     return out
+
+
+def pair_hankels(centers: np.ndarray, k: float) -> np.ndarray:
+    """(M, M, 2) ``H_0, H_1`` of ``k |c_j - c_l|`` (Cephes via scipy; the diagonal left at 0)."""
+    m = len(centers)
+    out = np.zeros((m, m, 2), dtype=np.complex128)
+    i, j = np.triu_indices(m, 1)
+    h = hankel_orders(k * np.hypot(*(centers[i] - centers[j]).T), 1)
+    out[i, j] = out[j, i] = h
+    return out
+
+
+def block_hankels(centers: np.ndarray, rows: np.ndarray, cols: np.ndarray, k: float) -> np.ndarray:
+    """(len(rows), len(cols), 2) ``H_0, H_1`` of ``k |c_rows - c_cols|`` (a cylinder with itself: 0)."""
+    z = k * np.hypot(*(centers[rows][:, None, :] - centers[cols][None, :, :]).transpose(2, 0, 1))
+    same = z == 0.0
+    out = hankel_orders(np.where(same, 1.0, z), 1)
+    out[same] = 0.0
+    return out
+
+
+class DirectProduct:
+    """The translation product ``S x`` (and ``S^H x``) summed over every pair by :func:`translate`,
+    from a table of every pair's ``H_0, H_1`` (``O(M^2)`` numbers, ``O(M^2 N^2)`` work per product;
+    exact to rounding). A product of :data:`scatter.iterative.PRODUCTS`.
+
+    Args:
+        centers: (M, 2) m; radii: (M,) m (unused: the pair sum needs no boxes); k: wavenumber
+            (rad/m); nmax: the highest order of the vectors it is applied to; tol: unused (exact).
+    """
+
+    def __init__(self, centers, radii, k: float, nmax: int, tol: float):
+        self.centers, self.k, self.nmax = centers, k, int(nmax)
+        self.h01 = pair_hankels(centers, k)
+
+    def apply(self, x: np.ndarray, adjoint: bool = False, low: int | None = None) -> np.ndarray:
+        """``S x`` (or ``S^H x``) for padded ``x`` (M, 2 nmax + 1) whose orders above ``low`` are zero."""
+        low = self.nmax if low is None else int(low)
+        if not 0 <= low <= self.nmax:  # the compiled loop does not check its bounds
+            raise ValueError(f"low must be an order in 0..{self.nmax} (the highest of the system); got {low}")
+        return translate(self.centers, self.h01, self.k, self.nmax, np.ascontiguousarray(x), adjoint, low)
+
+    def translation_gradient(self, mu: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """The centre gradient's translation term (:func:`translation_gradient`) for ``mu`` and the
+        scattered coefficients ``b``, one pass over the ordered pairs."""
+        from numba import get_num_threads
+
+        chunks = max(1, min(len(self.centers), 4 * get_num_threads()))  # a few blocks per thread balance the load
+        return translation_gradient(self.centers, self.h01, self.k, self.nmax, mu, b, chunks)
+
+    def pair_hankels(self, rows: np.ndarray | None = None, cols: np.ndarray | None = None) -> np.ndarray:
+        """``H_0, H_1`` of the pairs between ``rows`` and ``cols`` (None: every cylinder), from the table."""
+        return self.h01 if rows is None and cols is None else self.h01[np.ix_(rows, cols)]

@@ -30,14 +30,14 @@ import numpy as np
 from ._checks import finite_array, points_array
 from .bessel import gradient_coefficients
 from .farfield import far_field_factors
-from .multiple import ScatteringSystem
 from .solution import Solution
 from .solvers import solve
+from .system import System
 
 __all__ = ["tscs_and_gradient", "tscs_gradient", "gradient_from_projections"]
 
 
-def _parameter_gradients(system: ScatteringSystem, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _parameter_gradients(system: System, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``2 Re[lam^H d(rhs)/dp]`` for all centres (M, 2) and radii (M,)."""
     tm, k, nmax = system.tm, system.k, system.nmax
     d_radii = 2.0 * np.real(np.sum(lam.conj() * tm.dt_da * system.exciting, axis=1))
@@ -46,7 +46,7 @@ def _parameter_gradients(system: ScatteringSystem, lam: np.ndarray) -> tuple[np.
     da = system.source.coefficient_gradients(system.cylinders.centers, k, nmax)  # (M, width, 2)
     d_centers = 2.0 * np.real(np.einsum("jn,jnd->jd", mu, da))
 
-    if len(system.cylinders) > 1:  # the translation term, from stored waves (dense) or on the fly (iterative)
+    if len(system.cylinders) > 1:  # the translation term, the solver's own (stored waves, or a product on the fly)
         d_centers += 2.0 * np.real(system.translation_gradient(mu))
     return d_centers, d_radii
 
@@ -59,7 +59,7 @@ def _weights(points, weights) -> tuple[np.ndarray, np.ndarray]:
     return pts, w
 
 
-def gradient_from_projections(system: ScatteringSystem, g_ext: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def gradient_from_projections(system: System, g_ext: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Gradient ``(d_centers (M, 2), d_radii (M,))`` of a real objective ``J`` of the scattered field
     ``u``, given its projections ``g_{jn} = dJ/d conj(b_{jn})`` onto the outgoing waves of orders
     ``-(nmax+1)..nmax+1`` (M, 2 nmax + 3): e.g. ``sum_p w_p u(x_p) conj(h_n(x_p - c_j))`` for
@@ -76,7 +76,7 @@ def gradient_from_projections(system: ScatteringSystem, g_ext: np.ndarray) -> tu
 def tscs_gradient(solution: Solution):
     """``(sigma, d_dcenters (M, 2), d_dradii (M,))`` for a solved layout, reusing its factorization.
     See :func:`tscs_and_gradient`."""
-    system: ScatteringSystem = solution.system
+    system: System = solution.system
     k = system.k
     # E[t, j, n] = phase[t, j] modal[t, n], never formed (O(Q M N) memory for thousands of cylinders)
     angles, phase, modal, _ = far_field_factors(system.cylinders.centers, k, system.nmax)

@@ -46,6 +46,7 @@ from __future__ import annotations
 import time
 import warnings
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 import scipy.linalg as sla
@@ -53,16 +54,21 @@ from scipy.sparse.linalg import LinearOperator, gmres
 
 from common.progress import progress_bar
 
-from .bessel import hankel_orders
+from ._fmm import FMMProduct
+from ._translation_kernels import DirectProduct
 from .cylinders import Cylinders
 from .medium import Medium
-from .multiple import ScatteringSystem, translation_matrix, unknowns
-from .tmatrix import t_matrix
+from .multiple import DenseLU, translation_matrix
+from .system import System, prepare
+
+if TYPE_CHECKING:
+    from ._hodlr import HODLR
 
 __all__ = [
     "IterativeSystem",
     "CoarseLevel",
     "GMRESError",
+    "TranslationProduct",
     "iterative_solve",
     "DEFAULT_RTOL",
     "BOX_UNKNOWNS",
@@ -101,11 +107,8 @@ COARSE_MAX_UNKNOWNS = 2000
 #: M = 3,000, 41 with 1e-3 and 1e-6, the factors 385 against 567 MB).
 COARSE_HODLR_TOL = 1e-3
 COARSE_HODLR_LEAF = 128
-#: The translation products by name: every pair summed directly (``O(M^2 N^2)`` per product, an
-#: ``M x M`` table of ``H_0, H_1``) or by the fast multipole method (:mod:`scatter._fmm`, ``O(M)``,
-#: no ``M x M`` table, its orders estimated for the GMRES tolerance); ``product="auto"`` takes the FMM from
-#: :data:`FMM_MIN_CYLINDERS` cylinders.
-PRODUCTS = ("direct", "fmm")
+#: ``product="auto"`` takes the fast multipole product (:data:`PRODUCTS`) from this many cylinders,
+#: where the two were measured level on the lattice of docs/scatter.md, and the direct one below.
 FMM_MIN_CYLINDERS = 500
 #: ``progress=None`` shows the GMRES iterations from this many cylinders (the lattice at M = 3,000:
 #: 38-54 s with the gradient; at 10,000, 6 minutes: benchmarks/results/designer.txt).
@@ -116,70 +119,90 @@ class GMRESError(RuntimeError):
     """GMRES did not reach its tolerance."""
 
 
+class TranslationProduct(Protocol):
+    """What the iterative solver asks of a translation product: ``S x`` with ``(S_{jl})_{nm} =
+    h_{m-n}(c_j - c_l)`` (zero blocks ``j = l``; Martin 2006, eq. 4.53) without the matrix.
+
+    A product is built as ``cls(centers (M, 2), radii (M,), k, nmax, tol)`` once per layout and
+    wavenumber (``tol``: the relative accuracy it may trade for speed, the GMRES tolerance; ``nmax``:
+    the highest order of the vectors) and raises ``ValueError`` where it cannot meet ``tol``;
+    :data:`PRODUCTS` names them.
+
+    - ``apply(x, adjoint=False, low=None)``: ``S x`` (or ``S^H x``) for padded ``x`` (M, 2 nmax + 1)
+      whose orders above ``low`` (default ``nmax``) are zero, padded like ``x``;
+    - ``translation_gradient(mu, b)``: the centre gradient's translation term (M, 2) complex,
+      ``sum_l G_{jl} - sum_l G_{lj}`` (:meth:`scatter.system.System.translation_gradient`) for
+      ``mu`` and the scattered coefficients ``b``, both padded;
+    - ``pair_hankels(rows=None, cols=None)``: (len(rows), len(cols), 2) ``H_0, H_1`` of
+      ``k |c_rows - c_cols|``, zero for a cylinder with itself (None: every cylinder), from which the
+      preconditioner's coarse level assembles its own translations.
+    """
+
+    def apply(self, x: np.ndarray, adjoint: bool = False, low: int | None = None) -> np.ndarray: ...
+
+    def translation_gradient(self, mu: np.ndarray, b: np.ndarray) -> np.ndarray: ...
+
+    def pair_hankels(self, rows: np.ndarray | None = None, cols: np.ndarray | None = None) -> np.ndarray: ...
+
+
+#: The translation products by name (:class:`TranslationProduct`): every pair summed directly
+#: (``O(M^2 N^2)`` per product, an ``M x M`` table of ``H_0, H_1``) or by the fast multipole method
+#: (:mod:`scatter._fmm`, ``O(M)``, no ``M x M`` table, its orders estimated for the GMRES tolerance);
+#: ``product="auto"`` takes the FMM from :data:`FMM_MIN_CYLINDERS` cylinders. A new product is one
+#: more class with the three methods of :class:`TranslationProduct`, registered here.
+PRODUCTS: dict[str, type[TranslationProduct]] = {"direct": DirectProduct, "fmm": FMMProduct}
+
+
 @dataclass(frozen=True)
 class CoarseLevel:
     """The coarse level of the preconditioner: the orders ``|n| <= order`` of every cylinder.
 
     Attributes:
-        order: ``p``; unknowns: their compact indices (U_c,); lu: the dense LU factors of ``A_c``, or
-        hodlr: its hierarchical factorization (:class:`scatter._hodlr.HODLR`), the other None.
+        order: ``p``; unknowns: their compact indices (U_c,); factor: the factorization of ``A_c``,
+        its dense LU (:class:`scatter.multiple.DenseLU`) or its hierarchical one
+        (:class:`scatter._hodlr.HODLR`), each with ``solve(r, adjoint)``.
     """
 
     order: int
     unknowns: np.ndarray
-    lu: tuple | None
-    hodlr: object = None
+    factor: DenseLU | HODLR
 
     def solve(self, r: np.ndarray, adjoint: bool) -> np.ndarray:
         """``A_c^-1 r`` (or ``A_c^-H r``)."""
-        if self.lu is not None:
-            return sla.lu_solve(self.lu, r, trans=2 if adjoint else 0, check_finite=False)
-        return self.hodlr.solve(r, adjoint)
+        return self.factor.solve(r, adjoint)
 
 
-@dataclass
-class IterativeSystem(ScatteringSystem):
-    """A multiple-scattering problem solved by GMRES (internal; the public face is :class:`scatter.Solution`).
+@dataclass(kw_only=True, eq=False)
+class IterativeSystem(System):
+    """A multiple-scattering problem solved by GMRES (a :class:`scatter.system.System`; the public
+    face is :class:`scatter.Solution`): the translations are applied on the fly by ``product``
+    (:data:`PRODUCTS`), no matrix is stored.
 
-    ``lu`` and ``translation_waves`` are None: the translations are recomputed on the fly, from
-    ``h01`` (M, M, 2), ``H_0, H_1`` of ``k |c_j - c_l|`` (the direct product), or by ``fmm``
-    (:class:`scatter._fmm.FMMProduct`; ``h01`` None).
+    Attributes:
+        product: the :class:`TranslationProduct`; blocks: (compact indices, :class:`scatter.multiple.DenseLU`)
+        of each preconditioner box; coarse: the :class:`CoarseLevel`, or None; rtol, restart,
+        maxiter: GMRES's settings; progress: a progress bar of each GMRES solve's iterations.
     """
 
     method = "iterative"  # (a class attribute, not a field)
-    h01: np.ndarray = None
-    fmm: object = None
-    blocks: list = None  # (compact indices, LU factors) of each preconditioner box
-    coarse: CoarseLevel | None = None
+    product: TranslationProduct
+    blocks: list
+    coarse: CoarseLevel | None
     rtol: float = DEFAULT_RTOL
     restart: int = DEFAULT_RESTART
     maxiter: int = DEFAULT_MAXITER
-    iterations: dict = None  # GMRES iterations of the "solve" and of each "adjoint" solve
-    progress: bool = False  # a progress bar of each GMRES solve's iterations
-    residuals: dict = None  # their final relative residuals ||rhs - A x|| / ||rhs||
-
-    def _translate(self, padded: np.ndarray, adjoint: bool = False, low: int | None = None) -> np.ndarray:
-        from ._translation_kernels import translate
-
-        low = self.nmax if low is None else int(low)
-        if not 0 <= low <= self.nmax:  # the compiled loop does not check its bounds
-            raise ValueError(f"low must be an order in 0..{self.nmax} (the highest of the system); got {low}")
-        centers, padded = self.cylinders.centers, np.ascontiguousarray(padded)
-        if self.fmm is not None:
-            return self.fmm.apply(padded, adjoint, low)
-        return translate(centers, self.h01, self.k, self.nmax, padded, adjoint, low)
+    progress: bool = False
 
     def _operator(self, adjoint: bool, low: int | None = None) -> LinearOperator:
         """``A`` (or ``A^H``); ``low``: the highest order the vectors it is applied to hold."""
-        scale = self.tm.hankel_scale.ravel()[self.flat]
-        dt = (self.tm.hankel_scale * self.tm.t).ravel()[self.flat]
+        scale, dt, product = self.problem.scale, self.problem.dt, self.product
         u = self.flat.size
 
         def forward(x):  # x - D T S D^-1 x
-            return x - dt * self._translate(self.padded(x.ravel() / scale), low=low).ravel()[self.flat]
+            return x - dt * product.apply(self.padded(x.ravel() / scale), low=low).ravel()[self.flat]
 
         def backward(y):  # y - D^-1 S^H (D T)^H y
-            kick = self._translate(self.padded(np.conj(dt) * y.ravel()), adjoint=True, low=low)
+            kick = product.apply(self.padded(np.conj(dt) * y.ravel()), adjoint=True, low=low)
             return y - kick.ravel()[self.flat] / scale
 
         return LinearOperator((u, u), matvec=backward if adjoint else forward, dtype=complex)
@@ -190,15 +213,14 @@ class IterativeSystem(ScatteringSystem):
         and the coarse level's LU solved transposed-conjugate, ``B^-H + R^T A_c^-H R (I - A^H B^-H)``,
         which is not ``P^-H`` but has the spectrum of ``P^-1 A`` (it is A-DEF2 of ``A^H``))."""
         op = self._operator(adjoint)
-        blocks = self.blocks or []
-        trans = 2 if adjoint else 0
+        blocks = self.blocks
         u = self.flat.size
 
         def boxes(v):
             v = v.ravel()
             out = v.copy()
             for idx, lu in blocks:
-                out[idx] = sla.lu_solve(lu, v[idx], trans=trans, check_finite=False)
+                out[idx] = lu.solve(v[idx], adjoint)
             return out
 
         if self.coarse is None:
@@ -265,66 +287,14 @@ class IterativeSystem(ScatteringSystem):
 
     def adjoint(self, g: np.ndarray) -> np.ndarray:
         """Solve ``(I - T S)^H lam = g`` for padded ``g`` by GMRES; returns padded ``lam``."""
-        scale = self.tm.hankel_scale.ravel()[self.flat]
+        scale = self.problem.scale
         name = f"adjoint {sum(k.startswith('adjoint') for k in self.iterations) + 1}"
         lam_bal = self._gmres(g.ravel()[self.flat] / scale, True, name)
         return self.padded(scale * lam_bal)
 
     def translation_gradient(self, mu: np.ndarray) -> np.ndarray:
-        """``sum_l G_{jl} - sum_l G_{lj}`` (M, 2) complex (see :mod:`scatter.gradients`), on the fly."""
-        from numba import get_num_threads
-
-        from ._translation_kernels import translation_gradient
-
-        mu = np.ascontiguousarray(mu)
-        if self.fmm is not None:
-            return self._fmm_translation_gradient(mu)
-        chunks = max(1, min(len(self.cylinders), 4 * get_num_threads()))  # a few blocks per thread balance the load
-        return translation_gradient(self.cylinders.centers, self.h01, self.k, self.nmax, mu, self.scattered, chunks)
-
-    def _fmm_translation_gradient(self, mu: np.ndarray) -> np.ndarray:
-        """The same sums from two products with one order more: since ``grad h_q`` holds
-        ``h_{q -+ 1}`` and ``h_{m-n-1} = h_{m-(n+1)}``, the row part is ``sum_n mu_{jn} (y_{j,n+1} -+
-        y_{j,n-1})`` with ``y = S b``, and the column part ``sum_m b_{jm} (z_{j,m-1} -+ z_{j,m+1})``
-        with ``z = S^T mu = conj(S^H conj(mu))`` (``(S_lj)_{nm} = h_{m-n}(c_l - c_j)``)."""
-        b, nmax, k = self.scattered, self.nmax, self.k
-        y = self.fmm.apply(b, False, nout=nmax + 1)
-        z = np.conj(self.fmm.apply(np.conj(mu), True, nout=nmax + 1))
-        up, down = y[:, 2:], y[:, :-2]  # y_{n+1}, y_{n-1} for n = -nmax..nmax
-        zl, zh = z[:, :-2], z[:, 2:]  # z_{m-1}, z_{m+1}
-        gx = np.sum(mu * (up - down), axis=1) - np.sum(b * (zl - zh), axis=1)
-        gy = np.sum(mu * (up + down), axis=1) - np.sum(b * (zl + zh), axis=1)
-        return np.stack([0.5 * k * gx, 0.5j * k * gy], axis=1)
-
-
-def _block_hankels(centers: np.ndarray, rows: np.ndarray, cols: np.ndarray, k: float) -> np.ndarray:
-    """(len(rows), len(cols), 2) ``H_0, H_1`` of ``k |c_rows - c_cols|`` (a cylinder with itself: 0)."""
-    z = k * np.hypot(*(centers[rows][:, None, :] - centers[cols][None, :, :]).transpose(2, 0, 1))
-    same = z == 0.0
-    out = hankel_orders(np.where(same, 1.0, z), 1)
-    out[same] = 0.0
-    return out
-
-
-def _pair_hankels(centers: np.ndarray, k: float) -> np.ndarray:
-    """(M, M, 2) ``H_0, H_1`` of ``k |c_j - c_l|`` (Cephes via scipy; the diagonal left at 0)."""
-    m = len(centers)
-    out = np.zeros((m, m, 2), dtype=np.complex128)
-    i, j = np.triu_indices(m, 1)
-    h = hankel_orders(k * np.hypot(*(centers[i] - centers[j]).T), 1)
-    out[i, j] = out[j, i] = h
-    return out
-
-
-def _translations_finite(centers: np.ndarray, k: float, nmax: int) -> bool:
-    """Whether ``H_q(k d)`` stays finite up to ``q = 2 nmax + 1`` at the closest pair (where the
-    recurrence grows fastest): the dense assembly's overflow check, without the matrix."""
-    if len(centers) < 2:
-        return True
-    from scipy.spatial import cKDTree
-
-    d, _ = cKDTree(centers).query(centers, k=2)
-    return bool(np.isfinite(hankel_orders(np.array([k * d[:, 1].min()]), 2 * nmax + 1)).all())
+        """``sum_l G_{jl} - sum_l G_{lj}`` (M, 2) complex (see :mod:`scatter.gradients`), by the product."""
+        return self.product.translation_gradient(np.ascontiguousarray(mu), self.scattered)
 
 
 def _boxes(centers: np.ndarray, box: int) -> list[np.ndarray]:
@@ -368,7 +338,7 @@ def _compact_positions(size: int, flat: np.ndarray) -> np.ndarray:
     return position
 
 
-def _balanced_lu(smat: np.ndarray, padded: np.ndarray, tm) -> tuple:
+def _balanced_lu(smat: np.ndarray, padded: np.ndarray, tm) -> DenseLU:
     """The LU of the balanced matrix ``I - (D T) S D^-1`` of the translations ``smat`` between the
     padded unknowns ``padded`` (the assembly of :mod:`scatter.multiple`), balanced and factorized in
     place in Fortran order (``smat`` is copied only if it is not Fortran-ordered)."""
@@ -376,7 +346,7 @@ def _balanced_lu(smat: np.ndarray, padded: np.ndarray, tm) -> tuple:
     amat *= -(tm.hankel_scale * tm.t).ravel()[padded][:, None]
     amat /= tm.hankel_scale.ravel()[padded][None, :]
     amat[np.diag_indices_from(amat)] += 1.0
-    return sla.lu_factor(amat, overwrite_a=True, check_finite=False)
+    return DenseLU(*sla.lu_factor(amat, overwrite_a=True, check_finite=False))
 
 
 def _box_blocks(centers, k, tm, active, flat, box: int) -> list:
@@ -414,27 +384,27 @@ def _coarse_order(tm, active: np.ndarray, orders: np.ndarray, coarse) -> int | N
     return min(int(coarse), nmax)
 
 
-def _coarse_level(centers, h01, k, tm, orders, flat, p: int) -> CoarseLevel:
+def _coarse_level(centers, product: TranslationProduct, k, tm, orders, flat, p: int) -> CoarseLevel:
     """The factors of ``A_c = I - (D T S D^-1)`` restricted to the orders ``|n| <= min(p, n_j)`` of
     each cylinder ``j``: up to ``COARSE_MAX_UNKNOWNS`` padded unknowns (``M (2 p + 1)``) its dense LU,
     assembled by :func:`scatter._translation_kernels.coarse_translations` in Fortran order and made
     balanced in place (one ``U_c^2`` array at its peak when every cylinder has order ``p`` or more);
     beyond, its hierarchical factorization (:mod:`scatter._hodlr`, relative accuracy
     ``COARSE_HODLR_TOL`` per block), whose blocks :func:`scatter._translation_kernels.coarse_block`
-    generates: the coarse level is a preconditioner, so an approximate inverse serves."""
+    generates from the product's ``H_0, H_1`` of each block's pairs: the coarse level is a
+    preconditioner, so an approximate inverse serves."""
     from ._translation_kernels import coarse_block, coarse_translations
 
     m, nmax = len(centers), int(orders.max())
     width = 2 * nmax + 1
     n = np.arange(-p, p + 1)
-    every = np.arange(m)
     keep = (np.abs(n)[None, :] <= orders[:, None]).ravel()  # (M (2p + 1),) padded in the coarse orders
     padded = ((np.arange(m) * width)[:, None] + (nmax + n)[None, :]).ravel()[keep]  # in the full padding
     unknowns = _compact_positions(m * width, flat)[padded]
     if m * (2 * p + 1) <= COARSE_MAX_UNKNOWNS:
-        if h01 is None:  # the FMM product keeps no table: this level's own, while it is assembled
-            h01 = _block_hankels(centers, every, every, k)
-        amat = coarse_translations(centers, h01, k, p)  # S_c transposed, C order: S_c in Fortran order
+        amat = coarse_translations(
+            centers, product.pair_hankels(), k, p
+        )  # S_c transposed, C order: S_c in Fortran order
         amat = (amat if keep.all() else amat[np.ix_(keep, keep)]).T
         return CoarseLevel(p, unknowns, _balanced_lu(amat, padded, tm))
     from ._hodlr import HODLR
@@ -443,14 +413,13 @@ def _coarse_level(centers, h01, k, tm, orders, flat, p: int) -> CoarseLevel:
     every = bool(keep.all())  # every cylinder holds all the coarse orders: no selection
 
     def kernel(rows, cols):  # S_c between the coarse unknowns of two sets of cylinders
-        block = _block_hankels(centers, rows, cols, k) if h01 is None else h01[np.ix_(rows, cols)]
-        out = coarse_block(centers, block, k, p, rows, cols)
+        out = coarse_block(centers, product.pair_hankels(rows, cols), k, p, rows, cols)
         return out if every else out[np.ix_(keep[rows].ravel(), keep[cols].ravel())]
 
     left = -(tm.hankel_scale * tm.t).ravel()[padded]  # A_c = I + (-(D T)) S_c D^-1
     right = 1.0 / tm.hankel_scale.ravel()[padded]
     hodlr = HODLR(centers, keep.sum(axis=1), kernel, left, right, tol=COARSE_HODLR_TOL, leaf=COARSE_HODLR_LEAF)
-    return CoarseLevel(p, unknowns, None, hodlr)
+    return CoarseLevel(p, unknowns, hodlr)
 
 
 def iterative_solve(
@@ -481,60 +450,29 @@ def iterative_solve(
     chosen = product == "auto"
     if chosen:
         product = "fmm" if len(cylinders) >= FMM_MIN_CYLINDERS else "direct"
-    if product not in PRODUCTS:
-        raise ValueError(f"unknown product {product!r}; valid products are {sorted(PRODUCTS + ('auto',))}")
+    if not (isinstance(product, str) and product in PRODUCTS):
+        raise ValueError(f"unknown product {product!r}; valid products are {sorted([*PRODUCTS, 'auto'])}")
     for name, value in (("restart", restart), ("maxiter", maxiter), ("box", _box_size(box, orders))):
         if int(value) < 1:
             raise ValueError(f"GMRES {name} must be a positive integer; got {value}")
     start = time.perf_counter()
-    nmax = int(orders.max())
-    tm = t_matrix(cylinders, medium, k, orders)
-    active, flat = unknowns(orders)
+    problem = prepare(cylinders, source, medium, frequency, k, orders)
+    tm, active, flat, nmax = problem.tm, problem.active, problem.flat, problem.nmax
     p = _coarse_order(tm, active, orders, coarse)
     box = _box_size(box, orders, coarse=p is not None)
-    scale = tm.hankel_scale.ravel()[flat]
-    dt = (tm.hankel_scale * tm.t).ravel()[flat]
-    if (
-        not np.isfinite(dt).all()
-        or not np.isfinite(scale).all()
-        or not _translations_finite(cylinders.centers, k, nmax)
-    ):
-        raise ValueError(
-            f"the multipole orders {orders.tolist()} overflow double precision for these radii and "
-            "distances; use a lower order"
-        )
-    a = source.coefficients(cylinders.centers, k, nmax)
-    fmm, h01 = None, None
-    if product == "fmm":
-        from ._fmm import FMMProduct
-
-        try:
-            fmm = FMMProduct(cylinders.centers, cylinders.radii, k, nmax, tol=float(rtol))
-        except ValueError as exc:
-            if not chosen:
-                raise
-            warnings.warn(f"{exc}: product='auto' takes the direct product instead", RuntimeWarning, stacklevel=4)
-    if fmm is None:
-        h01 = _pair_hankels(cylinders.centers, k)
+    centers = cylinders.centers
+    try:
+        operator = PRODUCTS[product](centers, cylinders.radii, k, nmax, float(rtol))
+    except ValueError as exc:  # a product that cannot meet its tolerance here (the FMM: module docstring)
+        if not chosen:
+            raise
+        warnings.warn(f"{exc}: product='auto' takes the direct product instead", RuntimeWarning, stacklevel=4)
+        operator = DirectProduct(centers, cylinders.radii, k, nmax, float(rtol))
     system = IterativeSystem(
-        cylinders=cylinders,
-        source=source,
-        medium=medium,
-        frequency=frequency,
-        k=k,
-        orders=orders,
-        tm=tm,
-        active=active,
-        flat=flat,
-        translation_waves=None,
-        lu=None,
-        incident=np.where(active, a, 0.0),
-        scattered=None,
-        exciting=None,
-        h01=h01,
-        fmm=fmm,
-        blocks=_box_blocks(cylinders.centers, k, tm, active, flat, int(box)) if int(box) > 1 else [],
-        coarse=None if p is None else _coarse_level(cylinders.centers, h01, k, tm, orders, flat, p),
+        problem=problem,
+        product=operator,
+        blocks=_box_blocks(centers, k, tm, active, flat, int(box)) if int(box) > 1 else [],
+        coarse=None if p is None else _coarse_level(centers, operator, k, tm, orders, flat, p),
         rtol=float(rtol),
         restart=int(restart),
         maxiter=int(maxiter),
@@ -543,11 +481,9 @@ def iterative_solve(
         residuals={},
     )
     assembled = time.perf_counter()
-    a_c = a.ravel()[flat]
-    x = system._gmres(dt * a_c, False, "solve")
-    b = system.padded(x / scale)
+    x = system._gmres(problem.dt * problem.incident.ravel()[flat], False, "solve")
+    b = system.padded(x / problem.scale)
     system.scattered = b
-    system.exciting = system.incident + system._translate(b)
-    system.exciting = np.where(active, system.exciting, 0.0)
+    system.exciting = np.where(active, problem.incident + operator.apply(b), 0.0)
     system.timings = {"assembly": assembled - start, "solve": time.perf_counter() - assembled}
     return system

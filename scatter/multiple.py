@@ -1,4 +1,4 @@
-"""The multiple-scattering system: assemble, balance, factorize, solve.
+"""The dense solver of the multiple-scattering system: assemble, balance, factorize, solve.
 
 The field scattered by cylinder ``j`` is ``u_j = sum_n b_{jn} h_n(x - c_j)``; the field exciting it
 is the incident field plus every other cylinder's, re-expanded about ``c_j`` by Graf's theorem:
@@ -9,13 +9,15 @@ is the incident field plus every other cylinder's, re-expanded about ``c_j`` by 
 So ``(I - T S) b = T a``. The coefficients of high orders scale like ``J_n(ka)/H_n(ka)`` and would
 make this system badly scaled; we solve for the surface amplitudes ``x = D b`` with
 ``D = diag |H_n(k a_j)|`` instead, ``(I - D T S D^-1) x = D T a``, whose entries stay bounded as the
-order grows. The LU factorization is kept for the adjoint solves of :mod:`scatter.gradients`.
+order grows (:func:`scatter.system.prepare`, shared with the iterative solver). The LU factorization
+is kept for the adjoint solves of :mod:`scatter.gradients`.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import scipy.linalg as sla
@@ -23,55 +25,44 @@ import scipy.linalg as sla
 from .bessel import outgoing_waves
 from .cylinders import Cylinders
 from .medium import Medium
-from .tmatrix import CylinderTMatrix, t_matrix
+from .system import System, prepare
 
-__all__ = ["ScatteringSystem", "assemble_and_solve"]
+__all__ = ["DenseSystem", "DenseLU", "assemble_and_solve"]
 
 
-@dataclass
-class ScatteringSystem:
-    """A solved multiple-scattering problem (internal; the public face is :class:`scatter.Solution`).
+class DenseLU(NamedTuple):
+    """The LU factors ``(lu, piv)`` of a dense matrix ``A`` (scipy's ``lu_factor``), and their solves."""
 
-    Padded arrays are (M, 2 nmax + 1) over orders ``-nmax..nmax`` with zeros outside each cylinder's
-    own order; compact vectors hold the U active unknowns in the order of ``flat``.
+    lu: np.ndarray
+    piv: np.ndarray
+
+    def solve(self, r: np.ndarray, adjoint: bool = False) -> np.ndarray:
+        """``A^-1 r`` (or ``A^-H r``)."""
+        return sla.lu_solve(self, r, trans=2 if adjoint else 0, check_finite=False)
+
+
+@dataclass(kw_only=True, eq=False)
+class DenseSystem(System):
+    """A multiple-scattering problem solved by the dense LU of its balanced matrix (a
+    :class:`scatter.system.System`; the public face is :class:`scatter.Solution`).
+
+    Attributes:
+        translation_waves: (M, M, 4 nmax + 3) ``h_q(c_j - c_l)``, ``q = -(2nmax+1)..2nmax+1``, 0 on ``j = l``.
+        lu: the :class:`DenseLU` of ``I - D T S D^-1``, kept for the adjoint solves.
     """
 
-    method = "tmatrix"  # the solver's name (a class attribute, not a field)
-    cylinders: Cylinders
-    source: object
-    medium: Medium
-    frequency: float
-    k: float
-    orders: np.ndarray  # (M,) int
-    tm: CylinderTMatrix
-    active: np.ndarray  # (M, 2 nmax + 1) bool
-    flat: np.ndarray  # (U,) indices of active entries in the padded ravel
-    translation_waves: np.ndarray  # (M, M, 4 nmax + 3): h_q(c_j - c_l), q = -(2nmax+1)..2nmax+1, 0 on j = l
-    lu: tuple
-    incident: np.ndarray  # a, padded
-    scattered: np.ndarray  # b, padded
-    exciting: np.ndarray  # e = a + S b, padded
-    timings: dict = field(default_factory=dict)  # wall seconds of "assembly" and "solve"
-
-    @property
-    def nmax(self) -> int:
-        return int(self.orders.max())
-
-    def padded(self, compact: np.ndarray) -> np.ndarray:
-        out = np.zeros(self.active.shape, dtype=complex)
-        out.ravel()[self.flat] = compact
-        return out
+    method = "tmatrix"  # (a class attribute, not a field)
+    translation_waves: np.ndarray
+    lu: DenseLU
 
     def adjoint(self, g: np.ndarray) -> np.ndarray:
         """Solve ``(I - T S)^H lam = g`` for padded ``g``; returns padded ``lam`` (reuses the LU)."""
-        scale = self.tm.hankel_scale.ravel()[self.flat]
-        lam_bal = sla.lu_solve(self.lu, g.ravel()[self.flat] / scale, trans=2, check_finite=False)
-        return self.padded(scale * lam_bal)
+        scale = self.problem.scale
+        return self.padded(scale * self.lu.solve(g.ravel()[self.flat] / scale, adjoint=True))
 
     def translation_gradient(self, mu: np.ndarray) -> np.ndarray:
-        """``sum_l G_{jl} - sum_l G_{lj}`` (M, 2) complex, the translation term of the centre gradient:
-        ``G_{jl} = sum_q C_{jl,q} grad h_q(c_j - c_l)``, ``C_{jl,q} = sum_n mu_{jn} b_{l,n+q}``
-        (:mod:`scatter.gradients`), from the stored translation waves."""
+        """``sum_l G_{jl} - sum_l G_{lj}`` (M, 2) complex (:meth:`scatter.system.System.translation_gradient`),
+        from the stored translation waves."""
         nmax, k = self.nmax, self.k
         width = 2 * nmax + 1
         b2 = np.pad(self.scattered, ((0, 0), (2 * nmax, 2 * nmax)))
@@ -99,15 +90,6 @@ def _translation_waves(centers: np.ndarray, k: float, qmax: int) -> np.ndarray:
         h[i, j] = upper
         h[j, i] = upper * (-1.0) ** np.abs(np.arange(-qmax, qmax + 1))
     return h
-
-
-def unknowns(orders: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``active`` (M, 2 nmax + 1) bool, the padded entries within each cylinder's order, and ``flat``
-    (U,), their indices in the padded ravel: the compact unknowns of both solvers."""
-    nmax = int(orders.max())
-    nn = np.arange(-nmax, nmax + 1)
-    active = np.abs(nn)[None, :] <= orders[:, None]
-    return active, np.flatnonzero(active.ravel())
 
 
 def translation_matrix(centers: np.ndarray, k: float, nmax: int, keep: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -175,51 +157,28 @@ def _check_memory(m: int, width: int, unknowns: int) -> None:
 
 def assemble_and_solve(
     cylinders: Cylinders, source, medium: Medium, frequency: float, k: float, orders: np.ndarray
-) -> ScatteringSystem:
-    """Assemble the balanced system for ``orders`` (M,), factorize it and solve for the coefficients."""
+) -> DenseSystem:
+    """Assemble the balanced system for ``orders`` (M,), factorize it and solve for the coefficients
+    (the ``"tmatrix"`` builder of :data:`scatter.SOLVERS`)."""
     start = time.perf_counter()
     m = len(cylinders)
-    nmax = int(orders.max())
-    width = 2 * nmax + 1
-    _check_memory(m, width, int(np.sum(2 * orders + 1)))
-    tm = t_matrix(cylinders, medium, k, orders)
-    active, flat = unknowns(orders)
-    hq, kmat = translation_matrix(cylinders.centers, k, nmax, active.ravel())
-    scale = tm.hankel_scale.ravel()[flat]
-    dt = (tm.hankel_scale * tm.t).ravel()[flat]
+    _check_memory(m, 2 * int(orders.max()) + 1, int(np.sum(2 * orders + 1)))
+    problem = prepare(cylinders, source, medium, frequency, k, orders)
+    hq, kmat = translation_matrix(cylinders.centers, k, problem.nmax, problem.active.ravel())
+    scale, dt = problem.scale, problem.dt
     kmat /= scale[None, :]  # K = S D^-1
-    if not np.isfinite(kmat).all() or not np.isfinite(dt).all():
-        raise ValueError(
-            f"the multipole orders {orders.tolist()} overflow double precision for these radii and "
-            "distances; use a lower order"
-        )
     amat = -dt[:, None] * kmat
     amat[np.diag_indices_from(amat)] += 1.0
-    a = source.coefficients(cylinders.centers, k, nmax)
-    a_c = a.ravel()[flat]
+    a_c = problem.incident.ravel()[problem.flat]
     assembled = time.perf_counter()
-    lu = sla.lu_factor(amat, overwrite_a=True, check_finite=False)
-
-    x = sla.lu_solve(lu, dt * a_c, check_finite=False)
+    lu = DenseLU(*sla.lu_factor(amat, overwrite_a=True, check_finite=False))
+    x = lu.solve(dt * a_c)
     e_c = a_c + kmat @ x
-
-    system = ScatteringSystem(
-        cylinders=cylinders,
-        source=source,
-        medium=medium,
-        frequency=frequency,
-        k=k,
-        orders=orders,
-        tm=tm,
-        active=active,
-        flat=flat,
+    return DenseSystem(
+        problem=problem,
         translation_waves=hq,
         lu=lu,
-        incident=np.where(active, a, 0.0),
-        scattered=None,
-        exciting=None,
+        scattered=problem.padded(x / scale),
+        exciting=problem.padded(e_c),
+        timings={"assembly": assembled - start, "solve": time.perf_counter() - assembled},
     )
-    system.scattered = system.padded(x / scale)
-    system.exciting = system.padded(e_c)
-    system.timings = {"assembly": assembled - start, "solve": time.perf_counter() - assembled}
-    return system

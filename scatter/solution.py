@@ -8,7 +8,7 @@ from ._checks import points_array
 from .bessel import gradient_coefficients, regular_waves
 from .expansion import outgoing_field
 from .farfield import far_field_factors, far_field_operator
-from .multiple import ScatteringSystem
+from .system import System
 
 __all__ = ["Solution"]
 
@@ -30,7 +30,7 @@ class Solution:
         timings: wall seconds spent in ``"assembly"`` and ``"solve"``.
     """
 
-    def __init__(self, system: ScatteringSystem):
+    def __init__(self, system: System):
         self._system = system
         self.cylinders = system.cylinders
         self.source = system.source
@@ -41,28 +41,28 @@ class Solution:
         self.coefficients = system.scattered.copy()
         self.exciting_coefficients = system.exciting.copy()
         self.timings = dict(system.timings)  # wall seconds of "assembly" and "solve" (LU + substitution)
-        self.method = system.method  # "tmatrix" (dense LU) or "iterative" (GMRES)
+        self.method = system.method  # the solver that ran (a builder of scatter.SOLVERS; "auto" ran one of the others)
         for arr in (self.orders, self.coefficients, self.exciting_coefficients):
             arr.setflags(write=False)
 
     @property
-    def system(self) -> ScatteringSystem:
-        """The assembled multiple-scattering system behind this solution (its T-matrices, truncation
-        and LU factors, or the iterative solver's pair data): what the adjoint gradients and the
-        energy integrals reuse without a new solve."""
+    def system(self) -> System:
+        """The solved multiple-scattering system behind this solution (:class:`scatter.system.System`:
+        its T-matrices, truncation and adjoint solve, by the dense LU or by GMRES): what the adjoint
+        gradients and the energy integrals reuse without a new solve."""
         return self._system
 
     @property
     def iterations(self) -> dict | None:
         """GMRES iterations of the solve (``"solve"``) and of each adjoint solve so far
         (``"adjoint 1"``, ...) for ``method="iterative"``; None for the dense solver."""
-        it = getattr(self._system, "iterations", None)
+        it = self._system.iterations
         return None if it is None else dict(it)
 
     @property
     def residual(self) -> float | None:
         """GMRES's final relative residual ``||rhs - A x|| / ||rhs||`` of the solve (iterative only)."""
-        res = getattr(self._system, "residuals", None)
+        res = self._system.residuals
         return None if res is None else res["solve"]
 
     def __repr__(self) -> str:

@@ -8,9 +8,8 @@ from scipy import special
 import scatter
 from control.scenarios import WORLD
 from scatter._fmm import FMMProduct, _toeplitz_matrix
-from scatter._translation_kernels import translate
+from scatter._translation_kernels import DirectProduct, pair_hankels, translate
 from scatter.bessel import outgoing_waves, regular_waves
-from scatter.iterative import _pair_hankels
 
 K = 2 * np.pi * WORLD.frequency / WORLD.medium.sound_speed
 
@@ -59,9 +58,9 @@ def _balanced_error(centers, radii, nmax, tol, leaf, adjoint, low, nout):
     top = min(nmax, nout)
     wide[:, nout - top : nout + top + 1] = x[:, nmax - top : nmax + top + 1]
     if nout > nmax:
-        want = translate(centers, _pair_hankels(centers, K), K, nout, wide, adjoint, low)
+        want = translate(centers, pair_hankels(centers, K), K, nout, wide, adjoint, low)
     else:
-        want = translate(centers, _pair_hankels(centers, K), K, nmax, x, adjoint, low)[:, nmax - nout : nmax + nout + 1]
+        want = translate(centers, pair_hankels(centers, K), K, nmax, x, adjoint, low)[:, nmax - nout : nmax + nout + 1]
     weight = np.abs(special.jv(n_out[None, :], K * radii[:, None]))
     return float(np.abs((got - want) * weight).max() / np.abs(want * weight).max()), fmm
 
@@ -133,7 +132,7 @@ def test_fmm_gradient_from_two_products_is_the_pair_sum():
     rng = np.random.default_rng(2)
     mu = (rng.standard_normal(system.active.shape) + 1j * rng.standard_normal(system.active.shape)) * system.active
     direct = system.translation_gradient(mu)
-    system.fmm = FMMProduct(cyl.centers, cyl.radii, system.k, system.nmax, 1e-12, leaf=3)
+    system.product = FMMProduct(cyl.centers, cyl.radii, system.k, system.nmax, 1e-12, leaf=3)
     fast = system.translation_gradient(mu)
     np.testing.assert_allclose(fast, direct, rtol=0, atol=1e-9 * np.abs(direct).max())
 
@@ -149,7 +148,7 @@ def test_solve_with_the_fmm_product_agrees_with_the_dense_solver():
     dense = scatter.tscs_and_gradient(*args, order=6, method="tmatrix")
     fast = scatter.tscs_and_gradient(*args, order=6, method="iterative", product="fmm")
     sol = scatter.solve(*args, order=6, method="iterative", product="fmm")
-    assert sol.system.fmm is not None and sol.system.h01 is None
+    assert isinstance(sol.system.product, FMMProduct)
     ref = scatter.solve(*args, order=6, method="tmatrix")
     b, b_ref = sol.system.scattered, ref.system.scattered
     assert np.abs(b - b_ref).max() <= 1e-8 * np.abs(b_ref).max()
@@ -171,7 +170,7 @@ def test_auto_falls_back_to_the_direct_product_where_the_fmm_cannot_meet_its_tol
         scatter.solve(*args, order=4, method="iterative", product="fmm")
     with pytest.warns(RuntimeWarning, match="product='auto' takes the direct product"):
         sol = scatter.solve(*args, order=4, method="iterative")
-    assert sol.system.fmm is None and sol.system.h01 is not None
+    assert isinstance(sol.system.product, DirectProduct)
     ref = scatter.solve(*args, order=4, method="tmatrix")
     assert np.abs(sol.coefficients - ref.coefficients).max() <= 1e-8 * np.abs(ref.coefficients).max()
 

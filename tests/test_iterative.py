@@ -6,7 +6,9 @@ import pytest
 
 import scatter
 from control.scenarios import WORLD
+from scatter._hodlr import HODLR
 from scatter.iterative import GMRESError
+from scatter.multiple import DenseLU
 
 KINDS = ("penetrable", "rigid", "soft")
 
@@ -56,8 +58,7 @@ def test_the_matrix_free_product_is_the_dense_translation_matrix(nmax, low):
     """The compiled product (rows of waves by order difference, three orders at a time, the
     adjoint from conjugated Hankel values) against the assembled ``S`` of the dense solver and its
     conjugate transpose, for vectors with only the orders ``|m| <= low``: agreement to rounding."""
-    from scatter._translation_kernels import translate
-    from scatter.iterative import _pair_hankels
+    from scatter._translation_kernels import pair_hankels, translate
     from scatter.multiple import translation_matrix
 
     cyl = mixed_layout(17, seed=3)
@@ -68,7 +69,7 @@ def test_the_matrix_free_product_is_the_dense_translation_matrix(nmax, low):
     x = rng.standard_normal((17, width)) + 1j * rng.standard_normal((17, width))
     x[:, : nmax - low] = 0.0
     x[:, nmax + low + 1 :] = 0.0
-    h01 = _pair_hankels(cyl.centers, k)
+    h01 = pair_hankels(cyl.centers, k)
     h01[np.arange(17), np.arange(17)] = np.nan  # the kernel must not read a cylinder's pair with itself
     forward = translate(cyl.centers, h01, k, nmax, x, False, low)
     adjoint = translate(cyl.centers, h01, k, nmax, x, True, low)
@@ -181,7 +182,7 @@ def test_coarse_level_cuts_iterations_and_is_the_dense_matrix_restricted_to_its_
     expected = np.flatnonzero(np.abs(orders) <= np.minimum(level.order, dense.orders[owner]))
     np.testing.assert_array_equal(np.sort(level.unknowns), expected)
     full = _from_lu(dense.system.lu)
-    np.testing.assert_allclose(_from_lu(level.lu), full[np.ix_(level.unknowns, level.unknowns)], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(_from_lu(level.factor), full[np.ix_(level.unknowns, level.unknowns)], rtol=0, atol=1e-9)
     # orders below the coarse level's (0-5 against p = 2): those cylinders bring all their orders
     small = mixed_layout(30, seed=11)
     orders = np.tile([1, 2, 3, 4, 5, 0], 5)
@@ -192,7 +193,7 @@ def test_coarse_level_cuts_iterations_and_is_the_dense_matrix_restricted_to_its_
     assert _rel(it.coefficients, dense.coefficients) < 1e-8
     full = _from_lu(dense.system.lu)
     cu = it.system.coarse.unknowns
-    np.testing.assert_allclose(_from_lu(it.system.coarse.lu), full[np.ix_(cu, cu)], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(_from_lu(it.system.coarse.factor), full[np.ix_(cu, cu)], rtol=0, atol=1e-9)
 
 
 def test_coarse_order_holds_the_strongly_scattering_orders_within_its_size(monkeypatch):
@@ -205,12 +206,12 @@ def test_coarse_order_holds_the_strongly_scattering_orders_within_its_size(monke
     cyl = scatter.Cylinders(np.stack(np.meshgrid(x, x), -1).reshape(-1, 2), 0.3, "rigid")
     args = (cyl, scatter.PlaneWave(), 1000.0, scatter.Medium(1531.0, 1000.0))
     level = scatter.solve(*args, order=7, method="iterative", box=4).system.coarse
-    assert level.order == 2 and level.unknowns.size == 25 * 5 and level.lu is not None and level.hodlr is None
+    assert level.order == 2 and level.unknowns.size == 25 * 5 and isinstance(level.factor, DenseLU)
     monkeypatch.setattr(
         iterative, "COARSE_MAX_UNKNOWNS", 25 * 3
     )  # beyond it: the same order, factorized hierarchically
     level = scatter.solve(*args, order=7, method="iterative", box=4).system.coarse
-    assert level.order == 2 and level.lu is None and level.hodlr is not None
+    assert level.order == 2 and isinstance(level.factor, HODLR)
     assert scatter.solve(*args, order=3, method="iterative", box=4, coarse=9).system.coarse.order == 3
     for bad in ("fine", -1, True, 1.5):
         with pytest.raises(ValueError, match=r"coarse must be 'auto', None or a non-negative order; got"):
@@ -222,12 +223,11 @@ def test_coarse_translations_are_reciprocal():
     ``S_ba = (Pi S_ab Pi)^T``, ``Pi`` reversing each cylinder's orders with the sign ``(-1)^n``
     (``h_{m-n}(c_l - c_j) = (-1)^{m-n} h_{n-m}(c_j - c_l)``); and the blocks are the rows and
     columns of the whole coarse matrix."""
-    from scatter._translation_kernels import coarse_block, coarse_translations
-    from scatter.iterative import _pair_hankels
+    from scatter._translation_kernels import coarse_block, coarse_translations, pair_hankels
 
     cyl = mixed_layout(12, seed=5)
     k = 2 * np.pi * WORLD.frequency / WORLD.medium.sound_speed
-    h01 = _pair_hankels(cyl.centers, k)
+    h01 = pair_hankels(cyl.centers, k)
     a, b, p = np.array([0, 3, 4, 7]), np.array([1, 2, 5, 6, 8, 9, 10]), 2
     w = 2 * p + 1
     sab = coarse_block(cyl.centers, h01[np.ix_(a, b)], k, p, a, b)
@@ -257,14 +257,14 @@ def test_hierarchical_coarse_level_is_the_inverse_of_the_dense_one(monkeypatch):
     monkeypatch.setattr(iterative, "COARSE_HODLR_LEAF", 8)
     hier = scatter.solve(*args, method="iterative", box=16)
     level = hier.system.coarse
-    assert level.lu is None and len(level.hodlr.ranks) == 4
+    assert isinstance(level.factor, HODLR) and len(level.factor.ranks) == 4
     cu = level.unknowns
     a_c = _from_lu(dense.system.lu)[np.ix_(cu, cu)]
     rng = np.random.default_rng(2)
     b = rng.standard_normal((cu.size, 3)) + 1j * rng.standard_normal((cu.size, 3))
     for adjoint, mat in ((False, a_c), (True, a_c.conj().T)):
         x = np.linalg.solve(mat, b)
-        assert _rel(level.hodlr.solve(b, adjoint), x) < 10 * iterative.COARSE_HODLR_TOL
+        assert _rel(level.factor.solve(b, adjoint), x) < 10 * iterative.COARSE_HODLR_TOL
         assert _rel(level.solve(b[:, 0], adjoint), x[:, 0]) < 10 * iterative.COARSE_HODLR_TOL
     assert abs(hier.iterations["solve"] - exact.iterations["solve"]) <= 1
     assert _rel(hier.coefficients, dense.coefficients) < 1e-8
