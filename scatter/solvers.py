@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -11,32 +12,21 @@ from .cylinders import Cylinders
 from .medium import Medium
 from .multiple import assemble_and_solve
 from .solution import Solution
-from .sources import Source
+from .system import System, check_problem
 from .truncation import (
     CHECK_SAMPLE,
     DEFAULT_TOL,
-    _check_tol,
     a_posteriori_error,
+    check_tol,
     default_orders,
     estimated_error,
     untrusted,
 )
 
-__all__ = ["solve", "SOLVERS", "resolve_orders", "choose_method", "AUTO_DENSE_UNKNOWNS"]
+if TYPE_CHECKING:
+    from .fdtd.steady import FDTDSolution
 
-
-def _check_problem(cylinders, source, medium) -> None:
-    if not isinstance(cylinders, Cylinders):
-        raise ValueError(f"cylinders must be a scatter.Cylinders; got {type(cylinders).__name__}")
-    if not isinstance(source, Source):
-        raise ValueError(
-            f"source must provide the scatter.Source protocol (check_outside, singular_points, field, gradient, "
-            f"coefficients, coefficient_gradients), as scatter.LineSource and scatter.PlaneWave do; got "
-            f"{type(source).__name__}"
-        )
-    if not isinstance(medium, Medium):
-        raise ValueError(f"medium must be a scatter.Medium; got {type(medium).__name__}")
-    source.check_outside(cylinders)
+__all__ = ["solve", "SOLVERS", "TIME_DOMAIN", "resolve_orders", "choose_method", "AUTO_DENSE_UNKNOWNS"]
 
 
 def resolve_orders(
@@ -49,7 +39,7 @@ def resolve_orders(
     m = len(cylinders)
     if order is None:
         return default_orders(
-            cylinders, source, k, _check_tol(DEFAULT_TOL if order_tol is None else order_tol), medium=medium
+            cylinders, source, k, check_tol(DEFAULT_TOL if order_tol is None else order_tol), medium=medium
         )
     arr = np.asarray(order)
     if arr.dtype.kind not in "iu" and not (arr.dtype.kind == "f" and np.all(arr == np.round(arr))):
@@ -58,7 +48,7 @@ def resolve_orders(
     if arr.shape != (m,) or (arr < 0).any():
         raise ValueError(f"order must be None, a non-negative integer or {m} of them; got {order!r}")
     if order_tol is not None:
-        tol = _check_tol(order_tol)
+        tol = check_tol(order_tol)
         est = estimated_error(cylinders, source, k, arr, medium=medium)
         worst = int(np.argmax(est))
         if est[worst] > tol:
@@ -72,18 +62,11 @@ def resolve_orders(
     return np.array(arr)
 
 
-def _solve_tmatrix(cylinders, source, frequency, medium, order=None, order_tol=None) -> Solution:
-    k = medium.wavenumber(frequency)
-    orders = resolve_orders(cylinders, source, k, order, order_tol, medium=medium)
-    return Solution(assemble_and_solve(cylinders, source, medium, frequency, k, orders))
+def _iterative(cylinders, source, medium, frequency, k, orders, **gmres) -> System:
+    """:func:`scatter.iterative.iterative_solve`, imported on first use (with its compiled kernels)."""
+    from .iterative import iterative_solve
 
-
-def _solve_iterative(cylinders, source, frequency, medium, order=None, order_tol=None, **gmres) -> Solution:
-    from .iterative import iterative_solve  # compiled kernels load on first use only
-
-    k = medium.wavenumber(frequency)
-    orders = resolve_orders(cylinders, source, k, order, order_tol, medium=medium)
-    return Solution(iterative_solve(cylinders, source, medium, frequency, k, orders, **gmres))
+    return iterative_solve(cylinders, source, medium, frequency, k, orders, **gmres)
 
 
 #: ``method="auto"`` takes the dense LU up to this many unknowns (where it is as fast as GMRES or
@@ -96,7 +79,10 @@ AUTO_DENSE_UNKNOWNS = 1500
 def choose_method(cylinders: Cylinders, orders: np.ndarray) -> str:
     """``"tmatrix"`` (dense LU) for at most :data:`AUTO_DENSE_UNKNOWNS` unknowns whose dense solve fits
     in half the available memory, ``"iterative"`` (GMRES, matrix-free) otherwise."""
-    from .multiple import available_memory, dense_bytes
+    from .multiple import (  # looked up at each call, so that a stand-in memory reading is seen
+        available_memory,
+        dense_bytes,
+    )
 
     u = int(np.sum(2 * orders + 1))
     have = available_memory()
@@ -104,35 +90,33 @@ def choose_method(cylinders: Cylinders, orders: np.ndarray) -> str:
     return "tmatrix" if u <= AUTO_DENSE_UNKNOWNS and fits else "iterative"
 
 
-def _solve_auto(cylinders, source, frequency, medium, order=None, order_tol=None, **gmres) -> Solution:
-    k = medium.wavenumber(frequency)
-    orders = resolve_orders(cylinders, source, k, order, order_tol, medium=medium)
+def _auto(cylinders, source, medium, frequency, k, orders, **gmres) -> System:
+    """The dense builder or GMRES's, by :func:`choose_method`."""
     if choose_method(cylinders, orders) == "tmatrix":
         if gmres:
             raise ValueError(
                 f"GMRES options {sorted(gmres)} were given but method='auto' chose the dense solver for "
                 f"{int(np.sum(2 * orders + 1))} unknowns: pass method='iterative' to use them"
             )
-        return _solve_tmatrix(cylinders, source, frequency, medium, order=orders)
-    return _solve_iterative(cylinders, source, frequency, medium, order=orders, **gmres)
+        return assemble_and_solve(cylinders, source, medium, frequency, k, orders)
+    return _iterative(cylinders, source, medium, frequency, k, orders, **gmres)
 
 
-def _solve_fdtd(cylinders, source, frequency, medium, order=None, **options):
-    from .fdtd.steady import solve_fdtd  # compiled kernels load on first use only
-
-    return solve_fdtd(cylinders, source, frequency, medium, order=order, **options)
-
-
-#: Frequency-domain solvers by name: the T-matrix by dense LU (default, exact to truncation), by
-#: GMRES with the matrix-free product (``"iterative"``), the choice between them by size
-#: (``"auto"``, :func:`choose_method`), and the time-domain FDTD run to steady state (``points_per_wavelength=20`` and the options of
-#: :func:`scatter.fdtd.steady.solve_fdtd`).
-SOLVERS = {"tmatrix": _solve_tmatrix, "iterative": _solve_iterative, "auto": _solve_auto, "fdtd": _solve_fdtd}
+#: Frequency-domain solvers by name, each a builder ``(cylinders, source, medium, frequency, k,
+#: orders, **options) -> System`` (:class:`scatter.system.System`, which :class:`Solution` wraps):
+#: the T-matrix by dense LU (:func:`scatter.multiple.assemble_and_solve`, exact to truncation), by
+#: GMRES with a matrix-free product (``"iterative"``, :func:`scatter.iterative.iterative_solve` and
+#: its options), and the choice between them by size (``"auto"``, :func:`choose_method`).
+SOLVERS = {"tmatrix": assemble_and_solve, "iterative": _iterative, "auto": _auto}
+#: The time-domain method :func:`solve` also takes: the FDTD run to steady state,
+#: :func:`scatter.fdtd.solve_steady` (``points_per_wavelength=20`` and its other options), whose
+#: result is a :class:`scatter.fdtd.FDTDSolution` (fields on a grid), not a :class:`Solution`.
+TIME_DOMAIN = "fdtd"
 
 
 def solve(
     cylinders: Cylinders, source, frequency: float, medium: Medium, order=None, *, method: str = "auto", **options
-) -> Solution:
+) -> Solution | FDTDSolution:
     """Solve the time-harmonic scattering of ``source`` by ``cylinders`` in ``medium``.
 
     ``(Lap + k^2) P = -A delta(x - xs)`` in the fluid (or a plane wave incident), with the boundary
@@ -147,20 +131,30 @@ def solve(
             neighbours (:func:`scatter.truncation.default_orders`, relative accuracy ``order_tol``),
             an int for all, or a sequence of M ints.
         method: a key of :data:`SOLVERS`; ``"auto"`` (the default) takes the dense LU for small
-            problems and GMRES beyond (:func:`choose_method`).
+            problems and GMRES beyond (:func:`choose_method`); or ``"fdtd"`` (:data:`TIME_DOMAIN`).
         **options: passed to the method (``order_tol``, the truncation's relative accuracy, default
-            :data:`scatter.truncation.DEFAULT_TOL`; GMRES's options for ``"iterative"``).
+            :data:`scatter.truncation.DEFAULT_TOL`; GMRES's options for ``"iterative"``; the grid's
+            for ``"fdtd"``).
 
     Returns:
-        :class:`Solution`.
+        :class:`Solution` for the methods of :data:`SOLVERS`; for ``"fdtd"``, the
+        :class:`scatter.fdtd.FDTDSolution` of :func:`scatter.fdtd.solve_steady` (fields on a grid: no
+        coefficients, no gradients).
     """
-    if method not in SOLVERS:
-        raise ValueError(f"unknown method {method!r}; valid methods are {sorted(SOLVERS)}")
-    positive_scalar("frequency", frequency, "Hz")
-    _check_problem(cylinders, source, medium)
-    solution = SOLVERS[method](cylinders, source, float(frequency), medium, order=order, **options)
-    if order is None and method != "fdtd":
-        _check_truncation(solution, options.get("order_tol"))
+    if not isinstance(method, str) or (method not in SOLVERS and method != TIME_DOMAIN):
+        raise ValueError(f"unknown method {method!r}; valid methods are {sorted([*SOLVERS, TIME_DOMAIN])}")
+    frequency = positive_scalar("frequency", frequency, "Hz")
+    check_problem(cylinders, source, medium)
+    if method == TIME_DOMAIN:
+        from .fdtd import solve_steady  # compiled kernels load on first use only
+
+        return solve_steady(cylinders, source, frequency, medium, order=order, **options)
+    order_tol = options.pop("order_tol", None)
+    k = medium.wavenumber(frequency)
+    orders = resolve_orders(cylinders, source, k, order, order_tol, medium=medium)
+    solution = Solution(SOLVERS[method](cylinders, source, medium, frequency, k, orders, **options))
+    if order is None:
+        _check_truncation(solution, order_tol)
     return solution
 
 

@@ -22,8 +22,9 @@ import numpy as np
 from ._checks import finite_array
 from .cylinders import Cylinders
 from .medium import Medium
-from .solvers import SOLVERS, _check_problem, resolve_orders, solve
-from .truncation import DEFAULT_TOL, _check_tol, default_orders
+from .solvers import SOLVERS, resolve_orders, solve
+from .system import check_problem
+from .truncation import DEFAULT_TOL, check_tol, default_orders
 
 __all__ = ["Spectrum", "check_frequencies", "fourier_synthesis", "sweep_orders", "sweep", "tscs_spectrum"]
 
@@ -50,7 +51,7 @@ def sweep_orders(cylinders: Cylinders, source, frequencies, medium: Medium, orde
     f = check_frequencies(frequencies)
     if order is not None:
         return resolve_orders(cylinders, source, medium.wavenumber(f[0]), order, medium=medium)
-    tol = _check_tol(order_tol)
+    tol = check_tol(order_tol)
     return np.max([default_orders(cylinders, source, medium.wavenumber(v), tol, medium=medium) for v in f], axis=0)
 
 
@@ -90,7 +91,7 @@ def sweep(
             ``n_jobs > 1`` it must pickle: a module-level function or a ``functools.partial`` of one);
             ``None`` returns the solutions themselves (each holds its factorization: memory grows with F).
         order: as :func:`scatter.solve`; ``None`` takes :func:`sweep_orders` (the same for all frequencies).
-        method: a key of :data:`scatter.SOLVERS` other than ``"fdtd"``.
+        method: a key of :data:`scatter.SOLVERS` (a frequency-domain method).
         n_jobs: worker processes (joblib); 1 solves in this process.
         progress: a progress bar over the frequencies.
         **options: passed to the solver (``rtol``, ``box``, ... for ``"iterative"``).
@@ -98,13 +99,14 @@ def sweep(
     Returns:
         list of F results.
     """
-    if method not in SOLVERS or method == "fdtd":
-        valid = sorted(k for k in SOLVERS if k != "fdtd")
-        raise ValueError(f"a sweep takes a frequency-domain method; got {method!r}; valid methods are {valid}")
+    if not isinstance(method, str) or method not in SOLVERS:
+        raise ValueError(
+            f"a sweep takes a frequency-domain method; got {method!r}; valid methods are {sorted(SOLVERS)}"
+        )
     if int(n_jobs) != n_jobs or n_jobs < 1:
         raise ValueError(f"n_jobs must be a positive number of worker processes; got {n_jobs!r}")
     f = check_frequencies(frequencies)
-    _check_problem(cylinders, source, medium)
+    check_problem(cylinders, source, medium)
     orders = sweep_orders(cylinders, source, f, medium, order, order_tol)
     measure = _identity if measure is None else measure
     if not callable(measure):

@@ -53,6 +53,7 @@ __all__ = [
     "size_order",
     "singularity_distance",
     "neighbour_distance",
+    "check_tol",
     "DEFAULT_TOL",
     "MAX_ORDER",
 ]
@@ -294,7 +295,8 @@ def a_posteriori_error(solution, cylinders=None) -> np.ndarray:
     return out
 
 
-def _check_tol(tol: float) -> float:
+def check_tol(tol: float) -> float:
+    """The truncation's relative accuracy ``order_tol`` as a float in (0, 1), or a ValueError naming it."""
     if not (isinstance(tol, (int, float)) and math.isfinite(tol) and 0 < tol < 1):
         raise ValueError(f"order_tol must be a number in (0, 1); got {tol!r}")
     return float(tol)

@@ -302,6 +302,9 @@ def test_gmres_that_stops_short_names_its_tolerance_iterations_and_residual():
         scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium, method="iterative", rtol=0)
     with pytest.raises(ValueError, match="GMRES maxiter must be a positive integer; got 0"):
         scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium, method="iterative", maxiter=0)
+    for bad in ("multipole", ["fmm"]):  # a name that is no product, and no name at all
+        with pytest.raises(ValueError, match=r"unknown product .*; valid products are \['auto', 'direct', 'fmm'\]"):
+            scatter.solve(cyl, WORLD.line_source(), WORLD.frequency, WORLD.medium, method="iterative", product=bad)
 
 
 def test_a_layout_too_large_for_the_dense_solver_names_its_memory_and_the_iterative_method(monkeypatch):

@@ -106,6 +106,12 @@ def test_other_bad_arguments():
         ValueError, match=r"unknown method 'bem'; valid methods are \['auto', 'fdtd', 'iterative', 'tmatrix'"
     ):
         scatter.solve(cyl, scatter.PlaneWave(), 1000.0, WORLD.medium, method="bem")
+    with pytest.raises(ValueError, match=r"unknown method \['tmatrix'\]; valid methods are"):
+        scatter.solve(cyl, scatter.PlaneWave(), 1000.0, WORLD.medium, method=["tmatrix"])
+    with pytest.raises(
+        ValueError, match=r"frequency-domain method; got 'bem'; valid methods are \['auto', 'iterative'"
+    ):
+        scatter.sweep(cyl, scatter.PlaneWave(), [1000.0], WORLD.medium, method="bem")
     with pytest.raises(ValueError, match="order must be None, a non-negative integer or 2"):
         scatter.solve(cyl, scatter.PlaneWave(), 1000.0, WORLD.medium, order=[3, 4, 5])
     with pytest.raises(ValueError, match="order must be"):
@@ -116,6 +122,24 @@ def test_other_bad_arguments():
         scatter.solve(cyl, scatter.PlaneWave(), 1000.0, WORLD.medium).total(np.zeros((3, 3)))
     with pytest.raises(ValueError, match="source must provide the scatter.Source protocol"):
         scatter.solve(cyl, (0.0, 1.0), 1000.0, WORLD.medium)
+
+
+def test_every_solver_builds_a_system_of_the_declared_interface():
+    """Each builder of ``scatter.SOLVERS`` returns a ``scatter.system.System`` (what ``Solution``, the
+    gradients and the energies read), and the same coefficients; the time-domain method is no entry."""
+    from scatter.system import System
+
+    cyl = layout([[0, 0], [4, 0]], [1.0, 0.5])
+    solutions = {
+        name: scatter.solve(cyl, scatter.PlaneWave(), 300.0, WORLD.medium, order=4, method=name)
+        for name in scatter.SOLVERS
+    }
+    assert set(solutions) == {"tmatrix", "iterative", "auto"} and "fdtd" not in scatter.SOLVERS
+    for name, sol in solutions.items():
+        assert isinstance(sol.system, System) and sol.method == sol.system.method
+        np.testing.assert_allclose(sol.coefficients, solutions["tmatrix"].coefficients, rtol=0, atol=1e-9)
+    with pytest.raises(TypeError, match="abstract"):
+        System(problem=solutions["tmatrix"].system.problem)
 
 
 def test_field_at_the_line_source_is_nan_not_an_error():

@@ -7,5 +7,6 @@ _cache.refresh()  # before any compiled kernel loads
 from .grid import Grid  # noqa: E402  (after the cache refresh)
 from .simulation import Energies, Simulation  # noqa: E402  (after the cache refresh)
 from .source import GaussianPulse, GaussianSource  # noqa: E402  (after the cache refresh)
+from .steady import FDTDSolution, solve_steady  # noqa: E402  (after the cache refresh)
 
-__all__ = ["Grid", "Simulation", "Energies", "GaussianSource", "GaussianPulse"]
+__all__ = ["Grid", "Simulation", "Energies", "GaussianSource", "GaussianPulse", "FDTDSolution", "solve_steady"]

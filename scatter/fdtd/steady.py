@@ -1,6 +1,8 @@
 """Frequency-domain answers from the time-domain solver: run to steady state, take the amplitude.
 
-``solve_fdtd`` is what ``scatter.solve(..., method="fdtd")`` runs. The line source becomes the
+``solve_steady`` (``scatter.fdtd.solve_steady``) is what ``scatter.solve(..., method="fdtd")`` runs;
+its :class:`FDTDSolution` holds fields on a grid, not the multipole coefficients of a
+:class:`scatter.Solution`, so it is no entry of :data:`scatter.SOLVERS`. The line source becomes the
 scenario's Gaussian source with its Fourier factor divided out, so the returned fields are in the
 same convention as the T-matrix solution: a designer can solve a layout twice and compare.
 
@@ -24,9 +26,9 @@ from .incident import IncidentField
 from .simulation import Simulation
 from .source import GaussianSource
 
-__all__ = ["solve_fdtd", "FDTDSolution"]
+__all__ = ["solve_steady", "FDTDSolution"]
 
-#: Defaults of :func:`solve_fdtd`'s domain: the half-width (m) of the square it resolves and the
+#: Defaults of :func:`solve_steady`'s domain: the half-width (m) of the square it resolves and the
 #: Gaussian width (m) of a point source. They are the project's world's (``control.scenarios.World``:
 #: Omega = [-15, 15]^2 m, sigma = 0.3 m), written here so that the solver depends on no scenario.
 DOMAIN_HALF_WIDTH = 15.0
@@ -131,7 +133,7 @@ def _extend_into_bodies(field: np.ndarray, x: np.ndarray, cylinders: Cylinders, 
     return out
 
 
-def solve_fdtd(
+def solve_steady(
     cylinders: Cylinders,
     source,
     frequency: float,
