@@ -176,7 +176,7 @@ class CoarseLevel:
 class IterativeSystem(System):
     """A multiple-scattering problem solved by GMRES (a :class:`scatter.system.System`; the public
     face is :class:`scatter.Solution`): the translations are applied on the fly by ``product``
-    (:data:`PRODUCTS`), no matrix is stored.
+    (:data:`PRODUCTS`), no M x M matrix is stored.
 
     Attributes:
         product: the :class:`TranslationProduct`; blocks: (compact indices, :class:`scatter.multiple.DenseLU`)
