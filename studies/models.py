@@ -263,29 +263,17 @@ def load_models(
     return models
 
 
+#: A recipe's settings a training takes as they are, and those recipes written before them lacked.
+_RECIPE = ("preset", "horizon", "epochs", "steps_per_epoch", "batch", "lr")
+_RECIPE_BEFORE = dict(
+    warmup=0, robot_encoder=DEFAULT_ROBOT_ENCODER, log_weight=0.0, architecture=LATEST_ARCHITECTURE, keep_epochs=False
+)
+
+
 def _train_one(folder, run, name, training: dict, seed: int, device: str, progress: bool, threads: int | None):
+    recipe = {k: training[k] for k in _RECIPE} | {k: training.get(k, v) for k, v in _RECIPE_BEFORE.items()}
     # resume=True: a finished run is loaded and left as it is, an interrupted one continues
-    train(
-        folder,
-        run,
-        name,
-        preset=training["preset"],
-        horizon=training["horizon"],
-        epochs=training["epochs"],
-        steps_per_epoch=training["steps_per_epoch"],
-        batch=training["batch"],
-        lr=training["lr"],
-        warmup=training.get("warmup", 0),  # recipes written before the warm-up had none
-        seed=int(seed),
-        resume=True,
-        device=device,
-        progress=progress,
-        threads=threads,
-        robot_encoder=training.get("robot_encoder", DEFAULT_ROBOT_ENCODER),
-        log_weight=training.get("log_weight", 0.0),
-        architecture=training.get("architecture", LATEST_ARCHITECTURE),
-        keep_epochs=training.get("keep_epochs", False),
-    )
+    train(folder, run, name, seed=int(seed), resume=True, device=device, progress=progress, threads=threads, **recipe)
     return str(run)
 
 
