@@ -14,6 +14,7 @@ or goal search (:func:`learning.load_model`); the episodes are written in the fo
 from __future__ import annotations
 
 import argparse
+import functools
 import hashlib
 import json
 import numbers
@@ -23,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from common.parallel import map_tasks
 from common.progress import progress_bar
 from common.provenance import versions
 from control import (
@@ -261,6 +263,11 @@ def _worker(spec: dict, folder: str, worker: int, episodes: list[int], progress:
     return str(gather_shard(folder, worker, spec, episodes))
 
 
+def _plan_worker(spec: dict, folder: str, plan: dict, progress: bool, worker: int) -> str:
+    """Worker ``worker``'s share of ``plan`` (its episodes) generated into its shard."""
+    return _worker(spec, folder, worker, plan[worker], progress)
+
+
 def _spec(
     config, episodes, seed, image_size, frames, points_per_wavelength, actions, workers, stream, policy, options=None
 ):
@@ -386,23 +393,10 @@ def generate_dataset(
     start = time.perf_counter()
     if finished:  # nothing to run: no process pool to start
         shards = [str(shard_path(out, w)) for w in plan]
-    elif scheduler:
-        from dask.distributed import Client
-
-        with Client(scheduler) as client:
-            futures = [client.submit(_worker, spec, str(out), w, eps, pure=False) for w, eps in plan.items()]
-            shards = client.gather(futures)
-    elif jobs == 1:
-        shards = [_worker(spec, str(out), w, eps, progress) for w, eps in plan.items()]
-    else:
-        from joblib import Parallel, delayed
-
-        from common.threads import numba_threads_for_workers
-
-        with numba_threads_for_workers(1):
-            shards = Parallel(n_jobs=jobs)(
-                delayed(_worker)(spec, str(out), w, eps, progress) for w, eps in plan.items()
-            )
+    else:  # here, in joblib processes with one Numba thread each, or on the Dask cluster
+        work = functools.partial(_plan_worker, spec, str(out), plan, progress and not scheduler)
+        done = dict(map_tasks(work, list(plan), jobs, scheduler))
+        shards = [done[w] for w in plan]
     if not finished:
         spec_done = json.loads(meta.read_text())
         spec_done["generation_wall_s"] = spec_done.get("generation_wall_s", 0.0) + time.perf_counter() - start

@@ -21,6 +21,8 @@ from pathlib import Path
 import matplotlib
 import pandas as pd
 
+from common.parallel import map_tasks  # noqa: F401  (the studies' one serial / joblib / Dask map)
+
 from .report import prepare_output, provenance, provenance_line, write_results
 
 #: Every study's sizes, smallest first.
@@ -240,32 +242,6 @@ def check_names(names, valid, what: str) -> None:
     bad = [n for n in names if n not in valid]
     if bad:
         raise ValueError(f"unknown {what} {bad}; valid {what}s are {list(valid)}")
-
-
-def map_tasks(fn, tasks, workers: int = 1, scheduler: str | None = None):
-    """``(task, fn(task))`` for each of ``tasks`` as it finishes: here, in order (``workers`` <= 1),
-    in ``workers`` joblib processes with one Numba thread each (two Numba thread pools on 2 cores
-    slow each other badly), or on the Dask cluster at ``scheduler``."""
-    tasks = list(tasks)
-    if scheduler:
-        from dask.distributed import Client, as_completed
-
-        with Client(scheduler) as client:
-            futures = {client.submit(fn, task, pure=False): task for task in tasks}
-            for future in as_completed(futures):
-                yield futures[future], future.result()
-    elif workers <= 1:
-        for task in tasks:
-            yield task, fn(task)
-    else:
-        from joblib import Parallel, delayed
-
-        from common.threads import numba_threads_for_workers
-
-        with numba_threads_for_workers(1):
-            yield from Parallel(n_jobs=workers, return_as="generator_unordered")(
-                delayed(lambda task: (task, fn(task)))(task) for task in tasks
-            )
 
 
 def module_main(spec) -> None:
