@@ -149,8 +149,9 @@ def _refuse_other_settings(out: Path, config: dict, resumable) -> None:
         return
     old, new = json.loads(path.read_text()), json.loads(json.dumps(config, default=str))  # both as the file holds them
     shown = lambda d, k: repr(d[k]) if k in d else "absent"  # noqa: E731
+    same = lambda k: k in old and k in new and json.dumps(old[k], sort_keys=True) == json.dumps(new[k], sort_keys=True)  # noqa: E731
     keys = [k for k in dict.fromkeys([*new, *old]) if k not in ("started", *resumable)]
-    differ = [f"{k}: {shown(old, k)} there, {shown(new, k)} now" for k in keys if shown(old, k) != shown(new, k)]
+    differ = [f"{k}: {shown(old, k)} there, {shown(new, k)} now" for k in keys if not same(k)]
     if differ:
         raise ValueError(
             f"{out} holds results made with other settings ({'; '.join(differ)}); resume with the same preset and "

@@ -63,7 +63,7 @@ class Variant:
     Attributes:
         key: the name in the tables; label: what changes, in words.
         models: which of ``aem`` / ``node`` it is trained for (NODE wherever the change applies).
-        policy: the datasets' policy (:data:`learning.datasets.POLICIES`).
+        policy: the datasets' policy (:data:`learning.generation.POLICIES`).
         log_weight: weight of the log-energy term; architecture: the AEM's.
         aem: the AEM's registry name (``aem``, ``aem_nolayers``, ``aem_nopml``).
         select: ``val_mse`` (the best validation MSE of the training split) or ``rank`` (the

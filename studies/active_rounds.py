@@ -35,16 +35,17 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from common.provenance import portable
+
 from ._study import Study, check_names, map_tasks, markdown_table, module_main, presets, save_figure
 from .intervals import ratio_interval
-from .models import SHIPPED, load_models
+from .models import SHIPPED, load_models, recipe
 from .optimum import SHIPPED as SHIPPED_OPTIMA
 
 CONFIGS = ("P1", "P2", "P4", "F2")
 TASKS = ("suppress", "focus")
-#: What a fine-tuning keeps of the base model's training recipe (the rest is this study's).
-RECIPE = ("preset", "horizon", "steps_per_epoch", "batch", "early_fraction", "cold_fraction", "burn_in")
-RECIPE += ("robot_encoder", "log_weight", "architecture")
+#: What a fine-tuning keeps of the base model's window settings, beside its recipe (studies.models.recipe).
+RECIPE = ("early_fraction", "cold_fraction", "burn_in")
 
 PRESETS = presets(
     dict(
@@ -89,8 +90,9 @@ def _options(ap) -> None:
 
 def _configure(cfg: dict, args) -> dict:
     check_names(cfg["configs"], CONFIGS, "configuration")
+    check_names(cfg["models"], ("aem", "node"), "model")
     cfg["base"] = Path(args.base or cfg["base"])
-    return dict(cfg, base=str(cfg["base"]), optima=str(cfg["optima"]))
+    return dict(cfg, base=str(portable(cfg["base"])), optima=str(portable(cfg["optima"])))
 
 
 def _entry(cfg: dict, config: str, name: str, k: int) -> dict:
@@ -142,9 +144,11 @@ def _chain(job) -> dict:
     torch.set_num_threads(1)  # one thread per worker process
     entry = _entry(cfg, config, name, k)
     own = [str(_own_folder(out, s)) for s in _own_specs(entry)]
-    recipe = {key: entry["training"][key] for key in RECIPE}
+    base = entry["training"]  # the base model's recipe; the fine-tuning's epochs and rate are this study's
+    fine = recipe(base) | {key: base[key] for key in RECIPE if key in base}
+    fine.update(epochs=cfg["epochs"], lr=cfg["lr"], keep_epochs=False)
     if cfg["steps_per_epoch"]:
-        recipe["steps_per_epoch"] = cfg["steps_per_epoch"]
+        fine["steps_per_epoch"] = cfg["steps_per_epoch"]
     spec = entry["dataset"]
     current = control = cfg["base"] / entry["file"]
     found, data = {"base": str(current)}, list(own)
@@ -169,19 +173,7 @@ def _chain(job) -> dict:
         data.append(str(folder))
         for label, start, sets in ((f"active{r}", current, list(data)), (f"same_data{r}", control, list(own))):
             run = out / "training" / config / name / f"seed{k}" / label
-            train(
-                sets,
-                run,
-                name,
-                epochs=cfg["epochs"],
-                lr=cfg["lr"],
-                seed=k,
-                resume=True,
-                progress=False,
-                threads=1,
-                init_from=str(start),
-                **recipe,
-            )
+            train(sets, run, name, seed=k, resume=True, progress=False, threads=1, init_from=str(start), **fine)
             found[label] = str(run / "best.pt")
         current, control = Path(found[f"active{r}"]), Path(found[f"same_data{r}"])
     return found
@@ -197,7 +189,7 @@ def _score(job) -> list[dict]:
 
     from .goal_search import reference_layout, search_end
 
-    config, name, k, variant, path, cfg = job
+    config, name, k, variant, path, cfg, seed = job
     torch.set_num_threads(1)
     robot = control.Robot(config)
     model = load_model(path, config=config)
@@ -206,7 +198,7 @@ def _score(job) -> list[dict]:
         task = control.get_task(task_name)
         objective = LayoutObjective(robot, task_name)
         t_opt = objective.value(reference_layout(cfg["optima"], config, task_name))
-        for j in range(cfg["layouts"]):
+        for j in range(seed, seed + cfg["layouts"]):
             d0 = robot.config.initial_state(j, "validation")
             rng = np.random.default_rng([j, k, t])  # the same draws for every variant of a seed
             d, moves = search_end(model, robot, task, d0, rng, cfg["samples"], cfg["searches"])
@@ -219,8 +211,9 @@ def _run(run) -> pd.DataFrame:
     import control
     from control.scenarios import get_configuration
 
-    cfg, out, workers = run.cfg, run.out, run.args.workers
-    first = _entry(cfg, cfg["configs"][0], cfg["models"][0], 0)["dataset"]
+    cfg, out, workers, seed = run.cfg, run.out, run.args.workers, run.args.seed
+    manifest = json.loads((cfg["base"] / "MANIFEST.json").read_text())["models"]
+    first = next(e for e in manifest.values() if e.get("config") in cfg["configs"])["dataset"]  # the grid
     dt = control.make_env(
         cfg["configs"][0],
         "suppress",
@@ -228,7 +221,7 @@ def _run(run) -> pd.DataFrame:
         image_size=first["image_size"],
     ).grid.dt
     layouts = {
-        c: np.array([get_configuration(c).initial_state(j, "validation") for j in range(cfg["layouts"])])
+        c: np.array([get_configuration(c).initial_state(seed + j, "validation") for j in range(cfg["layouts"])])
         for c in cfg["configs"]
     }
     base = load_models(
@@ -259,7 +252,8 @@ def _run(run) -> pd.DataFrame:
         found = {job[:3]: variants for job, variants in map_tasks(_chain, chains, workers)}
     parts = out / "scores"
     parts.mkdir(exist_ok=True)
-    jobs = [(*key, variant, path, cfg) for key, variants in found.items() for variant, path in variants.items()]
+    # in the order of the chains, whatever order they finished in: the same settings, the same files
+    jobs = [(*c[:3], variant, path, cfg, seed) for c in chains for variant, path in found[c[:3]].items()]
     part = lambda job: parts / f"{job[0]}_{job[1]}_t{job[2]}_{job[3]}.json"  # noqa: E731
     with run.timed("scores (s)"):
         for job, rows in map_tasks(_score, [job for job in jobs if not part(job).exists()], workers):

@@ -33,6 +33,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from common.provenance import portable
+
 from ._study import Study, check_names, map_tasks, markdown_table, module_main, presets, save_figure
 from .intervals import ratio_interval
 from .models import SHIPPED, load_models
@@ -72,7 +74,7 @@ def _configure(cfg: dict, args) -> dict:
     check_names(cfg["configs"], CONFIGS, "configuration")
     cfg["models"] = Path(args.models or cfg["models"])
     cfg["stream"] = check_stream(args.stream)
-    return dict(cfg, models=str(cfg["models"]), optima=str(cfg["optima"]))
+    return dict(cfg, models=str(portable(cfg["models"])), optima=str(portable(cfg["optima"])))
 
 
 def reference_layout(optima, config: str, task: str) -> np.ndarray:
@@ -164,7 +166,11 @@ def _diagnose(job) -> tuple[list, list]:
                 )
             )
         p_samples, (p_opt,) = predicted(truth["samples"]), predicted(d_opt[None])
-        lower = task.objective  # lower is better for both tasks
+
+        def lower(v):  # lower is better for both tasks; a non-finite prediction is never the best
+            v = np.asarray(v, float)
+            return np.where(np.isfinite(v), task.objective(np.nan_to_num(v)), np.inf)
+
         ranked.append(
             dict(
                 config=config,

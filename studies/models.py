@@ -27,9 +27,7 @@ import numpy as np
 
 from common.provenance import commit, portable, versions
 from learning.checkpoints import load_model, read_checkpoint, save_checkpoint, slim_checkpoint
-from learning.generation import generate_dataset
 from learning.model import DEFAULT_ROBOT_ENCODER, LATEST_ARCHITECTURE
-from learning.training import train
 
 from ._study import map_tasks
 
@@ -270,10 +268,27 @@ _RECIPE_BEFORE = dict(
 )
 
 
+def recipe(training: dict) -> dict:
+    """The :class:`learning.TrainConfig` settings of a training recipe (a preset's, or a manifest
+    entry's ``training``), with the defaults of recipes written before a setting existed."""
+    return {k: training[k] for k in _RECIPE} | {k: training.get(k, v) for k, v in _RECIPE_BEFORE.items()}
+
+
 def _train_one(folder, run, name, training: dict, seed: int, device: str, progress: bool, threads: int | None):
-    recipe = {k: training[k] for k in _RECIPE} | {k: training.get(k, v) for k, v in _RECIPE_BEFORE.items()}
+    from learning.training import train  # here: importing a models folder's helpers loads no trainer
+
     # resume=True: a finished run is loaded and left as it is, an interrupted one continues
-    train(folder, run, name, seed=int(seed), resume=True, device=device, progress=progress, threads=threads, **recipe)
+    train(
+        folder,
+        run,
+        name,
+        seed=int(seed),
+        resume=True,
+        device=device,
+        progress=progress,
+        threads=threads,
+        **recipe(training),
+    )
     return str(run)
 
 
@@ -311,6 +326,7 @@ def train_models(
         image_size=data["image_size"], points_per_wavelength=data["points_per_wavelength"], actions=data.get("actions")
     )
     gen = dict(grid, workers=workers, scheduler=scheduler, progress=progress, stream="train")
+    from learning.generation import generate_dataset  # here: the environment loads only where data are made
 
     def dataset(config, folder, episodes, seed, policy, options=None) -> Path:
         generate_dataset(config, folder, episodes, seed=int(seed), policy=policy, policy_options=options, **gen)
