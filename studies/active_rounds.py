@@ -38,6 +38,7 @@ import pandas as pd
 from common.provenance import portable
 
 from ._study import Study, check_names, map_tasks, markdown_table, module_main, presets, save_figure
+from .goal_search import reference_layout, search_end, seed_layout_grid, sensor_dt
 from .intervals import ratio_interval
 from .models import SHIPPED, load_models, recipe
 from .optimum import SHIPPED as SHIPPED_OPTIMA
@@ -95,11 +96,6 @@ def _configure(cfg: dict, args) -> dict:
     return dict(cfg, base=str(portable(cfg["base"])), optima=str(portable(cfg["optima"])))
 
 
-def _entry(cfg: dict, config: str, name: str, k: int) -> dict:
-    manifest = json.loads((cfg["base"] / "MANIFEST.json").read_text())["models"]
-    return manifest[f"{config}/{name}/seed{k}"]
-
-
 def _own_specs(entry: dict) -> list[dict]:
     """The specifications of a base model's datasets (its own, then those joined with it)."""
     return [entry["dataset"], *entry.get("joined", [])]
@@ -140,9 +136,8 @@ def _chain(job) -> dict:
     from learning.generation import generate_dataset
     from learning.training import train
 
-    config, name, k, cfg, out = job
+    config, name, k, entry, cfg, out = job
     torch.set_num_threads(1)  # one thread per worker process
-    entry = _entry(cfg, config, name, k)
     own = [str(_own_folder(out, s)) for s in _own_specs(entry)]
     base = entry["training"]  # the base model's recipe; the fine-tuning's epochs and rate are this study's
     fine = recipe(base) | {key: base[key] for key in RECIPE if key in base}
@@ -187,8 +182,6 @@ def _score(job) -> list[dict]:
     from control.gbo import LayoutObjective
     from learning.checkpoints import load_model
 
-    from .goal_search import reference_layout, search_end
-
     config, name, k, variant, path, cfg, seed = job
     torch.set_num_threads(1)
     robot = control.Robot(config)
@@ -208,18 +201,12 @@ def _score(job) -> list[dict]:
 
 
 def _run(run) -> pd.DataFrame:
-    import control
     from control.scenarios import get_configuration
 
     cfg, out, workers, seed = run.cfg, run.out, run.args.workers, run.args.seed
     manifest = json.loads((cfg["base"] / "MANIFEST.json").read_text())["models"]
     first = next(e for e in manifest.values() if e.get("config") in cfg["configs"])["dataset"]  # the grid
-    dt = control.make_env(
-        cfg["configs"][0],
-        "suppress",
-        points_per_wavelength=first["points_per_wavelength"],
-        image_size=first["image_size"],
-    ).grid.dt
+    dt = sensor_dt(cfg["configs"][0], first["points_per_wavelength"])
     layouts = {
         c: np.array([get_configuration(c).initial_state(seed + j, "validation") for j in range(cfg["layouts"])])
         for c in cfg["configs"]
@@ -235,14 +222,14 @@ def _run(run) -> pd.DataFrame:
         stream="validation",
     )
     chains = [
-        (config, name, k, cfg, out)
+        (config, name, k, manifest[f"{config}/{name}/seed{k}"], cfg, out)
         for config in cfg["configs"]
         for name in cfg["models"]
         for k, _, _ in base[(config, name)][: cfg["training_seeds"]]
     ]
     specs = {}
-    for config, name, k, _, _ in chains:  # each dataset once, however many models it trained
-        for spec in _own_specs(_entry(cfg, config, name, k)):
+    for chain in chains:  # each dataset once, however many models it trained
+        for spec in _own_specs(chain[3]):
             specs[str(_own_folder(out, spec))] = spec
     with run.timed("the base models' own data (s)"):
         jobs = [(spec, Path(folder), cfg["own_episodes"]) for folder, spec in specs.items()]
@@ -267,10 +254,6 @@ def _run(run) -> pd.DataFrame:
     return scores
 
 
-def _grid(g: pd.DataFrame) -> pd.DataFrame:
-    return g.pivot_table(index="training_seed", columns="layout", values="true_over_opt")
-
-
 def _variants(scores: pd.DataFrame) -> list[str]:
     """base, then each round's active and control variants in round order."""
     rounds = sorted({int(v.removeprefix("active")) for v in scores.variant if v.startswith("active")})
@@ -283,12 +266,12 @@ def render(page) -> str:
     variants = _variants(scores)
     rows = []
     for (config, task, model), g in scores.groupby(["config", "task", "model"], sort=False):
-        base = _grid(g[g.variant == "base"])
+        base = seed_layout_grid(g[g.variant == "base"])
         cells = []
         for v in variants:
-            grid = _grid(g[g.variant == v])
-            mean = ratio_interval(grid.to_numpy(), 1.0).ratio
-            paired = "" if v == "base" else f"; {ratio_interval(grid.to_numpy(), base.to_numpy()).text()}"
+            grid = seed_layout_grid(g[g.variant == v])
+            mean = ratio_interval(grid, 1.0).ratio
+            paired = "" if v == "base" else f"; {ratio_interval(grid, base).text()}"
             cells.append(f"{mean:.2f}{paired}")
         rows.append(f"{config} | {task} | {model.upper()} | {len(base)} x {base.shape[1]} | " + " | ".join(cells))
     return page.markdown(
@@ -314,7 +297,7 @@ def _figure(scores: pd.DataFrame, path: Path) -> None:
     fig, ax = plt.subplots(figsize=(max(5.0, 1.2 * len(cells)), 3.4))
     width = 0.8 / len(variants)
     for i, v in enumerate(variants):
-        means = [ratio_interval(_grid(g[g.variant == v]).to_numpy(), 1.0).ratio for _, g in cells]
+        means = [ratio_interval(seed_layout_grid(g[g.variant == v]), 1.0).ratio for _, g in cells]
         ax.bar(np.arange(len(cells)) + i * width, means, width, label=v)
     ax.axhline(1.0, color="k", lw=0.8, ls=":")
     ax.set_xticks(np.arange(len(cells)) + 0.4 - width / 2, [f"{c}\n{t}\n{m.upper()}" for (c, t, m), _ in cells])

@@ -111,10 +111,9 @@ def _truth(job) -> dict:
     out = dict(samples=samples)
     for task in TASKS:
         objective = LayoutObjective(robot, task)
+        d_opt = reference_layout(cfg["optima"], config, task)
         out[task] = dict(
-            optimum=reference_layout(cfg["optima"], config, task),
-            value=objective.value(reference_layout(cfg["optima"], config, task)),
-            samples=np.array([objective.value(d) for d in samples]),
+            optimum=d_opt, value=objective.value(d_opt), samples=np.array([objective.value(d) for d in samples])
         )
     return out
 
@@ -187,15 +186,19 @@ def _diagnose(job) -> tuple[list, list]:
     return searched, ranked
 
 
-def _run(run) -> pd.DataFrame:
-    import control
+def sensor_dt(config: str, ppw: float) -> float:
+    """The FDTD step (s) of the environment of ``config`` at ``ppw`` points per wavelength: what a
+    model's dataset must share with it (:func:`studies.models.check_model`), without building one."""
+    from control.scenarios import get_configuration
+    from scatter.fdtd import Grid
 
-    cfg, out, seed = run.cfg, run.out, run.args.seed
+    return Grid.from_world(get_configuration(config).world, points_per_wavelength=ppw).dt
+
+
+def _run(run) -> pd.DataFrame:
     from control.scenarios import get_configuration
 
-    env = control.make_env(
-        cfg["configs"][0], "suppress", points_per_wavelength=cfg["ppw"], image_size=cfg["image_size"]
-    )
+    cfg, out, seed = run.cfg, run.out, run.args.seed
     layouts = {
         c: np.array([get_configuration(c).initial_state(seed + j, cfg["stream"]) for j in range(cfg["layouts"])])
         for c in cfg["configs"]
@@ -205,7 +208,7 @@ def _run(run) -> pd.DataFrame:
         cfg["configs"],
         MODELS,
         image_size=cfg["image_size"],
-        dt=env.grid.dt,
+        dt=sensor_dt(cfg["configs"][0], cfg["ppw"]),
         layouts=layouts,
         stream=cfg["stream"],
     )
@@ -236,10 +239,15 @@ def _run(run) -> pd.DataFrame:
     return search
 
 
+def seed_layout_grid(rows: pd.DataFrame, column: str = "true_over_opt") -> np.ndarray:
+    """(training seeds, start layouts) of ``column`` from rows with ``training_seed`` and ``layout``:
+    the grid :func:`studies.intervals.ratio_interval` takes."""
+    return rows.pivot_table(index="training_seed", columns="layout", values=column).to_numpy()
+
+
 def _interval(g: pd.DataFrame, column: str):
     """The ratio of means of ``column`` over training seeds x start layouts, with its 95 % interval."""
-    grid = g.pivot_table(index="training_seed", columns="layout", values=column)
-    return ratio_interval(grid.to_numpy(), 1.0)
+    return ratio_interval(seed_layout_grid(g, column), 1.0)
 
 
 def render(page) -> str:
