@@ -18,7 +18,9 @@ the same episodes; ``own_episodes`` keeps the first that many of each dataset, a
 scored by the goal search on the model alone (:meth:`control.GoalSearch.path`, the proxy of MPC's
 outcome of :mod:`studies.goal_search`) from start layouts of the ``validation`` stream (the tuning
 stream: this study screens changes of the data, it reports no controller): the T-matrix value of
-the last layout over the cell's reference optimum. The page pairs each variant with the base
+the last layout over the cell's reference optimum. No layout of the data comes from the T-matrix
+or GBO: the goal-path episodes go where the model's own search goes, and the T-matrix only scores.
+The page pairs each variant with the base
 model (same training seed and start layout): ratios of means with the table's 95 % interval
 (:func:`studies.intervals.ratio_interval`). Outputs: ``scores.csv`` (one row per configuration,
 model, training seed, variant, task and start layout), ``active_rounds.png``.

@@ -275,7 +275,9 @@ def render(page) -> str:
         page.provenance(
             f" Start layouts {search.layout.min()}-{search.layout.max()} of the `{meta['stream']}` stream; every "
             "value is the T-matrix steady value over the cell's reference optimum (best of many GBO starts; "
-            "suppression: above 1 is worse, focusing: below 1 is worse). Computed from `search.csv` and "
+            "suppression: above 1 is worse, focusing: below 1 is worse). What is held out is the start: no model's "
+            "dataset drew these layouts (checked against each checkpoint's), while the configurations, tasks and "
+            "source are those the models were trained in; the T-matrix only scores. Computed from `search.csv` and "
             "`ranking.csv` by `studies.goal_search.render`."
         ),
         "## The search on the model alone",

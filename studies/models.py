@@ -271,6 +271,11 @@ _RECIPE_BEFORE = dict(
 def recipe(training: dict) -> dict:
     """The :class:`learning.TrainConfig` settings of a training recipe (a preset's, or a manifest
     entry's ``training``), with the defaults of recipes written before a setting existed."""
+    missing = [k for k in _RECIPE if k not in training]
+    if missing:
+        raise ValueError(
+            f"a training recipe needs {list(_RECIPE)}; this one lacks {missing} (it has {sorted(training)})"
+        )
     return {k: training[k] for k in _RECIPE} | {k: training.get(k, v) for k, v in _RECIPE_BEFORE.items()}
 
 

@@ -369,3 +369,14 @@ def test_truncation_smoke(tmp_path):
     assert "![accuracy](accuracy.png)" in page and (out / "accuracy.png").exists()
     again = truncation.main(["--smoke", "--out", str(out), "--resume"])
     assert again.equals(table)
+
+
+def test_a_training_recipe_without_its_settings_is_refused_by_name():
+    """A recipe lacking a setting the trainer needs names what it lacks; one written before the later
+    settings existed gets their defaults."""
+    from studies.models import recipe
+
+    with pytest.raises(ValueError, match=r"lacks \['epochs', 'lr'\]"):
+        recipe(dict(preset="cpu", horizon=20, steps_per_epoch=10, batch=4))
+    old = recipe(dict(preset="cpu", horizon=20, epochs=2, steps_per_epoch=10, batch=4, lr=1e-3))
+    assert old["warmup"] == 0 and old["log_weight"] == 0.0 and old["keep_epochs"] is False
