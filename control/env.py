@@ -10,7 +10,13 @@ Observation (what a sensor array could see, not the simulator's state), a ``Dict
 - ``"image"``: (frames, size, size) float32, the total pressure (Pa) over Omega box-filtered to
   ``size`` x ``size`` pixels (rows along y), ``frames`` snapshots ``frame_spacing`` apart ending at
   the end of the interval (spacing rounded to whole FDTD steps: 4 steps = 0.098 ms by default);
-- ``"state"``: (n,) float64, the robot state ``d`` (centres, then radii, m).
+- ``"state"``: (n,) float64, the robot state ``d`` (centres, then radii, m);
+- ``"task"`` (family environments only): (6,) float64, the task's ``(xs, ys, x_min, x_max, y_min,
+  y_max)`` m, its source and the region its signal integrates over (:meth:`TaskSpec.vector`).
+
+A family environment (``family=``, :mod:`control.families`) draws the task (source position, focus
+region) at every reset from the family's named task streams; without one the task is the paper's
+fixed one (the source at (-10, 0), the quadrant) and the observation has no ``"task"``.
 
 ``info`` of a step: ``times`` (s), ``E_sc``, ``E_focus`` and ``E_inc`` (Pa^2 m^2) of every FDTD step
 of the interval (the training targets), the executed and commanded actions, the states before and
@@ -26,8 +32,10 @@ from gymnasium import spaces
 from scatter.fdtd import GaussianSource, Grid, Simulation
 from scatter.fdtd.incident import IncidentField
 
+from .families import TaskSpec, fixed_task, get_family
 from .feasibility import ActionProjector
 from .robot import Robot
+from .scenarios import check_stream
 from .tasks import get_task
 
 __all__ = ["WaveEnv", "make_env"]
@@ -69,6 +77,8 @@ class WaveEnv(gym.Env):
         episode_actions: actions per episode (default the world's 200).
         incident_cache: keep the incident field on disk (``$WAVECONTROL_CACHE``) between processes.
         render_mode: ``None`` or ``"rgb_array"`` (the total field over Omega).
+        family: ``None`` (the fixed task) or a task family (:data:`control.families.FAMILIES` key or
+            object) of ``task``: each reset then draws its task (see :meth:`reset`).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -86,11 +96,24 @@ class WaveEnv(gym.Env):
         incident_cache: bool = True,
         render_mode=None,
         projector_solver: str = "OSQP",
+        family=None,
     ):
-        self.robot = Robot(config)
-        self.config = self.robot.config
         self.task = get_task(task)
-        world = self.world = self.config.world
+        self.family = None if family is None else get_family(family)
+        self._base_config = Robot(config).config
+        self._projector_solver = projector_solver
+        self._incident_cache = incident_cache
+        self._bound = {}
+        if self.family is not None:
+            if self.family.task != self.task.name:
+                raise ValueError(
+                    f"family {self.family.name} holds {self.family.task} tasks; the environment was asked for "
+                    f"{self.task.name}: pass task={self.family.task!r} or a {self.task.name} family"
+                )
+            self.family.check_configuration(self._base_config)
+        self.task_spec = fixed_task(self.task) if self.family is None else self.family.tasks("train")[0]
+        self._bind(self.task_spec)
+        world = self.world
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"unknown render_mode {render_mode!r}; valid modes are [None, 'rgb_array']")
         self.render_mode = render_mode
@@ -107,24 +130,53 @@ class WaveEnv(gym.Env):
             )
         self.interval = self.steps_per_action * self.grid.dt
         self.episode_actions = int(world.episode_actions if episode_actions is None else episode_actions)
-        self.source = world_source(world)
-        self.incident = _incident(self.grid, world, self.source, incident_cache)
-        self.projector = ActionProjector(self.robot, solver=projector_solver)
+        self._bind(self.task_spec)  # now that the grid exists: the source and its incident field
 
         n = self.robot.size
         self.action_space = spaces.Box(-self.robot.max_rate, self.robot.max_rate, shape=(n,), dtype=np.float64)
-        self.observation_space = spaces.Dict(
-            {
-                "image": spaces.Box(
-                    -np.inf, np.inf, shape=(self.n_frames, self.image_size, self.image_size), dtype=np.float32
-                ),
-                "state": spaces.Box(self.robot.lower, self.robot.upper, dtype=np.float64),
-            }
-        )
+        observed = {
+            "image": spaces.Box(
+                -np.inf, np.inf, shape=(self.n_frames, self.image_size, self.image_size), dtype=np.float32
+            ),
+            "state": spaces.Box(self.robot.lower, self.robot.upper, dtype=np.float64),
+        }
+        if self.family is not None:
+            h = world.half_width
+            observed["task"] = spaces.Box(-h, h, shape=(6,), dtype=np.float64)
+        self.observation_space = spaces.Dict(observed)
         self.sim = None
         self.state = None
         self.actions_taken = 0
         self._images = None
+
+    def _bind(self, spec: TaskSpec) -> None:
+        """Make ``spec`` the current task: its configuration (the same cylinders in the task's world),
+        robot, action projector and, once the grid exists, its source and incident field."""
+        if spec not in self._bound:
+            config = spec.configuration(self._base_config)
+            robot = Robot(config)
+            self._bound[spec] = (robot, ActionProjector(robot, solver=self._projector_solver))
+        self.task_spec = spec
+        self.robot, self.projector = self._bound[spec]
+        self.config, self.world = self.robot.config, self.robot.config.world
+        if hasattr(self, "grid"):
+            self.source = world_source(self.world)
+            self.incident = _incident(self.grid, self.world, self.source, self._incident_cache)
+
+    def _choose_task(self, options) -> TaskSpec:
+        """The task of a family environment's episode (see :meth:`reset`)."""
+        stream = check_stream(options.get("task_stream", options.get("stream", "test")))
+        chosen = options.get("task")
+        if chosen is None:
+            chosen = int(self.np_random.integers(0, self.family.count(stream)))
+        if isinstance(chosen, TaskSpec):
+            return self.family.check_held_out(chosen, stream)
+        if isinstance(chosen, (int, np.integer)):
+            return self.family.get(stream, int(chosen))
+        raise ValueError(
+            f"options['task'] must be a TaskSpec of family {self.family.name} or the index of one of its "
+            f"{stream} tasks; got {chosen!r}"
+        )
 
     # -- gymnasium API --------------------------------------------------------------------------
     def reset(self, *, seed=None, options=None):
@@ -134,9 +186,20 @@ class WaveEnv(gym.Env):
         layout ``options.get("run", seed)`` of the layout stream ``options.get("stream", "test")``
         (:meth:`control.scenarios.Configuration.initial_state`): run i of an evaluation uses
         ``reset(seed=i)``, the i-th test layout. With neither, the env's generator draws the run number.
+
+        A family environment's task is ``options["task"]``: the index of a task of the family's
+        stream ``options.get("task_stream", stream)`` or a :class:`TaskSpec` (refused outside the
+        family, or within the family's separation of a task that stream is held out from); without
+        it the env's generator draws one of that stream's tasks. ``info["task"]`` is the task.
         """
         super().reset(seed=seed)
         options = dict(options or {})
+        if self.family is not None:
+            self._bind(self._choose_task(options))
+        elif options.get("task") is not None:
+            raise ValueError(
+                f"options['task'] needs a family environment (family=...); this one has the fixed task {self.task_spec}"
+            )
         if "state" in options and options["state"] is not None:
             d = np.array(options["state"], dtype=float)
             bad = self.config.violations(d)
@@ -154,7 +217,7 @@ class WaveEnv(gym.Env):
         self.actions_taken = 0
         blank = self.sim.sensor_image((self.image_size, self.image_size))
         self._images = np.repeat(blank[None], self.n_frames, axis=0)
-        return self._observation(), {"state": d.copy(), "time": 0.0}
+        return self._observation(), {"state": d.copy(), "time": 0.0, "task": self.task_spec}
 
     def step(self, action):
         if self.sim is None:
@@ -212,7 +275,10 @@ class WaveEnv(gym.Env):
 
     # -- helpers --------------------------------------------------------------------------------
     def _observation(self):
-        return {"image": self._images.astype(np.float32), "state": self.state.copy()}
+        obs = {"image": self._images.astype(np.float32), "state": self.state.copy()}
+        if self.family is not None:
+            obs["task"] = self.task_spec.vector()
+        return obs
 
     @property
     def time(self) -> float:

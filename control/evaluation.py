@@ -47,6 +47,7 @@ def evaluate(
     frame_callback=None,
     window=None,
     stream: str = "test",
+    task=None,
 ) -> Rollout:
     """Run ``policy`` in ``env`` for ``actions`` actions (default the episode's 200) from layout
     ``run`` of the layout ``stream`` (or ``initial_state``) and measure the steady-state metric.
@@ -59,9 +60,14 @@ def evaluate(
         method: name in the tidy row (default ``policy.name``).
         frame_callback: called as ``frame_callback(env, step)`` after each action (animations).
         window: (t0, t1) s of the steady-state metric (default the world's 0.10-0.20 s).
+        task: a family environment's task: the index of one of the family's ``stream`` tasks or a
+            :class:`control.families.TaskSpec` (the row then records ``task_id`` and the task's
+            ``source_x``, ``source_y`` and region, m).
     """
     n_actions = env.episode_actions if actions is None else int(actions)
     options = {"run": int(run), "stream": stream} if initial_state is None else {"state": initial_state}
+    if task is not None:
+        options.update(task=task, task_stream=stream)
     obs, info = env.reset(seed=int(run), options=options)
     if hasattr(policy, "reset"):
         policy.reset(int(run))
@@ -111,4 +117,9 @@ def evaluate(
         "wall_s": time.perf_counter() - start,
         "plan_s_per_action": planning / max(1, len(acts)),
     }
+    if getattr(env, "family", None) is not None:
+        spec = env.task_spec
+        row["family"] = env.family.name
+        row["task_id"] = int(task) if isinstance(task, (int, np.integer)) else None
+        row.update(zip(("source_x", "source_y", "region_x0", "region_x1", "region_y0", "region_y1"), spec.vector()))
     return Rollout(row, series, np.array(states), np.array(acts))

@@ -27,7 +27,7 @@ __all__ = ["World", "WORLD", "Configuration", "CONFIGURATIONS", "get_configurati
 #: evaluation from ``test``.
 STREAMS = ("train", "validation", "test")
 #: What a stream's draws are for; each (purpose, stream) pair is its own family of generators.
-PURPOSES = ("layout", "policy", "planner")
+PURPOSES = ("layout", "policy", "planner", "task")
 #: Tolerance (m) of every feasibility condition: bounds, pair gaps, source clearance.
 FEASIBILITY_TOL = 1e-12
 _STREAM_ROOT = 20261216  # fixed entropy word that tags the project's streams (any constant would do)
@@ -76,6 +76,7 @@ class World:
     max_step: float = 0.25  # m per coordinate (or radius) per action
     min_gap: float = 0.1  # m, |c_i - c_j| >= r_i + r_j + min_gap
     source_clearance: float = 1.0  # m, |c_i - xs| >= r_i + source_clearance
+    focus_box: tuple | None = None  # (x_min, x_max, y_min, y_max) m of the focus region; None: the quadrant
 
     @property
     def wavenumber(self) -> float:
@@ -121,12 +122,18 @@ class World:
 
     @property
     def focus_region(self) -> Rectangle:
-        """The focus quadrant ``Q = {x > 0, y > 0}`` within Omega."""
+        """The focus region: the quadrant ``Q = {x > 0, y > 0}`` within Omega, or ``focus_box`` (a task
+        family's region, :mod:`control.families`)."""
+        if self.focus_box is not None:
+            return Rectangle(*self.focus_box)
         return Rectangle(0.0, self.half_width, 0.0, self.half_width)
 
     def in_focus(self, points: np.ndarray) -> np.ndarray:
-        """Mask (P,) of points in the focus quadrant ``Q = {x > 0, y > 0}`` within Omega."""
+        """Mask (P,) of points in the focus region (the open quadrant ``Q = {x > 0, y > 0}`` within
+        Omega by default, else the closed ``focus_box``)."""
         p = np.asarray(points)
+        if self.focus_box is not None:
+            return Rectangle(*self.focus_box).contains(p)
         return (p[:, 0] > 0) & (p[:, 1] > 0) & (np.abs(p) <= self.half_width).all(axis=1)
 
 
@@ -299,6 +306,30 @@ class Configuration:
             if c < -tol
         ]
         return out
+
+    def source_reach(self, box) -> float:
+        """The smallest source-clearance margin (m) that any state within the bounds could have from a
+        source anywhere in ``box`` = (x_min, x_max, y_min, y_max) (a point: x_min = x_max): the
+        distance from the box to the nearest place a cylinder's centre can be, minus that cylinder's
+        largest radius and the world's ``source_clearance``. Negative: some layout of the bounds
+        would break the clearance, so a source there is inside a cylinder's reach."""
+        bx0, bx1, by0, by1 = (float(v) for v in box)
+        r_hi = self.radius_bounds[1] if "radii" in self.actuates else self.default_radius
+        # (centre box, largest radius) of every cylinder: actuated centres anywhere in the bounds,
+        # fixed and static centres where they are
+        if "centers" in self.actuates:
+            lo, hi = self.center_bounds
+            places = [((lo, hi, lo, hi), r_hi)]
+        else:
+            places = [((x, x, y, y), r_hi) for x, y in self.fixed_centers]
+        places += [((x, x, y, y), r) for (x, y), r in zip(self.static_centers, self.static_radii)]
+
+        def gap(a, b):  # Euclidean distance between two closed axis-aligned boxes
+            dx = max(0.0, a[0] - b[1], b[0] - a[1])
+            dy = max(0.0, a[2] - b[3], b[2] - a[3])
+            return math.hypot(dx, dy)
+
+        return min(gap((bx0, bx1, by0, by1), c) - r - self.world.source_clearance for c, r in places)
 
     def is_feasible(self, state) -> bool:
         """Whether a state satisfies every condition of :meth:`margins` (within FEASIBILITY_TOL)."""
