@@ -66,8 +66,9 @@ def evaluate(
     """
     n_actions = env.episode_actions if actions is None else int(actions)
     options = {"run": int(run), "stream": stream} if initial_state is None else {"state": initial_state}
-    if task is not None:
-        options.update(task=task, task_stream=stream)
+    chosen = task
+    if chosen is not None:
+        options.update(task=chosen, task_stream=stream)
     obs, info = env.reset(seed=int(run), options=options)
     if hasattr(policy, "reset"):
         policy.reset(int(run))
@@ -120,6 +121,6 @@ def evaluate(
     if getattr(env, "family", None) is not None:
         spec = env.task_spec
         row["family"] = env.family.name
-        row["task_id"] = int(task) if isinstance(task, (int, np.integer)) else None
+        row["task_id"] = int(chosen) if isinstance(chosen, (int, np.integer)) else None
         row.update(zip(("source_x", "source_y", "region_x0", "region_x1", "region_y0", "region_y1"), spec.vector()))
     return Rollout(row, series, np.array(states), np.array(acts))

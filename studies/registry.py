@@ -8,7 +8,10 @@ import importlib
 
 #: Every study, by the name of its module under ``studies``.
 STUDIES = tuple(
-    "demo crossval gbo optimum prediction table1 landscape ablation broadband lens truncation goal_search active_rounds".split()
+    (
+        "demo crossval gbo optimum prediction table1 landscape ablation broadband lens truncation goal_search "
+        "active_rounds generalization"
+    ).split()
 )
 
 

@@ -27,3 +27,13 @@ def layout(centers, radii, kind="penetrable", c1=None, rho1=None):
 def rel(a, b):
     """Relative L2 difference ||a - b|| / ||b||."""
     return float(np.linalg.norm(np.asarray(a) - np.asarray(b)) / np.linalg.norm(b))
+
+
+def hold_still(env):
+    """A user's controller for the generalization protocol (``--controller helpers:hold_still``): it
+    reads the task from the observation (a family environment has one) and holds its start."""
+    import control
+
+    if "task" not in env.observation_space.spaces:
+        raise ValueError("hold_still expects a family environment, whose observation carries the task")
+    return control.StaticPolicy(env.action_space)

@@ -380,3 +380,37 @@ def test_a_training_recipe_without_its_settings_is_refused_by_name():
         recipe(dict(preset="cpu", horizon=20, steps_per_epoch=10, batch=4))
     old = recipe(dict(preset="cpu", horizon=20, epochs=2, steps_per_epoch=10, batch=4, lr=1e-3))
     assert old["warmup"] == 0 and old["log_weight"] == 0.0 and old["keep_epochs"] is False
+
+
+def test_generalization_smoke(tmp_path):
+    """The generalization benchmark at its smoke size, with a user's controller: one row per cell and
+    method, the optimum's ratio 1 by construction, the memorizer on the nearest training task's best
+    layout, the single-start GBO on start i; a resume reruns nothing; bad settings are refused."""
+    from control.families import get_family
+    from studies import generalization
+
+    out = tmp_path / "gen"
+    argv = ["--smoke", "--out", str(out), "--workers", "1", "--families", "suppress", "--controller"]
+    summ = generalization.main([*argv, "helpers:hold_still"])
+    assert set(summ.method) == {"random", "gbo", "memorizer", "optimum", "hold_still"}
+    assert summ.set_index("method").loc["optimum", "ratio"] == 1.0
+    table, runs = pd.read_csv(out / "optima.csv"), pd.read_csv(out / "runs.csv")
+    fam = get_family("suppress")
+    near, _ = fam.nearest(fam.get("test", 0), "train")
+    train = table[(table.stream == "train")]
+    assert train.task_id.tolist() == [near]
+    memo = runs[runs.method == "memorizer"].iloc[0]
+    assert memo.source_x == fam.get("test", 0).source[0]  # run on the test task, with the training answer
+    starts = pd.read_csv(out / "starts.csv")
+    best_train = starts[starts.stream == "train"].sort_values("metric_tmatrix").state.iloc[0]
+    assert train.state.iloc[0] == best_train
+    files = sorted((out / "runs").iterdir())
+    stamps = [f.stat().st_mtime_ns for f in files]
+    generalization.main([*argv, "helpers:hold_still", "--resume"])
+    assert [f.stat().st_mtime_ns for f in sorted((out / "runs").iterdir())] == stamps
+    with pytest.raises(ValueError, match="module:factory"):
+        generalization.main([*argv, "hold_still"])
+    with pytest.raises(ValueError, match="has 8 test tasks"):
+        generalization.main(["--smoke", "--out", str(tmp_path / "x"), "--test-tasks", "9"])
+    with pytest.raises(ValueError, match="single-start GBO is start i"):
+        generalization.main(["--smoke", "--out", str(tmp_path / "y"), "--layouts", "3"])

@@ -1,0 +1,452 @@
+"""The generalization benchmark: controllers on test *tasks* (source positions and focus regions no
+dataset, training run or reference of a training task drew), against each test task's own optimum.
+
+In the paper's table every start of a cell shares one optimum, so a controller that learned one
+layout per cell would win it. Here each episode's task comes from a task family
+(:mod:`control.families`: the source anywhere in a box left of the layouts; for focus a 7.5 m square
+region anywhere right of x = 0.25 m), and the test tasks lie at least 1.5 m (task distance) from every
+training and validation task. Per configuration, family, test task and test layout:
+
+- ``random``: uniform actions (the paper's baseline);
+- ``gbo``: GBO (SLSQP on the T-matrix solution) from the run's own start layout on the test task,
+  held static in the FDTD (start ``i`` of the optimum's starts is test layout ``i``);
+- ``memorizer``: the optimum of the *nearest training task* (task distance), held static: what a
+  controller that memorized the training tasks' answers would do at best (it is placed there at
+  t = 0, as GBO's layouts are, so it is an upper bound of a memorizer that drives). A controller
+  that generalizes must beat it;
+- ``optimum``: the best of ``starts`` GBO starts on the test task, held static (the reference of
+  every ratio; the training tasks' optima are found the same way from training-stream layouts);
+- a user's controller (``--controller module:factory``, ``factory(env)`` returning an object with
+  ``act(obs, info)`` and optionally ``reset(run)``; ``env`` is the family environment,
+  ``wavecontrol/<config>-<task>-family-v0``, whose observation carries the task).
+
+Every method is measured in the FDTD at the table's settings: the steady metric is the mean of the
+task's signal over the second half of the episode (0.10-0.20 s at 200 actions), in Pa^2 m^2. The
+ratio of a run is its metric over its test task's optimum (the optimum held static in the FDTD);
+a cell's ratio is the mean over its runs (tasks x layouts) with a 95 % bootstrap interval over the
+runs (:func:`studies.intervals.ratio_interval`). Suppression: lower is better (the optimum is 1);
+focus: higher (the optimum is 1).
+
+Outputs: ``starts/`` and ``runs/`` (one file per GBO start and per rollout: resumable),
+``starts.csv``, ``optima.csv`` (one row per task: its best layout and FDTD value), ``runs.csv``,
+``summary.csv``, ``ratios.png``, ``results.md``.
+
+    python -m studies generalization --quick --out results/generalization
+    python -m studies generalization --quick --controller mypackage.mine:make_policy --out results/mine
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ._study import Study, check_names, figure, map_tasks, markdown_table, module_main, presets, save_figure
+
+CONFIGS = ("P1", "P2", "P4", "F2")
+FAMILY_NAMES = ("focus", "suppress")
+METHODS = ("random", "gbo", "memorizer", "optimum")
+PRESETS = presets(
+    dict(
+        configs=list(CONFIGS),
+        families=list(FAMILY_NAMES),
+        test_tasks=3,
+        layouts=3,
+        starts=16,
+        ppw=12.0,
+        image_size=64,
+        actions=200,
+    ),
+    smoke=dict(configs=["P1"], test_tasks=1, layouts=1, starts=2, ppw=8.0, image_size=16, actions=12),
+    full=dict(test_tasks=8, layouts=12, starts=48, ppw=20.0, image_size=128),
+)
+#: A start ends in the optimum's basin when its value is within this share of the best.
+WITHIN = 0.05
+
+
+# -- the tasks -------------------------------------------------------------------------------------
+def test_tasks(family: str, count: int) -> list[int]:
+    """The test tasks a run covers: the first ``count`` of the family's test stream."""
+    from control.families import get_family
+
+    fam = get_family(family)
+    if not 1 <= count <= fam.count("test"):
+        raise ValueError(f"family {family} has {fam.count('test')} test tasks; asked for {count}")
+    return list(range(count))
+
+
+def memorized(family: str, tasks) -> dict[int, tuple[int, float]]:
+    """For each test task index: the nearest training task (index, task distance m)."""
+    from control.families import get_family
+
+    fam = get_family(family)
+    return {j: fam.nearest(fam.get("test", j), "train") for j in tasks}
+
+
+def _spec(family: str, stream: str, index: int):
+    from control.families import get_family
+
+    return get_family(family).get(stream, index)
+
+
+# -- the references: GBO starts per task ---------------------------------------------------------
+def _start_path(out: Path, job: dict) -> Path:
+    return (
+        out / "starts" / f"{job['config']}_{job['family']}_{job['stream']}{job['task_id']:02d}_{job['start']:03d}.json"
+    )
+
+
+def run_start(job: dict) -> dict:
+    """One GBO start on one task: from layout ``start`` of the test layout stream for a test task
+    (start ``i`` is the single-start GBO of run ``i``), of the training stream for a training task."""
+    import control
+    from control.scenarios import get_configuration
+
+    spec = _spec(job["family"], job["stream"], job["task_id"])
+    config = spec.configuration(get_configuration(job["config"]))
+    res = control.optimize_layout(config, spec.task, seed=job["start"], stream=job["stream"])
+    return dict(
+        config=job["config"],
+        family=job["family"],
+        stream=job["stream"],
+        task_id=job["task_id"],
+        start=job["start"],
+        initial_metric=res.initial_metric,
+        metric_tmatrix=res.metric,
+        success=bool(res.success),
+        wall_s=res.wall_s,
+        state=" ".join(repr(float(v)) for v in res.state),
+    )
+
+
+def optima(starts: pd.DataFrame) -> pd.DataFrame:
+    """One row per (config, family, stream, task): the best start and the starts within ``WITHIN`` of it."""
+    from control.families import get_family
+
+    rows = []
+    for (config, family, stream, task_id), g in starts.groupby(["config", "family", "stream", "task_id"], sort=True):
+        sense = 1 if get_family(family).task == "focus" else -1
+        best = g.loc[(-sense * g.metric_tmatrix).idxmin()]
+        within = int((np.abs(g.metric_tmatrix - best.metric_tmatrix) <= WITHIN * abs(best.metric_tmatrix)).sum())
+        rows.append(
+            dict(
+                config=config,
+                family=family,
+                stream=stream,
+                task_id=int(task_id),
+                metric_tmatrix=float(best.metric_tmatrix),
+                state=best.state,
+                best_start=int(best.start),
+                starts=len(g),
+                within_5pct=within,
+            )
+        )
+    return pd.DataFrame(rows)
+
+
+# -- the rollouts ----------------------------------------------------------------------------------
+def _run_path(out: Path, job: dict) -> Path:
+    layout = "static" if job["layout"] is None else f"{job['layout']:02d}"
+    return out / "runs" / f"{job['config']}_{job['family']}_{job['task_id']:02d}_{job['method']}_{layout}.json"
+
+
+def load_controller(path: str):
+    """The factory ``module:attribute`` names (a ValueError says what is wrong)."""
+    module, sep, attr = str(path).partition(":")
+    if not sep or not module or not attr:
+        raise ValueError(f"a controller is named module:factory (e.g. mypackage.mine:make_policy); got {path!r}")
+    try:
+        factory = getattr(importlib.import_module(module), attr)
+    except (ImportError, AttributeError) as err:
+        raise ValueError(f"cannot load the controller {path!r}: {err}") from None
+    if not callable(factory):
+        raise ValueError(f"the controller {path!r} is not callable: factory(env) must return a policy")
+    return factory
+
+
+def run_one(job: dict) -> dict:
+    """One rollout in the family environment: ``job`` = config, family, task_id (a test task), method,
+    layout (a test layout, or None for a layout held static from t = 0), state (static methods),
+    controller (a user's), ppw, image_size, actions."""
+    import torch
+
+    import control
+    from control.env import WaveEnv
+
+    torch.set_num_threads(1)
+    family = control.get_family(job["family"])
+    env = WaveEnv(
+        job["config"],
+        family.task,
+        family=family,
+        points_per_wavelength=job["ppw"],
+        image_size=job["image_size"],
+        episode_actions=job["actions"],
+    )
+    window = (0.5 * job["actions"] * env.interval, job["actions"] * env.interval)
+    method, initial = job["method"], None
+    if method == "random":
+        policy = control.RandomPolicy(env.action_space, seed=0, stream="test")
+    elif job.get("state") is not None:
+        policy, initial = control.StaticPolicy(env.action_space), np.array([float(v) for v in job["state"].split()])
+    elif job.get("controller"):
+        policy = load_controller(job["controller"])(env)
+    else:
+        raise ValueError(f"unknown method {method!r}; valid methods are {list(METHODS)} or a --controller")
+    run = 0 if job["layout"] is None else int(job["layout"])
+    ro = control.evaluate(
+        env, policy, run, method=method, initial_state=initial, window=window, task=job["task_id"], stream="test"
+    )
+    return dict(ro.row, layout=job["layout"], state_end=" ".join(repr(float(v)) for v in ro.states[-1]))
+
+
+def _execute(fn, jobs: list, path, workers: int, what: str) -> None:
+    from common.progress import progress_bar
+
+    todo = [j for j in jobs if not path(j).exists()]
+    bar = progress_bar(bool(todo), len(todo), what, what.split()[-1])
+    for job, row in map_tasks(fn, todo, workers):
+        p = path(job)
+        tmp = p.with_name(p.name + ".tmp")
+        tmp.write_text(json.dumps(row, default=float))
+        os.replace(tmp, p)
+        bar.update(1)
+    bar.close()
+
+
+def _cost(job) -> int:  # longest first, for the balance of the parallel workers
+    return {"P4": 0, "P2": 1, "F2": 2}.get(job["config"], 3)
+
+
+# -- the table -------------------------------------------------------------------------------------
+def ratios(runs: pd.DataFrame, table: pd.DataFrame) -> pd.DataFrame:
+    """Each run's metric over its test task's optimum (held static in the FDTD); a static method's
+    one rollout stands for every layout of its task."""
+    opt = table[table.stream == "test"].set_index(["config", "family", "task_id"]).metric_fdtd
+    out = runs.copy()
+    out["optimum_fdtd"] = [opt[r.config, r.family, r.task_id] for r in out.itertuples()]
+    out["ratio"] = out.metric / out.optimum_fdtd
+    return out
+
+
+def summary(runs: pd.DataFrame, layouts: int) -> pd.DataFrame:
+    """Per (config, family, method): the mean ratio to each test task's optimum over tasks x layouts,
+    with its 95 % interval (a static method's task value repeated over the layouts)."""
+    from .intervals import ratio_interval
+
+    rows = []
+    for (config, family, method), g in runs.groupby(["config", "family", "method"], sort=True):
+        static = g.layout.isna().all()
+        values = np.repeat(g.ratio.to_numpy(), layouts) if static else g.ratio.to_numpy()
+        iv = ratio_interval(values, 1.0)
+        rows.append(
+            dict(
+                config=config,
+                family=family,
+                method=method,
+                ratio=iv.ratio,
+                low=iv.low,
+                high=iv.high,
+                runs=len(values),
+                tasks=g.task_id.nunique(),
+                metric_mean=float(g.metric.mean()),
+            )
+        )
+    return pd.DataFrame(rows)
+
+
+def ratios_figure(summ: pd.DataFrame, path: Path) -> None:
+    """Each cell's ratios to the test tasks' optima, with their intervals (log scale)."""
+    import matplotlib.pyplot as plt
+
+    cells = sorted(summ.groupby(["family", "config"]).groups)
+    methods = list(dict.fromkeys(summ.method))
+    fig, axes = plt.subplots(1, len(cells), figsize=(2.6 * len(cells), 3.2), squeeze=False)
+    for ax, (family, config) in zip(axes[0], cells):
+        g = summ[(summ.family == family) & (summ.config == config)].set_index("method")
+        for i, m in enumerate(methods):
+            if m in g.index:
+                r = g.loc[m]
+                ax.errorbar([i], [r.ratio], yerr=[[r.ratio - r.low], [r.high - r.ratio]], fmt="o", capsize=3)
+        ax.axhline(1.0, color="k", lw=0.8)
+        ax.set_yscale("log")
+        ax.set_xticks(range(len(methods)), methods, rotation=60, fontsize=7)
+        ax.set_title(f"{config} {family}", fontsize=9)
+    axes[0, 0].set_ylabel("metric / test task's optimum")
+    save_figure(fig, path, dpi=100, tight=True)
+
+
+def render(page) -> str:
+    """The results page, from ``summary.csv``, ``optima.csv`` and ``results.json``."""
+    meta = page.meta
+    summ, table = page.csv("summary.csv"), page.csv("optima.csv")
+    methods = list(dict.fromkeys(summ.method))
+    cells = sorted(summ.groupby(["family", "config"]).groups)
+    cell = {(r.family, r.config, r.method): r for r in summ.itertuples()}
+
+    def shown(f, c, m):
+        r = cell.get((f, c, m))
+        return "" if r is None else f"{r.ratio:.2f} [{r.low:.2f}, {r.high:.2f}]"
+
+    test = table[table.stream == "test"]
+    gap = table.pivot_table(index=["config", "family"], columns="stream", values="within_5pct", aggfunc="mean")
+    return page.markdown(
+        "Generalization to unseen tasks",
+        page.provenance(),
+        f"Test tasks 0-{meta.get('test_tasks', 1) - 1} of each family (sources and focus regions at least "
+        f"{meta.get('separation')} m in task distance from every training and validation task), test layouts "
+        f"0-{meta.get('layouts', 1) - 1}; each task's optimum is the best of {meta.get('starts')} GBO starts, held "
+        "static in the FDTD. Ratio: a run's steady metric over its test task's optimum, mean over tasks x layouts, "
+        "95 % bootstrap interval over the runs. Suppression: lower is better; focus: higher; the optimum is 1.00. "
+        "*memorizer*: the nearest training task's optimum held static (a controller that memorized the training "
+        "answers, placed there at t = 0).",
+        markdown_table(
+            "family | config | " + " | ".join(methods),
+            (f"{f} | {c} | " + " | ".join(shown(f, c, m) for m in methods) for f, c in cells),
+        ),
+        figure("ratios.png"),
+        "Per test task: its optimum (T-matrix and FDTD, Pa² m²), the starts within 5 % of it, and the nearest "
+        "training task the memorizer uses.",
+        markdown_table(
+            "config | family | task | optimum (T-matrix) | FDTD | within 5 % of starts | nearest training task | "
+            "distance (m)",
+            (
+                f"{r.config} | {r.family} | {r.task_id} | {r.metric_tmatrix:.4g} | {r.metric_fdtd:.4g} | "
+                f"{r.within_5pct} / {r.starts} | {int(r.nearest_train)} | {r.nearest_distance:.2f}"
+                for r in test.itertuples()
+            ),
+        ),
+        f"Mean starts within 5 % of the optimum, test tasks {gap.get('test', pd.Series()).mean():.1f}, "
+        f"training tasks {gap.get('train', pd.Series()).mean():.1f} (of {meta.get('starts')}). Rollouts in "
+        "`runs.csv`, GBO starts in `starts.csv`, the optima's layouts in `optima.csv`.",
+    )
+
+
+def _options(ap) -> None:
+    ap.add_argument(
+        "--controller",
+        action="append",
+        default=[],
+        help="module:factory of a controller to add (factory(env) -> policy with act(obs, info)); repeatable",
+    )
+
+
+def _configure(cfg: dict, args) -> None:
+    from control.families import get_family
+
+    check_names(cfg["configs"], CONFIGS, "configuration")
+    check_names(cfg["families"], FAMILY_NAMES, "family")
+    for f in cfg["families"]:
+        test_tasks(f, cfg["test_tasks"])
+    if not 1 <= cfg["layouts"] <= cfg["starts"]:
+        raise ValueError(
+            f"--layouts must lie in [1, starts = {cfg['starts']}]: run i's single-start GBO is start i; got "
+            f"{cfg['layouts']}"
+        )
+    for c in args.controller:
+        load_controller(c)
+    cfg["controllers"] = list(args.controller)
+    cfg["separation"] = min(get_family(f).separation for f in cfg["families"])
+
+
+def _run(run) -> pd.DataFrame:
+    args, cfg, out = run.args, run.cfg, run.out
+    configs, families, starts = cfg["configs"], cfg["families"], cfg["starts"]
+    (out / "starts").mkdir(exist_ok=True)
+    (out / "runs").mkdir(exist_ok=True)
+    tasks = {f: test_tasks(f, cfg["test_tasks"]) for f in families}
+    nearest = {f: memorized(f, tasks[f]) for f in families}
+    jobs = [
+        dict(config=c, family=f, stream=stream, task_id=j, start=s)
+        for c in configs
+        for f in families
+        for stream, ids in (("test", tasks[f]), ("train", sorted({i for i, _ in nearest[f].values()})))
+        for j in ids
+        for s in range(starts)
+    ]
+    jobs.sort(key=_cost)
+    with run.timed("GBO starts"):
+        _execute(run_start, jobs, lambda j: _start_path(out, j), args.workers, "GBO starts")
+    starts_df = pd.DataFrame([json.loads(_start_path(out, j).read_text()) for j in jobs])
+    starts_df = starts_df.sort_values(["config", "family", "stream", "task_id", "start"]).reset_index(drop=True)
+    starts_df.to_csv(out / "starts.csv", index=False)
+    table = optima(starts_df)
+    best = table.set_index(["config", "family", "stream", "task_id"]).state
+    by_start = starts_df.set_index(["config", "family", "stream", "task_id", "start"]).state
+
+    base = dict(ppw=cfg["ppw"], image_size=cfg["image_size"], actions=cfg["actions"])
+    rollouts = []
+    for c in configs:
+        for f in families:
+            for j in tasks[f]:
+                cell = dict(base, config=c, family=f, task_id=j)
+                near = nearest[f][j][0]
+                rollouts.append(dict(cell, method="optimum", layout=None, state=best[c, f, "test", j]))
+                rollouts.append(dict(cell, method="memorizer", layout=None, state=best[c, f, "train", near]))
+                for i in range(cfg["layouts"]):
+                    rollouts.append(dict(cell, method="random", layout=i))
+                    rollouts.append(dict(cell, method="gbo", layout=i, state=by_start[c, f, "test", j, i]))
+                    for ctrl in cfg["controllers"]:
+                        rollouts.append(dict(cell, method=ctrl.rpartition(":")[2], layout=i, controller=ctrl))
+    rollouts.sort(key=_cost)
+    with run.timed("rollouts"):
+        _execute(run_one, rollouts, lambda j: _run_path(out, j), args.workers, "FDTD rollouts")
+    runs = pd.DataFrame([json.loads(_run_path(out, j).read_text()) for j in rollouts])
+    runs = runs.sort_values(["config", "family", "task_id", "method", "layout"], na_position="first")
+    static = runs[runs.method == "optimum"].set_index(["config", "family", "task_id"]).metric
+    table["metric_fdtd"] = [
+        static.get((r.config, r.family, r.task_id), np.nan) if r.stream == "test" else np.nan
+        for r in table.itertuples()
+    ]
+    table["nearest_train"] = [
+        nearest[r.family][r.task_id][0] if r.stream == "test" else np.nan for r in table.itertuples()
+    ]
+    table["nearest_distance"] = [
+        nearest[r.family][r.task_id][1] if r.stream == "test" else np.nan for r in table.itertuples()
+    ]
+    table.to_csv(out / "optima.csv", index=False)
+    runs = ratios(runs, table)
+    runs.to_csv(out / "runs.csv", index=False)
+    summ = summary(runs, cfg["layouts"])
+    summ.to_csv(out / "summary.csv", index=False)
+    ratios_figure(summ, out / "ratios.png")
+    run.write_results(
+        test_tasks=cfg["test_tasks"],
+        layouts=cfg["layouts"],
+        starts=starts,
+        separation=cfg["separation"],
+        controllers=cfg["controllers"],
+        workers=args.workers,
+    )
+    print(summ.to_string(index=False))
+    return summ
+
+
+STUDY = Study(
+    "generalization",
+    __doc__,
+    PRESETS,
+    _run,
+    render,
+    ("summary.csv", "optima.csv", "runs.csv", "starts.csv", "ratios.png"),
+    options=_options,
+    configure=_configure,
+    overrides=dict(
+        configs=f"subset of {list(CONFIGS)}",
+        families=f"subset of {list(FAMILY_NAMES)}",
+        test_tasks="test tasks per family (0..N-1)",
+        layouts="test layouts per task (0..N-1)",
+        starts="GBO starts per task",
+    ),
+    workers="parallel GBO starts and rollouts (joblib)",
+    # every start and rollout file is keyed by its cell, task, method and layout: a resume may ask for more
+    resumable=("configs", "families", "test_tasks", "layouts", "starts", "controllers"),
+)
+main = STUDY.main
+
+if __name__ == "__main__":
+    module_main(__spec__)
