@@ -16,7 +16,7 @@ training and validation task. Per configuration, family, test task and test layo
   that generalizes must beat it;
 - ``optimum``: the best of ``starts`` GBO starts on the test task, held static (the reference of
   every ratio; the training tasks' optima are found the same way from training-stream layouts);
-- a user's controller (``--controller module:factory``, ``factory(env)`` returning an object with
+- a user's controller (``--controller module:factory`` or ``file.py:factory``, ``factory(env)`` returning an object with
   ``act(obs, info)`` and optionally ``reset(run)``; ``env`` is the family environment,
   ``wavecontrol/<config>-<task>-family-v0``, whose observation carries the task).
 
@@ -38,6 +38,7 @@ Outputs: ``starts/`` and ``runs/`` (one file per GBO start and per rollout: resu
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import json
 import os
 from pathlib import Path
@@ -155,17 +156,35 @@ def _run_path(out: Path, job: dict) -> Path:
 
 
 def load_controller(path: str):
-    """The factory ``module:attribute`` names (a ValueError says what is wrong)."""
-    module, sep, attr = str(path).partition(":")
+    """The factory ``module:attribute`` or ``file.py:attribute`` names (a ValueError says what is wrong)."""
+    module, sep, attr = str(path).rpartition(":")
     if not sep or not module or not attr:
-        raise ValueError(f"a controller is named module:factory (e.g. mypackage.mine:make_policy); got {path!r}")
+        raise ValueError(
+            f"a controller is named module:factory or file.py:factory (e.g. mypackage.mine:make_policy); got {path!r}"
+        )
     try:
-        factory = getattr(importlib.import_module(module), attr)
+        if module.endswith(".py"):
+            spec = importlib.util.spec_from_file_location(Path(module).stem, module)
+            if spec is None or not Path(module).is_file():
+                raise ImportError(f"no file {module}")
+            loaded = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(loaded)
+        else:
+            loaded = importlib.import_module(module)
+        factory = getattr(loaded, attr)
     except (ImportError, AttributeError) as err:
         raise ValueError(f"cannot load the controller {path!r}: {err}") from None
     if not callable(factory):
         raise ValueError(f"the controller {path!r} is not callable: factory(env) must return a policy")
     return factory
+
+
+def controller_name(path: str) -> str:
+    """A controller's method name: its module's (or file's) last name and its factory,
+    ``away_from_source.make_policy``."""
+    module, _, attr = str(path).rpartition(":")
+    stem = Path(module).stem if module.endswith(".py") else module.rpartition(".")[2]
+    return f"{stem}.{attr}"
 
 
 def run_one(job: dict) -> dict:
@@ -391,7 +410,7 @@ def _run(run) -> pd.DataFrame:
                     rollouts.append(dict(cell, method="random", layout=i))
                     rollouts.append(dict(cell, method="gbo", layout=i, state=by_start[c, f, "test", j, i]))
                     for ctrl in cfg["controllers"]:
-                        rollouts.append(dict(cell, method=ctrl.rpartition(":")[2], layout=i, controller=ctrl))
+                        rollouts.append(dict(cell, method=controller_name(ctrl), layout=i, controller=ctrl))
     rollouts.sort(key=_cost)
     with run.timed("rollouts"):
         _execute(run_one, rollouts, lambda j: _run_path(out, j), args.workers, "FDTD rollouts")

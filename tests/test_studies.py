@@ -387,12 +387,15 @@ def test_generalization_smoke(tmp_path):
     method, the optimum's ratio 1 by construction, the memorizer on the nearest training task's best
     layout, the single-start GBO on start i; a resume reruns nothing; bad settings are refused."""
     from control.families import get_family
+    from control.scenarios import get_configuration
     from studies import generalization
 
     out = tmp_path / "gen"
     argv = ["--smoke", "--out", str(out), "--workers", "1", "--families", "suppress", "--controller"]
-    summ = generalization.main([*argv, "helpers:hold_still"])
-    assert set(summ.method) == {"random", "gbo", "memorizer", "optimum", "hold_still"}
+    example = str(Path(__file__).resolve().parents[1] / "docs" / "examples" / "away_from_source.py") + ":make_policy"
+    summ = generalization.main([*argv, "helpers:hold_still", "--controller", example])
+    methods = {"random", "gbo", "memorizer", "optimum", "helpers.hold_still", "away_from_source.make_policy"}
+    assert set(summ.method) == methods
     assert summ.set_index("method").loc["optimum", "ratio"] == 1.0
     table, runs = pd.read_csv(out / "optima.csv"), pd.read_csv(out / "runs.csv")
     fam = get_family("suppress")
@@ -401,12 +404,17 @@ def test_generalization_smoke(tmp_path):
     assert train.task_id.tolist() == [near]
     memo = runs[runs.method == "memorizer"].iloc[0]
     assert memo.source_x == fam.get("test", 0).source[0]  # run on the test task, with the training answer
+    away = runs[runs.method == "away_from_source.make_policy"].iloc[0]
+    start = get_configuration("P1").initial_state(0, "test")
+    end = np.array([float(v) for v in away.state_end.split()])
+    source = np.array(fam.get("test", 0).source)
+    assert np.linalg.norm(end - source) > np.linalg.norm(start - source) + 1.0  # it moved away from the source
     starts = pd.read_csv(out / "starts.csv")
     best_train = starts[starts.stream == "train"].sort_values("metric_tmatrix").state.iloc[0]
     assert train.state.iloc[0] == best_train
     files = sorted((out / "runs").iterdir())
     stamps = [f.stat().st_mtime_ns for f in files]
-    generalization.main([*argv, "helpers:hold_still", "--resume"])
+    generalization.main([*argv, "helpers:hold_still", "--controller", example, "--resume"])
     assert [f.stat().st_mtime_ns for f in sorted((out / "runs").iterdir())] == stamps
     with pytest.raises(ValueError, match="module:factory"):
         generalization.main([*argv, "hold_still"])
