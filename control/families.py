@@ -4,8 +4,9 @@ The paper's protocol has one task per cell (the source at (-10, 0), the quadrant
 so every start of a cell shares one optimum and a controller that learned one layout per cell would
 win it. A family draws the task itself:
 
-- the line source anywhere in ``source_box`` (a rectangle left of the layouts, outside the reach of
-  every cylinder of every configuration: ``Configuration.source_reach``);
+- the line source anywhere in ``source_boxes`` (one or more rectangles, drawn in proportion to
+  their areas, outside the reach of the cylinders of the configurations the family serves:
+  ``Configuration.source_reach``);
 - for ``focus``, the focus region a square of side ``region_size`` whose centre lies anywhere in
   ``region_centers`` (within Omega); ``suppress`` integrates over Omega whatever the task.
 
@@ -130,7 +131,8 @@ class TaskFamily:
     Attributes:
         name: registry key.
         task: ``suppress`` or ``focus``.
-        source_box: (x_min, x_max, y_min, y_max) m where the source may be.
+        source_boxes: rectangles (x_min, x_max, y_min, y_max) m where the source may be, drawn in
+            proportion to their areas (a single box may be given as one 4-tuple).
         region_size: side (m) of a focus task's square region (focus only).
         region_centers: (x_min, x_max, y_min, y_max) m where its centre may be (focus only).
         counts: tasks per stream: ``train``, ``validation``, ``test``.
@@ -140,7 +142,7 @@ class TaskFamily:
 
     name: str
     task: str
-    source_box: tuple
+    source_boxes: tuple
     region_size: float | None = None
     region_centers: tuple | None = None
     counts: tuple = (16, 4, 8)
@@ -149,13 +151,19 @@ class TaskFamily:
 
     def __post_init__(self):
         task = get_task(self.task)
-        object.__setattr__(self, "source_box", _box(f"family {self.name}: source_box", self.source_box))
+        raw = self.source_boxes
+        raw = (raw,) if len(raw) == 4 and all(isinstance(v, (int, float)) for v in raw) else tuple(raw)
+        boxes = tuple(_box(f"family {self.name}: source box", b) for b in raw)
+        if not boxes:
+            raise ValueError(f"family {self.name}: source_boxes needs at least one rectangle")
+        object.__setattr__(self, "source_boxes", boxes)
         h = self.world.half_width - _SOURCE_EDGE
-        if not _inside(self.source_box, (-h, h, -h, h)):
-            raise ValueError(
-                f"family {self.name}: the source box {self.source_box} must keep the source {_SOURCE_EDGE} m "
-                f"inside Omega = [-{self.world.half_width}, {self.world.half_width}]^2 m, i.e. within [-{h}, {h}]^2"
-            )
+        for b in boxes:
+            if not _inside(b, (-h, h, -h, h)):
+                raise ValueError(
+                    f"family {self.name}: the source box {b} must keep the source {_SOURCE_EDGE} m inside Omega = "
+                    f"[-{self.world.half_width}, {self.world.half_width}]^2 m, i.e. within [-{h}, {h}]^2"
+                )
         if task.name == "focus":
             if self.region_size is None or self.region_centers is None or not self.region_size > 0:
                 raise ValueError(
@@ -185,7 +193,9 @@ class TaskFamily:
 
     # -- the task sets ---------------------------------------------------------------------------
     def _draw(self, rng) -> TaskSpec:
-        b = self.source_box
+        areas = np.array([(b[1] - b[0]) * (b[3] - b[2]) for b in self.source_boxes])
+        weights = areas / areas.sum() if areas.sum() > 0 else np.full(len(areas), 1.0 / len(areas))
+        b = self.source_boxes[int(rng.choice(len(areas), p=weights))] if len(areas) > 1 else self.source_boxes[0]
         source = (rng.uniform(b[0], b[1]), rng.uniform(b[2], b[3]))
         region = None
         if self.task == "focus":
@@ -240,11 +250,11 @@ class TaskFamily:
         tol = 1e-9
         if spec.task != self.task:
             raise ValueError(f"family {self.name} holds {self.task} tasks; got a {spec.task} task")
-        (x, y), b = spec.source, self.source_box
-        if not (b[0] - tol <= x <= b[1] + tol and b[2] - tol <= y <= b[3] + tol):
+        x, y = spec.source
+        if not any(b[0] - tol <= x <= b[1] + tol and b[2] - tol <= y <= b[3] + tol for b in self.source_boxes):
+            shown = ", ".join(f"x in [{b[0]}, {b[1]}], y in [{b[2]}, {b[3]}]" for b in self.source_boxes)
             raise ValueError(
-                f"the source at ({x:.4g}, {y:.4g}) m lies outside family {self.name}'s source box x in "
-                f"[{b[0]}, {b[1]}], y in [{b[2]}, {b[3]}] m"
+                f"the source at ({x:.4g}, {y:.4g}) m lies outside family {self.name}'s source boxes ({shown} m)"
             )
         if self.task == "focus":
             r = spec.region
@@ -277,25 +287,32 @@ class TaskFamily:
                 )
         return spec
 
+    def serves(self, config: Configuration) -> bool:
+        """Whether every source of the family keeps clear of ``config``'s cylinders."""
+        return min(config.source_reach(b) for b in self.source_boxes) >= 0
+
     def check_configuration(self, config: Configuration) -> Configuration:
         """``config`` if no source of the family lies within reach of its cylinders (a ValueError otherwise)."""
-        margin = config.source_reach(self.source_box)
+        margin, box = min((config.source_reach(b), b) for b in self.source_boxes)
         if margin < 0:
             raise ValueError(
-                f"family {self.name}'s source box {self.source_box} m lies within reach of configuration "
+                f"family {self.name}'s source box {box} m lies within reach of configuration "
                 f"{config.name}'s cylinders (a feasible layout could come {-margin:.3g} m closer than the "
                 f"{config.world.source_clearance} m clearance); move the box away from the bounds"
             )
         return config
 
 
-_SOURCES = (-13.0, -10.0, -5.0, 5.0)  # left of every layout: |x - (-8)| >= r_max + clearance = 2 m
+_LEFT = (-13.0, -10.0, -5.0, 5.0)  # left of every layout: |x - (-8)| >= r_max + clearance = 2 m
+# a frame around the P and F layouts' bounds [-8, 8]^2, 2 m clear of them (r_max + clearance) and
+# 2 m inside Omega: the source on any side, so that where the cylinders should go depends on it
+_FRAME = ((-13.0, -10.0, -13.0, 13.0), (10.0, 13.0, -13.0, 13.0), (-10.0, 10.0, 10.0, 13.0), (-10.0, 10.0, -13.0, -10.0))
 FAMILIES = {
     f.name: f
     for f in (
-        TaskFamily("suppress", "suppress", _SOURCES),
+        TaskFamily("suppress", "suppress", _FRAME),
         # 7.5 m squares (a quarter of the paper's quadrant) anywhere right of x = 0.25 m within Omega
-        TaskFamily("focus", "focus", _SOURCES, region_size=7.5, region_centers=(4.0, 11.0, -11.0, 11.0)),
+        TaskFamily("focus", "focus", _LEFT, region_size=7.5, region_centers=(4.0, 11.0, -11.0, 11.0)),
     )
 }
 

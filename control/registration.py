@@ -5,7 +5,10 @@ task (``suppress``, ``focus``):
 
 - ``wavecontrol/<config>-<task>-v0``: the paper's fixed task (the source at (-10, 0), the quadrant);
 - ``wavecontrol/<config>-<task>-family-v0``: the task drawn per reset from the task family of the
-  same name (:data:`control.families.FAMILIES`; the observation carries the task's parameters).
+  same name (:data:`control.families.FAMILIES`; the observation carries the task's parameters),
+  for the configurations the family serves (none of its sources within reach of their cylinders:
+  R's ring reaches the suppress family's sources right of the layouts, so R has only
+  ``R-focus-family-v0``).
 
 One string builds one, in any process, without importing anything first (gymnasium's
 ``"module:id"`` form)::
@@ -25,7 +28,7 @@ from __future__ import annotations
 import gymnasium
 
 from .families import FAMILIES
-from .scenarios import CONFIGURATIONS, WORLD
+from .scenarios import CONFIGURATIONS, WORLD, get_configuration
 from .tasks import TASKS
 
 __all__ = ["NAMESPACE", "ENV_IDS", "env_id", "make", "make_vec", "registered"]
@@ -44,8 +47,8 @@ def _register() -> tuple:
     for config in CONFIGURATIONS:
         for task in TASKS:
             for family in (False, True):
-                if family and task not in FAMILIES:
-                    continue
+                if family and (task not in FAMILIES or not FAMILIES[task].serves(get_configuration(config))):
+                    continue  # a family whose sources some layout of the configuration could reach
                 name = env_id(config, task, family)
                 ids.append(name)
                 if name in gymnasium.registry:

@@ -14,8 +14,10 @@ training and validation task. Per configuration, family, test task and test layo
   controller that memorized the training tasks' answers would do at best (it is placed there at
   t = 0, as GBO's layouts are, so it is an upper bound of a memorizer that drives). A controller
   that generalizes must beat it;
-- ``optimum``: the best of ``starts`` GBO starts on the test task, held static (the reference of
-  every ratio; the training tasks' optima are found the same way from training-stream layouts);
+- ``optimum``: the best of ``starts`` GBO starts on the test task from its test layouts and one more
+  from the memorizer's layout (the optimum is the best of the starts and of any better layout a
+  method is placed at), held static: the reference of every ratio. The training tasks' optima are
+  found from ``starts`` training-stream layouts;
 - a user's controller (``--controller module:factory`` or ``file.py:factory``, ``factory(env)`` returning an object with
   ``act(obs, info)`` and optionally ``reset(run)``; ``env`` is the family environment,
   ``wavecontrol/<config>-<task>-family-v0``, whose observation carries the task).
@@ -57,7 +59,7 @@ PRESETS = presets(
         families=list(FAMILY_NAMES),
         test_tasks=3,
         layouts=3,
-        starts=16,
+        starts=24,
         ppw=12.0,
         image_size=64,
         actions=200,
@@ -96,26 +98,30 @@ def _spec(family: str, stream: str, index: int):
 
 # -- the references: GBO starts per task ---------------------------------------------------------
 def _start_path(out: Path, job: dict) -> Path:
-    return (
-        out / "starts" / f"{job['config']}_{job['family']}_{job['stream']}{job['task_id']:02d}_{job['start']:03d}.json"
-    )
+    kind = "m" if job.get("initial") is not None else ""
+    name = f"{job['config']}_{job['family']}_{job['stream']}{job['task_id']:02d}_{kind}{job['start']:03d}.json"
+    return out / "starts" / name
 
 
 def run_start(job: dict) -> dict:
     """One GBO start on one task: from layout ``start`` of the test layout stream for a test task
-    (start ``i`` is the single-start GBO of run ``i``), of the training stream for a training task."""
+    (start ``i`` is the single-start GBO of run ``i``), of the training stream for a training task,
+    or from ``initial`` (a test task's start from the memorizer's layout)."""
     import control
     from control.scenarios import get_configuration
 
     spec = _spec(job["family"], job["stream"], job["task_id"])
     config = spec.configuration(get_configuration(job["config"]))
-    res = control.optimize_layout(config, spec.task, seed=job["start"], stream=job["stream"])
+    initial = job.get("initial")
+    initial = None if initial is None else np.array([float(v) for v in initial.split()])
+    res = control.optimize_layout(config, spec.task, initial=initial, seed=job["start"], stream=job["stream"])
     return dict(
         config=job["config"],
         family=job["family"],
         stream=job["stream"],
         task_id=job["task_id"],
         start=job["start"],
+        kind="memorizer" if initial is not None else "layout",
         initial_metric=res.initial_metric,
         metric_tmatrix=res.metric,
         success=bool(res.success),
@@ -141,7 +147,7 @@ def optima(starts: pd.DataFrame) -> pd.DataFrame:
                 task_id=int(task_id),
                 metric_tmatrix=float(best.metric_tmatrix),
                 state=best.state,
-                best_start=int(best.start),
+                best_start=f"{best.kind} {int(best.start)}",
                 starts=len(g),
                 within_5pct=within,
             )
@@ -379,23 +385,41 @@ def _run(run) -> pd.DataFrame:
     (out / "runs").mkdir(exist_ok=True)
     tasks = {f: test_tasks(f, cfg["test_tasks"]) for f in families}
     nearest = {f: memorized(f, tasks[f]) for f in families}
-    jobs = [
-        dict(config=c, family=f, stream=stream, task_id=j, start=s)
-        for c in configs
-        for f in families
-        for stream, ids in (("test", tasks[f]), ("train", sorted({i for i, _ in nearest[f].values()})))
-        for j in ids
+    used = {f: sorted({i for i, _ in nearest[f].values()}) for f in families}
+    cells = [(c, f) for c in configs for f in families]
+    train_jobs = [
+        dict(config=c, family=f, stream="train", task_id=j, start=s)
+        for c, f in cells
+        for j in used[f]
         for s in range(starts)
     ]
-    jobs.sort(key=_cost)
-    with run.timed("GBO starts"):
-        _execute(run_start, jobs, lambda j: _start_path(out, j), args.workers, "GBO starts")
+    with run.timed("GBO starts, training tasks"):
+        _execute(run_start, sorted(train_jobs, key=_cost), lambda j: _start_path(out, j), args.workers, "GBO starts")
+    trained = optima(pd.DataFrame([json.loads(_start_path(out, j).read_text()) for j in train_jobs]))
+    memo = trained.set_index(["config", "family", "task_id"]).state
+    # every test task's starts: its test layouts, and the memorizer's layout (the optimum is the best of
+    # the starts and of any better layout a method is placed at)
+    test_jobs = [
+        dict(config=c, family=f, stream="test", task_id=j, start=s)
+        for c, f in cells
+        for j in tasks[f]
+        for s in range(starts)
+    ]
+    test_jobs += [
+        dict(config=c, family=f, stream="test", task_id=j, start=0, initial=memo[c, f, nearest[f][j][0]])
+        for c, f in cells
+        for j in tasks[f]
+    ]
+    jobs = train_jobs + test_jobs
+    with run.timed("GBO starts, test tasks"):
+        _execute(run_start, sorted(test_jobs, key=_cost), lambda j: _start_path(out, j), args.workers, "GBO starts")
     starts_df = pd.DataFrame([json.loads(_start_path(out, j).read_text()) for j in jobs])
-    starts_df = starts_df.sort_values(["config", "family", "stream", "task_id", "start"]).reset_index(drop=True)
+    starts_df = starts_df.sort_values(["config", "family", "stream", "task_id", "kind", "start"]).reset_index(drop=True)
     starts_df.to_csv(out / "starts.csv", index=False)
     table = optima(starts_df)
     best = table.set_index(["config", "family", "stream", "task_id"]).state
-    by_start = starts_df.set_index(["config", "family", "stream", "task_id", "start"]).state
+    layouts = starts_df[starts_df.kind == "layout"]
+    by_start = layouts.set_index(["config", "family", "stream", "task_id", "start"]).state
 
     base = dict(ppw=cfg["ppw"], image_size=cfg["image_size"], actions=cfg["actions"])
     rollouts = []
@@ -405,7 +429,7 @@ def _run(run) -> pd.DataFrame:
                 cell = dict(base, config=c, family=f, task_id=j)
                 near = nearest[f][j][0]
                 rollouts.append(dict(cell, method="optimum", layout=None, state=best[c, f, "test", j]))
-                rollouts.append(dict(cell, method="memorizer", layout=None, state=best[c, f, "train", near]))
+                rollouts.append(dict(cell, method="memorizer", layout=None, state=memo[c, f, near]))
                 for i in range(cfg["layouts"]):
                     rollouts.append(dict(cell, method="random", layout=i))
                     rollouts.append(dict(cell, method="gbo", layout=i, state=by_start[c, f, "test", j, i]))

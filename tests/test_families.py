@@ -64,8 +64,9 @@ def test_source_reach_closed_form():
     assert p2.source_reach((-12, -12, 11, 11)) == pytest.approx(np.hypot(4, 3) - 2.0)
     assert ring.source_reach((-10, -10, 0, 0)) == pytest.approx(7.0)
     for fam in FAMILIES.values():
-        for cfg in CONFIGURATIONS.values():
-            fam.check_configuration(cfg)
+        for name in ("P1", "P2", "P4", "F2"):
+            fam.check_configuration(get_configuration(name))
+    assert FAMILIES["focus"].serves(ring) and not FAMILIES["suppress"].serves(ring)  # the ring reaches x = 12
 
 
 def test_mirrored_task_has_the_mirrored_optimum_value():
@@ -89,7 +90,7 @@ def test_mirrored_task_has_the_mirrored_optimum_value():
 # -- bad input ---------------------------------------------------------------------------------------
 def test_task_outside_the_family_is_refused():
     fam = FAMILIES["focus"]
-    with pytest.raises(ValueError, match="outside family focus's source box"):
+    with pytest.raises(ValueError, match="outside family focus's source boxes"):
         fam.check(TaskSpec("focus", (-14.5, 0.0), (1.0, 8.5, 0.0, 7.5)))
     with pytest.raises(ValueError, match="is not in family focus"):
         fam.check(TaskSpec("focus", (-11.0, 0.0), (0.0, 15.0, 0.0, 15.0)))  # the paper's quadrant
@@ -171,7 +172,9 @@ def test_registered_ids_build_and_pass_the_checker():
     for config in CONFIGURATIONS:
         for task in ("suppress", "focus"):
             assert registration.env_id(config, task) in registration.ENV_IDS
-            assert registration.env_id(config, task, family=True) in registration.ENV_IDS
+            served = FAMILIES[task].serves(get_configuration(config))
+            assert (registration.env_id(config, task, family=True) in registration.ENV_IDS) == served
+    assert "wavecontrol/R-suppress-family-v0" not in registration.ENV_IDS
     env = gymnasium.make("wavecontrol/P1-suppress-family-v0", episode_actions=2, **COARSE)
     assert env.spec.max_episode_steps == WORLD.episode_actions
     check_env(env.unwrapped, skip_render_check=True)
