@@ -27,10 +27,17 @@ def incident(points_per_wavelength=20.0, half_width=15.0, position=WORLD.source_
 
 
 def simulation(
-    cylinders=None, points_per_wavelength=20.0, half_width=15.0, position=WORLD.source_position, with_incident=True
+    cylinders=None,
+    points_per_wavelength=20.0,
+    half_width=15.0,
+    position=WORLD.source_position,
+    with_incident=True,
+    **options,
 ):
+    """A Simulation on the shared grid and incident field; ``options`` go to Simulation (e.g. focus=)."""
     inc = incident(points_per_wavelength, half_width, position) if with_incident else None
-    return Simulation(grid(points_per_wavelength, half_width), WORLD.medium, source(position), cylinders, incident=inc)
+    g = grid(points_per_wavelength, half_width)
+    return Simulation(g, WORLD.medium, source(position), cylinders, incident=inc, **options)
 
 
 def fdtd_solve(cylinders, points_per_wavelength=20.0, half_width=15.0, position=WORLD.source_position):

@@ -39,7 +39,25 @@ def cylinder_boxes(cx, cy, r, origin, dx):
 
 @nb.njit(cache=True)
 def advance(
-    n, step0, dt, state, split, mats, pml, npml, source, incident, motion, cyl, consts, blend, rows, out, dft, frames
+    n,
+    step0,
+    dt,
+    state,
+    split,
+    mats,
+    pml,
+    npml,
+    source,
+    incident,
+    motion,
+    cyl,
+    consts,
+    blend,
+    rows,
+    out,
+    dft,
+    frames,
+    focus,
 ):
     """Advance ``n`` steps from step ``step0`` (see the module docstring).
 
@@ -51,6 +69,7 @@ def advance(
         consts: as :func:`materials.fill_box`; rows: three (n,) float64 scratch arrays.
         out: (n, 4) float64 receiving ``(t, E_sc, E_focus, E_inc)`` after each step.
         dft: a ``DftArgs``; frames: a ``FrameArgs`` receiving Omega's pressure after each step.
+        focus: a ``FocusArgs``, the cells' weights in the focus rectangle of ``E_focus``.
     """
     p, vx, vy = state
     px, py = split
@@ -99,10 +118,10 @@ def advance(
             frame = inc_frames[nxt if nxt < n_tr else n_tr + (nxt - n_tr) % period]
         else:
             frame = zero
-        _pressure(p, px, py, vx, vy, kp, wx, wy, apc, fpc, apc, fpc, npml, frame, e_sc, e_fo, e_in, blend)
+        _pressure(p, px, py, vx, vy, kp, wx, wy, apc, fpc, apc, fpc, npml, frame, e_sc, e_fo, e_in, focus, blend)
         sc, fo, inc = e_sc.sum(), e_fo.sum(), e_in.sum()
         if r.size:
-            dsc, dfo, dinc = energy_correction(cylinder_boxes(cx, cy, r, origin, dx), npml, no, phi, p, frame)
+            dsc, dfo, dinc = energy_correction(cylinder_boxes(cx, cy, r, origin, dx), npml, no, phi, p, frame, focus)
             # integrals of squares: a negative difference (float32 sums less float64 corrections
             # while the field is ~0, before the wave arrives) is rounding, not energy
             sc, fo, inc = max(sc - dsc, 0.0), max(fo - dfo, 0.0), max(inc - dinc, 0.0)

@@ -161,6 +161,20 @@ class Grid:
     def omega_centers(self) -> np.ndarray:
         return self.centers[self.omega]
 
+    def cell_fractions(self, lo: float, hi: float) -> np.ndarray:
+        """Fraction of each of Omega's cells, along either axis, that lies in ``[lo, hi]`` (m).
+
+        ``w_i = clip(min(hi, x_i + dx/2) - max(lo, x_i - dx/2), 0, dx) / dx`` for the cell centres
+        ``x_i``, evaluated in cell units with ``lo`` and ``hi`` snapped onto a face within 1e-9 cells,
+        so an interval that ends on faces gets weights exactly 1 or 0. Returns (n_omega,) float64 in [0, 1].
+        """
+        edges = []
+        for v in (lo, hi):
+            u = (v + self.half_width) / self.dx  # in cells from Omega's lower edge
+            edges.append(float(round(u)) if abs(u - round(u)) <= 1e-9 * max(1.0, abs(u)) else u)
+        cells = np.arange(self.n_omega, dtype=float)
+        return np.clip(np.minimum(edges[1], cells + 1.0) - np.maximum(edges[0], cells), 0.0, 1.0)
+
     def index_of(self, x: float) -> int:
         """Index of the cell containing coordinate x."""
         return int(math.floor((x - self.origin) / self.dx))

@@ -11,7 +11,8 @@ Velocity:  ``v = a v - f b D p``       (``a, f`` the PML factors of the face's r
 Pressure:  ``p -= k (Dx vx + Dy vy)``  in Omega, split ``px, py`` with their own factors in the PML.
 The pressure sweep also accumulates, row by row (float32 within a row, float64 across rows), the
 energies of Omega's cells
-``sum (p - p_inc)^2``, the same over the focus quadrant, and ``sum p_inc^2``.
+``sum (p - p_inc)^2``, the same over the focus rectangle weighted by the cells' area fractions in it,
+``sum fy_j fx_i (p - p_inc)^2``, and ``sum p_inc^2``.
 """
 
 from __future__ import annotations
@@ -171,13 +172,20 @@ def _split_range(p, px, py, vx, vy, kp, apx, fpx, a_y, f_y, j, i0, i1, row4):
 
 
 @nb.njit(parallel=True, fastmath=True, cache=True)
-def _pressure(p, px, py, vx, vy, kp, wx, wy, apx, fpx, apy, fpy, npml, pinc, e_sc, e_focus, e_inc, blend):
+def _pressure(p, px, py, vx, vy, kp, wx, wy, apx, fpx, apy, fpy, npml, pinc, e_sc, e_focus, e_inc, focus, blend):
     """Pressure update. With ``blend`` the divergence weights each face's velocity by that face's
     4th-order weight, ``D v = d1 v + d1(w v)/8 - d3(w v)/24``, the exact negative transpose of the
-    blended gradient: the semi-discrete operator stays self-adjoint (real frequencies, no growth)."""
+    blended gradient: the semi-discrete operator stays self-adjoint (real frequencies, no growth).
+
+    Row sums (no ``dA``) land in ``e_sc``, ``e_focus`` and ``e_inc`` (n,). The focus sum of Omega's
+    row ``j`` is ``fy[j] sum_i fx[i] (p - p_inc)^2`` over the columns ``i0 <= i < i1`` (rows
+    ``j0 <= j < j1``, indices into Omega; ``focus`` a :class:`~scatter.fdtd.records.FocusArgs`, its
+    weights 1 strictly inside): the columns are summed unweighted in float32, then the two cut end
+    columns corrected by ``(fx - 1) (p - p_inc)^2`` in float64. No branch or load enters the loop,
+    and weights of exactly 1 and 0 (the default quadrant) leave the sum bit for bit the plain one."""
     n = p.shape[0]
     lo, hi = npml, n - npml
-    half = lo + (hi - lo) // 2
+    fx, fy, i0, i1, j0, j1 = focus.fx, focus.fy, focus.i0, focus.i1, focus.j0, focus.j1
     for j in prange(n):
         csr = flush_denormals()
         a_y, f_y = apy[j], fpy[j]
@@ -219,14 +227,20 @@ def _pressure(p, px, py, vx, vy, kp, wx, wy, apx, fpx, apy, fpy, npml, pinc, e_s
                 d = val - q[i]
                 s_sc += d * d
                 s_in += q[i] * q[i]
-        s_fo = np.float32(0.0)
-        if j >= half:
-            c = half - lo
-            for i in range(c, m):
+        e_fo = 0.0
+        if lo + j0 <= j < lo + j1:
+            s_fo = np.float32(0.0)
+            for i in range(i0, i1):
                 d = pr[i] - q[i]
                 s_fo += d * d
+            d = pr[i0] - q[i0]
+            e_fo = s_fo + (fx[i0] - 1.0) * d * d
+            if i1 - 1 > i0:
+                d = pr[i1 - 1] - q[i1 - 1]
+                e_fo += (fx[i1 - 1] - 1.0) * d * d
+            e_fo *= fy[j - lo]
         e_sc[j] = s_sc
-        e_focus[j] = s_fo
+        e_focus[j] = e_fo
         e_inc[j] = s_in
         restore_denormals(csr)
 

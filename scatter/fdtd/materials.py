@@ -355,13 +355,15 @@ def _band_item(t, rows, jlo, jhi, n, ccx, ccy, cr, delta, cyl, mats, state, cons
 
 
 @nb.njit(cache=True)
-def energy_correction(boxes, npml, n_omega, phi, p, pinc):
+def energy_correction(boxes, npml, n_omega, phi, p, pinc, focus):
     """Corrections (sc, focus, inc) to full-cell sums over Omega: ``-sum (1 - phi) (...)^2`` over
-    the cells of the cylinders' boxes (rows j0, j1, cols i0, i1 per box; a cell counts once)."""
+    the cells of the cylinders' boxes (rows j0, j1, cols i0, i1 per box; a cell counts once), the
+    focus one weighted ``fy[j] fx[i]`` over the rows ``j0 <= j < j1`` and columns ``i0 <= i < i1``
+    of Omega of ``focus`` (a :class:`~scatter.fdtd.records.FocusArgs`)."""
+    fx, fy, fi0, fi1, fj0, fj1 = focus.fx, focus.fy, focus.i0, focus.i1, focus.j0, focus.j1
     sc = 0.0
     fo = 0.0
     inc = 0.0
-    half = n_omega // 2
     for b in range(boxes.shape[0]):
         j0, j1 = max(boxes[b, 0], npml), min(boxes[b, 1], npml + n_omega)
         i0, i1 = max(boxes[b, 2], npml), min(boxes[b, 3], npml + n_omega)
@@ -381,6 +383,7 @@ def energy_correction(boxes, npml, n_omega, phi, p, pinc):
                 d = p[j, i] - q
                 sc += miss * d * d
                 inc += miss * q * q
-                if j - npml >= half and i - npml >= half:
-                    fo += miss * d * d
+                jo, io = j - npml, i - npml
+                if fj0 <= jo < fj1 and fi0 <= io < fi1:
+                    fo += fy[jo] * fx[io] * miss * d * d
     return sc, fo, inc

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from collections import namedtuple
 
-__all__ = ["SourceArgs", "IncidentArgs", "MotionArgs", "PmlArgs", "DftArgs", "FrameArgs", "CylinderArgs"]
+__all__ = ["SourceArgs", "IncidentArgs", "MotionArgs", "PmlArgs", "DftArgs", "FrameArgs", "CylinderArgs", "FocusArgs"]
 
 #: The Gaussian source: ``active``, its patch's first row ``j0`` and column ``i0``, ``patch``
 #: (rows, cols) weights, ``gain`` (the step's source scale), angular frequency ``omega`` (rad/s)
@@ -32,3 +32,7 @@ FrameArgs = namedtuple("FrameArgs", "array active")
 #: Every cylinder's centre ``cx``, ``cy`` (M,) m, radius ``r`` (M,) m, kind code ``kind`` (M,)
 #: (:data:`scatter.fdtd.materials.KIND_CODES`), interior ``stiffness`` and ``density`` (M,).
 CylinderArgs = namedtuple("CylinderArgs", "cx cy r kind stiffness density")
+#: The focus rectangle over Omega's cells: per-column weights ``fx`` (n_omega,) and per-row weights
+#: ``fy`` (n_omega,) in [0, 1] (the fraction of each cell's width / height inside it), nonzero only
+#: for columns ``i0 <= i < i1`` and rows ``j0 <= j < j1`` (indices into Omega) and 1 strictly inside.
+FocusArgs = namedtuple("FocusArgs", "fx fy i0 i1 j0 j1")

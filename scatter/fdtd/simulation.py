@@ -21,11 +21,12 @@ from scipy import sparse
 
 from ..cylinders import Cylinders
 from ..medium import Medium
+from ..region import Rectangle
 from .driver import advance, cylinder_boxes
 from .grid import Grid
 from .materials import BOX_MARGIN_CELLS, PENETRABLE, RIGID, CylinderArrays, fill_band, fill_box, soft_theta_min
 from .pml import DEFAULT_REFLECTION, pml_factors
-from .records import CylinderArgs, DftArgs, FrameArgs, IncidentArgs, MotionArgs, PmlArgs, SourceArgs
+from .records import CylinderArgs, DftArgs, FocusArgs, FrameArgs, IncidentArgs, MotionArgs, PmlArgs, SourceArgs
 from .source import GaussianPulse, GaussianSource
 
 __all__ = ["Simulation", "Energies"]
@@ -58,7 +59,8 @@ class _Layout:
 @dataclass(frozen=True, eq=False)
 class Energies:
     """Energy signals of the steps advanced, in Pa^2 m^2: ``scattered`` E_sc, ``focus`` E_focus
-    (quadrant x > 0, y > 0), ``incident`` (the incident field over the fluid region), at ``times`` s;
+    (over the simulation's focus rectangle, by default the quadrant x > 0, y > 0), ``incident`` (the
+    incident field over the fluid region), at ``times`` s;
     ``frames`` (steps, S, S) float32 Omega's pressure after each step when recorded, else None."""
 
     times: np.ndarray
@@ -85,6 +87,10 @@ class Simulation:
             scattered energies are ``sum phi (p - p_inc)^2 dA``. Without it they are those of ``p``.
         dispersion_correction: scale stiffness (and source) for the drive frequency.
         pml_reflection: target reflection of the PML.
+        focus: the :class:`~scatter.region.Rectangle` (m) of ``E_focus``, within Omega; ``None`` is the
+            quadrant ``x > 0, y > 0`` of Omega. Cells its edges cut count with their area fraction:
+            ``E_focus = sum fy_j fx_i phi (p - p_inc)^2 dA``, ``fx_i`` (``fy_j``) the fraction of cell
+            column i's width (row j's height) inside the rectangle (:meth:`Grid.cell_fractions`).
     """
 
     def __init__(
@@ -97,8 +103,10 @@ class Simulation:
         incident=None,
         dispersion_correction: bool = True,
         pml_reflection: float = DEFAULT_REFLECTION,
+        focus: Rectangle | None = None,
     ):
         self.grid, self.medium, self.source = grid, medium, source
+        self.focus, self._focus_args = self._focus_weights(focus)
         n = grid.n
         f32 = np.float32
         self.p = np.zeros((n, n), f32)
@@ -221,6 +229,35 @@ class Simulation:
             self._incident_args = IncidentArgs(frames=self._no_frames, n_transient=1, period=1, active=False)
 
     # -- validation -----------------------------------------------------------------------------
+    def _focus_weights(self, focus: Rectangle | None) -> tuple[Rectangle, FocusArgs]:
+        """The focus rectangle (the quadrant for ``None``), checked to lie within Omega, and its cell
+        weights and index ranges for the kernels."""
+        g = self.grid
+        h = g.half_width
+        if focus is None:
+            focus = Rectangle(0.0, h, 0.0, h)
+        if not isinstance(focus, Rectangle):
+            raise TypeError(f"focus must be a scatter.region.Rectangle (m) or None; got {type(focus).__name__}")
+        slack = 1e-9 * h  # rounding of edges meant to lie on Omega's boundary
+        bounds = (("x_min", focus.x_min), ("x_max", focus.x_max), ("y_min", focus.y_min), ("y_max", focus.y_max))
+        outside = [f"{name} = {v:.10g} m" for name, v in bounds if abs(v) > h + slack]
+        if outside:
+            raise ValueError(
+                f"the focus rectangle x in [{focus.x_min:g}, {focus.x_max:g}] m, y in [{focus.y_min:g}, {focus.y_max:g}] m "
+                f"reaches outside Omega = [-{h:g}, {h:g}]^2 m ({', '.join(outside)} beyond |{h:g}| m): E_focus is measured "
+                f"over Omega's cells only; clip the rectangle to [-{h:g}, {h:g}] m on both axes"
+            )
+        fx = g.cell_fractions(focus.x_min, focus.x_max)
+        fy = g.cell_fractions(focus.y_min, focus.y_max)
+        cols, rows = np.flatnonzero(fx), np.flatnonzero(fy)
+        if not (cols.size and rows.size):
+            raise ValueError(
+                f"the focus rectangle x in [{focus.x_min:g}, {focus.x_max:g}] m, y in [{focus.y_min:g}, {focus.y_max:g}] m "
+                f"covers no cell area of the grid (dx = {g.dx:.4g} m); make it wider than 1e-9 cells"
+            )
+        args = FocusArgs(fx=fx, fy=fy, i0=int(cols[0]), i1=int(cols[-1]) + 1, j0=int(rows[0]), j1=int(rows[-1]) + 1)
+        return focus, args
+
     def _check_source(self, source: GaussianSource) -> None:
         g = self.grid
         reach = max(abs(v) for v in source.position) + source.support_radius
@@ -307,7 +344,8 @@ class Simulation:
         return self.step_index * self.grid.dt
 
     def step(self) -> tuple[float, float, float]:
-        """Advance one step; return ``(E_sc, E_focus, E_inc)`` at the new time (Pa^2 m^2)."""
+        """Advance one step; return ``(E_sc, E_focus, E_inc)`` at the new time (Pa^2 m^2; E_focus over
+        :attr:`focus`)."""
         e = self.run(1)
         return float(e.scattered[0]), float(e.focus[0]), float(e.incident[0])
 
@@ -358,6 +396,7 @@ class Simulation:
             out=out,
             dft=dft,
             frames=frames,
+            focus=self._focus_args,
         )
         self.step_index += steps
         if self._dft is not None:

@@ -20,6 +20,7 @@ from scipy.interpolate import RegularGridInterpolator
 
 from .._checks import points_array
 from ..cylinders import Cylinders
+from ..region import Rectangle
 from ..sources import LineSource
 from .grid import Grid
 from .incident import IncidentField
@@ -103,9 +104,17 @@ class FDTDSolution:
 
     def energy(self, region=None) -> float:
         """``(1/2) integral |P_sc|^2 dA`` over the fluid part of Omega (cell quadrature with fluid
-        fractions), or of ``region`` given as a mask function of points, in Pa^2 m^2."""
+        fractions), or of ``region``, in Pa^2 m^2.
+
+        ``region`` is a :class:`~scatter.region.Rectangle` (m), whose cut cells count with their area
+        fraction in it as in :class:`Simulation`'s ``E_focus``, ``(1/2) sum fy_j fx_i phi |P_sc|^2 dA``
+        (the part in Omega), or a mask function of points (P, 2) m applied at the cell centres.
+        """
         w = self.fluid_fraction * self.grid.dx**2
-        if region is not None:
+        if isinstance(region, Rectangle):
+            g = self.grid
+            w = w * np.outer(g.cell_fractions(region.y_min, region.y_max), g.cell_fractions(region.x_min, region.x_max))
+        elif region is not None:
             xx, yy = np.meshgrid(self.x, self.x)
             w = w * region(np.stack([xx.ravel(), yy.ravel()], axis=1)).reshape(w.shape)
         return float(0.5 * np.sum(w * np.abs(self.scattered_field) ** 2))
