@@ -211,8 +211,9 @@ class WaveEnv(gym.Env):
                 run = int(self.np_random.integers(0, 2**31 - 1))
             d = self.config.initial_state(int(run), options.get("stream", "test"))
         self.state = d
+        focus = None if self.world.focus_box is None else self.world.focus_region  # None: the quadrant, bit for bit
         self.sim = Simulation(
-            self.grid, self.world.medium, self.source, self.robot.cylinders(d), incident=self.incident
+            self.grid, self.world.medium, self.source, self.robot.cylinders(d), incident=self.incident, focus=focus
         )
         self.actions_taken = 0
         blank = self.sim.sensor_image((self.image_size, self.image_size))

@@ -306,7 +306,12 @@ class TaskFamily:
 _LEFT = (-13.0, -10.0, -5.0, 5.0)  # left of every layout: |x - (-8)| >= r_max + clearance = 2 m
 # a frame around the P and F layouts' bounds [-8, 8]^2, 2 m clear of them (r_max + clearance) and
 # 2 m inside Omega: the source on any side, so that where the cylinders should go depends on it
-_FRAME = ((-13.0, -10.0, -13.0, 13.0), (10.0, 13.0, -13.0, 13.0), (-10.0, 10.0, 10.0, 13.0), (-10.0, 10.0, -13.0, -10.0))
+_FRAME = (
+    (-13.0, -10.0, -13.0, 13.0),
+    (10.0, 13.0, -13.0, 13.0),
+    (-10.0, 10.0, 10.0, 13.0),
+    (-10.0, 10.0, -13.0, -10.0),
+)
 FAMILIES = {
     f.name: f
     for f in (

@@ -215,3 +215,28 @@ def test_one_string_makes_an_env_in_a_fresh_process():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "WaveEnv"
+
+
+def test_family_env_measures_the_tasks_region_and_the_mirror_task_alike():
+    """The FDTD's E_focus of a family env integrates over the task's region: a task and its mirror image
+    about y = 0 (source, region and layout reflected; the grid is symmetric, y = 0 a cell face) give the
+    same E_focus and E_sc to float32 round-off, and E_focus stays below E_sc (a sub-region of Omega)."""
+    spec = TaskSpec("focus", (-11.5, 2.0), (3.0, 10.5, 1.0, 8.5))
+    mirror = TaskSpec("focus", (-11.5, -2.0), (3.0, 10.5, -8.5, -1.0))
+    env = WaveEnv(
+        "P2",
+        "focus",
+        family=TaskFamily("pair", "focus", (-12.0, -11.0, -3.0, 3.0), 7.5, (6.0, 8.0, -6.0, 6.0)),
+        episode_actions=30,
+        **COARSE,
+    )
+    d = np.array([-2.0, 1.5, 3.0, -1.0])
+    signals = []
+    for s, state in ((spec, d), (mirror, d * np.array([1, -1, 1, -1]))):
+        env.reset(options={"state": state, "task": s, "task_stream": "train"})
+        e = [env.step(np.zeros(4))[4] for _ in range(15)]
+        signals.append((np.concatenate([i["E_focus"] for i in e]), np.concatenate([i["E_sc"] for i in e])))
+    (fa, sa), (fb, sb) = signals
+    assert fa[-1] > 0 and (fa <= sa + 1e-12).all()
+    np.testing.assert_allclose(fa, fb, rtol=2e-4, atol=1e-6 * fa.max())
+    np.testing.assert_allclose(sa, sb, rtol=2e-4, atol=1e-6 * sa.max())
