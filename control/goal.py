@@ -51,11 +51,20 @@ import numpy as np
 
 from .robot import Robot
 
-__all__ = ["GoalSearch", "SCORES"]
+__all__ = ["GoalSearch", "SCORES", "task_arguments"]
 
 #: How candidate goals are ranked: the cold steady prediction at rest, or that followed by the warm
 #: open-loop rollout of transit plus hold for the best few (see the module docstring).
 SCORES = ("steady", "rollout")
+
+
+def task_arguments(observation) -> dict:
+    """The task keyword a planner passes to its model: ``{"task": observation["task"]}`` for the
+    observation of a family environment (the (6,) task vector, m: the model predicts for that task),
+    ``{}`` otherwise (the model protocol without a task: models that take none keep working)."""
+    if isinstance(observation, dict) and observation.get("task") is not None:
+        return {"task": observation["task"]}
+    return {}
 
 
 class GoalSearch:
@@ -146,7 +155,8 @@ class GoalSearch:
         """(B,) predicted steady signal / E_ref at rest at each of ``states`` (B, n)."""
         t_eval = max(float(t0), float(robot.world.steady_window[0]))
         rest = np.zeros((len(states), self.settle, robot.size))
-        pred = np.asarray(model.predict(observation, states, rest, t0=t_eval, cold=True))[:, signal] / reference
+        pred = model.predict(observation, states, rest, t0=t_eval, cold=True, **task_arguments(observation))
+        pred = np.asarray(pred)[:, signal] / reference
         k = pred.shape[-1] // self.settle
         return pred[:, self.score_from * k :].mean(axis=-1)
 
@@ -172,7 +182,8 @@ class GoalSearch:
         the model's warm open-loop rollout from the current observation."""
         actions = self.transit_actions(robot, d0, goals)
         states = np.broadcast_to(np.asarray(d0, float), (len(goals), robot.size))
-        pred = np.asarray(model.predict(observation, states, actions, t0=float(t0)))[:, signal] / reference
+        pred = model.predict(observation, states, actions, t0=float(t0), **task_arguments(observation))
+        pred = np.asarray(pred)[:, signal] / reference
         return pred.mean(axis=-1)
 
     def relabel(self, robot: Robot, d0, goal) -> np.ndarray:
@@ -238,16 +249,19 @@ class GoalSearch:
             raise ValueError(f"a path takes a whole number of searches >= 0; got {searches!r}")
         return int(searches)
 
-    def path(self, model, task, robot: Robot, rng, reference: float, d0, searches: int) -> np.ndarray:
+    def path(self, model, task, robot: Robot, rng, reference: float, d0, searches: int, task_vector=None) -> np.ndarray:
         """(m + 1, n) the layouts a run of ``searches`` searches moves through on the model alone:
         ``d0`` and each goal taken, the robot placed on it at once (no transit, no planner between
         searches, no environment). Scored by the steady prediction at rest (``score="steady"``), so
         no observation is needed. On the shipped quick models from test layouts 0-2 the T-matrix value
         of its last layout over the GBO optimum's is 0.76-1.27x MPC's outcome per cell and model (P4
         the farthest) and orders the cells as MPC does, though not the models within a
-        cell (docs/experiments/goal_search); the data policy of an active round travels through it."""
+        cell (docs/experiments/goal_search); the data policy of an active round travels through it.
+        ``task_vector``: the (6,) task (m) a task-conditioned model predicts for (a family task), or None."""
         searches = self.checked_searches(searches)
         obs = {"image": np.zeros((1, 1, 1), np.float32)}  # a cold prediction does not read it
+        if task_vector is not None:
+            obs["task"] = np.asarray(task_vector, dtype=float)
         d = np.asarray(d0, float)
         out = [d]
         for _ in range(searches):

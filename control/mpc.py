@@ -4,6 +4,9 @@ Model protocol (``control`` never imports ``learning``): ``model.predict(observa
 actions (B, H, n) m/s, t0 s) -> (B, 2, H K)`` numpy signals ``E_sc, E_focus`` in Pa^2 m^2 at each of
 the K FDTD steps per action; for the gradient planner also ``model.predict_torch(...)`` returning a
 differentiable torch tensor; optionally ``model.reference_energy`` (Pa^2 m^2) to normalize costs.
+When the observation carries the task (a family environment's ``observation["task"]``, the (6,)
+vector of :meth:`control.families.TaskSpec.vector`, m), the planners and the goal search pass it as
+``task=`` to both (:func:`control.goal.task_arguments`); otherwise they pass no task.
 
 Cost of a candidate sequence (paper Eq. 12, :meth:`control.Task.mpc_cost`) on normalized units,
 signals over ``E_ref`` and actions over the largest rate ``a_max`` (250 m/s), time in actions:
@@ -38,7 +41,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .goal import GoalSearch
+from .goal import GoalSearch, task_arguments
 from .robot import Robot
 from .scenarios import check_stream, stream_rng
 from .tasks import get_task
@@ -151,7 +154,9 @@ class _MPCBase:
         opt = torch.optim.Adam([x], lr=lr)
         for _ in range(iterations):
             acts = x * rb.max_rate
-            signals = self.model.predict_torch(observation, d0, self._extended(acts[None]), t0=t0)
+            signals = self.model.predict_torch(
+                observation, d0, self._extended(acts[None]), t0=t0, **task_arguments(observation)
+            )
             cost = self._costs(signals, acts[None])
             opt.zero_grad()
             cost.sum().backward()
@@ -231,7 +236,8 @@ class RandomShootingMPC(_MPCBase):
         cand[0] = self._warm()
         cand[1] = 0.0
         cand = self._clip_to_bounds(d0, cand)
-        costs = self._costs(self.model.predict(observation, d0, self._extended(cand), t0=t0), cand)
+        pred = self.model.predict(observation, d0, self._extended(cand), t0=t0, **task_arguments(observation))
+        costs = self._costs(pred, cand)
         costs = np.where(self.feasible(d0, cand), costs, np.inf)
         costs[1] = costs[1] if np.isfinite(costs[1]) else np.finfo(float).max  # standing still: the fallback
         best = int(np.argmin(costs))
@@ -247,7 +253,8 @@ class RandomShootingMPC(_MPCBase):
         plan = self._clip_to_bounds(d0, plan[None].astype(float))[0]
         if not self.feasible(d0, plan[None])[0]:
             return
-        cost = float(self._costs(self.model.predict(observation, d0, self._extended(plan[None]), t0=t0), plan[None])[0])
+        pred = self.model.predict(observation, d0, self._extended(plan[None]), t0=t0, **task_arguments(observation))
+        cost = float(self._costs(pred, plan[None])[0])
         if cost < self.last_cost:
             self.plan, self.last_cost = plan, cost
             self.refined += 1

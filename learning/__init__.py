@@ -23,6 +23,7 @@ __getattr__, __dir__, __all__ = lazy_exports(
         "first_episodes": "datasets",
         "read_episode": "datasets",
         "read_holds": "datasets",
+        "read_task": "datasets",
         "WindowDataset": "windows",
         "Normalization": "model",
         "AEM": "aem",

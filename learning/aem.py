@@ -48,6 +48,23 @@ are architecture 1 and load as they were trained):
   carries one family of paths from the source to the region; two let the model keep, say, the
   direct and the reflected contributions apart (about 5 % more parameters than architecture 2).
 
+Task conditioning (``task_conditioned=True``; a checkpoint records it, those written before are not):
+the task vector ``(xs, ys, x_min, x_max, y_min, y_max)`` m of :mod:`control.families` enters in three
+places, each where the physics puts it, and nowhere else (the wave encoder sees the field itself):
+
+- the source position ``xs`` in the geometric robot encoder (``pairs``,
+  :class:`learning.encoders.CylinderPairEncoder`, the only encoder a conditioned AEM takes): the
+  source ray at each cylinder, the incident phase ``k0 |c_i - x_s|`` and the distances;
+- the source delay per sample: ``tau_d = softplus(raw) g / g_ref`` with ``g`` the distance (m) from
+  the task's source to the nearest cylinder surface at the window's first state and ``g_ref`` the
+  distance whose travel time initialized the delay (:func:`earliest_arrival`): a learned slowness
+  (periods per metre) times the source-to-layout distance;
+- the region box (over the half-width of Omega) in the readout of ``E_focus``: a small MLP adds
+  to its weights' sine coefficients and bias, ``w_focus(x) = softplus((c + Delta c(region)) . phi(x)
+  + b + Delta b(region))``; its last layer starts at zero, so at initialization the readout is the
+  unconditioned one, and for ``suppress`` (region Omega for every task) it stays a constant shift.
+  ``E_sc`` integrates over Omega whatever the task: its readout is not modulated.
+
 ``aem_nopml`` is the ablation with ``sigma = 0``, ``aem_nolayers`` the one without the absorbing layers
 (the learned damping kept). Paper: Shah et al., Sec. III (AEM), Fig. 2.
 """
@@ -63,7 +80,7 @@ from torch import nn
 
 from control.scenarios import get_configuration
 
-from .encoders import WaveEncoder, build_robot_encoder
+from .encoders import WaveEncoder, build_robot_encoder, check_conditioned_encoder
 from .latent import (
     cosine_basis,
     face_basis,
@@ -91,6 +108,10 @@ DAMPING_INIT = 0.05  # learned damping above the floor at initialization, per pe
 DELAY_SAMPLES = 64  # training-stream layouts over which the earliest arrival (the delay's initial value) is taken
 
 
+#: Hidden width of a task-conditioned AEM's region MLP (the readout's modulation).
+REGION_HIDDEN = 32
+
+
 def earliest_arrival(config: str) -> float:
     """The initial source delay, in periods: the incident wave's earliest arrival at a cylinder,
     ``min (|c_j - x_s| - r_j) / c0``, over the configuration's first ``DELAY_SAMPLES`` layouts of
@@ -113,13 +134,20 @@ class AEM(LatentModel):
     layers = True  # the absorbing layers at both ends of Gamma
 
     def __init__(
-        self, spec, norm, preset="cpu", robot_encoder=DEFAULT_ROBOT_ENCODER, architecture: int = LATEST_ARCHITECTURE
+        self,
+        spec,
+        norm,
+        preset="cpu",
+        robot_encoder=DEFAULT_ROBOT_ENCODER,
+        architecture: int = LATEST_ARCHITECTURE,
+        task_conditioned: bool = False,
     ):
         if architecture not in ARCHITECTURES:
             raise ValueError(
                 f"unknown AEM architecture {architecture!r}; valid architectures are {sorted(ARCHITECTURES)}"
             )
-        super().__init__(spec, norm, preset, robot_encoder, architecture)
+        super().__init__(spec, norm, preset, robot_encoder, architecture, task_conditioned)
+        check_conditioned_encoder(self)
         arch = self.arch = ARCHITECTURES[architecture]
         if preset == "cpu":
             self.size["nodes"] = arch["nodes"]
@@ -165,6 +193,14 @@ class AEM(LatentModel):
         with torch.no_grad():
             self.wave.heads["ic"].weight.mul_(0.01 if architecture == 1 else 0.1)
             self.wave.heads["ic"].bias.zero_()
+        if self.task_conditioned:  # built last: the unconditioned parameters draw as they always did
+            self.region = nn.Sequential(nn.Linear(4, REGION_HIDDEN), nn.GELU(), nn.Linear(REGION_HIDDEN, k * (m + 1)))
+            with torch.no_grad():
+                self.region[-1].weight.zero_()
+                self.region[-1].bias.zero_()
+            cfg = get_configuration(spec["config"])
+            # the distance (m) whose travel time the initial delay is
+            self.delay_distance = earliest_arrival(spec["config"]) * cfg.world.medium.sound_speed / cfg.world.frequency
 
     @property
     def delay(self) -> torch.Tensor:
@@ -182,11 +218,35 @@ class AEM(LatentModel):
             sigma = sigma + F.softplus(self.pml_gain) * self.pml_profile
         return sigma
 
+    def task_delay(self, states: torch.Tensor, task: torch.Tensor) -> torch.Tensor:
+        """(B,) the source delay (periods) of a task-conditioned AEM: the learned slowness times the
+        distance from each task's source (B, 6) m to the nearest cylinder surface at the first of the
+        (B, h + 1, n) states."""
+        gap = self.robot.nearest_surface(self.normalized_state(states[:, 0]), task[:, :2])
+        return self.delay * (gap / self.delay_distance)
+
+    def readout_weights(self, task: torch.Tensor | None = None) -> torch.Tensor:
+        """The readout weights ``w(x) >= 0`` (zero in the layers): (2, N) or (K, 2, N); for a
+        task-conditioned AEM given a task (B, 6) m, (B, K, 2, N) with ``E_focus``'s set by the region."""
+        logits = self.readout @ self.basis + self.readout_bias[:, None]
+        if task is None:
+            return F.softplus(logits) * self.readout_mask
+        k, m = self.channels, self.basis.shape[0]
+        mod = self.region(self.normalized_task(task[:, 2:])).view(-1, k, m + 1)  # (B, K, m + 1)
+        focus = mod[..., :m] @ self.basis + mod[..., m:]  # (B, K, N)
+        logits = logits.view(1, k, 2, -1).expand(len(task), -1, -1, -1)
+        logits = torch.stack([logits[:, :, 0], logits[:, :, 1] + focus], dim=2)
+        return F.softplus(logits) * self.readout_mask
+
     def _speed2(self, logits):
         c = self.c_max * (self.c_min + (1 - self.c_min) * torch.sigmoid(logits))
         return c * c
 
-    def forward(self, images, states, actions, t0, cold=None):
+    def forward(self, images, states, actions, t0, cold=None, task=None):
+        if self.task_conditioned:
+            task = self.checked_task(task, actions.shape[0]).to(actions.dtype)
+        elif task is not None:
+            raise ValueError(f"this {self.name} is not task-conditioned: it takes no task (predict ignores one)")
         b, h = actions.shape[0], actions.shape[1]
         cold = (t0 <= 0) if cold is None else cold  # at t = 0 there is no field yet: start at rest
         n, k = self.basis.shape[-1], self.channels
@@ -206,12 +266,20 @@ class AEM(LatentModel):
         source = (self.source.view(k, -1) @ self.basis).repeat_interleave(2, dim=0).expand(b, 2 * k, -1)
         sigma = self.sigma().to(z0).expand(b, 2 * k, -1)
         bg = self.background.view(k, -1) @ self.faces  # (K, N + 1)
-        delta = self.robot(self.normalized_state(states))  # (B, h + 1, K m)
+        if self.task_conditioned:  # each sample's source: (B, 1, 2) over the h + 1 states
+            delta = self.robot(self.normalized_state(states), task[:, None, :2])
+        else:
+            delta = self.robot(self.normalized_state(states))  # (B, h + 1, K m)
         delta = delta.view(*delta.shape[:-1], k, -1) @ self.faces  # (B, h + 1, K, N + 1)
         c2 = torch.stack([self._speed2(bg + delta), self._speed2(bg).expand_as(delta)], dim=3)  # (B, h+1, K, 2, N+1)
         c2 = c2.flatten(2, 3).transpose(1, 2)  # (B, 2 K, h + 1, N + 1)
-        weights = F.softplus(self.readout @ self.basis + self.readout_bias[:, None]) * self.readout_mask
-        tau0 = t0 * (self.periods_per_action / (self.steps_per_action * self.spec["dt"])) - self.delay
+        if self.task_conditioned:
+            weights = self.readout_weights(task)
+            delay = self.task_delay(states, task)
+        else:
+            weights = F.softplus(self.readout @ self.basis + self.readout_bias[:, None]) * self.readout_mask
+            delay = self.delay
+        tau0 = t0 * (self.periods_per_action / (self.steps_per_action * self.spec["dt"])) - delay
         signals, _ = integrate_latent_wave(
             z0, v0, c2, sigma, source, weights, tau0, self.latent_steps, h, self.ramp_periods, self.periods_per_action
         )

@@ -3,6 +3,7 @@
 One owner for what a checkpoint is. A checkpoint is a ``torch.save`` dict:
 
 - ``model`` (a key of :data:`MODELS`), ``architecture`` (:data:`learning.aem.ARCHITECTURES`),
+  ``task_conditioned`` (whether the model takes the task; absent: False),
   ``preset`` (:data:`learning.model.PRESETS`), ``spec`` (the dataset's facts the model was built
   from), ``layouts`` (the initial layouts of its dataset), ``norm`` (its :class:`Normalization`),
   ``state`` (the weights), ``epoch``, ``history`` (per-epoch losses) and ``config`` (the training
@@ -37,6 +38,7 @@ __all__ = [
     "slim_checkpoint",
     "checkpoint_robot_encoder",
     "checkpoint_architecture",
+    "checkpoint_task_conditioned",
     "RESUME_ONLY",
 ]
 
@@ -65,20 +67,26 @@ def build_model(
     preset: str = "cpu",
     robot_encoder: str = DEFAULT_ROBOT_ENCODER,
     architecture: int = LATEST_ARCHITECTURE,
+    task_conditioned: bool = False,
 ) -> LatentModel:
     """A fresh model of kind ``name`` (a key of :data:`MODELS`; the error lists them) with the robot
     encoder ``robot_encoder`` (one of ``learning.encoders.ROBOT_ENCODERS``) and ``architecture``.
 
     The NODE gets the AEM's parameter count of the same preset, encoders and architecture as its
-    budget (the same size for both, as the paper compares them)."""
+    budget (the same size for both, as the paper compares them). ``task_conditioned``: the model
+    takes the task as an input (:class:`learning.model.LatentModel`; the NODE's budget is then the
+    conditioned AEM's)."""
     cls = MODELS[_check_kind(name)]
+    task = dict(task_conditioned=True) if task_conditioned else {}  # the models of before: built as they were
     if cls is NODE:
 
         def budget():
-            return parameter_count(AEM(spec, norm, preset, robot_encoder=robot_encoder, architecture=architecture))
+            return parameter_count(
+                AEM(spec, norm, preset, robot_encoder=robot_encoder, architecture=architecture, **task)
+            )
 
-        return NODE(spec, norm, preset, robot_encoder=robot_encoder, architecture=architecture, budget=budget)
-    return cls(spec, norm, preset, robot_encoder=robot_encoder, architecture=architecture)
+        return NODE(spec, norm, preset, robot_encoder=robot_encoder, architecture=architecture, budget=budget, **task)
+    return cls(spec, norm, preset, robot_encoder=robot_encoder, architecture=architecture, **task)
 
 
 def read_checkpoint(path, device: str = "cpu") -> dict:
@@ -115,6 +123,11 @@ def checkpoint_architecture(ck: dict) -> int:
     return ck.get("architecture", ARCHITECTURE_BEFORE)
 
 
+def checkpoint_task_conditioned(ck: dict) -> bool:
+    """Whether a loaded checkpoint's model takes the task (False for those written before the option)."""
+    return bool(ck.get("task_conditioned", False))
+
+
 def model_of(ck: dict, device: str = "cpu") -> LatentModel:
     """A fresh model of the checkpoint's kind, preset, encoder, architecture and normalization
     (its weights not loaded)."""
@@ -125,6 +138,7 @@ def model_of(ck: dict, device: str = "cpu") -> LatentModel:
         ck["preset"],
         checkpoint_robot_encoder(ck),
         checkpoint_architecture(ck),
+        checkpoint_task_conditioned(ck),
     ).to(device)
 
 

@@ -15,7 +15,10 @@ Layout of a dataset folder:
 Per episode (A actions, K FDTD steps per action, F frames of S x S pixels, n state components):
 ``images`` (A + 1, F, S, S) float32, the observation before each action and the last one;
 ``states`` (A + 1, n); ``actions`` (A, n) executed actions (m/s); ``projected`` (A,) bool;
-``times``, ``E_sc``, ``E_focus``, ``E_inc`` (A, K): every FDTD step's time (s) and energies (Pa^2 m^2).
+``times``, ``E_sc``, ``E_focus``, ``E_inc`` (A, K): every FDTD step's time (s) and energies (Pa^2 m^2);
+in a task family's dataset (``family`` in ``dataset.json``) also ``task`` (6,) float64, the episode's
+``(xs, ys, x_min, x_max, y_min, y_max)`` m (:meth:`control.families.TaskSpec.vector`); an episode
+without one ran the fixed task (:func:`learning.model.fixed_task_vector`).
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ __all__ = [
     "dataset_files",
     "read_episode",
     "read_holds",
+    "read_task",
     "first_episodes",
     "DATASET_VERSION",
     "FIELDS",
@@ -122,6 +126,10 @@ def dataset_files(folder) -> list[Path]:
             for k in ("config", "image_size", "frames", "steps_per_action", "dataset_version", "seed", "stream"):
                 if f.attrs[k] != spec[k]:
                     raise ValueError(f"{s} does not match {meta}: {k} = {f.attrs[k]!r} there, {spec[k]!r} here")
+            if f.attrs.get("family") != spec.get("family"):
+                raise ValueError(
+                    f"{s} does not match {meta}: family = {f.attrs.get('family')!r} there, {spec.get('family')!r} here"
+                )
     return shards
 
 
@@ -186,6 +194,13 @@ def read_episode(path, episode: int) -> dict:
     with h5py.File(path, "r") as f:
         g = f[f"episode_{episode:05d}"]
         return {k: g[k][()] for k in FIELDS}
+
+
+def read_task(path, episode: int) -> np.ndarray | None:
+    """(6,) float64 the task vector (m) one episode of a shard recorded (a family dataset's), or None."""
+    with h5py.File(path, "r") as f:
+        g = f[f"episode_{episode:05d}"]
+        return g["task"][()] if "task" in g else None
 
 
 def read_holds(path, episode: int) -> dict:

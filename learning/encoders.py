@@ -35,6 +35,7 @@ __all__ = [
     "ROBOT_ENCODERS",
     "build_robot_encoder",
     "check_robot_encoder",
+    "check_conditioned_encoder",
     "coordinate_channels",
 ]
 
@@ -135,7 +136,9 @@ class CylinderPairEncoder(CylinderSetEncoder):
       ``k0 |d|`` and of ``k0 a``).
 
     The phases are exact functions of the geometry (no data are needed to learn them); a tandem
-    pair along the ray has ``p = 0`` and ``a = |d|``. P1 has no pairs: its pair mean is zero.
+    pair along the ray has ``p = 0`` and ``a = |d|``. P1 has no pairs: its pair mean is zero. The
+    source ``x_s`` is the world's (a buffer) or, for a task-conditioned model, each sample's own
+    (``forward(state, source)``): the ray, the incident phase and the distances follow the task.
     """
 
     PAIR_FEATURES = 8
@@ -174,10 +177,23 @@ class CylinderPairEncoder(CylinderSetEncoder):
             return centers, d[..., 2 * m :]
         return centers, torch.full_like(centers[..., 0], self.default_radius)
 
-    def forward(self, state: torch.Tensor) -> torch.Tensor:
+    def nearest_surface(self, state: torch.Tensor, source: torch.Tensor) -> torch.Tensor:
+        """(...,) m the distance from ``source`` (..., 2) m to the nearest cylinder surface (actuated or
+        static), ``min_j |c_j - x_s| - r_j`` >= 0, for a normalized state (..., n): what the incident
+        wave crosses before anything scatters."""
+        centers, radii = self.metric_layout(state)
+        lead = state.shape[:-1]
+        all_c = torch.cat([self.static_centers.expand(*lead, -1, 2), centers], dim=-2)
+        all_r = torch.cat([self.static_radii.expand(*lead, -1), radii], dim=-1)
+        gap = (all_c - source[..., None, :]).norm(dim=-1) - all_r
+        return gap.min(dim=-1).values.clamp(min=0.0)
+
+    def forward(self, state: torch.Tensor, source: torch.Tensor | None = None) -> torch.Tensor:
+        """``source``: (..., 2) m broadcastable to the state's leading shape, the line source of each
+        sample (a task-conditioned model's); None: the world's fixed source (a buffer)."""
         lead = state.shape[:-1]
         centers, radii = self.metric_layout(state)
-        ray = centers - self.source
+        ray = centers - self.source if source is None else centers - source[..., None, :]
         dist = ray.norm(dim=-1, keepdim=True)
         phase = self.k0 * dist
         f = torch.cat([self.cylinder_features(state), dist / self.scale, torch.cos(phase), torch.sin(phase)], dim=-1)
@@ -229,3 +245,17 @@ def check_robot_encoder(kind: str) -> str:
 def build_robot_encoder(kind: str, spec: dict, hidden: int, out: int) -> nn.Module:
     """The robot encoder named ``kind`` (one of ``ROBOT_ENCODERS``) for a dataset ``spec``."""
     return ROBOT_ENCODERS[check_robot_encoder(kind)](spec, hidden, out)
+
+
+#: The robot encoder a task-conditioned model takes: the one that places the source.
+CONDITIONED_ENCODER = "pairs"
+
+
+def check_conditioned_encoder(model) -> None:
+    """A ValueError unless a task-conditioned ``model`` has the geometric robot encoder (the one
+    that reads the task's source position: the ray, the incident phase, the distances)."""
+    if model.task_conditioned and model.robot_encoder != CONDITIONED_ENCODER:
+        raise ValueError(
+            f"a task-conditioned {model.name} needs the {CONDITIONED_ENCODER!r} robot encoder, which places the "
+            f"task's source relative to the cylinders; got {model.robot_encoder!r}"
+        )

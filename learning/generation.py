@@ -3,12 +3,14 @@
     python -m learning generate --config R --out DIR [--quick | --full] [--episodes N] [--seed S]
         [--workers W] [--scheduler ADDRESS] [--image-size S] [--ppw P] [--stream train|validation|test]
         [--policy travel_hold|random|descent [--tasks T ...] [--chains C] [--descent KEY=VALUE ...]]
+        [--family suppress|focus]
 
 Layouts and actions come from the named stream (default ``train``; ``test`` only for episodes that
 evaluate a model); run the same command again after an interruption. The data policies
 (:data:`POLICIES`) run the environment of :mod:`control`, and two of them a trained model's planner
 or goal search (:func:`learning.load_model`); the episodes are written in the format of
-:mod:`learning.datasets`.
+:mod:`learning.datasets`. With ``--family`` each episode draws its task (source, region) from a task
+family (:func:`episode_task`) and records it.
 """
 
 from __future__ import annotations
@@ -37,26 +39,48 @@ from control import (
     get_task,
     make_env,
 )
+from control.families import get_family
 from control.scenarios import check_stream, get_configuration, stream_rng
 
 from .checkpoints import load_model
 from .datasets import DATASET_VERSION, FIELDS, episode_chain, episode_path, gather_shard, shard_path, write_episode
 
-__all__ = ["generate_dataset", "POLICIES", "check_policy", "SIZES"]
+__all__ = ["generate_dataset", "POLICIES", "FAMILY_POLICIES", "check_policy", "episode_task", "SIZES"]
 
 #: The ``--quick`` and ``--full`` sizes of ``python -m learning generate``.
 SIZES = {"quick": dict(episodes=48, image_size=64, ppw=12.0), "full": dict(episodes=400, image_size=128, ppw=20.0)}
 
 
 def _make_env(spec):
+    family = spec.get("family")  # a family dataset: its task's environment, the task drawn per episode
     return make_env(
         spec["config"],
-        "suppress",
+        "suppress" if family is None else get_family(family).task,
         image_size=spec["image_size"],
         frames=spec["frames"],
         points_per_wavelength=spec["points_per_wavelength"],
         episode_actions=spec["actions"],
+        **({} if family is None else {"family": family}),
     )
+
+
+#: How a family dataset chooses each episode's task (recorded in its ``dataset.json``).
+TASK_CHOICE = "episode e: task e mod count of the stream's tasks"
+#: The data policies a family dataset runs (the others plan for, or measure, one fixed task).
+FAMILY_POLICIES = ("random", "travel_hold")
+
+
+def episode_task(spec: dict, episode: int):
+    """The :class:`control.families.TaskSpec` of episode ``episode`` of a family dataset: task
+    ``episode mod count`` of the family's tasks of the dataset's stream (``train``: the training
+    tasks; ``validation``: the validation tasks), so that every task recurs every ``count``
+    episodes and a dataset's first ``n`` episodes are those of a shorter run."""
+    family = get_family(spec["family"])
+    return family.get(spec["stream"], _task_index(spec, episode))
+
+
+def _task_index(spec: dict, episode: int) -> int:
+    return int(episode) % get_family(spec["family"]).count(spec["stream"])
 
 
 #: The data policies (``policy`` of a dataset's specification): ``random`` uniform actions
@@ -219,11 +243,17 @@ def _run_episode(env, spec, episode, folder: Path | None = None):
             else np.asarray(chain["incumbent"], float)
         )
         policy = _descent_policy(env.config, spec, episode, chain)
+    elif spec.get("family") is not None:  # the episode's task bound first: the policy sees its world
+        state = get_configuration(spec["config"]).initial_state(episode, spec["stream"], seed=spec["seed"])
+        task = dict(task=_task_index(spec, episode), task_stream=spec["stream"])  # episode_task(spec, episode)
+        obs, info = env.reset(options={"state": state, **task})
+        policy = _policy(env, spec, episode, state)
     else:
         state = env.config.initial_state(episode, spec["stream"], seed=spec["seed"])
         policy = _policy(env, spec, episode, state)
     policy.reset(episode)
-    obs, info = env.reset(options={"state": state})
+    if spec.get("family") is None:
+        obs, info = env.reset(options={"state": state})
     out = {k: [] for k in FIELDS}
     out["images"].append(obs["image"])
     out["states"].append(obs["state"])
@@ -236,6 +266,8 @@ def _run_episode(env, spec, episode, folder: Path | None = None):
         for k in ("times", "E_sc", "E_focus", "E_inc"):
             out[k].append(info[k])
     data = {k: np.asarray(v) for k, v in out.items()}
+    if spec.get("family") is not None:  # the episode's task: (6,) float64 (xs, ys, x_min, x_max, y_min, y_max) m
+        data["task"] = env.task_spec.vector()
     if getattr(policy, "name", None) == "descent":  # the chain's holds and where it goes on from
         recs = policy.records
         data["hold_states"] = np.array([r["state"] for r in recs]).reshape(-1, env.robot.size)
@@ -268,12 +300,23 @@ def _plan_worker(spec: dict, folder: str, plan: dict, progress: bool, worker: in
     return _worker(spec, folder, worker, plan[worker], progress)
 
 
-def _spec(
-    config, episodes, seed, image_size, frames, points_per_wavelength, actions, workers, stream, policy, options=None
-):
+def _spec(config, episodes, seed, image_size, frames, ppw, actions, workers, stream, policy, options=None, family=None):
     cfg = get_configuration(config)
     check_stream(stream)
     check_policy(policy)
+    if family is not None:
+        family = get_family(family)
+        family.check_configuration(cfg)
+        if policy not in FAMILY_POLICIES:
+            raise ValueError(
+                f"a family dataset runs the data policies {list(FAMILY_POLICIES)} (the {policy!r} policy plans for "
+                f"or measures one fixed task); got policy {policy!r} with family {family.name!r}"
+            )
+        if stream == "test":
+            raise ValueError(
+                f"a family dataset is training data: its stream must be 'train' or 'validation' (its tasks are that "
+                f"stream's), never 'test' (family {family.name}'s test tasks are held out for the evaluations)"
+            )
     if policy == "descent" and stream == "test":
         raise ValueError(
             "a descent dataset is training data: its stream must be 'train' or 'validation', never 'test' "
@@ -285,8 +328,9 @@ def _spec(
             config=config,
             image_size=image_size,
             frames=frames,
-            points_per_wavelength=points_per_wavelength,
+            points_per_wavelength=ppw,
             actions=actions,
+            **({} if family is None else {"family": family.name}),
         )
     )  # warms the incident cache
     return dict(
@@ -296,7 +340,7 @@ def _spec(
         seed=int(seed),
         image_size=int(image_size),
         frames=int(frames),
-        points_per_wavelength=float(points_per_wavelength),
+        points_per_wavelength=float(ppw),
         actions=int(env.episode_actions),
         steps_per_action=int(env.steps_per_action),
         dt=float(env.grid.dt),
@@ -306,6 +350,7 @@ def _spec(
         policy=policy,
         **({"policy_options": options} if options else {}),
         stream=stream,
+        **({} if family is None else {"family": family.name, "task_choice": TASK_CHOICE}),
         world=repr(cfg.world),
         versions=versions(),
     )
@@ -327,6 +372,7 @@ def generate_dataset(
     stream: str = "train",
     policy: str = "random",
     policy_options: dict | None = None,
+    family=None,
 ) -> list[Path]:
     """Generate (or resume) a dataset of episodes of ``config`` in folder ``out``.
 
@@ -346,6 +392,13 @@ def generate_dataset(
             episodes that evaluate a model (a model trained on them is refused by the studies).
         policy: the data policy, one of ``POLICIES``.
         policy_options: the ``on_policy`` policy's options (``POLICIES``); None for the others.
+        family: None (the paper's fixed task) or a task family (:data:`control.families.FAMILIES` key
+            or object): each episode then runs in the family's environment with the task
+            :func:`episode_task` (episode ``e``: task ``e mod count`` of the family's tasks of
+            ``stream``, training or validation), its task vector recorded in the episode (``task``,
+            (6,) float64 m; :mod:`learning.datasets`) and the family's name in ``dataset.json``
+            (``family``; the resume check covers it). Family datasets run the ``random`` and
+            ``travel_hold`` policies (:data:`FAMILY_POLICIES`).
 
     Returns:
         the shard paths.
@@ -354,28 +407,18 @@ def generate_dataset(
         raise ValueError(f"workers must be a positive integer (processes and shards); got {workers!r}")
     out = Path(out)
     (out / "episodes").mkdir(parents=True, exist_ok=True)
-    spec = _spec(
-        config,
-        episodes,
-        seed,
-        image_size,
-        frames,
-        points_per_wavelength,
-        actions,
-        workers,
-        stream,
-        policy,
-        policy_options,
-    )
+    grid = (image_size, frames, points_per_wavelength, actions)
+    spec = _spec(config, episodes, seed, *grid, workers, stream, policy, policy_options, family)
     meta = out / "dataset.json"
     if meta.exists():
         old = json.loads(meta.read_text())
         # the shards are how the episodes are filed, not what they hold: a resume keeps the old ones
         spec["workers"] = old.get("workers", spec["workers"])
-        diff = [k for k in spec if k not in ("versions",) and old.get(k) != spec[k]]
+        keys = list(spec) + ["family"] * ("family" not in spec)  # a family on either side only is another dataset
+        diff = [k for k in keys if k not in ("versions",) and old.get(k) != spec.get(k)]
         if diff:
             raise ValueError(
-                f"{meta} describes another dataset: {', '.join(f'{k}: {old.get(k)!r} here, {spec[k]!r} asked' for k in diff)}; "
+                f"{meta} describes another dataset: {', '.join(f'{k}: {old.get(k)!r} here, {spec.get(k)!r} asked' for k in diff)}; "
                 "choose another folder or the same options"
             )
     if policy == "descent" and spec["policy_options"]["chains"] % spec["workers"]:
@@ -427,6 +470,9 @@ def main(argv=None):
         metavar="KEY=VALUE",
         help="descent settings: hold, measure, warmup, patience (actions), step, min_step, max_step (shares of the width)",
     )
+    ap.add_argument(
+        "--family", default=None, help="task family (control.families.FAMILIES): episode e runs task e mod count"
+    )
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     ap.add_argument("--scheduler", default=None, help="Dask scheduler address (or $WAVECONTROL_SCHEDULER)")
     args = ap.parse_args(argv)
@@ -453,6 +499,7 @@ def main(argv=None):
         stream=args.stream,
         policy=args.policy,
         policy_options=options,
+        family=args.family,
     )
     print("\n".join(str(s) for s in shards))
 

@@ -153,7 +153,8 @@ def integrate_latent_wave(
             linearly interpolated in time within an action (the robot moves linearly, d' = a).
         sigma: (B, C, N) damping >= 0; source: (B, C, N) source shape.
         weights: (S, N) readout weights >= 0, one row per output signal, or (K, S, N) for ``C = 2 K``
-            channels in (total, incident) pairs: the signal is the sum of the pairs' readouts.
+            channels in (total, incident) pairs: the signal is the sum of the pairs' readouts; or
+            (B, K, S, N), a readout per sample (a task-conditioned model's, set by the task's region).
         tau0: (B,) start time of the window in periods.
         steps_per_action: latent time steps per action (the latent ``dt`` is independent of the FDTD's).
 
@@ -168,6 +169,11 @@ def integrate_latent_wave(
     if weights.dim() == 3 and z0.shape[1] != 2 * weights.shape[0]:
         raise ValueError(
             f"{weights.shape[0]} readout channels need {2 * weights.shape[0]} latent channels; got {z0.shape[1]}"
+        )
+    if weights.dim() == 4 and (z0.shape[1] != 2 * weights.shape[1] or weights.shape[0] != z0.shape[0]):
+        raise ValueError(
+            f"per-sample readouts (B, K, S, N) of shape {tuple(weights.shape)} need {2 * weights.shape[1]} latent "
+            f"channels and {weights.shape[0]} samples; got {tuple(z0.shape[:2])}"
         )
     damp_m = 1 - 0.5 * dt * sigma
     damp_p = 1 / (1 + 0.5 * dt * sigma)
@@ -212,6 +218,9 @@ def integrate_latent_wave(
             torch.add(zt[i, ..., 1:-1], torch.mul(v, dt, out=tmp), out=zt[i + 1, ..., 1:-1])
         zt = zt[..., 1:-1]
         z = zt[-1]
+    if weights.dim() == 4:  # a readout per sample
+        scattered = zt[:, :, 0::2] - zt[:, :, 1::2]  # (T, B, K, N)
+        return torch.einsum("tbkn,bksn->bst", scattered * scattered, weights * dx), (z, v)
     if weights.dim() == 2:
         scattered = zt[:, :, 0] - zt[:, :, 1] if z0.shape[1] > 1 else zt[:, :, 0]
         signals = torch.einsum("tbn,sn->bst", scattered * scattered, weights * dx)

@@ -2,7 +2,7 @@
 
     python -m learning train --data results/data/R --model aem --out results/models/R-aem [--quick]
         [--preset cpu|paper] [--horizon 20] [--burn-in 6] [--epochs N] [--batch B] [--lr LR] [--warmup 0] [--seed S]
-        [--resume] [--device cpu|cuda]
+        [--resume] [--device cpu|cuda] [--task-conditioned]
 
 Loss: mean squared error of the normalized signals ``E_sc / E_ref`` and ``E_focus / E_ref`` over
 every FDTD step of the window (no consistency terms: the AEM's latent is not free, it is the
@@ -36,6 +36,7 @@ from .checkpoints import (
     build_model,
     checkpoint_architecture,
     checkpoint_robot_encoder,
+    checkpoint_task_conditioned,
     read_checkpoint,
     save_checkpoint,
     slim_checkpoint,
@@ -77,7 +78,10 @@ def _loss(
     cold = t0 <= 0.0
     if cold_fraction > 0:
         cold = cold | (torch.rand(b, generator=generator) < cold_fraction).to(device)
-    pred = model(batch["images"].to(device), batch["states"].to(device), batch["actions"].to(device), t0, cold)
+    args = (batch["images"].to(device), batch["states"].to(device), batch["actions"].to(device), t0, cold)
+    # a task-conditioned model gets each window's task (its episode's); the others predict as they always did
+    conditioned = getattr(model, "task_conditioned", False)  # a module of the protocol before takes no task
+    pred = model(*args, task=batch["task"].to(device)) if conditioned else model(*args)
     target = torch.stack([batch["E_sc"], batch["E_focus"]], dim=1).to(device) / norm.energy
     err = (pred - target) ** 2
     steps = err.shape[-1]
@@ -144,6 +148,9 @@ class TrainConfig:
             checkpoint chosen afterwards by another criterion than the validation MSE.
         init_from: a checkpoint whose weights and normalization a fresh run starts from (no
             calibration; a fine-tuning round, for example on on-policy data), or None.
+        task_conditioned: train a model that takes the task (each window's episode's task vector,
+            :class:`learning.model.LatentModel`), for the data of a task family; it needs the
+            ``pairs`` robot encoder.
         device: ``cpu`` or ``cuda``.
     """
 
@@ -166,6 +173,7 @@ class TrainConfig:
     keep_epochs: bool = False
     init_from: str | None = None
     device: str = "cpu"
+    task_conditioned: bool = False
 
     def __post_init__(self):
         if self.model not in MODELS:
@@ -193,6 +201,13 @@ class TrainConfig:
             )
         if self.device not in ("cpu", "cuda"):
             raise ValueError(f"device must be 'cpu' or 'cuda'; got {self.device!r}")
+        if not isinstance(self.task_conditioned, bool):
+            raise ValueError(f"task_conditioned is True (the task is an input) or False; got {self.task_conditioned!r}")
+        if self.task_conditioned and self.robot_encoder != "pairs":
+            raise ValueError(
+                "a task-conditioned model needs the 'pairs' robot encoder, which places the task's source relative "
+                f"to the cylinders; got robot_encoder {self.robot_encoder!r}"
+            )
 
     @property
     def scored_from(self) -> int:
@@ -240,10 +255,26 @@ def _fresh(cfg: TrainConfig, out: Path, spec: dict, train_set) -> _Run:
     if cfg.init_from is not None:
         return _started_from(cfg, spec)
     norm = train_set.normalization()
-    net = build_model(cfg.model, spec, norm, cfg.preset, cfg.robot_encoder, cfg.architecture).to(cfg.device)
+    net = _built(cfg, spec, norm)
     picks = torch.randint(len(train_set), (64,), generator=torch.Generator().manual_seed(cfg.seed)).tolist()
     net.calibrate(next(iter(DataLoader(Subset(train_set, picks), batch_size=64))), cfg.scored_from)
     return _Run(net, norm, *optimizer(cfg, net), [], 0, torch.Generator().manual_seed(cfg.seed))
+
+
+def _built(cfg: TrainConfig, spec: dict, norm: Normalization) -> LatentModel:
+    """A fresh model of the run's kind, preset, encoder, architecture and conditioning, on its device."""
+    net = build_model(cfg.model, spec, norm, cfg.preset, cfg.robot_encoder, cfg.architecture, cfg.task_conditioned)
+    return net.to(cfg.device)
+
+
+def _check_conditioning(cfg: TrainConfig, ck: dict, path, advice: str) -> None:
+    """A ValueError if the checkpoint ``ck`` (file ``path``) and the run differ in task conditioning."""
+    if checkpoint_task_conditioned(ck) != cfg.task_conditioned:
+        said = {True: "a task-conditioned", False: "a fixed-task (not task-conditioned)"}
+        raise ValueError(
+            f"{path} holds {said[checkpoint_task_conditioned(ck)]} model; this run trains {said[cfg.task_conditioned]} "
+            f"one: {advice}, or set task_conditioned={checkpoint_task_conditioned(ck)}"
+        )
 
 
 def _started_from(cfg: TrainConfig, spec: dict) -> _Run:
@@ -257,8 +288,9 @@ def _started_from(cfg: TrainConfig, spec: dict) -> _Run:
             f"encoder, architecture {theirs[3]}; this run trains {mine[0]} on {mine[1]} with {mine[2]!r}, "
             f"architecture {mine[3]}: start from a matching checkpoint"
         )
+    _check_conditioning(cfg, ck, cfg.init_from, "start from a checkpoint that matches")
     norm = Normalization.from_dict(ck["norm"])
-    net = build_model(cfg.model, spec, norm, cfg.preset, cfg.robot_encoder, cfg.architecture).to(cfg.device)
+    net = _built(cfg, spec, norm)
     net.load_state_dict(ck["state"])
     return _Run(net, norm, *optimizer(cfg, net), [], 0, torch.Generator().manual_seed(cfg.seed))
 
@@ -283,6 +315,7 @@ def _resumed(cfg: TrainConfig, last: Path, spec: dict) -> _Run:
             f"{last} holds an architecture-{checkpoint_architecture(ck)} model; this run asks for architecture "
             f"{cfg.architecture}: train into another folder (--out), or pass --architecture {checkpoint_architecture(ck)}"
         )
+    _check_conditioning(cfg, ck, last, "train into another folder (--out)")
     # the windows are what the loss scores: a resumed run on other windows would be recorded as one it is not
     trained = ck.get("config", {})  # checkpoints written before the record hold no configuration
     for key, flag in (("horizon", "--horizon"), ("burn_in", "--burn-in")):
@@ -292,8 +325,7 @@ def _resumed(cfg: TrainConfig, last: Path, spec: dict) -> _Run:
                 f"another folder (--out), or pass {flag} {trained[key]}"
             )
     norm = Normalization.from_dict(ck["norm"])
-    net = build_model(cfg.model, spec, norm, cfg.preset, cfg.robot_encoder, cfg.architecture)
-    net = net.to(cfg.device)
+    net = _built(cfg, spec, norm)
     missing = sorted(set(net.state_dict()) - set(ck["state"]))
     if missing:
         raise ValueError(
@@ -422,6 +454,7 @@ def _fit(cfg: TrainConfig, run: _Run, out: Path, spec, layouts, record, train_se
         payload = {
             "model": cfg.model,
             "architecture": net.architecture,
+            **({"task_conditioned": True} if net.task_conditioned else {}),  # absent: not (as before the option)
             "preset": cfg.preset,
             "spec": spec,
             "layouts": layouts,
@@ -501,6 +534,9 @@ def main(argv=None):
         "--architecture", type=int, default=LATEST_ARCHITECTURE, help="the AEM's (learning.aem.ARCHITECTURES)"
     )
     ap.add_argument("--keep-epochs", action="store_true", help="keep every epoch's weights (epoch<k>.pt)")
+    ap.add_argument(
+        "--task-conditioned", action="store_true", help="the model takes each episode's task (a family dataset's)"
+    )
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--resume", action="store_true")
     ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
@@ -525,6 +561,7 @@ def main(argv=None):
         log_weight=args.log_weight,
         architecture=args.architecture,
         keep_epochs=args.keep_epochs,
+        task_conditioned=args.task_conditioned,
         **opts,
     )
     print(json.dumps(history[-1]))

@@ -23,7 +23,7 @@ from torch.utils.data import Dataset
 from control.scenarios import get_configuration
 
 from .datasets import dataset_files
-from .model import Normalization
+from .model import Normalization, fixed_task_vector
 
 __all__ = ["WindowDataset"]
 
@@ -45,7 +45,9 @@ class WindowDataset(Dataset):
         stride: spacing of window starts, actions.
 
     Items are dicts of float32 tensors: ``images`` (F, S, S), ``state`` (n,), ``states`` (h+1, n),
-    ``actions`` (h, n), ``E_sc``, ``E_focus``, ``E_inc`` (h K,), ``t0`` () the window's start time (s).
+    ``actions`` (h, n), ``E_sc``, ``E_focus``, ``E_inc`` (h K,), ``t0`` () the window's start time (s),
+    ``task`` (6,) the episode's task vector (m; a family dataset's own, otherwise the fixed task's
+    :func:`learning.model.fixed_task_vector`).
     """
 
     def __init__(self, folder, horizon: int = 20, episodes=None, stride: int = 1, cache_bytes: int = 2 << 30):
@@ -67,6 +69,9 @@ class WindowDataset(Dataset):
             for path in dataset_files(f):
                 self.files.append(path)
                 self.offsets.append(j * EPISODE_STRIDE)
+        # what an episode without a task record ran: the fixed task of a suppress environment (a
+        # family dataset records every episode's task)
+        self.fixed_task = fixed_task_vector({})
         self.horizon = int(horizon)
         actions = self.spec["actions"]
         if not 1 <= self.horizon <= actions:
@@ -132,6 +137,7 @@ class WindowDataset(Dataset):
             "E_focus": g["E_focus"][s : s + h].ravel(),
             "E_inc": g["E_inc"][s : s + h].ravel(),
             "t0": np.float64(g["times"][s, 0] - self.spec["dt"]),
+            "task": g["task"][()] if "task" in g else self.fixed_task,
         }
         return {k: torch.as_tensor(np.asarray(v, dtype=np.float32)) for k, v in out.items()}
 

@@ -270,13 +270,23 @@ _RECIPE_BEFORE = dict(
 
 def recipe(training: dict) -> dict:
     """The :class:`learning.TrainConfig` settings of a training recipe (a preset's, or a manifest
-    entry's ``training``), with the defaults of recipes written before a setting existed."""
+    entry's ``training``), with the defaults of recipes written before a setting existed.
+
+    A recipe's ``family`` (a task family of :data:`control.families.FAMILIES`; absent or None: the
+    fixed task, as every shipped recipe) makes its models task-conditioned
+    (``task_conditioned=True``) and, in :func:`train_models`, their datasets the family's."""
     missing = [k for k in _RECIPE if k not in training]
     if missing:
         raise ValueError(
             f"a training recipe needs {list(_RECIPE)}; this one lacks {missing} (it has {sorted(training)})"
         )
-    return {k: training[k] for k in _RECIPE} | {k: training.get(k, v) for k, v in _RECIPE_BEFORE.items()}
+    out = {k: training[k] for k in _RECIPE} | {k: training.get(k, v) for k, v in _RECIPE_BEFORE.items()}
+    if training.get("family") is not None:
+        from control.families import get_family
+
+        get_family(training["family"])  # the error lists the families
+        out["task_conditioned"] = True
+    return out
 
 
 def _train_one(folder, run, name, training: dict, seed: int, device: str, progress: bool, threads: int | None):
@@ -322,7 +332,8 @@ def train_models(
             (:class:`control.DescentPolicy`, under ``out/data/<config>/descent<seed>``), shared by the
             training seeds and joined to each seed's own dataset.
         training: ``preset, horizon, epochs, steps_per_epoch, batch, lr`` (and ``robot_encoder``) of
-            :func:`learning.train`.
+            :func:`learning.train`; with ``family`` (:func:`recipe`) every seed's dataset is that task
+            family's (episode e runs its training task e mod count) and the models are task-conditioned.
         seeds: the training seeds.
         workers: dataset workers, and models trained at a time on the CPU (one thread each).
     """
@@ -333,8 +344,9 @@ def train_models(
     gen = dict(grid, workers=workers, scheduler=scheduler, progress=progress, stream="train")
     from learning.generation import generate_dataset  # here: the environment loads only where data are made
 
-    def dataset(config, folder, episodes, seed, policy, options=None) -> Path:
-        generate_dataset(config, folder, episodes, seed=int(seed), policy=policy, policy_options=options, **gen)
+    def dataset(config, folder, episodes, seed, policy, options=None, family=None) -> Path:
+        task = {} if family is None else {"family": family}  # the generation of before without a family
+        generate_dataset(config, folder, episodes, seed=int(seed), policy=policy, policy_options=options, **gen, **task)
         return folder
 
     runs = {}
@@ -347,7 +359,7 @@ def train_models(
             shared = [dataset(config, folder, descent["episodes"], descent["seed"], "descent", options)]
         for k in seeds:
             own = out / "data" / config / f"seed{int(k)}"
-            dataset(config, own, data["episodes"], k, data.get("policy", "random"))
+            dataset(config, own, data["episodes"], k, data.get("policy", "random"), family=training.get("family"))
             for name in names:
                 runs[(config, name, int(k))] = (out / "training" / config / name / f"seed{int(k)}", [own, *shared])
     jobs = sorted(runs.items(), key=lambda kv: kv[0][1] != "node")  # NODE trains slowest: first
