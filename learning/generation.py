@@ -73,8 +73,9 @@ FAMILY_POLICIES = ("random", "travel_hold")
 def episode_task(spec: dict, episode: int):
     """The :class:`control.families.TaskSpec` of episode ``episode`` of a family dataset: task
     ``episode mod count`` of the family's tasks of the dataset's stream (``train``: the training
-    tasks; ``validation``: the validation tasks), so that every task recurs every ``count``
-    episodes and a dataset's first ``n`` episodes are those of a shorter run."""
+    tasks; ``validation``: the validation tasks; ``test``, for episodes that evaluate a model: the
+    held-out test tasks), so that every task recurs every ``count`` episodes and a dataset's first
+    ``n`` episodes are those of a shorter run."""
     family = get_family(spec["family"])
     return family.get(spec["stream"], _task_index(spec, episode))
 
@@ -312,11 +313,6 @@ def _spec(config, episodes, seed, image_size, frames, ppw, actions, workers, str
                 f"a family dataset runs the data policies {list(FAMILY_POLICIES)} (the {policy!r} policy plans for "
                 f"or measures one fixed task); got policy {policy!r} with family {family.name!r}"
             )
-        if stream == "test":
-            raise ValueError(
-                f"a family dataset is training data: its stream must be 'train' or 'validation' (its tasks are that "
-                f"stream's), never 'test' (family {family.name}'s test tasks are held out for the evaluations)"
-            )
     if policy == "descent" and stream == "test":
         raise ValueError(
             "a descent dataset is training data: its stream must be 'train' or 'validation', never 'test' "
@@ -395,7 +391,7 @@ def generate_dataset(
         family: None (the paper's fixed task) or a task family (:data:`control.families.FAMILIES` key
             or object): each episode then runs in the family's environment with the task
             :func:`episode_task` (episode ``e``: task ``e mod count`` of the family's tasks of
-            ``stream``, training or validation), its task vector recorded in the episode (``task``,
+            ``stream``: training, validation or, for evaluation episodes, test tasks), its task vector recorded in the episode (``task``,
             (6,) float64 m; :mod:`learning.datasets`) and the family's name in ``dataset.json``
             (``family``; the resume check covers it). Family datasets run the ``random`` and
             ``travel_hold`` policies (:data:`FAMILY_POLICIES`).

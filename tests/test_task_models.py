@@ -245,17 +245,15 @@ def test_a_family_dataset_runs_only_policies_that_do_not_fix_the_task(tmp_path):
         with pytest.raises(ValueError, match=r"a family dataset runs the data policies \['random', 'travel_hold'\]"):
             generate_dataset("P1", tmp_path / "d", 1, policy=policy, policy_options=options, family="suppress",
                              progress=False)  # fmt: skip
-    with pytest.raises(ValueError, match="never 'test'"):
-        generate_dataset("P1", tmp_path / "t", 1, stream="test", family="suppress", progress=False)
     with pytest.raises(ValueError, match=r"unknown task family 'nope'; valid families are \['focus', 'suppress'\]"):
         generate_dataset("P1", tmp_path / "n", 1, family="nope", progress=False)
 
 
 def test_each_episode_of_a_family_dataset_gets_a_task_of_its_stream():
     """Episode e of a family dataset: task e mod count of the dataset's stream (training tasks for
-    training data, validation tasks for validation data)."""
+    training data, validation tasks for validation data, the held-out test tasks for evaluation data)."""
     for family in FAMILIES.values():
-        for stream in ("train", "validation"):
+        for stream in ("train", "validation", "test"):
             tasks = family.tasks(stream)
             spec = dict(family=family.name, stream=stream)
             assert [episode_task(spec, e) for e in range(2 * len(tasks))] == [*tasks, *tasks]
@@ -277,6 +275,16 @@ def test_a_family_dataset_records_each_episodes_task(tmp_path):
         assert {tuple(w[i]["task"].tolist()) for i in range(len(w))} == {
             tuple(t.vector().astype(np.float32).tolist()) for t in FAMILIES[name].tasks("train")[:2]
         }
+    # one epoch of each conditioned model on the generated episodes; the checkpoint predicts as the model
+    for model in ("aem", "node"):
+        net, _ = train(tmp_path / "focus", tmp_path / f"run-{model}", model, task_conditioned=True, horizon=2,
+                       epochs=1, steps_per_epoch=1, batch=2, progress=False, threads=1)  # fmt: skip
+        loaded = load_model(tmp_path / f"run-{model}" / "best.pt", "P1")
+        d0, obs = get_configuration("P1").initial_state(1, "train"), {"image": np.zeros((3, 16, 16), np.float32)}
+        task = FAMILIES["focus"].tasks("test")[0].vector()
+        net.eval()
+        np.testing.assert_array_equal(loaded.predict(obs, d0, np.ones((2, 2)), t0=0.003, task=task),
+                                      net.predict(obs, d0, np.ones((2, 2)), t0=0.003, task=task))  # fmt: skip
     with pytest.raises(ValueError, match="describes another dataset: family: 'focus' here, 'suppress' asked"):
         generate_dataset("P1", tmp_path / "focus", family="suppress", **kw)
     with pytest.raises(ValueError, match="describes another dataset: family: 'focus' here, None asked"):
@@ -337,3 +345,24 @@ def test_a_recipe_with_a_family_trains_conditioned_models_and_old_recipes_are_un
     assert recipe(dict(old, family="focus")) == dict(recipe(old), task_conditioned=True)
     with pytest.raises(ValueError, match="unknown task family 'nope'"):
         recipe(dict(old, family="nope"))
+
+
+def test_the_command_lines_take_the_family_and_the_conditioning(relabelled, tmp_path, monkeypatch):
+    """``learning train --task-conditioned`` trains a conditioned model; ``learning generate --family``
+    reaches the generation (an unknown family is refused by name, before any episode runs)."""
+    from learning import generation
+    from learning.training import main
+
+    _, folder = relabelled
+    out = tmp_path / "run"
+    main(["--data", str(folder), "--out", str(out), "--model", "node", "--horizon", "3", "--task-conditioned"]
+         + ["--epochs", "1", "--steps-per-epoch", "1", "--batch", "2", "--device", "cpu"])  # fmt: skip
+    assert json.loads((out / "config.json").read_text())["task_conditioned"] is True
+    assert read_checkpoint(out / "last.pt")["task_conditioned"] is True
+    asked = {}
+    monkeypatch.setattr(generation, "generate_dataset", lambda *a, **kw: asked.update(kw) or [])
+    generation.main(["--config", "P1", "--out", str(tmp_path / "d"), "--family", "focus", "--policy", "random"])
+    assert asked["family"] == "focus"
+    monkeypatch.undo()
+    with pytest.raises(ValueError, match="unknown task family 'nope'"):
+        generation.main(["--config", "P1", "--out", str(tmp_path / "d"), "--family", "nope"])
