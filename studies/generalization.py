@@ -318,14 +318,19 @@ def render(page) -> str:
         return "" if r is None else f"{r.ratio:.2f} [{r.low:.2f}, {r.high:.2f}]"
 
     test = table[table.stream == "test"]
+    starts = page.csv("starts.csv")
+    seeded = "kind" in starts and (starts.kind == "memorizer").any()
+    reference = f"the best of {meta.get('starts')} GBO starts" + (
+        " from its test layouts and one from the memorizer's layout" if seeded else ""
+    )
     gap = table.pivot_table(index=["config", "family"], columns="stream", values="within_5pct", aggfunc="mean")
     return page.markdown(
         "Generalization to unseen tasks",
         page.provenance(),
         f"Test tasks 0-{meta.get('test_tasks', 1) - 1} of each family (sources and focus regions at least "
         f"{meta.get('separation')} m in task distance from every training and validation task), test layouts "
-        f"0-{meta.get('layouts', 1) - 1}; each task's optimum is the best of {meta.get('starts')} GBO starts, held "
-        "static in the FDTD. Ratio: a run's steady metric over its test task's optimum, mean over tasks x layouts, "
+        f"0-{meta.get('layouts', 1) - 1}; each task's optimum is {reference}, held static in the FDTD. "
+        "Ratio: a run's steady metric over its test task's optimum, mean over tasks x layouts, "
         "95 % bootstrap interval over the runs. Suppression: lower is better; focus: higher; the optimum is 1.00. "
         "*memorizer*: the nearest training task's optimum held static (a controller that memorized the training "
         "answers, placed there at t = 0).",
