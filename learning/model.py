@@ -91,6 +91,10 @@ def parameter_count(model: nn.Module) -> int:
     return sum(p.numel() for p in model.parameters())
 
 
+#: The largest factor by which :meth:`LatentModel.calibrate` moves a model's output scale.
+CALIBRATION_RANGE = 1e4
+
+
 class LatentModel(nn.Module):
     """Base: holds the dataset facts and normalization, converts inputs, exposes ``predict``.
 
@@ -179,8 +183,13 @@ class LatentModel(nn.Module):
         pred = self(*args, task=self.checked_task(batch.get("task"), b)) if self.task_conditioned else self(*args)
         k = pred.shape[-1] // batch["actions"].shape[1]
         target = torch.stack([batch["E_sc"], batch["E_focus"]], dim=1).to(p.device) / self.norm.energy
-        ratio = target[..., burn_in * k :].mean(dim=(0, 2)) / pred[..., burn_in * k :].mean(dim=(0, 2)).clamp(min=1e-30)
-        self.log_scale += torch.log(ratio.clamp(min=1e-30))
+        want, have = target[..., burn_in * k :].mean(dim=(0, 2)), pred[..., burn_in * k :].mean(dim=(0, 2))
+        ratio = want / have.clamp(min=1e-30)
+        # a channel the model predicts (almost) nothing for, e.g. windows that end before a distant
+        # source's wave arrives (a task-conditioned model's delay), says nothing of the scale: leave it,
+        # and never move the scale by more than CALIBRATION_RANGE (an O(1) start is what it is for)
+        ratio = torch.where(have > 1e-12, ratio, torch.ones_like(ratio))
+        self.log_scale += torch.log(ratio.clamp(min=1 / CALIBRATION_RANGE, max=CALIBRATION_RANGE))
 
     def to_output_steps(self, latent_signals: torch.Tensor, n_actions: int) -> torch.Tensor:
         """(B, S, h L + 1) latent samples -> (B, S, h K) at the FDTD steps (linear interpolation),

@@ -49,24 +49,38 @@ import numpy as np
 import pandas as pd
 
 from ._study import Study, check_names, figure, map_tasks, markdown_table, module_main, presets, save_figure
+from .table1 import _TRAINING, QUICK_MPC, SMOKE_MPC
 
 CONFIGS = ("P1", "P2", "P4", "F2")
 FAMILY_NAMES = ("focus", "suppress")
-METHODS = ("random", "gbo", "memorizer", "optimum")
+LEARNED = ("aem", "node")
+METHODS = ("random", "gbo", "memorizer", "optimum", *LEARNED)
+#: The learned models' data: travel-hold episodes of the family's training tasks on training layouts
+#: (episode e runs training task e mod 16), as many as a quick table model's own set.
+_DATA = dict(episodes=48, actions=200, policy="travel_hold")
 PRESETS = presets(
     dict(
         configs=list(CONFIGS),
         families=list(FAMILY_NAMES),
+        methods=["random", "gbo", "memorizer", "optimum"],
         test_tasks=3,
         layouts=3,
         starts=24,
         ppw=12.0,
         image_size=64,
         actions=200,
+        training_seeds=3,
+        data=_DATA,
+        training=_TRAINING,
+        mpc=QUICK_MPC,
     ),
-    smoke=dict(configs=["P1"], test_tasks=1, layouts=1, starts=2, ppw=8.0, image_size=16, actions=12),
+    smoke=dict(
+        configs=["P1"], test_tasks=1, layouts=1, starts=2, ppw=8.0, image_size=16, actions=12, training_seeds=2,
+        data=dict(episodes=2, actions=12, policy="travel_hold"), mpc=SMOKE_MPC,
+        training=dict(_TRAINING, horizon=4, epochs=1, steps_per_epoch=2, batch=4),
+    ),
     full=dict(test_tasks=8, layouts=12, starts=48, ppw=20.0, image_size=128),
-)
+)  # fmt: skip
 #: A start ends in the optimum's basin when its value is within this share of the best.
 WITHIN = 0.05
 
@@ -158,7 +172,9 @@ def optima(starts: pd.DataFrame) -> pd.DataFrame:
 # -- the rollouts ----------------------------------------------------------------------------------
 def _run_path(out: Path, job: dict) -> Path:
     layout = "static" if job["layout"] is None else f"{job['layout']:02d}"
-    return out / "runs" / f"{job['config']}_{job['family']}_{job['task_id']:02d}_{job['method']}_{layout}.json"
+    trained = "" if job.get("training_seed") is None else f"_t{int(job['training_seed'])}"
+    name = f"{job['config']}_{job['family']}_{job['task_id']:02d}_{job['method']}{trained}_{layout}.json"
+    return out / "runs" / name
 
 
 def load_controller(path: str):
@@ -214,19 +230,28 @@ def run_one(job: dict) -> dict:
     )
     window = (0.5 * job["actions"] * env.interval, job["actions"] * env.interval)
     method, initial = job["method"], None
+    run = 0 if job["layout"] is None else int(job["layout"])
     if method == "random":
         policy = control.RandomPolicy(env.action_space, seed=0, stream="test")
+    elif method in LEARNED:
+        from .table1 import _model
+
+        env.reset(seed=run, options={"run": run, "stream": "test", "task": job["task_id"]})  # the task's robot
+        model = _model(job["model"], "cpu", job["model_sha256"], job["config"])
+        policy = control.RandomShootingMPC(
+            model, family.task, env.robot, seed=0, name=method, stream="test", **job["mpc"]
+        )
     elif job.get("state") is not None:
         policy, initial = control.StaticPolicy(env.action_space), np.array([float(v) for v in job["state"].split()])
     elif job.get("controller"):
         policy = load_controller(job["controller"])(env)
     else:
         raise ValueError(f"unknown method {method!r}; valid methods are {list(METHODS)} or a --controller")
-    run = 0 if job["layout"] is None else int(job["layout"])
     ro = control.evaluate(
         env, policy, run, method=method, initial_state=initial, window=window, task=job["task_id"], stream="test"
     )
-    return dict(ro.row, layout=job["layout"], state_end=" ".join(repr(float(v)) for v in ro.states[-1]))
+    end = " ".join(repr(float(v)) for v in ro.states[-1])
+    return dict(ro.row, layout=job["layout"], state_end=end, training_seed=job.get("training_seed"))
 
 
 def _execute(fn, jobs: list, path, workers: int, what: str) -> None:
@@ -267,6 +292,8 @@ def summary(runs: pd.DataFrame, layouts: int) -> pd.DataFrame:
     for (config, family, method), g in runs.groupby(["config", "family", "method"], sort=True):
         static = g.layout.isna().all()
         values = np.repeat(g.ratio.to_numpy(), layouts) if static else g.ratio.to_numpy()
+        if "training_seed" in g and g.training_seed.notna().all():  # (training seeds, runs)
+            values = g.pivot_table(index="training_seed", columns=["task_id", "layout"], values="ratio").to_numpy()
         iv = ratio_interval(values, 1.0)
         rows.append(
             dict(
@@ -276,12 +303,35 @@ def summary(runs: pd.DataFrame, layouts: int) -> pd.DataFrame:
                 ratio=iv.ratio,
                 low=iv.low,
                 high=iv.high,
-                runs=len(values),
+                runs=int(np.shape(values)[-1]),
+                seeds=int(np.shape(values)[0]) if np.ndim(values) == 2 else 1,
                 tasks=g.task_id.nunique(),
                 metric_mean=float(g.metric.mean()),
             )
         )
     return pd.DataFrame(rows)
+
+
+def paired(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per cell: AEM-MPC over NODE-MPC, paired by training seed, task and layout (the ratio of the mean
+    ratios to the optimum, with its interval): below 1 AEM suppresses better, above 1 it focuses better."""
+    from .intervals import ratio_interval
+
+    rows = []
+    for (config, family), g in runs[runs.method.isin(LEARNED)].groupby(["config", "family"], sort=True):
+        grids = {
+            m: g[g.method == m].pivot_table(index="training_seed", columns=["task_id", "layout"], values="ratio")
+            for m in LEARNED
+        }
+        if any(v.empty for v in grids.values()) or not grids["aem"].index.equals(grids["node"].index):
+            continue
+        a, b = grids["aem"], grids["node"][grids["aem"].columns]
+        iv = ratio_interval(a.to_numpy(), b.to_numpy())
+        better = iv.high < 1 if family == "suppress" else iv.low > 1
+        worse = iv.low > 1 if family == "suppress" else iv.high < 1
+        verdict = "AEM better" if better else ("NODE better" if worse else "not distinguishable")
+        rows.append(dict(config=config, family=family, ratio=iv.ratio, low=iv.low, high=iv.high, verdict=verdict))
+    return pd.DataFrame(rows, columns=["config", "family", "ratio", "low", "high", "verdict"])
 
 
 def ratios_figure(summ: pd.DataFrame, path: Path) -> None:
@@ -305,6 +355,12 @@ def ratios_figure(summ: pd.DataFrame, path: Path) -> None:
     save_figure(fig, path, dpi=100, tight=True)
 
 
+def result_files(meta: dict) -> tuple[str, ...]:
+    """The files a page is rendered from: ``paired.csv`` too where the run had learned methods."""
+    learned = ("paired.csv",) if meta.get("learned") else ()
+    return ("summary.csv", *learned, "optima.csv", "runs.csv", "starts.csv", "ratios.png")
+
+
 def render(page) -> str:
     """The results page, from ``summary.csv``, ``optima.csv`` and ``results.json``."""
     meta = page.meta
@@ -324,6 +380,23 @@ def render(page) -> str:
         " from its test layouts and one from the memorizer's layout" if seeded else ""
     )
     gap = table.pivot_table(index=["config", "family"], columns="stream", values="within_5pct", aggfunc="mean")
+    learned = []
+    if meta.get("learned"):
+        pairs = page.csv("paired.csv")
+        learned = [
+            f"Learned methods ({', '.join(meta['learned'])}): task-conditioned models trained on each family's "
+            f"training tasks and training layouts alone ({meta.get('training_seeds')} training seeds per configuration "
+            "and model; travel-hold data, the table's recipe), in the table's random-shooting MPC reading the task "
+            "from the observation; their intervals take the spread over training seeds and runs. AEM-MPC over "
+            "NODE-MPC, paired by training seed, task and layout (suppress: below 1 is AEM better; focus: above 1):",
+            markdown_table(
+                "family | config | AEM / NODE | verdict",
+                (
+                    f"{r.family} | {r.config} | {r.ratio:.2f} [{r.low:.2f}, {r.high:.2f}] | {r.verdict}"
+                    for r in pairs.itertuples()
+                ),
+            ),
+        ]
     return page.markdown(
         "Generalization to unseen tasks",
         page.provenance(),
@@ -339,6 +412,7 @@ def render(page) -> str:
             (f"{f} | {c} | " + " | ".join(shown(f, c, m) for m in methods) for f, c in cells),
         ),
         figure("ratios.png"),
+        *learned,
         "Per test task: its optimum (T-matrix and FDTD, Pa² m²), the starts within 5 % of it, and the nearest "
         "training task the memorizer uses.",
         markdown_table(
@@ -370,6 +444,7 @@ def _configure(cfg: dict, args) -> None:
 
     check_names(cfg["configs"], CONFIGS, "configuration")
     check_names(cfg["families"], FAMILY_NAMES, "family")
+    check_names(cfg["methods"], METHODS, "method")
     for f in cfg["families"]:
         test_tasks(f, cfg["test_tasks"])
     if not 1 <= cfg["layouts"] <= cfg["starts"]:
@@ -381,6 +456,50 @@ def _configure(cfg: dict, args) -> None:
         load_controller(c)
     cfg["controllers"] = list(args.controller)
     cfg["separation"] = min(get_family(f).separation for f in cfg["families"])
+
+
+def _models(run, configs, families, learned) -> dict:
+    """Train (or resume) the task-conditioned models of each family on its training tasks, training
+    layouts only (:func:`studies.models.train_models` with the recipe's ``family``), and load them,
+    checked against the environment and the test layouts: ``{family: {(config, model): [(seed, path,
+    sha256), ...]}}``."""
+    from control.scenarios import get_configuration
+
+    from .goal_search import sensor_dt
+    from .models import load_models, train_models
+
+    cfg, out = run.cfg, run.out
+    seeds = range(run.args.seed, run.args.seed + cfg["training_seeds"])
+    layouts = {
+        c: np.stack([get_configuration(c).initial_state(i, "test") for i in range(cfg["layouts"])]) for c in configs
+    }
+    found = {}
+    for f in families:
+        with run.timed(f"models, {f}"):
+            folder = train_models(
+                out / "models" / f,
+                configs,
+                learned,
+                data=dict(cfg["data"], image_size=cfg["image_size"], points_per_wavelength=cfg["ppw"]),
+                training=dict(cfg["training"], family=f),
+                seeds=seeds,
+                workers=max(1, run.args.workers),
+            )
+        found[f] = {}
+        for c in configs:
+            found[f].update(
+                load_models(
+                    folder,
+                    [c],
+                    learned,
+                    image_size=cfg["image_size"],
+                    dt=sensor_dt(c, cfg["ppw"]),
+                    training_seeds=cfg["training_seeds"],
+                    layouts=layouts,
+                    stream="test",
+                )
+            )
+    return found
 
 
 def _run(run) -> pd.DataFrame:
@@ -426,7 +545,11 @@ def _run(run) -> pd.DataFrame:
     layouts = starts_df[starts_df.kind == "layout"]
     by_start = layouts.set_index(["config", "family", "stream", "task_id", "start"]).state
 
-    base = dict(ppw=cfg["ppw"], image_size=cfg["image_size"], actions=cfg["actions"])
+    learned = [m for m in cfg["methods"] if m in LEARNED]
+    checkpoints = {}
+    if learned:
+        checkpoints = _models(run, configs, families, learned)
+    base = dict(ppw=cfg["ppw"], image_size=cfg["image_size"], actions=cfg["actions"], mpc=cfg["mpc"])
     rollouts = []
     for c in configs:
         for f in families:
@@ -434,10 +557,17 @@ def _run(run) -> pd.DataFrame:
                 cell = dict(base, config=c, family=f, task_id=j)
                 near = nearest[f][j][0]
                 rollouts.append(dict(cell, method="optimum", layout=None, state=best[c, f, "test", j]))
-                rollouts.append(dict(cell, method="memorizer", layout=None, state=memo[c, f, near]))
+                if "memorizer" in cfg["methods"]:
+                    rollouts.append(dict(cell, method="memorizer", layout=None, state=memo[c, f, near]))
                 for i in range(cfg["layouts"]):
-                    rollouts.append(dict(cell, method="random", layout=i))
-                    rollouts.append(dict(cell, method="gbo", layout=i, state=by_start[c, f, "test", j, i]))
+                    if "random" in cfg["methods"]:
+                        rollouts.append(dict(cell, method="random", layout=i))
+                    if "gbo" in cfg["methods"]:
+                        rollouts.append(dict(cell, method="gbo", layout=i, state=by_start[c, f, "test", j, i]))
+                    for m in learned:
+                        for k, path, sha in checkpoints[f][(c, m)][: cfg["training_seeds"]]:
+                            model = dict(training_seed=k, model=str(path), model_sha256=sha)
+                            rollouts.append(dict(cell, method=m, layout=i, **model))
                     for ctrl in cfg["controllers"]:
                         rollouts.append(dict(cell, method=controller_name(ctrl), layout=i, controller=ctrl))
     rollouts.sort(key=_cost)
@@ -461,12 +591,15 @@ def _run(run) -> pd.DataFrame:
     runs.to_csv(out / "runs.csv", index=False)
     summ = summary(runs, cfg["layouts"])
     summ.to_csv(out / "summary.csv", index=False)
+    paired(runs).to_csv(out / "paired.csv", index=False)
     ratios_figure(summ, out / "ratios.png")
     run.write_results(
         test_tasks=cfg["test_tasks"],
         layouts=cfg["layouts"],
         starts=starts,
         separation=cfg["separation"],
+        learned=learned,
+        training_seeds=cfg["training_seeds"] if learned else None,
         controllers=cfg["controllers"],
         workers=args.workers,
     )
@@ -480,10 +613,12 @@ STUDY = Study(
     PRESETS,
     _run,
     render,
-    ("summary.csv", "optima.csv", "runs.csv", "starts.csv", "ratios.png"),
+    result_files,
     options=_options,
     configure=_configure,
     overrides=dict(
+        methods=f"subset of {list(METHODS)} (the optimum is always run: the reference of every ratio)",
+        training_seeds="task-conditioned models trained per configuration, family and learned method",
         configs=f"subset of {list(CONFIGS)}",
         families=f"subset of {list(FAMILY_NAMES)}",
         test_tasks="test tasks per family (0..N-1)",
@@ -492,7 +627,7 @@ STUDY = Study(
     ),
     workers="parallel GBO starts and rollouts (joblib)",
     # every start and rollout file is keyed by its cell, task, method and layout: a resume may ask for more
-    resumable=("configs", "families", "test_tasks", "layouts", "starts", "controllers"),
+    resumable=("configs", "families", "methods", "test_tasks", "layouts", "starts", "training_seeds", "controllers"),
 )
 main = STUDY.main
 

@@ -422,3 +422,43 @@ def test_generalization_smoke(tmp_path):
         generalization.main(["--smoke", "--out", str(tmp_path / "x"), "--test-tasks", "9"])
     with pytest.raises(ValueError, match="single-start GBO is start i"):
         generalization.main(["--smoke", "--out", str(tmp_path / "y"), "--layouts", "3"])
+
+
+def test_generalization_learned_smoke(tmp_path):
+    """The learned methods of the generalization benchmark at smoke size: task-conditioned AEM and
+    NODE trained per family on its training tasks only (every episode's task one of them), run by the
+    MPC on the test task with two training seeds, and compared paired."""
+    import h5py
+
+    from control.families import get_family
+    from studies import generalization
+
+    out = tmp_path / "gen"
+    argv = [
+        "--smoke",
+        "--out",
+        str(out),
+        "--workers",
+        "1",
+        "--families",
+        "suppress",
+        "--methods",
+        "optimum",
+        "aem",
+        "node",
+    ]
+    summ = generalization.main(argv)
+    learned = summ[summ.method.isin(["aem", "node"])]
+    assert len(learned) == 2 and (learned.seeds == 2).all() and np.isfinite(learned.ratio).all()
+    pairs = pd.read_csv(out / "paired.csv")
+    assert len(pairs) == 1 and pairs.verdict.iloc[0] in ("AEM better", "NODE better", "not distinguishable")
+    train = {t.vector().tobytes() for t in get_family("suppress").tasks("train")}
+    shards = sorted((out / "models" / "suppress" / "data" / "P1").glob("seed*/*.h5"))
+    assert shards
+    for path in shards:
+        with h5py.File(path) as f:
+            for name in f:
+                if name.startswith("episode_"):
+                    assert f[name]["task"][()].astype(float).tobytes() in train  # no test task in any dataset
+    runs = pd.read_csv(out / "runs.csv")
+    assert sorted(runs[runs.method == "aem"].training_seed.unique().tolist()) == [0, 1]
