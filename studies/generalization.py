@@ -376,6 +376,7 @@ def render(page) -> str:
     test = table[table.stream == "test"]
     starts = page.csv("starts.csv")
     seeded = "kind" in starts and (starts.kind == "memorizer").any()
+    memo_best = test.best_start.astype(str).str.startswith("memorizer").sum()
     reference = f"the best of {meta.get('starts')} GBO starts" + (
         " from its test layouts and one from the memorizer's layout" if seeded else ""
     )
@@ -424,9 +425,16 @@ def render(page) -> str:
                 for r in test.itertuples()
             ),
         ),
-        f"Mean starts within 5 % of the optimum, test tasks {gap.get('test', pd.Series()).mean():.1f}, "
-        f"training tasks {gap.get('train', pd.Series()).mean():.1f} (of {meta.get('starts')}). Rollouts in "
-        "`runs.csv`, GBO starts in `starts.csv`, the optima's layouts in `optima.csv`.",
+        f"Mean starts within 5 % of the optimum: test tasks {gap.get('test', pd.Series()).mean():.1f} of "
+        f"{int(test.starts.max()) if len(test) else 0}, training tasks {gap.get('train', pd.Series()).mean():.1f} "
+        f"of {meta.get('starts')}."
+        + (
+            f" The start from the memorizer's layout was the best of {int(memo_best)} of the {len(test)} test tasks "
+            "(where a single start reaches the best, the optimum is likely not global)."
+            if seeded
+            else ""
+        )
+        + " Rollouts in `runs.csv`, GBO starts in `starts.csv`, the optima's layouts in `optima.csv`.",
     )
 
 
