@@ -1,4 +1,4 @@
-"""learning: FDTD datasets, the AEM latent wave model, the NODE baseline and their training.
+"""learning: FDTD datasets, the AEM latent wave model, the NODE baseline and their training; SAC.
 
 ``generate_dataset`` writes a data policy's episodes to HDF5 (resumable, joblib or Dask);
 ``WindowDataset`` serves windows of h actions; ``build_model("aem" | "aem_nopml" | "aem_nolayers" | "node", ...)``;
@@ -8,7 +8,8 @@ protocol :mod:`control.mpc` plans over.
 The modules form one directed graph: ``latent``, ``encoders`` -> ``model`` (the shared base and
 its ``Normalization``) -> ``aem``, ``node`` -> ``checkpoints`` (the model kinds, the format, the
 loader) -> ``training``; ``datasets`` (the HDF5 format) -> ``windows`` -> ``training``;
-``datasets`` + ``checkpoints`` + :mod:`control` -> ``generation``. Names are imported on first use,
+``datasets`` + ``checkpoints`` + :mod:`control` -> ``generation``; :mod:`control` -> ``sac`` (the
+model-free baseline: ``train_sac``, ``SACPolicy``, ``SACConfig``). Names are imported on first use,
 so ``from learning import load_model`` loads neither the trainer, h5py nor the environment.
 """
 
@@ -38,5 +39,8 @@ __getattr__, __dir__, __all__ = lazy_exports(
         "integrate_latent_wave": "latent",
         "train": "training",
         "TrainConfig": "training",
+        "SACConfig": "sac",
+        "SACPolicy": "sac",
+        "train_sac": "sac",
     },
 )

@@ -1,10 +1,11 @@
-"""``python -m learning generate ...`` (datasets) and ``python -m learning train ...`` (models)."""
+"""``python -m learning generate ...`` (datasets), ``python -m learning train ...`` (models) and
+``python -m learning sac ...`` (the model-free SAC baseline, :mod:`learning.sac`)."""
 
 from __future__ import annotations
 
 import sys
 
-COMMANDS = ("generate", "train")
+COMMANDS = ("generate", "train", "sac")
 
 
 def main(argv=None) -> int:
@@ -17,8 +18,10 @@ def main(argv=None) -> int:
         return 2
     if argv[0] == "generate":
         from .generation import main as run
-    else:
+    elif argv[0] == "train":
         from .training import main as run
+    else:
+        from .sac import main as run
     run(argv[1:])
     return 0
 
