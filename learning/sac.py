@@ -36,7 +36,8 @@ Files of a run folder: ``config.json`` (the settings, the measured scale, versio
 checkpoints ``checkpoints/<actions>/`` (model and replay buffer, every ``checkpoint_every``
 actions; ``checkpoint.json`` names the latest, written last and atomically), ``policy.json``
 (the observation and action maps) and, once the budget is spent, ``model.zip`` and
-``summary.json`` (actions, wall time, actions per second). Rerunning the same command resumes
+``summary.json`` (actions, wall time, actions per second; written last: a run is finished when it
+exists). Rerunning the same command resumes
 from the latest checkpoint (the actions after it are lost, the step counter continues) until the
 budget is spent; other settings in the same folder are refused.
 """
@@ -260,6 +261,12 @@ class Preprocessing:
         if image.shape != (self.frames, self.image_size, self.image_size):
             raise ValueError(
                 f"the sensor image must be ({self.frames}, {self.image_size}, {self.image_size}) pixels; got {image.shape}"
+            )
+        if ("task" in obs) != self.task:
+            raise ValueError(
+                "this policy was trained on a family's tasks and the observation carries no task (a fixed-task environment)"
+                if self.task
+                else "this policy was trained on the fixed task; the observation carries a family's task (family=None to evaluate it)"
             )
         p, k = self.image_pixels, self.image_size // self.image_pixels
         pooled = image.reshape(self.frames, p, k, p, k).mean(axis=(2, 4))
@@ -495,8 +502,8 @@ def train_sac(
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     latest = _latest(out)
-    if (out / "model.zip").exists() and latest is not None and latest[0] >= cfg.budget:
-        return SACPolicy.load(out)  # a finished run: loaded, not trained further
+    if (out / "summary.json").exists() and (out / "model.zip").exists():
+        return SACPolicy.load(out)  # a finished run (its summary is written last): loaded, not trained further
     env, prep = sac_env(config, task, family, cfg, scale, incident_cache)
     _write_json(out / "policy.json", prep.to_json())
     venv = DummyVecEnv([lambda: env])
@@ -541,7 +548,8 @@ def train_sac(
     finally:
         bar.close()
     here = time.perf_counter() - start
-    model.save(out / "model.zip")
+    model.save(out / "model.tmp.zip")
+    os.replace(out / "model.tmp.zip", out / "model.zip")
     summary = {
         "actions": int(model.num_timesteps),
         "budget": cfg.budget,
@@ -578,17 +586,22 @@ class SACPolicy:
 
     @classmethod
     def load(cls, path) -> "SACPolicy":
-        """The policy of a finished run folder (its ``model.zip`` and ``policy.json``)."""
+        """The policy of a finished run folder (its ``model.zip`` and ``policy.json``), or of a
+        ``model.zip`` file: the run's or a checkpoint's (``checkpoints/<actions>/model.zip``)."""
         from stable_baselines3 import SAC
 
         path = Path(path)
-        folder = path if path.is_dir() else path.parent
-        model_file = folder / "model.zip" if path.is_dir() else path
-        if not model_file.exists() or not (folder / "policy.json").exists():
+        model_file = path / "model.zip" if path.is_dir() else path
+        # a run folder, its model.zip, or a checkpoint's (checkpoints/<actions>/model.zip)
+        maps = [
+            f / "policy.json" for f in (model_file.parent, *model_file.parents[1:3]) if (f / "policy.json").exists()
+        ]
+        if not model_file.exists() or not maps:
             raise ValueError(
-                f"{folder} holds no finished SAC run (model.zip and policy.json); rerun its training command to resume it"
+                f"{path} holds no finished SAC run (model.zip and policy.json); rerun its training command to resume it, "
+                "or pass a checkpoint's model.zip"
             )
-        prep = json.loads((folder / "policy.json").read_text())
+        prep = json.loads(maps[0].read_text())
         return cls(SAC.load(model_file, device="cpu"), Preprocessing(**prep))
 
     def reset(self, run=None) -> None:

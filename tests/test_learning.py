@@ -311,7 +311,7 @@ def test_command_line_lists_valid_commands(capsys):
     from learning.__main__ import main
 
     assert main(["fit"]) == 2
-    assert "valid commands are ['generate', 'train']" in capsys.readouterr().err
+    assert "valid commands are ['generate', 'train', 'sac']" in capsys.readouterr().err
 
 
 def test_a_checkpoint_from_before_the_source_delay_loads_without_delay(tmp_path):

@@ -68,6 +68,11 @@ def test_state_and_task_normalized_by_the_bounds_and_the_half_width():
     assert prep.observation(dict(obs, state=hi.copy()))["state"].tolist() == [1.0] * len(hi)
     assert np.allclose(seen["task"], obs["task"] / 15.0, atol=1e-6)
     assert seen["image"].shape == (env.n_frames, 8, 8)
+    fixed = dataclasses.replace(prep, task=False)
+    with pytest.raises(ValueError, match="trained on the fixed task"):
+        fixed.observation(obs)
+    with pytest.raises(ValueError, match="carries no task"):
+        prep.observation({k: v for k, v in obs.items() if k != "task"})
 
 
 def test_training_resets_only_on_the_train_streams():
@@ -132,6 +137,9 @@ def test_a_run_killed_between_checkpoints_resumes_and_spends_the_budget_exactly(
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["actions"] == TINY.budget and summary["actions_this_process"] == TINY.budget - 20
     assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == [f"{TINY.budget:08d}"]
+    last = SACPolicy.load(tmp_path / "checkpoints" / f"{TINY.budget:08d}" / "model.zip")  # a checkpoint's
+    obs, info = _coarse_env().reset(seed=0)
+    assert last.act(obs, info).tolist() == policy.act(obs, info).tolist()
     # a finished run is loaded, not trained further
     again = train_sac("P2", "suppress", out=tmp_path, cfg=TINY, progress=False, incident_cache=False)
     assert again.model.num_timesteps == TINY.budget
@@ -175,3 +183,18 @@ def test_the_command_line_trains_a_family_policy_on_its_training_tasks(tmp_path,
     with pytest.raises(SystemExit):
         main(["--config", "P2", "--task", "suppress", "--smoke", "--budget", "10", "--out", str(tmp_path / "x")])
     assert "learning_starts" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_the_smoke_preset_runs_from_the_module_command_line(tmp_path):
+    """``python -m learning sac --smoke``: the whole preset (300 actions on the coarse grid) in a fresh process."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "learning", "sac", "--config", "P2", "--task", "suppress", "--smoke"]
+    subprocess.run(cmd + ["--seed", "1", "--out", str(out), "--no-progress"], check=True, capture_output=True)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["actions"] == PRESETS["smoke"].budget == summary["replay_transitions"]
+    assert json.loads((out / "config.json").read_text())["command"][-1] == "--no-progress"
+    assert SACPolicy.load(out).act(*_coarse_env().reset(seed=0)).shape == (4,)
