@@ -54,7 +54,7 @@ from .table1 import _TRAINING, QUICK_MPC, SMOKE_MPC
 CONFIGS = ("P1", "P2", "P4", "F2")
 FAMILY_NAMES = ("focus", "suppress")
 LEARNED = ("aem", "node")
-METHODS = ("random", "gbo", "memorizer", "optimum", *LEARNED)
+METHODS = ("random", "gbo", "memorizer", "optimum", *LEARNED, "sac")
 #: The learned models' data: travel-hold episodes of the family's training tasks on training layouts
 #: (episode e runs training task e mod 16), as many as a quick table model's own set.
 _DATA = dict(episodes=48, actions=200, policy="travel_hold")
@@ -73,13 +73,16 @@ PRESETS = presets(
         data=_DATA,
         training=_TRAINING,
         mpc=QUICK_MPC,
+        # SAC's settings (learning.sac.SACConfig) beyond the study's grid: the budget of a quick model's data
+        sac=dict(budget=48_000),
     ),
     smoke=dict(
         configs=["P1"], test_tasks=1, layouts=1, starts=2, ppw=8.0, image_size=16, actions=12, training_seeds=2,
         data=dict(episodes=2, actions=12, policy="travel_hold"), mpc=SMOKE_MPC,
         training=dict(_TRAINING, horizon=4, epochs=1, steps_per_epoch=2, batch=4),
+        sac=dict(budget=300, learning_starts=100, batch_size=32, net_arch=[64, 64], image_pixels=8, checkpoint_every=100),
     ),
-    full=dict(test_tasks=8, layouts=12, starts=48, ppw=20.0, image_size=128),
+    full=dict(test_tasks=8, layouts=12, starts=48, ppw=20.0, image_size=128, sac=dict(budget=118_400, checkpoint_every=10_000)),
 )  # fmt: skip
 #: A start ends in the optimum's basin when its value is within this share of the best.
 WITHIN = 0.05
@@ -241,6 +244,10 @@ def run_one(job: dict) -> dict:
         policy = control.RandomShootingMPC(
             model, family.task, env.robot, seed=0, name=method, stream="test", **job["mpc"]
         )
+    elif method == "sac":
+        from learning.sac import SACPolicy
+
+        policy = SACPolicy.load(job["model"])
     elif job.get("state") is not None:
         policy, initial = control.StaticPolicy(env.action_space), np.array([float(v) for v in job["state"].split()])
     elif job.get("controller"):
@@ -398,6 +405,13 @@ def render(page) -> str:
                 ),
             ),
         ]
+    if meta.get("sac"):
+        learned.append(
+            f"SAC (stable-baselines3, `learning.sac`): model-free, trained per configuration, family and training "
+            f"seed ({meta.get('training_seeds')} seeds) on the family's training tasks and training layouts from the "
+            f"environment's reward alone, {meta['sac'].get('budget')} environment actions each (the learned "
+            "models' data budget), the study's grid; the deterministic actor on the test tasks."
+        )
     return page.markdown(
         "Generalization to unseen tasks",
         page.provenance(),
@@ -464,6 +478,45 @@ def _configure(cfg: dict, args) -> None:
         load_controller(c)
     cfg["controllers"] = list(args.controller)
     cfg["separation"] = min(get_family(f).separation for f in cfg["families"])
+
+
+def _train_sac(job: dict) -> str:
+    """One SAC run (in a worker): ``job`` = config, family, seed, settings, out."""
+    from learning.sac import SACConfig, train_sac
+
+    settings = dict(job["settings"], net_arch=tuple(job["settings"].get("net_arch", (256, 256))))
+    family = job["family"]
+    train_sac(job["config"], family, family=family, out=job["out"], cfg=SACConfig(**settings), progress=False)
+    return job["out"]
+
+
+def _sac(run, configs, families) -> dict:
+    """Train (or resume) SAC per configuration, family and training seed on the family's training tasks
+    and training layouts (:func:`learning.sac.train_sac`; the study's grid, sensor image and episode
+    length): ``{(config, family): [(seed, folder), ...]}``."""
+    cfg, out = run.cfg, run.out
+    seeds = range(run.args.seed, run.args.seed + cfg["training_seeds"])
+    grid = dict(points_per_wavelength=cfg["ppw"], image_size=cfg["image_size"], episode_actions=cfg["actions"])
+    jobs = [
+        dict(
+            config=c,
+            family=f,
+            settings=dict(cfg["sac"], seed=k, **grid),
+            out=str(out / "sac" / f / c / f"seed{k}"),
+            seed=k,
+        )
+        for c in configs
+        for f in families
+        for k in seeds
+    ]
+    with run.timed("SAC"):
+        list(
+            map_tasks(_train_sac, [j for j in jobs if not (Path(j["out"]) / "summary.json").exists()], run.args.workers)
+        )
+    found: dict = {}
+    for j in jobs:
+        found.setdefault((j["config"], j["family"]), []).append((j["seed"], j["out"]))
+    return found
 
 
 def _models(run, configs, families, learned) -> dict:
@@ -557,6 +610,7 @@ def _run(run) -> pd.DataFrame:
     checkpoints = {}
     if learned:
         checkpoints = _models(run, configs, families, learned)
+    sac = _sac(run, configs, families) if "sac" in cfg["methods"] else {}
     base = dict(ppw=cfg["ppw"], image_size=cfg["image_size"], actions=cfg["actions"], mpc=cfg["mpc"])
     rollouts = []
     for c in configs:
@@ -572,6 +626,8 @@ def _run(run) -> pd.DataFrame:
                         rollouts.append(dict(cell, method="random", layout=i))
                     if "gbo" in cfg["methods"]:
                         rollouts.append(dict(cell, method="gbo", layout=i, state=by_start[c, f, "test", j, i]))
+                    for k, folder in sac.get((c, f), []):
+                        rollouts.append(dict(cell, method="sac", layout=i, training_seed=k, model=folder))
                     for m in learned:
                         for k, path, sha in checkpoints[f][(c, m)][: cfg["training_seeds"]]:
                             model = dict(training_seed=k, model=str(path), model_sha256=sha)
@@ -607,7 +663,8 @@ def _run(run) -> pd.DataFrame:
         starts=starts,
         separation=cfg["separation"],
         learned=learned,
-        training_seeds=cfg["training_seeds"] if learned else None,
+        training_seeds=cfg["training_seeds"] if learned or sac else None,
+        sac=cfg["sac"] if sac else None,
         controllers=cfg["controllers"],
         workers=args.workers,
     )

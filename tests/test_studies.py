@@ -462,3 +462,19 @@ def test_generalization_learned_smoke(tmp_path):
                     assert f[name]["task"][()].astype(float).tobytes() in train  # no test task in any dataset
     runs = pd.read_csv(out / "runs.csv")
     assert sorted(runs[runs.method == "aem"].training_seed.unique().tolist()) == [0, 1]
+
+
+@pytest.mark.slow
+def test_generalization_sac_smoke(tmp_path):
+    """SAC in the generalization benchmark at smoke size: trained per training seed on the family's
+    training tasks for its whole budget, then run on the test task (about a minute)."""
+    from studies import generalization
+
+    out = tmp_path / "gen"
+    argv = ["--smoke", "--out", str(out), "--workers", "1", "--families", "suppress", "--methods", "optimum", "sac"]
+    summ = generalization.main(argv)
+    row = summ.set_index("method").loc["sac"]
+    assert row.seeds == 2 and np.isfinite(row.ratio)
+    for k in (0, 1):
+        done = json.loads((out / "sac" / "suppress" / "P1" / f"seed{k}" / "summary.json").read_text())
+        assert done["actions"] == generalization.PRESETS["smoke"]["sac"]["budget"]
