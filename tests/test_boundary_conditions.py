@@ -61,10 +61,12 @@ def test_boundary_conditions_hold_on_every_surface(cylinders, source):
         not isinstance(source, scatter.LineSource)
         or np.all(np.linalg.norm(cylinders.centers - source.position, axis=1) > cylinders.radii + 1.0)
     )
-    # order_tol bounds the coefficients, not the surface field (scatter.truncation): 12 orders more
-    # leave the surface residuals to the series' tail beyond them
+    # order_tol bounds the coefficients, not the surface field (scatter.truncation): 20 orders more
+    # leave the surface residuals to the series' tail beyond them. 12 were too few for a close pair
+    # (hypothesis drew r = 0.25 and 1.0 m, 0.25 m apart, source at (-7, 0): residual 1.05e-8 at +12,
+    # 2.5e-9 at +16, 1.7e-11 at +30 orders, the tail decaying geometrically as it should)
     base = scatter.solve(cylinders, source, WORLD.frequency, WORLD.medium)
-    sol = scatter.solve(cylinders, source, WORLD.frequency, WORLD.medium, order=base.orders + 12)
+    sol = scatter.solve(cylinders, source, WORLD.frequency, WORLD.medium, order=base.orders + 20)
     assert np.all(_residuals(sol) < 1e-8)
 
 
