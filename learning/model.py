@@ -91,10 +91,6 @@ def parameter_count(model: nn.Module) -> int:
     return sum(p.numel() for p in model.parameters())
 
 
-#: The largest factor by which :meth:`LatentModel.calibrate` moves a model's output scale.
-CALIBRATION_RANGE = 1e4
-
-
 class LatentModel(nn.Module):
     """Base: holds the dataset facts and normalization, converts inputs, exposes ``predict``.
 
@@ -186,10 +182,10 @@ class LatentModel(nn.Module):
         want, have = target[..., burn_in * k :].mean(dim=(0, 2)), pred[..., burn_in * k :].mean(dim=(0, 2))
         ratio = want / have.clamp(min=1e-30)
         # a channel the model predicts (almost) nothing for, e.g. windows that end before a distant
-        # source's wave arrives (a task-conditioned model's delay), says nothing of the scale: leave it,
-        # and never move the scale by more than CALIBRATION_RANGE (an O(1) start is what it is for)
+        # source's wave arrives (a task-conditioned model's delay), says nothing of the scale: leave it
+        # (the shipped data need factors up to ~4e5, from predictions ~1e-6: those are kept)
         ratio = torch.where(have > 1e-12, ratio, torch.ones_like(ratio))
-        self.log_scale += torch.log(ratio.clamp(min=1 / CALIBRATION_RANGE, max=CALIBRATION_RANGE))
+        self.log_scale += torch.log(ratio.clamp(min=1e-30))
 
     def to_output_steps(self, latent_signals: torch.Tensor, n_actions: int) -> torch.Tensor:
         """(B, S, h L + 1) latent samples -> (B, S, h K) at the FDTD steps (linear interpolation),

@@ -28,8 +28,8 @@ def test_demo_smoke(tmp_path):
 def test_unknown_study_is_refused(capsys):
     assert cli.main(["nonesuch", "--out", "x"]) == 2
     assert (
-        "valid studies are ['ablation', 'active_rounds', 'broadband', 'crossval', 'demo', 'gbo', 'goal_search', "
-        "'landscape', 'lens', 'optimum', 'prediction', 'table1', 'truncation']" in capsys.readouterr().err
+        "valid studies are ['ablation', 'active_rounds', 'broadband', 'crossval', 'demo', 'gbo', 'generalization', "
+        "'goal_search', 'landscape', 'lens', 'optimum', 'prediction', 'table1', 'truncation']" in capsys.readouterr().err
     )
 
 
