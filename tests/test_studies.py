@@ -29,7 +29,8 @@ def test_unknown_study_is_refused(capsys):
     assert cli.main(["nonesuch", "--out", "x"]) == 2
     assert (
         "valid studies are ['ablation', 'active_rounds', 'broadband', 'crossval', 'demo', 'gbo', 'generalization', "
-        "'goal_search', 'landscape', 'lens', 'optimum', 'prediction', 'table1', 'truncation']" in capsys.readouterr().err
+        "'goal_search', 'landscape', 'lens', 'optimum', 'prediction', 'table1', 'truncation']"
+        in capsys.readouterr().err
     )
 
 
