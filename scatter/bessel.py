@@ -128,3 +128,17 @@ def gradient_coefficients(c: np.ndarray, k: float) -> tuple[np.ndarray, np.ndarr
     up = np.pad(c, pad + [(0, 2)])  # up[q + N + 1] = c_{q+1}
     down = np.pad(c, pad + [(2, 0)])  # down[q + N + 1] = c_{q-1}
     return 0.5 * k * (up - down), 0.5j * k * (up + down)
+
+
+def regular_waves_and_normal(points: np.ndarray, normals: np.ndarray, k: float, nmax: int):
+    """Regular waves ``V_q = J_q(k r) e^{i q theta}`` at ``points`` (P, 2) m and their normal
+    derivatives ``normals . grad V_q`` (1/m) for ``q = -nmax..nmax``, each (P, 2 nmax + 1).
+
+    From ``d/dx V_q = (k/2)(V_{q-1} - V_{q+1})`` and ``d/dy V_q = (ik/2)(V_{q-1} + V_{q+1})``
+    (DLMF 10.6.1 with ``(d/dx +- i d/dy) = e^{+-i theta}(d/dr +- (i/r) d/dtheta)``).
+    """
+    v = regular_waves(points, k, nmax + 1)  # orders -(nmax+1)..nmax+1
+    lo, mid, hi = v[:, :-2], v[:, 1:-1], v[:, 2:]
+    gx = 0.5 * k * (lo - hi)
+    gy = 0.5j * k * (lo + hi)
+    return mid, normals[:, :1] * gx + normals[:, 1:] * gy

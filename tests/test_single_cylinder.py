@@ -2,30 +2,12 @@
 
 import numpy as np
 import pytest
-from helpers import layout, rel
+from helpers import closed_form_t, layout, rel
 from scipy import special
 
 import scatter
 
 K_KINDS = ["penetrable", "rigid", "soft"]
-
-
-def closed_form_t(kind, k, a, k1=None, rho0=None, rho1=None, nmax=30):
-    """T_n by solving each mode's boundary conditions directly (independent of scatter.tmatrix)."""
-    n = np.arange(-nmax, nmax + 1)
-    z = k * a
-    J, Jp, H, Hp = special.jv(n, z), special.jvp(n, z), special.hankel1(n, z), special.h1vp(n, z)
-    if kind == "soft":
-        return n, -J / H, None
-    if kind == "rigid":
-        return n, -Jp / Hp, None
-    t, c = np.empty(n.size, complex), np.empty(n.size, complex)
-    for i, ni in enumerate(n):
-        # unknowns (T, c): J + T H = c J1 ;  (k/rho0)(J' + T H') = (k1/rho1) c J1'
-        m = np.array([[H[i], -special.jv(ni, k1 * a)], [k * Hp[i] / rho0, -k1 * special.jvp(ni, k1 * a) / rho1]])
-        rhs = np.array([-J[i], -k * Jp[i] / rho0])
-        t[i], c[i] = np.linalg.solve(m, rhs)
-    return n, t, c
 
 
 @pytest.mark.parametrize("kind", K_KINDS)

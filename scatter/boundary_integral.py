@@ -1,0 +1,356 @@
+"""The T-matrix of a smooth shape in the cylindrical-wave basis, by a Nystrom boundary integral.
+
+A scatterer bounded by a :class:`scatter.shapes.Curve` ``Gamma`` (outward normal ``nu``) excited by
+the regular wave ``V_m = J_m(k r) e^{i m theta}`` radiates ``sum_n T_nm H_n(k r) e^{i n theta}``
+outside its circumscribed circle (the convention of :mod:`scatter.tmatrix`, where the circle's T is
+diagonal). With ``Phi(x, y) = (i/4) H_0(k |x - y|)`` and the layer operators on ``Gamma``
+
+    S phi = int Phi phi ds,   K phi = int d Phi / d nu(y) phi ds,   K' phi = int d Phi / d nu(x) phi ds,
+    T phi = d/dnu(x) int d Phi / d nu(y) phi ds = d/ds S (d phi / ds) + k^2 nu . S (nu phi)  (Maue),
+
+(Colton & Kress, *Inverse Acoustic and Electromagnetic Scattering Theory*, 4th ed. 2019, sections
+3.1 and 3.6; jump relations ``(D phi)_+ = (K + 1/2) phi``, ``(d S psi / d nu)_+ = (K' - 1/2) psi``):
+
+- **soft** (``u = 0``): ``u_sc = (D - i eta S) sigma`` with ``(1/2 + K - i eta S) sigma = -u_inc``,
+  ``eta = k`` (the combined-field equation, Colton & Kress Theorem 3.11; no interior resonance);
+- **rigid** (``du/dnu = 0``): ``u_sc = (S + i eta D) sigma`` with ``(K' - 1/2 + i eta T) sigma =
+  -du_inc/dnu``, ``eta = 1/k`` (Burton & Miller 1971; the hypersingular ``T`` by Maue's formula with
+  trigonometric differentiation, Kress 1995, *J. Comput. Appl. Math.* 61, 345);
+- **penetrable** (``u = v`` and ``(1/rho0) du/dnu = (1/rho1) dv/dnu``): the direct Green
+  representations outside (``k0, rho0``) and inside (``k1, rho1``) in the unknowns ``phi = u`` and
+  ``psi = (1/rho0) du/dnu`` on ``Gamma``, combined as Mueller's second-kind system (Kress & Roach
+  1978, *J. Math. Phys.* 19, 1433), whose hypersingular parts cancel in ``T0 - T1``:
+
+      [(rho0 + rho1)/2 - rho1 K0 + rho0 K1] phi + rho0 rho1 (S0 - S1) psi = rho1 u_inc
+      [(rho0 + rho1)/2 + rho0 K0' - rho1 K1'] psi - (T0 - T1) phi = du_inc/dnu,
+
+  and ``u_sc = D0 phi - rho0 S0 psi`` outside.
+
+Every operator is discretized by Kress's Nystrom method on ``2n`` equispaced parameters
+``t_j = pi j / n``: a kernel ``M(t, tau) = M1 ln(4 sin^2((t - tau)/2)) + M2`` with smooth ``M1, M2``
+is integrated by the weights ``R_j(t) = -(2 pi / n) sum_{m=1}^{n-1} cos(m (t - t_j)) / m - (pi / n^2)
+cos(n (t - t_j))`` for the logarithmic part and the trapezoidal rule for ``M2`` (Colton & Kress, eqs.
+3.109-3.113); the convergence is exponential for analytic curves. The outgoing coefficients follow
+from Graf's addition theorem ``Phi(x, y) = (i/4) sum_n H_n(k r_x) e^{i n theta_x} J_n(k r_y)
+e^{-i n theta_y}`` (``r_x > r_y``) under the trapezoidal rule.
+
+A rotation by ``alpha`` is exact: ``T_nm(alpha) = e^{i (n - m) alpha} T_nm(0)`` (:func:`rotated`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from scipy import special
+
+from .bessel import regular_waves_and_normal
+from .shapes import Curve
+from .truncation import size_order
+
+__all__ = [
+    "ShapeTMatrix",
+    "shape_t_matrix",
+    "rotated",
+    "layer_operators",
+    "LayerOperators",
+    "DEFAULT_SHAPE_TOL",
+    "MAX_NODES",
+    "MAX_SHAPE_ORDER",
+]
+
+#: Relative change of the T-matrix between two node counts under which it counts as converged.
+DEFAULT_SHAPE_TOL = 1e-10
+#: The most nodes ``2n`` the automatic choice takes before it refuses a shape as unresolved.
+MAX_NODES = 2048
+_EULER = 0.57721566490153286061
+
+
+@dataclass(frozen=True, eq=False)
+class LayerOperators:
+    """The Nystrom matrices (2n, 2n) of the layer operators of one curve at one wavenumber,
+    acting on values at the nodes (standard normalization, no factor 2)."""
+
+    k: float
+    single: np.ndarray  #: S
+    double: np.ndarray  #: K
+    adjoint_double: np.ndarray  #: K'
+    hypersingular: np.ndarray  #: T (Maue's formula)
+
+
+@dataclass(frozen=True, eq=False)
+class _Nodes:
+    t: np.ndarray  # (2n,)
+    x: np.ndarray  # (2n, 2)
+    dx: np.ndarray
+    ddx: np.ndarray
+    speed: np.ndarray  # |x'|
+    normal: np.ndarray  # unit outward normal (2n, 2)
+    log_weights: np.ndarray  # R_{|i - j|} (2n, 2n)
+    diff_matrix: np.ndarray  # trigonometric differentiation d/dt (2n, 2n)
+
+    @property
+    def n(self) -> int:
+        return self.t.size // 2
+
+
+def _nodes(curve: Curve, n: int) -> _Nodes:
+    t = np.pi * np.arange(2 * n) / n
+    x, dx, ddx = curve.frame(t)
+    speed = np.linalg.norm(dx, axis=1)
+    normal = np.stack([dx[:, 1], -dx[:, 0]], -1) / speed[:, None]
+    d = np.arange(2 * n)
+    m = np.arange(1, n)
+    r = -(2 * np.pi / n) * (np.cos(np.outer(d * np.pi / n, m)) / m).sum(axis=1) - (np.pi / n**2) * np.cos(d * np.pi)
+    idx = np.abs(d[:, None] - d[None, :])
+    # trigonometric differentiation on an even number of points (the Nyquist mode differentiated to 0)
+    h = np.pi / n
+    with np.errstate(divide="ignore"):
+        dm = 0.5 * (-1.0) ** (d[:, None] - d[None, :]) / np.tan((d[:, None] - d[None, :]) * h / 2)
+    np.fill_diagonal(dm, 0.0)
+    return _Nodes(t, x, dx, ddx, speed, normal, r[idx], dm)
+
+
+def layer_operators(curve: Curve, k: float, n: int) -> LayerOperators:
+    """S, K, K' and T of ``curve`` at wavenumber ``k`` (rad/m) on ``2n`` nodes (module docstring)."""
+    return _operators(_nodes(curve, n), k, ("single", "double", "adjoint_double", "hypersingular"))
+
+
+def _symmetric(values: np.ndarray, size: int, diagonal: float) -> np.ndarray:
+    out = np.empty((size, size))
+    iu = np.triu_indices(size, 1)
+    out[iu] = values
+    out[iu[1], iu[0]] = values
+    np.fill_diagonal(out, diagonal)
+    return out
+
+
+def _operators(nd: _Nodes, k: float, which) -> LayerOperators:
+    """The layer operators named in ``which`` (the others None) at the real wavenumber ``k``.
+
+    The kernels depend on ``|x_i - x_j|`` only through ``J0, Y0, J1, Y1`` (Cephes, real argument),
+    evaluated once on the upper triangle of the symmetric distance matrix.
+    """
+    n2 = nd.t.size
+    w = np.pi / (n2 // 2)
+    diff = nd.x[:, None, :] - nd.x[None, :, :]  # x_i - x_j
+    iu = np.triu_indices(n2, 1)
+    kr_u = k * np.linalg.norm(diff[iu], axis=-1)
+    eye = np.eye(n2, dtype=bool)
+    rs = _symmetric(kr_u / k, n2, 1.0)
+    j0 = _symmetric(special.j0(kr_u), n2, 1.0)
+    h0 = j0 + 1j * _symmetric(special.y0(kr_u), n2, 0.0)
+    # J1(kr)/r and H1(kr)/r, whose products with the O(r^2) dipole factors vanish on the diagonal
+    j1r = _symmetric(special.j1(kr_u), n2, 0.0) / rs
+    h1r = j1r + 1j * _symmetric(special.y1(kr_u), n2, 0.0) / rs
+    logsin = np.log(np.where(eye, 1.0, 4 * np.sin((nd.t[:, None] - nd.t[None, :]) / 2) ** 2))
+    diag_log = 0.5j - _EULER / np.pi - np.log(k * nd.speed / 2) / np.pi  # the M2 limit per unit g
+
+    def single(g):
+        """Kress's (i/2) H0 kernel times the smooth factor g (2n, 2n)."""
+        m1 = -j0 * g / (2 * np.pi)
+        m2 = 0.5j * h0 * g - m1 * logsin
+        m2[eye] = diag_log * np.diag(g)
+        return 0.5 * (nd.log_weights * m1 + w * m2)
+
+    curv = np.einsum("ij,ij->i", nd.normal * nd.speed[:, None], nd.ddx) / (2 * np.pi * nd.speed**2)
+
+    def dipole(h):
+        """Kress's (ik/2) H1(kr)/r kernel times h (2n, 2n), h = O(|t - tau|^2) on the diagonal."""
+        l1 = -k * j1r * h / (2 * np.pi)
+        l2 = 0.5j * k * h1r * h - l1 * logsin
+        l2[eye] = curv
+        return 0.5 * (nd.log_weights * l1 + w * l2)
+
+    sj = nd.speed[None, :]
+    out = dict.fromkeys(("single", "double", "adjoint_double", "hypersingular"))
+    if "single" in which:
+        out["single"] = single(np.broadcast_to(sj, rs.shape))
+    if "double" in which:
+        out["double"] = dipole(np.einsum("jd,ijd->ij", nd.normal, diff) * sj)
+    if "adjoint_double" in which:
+        out["adjoint_double"] = dipole(-np.einsum("id,ijd->ij", nd.normal, diff) * sj)
+    if "hypersingular" in which:
+        s_plain = single(np.ones(rs.shape))
+        s_nn = single((nd.normal @ nd.normal.T) * sj)
+        out["hypersingular"] = (nd.diff_matrix @ s_plain @ nd.diff_matrix) / nd.speed[:, None] + k**2 * s_nn
+    return LayerOperators(k, **out)
+
+
+@dataclass(frozen=True, eq=False)
+class ShapeTMatrix:
+    """The T-matrix of one shape about its reference point, unrotated.
+
+    Attributes:
+        t: (2N + 1, 2N + 1) complex, ``T_nm`` for orders ``n, m = -N..N`` (row: scattered order).
+        order: N; nodes: the ``2n`` boundary nodes it converged at; error: the relative change
+            from the previous node count (the convergence check).
+        curve, kind, k: the shape, its boundary condition and the background wavenumber (rad/m).
+    """
+
+    t: np.ndarray
+    order: int
+    nodes: int
+    error: float
+    curve: Curve
+    kind: str
+    k: float
+
+
+def rotated(t: np.ndarray, angle: float) -> np.ndarray:
+    """``T_nm e^{i (n - m) angle}``: the T-matrix (2N + 1, 2N + 1) of the shape rotated by ``angle`` rad
+    counterclockwise about its reference point (exact)."""
+    n = (t.shape[0] - 1) // 2
+    q = np.arange(-n, n + 1)
+    return t * np.exp(1j * (q[:, None] - q[None, :]) * angle)
+
+
+def _solve_columns(curve: Curve, kind: str, k: float, order: int, n: int, interior) -> np.ndarray:
+    nd = _nodes(curve, n)
+    ords = np.arange(-order, order + 1)
+    v, dv = regular_waves_and_normal(nd.x, nd.normal, k, order)  # (2n, 2N+1): V_m, dV_m/dnu
+    # W_n = J_n e^{-i n theta} = (-1)^n V_{-n}: the regular factor of Graf's theorem
+    sign = (-1.0) ** np.abs(ords)
+    wv, wdv = (v[:, ::-1] * sign).T, (dv[:, ::-1] * sign).T  # (2N+1, 2n)
+    ds = (np.pi / n) * nd.speed
+    eye = np.eye(2 * n)
+    if kind == "soft":
+        op = _operators(nd, k, ("single", "double"))
+        eta = k
+        sigma = np.linalg.solve(0.5 * eye + op.double - 1j * eta * op.single, -v)
+        return 0.25j * ((wdv - 1j * eta * wv) * ds) @ sigma
+    if kind == "rigid":
+        op = _operators(nd, k, ("adjoint_double", "hypersingular"))
+        eta = 1.0 / k
+        sigma = np.linalg.solve(op.adjoint_double - 0.5 * eye + 1j * eta * op.hypersingular, -dv)
+        return 0.25j * ((wv + 1j * eta * wdv) * ds) @ sigma
+    k1, rho0, rho1 = interior
+    everything = ("single", "double", "adjoint_double", "hypersingular")
+    op, op1 = _operators(nd, k, everything), _operators(nd, k1, everything)
+    mean = 0.5 * (rho0 + rho1)
+    a = np.block(
+        [
+            [mean * eye - rho1 * op.double + rho0 * op1.double, rho0 * rho1 * (op.single - op1.single)],
+            [
+                -(op.hypersingular - op1.hypersingular),
+                mean * eye + rho0 * op.adjoint_double - rho1 * op1.adjoint_double,
+            ],
+        ]
+    )
+    sol = np.linalg.solve(a, np.concatenate([rho1 * v, dv]))
+    phi, psi = sol[: 2 * n], sol[2 * n :]
+    return 0.25j * ((wdv * ds) @ phi - rho0 * (wv * ds) @ psi)
+
+
+def _relative_change(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-300))
+
+
+def shape_t_matrix(
+    curve: Curve,
+    kind: str,
+    k: float,
+    *,
+    interior: tuple[float, float, float] | None = None,
+    order: int | None = None,
+    nodes: int | None = None,
+    tol: float = DEFAULT_SHAPE_TOL,
+    max_nodes: int = MAX_NODES,
+) -> ShapeTMatrix:
+    """The T-matrix of ``curve`` with boundary condition ``kind`` at the background wavenumber ``k``.
+
+    Args:
+        curve: the boundary, in the shape's own frame (m).
+        kind: ``"soft"``, ``"rigid"`` or ``"penetrable"``.
+        k: background wavenumber in rad/m.
+        interior: ``(k1, rho0, rho1)`` for a penetrable shape: interior wavenumber (rad/m), background
+            and interior densities (kg/m^3).
+        order: the truncation N (default: the smallest past which every entry ``T_nm`` with ``|n|`` or
+            ``|m|`` above it is below ``tol`` of the largest, searched upwards from the circle's size
+            rule :func:`scatter.truncation.size_order` on the circumradius ``k * curve.reach``).
+        nodes: ``2n`` boundary nodes (even; default: doubled from ``max(64, 4 N + 8)`` by 3/2 until the
+            T-matrix changes by less than ``tol`` relative to its largest entry, at most ``max_nodes``).
+        tol: the tolerance of the automatic order and node count.
+        max_nodes: the most nodes the automatic choice takes (default :data:`MAX_NODES`).
+
+    Raises:
+        ValueError: for an unknown kind, a penetrable shape without ``interior``, or a shape not
+            resolved within ``max_nodes`` nodes (named, with the change reached), or whose entries
+            have not decayed to ``tol`` by order :data:`MAX_SHAPE_ORDER`.
+    """
+    if interior is not None:
+        interior = tuple(float(v) for v in interior)
+    return _cached(curve, kind, float(k), interior, order, nodes, float(tol), int(max_nodes))
+
+
+@lru_cache(maxsize=256)
+def _cached(curve, kind, k, interior, order, nodes, tol, max_nodes) -> ShapeTMatrix:
+    if kind not in ("soft", "rigid", "penetrable"):
+        raise ValueError(f"unknown shape kind {kind!r}; valid kinds are ['penetrable', 'rigid', 'soft']")
+    if kind == "penetrable" and interior is None:
+        raise ValueError("a penetrable shape needs interior=(k1, rho0, rho1): its wavenumber (rad/m) and densities")
+    if not (k > 0 and math.isfinite(k)):
+        raise ValueError(f"the wavenumber k must be positive and finite (rad/m); got {k!r}")
+    if order is not None:
+        return _converged(curve, kind, k, int(order), nodes, tol, interior, max_nodes)
+    # the smallest order past which every entry with |n| or |m| above it is below tol of the largest
+    trial = int(size_order(np.array([k * curve.reach]))[0])
+    while True:
+        full = _converged(curve, kind, k, trial + _ORDER_STEP, nodes, tol, interior, max_nodes)
+        mag = np.abs(full.t)
+        q = np.abs(np.arange(-full.order, full.order + 1))
+        edge = np.maximum(q[:, None], q[None, :])
+        tail = np.array([mag[edge > m].max() for m in range(full.order)])
+        enough = np.flatnonzero(tail < tol * mag.max())
+        if enough.size:
+            n_keep = int(enough[0])
+            cut = full.order - n_keep
+            return ShapeTMatrix(
+                full.t[cut : full.t.shape[0] - cut, cut : full.t.shape[0] - cut],
+                n_keep,
+                full.nodes,
+                full.error,
+                curve,
+                kind,
+                k,
+            )
+        if trial + _ORDER_STEP >= MAX_SHAPE_ORDER:
+            raise ValueError(
+                f"{curve!r} ({kind}): the T-matrix entries of order {full.order} are still {tail[-1] / mag.max():.2g} of "
+                f"the largest (tol {tol:g}); k times the circumradius ({k * curve.reach:.3g}) is beyond what order "
+                f"{MAX_SHAPE_ORDER} resolves: lower the frequency or the size, or pass order= explicitly"
+            )
+        trial += _ORDER_STEP
+
+
+#: Orders added per step of the automatic truncation, and its cap.
+_ORDER_STEP = 6
+MAX_SHAPE_ORDER = 80
+
+
+def _converged(curve, kind, k, n_order, nodes, tol, interior, max_nodes) -> ShapeTMatrix:
+    """The T-matrix at order ``n_order``, on ``nodes`` or on node counts grown by about 3/2 until two
+    successive ones agree to ``tol``."""
+    if nodes is not None:
+        if nodes % 2 or nodes < 16:
+            raise ValueError(f"nodes must be an even count of at least 16 boundary points; got {nodes}")
+        t = _solve_columns(curve, kind, k, n_order, nodes // 2, interior)
+        return ShapeTMatrix(t, n_order, nodes, math.nan, curve, kind, k)
+    n = max(32, 2 * n_order + 4)
+    prev = _solve_columns(curve, kind, k, n_order, n, interior)
+    err = math.inf
+    while True:
+        n_next = 2 * ((3 * n) // 4) + 2 if n >= 64 else 2 * n  # grow by about 3/2, kept integral
+        if 2 * n_next > max_nodes:
+            raise ValueError(
+                f"{curve!r} ({kind}, k a = {k * curve.reach:.3g}) is not resolved by {2 * n} boundary nodes: the "
+                f"T-matrix still changed by {err:.2g} relative (tol {tol:g}); the curve has features finer than "
+                f"the node spacing (a narrow slit or a sharp end): widen them, or pass nodes= and tol= explicitly"
+            )
+        cur = _solve_columns(curve, kind, k, n_order, n_next, interior)
+        err = _relative_change(cur, prev)
+        if err < tol:
+            return ShapeTMatrix(cur, n_order, 2 * n_next, err, curve, kind, k)
+        prev, n = cur, n_next

@@ -1,0 +1,225 @@
+"""Shapes beyond circles: the curves, their boundary-integral T-matrices against closed forms, an
+independent method (the method of fundamental solutions), symmetry and conservation laws."""
+
+import math
+
+import numpy as np
+import pytest
+from helpers import closed_form_t
+from scipy import special
+
+from scatter.boundary_integral import layer_operators, rotated, shape_t_matrix
+from scatter.shapes import CircleCurve, CShape, Ellipse, FourierCurve, Kite, Star, Superellipse
+
+RHO0, C0 = 1000.0, 1531.0
+C1, RHO1 = 1032.0, 1000.0  # the scenario's cylinder material
+
+
+def _interior(k, c1=C1, rho1=RHO1):
+    return (k * C0 / c1, RHO0, rho1)
+
+
+def _rel(a, b):
+    return np.abs(a - b).max() / np.abs(b).max()
+
+
+# ---------------------------------------------------------------------------------------- analytic
+
+
+@pytest.mark.parametrize("m", [0, 1, 4, 9])
+def test_layer_operators_on_a_circle_have_the_closed_form_eigenvalues(m):
+    """On a circle of radius a, e^{i m t} is an eigenfunction of every layer operator:
+    S -> (i pi a / 2) J_m H_m, K = K' -> (i pi k a / 4)(J_m H_m)', T -> (i pi k^2 a / 2) J_m' H_m'
+    (Graf's theorem integrated over the circle)."""
+    a, k, n = 0.8, 4.1, 48
+    op = layer_operators(CircleCurve(a), k, n)
+    t = np.pi * np.arange(2 * n) / n
+    f = np.exp(1j * m * t)
+    z = k * a
+    j, jp, h, hp = special.jv(m, z), special.jvp(m, z), special.hankel1(m, z), special.h1vp(m, z)
+    expected = {
+        "single": 0.5j * np.pi * a * j * h,
+        "double": 0.25j * np.pi * z * (j * hp + jp * h),
+        "adjoint_double": 0.25j * np.pi * z * (j * hp + jp * h),
+        "hypersingular": 0.5j * np.pi * k * z * jp * hp,
+    }
+    for name, value in expected.items():
+        got = getattr(op, name) @ f
+        assert np.abs(got - value * f).max() < 1e-12 * abs(value), name
+
+
+# ka: generic, and the interior Dirichlet (j_01, j_11) and Neumann (j'_11) eigenvalues at which a
+# single-layer or double-layer equation alone would fail (the combined fields must not)
+RESONANT_KA = [1.0, 2.404825557695773, 3.831705970207512, 1.841183781340659, 7.3]
+
+
+@pytest.mark.parametrize("kind", ["soft", "rigid", "penetrable"])
+@pytest.mark.parametrize("ka", RESONANT_KA)
+def test_a_circle_as_a_generic_curve_reproduces_the_analytic_t_matrix(kind, ka):
+    a = 0.7
+    k = ka / a
+    interior = _interior(k) if kind == "penetrable" else None
+    tm = shape_t_matrix(CircleCurve(a), kind, k, interior=interior)
+    n, t, _ = closed_form_t(kind, k, a, interior and interior[0], RHO0, RHO1, nmax=tm.order)
+    assert _rel(tm.t, np.diag(t)) < 1e-10
+
+
+def test_a_circle_given_by_dense_points_reproduces_the_analytic_t_matrix():
+    """A user curve (the trigonometric interpolant of samples, started off the x axis) is as good."""
+    a, k = 1.2, 3.0
+    t = np.linspace(0, 2 * np.pi, 64, endpoint=False) + 0.3
+    curve = FourierCurve.from_points(a * np.stack([np.cos(t), np.sin(t)], -1))
+    tm = shape_t_matrix(curve, "rigid", k)
+    _, tn, _ = closed_form_t("rigid", k, a, nmax=tm.order)
+    assert _rel(tm.t, np.diag(tn)) < 1e-10
+
+
+# -------------------------------------------------------------------------------------- properties
+
+SHAPES = [
+    Ellipse(1.0, 0.4),
+    Superellipse(0.9, 0.6, 6),
+    Star(0.8, 0.25, 5),
+    Kite(0.6),
+    CShape(1.0, 0.3, 0.8 * math.pi),
+]
+KINDS = ["soft", "rigid", "penetrable"]
+
+
+def _tm(curve, kind, k=4.1):
+    return shape_t_matrix(curve, kind, k, interior=_interior(k) if kind == "penetrable" else None)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("curve", SHAPES, ids=lambda c: c.name)
+def test_lossless_shapes_conserve_energy_and_are_reciprocal(curve, kind):
+    """S = I + 2T is unitary for a lossless scatterer (optical theorem); reciprocity gives
+    T_nm = (-1)^(n + m) T_{-m,-n} (Martin, *Multiple Scattering*, 2006, section 5.10)."""
+    tm = _tm(curve, kind)
+    s = np.eye(tm.t.shape[0]) + 2 * tm.t
+    assert np.abs(s.conj().T @ s - np.eye(s.shape[0])).max() < 1e-10
+    q = np.arange(-tm.order, tm.order + 1)
+    assert _rel(tm.t, (-1.0) ** (q[:, None] + q[None, :]) * tm.t[::-1, ::-1].T) < 1e-10
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_an_ellipse_rotated_a_quarter_turn_is_the_ellipse_with_swapped_axes(kind):
+    """Rotation by phases is exact: T(Ellipse(a, b)) rotated by pi/2 equals T(Ellipse(b, a))."""
+    wide, tall = _tm(Ellipse(1.0, 0.45), kind), _tm(Ellipse(0.45, 1.0), kind)
+    assert _rel(rotated(wide.t, np.pi / 2), tall.t) < 1e-10
+
+
+def test_symmetries_of_a_star_and_an_ellipse_show_in_their_t_matrices():
+    """An n-fold symmetric star couples only orders with n - m divisible by n; a shape symmetric
+    about the x axis has T_{-n,-m} = T_nm."""
+    star = _tm(Star(0.8, 0.25, 5), "rigid")
+    q = np.arange(-star.order, star.order + 1)
+    off = (q[:, None] - q[None, :]) % 5 != 0
+    assert np.abs(star.t[off]).max() < 1e-12 * np.abs(star.t).max()
+    ell = _tm(Ellipse(1.0, 0.4), "soft")
+    assert _rel(ell.t[::-1, ::-1], ell.t) < 1e-12
+
+
+# ------------------------------------------------------------------------------------- convergence
+
+
+def test_an_ellipse_converges_exponentially_in_the_number_of_nodes():
+    """Kress's quadrature converges exponentially for an analytic boundary: the error against a
+    finely resolved reference falls by a decade every few nodes, to round-off by 64 nodes."""
+    curve, k = Ellipse(1.0, 0.5), 4.1
+    ref = shape_t_matrix(curve, "rigid", k, order=14, nodes=256).t
+    nodes = [16, 20, 24, 28, 32]  # before the error reaches round-off (about 36 nodes here)
+    err = [_rel(shape_t_matrix(curve, "rigid", k, order=14, nodes=n).t, ref) for n in nodes]
+    assert all(e2 < e1 / 10 for e1, e2 in zip(err, err[1:]))
+    slope = np.polyfit(nodes, np.log10(err), 1)[0]
+    assert slope < -0.3  # log10 error falls linearly in the node count (measured: -0.51): exponential
+    assert _rel(shape_t_matrix(curve, "rigid", k, order=14, nodes=64).t, ref) < 1e-13
+
+
+# ------------------------------------------------------------------------------------ cross-method
+
+
+def _mfs_far_field(curve, kind, k, alpha, angles, m=120, shrink=0.75):
+    """The far field of a plane wave at ``alpha`` scattered by ``curve``, by the method of
+    fundamental solutions: sources on the curve shrunk towards its centre, boundary condition fitted
+    by least squares at 4 m points (Fairweather & Karageorghis 1998). Far-field pattern
+    ``f(theta) = sum_j c_j (i/4) e^{-i k theta_hat . y_j}`` (the common factor ``sqrt(2/(pi k)) e^{-i pi/4}``
+    dropped)."""
+    s = np.linspace(0, 2 * np.pi, m, endpoint=False)
+    y = shrink * curve.points(s)
+    t = np.linspace(0, 2 * np.pi, 4 * m, endpoint=False)
+    x, dx, _ = curve.frame(t)
+    nu = np.stack([dx[:, 1], -dx[:, 0]], -1) / np.linalg.norm(dx, axis=1)[:, None]
+    d = np.array([np.cos(alpha), np.sin(alpha)])
+    diff = x[:, None, :] - y[None, :, :]
+    r = np.linalg.norm(diff, axis=-1)
+    if kind == "soft":
+        a = 0.25j * special.hankel1(0, k * r)
+        b = -np.exp(1j * k * x @ d)
+    else:
+        a = -0.25j * k * special.hankel1(1, k * r) * np.einsum("id,ijd->ij", nu, diff) / r
+        b = -1j * k * (nu @ d) * np.exp(1j * k * x @ d)
+    c = np.linalg.lstsq(a, b, rcond=None)[0]
+    th = np.stack([np.cos(angles), np.sin(angles)], -1)
+    return (0.25j * np.exp(-1j * k * th @ y.T)) @ c
+
+
+@pytest.mark.parametrize("kind", ["soft", "rigid"])
+def test_the_far_field_of_an_ellipse_agrees_with_the_method_of_fundamental_solutions(kind):
+    """Two independent discretizations (the Nystrom T-matrix, and point sources fitted inside the
+    ellipse) agree on the far-field pattern to 1e-8 relative."""
+    curve, k, alpha = Ellipse(1.0, 0.6), 4.1, 0.3
+    tm = shape_t_matrix(curve, kind, k)
+    q = np.arange(-tm.order, tm.order + 1)
+    a = 1j**q * np.exp(-1j * q * alpha)  # e^{i k d . x} = sum_m i^m e^{-i m alpha} J_m e^{i m theta}
+    b = tm.t @ a
+    angles = np.linspace(0, 2 * np.pi, 37)
+    # H_n(kr) e^{i n theta} ~ sqrt(2/(pi k r)) e^{i(kr - pi/4)} (-i)^n e^{i n theta}
+    f_t = ((-1j) ** q * b) @ np.exp(1j * np.outer(q, angles))
+    f_mfs = _mfs_far_field(curve, kind, k, alpha, angles)
+    assert _rel(f_t, f_mfs) < 1e-8
+
+
+# ----------------------------------------------------------------------------------------- speed
+
+
+def test_the_automatic_choice_reports_its_convergence():
+    tm = _tm(Star(0.8, 0.25, 5), "soft")
+    assert tm.error < 1e-10 and tm.nodes % 2 == 0
+    assert tm.order >= math.ceil(4.1 * 0.8 * 1.25)  # past k times the circumradius
+
+
+# ---------------------------------------------------------------------------------------- bad input
+
+
+def test_bad_curves_are_refused_in_physics_words():
+    with pytest.raises(ValueError, match="intersects itself"):
+        FourierCurve.from_function(lambda t: np.stack([np.cos(t), np.sin(2 * t) / 2], -1))
+    with pytest.raises(ValueError, match="not closed"):
+        FourierCurve.from_function(lambda t: np.stack([t, np.sin(t)], -1))
+    with pytest.raises(ValueError, match="do not resolve"):
+        square = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], float)
+        FourierCurve.from_points(np.repeat(square, 8, axis=0))
+    with pytest.raises(ValueError, match="even integer"):
+        Superellipse(1.0, 1.0, 3)
+    with pytest.raises(ValueError, match=r"\[0, 1\)"):
+        Star(1.0, 1.2, 4)
+    with pytest.raises(ValueError, match="closes the slit"):
+        CShape(1.0, 0.3, math.pi)
+    with pytest.raises(ValueError, match="cavity"):
+        CShape(1.0, 2.5)
+    with pytest.raises(ValueError, match="positive"):
+        Ellipse(1.0, -0.5)
+
+
+def test_bad_t_matrix_requests_are_refused():
+    curve = Ellipse(1.0, 0.5)
+    with pytest.raises(ValueError, match="valid kinds"):
+        shape_t_matrix(curve, "elastic", 4.1)
+    with pytest.raises(ValueError, match="interior"):
+        shape_t_matrix(curve, "penetrable", 4.1)
+    with pytest.raises(ValueError, match="even count"):
+        shape_t_matrix(curve, "soft", 4.1, order=8, nodes=33)
+    # a thin ring's rounded ends are much finer than a coarse node budget resolves
+    with pytest.raises(ValueError, match="not resolved by"):
+        shape_t_matrix(CShape(1.0, 0.02, 0.9 * math.pi), "rigid", 4.1, max_nodes=200)
