@@ -1,4 +1,4 @@
-"""scatter: 2D acoustic scattering by circular cylinders.
+"""scatter: 2D acoustic scattering by circular cylinders and smooth shapes.
 
 Conventions (SI units throughout): time dependence ``exp(-i w t)``, outgoing waves ``H_n^(1)``,
 ``k = w / c0``; a unit line source solves ``(Lap + k^2) P = -delta(x - xs)``, i.e.
@@ -11,6 +11,7 @@ from .energy import region_energy
 from .gradients import tscs_and_gradient, tscs_gradient
 from .medium import Medium
 from .region import Rectangle
+from .shapes import Shapes
 from .solution import Solution
 from .solvers import SOLVERS, solve
 from .sources import LineSource, PlaneWave, Source
@@ -19,6 +20,7 @@ from .spectrum import sweep, tscs_spectrum
 __all__ = [
     "Medium",
     "Cylinders",
+    "Shapes",
     "KINDS",
     "LineSource",
     "PlaneWave",

@@ -32,6 +32,16 @@ def positive_scalar(name: str, value, unit: str) -> float:
     return float(arr)
 
 
+def centers_array(value) -> np.ndarray:
+    """Scatterer centres as a finite (M, 2) float array, M >= 1 (a single (2,) centre is accepted)."""
+    centers = finite_array("centers", value, "of shape (M, 2) in m")
+    if centers.ndim == 1 and centers.shape == (2,):
+        centers = centers[None, :]
+    if centers.ndim != 2 or centers.shape[1] != 2 or centers.shape[0] == 0:
+        raise ValueError(f"centers must have shape (M, 2) with M >= 1, in m; got shape {centers.shape}")
+    return centers
+
+
 def frozen(arr: np.ndarray) -> np.ndarray:
     """Return a read-only view so frozen dataclasses stay frozen."""
     arr = np.array(arr)

@@ -1,6 +1,6 @@
 """The T-matrix of a smooth shape in the cylindrical-wave basis, by a Nystrom boundary integral.
 
-A scatterer bounded by a :class:`scatter.shapes.Curve` ``Gamma`` (outward normal ``nu``) excited by
+A scatterer bounded by a :class:`scatter.curves.Curve` ``Gamma`` (outward normal ``nu``) excited by
 the regular wave ``V_m = J_m(k r) e^{i m theta}`` radiates ``sum_n T_nm H_n(k r) e^{i n theta}``
 outside its circumscribed circle (the convention of :mod:`scatter.tmatrix`, where the circle's T is
 diagonal). With ``Phi(x, y) = (i/4) H_0(k |x - y|)`` and the layer operators on ``Gamma``
@@ -34,7 +34,7 @@ cos(n (t - t_j))`` for the logarithmic part and the trapezoidal rule for ``M2`` 
 from Graf's addition theorem ``Phi(x, y) = (i/4) sum_n H_n(k r_x) e^{i n theta_x} J_n(k r_y)
 e^{-i n theta_y}`` (``r_x > r_y``) under the trapezoidal rule.
 
-A rotation by ``alpha`` is exact: ``T_nm(alpha) = e^{i (n - m) alpha} T_nm(0)`` (:func:`rotated`).
+A rotation by ``alpha`` is exact: ``T_nm(alpha) = e^{-i (n - m) alpha} T_nm(0)`` (:func:`rotated`).
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ import numpy as np
 from scipy import special
 
 from .bessel import regular_waves_and_normal
-from .shapes import Curve
+from .curves import Curve
 from .truncation import size_order
 
 __all__ = [
@@ -200,11 +200,12 @@ class ShapeTMatrix:
 
 
 def rotated(t: np.ndarray, angle: float) -> np.ndarray:
-    """``T_nm e^{i (n - m) angle}``: the T-matrix (2N + 1, 2N + 1) of the shape rotated by ``angle`` rad
-    counterclockwise about its reference point (exact)."""
+    """``T_nm e^{-i (n - m) angle}``: the T-matrix (2N + 1, 2N + 1) of the shape rotated by ``angle`` rad
+    counterclockwise about its reference point (exact: in the rotated frame ``theta' = theta -
+    angle``, so ``V_m(x) = e^{i m angle} V_m(x')`` goes in and ``H_n(k r) e^{i n theta'}`` comes out)."""
     n = (t.shape[0] - 1) // 2
     q = np.arange(-n, n + 1)
-    return t * np.exp(1j * (q[:, None] - q[None, :]) * angle)
+    return t * np.exp(-1j * (q[:, None] - q[None, :]) * angle)
 
 
 def _solve_columns(curve: Curve, kind: str, k: float, order: int, n: int, interior) -> np.ndarray:
@@ -294,7 +295,17 @@ def _cached(curve, kind, k, interior, order, nodes, tol, max_nodes) -> ShapeTMat
     if not (k > 0 and math.isfinite(k)):
         raise ValueError(f"the wavenumber k must be positive and finite (rad/m); got {k!r}")
     if order is not None:
-        return _converged(curve, kind, k, int(order), nodes, tol, interior, max_nodes)
+        if nodes is not None:
+            return _converged(curve, kind, k, int(order), nodes, tol, interior, max_nodes)
+        # the entries do not depend on the truncation: one computed to a higher order serves
+        key = (curve, kind, k, interior, tol, max_nodes)
+        have = _HIGHEST.get(key)
+        if have is None or have.order < int(order):
+            have = _converged(curve, kind, k, int(order), nodes, tol, interior, max_nodes)
+            if len(_HIGHEST) >= 256:
+                _HIGHEST.pop(next(iter(_HIGHEST)))
+            _HIGHEST[key] = have
+        return _truncated(have, int(order))
     # the smallest order past which every entry with |n| or |m| above it is below tol of the largest
     trial = int(size_order(np.array([k * curve.reach]))[0])
     while True:
@@ -305,17 +316,7 @@ def _cached(curve, kind, k, interior, order, nodes, tol, max_nodes) -> ShapeTMat
         tail = np.array([mag[edge > m].max() for m in range(full.order)])
         enough = np.flatnonzero(tail < tol * mag.max())
         if enough.size:
-            n_keep = int(enough[0])
-            cut = full.order - n_keep
-            return ShapeTMatrix(
-                full.t[cut : full.t.shape[0] - cut, cut : full.t.shape[0] - cut],
-                n_keep,
-                full.nodes,
-                full.error,
-                curve,
-                kind,
-                k,
-            )
+            return _truncated(full, int(enough[0]))
         if trial + _ORDER_STEP >= MAX_SHAPE_ORDER:
             raise ValueError(
                 f"{curve!r} ({kind}): the T-matrix entries of order {full.order} are still {tail[-1] / mag.max():.2g} of "
@@ -323,6 +324,17 @@ def _cached(curve, kind, k, interior, order, nodes, tol, max_nodes) -> ShapeTMat
                 f"{MAX_SHAPE_ORDER} resolves: lower the frequency or the size, or pass order= explicitly"
             )
         trial += _ORDER_STEP
+
+
+#: The highest-order T-matrix computed per (curve, kind, k, interior, tol, max_nodes).
+_HIGHEST: dict = {}
+
+
+def _truncated(tm: ShapeTMatrix, order: int) -> ShapeTMatrix:
+    """The central block of orders ``-order..order`` of ``tm`` (``order <= tm.order``)."""
+    cut = tm.order - order
+    t = tm.t[cut : tm.t.shape[0] - cut, cut : tm.t.shape[0] - cut]
+    return ShapeTMatrix(t, order, tm.nodes, tm.error, tm.curve, tm.kind, tm.k)
 
 
 #: Orders added per step of the automatic truncation, and its cap.

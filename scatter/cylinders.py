@@ -7,7 +7,7 @@ from typing import Sequence, Union
 
 import numpy as np
 
-from ._checks import finite_array, frozen
+from ._checks import centers_array, finite_array, frozen
 
 __all__ = ["Cylinders", "KINDS"]
 
@@ -18,6 +18,42 @@ KINDS = ("penetrable", "rigid", "soft")
 
 #: Relative tolerance under which a point on a cylinder's surface counts as outside it.
 SURFACE_TOL = 1e-12
+
+
+def kinds_and_materials(kind, m: int, sound_speed, density, noun: str):
+    """The M kinds (a tuple) and the interior sound speeds and densities (M,) (NaN where not
+    penetrable) of M scatterers, validated: one owner for cylinders and shapes (``noun`` names them).
+
+    Raises:
+        ValueError: for a wrong count, an unknown kind, or a penetrable one without a positive material.
+    """
+    kinds = (kind,) * m if isinstance(kind, str) else tuple(kind)
+    if len(kinds) != m:
+        raise ValueError(f"kind must be one string or {m} of them (one per {noun}); got {len(kinds)}")
+    unknown = sorted({k for k in kinds if k not in KINDS}, key=str)
+    if unknown:
+        raise ValueError(f"unknown {noun} kind {unknown}; valid kinds are {list(KINDS)}")
+    pen = np.array([k == "penetrable" for k in kinds])
+    speeds = np.full(m, np.nan)
+    dens = np.full(m, np.nan)
+    if pen.any():
+        if sound_speed is None or density is None:
+            raise ValueError(
+                f"penetrable {noun}s need their interior sound_speed (m/s) and density (kg/m^3); {noun}s "
+                f"{np.flatnonzero(pen).tolist()} are penetrable. Pass e.g. sound_speed=1032.0, "
+                "density=1000.0 (the scenario material; control.scenarios.WORLD.cylinders(...) builds them)"
+            )
+        c1 = _per_cylinder("sound_speed", sound_speed, m, "m/s")
+        r1 = _per_cylinder("density", density, m, "kg/m^3")
+        for name, arr, unit in (("sound_speed", c1, "m/s"), ("density", r1, "kg/m^3")):
+            bad = np.flatnonzero(pen & (arr <= 0))
+            if bad.size:
+                raise ValueError(
+                    f"interior {name} of penetrable {noun}s must be positive; {noun}s {bad.tolist()} "
+                    f"have {arr[bad]} {unit}"
+                )
+        speeds[pen], dens[pen] = c1[pen], r1[pen]
+    return kinds, speeds, dens
 
 
 def _per_cylinder(name: str, value, m: int, unit: str) -> np.ndarray:
@@ -53,45 +89,14 @@ class Cylinders:
     density: Union[float, np.ndarray, None] = None
 
     def __post_init__(self) -> None:
-        centers = finite_array("centers", self.centers, "of shape (M, 2) in m")
-        if centers.ndim == 1 and centers.shape == (2,):
-            centers = centers[None, :]
-        if centers.ndim != 2 or centers.shape[1] != 2 or centers.shape[0] == 0:
-            raise ValueError(f"centers must have shape (M, 2) with M >= 1, in m; got shape {centers.shape}")
+        centers = centers_array(self.centers)
         m = centers.shape[0]
         radii = _per_cylinder("radii", self.radii, m, "m")
         if (radii <= 0).any():
             bad = np.flatnonzero(radii <= 0)
             raise ValueError(f"cylinder radii must be positive; cylinders {bad.tolist()} have radii {radii[bad]} m")
 
-        kinds = (self.kind,) * m if isinstance(self.kind, str) else tuple(self.kind)
-        if len(kinds) != m:
-            raise ValueError(f"kind must be one string or {m} of them (one per cylinder); got {len(kinds)}")
-        unknown = sorted({k for k in kinds if k not in KINDS}, key=str)
-        if unknown:
-            raise ValueError(f"unknown cylinder kind {unknown}; valid kinds are {list(KINDS)}")
-
-        pen = np.array([k == "penetrable" for k in kinds])
-        speeds = np.full(m, np.nan)
-        dens = np.full(m, np.nan)
-        if pen.any():
-            if self.sound_speed is None or self.density is None:
-                raise ValueError(
-                    "penetrable cylinders need their interior sound_speed (m/s) and density (kg/m^3); "
-                    f"cylinders {np.flatnonzero(pen).tolist()} are penetrable. Pass e.g. sound_speed=1032.0, "
-                    "density=1000.0 (the scenario material; control.scenarios.WORLD.cylinders(...) builds them)"
-                )
-            c1 = _per_cylinder("sound_speed", self.sound_speed, m, "m/s")
-            r1 = _per_cylinder("density", self.density, m, "kg/m^3")
-            for name, arr, unit in (("sound_speed", c1, "m/s"), ("density", r1, "kg/m^3")):
-                bad = np.flatnonzero(pen & (arr <= 0))
-                if bad.size:
-                    raise ValueError(
-                        f"interior {name} of penetrable cylinders must be positive; cylinders {bad.tolist()} "
-                        f"have {arr[bad]} {unit}"
-                    )
-            speeds[pen], dens[pen] = c1[pen], r1[pen]
-
+        kinds, speeds, dens = kinds_and_materials(self.kind, m, self.sound_speed, self.density, "cylinder")
         _check_no_overlap(centers, radii)
         object.__setattr__(self, "centers", frozen(centers))
         object.__setattr__(self, "radii", frozen(radii))

@@ -42,13 +42,28 @@ def _parameter_gradients(system: System, lam: np.ndarray) -> tuple[np.ndarray, n
     tm, k, nmax = system.tm, system.k, system.nmax
     d_radii = 2.0 * np.real(np.sum(lam.conj() * tm.dt_da * system.exciting, axis=1))
 
-    mu = lam.conj() * tm.t  # (M, width)
+    if tm.blocks is None:
+        mu = lam.conj() * tm.t  # (M, width)
+    else:  # mu_{jm} = sum_n conj(lam_{jn}) T_{j,nm}: lam^H T for full (shape) T-matrices
+        mu = np.einsum("jn,jnm->jm", lam.conj(), tm.blocks)
     da = system.source.coefficient_gradients(system.cylinders.centers, k, nmax)  # (M, width, 2)
     d_centers = 2.0 * np.real(np.einsum("jn,jnd->jd", mu, da))
 
     if len(system.cylinders) > 1:  # the translation term, the solver's own (stored waves, or a product on the fly)
         d_centers += 2.0 * np.real(system.translation_gradient(mu))
+    if tm.blocks is not None:  # shapes: the rotation angles in place of radii
+        return d_centers, _angle_gradients(system, lam)
     return d_centers, d_radii
+
+
+def _angle_gradients(system: System, lam: np.ndarray) -> np.ndarray:
+    """``2 Re[lam_j^H dT_j/dalpha_j e_j]`` (M,) for shapes rotated by ``alpha_j``: ``T_nm(alpha) =
+    e^{-i (n - m) alpha} T_nm(0)`` (:func:`scatter.boundary_integral.rotated`) gives ``dT_nm / dalpha
+    = i (m - n) T_nm`` exactly."""
+    nmax = system.nmax
+    q = np.arange(-nmax, nmax + 1)
+    dt = 1j * (q[None, :] - q[:, None]) * system.tm.blocks
+    return 2.0 * np.real(np.einsum("jn,jnm,jm->j", lam.conj(), dt, system.exciting))
 
 
 def _weights(points, weights) -> tuple[np.ndarray, np.ndarray]:
@@ -60,7 +75,8 @@ def _weights(points, weights) -> tuple[np.ndarray, np.ndarray]:
 
 
 def gradient_from_projections(system: System, g_ext: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Gradient ``(d_centers (M, 2), d_radii (M,))`` of a real objective ``J`` of the scattered field
+    """Gradient ``(d_centers (M, 2), d_radii (M,))`` (for shapes ``d_angles`` (M,) in place of the radii)
+    of a real objective ``J`` of the scattered field
     ``u``, given its projections ``g_{jn} = dJ/d conj(b_{jn})`` onto the outgoing waves of orders
     ``-(nmax+1)..nmax+1`` (M, 2 nmax + 3): e.g. ``sum_p w_p u(x_p) conj(h_n(x_p - c_j))`` for
     ``J = sum_p w_p |u(x_p)|^2``. One adjoint solve, plus the explicit dependence of ``h_n(x - c_j)``
@@ -74,8 +90,9 @@ def gradient_from_projections(system: System, g_ext: np.ndarray) -> tuple[np.nda
 
 
 def tscs_gradient(solution: Solution):
-    """``(sigma, d_dcenters (M, 2), d_dradii (M,))`` for a solved layout, reusing its factorization.
-    See :func:`tscs_and_gradient`."""
+    """``(sigma, d_dcenters (M, 2), d_dradii (M,))`` for a solved layout, reusing its factorization
+    (for :class:`scatter.Shapes`, ``d_dangles`` (M,) in m/rad in place of the radii). See
+    :func:`tscs_and_gradient`."""
     system: System = solution.system
     k = system.k
     # E[t, j, n] = phase[t, j] modal[t, n], never formed (O(Q M N) memory for thousands of cylinders)
@@ -100,6 +117,7 @@ def tscs_and_gradient(cylinders, source, frequency, medium, order=None, *, metho
     dense or GMRES by size) and its ``options`` (``order_tol``, GMRES's settings).
 
     Returns:
-        ``(sigma, d_dcenters (M, 2), d_dradii (M,))`` in m and m/m.
+        ``(sigma, d_dcenters (M, 2), d_dradii (M,))`` in m and m/m; for :class:`scatter.Shapes` the
+        third is ``d_dangles`` (M,), the derivative in each shape's rotation angle (m/rad).
     """
     return tscs_gradient(solve(cylinders, source, frequency, medium, order=order, method=method, **options))

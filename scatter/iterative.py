@@ -445,6 +445,13 @@ def iterative_solve(
     (:data:`PRODUCTS`; ``"auto"``: the FMM from :data:`FMM_MIN_CYLINDERS` cylinders, its accuracy
     ``rtol``), a progress bar of each GMRES solve's iterations if ``progress`` (None: from
     :data:`PROGRESS_MIN_CYLINDERS` cylinders, where a solve takes tens of seconds or more)."""
+    from .shapes import Shapes
+
+    if isinstance(cylinders, Shapes):
+        raise ValueError(
+            "shaped scatterers (scatter.Shapes, full T-matrices) are solved by the dense LU so far: pass "
+            "method='tmatrix' (GMRES with their block preconditioner is not implemented yet)"
+        )
     if not (np.isfinite(rtol) and 0 < rtol < 1):
         raise ValueError(f"the GMRES tolerance rtol must lie in (0, 1); got {rtol}")
     chosen = product == "auto"

@@ -165,14 +165,14 @@ def assemble_and_solve(
     _check_memory(m, 2 * int(orders.max()) + 1, int(np.sum(2 * orders + 1)))
     problem = prepare(cylinders, source, medium, frequency, k, orders)
     hq, kmat = translation_matrix(cylinders.centers, k, problem.nmax, problem.active.ravel())
-    scale, dt = problem.scale, problem.dt
+    scale = problem.scale
     kmat /= scale[None, :]  # K = S D^-1
-    amat = -dt[:, None] * kmat
+    amat = -problem.apply_dt(kmat)
     amat[np.diag_indices_from(amat)] += 1.0
     a_c = problem.incident.ravel()[problem.flat]
     assembled = time.perf_counter()
     lu = DenseLU(*sla.lu_factor(amat, overwrite_a=True, check_finite=False))
-    x = lu.solve(dt * a_c)
+    x = lu.solve(problem.apply_dt(a_c))
     e_c = a_c + kmat @ x
     return DenseSystem(
         problem=problem,

@@ -82,10 +82,17 @@ class Solution:
         """Incident pressure (P,) at points (P, 2) m (anywhere but on a line source)."""
         return self.source.field(points_array(points), self.wavenumber)
 
+    def _shapes_guard(self, pts: np.ndarray) -> None:
+        """Shapes: the expansions hold outside the circumscribed circles only (no interior fields yet)."""
+        if getattr(self.cylinders, "curves", None) is not None:
+            self.cylinders.require_outside(pts, "points where the fields of shaped scatterers are evaluated")
+
     def total(self, points) -> np.ndarray:
         """Total pressure (P,): incident plus scattered in the fluid, the interior field inside a
-        penetrable cylinder, and 0 inside rigid and soft ones (no acoustic field there)."""
+        penetrable cylinder, and 0 inside rigid and soft ones (no acoustic field there). For
+        :class:`scatter.Shapes`, points must lie outside every circumscribed circle."""
         pts = points_array(points)
+        self._shapes_guard(pts)
         inside = self.cylinders.containing(pts)
         out = np.zeros(len(pts), dtype=complex)
         fluid = inside < 0
@@ -112,6 +119,7 @@ class Solution:
         pts = points_array(points)
         if field == "incident":
             return self.source.gradient(pts, self.wavenumber)
+        self._shapes_guard(pts)
         inside = self.cylinders.containing(pts)
         if field == "scattered":
             self.cylinders.require_outside(pts, "points where the scattered field is evaluated")
@@ -135,6 +143,7 @@ class Solution:
         """Total particle velocity ``v = grad P / (i w rho)`` (P, 2) in m/s (Euler's equation),
         with the interior density inside penetrable cylinders."""
         pts = points_array(points)
+        self._shapes_guard(pts)
         rho = np.full(len(pts), self.medium.density)
         inside = self.cylinders.containing(pts)
         interior_rho = self.cylinders.density[inside[inside >= 0]]
@@ -152,6 +161,8 @@ class Solution:
         return self._interior(index, self._interior_points(index, points), gradient=True)
 
     def _interior_points(self, index: int, points) -> np.ndarray:
+        if getattr(self.cylinders, "curves", None) is not None:
+            raise ValueError("interior fields of shaped scatterers are not available yet (only of circular cylinders)")
         if self.cylinders.kind[index] != "penetrable":
             raise ValueError(
                 f"cylinder {index} is {self.cylinders.kind[index]}: only penetrable cylinders have an interior field"

@@ -11,6 +11,7 @@ from ._checks import positive_scalar
 from .cylinders import Cylinders
 from .medium import Medium
 from .multiple import assemble_and_solve
+from .shapes import Shapes
 from .solution import Solution
 from .system import System, check_problem
 from .truncation import (
@@ -37,6 +38,10 @@ def resolve_orders(
     or M ints. Given both an order and a tolerance, warns where the order is estimated to miss it
     (:func:`scatter.truncation.estimated_error`)."""
     m = len(cylinders)
+    if order is None and isinstance(cylinders, Shapes):
+        return _shape_orders(cylinders, source, k, check_tol(DEFAULT_TOL if order_tol is None else order_tol), medium)
+    if isinstance(cylinders, Shapes):
+        cylinders = cylinders.bounding()  # the estimates below read circles
     if order is None:
         return default_orders(
             cylinders, source, k, check_tol(DEFAULT_TOL if order_tol is None else order_tol), medium=medium
@@ -62,6 +67,54 @@ def resolve_orders(
     return np.array(arr)
 
 
+#: Relative size under which a shape's computed T-matrix entries are round-off.
+_ROUND_OFF = 1e-14
+
+
+def _shape_orders(shapes: Shapes, source, k: float, tol: float, medium: Medium) -> np.ndarray:
+    """Per-shape orders by the estimate of :mod:`scatter.truncation` on the circumscribed circles, with
+    each non-circular shape's own T-matrix profile ``max_m (|T_{+-n,m}|, |T_{m,+-n}|)`` (from
+    :func:`scatter.boundary_integral.shape_t_matrix`, zero past the orders computed, where the entries
+    fall super-exponentially) in place of the circle's ``|T_n|``, and the singularities of a
+    neighbour's field anywhere within its circumscribed circle (not at a circle's limit point)."""
+    from .boundary_integral import shape_t_matrix
+    from .tmatrix import t_matrix
+    from .truncation import MAX_ORDER, _log_estimates, _orders_from_estimates, neighbour_distance, singularity_distance
+
+    bounding = shapes.bounding()
+    width = MAX_ORDER + 2
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        profile = np.abs(t_matrix(bounding, medium, k, np.full(len(shapes), MAX_ORDER + 1)).t[:, MAX_ORDER + 1 :])
+    rho = singularity_distance(bounding, source)
+    if not shapes.circular.all():
+        rho = np.minimum(rho, neighbour_distance(bounding))
+    top = np.minimum(default_orders(bounding, source, k, tol, medium=medium) + 12, MAX_ORDER + 1)
+    while True:
+        for j, curve in enumerate(shapes.curves):
+            if shapes.circular[j]:
+                continue
+            interior = None
+            if shapes.kind[j] == "penetrable":
+                interior = (k * medium.sound_speed / shapes.sound_speed[j], medium.density, shapes.density[j])
+            tm = shape_t_matrix(curve, shapes.kind[j], k, interior=interior, order=int(top[j]), tol=tol)
+            mag = np.abs(tm.t)
+            n = tm.order
+            rows = np.maximum(mag.max(axis=1), mag.max(axis=0))  # orders -n..n
+            prof = np.zeros(width)
+            prof[: n + 1] = np.maximum(rows[n:], rows[n::-1])
+            # past round-off (the quadrature's floor) the entries are unresolved, and fall on
+            # super-exponentially: counted as zero
+            floor = np.flatnonzero(prof[: n + 1] < _ROUND_OFF * prof.max())
+            if floor.size:
+                prof[floor[0] :] = 0.0
+            profile[j] = prof
+        orders = _orders_from_estimates(bounding, tol, *_log_estimates(bounding, source, k, medium, profile, rho))
+        short = (~shapes.circular) & (orders > top - 4) & (top < MAX_ORDER + 1)
+        if not short.any():
+            return orders
+        top = np.where(short, np.minimum(top + 12, MAX_ORDER + 1), top)
+
+
 def _iterative(cylinders, source, medium, frequency, k, orders, **gmres) -> System:
     """:func:`scatter.iterative.iterative_solve`, imported on first use (with its compiled kernels)."""
     from .iterative import iterative_solve
@@ -78,7 +131,10 @@ AUTO_DENSE_UNKNOWNS = 1500
 
 def choose_method(cylinders: Cylinders, orders: np.ndarray) -> str:
     """``"tmatrix"`` (dense LU) for at most :data:`AUTO_DENSE_UNKNOWNS` unknowns whose dense solve fits
-    in half the available memory, ``"iterative"`` (GMRES, matrix-free) otherwise."""
+    in half the available memory, ``"iterative"`` (GMRES, matrix-free) otherwise; always the dense LU
+    for :class:`scatter.Shapes` (GMRES does not take full T-matrices yet)."""
+    if isinstance(cylinders, Shapes):
+        return "tmatrix"
     from .multiple import (  # looked up at each call, so that a stand-in memory reading is seen
         available_memory,
         dense_bytes,
@@ -153,7 +209,7 @@ def solve(
     k = medium.wavenumber(frequency)
     orders = resolve_orders(cylinders, source, k, order, order_tol, medium=medium)
     solution = Solution(SOLVERS[method](cylinders, source, medium, frequency, k, orders, **options))
-    if order is None:
+    if order is None and not isinstance(cylinders, Shapes):  # (the shapes' orders are conservative)
         _check_truncation(solution, order_tol)
     return solution
 

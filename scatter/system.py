@@ -25,17 +25,21 @@ import numpy as np
 from .bessel import hankel_orders
 from .cylinders import Cylinders
 from .medium import Medium
+from .shapes import Shapes
 from .sources import Source
-from .tmatrix import CylinderTMatrix, t_matrix
+from .tmatrix import CylinderTMatrix, shape_t_matrices, t_matrix
 
 __all__ = ["Problem", "System", "check_problem", "prepare", "unknowns"]
 
 
 def check_problem(cylinders, source, medium) -> None:
-    """Refuse anything but a :class:`scatter.Cylinders`, a :class:`scatter.Source` outside every
-    cylinder and a :class:`scatter.Medium`, naming what was given."""
-    if not isinstance(cylinders, Cylinders):
-        raise ValueError(f"cylinders must be a scatter.Cylinders; got {type(cylinders).__name__}")
+    """Refuse anything but a :class:`scatter.Cylinders` (or :class:`scatter.Shapes` whose circumscribed
+    circles are apart), a :class:`scatter.Source` outside every scatterer and a
+    :class:`scatter.Medium`, naming what was given."""
+    if isinstance(cylinders, Shapes):
+        cylinders.bounding()  # raises where the circumscribed circles overlap
+    elif not isinstance(cylinders, Cylinders):
+        raise ValueError(f"cylinders must be a scatter.Cylinders or scatter.Shapes; got {type(cylinders).__name__}")
     if not isinstance(source, Source):
         raise ValueError(
             f"source must provide the scatter.Source protocol (check_outside, singular_points, field, gradient, "
@@ -67,7 +71,8 @@ class Problem:
         cylinders, source, medium, frequency: the problem; k: its wavenumber (rad/m);
         orders: (M,) int, each cylinder's truncation; tm: the single-cylinder T-matrices;
         active, flat: the unknowns (:func:`unknowns`);
-        scale: (U,) ``D = |H_n(k a_j)|`` of each unknown; dt: (U,) ``D T``, the balanced T-matrices;
+        scale: (U,) ``D = |H_n(k a_j)|`` of each unknown; dt: (U,) ``D T``, the balanced T-matrices
+        (their diagonals for shapes, whose full blocks ``apply_dt`` applies);
         incident: the incident coefficients ``a``, padded (zero outside each cylinder's order).
     """
 
@@ -94,6 +99,27 @@ class Problem:
         out.ravel()[self.flat] = compact
         return out
 
+    @property
+    def full_blocks(self) -> bool:
+        """Whether the scatterers' T-matrices are full (shapes) rather than diagonal (circles)."""
+        return self.tm.blocks is not None
+
+    def apply_dt(self, x: np.ndarray) -> np.ndarray:
+        """``D T x`` for compact ``x`` of shape (U,) or (U, R): diagonal for circles, each shape's block
+        ``D_j T_j`` on its own unknowns for shapes."""
+        if not self.full_blocks:
+            return self.dt * x if x.ndim == 1 else self.dt[:, None] * x
+        out = np.empty(x.shape, dtype=complex)
+        nmax = self.nmax
+        start = 0
+        for j, nj in enumerate(self.orders):
+            sl = slice(nmax - nj, nmax + nj + 1)
+            block = self.tm.hankel_scale[j, sl, None] * self.tm.blocks[j, sl, sl]
+            stop = start + 2 * int(nj) + 1
+            out[start:stop] = block @ x[start:stop]
+            start = stop
+        return out
+
 
 def _translations_finite(centers: np.ndarray, k: float, nmax: int) -> bool:
     """Whether ``H_q(k d)`` stays finite up to ``q = 2 nmax + 1`` (the highest order difference of
@@ -116,7 +142,11 @@ def prepare(cylinders: Cylinders, source, medium: Medium, frequency: float, k: f
             precision at these orders (high orders on small radii or close pairs).
     """
     nmax = int(orders.max())
-    tm = t_matrix(cylinders, medium, k, orders)
+    tm = (
+        shape_t_matrices(cylinders, medium, k, orders)
+        if isinstance(cylinders, Shapes)
+        else t_matrix(cylinders, medium, k, orders)
+    )
     active, flat = unknowns(orders)
     scale = tm.hankel_scale.ravel()[flat]
     dt = (tm.hankel_scale * tm.t).ravel()[flat]

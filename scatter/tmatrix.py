@@ -26,7 +26,7 @@ from scipy import special
 from .cylinders import Cylinders
 from .medium import Medium
 
-__all__ = ["CylinderTMatrix", "t_matrix"]
+__all__ = ["CylinderTMatrix", "t_matrix", "shape_t_matrices"]
 
 
 @dataclass(frozen=True)
@@ -41,6 +41,9 @@ class CylinderTMatrix:
     interior: np.ndarray  #: c_n, interior-to-exciting coefficient ratio (penetrable only, else 0)
     interior_k: np.ndarray  #: (M,) interior wavenumber k1 in rad/m (NaN if not penetrable)
     hankel_scale: np.ndarray  #: |H_n(k a)|, the balancing scale of each unknown
+    #: (M, 2 nmax + 1, 2 nmax + 1) full T-matrices ``T_nm`` (row: scattered order) of a layout of
+    #: :class:`scatter.Shapes`, zero outside each shape's order; None for circles (``t`` is diagonal)
+    blocks: np.ndarray | None = None
 
 
 def _second(z, zp, n, x):
@@ -117,4 +120,41 @@ def _t_matrix(cylinders: Cylinders, medium: Medium, k: float, orders: np.ndarray
         interior=np.where(keep, mirror(interior), 0.0),
         interior_k=k1,
         hankel_scale=mirror(np.abs(hn)),
+    )
+
+
+def shape_t_matrices(shapes, medium: Medium, k: float, orders: np.ndarray) -> CylinderTMatrix:
+    """The padded full T-matrices of a :class:`scatter.Shapes` layout at orders (M,): circles
+    (:class:`scatter.curves.CircleCurve`) by the closed forms above, any other curve by
+    :func:`scatter.boundary_integral.shape_t_matrix`, rotated by each shape's angle (exact). The
+    balancing scale is ``|H_n(k R)|`` on the circumscribed radius ``R``; no radius derivatives
+    (``dt_da`` is zero) and no interior coefficients (fields are evaluated outside the
+    circumscribed circles)."""
+    from .boundary_integral import rotated, shape_t_matrix
+
+    orders = np.asarray(orders, dtype=int)
+    nmax = int(orders.max())
+    width = 2 * nmax + 1
+    m = len(shapes)
+    blocks = np.zeros((m, width, width), dtype=complex)
+    bounding = shapes.bounding()
+    circles = t_matrix(bounding, medium, k, orders)  # the circumscribed circles: used where the shape is one
+    for j, curve in enumerate(shapes.curves):
+        nj = int(orders[j])
+        sl = slice(nmax - nj, nmax + nj + 1)
+        if shapes.circular[j]:
+            blocks[j] = np.diag(circles.t[j])
+            continue
+        interior = None
+        if shapes.kind[j] == "penetrable":
+            interior = (k * medium.sound_speed / shapes.sound_speed[j], medium.density, shapes.density[j])
+        tm = shape_t_matrix(curve, shapes.kind[j], k, interior=interior, order=nj)
+        blocks[j, sl, sl] = rotated(tm.t, shapes.angles[j])
+    return CylinderTMatrix(
+        t=np.einsum("jnn->jn", blocks),
+        dt_da=np.zeros((m, width), dtype=complex),
+        interior=np.zeros((m, width), dtype=complex),
+        interior_k=np.full(m, np.nan),
+        hankel_scale=circles.hankel_scale,
+        blocks=blocks,
     )

@@ -138,17 +138,21 @@ def neighbour_distance(cylinders: Cylinders) -> np.ndarray:
     return _nearest_over_neighbours(cylinders, lambda d, aj, al: d - al)
 
 
-def _log_estimates(cylinders: Cylinders, source, k: float, medium) -> tuple[np.ndarray, ...]:
+def _log_estimates(cylinders: Cylinders, source, k: float, medium, t=None, rho=None) -> tuple[np.ndarray, ...]:
     """``log e_j(n)`` (M, MAX_ORDER + 2) of the module docstring, the log of its reference (the
-    largest low-order ``|T_jm H_m(k rho_j)|``, (M,)), the size rule's orders (M,) and ``rho`` (M,)."""
+    largest low-order ``|T_jm H_m(k rho_j)|``, (M,)), the size rule's orders (M,) and ``rho`` (M,).
+
+    ``t`` (M, MAX_ORDER + 2), ``|T_jn|`` for n = 0.., and ``rho`` (M,) replace the circles' own
+    (shapes: their T-matrices' profiles, and their neighbours' circumscribed circles)."""
     from .tmatrix import t_matrix
 
     a = cylinders.radii
-    rho = singularity_distance(cylinders, source)
+    rho = singularity_distance(cylinders, source) if rho is None else rho
     near = neighbour_distance(cylinders)
     n = np.arange(MAX_ORDER + 2)[None, :]
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        t = np.abs(t_matrix(cylinders, medium, k, np.full(len(cylinders), MAX_ORDER + 1)).t[:, MAX_ORDER + 1 :])
+        if t is None:
+            t = np.abs(t_matrix(cylinders, medium, k, np.full(len(cylinders), MAX_ORDER + 1)).t[:, MAX_ORDER + 1 :])
         # an underflowed T_n (or one lost to an overflowed Hankel function) is converged: log 0
         log_t = np.where(np.isfinite(t) & (t > 0), np.log(np.where(t > 0, t, 1.0)), -np.inf)
         log_amp = log_t + _log_abs_hankel(n, k * rho)
@@ -176,7 +180,11 @@ def default_orders(cylinders: Cylinders, source, k: float, tol: float = DEFAULT_
     Returns:
         int array (M,).
     """
-    log_est, ref, n_size, rho = _log_estimates(cylinders, source, k, medium)
+    return _orders_from_estimates(cylinders, tol, *_log_estimates(cylinders, source, k, medium))
+
+
+def _orders_from_estimates(cylinders, tol, log_est, ref, n_size, rho) -> np.ndarray:
+    """The smallest order per scatterer past which the estimate stays below ``tol`` (default_orders)."""
     orders = np.empty(len(cylinders), dtype=int)
     for j in range(len(cylinders)):  # M short searches over an order axis
         tail = log_est[j] <= np.log(tol) + ref[j]

@@ -8,8 +8,9 @@ import pytest
 from helpers import closed_form_t
 from scipy import special
 
+import scatter
 from scatter.boundary_integral import layer_operators, rotated, shape_t_matrix
-from scatter.shapes import CircleCurve, CShape, Ellipse, FourierCurve, Kite, Star, Superellipse
+from scatter.curves import CircleCurve, CShape, Ellipse, FourierCurve, Kite, Star, Superellipse
 
 RHO0, C0 = 1000.0, 1531.0
 C1, RHO1 = 1032.0, 1000.0  # the scenario's cylinder material
@@ -107,6 +108,25 @@ def test_an_ellipse_rotated_a_quarter_turn_is_the_ellipse_with_swapped_axes(kind
     """Rotation by phases is exact: T(Ellipse(a, b)) rotated by pi/2 equals T(Ellipse(b, a))."""
     wide, tall = _tm(Ellipse(1.0, 0.45), kind), _tm(Ellipse(0.45, 1.0), kind)
     assert _rel(rotated(wide.t, np.pi / 2), tall.t) < 1e-10
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_rotating_a_kite_by_phases_is_the_kite_drawn_rotated(kind):
+    """Rotation by phases is exact and of the right sense: the kite's T-matrix rotated by 0.7 rad
+    equals the T-matrix of the kite's points rotated by 0.7 rad, given as a user curve."""
+    angle = 0.7
+    rot = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    kite = Kite(0.6)
+    drawn = FourierCurve.from_function(lambda t: kite.points(t) @ rot.T, samples=256)
+    a, b = _tm(kite, kind), _tm(drawn, kind)
+    n = min(a.order, b.order)
+    assert (
+        _rel(
+            rotated(a.t, angle)[a.order - n : a.order + n + 1, a.order - n : a.order + n + 1],
+            b.t[b.order - n : b.order + n + 1, b.order - n : b.order + n + 1],
+        )
+        < 1e-10
+    )
 
 
 def test_symmetries_of_a_star_and_an_ellipse_show_in_their_t_matrices():
@@ -223,3 +243,147 @@ def test_bad_t_matrix_requests_are_refused():
     # a thin ring's rounded ends are much finer than a coarse node budget resolves
     with pytest.raises(ValueError, match="not resolved by"):
         shape_t_matrix(CShape(1.0, 0.02, 0.9 * math.pi), "rigid", 4.1, max_nodes=200)
+
+
+# ------------------------------------------------------------------------------ multiple scattering
+
+WATER = scatter.Medium(C0, RHO0)
+FREQ = 1000.0
+K0 = WATER.wavenumber(FREQ)
+CENTERS = np.array([[0.0, 0.0], [2.6, 1.1], [0.4, -2.7]])
+ANGLES = np.array([0.3, 1.1, 2.0])
+
+
+def _material(kind):
+    return dict(sound_speed=C1, density=RHO1) if kind == "penetrable" else {}
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_circles_given_as_shapes_solve_exactly_as_cylinders(kind):
+    """Shapes whose curves are circles (any rotation) reproduce the Cylinders solve: coefficients,
+    TSCS and its centre gradient, to round-off."""
+    radii = [1.0, 0.6, 0.8]
+    src = scatter.LineSource([-10.0, 0.0])
+    cyl = scatter.Cylinders(CENTERS, radii, kind, **_material(kind))
+    shapes = scatter.Shapes([CircleCurve(r) for r in radii], CENTERS, ANGLES, kind, **_material(kind))
+    a, b = scatter.solve(cyl, src, FREQ, WATER), scatter.solve(shapes, src, FREQ, WATER)
+    assert np.array_equal(a.orders, b.orders)
+    assert _rel(b.coefficients, a.coefficients) < 1e-13
+    (s1, dc1, _), (s2, dc2, da2) = scatter.tscs_gradient(a), scatter.tscs_gradient(b)
+    assert abs(s2 - s1) < 1e-13 * s1 and _rel(dc2, dc1) < 1e-12
+    assert np.abs(da2).max() < 1e-15 * s1  # a circle does not feel its rotation
+
+
+def _mixed(kind="rigid"):
+    curves = [Ellipse(1.0, 0.5), Star(0.6, 0.2, 4), CircleCurve(0.7)]
+    return scatter.Shapes(curves, CENTERS, ANGLES, kind, **_material(kind))
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_a_layout_of_shapes_is_reciprocal(kind):
+    """Swapping a line source and a receiver leaves the scattered field unchanged (reciprocity of
+    the Helmholtz Green's function with any boundary conditions, Martin 2006 section 2.9)."""
+    shapes = _mixed(kind)
+    pa, pb = np.array([-6.0, 1.0]), np.array([5.0, -4.0])
+    ab = scatter.solve(shapes, scatter.LineSource(pa), FREQ, WATER).scattered(pb[None])[0]
+    ba = scatter.solve(shapes, scatter.LineSource(pb), FREQ, WATER).scattered(pa[None])[0]
+    assert abs(ab - ba) < 1e-10 * abs(ab)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_the_optical_theorem_holds_for_a_layout_of_lossless_shapes(kind):
+    """Scattered power equals extinction for lossless scatterers: ``sigma = -(4/k) Re f(alpha)`` for a
+    unit plane wave, the far field referred to the origin (Martin 2006, section 4.7)."""
+    shapes = _mixed(kind).moved(centers=CENTERS - CENTERS.mean(axis=0))  # centroid of centres at 0
+    alpha = 0.4
+    sol = scatter.solve(shapes, scatter.PlaneWave(alpha), FREQ, WATER)
+    sigma = sol.tscs()
+    assert abs(sigma + 4 / K0 * sol.far_field(alpha)[0].real) < 1e-10 * sigma
+
+
+def _placed_nodes(curve, center, angle, n):
+    t = np.pi * np.arange(2 * n) / n
+    x, dx, _ = curve.frame(t)
+    rot = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    x, dx = x @ rot.T + center, dx @ rot.T
+    speed = np.linalg.norm(dx, axis=1)
+    return x, np.stack([dx[:, 1], -dx[:, 0]], -1) / speed[:, None], (np.pi / n) * speed
+
+
+def _cfie_kernel(x, y, nu_y, k, eta):
+    """``dPhi/dnu(y) - i eta Phi`` for targets x (P, 2), sources y (Q, 2) with normals nu_y."""
+    d = x[:, None, :] - y[None, :, :]
+    r = np.linalg.norm(d, axis=-1)
+    dipole = 0.25j * k * special.hankel1(1, k * r) * np.einsum("jd,ijd->ij", nu_y, d) / r
+    return dipole - 1j * eta * 0.25j * special.hankel1(0, k * r)
+
+
+def test_a_layout_of_soft_shapes_agrees_with_one_boundary_integral_over_all_boundaries():
+    """Cross-method: the T-matrix multiple scattering (each shape's T-matrix, Graf's translations)
+    against one combined-field integral equation posed on the union of the boundaries (Kress's
+    quadrature on each curve, the trapezoidal rule between curves), at points around the layout."""
+    shapes = _mixed("soft")
+    src = scatter.LineSource([-8.0, 0.5])
+    n, eta = 96, K0
+    parts = [_placed_nodes(c, x, a, n) for c, x, a in zip(shapes.curves, shapes.centers, shapes.angles)]
+    x = np.concatenate([p[0] for p in parts])
+    nu = np.concatenate([p[1] for p in parts])
+    ds = np.concatenate([p[2] for p in parts])
+    a = _cfie_kernel(x, x, nu, K0, eta) * ds[None, :]
+    for i, curve in enumerate(shapes.curves):
+        op = layer_operators(curve, K0, n)  # rigid motions leave the layer operators unchanged
+        sl = slice(2 * n * i, 2 * n * (i + 1))
+        a[sl, sl] = 0.5 * np.eye(2 * n) + op.double - 1j * eta * op.single
+    sigma = np.linalg.solve(a, -src.field(x, K0))
+    ring = 7.0 * np.stack([np.cos(np.linspace(0, 2 * np.pi, 24)), np.sin(np.linspace(0, 2 * np.pi, 24))], -1)
+    direct = (_cfie_kernel(ring, x, nu, K0, eta) * ds[None, :]) @ sigma
+    tmat = scatter.solve(shapes, src, FREQ, WATER).scattered(ring)
+    assert _rel(tmat, direct) < 1e-9
+
+
+def _fd(f, x0, h=1e-6):
+    out = np.zeros(x0.shape)
+    for i in np.ndindex(x0.shape):
+        xp, xm = x0.copy(), x0.copy()
+        xp[i] += h
+        xm[i] -= h
+        out[i] = (f(xp) - f(xm)) / (2 * h)
+    return out
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_tscs_gradients_in_centres_and_rotation_angles_match_finite_differences(kind):
+    """The adjoint gradient of the TSCS in each shape's centre and rotation angle (``dT/dalpha = i (n - m)
+    T`` exact) against central differences (h = 1e-6: truncation error ~1e-12, round-off ~1e-10)."""
+    shapes = _mixed(kind)
+    src = scatter.LineSource([-10.0, 0.0])
+    order = [16, 12, 12]  # fixed, so that the finite differences see one truncation
+
+    def tscs(s):
+        return scatter.solve(s, src, FREQ, WATER, order=order).tscs()
+
+    sigma, dc, da = scatter.tscs_gradient(scatter.solve(shapes, src, FREQ, WATER, order=order))
+    fd_c = _fd(lambda c: tscs(shapes.moved(centers=c)), shapes.centers.copy())
+    fd_a = _fd(lambda a: tscs(shapes.moved(angles=a)), shapes.angles.copy())
+    assert np.abs(dc - fd_c).max() < 1e-6 * np.abs(fd_c).max()
+    assert np.abs(da - fd_a).max() < 1e-6 * np.abs(fd_a).max()
+
+
+def test_bad_layouts_of_shapes_are_refused():
+    with pytest.raises(ValueError, match="intersect"):
+        scatter.Shapes([Ellipse(1.0, 0.3), Ellipse(1.0, 0.3)], [[0, 0], [1.5, 0.0]], [0.0, 0.0], "rigid")
+    # apart on their true boundaries (an ellipse beside a thin one rotated upright) but not on their
+    # circumscribed circles: built, and refused by the T-matrix solve, which names the remedy
+    apart = scatter.Shapes([Ellipse(1.0, 0.2), Ellipse(1.0, 0.2)], [[0, 0], [1.5, 0.0]], [0.0, np.pi / 2], "rigid")
+    with pytest.raises(ValueError, match="circumscribed circles of these shapes overlap"):
+        scatter.solve(apart, scatter.LineSource([-10.0, 0.0]), FREQ, WATER)
+    shapes = _mixed()
+    sol = scatter.solve(shapes, scatter.LineSource([-10.0, 0.0]), FREQ, WATER)
+    with pytest.raises(ValueError, match="circumscribed circle"):
+        sol.total(np.array([[0.0, 0.9]]))  # outside the ellipse, inside its circle: not converged
+    with pytest.raises(ValueError, match="dense LU"):
+        scatter.solve(shapes, scatter.LineSource([-10.0, 0.0]), FREQ, WATER, method="iterative")
+    with pytest.raises(ValueError, match="Curve objects"):
+        scatter.Shapes([Ellipse(), "circle"], [[0, 0], [5, 0]])
+    with pytest.raises(ValueError, match="line source"):
+        scatter.solve(shapes, scatter.LineSource([0.0, 0.8]), FREQ, WATER)
