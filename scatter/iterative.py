@@ -195,14 +195,18 @@ class IterativeSystem(System):
 
     def _operator(self, adjoint: bool, low: int | None = None) -> LinearOperator:
         """``A`` (or ``A^H``); ``low``: the highest order the vectors it is applied to hold."""
-        scale, dt, product = self.problem.scale, self.problem.dt, self.product
+        problem, product = self.problem, self.product
+        scale = problem.scale
         u = self.flat.size
 
         def forward(x):  # x - D T S D^-1 x
-            return x - dt * product.apply(self.padded(x.ravel() / scale), low=low).ravel()[self.flat]
+            return x - problem.apply_dt(product.apply(self.padded(x.ravel() / scale), low=low).ravel()[self.flat])
+
+        # (D T)^H of a shape mixes its orders: the vector S^H sees is no longer confined to ``low``
+        low_back = None if problem.full_blocks else low
 
         def backward(y):  # y - D^-1 S^H (D T)^H y
-            kick = product.apply(self.padded(np.conj(dt) * y.ravel()), adjoint=True, low=low)
+            kick = product.apply(self.padded(problem.apply_dt(y.ravel(), adjoint=True)), adjoint=True, low=low_back)
             return y - kick.ravel()[self.flat] / scale
 
         return LinearOperator((u, u), matvec=backward if adjoint else forward, dtype=complex)
@@ -338,12 +342,30 @@ def _compact_positions(size: int, flat: np.ndarray) -> np.ndarray:
     return position
 
 
+def _dt_rows(tm, padded: np.ndarray, mat: np.ndarray) -> np.ndarray:
+    """``(D T)_PP mat`` in place for the padded unknowns ``P = padded`` (rows of ``mat``): a row scaling
+    for circles; for shapes each one's full block ``D_j T_j`` restricted to its unknowns in ``P``
+    (within a box, all of them: exact; on a coarse level, its low orders: the coarse block of T, a
+    preconditioner's approximation)."""
+    if tm.blocks is None:
+        mat *= (tm.hankel_scale * tm.t).ravel()[padded][:, None]
+        return mat
+    width = tm.blocks.shape[1]
+    owner, order = padded // width, padded % width
+    for j in np.unique(owner):
+        rows = np.flatnonzero(owner == j)
+        sub = order[rows]
+        block = tm.hankel_scale[j, sub, None] * tm.blocks[j][np.ix_(sub, sub)]
+        mat[rows] = block @ mat[rows]
+    return mat
+
+
 def _balanced_lu(smat: np.ndarray, padded: np.ndarray, tm) -> DenseLU:
     """The LU of the balanced matrix ``I - (D T) S D^-1`` of the translations ``smat`` between the
     padded unknowns ``padded`` (the assembly of :mod:`scatter.multiple`), balanced and factorized in
     place in Fortran order (``smat`` is copied only if it is not Fortran-ordered)."""
-    amat = np.asfortranarray(smat)
-    amat *= -(tm.hankel_scale * tm.t).ravel()[padded][:, None]
+    amat = _dt_rows(tm, padded, np.asfortranarray(smat))
+    np.negative(amat, out=amat)
     amat /= tm.hankel_scale.ravel()[padded][None, :]
     amat[np.diag_indices_from(amat)] += 1.0
     return DenseLU(*sla.lu_factor(amat, overwrite_a=True, check_finite=False))
@@ -375,8 +397,11 @@ def _coarse_order(tm, active: np.ndarray, orders: np.ndarray, coarse) -> int | N
     if isinstance(coarse, str):
         if coarse != "auto":
             raise ValueError(f"coarse must be 'auto', None or a non-negative order; got {coarse!r}")
-        # |T_{-n}| = |T_n| for a circular cylinder; orders above a cylinder's own do not count
-        strength = np.where(active, np.abs(tm.t), 0.0)[:, nmax:].max(axis=0)
+        # |T_{-n}| = |T_n| for a circular cylinder (for a shape: the largest entry of row -n or n);
+        # orders above a cylinder's own do not count
+        mag = np.abs(tm.t) if tm.blocks is None else np.abs(tm.blocks).max(axis=2)
+        mag = np.maximum(mag, mag[:, ::-1])
+        strength = np.where(active, mag, 0.0)[:, nmax:].max(axis=0)
         p = int(np.flatnonzero(strength >= COARSE_T).max(initial=-1))
         return None if p < 0 else p
     if isinstance(coarse, bool) or not isinstance(coarse, (int, np.integer)) or coarse < 0:
@@ -416,7 +441,8 @@ def _coarse_level(centers, product: TranslationProduct, k, tm, orders, flat, p: 
         out = coarse_block(centers, product.pair_hankels(rows, cols), k, p, rows, cols)
         return out if every else out[np.ix_(keep[rows].ravel(), keep[cols].ravel())]
 
-    left = -(tm.hankel_scale * tm.t).ravel()[padded]  # A_c = I + (-(D T)) S_c D^-1
+    # A_c = I + (-(D T)) S_c D^-1 (for shapes: the diagonal of each T, a preconditioner's approximation)
+    left = -(tm.hankel_scale * tm.t).ravel()[padded]
     right = 1.0 / tm.hankel_scale.ravel()[padded]
     hodlr = HODLR(centers, keep.sum(axis=1), kernel, left, right, tol=COARSE_HODLR_TOL, leaf=COARSE_HODLR_LEAF)
     return CoarseLevel(p, unknowns, hodlr)
@@ -445,13 +471,6 @@ def iterative_solve(
     (:data:`PRODUCTS`; ``"auto"``: the FMM from :data:`FMM_MIN_CYLINDERS` cylinders, its accuracy
     ``rtol``), a progress bar of each GMRES solve's iterations if ``progress`` (None: from
     :data:`PROGRESS_MIN_CYLINDERS` cylinders, where a solve takes tens of seconds or more)."""
-    from .shapes import Shapes
-
-    if isinstance(cylinders, Shapes):
-        raise ValueError(
-            "shaped scatterers (scatter.Shapes, full T-matrices) are solved by the dense LU so far: pass "
-            "method='tmatrix' (GMRES with their block preconditioner is not implemented yet)"
-        )
     if not (np.isfinite(rtol) and 0 < rtol < 1):
         raise ValueError(f"the GMRES tolerance rtol must lie in (0, 1); got {rtol}")
     chosen = product == "auto"
@@ -488,7 +507,7 @@ def iterative_solve(
         residuals={},
     )
     assembled = time.perf_counter()
-    x = system._gmres(problem.dt * problem.incident.ravel()[flat], False, "solve")
+    x = system._gmres(problem.apply_dt(problem.incident.ravel()[flat]), False, "solve")
     b = system.padded(x / problem.scale)
     system.scattered = b
     system.exciting = np.where(active, problem.incident + operator.apply(b), 0.0)

@@ -131,10 +131,7 @@ AUTO_DENSE_UNKNOWNS = 1500
 
 def choose_method(cylinders: Cylinders, orders: np.ndarray) -> str:
     """``"tmatrix"`` (dense LU) for at most :data:`AUTO_DENSE_UNKNOWNS` unknowns whose dense solve fits
-    in half the available memory, ``"iterative"`` (GMRES, matrix-free) otherwise; always the dense LU
-    for :class:`scatter.Shapes` (GMRES does not take full T-matrices yet)."""
-    if isinstance(cylinders, Shapes):
-        return "tmatrix"
+    in half the available memory, ``"iterative"`` (GMRES, matrix-free) otherwise."""
     from .multiple import (  # looked up at each call, so that a stand-in memory reading is seen
         available_memory,
         dense_bytes,

@@ -104,20 +104,27 @@ class Problem:
         """Whether the scatterers' T-matrices are full (shapes) rather than diagonal (circles)."""
         return self.tm.blocks is not None
 
-    def apply_dt(self, x: np.ndarray) -> np.ndarray:
-        """``D T x`` for compact ``x`` of shape (U,) or (U, R): diagonal for circles, each shape's block
-        ``D_j T_j`` on its own unknowns for shapes."""
+    def apply_dt(self, x: np.ndarray, adjoint: bool = False) -> np.ndarray:
+        """``D T x`` (or ``(D T)^H x``) for compact ``x`` of shape (U,) or (U, R): diagonal for circles,
+        each shape's block ``D_j T_j`` on its own unknowns for shapes."""
         if not self.full_blocks:
-            return self.dt * x if x.ndim == 1 else self.dt[:, None] * x
+            dt = np.conj(self.dt) if adjoint else self.dt
+            return dt * x if x.ndim == 1 else dt[:, None] * x
         out = np.empty(x.shape, dtype=complex)
-        nmax = self.nmax
         start = 0
+        for j, block in enumerate(self.balanced_blocks()):
+            stop = start + block.shape[0]
+            out[start:stop] = (block.conj().T if adjoint else block) @ x[start:stop]
+            start = stop
+        return out
+
+    def balanced_blocks(self) -> list[np.ndarray]:
+        """Each shape's ``D_j T_j`` restricted to its own orders (full T-matrices only)."""
+        nmax = self.nmax
+        out = []
         for j, nj in enumerate(self.orders):
             sl = slice(nmax - nj, nmax + nj + 1)
-            block = self.tm.hankel_scale[j, sl, None] * self.tm.blocks[j, sl, sl]
-            stop = start + 2 * int(nj) + 1
-            out[start:stop] = block @ x[start:stop]
-            start = stop
+            out.append(self.tm.hankel_scale[j, sl, None] * self.tm.blocks[j, sl, sl])
         return out
 
 

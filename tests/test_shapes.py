@@ -369,6 +369,23 @@ def test_tscs_gradients_in_centres_and_rotation_angles_match_finite_differences(
     assert np.abs(da - fd_a).max() < 1e-6 * np.abs(fd_a).max()
 
 
+@pytest.mark.parametrize("coarse", [None, "auto"])
+def test_gmres_solves_shapes_as_the_dense_lu_does(coarse):
+    """GMRES with full T-matrices (the block products, the coarse level on their low orders) agrees
+    with the dense LU on a 4 x 4 lattice of mixed shapes, the solve and the adjoint gradient."""
+    g = np.arange(4) * 2.2
+    centers = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
+    curves = [Ellipse(0.8, 0.35), Star(0.6, 0.2, 5), CShape(0.7, 0.2), CircleCurve(0.5)]
+    angles = np.random.default_rng(0).uniform(0, 2 * np.pi, len(centers))
+    shapes = scatter.Shapes([curves[i % 4] for i in range(len(centers))], centers, angles, "rigid")
+    src = scatter.LineSource([-10.0, 0.3])
+    dense = scatter.solve(shapes, src, FREQ, WATER, method="tmatrix")
+    gm = scatter.solve(shapes, src, FREQ, WATER, method="iterative", coarse=coarse)
+    assert _rel(gm.coefficients, dense.coefficients) < 1e-9  # GMRES's rtol 1e-11, the LU's conditioning
+    (s1, dc1, da1), (s2, dc2, da2) = scatter.tscs_gradient(dense), scatter.tscs_gradient(gm)
+    assert abs(s2 - s1) < 1e-10 * s1 and _rel(dc2, dc1) < 1e-8 and _rel(da2, da1) < 1e-8
+
+
 def test_bad_layouts_of_shapes_are_refused():
     with pytest.raises(ValueError, match="intersect"):
         scatter.Shapes([Ellipse(1.0, 0.3), Ellipse(1.0, 0.3)], [[0, 0], [1.5, 0.0]], [0.0, 0.0], "rigid")
@@ -381,8 +398,6 @@ def test_bad_layouts_of_shapes_are_refused():
     sol = scatter.solve(shapes, scatter.LineSource([-10.0, 0.0]), FREQ, WATER)
     with pytest.raises(ValueError, match="circumscribed circle"):
         sol.total(np.array([[0.0, 0.9]]))  # outside the ellipse, inside its circle: not converged
-    with pytest.raises(ValueError, match="dense LU"):
-        scatter.solve(shapes, scatter.LineSource([-10.0, 0.0]), FREQ, WATER, method="iterative")
     with pytest.raises(ValueError, match="Curve objects"):
         scatter.Shapes([Ellipse(), "circle"], [[0, 0], [5, 0]])
     with pytest.raises(ValueError, match="line source"):
