@@ -55,8 +55,11 @@ def region_energy(
 
     Args:
         solution: a T-matrix solution (:func:`scatter.solve`).
-        region: the rectangle; the cylinders may lie inside, outside or across it.
-        gradient: also return ``dJ/dcenters`` (M, 2) and ``dJ/dradii`` (M,), in Pa^2 m.
+        region: the rectangle; the cylinders may lie inside, outside or across it; shapes
+            (:class:`scatter.Shapes`) outside it, their circumscribed circles included (where their
+            expansions converge).
+        gradient: also return ``dJ/dcenters`` (M, 2) and ``dJ/dradii`` (M,), in Pa^2 m (for shapes
+            ``dJ/dangles`` (M,) in Pa^2 m^2 / rad in place of the radii).
         refine: multiplies the boundary node counts (convergence checks).
         boundary: a precomputed :func:`scatter.region.fluid_boundary` of this layout (advanced).
 
@@ -67,6 +70,9 @@ def region_energy(
     k, orders = system.k, system.orders
     nmax = system.nmax
     cyl = system.cylinders
+    if getattr(cyl, "curves", None) is not None:  # shapes: outside the region, so no moving arcs
+        _require_shapes_outside(cyl, region)
+        cyl = cyl.bounding()
     bq = boundary if boundary is not None else fluid_boundary(region, cyl, k, refine=refine)
     if int(orders.max()) + 2 > _MAX_ORDER:
         raise ValueError(f"multipole orders up to {int(orders.max())} exceed the {_MAX_ORDER - 2} this energy supports")
@@ -80,7 +86,7 @@ def region_energy(
     g_ext = boundary_projections(
         bq.points, bq.normals, cyl.centers, h01, orders + 1, nmax + 1, k, 0.5 * scale * w * duk, 0.5 * scale * w * uk
     )
-    d_centers, d_radii = gradient_from_projections(system, g_ext)
+    d_centers, d_radii = gradient_from_projections(system, g_ext)  # d_radii: d_angles for shapes
     # moving boundary: -(1/2) oint_{arc_j} |u|^2 (e_r, 1) ds, e_r = -normal on the arcs
     density = 0.5 * w * np.abs(u) ** 2
     for j in range(len(cyl)):
@@ -88,3 +94,21 @@ def region_energy(
         d_centers[j] += density[on] @ bq.normals[on]
         d_radii[j] -= density[on].sum()
     return value, d_centers, d_radii
+
+
+def _require_shapes_outside(shapes, region: Rectangle) -> None:
+    """Refuse shapes whose circumscribed circle reaches into ``region`` (their fields there, and on
+    their boundaries, are not given by the expansions)."""
+    c = shapes.centers
+    gap = np.hypot(
+        np.maximum(0.0, np.maximum(region.x_min - c[:, 0], c[:, 0] - region.x_max)),
+        np.maximum(0.0, np.maximum(region.y_min - c[:, 1], c[:, 1] - region.y_max)),
+    )
+    bad = np.flatnonzero(gap <= shapes.radii)
+    if bad.size:
+        j = int(bad[0])
+        raise ValueError(
+            f"region energies of shapes need each shape's circumscribed circle outside the region; shape {j} "
+            f"({shapes.curves[j]!r} at {shapes.centers[j].tolist()} m, circumradius {shapes.radii[j]:.4g} m) reaches "
+            f"into {region}. Shrink the region or move the shape, or measure the energy with the FDTD"
+        )

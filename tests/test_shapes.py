@@ -386,6 +386,34 @@ def test_gmres_solves_shapes_as_the_dense_lu_does(coarse):
     assert abs(s2 - s1) < 1e-10 * s1 and _rel(dc2, dc1) < 1e-8 and _rel(da2, da1) < 1e-8
 
 
+def test_the_region_energy_of_shapes_agrees_with_an_area_quadrature_and_its_gradient_with_differences():
+    """Green's identity on the region's boundary (scatter.region_energy) against a tensor
+    Gauss-Legendre rule over the 4 m x 4 m rectangle (60 x 60 nodes; 30 already agree to 1e-15), and
+    its centre and angle gradients against central differences."""
+    shapes = _mixed("rigid")
+    src = scatter.LineSource([-10.0, 0.0])
+    region = scatter.Rectangle(4.5, 8.5, -3.0, 1.0)
+    order = [16, 12, 12]
+    sol = scatter.solve(shapes, src, FREQ, WATER, order=order)
+    value, dc, da = scatter.region_energy(sol, region, gradient=True)
+    x, w = np.polynomial.legendre.leggauss(60)
+    xs = 6.5 + 2.0 * x
+    ys = -1.0 + 2.0 * x
+    pts = np.stack(np.meshgrid(xs, ys, indexing="ij"), -1).reshape(-1, 2)
+    area = 0.5 * np.sum(np.outer(2 * w, 2 * w).ravel() * np.abs(sol.scattered(pts)) ** 2)
+    assert abs(value - area) < 1e-10 * area
+
+    def energy(s):
+        return scatter.region_energy(scatter.solve(s, src, FREQ, WATER, order=order), region)
+
+    fd_c = _fd(lambda c: energy(shapes.moved(centers=c)), shapes.centers.copy())
+    fd_a = _fd(lambda a: energy(shapes.moved(angles=a)), shapes.angles.copy())
+    assert np.abs(dc - fd_c).max() < 1e-6 * np.abs(fd_c).max()
+    assert np.abs(da - fd_a).max() < 1e-6 * np.abs(fd_a).max()
+    with pytest.raises(ValueError, match="circumscribed circle outside the region"):
+        scatter.region_energy(sol, scatter.Rectangle(-1.5, 1.5, -1.5, 1.5))
+
+
 def test_bad_layouts_of_shapes_are_refused():
     with pytest.raises(ValueError, match="intersect"):
         scatter.Shapes([Ellipse(1.0, 0.3), Ellipse(1.0, 0.3)], [[0, 0], [1.5, 0.0]], [0.0, 0.0], "rigid")
