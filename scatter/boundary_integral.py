@@ -81,15 +81,51 @@ class LayerOperators:
 
 
 @dataclass(frozen=True, eq=False)
+class _Grid:
+    """What depends on the node count ``2n`` only (cached per n): the parameters, Kress's weights
+    ``R_{|i - j|}``, ``ln(4 sin^2((t_i - t_j)/2))`` (1 on the diagonal, where it is not used), the
+    trigonometric differentiation matrix and the upper-triangle indices."""
+
+    t: np.ndarray
+    log_weights: np.ndarray
+    log_sin: np.ndarray
+    diff_matrix: np.ndarray
+    upper: tuple
+
+
+@lru_cache(maxsize=32)
+def _grid(n: int) -> _Grid:
+    t = np.pi * np.arange(2 * n) / n
+    d = np.arange(2 * n)
+    m = np.arange(1, n)
+    r = -(2 * np.pi / n) * (np.cos(np.outer(d * np.pi / n, m)) / m).sum(axis=1) - (np.pi / n**2) * np.cos(d * np.pi)
+    lag = d[:, None] - d[None, :]
+    eye = lag == 0
+    log_sin = np.log(np.where(eye, 1.0, 4 * np.sin(lag * (np.pi / n) / 2) ** 2))
+    # trigonometric differentiation on an even number of points (the Nyquist mode differentiated to 0)
+    with np.errstate(divide="ignore"):
+        dm = 0.5 * (-1.0) ** lag / np.tan(lag * (np.pi / n) / 2)
+    np.fill_diagonal(dm, 0.0)
+    out = _Grid(t, r[np.abs(lag)], log_sin, dm, np.triu_indices(2 * n, 1))
+    for arr in (out.t, out.log_weights, out.log_sin, out.diff_matrix):
+        arr.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
 class _Nodes:
-    t: np.ndarray  # (2n,)
+    grid: _Grid
     x: np.ndarray  # (2n, 2)
     dx: np.ndarray
     ddx: np.ndarray
     speed: np.ndarray  # |x'|
     normal: np.ndarray  # unit outward normal (2n, 2)
-    log_weights: np.ndarray  # R_{|i - j|} (2n, 2n)
-    diff_matrix: np.ndarray  # trigonometric differentiation d/dt (2n, 2n)
+    diff: np.ndarray  # x_i - x_j (2n, 2n, 2)
+    distance: np.ndarray  # |x_i - x_j| on the upper triangle
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.grid.t
 
     @property
     def n(self) -> int:
@@ -97,20 +133,14 @@ class _Nodes:
 
 
 def _nodes(curve: Curve, n: int) -> _Nodes:
-    t = np.pi * np.arange(2 * n) / n
-    x, dx, ddx = curve.frame(t)
+    grid = _grid(n)
+    x, dx, ddx = curve.frame(grid.t)
     speed = np.linalg.norm(dx, axis=1)
     normal = np.stack([dx[:, 1], -dx[:, 0]], -1) / speed[:, None]
-    d = np.arange(2 * n)
-    m = np.arange(1, n)
-    r = -(2 * np.pi / n) * (np.cos(np.outer(d * np.pi / n, m)) / m).sum(axis=1) - (np.pi / n**2) * np.cos(d * np.pi)
-    idx = np.abs(d[:, None] - d[None, :])
-    # trigonometric differentiation on an even number of points (the Nyquist mode differentiated to 0)
-    h = np.pi / n
-    with np.errstate(divide="ignore"):
-        dm = 0.5 * (-1.0) ** (d[:, None] - d[None, :]) / np.tan((d[:, None] - d[None, :]) * h / 2)
-    np.fill_diagonal(dm, 0.0)
-    return _Nodes(t, x, dx, ddx, speed, normal, r[idx], dm)
+    diff = x[:, None, :] - x[None, :, :]
+    iu = grid.upper
+    distance = np.hypot(diff[iu[0], iu[1], 0], diff[iu[0], iu[1], 1])
+    return _Nodes(grid, x, dx, ddx, speed, normal, diff, distance)
 
 
 def layer_operators(curve: Curve, k: float, n: int) -> LayerOperators:
@@ -118,13 +148,17 @@ def layer_operators(curve: Curve, k: float, n: int) -> LayerOperators:
     return _operators(_nodes(curve, n), k, ("single", "double", "adjoint_double", "hypersingular"))
 
 
-def _symmetric(values: np.ndarray, size: int, diagonal: float) -> np.ndarray:
+def _symmetric(values: np.ndarray, iu: tuple, size: int, diagonal: float) -> np.ndarray:
     out = np.empty((size, size))
-    iu = np.triu_indices(size, 1)
     out[iu] = values
     out[iu[1], iu[0]] = values
     np.fill_diagonal(out, diagonal)
     return out
+
+
+def _real_times(real: np.ndarray, mat: np.ndarray) -> np.ndarray:
+    """``real @ mat`` for a real matrix and a complex one, as two real products."""
+    return real @ mat.real + 1j * (real @ mat.imag)
 
 
 def _operators(nd: _Nodes, k: float, which) -> LayerOperators:
@@ -135,17 +169,17 @@ def _operators(nd: _Nodes, k: float, which) -> LayerOperators:
     """
     n2 = nd.t.size
     w = np.pi / (n2 // 2)
-    diff = nd.x[:, None, :] - nd.x[None, :, :]  # x_i - x_j
-    iu = np.triu_indices(n2, 1)
-    kr_u = k * np.linalg.norm(diff[iu], axis=-1)
+    diff, iu = nd.diff, nd.grid.upper
+    kr_u = k * nd.distance
     eye = np.eye(n2, dtype=bool)
-    rs = _symmetric(kr_u / k, n2, 1.0)
-    j0 = _symmetric(special.j0(kr_u), n2, 1.0)
-    h0 = j0 + 1j * _symmetric(special.y0(kr_u), n2, 0.0)
+    rs = _symmetric(nd.distance, iu, n2, 1.0)
+    j0 = _symmetric(special.j0(kr_u), iu, n2, 1.0)
+    h0 = j0 + 1j * _symmetric(special.y0(kr_u), iu, n2, 0.0)
     # J1(kr)/r and H1(kr)/r, whose products with the O(r^2) dipole factors vanish on the diagonal
-    j1r = _symmetric(special.j1(kr_u), n2, 0.0) / rs
-    h1r = j1r + 1j * _symmetric(special.y1(kr_u), n2, 0.0) / rs
-    logsin = np.log(np.where(eye, 1.0, 4 * np.sin((nd.t[:, None] - nd.t[None, :]) / 2) ** 2))
+    j1r = _symmetric(special.j1(kr_u), iu, n2, 0.0) / rs
+    h1r = j1r + 1j * _symmetric(special.y1(kr_u), iu, n2, 0.0) / rs
+    logsin = nd.grid.log_sin
+    logw = nd.grid.log_weights
     diag_log = 0.5j - _EULER / np.pi - np.log(k * nd.speed / 2) / np.pi  # the M2 limit per unit g
 
     def single(g):
@@ -153,7 +187,7 @@ def _operators(nd: _Nodes, k: float, which) -> LayerOperators:
         m1 = -j0 * g / (2 * np.pi)
         m2 = 0.5j * h0 * g - m1 * logsin
         m2[eye] = diag_log * np.diag(g)
-        return 0.5 * (nd.log_weights * m1 + w * m2)
+        return 0.5 * (logw * m1 + w * m2)
 
     curv = np.einsum("ij,ij->i", nd.normal * nd.speed[:, None], nd.ddx) / (2 * np.pi * nd.speed**2)
 
@@ -162,7 +196,7 @@ def _operators(nd: _Nodes, k: float, which) -> LayerOperators:
         l1 = -k * j1r * h / (2 * np.pi)
         l2 = 0.5j * k * h1r * h - l1 * logsin
         l2[eye] = curv
-        return 0.5 * (nd.log_weights * l1 + w * l2)
+        return 0.5 * (logw * l1 + w * l2)
 
     sj = nd.speed[None, :]
     out = dict.fromkeys(("single", "double", "adjoint_double", "hypersingular"))
@@ -175,7 +209,9 @@ def _operators(nd: _Nodes, k: float, which) -> LayerOperators:
     if "hypersingular" in which:
         s_plain = single(np.ones(rs.shape))
         s_nn = single((nd.normal @ nd.normal.T) * sj)
-        out["hypersingular"] = (nd.diff_matrix @ s_plain @ nd.diff_matrix) / nd.speed[:, None] + k**2 * s_nn
+        dm = nd.grid.diff_matrix
+        inner = _real_times(dm.T, s_plain.T).T  # S D (D real: two real products, not one complex)
+        out["hypersingular"] = _real_times(dm, inner) / nd.speed[:, None] + k**2 * s_nn
     return LayerOperators(k, **out)
 
 
@@ -338,7 +374,7 @@ def _truncated(tm: ShapeTMatrix, order: int) -> ShapeTMatrix:
 
 
 #: Orders added per step of the automatic truncation, and its cap.
-_ORDER_STEP = 6
+_ORDER_STEP = 10
 MAX_SHAPE_ORDER = 80
 
 

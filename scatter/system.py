@@ -110,9 +110,15 @@ class Problem:
         if not self.full_blocks:
             dt = np.conj(self.dt) if adjoint else self.dt
             return dt * x if x.ndim == 1 else dt[:, None] * x
+        blocks = self.balanced_blocks()
+        if len(set(int(o) for o in self.orders)) == 1:  # one width: a batched product
+            m, w = len(blocks), blocks[0].shape[0]
+            stack = np.stack(blocks)
+            stack = stack.conj().transpose(0, 2, 1) if adjoint else stack
+            return np.matmul(stack, x.reshape(m, w, -1)).reshape(x.shape)
         out = np.empty(x.shape, dtype=complex)
         start = 0
-        for j, block in enumerate(self.balanced_blocks()):
+        for block in blocks:
             stop = start + block.shape[0]
             out[start:stop] = (block.conj().T if adjoint else block) @ x[start:stop]
             start = stop
