@@ -307,8 +307,9 @@ def shape_t_matrix(
         order: the truncation N (default: the smallest past which every entry ``T_nm`` with ``|n|`` or
             ``|m|`` above it is below ``tol`` of the largest, searched upwards from the circle's size
             rule :func:`scatter.truncation.size_order` on the circumradius ``k * curve.reach``).
-        nodes: ``2n`` boundary nodes (even; default: doubled from ``max(64, 4 N + 8)`` by 3/2 until the
-            T-matrix changes by less than ``tol`` relative to its largest entry, at most ``max_nodes``).
+        nodes: ``2n`` boundary nodes (even; default: grown from ``max(32, 2 N + 8)`` by about 3/2 until
+            two successive counts agree to ``tol`` relative to the largest entry (the larger one is
+            returned: exponential convergence leaves it far more accurate), at most ``max_nodes``).
         tol: the tolerance of the automatic order and node count.
         max_nodes: the most nodes the automatic choice takes (default :data:`MAX_NODES`).
 
@@ -386,11 +387,11 @@ def _converged(curve, kind, k, n_order, nodes, tol, interior, max_nodes) -> Shap
             raise ValueError(f"nodes must be an even count of at least 16 boundary points; got {nodes}")
         t = _solve_columns(curve, kind, k, n_order, nodes // 2, interior)
         return ShapeTMatrix(t, n_order, nodes, math.nan, curve, kind, k)
-    n = max(32, 2 * n_order + 4)
+    n = max(16, n_order + 4)  # 2N + 8 nodes: the incident waves up to order N resolved
     prev = _solve_columns(curve, kind, k, n_order, n, interior)
     err = math.inf
     while True:
-        n_next = 2 * ((3 * n) // 4) + 2 if n >= 64 else 2 * n  # grow by about 3/2, kept integral
+        n_next = 2 * ((3 * n) // 4) + 2  # grow by about 3/2, kept integral
         if 2 * n_next > max_nodes:
             raise ValueError(
                 f"{curve!r} ({kind}, k a = {k * curve.reach:.3g}) is not resolved by {2 * n} boundary nodes: the "

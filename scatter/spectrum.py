@@ -24,7 +24,7 @@ from .cylinders import Cylinders
 from .medium import Medium
 from .solvers import SOLVERS, resolve_orders, solve
 from .system import check_problem
-from .truncation import DEFAULT_TOL, check_tol, default_orders
+from .truncation import DEFAULT_TOL, check_tol
 
 __all__ = ["Spectrum", "check_frequencies", "fourier_synthesis", "sweep_orders", "sweep", "tscs_spectrum"]
 
@@ -52,7 +52,9 @@ def sweep_orders(cylinders: Cylinders, source, frequencies, medium: Medium, orde
     if order is not None:
         return resolve_orders(cylinders, source, medium.wavenumber(f[0]), order, medium=medium)
     tol = check_tol(order_tol)
-    return np.max([default_orders(cylinders, source, medium.wavenumber(v), tol, medium=medium) for v in f], axis=0)
+    return np.max(
+        [resolve_orders(cylinders, source, medium.wavenumber(v), None, tol, medium=medium) for v in f], axis=0
+    )
 
 
 def _solve_and_measure(cylinders, source, frequency, medium, orders, method, options, measure):
@@ -150,7 +152,7 @@ class Spectrum:
         frequencies: (F,) Hz.
         tscs: (F,) m, ``sigma(f) = (4/k) b^H R b`` (:meth:`scatter.Solution.tscs`).
         d_centers: (F, M, 2) ``d sigma / d c_j`` (m/m), or None.
-        d_radii: (F, M) ``d sigma / d a_j``, or None.
+        d_radii: (F, M) ``d sigma / d a_j`` (for :class:`scatter.Shapes`, ``d sigma / d alpha_j``, the rotation angles), or None.
         orders: (M,) the truncation used at every frequency.
     """
 

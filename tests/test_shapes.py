@@ -9,6 +9,7 @@ from helpers import closed_form_t
 from scipy import special
 
 import scatter
+from scatter import _mfs
 from scatter.boundary_integral import layer_operators, rotated, shape_t_matrix
 from scatter.curves import CircleCurve, CShape, Ellipse, FourierCurve, Kite, Star, Superellipse
 
@@ -159,45 +160,14 @@ def test_an_ellipse_converges_exponentially_in_the_number_of_nodes():
 # ------------------------------------------------------------------------------------ cross-method
 
 
-def _mfs_far_field(curve, kind, k, alpha, angles, m=120, shrink=0.75):
-    """The far field of a plane wave at ``alpha`` scattered by ``curve``, by the method of
-    fundamental solutions: sources on the curve shrunk towards its centre, boundary condition fitted
-    by least squares at 4 m points (Fairweather & Karageorghis 1998). Far-field pattern
-    ``f(theta) = sum_j c_j (i/4) e^{-i k theta_hat . y_j}`` (the common factor ``sqrt(2/(pi k)) e^{-i pi/4}``
-    dropped)."""
-    s = np.linspace(0, 2 * np.pi, m, endpoint=False)
-    y = shrink * curve.points(s)
-    t = np.linspace(0, 2 * np.pi, 4 * m, endpoint=False)
-    x, dx, _ = curve.frame(t)
-    nu = np.stack([dx[:, 1], -dx[:, 0]], -1) / np.linalg.norm(dx, axis=1)[:, None]
-    d = np.array([np.cos(alpha), np.sin(alpha)])
-    diff = x[:, None, :] - y[None, :, :]
-    r = np.linalg.norm(diff, axis=-1)
-    if kind == "soft":
-        a = 0.25j * special.hankel1(0, k * r)
-        b = -np.exp(1j * k * x @ d)
-    else:
-        a = -0.25j * k * special.hankel1(1, k * r) * np.einsum("id,ijd->ij", nu, diff) / r
-        b = -1j * k * (nu @ d) * np.exp(1j * k * x @ d)
-    c = np.linalg.lstsq(a, b, rcond=None)[0]
-    th = np.stack([np.cos(angles), np.sin(angles)], -1)
-    return (0.25j * np.exp(-1j * k * th @ y.T)) @ c
-
-
 @pytest.mark.parametrize("kind", ["soft", "rigid"])
 def test_the_far_field_of_an_ellipse_agrees_with_the_method_of_fundamental_solutions(kind):
     """Two independent discretizations (the Nystrom T-matrix, and point sources fitted inside the
     ellipse) agree on the far-field pattern to 1e-8 relative."""
     curve, k, alpha = Ellipse(1.0, 0.6), 4.1, 0.3
-    tm = shape_t_matrix(curve, kind, k)
-    q = np.arange(-tm.order, tm.order + 1)
-    a = 1j**q * np.exp(-1j * q * alpha)  # e^{i k d . x} = sum_m i^m e^{-i m alpha} J_m e^{i m theta}
-    b = tm.t @ a
     angles = np.linspace(0, 2 * np.pi, 37)
-    # H_n(kr) e^{i n theta} ~ sqrt(2/(pi k r)) e^{i(kr - pi/4)} (-i)^n e^{i n theta}
-    f_t = ((-1j) ** q * b) @ np.exp(1j * np.outer(q, angles))
-    f_mfs = _mfs_far_field(curve, kind, k, alpha, angles)
-    assert _rel(f_t, f_mfs) < 1e-8
+    f_t = _mfs.t_matrix_far_field(shape_t_matrix(curve, kind, k).t, alpha, angles)
+    assert _rel(f_t, _mfs.far_field(curve, kind, k, alpha, angles)) < 1e-8
 
 
 # ----------------------------------------------------------------------------------------- speed

@@ -29,7 +29,7 @@ def test_unknown_study_is_refused(capsys):
     assert cli.main(["nonesuch", "--out", "x"]) == 2
     assert (
         "valid studies are ['ablation', 'active_rounds', 'broadband', 'crossval', 'demo', 'gbo', 'generalization', "
-        "'goal_search', 'landscape', 'lens', 'optimum', 'prediction', 'table1', 'truncation']"
+        "'goal_search', 'landscape', 'lens', 'optimum', 'prediction', 'shapes', 'table1', 'truncation']"
         in capsys.readouterr().err
     )
 
@@ -370,6 +370,24 @@ def test_truncation_smoke(tmp_path):
     assert "![accuracy](accuracy.png)" in page and (out / "accuracy.png").exists()
     again = truncation.main(["--smoke", "--out", str(out), "--resume"])
     assert again.equals(table)
+
+
+def test_shapes_smoke(tmp_path):
+    """The shapes study at its smoke size: one checks row per curve and kind, energy conserved and
+    the circle's closed form met to 1e-10, a convergence series per case that reaches round-off, a
+    resume that reuses the cases and renders the same page."""
+    from studies import shapes
+
+    out = tmp_path / "sh"
+    checks = shapes.main(["--smoke", "--out", str(out)])
+    assert len(checks) == 2 and (checks.unitarity < 1e-10).all() and (checks.reciprocity < 1e-10).all()
+    assert checks.closed_form.dropna().lt(1e-10).all() and checks.far_field_mfs.dropna().lt(1e-8).all()
+    conv = pd.read_csv(out / "convergence.csv")
+    assert conv.groupby("curve").error.min().lt(1e-12).all() and (out / "convergence.png").stat().st_size > 0
+    assert shapes.main(["--smoke", "--out", str(out), "--resume"]).equals(checks)
+    assert render(out) == (out / "results.md").read_text()
+    with pytest.raises(ValueError, match="valid curves"):
+        shapes.main(["--smoke", "--out", str(tmp_path / "bad"), "--curves", "hexagon"])
 
 
 def test_a_training_recipe_without_its_settings_is_refused_by_name():
