@@ -245,6 +245,14 @@ def rotated(t: np.ndarray, angle: float) -> np.ndarray:
 
 
 def _solve_columns(curve: Curve, kind: str, k: float, order: int, n: int, interior) -> np.ndarray:
+    """The T-matrix columns (2N + 1, 2N + 1) on ``2n`` nodes (the outgoing coefficients of each
+    incident regular wave's densities)."""
+    return _densities(curve, kind, k, order, n, interior)[0]
+
+
+def _densities(curve: Curve, kind: str, k: float, order: int, n: int, interior):
+    """``(T, densities, nodes)``: the T-matrix columns, the boundary densities (2n, 2N + 1) of each
+    incident wave ``V_m`` (for penetrable shapes ``(phi, psi)``, each (2n, 2N + 1)) and the nodes."""
     nd = _nodes(curve, n)
     ords = np.arange(-order, order + 1)
     v, dv = regular_waves_and_normal(nd.x, nd.normal, k, order)  # (2n, 2N+1): V_m, dV_m/dnu
@@ -257,12 +265,12 @@ def _solve_columns(curve: Curve, kind: str, k: float, order: int, n: int, interi
         op = _operators(nd, k, ("single", "double"))
         eta = k
         sigma = np.linalg.solve(0.5 * eye + op.double - 1j * eta * op.single, -v)
-        return 0.25j * ((wdv - 1j * eta * wv) * ds) @ sigma
+        return 0.25j * ((wdv - 1j * eta * wv) * ds) @ sigma, sigma, nd
     if kind == "rigid":
         op = _operators(nd, k, ("adjoint_double", "hypersingular"))
         eta = 1.0 / k
         sigma = np.linalg.solve(op.adjoint_double - 0.5 * eye + 1j * eta * op.hypersingular, -dv)
-        return 0.25j * ((wv + 1j * eta * wdv) * ds) @ sigma
+        return 0.25j * ((wv + 1j * eta * wdv) * ds) @ sigma, sigma, nd
     k1, rho0, rho1 = interior
     everything = ("single", "double", "adjoint_double", "hypersingular")
     op, op1 = _operators(nd, k, everything), _operators(nd, k1, everything)
@@ -278,7 +286,7 @@ def _solve_columns(curve: Curve, kind: str, k: float, order: int, n: int, interi
     )
     sol = np.linalg.solve(a, np.concatenate([rho1 * v, dv]))
     phi, psi = sol[: 2 * n], sol[2 * n :]
-    return 0.25j * ((wdv * ds) @ phi - rho0 * (wv * ds) @ psi)
+    return 0.25j * ((wdv * ds) @ phi - rho0 * (wv * ds) @ psi), (phi, psi), nd
 
 
 def _relative_change(a: np.ndarray, b: np.ndarray) -> float:

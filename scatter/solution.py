@@ -73,8 +73,11 @@ class Solution:
 
     # -- fields ---------------------------------------------------------------------------------
     def scattered(self, points) -> np.ndarray:
-        """Scattered pressure (P,) at points (P, 2) m in the fluid (on or outside every cylinder)."""
+        """Scattered pressure (P,) at points (P, 2) m in the fluid (on or outside every cylinder; for
+        shapes, outside every shape, by the layer potentials within their circumscribed circles)."""
         pts = points_array(points)
+        if self._is_shapes:
+            return self._shape_values(pts, total=False)
         self.cylinders.require_outside(pts, "points where the scattered field is evaluated")
         return outgoing_field(pts, self.cylinders.centers, self.coefficients, self.wavenumber, orders=self.orders)
 
@@ -82,17 +85,85 @@ class Solution:
         """Incident pressure (P,) at points (P, 2) m (anywhere but on a line source)."""
         return self.source.field(points_array(points), self.wavenumber)
 
+    @property
+    def _is_shapes(self) -> bool:
+        return getattr(self.cylinders, "curves", None) is not None
+
     def _shapes_guard(self, pts: np.ndarray) -> None:
-        """Shapes: the expansions hold outside the circumscribed circles only (no interior fields yet)."""
-        if getattr(self.cylinders, "curves", None) is not None:
-            self.cylinders.require_outside(pts, "points where the fields of shaped scatterers are evaluated")
+        """Shapes: gradients hold outside the circumscribed circles only (the layer potentials give values)."""
+        if self._is_shapes:
+            self.cylinders.require_outside(
+                pts, "points where gradients of the fields of shaped scatterers are evaluated"
+            )
+
+    def _shape_values(self, pts: np.ndarray, total: bool) -> np.ndarray:
+        """Scattered (or total) pressure of a layout of shapes at ``pts``: the outgoing expansions
+        outside the circumscribed circles; within shape j's circle, the others' expansions plus j's
+        layer potential (:mod:`scatter.layer_potential`); inside a shape, 0 for a rigid or soft one
+        and its interior field for a penetrable one (total only)."""
+        from .layer_potential import potential
+
+        shapes, k = self.cylinders, self.wavenumber
+        c = shapes.centers
+        d = np.linalg.norm(pts[:, None, :] - c[None, :, :], axis=-1)
+        near = d < shapes.radii[None, :] * (1.0 + 1e-12)
+        circle = np.where(near.any(axis=1), near.argmax(axis=1), -1)
+        inside = shapes.containing(pts)
+        for j in np.flatnonzero(shapes.circular):  # a circle's own expansion holds outside it
+            sel = circle == j
+            inside[sel] = np.where(d[sel, j] < shapes.radii[j] * (1.0 - 1e-12), j, -1)
+            circle[sel & (inside < 0)] = -1
+        if not total and (inside >= 0).any():
+            i = int(np.flatnonzero(inside >= 0)[0])
+            raise ValueError(
+                f"the scattered field is defined in the fluid only; point {i} at {pts[i].tolist()} m lies inside "
+                f"shape {inside[i]} ({shapes.curves[inside[i]]!r})"
+            )
+        out = np.zeros(len(pts), dtype=complex)
+        fluid = inside < 0
+        far = fluid & (circle < 0)
+        if far.any():
+            out[far] = outgoing_field(pts[far], c, self.coefficients, k, orders=self.orders)
+        for j in np.unique(circle[fluid & (circle >= 0)]):
+            sel = fluid & (circle == j)
+            others = self.coefficients.copy()
+            others[j] = 0.0
+            out[sel] = outgoing_field(pts[sel], c, others, k, orders=self.orders)
+            out[sel] += self._shape_potential(j, pts[sel], potential, interior=False)
+        if total:
+            if fluid.any():
+                out[fluid] += self.source.field(pts[fluid], k)
+            for j in np.unique(inside[inside >= 0]):
+                if shapes.kind[j] == "penetrable":
+                    sel = inside == j
+                    out[sel] = self._shape_potential(j, pts[sel], potential, interior=True)
+        return out
+
+    def _shape_potential(self, j: int, pts: np.ndarray, potential, interior: bool) -> np.ndarray:
+        """Shape j's own scattered (or interior) field at ``pts`` from its layer potentials."""
+        shapes, k, nmax = self.cylinders, self.wavenumber, self._system.nmax
+        nj = int(self.orders[j])
+        alpha = float(shapes.angles[j])
+        if shapes.circular[j]:  # the closed-form interior expansion (a circle's T-matrix is analytic)
+            tm = self._system.tm
+            coeff = tm.interior[j] * self.exciting_coefficients[j]
+            return regular_waves(pts - shapes.centers[j], tm.interior_k[j], nmax) @ coeff
+        material = None
+        if shapes.kind[j] == "penetrable":
+            material = (k * self.medium.sound_speed / shapes.sound_speed[j], self.medium.density, shapes.density[j])
+        rot = np.array([[np.cos(alpha), -np.sin(alpha)], [np.sin(alpha), np.cos(alpha)]])
+        local = (pts - shapes.centers[j]) @ rot  # x' = R(-alpha)(x - c)
+        m = np.arange(-nj, nj + 1)
+        e = self.exciting_coefficients[j, nmax - nj : nmax + nj + 1] * np.exp(1j * m * alpha)
+        return potential(shapes.curves[j], shapes.kind[j], k, material, nj, local, e, inside=interior)
 
     def total(self, points) -> np.ndarray:
         """Total pressure (P,): incident plus scattered in the fluid, the interior field inside a
-        penetrable cylinder, and 0 inside rigid and soft ones (no acoustic field there). For
-        :class:`scatter.Shapes`, points must lie outside every circumscribed circle."""
+        penetrable cylinder, and 0 inside rigid and soft ones (no acoustic field there); the same
+        for :class:`scatter.Shapes`, by their layer potentials within their circumscribed circles."""
         pts = points_array(points)
-        self._shapes_guard(pts)
+        if self._is_shapes:
+            return self._shape_values(pts, total=True)
         inside = self.cylinders.containing(pts)
         out = np.zeros(len(pts), dtype=complex)
         fluid = inside < 0

@@ -128,8 +128,8 @@ def shape_t_matrices(shapes, medium: Medium, k: float, orders: np.ndarray) -> Cy
     (:class:`scatter.curves.CircleCurve`) by the closed forms above, any other curve by
     :func:`scatter.boundary_integral.shape_t_matrix`, rotated by each shape's angle (exact). The
     balancing scale is ``|H_n(k R)|`` on the circumscribed radius ``R``; no radius derivatives
-    (``dt_da`` is zero) and no interior coefficients (fields are evaluated outside the
-    circumscribed circles)."""
+    (``dt_da`` is zero); the interior coefficients of circles only (a shape's interior field comes
+    from its layer potentials, :mod:`scatter.layer_potential`)."""
     from .boundary_integral import rotated, shape_t_matrix
 
     orders = np.asarray(orders, dtype=int)
@@ -150,11 +150,12 @@ def shape_t_matrices(shapes, medium: Medium, k: float, orders: np.ndarray) -> Cy
             interior = (k * medium.sound_speed / shapes.sound_speed[j], medium.density, shapes.density[j])
         tm = shape_t_matrix(curve, shapes.kind[j], k, interior=interior, order=nj)
         blocks[j, sl, sl] = rotated(tm.t, shapes.angles[j])
+    circ = shapes.circular[:, None]
     return CylinderTMatrix(
         t=np.einsum("jnn->jn", blocks),
         dt_da=np.zeros((m, width), dtype=complex),
-        interior=np.zeros((m, width), dtype=complex),
-        interior_k=np.full(m, np.nan),
+        interior=np.where(circ, circles.interior, 0.0),
+        interior_k=np.where(shapes.circular, circles.interior_k, np.nan),
         hankel_scale=circles.hankel_scale,
         blocks=blocks,
     )

@@ -384,6 +384,37 @@ def test_the_region_energy_of_shapes_agrees_with_an_area_quadrature_and_its_grad
         scatter.region_energy(sol, scatter.Rectangle(-1.5, 1.5, -1.5, 1.5))
 
 
+@pytest.mark.parametrize("kind", KINDS)
+def test_fields_near_and_inside_a_shape_agree_with_the_closed_form_of_an_offset_circle(kind):
+    """A circle given as a user curve about a point 0.35 m off its centre is a shape whose
+    circumscribed circle (1.15 m) holds 0.35 m of fluid around it: there the fields come from its layer
+    potentials (refined towards the boundary), inside it (penetrable) from the interior potentials;
+    both against the Cylinders solve of the same circle about its true centre, whose series converges
+    everywhere outside (and inside) the circle. Order 40 for both, so that truncation does not
+    limit the comparison near the surface."""
+    a, off, alpha = 0.8, 0.35, 0.7
+    t = np.linspace(0, 2 * np.pi, 64, endpoint=False)
+    curve = FourierCurve.from_points(np.stack([off + a * np.cos(t), a * np.sin(t)], -1))
+    ref_point = np.array([0.3, -0.2])
+    true_center = ref_point + off * np.array([np.cos(alpha), np.sin(alpha)])
+    src = scatter.LineSource([-10.0, 0.3])
+    cyl = scatter.Cylinders([true_center, [3.0, 1.5]], [a, 0.5], kind, **_material(kind))
+    shapes = scatter.Shapes([curve, CircleCurve(0.5)], [ref_point, [3.0, 1.5]], [alpha, 0.3], kind, **_material(kind))
+    exact, sol = (scatter.solve(x, src, FREQ, WATER, order=40) for x in (cyl, shapes))
+    rng = np.random.default_rng(1)
+    ang = rng.uniform(0, 2 * np.pi, 40)
+    # near (from 5 mm, a tenth of the solve's node spacing, where the finest refinement keeps 1e-10), and inside
+    r = np.concatenate([a + np.geomspace(5e-3, 0.4, 30), rng.uniform(0.0, 0.75, 10)])
+    pts = true_center + np.stack([r * np.cos(ang), r * np.sin(ang)], -1)
+    fluid = r > a
+    assert (np.linalg.norm(pts[fluid] - ref_point, axis=1) < shapes.radii[0]).any()  # near points exist
+    got, want = sol.total(pts), exact.total(pts)
+    if kind != "penetrable":
+        assert np.abs(got[~fluid]).max() == 0.0
+    assert _rel(got, want) < 1e-10
+    assert _rel(sol.scattered(pts[fluid]), exact.scattered(pts[fluid])) < 1e-10
+
+
 def test_bad_layouts_of_shapes_are_refused():
     with pytest.raises(ValueError, match="intersect"):
         scatter.Shapes([Ellipse(1.0, 0.3), Ellipse(1.0, 0.3)], [[0, 0], [1.5, 0.0]], [0.0, 0.0], "rigid")
@@ -394,8 +425,10 @@ def test_bad_layouts_of_shapes_are_refused():
         scatter.solve(apart, scatter.LineSource([-10.0, 0.0]), FREQ, WATER)
     shapes = _mixed()
     sol = scatter.solve(shapes, scatter.LineSource([-10.0, 0.0]), FREQ, WATER)
+    with pytest.raises(ValueError, match="fluid only"):
+        sol.scattered(np.array([[0.5, 0.1]]))  # inside the ellipse
     with pytest.raises(ValueError, match="circumscribed circle"):
-        sol.total(np.array([[0.0, 0.9]]))  # outside the ellipse, inside its circle: not converged
+        sol.pressure_gradient(np.array([[0.0, 0.9]]))  # gradients: outside the circumscribed circles only
     with pytest.raises(ValueError, match="Curve objects"):
         scatter.Shapes([Ellipse(), "circle"], [[0, 0], [5, 0]])
     with pytest.raises(ValueError, match="line source"):
