@@ -48,11 +48,14 @@ from scipy import special
 
 from .bessel import regular_waves_and_normal
 from .curves import Curve
+from .medium import Medium
+from .tmatrix import CylinderTMatrix, t_matrix
 from .truncation import size_order
 
 __all__ = [
     "ShapeTMatrix",
     "shape_t_matrix",
+    "shape_t_matrices",
     "rotated",
     "layer_operators",
     "LayerOperators",
@@ -411,3 +414,39 @@ def _converged(curve, kind, k, n_order, nodes, tol, interior, max_nodes) -> Shap
         if err < tol:
             return ShapeTMatrix(cur, n_order, 2 * n_next, err, curve, kind, k)
         prev, n = cur, n_next
+
+
+def shape_t_matrices(shapes, medium: Medium, k: float, orders: np.ndarray) -> CylinderTMatrix:
+    """The padded full T-matrices of a :class:`scatter.Shapes` layout at orders (M,): circles
+    (:class:`scatter.curves.CircleCurve`) by the closed forms of :mod:`scatter.tmatrix`, any other
+    curve by :func:`shape_t_matrix`, rotated by each shape's angle (exact). The
+    balancing scale is ``|H_n(k R)|`` on the circumscribed radius ``R``; no radius derivatives
+    (``dt_da`` is zero); the interior coefficients of circles only (a shape's interior field comes
+    from its layer potentials, :mod:`scatter.layer_potential`)."""
+    orders = np.asarray(orders, dtype=int)
+    nmax = int(orders.max())
+    width = 2 * nmax + 1
+    m = len(shapes)
+    blocks = np.zeros((m, width, width), dtype=complex)
+    bounding = shapes.bounding()
+    circles = t_matrix(bounding, medium, k, orders)  # the circumscribed circles: used where the shape is one
+    for j, curve in enumerate(shapes.curves):
+        nj = int(orders[j])
+        sl = slice(nmax - nj, nmax + nj + 1)
+        if shapes.circular[j]:
+            blocks[j] = np.diag(circles.t[j])
+            continue
+        interior = None
+        if shapes.kind[j] == "penetrable":
+            interior = (k * medium.sound_speed / shapes.sound_speed[j], medium.density, shapes.density[j])
+        tm = shape_t_matrix(curve, shapes.kind[j], k, interior=interior, order=nj)
+        blocks[j, sl, sl] = rotated(tm.t, shapes.angles[j])
+    circ = shapes.circular[:, None]
+    return CylinderTMatrix(
+        t=np.einsum("jnn->jn", blocks),
+        dt_da=np.zeros((m, width), dtype=complex),
+        interior=np.where(circ, circles.interior, 0.0),
+        interior_k=np.where(shapes.circular, circles.interior_k, np.nan),
+        hankel_scale=circles.hankel_scale,
+        blocks=blocks,
+    )

@@ -77,50 +77,62 @@ class ShapeField:
     ds: np.ndarray
     density: object
 
-    def _kernels(self, points: np.ndarray, k: float):
-        """``Phi`` and ``d Phi / d nu(y)`` (P, Q) between ``points`` and the nodes."""
+    def _kernels(self, points: np.ndarray, k: float, gradient: bool):
+        """``Phi`` and ``d Phi / d nu(y)`` (P, Q) between ``points`` and the nodes, or their
+        gradients in ``x`` (P, Q, 2): ``grad Phi = -(i k / 4) H_1 d / r`` and ``grad dPhi/dnu(y) =
+        (i k / 4) [nu H_1 / r + (nu . d) (k r H_0 - 2 H_1) d / r^3]``, ``d = x - y`` (``H_1' = H_0 -
+        H_1 / z``, DLMF 10.6.2)."""
         diff = points[:, None, :] - self.x[None, :, :]
         r = np.linalg.norm(diff, axis=-1)
-        phi = 0.25j * special.hankel1(0, k * r)
-        dphi = 0.25j * k * special.hankel1(1, k * r) * np.einsum("jd,pjd->pj", self.normal, diff) / r
-        return phi, dphi
+        kr = k * r
+        h0, h1 = special.hankel1(0, kr), special.hankel1(1, kr)
+        nd = np.einsum("jd,pjd->pj", self.normal, diff)
+        if not gradient:
+            return 0.25j * h0, 0.25j * k * h1 * nd / r
+        grad_phi = (-0.25j * k * h1 / r)[..., None] * diff
+        grad_dphi = (
+            0.25j * k * ((h1 / r)[..., None] * self.normal[None] + (nd * (kr * h0 - 2 * h1) / r**3)[..., None] * diff)
+        )
+        return grad_phi, grad_dphi
 
     def _blocks(self, points: np.ndarray):
         step = max(1, _CHUNK // max(1, len(self.x)))
         for start in range(0, len(points), step):
             yield slice(start, start + step), points[start : start + step]
 
-    def scattered(self, points, exciting) -> np.ndarray:
-        """The scattered field (P,) at ``points`` (P, 2) m outside the shape, in its own frame, for the
-        exciting coefficients ``exciting`` (2N + 1,) of ``sum_m e_m V_m`` in that frame."""
+    def scattered(self, points, exciting, gradient: bool = False) -> np.ndarray:
+        """The scattered field (P,) (or its gradient (P, 2), Pa/m) at ``points`` (P, 2) m outside the
+        shape, in its own frame, for the exciting coefficients ``exciting`` (2N + 1,) of ``sum_m e_m
+        V_m`` in that frame."""
         pts = np.asarray(points, dtype=float)
-        out = np.empty(len(pts), dtype=complex)
+        out = np.empty((len(pts), 2) if gradient else len(pts), dtype=complex)
         if self.kind == "penetrable":
             phi_d, psi_d = (d @ exciting * self.ds for d in self.density)
             rho0 = self.interior[1]
         else:
             sigma = self.density @ exciting * self.ds
         for sl, block in self._blocks(pts):
-            phi, dphi = self._kernels(block, self.k)
+            phi, dphi = self._kernels(block, self.k, gradient)
             if self.kind == "soft":
-                out[sl] = (dphi - 1j * self.k * phi) @ sigma
+                out[sl] = np.tensordot(sigma, dphi - 1j * self.k * phi, axes=(0, 1))
             elif self.kind == "rigid":
-                out[sl] = (phi + 1j / self.k * dphi) @ sigma
+                out[sl] = np.tensordot(sigma, phi + 1j / self.k * dphi, axes=(0, 1))
             else:
-                out[sl] = dphi @ phi_d - rho0 * (phi @ psi_d)
+                out[sl] = np.tensordot(phi_d, dphi, axes=(0, 1)) - rho0 * np.tensordot(psi_d, phi, axes=(0, 1))
         return out
 
-    def inside(self, points, exciting) -> np.ndarray:
-        """The interior pressure (P,) of a penetrable shape at ``points`` (P, 2) m inside it (own frame)."""
+    def inside(self, points, exciting, gradient: bool = False) -> np.ndarray:
+        """The interior pressure (P,) (or its gradient (P, 2)) of a penetrable shape at ``points`` (P, 2)
+        m inside it (own frame)."""
         if self.kind != "penetrable":
             raise ValueError(f"a {self.kind} shape has no interior field")
         k1, _, rho1 = self.interior
         pts = np.asarray(points, dtype=float)
         phi_d, psi_d = (d @ exciting * self.ds for d in self.density)
-        out = np.empty(len(pts), dtype=complex)
+        out = np.empty((len(pts), 2) if gradient else len(pts), dtype=complex)
         for sl, block in self._blocks(pts):
-            phi, dphi = self._kernels(block, k1)
-            out[sl] = rho1 * (phi @ psi_d) - dphi @ phi_d
+            phi, dphi = self._kernels(block, k1, gradient)
+            out[sl] = rho1 * np.tensordot(psi_d, phi, axes=(0, 1)) - np.tensordot(phi_d, dphi, axes=(0, 1))
         return out
 
 
@@ -153,12 +165,16 @@ def _shape_field(curve, kind, k, interior, order, factor) -> ShapeField:
     return ShapeField(kind, k, interior, order, spacing, factor, x, normal, ds, fine)
 
 
-def potential(curve: Curve, kind: str, k: float, interior, order: int, points, exciting, inside: bool = False):
-    """Shape's own scattered field (or, ``inside``, its interior field) at ``points`` (P, 2) m of its
-    own frame for the exciting coefficients (2N + 1,), each point on the coarsest refinement of
-    :data:`UPSAMPLE` that its distance from the boundary allows (module docstring)."""
+def potential(
+    curve: Curve, kind: str, k: float, interior, order: int, points, exciting, inside: bool = False, gradient=False
+):
+    """Shape's own scattered field (or, ``inside``, its interior field; with ``gradient``, their
+    gradients (P, 2)) at ``points`` (P, 2) m of its own frame for the exciting coefficients
+    (2N + 1,), each point on the coarsest refinement of :data:`UPSAMPLE` that its distance from the
+    boundary allows (module docstring; a gradient, one order more singular, asks one fine spacing more)."""
     pts = np.asarray(points, dtype=float)
-    out = np.empty(len(pts), dtype=complex)
+    out = np.empty((len(pts), 2) if gradient else len(pts), dtype=complex)
+    need = NEAR_SPACINGS + (1.0 if gradient else 0.0)
     todo = np.arange(len(pts))
     for level, factor in enumerate(UPSAMPLE):
         field = shape_field(curve, kind, k, interior, order, factor)
@@ -166,12 +182,13 @@ def potential(curve: Curve, kind: str, k: float, interior, order: int, points, e
             from scipy.spatial import cKDTree
 
             d, _ = cKDTree(field.x).query(pts[todo])
-            ok = d >= NEAR_SPACINGS * field.spacing / factor
+            ok = d >= need * field.spacing / factor
         else:
             ok = np.ones(todo.size, dtype=bool)
         if ok.any():
             sel = todo[ok]
-            out[sel] = field.inside(pts[sel], exciting) if inside else field.scattered(pts[sel], exciting)
+            evaluate = field.inside if inside else field.scattered
+            out[sel] = evaluate(pts[sel], exciting, gradient)
         todo = todo[~ok]
         if todo.size == 0:
             break

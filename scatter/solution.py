@@ -89,20 +89,11 @@ class Solution:
     def _is_shapes(self) -> bool:
         return getattr(self.cylinders, "curves", None) is not None
 
-    def _shapes_guard(self, pts: np.ndarray) -> None:
-        """Shapes: gradients hold outside the circumscribed circles only (the layer potentials give values)."""
-        if self._is_shapes:
-            self.cylinders.require_outside(
-                pts, "points where gradients of the fields of shaped scatterers are evaluated"
-            )
-
-    def _shape_values(self, pts: np.ndarray, total: bool) -> np.ndarray:
-        """Scattered (or total) pressure of a layout of shapes at ``pts``: the outgoing expansions
-        outside the circumscribed circles; within shape j's circle, the others' expansions plus j's
-        layer potential (:mod:`scatter.layer_potential`); inside a shape, 0 for a rigid or soft one
-        and its interior field for a penetrable one (total only)."""
-        from .layer_potential import potential
-
+    def _shape_values(self, pts: np.ndarray, total: bool, gradient: bool = False) -> np.ndarray:
+        """Scattered (or total) pressure (P,) of a layout of shapes at ``pts`` (or its gradient (P, 2)):
+        the outgoing expansions outside the circumscribed circles; within shape j's circle, the
+        others' expansions plus j's layer potential (:mod:`scatter.layer_potential`); inside a shape,
+        0 for a rigid or soft one and its interior field for a penetrable one (total only)."""
         shapes, k = self.cylinders, self.wavenumber
         c = shapes.centers
         d = np.linalg.norm(pts[:, None, :] - c[None, :, :], axis=-1)
@@ -119,35 +110,47 @@ class Solution:
                 f"the scattered field is defined in the fluid only; point {i} at {pts[i].tolist()} m lies inside "
                 f"shape {inside[i]} ({shapes.curves[inside[i]]!r})"
             )
-        out = np.zeros(len(pts), dtype=complex)
+        out = np.zeros((len(pts), 2) if gradient else len(pts), dtype=complex)
         fluid = inside < 0
         far = fluid & (circle < 0)
         if far.any():
-            out[far] = outgoing_field(pts[far], c, self.coefficients, k, orders=self.orders)
+            out[far] = self._expansions(pts[far], self.coefficients, gradient)
         for j in np.unique(circle[fluid & (circle >= 0)]):
             sel = fluid & (circle == j)
             others = self.coefficients.copy()
             others[j] = 0.0
-            out[sel] = outgoing_field(pts[sel], c, others, k, orders=self.orders)
-            out[sel] += self._shape_potential(j, pts[sel], potential, interior=False)
+            out[sel] = self._expansions(pts[sel], others, gradient)
+            out[sel] += self._shape_potential(j, pts[sel], interior=False, gradient=gradient)
         if total:
             if fluid.any():
-                out[fluid] += self.source.field(pts[fluid], k)
+                incident = self.source.gradient if gradient else self.source.field
+                out[fluid] += incident(pts[fluid], k)
             for j in np.unique(inside[inside >= 0]):
                 if shapes.kind[j] == "penetrable":
                     sel = inside == j
-                    out[sel] = self._shape_potential(j, pts[sel], potential, interior=True)
+                    out[sel] = self._shape_potential(j, pts[sel], interior=True, gradient=gradient)
         return out
 
-    def _shape_potential(self, j: int, pts: np.ndarray, potential, interior: bool) -> np.ndarray:
-        """Shape j's own scattered (or interior) field at ``pts`` from its layer potentials."""
+    def _expansions(self, pts: np.ndarray, coefficients: np.ndarray, gradient: bool) -> np.ndarray:
+        """``sum_jn c_jn h_n(x - c_j)`` (P,), or its gradient (P, 2)."""
+        c, k = self.cylinders.centers, self.wavenumber
+        if not gradient:
+            return outgoing_field(pts, c, coefficients, k, orders=self.orders)
+        gx, gy = gradient_coefficients(coefficients, k)
+        return np.stack(
+            [outgoing_field(pts, c, g, k, orders=self.orders + 1) for g in (gx, gy)],
+            axis=-1,
+        )
+
+    def _shape_potential(self, j: int, pts: np.ndarray, interior: bool, gradient: bool = False) -> np.ndarray:
+        """Shape j's own scattered (or interior) field at ``pts`` (or its gradient) from its layer potentials."""
+        from .layer_potential import potential
+
         shapes, k, nmax = self.cylinders, self.wavenumber, self._system.nmax
         nj = int(self.orders[j])
         alpha = float(shapes.angles[j])
         if shapes.circular[j]:  # the closed-form interior expansion (a circle's T-matrix is analytic)
-            tm = self._system.tm
-            coeff = tm.interior[j] * self.exciting_coefficients[j]
-            return regular_waves(pts - shapes.centers[j], tm.interior_k[j], nmax) @ coeff
+            return self._interior(j, pts, gradient=gradient)
         material = None
         if shapes.kind[j] == "penetrable":
             material = (k * self.medium.sound_speed / shapes.sound_speed[j], self.medium.density, shapes.density[j])
@@ -155,7 +158,8 @@ class Solution:
         local = (pts - shapes.centers[j]) @ rot  # x' = R(-alpha)(x - c)
         m = np.arange(-nj, nj + 1)
         e = self.exciting_coefficients[j, nmax - nj : nmax + nj + 1] * np.exp(1j * m * alpha)
-        return potential(shapes.curves[j], shapes.kind[j], k, material, nj, local, e, inside=interior)
+        out = potential(shapes.curves[j], shapes.kind[j], k, material, nj, local, e, inside=interior, gradient=gradient)
+        return out @ rot.T if gradient else out  # a local gradient back to the global frame
 
     def total(self, points) -> np.ndarray:
         """Total pressure (P,): incident plus scattered in the fluid, the interior field inside a
@@ -190,7 +194,8 @@ class Solution:
         pts = points_array(points)
         if field == "incident":
             return self.source.gradient(pts, self.wavenumber)
-        self._shapes_guard(pts)
+        if self._is_shapes:
+            return self._shape_values(pts, total=field == "total", gradient=True)
         inside = self.cylinders.containing(pts)
         if field == "scattered":
             self.cylinders.require_outside(pts, "points where the scattered field is evaluated")
@@ -214,7 +219,6 @@ class Solution:
         """Total particle velocity ``v = grad P / (i w rho)`` (P, 2) in m/s (Euler's equation),
         with the interior density inside penetrable cylinders."""
         pts = points_array(points)
-        self._shapes_guard(pts)
         rho = np.full(len(pts), self.medium.density)
         inside = self.cylinders.containing(pts)
         interior_rho = self.cylinders.density[inside[inside >= 0]]

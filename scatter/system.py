@@ -23,11 +23,12 @@ from typing import ClassVar
 import numpy as np
 
 from .bessel import hankel_orders
+from .boundary_integral import shape_t_matrices
 from .cylinders import Cylinders
 from .medium import Medium
 from .shapes import Shapes
 from .sources import Source
-from .tmatrix import CylinderTMatrix, shape_t_matrices, t_matrix
+from .tmatrix import CylinderTMatrix, t_matrix
 
 __all__ = ["Problem", "System", "check_problem", "prepare", "unknowns"]
 

@@ -413,6 +413,9 @@ def test_fields_near_and_inside_a_shape_agree_with_the_closed_form_of_an_offset_
         assert np.abs(got[~fluid]).max() == 0.0
     assert _rel(got, want) < 1e-10
     assert _rel(sol.scattered(pts[fluid]), exact.scattered(pts[fluid])) < 1e-10
+    # gradients (one order more singular: 1e-9) and the particle velocity, the interior density inside
+    assert _rel(sol.pressure_gradient(pts), exact.pressure_gradient(pts)) < 1e-9
+    assert _rel(sol.velocity(pts), exact.velocity(pts)) < 1e-9
 
 
 def test_bad_layouts_of_shapes_are_refused():
@@ -427,8 +430,6 @@ def test_bad_layouts_of_shapes_are_refused():
     sol = scatter.solve(shapes, scatter.LineSource([-10.0, 0.0]), FREQ, WATER)
     with pytest.raises(ValueError, match="fluid only"):
         sol.scattered(np.array([[0.5, 0.1]]))  # inside the ellipse
-    with pytest.raises(ValueError, match="circumscribed circle"):
-        sol.pressure_gradient(np.array([[0.0, 0.9]]))  # gradients: outside the circumscribed circles only
     with pytest.raises(ValueError, match="Curve objects"):
         scatter.Shapes([Ellipse(), "circle"], [[0, 0], [5, 0]])
     with pytest.raises(ValueError, match="line source"):
