@@ -200,7 +200,7 @@ def solve(
     if not isinstance(method, str) or (method not in SOLVERS and method != TIME_DOMAIN):
         raise ValueError(f"unknown method {method!r}; valid methods are {sorted([*SOLVERS, TIME_DOMAIN])}")
     frequency = positive_scalar("frequency", frequency, "Hz")
-    check_problem(cylinders, source, medium)
+    check_problem(cylinders, source, medium, circumscribed=method != TIME_DOMAIN)
     if method == TIME_DOMAIN:
         from .fdtd import solve_steady  # compiled kernels load on first use only
 

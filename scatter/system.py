@@ -32,12 +32,13 @@ from .tmatrix import CylinderTMatrix, shape_t_matrices, t_matrix
 __all__ = ["Problem", "System", "check_problem", "prepare", "unknowns"]
 
 
-def check_problem(cylinders, source, medium) -> None:
+def check_problem(cylinders, source, medium, circumscribed: bool = True) -> None:
     """Refuse anything but a :class:`scatter.Cylinders` (or :class:`scatter.Shapes` whose circumscribed
-    circles are apart), a :class:`scatter.Source` outside every scatterer and a
-    :class:`scatter.Medium`, naming what was given."""
+    circles are apart, unless ``circumscribed`` is False: the FDTD needs no re-expansion), a
+    :class:`scatter.Source` outside every scatterer and a :class:`scatter.Medium`, naming what was given."""
     if isinstance(cylinders, Shapes):
-        cylinders.bounding()  # raises where the circumscribed circles overlap
+        if circumscribed:
+            cylinders.bounding()  # raises where the circumscribed circles overlap
     elif not isinstance(cylinders, Cylinders):
         raise ValueError(f"cylinders must be a scatter.Cylinders or scatter.Shapes; got {type(cylinders).__name__}")
     if not isinstance(source, Source):

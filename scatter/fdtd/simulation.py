@@ -22,11 +22,13 @@ from scipy import sparse
 from ..cylinders import Cylinders
 from ..medium import Medium
 from ..region import Rectangle
+from ..shapes import Shapes
 from .driver import advance, cylinder_boxes
 from .grid import Grid
 from .materials import BOX_MARGIN_CELLS, PENETRABLE, RIGID, CylinderArrays, fill_band, fill_box, soft_theta_min
 from .pml import DEFAULT_REFLECTION, pml_factors
 from .records import CylinderArgs, DftArgs, FocusArgs, FrameArgs, IncidentArgs, MotionArgs, PmlArgs, SourceArgs
+from .shape_cells import check_resolved, fill_shapes
 from .source import GaussianPulse, GaussianSource
 
 __all__ = ["Simulation", "Energies"]
@@ -82,7 +84,9 @@ class Simulation:
         source: the Gaussian source, or ``None`` for an undriven run.
         cylinders: initial cylinders or ``None``; their kinds are fixed for the run, their centres
             and radii move continuously with :meth:`run` (``velocities``, ``radius_rates``) or jump
-            with :meth:`move_to`.
+            with :meth:`move_to`. Or static :class:`scatter.Shapes`, their coefficients from their
+            true boundaries (:mod:`scatter.fdtd.shape_cells`; shapes that are all circles run as
+            the equivalent :class:`scatter.Cylinders`, which can move).
         incident: an :class:`~scatter.fdtd.incident.IncidentField` of the same grid and source;
             scattered energies are ``sum phi (p - p_inc)^2 dA``. Without it they are those of ``p``.
         dispersion_correction: scale stiffness (and source) for the drive frequency.
@@ -170,13 +174,19 @@ class Simulation:
         self.cylinders = None
         self._arrays = None
         self._blend = False
+        if isinstance(cylinders, Shapes) and cylinders.circular.all():
+            cylinders = cylinders.bounding()  # circles: the exact disc fractions, bit for bit
         if cylinders is not None:
             self._blend = any(k != "penetrable" for k in cylinders.kind)
-            self._arrays = CylinderArrays(cylinders, medium)
+            self._arrays = CylinderArrays(cylinders, medium)  # of shapes: their circumscribed circles
             self._check_cylinders(cylinders)
             self.cylinders = cylinders
-            for box in self._boxes(self._arrays):
-                self._fill(box, self._arrays, adjust=False)
+            if isinstance(cylinders, Shapes):
+                check_resolved(cylinders, grid.dx)
+                fill_shapes(cylinders, self._arrays, self._mats, self._consts)
+            else:
+                for box in self._boxes(self._arrays):
+                    self._fill(box, self._arrays, adjust=False)
         self.last_energies = (0.0, 0.0, 0.0)
         self._no_frames = np.zeros((1, no, no), f32)
         self._no_dft = np.zeros((1, 1))
@@ -269,16 +279,19 @@ class Simulation:
             )
 
     def _check_cylinders(self, cylinders: Cylinders) -> None:
+        """The layout (or, of shapes, their circumscribed circles) clear of the PML and the source, and
+        no sound speed above the grid's ``c_max``."""
         g = self.grid
         margin = (BOX_MARGIN_CELLS + 2) * g.dx
         c, r = cylinders.centers, cylinders.radii
+        noun, radius = ("shape", "circumscribed radius") if isinstance(cylinders, Shapes) else ("cylinder", "radius")
         outer = np.max(np.abs(c) + r[:, None], axis=1)
         bad = np.flatnonzero(outer > g.half_width - margin)
         if bad.size:
             j = bad[0]
             raise ValueError(
-                f"cylinder {j} (centre {c[j].tolist()} m, radius {r[j]:.4g} m) reaches within {margin:.3g} m of the PML "
-                f"at |x| = {g.half_width} m or into it; keep every cylinder at least {margin:.3g} m inside Omega"
+                f"{noun} {j} (centre {c[j].tolist()} m, {radius} {r[j]:.4g} m) reaches within {margin:.3g} m of the "
+                f"PML at |x| = {g.half_width} m or into it; keep every {noun} at least {margin:.3g} m inside Omega"
             )
         if self.source is not None:
             clear = np.linalg.norm(c - np.array(self.source.position), axis=1) - r
@@ -286,15 +299,15 @@ class Simulation:
             if bad.size:
                 j = bad[0]
                 raise ValueError(
-                    f"cylinder {j} (centre {c[j].tolist()} m, radius {r[j]:.4g} m) overlaps the source: its surface is "
-                    f"{clear[j]:.3g} m from the source centre {list(self.source.position)} m, closer than "
+                    f"{noun} {j} (centre {c[j].tolist()} m, {radius} {r[j]:.4g} m) overlaps the source: its surface "
+                    f"is {clear[j]:.3g} m from the source centre {list(self.source.position)} m, closer than "
                     f"{self.source.clearance:.3g} m (3 source widths)"
                 )
         speeds = np.where(cylinders.penetrable, cylinders.sound_speed, 0.0)
         if np.nanmax(speeds) > g.c_max * (1 + 1e-12):
             j = int(np.nanargmax(speeds))
             raise ValueError(
-                f"cylinder {j} has sound speed {speeds[j]:g} m/s, above the c_max = {g.c_max:g} m/s the grid's time step "
+                f"{noun} {j} has sound speed {speeds[j]:g} m/s, above the c_max = {g.c_max:g} m/s the grid's time step "
                 f"was chosen for (Courant {g.courant:.3f}); build the grid with c_max={speeds[j]:g}, i.e. "
                 f"dt <= {0.5 * g.dx / speeds[j]:.4g} s at Courant 0.5"
             )
@@ -310,8 +323,7 @@ class Simulation:
     def move_to(self, centers, radii=None) -> None:
         """Move (and resize) the cylinders; coefficients are rebuilt in a band around the old and new
         positions of each, and the state follows the geometry (see :func:`materials.fill_box`)."""
-        if self.cylinders is None:
-            raise ValueError("this simulation has no cylinders to move")
+        self._require_movable()
         new = self.cylinders.moved(centers, radii)
         self._check_cylinders(new)
         old = self._arrays
@@ -409,9 +421,18 @@ class Simulation:
             self.last_energies = tuple(out[-1, 1:])
         return Energies(out[:, 0], out[:, 1], out[:, 2], out[:, 3], frames.array if record_frames else None)
 
-    def _plan_motion(self, steps, velocities, radius_rates):
+    def _require_movable(self) -> None:
         if self.cylinders is None:
             raise ValueError("this simulation has no cylinders to move")
+        if isinstance(self.cylinders, Shapes):
+            raise ValueError(
+                "shaped scatterers are static in the FDTD so far: their coefficients are clipped once from their "
+                "polygons (scatter.fdtd.shape_cells); build a new Simulation for the moved Shapes, or move circles "
+                "(scatter.Cylinders, or Shapes of CircleCurve only)"
+            )
+
+    def _plan_motion(self, steps, velocities, radius_rates):
+        self._require_movable()
         m = len(self.cylinders)
         u = np.zeros((m, 2)) if velocities is None else np.array(velocities, dtype=float)
         rdot = np.zeros(m) if radius_rates is None else np.array(radius_rates, dtype=float)

@@ -21,6 +21,7 @@ from scipy.interpolate import RegularGridInterpolator
 from .._checks import points_array
 from ..cylinders import Cylinders
 from ..region import Rectangle
+from ..shapes import Shapes
 from ..sources import LineSource
 from .grid import Grid
 from .incident import IncidentField
@@ -99,7 +100,19 @@ class FDTDSolution:
     def scattered(self, points) -> np.ndarray:
         """Scattered pressure amplitude (P,) at points (P, 2) m in the fluid part of Omega."""
         pts = points_array(points)
-        self.cylinders.require_outside(pts, "points where the scattered field is evaluated")
+        what = "points where the scattered field is evaluated"
+        if isinstance(self.cylinders, Shapes):  # the grid knows the field up to the true boundary
+            inside = self.cylinders.containing(pts)
+            bad = np.flatnonzero(inside >= 0)
+            if bad.size:
+                i, j = bad[0], inside[bad[0]]
+                raise ValueError(
+                    f"{what} must lie in the fluid; {bad.size} point(s) are inside a shape, e.g. point {i} at "
+                    f"{pts[i].tolist()} m is inside shape {j} ({self.cylinders.curves[j]!r} at "
+                    f"{self.cylinders.centers[j].tolist()} m)"
+                )
+        else:
+            self.cylinders.require_outside(pts, what)
         return self._sample("scattered", pts)
 
     def energy(self, region=None) -> float:
@@ -121,20 +134,25 @@ class FDTDSolution:
 
 
 def _extend_into_bodies(field: np.ndarray, x: np.ndarray, cylinders: Cylinders, sweeps: int = 60) -> np.ndarray:
-    """The field with its nodes inside rigid and soft cylinders replaced by a harmonic extension of
-    the surrounding fluid values (Jacobi sweeps), so that interpolation near a surface does not
-    reach into the body's meaningless values (0 total, -P_inc scattered). Penetrable interiors carry
-    the physical interior field and are kept."""
+    """The field with its nodes inside rigid and soft cylinders (or shapes) replaced by a harmonic
+    extension of the surrounding fluid values (Jacobi sweeps), so that interpolation near a surface
+    does not reach into the body's meaningless values (0 total, -P_inc scattered). Penetrable
+    interiors carry the physical interior field and are kept."""
     out = field.copy()
     xx, yy = np.meshgrid(x, x)
     dx = x[1] - x[0]
-    for c, a, kind in zip(cylinders.centers, cylinders.radii, cylinders.kind):
+    shapes = isinstance(cylinders, Shapes)
+    for m, (c, a, kind) in enumerate(zip(cylinders.centers, cylinders.radii, cylinders.kind)):
         if kind == "penetrable":
             continue
         i0, i1 = np.searchsorted(x, [c[0] - a - 2 * dx, c[0] + a + 2 * dx])
         j0, j1 = np.searchsorted(x, [c[1] - a - 2 * dx, c[1] + a + 2 * dx])
         i0, j0, i1, j1 = max(i0, 1), max(j0, 1), min(i1, len(x) - 1), min(j1, len(x) - 1)
-        inside = np.hypot(xx[j0:j1, i0:i1] - c[0], yy[j0:j1, i0:i1] - c[1]) < a
+        bx, by = xx[j0:j1, i0:i1], yy[j0:j1, i0:i1]
+        if shapes:  # a shape's radius is its circumradius: the box holds it; test its true boundary
+            inside = (cylinders.containing(np.stack([bx.ravel(), by.ravel()], axis=1)) == m).reshape(bx.shape)
+        else:
+            inside = np.hypot(bx - c[0], by - c[1]) < a
         block = out[j0 - 1 : j1 + 1, i0 - 1 : i1 + 1]  # a view: sweeps write through to out
         for _ in range(sweeps):
             mean = 0.25 * (block[:-2, 1:-1] + block[2:, 1:-1] + block[1:-1, :-2] + block[1:-1, 2:])
@@ -164,7 +182,9 @@ def solve_steady(
     """Run the FDTD solver to steady state for ``cylinders`` lit by a line ``source``.
 
     Args:
-        cylinders, source, frequency, medium: as :func:`scatter.solve` (``source`` a LineSource).
+        cylinders, source, frequency, medium: as :func:`scatter.solve` (``source`` a LineSource;
+            ``cylinders`` a :class:`scatter.Cylinders` or static :class:`scatter.Shapes`, whose
+            circumscribed circles may overlap here).
         order: must be None (a T-matrix option).
         points_per_wavelength, courant, pml_cells: grid options (:meth:`Grid.for_domain`).
         half_width: Omega = [-half_width, half_width]^2 m (default the scenario's 15 m).

@@ -1,0 +1,244 @@
+"""Material coefficients of the grid for shaped scatterers (:class:`scatter.Shapes`), from their true boundaries.
+
+The rules are those of :mod:`scatter.fdtd.materials` for discs (penetrable: harmonic mean of
+``K = rho c^2`` over the cell, arithmetic mean of ``rho`` over the face's dual cell; rigid: finite-volume
+cut cells ``b = alpha / rho``, ``K / max(nu, C^2 sum_f alpha_f / 1.9)``; soft: ``p = 0`` at the nodes
+inside, ghost-fluid faces ``b / max(theta, theta_min)``; the 4th-order stencil blended to 2nd order by
+``w = clip((d - 1.5 dx) / dx, 0, 1)``), with each closed-form disc quantity replaced by its counterpart
+on the shape's dense polygon (shapely, :meth:`scatter.Shapes.polygons`, 2048 vertices: a chord
+sagitta of ``~1e-6`` of the size, far below a cell):
+
+- area fraction of a cell or of a face's dual cell: ``|cell cap S| / dx^2`` (clipped where the cell
+  can be cut, ``|d| < dx / sqrt(2)`` at its centre);
+- aperture loss of a face: ``|face cap S| / dx``;
+- ``d``, the signed distance to the boundary (negative inside), of face midpoints (order blend) and
+  nodes (a soft shape's nodes inside have ``d < 0``);
+- ``theta``, the crossing of the segment from a fluid node to a soft node inside that is nearest the
+  fluid node, as a fraction of ``dx``.
+
+The shapes are static: the coefficients are computed once, vectorized over each shape's box.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .driver import cylinder_boxes
+from .materials import PENETRABLE, RIGID, SOFT, TINY, CylinderArrays
+
+__all__ = ["fill_shapes", "check_resolved", "RESOLVED_CELLS"]
+
+#: A shape must be at least this many cells thick everywhere: a soft part thinner than ~sqrt(2) dx
+#: can hold no node, and the ghost-fluid rule sees only the nodes inside (2 leaves a margin).
+RESOLVED_CELLS = 2.0
+
+
+def check_resolved(shapes, dx: float) -> None:
+    """Raise ``ValueError`` naming the shape if part of one is thinner than ``RESOLVED_CELLS dx``.
+
+    The test is a morphological opening by a disc of radius ``r = RESOLVED_CELLS dx / 2``: the shape
+    minus its opening ``(S - r) + r`` is what a disc of diameter ``RESOLVED_CELLS dx`` cannot reach,
+    so its Hausdorff distance to ``S`` exceeds ``r`` only where ``S`` has a neck or fin thinner than the
+    disc (smooth corners of curvature radius below ``r`` stay within ``(sqrt 2 - 1) r``).
+
+    Args:
+        shapes: the :class:`scatter.Shapes`.
+        dx: the grid's cell size, m.
+    """
+    r = 0.5 * RESOLVED_CELLS * dx
+    for j, poly in enumerate(shapes.polygons()):
+        opened = poly.buffer(-r).buffer(r)
+        if opened.is_empty or poly.hausdorff_distance(opened) > r:
+            raise ValueError(
+                f"shape {j} ({shapes.curves[j]!r} at {shapes.centers[j].tolist()} m) has parts thinner than "
+                f"{RESOLVED_CELLS:g} cells ({RESOLVED_CELLS * dx:.4g} m at the grid's dx = {dx:.4g} m), which the "
+                "FDTD cannot resolve; refine the grid (more points_per_wavelength) or thicken the shape"
+            )
+
+
+def _signed_distance(poly, x, y):
+    """Signed distance (m) of the points (x, y) to the polygon's boundary, negative inside."""
+    import shapely
+
+    pts = shapely.points(x.ravel(), y.ravel())
+    d = shapely.distance(poly.exterior, pts).reshape(x.shape)
+    return np.where(shapely.contains_xy(poly, x, y), -d, d)
+
+
+def _area_fraction(poly, x, y, d, dx):
+    """``|square cap S| / dx^2`` of the squares of side dx centred at (x, y) with centre distances d."""
+    import shapely
+
+    h = 0.5 * dx
+    out = (d < 0).astype(float)
+    cut = np.abs(d) < math.sqrt(0.5) * dx * (1 + 1e-9)
+    if cut.any():
+        boxes = shapely.box(x[cut] - h, y[cut] - h, x[cut] + h, y[cut] + h)
+        out[cut] = np.clip(shapely.area(shapely.intersection(boxes, poly)) / (dx * dx), 0.0, 1.0)
+    return out
+
+
+def _segment_fraction(poly, x, y, d, dx, along_x):
+    """``|face cap S| / dx`` of the faces of length dx centred at (x, y) (vertical ones for x faces)."""
+    import shapely
+
+    h = 0.5 * dx
+    out = (d < 0).astype(float)
+    cut = np.abs(d) < h * (1 + 1e-9)
+    if cut.any():
+        xc, yc = x[cut], y[cut]
+        ends = (xc, yc - h, xc, yc + h) if along_x else (xc - h, yc, xc + h, yc)
+        lines = shapely.linestrings(np.stack([np.stack(ends[:2], -1), np.stack(ends[2:], -1)], 1))
+        out[cut] = np.clip(shapely.length(shapely.intersection(lines, poly)) / dx, 0.0, 1.0)
+    return out
+
+
+def _crossing(poly, ax, ay, bx, by, dx):
+    """For nodes A in the fluid and B inside, the fraction of AB (length dx) from A to its nearest
+    crossing of the boundary."""
+    import shapely
+
+    lines = shapely.linestrings(np.stack([np.stack([ax, ay], -1), np.stack([bx, by], -1)], 1))
+    hits, index = shapely.get_coordinates(shapely.intersection(lines, poly.exterior), return_index=True)
+    out = np.ones(ax.shape)
+    np.minimum.at(out, index, np.hypot(hits[:, 0] - ax[index], hits[:, 1] - ay[index]) / dx)
+    return out
+
+
+class _Sums:
+    """Per-element sums over the shapes of :func:`materials._cell` and :func:`materials._face`."""
+
+    def __init__(self, n):
+        cells, xf, yf = (n, n), (n, n + 1), (n + 1, n)
+        self.nu_f, self.comp, self.nonrigid = np.ones(cells), np.zeros(cells), np.zeros(cells)
+        self.soft_in, self.has_rigid, self.cells = (np.zeros(cells, bool) for _ in range(3))
+        self.faces = {}
+        for along_x, shape in ((True, xf), (False, yf)):
+            self.faces[along_x] = dict(
+                beta_f=np.ones(shape),
+                mass=np.zeros(shape),
+                vol=np.ones(shape),
+                open_=np.ones(shape),
+                w=np.ones(shape),
+                theta=np.ones(shape),
+                both_soft=np.zeros(shape, bool),
+                mask=np.zeros(shape, bool),
+            )
+
+
+def _add_cells(s, poly, kind, kint, k0, sl, x, y, dx):
+    """One shape's terms on the cells ``sl`` (centres x, y)."""
+    d = _signed_distance(poly, x, y)
+    f = _area_fraction(poly, x, y, d, dx)
+    s.cells[sl] = True
+    s.nu_f[sl] -= f
+    if kind == PENETRABLE:
+        s.comp[sl] += f / kint
+        s.nonrigid[sl] += f
+    elif kind == SOFT:
+        s.comp[sl] += f / k0
+        s.nonrigid[sl] += f
+        s.soft_in[sl] |= d < 0
+    else:
+        s.has_rigid[sl] = True
+
+
+def _add_faces(face, poly, kind, rho, rho0, sl, x, y, dx, along_x, d_nodes):
+    """One shape's terms on the faces ``sl`` (midpoints x, y); ``d_nodes`` (A, B), the signed
+    distances of the pressure nodes before and after each face (soft shapes only)."""
+    d = _signed_distance(poly, x, y)
+    beta = _area_fraction(poly, x, y, d, dx)
+    face["mask"][sl] = True
+    face["beta_f"][sl] -= beta
+    if kind == PENETRABLE:
+        face["mass"][sl] += beta * rho
+        return
+    face["w"][sl] = np.minimum(face["w"][sl], np.clip((d - 1.5 * dx) / dx, 0.0, 1.0))
+    if kind == RIGID:
+        face["open_"][sl] -= _segment_fraction(poly, x, y, d, dx, along_x)
+        face["vol"][sl] -= beta
+        return
+    face["mass"][sl] += beta * rho0
+    ina, inb = d_nodes[0] < 0, d_nodes[1] < 0
+    face["both_soft"][sl] |= ina & inb
+    theta = np.ones(x.shape)
+    h = 0.5 * dx
+    ex, ey = (h, 0.0) if along_x else (0.0, h)
+    for sel, sign in ((inb & ~ina, 1.0), (ina & ~inb, -1.0)):  # from the fluid node to the soft one
+        if sel.any():
+            xs, ys = x[sel], y[sel]
+            theta[sel] = _crossing(poly, xs - sign * ex, ys - sign * ey, xs + sign * ex, ys + sign * ey, dx)
+    face["theta"][sl] = np.minimum(face["theta"][sl], theta)
+
+
+def fill_shapes(shapes, arrays: CylinderArrays, mats, consts) -> None:
+    """Write the coefficients of every cell and face within reach of the static ``shapes``.
+
+    Mirrors :func:`materials.fill_box` without state adjustment (see the module docstring): per
+    cell ``K = (nu / sum_m f_m / K_m) / nu_eff`` with ``nu`` the non-rigid fraction, per face
+    ``b = alpha / (rho_mean / vol) / max(theta, theta_min)``, both pre-scaled by ``scale_k``, ``scale_b``.
+
+    Args:
+        shapes: the :class:`scatter.Shapes` (its circumscribed circles lie in ``arrays``).
+        arrays: their :class:`~scatter.fdtd.materials.CylinderArrays` (kinds, ``stiffness`` ``K_m``
+            Pa and ``rho`` kg/m^3 of each interior; circumscribed circles set the boxes).
+        mats, consts: as :func:`materials.fill_box` (``consts = (origin m, dx m, n, K0 Pa, rho0
+            kg/m^3, scale_k, scale_b, sliver, theta_min)``).
+    """
+    origin, dx, n, k0, rho0, scale_k, scale_b, sliver, theta_min = consts
+    kp, bx, by, phi, wx, wy, openx, openy = mats
+    s = _Sums(n)
+    boxes = cylinder_boxes(arrays.cx, arrays.cy, arrays.r, origin, dx)
+    centre = origin + (np.arange(n + 1) + 0.5) * dx  # node coordinates (one extra for the last faces)
+    edge = origin + np.arange(n + 1) * dx  # face coordinates
+    for m, poly in enumerate(shapes.polygons()):
+        j0, j1, i0, i1 = (int(v) for v in np.clip(boxes[m], 0, n))
+        kind, rho = int(arrays.kind[m]), arrays.rho[m]
+        xc, yc = np.meshgrid(centre[i0:i1], centre[j0:j1])
+        _add_cells(s, poly, kind, arrays.stiffness[m], k0, np.s_[j0:j1, i0:i1], xc, yc, dx)
+        # the nodes at both ends of the faces: one column (row) more on each side
+        d_row = d_col = None
+        if kind == SOFT:
+            d_row = _signed_distance(poly, *np.meshgrid(origin + (np.arange(i0 - 1, i1 + 1) + 0.5) * dx, yc[:, 0]))
+            d_col = _signed_distance(poly, *np.meshgrid(xc[0], origin + (np.arange(j0 - 1, j1 + 1) + 0.5) * dx))
+        xf, yf = np.meshgrid(edge[i0 : i1 + 1], centre[j0:j1])
+        ends = None if d_row is None else (d_row[:, :-1], d_row[:, 1:])
+        _add_faces(s.faces[True], poly, kind, rho, rho0, np.s_[j0:j1, i0 : i1 + 1], xf, yf, dx, True, ends)
+        xf, yf = np.meshgrid(centre[i0:i1], edge[j0 : j1 + 1])
+        ends = None if d_col is None else (d_col[:-1], d_col[1:])
+        _add_faces(s.faces[False], poly, kind, rho, rho0, np.s_[j0 : j1 + 1, i0:i1], xf, yf, dx, False, ends)
+    _write_faces(s, bx, wx, openx, by, wy, openy, rho0, scale_b, theta_min)
+    _write_cells(s, kp, phi, k0, scale_k, sliver)
+
+
+def _write_faces(s, bx, wx, openx, by, wy, openy, rho0, scale_b, theta_min):
+    for along_x, (b_arr, w_arr, o_arr) in ((True, (bx, wx, openx)), (False, (by, wy, openy))):
+        f = s.faces[along_x]
+        sel = f["mask"]
+        mass = f["mass"] + np.maximum(f["beta_f"], 0.0) * rho0
+        open_ = np.maximum(f["open_"], 0.0)
+        vol = f["vol"]
+        dead = f["both_soft"] | (vol <= TINY) | (open_ <= TINY)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            b = np.where(dead, 0.0, open_ / (mass / vol) / np.maximum(f["theta"], theta_min))
+        b_arr[sel] = scale_b * b[sel]
+        w_arr[sel] = f["w"][sel]
+        o_arr[sel] = open_[sel]
+        f["open_"] = open_
+
+
+def _write_cells(s, kp, phi, k0, scale_k, sliver):
+    sel = s.cells
+    nu_f = np.maximum(s.nu_f, 0.0)
+    comp = s.comp + nu_f / k0
+    nonrigid = s.nonrigid + nu_f
+    ox, oy = s.faces[True]["open_"], s.faces[False]["open_"]
+    open_sum = ox[:, :-1] + ox[:, 1:] + oy[:-1, :] + oy[1:, :]
+    nu_eff = np.where(s.has_rigid, np.maximum(nonrigid, sliver * open_sum), nonrigid)
+    dead = s.soft_in | (nonrigid <= TINY)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = np.where(dead, 0.0, (nonrigid / comp) / nu_eff)
+    kp[sel] = scale_k * k[sel]
+    phi[sel] = nu_f[sel]

@@ -1,0 +1,197 @@
+"""Shaped scatterers in the FDTD: cut-cell coefficients from the true boundary, cross-validated
+against the boundary-integral T-matrix (:mod:`scatter.boundary_integral`, accurate to 1e-10).
+
+The cross-validation runs on the scenario's domain (Omega = [-15, 15]^2 m, line source at (-10, 0),
+20 points per wavelength) as the circles' does; convergence and the cheaper checks on a reduced
+domain (Omega = [-6, 6]^2 m, source at (-4, 0)). The limits are
+those of the circles' cross-validation (tests/test_fdtd_crossval.py: 1 % penetrable, 2 % soft, 3 %
+rigid and several scatterers, at 20 points per wavelength), which the same cut-cell rules reach on
+smooth convex shapes.
+"""
+
+import numpy as np
+import pytest
+from fdtd_helpers import fdtd_solve, grid, simulation
+
+import scatter
+from control.scenarios import WORLD
+from scatter.curves import CircleCurve, CShape, Ellipse, Kite, Star
+from scatter.fdtd import Simulation
+from scatter.fdtd.materials import CylinderArrays
+from scatter.fdtd.shape_cells import fill_shapes
+
+PEN = dict(sound_speed=1032.0, density=1000.0)  # the scenario's cylinder material
+SMALL = dict(half_width=6.0, position=(-4.0, 0.0))  # the reduced domain
+
+
+def _line_source(position):
+    return scatter.LineSource(np.array(position, dtype=float), amplitude=WORLD.line_strength)
+
+
+def _errors(shapes, fd, position):
+    """(whole-field, points) relative L2 errors of the FDTD scattered field against the T-matrix:
+    over Omega's cells wholly in the fluid and outside every circumscribed circle (where the
+    T-matrix expansions converge), and at 24 points on a ring 0.5 m outside the first shape's
+    circumscribed circle plus 5 points across Omega (cubic interpolation of the FDTD grid)."""
+    tm = scatter.solve(shapes, _line_source(position), WORLD.frequency, WORLD.medium)
+    xx, yy = np.meshgrid(fd.x, fd.x)
+    pts = np.stack([xx.ravel(), yy.ravel()], axis=1)
+    dist = np.linalg.norm(pts[:, None, :] - shapes.centers[None], axis=-1)
+    sel = (dist > shapes.radii).all(axis=1) & (fd.fluid_fraction.ravel() >= 1.0)
+    ref = tm.scattered(pts[sel])
+    whole = np.linalg.norm(fd.scattered_field.ravel()[sel] - ref) / np.linalg.norm(ref)
+    th = np.linspace(0.0, 2 * np.pi, 24, endpoint=False)
+    ring = shapes.centers[0] + (shapes.radii[0] + 0.5) * np.stack([np.cos(th), np.sin(th)], axis=1)
+    h = fd.grid.half_width
+    far = np.array([[0.55, 0.35], [-0.45, 0.53], [0.67, -0.57], [0.25, 0.75], [-0.5, -0.58]]) * h
+    probe = np.concatenate([ring, far])
+    ref = tm.scattered(probe)
+    points = np.linalg.norm(fd.scattered(probe) - ref) / np.linalg.norm(ref)
+    return whole, points
+
+
+# name: (shapes, whole-field limit, points limit); the measured errors are in docs/scatter.md
+CASES = {
+    "rigid ellipse": (lambda: scatter.Shapes(Ellipse(1.0, 0.5), [[0.2, 0.1]], 0.4, "rigid"), 0.03, 0.03),
+    "soft ellipse": (lambda: scatter.Shapes(Ellipse(1.0, 0.5), [[0.2, 0.1]], 0.4, "soft"), 0.02, 0.02),
+    "penetrable star": (lambda: scatter.Shapes(Star(0.9, 0.25, 5), [[0.2, 0.1]], 0.3, **PEN), 0.01, 0.01),
+    # the C-shape's ring is 0.3 m = 4 cells thick around a resonant cavity, so twice as many cut
+    # cells per area as a disc: 2 %, between the 1 % of one penetrable circle and the 3 % of layouts
+    "penetrable C-shape": (lambda: scatter.Shapes(CShape(0.9, 0.3), [[0.2, 0.1]], 0.0, **PEN), 0.02, 0.02),
+    "rigid ellipse and soft kite": (
+        lambda: scatter.Shapes(
+            [Ellipse(1.0, 0.5), Kite(0.6)], [[0.2, 1.2], [1.0, -1.6]], [0.4, 1.0], ["rigid", "soft"]
+        ),
+        0.03,
+        0.03,
+    ),
+}
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_steady_scattered_field_of_shapes_matches_the_tmatrix(name):
+    """The scenario's Omega = [-15, 15]^2 m, source at (-10, 0), 20 points per wavelength."""
+    make, whole_limit, points_limit = CASES[name]
+    shapes = make()
+    fd = fdtd_solve(shapes)
+    whole, points = _errors(shapes, fd, WORLD.source_position)
+    assert whole < whole_limit
+    assert points < points_limit
+
+
+def test_error_of_a_rigid_c_shape_falls_with_resolution():
+    """The rigid slit resonator, the hardest case (cut cells on both sides of a 4-cell ring whose
+    rounded ends have a 2-cell radius of curvature, around a resonant cavity), on the reduced
+    domain at 14, 20 and 28 points per wavelength: 7.8 %, 2.9 %, 1.9 % (3.3 % at 20 in the
+    scenario's domain). The error decays at least like h^1.5, as the circles' (interfaces limit the
+    4th-order scheme to about second order), and is within the 3 % of rigid layouts at 28."""
+    shapes = scatter.Shapes(CShape(0.9, 0.3), [[0.2, 0.1]], 0.0, "rigid")
+    ppws = [14.0, 20.0, 28.0]
+    errors = [_errors(shapes, fdtd_solve(shapes, ppw, **SMALL), SMALL["position"])[0] for ppw in ppws]
+    slope = -np.polyfit(np.log(ppws), np.log(errors), 1)[0]
+    assert errors[-1] < 0.03
+    assert slope > 1.5
+
+
+# ---------------------------------------------------------------------------------------- circles
+
+
+@pytest.mark.parametrize("kind", ["penetrable", "rigid", "soft"])
+def test_polygon_coefficients_of_a_circle_match_the_disc_formulas(kind):
+    """The shape path (polygon clipping of the 2048-gon) against the exact disc fractions: the
+    inscribed polygon lies within the sagitta ``r (pi / 2048)^2 / 2 = 1.2e-6 m = 1.6e-5 dx`` of the
+    circle, so area and blend fractions agree to 5e-5. Apertures and coefficients amplify it: a face
+    nearly tangent to the circle cuts a chord that varies fast with the offset, ``K / nu_eff`` in
+    sliver cells divides by nu_eff down to 0.02 here, ``b / theta`` by the crossing fraction, whose
+    offset along a grazing face grows as 1 / sin. They agree to 1e-3 (the coefficients of their own
+    value, or of the background's where smaller), and the same ones are switched off."""
+    material = dict(sound_speed=1032.0, density=1200.0) if kind == "penetrable" else {}
+    centre, radius = [[0.31, -0.17]], 1.03
+    disc = Simulation(grid(20.0, 6.0), WORLD.medium, None, scatter.Cylinders(centre, [radius], kind, **material))
+    shapes = scatter.Shapes(CircleCurve(radius), centre, 0.0, kind, **material)
+    poly = Simulation(grid(20.0, 6.0), WORLD.medium, None, None)
+    fill_shapes(shapes, CylinderArrays(shapes, WORLD.medium), poly._mats, poly._consts)
+    names = "kp bx by phi wx wy openx openy".split()
+    for name, a, b in zip(names, disc._mats, poly._mats):
+        a, b = a.astype(float), b.astype(float)
+        if name in ("kp", "bx", "by"):
+            assert np.array_equal(a == 0, b == 0), name
+            assert (np.abs(a - b) / np.maximum(np.abs(a), np.median(a[a > 0]))).max() < 1e-3, name
+        else:
+            assert np.abs(a - b).max() < (1e-3 if name.startswith("open") else 5e-5), name
+
+
+def test_polygon_circle_gives_the_disc_field():
+    """Stepping a rigid circle with the polygon's coefficients in place of the disc's: the field
+    after 6 ms differs by far less than the discretization error (1 %): < 1e-3."""
+    disc = simulation(scatter.Cylinders([[0.31, -0.17]], [1.03], "rigid"), **SMALL)
+    poly = simulation(scatter.Cylinders([[0.31, -0.17]], [1.03], "rigid"), **SMALL)
+    shapes = scatter.Shapes(CircleCurve(1.03), [[0.31, -0.17]], 0.0, "rigid")
+    fill_shapes(shapes, CylinderArrays(shapes, WORLD.medium), poly._mats, poly._consts)
+    steps = grid(20.0, 6.0).steps(6e-3)  # the wave reaches the circle (2.2 ms), then 3.8 periods
+    disc.run(steps)
+    poly.run(steps)
+    a, b = disc.scattered_pressure(), poly.scattered_pressure()
+    assert np.linalg.norm(a - b) < 1e-3 * np.linalg.norm(a)
+
+
+def test_shapes_of_circles_run_as_cylinders_bit_for_bit():
+    cyl = scatter.Cylinders([[0.5, 1.2], [2.8, -1.9]], [1.0, 0.7], ["rigid", "soft"])
+    shapes = scatter.Shapes([CircleCurve(1.0), CircleCurve(0.7)], cyl.centers, [0.3, 2.0], ["rigid", "soft"])
+    a, b = simulation(cyl, **SMALL), simulation(shapes, **SMALL)
+    assert isinstance(b.cylinders, scatter.Cylinders)  # routed to the disc formulas: they can move
+    for x, y in zip(a._mats, b._mats):
+        assert np.array_equal(x, y)
+
+
+# ---------------------------------------------------------------------------------------- physics
+
+
+def test_overlapping_circumscribed_circles_are_fine_and_the_field_is_mirror_symmetric():
+    """Two flat rigid ellipses 0.4 m apart whose circumscribed circles overlap (the T-matrix refuses
+    them; the FDTD needs no re-expansion), placed symmetrically about y = 0 with the source on it:
+    the grid, source and polygons are mirror symmetric, so the steady field is, to float32 rounding
+    (1e-5 of the field)."""
+    shapes = scatter.Shapes(Ellipse(1.0, 0.3), [[0.0, 0.5], [0.0, -0.5]], 0.0, "rigid")
+    with pytest.raises(ValueError, match="circumscribed circles of these shapes overlap"):
+        scatter.solve(shapes, _line_source(SMALL["position"]), WORLD.frequency, WORLD.medium)
+    fd = fdtd_solve(shapes, 20.0, **SMALL)
+    p = fd.scattered_field
+    assert np.linalg.norm(p - p[::-1]) < 1e-5 * np.linalg.norm(p)
+    between = np.array([[0.0, 0.0], [0.5, 0.02]])  # inside both circumscribed circles, in the fluid
+    assert np.isfinite(fd.scattered(between)).all()
+
+
+# ---------------------------------------------------------------------------------------- bad input
+
+
+def test_a_shape_thinner_than_two_cells_is_refused():
+    thin = scatter.Shapes(Ellipse(1.0, 0.05), [[0.0, 0.0]], 0.0, "soft")  # 0.1 m thick, dx = 0.0765 m
+    with pytest.raises(
+        ValueError, match=r"shape 0 \(Ellipse.*thinner than 2 cells \(0\.15\d* m at the grid's dx = 0\.07\d* m\)"
+    ):
+        simulation(thin, **SMALL)
+    ring = scatter.Shapes(CShape(0.9, 0.12), [[0.0, 0.0]], 0.0, "rigid")
+    with pytest.raises(ValueError, match="shape 0 \\(CShape.*thinner than 2 cells"):
+        simulation(ring, **SMALL)
+
+
+def test_shapes_are_static():
+    shapes = scatter.Shapes(Ellipse(1.0, 0.5), [[0.2, 0.1]], 0.4, "rigid")
+    sim = simulation(shapes, **SMALL)
+    with pytest.raises(ValueError, match="shaped scatterers are static in the FDTD so far"):
+        sim.move_to([[0.3, 0.1]])
+    with pytest.raises(ValueError, match="shaped scatterers are static in the FDTD so far"):
+        sim.run(10, velocities=[[1.0, 0.0]])
+
+
+def test_points_inside_a_shape_and_shapes_near_the_pml_are_refused():
+    shapes = scatter.Shapes(Ellipse(1.0, 0.5), [[0.2, 0.1]], 0.4, "soft")
+    fd = fdtd_solve(shapes, 20.0, **SMALL)
+    with pytest.raises(ValueError, match=r"inside shape 0 \(Ellipse"):
+        fd.scattered(np.array([[0.2, 0.1]]))
+    near = np.array([[0.2, 1.0]])  # outside the ellipse, inside its circumscribed circle: the FDTD knows it
+    assert np.isfinite(fd.scattered(near)).all()
+    edge = scatter.Shapes(Ellipse(1.0, 0.5), [[5.0, 0.0]], 0.0, "soft")
+    with pytest.raises(ValueError, match="shape 0 .*circumscribed radius 1 m.* of the PML"):
+        simulation(edge, **SMALL)
