@@ -22,6 +22,7 @@ from scipy import special
 import scatter
 from control.scenarios import WORLD
 from scatter._area_rule import fluid_energy  # the area rule: the independent reference
+from scatter.curves import CShape, Ellipse
 from scatter.fdtd import GaussianSource, Grid, Simulation
 from scatter.fdtd.incident import IncidentField
 
@@ -39,6 +40,18 @@ def _layouts():
             0.03,
         ),
         "one soft": (scatter.Cylinders([[0.0, 0.0]], [1.0], "soft"), 0.02),
+        # shaped scatterers (the shape T-matrix of scatter.boundary_integral), as in tests/test_fdtd_shapes.py
+        "rigid ellipse": (scatter.Shapes(Ellipse(1.0, 0.5), [[0.2, 0.1]], 0.4, "rigid"), 0.03),
+        "penetrable C-shape": (
+            scatter.Shapes(
+                CShape(0.9, 0.3),
+                [[0.2, 0.1]],
+                0.0,
+                sound_speed=WORLD.cylinder_sound_speed,
+                density=WORLD.cylinder_density,
+            ),
+            0.02,
+        ),
     }
 
 
@@ -49,7 +62,7 @@ PRESETS = presets(
         convergence=[10.0, 14.0, 20.0, 28.0], convergence_half_width=6.0, energy=True,
     ),
     smoke=dict(
-        cases=["one penetrable"], half_width=6.0, source=(-3.0, 0.0), ppw=10.0, convergence=[8.0, 10.0],
+        cases=["one penetrable", "rigid ellipse"], half_width=6.0, source=(-3.0, 0.0), ppw=10.0, convergence=[8.0, 10.0],
         convergence_half_width=5.0, energy=False,
     ),
     full=dict(convergence=[10.0, 14.0, 20.0, 28.0, 40.0], convergence_half_width=15.0),
@@ -66,10 +79,13 @@ def _incident(ppw, half_width, position):
     return grid, src, IncidentField.cached(grid, WORLD.medium, src, progress=True)
 
 
-def _field_error(fd, tm):
+def _field_error(fd, tm, layout):
+    """Relative L2 error over the cells wholly in the fluid and outside every circumscribed circle
+    (where the T-matrix expansions converge: for circles, every fluid cell), and the reference map."""
     xx, yy = np.meshgrid(fd.x, fd.x)
     pts = np.stack([xx.ravel(), yy.ravel()], axis=1)
-    fluid = fd.fluid_fraction.ravel() >= 1.0
+    dist = np.linalg.norm(pts[:, None, :] - layout.centers[None], axis=-1)
+    fluid = (fd.fluid_fraction.ravel() >= 1.0) & (dist > layout.radii).all(axis=1)
     ref = np.full(pts.shape[0], np.nan, dtype=complex)
     ref[fluid] = tm.scattered(pts[fluid])
     err = np.linalg.norm(fd.scattered_field.ravel()[fluid] - ref[fluid]) / np.linalg.norm(ref[fluid])
@@ -107,7 +123,7 @@ def _run(run) -> pd.DataFrame:
         fd = _fdtd(cyl, src, cfg["ppw"], cfg["half_width"], inc)
         wall = time.perf_counter() - t0
         tm = scatter.solve(cyl, src, WORLD.frequency, WORLD.medium)
-        err, ref = _field_error(fd, tm)
+        err, ref = _field_error(fd, tm, cyl)
         maps[name] = (fd, ref, cyl)
         row(name, err, "scattered field rel. L2", limit, wall_s=wall, steps=fd.steps)
         print(f"{name}: scattered-field error {err:.4f} (limit {limit}) in {wall:.1f} s")
@@ -131,7 +147,7 @@ def _run(run) -> pd.DataFrame:
     for ppw in cfg["convergence"]:
         g2, _, inc2 = _incident(ppw, cfg["convergence_half_width"], position)
         fd = _fdtd(cyl, csrc, ppw, cfg["convergence_half_width"], inc2)
-        conv.append(dict(ppw=g2.points_per_wavelength, dx_m=g2.dx, error=_field_error(fd, tm)[0]))
+        conv.append(dict(ppw=g2.points_per_wavelength, dx_m=g2.dx, error=_field_error(fd, tm, cyl)[0]))
     conv = pd.DataFrame(conv)
     slope = float(-np.polyfit(np.log(conv.ppw), np.log(conv.error), 1)[0]) if len(conv) > 1 else float("nan")
     row("one penetrable", slope, "error slope vs points per wavelength", None, task="convergence", ppw=None)
@@ -223,8 +239,12 @@ def _figure(maps, conv, slope, path):
                 vmax=vmax if "Re" in title else None,
             )
             ax.set_title(title)
-            for c, a in zip(cyl.centers, cyl.radii):
-                ax.add_patch(plt.Circle(c, a, fill=False, color="k", lw=0.8))
+            if isinstance(cyl, scatter.Shapes):
+                for poly in cyl.polygons():
+                    ax.plot(*poly.exterior.xy, color="k", lw=0.8)
+            else:
+                for c, a in zip(cyl.centers, cyl.radii):
+                    ax.add_patch(plt.Circle(c, a, fill=False, color="k", lw=0.8))
             fig.colorbar(im, ax=ax, shrink=0.8)
     save_figure(fig, path, dpi=90)
     fig, ax = plt.subplots(figsize=(5, 4))

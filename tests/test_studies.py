@@ -40,11 +40,13 @@ def test_crossval_smoke(tmp_path):
     table = crossval.main(["--smoke", "--out", str(tmp_path / "cv")])
     assert set(["config", "task", "method", "seed", "metric"]) <= set(table.columns)
     fields = table[table.quantity == "scattered field rel. L2"]
-    assert len(fields) == 1 and 0 < fields.metric.iloc[0] < 0.1  # 10 points per wavelength: a few per cent
+    # a circle and a shape (rigid ellipse) at 10 points per wavelength: a few per cent
+    assert len(fields) == 2 and ((fields.metric > 0) & (fields.metric < 0.1)).all()
     assert (tmp_path / "cv" / "fields.png").stat().st_size > 0
     assert (tmp_path / "cv" / "convergence.csv").exists()
     assert render(tmp_path / "cv") == (tmp_path / "cv" / "results.md").read_text()
     assert "| one penetrable | scattered field rel. L2 |" in render(tmp_path / "cv")
+    assert "| rigid ellipse | scattered field rel. L2 |" in render(tmp_path / "cv")
 
 
 def test_gbo_smoke(tmp_path):
