@@ -176,12 +176,51 @@ def test_a_shape_thinner_than_two_cells_is_refused():
         simulation(ring, **SMALL)
 
 
-def test_shapes_are_static():
+def _jump():
+    """A rigid ellipse and a soft kite, and the same shifted by 0.15-0.18 m (2 cells) and turned."""
+    before = scatter.Shapes([Ellipse(1.0, 0.5), Kite(0.6)], [[0.2, 1.2], [1.0, -1.6]], [0.4, 1.0], ["rigid", "soft"])
+    return before, before.moved([[0.35, 1.1], [1.0, -1.75]], [0.5, 1.2])
+
+
+def test_a_jump_rebuilds_the_coefficients_of_a_layout_built_there():
+    """move_to restores the old boxes to the background and clips the new polygons: bit for bit
+    the coefficients of a Simulation built at the new place; the moved soft kite's nodes hold p = 0."""
+    before, after = _jump()
+    moved, fresh = simulation(before, **SMALL), simulation(after, **SMALL)
+    moved.run(grid(20.0, 6.0).steps(4e-3))  # the wave has reached both shapes
+    moved.move_to(after.centers, angles=after.angles)
+    assert moved.cylinders is not before and np.array_equal(moved.cylinders.angles, after.angles)
+    for x, y in zip(moved._mats, fresh._mats):
+        assert np.array_equal(x, y)
+    inside = after.containing(np.stack(np.meshgrid(*(2 * [grid(20.0, 6.0).omega_centers])), -1).reshape(-1, 2))
+    assert np.all(moved.pressure().ravel()[inside == 1] == 0.0)
+    with pytest.raises(ValueError, match="shaped scatterers keep their size"):
+        moved.move_to(after.centers, [1.0, 0.6])
+
+
+def test_a_jumped_layout_reaches_the_steady_state_of_the_static_one():
+    """After the jump the state follows the geometry and the transient leaves through the PML: the
+    steady scattered amplitude (4 periods from 20 ms) equals the static layout's to 1e-4 (measured
+    3.4e-5: what is left of the jump's transient, and float32 rounding of two different histories)."""
+    before, after = _jump()
+    g = grid(20.0, 6.0)
+    moved, static = simulation(before, **SMALL), simulation(after, **SMALL)
+    moved.run(g.steps(4e-3))
+    moved.move_to(after.centers, angles=after.angles)
+    static.run(g.steps(4e-3))
+    amplitudes = []
+    for sim in (moved, static):
+        sim.run(g.steps(20e-3) - sim.step_index)
+        sim.start_dft()
+        sim.run(4 * g.steps_per_period)
+        amplitudes.append(sim.dft_amplitude() - sim.incident.amplitude)
+    assert np.linalg.norm(amplitudes[0] - amplitudes[1]) < 1e-4 * np.linalg.norm(amplitudes[1])
+
+
+def test_shapes_do_not_move_during_a_run():
     shapes = scatter.Shapes(Ellipse(1.0, 0.5), [[0.2, 0.1]], 0.4, "rigid")
     sim = simulation(shapes, **SMALL)
-    with pytest.raises(ValueError, match="shaped scatterers are static in the FDTD so far"):
-        sim.move_to([[0.3, 0.1]])
-    with pytest.raises(ValueError, match="shaped scatterers are static in the FDTD so far"):
+    with pytest.raises(ValueError, match="shaped scatterers move only by jumps in the FDTD so far"):
         sim.run(10, velocities=[[1.0, 0.0]])
 
 

@@ -16,7 +16,8 @@ sagitta of ``~1e-6`` of the size, far below a cell):
 - ``theta``, the crossing of the segment from a fluid node to a soft node inside that is nearest the
   fluid node, as a fraction of ``dx``.
 
-The shapes are static: the coefficients are computed once, vectorized over each shape's box.
+The coefficients are computed vectorized over each shape's box: once for static shapes, again
+after each jump of :meth:`scatter.fdtd.Simulation.move_to` (too slow for a rebuild every step).
 """
 
 from __future__ import annotations
@@ -113,7 +114,7 @@ class _Sums:
     def __init__(self, n):
         cells, xf, yf = (n, n), (n, n + 1), (n + 1, n)
         self.nu_f, self.comp, self.nonrigid = np.ones(cells), np.zeros(cells), np.zeros(cells)
-        self.soft_in, self.has_rigid, self.cells = (np.zeros(cells, bool) for _ in range(3))
+        self.soft_in, self.soft_near, self.has_rigid, self.cells = (np.zeros(cells, bool) for _ in range(4))
         self.faces = {}
         for along_x, shape in ((True, xf), (False, yf)):
             self.faces[along_x] = dict(
@@ -141,6 +142,7 @@ def _add_cells(s, poly, kind, kint, k0, sl, x, y, dx):
         s.comp[sl] += f / k0
         s.nonrigid[sl] += f
         s.soft_in[sl] |= d < 0
+        s.soft_near[sl] |= d < dx
     else:
         s.has_rigid[sl] = True
 
@@ -173,12 +175,15 @@ def _add_faces(face, poly, kind, rho, rho0, sl, x, y, dx, along_x, d_nodes):
     face["theta"][sl] = np.minimum(face["theta"][sl], theta)
 
 
-def fill_shapes(shapes, arrays: CylinderArrays, mats, consts) -> None:
-    """Write the coefficients of every cell and face within reach of the static ``shapes``.
+def fill_shapes(shapes, arrays: CylinderArrays, mats, consts, state=None, reset=()) -> None:
+    """Write the coefficients of every cell and face within reach of the ``shapes``.
 
-    Mirrors :func:`materials.fill_box` without state adjustment (see the module docstring): per
-    cell ``K = (nu / sum_m f_m / K_m) / nu_eff`` with ``nu`` the non-rigid fraction, per face
+    Mirrors :func:`materials.fill_box` (see the module docstring): per cell
+    ``K = (nu / sum_m f_m / K_m) / nu_eff`` with ``nu`` the non-rigid fraction, per face
     ``b = alpha / (rho_mean / vol) / max(theta, theta_min)``, both pre-scaled by ``scale_k``, ``scale_b``.
+    After a jump (``state`` given) the state follows the geometry as there: flux velocities scale
+    with their aperture ``alpha_new / alpha_old``, pressure is zeroed at nodes inside or just
+    released by a soft shape and re-seeded from the open neighbours at nodes a rigid one uncovers.
 
     Args:
         shapes: the :class:`scatter.Shapes` (its circumscribed circles lie in ``arrays``).
@@ -186,9 +191,20 @@ def fill_shapes(shapes, arrays: CylinderArrays, mats, consts) -> None:
             Pa and ``rho`` kg/m^3 of each interior; circumscribed circles set the boxes).
         mats, consts: as :func:`materials.fill_box` (``consts = (origin m, dx m, n, K0 Pa, rho0
             kg/m^3, scale_k, scale_b, sliver, theta_min)``).
+        state: ``(p, vx, vy)`` to adjust, or None (a fresh grid).
+        reset: boxes ``(j0, j1, i0, i1)`` of cells (the shapes' old ones) restored to the background
+            first, with their faces.
     """
     origin, dx, n, k0, rho0, scale_k, scale_b, sliver, theta_min = consts
     kp, bx, by, phi, wx, wy, openx, openy = mats
+    old = (kp.copy(), openx.copy(), openy.copy()) if state is not None else None
+    for j0, j1, i0, i1 in (np.clip(box, 0, n) for box in reset):
+        kp[j0:j1, i0:i1], phi[j0:j1, i0:i1] = scale_k * k0, 1.0
+        for b_arr, w_arr, o_arr, sl in (
+            (bx, wx, openx, np.s_[j0:j1, max(i0, 1) : min(i1 + 1, n)]),  # not the outer wall's faces
+            (by, wy, openy, np.s_[max(j0, 1) : min(j1 + 1, n), i0:i1]),
+        ):
+            b_arr[sl], w_arr[sl], o_arr[sl] = scale_b / rho0, 1.0, 1.0
     s = _Sums(n)
     boxes = cylinder_boxes(arrays.cx, arrays.cy, arrays.r, origin, dx)
     centre = origin + (np.arange(n + 1) + 0.5) * dx  # node coordinates (one extra for the last faces)
@@ -211,6 +227,32 @@ def fill_shapes(shapes, arrays: CylinderArrays, mats, consts) -> None:
         _add_faces(s.faces[False], poly, kind, rho, rho0, np.s_[j0 : j1 + 1, i0:i1], xf, yf, dx, False, ends)
     _write_faces(s, bx, wx, openx, by, wy, openy, rho0, scale_b, theta_min)
     _write_cells(s, kp, phi, k0, scale_k, sliver)
+    if state is not None:
+        _follow(s, state, old, mats)
+
+
+def _follow(s, state, old, mats) -> None:
+    """The state after a jump of the geometry (the rules of :func:`materials._update_cell` and
+    :func:`materials._update_face` with ``adjust``), from the old ``(kp, openx, openy)``."""
+    p, vx, vy = state
+    kp, openx, openy = mats[0], mats[6], mats[7]
+    kp_old, ox_old, oy_old = old
+    for v, o_new, o_old, f in ((vx, openx, ox_old, s.faces[True]), (vy, openy, oy_old, s.faces[False])):
+        dead = (f["both_soft"] & f["mask"]) | (o_new <= TINY)
+        scale = ~dead & (o_old > TINY) & (o_new != o_old)
+        v[dead] = 0.0
+        v[scale] *= o_new[scale] / o_old[scale]
+    zero = s.soft_in | (s.soft_near & (kp_old == 0.0))
+    seed = ~zero & (kp_old == 0.0) & (kp > 0.0)
+    if seed.any():  # the mean of the open neighbours (the old pressure there)
+        pad, open_ = np.pad(p, 1), np.pad(kp > 0.0, 1)
+        acc = sum(np.where(open_[a], pad[a], 0.0) for a in _NEIGHBOURS)
+        cnt = sum(open_[a].astype(int) for a in _NEIGHBOURS)
+        p[seed] = np.where(cnt > 0, acc / np.maximum(cnt, 1), 0.0)[seed]
+    p[zero] = 0.0
+
+
+_NEIGHBOURS = (np.s_[1:-1, 2:], np.s_[1:-1, :-2], np.s_[2:, 1:-1], np.s_[:-2, 1:-1])
 
 
 def _write_faces(s, bx, wx, openx, by, wy, openy, rho0, scale_b, theta_min):

@@ -84,9 +84,10 @@ class Simulation:
         source: the Gaussian source, or ``None`` for an undriven run.
         cylinders: initial cylinders or ``None``; their kinds are fixed for the run, their centres
             and radii move continuously with :meth:`run` (``velocities``, ``radius_rates``) or jump
-            with :meth:`move_to`. Or static :class:`scatter.Shapes`, their coefficients from their
-            true boundaries (:mod:`scatter.fdtd.shape_cells`; shapes that are all circles run as
-            the equivalent :class:`scatter.Cylinders`, which can move).
+            with :meth:`move_to`. Or :class:`scatter.Shapes`, their coefficients from their true
+            boundaries (:mod:`scatter.fdtd.shape_cells`), which jump with :meth:`move_to` (centres and
+            ``angles``) but do not move during :meth:`run`; shapes that are all circles run as the
+            equivalent :class:`scatter.Cylinders`.
         incident: an :class:`~scatter.fdtd.incident.IncidentField` of the same grid and source;
             scattered energies are ``sum phi (p - p_inc)^2 dA``. Without it they are those of ``p``.
         dispersion_correction: scale stiffness (and source) for the drive frequency.
@@ -320,10 +321,22 @@ class Simulation:
     def _fill(self, box, arrays: CylinderArrays, adjust: bool) -> None:
         fill_box(box[0], box[1], box[2], box[3], arrays.as_record(), self._mats, self._state, self._consts, adjust)
 
-    def move_to(self, centers, radii=None) -> None:
+    def move_to(self, centers, radii=None, *, angles=None) -> None:
         """Move (and resize) the cylinders; coefficients are rebuilt in a band around the old and new
-        positions of each, and the state follows the geometry (see :func:`materials.fill_box`)."""
-        self._require_movable()
+        positions of each, and the state follows the geometry (see :func:`materials.fill_box`).
+
+        Args:
+            centers: (M, 2) new centres, m.
+            radii: (M,) new radii of cylinders, m (None keeps them; shapes keep their size).
+            angles: (M,) new rotations of shapes, rad (None keeps them; only for shapes).
+        """
+        if self.cylinders is None:
+            raise ValueError("this simulation has no cylinders to move")
+        if isinstance(self.cylinders, Shapes):
+            self._move_shapes(centers, radii, angles)
+            return
+        if angles is not None:
+            raise ValueError("angles= rotates shaped scatterers; these are cylinders (pass radii= to resize them)")
         new = self.cylinders.moved(centers, radii)
         self._check_cylinders(new)
         old = self._arrays
@@ -421,18 +434,26 @@ class Simulation:
             self.last_energies = tuple(out[-1, 1:])
         return Energies(out[:, 0], out[:, 1], out[:, 2], out[:, 3], frames.array if record_frames else None)
 
-    def _require_movable(self) -> None:
+    def _move_shapes(self, centers, radii, angles) -> None:
+        """Jump the shapes to ``centers`` and ``angles``: every coefficient of their old and new boxes
+        is rebuilt from the polygons, the state following (:func:`shape_cells.fill_shapes`)."""
+        if radii is not None:
+            raise ValueError("shaped scatterers keep their size: pass centers (and angles=), not radii")
+        new = self.cylinders.moved(centers, angles)
+        self._check_cylinders(new)
+        arrays = CylinderArrays(new, self.medium)
+        fill_shapes(new, arrays, self._mats, self._consts, state=self._state, reset=self._boxes(self._arrays))
+        self._arrays, self.cylinders = arrays, new
+
+    def _plan_motion(self, steps, velocities, radius_rates):
         if self.cylinders is None:
             raise ValueError("this simulation has no cylinders to move")
         if isinstance(self.cylinders, Shapes):
             raise ValueError(
-                "shaped scatterers are static in the FDTD so far: their coefficients are clipped once from their "
-                "polygons (scatter.fdtd.shape_cells); build a new Simulation for the moved Shapes, or move circles "
-                "(scatter.Cylinders, or Shapes of CircleCurve only)"
+                "shaped scatterers move only by jumps in the FDTD so far (Simulation.move_to, which clips their "
+                "polygons again: too slow for every step); run(velocities=...) moves circles (scatter.Cylinders, "
+                "or Shapes of CircleCurve only)"
             )
-
-    def _plan_motion(self, steps, velocities, radius_rates):
-        self._require_movable()
         m = len(self.cylinders)
         u = np.zeros((m, 2)) if velocities is None else np.array(velocities, dtype=float)
         rdot = np.zeros(m) if radius_rates is None else np.array(radius_rates, dtype=float)
