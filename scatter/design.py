@@ -1,18 +1,23 @@
-"""Design optimization: the layout (centres and / or radii) that minimizes or maximizes an objective
-built from the multiple-scattering solution, on its exact adjoint gradients.
+"""Design optimization: the layout (centres and / or radii of cylinders, centres and / or rotation
+angles of shapes) that minimizes or maximizes an objective built from the multiple-scattering
+solution, on its exact adjoint gradients.
 
 The problem is
 
-    min_x  s J(x) / |J(x0)|,   J(x) = sum_f w_f sum_t c_t J_t(solution(cylinders(x), f)),
+    min_x  s J(x) / |J(x0)|,   J(x) = sum_f w_f sum_t c_t J_t(solution(layout(x), f)),
     s.t.   lower <= x <= upper,   g(x) >= 0,
 
 with ``s = +1`` to minimize and ``-1`` to maximize, ``J_t`` the terms of an :class:`Objective`
 (:class:`TSCS`, :class:`RegionEnergy`, :class:`PointIntensity`, :class:`Custom`) and ``g`` the
 design's non-overlap rows: the surface gaps ``|c_i - c_j| - a_i - a_j - min_gap`` of every pair that
 can change and come close, and the clearances ``|c_j - p| - a_j - clearance`` of the keep-out points
-(a line source, the focal points of the objective). Each term returns its value and its gradient
-with respect to all centres (M, 2) and radii (M,) (one adjoint solve each, :mod:`scatter.gradients`);
-a design pulls them back to its parameters ``x`` by the chain rule of its affine layout.
+(a line source, the focal points of the objective). For :class:`scatter.Shapes` the ``a_j`` are the
+circumradii ``R_j`` (:attr:`scatter.Shapes.radii`): the T-matrix method needs the circumscribed
+circles apart, so the rows are the gaps of those circles, constant in the rotation angles. Each
+term returns its value and its gradient with respect to all centres (M, 2) and the third
+per-scatterer parameter ``p`` (M,): the radii of cylinders, the rotation angles of shapes
+(``d_params``; one adjoint solve each, :mod:`scatter.gradients`); a design pulls them back to its
+parameters ``x`` by the chain rule of its affine layout.
 
 Methods (:data:`METHODS`, scipy.optimize): ``"SLSQP"`` (sequential least squares QP: the constraints
 directly; small and medium problems), ``"trust-constr"`` (interior point: many constraints) and
@@ -40,6 +45,7 @@ from ._checks import finite_array, points_array
 from .bessel import outgoing_waves
 from .cylinders import Cylinders
 from .region import Rectangle
+from .shapes import Shapes
 from .spectrum import check_frequencies, sweep
 
 __all__ = [
@@ -63,10 +69,19 @@ MARGIN = 1e-7
 GAP_FLOOR = 2e-3
 
 
+def _third(layout) -> str:
+    """The name of a layout's third per-scatterer parameter: the radii of cylinders, the rotation
+    angles of shapes (what each term's ``d_params`` is the derivative in)."""
+    return "d_angles" if isinstance(layout, Shapes) else "d_radii"
+
+
 # -- objective terms ---------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class TSCS:
-    """The total scattering cross-section ``sigma = (4/k) b^H R b`` in m (:meth:`scatter.Solution.tscs`)."""
+    """The total scattering cross-section ``sigma = (4/k) b^H R b`` in m (:meth:`scatter.Solution.tscs`).
+
+    Called on a solution, returns ``(sigma, d_centers (M, 2) m/m, d_params (M,))``: ``d_params`` the
+    derivative in the radii (m/m) of cylinders, in the rotation angles (m/rad) of shapes."""
 
     def __call__(self, solution):
         from .gradients import tscs_gradient
@@ -90,6 +105,7 @@ class RegionEnergy:
     def __call__(self, solution):
         from .energy import region_energy
 
+        _refuse_shapes(solution.cylinders)
         return region_energy(solution, self.region, gradient=True)
 
     def keep_out(self) -> np.ndarray:
@@ -103,7 +119,9 @@ class PointIntensity:
 
     Gradient: with ``u`` the field, ``g_{jn} = sum_p w_p u(x_p) conj(h_n(x_p - c_j))`` projected on
     the outgoing waves (the incident field does not depend on the layout), one adjoint solve
-    (:func:`scatter.gradients.gradient_from_projections`).
+    (:func:`scatter.gradients.gradient_from_projections`): ``(value, d_centers (M, 2) Pa^2/m,
+    d_params (M,))``, ``d_params`` in Pa^2/m for radii of cylinders, Pa^2/rad for angles of shapes.
+    For shapes the points must lie outside every circumscribed circle (where the expansions converge).
     """
 
     points: np.ndarray
@@ -129,8 +147,8 @@ class PointIntensity:
         rel = self.points[None, :, :] - system.cylinders.centers[:, None, :]  # (M, P, 2)
         h = outgoing_waves(rel, system.k, system.nmax + 1)  # (M, P, 2 nmax + 3)
         g_ext = np.einsum("p,jpn->jn", self.weights * u, h.conj())
-        d_centers, d_radii = gradient_from_projections(system, g_ext)
-        return value, d_centers, d_radii
+        d_centers, d_params = gradient_from_projections(system, g_ext)
+        return value, d_centers, d_params
 
     def keep_out(self) -> np.ndarray:
         return self.points
@@ -138,8 +156,9 @@ class PointIntensity:
 
 @dataclass(frozen=True, eq=False)
 class Custom:
-    """A user's term: ``function(solution) -> (value, d_centers (M, 2), d_radii (M,))``, real and
-    finite, its gradient with respect to every centre and radius (checked at each call)."""
+    """A user's term: ``function(solution) -> (value, d_centers (M, 2), d_params (M,))``, real and
+    finite, its gradient with respect to every centre and to every radius (cylinders) or rotation
+    angle (shapes, per rad) (checked at each call)."""
 
     function: object
     name: str = "custom"
@@ -151,13 +170,13 @@ class Custom:
             )
 
     def __call__(self, solution):
-        m = len(solution.cylinders)
+        m, third = len(solution.cylinders), _third(solution.cylinders)
         try:
             value, dc, dr = self.function(solution)
         except (TypeError, ValueError) as err:
             if "unpack" not in str(err):
                 raise
-            raise ValueError(f"{self.name} must return (value, d_centers (M, 2), d_radii (M,)); {err}") from err
+            raise ValueError(f"{self.name} must return (value, d_centers (M, 2), {third} (M,)); {err}") from err
         if any(np.iscomplexobj(v) for v in (value, dc, dr)):
             raise ValueError(f"{self.name} returned complex numbers: the value and its gradient must be real")
         value = np.asarray(value, dtype=float)
@@ -167,7 +186,7 @@ class Custom:
         if dc.shape != (m, 2) or dr.shape != (m,):
             raise ValueError(
                 f"{self.name} returned gradients of shapes {dc.shape} and {dr.shape}: expected d_centers ({m}, 2) "
-                f"and d_radii ({m},), one entry per cylinder of the layout"
+                f"and {third} ({m},), one entry per scatterer of the layout"
             )
         if not (np.isfinite(dc).all() and np.isfinite(dr).all()):
             raise ValueError(f"{self.name} returned a non-finite gradient")
@@ -177,20 +196,34 @@ class Custom:
         return np.zeros((0, 2))
 
 
+def _refuse_shapes(layout) -> None:
+    if isinstance(layout, Shapes):
+        raise ValueError(
+            "RegionEnergy is not available for scatter.Shapes: region energies of shapes are not implemented (the "
+            "field inside their circumscribed circles is not exposed); use PointIntensity at points outside the "
+            "circumscribed circles (or TSCS) instead"
+        )
+
+
 def _evaluate_terms(solution, terms, weights):
+    """``(sum_t c_t J_t, its d_centers (M, 2), its d_params (M,))`` of one solution."""
     m = len(solution.cylinders)
-    value, dc, dr = 0.0, np.zeros((m, 2)), np.zeros(m)
+    value, dc, dp = 0.0, np.zeros((m, 2)), np.zeros(m)
     for c, term in zip(weights, terms):
-        v, gc, gr = term(solution)
+        v, gc, gp = term(solution)
         value += c * v
         dc += c * gc
-        dr += c * gr
-    return value, dc, dr
+        dp += c * gp
+    return value, dc, dp
 
 
 @dataclass(frozen=True, eq=False)
 class Objective:
     """``J = sum_f w_f sum_t c_t J_t`` over ``frequencies`` (Hz) for one ``source`` and ``medium``.
+
+    Called on a layout (:class:`scatter.Cylinders`, or :class:`scatter.Shapes` with every term but
+    :class:`RegionEnergy`), returns ``(J, dJ/dcenters (M, 2), dJ/dparams (M,))``, the params the
+    radii of cylinders or the rotation angles of shapes.
 
     Args:
         terms: objective terms (:class:`TSCS`, :class:`RegionEnergy`, :class:`PointIntensity`,
@@ -246,8 +279,11 @@ class Objective:
         pts.append(np.asarray(self.source.singular_points(), dtype=float).reshape(-1, 2))
         return np.concatenate(pts)
 
-    def __call__(self, cylinders: Cylinders) -> tuple[float, np.ndarray, np.ndarray]:
-        """``(J, dJ/dcenters (M, 2), dJ/dradii (M,))`` of a layout."""
+    def __call__(self, cylinders: Cylinders | Shapes) -> tuple[float, np.ndarray, np.ndarray]:
+        """``(J, dJ/dcenters (M, 2), dJ/dparams (M,))`` of a layout: params the radii of
+        :class:`scatter.Cylinders`, the rotation angles (rad) of :class:`scatter.Shapes`."""
+        if any(isinstance(t, RegionEnergy) for t in self.terms):
+            _refuse_shapes(cylinders)
         measure = functools.partial(_evaluate_terms, terms=self.terms, weights=self.weights)
         rows = sweep(
             cylinders,
@@ -270,28 +306,36 @@ class Objective:
 
 # -- the design: parameters, layout, constraints -------------------------------------------------------
 class FreeDesign:
-    """Centres and / or radii of a layout as design parameters, with bounds and non-overlap rows.
+    """Centres and / or radii of cylinders, or centres and / or rotation angles of shapes, as design
+    parameters, with bounds and non-overlap rows.
 
-    ``x`` holds the centres of the moving cylinders (x then y of each, in index order), then the
-    radii of the resizable ones; the other centres and radii stay as in ``cylinders`` (kinds and
-    materials are kept).
+    ``x`` holds the centres of the moving scatterers (x then y of each, in index order), then the
+    radii of the resizable cylinders or the angles (rad) of the rotating shapes; the other centres,
+    radii and angles stay as in ``layout`` (curves, kinds and materials are kept). For shapes the
+    rows read the circumscribed circles (radius :attr:`scatter.Shapes.radii`): the T-matrix method
+    needs them apart, and they do not change as a shape turns, so a design of angles alone has no
+    rows and its centres must start with their circumscribed circles apart.
 
     Args:
-        cylinders: the starting layout.
+        layout: the starting :class:`scatter.Cylinders` or :class:`scatter.Shapes`.
         move: (M,) bool, which centres are free (True: all; False: none).
-        resize: (M,) bool, which radii are free.
+        resize: (M,) bool, which radii are free (cylinders only: a shape's size is its curve's).
         center_bounds: ``((x_min, x_max), (y_min, y_max))`` m for every moving centre, or (M, 2, 2)
-            per cylinder; default: unbounded.
+            per scatterer; default: unbounded.
         radius_bounds: ``(a_min, a_max)`` m for every resizable radius, or (M, 2); default
-            ``(1e-3 a_j, inf)``.
-        min_gap: the least surface-to-surface distance between cylinders, m (>= 0).
-        keep_out: points (K, 2) the cylinders must stay clear of, and ``clearance`` their least
-            distance from any cylinder surface, m.
+            ``(1e-3 a_j, inf)`` (cylinders only).
+        min_gap: the least distance between two cylinders' surfaces (shapes: between their
+            circumscribed circles), m (>= 0).
+        keep_out: points (K, 2) the scatterers must stay clear of, and ``clearance`` their least
+            distance from any cylinder surface (shapes: circumscribed circle), m.
+        rotate: (M,) bool, which rotation angles are free (shapes only).
+        angle_bounds: ``(alpha_min, alpha_max)`` rad for every rotating shape, or (M, 2); default:
+            unbounded.
     """
 
     def __init__(
         self,
-        cylinders: Cylinders,
+        layout: Cylinders | Shapes,
         move=True,
         resize=False,
         center_bounds=None,
@@ -299,60 +343,88 @@ class FreeDesign:
         min_gap: float = 0.0,
         keep_out=None,
         clearance: float = 0.0,
+        rotate=False,
+        angle_bounds=None,
     ):
-        if not isinstance(cylinders, Cylinders):
-            raise ValueError(f"cylinders must be a scatter.Cylinders; got {type(cylinders).__name__}")
-        m = len(cylinders)
-        self.base = cylinders
+        if not isinstance(layout, (Cylinders, Shapes)):
+            raise ValueError(f"the layout must be a scatter.Cylinders or scatter.Shapes; got {type(layout).__name__}")
+        m = len(layout)
+        self.base = layout
+        self.shaped = isinstance(layout, Shapes)
         self.move = self._mask("move", move, m)
         self.resize = self._mask("resize", resize, m)
-        if not (self.move.any() or self.resize.any()):
-            raise ValueError("nothing to design: set move and / or resize for at least one cylinder")
+        self.rotate = self._mask("rotate", rotate, m)
+        if self.shaped:
+            if self.resize.any() or radius_bounds is not None:
+                raise ValueError(
+                    "resize and radius_bounds are for cylinders: a shape's size is its curve's (scatter.curves); free "
+                    "the shapes' rotation angles with rotate= and angle_bounds= instead"
+                )
+            layout.bounding()  # raises where circumscribed circles overlap: no T-matrix solve there
+        elif self.rotate.any() or angle_bounds is not None:
+            raise ValueError(
+                "a circle has no orientation: rotate and angle_bounds are for scatter.Shapes; free the cylinders' "
+                "radii with resize= and radius_bounds= instead"
+            )
+        if not (self.move.any() or self.resize.any() or self.rotate.any()):
+            raise ValueError(
+                "nothing to design: set move and / or resize for at least one cylinder (move and / or rotate for a shape)"
+            )
         for name, v in (("min_gap", min_gap), ("clearance", clearance)):
             if not (np.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be a non-negative distance in m; got {v!r}")
         self.min_gap, self.clearance = float(min_gap), float(clearance)
         self.keep_out = np.zeros((0, 2)) if keep_out is None else points_array(keep_out)
-        movers, sizers = np.flatnonzero(self.move), np.flatnonzero(self.resize)
+        movers, sizers = np.flatnonzero(self.move), np.flatnonzero(self.resize | self.rotate)
         self.size = 2 * len(movers) + len(sizers)
-        # affine layout: centres = c0 + Jc x, radii = r0 + Jr x
+        # affine layout: centres = c0 + Jc x, radii = r0 + Jr x, angles = a0 + Ja x
         self.jc = np.zeros((2 * m, self.size))
         self.jr = np.zeros((m, self.size))
+        self.ja = np.zeros((m, self.size))
         for k, j in enumerate(movers):
             self.jc[2 * j, 2 * k] = self.jc[2 * j + 1, 2 * k + 1] = 1.0
         for k, j in enumerate(sizers):
-            self.jr[j, 2 * len(movers) + k] = 1.0
-        self.c0 = np.where(self.move[:, None], 0.0, cylinders.centers)
-        self.r0 = np.where(self.resize, 0.0, cylinders.radii)
+            (self.ja if self.shaped else self.jr)[j, 2 * len(movers) + k] = 1.0
+        self.c0 = np.where(self.move[:, None], 0.0, layout.centers)
+        self.r0 = np.where(self.resize, 0.0, layout.radii)
+        self.a0 = np.where(self.rotate, 0.0, layout.angles) if self.shaped else np.zeros(m)
         try:
             cb = np.broadcast_to(
                 np.array([[-np.inf, np.inf]] * 2, float) if center_bounds is None else np.asarray(center_bounds, float),
                 (m, 2, 2),
             )
             rb = np.broadcast_to(
-                np.stack([1e-3 * cylinders.radii, np.full(m, np.inf)], axis=1)
+                np.stack([1e-3 * layout.radii, np.full(m, np.inf)], axis=1)
                 if radius_bounds is None
                 else np.asarray(radius_bounds, float),
                 (m, 2),
             )
+            ab = np.broadcast_to(
+                np.array([-np.inf, np.inf]) if angle_bounds is None else np.asarray(angle_bounds, float), (m, 2)
+            )
         except ValueError as err:
             raise ValueError(
-                f"center_bounds must be ((x_min, x_max), (y_min, y_max)) m or ({m}, 2, 2), and radius_bounds "
-                f"(a_min, a_max) m or ({m}, 2); {err}"
+                f"center_bounds must be ((x_min, x_max), (y_min, y_max)) m or ({m}, 2, 2), radius_bounds "
+                f"(a_min, a_max) m or ({m}, 2), and angle_bounds (alpha_min, alpha_max) rad or ({m}, 2); {err}"
             ) from err
         if np.isnan(cb).any() or np.isnan(rb).any() or (cb[..., 0] > cb[..., 1]).any() or (rb[:, 0] > rb[:, 1]).any():
             raise ValueError("center_bounds and radius_bounds must be (low, high) pairs with low <= high")
+        if np.isnan(ab).any() or (ab[:, 0] > ab[:, 1]).any():
+            raise ValueError(f"angle_bounds must be (low, high) pairs in rad with low <= high; got {ab[0].tolist()}")
         if (rb[self.resize, 0] <= 0).any():
             raise ValueError(f"radius_bounds must keep radii positive; got lower bounds {rb[self.resize, 0].tolist()}")
-        self.lower = np.concatenate([cb[movers, :, 0].ravel(), rb[sizers, 0]])
-        self.upper = np.concatenate([cb[movers, :, 1].ravel(), rb[sizers, 1]])
-        self.x0 = np.concatenate([cylinders.centers[movers].ravel(), cylinders.radii[sizers]])
-        # where each cylinder can be: its centre box (a fixed centre is a point) and its largest radius
-        c = cylinders.centers
+        third = (ab if self.shaped else rb)[sizers]
+        self.lower = np.concatenate([cb[movers, :, 0].ravel(), third[:, 0]])
+        self.upper = np.concatenate([cb[movers, :, 1].ravel(), third[:, 1]])
+        self.x0 = np.concatenate(
+            [layout.centers[movers].ravel(), (layout.angles if self.shaped else layout.radii)[sizers]]
+        )
+        # where each scatterer can be: its centre box (a fixed centre is a point) and its largest radius
+        c = layout.centers
         self._reach = (
             np.where(self.move[:, None], cb[..., 0], c),
             np.where(self.move[:, None], cb[..., 1], c),
-            np.where(self.resize, rb[:, 1], cylinders.radii),
+            np.where(self.resize, rb[:, 1], layout.radii),
         )
         self._pairs = self._relevant_pairs()
         self._keep = self._relevant_keep_out()
@@ -398,14 +470,23 @@ class FreeDesign:
         x = np.asarray(x, float)
         return (self.c0.ravel() + self.jc @ x).reshape(-1, 2), self.r0 + self.jr @ x
 
-    def cylinders(self, x) -> Cylinders:
-        """The layout of parameters ``x`` (raises ``ValueError`` where cylinders overlap)."""
+    def angles(self, x) -> np.ndarray:
+        """The rotation angles (M,) rad of parameters ``x`` (zeros for cylinders)."""
+        return self.a0 + self.ja @ np.asarray(x, float)
+
+    def cylinders(self, x) -> Cylinders | Shapes:
+        """The layout of parameters ``x``: a :class:`scatter.Cylinders`, or a :class:`scatter.Shapes`
+        moved and turned (raises ``ValueError`` where scatterers overlap)."""
         c, r = self.centers_radii(x)
+        if self.shaped:
+            return self.base.moved(centers=c, angles=self.angles(x))
         return self.base.moved(c, r)
 
-    def pull_back(self, d_centers, d_radii) -> np.ndarray:
-        """Gradient with respect to ``x`` from gradients with respect to all centres and radii."""
-        return self.jc.T @ np.asarray(d_centers).ravel() + self.jr.T @ np.asarray(d_radii)
+    def pull_back(self, d_centers, d_params) -> np.ndarray:
+        """Gradient (n,) with respect to ``x`` from gradients with respect to all centres (M, 2) and
+        the third parameters ``d_params`` (M,): the radii of cylinders, the rotation angles of shapes."""
+        third = self.ja if self.shaped else self.jr
+        return self.jc.T @ np.asarray(d_centers).ravel() + third.T @ np.asarray(d_params)
 
     # -- constraints -----------------------------------------------------------------------------
     def constraints(self, x) -> tuple[np.ndarray, np.ndarray]:
@@ -450,6 +531,7 @@ class FreeDesign:
         i, j = self._pairs
         n_pair = len(i)
         _, r = self.centers_radii(x)
+        noun, gap = ("shapes", "gap of their circumscribed circles") if self.shaped else ("cylinders", "surface gap")
         for row in np.flatnonzero(g < -tol):
             if row < n_pair:
                 floor = GAP_FLOOR * (r[i[row]] + r[j[row]])
@@ -458,14 +540,12 @@ class FreeDesign:
                     if floor <= self.min_gap
                     else f"{floor:.3g} m ({GAP_FLOOR:g} of their radii: nearly touching cylinders cannot be solved)"
                 )
-                out.append(
-                    f"cylinders {i[row]} and {j[row]}: surface gap {g[row] + max(floor, self.min_gap):.4g} m < {least}"
-                )
+                out.append(f"{noun} {i[row]} and {j[row]}: {gap} {g[row] + max(floor, self.min_gap):.4g} m < {least}")
             else:
                 k = row - n_pair
                 cyl, point = self._keep[0][k], self.keep_out[self._keep[1][k]]
                 out.append(
-                    f"cylinder {cyl}: {g[row] + self.clearance:.4g} m from the keep-out point {point.tolist()} < "
+                    f"{noun[:-1]} {cyl}: {g[row] + self.clearance:.4g} m from the keep-out point {point.tolist()} < "
                     f"clearance {self.clearance} m"
                 )
         return out
@@ -501,7 +581,8 @@ class DesignObjective:
     """``J(x)`` of an :class:`Objective` through a design's layout, and its gradient, memoized per
     point; continued outside the solvable set as in the module docstring.
 
-    ``design`` provides ``size``, ``lower``, ``upper``, ``cylinders(x)``, ``pull_back(dc, dr)``,
+    ``design`` provides ``size``, ``lower``, ``upper``, ``cylinders(x)`` (the layout),
+    ``pull_back(d_centers, d_params)`` (the third parameters radii or angles, as the objective's),
     ``constraints(x) -> (g, jac)``, ``is_feasible(x)`` and ``solvable(x)`` (:class:`FreeDesign`, or
     the robot of :mod:`control`); ``sense`` is ``-1`` to minimize, ``+1`` to maximize."""
 
@@ -546,7 +627,7 @@ class DesignResult:
 
     Attributes:
         x, x0: the parameters found and the start.
-        cylinders: the layout of ``x``.
+        cylinders: the layout of ``x`` (a :class:`scatter.Cylinders` or :class:`scatter.Shapes`).
         value, initial_value: the objective ``J`` there and at the start (its own units).
         record: per iteration ``iteration, value, violation`` (largest constraint violation, m).
         success, message: the optimizer's report; evaluations: solves of the objective; wall_s.
@@ -554,7 +635,7 @@ class DesignResult:
 
     x: np.ndarray
     x0: np.ndarray
-    cylinders: Cylinders
+    cylinders: Cylinders | Shapes
     value: float
     initial_value: float
     record: pd.DataFrame
@@ -692,14 +773,17 @@ def optimize_design(
     if not design.is_feasible(x0):
         why = design.violations(x0) if hasattr(design, "violations") else []
         raise ValueError("the starting layout is infeasible: " + ("; ".join(why) or "it breaks the design's rows"))
-    if isinstance(design, FreeDesign):  # a keep-out point inside a cylinder that cannot move
+    if isinstance(design, FreeDesign):  # a keep-out point inside a scatterer that cannot move
         cyl = design.cylinders(x0)
-        inside = cyl.containing(design.keep_out) if len(design.keep_out) else np.zeros(0, int)
+        # shapes: their circumscribed circles, outside which alone the T-matrix expansions converge
+        circles = cyl.bounding() if design.shaped else cyl
+        inside = circles.containing(design.keep_out) if len(design.keep_out) else np.zeros(0, int)
         if (inside >= 0).any():
             k = int(np.flatnonzero(inside >= 0)[0])
+            where = "the circumscribed circle of shape" if design.shaped else "cylinder"
             raise ValueError(
-                f"the keep-out point {design.keep_out[k].tolist()} (a focal point or the source) lies inside cylinder "
-                f"{int(inside[k])}: move the point or the cylinder"
+                f"the keep-out point {design.keep_out[k].tolist()} (a focal point or the source) lies inside {where} "
+                f"{int(inside[k])}: move the point or the {where.rsplit(' ', 1)[-1]}"
             )
     j0, _ = bound.value_and_gradient(x0)
     scale = max(abs(j0), 1e-12)

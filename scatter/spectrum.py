@@ -22,6 +22,7 @@ import numpy as np
 from ._checks import finite_array
 from .cylinders import Cylinders
 from .medium import Medium
+from .shapes import Shapes
 from .solvers import SOLVERS, resolve_orders, solve
 from .system import check_problem
 from .truncation import DEFAULT_TOL, check_tol, default_orders
@@ -47,11 +48,14 @@ def check_frequencies(frequencies) -> np.ndarray:
 def sweep_orders(cylinders: Cylinders, source, frequencies, medium: Medium, order=None, order_tol=DEFAULT_TOL):
     """The one truncation (M,) of a sweep: ``order`` as given, or per cylinder the largest automatic
     order over the frequencies (the rule needs more orders as ``k a`` grows, so in practice the top
-    frequency's)."""
+    frequency's); for :class:`scatter.Shapes` the automatic orders of :func:`scatter.solve` (each
+    shape's own T-matrix profile, :func:`scatter.solvers.resolve_orders`)."""
     f = check_frequencies(frequencies)
     if order is not None:
         return resolve_orders(cylinders, source, medium.wavenumber(f[0]), order, medium=medium)
     tol = check_tol(order_tol)
+    if isinstance(cylinders, Shapes):
+        return np.max([resolve_orders(cylinders, source, medium.wavenumber(v), None, tol, medium=medium) for v in f], 0)
     return np.max([default_orders(cylinders, source, medium.wavenumber(v), tol, medium=medium) for v in f], axis=0)
 
 

@@ -1,6 +1,7 @@
 """Small helpers shared by the tests (importable because pytest puts tests/ on sys.path)."""
 
 import numpy as np
+import pytest
 from scipy import special
 
 import scatter
@@ -56,3 +57,18 @@ def closed_form_t(kind, k, a, k1=None, rho0=None, rho1=None, nmax=30):
         rhs = np.array([-J[i], -k * Jp[i] / rho0])
         t[i], c[i] = np.linalg.solve(m, rhs)
     return n, t, c
+
+
+def design_fd_check(design, objective, x, h=1e-6, rel=1e-6):
+    """Central differences of a design objective ``J(x)`` (:mod:`scatter.design`) against its
+    pulled-back adjoint gradient, each parameter to ``rel`` (or 1e-7 of the largest component); step
+    1e-6 (m, or rad for angles): truncation ~1e-12 relative, rounding ~1e-10 of J / h. Returns J(x)."""
+    value, dc, dp = objective(design.cylinders(x))
+    grad = design.pull_back(dc, dp)
+    scale = np.abs(grad).max()
+    for k in range(design.size):
+        e = np.zeros(design.size)
+        e[k] = h
+        fd = (objective(design.cylinders(x + e))[0] - objective(design.cylinders(x - e))[0]) / (2 * h)
+        assert grad[k] == pytest.approx(fd, rel=rel, abs=1e-7 * scale), k
+    return value

@@ -4,6 +4,7 @@ for each method, GBO as its client, and bad input."""
 
 import numpy as np
 import pytest
+from helpers import design_fd_check
 
 import scatter
 from control.scenarios import WORLD
@@ -32,27 +33,13 @@ def _layout():
     )
 
 
-def _fd_check(design, objective, x, h=1e-6, rel=1e-6):
-    """Central differences of ``J(x)`` against the pulled-back adjoint gradient (step 1e-6 m:
-    truncation ~1e-12 relative, rounding ~1e-10 of J / h)."""
-    value, dc, dr = objective(design.cylinders(x))
-    grad = design.pull_back(dc, dr)
-    scale = np.abs(grad).max()
-    for k in range(design.size):
-        e = np.zeros(design.size)
-        e[k] = h
-        fd = (objective(design.cylinders(x + e))[0] - objective(design.cylinders(x - e))[0]) / (2 * h)
-        assert grad[k] == pytest.approx(fd, rel=rel, abs=1e-7 * scale), k
-    return value
-
-
 @pytest.mark.parametrize("field", ["total", "scattered"])
 def test_point_intensity_gradient(field):
     """``sum w |P|^2`` at two points, under a line source, over centres and radii."""
     design = FreeDesign(_layout(), move=True, resize=True)
     pts = np.array([[2.5, -0.3], [2.0, 1.5]])
     obj = Objective(PointIntensity(pts, [1.0, 0.5], field=field), scatter.LineSource([-3.0, 0.1]), MEDIUM, 900.0)
-    assert _fd_check(design, obj, design.x0) > 0
+    assert design_fd_check(design, obj, design.x0) > 0
 
 
 def test_weighted_band_of_terms_gradient():
@@ -68,7 +55,7 @@ def test_weighted_band_of_terms_gradient():
         frequency_weights=[0.6, 0.4],
     )
     assert design.size == 5
-    _fd_check(design, obj, design.x0)
+    design_fd_check(design, obj, design.x0)
 
 
 def test_constraint_rows_and_jacobian():
