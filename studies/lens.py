@@ -17,7 +17,6 @@ run resumes from ``checkpoint.npz`` (the last iterate) with ``--resume``.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from pathlib import Path
 
@@ -53,8 +52,9 @@ def lattice(side: int, spacing: float, radius: float) -> scatter.Cylinders:
     return scatter.Cylinders(centers, np.full(len(centers), radius), kind="rigid")
 
 
-def lens_problem(cfg: dict):
-    """The design (radii free within bounds) and its objective (focal intensity over the frequencies)."""
+def lens_problem(cfg: dict, workers: int = 1):
+    """The design (radii free within bounds) and its objective (focal intensity over the frequencies,
+    ``workers`` of them solved at a time)."""
     if 2 * cfg["r_max"] + cfg["min_gap"] >= cfg["lattice"]:
         raise ValueError(
             f"r_max = {cfg['r_max']} m lets neighbours on a {cfg['lattice']} m lattice come within "
@@ -64,21 +64,30 @@ def lens_problem(cfg: dict):
     design = FreeDesign(
         cyl, move=False, resize=True, radius_bounds=(cfg["r_min"], cfg["r_max"]), min_gap=cfg["min_gap"]
     )
-    objective = Objective(
+    return design, focus_objective(cfg, workers)
+
+
+def focus_objective(cfg: dict, workers: int = 1) -> Objective:
+    """``|P|^2`` of the total pressure at ``cfg["focus"]`` under a unit plane wave along +x, the mean
+    over ``cfg["frequencies"]`` (Hz), solved to the multipole accuracy ``cfg["order_tol"]``, ``workers``
+    frequencies at a time (worker processes, where there are several frequencies)."""
+    return Objective(
         PointIntensity([cfg["focus"]]),
         scatter.PlaneWave(0.0),
         WORLD.medium,
         cfg["frequencies"],
         options={"order_tol": cfg["order_tol"]},
+        n_jobs=workers if len(cfg["frequencies"]) > 1 else 1,
     )
-    return design, objective
 
 
 def _focal_intensity(solution, point) -> float:
     return float(np.abs(solution.total(np.asarray(point)[None])[0]) ** 2)
 
 
-def _band(cylinders, cfg, n_jobs) -> np.ndarray:
+def focal_band(cylinders, cfg, n_jobs) -> tuple[np.ndarray, np.ndarray]:
+    """The frequencies (F,) Hz of ``cfg["band"]`` ``(low, high, count)`` and the focal intensity (F,)
+    of a layout (cylinders or shapes) at each, under the unit plane wave along +x."""
     import functools
 
     lo, hi, n = cfg["band"]
@@ -91,9 +100,7 @@ def _band(cylinders, cfg, n_jobs) -> np.ndarray:
 
 def _run(run) -> pd.DataFrame:
     args, cfg, out = run.args, run.cfg, run.out
-    design, objective = lens_problem(cfg)
-    if args.workers > 1 and len(cfg["frequencies"]) > 1:
-        objective = dataclasses.replace(objective, n_jobs=args.workers)
+    design, objective = lens_problem(cfg, args.workers)
     start = design.x0
 
     if not (out / "radii.csv").exists():
@@ -152,9 +159,9 @@ def _run(run) -> pd.DataFrame:
     best_uniform = design.cylinders(np.full(design.size, best_r))
 
     if not (out / "band.csv").exists():
-        f, start_band = _band(design.base, cfg, args.workers)
-        _, uniform_band = _band(best_uniform, cfg, args.workers)
-        _, design_band = _band(optimized, cfg, args.workers)
+        f, start_band = focal_band(design.base, cfg, args.workers)
+        _, uniform_band = focal_band(best_uniform, cfg, args.workers)
+        _, design_band = focal_band(optimized, cfg, args.workers)
         band = pd.DataFrame(dict(frequency_hz=f, start=start_band, best_uniform=uniform_band, design=design_band))
         save_table(band, out, "band")
     hist = pd.read_csv(out / "history.csv")

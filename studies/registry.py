@@ -10,7 +10,7 @@ import importlib
 STUDIES = tuple(
     (
         "demo crossval gbo optimum prediction table1 landscape ablation broadband lens truncation goal_search "
-        "active_rounds generalization"
+        "active_rounds generalization shapes_design"
     ).split()
 )
 

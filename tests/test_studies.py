@@ -29,8 +29,8 @@ def test_unknown_study_is_refused(capsys):
     assert cli.main(["nonesuch", "--out", "x"]) == 2
     assert (
         "valid studies are ['ablation', 'active_rounds', 'broadband', 'crossval', 'demo', 'gbo', 'generalization', "
-        "'goal_search', 'landscape', 'lens', 'optimum', 'prediction', 'table1', 'truncation']"
-        in capsys.readouterr().err
+        "'goal_search', 'landscape', 'lens', 'optimum', 'prediction', 'shapes_design', 'table1', "
+        "'truncation']" in capsys.readouterr().err
     )
 
 
@@ -327,6 +327,37 @@ def test_lens_smoke_and_resume(tmp_path):
     lens.main(["--smoke", "--out", str(out), "--workers", "1", "--resume"])
     hist = pd.read_csv(out / "history.csv")
     assert hist.iteration.max() > saved_iteration  # continued past the saved iteration
+
+
+def test_shapes_design_smoke_and_resume(tmp_path):
+    """The C-shaped resonator study at its smoke size: every start's optimization raises its focal
+    intensity (L-BFGS-B on exact gradients ascends), the design beats the unoptimized lattice and is
+    the best of the starts, the page renders from the files; a run killed inside a start resumes
+    from that start's checkpoint, keeping the finished ones."""
+    from studies import shapes_design
+
+    out = tmp_path / "shapes"
+    summary = shapes_design.main(["--smoke", "--out", str(out), "--workers", "1"]).set_index("quantity").value
+    starts = pd.read_csv(out / "starts.csv")
+    assert len(starts) == 1 + shapes_design.PRESETS["smoke"]["starts"] and (starts.optimized > starts.initial).all()
+    design = summary[[q for q in summary.index if q.startswith("focal intensity, design")][0]]
+    assert design == starts.optimized.max() > summary["focal intensity, all angles 0"]
+    assert render(out) == (out / "results.md").read_text()
+    angles = pd.read_csv(out / "angles.csv")
+    assert (np.abs(angles.design_rad) <= np.pi).all() and (angles.x_m.abs() <= 0.5).all()
+    # as if killed inside the last start, after its checkpoint: its end and the later files gone
+    last = out / "starts" / f"start_{len(starts) - 1}"
+    (last / "done.json").unlink()
+    for name in ("band.csv", "summary.csv", "results.json"):
+        (out / name).unlink()
+    with np.load(last / "checkpoint.npz") as saved:
+        saved_iteration = int(saved["trace"][-1][0])
+    shapes_design.main(["--smoke", "--out", str(out), "--workers", "1", "--resume"])
+    hist = pd.read_csv(out / "history.csv")
+    assert hist[hist.start == len(starts) - 1].iteration.max() > saved_iteration  # continued past it
+    assert pd.read_csv(out / "starts.csv").optimized[0] == starts.optimized[0]  # the finished start kept
+    with pytest.raises(ValueError, match="between the circumscribed circles"):
+        shapes_design.main(["--smoke", "--out", str(tmp_path / "tight"), "--lattice", "0.45"])
 
 
 def test_the_optimum_layout_read_from_a_table_run_has_the_optimum_value(tmp_path):
