@@ -197,6 +197,7 @@ class Custom:
 
 
 def _refuse_shapes(layout) -> None:
+    """Refuse a region energy of shapes, naming the term that works for them."""
     if isinstance(layout, Shapes):
         raise ValueError(
             "RegionEnergy is not available for scatter.Shapes: region energies of shapes are not implemented (the "

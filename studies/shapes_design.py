@@ -40,7 +40,7 @@ from .report import save_table
 PRESETS = presets(
     dict(
         side=5, lattice=0.5, ring_radius=0.2, thickness=0.05, half_angle=0.9, min_gap=0.04, focus=(2.5, 0.0),
-        frequencies=[550.0], order_tol=1e-8, random=16, starts=3, max_iter=60, band=(450.0, 700.0, 26),
+        frequencies=[550.0], order_tol=1e-8, random=16, starts=3, max_iter=100, band=(450.0, 700.0, 26),
         map_points=(140, 100),
     ),
     smoke=dict(
@@ -223,10 +223,11 @@ def _field_map(layout, cfg, frequency):
 def _figures(out: Path, cfg, layouts, hist, best) -> None:
     f0 = float(np.median(cfg["frequencies"]))
     maps = [(name, layouts[name], _field_map(layouts[name], cfg, f0)) for name in ("start", "design")]
-    vmax = max(np.nanmax(mp[2]) for _, _, mp in maps)
+    # the resonators' near fields run far above the focus: the scale stops at the 99th percentile
+    vmax = max(np.nanpercentile(mp[2], 99) for _, _, mp in maps)
     cmap = plt.get_cmap("magma").copy()
     cmap.set_bad("0.35")  # inside the circumscribed circles: no converged field there
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.6), constrained_layout=True)
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5.0), constrained_layout=True)
     for ax, (name, layout, (x, y, field)) in zip(axes, maps):
         im = ax.imshow(field, origin="lower", extent=[x[0], x[-1], y[0], y[-1]], cmap=cmap, vmin=0, vmax=vmax)
         for curve, c, a, r in zip(layout.curves, layout.centers, layout.angles, layout.radii):
@@ -237,8 +238,8 @@ def _figures(out: Path, cfg, layouts, hist, best) -> None:
         ax.set_xlabel("x, m")
         ax.set_aspect("equal")
     axes[0].set_ylabel("y, m")
-    fig.colorbar(im, ax=axes, shrink=0.8, label="|P| (free field = 1)")
-    save_figure(fig, out / "fields.png", dpi=90)
+    fig.colorbar(im, ax=axes, shrink=0.8, extend="max", label="|P| (free field = 1)")
+    save_figure(fig, out / "fields.png", dpi=120)
     band = pd.read_csv(out / "band.csv")
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 3.8), constrained_layout=True)
     for col, style in (("start", "k:"), ("best_random", "C0--"), ("design", "C3-")):
