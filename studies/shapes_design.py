@@ -233,8 +233,10 @@ def _figures(out: Path, cfg, layouts, hist, best) -> None:
         for curve, c, a, r in zip(layout.curves, layout.centers, layout.angles, layout.radii):
             ax.add_patch(plt.Polygon(curve.placed(c, a), color="w", lw=0))
             ax.add_patch(plt.Circle(c, r, fill=False, color="0.7", lw=0.5, ls="--"))
+            slit = -0.8 * r * np.array([np.cos(a), np.sin(a)])  # a CShape's slit faces -x in its own frame
+            ax.plot([c[0], c[0] + slit[0]], [c[1], c[1] + slit[1]], color="c", lw=1.2)
         ax.plot(*cfg["focus"], "c+", ms=12, mew=2)
-        ax.set_title(f"{'all angles 0' if name == 'start' else 'optimized angles'}: |P| at {f0:g} Hz")
+        ax.set_title(f"{'all angles 0' if name == 'start' else 'optimized angles'}: |P| at {f0:g} Hz (cyan: slits)")
         ax.set_xlabel("x, m")
         ax.set_aspect("equal")
     axes[0].set_ylabel("y, m")

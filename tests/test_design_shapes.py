@@ -75,6 +75,34 @@ def test_rows_are_the_gaps_of_the_circumscribed_circles_and_constant_in_the_angl
     assert np.array_equal(layout.angles, turned[6:]) and layout.curves == shapes.curves
 
 
+def test_the_angle_gradient_of_a_mirror_symmetric_lattice_is_antisymmetric():
+    """C-shapes on a 3 x 3 lattice, every slit facing the plane wave along +x, focus on the axis:
+    the problem is mirror symmetric about y = 0 (the mirror maps a shape at angle alpha at (x, y) to
+    -alpha at (x, -y)), so dJ/dalpha is odd under the mirror: zero on the axis, opposite across it
+    (to round-off, 1e-9 of the largest component); the centres' y-derivative likewise."""
+    xs = np.array([-0.5, 0.0, 0.5])
+    centers = np.array([(x, y) for x in xs for y in xs])
+    rings = scatter.Shapes(CShape(0.2, 0.05, 0.9 * np.pi), centers, 0.0, "rigid")
+    design = FreeDesign(rings, move=False, rotate=True)
+    obj = Objective(PointIntensity([[2.0, 0.0]]), scatter.PlaneWave(0.0), MEDIUM, 550.0)
+    _, dc, da = obj(design.cylinders(design.x0))
+    mirror = [np.flatnonzero((centers == [x, -y]).all(axis=1))[0] for x, y in centers]
+    assert np.abs(da + da[mirror]).max() < 1e-9 * np.abs(da).max()
+    assert np.abs(dc[:, 1] + dc[mirror, 1]).max() < 1e-9 * np.abs(dc).max()
+    assert np.abs(da).max() > 0  # off the axis the shapes do feel their rotation
+
+
+def test_a_sweep_of_shapes_takes_their_own_automatic_orders():
+    """The objective's one truncation for a band (``sweep_orders``) is, for shapes, the largest of
+    :func:`scatter.solve`'s automatic orders over the band (each shape's own T-matrix profile), not
+    the circle rule on the circumscribed circles."""
+    from scatter.spectrum import sweep_orders
+
+    shapes, src = _shapes(), scatter.PlaneWave(0.0)
+    per_f = [scatter.solve(shapes, src, f, MEDIUM).orders for f in (600.0, 900.0)]
+    assert np.array_equal(sweep_orders(shapes, src, [600.0, 900.0], MEDIUM), np.max(per_f, axis=0))
+
+
 def _single_ellipse():
     """One rigid ellipse (semi-axes 1 and 0.4 m) under a plane wave along +x at k a = 2 (487 Hz)."""
     one = scatter.Shapes(Ellipse(1.0, 0.4), [[0.0, 0.0]], 0.4, "rigid")
