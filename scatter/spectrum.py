@@ -47,7 +47,8 @@ def check_frequencies(frequencies) -> np.ndarray:
 def sweep_orders(cylinders: Cylinders, source, frequencies, medium: Medium, order=None, order_tol=DEFAULT_TOL):
     """The one truncation (M,) of a sweep: ``order`` as given, or per cylinder the largest automatic
     order over the frequencies (the rule needs more orders as ``k a`` grows, so in practice the top
-    frequency's)."""
+    frequency's); for :class:`scatter.Shapes` the automatic orders of :func:`scatter.solve` (each
+    shape's own T-matrix profile, :func:`scatter.solvers.resolve_orders`)."""
     f = check_frequencies(frequencies)
     if order is not None:
         return resolve_orders(cylinders, source, medium.wavenumber(f[0]), order, medium=medium)
