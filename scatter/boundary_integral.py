@@ -374,7 +374,9 @@ def _cached(curve, kind, k, interior, order, nodes, tol, max_nodes) -> ShapeTMat
         trial += _ORDER_STEP
 
 
-#: The highest-order T-matrix computed per (curve, kind, k, interior, tol, max_nodes).
+#: The highest-order T-matrix computed per (curve, kind, k, interior, tol, max_nodes). A request for a
+#: lower order is served by its central block, computed on the node count the higher order took, so
+#: the same request can differ at the tolerance's level (~1e-13 in practice) with the call history.
 _HIGHEST: dict = {}
 
 

@@ -33,7 +33,7 @@ from typing import Callable
 
 import numpy as np
 
-from ._checks import finite_array, positive_scalar
+from ._checks import finite_array, frozen, positive_scalar
 
 __all__ = [
     "Curve",
@@ -124,12 +124,23 @@ class Curve(ABC):
 
     @property
     def reach(self) -> float:
-        """The circumradius about the origin, ``max |x(t)|`` in m (on a dense polygon, raised by the
-        chord sagitta so that it bounds the true curve): the radius outside which the curve's
+        """The circumradius about the origin, ``max |x(t)|`` in m: the dense polygon's largest
+        vertex refined by a bounded search between its neighbours (to ~1e-15 relative), then raised
+        by 1e-12 relative so that it bounds the true curve: the radius outside which the curve's
         outgoing expansion converges."""
-        pts = self.polygon()
-        seg = np.linalg.norm(np.roll(pts, -1, axis=0) - pts, axis=1).max()
-        return float(np.linalg.norm(pts, axis=1).max() + seg**2)
+        from scipy.optimize import minimize_scalar
+
+        t = np.linspace(0.0, 2 * np.pi, POLYGON_POINTS, endpoint=False)
+        r = np.linalg.norm(self.points(t), axis=1)
+        i = int(np.argmax(r))
+        h = 2 * np.pi / POLYGON_POINTS
+        res = minimize_scalar(
+            lambda u: -float(np.linalg.norm(self.points(np.array([u]))[0])),
+            bounds=(t[i] - h, t[i] + h),
+            method="bounded",
+            options=dict(xatol=1e-13),
+        )
+        return float(max(r[i], -res.fun) * (1.0 + 1e-12))
 
     @property
     def area(self) -> float:
@@ -278,6 +289,7 @@ class Kite(Curve):
     def _validate(self) -> None:
         object.__setattr__(self, "s", _positive("s", self.s))
         object.__setattr__(self, "h", _positive("h", self.h, "(a ratio)"))
+        object.__setattr__(self, "c", float(finite_array("c", self.c, "(a ratio)")))
         self._check_geometry()
 
     def _frame(self, t):
@@ -297,7 +309,8 @@ class CShape(Curve):
 
     The boundary is the superellipse ``(u, v) = r_p(t) (cos t, sin t)`` of exponent ``p`` (an even
     integer; unit semi-axes) in annular coordinates ``theta = half_angle u``, ``rho = radius +
-    (thickness / 2) v``: analytic, of uniform thickness away from the ends. The slit, of angular
+    (thickness / 2) v``: analytic; its thickness ``thickness (1 - |u|^p)^(1/p)`` tapers towards
+    the rounded ends (for p = 4: 2 % thinner at half the arc, 7 % at 70 %). The slit, of angular
     width ``2 (pi - half_angle)``, faces ``-x``; the cavity's centre is the origin.
     """
 
@@ -323,16 +336,13 @@ class CShape(Curve):
 
     @property
     def slit_width(self) -> float:
-        """The narrowest gap between the two rounded ends, in m (on the dense polygon)."""
+        """The narrowest gap between the two rounded ends, in m (on the dense polygon): between the
+        points of the two ends (polar angles within ``thickness / radius`` of ``+-half_angle``)."""
         pts = self.polygon()
         ang = np.arctan2(pts[:, 1], pts[:, 0])
-        upper, lower = pts[ang > 0], pts[ang < 0]
-        d = np.linalg.norm(upper[:, None, :] - lower[None, :, :], axis=-1)
-        # only pairs across the slit (both ends near theta = +-pi), not across the ring's middle
-        near = (np.abs(np.arctan2(upper[:, 1], upper[:, 0]))[:, None] > 0.5 * math.pi) & (
-            np.abs(np.arctan2(lower[:, 1], lower[:, 0]))[None, :] > 0.5 * math.pi
-        )
-        return float(d[near].min())
+        tip = np.abs(ang) > self.half_angle - self.thickness / self.radius  # the two ends
+        upper, lower = pts[tip & (ang > 0)], pts[tip & (ang < 0)]
+        return float(np.linalg.norm(upper[:, None, :] - lower[None, :, :], axis=-1).min())
 
     def _frame(self, t):
         r, dr, ddr = _superellipse_radius(t, 1.0, 1.0, self.p)
@@ -383,7 +393,7 @@ class FourierCurve(Curve):
                 f"n/3 reach {tail:.2g} m): sample it more densely, or check that it is closed (x(2 pi) = x(0)) "
                 "and smooth"
             )
-        object.__setattr__(self, "samples", pts)
+        object.__setattr__(self, "samples", frozen(pts))
         object.__setattr__(self, "_coef", coef)
         object.__setattr__(self, "_freqs", freqs)
         self._check_geometry()
@@ -399,7 +409,7 @@ class FourierCurve(Curve):
         )
 
     def __hash__(self) -> int:
-        return hash((self.label, self.samples.tobytes()))
+        return hash(self.samples.tobytes())  # what equality compares (the label is a name, not a shape)
 
     @property
     def name(self) -> str:

@@ -7,7 +7,8 @@ or touch (checked on their true boundaries, by shapely). The T-matrix method re-
 scatterer's outgoing field about its neighbours by Graf's theorem, valid only where the
 *circumscribed* circles (radius :attr:`Shapes.radii`, the curve's reach about the shape's reference
 point) are apart: :func:`scatter.solve` refuses layouts whose circumscribed circles overlap (the
-FDTD takes them), and evaluates fields outside those circles.
+FDTD takes them); within a circumscribed circle the fields come from the shape's layer potentials
+(:mod:`scatter.layer_potential`).
 """
 
 from __future__ import annotations

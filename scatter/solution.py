@@ -5,12 +5,16 @@ from __future__ import annotations
 import numpy as np
 
 from ._checks import points_array
-from .bessel import gradient_coefficients, regular_waves
+from .bessel import gradient_coefficients, hankel_orders, regular_waves
 from .expansion import outgoing_field
 from .farfield import far_field_factors, far_field_operator
 from .system import System
 
-__all__ = ["Solution"]
+__all__ = ["Solution", "SERIES_TOL"]
+
+#: A shape's own expansion is used at a point only where its last order carries at most this share
+#: of its largest term there (else its layer potentials: :meth:`Solution._potential_zone`).
+SERIES_TOL = 1e-12
 
 
 class Solution:
@@ -91,54 +95,76 @@ class Solution:
 
     def _shape_values(self, pts: np.ndarray, total: bool, gradient: bool = False) -> np.ndarray:
         """Scattered (or total) pressure (P,) of a layout of shapes at ``pts`` (or its gradient (P, 2)):
-        the outgoing expansions outside the circumscribed circles; within shape j's circle, the
-        others' expansions plus j's layer potential (:mod:`scatter.layer_potential`); inside a shape,
-        0 for a rigid or soft one and its interior field for a penetrable one (total only)."""
+        each shape's outgoing expansion where it has converged, its layer potential
+        (:mod:`scatter.layer_potential`) within its circumscribed circle and wherever the expansion's
+        last order still carries more than :data:`SERIES_TOL` of it (:meth:`_potential_zone`);
+        inside a shape, 0 for a rigid or soft one and its interior field for a penetrable one
+        (total only)."""
         shapes, k = self.cylinders, self.wavenumber
         c = shapes.centers
         d = np.linalg.norm(pts[:, None, :] - c[None, :, :], axis=-1)
-        near = d < shapes.radii[None, :] * (1.0 + 1e-12)
-        circle = np.where(near.any(axis=1), near.argmax(axis=1), -1)
         inside = shapes.containing(pts)
-        for j in np.flatnonzero(shapes.circular):  # a circle's own expansion holds outside it
-            sel = circle == j
-            inside[sel] = np.where(d[sel, j] < shapes.radii[j] * (1.0 - 1e-12), j, -1)
-            circle[sel & (inside < 0)] = -1
+        for j in np.flatnonzero(shapes.circular):  # a circle's own expansion holds outside it: exact test
+            inside[inside == j] = -1
+            inside[d[:, j] < shapes.radii[j] * (1.0 - 1e-12)] = j
         if not total and (inside >= 0).any():
             i = int(np.flatnonzero(inside >= 0)[0])
             raise ValueError(
                 f"the scattered field is defined in the fluid only; point {i} at {pts[i].tolist()} m lies inside "
                 f"shape {inside[i]} ({shapes.curves[inside[i]]!r})"
             )
-        out = np.zeros((len(pts), 2) if gradient else len(pts), dtype=complex)
         fluid = inside < 0
-        far = fluid & (circle < 0)
-        if far.any():
-            out[far] = self._expansions(pts[far], self.coefficients, gradient)
-        for j in np.unique(circle[fluid & (circle >= 0)]):
-            sel = fluid & (circle == j)
-            others = self.coefficients.copy()
-            others[j] = 0.0
-            out[sel] = self._expansions(pts[sel], others, gradient)
-            out[sel] += self._shape_potential(j, pts[sel], interior=False, gradient=gradient)
+        out = np.zeros((len(pts), 2) if gradient else len(pts), dtype=complex)
+        q = pts[fluid]
+        zone = self._potential_zone(q, d[fluid])
+        with np.errstate(all="ignore"):  # the expansions inside a zone are replaced below
+            parts = self._expansions(q, self.coefficients, gradient, per_shape=True)  # (Q, M[, 2])
+        for j in np.flatnonzero(zone.any(axis=0)):
+            sel = zone[:, j]
+            parts[sel, j] = self._shape_potential(j, q[sel], interior=False, gradient=gradient)
+        out[fluid] = parts.sum(axis=1)  # (NaN, with a warning, within a hair of a boundary: layer_potential)
         if total:
             if fluid.any():
                 incident = self.source.gradient if gradient else self.source.field
-                out[fluid] += incident(pts[fluid], k)
+                out[fluid] += incident(q, k)
             for j in np.unique(inside[inside >= 0]):
                 if shapes.kind[j] == "penetrable":
                     sel = inside == j
                     out[sel] = self._shape_potential(j, pts[sel], interior=True, gradient=gradient)
         return out
 
-    def _expansions(self, pts: np.ndarray, coefficients: np.ndarray, gradient: bool) -> np.ndarray:
-        """``sum_jn c_jn h_n(x - c_j)`` (P,), or its gradient (P, 2)."""
+    def _potential_zone(self, pts: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """(P, M) bool: where shape j's own field is taken from its layer potentials, not its
+        expansion: within its circumscribed circle, and beyond it (up to 3 circumradii) where the
+        expansion's last order ``|b_{j,+-N}| |H_N(k r)|`` exceeds :data:`SERIES_TOL` of its largest
+        term (the expansion converges slowly just outside the circle when the shape's field has
+        singularities near it: an elongated shape's foci, a non-convex one's). Never for circles."""
+        shapes, k, nmax = self.cylinders, self.wavenumber, self._system.nmax
+        zone = np.zeros(d.shape, dtype=bool)
+        for j in np.flatnonzero(~shapes.circular):
+            near = d[:, j] < 3.0 * shapes.radii[j]
+            if not near.any():
+                continue
+            inner = d[near, j] < shapes.radii[j] * (1.0 + 1e-12)
+            nj = int(self.orders[j])
+            b = np.abs(self.coefficients[j, nmax - nj : nmax + nj + 1])
+            amp = np.maximum(b[nj:], b[nj::-1])  # |b_{+-n}|, n = 0..N
+            with np.errstate(over="ignore", invalid="ignore"):
+                h = np.abs(hankel_orders(k * np.maximum(d[near, j], 1e-300), nj))  # (Q, N + 1)
+                terms = amp[None, :] * h
+                last = terms[:, -1] / np.nanmax(np.where(np.isfinite(terms), terms, np.nan), axis=1)
+            zone[np.flatnonzero(near), j] = inner | ~(last <= SERIES_TOL)
+        return zone
+
+    def _expansions(self, pts: np.ndarray, coefficients: np.ndarray, gradient: bool, per_shape: bool = False):
+        """``sum_jn c_jn h_n(x - c_j)`` (P,), or its gradient (P, 2); ``per_shape``: each scatterer's
+        term apart, (P, M) or (P, M, 2)."""
         c, k = self.cylinders.centers, self.wavenumber
         if not gradient:
-            return outgoing_field(pts, c, coefficients, k, orders=self.orders)
+            return outgoing_field(pts, c, coefficients, k, per_cylinder=per_shape, orders=self.orders)
         gx, gy = gradient_coefficients(coefficients, k)
         return np.stack(
-            [outgoing_field(pts, c, g, k, orders=self.orders + 1) for g in (gx, gy)],
+            [outgoing_field(pts, c, g, k, per_cylinder=per_shape, orders=self.orders + 1) for g in (gx, gy)],
             axis=-1,
         )
 
@@ -237,7 +263,10 @@ class Solution:
 
     def _interior_points(self, index: int, points) -> np.ndarray:
         if getattr(self.cylinders, "curves", None) is not None:
-            raise ValueError("interior fields of shaped scatterers are not available yet (only of circular cylinders)")
+            raise ValueError(
+                "interior expansions belong to circular cylinders; a shape's interior field is Solution.total at points "
+                "inside it (its layer potentials)"
+            )
         if self.cylinders.kind[index] != "penetrable":
             raise ValueError(
                 f"cylinder {index} is {self.cylinders.kind[index]}: only penetrable cylinders have an interior field"

@@ -41,6 +41,8 @@ def resolve_orders(
     if order is None and isinstance(cylinders, Shapes):
         return _shape_orders(cylinders, source, k, check_tol(DEFAULT_TOL if order_tol is None else order_tol), medium)
     if isinstance(cylinders, Shapes):
+        if not cylinders.circular.all():
+            order_tol = None  # the a-priori estimate of a given order reads circles: no warning for shapes
         cylinders = cylinders.bounding()  # the estimates below read circles
     if order is None:
         return default_orders(
@@ -111,8 +113,50 @@ def _shape_orders(shapes: Shapes, source, k: float, tol: float, medium: Medium) 
         orders = _orders_from_estimates(bounding, tol, *_log_estimates(bounding, source, k, medium, profile, rho))
         short = (~shapes.circular) & (orders > top - 4) & (top < MAX_ORDER + 1)
         if not short.any():
-            return orders
+            break
         top = np.where(short, np.minimum(top + 12, MAX_ORDER + 1), top)
+    if shapes.circular.all() or len(shapes) < 2:
+        return orders
+    return _checked_orders(shapes, source, k, tol, medium, orders)
+
+
+#: Orders added per step of the shapes' a-posteriori truncation check.
+SHAPE_CHECK_STEP = 4
+
+
+def _checked_orders(shapes: Shapes, source, k: float, tol: float, medium: Medium, orders: np.ndarray) -> np.ndarray:
+    """The a-posteriori check of the shapes' orders: solve at ``orders`` and at ``orders +``
+    :data:`SHAPE_CHECK_STEP`, and raise every order by the step until the scattered coefficients
+    change by at most ``tol`` (relative, 2-norm; the orders gained count as change). The a-priori
+    estimate is the circles' (:mod:`scatter.truncation`); for shapes close together it can fall
+    short, because the field of an elongated or non-convex neighbour has its singularities near its
+    circumscribed circle, and its re-expansion about a shape converges as slowly as
+    ``(R_j / (d - rho_l))^n``."""
+    from .truncation import MAX_ORDER
+
+    frequency = k * medium.sound_speed / (2 * np.pi)
+    build = SOLVERS["auto"]
+
+    def coefficients(o):
+        return build(shapes, source, medium, frequency, k, o).scattered
+
+    b_lo = coefficients(orders)
+    while True:
+        high = np.minimum(orders + SHAPE_CHECK_STEP, MAX_ORDER)
+        if np.array_equal(high, orders):
+            warnings.warn(
+                f"the shapes' orders reached the cap {MAX_ORDER} before their coefficients settled to order_tol = "
+                f"{tol:g}; pass order= explicitly to go further",
+                RuntimeWarning,
+                stacklevel=4,
+            )
+            return orders
+        b_hi = coefficients(high)
+        pad = (b_hi.shape[1] - b_lo.shape[1]) // 2
+        change = np.linalg.norm(b_hi - np.pad(b_lo, ((0, 0), (pad, pad)))) / max(np.linalg.norm(b_hi), 1e-300)
+        if change <= tol:
+            return orders
+        orders, b_lo = high, b_hi
 
 
 def _iterative(cylinders, source, medium, frequency, k, orders, **gmres) -> System:

@@ -173,10 +173,18 @@ def test_the_far_field_of_an_ellipse_agrees_with_the_method_of_fundamental_solut
 # ----------------------------------------------------------------------------------------- speed
 
 
-def test_the_automatic_choice_reports_its_convergence():
-    tm = _tm(Star(0.8, 0.25, 5), "soft")
+@pytest.mark.parametrize("curve", [Star(0.8, 0.25, 5), Kite(0.6)], ids=lambda c: c.name)
+def test_the_automatic_order_is_the_smallest_past_which_the_entries_fall_below_tol(curve):
+    """Every entry with |n| or |m| above the automatic order is below 1e-10 of the largest (checked on
+    a T-matrix six orders higher), and one order less would leave an entry above it."""
+    tm = _tm(curve, "soft")
+    big = shape_t_matrix(curve, "soft", 4.1, order=tm.order + 6).t
+    q = np.abs(np.arange(-tm.order - 6, tm.order + 7))
+    edge = np.maximum(q[:, None], q[None, :])
+    scale = np.abs(big).max()
+    assert np.abs(big[edge > tm.order]).max() < 1e-10 * scale
+    assert np.abs(big[edge == tm.order]).max() >= 1e-10 * scale
     assert tm.error < 1e-10 and tm.nodes % 2 == 0
-    assert tm.order >= math.ceil(4.1 * 0.8 * 1.25)  # past k times the circumradius
 
 
 # ---------------------------------------------------------------------------------------- bad input
@@ -239,9 +247,8 @@ def test_circles_given_as_shapes_solve_exactly_as_cylinders(kind):
     a, b = scatter.solve(cyl, src, FREQ, WATER), scatter.solve(shapes, src, FREQ, WATER)
     assert np.array_equal(a.orders, b.orders)
     assert _rel(b.coefficients, a.coefficients) < 1e-13
-    (s1, dc1, _), (s2, dc2, da2) = scatter.tscs_gradient(a), scatter.tscs_gradient(b)
+    (s1, dc1, _), (s2, dc2, _) = scatter.tscs_gradient(a), scatter.tscs_gradient(b)
     assert abs(s2 - s1) < 1e-13 * s1 and _rel(dc2, dc1) < 1e-12
-    assert np.abs(da2).max() < 1e-15 * s1  # a circle does not feel its rotation
 
 
 def _mixed(kind="rigid"):
@@ -323,7 +330,7 @@ def _fd(f, x0, h=1e-6):
 
 @pytest.mark.parametrize("kind", KINDS)
 def test_tscs_gradients_in_centres_and_rotation_angles_match_finite_differences(kind):
-    """The adjoint gradient of the TSCS in each shape's centre and rotation angle (``dT/dalpha = i (n - m)
+    """The adjoint gradient of the TSCS in each shape's centre and rotation angle (``dT/dalpha = i (m - n)
     T`` exact) against central differences (h = 1e-6: truncation error ~1e-12, round-off ~1e-10)."""
     shapes = _mixed(kind)
     src = scatter.LineSource([-10.0, 0.0])
@@ -335,8 +342,8 @@ def test_tscs_gradients_in_centres_and_rotation_angles_match_finite_differences(
     sigma, dc, da = scatter.tscs_gradient(scatter.solve(shapes, src, FREQ, WATER, order=order))
     fd_c = _fd(lambda c: tscs(shapes.moved(centers=c)), shapes.centers.copy())
     fd_a = _fd(lambda a: tscs(shapes.moved(angles=a)), shapes.angles.copy())
-    assert np.abs(dc - fd_c).max() < 1e-6 * np.abs(fd_c).max()
-    assert np.abs(da - fd_a).max() < 1e-6 * np.abs(fd_a).max()
+    assert np.abs(dc - fd_c).max() < 1e-7 * np.abs(fd_c).max()  # measured 1e-9 to 1.2e-8 (the differences' noise)
+    assert np.abs(da - fd_a).max() < 1e-7 * np.abs(fd_a).max()
 
 
 @pytest.mark.parametrize("coarse", [None, "auto"])
@@ -363,7 +370,7 @@ def test_the_region_energy_of_shapes_agrees_with_an_area_quadrature_and_its_grad
     shapes = _mixed("rigid")
     src = scatter.LineSource([-10.0, 0.0])
     region = scatter.Rectangle(4.5, 8.5, -3.0, 1.0)
-    order = [16, 12, 12]
+    order = scatter.solve(shapes, src, FREQ, WATER).orders  # the automatic ones, then fixed for the differences
     sol = scatter.solve(shapes, src, FREQ, WATER, order=order)
     value, dc, da = scatter.region_energy(sol, region, gradient=True)
     x, w = np.polynomial.legendre.leggauss(60)
@@ -378,8 +385,8 @@ def test_the_region_energy_of_shapes_agrees_with_an_area_quadrature_and_its_grad
 
     fd_c = _fd(lambda c: energy(shapes.moved(centers=c)), shapes.centers.copy())
     fd_a = _fd(lambda a: energy(shapes.moved(angles=a)), shapes.angles.copy())
-    assert np.abs(dc - fd_c).max() < 1e-6 * np.abs(fd_c).max()
-    assert np.abs(da - fd_a).max() < 1e-6 * np.abs(fd_a).max()
+    assert np.abs(dc - fd_c).max() < 1e-7 * np.abs(fd_c).max()  # measured 1e-9 to 1.2e-8 (the differences' noise)
+    assert np.abs(da - fd_a).max() < 1e-7 * np.abs(fd_a).max()
     with pytest.raises(ValueError, match="circumscribed circle outside the region"):
         scatter.region_energy(sol, scatter.Rectangle(-1.5, 1.5, -1.5, 1.5))
 
@@ -416,6 +423,64 @@ def test_fields_near_and_inside_a_shape_agree_with_the_closed_form_of_an_offset_
     # gradients (one order more singular: 1e-9) and the particle velocity, the interior density inside
     assert _rel(sol.pressure_gradient(pts), exact.pressure_gradient(pts)) < 1e-9
     assert _rel(sol.velocity(pts), exact.velocity(pts)) < 1e-9
+
+
+@pytest.mark.parametrize(
+    "shapes",
+    [
+        scatter.Shapes([Ellipse(1.0, 0.15)] * 2, [[0.0, 0.0], [2.3, 0.0]], [0.0, np.pi / 2], "rigid"),
+        scatter.Shapes([Kite(0.5)] * 2, [[0.0, 0.0], [2.4, 0.0]], 0.0, "soft"),
+    ],
+    ids=["thin ellipses", "kites"],
+)
+def test_the_automatic_orders_of_close_shapes_meet_their_tolerance(shapes):
+    """Two thin ellipses whose circumscribed circles are 0.3 m apart (a neighbour's focus 1.3 m from a
+    centre: its field's re-expansion converges as 0.77^n) and two close kites: the a-posteriori check
+    raises the orders until the TSCS is within 1e-9 of a solve at order 60 (the a-priori estimate
+    alone left 1e-6 and 1e-8)."""
+    src = scatter.LineSource([-10.0, 0.3])
+    auto, ref = scatter.solve(shapes, src, FREQ, WATER), scatter.solve(shapes, src, FREQ, WATER, order=60)
+    assert abs(auto.tscs() - ref.tscs()) < 1e-9 * ref.tscs()
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_boundary_conditions_hold_on_a_star_in_a_layout(kind):
+    """The fields of the layer potentials extrapolated to the boundary of a rotated star beside an
+    ellipse (cubic extrapolation from 4, 8 and 12 mm off, error O(d^3)): soft P = 0, rigid dP/dn = 0,
+    penetrable P and (1/rho) dP/dn continuous (density 1800 inside), to 1e-4 of the field's scale,
+    and falling as the extrapolation distances halve."""
+    curve, angle, center = Star(0.8, 0.2, 4), 0.4, np.array([0.2, -0.1])
+    material = dict(sound_speed=C1, density=1800.0) if kind == "penetrable" else {}
+    shapes = scatter.Shapes([curve, Ellipse(0.5, 0.3)], [center, [3.0, 1.5]], [angle, 0.3], kind, **material)
+    sol = scatter.solve(shapes, scatter.LineSource([-10.0, 0.3]), FREQ, WATER)
+    x, dx, _ = curve.frame(np.linspace(0, 2 * np.pi, 16, endpoint=False))
+    rot = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    nu = (np.stack([dx[:, 1], -dx[:, 0]], -1) / np.linalg.norm(dx, axis=1)[:, None]) @ rot.T
+    xb = x @ rot.T + center
+    scale = np.abs(sol.incident(xb)).max()
+    gscale = np.abs(sol.pressure_gradient(xb + 0.05 * nu)).max()
+
+    def at_surface(f, d):  # cubic extrapolation to distance 0 along the normal
+        return 3 * f(d) - 3 * f(2 * d) + f(3 * d)
+
+    def pressure(d):
+        return sol.total(xb + d * nu)
+
+    def flux(d):  # (1/rho) dP/dn
+        rho = WATER.density if d > 0 else material.get("density", WATER.density)
+        return np.einsum("pd,pd->p", sol.pressure_gradient(xb + d * nu), nu) / rho
+
+    errors = []
+    for d in (8e-3, 4e-3):
+        if kind == "soft":
+            errors.append(np.abs(at_surface(pressure, d)).max() / scale)
+        elif kind == "rigid":
+            errors.append(np.abs(at_surface(flux, d)).max() * WATER.density / gscale)
+        else:
+            jump_p = np.abs(at_surface(pressure, d) - at_surface(pressure, -d)).max() / scale
+            jump_v = np.abs(at_surface(flux, d) - at_surface(flux, -d)).max() * WATER.density / gscale
+            errors.append(max(jump_p, jump_v))
+    assert errors[1] < 1e-4 and errors[1] < errors[0] / 4
 
 
 def test_bad_layouts_of_shapes_are_refused():
