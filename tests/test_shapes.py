@@ -318,6 +318,33 @@ def test_a_layout_of_soft_shapes_agrees_with_one_boundary_integral_over_all_boun
     assert _rel(tmat, direct) < 1e-9
 
 
+def test_a_layout_of_rigid_shapes_agrees_with_one_boundary_integral_over_all_boundaries():
+    """The rigid counterpart: one Burton-Miller equation ``(K' - 1/2 + i eta T) sigma = -du_inc/dnu``
+    on the union of the boundaries (Kress and Maue on each curve, the trapezoidal rule of the
+    kernels' normal derivatives between curves), against the T-matrix multiple scattering."""
+    from scatter.layer_potential import _kernels
+
+    shapes = _mixed("rigid")
+    src = scatter.LineSource([-8.0, 0.5])
+    n, eta = 96, 1.0 / K0
+    parts = [_placed_nodes(c, x, a, n) for c, x, a in zip(shapes.curves, shapes.centers, shapes.angles)]
+    x = np.concatenate([p[0] for p in parts])
+    nu = np.concatenate([p[1] for p in parts])
+    ds = np.concatenate([p[2] for p in parts])
+    grad_phi, grad_dphi = _kernels(x, x, nu, K0, gradient=True)
+    with np.errstate(invalid="ignore", divide="ignore"):  # the diagonal blocks are replaced below
+        a = np.einsum("id,ijd->ij", nu, grad_phi + 1j * eta * grad_dphi) * ds[None, :]
+    for i, curve in enumerate(shapes.curves):
+        op = layer_operators(curve, K0, n)
+        sl = slice(2 * n * i, 2 * n * (i + 1))
+        a[sl, sl] = op.adjoint_double - 0.5 * np.eye(2 * n) + 1j * eta * op.hypersingular
+    sigma = np.linalg.solve(a, -np.einsum("id,id->i", nu, src.gradient(x, K0)))
+    ring = 7.0 * np.stack([np.cos(np.linspace(0, 2 * np.pi, 24)), np.sin(np.linspace(0, 2 * np.pi, 24))], -1)
+    phi, dphi = _kernels(ring, x, nu, K0, gradient=False)
+    direct = ((phi + 1j * eta * dphi) * ds[None, :]) @ sigma
+    assert _rel(scatter.solve(shapes, src, FREQ, WATER).scattered(ring), direct) < 1e-9
+
+
 def _fd(f, x0, h=1e-6):
     out = np.zeros(x0.shape)
     for i in np.ndindex(x0.shape):
