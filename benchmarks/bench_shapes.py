@@ -90,6 +90,25 @@ def lattice_comparison(repeat: int) -> dict:
     )
 
 
+def gmres_iterations() -> dict:
+    """GMRES iterations (solve and adjoint) on a 6 x 6 lattice of mixed rotated shapes (ellipses, stars,
+    C-shapes, circles; spacing 2.2 m, a line source) with the default preconditioner, and the dense
+    LU's time beside it."""
+    from scatter.curves import CircleCurve
+
+    g = np.arange(6) * 2.2
+    centers = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
+    curves = [Ellipse(0.8, 0.35), Star(0.6, 0.2, 5), CShape(0.7, 0.2), CircleCurve(0.5)]
+    angles = np.random.default_rng(0).uniform(0, 2 * np.pi, len(centers))
+    shapes = scatter.Shapes([curves[i % 4] for i in range(len(centers))], centers, angles, "rigid")
+    src = scatter.LineSource([-10.0, 0.3])
+    orders = scatter.solve(shapes, src, FREQ, MEDIUM).orders
+    t, sol = best(lambda: scatter.solve(shapes, src, FREQ, MEDIUM, order=orders, method="iterative"), 1, clear=False)
+    scatter.tscs_gradient(sol)
+    t_lu, _ = best(lambda: scatter.solve(shapes, src, FREQ, MEDIUM, order=orders, method="tmatrix"), 1, clear=False)
+    return dict(unknowns=int(np.sum(2 * orders + 1)), iterations=sol.iterations, gmres=t, dense=t_lu)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeat", type=int, default=3)
@@ -110,6 +129,13 @@ def main(argv=None):
         f"  shapes (first call, computed): {lat['shapes_first']:.3f} s",
         f"  circles, same orders:          {lat['circles']:.3f} s",
         f"  ratio shapes / circles:        {lat['ratio']:.2f}   (goal ~1)",
+    ]
+    it = gmres_iterations()
+    lines += [
+        "",
+        f"6 x 6 lattice of mixed rotated shapes ({it['unknowns']} unknowns), GMRES with the default preconditioner:",
+        f"  iterations {it['iterations']} (solve, then the TSCS gradient's adjoint); {it['gmres']:.3f} s against "
+        f"{it['dense']:.3f} s for the dense LU",
     ]
     text = "\n".join(lines)
     print(text)
