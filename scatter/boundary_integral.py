@@ -403,8 +403,9 @@ def _converged(curve, kind, k, n_order, nodes, tol, interior, max_nodes) -> Shap
     n = max(16, n_order + 4)  # 2N + 8 nodes: the incident waves up to order N resolved
     prev = _solve_columns(curve, kind, k, n_order, n, interior)
     err = math.inf
+    history: list[tuple[int, float]] = []  # (n, the change from T(n) to the next count: ~ T(n)'s error)
     while True:
-        n_next = 2 * ((3 * n) // 4) + 2  # grow by about 3/2, kept integral
+        n_next = _next_count(n, history, tol)
         if 2 * n_next > max_nodes:
             raise ValueError(
                 f"{curve!r} ({kind}, k a = {k * curve.reach:.3g}) is not resolved by {2 * n} boundary nodes: the "
@@ -415,7 +416,24 @@ def _converged(curve, kind, k, n_order, nodes, tol, interior, max_nodes) -> Shap
         err = _relative_change(cur, prev)
         if err < tol:
             return ShapeTMatrix(cur, n_order, 2 * n_next, err, curve, kind, k)
+        history.append((n, err))
         prev, n = cur, n_next
+
+
+def _next_count(n: int, history: list, tol: float) -> int:
+    """The next half node count after ``n``: about 3/2 ``n`` until two changes give the exponential
+    rate ``rho`` of the error (``e(n) ~ rho^n``); then the count predicted to bring the error to
+    ``tol / 10`` (at least ``n + 4``, at most ``2 n``), so that the last two counts, which the check
+    compares, are close to the needed one instead of 3/2 apart."""
+    grow = 2 * ((3 * n) // 4) + 2
+    if len(history) < 2:
+        return grow
+    (na, ea), (nb, eb) = history[-2], history[-1]
+    if not (0 < eb < ea):
+        return grow
+    log_rate = (math.log(eb) - math.log(ea)) / (nb - na)  # < 0
+    target = nb + math.log(0.1 * tol / eb) / log_rate
+    return int(min(max(math.ceil(target), n + 4), 2 * n))
 
 
 def shape_t_matrices(shapes, medium: Medium, k: float, orders: np.ndarray) -> CylinderTMatrix:
