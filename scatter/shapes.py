@@ -70,6 +70,7 @@ class Shapes:
         object.__setattr__(self, "sound_speed", frozen(speeds))
         object.__setattr__(self, "density", frozen(dens))
         object.__setattr__(self, "radii", frozen(np.array([c.reach for c in curves])))
+        object.__setattr__(self, "_circular", frozen(np.array([isinstance(c, CircleCurve) for c in curves])))
         self._check_no_overlap()
 
     def __len__(self) -> int:
@@ -89,7 +90,7 @@ class Shapes:
     @property
     def circular(self) -> np.ndarray:
         """(M,) bool: the shapes that are circles centred on their reference point."""
-        return np.array([isinstance(c, CircleCurve) for c in self.curves])
+        return self._circular
 
     def polygons(self) -> list:
         """The placed, rotated boundaries as shapely polygons (dense, :data:`scatter.curves.POLYGON_POINTS`)."""

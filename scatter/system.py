@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import ClassVar
 
 import numpy as np
@@ -112,28 +113,34 @@ class Problem:
         if not self.full_blocks:
             dt = np.conj(self.dt) if adjoint else self.dt
             return dt * x if x.ndim == 1 else dt[:, None] * x
-        blocks = self.balanced_blocks()
-        if len(set(int(o) for o in self.orders)) == 1:  # one width: a batched product
-            m, w = len(blocks), blocks[0].shape[0]
-            stack = np.stack(blocks)
+        stack = self._block_stack
+        if stack is not None:  # one width: a batched product
+            m, w = stack.shape[:2]
             stack = stack.conj().transpose(0, 2, 1) if adjoint else stack
             return np.matmul(stack, x.reshape(m, w, -1)).reshape(x.shape)
         out = np.empty(x.shape, dtype=complex)
         start = 0
-        for block in blocks:
+        for block in self.balanced_blocks:
             stop = start + block.shape[0]
             out[start:stop] = (block.conj().T if adjoint else block) @ x[start:stop]
             start = stop
         return out
 
+    @cached_property
     def balanced_blocks(self) -> list[np.ndarray]:
-        """Each shape's ``D_j T_j`` restricted to its own orders (full T-matrices only)."""
+        """Each shape's ``D_j T_j`` restricted to its own orders (full T-matrices only; computed once)."""
         nmax = self.nmax
         out = []
         for j, nj in enumerate(self.orders):
             sl = slice(nmax - nj, nmax + nj + 1)
             out.append(self.tm.hankel_scale[j, sl, None] * self.tm.blocks[j, sl, sl])
         return out
+
+    @cached_property
+    def _block_stack(self) -> np.ndarray | None:
+        """The blocks stacked (M, W, W) where every shape has the same order, else None."""
+        blocks = self.balanced_blocks
+        return np.stack(blocks) if len({b.shape[0] for b in blocks}) == 1 else None
 
 
 def _translations_finite(centers: np.ndarray, k: float, nmax: int) -> bool:
