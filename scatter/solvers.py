@@ -31,15 +31,17 @@ __all__ = ["solve", "SOLVERS", "TIME_DOMAIN", "resolve_orders", "choose_method",
 
 
 def resolve_orders(
-    cylinders: Cylinders, source, k: float, order, order_tol: float | None = None, *, medium: Medium
+    cylinders: Cylinders, source, k: float, order, order_tol: float | None = None, *, medium: Medium, checked=True
 ) -> np.ndarray:
     """Per-cylinder orders (M,) from ``order``: ``None`` (automatic for ``order_tol``, default
     :data:`scatter.truncation.DEFAULT_TOL`, see :mod:`scatter.truncation`), one int for all cylinders,
     or M ints. Given both an order and a tolerance, warns where the order is estimated to miss it
-    (:func:`scatter.truncation.estimated_error`)."""
+    (:func:`scatter.truncation.estimated_error`). For shapes, ``checked`` adds the a-posteriori check
+    of :func:`_checked_orders` (a few solves; sweeps and designs, which solve many times, skip it)."""
     m = len(cylinders)
     if order is None and isinstance(cylinders, Shapes):
-        return _shape_orders(cylinders, source, k, check_tol(DEFAULT_TOL if order_tol is None else order_tol), medium)
+        tol = check_tol(DEFAULT_TOL if order_tol is None else order_tol)
+        return _shape_orders(cylinders, source, k, tol, medium, checked=checked)
     if isinstance(cylinders, Shapes):
         if not cylinders.circular.all():
             order_tol = None  # the a-priori estimate of a given order reads circles: no warning for shapes
@@ -73,7 +75,7 @@ def resolve_orders(
 _ROUND_OFF = 1e-14
 
 
-def _shape_orders(shapes: Shapes, source, k: float, tol: float, medium: Medium) -> np.ndarray:
+def _shape_orders(shapes: Shapes, source, k: float, tol: float, medium: Medium, checked: bool = True) -> np.ndarray:
     """Per-shape orders by the estimate of :mod:`scatter.truncation` on the circumscribed circles, with
     each non-circular shape's own T-matrix profile ``max_m (|T_{+-n,m}|, |T_{m,+-n}|)`` (from
     :func:`scatter.boundary_integral.shape_t_matrix`, zero past the orders computed, where the entries
@@ -115,7 +117,7 @@ def _shape_orders(shapes: Shapes, source, k: float, tol: float, medium: Medium) 
         if not short.any():
             break
         top = np.where(short, np.minimum(top + 12, MAX_ORDER + 1), top)
-    if shapes.circular.all() or len(shapes) < 2:
+    if not checked or shapes.circular.all() or len(shapes) < 2:
         return orders
     return _checked_orders(shapes, source, k, tol, medium, orders)
 

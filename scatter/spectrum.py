@@ -47,14 +47,17 @@ def check_frequencies(frequencies) -> np.ndarray:
 def sweep_orders(cylinders: Cylinders, source, frequencies, medium: Medium, order=None, order_tol=DEFAULT_TOL):
     """The one truncation (M,) of a sweep: ``order`` as given, or per cylinder the largest automatic
     order over the frequencies (the rule needs more orders as ``k a`` grows, so in practice the top
-    frequency's); for :class:`scatter.Shapes` the automatic orders of :func:`scatter.solve` (each
-    shape's own T-matrix profile, :func:`scatter.solvers.resolve_orders`)."""
+    frequency's); for :class:`scatter.Shapes` the a-priori orders of :func:`scatter.solve` (each
+    shape's own T-matrix profile, :func:`scatter.solvers.resolve_orders`) without its a-posteriori
+    check, which costs a few solves (a sweep or a design evaluates many layouts: pass ``order=`` the
+    checked orders of ``scatter.solve(layout).orders`` where close shapes need them)."""
     f = check_frequencies(frequencies)
     if order is not None:
         return resolve_orders(cylinders, source, medium.wavenumber(f[0]), order, medium=medium)
     tol = check_tol(order_tol)
     return np.max(
-        [resolve_orders(cylinders, source, medium.wavenumber(v), None, tol, medium=medium) for v in f], axis=0
+        [resolve_orders(cylinders, source, medium.wavenumber(v), None, tol, medium=medium, checked=False) for v in f],
+        axis=0,
     )
 
 
