@@ -94,13 +94,23 @@ def test_the_angle_gradient_of_a_mirror_symmetric_lattice_is_antisymmetric():
 
 def test_a_sweep_of_shapes_takes_their_own_automatic_orders():
     """The objective's one truncation for a band (``sweep_orders``) is, for shapes, the largest of
-    :func:`scatter.solve`'s automatic orders over the band (each shape's own T-matrix profile), not
-    the circle rule on the circumscribed circles."""
+    the a-priori automatic orders over the band (each shape's own T-matrix profile; without the
+    solve's a-posteriori check), not the circle rule on the circumscribed circles, and never above
+    the checked orders of :func:`scatter.solve`."""
+    from scatter.solvers import resolve_orders
     from scatter.spectrum import sweep_orders
 
     shapes, src = _shapes(), scatter.PlaneWave(0.0)
-    per_f = [scatter.solve(shapes, src, f, MEDIUM).orders for f in (600.0, 900.0)]
-    assert np.array_equal(sweep_orders(shapes, src, [600.0, 900.0], MEDIUM), np.max(per_f, axis=0))
+    band = (600.0, 900.0)
+    a_priori = [resolve_orders(shapes, src, MEDIUM.wavenumber(f), None, medium=MEDIUM, checked=False) for f in band]
+    orders = sweep_orders(shapes, src, list(band), MEDIUM)
+    assert np.array_equal(orders, np.max(a_priori, axis=0))
+    checked = np.max([scatter.solve(shapes, src, f, MEDIUM).orders for f in band], axis=0)
+    assert (orders <= checked).all()
+    circles = np.max(
+        [resolve_orders(shapes.bounding(), src, MEDIUM.wavenumber(f), None, medium=MEDIUM) for f in band], 0
+    )
+    assert not np.array_equal(orders, circles)
 
 
 def _single_ellipse():
