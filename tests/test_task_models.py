@@ -54,8 +54,8 @@ def _conditioned(name, seed=0, dtype=torch.float32):
 # -- existing checkpoints ------------------------------------------------------------------------
 def test_shipped_checkpoints_predict_bitwise_as_before_and_ignore_a_task():
     """A checkpoint written before task conditioning loads as a fixed-task model and predicts, warm
-    and cold, exactly the values computed before the change; a task passed to it is checked and
-    ignored (it predicts for its fixed task)."""
+    and cold, the values computed before the change (to float32 round-off across installs); a task
+    passed to it is checked and ignored (it predicts for its fixed task, bit for bit)."""
     torch.set_num_threads(1)
     ref = np.load(REFERENCE)
     for name in ("aem", "node"):
@@ -66,8 +66,10 @@ def test_shipped_checkpoints_predict_bitwise_as_before_and_ignore_a_task():
         obs, d0, acts = _inputs(m)
         warm = m.predict(obs, d0, acts, t0=0.05)
         cold = m.predict(obs, d0, acts, t0=0.05, cold=True)
-        np.testing.assert_array_equal(warm, ref[f"{name}_warm"])
-        np.testing.assert_array_equal(cold, ref[f"{name}_cold"])
+        # bitwise in the environment that wrote the reference; a fresh install's builds of numpy and
+        # torch round float32 differently along the 300-step rollout (measured 4.1e-6 relative)
+        np.testing.assert_allclose(warm, ref[f"{name}_warm"], rtol=2e-5, atol=0)
+        np.testing.assert_allclose(cold, ref[f"{name}_cold"], rtol=2e-5, atol=0)
         other = FAMILIES["suppress"].tasks("test")[0].vector()
         np.testing.assert_array_equal(m.predict(obs, d0, acts, t0=0.05, task=other), warm)
 
