@@ -69,7 +69,8 @@ def t_matrix_table(repeat: int) -> pd.DataFrame:
 
 def lattice_comparison(repeat: int) -> dict:
     """A 10 x 10 lattice of rotated ellipses (semi-axes 0.3 x 0.15 m, spacing 1 m) against 100 circles
-    of radius 0.3 m (the ellipses' circumradius) at the same orders, dense LU, plane wave."""
+    of radius 0.3 m (the ellipses' circumradius) at the same orders (the shapes' automatic ones),
+    ``method="auto"`` for both (GMRES above 1,500 unknowns), plane wave."""
     x = np.arange(10) * 1.0
     centers = np.stack(np.meshgrid(x, x), -1).reshape(-1, 2)
     angles = np.random.default_rng(0).uniform(0, np.pi, len(centers))
@@ -80,7 +81,9 @@ def lattice_comparison(repeat: int) -> dict:
     t_shapes, _ = best(lambda: scatter.solve(shapes, src, FREQ, MEDIUM, order=orders).tscs(), repeat, clear=False)
     t_first, _ = best(lambda: scatter.solve(shapes, src, FREQ, MEDIUM, order=orders).tscs(), 1, clear=True)
     t_circles, _ = best(lambda: scatter.solve(circles, src, FREQ, MEDIUM, order=orders).tscs(), repeat, clear=False)
+    methods = {scatter.solve(x, src, FREQ, MEDIUM, order=orders).method for x in (shapes, circles)}
     return dict(
+        methods="/".join(sorted(methods)),
         orders=f"{orders.min()}-{orders.max()}",
         unknowns=int(np.sum(2 * orders + 1)),
         shapes=t_shapes,
@@ -124,7 +127,7 @@ def main(argv=None):
     lines += [
         "",
         f"10 x 10 lattice, rotated ellipses 0.3 x 0.15 m vs circles r = 0.3 m, orders {lat['orders']} "
-        f"({lat['unknowns']} unknowns), dense LU, solve + TSCS:",
+        f"({lat['unknowns']} unknowns), method auto ({lat['methods']}), solve + TSCS:",
         f"  shapes (T-matrices cached):   {lat['shapes']:.3f} s",
         f"  shapes (first call, computed): {lat['shapes_first']:.3f} s",
         f"  circles, same orders:          {lat['circles']:.3f} s",
