@@ -207,7 +207,8 @@ def _run(run) -> pd.DataFrame:
 
 def _field_map(layout, cfg, frequency):
     """|P| of the total field on a grid about the lattice and the focus; NaN inside the
-    circumscribed circles (where the T-matrix expansions do not converge)."""
+    circumscribed circles (left out: the layer potentials there would cost a near-field quadrature
+    per pixel, and the map is of the field around the lattice)."""
     nx, ny = cfg["map_points"]
     half = cfg["side"] * cfg["lattice"] / 2
     x = np.linspace(-half - 1.5, cfg["focus"][0] + 1.5, nx)
@@ -225,8 +226,8 @@ def _figures(out: Path, cfg, layouts, hist, best) -> None:
     maps = [(name, layouts[name], _field_map(layouts[name], cfg, f0)) for name in ("start", "design")]
     # the resonators' near fields run far above the focus: the scale stops at the 99th percentile
     vmax = max(np.nanpercentile(mp[2], 99) for _, _, mp in maps)
-    cmap = plt.get_cmap("magma").copy()
-    cmap.set_bad("0.35")  # inside the circumscribed circles: no converged field there
+    # inside the circumscribed circles the map is masked (_field_map)
+    cmap = plt.get_cmap("magma").with_extremes(bad="0.35")
     fig, axes = plt.subplots(1, 2, figsize=(13, 5.0), constrained_layout=True)
     for ax, (name, layout, (x, y, field)) in zip(axes, maps):
         im = ax.imshow(field, origin="lower", extent=[x[0], x[-1], y[0], y[-1]], cmap=cmap, vmin=0, vmax=vmax)
