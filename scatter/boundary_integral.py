@@ -456,9 +456,7 @@ def shape_t_matrices(shapes, medium: Medium, k: float, orders: np.ndarray) -> Cy
         if shapes.circular[j]:
             blocks[j] = np.diag(circles.t[j])
             continue
-        interior = None
-        if shapes.kind[j] == "penetrable":
-            interior = (k * medium.sound_speed / shapes.sound_speed[j], medium.density, shapes.density[j])
+        interior = shapes.interior(j, medium, k)
         tm = shape_t_matrix(curve, shapes.kind[j], k, interior=interior, order=nj)
         blocks[j, sl, sl] = rotated(tm.t, shapes.angles[j])
     circ = shapes.circular[:, None]

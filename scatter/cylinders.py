@@ -65,8 +65,27 @@ def _per_cylinder(name: str, value, m: int, unit: str) -> np.ndarray:
     return arr
 
 
+class _ScattererSet:
+    """What a set of scatterers with kinds and materials shares (:class:`Cylinders`,
+    :class:`scatter.Shapes`): its size, the penetrable mask and the materials as a constructor takes
+    them again (``moved``)."""
+
+    def __len__(self) -> int:
+        return self.centers.shape[0]
+
+    @property
+    def penetrable(self) -> np.ndarray:
+        """(M,) bool mask of the penetrable scatterers."""
+        return np.array([k == "penetrable" for k in self.kind])
+
+    def _material(self, arr: np.ndarray):
+        """An interior material (M,) as the constructor takes it: None without penetrable scatterers,
+        else the penetrable ones' values (1 elsewhere, where it is ignored)."""
+        return None if not self.penetrable.any() else np.where(self.penetrable, arr, 1.0)
+
+
 @dataclass(frozen=True, eq=False)
-class Cylinders:
+class Cylinders(_ScattererSet):
     """A set of M non-overlapping circular cylinders in a fluid.
 
     Args:
@@ -104,19 +123,11 @@ class Cylinders:
         object.__setattr__(self, "sound_speed", frozen(speeds))
         object.__setattr__(self, "density", frozen(dens))
 
-    def __len__(self) -> int:
-        return self.centers.shape[0]
-
     def __repr__(self) -> str:
         return (
             f"Cylinders(centers={self.centers.tolist()}, radii={self.radii.tolist()}, kind={list(self.kind)}, "
             f"sound_speed={self.sound_speed.tolist()}, density={self.density.tolist()})"
         )
-
-    @property
-    def penetrable(self) -> np.ndarray:
-        """(M,) bool mask of penetrable cylinders."""
-        return np.array([k == "penetrable" for k in self.kind])
 
     def moved(self, centers=None, radii=None) -> "Cylinders":
         """The same cylinders (kinds, materials) at ``centers`` (M, 2) m and with ``radii`` (M,) m,
@@ -136,9 +147,6 @@ class Cylinders:
     def with_radii(self, radii) -> "Cylinders":
         """The same cylinders with ``radii`` (M,) m (validated again)."""
         return self.moved(radii=radii)
-
-    def _material(self, arr: np.ndarray):
-        return None if not self.penetrable.any() else np.where(self.penetrable, arr, 1.0)
 
     def containing(self, points: np.ndarray) -> np.ndarray:
         """Index of the cylinder strictly containing each point of (P, 2), or -1 (surface counts as outside)."""

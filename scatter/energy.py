@@ -28,6 +28,7 @@ from ._energy_kernels import _MAX_ORDER, boundary_fields, boundary_projections
 from .bessel import hankel_orders
 from .gradients import gradient_from_projections
 from .region import BoundaryQuadrature, Rectangle, fluid_boundary
+from .shapes import Shapes
 from .solution import Solution
 
 __all__ = ["region_energy"]
@@ -70,7 +71,7 @@ def region_energy(
     k, orders = system.k, system.orders
     nmax = system.nmax
     cyl = system.cylinders
-    if getattr(cyl, "curves", None) is not None:  # shapes: outside the region, so no moving arcs
+    if isinstance(cyl, Shapes):  # shapes: outside the region, so no moving arcs
         _require_shapes_outside(cyl, region)
         cyl = cyl.bounding()
     bq = boundary if boundary is not None else fluid_boundary(region, cyl, k, refine=refine)

@@ -20,13 +20,13 @@ import numpy as np
 
 from ._checks import centers_array, frozen
 from .curves import CircleCurve, Curve, curve_polygon
-from .cylinders import Cylinders, _per_cylinder, kinds_and_materials
+from .cylinders import Cylinders, _per_cylinder, _ScattererSet, kinds_and_materials
 
 __all__ = ["Shapes"]
 
 
 @dataclass(frozen=True, eq=False)
-class Shapes:
+class Shapes(_ScattererSet):
     """M non-overlapping shaped scatterers.
 
     Args:
@@ -73,19 +73,11 @@ class Shapes:
         object.__setattr__(self, "_circular", frozen(np.array([isinstance(c, CircleCurve) for c in curves])))
         self._check_no_overlap()
 
-    def __len__(self) -> int:
-        return self.centers.shape[0]
-
     def __repr__(self) -> str:
         return (
             f"Shapes(curves={list(self.curves)}, centers={self.centers.tolist()}, angles={self.angles.tolist()}, "
             f"kind={list(self.kind)})"
         )
-
-    @property
-    def penetrable(self) -> np.ndarray:
-        """(M,) bool mask of penetrable shapes."""
-        return np.array([k == "penetrable" for k in self.kind])
 
     @property
     def circular(self) -> np.ndarray:
@@ -124,8 +116,12 @@ class Shapes:
                 "solve with method='fdtd'"
             ) from None
 
-    def _material(self, arr: np.ndarray):
-        return None if not self.penetrable.any() else np.where(self.penetrable, arr, 1.0)
+    def interior(self, j: int, medium, k: float) -> tuple[float, float, float] | None:
+        """``(k1, rho0, rho1)`` of penetrable shape ``j`` in ``medium`` at the background wavenumber
+        ``k`` (rad/m), as :func:`scatter.boundary_integral.shape_t_matrix` takes it; None otherwise."""
+        if self.kind[j] != "penetrable":
+            return None
+        return (k * medium.sound_speed / self.sound_speed[j], medium.density, self.density[j])
 
     def moved(self, centers=None, angles=None) -> "Shapes":
         """The same shapes at ``centers`` (M, 2) m and ``angles`` (M,) rad (validated again)."""

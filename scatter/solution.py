@@ -8,6 +8,7 @@ from ._checks import points_array
 from .bessel import gradient_coefficients, hankel_orders, regular_waves
 from .expansion import outgoing_field
 from .farfield import far_field_factors, far_field_operator
+from .shapes import Shapes
 from .system import System
 
 __all__ = ["Solution", "SERIES_TOL"]
@@ -91,7 +92,7 @@ class Solution:
 
     @property
     def _is_shapes(self) -> bool:
-        return getattr(self.cylinders, "curves", None) is not None
+        return isinstance(self.cylinders, Shapes)
 
     def _shape_values(self, pts: np.ndarray, total: bool, gradient: bool = False) -> np.ndarray:
         """Scattered (or total) pressure (P,) of a layout of shapes at ``pts`` (or its gradient (P, 2)):
@@ -177,9 +178,7 @@ class Solution:
         alpha = float(shapes.angles[j])
         if shapes.circular[j]:  # the closed-form interior expansion (a circle's T-matrix is analytic)
             return self._interior(j, pts, gradient=gradient)
-        material = None
-        if shapes.kind[j] == "penetrable":
-            material = (k * self.medium.sound_speed / shapes.sound_speed[j], self.medium.density, shapes.density[j])
+        material = shapes.interior(j, self.medium, k)
         rot = np.array([[np.cos(alpha), -np.sin(alpha)], [np.sin(alpha), np.cos(alpha)]])
         local = (pts - shapes.centers[j]) @ rot  # x' = R(-alpha)(x - c)
         m = np.arange(-nj, nj + 1)
@@ -262,7 +261,7 @@ class Solution:
         return self._interior(index, self._interior_points(index, points), gradient=True)
 
     def _interior_points(self, index: int, points) -> np.ndarray:
-        if getattr(self.cylinders, "curves", None) is not None:
+        if self._is_shapes:
             raise ValueError(
                 "interior expansions belong to circular cylinders; a shape's interior field is Solution.total at points "
                 "inside it (its layer potentials)"

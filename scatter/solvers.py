@@ -97,9 +97,7 @@ def _shape_orders(shapes: Shapes, source, k: float, tol: float, medium: Medium, 
         for j, curve in enumerate(shapes.curves):
             if shapes.circular[j]:
                 continue
-            interior = None
-            if shapes.kind[j] == "penetrable":
-                interior = (k * medium.sound_speed / shapes.sound_speed[j], medium.density, shapes.density[j])
+            interior = shapes.interior(j, medium, k)
             tm = shape_t_matrix(curve, shapes.kind[j], k, interior=interior, order=int(top[j]), tol=tol)
             mag = np.abs(tm.t)
             n = tm.order
