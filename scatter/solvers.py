@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import warnings
 from typing import TYPE_CHECKING
 
@@ -117,30 +118,39 @@ def _shape_orders(shapes: Shapes, source, k: float, tol: float, medium: Medium, 
         top = np.where(short, np.minimum(top + 12, MAX_ORDER + 1), top)
     if not checked or shapes.circular.all() or len(shapes) < 2:
         return orders
-    return _checked_orders(shapes, source, k, tol, medium, orders)
+    return _checked_orders(shapes, source, k, tol, medium, orders)[0]
 
 
 #: Orders added per step of the shapes' a-posteriori truncation check.
 SHAPE_CHECK_STEP = 4
 
 
-def _checked_orders(shapes: Shapes, source, k: float, tol: float, medium: Medium, orders: np.ndarray) -> np.ndarray:
+def _checked_orders(
+    shapes: Shapes, source, k: float, tol: float, medium: Medium, orders: np.ndarray, build=None, frequency=None
+) -> tuple[np.ndarray, System]:
     """The a-posteriori check of the shapes' orders: solve at ``orders`` and at ``orders +``
     :data:`SHAPE_CHECK_STEP`, and raise every order by the step until the scattered coefficients
     change by at most ``tol`` (relative, 2-norm; the orders gained count as change). The a-priori
     estimate is the circles' (:mod:`scatter.truncation`); for shapes close together it can fall
     short, because the field of an elongated or non-convex neighbour has its singularities near its
     circumscribed circle, and its re-expansion about a shape converges as slowly as
-    ``(R_j / (d - rho_l))^n``."""
+    ``(R_j / (d - rho_l))^n``. A layout of circles, or of one shape, is not checked.
+
+    Returns the accepted orders and the system solved at them by ``build`` (a builder of
+    :data:`SOLVERS` with its options bound; default ``"auto"``), which :func:`solve` returns
+    without solving it again."""
     from .truncation import MAX_ORDER
 
-    frequency = k * medium.sound_speed / (2 * np.pi)
-    build = SOLVERS["auto"]
+    if frequency is None:
+        frequency = k * medium.sound_speed / (2 * np.pi)
+    build = SOLVERS["auto"] if build is None else build
 
-    def coefficients(o):
-        return build(shapes, source, medium, frequency, k, o).scattered
+    def solved(o):
+        return build(shapes, source, medium, frequency, k, o)
 
-    b_lo = coefficients(orders)
+    low = solved(orders)
+    if shapes.circular.all() or len(shapes) < 2:
+        return orders, low
     while True:
         high = np.minimum(orders + SHAPE_CHECK_STEP, MAX_ORDER)
         if np.array_equal(high, orders):
@@ -150,13 +160,14 @@ def _checked_orders(shapes: Shapes, source, k: float, tol: float, medium: Medium
                 RuntimeWarning,
                 stacklevel=4,
             )
-            return orders
-        b_hi = coefficients(high)
+            return orders, low
+        upper = solved(high)
+        b_lo, b_hi = low.scattered, upper.scattered
         pad = (b_hi.shape[1] - b_lo.shape[1]) // 2
         change = np.linalg.norm(b_hi - np.pad(b_lo, ((0, 0), (pad, pad)))) / max(np.linalg.norm(b_hi), 1e-300)
         if change <= tol:
-            return orders
-        orders, b_lo = high, b_hi
+            return orders, low
+        orders, low = high, upper
 
 
 def _iterative(cylinders, source, medium, frequency, k, orders, **gmres) -> System:
@@ -248,8 +259,15 @@ def solve(
         return solve_steady(cylinders, source, frequency, medium, order=order, **options)
     order_tol = options.pop("order_tol", None)
     k = medium.wavenumber(frequency)
-    orders = resolve_orders(cylinders, source, k, order, order_tol, medium=medium)
-    solution = Solution(SOLVERS[method](cylinders, source, medium, frequency, k, orders, **options))
+    build = functools.partial(SOLVERS[method], **options)
+    if order is None and isinstance(cylinders, Shapes):  # the checked orders' last solve is the solution's
+        orders = resolve_orders(cylinders, source, k, None, order_tol, medium=medium, checked=False)
+        tol = check_tol(DEFAULT_TOL if order_tol is None else order_tol)
+        _, system = _checked_orders(cylinders, source, k, tol, medium, orders, build, frequency)
+    else:
+        orders = resolve_orders(cylinders, source, k, order, order_tol, medium=medium)
+        system = build(cylinders, source, medium, frequency, k, orders)
+    solution = Solution(system)
     if order is None and not isinstance(cylinders, Shapes):  # (the shapes' orders are conservative)
         _check_truncation(solution, order_tol)
     return solution
