@@ -86,13 +86,12 @@ class LayerOperators:
 @dataclass(frozen=True, eq=False)
 class _Grid:
     """What depends on the node count ``2n`` only (cached per n): the parameters, Kress's weights
-    ``R_{|i - j|}``, ``ln(4 sin^2((t_i - t_j)/2))`` (1 on the diagonal, where it is not used), the
-    trigonometric differentiation matrix and the upper-triangle indices."""
+    ``R_{|i - j|}``, ``ln(4 sin^2((t_i - t_j)/2))`` (1 on the diagonal, where it is not used) and the
+    upper-triangle indices."""
 
     t: np.ndarray
     log_weights: np.ndarray
     log_sin: np.ndarray
-    diff_matrix: np.ndarray
     upper: tuple
 
 
@@ -105,12 +104,8 @@ def _grid(n: int) -> _Grid:
     lag = d[:, None] - d[None, :]
     eye = lag == 0
     log_sin = np.log(np.where(eye, 1.0, 4 * np.sin(lag * (np.pi / n) / 2) ** 2))
-    # trigonometric differentiation on an even number of points (the Nyquist mode differentiated to 0)
-    with np.errstate(divide="ignore"):
-        dm = 0.5 * (-1.0) ** lag / np.tan(lag * (np.pi / n) / 2)
-    np.fill_diagonal(dm, 0.0)
-    out = _Grid(t, r[np.abs(lag)], log_sin, dm, np.triu_indices(2 * n, 1))
-    for arr in (out.t, out.log_weights, out.log_sin, out.diff_matrix):
+    out = _Grid(t, r[np.abs(lag)], log_sin, np.triu_indices(2 * n, 1))
+    for arr in (out.t, out.log_weights, out.log_sin):
         arr.setflags(write=False)
     return out
 
@@ -159,9 +154,17 @@ def _symmetric(values: np.ndarray, iu: tuple, size: int, diagonal: float) -> np.
     return out
 
 
-def _real_times(real: np.ndarray, mat: np.ndarray) -> np.ndarray:
-    """``real @ mat`` for a real matrix and a complex one, as two real products."""
-    return real @ mat.real + 1j * (real @ mat.imag)
+def _trig_derivative(values: np.ndarray, axis: int) -> np.ndarray:
+    """The derivative in the parameter of the trigonometric interpolant of ``values`` sampled on the
+    ``2n`` equispaced nodes along ``axis`` (the Nyquist mode differentiated to 0), by FFT: the
+    product with the circulant differentiation matrix ``D_lj = (1/2) (-1)^(l-j) cot((t_l - t_j)/2)``
+    in ``O(n log n)`` per column (Trefethen, *Spectral Methods in MATLAB*, 2000, ch. 3)."""
+    size = values.shape[axis]
+    m = np.fft.fftfreq(size, 1.0 / size)
+    m[size // 2] = 0.0
+    shape = [1] * values.ndim
+    shape[axis] = size
+    return np.fft.ifft(np.fft.fft(values, axis=axis) * (1j * m).reshape(shape), axis=axis)
 
 
 def _operators(nd: _Nodes, k: float, which) -> LayerOperators:
@@ -212,9 +215,8 @@ def _operators(nd: _Nodes, k: float, which) -> LayerOperators:
     if "hypersingular" in which:
         s_plain = single(np.ones(rs.shape))
         s_nn = single((nd.normal @ nd.normal.T) * sj)
-        dm = nd.grid.diff_matrix
-        inner = _real_times(dm.T, s_plain.T).T  # S D (D real: two real products, not one complex)
-        out["hypersingular"] = _real_times(dm, inner) / nd.speed[:, None] + k**2 * s_nn
+        inner = -_trig_derivative(s_plain, axis=1)  # S D = -(D S^T)^T, D being antisymmetric
+        out["hypersingular"] = _trig_derivative(inner, axis=0) / nd.speed[:, None] + k**2 * s_nn
     return LayerOperators(k, **out)
 
 
