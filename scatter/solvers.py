@@ -81,7 +81,9 @@ def _shape_orders(shapes: Shapes, source, k: float, tol: float, medium: Medium, 
     each non-circular shape's own T-matrix profile ``max_m (|T_{+-n,m}|, |T_{m,+-n}|)`` (from
     :func:`scatter.boundary_integral.shape_t_matrix`, zero past the orders computed, where the entries
     fall super-exponentially) in place of the circle's ``|T_n|``, and the singularities of a
-    neighbour's field anywhere within its circumscribed circle (not at a circle's limit point)."""
+    neighbour's field anywhere within its circumscribed circle (not at a circle's limit point); never
+    fewer than the circumscribed circles' own orders (:func:`scatter.truncation.default_orders`).
+    ``checked`` adds the a-posteriori check (:func:`_checked_orders`)."""
     from .boundary_integral import shape_t_matrix
     from .tmatrix import t_matrix
     from .truncation import MAX_ORDER, _log_estimates, _orders_from_estimates, neighbour_distance, singularity_distance
@@ -93,7 +95,14 @@ def _shape_orders(shapes: Shapes, source, k: float, tol: float, medium: Medium, 
     rho = singularity_distance(bounding, source)
     if not shapes.circular.all():
         rho = np.minimum(rho, neighbour_distance(bounding))
-    top = np.minimum(default_orders(bounding, source, k, tol, medium=medium) + 12, MAX_ORDER + 1)
+    # never fewer orders than the circumscribed circle would take in the same layout: past the few
+    # orders its size resolves, a shape's profile falls like one regular wave |J_n(k R)| (the
+    # incident or the scattered side), slower than a circle's |J_n(k R)|^2, and the estimate's round-off
+    # floor would otherwise cut it at the quadrature's 1e-14 (order 10 for the closely packed C-shapes
+    # of studies/shapes_design.py at order_tol 1e-8, whose a-posteriori check takes 34-38; the
+    # circumscribed circles' estimate gives 29)
+    circle_orders = default_orders(bounding, source, k, tol, medium=medium)
+    top = np.minimum(circle_orders + 12, MAX_ORDER + 1)
     while True:
         for j, curve in enumerate(shapes.curves):
             if shapes.circular[j]:
@@ -112,6 +121,7 @@ def _shape_orders(shapes: Shapes, source, k: float, tol: float, medium: Medium, 
                 prof[floor[0] :] = 0.0
             profile[j] = prof
         orders = _orders_from_estimates(bounding, tol, *_log_estimates(bounding, source, k, medium, profile, rho))
+        orders = np.where(shapes.circular, orders, np.maximum(orders, circle_orders))
         short = (~shapes.circular) & (orders > top - 4) & (top < MAX_ORDER + 1)
         if not short.any():
             break

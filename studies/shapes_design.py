@@ -12,7 +12,8 @@ and the best of ``random`` layouts of uniformly random angles (seeded by ``--see
 optimization runs from all angles 0 and from the first ``starts`` random layouts; the design is the
 best of its ends. Writes ``random.csv``, ``starts.csv`` (each start's value before and after),
 ``history.csv`` (the objective per iteration of each start), ``angles.csv`` (the layouts),
-``band.csv`` (the focal intensity against frequency), ``summary.csv``, ``fields.png`` (|P| of the
+``band.csv`` (the focal intensity against frequency), ``orders.csv`` (each layout's value at the
+a-priori orders the objective takes against the a-posteriori-checked orders), ``summary.csv``, ``fields.png`` (|P| of the
 unoptimized and the optimized layouts, the shapes drawn) and ``history.png``. A killed run resumes
 with ``--resume``: finished starts are kept, the running one continues from its last iterate.
 
@@ -32,6 +33,7 @@ import scatter
 from control.scenarios import WORLD
 from scatter.curves import CShape
 from scatter.design import FreeDesign, optimize_design
+from scatter.solvers import resolve_orders
 
 from ._study import Study, figure, markdown_table, module_main, presets, save_figure
 from .lens import focal_band, focus_objective
@@ -187,6 +189,9 @@ def _run(run) -> pd.DataFrame:
             for name, layout in layouts.items():
                 f, columns[name] = focal_band(layout, cfg, args.workers)
             save_table(pd.DataFrame(dict(frequency_hz=f, **columns)), out, "band")
+    with run.timed("orders check"):
+        if not (out / "orders.csv").exists():
+            save_table(_orders_check(layouts, cfg), out, "orders")
     summary = pd.DataFrame(
         [
             ("focal intensity, all angles 0", float(table.initial[0])),
@@ -203,6 +208,32 @@ def _run(run) -> pd.DataFrame:
         _figures(out, cfg, layouts, hist, best)
     print(run.write_results(**cfg, seed=args.seed))
     return summary
+
+
+def _orders_check(layouts: dict, cfg: dict) -> pd.DataFrame:
+    """Each layout's focal intensity (the mean over the design frequencies) at the a-priori orders the
+    objective and the band take (``scatter.solvers.resolve_orders(..., checked=False)``) against a
+    solve at the orders of the a-posteriori check (``scatter.solve``'s default for shapes), and the
+    largest order of each."""
+    rows = []
+    for name, layout in layouts.items():
+        src, values, orders = scatter.PlaneWave(0.0), {"a priori": [], "checked": []}, {"a priori": 0, "checked": 0}
+        for f in cfg["frequencies"]:
+            k = WORLD.medium.wavenumber(f)
+            prior = resolve_orders(layout, src, k, None, cfg["order_tol"], medium=WORLD.medium, checked=False)
+            for label, kw in (("a priori", dict(order=prior)), ("checked", dict(order_tol=cfg["order_tol"]))):
+                sol = scatter.solve(layout, src, f, WORLD.medium, **kw)
+                values[label].append(float(np.abs(sol.total(np.asarray([cfg["focus"]]))[0]) ** 2))
+                orders[label] = max(orders[label], int(sol.orders.max()))
+        prior, checked = float(np.mean(values["a priori"])), float(np.mean(values["checked"]))
+        rows.append(
+            dict(
+                layout=name, a_priori_order=orders["a priori"], checked_order=orders["checked"],
+                focal_intensity_a_priori=prior, focal_intensity_checked=checked,
+                relative_difference=abs(prior - checked) / checked,
+            )
+        )  # fmt: skip
+    return pd.DataFrame(rows)
 
 
 def _field_map(layout, cfg, frequency):
@@ -265,7 +296,7 @@ def _figures(out: Path, cfg, layouts, hist, best) -> None:
 def render(page) -> str:
     """The results page of a shapes_design folder, from its CSVs and ``results.json``."""
     meta, s, starts, rnd = page.meta, page.csv("summary.csv"), page.csv("starts.csv"), page.csv("random.csv")
-    freqs, band = meta["frequencies"], page.csv("band.csv")
+    freqs, band, orders = meta["frequencies"], page.csv("band.csv"), page.csv("orders.csv")
     at = (
         f"{freqs[0]:g} Hz"
         if len(freqs) == 1
@@ -281,7 +312,8 @@ def render(page) -> str:
         f"{meta['side']} x {meta['side']} rigid C-shaped resonators (mean radius {meta['ring_radius']} m, wall "
         f"{meta['thickness']} m, ring over +-{meta['half_angle']:g} pi rad) on a {meta['lattice']} m square lattice, "
         f"centres fixed, rotation angles free, maximizing |P|^2 of the total pressure at ({meta['focus'][0]:g}, "
-        f"{meta['focus'][1]:g}) m under a unit plane wave along +x at {at} (multipole accuracy {meta['order_tol']:g}); "
+        f"{meta['focus'][1]:g}) m under a unit plane wave along +x at {at} (the a-priori multipole orders for "
+        f"order_tol = {meta['order_tol']:g}, checked below); "
         f"L-BFGS-B on the adjoint gradients in the angles, at most {meta['max_iter']} iterations from all angles 0 "
         f"and from {len(starts) - 1} of the {len(rnd)} random layouts (seed {meta['seed']}). The design (start "
         f"{best}, {starts.label[best]}) reaches {starts.optimized[best]:.3g}; over the band in `band.csv` it peaks "
@@ -292,6 +324,19 @@ def render(page) -> str:
             (
                 f"{r.start} | {r.label} | {r.initial:.4g} | {r.optimized:.4g} | {r.iterations} | {r.evaluations}"
                 for r in starts.itertuples()
+            ),
+        ),
+        "The truncation: the objective, the random layouts and the band are solved at the a-priori orders "
+        "(`scatter.solvers.resolve_orders(..., checked=False)`: one estimate per solve, as sweeps and designs "
+        "take them); each layout's value against a solve at the orders of the a-posteriori check "
+        "(`scatter.solve`'s default for shapes: orders raised by 4 until the scattered coefficients change by "
+        f"at most order_tol = {meta['order_tol']:g}), from `orders.csv`:",
+        markdown_table(
+            "layout | a-priori order | checked order | focal intensity, a priori | checked | relative difference",
+            (
+                f"{r.layout.replace('_', ' ')} | {r.a_priori_order} | {r.checked_order} | "
+                f"{r.focal_intensity_a_priori:.6g} | {r.focal_intensity_checked:.6g} | {r.relative_difference:.2g}"
+                for r in orders.itertuples()
             ),
         ),
         figure("fields.png"),
@@ -306,6 +351,7 @@ FILES = (
     "angles.csv",
     "history.csv",
     "band.csv",
+    "orders.csv",
     "fields.png",
     "history.png",
 )

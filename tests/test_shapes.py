@@ -464,7 +464,7 @@ def test_the_automatic_orders_of_close_shapes_meet_their_tolerance(shapes):
     """Two thin ellipses whose circumscribed circles are 0.3 m apart (a neighbour's focus 1.3 m from a
     centre: its field's re-expansion converges as 0.77^n) and two close kites: the a-posteriori check
     raises the orders until the TSCS is within 1e-9 of a solve at order 60 (the a-priori estimate
-    alone left 1e-6 and 1e-8)."""
+    alone, 27 and 26, leaves 1.3e-7 and 5.9e-10)."""
     src = scatter.LineSource([-10.0, 0.3])
     auto, ref = scatter.solve(shapes, src, FREQ, WATER), scatter.solve(shapes, src, FREQ, WATER, order=60)
     assert abs(auto.tscs() - ref.tscs()) < 1e-9 * ref.tscs()

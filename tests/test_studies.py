@@ -345,6 +345,11 @@ def test_shapes_design_smoke_and_resume(tmp_path):
     design = summary[[q for q in summary.index if q.startswith("focal intensity, design")][0]]
     assert design == starts.optimized.max() > summary["focal intensity, all angles 0"]
     assert render(out) == (out / "results.md").read_text()
+    # the a-posteriori check only raises orders; where it kept the a-priori ones, the same solve
+    orders = pd.read_csv(out / "orders.csv")
+    assert set(orders.layout) == {"start", "best_random", "design"}
+    assert (orders.checked_order >= orders.a_priori_order).all()
+    assert (orders.relative_difference[orders.checked_order == orders.a_priori_order] < 1e-12).all()
     angles = pd.read_csv(out / "angles.csv")
     assert (np.abs(angles.design_rad) <= np.pi).all() and (angles.x_m.abs() <= 0.5).all()
     # as if killed inside the last start, after its checkpoint: its end and the later files gone
