@@ -22,7 +22,7 @@ from scipy import special
 import scatter
 from control.scenarios import WORLD
 from scatter._area_rule import fluid_energy  # the area rule: the independent reference
-from scatter.curves import CShape, Ellipse
+from scatter.curves import CShape, Ellipse, Kite, Star
 from scatter.fdtd import GaussianSource, Grid, Simulation
 from scatter.fdtd.incident import IncidentField
 
@@ -42,6 +42,17 @@ def _layouts():
         "one soft": (scatter.Cylinders([[0.0, 0.0]], [1.0], "soft"), 0.02),
         # shaped scatterers (the shape T-matrix of scatter.boundary_integral), as in tests/test_fdtd_shapes.py
         "rigid ellipse": (scatter.Shapes(Ellipse(1.0, 0.5), [[0.2, 0.1]], 0.4, "rigid"), 0.03),
+        "soft ellipse": (scatter.Shapes(Ellipse(1.0, 0.5), [[0.2, 0.1]], 0.4, "soft"), 0.02),
+        "penetrable star": (
+            scatter.Shapes(
+                Star(0.9, 0.25, 5),
+                [[0.2, 0.1]],
+                0.3,
+                sound_speed=WORLD.cylinder_sound_speed,
+                density=WORLD.cylinder_density,
+            ),
+            0.01,
+        ),
         "penetrable C-shape": (
             scatter.Shapes(
                 CShape(0.9, 0.3),
@@ -51,6 +62,13 @@ def _layouts():
                 density=WORLD.cylinder_density,
             ),
             0.02,
+        ),
+        # the ring ends in a 2-cell radius of curvature around a resonant cavity: the shape the
+        # cut cells resolve worst (tests/test_fdtd_shapes.py follows its convergence)
+        "rigid C-shape": (scatter.Shapes(CShape(0.9, 0.3), [[0.2, 0.1]], 0.0, "rigid"), 0.03),
+        "rigid ellipse and soft kite": (
+            scatter.Shapes([Ellipse(1.0, 0.5), Kite(0.6)], [[0.2, 1.2], [1.0, -1.6]], [0.4, 1.0], ["rigid", "soft"]),
+            0.03,
         ),
     }
 
@@ -246,7 +264,7 @@ def _figure(maps, conv, slope, path):
                 for c, a in zip(cyl.centers, cyl.radii):
                     ax.add_patch(plt.Circle(c, a, fill=False, color="k", lw=0.8))
             fig.colorbar(im, ax=ax, shrink=0.8)
-    save_figure(fig, path, dpi=90)
+    save_figure(fig, path, dpi=75)  # one row per case: 11 rows at 75 dpi keep the file near 2 MB
     fig, ax = plt.subplots(figsize=(5, 4))
     ax.loglog(conv.ppw, conv.error, "o-")
     ax.set_xlabel("points per wavelength")
