@@ -66,8 +66,10 @@ def _make_env(spec):
 
 #: How a family dataset chooses each episode's task (recorded in its ``dataset.json``).
 TASK_CHOICE = "episode e: task e mod count of the stream's tasks"
-#: The data policies a family dataset runs (the others plan for, or measure, one fixed task).
-FAMILY_POLICIES = ("random", "travel_hold")
+#: The data policies a family dataset runs (the others plan for one fixed task). A family's descent
+#: chain ``c`` improves training task ``c mod count`` (its measured signal: the task's ``E_sc``, or
+#: ``E_focus`` over the task's own region), so ``chains`` is a multiple of the stream's task count.
+FAMILY_POLICIES = ("random", "travel_hold", "descent")
 
 
 def episode_task(spec: dict, episode: int):
@@ -190,6 +192,23 @@ def _descent_options(options: dict, actions: int, stream: str) -> dict:
     return dict(options, chains=int(chains), tasks=tasks)
 
 
+def _check_family_descent(family, options: dict, stream: str) -> None:
+    """A family's descent chains each keep one task: the family's task kind, ``chains`` a multiple of
+    the stream's task count (episode ``e`` runs task ``e mod count`` and continues chain ``e mod
+    chains``)."""
+    if options["tasks"] != [family.task]:
+        raise ValueError(
+            f"a descent dataset of family {family.name!r} improves the family's {family.task!r} signal on each "
+            f"of its tasks; got tasks = {options['tasks']!r}: pass tasks = [{family.task!r}]"
+        )
+    count = family.count(stream)
+    if options["chains"] % count:
+        raise ValueError(
+            f"family {family.name!r} has {count} {stream} tasks and chain c improves task c mod {count}: chains must "
+            f"be a multiple of {count} so that every episode of a chain runs its task; got chains = {options['chains']}"
+        )
+
+
 def _policy_options(policy: str, options: dict | None, actions: int = 0, stream: str = "train"):
     """The checked ``policy_options`` of a configurable dataset (a model's SHA-256 added)."""
     if policy not in _NEEDS:
@@ -244,6 +263,9 @@ def _run_episode(env, spec, episode, folder: Path | None = None):
             else np.asarray(chain["incumbent"], float)
         )
         policy = _descent_policy(env.config, spec, episode, chain)
+        if spec.get("family") is not None:  # chain e mod chains keeps task e mod count (chains a multiple of it)
+            task = dict(task=_task_index(spec, episode), task_stream=spec["stream"])
+            obs, info = env.reset(options={"state": state, **task})
     elif spec.get("family") is not None:  # the episode's task bound first: the policy sees its world
         state = get_configuration(spec["config"]).initial_state(episode, spec["stream"], seed=spec["seed"])
         task = dict(task=_task_index(spec, episode), task_stream=spec["stream"])  # episode_task(spec, episode)
@@ -311,7 +333,7 @@ def _spec(config, episodes, seed, image_size, frames, ppw, actions, workers, str
         if policy not in FAMILY_POLICIES:
             raise ValueError(
                 f"a family dataset runs the data policies {list(FAMILY_POLICIES)} (the {policy!r} policy plans for "
-                f"or measures one fixed task); got policy {policy!r} with family {family.name!r}"
+                f"one fixed task); got policy {policy!r} with family {family.name!r}"
             )
     if policy == "descent" and stream == "test":
         raise ValueError(
@@ -319,6 +341,8 @@ def _spec(config, episodes, seed, image_size, frames, ppw, actions, workers, str
             "(every reported evaluation draws its layouts from it)"
         )
     options = _policy_options(policy, options, actions or cfg.world.episode_actions, stream)
+    if family is not None and policy == "descent":
+        _check_family_descent(family, options, stream)
     env = _make_env(
         dict(
             config=config,
@@ -393,8 +417,9 @@ def generate_dataset(
             :func:`episode_task` (episode ``e``: task ``e mod count`` of the family's tasks of
             ``stream``: training, validation or, for evaluation episodes, test tasks), its task vector recorded in the episode (``task``,
             (6,) float64 m; :mod:`learning.datasets`) and the family's name in ``dataset.json``
-            (``family``; the resume check covers it). Family datasets run the ``random`` and
-            ``travel_hold`` policies (:data:`FAMILY_POLICIES`).
+            (``family``; the resume check covers it). Family datasets run the ``random``,
+            ``travel_hold`` and ``descent`` policies (:data:`FAMILY_POLICIES`; a descent chain keeps
+            one task: ``tasks = [family.task]``, ``chains`` a multiple of the stream's task count).
 
     Returns:
         the shard paths.

@@ -71,6 +71,9 @@ PRESETS = presets(
         actions=200,
         training_seeds=3,
         data=_DATA,
+        descent_episodes=0,
+        # the descent policy's holds (control.DescentPolicy's defaults: a settled 20-action hold)
+        descent=dict(hold=20, measure=5, warmup=30),
         training=_TRAINING,
         mpc=QUICK_MPC,
         # SAC's settings (learning.sac.SACConfig) beyond the study's grid: the budget of a quick model's data
@@ -78,7 +81,7 @@ PRESETS = presets(
     ),
     smoke=dict(
         configs=["P1"], test_tasks=1, layouts=1, starts=2, ppw=8.0, image_size=16, actions=12, training_seeds=2,
-        data=dict(episodes=2, actions=12, policy="travel_hold"), mpc=SMOKE_MPC,
+        data=dict(episodes=2, actions=12, policy="travel_hold"), descent=dict(hold=3, measure=1, warmup=3), mpc=SMOKE_MPC,
         training=dict(_TRAINING, horizon=4, epochs=1, steps_per_epoch=2, batch=4),
         sac=dict(budget=300, learning_starts=100, batch_size=32, net_arch=[64, 64], image_pixels=8, checkpoint_every=100),
     ),
@@ -394,7 +397,7 @@ def render(page) -> str:
         learned = [
             f"Learned methods ({', '.join(meta['learned'])}): task-conditioned models trained on each family's "
             f"training tasks and training layouts alone ({meta.get('training_seeds')} training seeds per configuration "
-            "and model; travel-hold data, the table's recipe), in the table's random-shooting MPC reading the task "
+            f"and model; {_recipe_text(meta.get('data'))}), in the table's random-shooting MPC reading the task "
             "from the observation; their intervals take the spread over training seeds and runs. AEM-MPC over "
             "NODE-MPC, paired by training seed, task and layout (suppress: below 1 is AEM better; focus: above 1):",
             markdown_table(
@@ -452,6 +455,20 @@ def render(page) -> str:
     )
 
 
+def _recipe_text(data: dict | None) -> str:
+    """The learned models' data, in words (pages written before ``data`` was recorded: travel-hold)."""
+    if data is None:
+        return "travel-hold data, the table's recipe"
+    text = f"{data['episodes']} travel-hold episodes per training seed"
+    if data.get("descent"):
+        d = data["descent"]
+        text += (
+            f", joined with a descent set of {d['episodes']} episodes shared by the seeds ({d['chains']} chains, one "
+            "per training task, each hold's next layout decided by the FDTD's measured signal)"
+        )
+    return text
+
+
 def _options(ap) -> None:
     ap.add_argument(
         "--controller",
@@ -474,6 +491,14 @@ def _configure(cfg: dict, args) -> None:
             f"--layouts must lie in [1, starts = {cfg['starts']}]: run i's single-start GBO is start i; got "
             f"{cfg['layouts']}"
         )
+    n = cfg["descent_episodes"]
+    for f in cfg["families"]:
+        count = get_family(f).count("train")
+        if isinstance(n, bool) or not isinstance(n, int) or n < 0 or n % count:
+            raise ValueError(
+                f"--descent-episodes must be 0 (no descent set) or a multiple of the {count} training tasks of "
+                f"family {f!r} (one chain per task, the same number of episodes each); got {n!r}"
+            )
     for c in args.controller:
         load_controller(c)
     cfg["controllers"] = list(args.controller)
@@ -519,6 +544,26 @@ def _sac(run, configs, families) -> dict:
     return found
 
 
+#: The seed of a family's descent set (its own stream family, apart from the training seeds' sets).
+DESCENT_SEED = 100
+
+
+def _data(cfg: dict, family: str) -> dict:
+    """The learned models' data recipe of ``family``: each training seed's travel-hold set and, with
+    ``descent_episodes``, a descent set shared by the seeds whose chain c improves training task c
+    mod count on the FDTD's measured signal (one chain per training task; no model, no T-matrix)."""
+    from control.families import get_family
+
+    data = dict(cfg["data"], image_size=cfg["image_size"], points_per_wavelength=cfg["ppw"])
+    if cfg.get("descent_episodes"):
+        fam = get_family(family)
+        chains = fam.count("train")
+        data["descent"] = dict(
+            episodes=cfg["descent_episodes"], seed=DESCENT_SEED, chains=chains, tasks=[fam.task], **cfg["descent"]
+        )
+    return data
+
+
 def _models(run, configs, families, learned) -> dict:
     """Train (or resume) the task-conditioned models of each family on its training tasks, training
     layouts only (:func:`studies.models.train_models` with the recipe's ``family``), and load them,
@@ -541,7 +586,7 @@ def _models(run, configs, families, learned) -> dict:
                 out / "models" / f,
                 configs,
                 learned,
-                data=dict(cfg["data"], image_size=cfg["image_size"], points_per_wavelength=cfg["ppw"]),
+                data=_data(cfg, f),
                 training=dict(cfg["training"], family=f),
                 seeds=seeds,
                 workers=max(1, run.args.workers),
@@ -667,6 +712,7 @@ def _run(run) -> pd.DataFrame:
         sac=cfg["sac"] if sac else None,
         controllers=cfg["controllers"],
         workers=args.workers,
+        data=_data(cfg, families[0]) if learned else None,
     )
     print(summ.to_string(index=False))
     return summ
@@ -684,6 +730,8 @@ STUDY = Study(
     overrides=dict(
         methods=f"subset of {list(METHODS)} (the optimum is always run: the reference of every ratio)",
         training_seeds="task-conditioned models trained per configuration, family and learned method",
+        descent_episodes="episodes of a descent set per family joined to the learned models' data (0: none; "
+        "a multiple of the 16 training tasks: one chain each)",
         configs=f"subset of {list(CONFIGS)}",
         families=f"subset of {list(FAMILY_NAMES)}",
         test_tasks="test tasks per family (0..N-1)",

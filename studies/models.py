@@ -74,6 +74,8 @@ def _generate_command(config: str, data: dict, folder: str) -> str:
         gen += f" --tasks {' '.join(opts.pop('tasks'))} --chains {opts.pop('chains')}"
         if opts:
             gen += " --descent " + " ".join(f"{k}={v}" for k, v in sorted(opts.items()))
+    if data.get("family") is not None:
+        gen += f" --family {data['family']}"
     return gen
 
 
@@ -92,6 +94,8 @@ def _commands(config: str, name: str, data: dict, training: dict, joined=()) -> 
         f"--log-weight {training.get('log_weight', 0.0):g} --architecture {training['architecture']} "
         f"--warmup {training.get('warmup', 0)}"
     )
+    if training.get("task_conditioned"):
+        fit += " --task-conditioned"
     return [*gens, fit]
 
 
@@ -333,7 +337,9 @@ def train_models(
             training seeds and joined to each seed's own dataset.
         training: ``preset, horizon, epochs, steps_per_epoch, batch, lr`` (and ``robot_encoder``) of
             :func:`learning.train`; with ``family`` (:func:`recipe`) every seed's dataset is that task
-            family's (episode e runs its training task e mod count) and the models are task-conditioned.
+            family's (episode e runs its training task e mod count), so is the descent set (chain c
+            improves training task c mod count: ``tasks`` the family's kind, ``chains`` a multiple of
+            its training tasks), and the models are task-conditioned.
         seeds: the training seeds.
         workers: dataset workers, and models trained at a time on the CPU (one thread each).
     """
@@ -356,7 +362,8 @@ def train_models(
         if descent:
             options = {k: v for k, v in descent.items() if k not in ("episodes", "seed")}
             folder = out / "data" / config / f"descent{int(descent['seed'])}"
-            shared = [dataset(config, folder, descent["episodes"], descent["seed"], "descent", options)]
+            family = training.get("family")  # a family's chains: one per training task (tasks = [its kind])
+            shared = [dataset(config, folder, descent["episodes"], descent["seed"], "descent", options, family)]
         for k in seeds:
             own = out / "data" / config / f"seed{int(k)}"
             dataset(config, own, data["episodes"], k, data.get("policy", "random"), family=training.get("family"))

@@ -503,7 +503,11 @@ def test_generalization_learned_smoke(tmp_path):
         "optimum",
         "aem",
         "node",
+        "--descent-episodes",
+        "16",
     ]
+    with pytest.raises(ValueError, match="a multiple of the 16 training tasks of family 'suppress'"):
+        generalization.main([*argv[:-1], "8"])
     summ = generalization.main(argv)
     learned = summ[summ.method.isin(["aem", "node"])]
     assert len(learned) == 2 and (learned.seeds == 2).all() and np.isfinite(learned.ratio).all()
@@ -511,14 +515,22 @@ def test_generalization_learned_smoke(tmp_path):
     assert len(pairs) == 1 and pairs.verdict.iloc[0] in ("AEM better", "NODE better", "not distinguishable")
     train = {t.vector().tobytes() for t in get_family("suppress").tasks("train")}
     shards = sorted((out / "models" / "suppress" / "data" / "P1").glob("seed*/*.h5"))
-    assert shards
-    for path in shards:
+    descent = sorted((out / "models" / "suppress" / "data" / "P1").glob("descent100/*.h5"))
+    assert shards and descent
+    for path in shards + descent:
         with h5py.File(path) as f:
             for name in f:
                 if name.startswith("episode_"):
                     assert f[name]["task"][()].astype(float).tobytes() in train  # no test task in any dataset
     runs = pd.read_csv(out / "runs.csv")
     assert sorted(runs[runs.method == "aem"].training_seed.unique().tolist()) == [0, 1]
+    # each model joined the family's descent set (16 chains, one per training task), as the page says
+    manifest = json.loads((out / "models" / "suppress" / "models" / "MANIFEST.json").read_text())["models"]
+    for entry in manifest.values():
+        (joined,) = entry["joined"]
+        assert joined["family"] == "suppress" and joined["policy_options"]["chains"] == 16
+        assert "--family suppress" in entry["commands"][1] and entry["commands"][2].endswith("--task-conditioned")
+    assert "joined with a descent set of 16 episodes" in (out / "results.md").read_text()
 
 
 @pytest.mark.slow

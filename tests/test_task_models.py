@@ -243,12 +243,50 @@ def test_a_conditioned_model_trains_saves_and_loads_to_the_same_predictions(rela
 
 
 def test_a_family_dataset_runs_only_policies_that_do_not_fix_the_task(tmp_path):
-    for policy, options in (("descent", dict(tasks=["suppress"], chains=1)),):
-        with pytest.raises(ValueError, match=r"a family dataset runs the data policies \['random', 'travel_hold'\]"):
-            generate_dataset("P1", tmp_path / "d", 1, policy=policy, policy_options=options, family="suppress",
-                             progress=False)  # fmt: skip
+    valid = r"a family dataset runs the data policies \['random', 'travel_hold', 'descent'\]"
+    for policy in ("on_policy", "goal_path"):  # a model's planner for one fixed task
+        with pytest.raises(ValueError, match=valid):
+            generate_dataset("P1", tmp_path / "d", 1, policy=policy, family="suppress", progress=False)
     with pytest.raises(ValueError, match=r"unknown task family 'nope'; valid families are \['focus', 'suppress'\]"):
         generate_dataset("P1", tmp_path / "n", 1, family="nope", progress=False)
+
+
+FAMILY_DESCENT = dict(tasks=["focus"], chains=16, hold=3, measure=1, warmup=3)
+
+
+@pytest.mark.parametrize(
+    "options, match",
+    [
+        (dict(FAMILY_DESCENT, tasks=["suppress"]), r"improves the family's 'focus' signal .* pass tasks = \['focus'\]"),
+        (dict(FAMILY_DESCENT, tasks=["focus", "suppress"]), r"pass tasks = \['focus'\]"),
+        (dict(FAMILY_DESCENT, chains=8), r"16 train tasks .* chains must be a multiple of 16 .* got chains = 8"),
+    ],
+)
+def test_a_family_descent_set_keeps_one_task_per_chain(tmp_path, options, match):
+    with pytest.raises(ValueError, match=match):
+        generate_dataset("P1", tmp_path / "d", 16, policy="descent", policy_options=options, family="focus",
+                         workers=1, progress=False)  # fmt: skip
+
+
+@pytest.mark.slow
+def test_a_family_descent_chain_measures_its_own_tasks_signal(tmp_path):
+    """Chain c of a focus family's descent set runs training task c (its source and region) in every
+    episode: episode c + 16 goes on from the incumbent episode c ended at, both record task c, and
+    a hold's value is the E_focus (over the episode's task region) measured in the episode."""
+    from learning.datasets import read_episode, read_holds
+
+    kw = dict(image_size=16, frames=1, points_per_wavelength=8.0, actions=8, workers=1, progress=False)
+    (shard,) = generate_dataset("P1", tmp_path / "d", 17, policy="descent", policy_options=FAMILY_DESCENT,
+                                family="focus", **kw)  # fmt: skip
+    tasks = FAMILIES["focus"].tasks("train")
+    for e in (0, 1, 16):
+        np.testing.assert_array_equal(read_task(shard, e), tasks[e % 16].vector())
+    first, again = read_holds(shard, 0), read_holds(shard, 16)
+    np.testing.assert_allclose(read_episode(shard, 16)["states"][0], first["chain"]["incumbent"])
+    ep = read_episode(shard, 16)
+    # the first hold re-measures the incumbent: the warmup's last action (measure = 1)
+    assert again["values"][0] == pytest.approx(ep["E_focus"][2].mean(), rel=1e-12)
+    assert again["kinds"][0] == "incumbent" and again["chain"]["task"] == "focus"
 
 
 def test_each_episode_of_a_family_dataset_gets_a_task_of_its_stream():
