@@ -188,21 +188,30 @@ def _operators(nd: _Nodes, k: float, which) -> LayerOperators:
     logw = nd.grid.log_weights
     diag_log = 0.5j - _EULER / np.pi - np.log(k * nd.speed / 2) / np.pi  # the M2 limit per unit g
 
+    # Both quadratures are linear in the smooth factor: each operator is one kernel matrix times it,
+    # entry by entry (the kernel's diagonal the limit per unit factor), built once per wavenumber.
+    m1 = -j0 / (2 * np.pi)
+    m2 = 0.5j * h0 - m1 * logsin
+    m2[eye] = diag_log
+    single_kernel = 0.5 * (logw * m1 + w * m2)
+
     def single(g):
         """Kress's (i/2) H0 kernel times the smooth factor g (2n, 2n)."""
-        m1 = -j0 * g / (2 * np.pi)
-        m2 = 0.5j * h0 * g - m1 * logsin
-        m2[eye] = diag_log * np.diag(g)
-        return 0.5 * (logw * m1 + w * m2)
+        return single_kernel * g
 
     curv = np.einsum("ij,ij->i", nd.normal * nd.speed[:, None], nd.ddx) / (2 * np.pi * nd.speed**2)
+    l1 = -k * j1r / (2 * np.pi)
+    l2 = 0.5j * k * h1r - l1 * logsin
+    l2[eye] = 0.0
+    dipole_kernel = 0.5 * (logw * l1 + w * l2)  # 0 on the diagonal (j1r is)
+    diag_dipole = 0.5 * w * curv
 
     def dipole(h):
-        """Kress's (ik/2) H1(kr)/r kernel times h (2n, 2n), h = O(|t - tau|^2) on the diagonal."""
-        l1 = -k * j1r * h / (2 * np.pi)
-        l2 = 0.5j * k * h1r * h - l1 * logsin
-        l2[eye] = curv
-        return 0.5 * (logw * l1 + w * l2)
+        """Kress's (ik/2) H1(kr)/r kernel times h (2n, 2n), h = O(|t - tau|^2) on the diagonal (its
+        limit there: the curvature term)."""
+        out = dipole_kernel * h
+        out[eye] = diag_dipole
+        return out
 
     sj = nd.speed[None, :]
     out = dict.fromkeys(("single", "double", "adjoint_double", "hypersingular"))
