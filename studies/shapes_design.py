@@ -307,7 +307,8 @@ def render(page) -> str:
     return page.markdown(
         "A designer's example: turning C-shaped resonators into a lens",
         page.provenance(
-            " Computed from `summary.csv`, `starts.csv`, `random.csv` and `band.csv` by `studies.shapes_design.render`."
+            " Computed from `summary.csv`, `starts.csv`, `random.csv`, `band.csv` and `orders.csv` by "
+            "`studies.shapes_design.render`."
         ),
         f"{meta['side']} x {meta['side']} rigid C-shaped resonators (mean radius {meta['ring_radius']} m, wall "
         f"{meta['thickness']} m, ring over +-{meta['half_angle']:g} pi rad) on a {meta['lattice']} m square lattice, "
