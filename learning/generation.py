@@ -254,7 +254,8 @@ def _run_episode(env, spec, episode, folder: Path | None = None):
     # episode e of a dataset of seed s: layout e of the family s of its stream, actions of the
     # same family of the policy stream (never the test stream's, which evaluations draw from); a
     # descent episode: its chain's incumbent, the chain's first one layout (chain) of that family
-    if spec.get("policy") == "descent":
+    descent = spec.get("policy") == "descent"
+    if descent:
         chain = _chain_before(folder, spec, episode)
         chains = spec["policy_options"]["chains"]
         state = (
@@ -262,18 +263,14 @@ def _run_episode(env, spec, episode, folder: Path | None = None):
             if chain is None
             else np.asarray(chain["incumbent"], float)
         )
-        policy = _descent_policy(env.config, spec, episode, chain)
-        if spec.get("family") is not None:  # chain e mod chains keeps task e mod count (chains a multiple of it)
-            task = dict(task=_task_index(spec, episode), task_stream=spec["stream"])
-            obs, info = env.reset(options={"state": state, **task})
-    elif spec.get("family") is not None:  # the episode's task bound first: the policy sees its world
-        state = get_configuration(spec["config"]).initial_state(episode, spec["stream"], seed=spec["seed"])
-        task = dict(task=_task_index(spec, episode), task_stream=spec["stream"])  # episode_task(spec, episode)
-        obs, info = env.reset(options={"state": state, **task})
-        policy = _policy(env, spec, episode, state)
     else:
         state = env.config.initial_state(episode, spec["stream"], seed=spec["seed"])
-        policy = _policy(env, spec, episode, state)
+    if spec.get("family") is not None:
+        # the episode's task bound first, so that the policy sees its world (a descent chain e mod
+        # chains keeps task e mod count: chains is a multiple of it); episode_task(spec, episode)
+        task = dict(task=_task_index(spec, episode), task_stream=spec["stream"])
+        obs, info = env.reset(options={"state": state, **task})
+    policy = _descent_policy(env.config, spec, episode, chain) if descent else _policy(env, spec, episode, state)
     policy.reset(episode)
     if spec.get("family") is None:
         obs, info = env.reset(options={"state": state})
