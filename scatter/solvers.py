@@ -79,8 +79,8 @@ _ROUND_OFF = 1e-14
 def _shape_orders(shapes: Shapes, source, k: float, tol: float, medium: Medium, checked: bool = True) -> np.ndarray:
     """Per-shape orders by the estimate of :mod:`scatter.truncation` on the circumscribed circles, with
     each non-circular shape's own T-matrix profile ``max_m (|T_{+-n,m}|, |T_{m,+-n}|)`` (from
-    :func:`scatter.boundary_integral.shape_t_matrix`, zero past the orders computed, where the entries
-    fall super-exponentially) in place of the circle's ``|T_n|``, and the singularities of a
+    :func:`scatter.boundary_integral.shape_t_matrix`, counted as zero past the orders computed and
+    below round-off of its largest entry) in place of the circle's ``|T_n|``, and the singularities of a
     neighbour's field anywhere within its circumscribed circle (not at a circle's limit point); never
     fewer than the circumscribed circles' own orders (:func:`scatter.truncation.default_orders`).
     ``checked`` adds the a-posteriori check (:func:`_checked_orders`)."""
@@ -114,8 +114,10 @@ def _shape_orders(shapes: Shapes, source, k: float, tol: float, medium: Medium, 
             rows = np.maximum(mag.max(axis=1), mag.max(axis=0))  # orders -n..n
             prof = np.zeros(width)
             prof[: n + 1] = np.maximum(rows[n:], rows[n::-1])
-            # past round-off (the quadrature's floor) the entries are unresolved, and fall on
-            # super-exponentially: counted as zero
+            # below round-off of the largest entry the profile counts as zero: the estimate's formula,
+            # made for a circle's |T_n| ~ |J_n|^2, reads the slower one-wave fall of a shape's resolved
+            # tail as never settling (without this floor the C-shape lattice of studies/shapes_design.py
+            # goes to the 80-order cap); the circumscribed circles' orders stand in for the tail (below)
             floor = np.flatnonzero(prof[: n + 1] < _ROUND_OFF * prof.max())
             if floor.size:
                 prof[floor[0] :] = 0.0
