@@ -31,6 +31,11 @@ if TYPE_CHECKING:
 __all__ = ["solve", "SOLVERS", "TIME_DOMAIN", "resolve_orders", "choose_method", "AUTO_DENSE_UNKNOWNS"]
 
 
+def _tolerance(order_tol: float | None) -> float:
+    """The truncation's relative accuracy: ``order_tol``, checked, or :data:`scatter.truncation.DEFAULT_TOL`."""
+    return check_tol(DEFAULT_TOL if order_tol is None else order_tol)
+
+
 def resolve_orders(
     cylinders: Cylinders, source, k: float, order, order_tol: float | None = None, *, medium: Medium, checked=True
 ) -> np.ndarray:
@@ -41,16 +46,13 @@ def resolve_orders(
     of :func:`_checked_orders` (a few solves; sweeps and designs, which solve many times, skip it)."""
     m = len(cylinders)
     if order is None and isinstance(cylinders, Shapes):
-        tol = check_tol(DEFAULT_TOL if order_tol is None else order_tol)
-        return _shape_orders(cylinders, source, k, tol, medium, checked=checked)
+        return _shape_orders(cylinders, source, k, _tolerance(order_tol), medium, checked=checked)
     if isinstance(cylinders, Shapes):
         if not cylinders.circular.all():
             order_tol = None  # the a-priori estimate of a given order reads circles: no warning for shapes
         cylinders = cylinders.bounding()  # the estimates below read circles
     if order is None:
-        return default_orders(
-            cylinders, source, k, check_tol(DEFAULT_TOL if order_tol is None else order_tol), medium=medium
-        )
+        return default_orders(cylinders, source, k, _tolerance(order_tol), medium=medium)
     arr = np.asarray(order)
     if arr.dtype.kind not in "iu" and not (arr.dtype.kind == "f" and np.all(arr == np.round(arr))):
         raise ValueError(f"order must be None, a non-negative integer or {m} of them; got {order!r}")
@@ -274,8 +276,7 @@ def solve(
     build = functools.partial(SOLVERS[method], **options)
     if order is None and isinstance(cylinders, Shapes):  # the checked orders' last solve is the solution's
         orders = resolve_orders(cylinders, source, k, None, order_tol, medium=medium, checked=False)
-        tol = check_tol(DEFAULT_TOL if order_tol is None else order_tol)
-        _, system = _checked_orders(cylinders, source, k, tol, medium, orders, build, frequency)
+        _, system = _checked_orders(cylinders, source, k, _tolerance(order_tol), medium, orders, build, frequency)
     else:
         orders = resolve_orders(cylinders, source, k, order, order_tol, medium=medium)
         system = build(cylinders, source, medium, frequency, k, orders)

@@ -456,9 +456,14 @@ def render(page) -> str:
 
 
 def _recipe_text(data: dict | None) -> str:
-    """The learned models' data, in words (pages written before ``data`` was recorded: travel-hold)."""
+    """The learned models' data, in words: ``data`` is ``{family: recipe}`` (pages written before
+    that recorded the first family's recipe alone, and before any, none: travel-hold)."""
     if data is None:
         return "travel-hold data, the table's recipe"
+    if "episodes" not in data:
+        # the families' recipes differ only in the descent set's task kind, which the text leaves out
+        texts = list(dict.fromkeys(_recipe_text(d) for d in data.values()))
+        return "; ".join(texts)
     text = f"{data['episodes']} travel-hold episodes per training seed"
     if data.get("descent"):
         d = data["descent"]
@@ -712,7 +717,7 @@ def _run(run) -> pd.DataFrame:
         sac=cfg["sac"] if sac else None,
         controllers=cfg["controllers"],
         workers=args.workers,
-        data=_data(cfg, families[0]) if learned else None,
+        data={f: _data(cfg, f) for f in families} if learned else None,
     )
     print(summ.to_string(index=False))
     return summ

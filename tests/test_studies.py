@@ -531,6 +531,8 @@ def test_generalization_learned_smoke(tmp_path):
         assert joined["family"] == "suppress" and joined["policy_options"]["chains"] == 16
         assert "--family suppress" in entry["commands"][1] and entry["commands"][2].endswith("--task-conditioned")
     assert "joined with a descent set of 16 episodes" in (out / "results.md").read_text()
+    recorded = json.loads((out / "results.json").read_text())["data"]  # each family's recipe
+    assert list(recorded) == ["suppress"] and recorded["suppress"]["descent"]["tasks"] == ["suppress"]
 
 
 @pytest.mark.slow
