@@ -126,7 +126,8 @@ def _start_path(out: Path, job: dict) -> Path:
 def run_start(job: dict) -> dict:
     """One GBO start on one task: from layout ``start`` of the test layout stream for a test task
     (start ``i`` is the single-start GBO of run ``i``), of the training stream for a training task,
-    or from ``initial`` (a test task's start from the memorizer's layout)."""
+    or from ``initial`` (a test task's start from the memorizer's layout; ``kind`` names such a start
+    in the record, default ``memorizer``)."""
     import control
     from control.scenarios import get_configuration
 
@@ -141,7 +142,7 @@ def run_start(job: dict) -> dict:
         stream=job["stream"],
         task_id=job["task_id"],
         start=job["start"],
-        kind="memorizer" if initial is not None else "layout",
+        kind=job.get("kind", "memorizer" if initial is not None else "layout"),
         initial_metric=res.initial_metric,
         metric_tmatrix=res.metric,
         success=bool(res.success),
@@ -264,7 +265,10 @@ def run_one(job: dict) -> dict:
     return dict(ro.row, layout=job["layout"], state_end=end, training_seed=job.get("training_seed"))
 
 
-def _execute(fn, jobs: list, path, workers: int, what: str) -> None:
+def cached_map(fn, jobs: list, path, workers: int, what: str) -> None:
+    """Run ``fn`` on every job whose file ``path(job)`` is missing (in ``workers`` processes, under a
+    progress bar named ``what``), each result written to its file as JSON (to a temporary name, then
+    renamed: a killed run keeps every finished job and none half-written)."""
     from common.progress import progress_bar
 
     todo = [j for j in jobs if not path(j).exists()]
@@ -629,7 +633,7 @@ def _run(run) -> pd.DataFrame:
         for s in range(starts)
     ]
     with run.timed("GBO starts, training tasks"):
-        _execute(run_start, sorted(train_jobs, key=_cost), lambda j: _start_path(out, j), args.workers, "GBO starts")
+        cached_map(run_start, sorted(train_jobs, key=_cost), lambda j: _start_path(out, j), args.workers, "GBO starts")
     trained = optima(pd.DataFrame([json.loads(_start_path(out, j).read_text()) for j in train_jobs]))
     memo = trained.set_index(["config", "family", "task_id"]).state
     # every test task's starts: its test layouts, and the memorizer's layout (the optimum is the best of
@@ -647,7 +651,7 @@ def _run(run) -> pd.DataFrame:
     ]
     jobs = train_jobs + test_jobs
     with run.timed("GBO starts, test tasks"):
-        _execute(run_start, sorted(test_jobs, key=_cost), lambda j: _start_path(out, j), args.workers, "GBO starts")
+        cached_map(run_start, sorted(test_jobs, key=_cost), lambda j: _start_path(out, j), args.workers, "GBO starts")
     starts_df = pd.DataFrame([json.loads(_start_path(out, j).read_text()) for j in jobs])
     starts_df = starts_df.sort_values(["config", "family", "stream", "task_id", "kind", "start"]).reset_index(drop=True)
     starts_df.to_csv(out / "starts.csv", index=False)
@@ -686,7 +690,7 @@ def _run(run) -> pd.DataFrame:
                         rollouts.append(dict(cell, method=controller_name(ctrl), layout=i, controller=ctrl))
     rollouts.sort(key=_cost)
     with run.timed("rollouts"):
-        _execute(run_one, rollouts, lambda j: _run_path(out, j), args.workers, "FDTD rollouts")
+        cached_map(run_one, rollouts, lambda j: _run_path(out, j), args.workers, "FDTD rollouts")
     runs = pd.DataFrame([json.loads(_run_path(out, j).read_text()) for j in rollouts])
     runs = runs.sort_values(["config", "family", "task_id", "method", "layout"], na_position="first")
     static = runs[runs.method == "optimum"].set_index(["config", "family", "task_id"]).metric

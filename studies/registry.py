@@ -10,7 +10,7 @@ import importlib
 STUDIES = tuple(
     (
         "demo crossval gbo optimum prediction table1 landscape ablation broadband lens truncation goal_search "
-        "active_rounds generalization shapes shapes_design"
+        "active_rounds generalization data_reach shapes shapes_design"
     ).split()
 )
 

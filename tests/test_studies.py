@@ -28,9 +28,9 @@ def test_demo_smoke(tmp_path):
 def test_unknown_study_is_refused(capsys):
     assert cli.main(["nonesuch", "--out", "x"]) == 2
     assert (
-        "valid studies are ['ablation', 'active_rounds', 'broadband', 'crossval', 'demo', 'gbo', 'generalization', "
-        "'goal_search', 'landscape', 'lens', 'optimum', 'prediction', 'shapes', 'shapes_design', 'table1', "
-        "'truncation']" in capsys.readouterr().err
+        "valid studies are ['ablation', 'active_rounds', 'broadband', 'crossval', 'data_reach', 'demo', 'gbo', "
+        "'generalization', 'goal_search', 'landscape', 'lens', 'optimum', 'prediction', 'shapes', 'shapes_design', "
+        "'table1', 'truncation']" in capsys.readouterr().err
     )
 
 
@@ -549,3 +549,36 @@ def test_generalization_sac_smoke(tmp_path):
     for k in (0, 1):
         done = json.loads((out / "sac" / "suppress" / "P1" / f"seed{k}" / "summary.json").read_text())
         assert done["actions"] == generalization.PRESETS["smoke"]["sac"]["budget"]
+
+
+def test_data_reach_smoke(tmp_path):
+    """The data-reach study at smoke size: a family descent set generated from nothing (one chain
+    per training task), each incumbent evaluated on the T-matrix against its task's optimum, and the
+    same set measured again through ``--dataset``."""
+    from studies import data_reach
+
+    out = tmp_path / "reach"
+    with pytest.raises(ValueError, match="a positive multiple of the 16 training tasks of family 'suppress'"):
+        data_reach.main(["--smoke", "--out", str(tmp_path / "bad"), "--episodes", "8"])
+    per_episode = data_reach.main(["--smoke", "--out", str(out), "--workers", "1"])
+    assert per_episode.episode.tolist() == [0, 1] and (per_episode.chains == 16).all()
+    chains = pd.read_csv(out / "chains.csv")
+    assert sorted(chains.chain.unique()) == list(range(16)) and (chains.task_id == chains.chain).all()
+    starts, best = pd.read_csv(out / "starts.csv"), pd.read_csv(out / "optima.csv")
+    assert len(starts) == 16 * (2 + 1) and len(best) == 16
+    last = chains[chains.episode == 1].set_index("task_id")
+    basin = starts[starts.kind == "basin"].set_index("task_id")
+    # the chain's incumbent evaluated by the study and by GBO's own objective at the start: one number
+    np.testing.assert_allclose(basin.initial_metric.loc[last.index], last.metric_tmatrix, rtol=1e-10)
+    # suppression: no incumbent beats its task's optimum (the best of the starts, one from it)
+    assert (last.ratio >= 1 - 1e-9).all() and np.isfinite(chains.ratio).all()
+    page = (out / "results.md").read_text()
+    assert "16 episodes in 16 chains" in page and "sit in their optimum's basin" in page
+    again = data_reach.main(
+        ["--smoke", "--out", str(tmp_path / "given"), "--dataset", str(out / "data"), "--starts", "1"]
+    )
+    assert again.chains.tolist() == [16, 16]
+    given = pd.read_csv(tmp_path / "given" / "chains.csv")
+    assert given.state.tolist() == chains.state.tolist()  # the same set read back, layout for layout
+    with pytest.raises(FileNotFoundError, match="not a dataset folder"):
+        data_reach.main(["--smoke", "--out", str(tmp_path / "none"), "--dataset", str(tmp_path)])
