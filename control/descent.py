@@ -17,7 +17,14 @@ T-matrix, no GBO and no model anywhere:
    ``[min_step, max_step]`` (Rechenberg 1973; Kern, Mueller, Hansen, Buche, Ocenasek, Koumoutsakos,
    Natural Computing 3, 77-112, 2004, Sec. 3.1: the rule's fixed point is a success rate of 1/5);
 4. after ``patience`` failures in a row at the smallest step, restart from a fresh uniform feasible
-   layout (a multi-start, as GBO's; the landscape is multimodal for suppression).
+   layout (a multi-start, as GBO's; the landscape is multimodal for suppression);
+5. optionally, migration between chains (an island model: Whitley, Rana and Heckendorn, Journal of
+   Computing and Information Technology 7, 33-47, 1999): an episode's carried chain may hold
+   ``migrants``, the incumbents other chains ended their last episode with; after the first hold
+   each is travelled to, held and measured on this chain's own task, and kept if it beats the
+   incumbent. A migrant leaves the step alone (the 1/5 rule is about the Gaussian proposals). Which
+   chains' incumbents migrate is the data generation's choice (``migrate`` of
+   ``learning.generate_dataset``), from the measured values alone.
 
 A hold of ``hold`` = 20 actions measured over its last 5 is settled: the scattered field of a P2
 layout reaches its steady energy within 0.1 % 12-17 actions after a 2 m move (one crossing of the
@@ -55,8 +62,9 @@ class DescentPolicy:
         patience: failures in a row at ``min_step`` before a restart (>= 1).
         chain: the state a chain carries into an episode (:meth:`chain` of the episode before):
             ``incumbent`` (n,) m, ``value`` (Pa^2 m^2 or None; the episode's first hold measures
-            the incumbent again and replaces it), ``step``, ``fails``; None starts a chain at the
-            episode's first layout.
+            the incumbent again and replaces it), ``step``, ``fails``, and optionally ``migrants``
+            (a list of feasible layouts (n,) m, tried in order after the first hold); None starts a
+            chain at the episode's first layout.
     """
 
     name = "descent"
@@ -119,8 +127,19 @@ class DescentPolicy:
             raise ValueError(f"a carried chain's value must be finite (Pa^2 m^2) or None; got {value!r}")
         if not self.min_step <= step <= self.max_step:
             raise ValueError(f"a carried chain's step {step} lies outside [{self.min_step}, {self.max_step}]")
+        migrants = [np.asarray(m, dtype=float) for m in chain.get("migrants", [])]
+        for m in migrants:
+            if m.shape != (self.robot.size,) or not self.robot.is_feasible(m):
+                raise ValueError(
+                    f"a carried chain's migrants must be feasible layouts of {self.robot.config.name} (shape "
+                    f"({self.robot.size},)); got {m.tolist()!r}"
+                )
         return dict(
-            incumbent=d, value=None if value is None else float(value), step=step, fails=int(chain.get("fails", 0))
+            incumbent=d,
+            value=None if value is None else float(value),
+            step=step,
+            fails=int(chain.get("fails", 0)),
+            migrants=migrants,
         )
 
     def chain(self) -> dict:
@@ -142,9 +161,10 @@ class DescentPolicy:
         self._value = None if carried is None else carried["value"]
         self._step = self.initial_step if carried is None else carried["step"]
         self._fails = 0 if carried is None else carried["fails"]
+        self._migrants = [] if carried is None else [m.copy() for m in carried["migrants"]]
         self._restarts, self._started = 0, False
         self._phase, self._held, self._length, self._values = "hold", 0, self.warmup, []
-        self._kind = "incumbent"  # what the current hold measures: the incumbent, a candidate, a restart
+        self._kind = "incumbent"  # what the current hold measures: the incumbent, a candidate, a migrant, a restart
         self._goal, self._best, self._stalled = None, np.inf, 0
         self.records = []  # one per finished hold: state, value, kind, accepted, step
 
@@ -183,6 +203,10 @@ class DescentPolicy:
         better = self._value is None or self.task.objective(value) < self.task.objective(self._value)
         accepted = self._kind in ("incumbent", "restart") or better
         self.records.append(dict(state=d.copy(), value=value, kind=self._kind, accepted=accepted, step=self._step))
+        if self._kind == "migrant":  # kept if better; the step stays the 1/5 rule's
+            if better:
+                self._incumbent, self._value, self._fails = d.copy(), value, 0
+            return
         if self._kind == "restart":  # the fresh layout is the incumbent now: a new start of the chain
             self._restarts += 1
             self._fails, self._step = 0, self.initial_step
@@ -197,8 +221,12 @@ class DescentPolicy:
             self._step = max(self.min_step, self._step * _DOWN)
 
     def _propose(self) -> None:
-        """The next layout to travel to: a candidate about the incumbent, or a restart."""
+        """The next layout to travel to: a carried migrant, a candidate about the incumbent, or a restart."""
         rb = self.robot
+        if self._migrants:
+            self._kind = "migrant"
+            self._phase, self._goal, self._best, self._stalled = "travel", self._migrants.pop(0), np.inf, 0
+            return
         width = rb.upper - rb.lower
         restart = self._fails >= self.patience
         for _ in range(10000):

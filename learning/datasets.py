@@ -206,7 +206,7 @@ def read_task(path, episode: int) -> np.ndarray | None:
 def read_holds(path, episode: int) -> dict:
     """The measured holds of one descent episode of a shard: ``states`` (m, n) m, ``values`` (m,)
     the task's signal measured over each hold's last actions (Pa^2 m^2), ``accepted`` (m,) bool,
-    ``kinds`` (m,) str (incumbent, candidate, restart) and ``chain`` (its task, where it goes on)."""
+    ``kinds`` (m,) str (incumbent, candidate, migrant, restart) and ``chain`` (its task, where it goes on)."""
     with h5py.File(path, "r") as f:
         g = f[f"episode_{episode:05d}"]
         if "chain" not in g.attrs:

@@ -45,7 +45,15 @@ from control.scenarios import check_stream, get_configuration, stream_rng
 from .checkpoints import load_model
 from .datasets import DATASET_VERSION, FIELDS, episode_chain, episode_path, gather_shard, shard_path, write_episode
 
-__all__ = ["generate_dataset", "POLICIES", "FAMILY_POLICIES", "check_policy", "episode_task", "SIZES"]
+__all__ = [
+    "generate_dataset",
+    "POLICIES",
+    "FAMILY_POLICIES",
+    "check_policy",
+    "descent_settings",
+    "episode_task",
+    "SIZES",
+]
 
 #: The ``--quick`` and ``--full`` sizes of ``python -m learning generate``.
 SIZES = {"quick": dict(episodes=48, image_size=64, ppw=12.0), "full": dict(episodes=400, image_size=128, ppw=20.0)}
@@ -103,7 +111,11 @@ def _task_index(spec: dict, episode: int) -> int:
 #: policy's ``hold``, ``measure``, ``warmup``, ``step``, ``min_step``, ``max_step``, ``patience``.
 #: Episode ``e`` is segment ``e // chains`` of chain ``e % chains``: it starts at the incumbent (and
 #: with the step) the chain's previous episode ``e - chains`` ended with, recorded in that episode
-#: (``chain`` attribute; each hold's layout, measured value and verdict in ``hold_*``).
+#: (``chain`` attribute; each hold's layout, measured value and verdict in ``hold_*``). With
+#: ``migrate`` = m > 0 (default 0) the chains exchange layouts (:class:`control.DescentPolicy`,
+#: step 5): an episode of segment s >= 1 first tries the incumbents of the m other chains of the same
+#: task kind that ended segment s - 1 with the best measured values (those not at its own incumbent),
+#: so every segment waits for the whole segment before it.
 POLICIES = ("random", "travel_hold", "on_policy", "goal_path", "descent")
 #: The options each configurable policy needs.
 _NEEDS = {
@@ -113,7 +125,25 @@ _NEEDS = {
 }
 #: The descent policy's optional settings (:class:`control.DescentPolicy`).
 DESCENT_SETTINGS = ("hold", "measure", "warmup", "step", "min_step", "max_step", "patience")
+#: The descent dataset's optional settings of how its chains go on (``migrate``: see ``POLICIES``).
+CHAIN_SETTINGS = ("migrate",)
 _MODELS = {}  # checkpoint path -> loaded model, per process
+
+
+def descent_settings(items) -> dict:
+    """The descent settings of ``KEY=VALUE`` command-line items, typed: ``step``, ``min_step`` and
+    ``max_step`` shares of the width (float), the others whole numbers (whether each is known and
+    possible is the dataset's own check)."""
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"--descent takes KEY=VALUE settings; got {item!r}")
+        try:
+            out[key] = float(value) if key in ("step", "min_step", "max_step") else int(value)
+        except ValueError:
+            raise ValueError(f"--descent {key} takes a number; got {value!r}") from None
+    return out
 
 
 def check_policy(policy: str) -> str:
@@ -167,14 +197,20 @@ def _descent_policy(config, spec, episode: int, chain=None):
 def _descent_options(options: dict, actions: int, stream: str) -> dict:
     """The checked options of a descent dataset: whole ``chains`` >= 1, known tasks and settings, a
     first hold and a measured candidate that fit in an episode of ``actions`` actions."""
-    unknown = sorted(set(options) - set(_NEEDS["descent"]) - set(DESCENT_SETTINGS))
+    valid = _NEEDS["descent"] + DESCENT_SETTINGS + CHAIN_SETTINGS
+    unknown = sorted(set(options) - set(valid))
     if unknown:
-        raise ValueError(
-            f"unknown descent options {unknown}; valid options are {list(_NEEDS['descent'] + DESCENT_SETTINGS)}"
-        )
+        raise ValueError(f"unknown descent options {unknown}; valid options are {list(valid)}")
     chains = options["chains"]
     if isinstance(chains, bool) or not isinstance(chains, numbers.Integral) or chains < 1:
         raise ValueError(f"a descent dataset needs a whole number of chains >= 1; got chains = {chains!r}")
+    if "migrate" in options:
+        m = options["migrate"]
+        if isinstance(m, bool) or not isinstance(m, numbers.Integral) or not 0 <= m < chains:
+            raise ValueError(
+                f"migrate is how many other chains' incumbents an episode tries first: a whole number in [0, "
+                f"chains - 1 = {chains - 1}]; got migrate = {m!r}"
+            )
     tasks = list(options["tasks"])
     if not tasks:
         raise ValueError("a descent dataset needs at least one task to improve; got tasks = []")
@@ -189,7 +225,10 @@ def _descent_options(options: dict, actions: int, stream: str) -> dict:
             f"an episode of {actions} actions holds no measured candidate after its first hold: warmup "
             f"{probe.warmup} + hold {probe.hold} actions exceed it; shorten them or lengthen the episodes"
         )
-    return dict(options, chains=int(chains), tasks=tasks)
+    out = dict(options, chains=int(chains), tasks=tasks)
+    if "migrate" in out:
+        out["migrate"] = int(out["migrate"])
+    return out
 
 
 def _check_family_descent(family, options: dict, stream: str) -> None:
@@ -244,6 +283,27 @@ def _chain_before(folder: Path, spec, episode: int) -> dict | None:
     if episode < chains:
         return None
     before = episode - chains
+    chain = _finished_chain(folder, episode, before)
+    migrate = spec["policy_options"].get("migrate", 0)
+    if migrate:
+        # the best incumbents the other chains of the same task kind ended the last segment with
+        tasks = spec["policy_options"]["tasks"]
+        c, start = episode % chains, before - before % chains
+        kind = tasks[c % len(tasks)]
+        others = [
+            _finished_chain(folder, episode, start + j)
+            for j in range(chains)
+            if j != c and tasks[j % len(tasks)] == kind
+        ]
+        own = np.asarray(chain["incumbent"], float)
+        others = [o for o in others if np.max(np.abs(np.asarray(o["incumbent"], float) - own)) > 1e-9]
+        others.sort(key=lambda o: get_task(kind).objective(o["value"]))  # stable: ties keep the chains' order
+        chain = dict(chain, migrants=[o["incumbent"] for o in others[:migrate]])
+    return chain
+
+
+def _finished_chain(folder: Path, episode: int, before: int) -> dict:
+    """The chain record descent episode ``before`` ended with, which ``episode`` needs."""
     path = episode_path(folder, before)
     if not path.exists():
         raise FileNotFoundError(f"descent episode {episode} continues episode {before}, which {path} should hold")
@@ -298,26 +358,33 @@ def _run_episode(env, spec, episode, folder: Path | None = None):
     return data
 
 
-def _worker(spec: dict, folder: str, worker: int, episodes: list[int], progress: bool = False) -> str:
-    """Generate the missing episodes of one worker and gather them into its shard."""
+def _worker(spec: dict, folder: str, worker: int, episodes: list[int], progress: bool = False, now=None) -> str:
+    """Generate the missing episodes of one worker and gather them into its shard; with ``now`` (a
+    part of ``episodes``: one segment of migrating chains) generate those alone and gather nothing."""
     folder = Path(folder)
     shard = shard_path(folder, worker)
     if shard.exists():
         return str(shard)
     env = None
-    bar = progress_bar(progress and worker == 0, len(episodes), f"{spec['config']} episodes (worker 0)", "episode")
-    for e in episodes:
+    todo = episodes if now is None else now
+    bar = progress_bar(progress and worker == 0, len(todo), f"{spec['config']} episodes (worker 0)", "episode")
+    for e in todo:
         if not episode_path(folder, e).exists():
             env = env or _make_env(spec)
             write_episode(folder, e, _run_episode(env, spec, e, folder))
         bar.update(1)
     bar.close()
-    return str(gather_shard(folder, worker, spec, episodes))
+    return str(shard) if now is not None else str(gather_shard(folder, worker, spec, episodes))
 
 
-def _plan_worker(spec: dict, folder: str, plan: dict, progress: bool, worker: int) -> str:
-    """Worker ``worker``'s share of ``plan`` (its episodes) generated into its shard."""
-    return _worker(spec, folder, worker, plan[worker], progress)
+def _plan_worker(spec: dict, folder: str, plan: dict, progress: bool, worker: int, segment=None) -> str:
+    """Worker ``worker``'s share of ``plan`` (its episodes) generated into its shard, or with
+    ``segment`` (migrating chains) its episodes of that segment alone."""
+    if segment is None:
+        return _worker(spec, folder, worker, plan[worker], progress)
+    chains = spec["policy_options"]["chains"]
+    now = [e for e in plan[worker] if e // chains == segment]
+    return _worker(spec, folder, worker, plan[worker], progress, now)
 
 
 def _spec(config, episodes, seed, image_size, frames, ppw, actions, workers, stream, policy, options=None, family=None):
@@ -456,6 +523,10 @@ def generate_dataset(
         shards = [str(shard_path(out, w)) for w in plan]
     else:  # here, in joblib processes with one Numba thread each, or on the Dask cluster
         work = functools.partial(_plan_worker, spec, str(out), plan, progress and not scheduler)
+        if (spec.get("policy_options") or {}).get("migrate"):  # a segment needs the whole one before it
+            chains = spec["policy_options"]["chains"]
+            for segment in range(-(-episodes // chains)):
+                list(map_tasks(functools.partial(work, segment=segment), list(plan), jobs, scheduler))
         done = dict(map_tasks(work, list(plan), jobs, scheduler))
         shards = [done[w] for w in plan]
     if not finished:
@@ -486,7 +557,8 @@ def main(argv=None):
         nargs="*",
         default=[],
         metavar="KEY=VALUE",
-        help="descent settings: hold, measure, warmup, patience (actions), step, min_step, max_step (shares of the width)",
+        help="descent settings: hold, measure, warmup, patience (actions), step, min_step, max_step (shares of the "
+        "width), migrate (other chains' incumbents an episode tries first)",
     )
     ap.add_argument(
         "--family", default=None, help="task family (control.families.FAMILIES): episode e runs task e mod count"
@@ -498,11 +570,10 @@ def main(argv=None):
     options = None
     if args.policy == "descent":
         options = dict(tasks=args.tasks, chains=args.chains if args.chains is not None else 2)
-        for item in args.descent:
-            key, sep, value = item.partition("=")
-            if not sep:
-                ap.error(f"--descent takes KEY=VALUE settings; got {item!r}")
-            options[key] = float(value) if key in ("step", "min_step", "max_step") else int(value)
+        try:
+            options.update(descent_settings(args.descent))
+        except ValueError as err:
+            ap.error(str(err))
     elif args.chains is not None or args.descent:
         ap.error("--chains and --descent are settings of --policy descent")
     shards = generate_dataset(

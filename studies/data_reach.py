@@ -46,6 +46,14 @@ PRESETS = presets(
 
 def _options(ap) -> None:
     ap.add_argument(
+        "--descent",
+        nargs="+",
+        default=[],
+        metavar="KEY=VALUE",
+        help="descent settings over the preset's (learning.generation: hold, measure, warmup, patience, step, "
+        "min_step, max_step, migrate)",
+    )
+    ap.add_argument(
         "--dataset",
         type=Path,
         default=None,
@@ -56,7 +64,12 @@ def _options(ap) -> None:
 
 def _configure(cfg: dict, args) -> dict:
     """The run's settings: the preset's recipe, or the given dataset's specification."""
+    from learning.generation import descent_settings
+
+    cfg["descent"] = dict(cfg["descent"], **descent_settings(args.descent))
     if args.dataset is not None:
+        if args.descent:
+            raise ValueError("--descent sets the generated set's recipe; a given --dataset has its own")
         spec = _spec(args.dataset)
         cfg.update(config=spec["config"], family=spec["family"], episodes=spec["episodes"])
         cfg["dataset"] = str(Path(args.dataset).resolve())
@@ -321,7 +334,14 @@ def render(page) -> str:
         page.provenance(),
         f"The descent set: {meta['episodes']} episodes in {meta['chains']} chains, chain c improving training task c "
         f"of family `{meta['family']}` on the FDTD's measured signal alone (holds of {opts.get('hold')} actions measured "
-        f"over the last {opts.get('measure')}; grid {meta['grid']['points_per_wavelength']:g} points per wavelength), "
+        f"over the last {opts.get('measure')}"
+        + (
+            f"; each episode first trying the incumbents of the {opts['migrate']} other chains that ended the last "
+            "segment with the best measured values"
+            if opts.get("migrate")
+            else ""
+        )
+        + f"; grid {meta['grid']['points_per_wavelength']:g} points per wavelength), "
         f"{source}. Each incumbent is evaluated afterwards on the T-matrix (nothing of it entered the data) against its "
         f"task's optimum: the best of {meta['starts']} GBO starts from training layouts and one from the chain's last "
         f"incumbent. Ratio: the incumbent's metric over the optimum ({better} is better; 1.00 is the optimum).",

@@ -473,7 +473,14 @@ def _recipe_text(data: dict | None) -> str:
         d = data["descent"]
         text += (
             f", joined with a descent set of {d['episodes']} episodes shared by the seeds ({d['chains']} chains, one "
-            "per training task, each hold's next layout decided by the FDTD's measured signal)"
+            "per training task, each hold's next layout decided by the FDTD's measured signal"
+            + (
+                f"; each episode first tries the incumbents of the {d['migrate']} other chains that ended the last "
+                "segment best"
+                if d.get("migrate")
+                else ""
+            )
+            + ")"
         )
     return text
 
@@ -485,14 +492,24 @@ def _options(ap) -> None:
         default=[],
         help="module:factory of a controller to add (factory(env) -> policy with act(obs, info)); repeatable",
     )
+    ap.add_argument(
+        "--descent",
+        nargs="+",
+        default=[],
+        metavar="KEY=VALUE",
+        help="the descent set's settings over the preset's (learning.generation: hold, measure, warmup, patience, "
+        "step, min_step, max_step, migrate)",
+    )
 
 
 def _configure(cfg: dict, args) -> None:
     from control.families import get_family
+    from learning.generation import descent_settings
 
     check_names(cfg["configs"], CONFIGS, "configuration")
     check_names(cfg["families"], FAMILY_NAMES, "family")
     check_names(cfg["methods"], METHODS, "method")
+    cfg["descent"] = dict(cfg["descent"], **descent_settings(args.descent))
     for f in cfg["families"]:
         test_tasks(f, cfg["test_tasks"])
     if not 1 <= cfg["layouts"] <= cfg["starts"]:

@@ -173,6 +173,8 @@ def test_the_first_episodes_of_a_descent_set_are_the_shorter_set(tmp_path):
         (dict(DESCENT, tasks=[]), 1, "at least one task"),
         (dict(DESCENT, tasks=["lens"]), 1, "unknown task"),
         (dict(tasks=["focus"]), 1, "needs policy_options"),
+        (dict(DESCENT, migrate=2), 1, r"whole number in \[0, chains - 1 = 1\]"),
+        (dict(DESCENT, migrate=True), 1, "whole number in"),
     ],
 )
 def test_impossible_descent_datasets_are_refused(tmp_path, options, workers, match):
@@ -273,3 +275,35 @@ def test_an_episode_that_ends_on_the_way_to_a_restart_hands_the_restart_on():
     )
     _run(nxt, env, chain["incumbent"], 100)  # warm-up, a trip of up to 64 actions, a hold
     assert [r["kind"] for r in nxt.records][:2] == ["incumbent", "restart"]  # straight after its first hold
+
+
+def test_a_migrant_is_tried_after_the_first_hold_and_kept_only_if_better():
+    env = ValleyEnv()
+    start = np.array([-6.0, 6.0])
+    chain = dict(incumbent=start.tolist(), value=None, step=0.1, fails=0, migrants=[[-2.0, 2.0], [-7.0, 7.0]])
+    pol = _run(control.DescentPolicy("P1", "suppress", hold=8, measure=3, warmup=8, chain=chain), env, start, 200)
+    first, better, worse = pol.records[:3]
+    assert [first["kind"], better["kind"], worse["kind"]] == ["incumbent", "migrant", "migrant"]
+    # each migrant travelled to, held and measured on the chain's own signal (the valley)
+    np.testing.assert_allclose(better["state"], [-2.0, 2.0])
+    np.testing.assert_allclose(worse["state"], [-7.0, 7.0])
+    assert better["value"] == pytest.approx(landscape([-2.0, 2.0])) and better["accepted"]
+    assert not worse["accepted"]  # worse than the incumbent it replaced
+    # a migrant leaves the 1/5 rule's step alone; the Gaussian proposals go on about the kept one
+    assert better["step"] == worse["step"] == 0.1
+    assert pol.records[3]["kind"] == "candidate"
+    with pytest.raises(ValueError, match="migrants must be feasible layouts"):
+        control.DescentPolicy("P1", "suppress", chain=dict(chain, migrants=[[20.0, 0.0]]))
+
+
+def test_migrating_chains_try_the_best_other_incumbents_of_the_segment_before(tmp_path):
+    options = dict(tasks=["suppress"], chains=2, hold=8, measure=2, warmup=10, migrate=1)
+    tiny = dict(TINY, actions=120)
+    shards = generate_dataset("P1", tmp_path / "d", 4, workers=2, policy="descent", policy_options=options, **tiny)
+    for chain in (0, 1):
+        other = read_holds(shards[1 - chain], 1 - chain)["chain"]  # the other chain's first episode
+        second = read_holds(shards[chain], chain + 2)
+        assert second["kinds"][:2].tolist() == ["incumbent", "migrant"]
+        np.testing.assert_allclose(second["states"][1], other["incumbent"])  # travelled there and held
+        # kept exactly when it measured better than the re-measured incumbent
+        assert second["accepted"][1] == (second["values"][1] < second["values"][0])

@@ -560,7 +560,7 @@ def test_data_reach_smoke(tmp_path):
     out = tmp_path / "reach"
     with pytest.raises(ValueError, match="a positive multiple of the 16 training tasks of family 'suppress'"):
         data_reach.main(["--smoke", "--out", str(tmp_path / "bad"), "--episodes", "8"])
-    per_episode = data_reach.main(["--smoke", "--out", str(out), "--workers", "1"])
+    per_episode = data_reach.main(["--smoke", "--out", str(out), "--workers", "1", "--descent", "migrate=1"])
     assert per_episode.episode.tolist() == [0, 1] and (per_episode.chains == 16).all()
     chains = pd.read_csv(out / "chains.csv")
     assert sorted(chains.chain.unique()) == list(range(16)) and (chains.task_id == chains.chain).all()
@@ -574,6 +574,8 @@ def test_data_reach_smoke(tmp_path):
     assert (last.ratio >= 1 - 1e-9).all() and np.isfinite(chains.ratio).all()
     page = (out / "results.md").read_text()
     assert "16 episodes in 16 chains" in page and "sit in their optimum's basin" in page
+    assert "first trying the incumbents of the 1 other chains" in page  # the recipe's migration, recorded
+    assert json.loads((out / "data" / "dataset.json").read_text())["policy_options"]["migrate"] == 1
     again = data_reach.main(
         ["--smoke", "--out", str(tmp_path / "given"), "--dataset", str(out / "data"), "--starts", "1"]
     )
@@ -582,3 +584,7 @@ def test_data_reach_smoke(tmp_path):
     assert given.state.tolist() == chains.state.tolist()  # the same set read back, layout for layout
     with pytest.raises(FileNotFoundError, match="not a dataset folder"):
         data_reach.main(["--smoke", "--out", str(tmp_path / "none"), "--dataset", str(tmp_path)])
+    with pytest.raises(ValueError, match="a given --dataset has its own"):
+        data_reach.main(
+            ["--smoke", "--out", str(tmp_path / "x"), "--dataset", str(out / "data"), "--descent", "hold=4"]
+        )
