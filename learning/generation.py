@@ -113,9 +113,14 @@ def _task_index(spec: dict, episode: int) -> int:
 #: with the step) the chain's previous episode ``e - chains`` ended with, recorded in that episode
 #: (``chain`` attribute; each hold's layout, measured value and verdict in ``hold_*``). With
 #: ``migrate`` = m > 0 (default 0) the chains exchange layouts (:class:`control.DescentPolicy`,
-#: step 5): an episode of segment s >= 1 first tries the incumbents of the m other chains of the same
-#: task kind that ended segment s - 1 with the best measured values (those not at its own incumbent),
-#: so every segment waits for the whole segment before it.
+#: step 5): an episode of segment s >= 1 first tries the incumbents of m other chains of the same
+#: task kind as they ended segment s - 1 (those not at its own incumbent), so every segment waits for
+#: the whole segment before it. Which m: ``migrate_from`` (a key of ``MIGRANTS``).
+#: The orders of the other chains a migrating chain takes its m migrants from (``migrate_from``):
+#: ``best``, the best measured values first; ``nearest`` (a family's), the chains whose tasks are
+#: nearest in task distance first (:meth:`control.families.TaskSpec.distance`; nearby tasks share
+#: their optima, as the memorizer baseline shows), the best value among equals.
+MIGRANTS = ("best", "nearest")
 POLICIES = ("random", "travel_hold", "on_policy", "goal_path", "descent")
 #: The options each configurable policy needs.
 _NEEDS = {
@@ -125,20 +130,24 @@ _NEEDS = {
 }
 #: The descent policy's optional settings (:class:`control.DescentPolicy`).
 DESCENT_SETTINGS = ("hold", "measure", "warmup", "step", "min_step", "max_step", "patience")
-#: The descent dataset's optional settings of how its chains go on (``migrate``: see ``POLICIES``).
-CHAIN_SETTINGS = ("migrate",)
+#: The descent dataset's optional settings of how its chains go on (``migrate``, ``migrate_from``:
+#: see ``POLICIES``).
+CHAIN_SETTINGS = ("migrate", "migrate_from")
 _MODELS = {}  # checkpoint path -> loaded model, per process
 
 
 def descent_settings(items) -> dict:
     """The descent settings of ``KEY=VALUE`` command-line items, typed: ``step``, ``min_step`` and
-    ``max_step`` shares of the width (float), the others whole numbers (whether each is known and
-    possible is the dataset's own check)."""
+    ``max_step`` shares of the width (float), ``migrate_from`` a name, the others whole numbers
+    (whether each is known and possible is the dataset's own check)."""
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
         if not sep:
             raise ValueError(f"--descent takes KEY=VALUE settings; got {item!r}")
+        if key == "migrate_from":
+            out[key] = value
+            continue
         try:
             out[key] = float(value) if key in ("step", "min_step", "max_step") else int(value)
         except ValueError:
@@ -225,6 +234,8 @@ def _descent_options(options: dict, actions: int, stream: str) -> dict:
             f"an episode of {actions} actions holds no measured candidate after its first hold: warmup "
             f"{probe.warmup} + hold {probe.hold} actions exceed it; shorten them or lengthen the episodes"
         )
+    if options.get("migrate_from", "best") not in MIGRANTS:
+        raise ValueError(f"unknown migrate_from {options['migrate_from']!r}; valid orders are {list(MIGRANTS)}")
     out = dict(options, chains=int(chains), tasks=tasks)
     if "migrate" in out:
         out["migrate"] = int(out["migrate"])
@@ -296,9 +307,17 @@ def _chain_before(folder: Path, spec, episode: int) -> dict | None:
             if j != c and tasks[j % len(tasks)] == kind
         ]
         own = np.asarray(chain["incumbent"], float)
-        others = [o for o in others if np.max(np.abs(np.asarray(o["incumbent"], float) - own)) > 1e-9]
-        others.sort(key=lambda o: get_task(kind).objective(o["value"]))  # stable: ties keep the chains' order
-        chain = dict(chain, migrants=[o["incumbent"] for o in others[:migrate]])
+        js = [j for j in range(chains) if j != c and tasks[j % len(tasks)] == kind]
+        near = (
+            (lambda j: episode_task(spec, c).distance(episode_task(spec, j)))
+            if spec["policy_options"].get("migrate_from") == "nearest"
+            else (lambda j: 0.0)
+        )
+        ranked = sorted(  # stable: ties keep the chains' order
+            (o for o in zip(js, others) if np.max(np.abs(np.asarray(o[1]["incumbent"], float) - own)) > 1e-9),
+            key=lambda o: (near(o[0]), get_task(kind).objective(o[1]["value"])),
+        )
+        chain = dict(chain, migrants=[o["incumbent"] for _, o in ranked[:migrate]])
     return chain
 
 
@@ -355,6 +374,8 @@ def _run_episode(env, spec, episode, folder: Path | None = None):
         data["hold_accepted"] = np.array([r["accepted"] for r in recs], bool)
         data["hold_kinds"] = np.array([r["kind"] for r in recs], dtype="S9")
         data["chain"] = dict(policy.chain(), task=policy.task.name)
+        if chain is not None and chain.get("migrants"):  # the other chains' layouts it was handed
+            data["chain"]["migrants"] = chain["migrants"]
     return data
 
 
@@ -407,6 +428,11 @@ def _spec(config, episodes, seed, image_size, frames, ppw, actions, workers, str
     options = _policy_options(policy, options, actions or cfg.world.episode_actions, stream)
     if family is not None and policy == "descent":
         _check_family_descent(family, options, stream)
+    if policy == "descent" and family is None and options.get("migrate_from") == "nearest":
+        raise ValueError(
+            "migrate_from='nearest' orders the other chains by their tasks' distance: a task family's descent set "
+            "(family=...); the fixed task's chains take migrate_from='best'"
+        )
     env = _make_env(
         dict(
             config=config,

@@ -32,7 +32,7 @@ import numpy as np
 import pandas as pd
 
 from ._study import Study, check_names, figure, markdown_table, module_main, presets, save_figure
-from .generalization import CONFIGS, DESCENT_SEED, FAMILY_NAMES, WITHIN, cached_map, run_start
+from .generalization import CONFIGS, DESCENT_SEED, FAMILY_NAMES, WITHIN, cached_map, migration_text, run_start
 
 PRESETS = presets(
     # the generalization study's quick descent set of one cell (--descent-episodes 96: 6 episodes per chain)
@@ -51,7 +51,7 @@ def _options(ap) -> None:
         default=[],
         metavar="KEY=VALUE",
         help="descent settings over the preset's (learning.generation: hold, measure, warmup, patience, step, "
-        "min_step, max_step, migrate)",
+        "min_step, max_step, migrate, migrate_from)",
     )
     ap.add_argument(
         "--dataset",
@@ -62,8 +62,9 @@ def _options(ap) -> None:
     )
 
 
-def _configure(cfg: dict, args) -> dict:
-    """The run's settings: the preset's recipe, or the given dataset's specification."""
+def _configure(cfg: dict, args) -> None:
+    """Check the run's settings and apply the options: the preset's recipe with ``--descent``, or the
+    given dataset's own configuration, family and episodes."""
     from learning.generation import descent_settings
 
     cfg["descent"] = dict(cfg["descent"], **descent_settings(args.descent))
@@ -335,12 +336,7 @@ def render(page) -> str:
         f"The descent set: {meta['episodes']} episodes in {meta['chains']} chains, chain c improving training task c "
         f"of family `{meta['family']}` on the FDTD's measured signal alone (holds of {opts.get('hold')} actions measured "
         f"over the last {opts.get('measure')}"
-        + (
-            f"; each episode first trying the incumbents of the {opts['migrate']} other chains that ended the last "
-            "segment with the best measured values"
-            if opts.get("migrate")
-            else ""
-        )
+        + migration_text(opts)
         + f"; grid {meta['grid']['points_per_wavelength']:g} points per wavelength), "
         f"{source}. Each incumbent is evaluated afterwards on the T-matrix (nothing of it entered the data) against its "
         f"task's optimum: the best of {meta['starts']} GBO starts from training layouts and one from the chain's last "

@@ -459,6 +459,19 @@ def render(page) -> str:
     )
 
 
+def migration_text(descent: dict) -> str:
+    """A descent recipe's migration in words (``""`` where its chains do not migrate)."""
+    m = descent.get("migrate")
+    if not m:
+        return ""
+    if descent.get("migrate_from") == "nearest":
+        return (
+            f"; each episode first trying the incumbents of the {m} other chains whose tasks are nearest (task "
+            "distance), as they ended the last segment"
+        )
+    return f"; each episode first trying the incumbents of the {m} other chains that ended the last segment with the best measured values"
+
+
 def _recipe_text(data: dict | None) -> str:
     """The learned models' data, in words: ``data`` is ``{family: recipe}`` (pages written before
     that recorded the first family's recipe alone, and before any, none: travel-hold)."""
@@ -473,14 +486,7 @@ def _recipe_text(data: dict | None) -> str:
         d = data["descent"]
         text += (
             f", joined with a descent set of {d['episodes']} episodes shared by the seeds ({d['chains']} chains, one "
-            "per training task, each hold's next layout decided by the FDTD's measured signal"
-            + (
-                f"; each episode first tries the incumbents of the {d['migrate']} other chains that ended the last "
-                "segment best"
-                if d.get("migrate")
-                else ""
-            )
-            + ")"
+            "per training task, each hold's next layout decided by the FDTD's measured signal" + migration_text(d) + ")"
         )
     return text
 
@@ -498,7 +504,7 @@ def _options(ap) -> None:
         default=[],
         metavar="KEY=VALUE",
         help="the descent set's settings over the preset's (learning.generation: hold, measure, warmup, patience, "
-        "step, min_step, max_step, migrate)",
+        "step, min_step, max_step, migrate, migrate_from)",
     )
 
 

@@ -175,6 +175,8 @@ def test_the_first_episodes_of_a_descent_set_are_the_shorter_set(tmp_path):
         (dict(tasks=["focus"]), 1, "needs policy_options"),
         (dict(DESCENT, migrate=2), 1, r"whole number in \[0, chains - 1 = 1\]"),
         (dict(DESCENT, migrate=True), 1, "whole number in"),
+        (dict(DESCENT, migrate=1, migrate_from="random"), 1, r"valid orders are \['best', 'nearest'\]"),
+        (dict(DESCENT, migrate=1, migrate_from="nearest"), 1, "a task family's descent set"),
     ],
 )
 def test_impossible_descent_datasets_are_refused(tmp_path, options, workers, match):
@@ -307,3 +309,18 @@ def test_migrating_chains_try_the_best_other_incumbents_of_the_segment_before(tm
         np.testing.assert_allclose(second["states"][1], other["incumbent"])  # travelled there and held
         # kept exactly when it measured better than the re-measured incumbent
         assert second["accepted"][1] == (second["values"][1] < second["values"][0])
+
+
+def test_nearest_migrants_come_from_the_chains_of_the_nearest_tasks(tmp_path):
+    from control.families import get_family
+
+    fam = get_family("suppress")
+    options = dict(tasks=["suppress"], chains=16, hold=8, measure=2, warmup=10, migrate=3, migrate_from="nearest")
+    generate_dataset(
+        "P1", tmp_path / "d", 17, workers=1, policy="descent", policy_options=options, family="suppress", **TINY
+    )
+    (shard,) = dataset_files(tmp_path / "d")
+    handed = read_holds(shard, 16)["chain"]["migrants"]  # chain 0's second episode, from segment 0
+    tasks = fam.tasks("train")
+    nearest = sorted(range(1, 16), key=lambda j: tasks[0].distance(tasks[j]))[:3]
+    np.testing.assert_allclose(handed, [read_holds(shard, j)["chain"]["incumbent"] for j in nearest])

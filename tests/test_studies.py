@@ -574,7 +574,7 @@ def test_data_reach_smoke(tmp_path):
     assert (last.ratio >= 1 - 1e-9).all() and np.isfinite(chains.ratio).all()
     page = (out / "results.md").read_text()
     assert "16 episodes in 16 chains" in page and "sit in their optimum's basin" in page
-    assert "first trying the incumbents of the 1 other chains" in page  # the recipe's migration, recorded
+    assert "trying the incumbents of the 1 other chains that ended the last segment with the best" in page
     assert json.loads((out / "data" / "dataset.json").read_text())["policy_options"]["migrate"] == 1
     again = data_reach.main(
         ["--smoke", "--out", str(tmp_path / "given"), "--dataset", str(out / "data"), "--starts", "1"]
