@@ -116,12 +116,12 @@ def _task_index(spec: dict, episode: int) -> int:
 #: step 5): an episode of segment s >= 1 first tries the incumbents of m other chains of the same
 #: task kind as they ended segment s - 1 (those not at its own incumbent), so every segment waits for
 #: the whole segment before it. Which m: ``migrate_from`` (a key of ``MIGRANTS``).
+POLICIES = ("random", "travel_hold", "on_policy", "goal_path", "descent")
 #: The orders of the other chains a migrating chain takes its m migrants from (``migrate_from``):
 #: ``best``, the best measured values first; ``nearest`` (a family's), the chains whose tasks are
 #: nearest in task distance first (:meth:`control.families.TaskSpec.distance`; nearby tasks share
 #: their optima, as the memorizer baseline shows), the best value among equals.
 MIGRANTS = ("best", "nearest")
-POLICIES = ("random", "travel_hold", "on_policy", "goal_path", "descent")
 #: The options each configurable policy needs.
 _NEEDS = {
     "on_policy": ("model", "exploration", "mpc", "tasks"),
@@ -297,27 +297,22 @@ def _chain_before(folder: Path, spec, episode: int) -> dict | None:
     chain = _finished_chain(folder, episode, before)
     migrate = spec["policy_options"].get("migrate", 0)
     if migrate:
-        # the best incumbents the other chains of the same task kind ended the last segment with
+        # the incumbents the other chains of the same task kind ended the last segment with, in the
+        # order of MIGRANTS, none at this chain's own incumbent
         tasks = spec["policy_options"]["tasks"]
         c, start = episode % chains, before - before % chains
         kind = tasks[c % len(tasks)]
-        others = [
-            _finished_chain(folder, episode, start + j)
-            for j in range(chains)
-            if j != c and tasks[j % len(tasks)] == kind
-        ]
         own = np.asarray(chain["incumbent"], float)
-        js = [j for j in range(chains) if j != c and tasks[j % len(tasks)] == kind]
-        near = (
-            (lambda j: episode_task(spec, c).distance(episode_task(spec, j)))
-            if spec["policy_options"].get("migrate_from") == "nearest"
-            else (lambda j: 0.0)
-        )
-        ranked = sorted(  # stable: ties keep the chains' order
-            (o for o in zip(js, others) if np.max(np.abs(np.asarray(o[1]["incumbent"], float) - own)) > 1e-9),
-            key=lambda o: (near(o[0]), get_task(kind).objective(o[1]["value"])),
-        )
-        chain = dict(chain, migrants=[o["incumbent"] for _, o in ranked[:migrate]])
+        others = [(j, _finished_chain(folder, episode, start + j)) for j in range(chains) if j != c]
+        others = [
+            (j, o)
+            for j, o in others
+            if tasks[j % len(tasks)] == kind and np.max(np.abs(np.asarray(o["incumbent"], float) - own)) > 1e-9
+        ]
+        nearest = spec["policy_options"].get("migrate_from") == "nearest"
+        distance = lambda j: episode_task(spec, c).distance(episode_task(spec, j)) if nearest else 0.0  # noqa: E731
+        others.sort(key=lambda jo: (distance(jo[0]), get_task(kind).objective(jo[1]["value"])))  # stable
+        chain = dict(chain, migrants=[o["incumbent"] for _, o in others[:migrate]])
     return chain
 
 
