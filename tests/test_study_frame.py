@@ -91,7 +91,7 @@ def test_an_unknown_study_is_named_with_the_valid_ones(tmp_path):
 def test_the_registry_names_every_study_once():
     """Each module that defines a ``STUDY`` is in the registry under the study's own name."""
     modules = sorted(p.stem for p in (ROOT / "studies").glob("*.py") if "\nSTUDY = Study(" in p.read_text())
-    assert sorted(registry.STUDIES) == modules and len(set(registry.STUDIES)) == len(modules) == 16
+    assert sorted(registry.STUDIES) == modules and len(set(registry.STUDIES)) == len(modules) == 17
     assert [registry.get(name).name for name in registry.STUDIES] == list(registry.STUDIES)
 
 
