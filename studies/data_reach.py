@@ -32,7 +32,16 @@ import numpy as np
 import pandas as pd
 
 from ._study import Study, check_names, figure, markdown_table, module_main, presets, save_figure
-from .generalization import CONFIGS, DESCENT_SEED, FAMILY_NAMES, WITHIN, cached_map, migration_text, run_start
+from .generalization import (
+    CONFIGS,
+    DESCENT_SEED,
+    FAMILY_NAMES,
+    WITHIN,
+    cached_map,
+    descent_option,
+    migration_text,
+    run_start,
+)
 
 PRESETS = presets(
     # the generalization study's quick descent set of one cell (--descent-episodes 96: 6 episodes per chain)
@@ -45,14 +54,7 @@ PRESETS = presets(
 
 
 def _options(ap) -> None:
-    ap.add_argument(
-        "--descent",
-        nargs="+",
-        default=[],
-        metavar="KEY=VALUE",
-        help="descent settings over the preset's (learning.generation: hold, measure, warmup, patience, step, "
-        "min_step, max_step, migrate, migrate_from)",
-    )
+    descent_option(ap)
     ap.add_argument(
         "--dataset",
         type=Path,
@@ -182,8 +184,9 @@ def _row(chain, task_id, episode, state, measured, holds, accepted) -> dict:
     )
 
 
-def _metric(job: dict) -> dict:
-    """The T-matrix metric of one layout of one training task (``job``: config, family, task_id, state)."""
+def _metric(job: dict) -> float:
+    """The T-matrix metric (Pa^2 m^2) of one layout of one training task (``job``: config, family,
+    task_id, state)."""
     from control.gbo import LayoutObjective
     from control.robot import Robot
     from control.scenarios import get_configuration
@@ -191,7 +194,7 @@ def _metric(job: dict) -> dict:
     spec = _family(job).get("train", job["task_id"])
     robot = Robot(spec.configuration(get_configuration(job["config"])))
     state = np.array([float(v) for v in job["state"].split()])
-    return dict(job, metric_tmatrix=LayoutObjective(robot, spec.task).value(state))
+    return LayoutObjective(robot, spec.task).value(state)
 
 
 def optima(starts: pd.DataFrame, sense: int) -> pd.DataFrame:
@@ -261,7 +264,7 @@ def _run(run) -> pd.DataFrame:
         jobs = [
             dict(config=r.config, family=r.family, task_id=int(r.task_id), state=r.state) for r in table.itertuples()
         ]
-        table["metric_tmatrix"] = [_metric(j)["metric_tmatrix"] for j in jobs]
+        table["metric_tmatrix"] = [_metric(j) for j in jobs]
     last = table[table.episode == table.episode.max()].set_index("chain")
     starts_dir = out / "starts"
     starts_dir.mkdir(exist_ok=True)

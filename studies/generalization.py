@@ -498,6 +498,12 @@ def _options(ap) -> None:
         default=[],
         help="module:factory of a controller to add (factory(env) -> policy with act(obs, info)); repeatable",
     )
+    descent_option(ap)
+
+
+def descent_option(ap) -> None:
+    """``--descent KEY=VALUE ...``: the descent set's settings over the preset's ``descent`` (parsed by
+    :func:`learning.generation.descent_settings` in the study's ``configure``)."""
     ap.add_argument(
         "--descent",
         nargs="+",
