@@ -28,6 +28,8 @@ __all__ = [
     "hankel_orders",
     "outgoing_waves",
     "regular_waves",
+    "regular_waves_and_normal",
+    "bessel_j_orders",
     "gradient_coefficients",
     "polar",
 ]
@@ -110,6 +112,39 @@ def regular_waves(v: np.ndarray, k: float, nmax: int) -> np.ndarray:
     return _signed_orders(radial.astype(np.complex128), phi, nmax)
 
 
+def bessel_j_orders(z: np.ndarray, nmax: int) -> np.ndarray:
+    """Bessel functions ``J_n(z)`` for ``n = 0..nmax`` by backward recurrence from the top two.
+
+    ``J_{n-1}(z) = (2n/z) J_n(z) - J_{n+1}(z)`` (DLMF 10.6.1) run downwards from AMOS's ``J_nmax``
+    and ``J_{nmax+1}`` (``scipy.special.jv``): downwards ``J`` is the dominant solution where
+    ``n > z`` and both solutions oscillate alike below, so the recurrence is stable in both regimes
+    (Gautschi, *SIAM Review* 9 (1967) 24). Two AMOS calls per argument instead of ``nmax + 1``; the
+    error is within ``3e-13`` of the largest ``|J_n(z)|`` for ``z <= 400``, ``nmax <= 90`` (tested
+    against ``jv``). Arguments where the top orders underflow (``|J_nmax| < 1e-280``: ``z`` far
+    below ``nmax``) or ``z = 0`` are taken from ``jv`` order by order.
+
+    Args:
+        z: real non-negative arguments, any shape (...).
+        nmax: highest order, >= 0.
+
+    Returns:
+        float64 array of shape (..., nmax + 1); the last axis is the order.
+    """
+    z = np.asarray(z, dtype=float)
+    out = np.empty(z.shape + (nmax + 1,))
+    out[..., nmax] = special.jv(nmax, z)
+    above = special.jv(nmax + 1, z)
+    positive = z > 0
+    inverse = 2.0 / np.where(positive, z, 1.0)
+    for n in range(nmax, 0, -1):
+        out[..., n - 1] = (n * inverse) * out[..., n] - above
+        above = out[..., n]
+    direct = ~positive | (np.abs(out[..., nmax]) < 1e-280)
+    if direct.any():
+        out[direct] = special.jv(np.arange(nmax + 1), z[direct][:, None])
+    return out
+
+
 def gradient_coefficients(c: np.ndarray, k: float) -> tuple[np.ndarray, np.ndarray]:
     """Coefficients of ``d/dx`` and ``d/dy`` of the expansion ``sum_n c_n z_n``.
 
@@ -135,9 +170,11 @@ def regular_waves_and_normal(points: np.ndarray, normals: np.ndarray, k: float, 
     derivatives ``normals . grad V_q`` (1/m) for ``q = -nmax..nmax``, each (P, 2 nmax + 1).
 
     From ``d/dx V_q = (k/2)(V_{q-1} - V_{q+1})`` and ``d/dy V_q = (ik/2)(V_{q-1} + V_{q+1})``
-    (DLMF 10.6.1 with ``(d/dx +- i d/dy) = e^{+-i theta}(d/dr +- (i/r) d/dtheta)``).
+    (DLMF 10.6.1 with ``(d/dx +- i d/dy) = e^{+-i theta}(d/dr +- (i/r) d/dtheta)``); ``J_q`` by
+    :func:`bessel_j_orders` (two AMOS calls per point: the boundary integral's incident waves).
     """
-    v = regular_waves(points, k, nmax + 1)  # orders -(nmax+1)..nmax+1
+    r, phi = polar(points)
+    v = _signed_orders(bessel_j_orders(k * r, nmax + 1).astype(np.complex128), phi, nmax + 1)  # -(nmax+1)..nmax+1
     lo, mid, hi = v[:, :-2], v[:, 1:-1], v[:, 2:]
     gx = 0.5 * k * (lo - hi)
     gy = 0.5j * k * (lo + hi)

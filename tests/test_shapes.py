@@ -157,6 +157,22 @@ def test_an_ellipse_converges_exponentially_in_the_number_of_nodes():
     assert _rel(shape_t_matrix(curve, "rigid", k, order=14, nodes=64).t, ref) < 1e-13
 
 
+@pytest.mark.parametrize(
+    "curve,kind", [(CShape(0.87, 0.26), "rigid"), (Superellipse(1.0, 0.7, 4), "penetrable")], ids=["C", "superellipse"]
+)
+def test_a_node_count_accepted_on_its_predicted_error_meets_the_tolerance(curve, kind):
+    """At k R = 10 these two converge slowly enough that the automatic count is accepted on the error
+    the exponential rate of its last changes predicts (no confirming solve: its error field is that
+    prediction, not a measured change); against a reference on 3/2 its nodes it is within the
+    tolerance (measured: 1.1e-11 and 6.5e-15)."""
+    k = 10.0 / curve.reach
+    interior = (k * 1531.0 / 1032.0, 1000.0, 1000.0) if kind == "penetrable" else None
+    tm = shape_t_matrix(curve, kind, k, interior=interior, order=30)
+    ref = shape_t_matrix(curve, kind, k, interior=interior, order=30, nodes=3 * tm.nodes // 4 * 2).t
+    assert tm.error < 1e-10
+    assert _rel(tm.t, ref) < 1e-10
+
+
 # ------------------------------------------------------------------------------------ cross-method
 
 
