@@ -2,7 +2,9 @@
 
 import os
 import platform
+import subprocess
 import time
+from pathlib import Path
 
 
 def describe() -> str:
@@ -20,6 +22,22 @@ def describe() -> str:
     except AttributeError:
         cores = os.cpu_count()
     return f"{cpu}, {cores} cores usable, Python {platform.python_version()}, {platform.system()} {platform.machine()}"
+
+
+def revision() -> str:
+    """The commit the benchmark's code is at (``git describe``: the hash, ``-dirty`` with uncommitted
+    changes), or ``unknown`` outside a git checkout."""
+    try:
+        out = subprocess.run(
+            ["git", "describe", "--always", "--dirty", "--abbrev=12"],
+            cwd=Path(__file__).resolve().parent,
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return out.stdout.strip()
 
 
 def best_time(fun, repeat: int) -> float:

@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _machine import describe  # noqa: E402
+from _machine import describe, revision  # noqa: E402
 
 import scatter  # noqa: E402
 from scatter import boundary_integral as bi  # noqa: E402
@@ -117,7 +117,12 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--out", type=Path, default=None, help="also write the report to this file")
     args = ap.parse_args(argv)
-    lines = [f"machine: {describe()}", f"k = {K:.4f} rad/m (1 kHz in water); defaults (tol 1e-10)", ""]
+    lines = [
+        f"machine: {describe()}",
+        f"commit: {revision()}",
+        f"k = {K:.4f} rad/m (1 kHz in water); defaults (tol 1e-10)",
+        "",
+    ]
     table = t_matrix_table(args.repeat)
     lines.append("T-matrix of one shape (caches cleared; order and nodes automatic), seconds:")
     lines.append(table.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
