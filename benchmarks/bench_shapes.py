@@ -29,6 +29,16 @@ FREQ = 1000.0
 K = MEDIUM.wavenumber(FREQ)
 
 
+#: The built-in curves of the T-matrix table, each of unit circumradius (about).
+SHAPES = {
+    "ellipse 2:1": Ellipse(1.0, 0.5),
+    "superellipse p=4": Superellipse(1.0, 0.7, 4),
+    "star n=5 e=0.2": Star(1.0 / 1.2, 0.2, 5),
+    "kite": Kite(0.6),
+    "C-shape": CShape(0.87, 0.26),
+}
+
+
 def _clear():
     bi._cached.cache_clear()
     bi._HIGHEST.clear()
@@ -48,15 +58,8 @@ def best(fun, repeat, clear=True):
 
 def t_matrix_table(repeat: int) -> pd.DataFrame:
     """Seconds per T-matrix (order and nodes automatic) for unit-reach shapes at ka = 2, 5, 10."""
-    shapes = {
-        "ellipse 2:1": Ellipse(1.0, 0.5),
-        "superellipse p=4": Superellipse(1.0, 0.7, 4),
-        "star n=5 e=0.2": Star(1.0 / 1.2, 0.2, 5),
-        "kite": Kite(0.6),
-        "C-shape": CShape(0.87, 0.26),
-    }
     rows = []
-    for name, curve in shapes.items():
+    for name, curve in SHAPES.items():
         scale = curve.reach
         for ka in (2.0, 5.0, 10.0):
             k = ka / scale
