@@ -453,9 +453,22 @@ def _converged(curve, kind, k, n_order, nodes, tol, interior, max_nodes) -> Shap
             return ShapeTMatrix(cur, n_order, 2 * n_next, err, curve, kind, k)
         history.append((n, err))
         predicted = _predicted_error(history, n_next)
-        if predicted < tol:
+        if predicted < _ACCEPT * tol:
             return ShapeTMatrix(cur, n_order, 2 * n_next, predicted, curve, kind, k)
         prev, n = cur, n_next
+
+
+#: A count is accepted on its predicted error below this fraction of ``tol`` (:func:`_predicted_error`),
+#: and the count after the second change aims at ``_AIM`` of it (:func:`_next_count`). The margin
+#: is measured: predictions fell short of the true error by up to 6.5x, and with a bare ``tol``
+#: the C-shape's accepted T-matrices were 5e-11 off (``S^H S - I`` 1.7e-10 at k R = 4.1); with
+#: these, on the built-in curves (and a 5:1 ellipse) at k R = 2..10 in every kind, within 1.1e-12
+#: of a reference on 3/2 their nodes and unitary to 3.0e-12.
+_ACCEPT = 1e-2
+_AIM = 1e-3
+#: The most a predicted count may exceed the last, as a multiple of it: 3 lets one solve reach the
+#: C-shape's count from the third (e.g. 112 -> 276 nodes at k R = 2, rigid) where 2 took two.
+_CAP = 3
 
 
 def _predicted_error(history: list, n_next: int) -> float:
@@ -465,9 +478,8 @@ def _predicted_error(history: list, n_next: int) -> float:
     convergence is exponential, ``e(n) ~ rho^n``. From three changes on (two rates) the slower of the
     last two rates carries the last one on to ``n_next``: ``e(n) rho^(n_next - n)``. Two rates are
     asked for so that a pre-asymptotic drop is not taken for the rate; the slower so that the
-    prediction errs high. On the built-in curves at ``k R = 2..10`` the T-matrices accepted this way
-    were within ``2.1e-11`` of a reference on 3/2 their nodes (tol ``1e-10``), and the confirming
-    solve the pairwise check would need, the costliest of the sequence, is saved.
+    prediction errs high. A count accepted on it (below ``_ACCEPT * tol``) saves the confirming
+    solve the pairwise check would need, the costliest of the sequence.
     """
     if len(history) < 2:
         return math.inf
@@ -483,7 +495,8 @@ def _predicted_error(history: list, n_next: int) -> float:
 def _next_count(n: int, history: list, tol: float) -> int:
     """The next half node count after ``n``: about 3/2 ``n`` until two changes give the exponential
     rate ``rho`` of the error (``e(n) ~ rho^n``); then the count predicted to bring the error to
-    ``tol / 10`` (at least ``n + 4``, at most ``2 n``), so that the last two counts, which the check
+    ``_AIM * tol`` by the last rate (at least ``n + 4``, at most ``_CAP n``), so that the count lands
+    where :func:`_predicted_error` accepts it, or the last two counts, which the pairwise check
     compares, are close to the needed one instead of 3/2 apart."""
     grow = 2 * ((3 * n) // 4) + 2
     if len(history) < 2:
@@ -492,8 +505,8 @@ def _next_count(n: int, history: list, tol: float) -> int:
     if not (0 < eb < ea):
         return grow
     log_rate = (math.log(eb) - math.log(ea)) / (nb - na)  # < 0
-    target = nb + math.log(0.1 * tol / eb) / log_rate
-    return int(min(max(math.ceil(target), n + 4), 2 * n))
+    target = nb + math.log(_AIM * tol / eb) / log_rate
+    return int(min(max(math.ceil(target), n + 4), _CAP * n))
 
 
 def shape_t_matrices(shapes, medium: Medium, k: float, orders: np.ndarray) -> CylinderTMatrix:

@@ -163,14 +163,14 @@ def test_an_ellipse_converges_exponentially_in_the_number_of_nodes():
 def test_a_node_count_accepted_on_its_predicted_error_meets_the_tolerance(curve, kind):
     """At k R = 10 these two converge slowly enough that the automatic count is accepted on the error
     the exponential rate of its last changes predicts (no confirming solve: its error field is that
-    prediction, not a measured change); against a reference on 3/2 its nodes it is within the
-    tolerance (measured: 1.1e-11 and 6.5e-15)."""
+    prediction, below 1 % of tol, not a measured change); against a reference on 3/2 its nodes it is
+    within a tenth of the tolerance (measured: 2.4e-13 and 6.7e-15)."""
     k = 10.0 / curve.reach
     interior = (k * 1531.0 / 1032.0, 1000.0, 1000.0) if kind == "penetrable" else None
     tm = shape_t_matrix(curve, kind, k, interior=interior, order=30)
     ref = shape_t_matrix(curve, kind, k, interior=interior, order=30, nodes=3 * tm.nodes // 4 * 2).t
-    assert tm.error < 1e-10
-    assert _rel(tm.t, ref) < 1e-10
+    assert tm.error < 1e-12
+    assert _rel(tm.t, ref) < 1e-11
 
 
 # ------------------------------------------------------------------------------------ cross-method
