@@ -8,9 +8,10 @@ the scenario's material), at each size parameter ``k R``:
   nodes against a reference on twice the automatic node count (``convergence.csv``,
   ``convergence.png``): exponential for analytic curves, the rate set by the curve's smallest
   feature (the C-shape's rounded ends);
-- **checks** (``checks.csv``): the automatic order and nodes and the seconds they took (caches
-  cleared), energy conservation ``max |S^H S - I|`` (``S = I + 2T``), reciprocity ``max |T_nm -
-  (-1)^(n+m) T_{-m,-n}|`` (both relative to ``max |T|``), the circle's closed form (a
+- **checks** (``checks.csv``): the automatic order and nodes and the seconds they took (the
+  fastest of :data:`TIMING_REPEATS` calls, every cache cleared before each), energy conservation
+  ``max |S^H S - I|`` (``S = I + 2T``), reciprocity ``max |T_nm - (-1)^(n+m) T_{-m,-n}|`` (both
+  relative to ``max |T|``), the circle's closed form (a
   :class:`scatter.curves.CircleCurve` against :mod:`scatter.tmatrix`) and, for the convex analytic
   ellipses, soft and rigid, the far field against the method of fundamental solutions
   (:mod:`scatter._mfs`, independent of the boundary integral).
@@ -77,17 +78,23 @@ def _rel(a, b):
     return float(np.abs(a - b).max() / np.abs(b).max())
 
 
+#: Calls timed per T-matrix, every cache cleared before each; the fastest is reported.
+TIMING_REPEATS = 3
+
+
 def _case(name: str, kind: str, ka: float) -> tuple[list[dict], dict]:
     """Convergence rows and the checks' row of one curve, kind and size parameter."""
     curve = CURVES[name]
     k = _scaled(curve, ka)
     interior = _interior(kind, k)
-    bi._cached.cache_clear()
-    bi._HIGHEST.clear()
-    bi._grid.cache_clear()  # the node-count tables too: the time a first call takes
-    start = time.perf_counter()
-    tm = bi.shape_t_matrix(curve, kind, k, interior=interior)
-    seconds = time.perf_counter() - start
+    seconds = math.inf
+    for _ in range(TIMING_REPEATS):  # the fastest: the least disturbed by a shared host's drift
+        bi._cached.cache_clear()
+        bi._HIGHEST.clear()
+        bi._grid.cache_clear()  # the node-count tables too: the time a first call takes
+        start = time.perf_counter()
+        tm = bi.shape_t_matrix(curve, kind, k, interior=interior)
+        seconds = min(seconds, time.perf_counter() - start)
     q = np.arange(-tm.order, tm.order + 1)
     s = np.eye(q.size) + 2 * tm.t
     scale = np.abs(tm.t).max()
