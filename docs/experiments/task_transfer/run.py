@@ -218,10 +218,11 @@ def _figure(table: pd.DataFrame, path: Path) -> None:
         ax.plot(med.index, med.values, "s-", color="C0", lw=2, label="median over anchors")
         ax.axhline(1.0, color="k", lw=0.6)
         ax.set_xlabel("task distance (m)")
-        ax.set_ylabel("neighbour's metric at the anchor's optimum / its own optimum")
-        ax.set_title(f"{CONFIG} {fam}")
-        if fam == "suppress":
-            ax.set_yscale("log")
+        ax.set_ylabel("transfer ratio")
+        better = "lower" if fam == "suppress" else "higher"
+        ax.set_title(
+            f"{CONFIG} {fam}: the anchor's optimum on its neighbour\n(over the neighbour's own; {better} is better)"
+        )
         ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=120)
