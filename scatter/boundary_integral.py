@@ -172,7 +172,7 @@ def _kernel_triangles(nd: _Nodes, k: float):
     M`` off the diagonal (``A`` of :class:`_Grid`), so each kernel needs only ``J0, Y0, J1, Y1`` of
     ``k |x_i - x_j|`` (Cephes, real argument), in real arithmetic on the upper triangle of the
     symmetric distance matrix; the diagonal takes the limits ``M2(t, t)`` (Colton & Kress 2019, eqs.
-    3.109-3.113 and 3.118).
+    3.109-3.113).
     """
     w = np.pi / nd.n
     split = nd.grid.log_split
