@@ -177,8 +177,8 @@ def test_bad_input_for_shapes():
         FreeDesign(scatter.Shapes(Ellipse(1.0, 0.2), [[0, 0], [1.5, 0.0]], [0.0, np.pi / 2], "rigid"), rotate=True)
     design = FreeDesign(shapes, move=False, rotate=True)
     src = scatter.PlaneWave(0.0)
-    # a region that a circumscribed circle reaches into (region energies of shapes need them outside)
-    with pytest.raises(ValueError, match="circumscribed circle outside the region"):
+    # a region whose side a circumscribed circle crosses (region energies of shapes need them wholly out or in)
+    with pytest.raises(ValueError, match="wholly outside or wholly inside the region"):
         optimize_design(design, Objective(RegionEnergy(Rectangle(-0.5, 5.0, -1.0, 1.0)), src, MEDIUM, 500.0))
     # outside the ellipse but inside its circumscribed circle: the expansions do not converge there
     with pytest.raises(ValueError, match=r"keep-out point \[0.0, 0.6\] .* inside the circumscribed circle of shape 0"):

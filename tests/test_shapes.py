@@ -430,8 +430,79 @@ def test_the_region_energy_of_shapes_agrees_with_an_area_quadrature_and_its_grad
     fd_a = _fd(lambda a: energy(shapes.moved(angles=a)), shapes.angles.copy())
     assert np.abs(dc - fd_c).max() < 1e-7 * np.abs(fd_c).max()  # measured 1e-9 to 1.2e-8 (the differences' noise)
     assert np.abs(da - fd_a).max() < 1e-7 * np.abs(fd_a).max()
-    with pytest.raises(ValueError, match="circumscribed circle outside the region"):
-        scatter.region_energy(sol, scatter.Rectangle(-1.5, 1.5, -1.5, 1.5))
+    holding = scatter.Rectangle(-1.5, 1.5, -1.5, 1.5)  # the ellipse wholly inside, the others outside
+    assert scatter.region_energy(sol, holding) > 0
+    with pytest.raises(ValueError, match="available for shapes outside the region only; shape 0"):
+        scatter.region_energy(sol, holding, gradient=True)
+    with pytest.raises(ValueError, match="wholly outside or wholly inside the region; shape 0"):
+        scatter.region_energy(sol, scatter.Rectangle(-0.5, 1.5, -1.5, 1.5))
+
+
+def _offset_circle(offset, radius):
+    """A circle of ``radius`` about ``offset`` in its own frame, as a user curve (no closed form)."""
+    return FourierCurve.from_function(
+        lambda t: np.stack([offset[0] + radius * np.cos(t), offset[1] + radius * np.sin(t)], -1), samples=64
+    )
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_the_region_energy_over_a_region_holding_a_shape_is_the_closed_form_circles(kind):
+    """A circle given as a user curve about a point off its centre, inside the region: Green's
+    identity takes its part of the fluid's boundary on the curve itself (the boundary densities'
+    jump relations, Helmholtz's equation for the second normal derivative); the same circle as a
+    CircleCurve takes the arcs of the closed-form expansion. They agree to 1e-10 (measured 1e-13 to
+    1e-12), an ellipse outside the region beside them."""
+    offset, radius, alpha = np.array([0.15, -0.1]), 0.6, 0.4
+    centre = np.array([0.5, 0.8])
+    rot = np.array([[np.cos(alpha), -np.sin(alpha)], [np.sin(alpha), np.cos(alpha)]])
+    src, region = scatter.LineSource([-6.0, 0.3]), scatter.Rectangle(-1.5, 3.0, -1.2, 3.2)
+    mat = _material(kind)
+    curve = scatter.Shapes(
+        [_offset_circle(offset, radius), Ellipse(0.5, 0.3)], [centre, [5.5, -2.0]], [alpha, 0.3], kind, **mat
+    )
+    sol = scatter.solve(curve, src, FREQ, WATER)
+    circle = scatter.Shapes(
+        [CircleCurve(radius), Ellipse(0.5, 0.3)], [centre + rot @ offset, [5.5, -2.0]], [0.0, 0.3], kind, **mat
+    )
+    ref = scatter.region_energy(scatter.solve(circle, src, FREQ, WATER, order=sol.orders), region)
+    assert abs(scatter.region_energy(sol, region) - ref) < 1e-10 * ref
+
+
+def test_the_region_energy_around_an_ellipse_agrees_with_an_area_rule_in_its_circumscribed_circle():
+    """A rigid ellipse inside the region: Green's identity on its boundary against an independent
+    split, Green's identity outside a circle 1.25 times its circumradius (where its expansion
+    converges) plus a polar rule between that circle and the ellipse (Gauss-Legendre from the
+    boundary outwards, trapezoidal in the angle; the field by the layer potentials). The annulus holds
+    a fifth of the energy; they agree to 1e-8 (measured 7.4e-10 with this rule and with rules 2 and 3
+    times finer, and the energy is the same with twice the boundary nodes: what is left is the
+    solve's own truncation, not either quadrature)."""
+    from types import SimpleNamespace
+
+    from scatter._energy_kernels import boundary_fields
+    from scatter.energy import _h01
+    from scatter.region import fluid_boundary
+
+    a, b, alpha, centre = 0.8, 0.4, 0.4, np.array([0.6, 0.9])
+    shapes = scatter.Shapes([Ellipse(a, b), Ellipse(0.5, 0.3)], [centre, [5.5, -2.0]], [alpha, 0.3], "rigid")
+    region = scatter.Rectangle(-1.5, 3.0, -1.2, 3.2)
+    sol = scatter.solve(shapes, scatter.LineSource([-6.0, 0.3]), FREQ, WATER)
+    value = scatter.region_energy(sol, region)
+    k, big = sol.system.k, 1.25 * shapes.radii[0]
+    discs = SimpleNamespace(centers=shapes.centers, radii=np.array([big, shapes.radii[1]]))
+    bq = fluid_boundary(region, discs, k)
+    h01 = _h01(bq.points, shapes.centers, k)
+    u, du, uk, duk = boundary_fields(bq.points, bq.normals, shapes.centers, h01, sol.system.scattered, sol.orders, k)
+    outer = float(np.real(-0.25 / k * np.sum(bq.weights * (u.conj() * duk - uk * du.conj()))))
+    theta = 2 * np.pi * np.arange(128) / 128
+    rho = a * b / np.hypot(b * np.cos(theta), a * np.sin(theta))  # the ellipse in polar form about its centre
+    x, w = np.polynomial.legendre.leggauss(16)
+    r = rho[:, None] + (big - rho)[:, None] * (x + 1) / 2
+    weights = ((big - rho)[:, None] / 2 * w * r * (2 * np.pi / 128)).ravel()
+    local = np.stack([r * np.cos(theta)[:, None], r * np.sin(theta)[:, None]], -1).reshape(-1, 2)
+    rot = np.array([[np.cos(alpha), -np.sin(alpha)], [np.sin(alpha), np.cos(alpha)]])
+    inner = 0.5 * np.sum(weights * np.abs(sol.scattered(centre + local @ rot.T)) ** 2)
+    assert 0.1 < inner / (inner + outer) < 0.3
+    assert abs(value - (outer + inner)) < 1e-8 * value
 
 
 @pytest.mark.parametrize("kind", KINDS)
