@@ -117,11 +117,12 @@ def bessel_j_orders(z: np.ndarray, nmax: int) -> np.ndarray:
 
     ``J_{n-1}(z) = (2n/z) J_n(z) - J_{n+1}(z)`` (DLMF 10.6.1) run downwards from AMOS's ``J_nmax``
     and ``J_{nmax+1}`` (``scipy.special.jv``): downwards ``J`` is the dominant solution where
-    ``n > z`` and both solutions oscillate alike below, so the recurrence is stable in both regimes
-    (Gautschi, *SIAM Review* 9 (1967) 24). Two AMOS calls per argument instead of ``nmax + 1``; the
-    error is within ``3e-13`` of the largest ``|J_n(z)|`` for ``z <= 400``, ``nmax <= 90`` (tested
-    against ``jv``). Arguments where the top orders underflow (``|J_nmax| < 1e-280``: ``z`` far
-    below ``nmax``) or ``z = 0`` are taken from ``jv`` order by order.
+    ``n > z``, so errors there decay, and below ``n = z``, where both solutions oscillate alike, they
+    do not grow beyond about ``z`` ulps (Gautschi, *SIAM Review* 9 (1967) 24). Two AMOS calls per
+    argument instead of ``nmax + 1``; the error is within ``3.5e-13`` of the largest ``|J_n(z)|``
+    for ``z <= 400``, ``nmax <= 90`` (tested against ``jv``, whose own error there is of that size).
+    Arguments where the top orders underflow (``|J_nmax| < 1e-280``: ``z`` far below ``nmax``) or
+    ``z = 0`` are taken from ``jv`` order by order.
 
     Args:
         z: real non-negative arguments, any shape (...).

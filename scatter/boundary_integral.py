@@ -269,8 +269,7 @@ class ShapeTMatrix:
     Attributes:
         t: (2N + 1, 2N + 1) complex, ``T_nm`` for orders ``n, m = -N..N`` (row: scattered order).
         order: N; nodes: the ``2n`` boundary nodes it converged at; error: the relative change
-            from the previous node count, or the error the convergence rate predicted where that
-            accepted it (the convergence check; NaN for an explicit node count).
+            from the previous node count (the convergence check; NaN for an explicit node count).
         curve, kind, k: the shape, its boundary condition and the background wavenumber (rad/m).
     """
 
@@ -353,9 +352,7 @@ def shape_t_matrix(
             rule :func:`scatter.truncation.size_order` on the circumradius ``k * curve.reach``).
         nodes: ``2n`` boundary nodes (even; default: grown from ``max(32, 2 N + 8)`` by about 3/2 until
             two successive counts agree to ``tol`` relative to the largest entry (the larger one is
-            returned: exponential convergence leaves it far more accurate), or until the exponential
-            rate of the last changes predicts the newest count's error below ``tol``
-            (:func:`_predicted_error`), at most ``max_nodes``).
+            returned: exponential convergence leaves it far more accurate), at most ``max_nodes``).
         tol: the tolerance of the automatic order and node count.
         max_nodes: the most nodes the automatic choice takes (default :data:`MAX_NODES`).
 
@@ -452,52 +449,20 @@ def _converged(curve, kind, k, n_order, nodes, tol, interior, max_nodes) -> Shap
         if err < tol:
             return ShapeTMatrix(cur, n_order, 2 * n_next, err, curve, kind, k)
         history.append((n, err))
-        predicted = _predicted_error(history, n_next)
-        if predicted < _ACCEPT * tol:
-            return ShapeTMatrix(cur, n_order, 2 * n_next, predicted, curve, kind, k)
         prev, n = cur, n_next
-
-
-#: A count is accepted on its predicted error below this fraction of ``tol`` (:func:`_predicted_error`),
-#: and the count after the second change aims at ``_AIM`` of it (:func:`_next_count`). The margin
-#: is measured: predictions fell short of the true error by up to 6.5x, and with a bare ``tol``
-#: the C-shape's accepted T-matrices were 5e-11 off (``S^H S - I`` 1.7e-10 at k R = 4.1); with
-#: these, on the built-in curves (and a 5:1 ellipse) at k R = 2..10 in every kind, within 1.1e-12
-#: of a reference on 3/2 their nodes and unitary to 3.0e-12.
-_ACCEPT = 1e-2
-_AIM = 1e-3
-#: The most a predicted count may exceed the last, as a multiple of it: 3 lets one solve reach the
-#: C-shape's count from the third (e.g. 112 -> 276 nodes at k R = 2, rigid) where 2 took two.
-_CAP = 3
-
-
-def _predicted_error(history: list, n_next: int) -> float:
-    """The error of ``T(n_next)`` that the exponential rate of the last changes predicts, or inf.
-
-    Each change ``e(n) = |T(n') - T(n)|`` (``n'`` the next count) measures ``T(n)``'s error when the
-    convergence is exponential, ``e(n) ~ rho^n``. From three changes on (two rates) the slower of the
-    last two rates carries the last one on to ``n_next``: ``e(n) rho^(n_next - n)``. Two rates are
-    asked for so that a pre-asymptotic drop is not taken for the rate; the slower so that the
-    prediction errs high. A count accepted on it (below ``_ACCEPT * tol``) saves the confirming
-    solve the pairwise check would need, the costliest of the sequence.
-    """
-    if len(history) < 2:
-        return math.inf
-    tail = history[-3:]
-    rates = [(math.log(b[1]) - math.log(a[1])) / (b[0] - a[0]) for a, b in zip(tail, tail[1:])]
-    rate = max(rates)
-    if rate >= 0:
-        return math.inf
-    n, err = history[-1]
-    return err * math.exp(rate * (n_next - n))
 
 
 def _next_count(n: int, history: list, tol: float) -> int:
     """The next half node count after ``n``: about 3/2 ``n`` until two changes give the exponential
     rate ``rho`` of the error (``e(n) ~ rho^n``); then the count predicted to bring the error to
-    ``_AIM * tol`` by the last rate (at least ``n + 4``, at most ``_CAP n``), so that the count lands
-    where :func:`_predicted_error` accepts it, or the last two counts, which the pairwise check
-    compares, are close to the needed one instead of 3/2 apart."""
+    ``tol / 10`` (at least ``n + 4``, at most ``2 n``), so that the last two counts, which the check
+    compares, are close to the needed one instead of 3/2 apart.
+
+    The prediction only places the counts: a count is accepted on a measured change alone. Accepting
+    one on its predicted error (the rate of the last changes carried on) was tried and withdrawn:
+    the rates of the first counts are pre-asymptotic, and carried 2.5-3x further they fell short of
+    the true error by up to 700x (a star of 8 lobes, soft, k R = 3: 1.6e-10 at order 12, against
+    1e-10)."""
     grow = 2 * ((3 * n) // 4) + 2
     if len(history) < 2:
         return grow
@@ -505,8 +470,8 @@ def _next_count(n: int, history: list, tol: float) -> int:
     if not (0 < eb < ea):
         return grow
     log_rate = (math.log(eb) - math.log(ea)) / (nb - na)  # < 0
-    target = nb + math.log(_AIM * tol / eb) / log_rate
-    return int(min(max(math.ceil(target), n + 4), _CAP * n))
+    target = nb + math.log(0.1 * tol / eb) / log_rate
+    return int(min(max(math.ceil(target), n + 4), 2 * n))
 
 
 def shape_t_matrices(shapes, medium: Medium, k: float, orders: np.ndarray) -> CylinderTMatrix:

@@ -21,7 +21,7 @@ def test_hankel_recurrence_matches_amos():
 @pytest.mark.parametrize("nmax", [0, 1, 5, 31, 90])
 def test_backward_recurrence_matches_amos(nmax):
     """J_n by downward recurrence from the top two orders agrees with AMOS order by order: within
-    1e-12 of the largest |J_n(z)| (measured: 2.8e-13 at z = 400), and to 1e-12 relative above the
+    1e-12 of the largest |J_n(z)| (measured: 2.8e-13 at z = 400, jv's own size), and to 1e-12 relative above the
     turning point where J_n decays (measured 1.9e-13); z = 0 and underflowing tops are AMOS's own."""
     z = np.concatenate([[0.0, 1e-9], np.geomspace(1e-6, 400.0, 997)])
     ref = special.jv(np.arange(nmax + 1)[None, :], z[:, None])

@@ -158,19 +158,19 @@ def test_an_ellipse_converges_exponentially_in_the_number_of_nodes():
 
 
 @pytest.mark.parametrize(
-    "curve,kind", [(CShape(0.87, 0.26), "rigid"), (Superellipse(1.0, 0.7, 4), "penetrable")], ids=["C", "superellipse"]
+    "curve,kind,ka",
+    [(Star(1.0, 0.3, 8), "soft", 3.0), (CShape(1.0, 0.3, 0.93 * np.pi), "soft", 6.0)],
+    ids=["star", "C"],
 )
-def test_a_node_count_accepted_on_its_predicted_error_meets_the_tolerance(curve, kind):
-    """At k R = 10 these two converge slowly enough that the automatic count is accepted on the error
-    the exponential rate of its last changes predicts (no confirming solve: its error field is that
-    prediction, below 1 % of tol, not a measured change); against a reference on 3/2 its nodes it is
-    within a tenth of the tolerance (measured: 2.4e-13 and 6.7e-15)."""
-    k = 10.0 / curve.reach
-    interior = (k * 1531.0 / 1032.0, 1000.0, 1000.0) if kind == "penetrable" else None
-    tm = shape_t_matrix(curve, kind, k, interior=interior, order=30)
-    ref = shape_t_matrix(curve, kind, k, interior=interior, order=30, nodes=3 * tm.nodes // 4 * 2).t
-    assert tm.error < 1e-12
-    assert _rel(tm.t, ref) < 1e-11
+def test_slowly_converging_shapes_meet_the_tolerance_at_the_automatic_node_count(curve, kind, ka):
+    """Two shapes whose first node counts converge slowly (pre-asymptotic rates): the automatic count
+    is within tol of a reference on far more nodes (measured 2.1e-12 and 8.9e-12). A count accepted
+    on the error its early rates predicted, without a measured change, missed it here (1.6e-10 and
+    2.5e-10); the check accepts on measured changes only."""
+    k = ka / curve.reach
+    tm = shape_t_matrix(curve, kind, k, order=12)
+    ref = shape_t_matrix(curve, kind, k, order=12, nodes=max(800, 2 * tm.nodes)).t
+    assert _rel(tm.t, ref) < 1e-10
 
 
 # ------------------------------------------------------------------------------------ cross-method
