@@ -48,3 +48,11 @@ def best_time(fun, repeat: int) -> float:
         fun()
         times.append(time.perf_counter() - t)
     return min(times)
+
+
+def report(lines, out=None) -> None:
+    """Print a benchmark's report (its lines) and, with ``out`` (a path), write it there too."""
+    text = "\n".join(lines)
+    print(text)
+    if out is not None:
+        Path(out).write_text(text + "\n")

@@ -22,8 +22,8 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from _machine import describe, revision  # noqa: E402
-from bench_shapes import MEDIUM, SHAPES  # noqa: E402
+from _machine import describe, report, revision  # noqa: E402
+from bench_shapes import cases, clear_caches  # noqa: E402
 
 from scatter import boundary_integral as new  # noqa: E402
 
@@ -56,8 +56,7 @@ def _old_modules(rev: str, folder: Path):
 
 
 def _timed(mod, curve, kind, k, interior):
-    mod._cached.cache_clear()
-    mod._HIGHEST.clear()
+    clear_caches(mod)
     t = time.perf_counter()
     tm = mod.shape_t_matrix(curve, kind, k, interior=interior)
     return time.perf_counter() - t, tm
@@ -80,34 +79,27 @@ def main(argv=None):
     ratios, worst, diff = [], 0.0, 0.0
     with tempfile.TemporaryDirectory() as tmp:
         old = _old_modules(args.rev, Path(tmp))
-        for name, curve in SHAPES.items():
-            for ka in (2.0, 5.0, 10.0):
-                k = ka / curve.reach
-                for kind in ("rigid", "penetrable"):
-                    interior = (k * MEDIUM.sound_speed / 1032.0, 1000.0, 1000.0) if kind == "penetrable" else None
-                    t_old, t_new = [], []
-                    for _ in range(args.repeat):
-                        secs, tm_old = _timed(old, curve, kind, k, interior)
-                        t_old.append(secs)
-                        secs, tm_new = _timed(new, curve, kind, k, interior)
-                        t_new.append(secs)
-                    d = float(np.abs(tm_old.t - tm_new.t).max() / np.abs(tm_old.t).max())
-                    a, b = min(t_old), min(t_new)
-                    ratios.append(a / b)
-                    worst, diff = max(worst, b), max(diff, d)
-                    lines.append(
-                        f"{name:17s} {kind:10s} {ka:4.0f}  nodes {tm_old.nodes:4d} -> {tm_new.nodes:4d}  "
-                        f"{a:.4f} -> {b:.4f} s  x{a / b:.2f}  |dT| {d:.1e}"
-                    )
+        for name, curve, ka, kind, k, interior in cases():
+            t_old, t_new = [], []
+            for _ in range(args.repeat):
+                secs, tm_old = _timed(old, curve, kind, k, interior)
+                t_old.append(secs)
+                secs, tm_new = _timed(new, curve, kind, k, interior)
+                t_new.append(secs)
+            d = float(np.abs(tm_old.t - tm_new.t).max() / np.abs(tm_old.t).max())
+            a, b = min(t_old), min(t_new)
+            ratios.append(a / b)
+            worst, diff = max(worst, b), max(diff, d)
+            lines.append(
+                f"{name:17s} {kind:10s} {ka:4.0f}  nodes {tm_old.nodes:4d} -> {tm_new.nodes:4d}  "
+                f"{a:.4f} -> {b:.4f} s  x{a / b:.2f}  |dT| {d:.1e}"
+            )
     r = np.array(ratios)
     lines.append(
         f"speed-up min {r.min():.2f}, median {np.median(r):.2f}, max {r.max():.2f}; slowest new {worst:.3f} s; "
         f"largest |dT| {diff:.1e}"
     )
-    text = "\n".join(lines)
-    print(text)
-    if args.out is not None:
-        args.out.write_text(text + "\n")
+    report(lines, args.out)
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _machine import describe, revision  # noqa: E402
+from _machine import describe, report, revision  # noqa: E402
 
 import scatter  # noqa: E402
 from scatter import boundary_integral as bi  # noqa: E402
@@ -39,9 +39,21 @@ SHAPES = {
 }
 
 
-def _clear():
-    bi._cached.cache_clear()
-    bi._HIGHEST.clear()
+def cases():
+    """``(name, curve, ka, kind, k, interior)`` of the T-matrix table: each curve of :data:`SHAPES` at
+    ka = 2, 5, 10, rigid and penetrable (interior sound speed 1032 m/s, equal densities)."""
+    for name, curve in SHAPES.items():
+        for ka in (2.0, 5.0, 10.0):
+            k = ka / curve.reach
+            for kind in ("rigid", "penetrable"):
+                interior = (k * MEDIUM.sound_speed / 1032.0, 1000.0, 1000.0) if kind == "penetrable" else None
+                yield name, curve, ka, kind, k, interior
+
+
+def clear_caches(module=bi):
+    """Empty the T-matrix caches of ``module`` (``scatter.boundary_integral`` or an older copy of it)."""
+    module._cached.cache_clear()
+    module._HIGHEST.clear()
 
 
 def best(fun, repeat, clear=True):
@@ -49,7 +61,7 @@ def best(fun, repeat, clear=True):
     runs = []
     for _ in range(repeat):
         if clear:
-            _clear()
+            clear_caches()
         t = time.perf_counter()
         out = fun()
         runs.append((time.perf_counter() - t, out))
@@ -59,14 +71,9 @@ def best(fun, repeat, clear=True):
 def t_matrix_table(repeat: int) -> pd.DataFrame:
     """Seconds per T-matrix (order and nodes automatic) for unit-reach shapes at ka = 2, 5, 10."""
     rows = []
-    for name, curve in SHAPES.items():
-        scale = curve.reach
-        for ka in (2.0, 5.0, 10.0):
-            k = ka / scale
-            for kind in ("rigid", "penetrable"):
-                interior = (k * MEDIUM.sound_speed / 1032.0, 1000.0, 1000.0) if kind == "penetrable" else None
-                secs, tm = best(lambda: bi.shape_t_matrix(curve, kind, k, interior=interior), repeat)
-                rows.append(dict(shape=name, kind=kind, ka=ka, order=tm.order, nodes=tm.nodes, seconds=secs))
+    for name, curve, ka, kind, k, interior in cases():
+        secs, tm = best(lambda: bi.shape_t_matrix(curve, kind, k, interior=interior), repeat)
+        rows.append(dict(shape=name, kind=kind, ka=ka, order=tm.order, nodes=tm.nodes, seconds=secs))
     return pd.DataFrame(rows)
 
 
@@ -148,10 +155,7 @@ def main(argv=None):
         f"  iterations {it['iterations']} (solve, then the TSCS gradient's adjoint); {it['gmres']:.3f} s against "
         f"{it['dense']:.3f} s for the dense LU",
     ]
-    text = "\n".join(lines)
-    print(text)
-    if args.out is not None:
-        args.out.write_text(text + "\n")
+    report(lines, args.out)
 
 
 if __name__ == "__main__":
