@@ -121,7 +121,11 @@ class _Nodes:
     normal: np.ndarray  # unit outward normal (2n, 2)
     distance: np.ndarray  # |x_i - x_j| on the upper triangle
     normal_i: np.ndarray  # nu_i . (x_i - x_j) (2n, 2n)
-    normal_j: np.ndarray  # nu_j . (x_i - x_j) (2n, 2n)
+
+    @property
+    def normal_j(self) -> np.ndarray:
+        """``nu_j . (x_i - x_j) = -(nu_j . (x_j - x_i))`` (2n, 2n): the transpose of ``normal_i``, negated."""
+        return -self.normal_i.T
 
     @property
     def t(self) -> np.ndarray:
@@ -141,7 +145,7 @@ def _nodes(curve: Curve, n: int) -> _Nodes:
     diff = x[:, None, :] - x[None, :, :]  # formed before the products: nu . (x_i - x_j) = O(|x_i - x_j|^2) nearby
     normal_i = np.einsum("id,ijd->ij", normal, diff)
     distance = np.hypot(diff[iu[0], iu[1], 0], diff[iu[0], iu[1], 1])
-    return _Nodes(grid, x, dx, ddx, speed, normal, distance, normal_i, -normal_i.T)
+    return _Nodes(grid, x, dx, ddx, speed, normal, distance, normal_i)
 
 
 def layer_operators(curve: Curve, k: float, n: int) -> LayerOperators:

@@ -166,6 +166,7 @@ def _curve_fields(solution, j: int, refine: float):
     other scatterers' fields come from their expansions (:func:`boundary_fields`)."""
     from .bessel import regular_waves_and_normal
     from .boundary_integral import _trig_derivative, layer_operators
+    from .curves import _rotation
     from .layer_potential import _solved, _upsample
 
     system = solution.system
@@ -214,7 +215,7 @@ def _curve_fields(solution, j: int, refine: float):
     pn, pt = np.einsum("qd,qd->q", x, nu), np.einsum("qd,qd->q", x, tau)
     uk = (pn * dnu + pt * du_s) / k
     dnuk = (dnu + pn * d_nn + pt * d_sn) / k
-    rot = np.array([[np.cos(alpha), -np.sin(alpha)], [np.sin(alpha), np.cos(alpha)]])
+    rot = _rotation(alpha)
     points, normals = shapes.centers[j] + x @ rot.T, -(nu @ rot.T)  # out of the fluid
     others = np.arange(len(shapes)) != j
     centers = shapes.centers[others]

@@ -171,6 +171,7 @@ class Solution:
 
     def _shape_potential(self, j: int, pts: np.ndarray, interior: bool, gradient: bool = False) -> np.ndarray:
         """Shape j's own scattered (or interior) field at ``pts`` (or its gradient) from its layer potentials."""
+        from .curves import _rotation
         from .layer_potential import potential
 
         shapes, k, nmax = self.cylinders, self.wavenumber, self._system.nmax
@@ -179,7 +180,7 @@ class Solution:
         if shapes.circular[j]:  # the closed-form interior expansion (a circle's T-matrix is analytic)
             return self._interior(j, pts, gradient=gradient)
         material = shapes.interior(j, self.medium, k)
-        rot = np.array([[np.cos(alpha), -np.sin(alpha)], [np.sin(alpha), np.cos(alpha)]])
+        rot = _rotation(alpha)
         local = (pts - shapes.centers[j]) @ rot  # x' = R(-alpha)(x - c)
         m = np.arange(-nj, nj + 1)
         e = self.exciting_coefficients[j, nmax - nj : nmax + nj + 1] * np.exp(1j * m * alpha)
