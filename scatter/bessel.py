@@ -130,8 +130,16 @@ def bessel_j_orders(z: np.ndarray, nmax: int) -> np.ndarray:
 
     Returns:
         float64 array of shape (..., nmax + 1); the last axis is the order.
+
+    Raises:
+        ValueError: for a negative or fractional ``nmax``, or arguments negative or not finite.
     """
     z = np.asarray(z, dtype=float)
+    if int(nmax) != nmax or nmax < 0:
+        raise ValueError(f"bessel_j_orders: the highest order must be a non-negative integer; got {nmax!r}")
+    if not (np.isfinite(z).all() and (z >= 0).all()):
+        raise ValueError("bessel_j_orders: the arguments k r must be finite and non-negative (a distance times k)")
+    nmax = int(nmax)
     out = np.empty(z.shape + (nmax + 1,))
     out[..., nmax] = special.jv(nmax, z)
     above = special.jv(nmax + 1, z)

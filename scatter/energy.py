@@ -62,7 +62,8 @@ def region_energy(
         gradient: also return ``dJ/dcenters`` (M, 2) and ``dJ/dradii`` (M,), in Pa^2 m (for shapes
             ``dJ/dangles`` (M,) in Pa^2 m^2 / rad in place of the radii; shapes outside the region
             only).
-        refine: multiplies the boundary node counts (convergence checks).
+        refine: multiplies the boundary node counts (convergence checks; on a shape's own curve
+            the quadrature's nodes, not those its densities were solved on).
         boundary: a precomputed :func:`scatter.region.fluid_boundary` of this layout (advanced).
 
     Returns:

@@ -36,6 +36,15 @@ def test_backward_recurrence_matches_amos(nmax):
     assert np.array_equal(got[0], ref[0])
 
 
+def test_the_backward_recurrence_refuses_bad_orders_and_arguments():
+    for nmax in (-1, 2.5):
+        with pytest.raises(ValueError, match="non-negative integer"):
+            bessel_j_orders(np.array([1.0]), nmax)
+    for z in ([-0.1], [np.nan], [np.inf]):
+        with pytest.raises(ValueError, match="finite and non-negative"):
+            bessel_j_orders(np.array(z), 4)
+
+
 @pytest.mark.parametrize("X,Y", [((3.0, 1.2), (0.4, -0.7)), ((-2.0, 0.5), (0.9, 1.1)), ((0.0, 2.2), (-1.5, 0.3))])
 def test_graf_addition_theorem_against_direct_evaluation(X, Y):
     """h_m(X + Y) = sum_n h_{m-n}(X) j_n(Y) for |Y| < |X| (DLMF 10.23.7)."""
