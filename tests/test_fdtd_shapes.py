@@ -217,11 +217,116 @@ def test_a_jumped_layout_reaches_the_steady_state_of_the_static_one():
     assert np.linalg.norm(amplitudes[0] - amplitudes[1]) < 1e-4 * np.linalg.norm(amplitudes[1])
 
 
-def test_shapes_do_not_move_during_a_run():
+def _fluid_pressure(sim):
+    """Omega's pressure at the cells wholly in the fluid (a rigid body's nodes hold what they had when
+    it covered them, which no rule reads)."""
+    o = sim.grid.omega
+    return np.where(sim._mats[3][o, o] >= 1.0, sim.pressure(), 0.0)
+
+
+def _moving_circle(layout, velocity, jump=None, places=None):
+    """A circle of radius 0.8 m at (0.5, 0.3) on the reduced domain: 8 ms still, 10 ms at
+    ``velocity`` m/s (``run(velocities=)``, or ``move_to`` at ``places`` then 1/len(places) of the
+    steps each), 2 ms still; (E_sc of the last 12 ms, the fluid's pressure at the end)."""
+    import scatter.fdtd.simulation as simulation_module
+
+    g = grid(20.0, 6.0)
+    sim = simulation(layout, **SMALL)
+    sim.run(g.steps(8e-3))
+    steps, u = g.steps(10e-3), np.array([velocity], dtype=float)
+    if places is None:
+        saved = simulation_module.SHAPE_JUMP
+        simulation_module.SHAPE_JUMP = saved if jump is None else jump
+        try:
+            parts = [sim.run(steps, velocities=u)]
+        finally:
+            simulation_module.SHAPE_JUMP = saved
+    else:
+        bounds, parts = np.linspace(0, steps, len(places) + 1).round().astype(int), []
+        for k, c in enumerate(places):
+            sim.move_to(c)
+            parts.append(sim.run(int(bounds[k + 1] - bounds[k])))
+        sim.move_to(layout.centers + u * steps * g.dt)
+    parts.append(sim.run(g.steps(2e-3)))
+    assert np.allclose(sim.cylinders.centers, layout.centers + u * steps * g.dt, rtol=0, atol=1e-12)
+    return np.concatenate([e.scattered for e in parts]), _fluid_pressure(sim)
+
+
+def _relative(a, b):
+    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+
+
+def test_a_moving_penetrable_shape_converges_to_its_circle_moving_every_step():
+    """A circle given as a curve (Ellipse(0.8, 0.8), penetrable) moves by jumps of at most
+    SHAPE_JUMP cells; the same disc as a Cylinder moves every step. The penetrable rules carry no
+    state, so the jumps converge to the continuous motion at first order in the jump: the fluid's
+    pressure 2 ms after a 10 ms move at 60 m/s within 1 % at the default 0.25 cells (measured
+    0.46 %), the error halving with the jump (0.90 % at 0.5 cells)."""
+    c0 = [[0.5, 0.3]]
+    disc = scatter.Cylinders(c0, [0.8], "penetrable", **PEN)
+    curve = scatter.Shapes(Ellipse(0.8, 0.8), c0, 0.0, **PEN)
+    _, reference = _moving_circle(disc, (60.0, 0.0))
+    errors = [_relative(_moving_circle(curve, (60.0, 0.0), jump)[1], reference) for jump in (0.5, None)]
+    assert errors[1] < 0.01
+    assert 1.6 < errors[0] / errors[1] < 2.4
+
+
+@pytest.mark.parametrize("kind", ["rigid", "soft"])
+def test_moving_rigid_and_soft_shapes_jump_as_their_circles_do(kind):
+    """The rigid and soft rules follow the state at every rebuild, so how often they are applied
+    matters (a rigid disc jumping every 0.125-0.5 cells differs from the same disc moving every step
+    by 4-12 % in the fluid's pressure at 60 m/s: the circles' own rules, docs/scatter.md). A moving
+    shape takes the circles' jumps: a circle as a curve moving at 60 m/s by sub-stepped jumps (38 of
+    them) equals the disc jumping (move_to) to the same places within 1e-3 in the fluid's pressure
+    and E_sc (measured rigid 1.2e-4 and 6.4e-5, soft 1.3e-5 and 1.2e-6). The static layouts differ
+    by 1.2e-6 (the 2048-gon's areas, 1.6e-6 below the disc's); a cut fraction near a threshold
+    (a node uncovered or not) makes the rest. Seeding an uncovered node from a neighbour's stale
+    pressure, which this sweep order avoids, had made 5.3e-3."""
+    c0, u = np.array([[0.5, 0.3]]), np.array([60.0, 0.0])
+    curve = scatter.Shapes(Ellipse(0.8, 0.8), c0, 0.0, kind)
+    g = grid(20.0, 6.0)
+    steps = g.steps(10e-3)
+    parts = int(np.ceil(np.hypot(*u) * steps * g.dt / (0.25 * g.dx)))  # SHAPE_JUMP = 0.25 cells
+    bounds = np.linspace(0, steps, parts + 1).round()
+    places = [c0 + u * 0.5 * (bounds[k] + bounds[k + 1]) * g.dt for k in range(parts)]
+    e_shape, p_shape = _moving_circle(curve, u)
+    e_disc, p_disc = _moving_circle(scatter.Cylinders(c0, [0.8], kind), u, places=places)
+    assert _relative(p_shape, p_disc) < 1e-3
+    assert np.max(np.abs(e_shape - e_disc)) < 1e-3 * np.max(e_disc)
+
+
+def test_a_turning_shape_ends_as_a_layout_built_there():
+    """run(angular_velocities=) turns a rigid ellipse by 0.3 rad in 10 ms while it moves: it ends at
+    the path's end with the coefficients of a Simulation built there, bit for bit, and the run
+    returns every step's energies."""
+    shapes = scatter.Shapes(Ellipse(1.0, 0.5), [[0.2, 0.1]], 0.4, "rigid")
+    g = grid(20.0, 6.0)
+    sim = simulation(shapes, **SMALL)
+    sim.run(g.steps(4e-3))
+    steps = g.steps(10e-3)
+    e = sim.run(steps, velocities=[[10.0, 5.0]], angular_velocities=[30.0], record_frames=True)
+    assert len(e) == steps and e.frames.shape[0] == steps and np.all(np.diff(e.times) > 0)
+    end = shapes.moved(shapes.centers + np.array([[10.0, 5.0]]) * steps * g.dt, shapes.angles + 30.0 * steps * g.dt)
+    assert np.allclose(sim.cylinders.angles, end.angles, rtol=0, atol=1e-14)
+    fresh = simulation(end, **SMALL)
+    for x, y in zip(sim._mats, fresh._mats):
+        assert np.array_equal(x, y)
+
+
+def test_a_shape_motion_is_checked_before_it_is_taken():
     shapes = scatter.Shapes(Ellipse(1.0, 0.5), [[0.2, 0.1]], 0.4, "rigid")
     sim = simulation(shapes, **SMALL)
-    with pytest.raises(ValueError, match="shaped scatterers move only by jumps in the FDTD so far"):
-        sim.run(10, velocities=[[1.0, 0.0]])
+    steps = grid(20.0, 6.0).steps(10e-3)
+    with pytest.raises(ValueError, match=r"the commanded motion breaks the layout .* s into it: .*PML"):
+        sim.run(steps, velocities=[[500.0, 0.0]])  # 5 m in 10 ms: into the absorbing layer
+    assert sim.step_index == 0 and sim.cylinders is shapes
+    with pytest.raises(ValueError, match="shaped scatterers keep their size"):
+        sim.run(10, velocities=[[1.0, 0.0]], radius_rates=[0.1])
+    with pytest.raises(ValueError, match=r"angular_velocities finite \(1,\) rad/s"):
+        sim.run(10, angular_velocities=[np.nan])
+    discs = simulation(scatter.Cylinders([[0.2, 0.1]], [0.5], "rigid"), **SMALL)
+    with pytest.raises(ValueError, match="angular_velocities turns shaped scatterers"):
+        discs.run(10, angular_velocities=[1.0])
 
 
 def test_points_inside_a_shape_and_shapes_near_the_pml_are_refused():

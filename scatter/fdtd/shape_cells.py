@@ -59,16 +59,107 @@ def check_resolved(shapes, dx: float) -> None:
             )
 
 
-def _signed_distance(poly, x, y):
-    """Signed distance (m) of the points (x, y) to the polygon's boundary, negative inside."""
-    import shapely
+#: Nearest vertices whose two edges each point measures: with 8, the vertices within the exactness
+#: radius of :class:`_Boundary` are nearly always all among them (the others go to shapely).
+_NEAREST = 8
 
-    pts = shapely.points(x.ravel(), y.ravel())
-    d = shapely.distance(poly.exterior, pts).reshape(x.shape)
-    return np.where(shapely.contains_xy(poly, x, y), -d, d)
+#: Every rule reads the signed distance within 2.5 dx of the boundary (the order blend; the cut
+#: tests within 0.71 dx), so it is measured within this many cells and clipped beyond.
+BAND_CELLS = 3.0
 
 
-def _area_fraction(poly, x, y, d, dx):
+#: Side, in cells, of the tiles that :meth:`_Boundary.intersection` clips the polygon to first.
+TILE_CELLS = 8
+
+
+class _Boundary:
+    """A placed shape's polygon with a k-d tree of its vertices, for exact signed distances near it.
+
+    Each point measures the edges at its ``_NEAREST`` nearest vertices within a radius ``R``. The
+    nearest point ``q`` of the boundary, at distance ``d``, lies on an edge ``[a, b]`` no longer than
+    ``L`` (the longest edge), and the endpoint nearer to ``q`` lies within ``sqrt(d^2 + L^2 / 4)`` of
+    the point (``q`` is the foot of the perpendicular or an endpoint itself). So with
+    ``R = sqrt(band^2 + L^2 / 4)``:
+
+    - a point with no vertex within ``R`` is farther than ``band``;
+    - a point with fewer than ``_NEAREST`` there has every vertex within ``R`` measured: the distance
+      found is exact where it is at most ``band``, and the true one exceeds ``band`` where it is not;
+    - a point with ``_NEAREST`` there is exact where its farthest one lies beyond
+      ``sqrt(d^2 + L^2 / 4)`` with the ``d`` found; elsewhere (points about equally far from distant
+      parts of the curve) shapely measures it.
+
+    Within ``band`` the numbers are ``shapely.distance``'s to rounding; the tree prunes the far
+    points that shapely measures against every one of the 2048 edges.
+
+    The clips (:meth:`intersection`) cut small pieces (a cell, a face, a segment of length ``dx``
+    about a centre) out of the polygon's part in the tile of ``TILE_CELLS`` cells that holds their
+    centre, grown by one cell, so each costs the vertices of that tile rather than all 2048:
+    ``g cap S = g cap (S cap tile)`` for every ``g`` inside the tile, the same geometry.
+    """
+
+    def __init__(self, poly, dx):
+        from scipy.spatial import cKDTree
+
+        self.poly, self.dx = poly, float(dx)
+        self.verts = np.asarray(poly.exterior.coords)[:-1]
+        self.edge = float(np.max(np.linalg.norm(np.roll(self.verts, -1, axis=0) - self.verts, axis=1)))
+        self.tree = cKDTree(self.verts)
+        self._pieces: dict = {}
+
+    def intersection(self, geoms, x, y, ring=False):
+        """``geoms cap S`` (or ``cap`` its boundary curve if ``ring``) of shapely geometries that each
+        lie within one cell of their centres ``(x, y)`` (1-D arrays, m); an object array."""
+        import shapely
+
+        out = np.empty(len(geoms), dtype=object)
+        size = TILE_CELLS * self.dx
+        keys = np.stack([np.floor(np.asarray(x) / size), np.floor(np.asarray(y) / size)], axis=1).astype(np.int64)
+        tiles, which = np.unique(keys, axis=0, return_inverse=True)
+        for t, (ix, iy) in enumerate(tiles):
+            key = (int(ix), int(iy), ring)
+            piece = self._pieces.get(key)
+            if piece is None:
+                tile = shapely.box(
+                    ix * size - self.dx, iy * size - self.dx, (ix + 1) * size + self.dx, (iy + 1) * size + self.dx
+                )
+                piece = self._pieces[key] = shapely.intersection(self.poly.exterior if ring else self.poly, tile)
+            sel = np.flatnonzero(which.ravel() == t)
+            out[sel] = shapely.intersection(geoms[sel], piece)
+        return out
+
+    def signed_distance(self, x, y, band):
+        """Signed distance (m) of the points (x, y) to the boundary, negative inside, clipped to
+        ``[-band, band]``; shaped as x."""
+        import shapely
+
+        pts = np.stack([np.ravel(x), np.ravel(y)], axis=1)
+        n = len(self.verts)
+        k = min(_NEAREST, n)
+        reach = math.sqrt(band * band + 0.25 * self.edge**2) * (1 + 1e-12)
+        far, near = self.tree.query(pts, k=k, distance_upper_bound=reach)
+        far, near = far.reshape(len(pts), k), near.reshape(len(pts), k)
+        d = np.full(len(pts), float(band))
+        some = np.isfinite(far[:, 0])
+        if some.any():
+            far, near = far[some], near[some]
+            found = np.isfinite(far)
+            near = np.where(found, near, near[:, :1])  # missing neighbours repeat the nearest
+            start = np.concatenate([near, (near - 1) % n], axis=1)  # the edges from and to each vertex
+            a = self.verts[start]
+            ab = self.verts[(start + 1) % n] - a
+            ap = pts[some][:, None, :] - a
+            t = np.clip(np.einsum("ijk,ijk->ij", ap, ab) / np.einsum("ijk,ijk->ij", ab, ab), 0.0, 1.0)
+            ds = np.min(np.hypot(ap[..., 0] - t * ab[..., 0], ap[..., 1] - t * ab[..., 1]), axis=1)
+            unsure = found[:, -1] & (far[:, -1] <= np.sqrt(ds * ds + 0.25 * self.edge**2) * (1 + 1e-12))
+            if unsure.any():
+                idx = np.flatnonzero(some)[unsure]
+                ds[unsure] = shapely.distance(self.poly.exterior, shapely.points(pts[idx]))
+            d[some] = np.minimum(ds, band)
+        d = d.reshape(np.shape(x))
+        return np.where(shapely.contains_xy(self.poly, x, y), -d, d)
+
+
+def _area_fraction(boundary, x, y, d, dx):
     """``|square cap S| / dx^2`` of the squares of side dx centred at (x, y) with centre distances d."""
     import shapely
 
@@ -77,11 +168,11 @@ def _area_fraction(poly, x, y, d, dx):
     cut = np.abs(d) < math.sqrt(0.5) * dx * (1 + 1e-9)
     if cut.any():
         boxes = shapely.box(x[cut] - h, y[cut] - h, x[cut] + h, y[cut] + h)
-        out[cut] = np.clip(shapely.area(shapely.intersection(boxes, poly)) / (dx * dx), 0.0, 1.0)
+        out[cut] = np.clip(shapely.area(boundary.intersection(boxes, x[cut], y[cut])) / (dx * dx), 0.0, 1.0)
     return out
 
 
-def _segment_fraction(poly, x, y, d, dx, along_x):
+def _segment_fraction(boundary, x, y, d, dx, along_x):
     """``|face cap S| / dx`` of the faces of length dx centred at (x, y) (vertical ones for x faces)."""
     import shapely
 
@@ -92,17 +183,18 @@ def _segment_fraction(poly, x, y, d, dx, along_x):
         xc, yc = x[cut], y[cut]
         ends = (xc, yc - h, xc, yc + h) if along_x else (xc - h, yc, xc + h, yc)
         lines = shapely.linestrings(np.stack([np.stack(ends[:2], -1), np.stack(ends[2:], -1)], 1))
-        out[cut] = np.clip(shapely.length(shapely.intersection(lines, poly)) / dx, 0.0, 1.0)
+        out[cut] = np.clip(shapely.length(boundary.intersection(lines, xc, yc)) / dx, 0.0, 1.0)
     return out
 
 
-def _crossing(poly, ax, ay, bx, by, dx):
+def _crossing(boundary, ax, ay, bx, by, dx):
     """For nodes A in the fluid and B inside, the fraction of AB (length dx) from A to its nearest
     crossing of the boundary."""
     import shapely
 
     lines = shapely.linestrings(np.stack([np.stack([ax, ay], -1), np.stack([bx, by], -1)], 1))
-    hits, index = shapely.get_coordinates(shapely.intersection(lines, poly.exterior), return_index=True)
+    cut = boundary.intersection(lines, 0.5 * (ax + bx), 0.5 * (ay + by), ring=True)
+    hits, index = shapely.get_coordinates(cut, return_index=True)
     out = np.ones(ax.shape)
     np.minimum.at(out, index, np.hypot(hits[:, 0] - ax[index], hits[:, 1] - ay[index]) / dx)
     return out
@@ -129,10 +221,10 @@ class _Sums:
             )
 
 
-def _add_cells(s, poly, kind, kint, k0, sl, x, y, dx):
+def _add_cells(s, boundary, kind, kint, k0, sl, x, y, dx):
     """One shape's terms on the cells ``sl`` (centres x, y)."""
-    d = _signed_distance(poly, x, y)
-    f = _area_fraction(poly, x, y, d, dx)
+    d = boundary.signed_distance(x, y, BAND_CELLS * dx)
+    f = _area_fraction(boundary, x, y, d, dx)
     s.cells[sl] = True
     s.nu_f[sl] -= f
     if kind == PENETRABLE:
@@ -147,11 +239,11 @@ def _add_cells(s, poly, kind, kint, k0, sl, x, y, dx):
         s.has_rigid[sl] = True
 
 
-def _add_faces(face, poly, kind, rho, rho0, sl, x, y, dx, along_x, d_nodes):
+def _add_faces(face, boundary, kind, rho, rho0, sl, x, y, dx, along_x, d_nodes):
     """One shape's terms on the faces ``sl`` (midpoints x, y); ``d_nodes`` (A, B), the signed
     distances of the pressure nodes before and after each face (soft shapes only)."""
-    d = _signed_distance(poly, x, y)
-    beta = _area_fraction(poly, x, y, d, dx)
+    d = boundary.signed_distance(x, y, BAND_CELLS * dx)
+    beta = _area_fraction(boundary, x, y, d, dx)
     face["mask"][sl] = True
     face["beta_f"][sl] -= beta
     if kind == PENETRABLE:
@@ -159,7 +251,7 @@ def _add_faces(face, poly, kind, rho, rho0, sl, x, y, dx, along_x, d_nodes):
         return
     face["w"][sl] = np.minimum(face["w"][sl], np.clip((d - 1.5 * dx) / dx, 0.0, 1.0))
     if kind == RIGID:
-        face["open_"][sl] -= _segment_fraction(poly, x, y, d, dx, along_x)
+        face["open_"][sl] -= _segment_fraction(boundary, x, y, d, dx, along_x)
         face["vol"][sl] -= beta
         return
     face["mass"][sl] += beta * rho0
@@ -171,7 +263,7 @@ def _add_faces(face, poly, kind, rho, rho0, sl, x, y, dx, along_x, d_nodes):
     for sel, sign in ((inb & ~ina, 1.0), (ina & ~inb, -1.0)):  # from the fluid node to the soft one
         if sel.any():
             xs, ys = x[sel], y[sel]
-            theta[sel] = _crossing(poly, xs - sign * ex, ys - sign * ey, xs + sign * ex, ys + sign * ey, dx)
+            theta[sel] = _crossing(boundary, xs - sign * ex, ys - sign * ey, xs + sign * ex, ys + sign * ey, dx)
     face["theta"][sl] = np.minimum(face["theta"][sl], theta)
 
 
@@ -210,21 +302,24 @@ def fill_shapes(shapes, arrays: CylinderArrays, mats, consts, state=None, reset=
     centre = origin + (np.arange(n + 1) + 0.5) * dx  # node coordinates (one extra for the last faces)
     edge = origin + np.arange(n + 1) * dx  # face coordinates
     for m, poly in enumerate(shapes.polygons()):
+        boundary, band = _Boundary(poly, dx), BAND_CELLS * dx
         j0, j1, i0, i1 = (int(v) for v in np.clip(boxes[m], 0, n))
         kind, rho = int(arrays.kind[m]), arrays.rho[m]
         xc, yc = np.meshgrid(centre[i0:i1], centre[j0:j1])
-        _add_cells(s, poly, kind, arrays.stiffness[m], k0, np.s_[j0:j1, i0:i1], xc, yc, dx)
+        _add_cells(s, boundary, kind, arrays.stiffness[m], k0, np.s_[j0:j1, i0:i1], xc, yc, dx)
         # the nodes at both ends of the faces: one column (row) more on each side
         d_row = d_col = None
         if kind == SOFT:
-            d_row = _signed_distance(poly, *np.meshgrid(origin + (np.arange(i0 - 1, i1 + 1) + 0.5) * dx, yc[:, 0]))
-            d_col = _signed_distance(poly, *np.meshgrid(xc[0], origin + (np.arange(j0 - 1, j1 + 1) + 0.5) * dx))
+            d_row = boundary.signed_distance(
+                *np.meshgrid(origin + (np.arange(i0 - 1, i1 + 1) + 0.5) * dx, yc[:, 0]), band
+            )
+            d_col = boundary.signed_distance(*np.meshgrid(xc[0], origin + (np.arange(j0 - 1, j1 + 1) + 0.5) * dx), band)
         xf, yf = np.meshgrid(edge[i0 : i1 + 1], centre[j0:j1])
         ends = None if d_row is None else (d_row[:, :-1], d_row[:, 1:])
-        _add_faces(s.faces[True], poly, kind, rho, rho0, np.s_[j0:j1, i0 : i1 + 1], xf, yf, dx, True, ends)
+        _add_faces(s.faces[True], boundary, kind, rho, rho0, np.s_[j0:j1, i0 : i1 + 1], xf, yf, dx, True, ends)
         xf, yf = np.meshgrid(centre[i0:i1], edge[j0 : j1 + 1])
         ends = None if d_col is None else (d_col[:-1], d_col[1:])
-        _add_faces(s.faces[False], poly, kind, rho, rho0, np.s_[j0 : j1 + 1, i0:i1], xf, yf, dx, False, ends)
+        _add_faces(s.faces[False], boundary, kind, rho, rho0, np.s_[j0 : j1 + 1, i0:i1], xf, yf, dx, False, ends)
     _write_faces(s, bx, wx, openx, by, wy, openy, rho0, scale_b, theta_min)
     _write_cells(s, kp, phi, k0, scale_k, sliver)
     if state is not None:
@@ -244,15 +339,23 @@ def _follow(s, state, old, mats) -> None:
         v[scale] *= o_new[scale] / o_old[scale]
     zero = s.soft_in | (s.soft_near & (kp_old == 0.0))
     seed = ~zero & (kp_old == 0.0) & (kp > 0.0)
-    if seed.any():  # the mean of the open neighbours (the old pressure there)
-        pad, open_ = np.pad(p, 1), np.pad(kp > 0.0, 1)
-        acc = sum(np.where(open_[a], pad[a], 0.0) for a in _NEIGHBOURS)
-        cnt = sum(open_[a].astype(int) for a in _NEIGHBOURS)
-        p[seed] = np.where(cnt > 0, acc / np.maximum(cnt, 1), 0.0)[seed]
-    p[zero] = 0.0
-
-
-_NEIGHBOURS = (np.s_[1:-1, 2:], np.s_[1:-1, :-2], np.s_[2:, 1:-1], np.s_[:-2, 1:-1])
+    # in the row-major order of the circles' sweep (materials.fill_box, fill_band): a node seeds from
+    # the neighbours open at that point of the sweep (those before it with their new coefficients
+    # and pressure, those after it with their old ones), never from the stale pressure that a node
+    # being uncovered kept from when it was covered
+    n = kp.shape[0]
+    zero_flat = zero.ravel()
+    for flat in np.flatnonzero((zero | seed).ravel()):
+        j, i = divmod(int(flat), n)
+        if zero_flat[flat]:
+            p[j, i] = 0.0
+            continue
+        acc, cnt = 0.0, 0
+        for jj, ii in ((j, i + 1), (j, i - 1), (j + 1, i), (j - 1, i)):
+            if 0 <= jj < n and 0 <= ii < n and ((kp if (jj, ii) < (j, i) else kp_old)[jj, ii] > 0.0):
+                acc += float(p[jj, ii])
+                cnt += 1
+        p[j, i] = acc / cnt if cnt else 0.0
 
 
 def _write_faces(s, bx, wx, openx, by, wy, openy, rho0, scale_b, theta_min):

@@ -36,6 +36,9 @@ __all__ = ["Simulation", "Energies"]
 #: Moves up to this many cells rebuild only the band around the old and new outlines.
 BAND_MOVE = 0.5
 
+#: Most travel (cells) of any point of a shape's boundary between two jumps of a moving shape.
+SHAPE_JUMP = 0.25
+
 
 @functools.lru_cache(maxsize=16)
 def _box_weights(n: int, m: int):
@@ -86,8 +89,9 @@ class Simulation:
             and radii move continuously with :meth:`run` (``velocities``, ``radius_rates``) or jump
             with :meth:`move_to`. Or :class:`scatter.Shapes`, their coefficients from their true
             boundaries (:mod:`scatter.fdtd.shape_cells`), which jump with :meth:`move_to` (centres and
-            ``angles``) but do not move during :meth:`run`; shapes that are all circles run as the
-            equivalent :class:`scatter.Cylinders`.
+            ``angles``) and move during :meth:`run` by sub-stepped jumps (``velocities``,
+            ``angular_velocities``); shapes that are all circles run as the equivalent
+            :class:`scatter.Cylinders`.
         incident: an :class:`~scatter.fdtd.incident.IncidentField` of the same grid and source;
             scattered energies are ``sum phi (p - p_inc)^2 dA``. Without it they are those of ``p``.
         dispersion_correction: scale stiffness (and source) for the drive frequency.
@@ -374,17 +378,40 @@ class Simulation:
         e = self.run(1)
         return float(e.scattered[0]), float(e.focus[0]), float(e.incident[0])
 
-    def run(self, steps: int, velocities=None, radius_rates=None, record_frames: bool = False) -> Energies:
+    def run(
+        self,
+        steps: int,
+        velocities=None,
+        radius_rates=None,
+        record_frames: bool = False,
+        *,
+        angular_velocities=None,
+    ) -> Energies:
         """Advance ``steps`` steps, the cylinders moving at constant ``velocities`` (M, 2) m/s and
         ``radius_rates`` (M,) m/s (the robot's ``d' = a`` over an action), and return the energies of
         every step (and, with ``record_frames``, Omega's pressure after each as ``.frames``).
 
         The path is checked before it is taken (overlap, the PML, the source, at its end and at
         eight points along it); the material band of each moving cylinder is rebuilt every step.
+
+        Shapes (:class:`scatter.Shapes`) move at ``velocities`` and turn at ``angular_velocities``
+        (M,) rad/s by jumps (:meth:`move_to`): the run is cut into the fewest equal sub-runs over
+        which no point of any boundary travels more than ``SHAPE_JUMP`` cells
+        (``(|u| + |w| R) tau <= SHAPE_JUMP dx``, ``R`` the circumscribed radius), each taken at the
+        path's place at its middle (the midpoint rule: the boundary's error in place is at most
+        ``SHAPE_JUMP / 2`` cells; at most one jump per step); the shapes end at the path's end. Every
+        place is checked before the first step.
         """
         steps = int(steps)
         if steps < 0:
             raise ValueError(f"steps must be non-negative; got {steps}")
+        if isinstance(self.cylinders, Shapes) and (velocities is not None or angular_velocities is not None):
+            return self._run_shapes(steps, velocities, radius_rates, angular_velocities, record_frames)
+        if angular_velocities is not None:
+            raise ValueError(
+                "angular_velocities turns shaped scatterers (scatter.Shapes); "
+                + ("this simulation has no cylinders" if self.cylinders is None else "these are circular cylinders")
+            )
         moving = velocities is not None or radius_rates is not None
         if moving:
             motion, final = self._plan_motion(steps, velocities, radius_rates)
@@ -445,23 +472,59 @@ class Simulation:
         fill_shapes(new, arrays, self._mats, self._consts, state=self._state, reset=self._boxes(self._arrays))
         self._arrays, self.cylinders = arrays, new
 
+    def _rates(self, velocities, rates, name, unit):
+        """``velocities`` (M, 2) m/s and a per-scatterer ``rates`` (M,) in ``unit`` (zeros for None),
+        validated."""
+        m = len(self.cylinders)
+        u = np.zeros((m, 2)) if velocities is None else np.array(velocities, dtype=float)
+        r = np.zeros(m) if rates is None else np.array(rates, dtype=float)
+        if u.shape != (m, 2) or r.shape != (m,) or not (np.isfinite(u).all() and np.isfinite(r).all()):
+            raise ValueError(
+                f"velocities must be finite (M, 2) = ({m}, 2) m/s and {name} finite ({m},) {unit}; "
+                f"got shapes {u.shape} and {r.shape}"
+            )
+        return u, r
+
+    def _run_shapes(self, steps, velocities, radius_rates, angular_velocities, record_frames) -> Energies:
+        """:meth:`run` for moving shapes: sub-runs between jumps (see there)."""
+        if radius_rates is not None:
+            raise ValueError(
+                "shaped scatterers keep their size: pass velocities= and angular_velocities=, not radius_rates"
+            )
+        shapes = self.cylinders
+        u, w = self._rates(velocities, angular_velocities, "angular_velocities", "rad/s")
+        duration = steps * self.grid.dt
+        travel = float(np.max((np.hypot(u[:, 0], u[:, 1]) + np.abs(w) * shapes.radii) * duration, initial=0.0))
+        parts = min(steps, math.ceil(travel / (SHAPE_JUMP * self.grid.dx))) if travel > 0 else 0
+        bounds = np.linspace(0, steps, parts + 1).round().astype(int) if parts else np.array([0, steps])
+        t_mid = 0.5 * (bounds[:-1] + bounds[1:]) * self.grid.dt if parts else np.zeros(0)
+        places = [(shapes.centers + u * t, shapes.angles + w * t) for t in [*t_mid, duration]]
+        for k, (c, a) in enumerate(places):  # the whole path before the first step
+            try:
+                self._check_cylinders(shapes.moved(c, a))
+            except ValueError as exc:
+                when = t_mid[k] if k < len(t_mid) else duration
+                raise ValueError(f"the commanded motion breaks the layout {when:.4g} s into it: {exc}") from None
+        records = []
+        for k in range(len(bounds) - 1):
+            if parts:
+                self._move_shapes(places[k][0], None, places[k][1])
+            records.append(self.run(int(bounds[k + 1] - bounds[k]), record_frames=record_frames))
+        if parts:
+            self._move_shapes(places[-1][0], None, places[-1][1])
+        cat = [np.concatenate([getattr(r, f) for r in records]) for f in ("times", "scattered", "focus", "incident")]
+        frames = np.concatenate([r.frames for r in records]) if record_frames else None
+        return Energies(*cat, frames)
+
     def _plan_motion(self, steps, velocities, radius_rates):
         if self.cylinders is None:
             raise ValueError("this simulation has no cylinders to move")
         if isinstance(self.cylinders, Shapes):
             raise ValueError(
-                "shaped scatterers move only by jumps in the FDTD so far (Simulation.move_to, which clips their "
-                "polygons again: too slow for every step); run(velocities=...) moves circles (scatter.Cylinders, "
-                "or Shapes of CircleCurve only)"
+                "shaped scatterers keep their size: pass velocities= and angular_velocities=, not radius_rates"
             )
         m = len(self.cylinders)
-        u = np.zeros((m, 2)) if velocities is None else np.array(velocities, dtype=float)
-        rdot = np.zeros(m) if radius_rates is None else np.array(radius_rates, dtype=float)
-        if u.shape != (m, 2) or rdot.shape != (m,) or not (np.isfinite(u).all() and np.isfinite(rdot).all()):
-            raise ValueError(
-                f"velocities must be finite (M, 2) = ({m}, 2) m/s and radius_rates finite ({m},) m/s; "
-                f"got shapes {u.shape} and {rdot.shape}"
-            )
+        u, rdot = self._rates(velocities, radius_rates, "radius_rates", "m/s")
         c0, r0 = self.cylinders.centers.copy(), self.cylinders.radii.copy()
         duration = steps * self.grid.dt
         # the path at eight points at once (pairwise overlap, positive radii), then the end
