@@ -314,6 +314,8 @@ def fill_shapes(shapes, arrays: CylinderArrays, mats, consts, state=None, reset=
                 *np.meshgrid(origin + (np.arange(i0 - 1, i1 + 1) + 0.5) * dx, yc[:, 0]), band
             )
             d_col = boundary.signed_distance(*np.meshgrid(xc[0], origin + (np.arange(j0 - 1, j1 + 1) + 0.5) * dx), band)
+        if kind == PENETRABLE and rho == rho0:
+            continue  # its faces keep b = 1 / rho0 (the arithmetic mean of equal densities), as circles'
         xf, yf = np.meshgrid(edge[i0 : i1 + 1], centre[j0:j1])
         ends = None if d_row is None else (d_row[:, :-1], d_row[:, 1:])
         _add_faces(s.faces[True], boundary, kind, rho, rho0, np.s_[j0:j1, i0 : i1 + 1], xf, yf, dx, True, ends)
