@@ -17,7 +17,7 @@ the tests (Omega = [-6, 6]^2 m, line source at (-4, 0), 20 points per wavelength
     ``SHAPE_JUMP`` cells;
   - rigid: the disc itself jumping (``move_to``) at the same cadence, at 6, 20 and 60 m/s: the
     rigid rules' own dependence on how often they run (a shape takes exactly these jumps, to
-    1.2e-4: tests/test_fdtd_shapes.py).
+    3.6e-4: tests/test_fdtd_shapes.py).
   The wall time of each moving run is beside it.
 """
 
@@ -104,9 +104,10 @@ def _moving(grid, src, inc, layout, speed, jump=None, disc_jumps=None):
     steps, u = grid.steps(10e-3), np.array([[speed, 0.0]])
     t = time.perf_counter()
     if disc_jumps is not None:
-        parts = math.ceil(speed * steps * grid.dt / (disc_jumps * grid.dx))
-        bounds, records = np.linspace(0, steps, parts + 1).round().astype(int), []
-        for k in range(parts):
+        # the sub-runs of Simulation.run for shapes: the longest equal ones within the jump
+        length = max(1, math.floor(steps * disc_jumps * grid.dx / (speed * steps * grid.dt)))
+        bounds, records = np.minimum(np.arange(math.ceil(steps / length) + 1) * length, steps), []
+        for k in range(len(bounds) - 1):
             sim.move_to(layout.centers + u * 0.5 * (bounds[k] + bounds[k + 1]) * grid.dt)
             records.append(sim.run(int(bounds[k + 1] - bounds[k])))
         sim.move_to(layout.centers + u * steps * grid.dt)

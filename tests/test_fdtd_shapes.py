@@ -224,10 +224,10 @@ def _fluid_pressure(sim):
     return np.where(sim._mats[3][o, o] >= 1.0, sim.pressure(), 0.0)
 
 
-def _moving_circle(layout, velocity, jump=None, places=None):
+def _moving_circle(layout, velocity, jump=None, places=None, bounds=None):
     """A circle of radius 0.8 m at (0.5, 0.3) on the reduced domain: 8 ms still, 10 ms at
-    ``velocity`` m/s (``run(velocities=)``, or ``move_to`` at ``places`` then 1/len(places) of the
-    steps each), 2 ms still; (E_sc of the last 12 ms, the fluid's pressure at the end)."""
+    ``velocity`` m/s (``run(velocities=)``, or ``move_to`` at ``places`` for the sub-runs between
+    step ``bounds``), 2 ms still; (E_sc of the last 12 ms, the fluid's pressure at the end)."""
     import scatter.fdtd.simulation as simulation_module
 
     g = grid(20.0, 6.0)
@@ -242,7 +242,7 @@ def _moving_circle(layout, velocity, jump=None, places=None):
         finally:
             simulation_module.SHAPE_JUMP = saved
     else:
-        bounds, parts = np.linspace(0, steps, len(places) + 1).round().astype(int), []
+        parts = []
         for k, c in enumerate(places):
             sim.move_to(c)
             parts.append(sim.run(int(bounds[k + 1] - bounds[k])))
@@ -259,16 +259,17 @@ def _relative(a, b):
 def test_a_moving_penetrable_shape_converges_to_its_circle_moving_every_step():
     """A circle given as a curve (Ellipse(0.8, 0.8), penetrable) moves by jumps of at most
     SHAPE_JUMP cells; the same disc as a Cylinder moves every step. The penetrable rules carry no
-    state, so the jumps converge to the continuous motion at first order in the jump: the fluid's
-    pressure 2 ms after a 10 ms move at 60 m/s within 1 % at the default 0.25 cells (measured
-    0.46 %), the error halving with the jump (0.90 % at 0.5 cells)."""
+    state, so the jumps converge to the continuous motion, at least at first order in the jump: the
+    fluid's pressure 2 ms after a 10 ms move at 60 m/s within 1 % at the default 0.25 cells
+    (sub-runs of 0.23 cells; measured 0.33 %), and at least 1.6x larger at 0.5 cells (sub-runs of
+    0.48 cells, 2.1x longer; measured 0.95 %, 2.9x)."""
     c0 = [[0.5, 0.3]]
     disc = scatter.Cylinders(c0, [0.8], "penetrable", **PEN)
     curve = scatter.Shapes(Ellipse(0.8, 0.8), c0, 0.0, **PEN)
     _, reference = _moving_circle(disc, (60.0, 0.0))
     errors = [_relative(_moving_circle(curve, (60.0, 0.0), jump)[1], reference) for jump in (0.5, None)]
     assert errors[1] < 0.01
-    assert 1.6 < errors[0] / errors[1] < 2.4
+    assert errors[0] / errors[1] > 1.6
 
 
 @pytest.mark.parametrize("kind", ["rigid", "soft"])
@@ -276,21 +277,22 @@ def test_moving_rigid_and_soft_shapes_jump_as_their_circles_do(kind):
     """The rigid and soft rules follow the state at every rebuild, so how often they are applied
     matters (a rigid disc jumping every 0.125-0.5 cells differs from the same disc moving every step
     by 4-12 % in the fluid's pressure at 60 m/s: the circles' own rules, docs/scatter.md). A moving
-    shape takes the circles' jumps: a circle as a curve moving at 60 m/s by sub-stepped jumps (38 of
+    shape takes the circles' jumps: a circle as a curve moving at 60 m/s by sub-stepped jumps (35 of
     them) equals the disc jumping (move_to) to the same places within 1e-3 in the fluid's pressure
-    and E_sc (measured rigid 1.2e-4 and 6.4e-5, soft 1.3e-5 and 1.2e-6). The static layouts differ
+    and E_sc (measured rigid 3.6e-4 and 2.8e-4, soft 1.4e-5 and 1.4e-6). The static layouts differ
     by 1.2e-6 (the 2048-gon's areas, 1.6e-6 below the disc's); a cut fraction near a threshold
     (a node uncovered or not) makes the rest. Seeding an uncovered node from a neighbour's stale
-    pressure, which this sweep order avoids, had made 5.3e-3."""
+    pressure, which this sweep order avoids, had made 5.3e-3 (at 38 jumps)."""
     c0, u = np.array([[0.5, 0.3]]), np.array([60.0, 0.0])
     curve = scatter.Shapes(Ellipse(0.8, 0.8), c0, 0.0, kind)
     g = grid(20.0, 6.0)
     steps = g.steps(10e-3)
-    parts = int(np.ceil(np.hypot(*u) * steps * g.dt / (0.25 * g.dx)))  # SHAPE_JUMP = 0.25 cells
-    bounds = np.linspace(0, steps, parts + 1).round()
+    length = int(np.floor(steps * 0.25 * g.dx / (np.hypot(*u) * steps * g.dt)))  # SHAPE_JUMP = 0.25 cells
+    bounds = np.minimum(np.arange(int(np.ceil(steps / length)) + 1) * length, steps)
+    parts = len(bounds) - 1
     places = [c0 + u * 0.5 * (bounds[k] + bounds[k + 1]) * g.dt for k in range(parts)]
     e_shape, p_shape = _moving_circle(curve, u)
-    e_disc, p_disc = _moving_circle(scatter.Cylinders(c0, [0.8], kind), u, places=places)
+    e_disc, p_disc = _moving_circle(scatter.Cylinders(c0, [0.8], kind), u, places=places, bounds=bounds)
     assert _relative(p_shape, p_disc) < 1e-3
     assert np.max(np.abs(e_shape - e_disc)) < 1e-3 * np.max(e_disc)
 
@@ -311,6 +313,21 @@ def test_a_turning_shape_ends_as_a_layout_built_there():
     fresh = simulation(end, **SMALL)
     for x, y in zip(sim._mats, fresh._mats):
         assert np.array_equal(x, y)
+
+
+def test_a_short_or_still_shape_run_takes_every_step_and_ends_at_the_path_end():
+    """No jump for no steps or no speed; few steps for a long path: one jump per step at most, the
+    shapes at the path's end, every step's energies returned."""
+    shapes = scatter.Shapes(Ellipse(1.0, 0.5), [[0.2, 0.1]], 0.4, "penetrable", **PEN)
+    sim = simulation(shapes, **SMALL)
+    e = sim.run(0, velocities=[[30.0, 0.0]])
+    assert len(e) == 0 and sim.cylinders is shapes
+    e = sim.run(7, velocities=[[0.0, 0.0]], angular_velocities=[0.0])
+    assert len(e) == 7 and sim.cylinders is shapes and sim.step_index == 7
+    dt = sim.grid.dt
+    e = sim.run(5, velocities=[[3000.0, 0.0]])  # 2.5 cells per step: a jump every step
+    assert len(e) == 5 and sim.step_index == 12 and np.all(np.diff(e.times) > 0)
+    assert np.allclose(sim.cylinders.centers, [[0.2 + 3000.0 * 5 * dt, 0.1]], rtol=0, atol=1e-12)
 
 
 def test_a_shape_motion_is_checked_before_it_is_taken():

@@ -395,8 +395,8 @@ class Simulation:
         eight points along it); the material band of each moving cylinder is rebuilt every step.
 
         Shapes (:class:`scatter.Shapes`) move at ``velocities`` and turn at ``angular_velocities``
-        (M,) rad/s by jumps (:meth:`move_to`): the run is cut into the fewest equal sub-runs over
-        which no point of any boundary travels more than ``SHAPE_JUMP`` cells
+        (M,) rad/s by jumps (:meth:`move_to`): the run is cut into sub-runs of equal length (the last
+        shorter), the longest over which no point of any boundary travels more than ``SHAPE_JUMP`` cells
         (``(|u| + |w| R) tau <= SHAPE_JUMP dx``, ``R`` the circumscribed radius), each taken at the
         path's place at its middle (the midpoint rule: the boundary's error in place is at most
         ``SHAPE_JUMP / 2`` cells; at most one jump per step); the shapes end at the path's end. Every
@@ -495,8 +495,10 @@ class Simulation:
         u, w = self._rates(velocities, angular_velocities, "angular_velocities", "rad/s")
         duration = steps * self.grid.dt
         travel = float(np.max((np.hypot(u[:, 0], u[:, 1]) + np.abs(w) * shapes.radii) * duration, initial=0.0))
-        parts = min(steps, math.ceil(travel / (SHAPE_JUMP * self.grid.dx))) if travel > 0 else 0
-        bounds = np.linspace(0, steps, parts + 1).round().astype(int) if parts else np.array([0, steps])
+        # sub-runs of equal length (the last shorter), the longest that keeps every one within the jump
+        length = max(1, math.floor(steps * SHAPE_JUMP * self.grid.dx / travel)) if travel > 0 and steps else 0
+        parts = math.ceil(steps / length) if length else 0
+        bounds = np.minimum(np.arange(parts + 1) * length, steps) if parts else np.array([0, steps])
         t_mid = 0.5 * (bounds[:-1] + bounds[1:]) * self.grid.dt if parts else np.zeros(0)
         places = [(shapes.centers + u * t, shapes.angles + w * t) for t in [*t_mid, duration]]
         for k, (c, a) in enumerate(places):  # the whole path before the first step
