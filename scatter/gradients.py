@@ -37,8 +37,10 @@ from .system import System
 __all__ = ["tscs_and_gradient", "tscs_gradient", "gradient_from_projections"]
 
 
-def _parameter_gradients(system: System, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``2 Re[lam^H d(rhs)/dp]`` for all centres (M, 2) and radii (M,)."""
+def _parameter_gradients(system: System, lam: np.ndarray, extra_mu=None) -> tuple[np.ndarray, np.ndarray]:
+    """``2 Re[lam^H d(rhs)/dp]`` for all centres (M, 2) and radii (M,); ``extra_mu`` (M, width) adds
+    ``2 Re[mu (da + dS b)]`` (an objective's own dependence on the exciting coefficients, ``conj(dJ /
+    d conj(e))``)."""
     tm, k, nmax = system.tm, system.k, system.nmax
     d_radii = 2.0 * np.real(np.sum(lam.conj() * tm.dt_da * system.exciting, axis=1))
 
@@ -46,6 +48,8 @@ def _parameter_gradients(system: System, lam: np.ndarray) -> tuple[np.ndarray, n
         mu = lam.conj() * tm.t  # (M, width)
     else:  # mu_{jm} = sum_n conj(lam_{jn}) T_{j,nm}: lam^H T for full (shape) T-matrices
         mu = np.einsum("jn,jnm->jm", lam.conj(), tm.blocks)
+    if extra_mu is not None:
+        mu = mu + extra_mu
     da = system.source.coefficient_gradients(system.cylinders.centers, k, nmax)  # (M, width, 2)
     d_centers = 2.0 * np.real(np.einsum("jn,jnd->jd", mu, da))
 

@@ -276,7 +276,7 @@ def test_a_moving_penetrable_shape_converges_to_its_circle_moving_every_step():
 def test_moving_rigid_and_soft_shapes_jump_as_their_circles_do(kind):
     """The rigid and soft rules follow the state at every rebuild, so how often they are applied
     matters (a rigid disc jumping every 0.125-0.5 cells differs from the same disc moving every step
-    by 4-12 % in the fluid's pressure at 60 m/s: the circles' own rules, docs/scatter.md). A moving
+    by a few percent in the fluid's pressure at 60 m/s: the circles' own rules, docs/scatter.md). A moving
     shape takes the circles' jumps: a circle as a curve moving at 60 m/s by sub-stepped jumps (35 of
     them) equals the disc jumping (move_to) to the same places within 1e-3 in the fluid's pressure
     and E_sc (measured rigid 3.6e-4 and 2.8e-4, soft 1.4e-5 and 1.4e-6). The static layouts differ

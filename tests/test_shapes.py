@@ -430,12 +430,70 @@ def test_the_region_energy_of_shapes_agrees_with_an_area_quadrature_and_its_grad
     fd_a = _fd(lambda a: energy(shapes.moved(angles=a)), shapes.angles.copy())
     assert np.abs(dc - fd_c).max() < 1e-7 * np.abs(fd_c).max()  # measured 1e-9 to 1.2e-8 (the differences' noise)
     assert np.abs(da - fd_a).max() < 1e-7 * np.abs(fd_a).max()
-    holding = scatter.Rectangle(-1.5, 1.5, -1.5, 1.5)  # the ellipse wholly inside, the others outside
-    assert scatter.region_energy(sol, holding) > 0
-    with pytest.raises(ValueError, match="available for shapes outside the region only; shape 0"):
-        scatter.region_energy(sol, holding, gradient=True)
     with pytest.raises(ValueError, match="wholly outside or wholly inside the region; shape 0"):
         scatter.region_energy(sol, scatter.Rectangle(-0.5, 1.5, -1.5, 1.5))
+
+
+# name: (shapes, region) of region energies over regions holding shapes; a line source at (-6, 0.3)
+HOLDING = {
+    **{
+        kind: (
+            lambda kind=kind: scatter.Shapes(
+                [Ellipse(0.8, 0.4), Star(0.5, 0.2, 5)],
+                [[0.6, 0.9], [4.5, -2.0]],
+                [0.4, 0.3],
+                kind,
+                **(dict(sound_speed=1032.0, density=1200.0) if kind == "penetrable" else {}),
+            ),
+            scatter.Rectangle(-1.5, 3.0, -1.2, 3.2),
+        )
+        for kind in KINDS
+    },
+    "a rigid ellipse and a soft kite inside": (
+        lambda: scatter.Shapes(
+            [Ellipse(0.6, 0.3), Kite(0.4), Star(0.5, 0.2, 5)],
+            [[0.0, 0.9], [1.8, 2.0], [4.5, -2.0]],
+            [0.4, 1.0, 0.3],
+            ["rigid", "soft", "rigid"],
+        ),
+        scatter.Rectangle(-1.5, 3.0, -1.2, 3.2),
+    ),
+    # the C-shape's reference point lies in its cavity, in the fluid; the circle takes its arcs
+    "a C-shape and a circle inside, penetrable": (
+        lambda: scatter.Shapes(
+            [CShape(0.7, 0.25), CircleCurve(0.4), Ellipse(0.5, 0.3)],
+            [[0.5, 1.0], [1.9, -0.3], [4.5, -2.0]],
+            [0.7, 0.0, 0.3],
+            "penetrable",
+            sound_speed=1200.0,
+            density=900.0,
+        ),
+        scatter.Rectangle(-1.5, 3.0, -1.2, 3.2),
+    ),
+}
+
+
+@pytest.mark.parametrize("name", list(HOLDING))
+def test_the_gradient_of_a_region_energy_over_a_region_holding_shapes_matches_finite_differences(name):
+    """Shapes inside the region: the adjoint with each inner shape's own field on its curve as a
+    function of its exciting coefficients (``g_e``, ``S^H g_e`` in the adjoint source), the exact
+    projections of its waves elsewhere, and the explicit terms of its moving, turning curve
+    (scatter/energy.py, ``_gradient_with_curves``). Centres and angles against central differences
+    (h = 1e-5) to 1e-6 of the largest (measured 6e-11 to 2.5e-8)."""
+    make, region = HOLDING[name]
+    shapes = make()
+    src = scatter.LineSource([-6.0, 0.3])
+    order = scatter.solve(shapes, src, FREQ, WATER).orders
+    value, dc, da = scatter.region_energy(scatter.solve(shapes, src, FREQ, WATER, order=order), region, gradient=True)
+    assert value > 0
+
+    def energy(s):
+        return scatter.region_energy(scatter.solve(s, src, FREQ, WATER, order=order), region)
+
+    fd_c = _fd(lambda c: energy(shapes.moved(centers=c)), shapes.centers.copy(), h=1e-5)
+    fd_a = _fd(lambda a: energy(shapes.moved(angles=a)), shapes.angles.copy(), h=1e-5)
+    assert np.abs(dc - fd_c).max() < 1e-6 * np.abs(fd_c).max()
+    assert np.abs(da - fd_a).max() < 1e-6 * np.abs(fd_a).max()
 
 
 def _offset_circle(offset, radius):
