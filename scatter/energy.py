@@ -155,13 +155,11 @@ def _translation_adjoint(centers, k, nmax, g, rows) -> np.ndarray:
 
     out = np.zeros_like(g)
     n = np.arange(-nmax, nmax + 1)
+    index = (n[None, :] - n[:, None]) + 2 * nmax  # [n, m] -> q = m - n
     for j in rows:
-        for other in range(len(centers)):
-            if other == j:
-                continue
-            h = outgoing_waves((centers[j] - centers[other])[None], k, 2 * nmax)[0]  # q = -2 nmax..2 nmax
-            block = h[(n[None, :] - n[:, None]) + 2 * nmax]  # [n, m] = h_{m - n}
-            out[other] += block.conj().T @ g[j]
+        others = np.flatnonzero(np.arange(len(centers)) != j)
+        h = outgoing_waves(centers[j] - centers[others], k, 2 * nmax)  # (others, 4 nmax + 1), q = -2 nmax..
+        out[others] += np.einsum("lnm,n->lm", h[:, index].conj(), g[j])  # sum_n conj(S_jl)_{nm} g_jn
     return out
 
 
@@ -192,7 +190,7 @@ def _gradient_with_curves(system, bq, fields, g_ext, parts, curves, s):
     # one-slot projections over the curves, for the scatterers other than each curve's shape
     g_short = g_ext.copy()
     for j, c in parts.items():
-        wj, (uj, duj, ukj, dukj) = curves[j]
+        wj, (_, _, ukj, dukj) = curves[j]
         others = np.flatnonzero(np.arange(len(shapes)) != j)
         g_short[others] += boundary_projections(
             c.points,
@@ -312,10 +310,7 @@ def _curve_fields(solution, j: int, refine: float):
     derivative of ``u_k`` needs ``nu . H nu = -k^2 u - d_ss u - kappa d_nu u`` and ``tau . H nu =
     d_s(d_nu u) - kappa d_s u`` (``kappa`` the signed curvature, ``d nu / ds = kappa tau``). The
     other scatterers' fields come from their expansions (:func:`boundary_fields`)."""
-    c = _curve_parts(solution, j, refine)
-    own = {name: m @ c.e_s for name, m in c.maps.items()}
-    fo = c.others
-    return c.weights, (own["u"] + fo[0], -own["dnu"] + fo[1], own["uk"] + fo[2], -own["dnuk"] + fo[3])
+    return _totals(_curve_parts(solution, j, refine))
 
 
 @dataclass(frozen=True, eq=False)
