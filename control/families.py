@@ -312,10 +312,21 @@ _FRAME = (
     (-10.0, 10.0, 10.0, 13.0),
     (-10.0, 10.0, -13.0, -10.0),
 )
+# a frame 2-3.5 m outside P2s's bounds [-5, 5]^2 (r_max + clearance = 2 m): there the suppression
+# optimum (a pair on the ray from the bounds' farthest corner to the source) turns with the source,
+# and the memorizer of 16 training tasks keeps 1.40x of a test task's optimum on the T-matrix
+# (docs/experiments/suppress_transfer, candidate near5t; the registered frame: 1.03x)
+_NEAR = (
+    (-8.5, -7.0, -8.5, 8.5),
+    (7.0, 8.5, -8.5, 8.5),
+    (-7.0, 7.0, 7.0, 8.5),
+    (-7.0, 7.0, -8.5, -7.0),
+)
 FAMILIES = {
     f.name: f
     for f in (
         TaskFamily("suppress", "suppress", _FRAME),
+        TaskFamily("suppress_near", "suppress", _NEAR),
         # 7.5 m squares (a quarter of the paper's quadrant) anywhere right of x = 0.25 m within Omega
         TaskFamily("focus", "focus", _LEFT, region_size=7.5, region_centers=(4.0, 11.0, -11.0, 11.0)),
     )

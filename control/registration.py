@@ -1,14 +1,14 @@
 """The environments of the benchmark in gymnasium's registry, under the namespace ``wavecontrol``.
 
-Importing this module registers, for every configuration (``R``, ``P1``, ``P2``, ``P4``, ``F2``) and
-task (``suppress``, ``focus``):
+Importing this module registers, for every configuration (``R``, ``P1``, ``P2``, ``P2s``, ``P4``,
+``F2``) and task (``suppress``, ``focus``):
 
 - ``wavecontrol/<config>-<task>-v0``: the paper's fixed task (the source at (-10, 0), the quadrant);
-- ``wavecontrol/<config>-<task>-family-v0``: the task drawn per reset from the task family of the
-  same name (:data:`control.families.FAMILIES`; the observation carries the task's parameters),
-  for the configurations the family serves (none of its sources within reach of their cylinders:
-  R's ring reaches the suppress family's sources right of the layouts, so R has only
-  ``R-focus-family-v0``).
+- ``wavecontrol/<config>-<family>-family-v0``: the task drawn per reset from that task family
+  (:data:`control.families.FAMILIES`: ``suppress``, ``focus``, ``suppress_near``; the observation
+  carries the task's parameters), for the configurations the family serves (none of its sources
+  within reach of their cylinders: R's ring reaches the suppress family's sources right of the
+  layouts, so R has only ``R-focus-family-v0``; ``suppress_near`` serves ``P2s`` only).
 
 One string builds one, in any process, without importing anything first (gymnasium's
 ``"module:id"`` form)::
@@ -38,27 +38,28 @@ VERSION = 0
 
 
 def env_id(config: str, task: str, family: bool = False) -> str:
-    """The registered id of ``config`` and ``task`` (its family variant with ``family``)."""
+    """The registered id of ``config`` and ``task`` (with ``family``, the variant of the family named
+    ``task``: a task's own family, ``suppress`` or ``focus``, or another such as ``suppress_near``)."""
     return f"{NAMESPACE}/{config}-{task}{'-family' if family else ''}-v{VERSION}"
 
 
 def _register() -> tuple:
     ids = []
     for config in CONFIGURATIONS:
-        for task in TASKS:
-            for family in (False, True):
-                if family and (task not in FAMILIES or not FAMILIES[task].serves(get_configuration(config))):
-                    continue  # a family whose sources some layout of the configuration could reach
-                name = env_id(config, task, family)
-                ids.append(name)
-                if name in gymnasium.registry:
-                    continue
-                gymnasium.register(
-                    id=name,
-                    entry_point="control.env:WaveEnv",
-                    kwargs=dict(config=config, task=task, family=task if family else None),
-                    max_episode_steps=WORLD.episode_actions,
-                )
+        variants = [(task, task, None) for task in TASKS]
+        # every family whose sources no layout of the configuration can reach
+        variants += [(f.name, f.task, f.name) for f in FAMILIES.values() if f.serves(get_configuration(config))]
+        for label, task, family in variants:
+            name = env_id(config, label, family is not None)
+            ids.append(name)
+            if name in gymnasium.registry:
+                continue
+            gymnasium.register(
+                id=name,
+                entry_point="control.env:WaveEnv",
+                kwargs=dict(config=config, task=task, family=family),
+                max_episode_steps=WORLD.episode_actions,
+            )
     return tuple(ids)
 
 

@@ -407,6 +407,15 @@ CONFIGURATIONS = {
         ),
         Configuration(name="P1", description="one cylinder r = 1, centre actuated", actuates="centers", n_actuated=1),
         Configuration(name="P2", description="two cylinders r = 1, centres actuated", actuates="centers", n_actuated=2),
+        # beyond the paper: P2 in a smaller square, so that sources 2-3.5 m outside it (the family
+        # suppress_near) turn the suppression optimum as they move (docs/experiments/suppress_transfer)
+        Configuration(
+            name="P2s",
+            description="two cylinders r = 1, centres actuated in [-5, 5]^2",
+            actuates="centers",
+            n_actuated=2,
+            center_bounds=(-5.0, 5.0),
+        ),
         Configuration(
             name="P4", description="four cylinders r = 1, centres actuated", actuates="centers", n_actuated=4
         ),

@@ -3,9 +3,12 @@ dataset, training run or reference of a training task drew), against each test t
 
 In the paper's table every start of a cell shares one optimum, so a controller that learned one
 layout per cell would win it. Here each episode's task comes from a task family
-(:mod:`control.families`: the source anywhere in a box left of the layouts; for focus a 7.5 m square
-region anywhere right of x = 0.25 m), and the test tasks lie at least 1.5 m (task distance) from every
-training and validation task. Per configuration, family, test task and test layout:
+(:mod:`control.families`: for suppress the source anywhere in a frame around the layouts; for focus
+the source in a box left of the layouts and a 7.5 m square region anywhere right of x = 0.25 m; for
+suppress_near, beyond the presets, a frame 2-3.5 m outside P2s's smaller layouts), and the test tasks
+lie at least 1.5 m (task distance) from every training and validation task. A cell is a
+configuration and a family that serves it (:func:`served_cells`). Per configuration, family, test
+task and test layout:
 
 - ``random``: uniform actions (the paper's baseline);
 - ``gbo``: GBO (SLSQP on the T-matrix solution) from the run's own start layout on the test task,
@@ -20,7 +23,7 @@ training and validation task. Per configuration, family, test task and test layo
   found from ``starts`` training-stream layouts;
 - a user's controller (``--controller module:factory`` or ``file.py:factory``, ``factory(env)`` returning an object with
   ``act(obs, info)`` and optionally ``reset(run)``; ``env`` is the family environment,
-  ``wavecontrol/<config>-<task>-family-v0``, whose observation carries the task).
+  ``wavecontrol/<config>-<family>-family-v0``, whose observation carries the task).
 
 Every method is measured in the FDTD at the table's settings: the steady metric is the mean of the
 task's signal over the second half of the episode (0.10-0.20 s at 200 actions), in Pa^2 m^2. The
@@ -53,6 +56,10 @@ from .table1 import _TRAINING, QUICK_MPC, SMOKE_MPC
 
 CONFIGS = ("P1", "P2", "P4", "F2")
 FAMILY_NAMES = ("focus", "suppress")
+#: Beyond the presets' cells: P2s, whose layouts the family suppress_near serves (the default
+#: families serve every configuration of CONFIGS; a cell is a configuration and a family it serves).
+_MORE_CONFIGS = ("P2s",)
+_MORE_FAMILIES = ("suppress_near",)
 LEARNED = ("aem", "node")
 METHODS = ("random", "gbo", "memorizer", "optimum", *LEARNED, "sac")
 #: The learned models' data: travel-hold episodes of the family's training tasks on training layouts
@@ -92,6 +99,16 @@ WITHIN = 0.05
 
 
 # -- the tasks -------------------------------------------------------------------------------------
+def served_cells(configs, families) -> list[tuple[str, str]]:
+    """The (configuration, family) pairs of a run: each configuration with each family that serves it
+    (none of its sources within reach of the configuration's cylinders,
+    :meth:`control.families.TaskFamily.serves`)."""
+    from control.families import get_family
+    from control.scenarios import get_configuration
+
+    return [(c, f) for c in configs for f in families if get_family(f).serves(get_configuration(c))]
+
+
 def test_tasks(family: str, count: int) -> list[int]:
     """The test tasks a run covers: the first ``count`` of the family's test stream."""
     from control.families import get_family
@@ -329,6 +346,8 @@ def summary(runs: pd.DataFrame, layouts: int) -> pd.DataFrame:
 def paired(runs: pd.DataFrame) -> pd.DataFrame:
     """Per cell: AEM-MPC over NODE-MPC, paired by training seed, task and layout (the ratio of the mean
     ratios to the optimum, with its interval): below 1 AEM suppresses better, above 1 it focuses better."""
+    from control.families import get_family
+
     from .intervals import ratio_interval
 
     rows = []
@@ -341,8 +360,9 @@ def paired(runs: pd.DataFrame) -> pd.DataFrame:
             continue
         a, b = grids["aem"], grids["node"][grids["aem"].columns]
         iv = ratio_interval(a.to_numpy(), b.to_numpy())
-        better = iv.high < 1 if family == "suppress" else iv.low > 1
-        worse = iv.low > 1 if family == "suppress" else iv.high < 1
+        suppress = get_family(family).task == "suppress"
+        better = iv.high < 1 if suppress else iv.low > 1
+        worse = iv.low > 1 if suppress else iv.high < 1
         verdict = "AEM better" if better else ("NODE better" if worse else "not distinguishable")
         rows.append(dict(config=config, family=family, ratio=iv.ratio, low=iv.low, high=iv.high, verdict=verdict))
     return pd.DataFrame(rows, columns=["config", "family", "ratio", "low", "high", "verdict"])
@@ -518,8 +538,15 @@ def _configure(cfg: dict, args) -> None:
     from control.families import get_family
     from learning.generation import descent_settings
 
-    check_names(cfg["configs"], CONFIGS, "configuration")
-    check_names(cfg["families"], FAMILY_NAMES, "family")
+    check_names(cfg["configs"], CONFIGS + _MORE_CONFIGS, "configuration")
+    check_names(cfg["families"], FAMILY_NAMES + _MORE_FAMILIES, "family")
+    served = served_cells(cfg["configs"], cfg["families"])
+    for f in cfg["families"]:
+        if not any(g == f for _, g in served):
+            raise ValueError(
+                f"family {f!r} serves none of the configurations {cfg['configs']} (a layout of each could come within "
+                "the source clearance of its sources); add a configuration it serves (suppress_near: P2s)"
+            )
     check_names(cfg["methods"], METHODS, "method")
     cfg["descent"] = dict(cfg["descent"], **descent_settings(args.descent))
     for f in cfg["families"]:
@@ -545,11 +572,13 @@ def _configure(cfg: dict, args) -> None:
 
 def _train_sac(job: dict) -> str:
     """One SAC run (in a worker): ``job`` = config, family, seed, settings, out."""
+    from control.families import get_family
     from learning.sac import SACConfig, train_sac
 
     settings = dict(job["settings"], net_arch=tuple(job["settings"].get("net_arch", (256, 256))))
     family = job["family"]
-    train_sac(job["config"], family, family=family, out=job["out"], cfg=SACConfig(**settings), progress=False)
+    task = get_family(family).task  # suppress_near holds suppress tasks
+    train_sac(job["config"], task, family=family, out=job["out"], cfg=SACConfig(**settings), progress=False)
     return job["out"]
 
 
@@ -568,8 +597,7 @@ def _sac(run, configs, families) -> dict:
             out=str(out / "sac" / f / c / f"seed{k}"),
             seed=k,
         )
-        for c in configs
-        for f in families
+        for c, f in served_cells(configs, families)
         for k in seeds
     ]
     with run.timed("SAC"):
@@ -619,10 +647,11 @@ def _models(run, configs, families, learned) -> dict:
     }
     found = {}
     for f in families:
+        served = [c for c, g in served_cells(configs, families) if g == f]
         with run.timed(f"models, {f}"):
             folder = train_models(
                 out / "models" / f,
-                configs,
+                served,
                 learned,
                 data=_data(cfg, f),
                 training=dict(cfg["training"], family=f),
@@ -630,7 +659,7 @@ def _models(run, configs, families, learned) -> dict:
                 workers=max(1, run.args.workers),
             )
         found[f] = {}
-        for c in configs:
+        for c in served:
             found[f].update(
                 load_models(
                     folder,
@@ -654,10 +683,10 @@ def _run(run) -> pd.DataFrame:
     tasks = {f: test_tasks(f, cfg["test_tasks"]) for f in families}
     nearest = {f: memorized(f, tasks[f]) for f in families}
     used = {f: sorted({i for i, _ in nearest[f].values()}) for f in families}
-    cells = [(c, f) for c in configs for f in families]
+    pairs = served_cells(configs, families)
     train_jobs = [
         dict(config=c, family=f, stream="train", task_id=j, start=s)
-        for c, f in cells
+        for c, f in pairs
         for j in used[f]
         for s in range(starts)
     ]
@@ -669,13 +698,13 @@ def _run(run) -> pd.DataFrame:
     # the starts and of any better layout a method is placed at)
     test_jobs = [
         dict(config=c, family=f, stream="test", task_id=j, start=s)
-        for c, f in cells
+        for c, f in pairs
         for j in tasks[f]
         for s in range(starts)
     ]
     test_jobs += [
         dict(config=c, family=f, stream="test", task_id=j, start=0, initial=memo[c, f, nearest[f][j][0]])
-        for c, f in cells
+        for c, f in pairs
         for j in tasks[f]
     ]
     jobs = train_jobs + test_jobs
@@ -696,27 +725,26 @@ def _run(run) -> pd.DataFrame:
     sac = _sac(run, configs, families) if "sac" in cfg["methods"] else {}
     base = dict(ppw=cfg["ppw"], image_size=cfg["image_size"], actions=cfg["actions"], mpc=cfg["mpc"])
     rollouts = []
-    for c in configs:
-        for f in families:
-            for j in tasks[f]:
-                cell = dict(base, config=c, family=f, task_id=j)
-                near = nearest[f][j][0]
-                rollouts.append(dict(cell, method="optimum", layout=None, state=best[c, f, "test", j]))
-                if "memorizer" in cfg["methods"]:
-                    rollouts.append(dict(cell, method="memorizer", layout=None, state=memo[c, f, near]))
-                for i in range(cfg["layouts"]):
-                    if "random" in cfg["methods"]:
-                        rollouts.append(dict(cell, method="random", layout=i))
-                    if "gbo" in cfg["methods"]:
-                        rollouts.append(dict(cell, method="gbo", layout=i, state=by_start[c, f, "test", j, i]))
-                    for k, folder in sac.get((c, f), []):
-                        rollouts.append(dict(cell, method="sac", layout=i, training_seed=k, model=folder))
-                    for m in learned:
-                        for k, path, sha in checkpoints[f][(c, m)][: cfg["training_seeds"]]:
-                            model = dict(training_seed=k, model=str(path), model_sha256=sha)
-                            rollouts.append(dict(cell, method=m, layout=i, **model))
-                    for ctrl in cfg["controllers"]:
-                        rollouts.append(dict(cell, method=controller_name(ctrl), layout=i, controller=ctrl))
+    for c, f in pairs:
+        for j in tasks[f]:
+            cell = dict(base, config=c, family=f, task_id=j)
+            near = nearest[f][j][0]
+            rollouts.append(dict(cell, method="optimum", layout=None, state=best[c, f, "test", j]))
+            if "memorizer" in cfg["methods"]:
+                rollouts.append(dict(cell, method="memorizer", layout=None, state=memo[c, f, near]))
+            for i in range(cfg["layouts"]):
+                if "random" in cfg["methods"]:
+                    rollouts.append(dict(cell, method="random", layout=i))
+                if "gbo" in cfg["methods"]:
+                    rollouts.append(dict(cell, method="gbo", layout=i, state=by_start[c, f, "test", j, i]))
+                for k, folder in sac.get((c, f), []):
+                    rollouts.append(dict(cell, method="sac", layout=i, training_seed=k, model=folder))
+                for m in learned:
+                    for k, path, sha in checkpoints[f][(c, m)][: cfg["training_seeds"]]:
+                        model = dict(training_seed=k, model=str(path), model_sha256=sha)
+                        rollouts.append(dict(cell, method=m, layout=i, **model))
+                for ctrl in cfg["controllers"]:
+                    rollouts.append(dict(cell, method=controller_name(ctrl), layout=i, controller=ctrl))
     rollouts.sort(key=_cost)
     with run.timed("rollouts"):
         cached_map(run_one, rollouts, lambda j: _run_path(out, j), args.workers, "FDTD rollouts")

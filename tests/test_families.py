@@ -54,6 +54,17 @@ def test_task_world_keeps_the_unit_incident_amplitude_at_the_origin():
     assert fixed_task("focus").world() == WORLD
 
 
+def test_the_near_suppression_family_serves_the_smaller_layouts_only():
+    """suppress_near's sources lie 2-3.5 m outside [-5, 5]^2: P2s (centres in [-5, 5]^2, r = 1, the
+    world's 1 m clearance) keeps exactly the clearance at the frame's inner edge, P2's [-8, 8]^2 could
+    put a cylinder on them."""
+    fam, p2s, p2 = FAMILIES["suppress_near"], get_configuration("P2s"), get_configuration("P2")
+    assert fam.serves(p2s) and not fam.serves(p2)
+    assert min(p2s.source_reach(b) for b in fam.source_boxes) == pytest.approx(0.0, abs=1e-12)
+    with pytest.raises(ValueError, match="P2's cylinders"):
+        fam.check_configuration(p2)
+
+
 def test_source_reach_closed_form():
     """P2's centres fill [-8, 8]^2 with r = 1 and the clearance is 1 m: a point source at x = -10 on the
     axis is exactly at the limit (margin 0), at x = -12 two metres clear; R's nearest ring cylinder
@@ -63,7 +74,7 @@ def test_source_reach_closed_form():
     assert p2.source_reach((-12, -12, 0, 0)) == pytest.approx(2.0)
     assert p2.source_reach((-12, -12, 11, 11)) == pytest.approx(np.hypot(4, 3) - 2.0)
     assert ring.source_reach((-10, -10, 0, 0)) == pytest.approx(7.0)
-    for fam in FAMILIES.values():
+    for fam in (FAMILIES["suppress"], FAMILIES["focus"]):  # the presets' families serve the presets' layouts
         for name in ("P1", "P2", "P4", "F2"):
             fam.check_configuration(get_configuration(name))
     assert FAMILIES["focus"].serves(ring) and not FAMILIES["suppress"].serves(ring)  # the ring reaches x = 12
@@ -172,9 +183,12 @@ def test_registered_ids_build_and_pass_the_checker():
     for config in CONFIGURATIONS:
         for task in ("suppress", "focus"):
             assert registration.env_id(config, task) in registration.ENV_IDS
-            served = FAMILIES[task].serves(get_configuration(config))
-            assert (registration.env_id(config, task, family=True) in registration.ENV_IDS) == served
+        for name, fam in FAMILIES.items():
+            served = fam.serves(get_configuration(config))
+            assert (registration.env_id(config, name, family=True) in registration.ENV_IDS) == served
     assert "wavecontrol/R-suppress-family-v0" not in registration.ENV_IDS
+    near = [i for i in registration.ENV_IDS if "suppress_near" in i]
+    assert near == ["wavecontrol/P2s-suppress_near-family-v0"]  # P2's [-8, 8]^2 reaches its sources
     env = gymnasium.make("wavecontrol/P1-suppress-family-v0", episode_actions=2, **COARSE)
     assert env.spec.max_episode_steps == WORLD.episode_actions
     check_env(env.unwrapped, skip_render_check=True)

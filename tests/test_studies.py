@@ -479,6 +479,10 @@ def test_generalization_smoke(tmp_path):
         generalization.main(["--smoke", "--out", str(tmp_path / "x"), "--test-tasks", "9"])
     with pytest.raises(ValueError, match="single-start GBO is start i"):
         generalization.main(["--smoke", "--out", str(tmp_path / "y"), "--layouts", "3"])
+    with pytest.raises(ValueError, match="family 'suppress_near' serves none of the configurations"):
+        generalization.main(["--smoke", "--out", str(tmp_path / "z"), "--families", "suppress_near"])
+    cells = generalization.served_cells(["P1", "P2s"], ["suppress", "suppress_near"])
+    assert cells == [("P1", "suppress"), ("P2s", "suppress"), ("P2s", "suppress_near")]
 
 
 def test_generalization_learned_smoke(tmp_path):
