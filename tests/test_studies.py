@@ -485,6 +485,32 @@ def test_generalization_smoke(tmp_path):
     assert cells == [("P1", "suppress"), ("P2s", "suppress"), ("P2s", "suppress_near")]
 
 
+def test_the_far_corner_rule_places_the_pair_on_the_ray_to_the_source():
+    """docs/examples/far_corner.py: the rear cylinder in the corner of P2s's bounds farthest from the
+    source, the front one 2.78 m from it towards the source, each cylinder to the nearer place; a
+    feasible layout of P2s."""
+    import importlib.util
+    from types import SimpleNamespace
+
+    from control.robot import Robot
+
+    path = Path(__file__).resolve().parents[1] / "docs" / "examples" / "far_corner.py"
+    spec = importlib.util.spec_from_file_location("far_corner", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    robot = Robot("P2s")
+    rule = module.make_policy(SimpleNamespace(unwrapped=SimpleNamespace(robot=robot)))
+    source = np.array([-7.5, 3.0])
+    goal = rule.goal(np.array([4.0, -4.0, 0.0, 0.0]), source).reshape(2, 2)
+    assert np.allclose(goal[0], [5.0, -5.0])  # the first cylinder, nearer the corner, takes it
+    ray = (source - goal[0]) / np.linalg.norm(source - goal[0])
+    assert np.allclose(goal[1], goal[0] + 2.78 * ray)
+    assert robot.config.is_feasible(goal.ravel())
+    assert np.allclose(rule.goal(np.array([0.0, 0.0, 4.0, -4.0]), source).reshape(2, 2), goal[::-1])
+    with pytest.raises(ValueError, match="places two cylinders"):
+        module.make_policy(SimpleNamespace(unwrapped=SimpleNamespace(robot=Robot("P4"))))
+
+
 def test_generalization_learned_smoke(tmp_path):
     """The learned methods of the generalization benchmark at smoke size: task-conditioned AEM and
     NODE trained per family on its training tasks only (every episode's task one of them), run by the
