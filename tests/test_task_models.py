@@ -247,7 +247,9 @@ def test_a_family_dataset_runs_only_policies_that_do_not_fix_the_task(tmp_path):
     for policy in ("on_policy", "goal_path"):  # a model's planner for one fixed task
         with pytest.raises(ValueError, match=valid):
             generate_dataset("P1", tmp_path / "d", 1, policy=policy, family="suppress", progress=False)
-    with pytest.raises(ValueError, match=r"unknown task family 'nope'; valid families are \['focus', 'suppress'\]"):
+    with pytest.raises(
+        ValueError, match=r"unknown task family 'nope'; valid families are \['focus', 'suppress', 'suppress_near'\]"
+    ):
         generate_dataset("P1", tmp_path / "n", 1, family="nope", progress=False)
 
 
