@@ -24,7 +24,6 @@ the tests (Omega = [-6, 6]^2 m, line source at (-4, 0), 20 points per wavelength
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from pathlib import Path
@@ -104,9 +103,8 @@ def _moving(grid, src, inc, layout, speed, jump=None, disc_jumps=None):
     steps, u = grid.steps(10e-3), np.array([[speed, 0.0]])
     t = time.perf_counter()
     if disc_jumps is not None:
-        # the sub-runs of Simulation.run for shapes: the longest equal ones within the jump
-        length = max(1, math.floor(steps * disc_jumps * grid.dx / (speed * steps * grid.dt)))
-        bounds, records = np.minimum(np.arange(math.ceil(steps / length) + 1) * length, steps), []
+        # the sub-runs of Simulation.run for shapes at this jump
+        bounds, records = simulation_module.sub_runs(steps, speed * steps * grid.dt / grid.dx, disc_jumps), []
         for k in range(len(bounds) - 1):
             sim.move_to(layout.centers + u * 0.5 * (bounds[k] + bounds[k + 1]) * grid.dt)
             records.append(sim.run(int(bounds[k + 1] - bounds[k])))

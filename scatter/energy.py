@@ -60,7 +60,7 @@ def region_energy(
         solution: a T-matrix solution (:func:`scatter.solve`).
         region: the rectangle; the cylinders may lie inside, outside or across it; a shape
             (:class:`scatter.Shapes`) with its circumscribed circle wholly outside it or wholly
-            inside it (then its part of the fluid's boundary is its own curve, :func:`_curve_fields`).
+            inside it (then its part of the fluid's boundary is its own curve, :func:`_curve_parts`).
         gradient: also return ``dJ/dcenters`` (M, 2) and ``dJ/dradii`` (M,), in Pa^2 m (for shapes
             ``dJ/dangles`` (M,) in Pa^2 m^2 / rad in place of the radii; shapes inside the region
             by :func:`_gradient_with_curves`).
@@ -95,11 +95,8 @@ def region_energy(
     w = bq.weights
     scale = -1.0 / (2.0 * k)
     total = np.sum(w * (u.conj() * duk - uk * du.conj()))
-    if gradient and on_curves.size:
-        parts = {int(j): _curve_parts(solution, int(j), refine) for j in on_curves}
-        curves = {j: _totals(c) for j, c in parts.items()}
-    else:
-        parts, curves = {}, {int(j): _curve_fields(solution, int(j), refine) for j in on_curves}
+    parts = {int(j): _curve_parts(solution, int(j), refine) for j in on_curves}
+    curves = {j: _totals(c) for j, c in parts.items()}
     for wj, (uj, duj, ukj, dukj) in curves.values():
         total += np.sum(wj * (uj.conj() * dukj - ukj * duj.conj()))
     value = float(np.real(0.5 * scale * total))
@@ -124,8 +121,10 @@ def region_energy(
 
 
 def _totals(c):
-    """``(weights, (u, d_n u, u_k, d_n u_k))`` on a shape's boundary from its :class:`_CurveParts`."""
-    own = {name: mp @ c.e_s for name, mp in c.maps.items()}
+    """``(weights, (u, d_n u, u_k, d_n u_k))`` of the scattered field on a shape's boundary, the
+    normal ``n`` out of the fluid, from its :class:`_CurveParts`: its own field's maps applied to
+    its exciting coefficients, plus the other scatterers'."""
+    own = {name: c.maps[name] @ c.e_s for name in ("u", "dnu", "uk", "dnuk")}
     fo = c.others
     return c.weights, (own["u"] + fo[0], -own["dnu"] + fo[1], own["uk"] + fo[2], -own["dnuk"] + fo[3])
 
@@ -295,24 +294,6 @@ def _shapes_inside(shapes, region: Rectangle) -> np.ndarray:
 _CURVE_UPSAMPLE = 4
 
 
-def _curve_fields(solution, j: int, refine: float):
-    """``(weights, (u, d_n u, u_k, d_n u_k))`` of the scattered field on shape ``j``'s boundary, the
-    normal ``n`` out of the fluid (into the shape), for Green's identity of the module docstring.
-
-    Shape j's own field there comes from its boundary densities by the jump relations (soft: ``u =
-    (K + 1/2) sigma - i eta S sigma``, ``d_nu u = T sigma - i eta (K' - 1/2) sigma``; rigid: ``u = S
-    sigma + i eta (K + 1/2) sigma``, ``d_nu u = (K' - 1/2) sigma + i eta T sigma``; penetrable: the
-    total field's ``phi`` and ``rho0 psi`` less the exciting field; Colton & Kress 2019, Theorems 3.1
-    and 3.2), interpolated trigonometrically onto :data:`_CURVE_UPSAMPLE` times the nodes. Its
-    ``u_k`` is ``(x - c_j) . grad u / k``: for any Helmholtz solution ``(Lap + k^2)(x . grad u) = -2
-    k^2 u``, and it is the ``k``-derivative of the expansion at fixed coefficients where that
-    converges. The gradient's tangential part is the derivative along the curve; the normal
-    derivative of ``u_k`` needs ``nu . H nu = -k^2 u - d_ss u - kappa d_nu u`` and ``tau . H nu =
-    d_s(d_nu u) - kappa d_s u`` (``kappa`` the signed curvature, ``d nu / ds = kappa tau``). The
-    other scatterers' fields come from their expansions (:func:`boundary_fields`)."""
-    return _totals(_curve_parts(solution, j, refine))
-
-
 @dataclass(frozen=True, eq=False)
 class _CurveParts:
     """Shape ``j``'s boundary for Green's identity: quadrature, geometry, and its own field as linear
@@ -340,7 +321,20 @@ class _CurveParts:
 
 
 def _curve_parts(solution, j: int, refine: float) -> _CurveParts:
-    """The :class:`_CurveParts` of shape ``j`` (the formulas of :func:`_curve_fields`)."""
+    """The :class:`_CurveParts` of shape ``j``, whose :func:`_totals` are the scattered field's ``u,
+    d_n u, u_k, d_n u_k`` on its boundary for Green's identity of the module docstring.
+
+    Shape j's own field there comes from its boundary densities by the jump relations (soft: ``u =
+    (K + 1/2) sigma - i eta S sigma``, ``d_nu u = T sigma - i eta (K' - 1/2) sigma``; rigid: ``u = S
+    sigma + i eta (K + 1/2) sigma``, ``d_nu u = (K' - 1/2) sigma + i eta T sigma``; penetrable: the
+    total field's ``phi`` and ``rho0 psi`` less the exciting field; Colton & Kress 2019, Theorems 3.1
+    and 3.2), interpolated trigonometrically onto :data:`_CURVE_UPSAMPLE` times the nodes. Its
+    ``u_k`` is ``(x - c_j) . grad u / k``: for any Helmholtz solution ``(Lap + k^2)(x . grad u) = -2
+    k^2 u``, and it is the ``k``-derivative of the expansion at fixed coefficients where that
+    converges. The gradient's tangential part is the derivative along the curve; the normal
+    derivative of ``u_k`` needs ``nu . H nu = -k^2 u - d_ss u - kappa d_nu u`` and ``tau . H nu =
+    d_s(d_nu u) - kappa d_s u`` (``kappa`` the signed curvature, ``d nu / ds = kappa tau``). The
+    other scatterers' fields come from their expansions (:func:`boundary_fields`)."""
     from .bessel import regular_waves_and_normal
     from .boundary_integral import _trig_derivative, layer_operators
     from .curves import _rotation

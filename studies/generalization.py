@@ -56,10 +56,10 @@ from .table1 import _TRAINING, QUICK_MPC, SMOKE_MPC
 
 CONFIGS = ("P1", "P2", "P4", "F2")
 FAMILY_NAMES = ("focus", "suppress")
-#: Beyond the presets' cells: P2s, whose layouts the family suppress_near serves (the default
-#: families serve every configuration of CONFIGS; a cell is a configuration and a family it serves).
+#: Beyond the presets' configurations: P2s, whose layouts the family suppress_near serves (the
+#: presets' families serve every configuration of CONFIGS; a cell is a configuration and a family
+#: it serves). Any registered family may be asked for (control.families.FAMILIES).
 _MORE_CONFIGS = ("P2s",)
-_MORE_FAMILIES = ("suppress_near",)
 LEARNED = ("aem", "node")
 METHODS = ("random", "gbo", "memorizer", "optimum", *LEARNED, "sac")
 #: The learned models' data: travel-hold episodes of the family's training tasks on training layouts
@@ -535,11 +535,11 @@ def descent_option(ap) -> None:
 
 
 def _configure(cfg: dict, args) -> None:
-    from control.families import get_family
+    from control.families import FAMILIES, get_family
     from learning.generation import descent_settings
 
     check_names(cfg["configs"], CONFIGS + _MORE_CONFIGS, "configuration")
-    check_names(cfg["families"], FAMILY_NAMES + _MORE_FAMILIES, "family")
+    check_names(cfg["families"], tuple(FAMILIES), "family")
     served = served_cells(cfg["configs"], cfg["families"])
     for f in cfg["families"]:
         if not any(g == f for _, g in served):

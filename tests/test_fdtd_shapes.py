@@ -285,12 +285,13 @@ def test_moving_rigid_and_soft_shapes_jump_as_their_circles_do(kind):
     pressure, which this sweep order avoids, had made 5.3e-3 (at 38 jumps)."""
     c0, u = np.array([[0.5, 0.3]]), np.array([60.0, 0.0])
     curve = scatter.Shapes(Ellipse(0.8, 0.8), c0, 0.0, kind)
+    from scatter.fdtd.simulation import SHAPE_JUMP, sub_runs
+
     g = grid(20.0, 6.0)
     steps = g.steps(10e-3)
-    length = int(np.floor(steps * 0.25 * g.dx / (np.hypot(*u) * steps * g.dt)))  # SHAPE_JUMP = 0.25 cells
-    bounds = np.minimum(np.arange(int(np.ceil(steps / length)) + 1) * length, steps)
-    parts = len(bounds) - 1
-    places = [c0 + u * 0.5 * (bounds[k] + bounds[k + 1]) * g.dt for k in range(parts)]
+    bounds = sub_runs(steps, np.hypot(*u) * steps * g.dt / g.dx, SHAPE_JUMP)  # the run's own schedule
+    assert len(bounds) - 1 == 35
+    places = [c0 + u * 0.5 * (bounds[k] + bounds[k + 1]) * g.dt for k in range(len(bounds) - 1)]
     e_shape, p_shape = _moving_circle(curve, u)
     e_disc, p_disc = _moving_circle(scatter.Cylinders(c0, [0.8], kind), u, places=places, bounds=bounds)
     assert _relative(p_shape, p_disc) < 1e-3

@@ -40,6 +40,16 @@ BAND_MOVE = 0.5
 SHAPE_JUMP = 0.25
 
 
+def sub_runs(steps: int, travel: float, jump: float) -> np.ndarray:
+    """The step bounds (parts + 1,) of a shape motion's sub-runs (:meth:`Simulation.run`): equal ones
+    (the last shorter), the longest over which a boundary travelling ``travel`` cells in ``steps``
+    steps moves at most ``jump`` cells (at least one step each); ``[0, steps]`` when nothing moves."""
+    if travel <= 0 or steps <= 0:
+        return np.array([0, steps])
+    length = max(1, math.floor(steps * jump / travel))
+    return np.minimum(np.arange(math.ceil(steps / length) + 1) * length, steps)
+
+
 @functools.lru_cache(maxsize=16)
 def _box_weights(n: int, m: int):
     """(m, n) sparse matrix averaging n unit cells into m equal bins by overlap length (rows sum to
@@ -495,10 +505,8 @@ class Simulation:
         u, w = self._rates(velocities, angular_velocities, "angular_velocities", "rad/s")
         duration = steps * self.grid.dt
         travel = float(np.max((np.hypot(u[:, 0], u[:, 1]) + np.abs(w) * shapes.radii) * duration, initial=0.0))
-        # sub-runs of equal length (the last shorter), the longest that keeps every one within the jump
-        length = max(1, math.floor(steps * SHAPE_JUMP * self.grid.dx / travel)) if travel > 0 and steps else 0
-        parts = math.ceil(steps / length) if length else 0
-        bounds = np.minimum(np.arange(parts + 1) * length, steps) if parts else np.array([0, steps])
+        parts = travel > 0 and steps > 0  # whether the shapes jump at all
+        bounds = sub_runs(steps, travel / self.grid.dx, SHAPE_JUMP)
         t_mid = 0.5 * (bounds[:-1] + bounds[1:]) * self.grid.dt if parts else np.zeros(0)
         places = [(shapes.centers + u * t, shapes.angles + w * t) for t in [*t_mid, duration]]
         for k, (c, a) in enumerate(places):  # the whole path before the first step
